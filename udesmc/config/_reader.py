@@ -1,0 +1,184 @@
+"""One validation style for every TOML file of udesmc.
+
+A :class:`Table` wraps one TOML table; each accessor checks a key's presence,
+type and range and raises :class:`~udesmc.errors.ConfigError` naming the file,
+the dotted key and the value. :meth:`Table.done` refuses unknown keys, so a
+typo never passes silently.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from ..errors import ConfigError
+
+__all__ = ["Table", "read_toml", "data_path"]
+
+_MISSING = object()
+
+
+def data_path(name: str) -> Path:
+    """Path of a file shipped in ``udesmc/data/``."""
+    return Path(str(resources.files("udesmc") / "data" / name))
+
+
+def read_toml(path: str | Path | None, default_name: str) -> tuple[dict, str]:
+    """Read a TOML file (``None`` = the embedded default) and return (data, source name).
+
+    Raises
+    ------
+    ConfigError
+        If the file is missing, unreadable or not valid TOML.
+    """
+    path = data_path(default_name) if path is None else Path(path)
+    source = str(path)
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except FileNotFoundError:
+        raise ConfigError(source, "<file>", None, "file not found") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(source, "<file>", None, f"cannot read file ({exc})") from None
+    try:
+        return tomllib.loads(text), source
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(source, "<file>", None, f"not valid TOML: {exc}") from None
+
+
+def _is_number(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+class Table:
+    """Checked access to one TOML table.
+
+    Parameters
+    ----------
+    data : dict
+        The parsed table.
+    source : str
+        File name used in error messages.
+    prefix : str
+        Dotted key of this table inside the file ("" at the top).
+    """
+
+    def __init__(self, data: Any, source: str, prefix: str = ""):
+        if not isinstance(data, dict):
+            raise ConfigError(source, prefix or "<top>", data, "expected a table")
+        self.data, self.source, self.prefix = data, source, prefix
+        self._used: set[str] = set()
+
+    # -- plumbing -------------------------------------------------------
+    def key(self, name: str) -> str:
+        """Dotted name of `name` inside this table."""
+        return f"{self.prefix}.{name}" if self.prefix else name
+
+    def error(self, name: str, value: Any, reason: str) -> ConfigError:
+        """A ConfigError for key `name` of this table."""
+        return ConfigError(self.source, self.key(name), value, reason)
+
+    def has(self, name: str) -> bool:
+        return name in self.data
+
+    def _get(self, name: str, default: Any):
+        self._used.add(name)
+        if name in self.data:
+            return self.data[name]
+        if default is _MISSING:
+            raise self.error(name, None, "missing key")
+        return default
+
+    def done(self) -> None:
+        """Refuse keys that were never read (unknown keys, typos)."""
+        for name in self.data:
+            if name not in self._used:
+                raise self.error(name, self.data[name], "unknown key")
+
+    # -- scalars --------------------------------------------------------
+    def _check_number(self, name: str, v: Any, *, gt=None, ge=None, lt=None, le=None) -> float:
+        if not _is_number(v):
+            raise self.error(name, v, "expected a number")
+        v = float(v)
+        if not math.isfinite(v):
+            raise self.error(name, v, "must be finite")
+        if gt is not None and not v > gt:
+            raise self.error(name, v, f"must be > {gt}")
+        if ge is not None and not v >= ge:
+            raise self.error(name, v, f"must be >= {ge}")
+        if lt is not None and not v < lt:
+            raise self.error(name, v, f"must be < {lt}")
+        if le is not None and not v <= le:
+            raise self.error(name, v, f"must be <= {le}")
+        return v
+
+    def number(self, name: str, default: Any = _MISSING, **bounds) -> float:
+        """A finite float, optionally bounded (gt, ge, lt, le)."""
+        v = self._get(name, default)
+        return self._check_number(name, v, **bounds)
+
+    def integer(self, name: str, default: Any = _MISSING, *, ge=None, le=None) -> int:
+        v = self._get(name, default)
+        if not isinstance(v, int) or isinstance(v, bool):
+            raise self.error(name, v, "expected an integer")
+        if ge is not None and v < ge:
+            raise self.error(name, v, f"must be >= {ge}")
+        if le is not None and v > le:
+            raise self.error(name, v, f"must be <= {le}")
+        return v
+
+    def string(self, name: str, default: Any = _MISSING, *, choices=None) -> str:
+        v = self._get(name, default)
+        if not isinstance(v, str):
+            raise self.error(name, v, "expected a string")
+        if choices is not None and v not in choices:
+            raise self.error(name, v, f"must be one of {', '.join(map(repr, choices))}")
+        return v
+
+    def boolean(self, name: str, default: Any = _MISSING) -> bool:
+        v = self._get(name, default)
+        if not isinstance(v, bool):
+            raise self.error(name, v, "expected true or false")
+        return v
+
+    # -- arrays ---------------------------------------------------------
+    def numbers(self, name: str, default: Any = _MISSING, *, length=None, **bounds) -> tuple[float, ...]:
+        """An array of finite floats (each checked against the bounds)."""
+        v = self._get(name, default)
+        if not isinstance(v, list):
+            raise self.error(name, v, "expected an array of numbers")
+        if length is not None and len(v) != length:
+            raise self.error(name, v, f"expected {length} numbers, got {len(v)}")
+        out = []
+        for i, item in enumerate(v):
+            out.append(self._check_number(f"{name}[{i}]", item, **bounds))
+        return tuple(out)
+
+    def per_joint(self, name: str, n: int | None, default: Any = _MISSING, **bounds) -> tuple[float, ...] | float:
+        """A number or an array of numbers, one per joint.
+
+        With `n` given, a scalar is broadcast to `n` values and an array must
+        have `n` entries; with `n` None a scalar is returned as a float and an
+        array as a tuple.
+        """
+        v = self._get(name, default)
+        if _is_number(v):
+            x = self._check_number(name, v, **bounds)
+            return (x,) * n if n is not None else x
+        self._used.discard(name)
+        return self.numbers(name, default, length=n, **bounds)
+
+    def table(self, name: str, default: Any = _MISSING) -> "Table":
+        v = self._get(name, default)
+        return Table(v, self.source, self.key(name))
+
+    def tables(self, name: str, default: Any = _MISSING, *, min_length=0) -> list["Table"]:
+        """An array of tables ``[[name]]``."""
+        v = self._get(name, default)
+        if not isinstance(v, list) or not all(isinstance(t, dict) for t in v):
+            raise self.error(name, v if not isinstance(v, list) else "[...]", "expected an array of tables")
+        if len(v) < min_length:
+            raise self.error(name, v, f"needs at least {min_length} entr{'y' if min_length == 1 else 'ies'}")
+        return [Table(t, self.source, f"{self.key(name)}[{i}]") for i, t in enumerate(v)]

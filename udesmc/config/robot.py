@@ -1,0 +1,187 @@
+"""Robot parameter files: TOML -> validated frozen dataclasses.
+
+Schema (``udesmc/data/dual_arm.toml`` is the default)::
+
+    name = "..."
+    [base]
+    mass = 40.0        # kg
+    inertia = 6.667    # kg m^2 about the base CoM
+    [[arms]]
+    mount = [0.5, 0.0] # joint 1 in the base frame, from the base CoM, m
+    mount_angle = 0.0  # rad, direction of link 1 at zero joint angles
+    [[arms.links]]     # one table per link
+    mass = 2.0         # kg
+    length = 1.0       # joint to next joint, m
+    com = 0.5          # joint to link CoM along the link, m
+    inertia = 0.1667   # kg m^2 about the link CoM
+
+Coordinates: ``q = (x0, y0, th0, th_1^(1), ..., th_K)``; link k of an arm has
+the absolute angle ``th0 + mount_angle + sum_{j<=k} th_j``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import ConfigError
+from ._reader import Table, read_toml
+
+__all__ = ["Link", "Arm", "Base", "RobotParams", "load_robot", "DEFAULT_ROBOT_FILE"]
+
+DEFAULT_ROBOT_FILE = "dual_arm.toml"
+
+
+@dataclass(frozen=True)
+class Link:
+    """One rigid link: mass (kg), length (m), CoM distance from its joint (m), inertia about CoM (kg m^2)."""
+
+    mass: float
+    length: float
+    com: float
+    inertia: float
+
+
+@dataclass(frozen=True)
+class Arm:
+    """A serial arm of revolute joints mounted on the base."""
+
+    mount: tuple[float, float]
+    mount_angle: float
+    links: tuple[Link, ...]
+
+
+@dataclass(frozen=True)
+class Base:
+    """The free-floating base: mass (kg) and inertia about its CoM (kg m^2)."""
+
+    mass: float
+    inertia: float
+
+
+@dataclass(frozen=True)
+class RobotParams:
+    """Validated parameters of a planar multi-arm free-floating robot.
+
+    Attributes
+    ----------
+    name : str
+    base : Base
+    arms : tuple of Arm
+    source : str
+        The file the parameters were read from.
+    """
+
+    name: str
+    base: Base
+    arms: tuple[Arm, ...]
+    source: str = "<memory>"
+
+    @property
+    def structure(self) -> tuple[int, ...]:
+        """Number of links of each arm: the only thing the generated code depends on."""
+        return tuple(len(a.links) for a in self.arms)
+
+    @property
+    def n_joints(self) -> int:
+        """K, the number of joints (Eq. 5)."""
+        return sum(self.structure)
+
+    @property
+    def n_dof(self) -> int:
+        """N = 3 + K generalised coordinates (Eq. 6)."""
+        return 3 + self.n_joints
+
+    def vector(self) -> np.ndarray:
+        """Flat parameter vector in the order the generated code reads it.
+
+        ``[m0, I0, then per arm: mount_x, mount_y, mount_angle, then per link:
+        mass, length, com, inertia]``.
+        """
+        out = [self.base.mass, self.base.inertia]
+        for arm in self.arms:
+            out += [arm.mount[0], arm.mount[1], arm.mount_angle]
+            for link in arm.links:
+                out += [link.mass, link.length, link.com, link.inertia]
+        return np.asarray(out, dtype=float)
+
+    @property
+    def total_mass(self) -> float:
+        """M, the total mass of the system (kg)."""
+        return self.base.mass + sum(l.mass for a in self.arms for l in a.links)
+
+    def scaled(self, link_mass: float = 1.0, link_inertia: float = 1.0,
+               base_mass: float = 1.0, base_inertia: float = 1.0) -> "RobotParams":
+        """A copy with every link mass / link inertia / base mass / base inertia scaled.
+
+        Used for the paper's plant uncertainty ("+20 % mass", a factor 1.2).
+        """
+        for name, f in (("link_mass", link_mass), ("link_inertia", link_inertia),
+                        ("base_mass", base_mass), ("base_inertia", base_inertia)):
+            if not (np.isfinite(f) and f > 0):
+                raise ConfigError("<argument>", name, f, "scale factor must be finite and > 0")
+        arms = tuple(
+            dataclasses.replace(a, links=tuple(
+                dataclasses.replace(l, mass=l.mass * link_mass, inertia=l.inertia * link_inertia)
+                for l in a.links))
+            for a in self.arms)
+        base = Base(self.base.mass * base_mass, self.base.inertia * base_inertia)
+        return dataclasses.replace(self, base=base, arms=arms,
+                                   name=f"{self.name} (scaled)")
+
+    def to_dict(self) -> dict:
+        """Plain-data form (JSON-ready)."""
+        return dataclasses.asdict(self)
+
+
+def _link(t: Table) -> Link:
+    mass = t.number("mass", gt=0)
+    length = t.number("length", gt=0)
+    com = t.number("com", ge=0)
+    if com > length:
+        raise t.error("com", com, f"must lie in [0, length] = [0, {length}]")
+    inertia = t.number("inertia", gt=0)
+    t.done()
+    return Link(mass, length, com, inertia)
+
+
+def _arm(t: Table) -> Arm:
+    mount = t.numbers("mount", length=2)
+    mount_angle = t.number("mount_angle")
+    links = tuple(_link(lt) for lt in t.tables("links", min_length=1))
+    t.done()
+    return Arm((mount[0], mount[1]), mount_angle, links)
+
+
+def parse_robot(data: dict, source: str) -> RobotParams:
+    """Validate a parsed robot TOML document (see the module docstring for the schema)."""
+    top = Table(data, source)
+    name = top.string("name", default=Path(source).stem)
+    bt = top.table("base")
+    base = Base(bt.number("mass", gt=0), bt.number("inertia", gt=0))
+    bt.done()
+    arms = tuple(_arm(at) for at in top.tables("arms", min_length=1))
+    top.done()
+    return RobotParams(name=name, base=base, arms=arms, source=source)
+
+
+def load_robot(path: str | Path | None = None) -> RobotParams:
+    """Load and validate a robot file; ``None`` loads the default dual arm.
+
+    Raises
+    ------
+    ConfigError
+        Naming the file, the key and the value that is wrong.
+
+    Examples
+    --------
+    >>> from udesmc.config import load_robot
+    >>> p = load_robot()
+    >>> p.n_dof, p.n_joints, p.structure
+    (9, 6, (3, 3))
+    """
+    data, source = read_toml(path, DEFAULT_ROBOT_FILE)
+    return parse_robot(data, source)

@@ -1,0 +1,175 @@
+"""Simulation scenario files: the paper's study as validated data.
+
+Default ``udesmc/data/paper_scenario.toml``: +20 % link masses and inertias in
+the true plant, |tau| <= 10 N m, a +0.5 N m load torque on every joint, the
+nonparametric term of Eq. (40), references A sin(w t) (joints 1-3) and
+A (1 - cos(w t)) (joints 4-6) that stop at 12 s, 16 s in all, start at rest
+at q = 0.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from ._reader import Table, read_toml
+
+__all__ = ["PlantSpec", "ActuatorSpec", "PerturbationSpec", "ReferenceSpec", "ControllerOptions",
+           "Bounds", "Scenario", "load_scenario", "DEFAULT_SCENARIO_FILE", "REFERENCE_SHAPES"]
+
+DEFAULT_SCENARIO_FILE = "paper_scenario.toml"
+REFERENCE_SHAPES = ("sin", "one_minus_cos", "zero")
+
+
+@dataclass(frozen=True)
+class PlantSpec:
+    """How the true plant differs from the nominal robot file (factors, 1.0 = nominal)."""
+
+    link_mass_scale: float
+    link_inertia_scale: float
+    base_mass_scale: float
+    base_inertia_scale: float
+
+
+@dataclass(frozen=True)
+class ActuatorSpec:
+    """Saturation |tau_i| <= saturation (N m) and a constant load torque added at each joint (N m)."""
+
+    saturation: float
+    load_torque: tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class PerturbationSpec:
+    """Eq. (40): joint acceleration ``amplitude_i * sin(wavenumber * q_i)`` (rad/s^2, 1/rad)."""
+
+    amplitude: tuple[float, ...]
+    wavenumber: float
+
+
+@dataclass(frozen=True)
+class ReferenceSpec:
+    """Joint references: ``A sin(w t)`` or ``A (1 - cos(w t))`` until `stop_time`, then held."""
+
+    amplitude: tuple[float, ...]
+    frequency: float
+    shape: tuple[str, ...]
+    stop_time: float
+
+
+@dataclass(frozen=True)
+class ControllerOptions:
+    """Options of the controllers' implementation.
+
+    nominal_b : "paper" (H0 from diag H, Eq. 9-10) or "free_floating" (from diag H*);
+    estimator_torque : which torque the UDE and observer take, "commanded" or "saturated";
+    anti_windup : off in the paper's runs.
+    """
+
+    nominal_b: str
+    estimator_torque: str
+    anti_windup: bool
+
+
+@dataclass(frozen=True)
+class Bounds:
+    """Divergence bounds: |joint angle| (rad), |base attitude| (rad), |rate| (rad/s or m/s)."""
+
+    joint_angle: float
+    base_attitude: float
+    rate: float
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    duration: float
+    sample_time: float
+    substeps: int
+    plant: PlantSpec
+    actuator: ActuatorSpec
+    perturbation: PerturbationSpec
+    reference: ReferenceSpec
+    controller: ControllerOptions
+    bounds: Bounds
+    n_joints: int
+    source: str = "<memory>"
+
+    @property
+    def n_samples(self) -> int:
+        """Number of controller sample periods in the run."""
+        return int(round(self.duration / self.sample_time))
+
+
+def parse_scenario(data: dict, source: str) -> Scenario:
+    """Validate a parsed scenario document."""
+    top = Table(data, source)
+    name = top.string("name", default=Path(source).stem)
+    n = top.integer("n_joints", ge=1)
+    duration = top.number("duration", gt=0)
+    ts = top.number("sample_time", gt=0)
+    if ts > duration:
+        raise top.error("sample_time", ts, f"must not exceed duration = {duration}")
+    steps = duration / ts
+    if abs(steps - round(steps)) > 1e-6 * steps:
+        raise top.error("sample_time", ts, f"duration = {duration} must be a whole number of sample periods")
+    substeps = top.integer("substeps", default=1, ge=1, le=1000)
+
+    p = top.table("plant")
+    plant = PlantSpec(p.number("link_mass_scale", default=1.0, gt=0), p.number("link_inertia_scale", default=1.0, gt=0),
+                      p.number("base_mass_scale", default=1.0, gt=0), p.number("base_inertia_scale", default=1.0, gt=0))
+    p.done()
+
+    a = top.table("actuator")
+    act = ActuatorSpec(a.number("saturation", gt=0), a.per_joint("load_torque", n, default=0.0))
+    if max(abs(x) for x in act.load_torque) >= act.saturation:
+        raise a.error("load_torque", act.load_torque, "must stay below the saturation limit")
+    a.done()
+
+    e = top.table("perturbation", default={"amplitude": 0.0, "wavenumber": 0.0})
+    pert = PerturbationSpec(e.per_joint("amplitude", n), e.number("wavenumber", ge=0))
+    e.done()
+
+    r = top.table("reference")
+    shapes = r.data.get("shape")
+    if isinstance(shapes, str):
+        shapes = [shapes] * n
+    r._used.add("shape")
+    if not isinstance(shapes, list) or len(shapes) != n or not all(isinstance(s, str) for s in shapes):
+        raise r.error("shape", shapes, f"expected {n} strings, one per joint")
+    for i, s in enumerate(shapes):
+        if s not in REFERENCE_SHAPES:
+            raise r.error(f"shape[{i}]", s, f"must be one of {', '.join(REFERENCE_SHAPES)}")
+    ref = ReferenceSpec(r.per_joint("amplitude", n), r.number("frequency", ge=0), tuple(shapes),
+                        r.number("stop_time", default=duration, ge=0))
+    r.done()
+
+    c = top.table("controller", default={})
+    ctl = ControllerOptions(c.string("nominal_b", default="paper", choices=("paper", "free_floating")),
+                            c.string("estimator_torque", default="saturated", choices=("commanded", "saturated")),
+                            c.boolean("anti_windup", default=False))
+    c.done()
+
+    b = top.table("bounds", default={})
+    bounds = Bounds(b.number("joint_angle", default=6.283185307179586, gt=0),
+                    b.number("base_attitude", default=6.283185307179586, gt=0),
+                    b.number("rate", default=50.0, gt=0))
+    b.done()
+    top.done()
+    return Scenario(name=name, duration=duration, sample_time=ts, substeps=substeps, plant=plant,
+                    actuator=act, perturbation=pert, reference=ref, controller=ctl, bounds=bounds,
+                    n_joints=n, source=source)
+
+
+def load_scenario(path: str | Path | None = None) -> Scenario:
+    """Load and validate a scenario file; ``None`` loads the paper's study.
+
+    Examples
+    --------
+    >>> from udesmc.config import load_scenario
+    >>> s = load_scenario()
+    >>> s.duration, s.sample_time, s.n_samples, s.actuator.saturation
+    (16.0, 0.001, 16000, 10.0)
+    """
+    data, source = read_toml(path, DEFAULT_SCENARIO_FILE)
+    return parse_scenario(data, source)

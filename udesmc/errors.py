@@ -1,0 +1,76 @@
+"""Exceptions that udesmc raises for user errors and failed checks.
+
+Every error a user can cause (a bad file, a bad gain, a diverging run) is a
+:class:`UdesmcError`; the command line prints its message and exits with
+:attr:`UdesmcError.exit_code`, never with a traceback.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "UdesmcError",
+    "ConfigError",
+    "DesignError",
+    "SimulationDiverged",
+    "VerificationFailed",
+    "EXIT_USER_ERROR",
+    "EXIT_VERIFICATION_FAILED",
+    "EXIT_DIVERGED",
+]
+
+EXIT_USER_ERROR = 2
+EXIT_VERIFICATION_FAILED = 3
+EXIT_DIVERGED = 4
+
+
+class UdesmcError(Exception):
+    """Base class of the errors a user can cause; the CLI exits with `exit_code`."""
+
+    exit_code = EXIT_USER_ERROR
+
+
+class ConfigError(UdesmcError, ValueError):
+    """A configuration file or value is invalid.
+
+    Parameters
+    ----------
+    source : str
+        The file (or ``"<argument>"``) the value came from.
+    key : str
+        Dotted key of the offending value, e.g. ``"arms[1].links[0].mass"``.
+    value : object
+        The offending value (``None`` when the key is missing).
+    reason : str
+        What is wrong with it.
+    """
+
+    def __init__(self, source: str, key: str, value: object, reason: str):
+        self.source, self.key, self.value, self.reason = source, key, value, reason
+        where = f"{source}: " if source else ""
+        shown = "" if value is None else f" = {value!r}"
+        super().__init__(f"{where}{key}{shown}: {reason}")
+
+
+class DesignError(UdesmcError, ValueError):
+    """A design request (poles, gains, time constants) cannot be met."""
+
+
+class SimulationDiverged(UdesmcError, RuntimeError):
+    """A simulation left its stated bounds or produced a non-finite state.
+
+    The partial result up to the failure is kept in :attr:`partial`.
+    """
+
+    exit_code = EXIT_DIVERGED
+
+    def __init__(self, message: str, time: float, state=None, partial=None):
+        super().__init__(message)
+        self.time = time
+        self.state = state
+        self.partial = partial
+
+
+class VerificationFailed(UdesmcError):
+    """A numerical verification did not confirm its claim."""
+
+    exit_code = EXIT_VERIFICATION_FAILED
