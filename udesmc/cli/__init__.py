@@ -1,0 +1,55 @@
+"""The ``udesmc`` command line: argument parsing and printing only.
+
+Every number printed comes from the library. Each subcommand lives in a module
+``udesmc.cli.<name>`` with ``register(subparsers)``. User errors print one line
+on stderr and exit with code 2; a failed verification exits with 3, a diverged
+simulation with 4.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from ..errors import UdesmcError
+
+__all__ = ["main", "COMMANDS"]
+
+COMMANDS = ("model", "design", "verify_eq39", "simulate", "report")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="udesmc",
+        description="UDE + sliding-mode control of multi-arm free-floating space manipulators: "
+                    "model, linear analysis, nonlinear verification, reports.")
+    from .. import __version__
+    parser.add_argument("--version", action="version", version=f"udesmc {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in COMMANDS:
+        try:
+            module = importlib.import_module(f"{__name__}.{name}")
+        except ModuleNotFoundError as exc:
+            if exc.name == f"{__name__}.{name}":
+                continue  # a command whose module is not part of this build
+            raise
+        module.register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the command line; returns the exit code."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help(sys.stderr)
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except UdesmcError as exc:
+        print(f"udesmc: error: {exc}", file=sys.stderr)
+        return exc.exit_code
+    except KeyboardInterrupt:
+        print("udesmc: interrupted", file=sys.stderr)
+        return 130

@@ -1,0 +1,90 @@
+"""Atomic file writing and the report's section container.
+
+Everything is computed and rendered in memory first; each file is then written
+to a temporary file in its destination folder and moved into place with
+``os.replace``, so an interrupted or failed run never leaves a half-written
+file behind.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+__all__ = ["Section", "atomic_write_bytes", "atomic_write_text", "figure_png_bytes", "figure_ref"]
+
+
+def atomic_write_bytes(path: str | Path, data: bytes) -> None:
+    """Write `data` to `path` atomically (tmp file in the same folder + os.replace)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+
+
+def atomic_write_text(path: str | Path, text: str) -> None:
+    """Write UTF-8 text atomically."""
+    atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def figure_png_bytes(fig) -> bytes:
+    """Render a matplotlib Figure to reproducible PNG bytes (no date or software stamp)."""
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight", metadata={"Software": None})
+    return buf.getvalue()
+
+
+def figure_ref(section: str, key: str) -> str:
+    """Relative path the report uses for figure `key` of `section`."""
+    return f"figures/{section}_{key}.png"
+
+
+@dataclass
+class Section:
+    """One section of the report.
+
+    Attributes
+    ----------
+    name : str
+        File stem (``reports/<name>.md``).
+    title : str
+    markdown : str
+        Body; refer to figures with ``figure_ref(name, key)``.
+    figures : dict of str -> matplotlib Figure
+    data : dict
+        Every number the section quotes (written to ``reports/<name>.json``).
+    """
+
+    name: str
+    title: str
+    markdown: str
+    figures: dict = field(default_factory=dict)
+    data: dict = field(default_factory=dict)
+
+    def render(self) -> dict[str, bytes]:
+        """All files of the section as {relative path: bytes}, rendered in memory."""
+        from ..cli._common import to_jsonable
+        import matplotlib.pyplot as plt
+
+        files = {}
+        for key, fig in self.figures.items():
+            files[figure_ref(self.name, key)] = figure_png_bytes(fig)
+            plt.close(fig)
+        files[f"{self.name}.md"] = (f"# {self.title}\n\n{self.markdown.strip()}\n").encode("utf-8")
+        files[f"{self.name}.json"] = (json.dumps(to_jsonable(self.data), indent=2, allow_nan=False) + "\n").encode("utf-8")
+        return files
