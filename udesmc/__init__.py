@@ -10,6 +10,7 @@ Eq. 11-29), :mod:`udesmc.linear` (per-joint analysis, Eq. 26-39),
 __version__ = "0.1.0"
 
 from .errors import ConfigError, DesignError, SimulationDiverged, UdesmcError, VerificationFailed
+from . import model
 
 __all__ = ["__version__", "UdesmcError", "ConfigError", "DesignError", "SimulationDiverged",
            "VerificationFailed"]

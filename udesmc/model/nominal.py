@@ -1,0 +1,83 @@
+"""The nominal decoupled model, Eq. (9)-(10): H0 and the input gains b_ii.
+
+The paper takes H0 = diag(H_11 ... H_nn), "the average of the diagonal
+elements of H during the motion", with b_ii = 1/H0_ii (J_Q is the identity).
+For a free-floating robot the joints actually see the generalised inertia
+H* = H_jj - H_jb H_bb^-1 H_bj (the base recoils), so the alternative
+``method="free_floating"`` averages diag(H*) instead.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..config.scenario import ReferenceSpec
+from ..errors import ConfigError
+
+__all__ = ["NominalModel", "nominal_model", "joint_trajectory_configurations", "METHODS"]
+
+METHODS = ("paper", "free_floating")
+
+
+@dataclass(frozen=True)
+class NominalModel:
+    """H0 (kg m^2) and b = 1/H0 (1/(kg m^2)) per joint, Eq. (9)-(10), and how they were obtained."""
+
+    method: str
+    H0: np.ndarray
+    b: np.ndarray
+    n_samples: int
+
+
+def joint_trajectory_configurations(robot, joint_angles) -> np.ndarray:
+    """Full configurations (T, N) for joint angles (T, K), base at the origin with zero attitude.
+
+    The joint block of H and H* does not depend on the base pose (x0, y0, th0)
+    of a planar free-floating robot, so the base pose along the motion is not needed.
+    """
+    th = np.atleast_2d(np.asarray(joint_angles, dtype=float))
+    if th.shape[-1] != robot.n_joints:
+        raise ValueError(f"joint angles must have {robot.n_joints} columns, got {th.shape}")
+    return np.concatenate([np.zeros(th.shape[:-1] + (3,)), th], axis=-1)
+
+
+def nominal_model(robot, reference, method: str = "paper", n_samples: int = 1201) -> NominalModel:
+    """H0 and b along a joint trajectory, Eq. (9)-(10).
+
+    Parameters
+    ----------
+    robot : SpaceRobot
+        The nominal robot (what the controller knows).
+    reference : ReferenceSpec or array_like (T, K)
+        The joint trajectory to average along: a scenario's references (sampled
+        at `n_samples` points over ``[0, stop_time]``) or joint angles (rad).
+    method : {"paper", "free_floating"}
+        Average diag of the joint block of H (the paper) or diag of H*.
+
+    Examples
+    --------
+    >>> import udesmc
+    >>> from udesmc.config import load_scenario
+    >>> from udesmc.model.nominal import nominal_model
+    >>> robot = udesmc.model.load()
+    >>> nm = nominal_model(robot, load_scenario().reference)
+    >>> nm.b.shape, bool(all(nm.b > 0))
+    ((6,), True)
+    """
+    if method not in METHODS:
+        raise ConfigError("<argument>", "method", method, f"must be one of {', '.join(METHODS)}")
+    if isinstance(reference, ReferenceSpec):
+        from ..sim.reference import reference as evaluate
+        t = np.linspace(0.0, reference.stop_time, n_samples)
+        angles = evaluate(reference, t)[0]
+    else:
+        angles = np.asarray(reference, dtype=float)
+    q = joint_trajectory_configurations(robot, angles)
+    if method == "paper":
+        diag = np.diagonal(robot.mass_matrix(q)[..., 3:, 3:], axis1=-2, axis2=-1)
+    else:
+        diag = np.diagonal(robot.generalized_inertia(q), axis1=-2, axis2=-1)
+    H0 = diag.mean(axis=0)
+    return NominalModel(method=method, H0=H0, b=1.0 / H0, n_samples=q.shape[0])

@@ -1,0 +1,335 @@
+"""Generated numeric kernels and their on-disk cache.
+
+A kernel is derived (sympy), generated (C and Python, one CSE pass) and
+compiled once per robot *structure* (arms x links) and code version: the
+physical parameters are run-time arguments, so the nominal robot and the
++20 % true plant share one kernel.
+
+Cache layout (folder: ``$UDESMC_CACHE_DIR``, else ``$XDG_CACHE_HOME/udesmc``,
+else ``~/.cache/udesmc``)::
+
+    <key>.json               manifest, written last: file names and SHA-256 of each file
+    <key>-<sha12>.py         generated numpy module
+    <key>-<sha12>.so         compiled C kernel (absent without a C compiler)
+
+Every file is written atomically and named by its own hash. A load checks the
+manifest and every hash; a missing, truncated, corrupted or half-written entry
+(or one from a concurrent writer) is re-derived, never trusted and never a
+crash. Set ``UDESMC_BACKEND=numpy`` to skip the C kernel.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import importlib.util
+import json
+import logging
+import os
+import shutil
+import subprocess
+import sys
+import sysconfig
+import tempfile
+from importlib import metadata, resources
+from pathlib import Path
+
+import numpy as np
+
+from ..report.writer import atomic_write_bytes
+
+__all__ = ["Kernel", "load_kernel", "cache_dir", "cache_key", "code_version"]
+
+log = logging.getLogger(__name__)
+FORMAT = 1
+_CODE_FILES = ("symbolic.py", "codegen.py", "kernel.c", "numeric.py")
+_MEMO: dict = {}
+
+
+def code_version() -> str:
+    """Hash of the code that derives and generates the kernel (any change re-derives)."""
+    h = hashlib.sha256()
+    for name in _CODE_FILES:
+        h.update((resources.files("udesmc.model") / name).read_bytes())
+    h.update(metadata.version("sympy").encode())
+    return h.hexdigest()[:16]
+
+
+def cache_dir() -> Path:
+    """The cache folder (``UDESMC_CACHE_DIR`` overrides)."""
+    env = os.environ.get("UDESMC_CACHE_DIR")
+    if env:
+        return Path(env).expanduser()
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "udesmc"
+
+
+def find_compiler() -> str | None:
+    """The C compiler to use: $CC, Python's configured compiler, cc, gcc or clang; None if there is none."""
+    candidates = [os.environ.get("CC"), (sysconfig.get_config_var("CC") or "").split(" ")[0], "cc", "gcc", "clang"]
+    for c in candidates:
+        if c and shutil.which(c):
+            return shutil.which(c)
+    return None
+
+
+def _want_c() -> bool:
+    return os.environ.get("UDESMC_BACKEND", "").lower() not in ("numpy", "python")
+
+
+def cache_key(structure: tuple[int, ...], compiler: str | None) -> str:
+    """Cache key: structure, code version, compiler and Python version (not the parameter values)."""
+    blob = json.dumps({"format": FORMAT, "structure": list(structure), "code": code_version(),
+                       "compiler": compiler, "python": list(sys.version_info[:2])}, sort_keys=True)
+    return "k" + hashlib.sha256(blob.encode()).hexdigest()[:20]
+
+
+def _sha(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()
+
+
+def _ptr(a: np.ndarray) -> int:
+    """Address of a C-contiguous float64 array's data."""
+    return a.__array_interface__["data"][0]
+
+
+class Kernel:
+    """Numeric evaluation of one robot structure (all functions take the parameter vector `p`).
+
+    Attributes
+    ----------
+    structure : tuple of int
+    n_dof : int
+    backend : {"c", "numpy"}
+        "c" when the compiled kernel is loaded (H, c, forward dynamics and RK4 in C);
+        the numpy module is always there and serves batches of momenta.
+    """
+
+    def __init__(self, structure, py_module, lib=None, files=()):
+        self.structure = tuple(structure)
+        self.n_dof = 3 + sum(self.structure)
+        self.py = py_module
+        self.lib = lib
+        self.files = tuple(files)
+        self.backend = "c" if lib is not None else "numpy"
+        self._scratch: dict = {}
+        self._last_p, self._last_pptr = None, 0
+        if lib is not None:
+            L, vp, d = ctypes.c_long, ctypes.c_void_p, ctypes.c_double
+            lib.udesmc_hc.argtypes = [L, vp, vp, vp, vp, vp]
+            lib.udesmc_hc.restype = None
+            lib.udesmc_fd.argtypes = [L, vp, vp, vp, vp, vp, d, vp]
+            lib.udesmc_fd.restype = L
+            lib.udesmc_step.argtypes = [L, vp, vp, vp, d, L, vp, d]
+            lib.udesmc_step.restype = L
+
+    # --- helpers -----------------------------------------------------------
+    def _buf(self, tag: str, shape: tuple) -> tuple[np.ndarray, int]:
+        """A scratch array owned by the kernel and its address (computed once: taking it costs microseconds)."""
+        key = (tag, shape)
+        hit = self._scratch.get(key)
+        if hit is None:
+            a = np.empty(shape)
+            hit = self._scratch[key] = (a, _ptr(a))
+        return hit
+
+    def _pptr(self, p: np.ndarray) -> int:
+        if p is not self._last_p:
+            self._last_p, self._last_pptr = p, _ptr(p)
+        return self._last_pptr
+
+    def _batch(self, *arrays):
+        """Broadcast (..., N) arrays to one C-contiguous float64 block (n, N); returns (blocks, batch shape)."""
+        arrs = [np.asarray(a, dtype=float) for a in arrays]
+        shape = np.broadcast_shapes(*(a.shape[:-1] for a in arrs))
+        out = [np.ascontiguousarray(np.broadcast_to(a, shape + a.shape[-1:])).reshape(-1, a.shape[-1]) for a in arrs]
+        return out, shape
+
+    # --- evaluations -------------------------------------------------------
+    def hc(self, p, q, qd):
+        """Mass matrix H (..., N, N) and velocity terms c (..., N), Eq. (1)-(4)."""
+        n = self.n_dof
+        if self.lib is None:
+            return self.py.hc(p, np.asarray(q, float), np.asarray(qd, float))
+        if np.ndim(q) == 1 and np.ndim(qd) == 1:  # one configuration: scratch buffers, no broadcasting
+            qb, qp = self._buf("q", (n,))
+            qdb, qdp = self._buf("qd", (n,))
+            Hb, Hp = self._buf("H", (n, n))
+            cb, cp = self._buf("c", (n,))
+            qb[:] = q
+            qdb[:] = qd
+            self.lib.udesmc_hc(1, self._pptr(p), qp, qdp, Hp, cp)
+            return Hb.copy(), cb.copy()
+        (qb, qdb), shape = self._batch(q, qd)
+        m = qb.shape[0]
+        H = np.empty((m, n, n))
+        c = np.empty((m, n))
+        self.lib.udesmc_hc(m, self._pptr(p), _ptr(qb), _ptr(qdb), _ptr(H), _ptr(c))
+        return H.reshape(shape + (n, n)), c.reshape(shape + (n,))
+
+    def forward_dynamics(self, p, q, qd, Q, amp=None, wn=0.0):
+        """qdd = H^-1 (Q - c) (+ amp_j sin(wn theta_j) on the joints); raises LinAlgError where H is not positive definite."""
+        n = self.n_dof
+        if self.lib is None:
+            H, c = self.py.hc(p, np.asarray(q, float), np.asarray(qd, float))
+            rhs = np.asarray(Q, float) - c
+            qdd = np.linalg.solve(H, rhs[..., None])[..., 0]
+            if amp is not None:
+                qdd = qdd.copy()
+                qdd[..., 3:] += np.asarray(amp) * np.sin(wn * np.asarray(q, float)[..., 3:])
+            return qdd
+        if amp is None:
+            ap = None
+        else:
+            ab, ap = self._buf("amp", (n - 3,))
+            ab[:] = amp
+        if np.ndim(q) == 1 and np.ndim(qd) == 1 and np.ndim(Q) == 1:  # one configuration
+            qb, qp = self._buf("q", (n,))
+            qdb, qdp = self._buf("qd", (n,))
+            Qb, Qp = self._buf("Qf", (n,))
+            ob, op = self._buf("qdd", (n,))
+            qb[:] = q
+            qdb[:] = qd
+            Qb[:] = Q
+            if self.lib.udesmc_fd(1, self._pptr(p), qp, qdp, Qp, ap, float(wn), op):
+                raise np.linalg.LinAlgError("mass matrix is not positive definite")
+            return ob.copy()
+        (qb, qdb, Qb), shape = self._batch(q, qd, Q)
+        out = np.empty_like(qb)
+        bad = self.lib.udesmc_fd(qb.shape[0], self._pptr(p), _ptr(qb), _ptr(qdb), _ptr(Qb), ap, float(wn), _ptr(out))
+        if bad:
+            raise np.linalg.LinAlgError("mass matrix is not positive definite")
+        return out.reshape(shape + (n,))
+
+    def step(self, p, x, Q, dt, n_sub=1, amp=None, wn=0.0):
+        """Fixed-step RK4 of x = (q, qd) over dt in n_sub substeps with Q held; returns the new state."""
+        n = self.n_dof
+        if self.lib is None:
+            x = np.array(x, dtype=float, order="C", copy=True)
+            return self._step_numpy(p, x, np.asarray(Q, float), dt, n_sub, amp, wn)
+        shape = np.shape(x)
+        if shape[-1:] != (2 * n,):
+            raise ValueError(f"x must have shape (..., {2 * n}), got {shape}")
+        xb, xp = self._buf("x", shape)
+        Qb, Qp = self._buf("Q", shape[:-1] + (n,))
+        xb[...] = x
+        Qb[...] = Q
+        if amp is None:
+            ap = None
+        else:
+            ab, ap = self._buf("amp", (n - 3,))
+            ab[:] = amp
+        bad = self.lib.udesmc_step(xb.size // (2 * n), self._pptr(p), xp, Qp, float(dt), int(n_sub), ap, float(wn))
+        if bad:
+            raise np.linalg.LinAlgError(f"mass matrix is not positive definite (plant {bad - 1})")
+        return xb.copy()
+
+    def _step_numpy(self, p, x, Q, dt, n_sub, amp, wn):
+        n = self.n_dof
+        h = dt / n_sub
+
+        def f(y):
+            qdd = self.forward_dynamics(p, y[..., :n], y[..., n:], Q, amp, wn)
+            return np.concatenate([y[..., n:], qdd], axis=-1)
+
+        for _ in range(int(n_sub)):
+            k1 = f(x)
+            k2 = f(x + 0.5 * h * k1)
+            k3 = f(x + 0.5 * h * k2)
+            k4 = f(x + h * k3)
+            x = x + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+        return x
+
+    def momentum(self, p, q, qd):
+        """(px, py, L about the inertial origin), shape (..., 3)."""
+        return self.py.momentum(p, np.asarray(q, float), np.asarray(qd, float))
+
+
+def _import_py(path: Path, name: str):
+    spec = importlib.util.spec_from_file_location(name, path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def _load_entry(folder: Path, key: str, structure) -> Kernel:
+    """Load and verify a cache entry; raises on anything missing, malformed or corrupted."""
+    man = json.loads((folder / f"{key}.json").read_text())
+    if man.get("format") != FORMAT or man.get("key") != key or tuple(man.get("structure", ())) != tuple(structure):
+        raise ValueError("manifest does not match")
+    files = []
+    py_entry = man["python"]
+    py_path = folder / py_entry["file"]
+    if _sha(py_path.read_bytes()) != py_entry["sha256"]:
+        raise ValueError(f"hash mismatch: {py_path.name}")
+    files.append(py_path)
+    py = _import_py(py_path, f"udesmc_generated_{key}_{py_entry['sha256'][:12]}")
+    if tuple(py.STRUCTURE) != tuple(structure):
+        raise ValueError("generated module structure does not match")
+    lib = None
+    c_entry = man.get("c")
+    if c_entry and _want_c():
+        so_path = folder / c_entry["file"]
+        if _sha(so_path.read_bytes()) != c_entry["sha256"]:
+            raise ValueError(f"hash mismatch: {so_path.name}")
+        lib = ctypes.CDLL(str(so_path))
+        files.append(so_path)
+    return Kernel(structure, py, lib, files)
+
+
+def _build_entry(folder: Path, key: str, structure, compiler: str | None) -> None:
+    """Derive, generate, compile and write a cache entry (manifest last)."""
+    from .codegen import c_source, compile_c, eliminate, python_source
+    from .symbolic import derive
+
+    model = derive(structure)
+    elim = eliminate(model)
+    py_bytes = python_source(model, elim).encode()
+    py_sha = _sha(py_bytes)
+    py_name = f"{key}-{py_sha[:12]}.py"
+    folder.mkdir(parents=True, exist_ok=True)
+    atomic_write_bytes(folder / py_name, py_bytes)
+    manifest = {"format": FORMAT, "key": key, "structure": list(structure), "code": code_version(),
+                "python": {"file": py_name, "sha256": py_sha}, "c": None}
+    if compiler is not None:
+        with tempfile.TemporaryDirectory(prefix="udesmc-cc-") as tmp:
+            so_tmp = Path(tmp) / "kernel.so"
+            try:
+                compile_c(c_source(model, elim), so_tmp, compiler)
+            except (RuntimeError, OSError, subprocess.SubprocessError) as exc:
+                log.warning("udesmc: C kernel not built, using numpy: %s", exc)
+            else:
+                so_bytes = so_tmp.read_bytes()
+                so_sha = _sha(so_bytes)
+                so_name = f"{key}-{so_sha[:12]}.so"
+                atomic_write_bytes(folder / so_name, so_bytes)
+                manifest["c"] = {"file": so_name, "sha256": so_sha}
+    atomic_write_bytes(folder / f"{key}.json", json.dumps(manifest, indent=1).encode())
+
+
+def load_kernel(structure: tuple[int, ...], folder: str | Path | None = None) -> Kernel:
+    """The kernel of a robot structure: from memory, else from the cache, else derived and cached.
+
+    A cache folder that cannot be written falls back to a private temporary one.
+    """
+    structure = tuple(int(n) for n in structure)
+    folder = Path(folder) if folder is not None else cache_dir()
+    compiler = find_compiler() if _want_c() else None
+    key = cache_key(structure, compiler)
+    memo_key = (str(folder), key)
+    if memo_key in _MEMO:
+        return _MEMO[memo_key]
+    try:
+        kernel = _load_entry(folder, key, structure)
+    except Exception as exc:  # missing, partial, corrupted or foreign entry: re-derive
+        if not isinstance(exc, FileNotFoundError):
+            log.info("udesmc: cache entry %s unusable (%s); re-deriving", key, exc)
+        try:
+            _build_entry(folder, key, structure, compiler)
+        except OSError as exc2:
+            log.warning("udesmc: cache folder %s not writable (%s); using a temporary one", folder, exc2)
+            folder = Path(tempfile.mkdtemp(prefix="udesmc-cache-"))
+            _build_entry(folder, key, structure, compiler)
+        kernel = _load_entry(folder, key, structure)
+    _MEMO[memo_key] = kernel
+    return kernel

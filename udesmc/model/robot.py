@@ -1,0 +1,164 @@
+"""SpaceRobot: the numeric free-floating model (H, c, H*, momentum, forward dynamics, RK4)."""
+
+from __future__ import annotations
+
+from functools import cached_property
+from pathlib import Path
+
+import numpy as np
+
+from ..config.robot import RobotParams, load_robot
+from ..errors import ConfigError
+from .numeric import Kernel, load_kernel
+
+__all__ = ["SpaceRobot", "load"]
+
+
+class SpaceRobot:
+    """A planar multi-arm free-floating space manipulator, Eq. (1)-(6).
+
+    Every method accepts one configuration ``(N,)`` or a batch ``(..., N)`` and
+    returns matching shapes. Coordinates ``q = (x0, y0, th0, theta_1..theta_K)``
+    (m, m, rad, rad); generalised forces ``Q = (fx, fy, n0, tau_1..tau_K)``
+    (N, N, N m, N m): Eq. (5) with J_Q the identity in these coordinates.
+
+    Parameters
+    ----------
+    params : RobotParams
+    kernel : Kernel, optional
+        Generated code for ``params.structure`` (loaded from the cache if omitted).
+
+    Examples
+    --------
+    >>> import udesmc
+    >>> robot = udesmc.model.load()
+    >>> robot.n_dof, robot.n_joints
+    (9, 6)
+    >>> H = robot.mass_matrix(robot.poses["zero"])
+    >>> H.shape, bool(abs(H[0, 0] - robot.params.total_mass) < 1e-12)
+    ((9, 9), True)
+    """
+
+    def __init__(self, params: RobotParams, kernel: Kernel | None = None):
+        self.params = params
+        self.kernel = kernel if kernel is not None else load_kernel(params.structure)
+        if self.kernel.structure != params.structure:
+            raise ValueError(f"kernel structure {self.kernel.structure} does not match robot {params.structure}")
+        self._p = params.vector()
+        self.n_dof = params.n_dof
+        self.n_joints = params.n_joints
+        #: named configurations: all zero, and every joint bent by +-0.5 rad
+        self.poses = {"zero": np.zeros(self.n_dof),
+                      "bent": np.concatenate([np.zeros(3), 0.5 * (-1.0) ** np.arange(self.n_joints)])}
+
+    def __repr__(self) -> str:
+        return f"SpaceRobot({self.params.name!r}, structure={self.params.structure}, backend={self.backend!r})"
+
+    @property
+    def backend(self) -> str:
+        """"c" (compiled kernel) or "numpy"."""
+        return self.kernel.backend
+
+    def with_params(self, params: RobotParams) -> "SpaceRobot":
+        """The same structure with other parameter values (shares the compiled code)."""
+        if params.structure != self.params.structure:
+            return SpaceRobot(params)
+        return SpaceRobot(params, self.kernel)
+
+    @cached_property
+    def symbolic(self):
+        """The sympy model (:class:`udesmc.model.symbolic.SymbolicModel`, parameters symbolic)."""
+        from .symbolic import derive
+        return derive(self.params.structure)
+
+    def symbolic_values(self) -> dict:
+        """{parameter symbol: value} to substitute into :attr:`symbolic`."""
+        return dict(zip(self.symbolic.params, self._p))
+
+    # --- dynamics ---------------------------------------------------------------
+    def _check_q(self, q, name="q"):
+        q = np.asarray(q, dtype=float)
+        if q.shape[-1:] != (self.n_dof,):
+            raise ValueError(f"{name} must have shape (..., {self.n_dof}), got {q.shape}")
+        return q
+
+    def mass_matrix(self, q) -> np.ndarray:
+        """H(q), (..., N, N), Eq. (2) (kg, kg m, kg m^2)."""
+        q = self._check_q(q)
+        return self.kernel.hc(self._p, q, np.zeros_like(q))[0]
+
+    def bias(self, q, qd) -> np.ndarray:
+        """c(q, qd) = C1 qd + C2, (..., N), Eq. (3)-(4), so that ``H qdd + c = Q``."""
+        return self.kernel.hc(self._p, self._check_q(q), self._check_q(qd, "qd"))[1]
+
+    def mass_matrix_and_bias(self, q, qd):
+        """(H, c) in one evaluation."""
+        return self.kernel.hc(self._p, self._check_q(q), self._check_q(qd, "qd"))
+
+    def generalized_force(self, tau, base_wrench=None) -> np.ndarray:
+        """Q = (base wrench (fx, fy, n0), joint torques), Eq. (5)."""
+        tau = np.asarray(tau, dtype=float)
+        if tau.shape[-1:] != (self.n_joints,):
+            raise ValueError(f"tau must have shape (..., {self.n_joints}), got {tau.shape}")
+        w = np.zeros(tau.shape[:-1] + (3,)) if base_wrench is None else np.broadcast_to(
+            np.asarray(base_wrench, float), tau.shape[:-1] + (3,))
+        return np.concatenate([w, tau], axis=-1)
+
+    def forward_dynamics(self, q, qd, tau, base_wrench=None) -> np.ndarray:
+        """qdd solving ``H qdd = Q - c`` (free floating: zero base wrench unless given)."""
+        Q = self.generalized_force(tau, base_wrench)
+        return self.kernel.forward_dynamics(self._p, self._check_q(q), self._check_q(qd, "qd"), Q)
+
+    def generalized_inertia(self, q) -> np.ndarray:
+        """H* = H_jj - H_jb H_bb^-1 H_bj, (..., K, K): the free-floating joint-space inertia."""
+        H = self.mass_matrix(q)
+        Hbb, Hbj, Hjj = H[..., :3, :3], H[..., :3, 3:], H[..., 3:, 3:]
+        return Hjj - np.swapaxes(Hbj, -1, -2) @ np.linalg.solve(Hbb, Hbj)
+
+    def kinetic_energy(self, q, qd) -> np.ndarray:
+        """T = qd^T H qd / 2 (J)."""
+        qd = self._check_q(qd, "qd")
+        H = self.mass_matrix(q)
+        return 0.5 * np.einsum("...i,...ij,...j->...", qd, H, qd)
+
+    def momentum(self, q, qd) -> np.ndarray:
+        """(px, py, L): total linear momentum (kg m/s) and angular momentum about the inertial origin (kg m^2/s)."""
+        return self.kernel.momentum(self._p, self._check_q(q), self._check_q(qd, "qd"))
+
+    # --- time stepping ----------------------------------------------------------
+    def rhs(self, x, Q, perturbation=None) -> np.ndarray:
+        """State derivative of x = (q, qd) under the generalised force Q.
+
+        `perturbation` = (amplitude (K,), wavenumber) adds
+        ``amplitude_i sin(wavenumber theta_i)`` to the joint accelerations (Eq. 40).
+        """
+        x = np.asarray(x, dtype=float)
+        n = self.n_dof
+        amp, wn = (None, 0.0) if perturbation is None else perturbation
+        qdd = self.kernel.forward_dynamics(self._p, x[..., :n], x[..., n:], Q, amp, wn)
+        out = np.empty(np.broadcast_shapes(x.shape, qdd.shape[:-1] + (2 * n,)))
+        out[..., :n] = x[..., n:]
+        out[..., n:] = qdd
+        return out
+
+    def step(self, x, Q, dt, n_sub=1, perturbation=None) -> np.ndarray:
+        """Fixed-step RK4 over `dt` (s) in `n_sub` substeps with Q held (zero-order hold).
+
+        x has shape (2N,) or (B, 2N) (B plants in one compiled call); Q (N,) or (B, N).
+        """
+        if not (dt > 0 and np.isfinite(dt)):
+            raise ValueError(f"dt must be finite and > 0, got {dt!r}")
+        amp, wn = (None, 0.0) if perturbation is None else perturbation
+        return self.kernel.step(self._p, x, Q, dt, n_sub, amp, wn)
+
+
+def load(path: str | Path | None = None) -> SpaceRobot:
+    """Load a robot parameter file (None = the default dual arm) and its numeric model.
+
+    Raises
+    ------
+    ConfigError
+        If the file is invalid (naming the file, key and value).
+    """
+    params = load_robot(path)
+    return SpaceRobot(params)
