@@ -1,0 +1,168 @@
+"""Robust comparison of a computed spectrum with a predicted one.
+
+Eigenvalues of a defective matrix are ill-conditioned: a Jordan block of size
+m perturbed by machine precision moves its eigenvalue by about eps**(1/m), so
+a double eigenvalue is only good to about sqrt(eps). The characteristic
+polynomial's coefficients stay well conditioned. These helpers compare both:
+coefficients (computed without eigenvalues, by the Faddeev-LeVerrier
+recursion) and eigenvalues with tolerances that grow with multiplicity.
+All functions accept a batch of matrices (..., n, n).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["charpoly", "poly_from_roots", "charpoly_error", "spectrum_match", "SpectrumMatch", "EPS"]
+
+EPS = float(np.finfo(float).eps)
+#: safety factor on the first-order perturbation bounds
+SAFETY = 100.0
+
+
+def charpoly(a) -> np.ndarray:
+    """Coefficients of det(s I - A), highest power first (monic), by Faddeev-LeVerrier.
+
+    Parameters
+    ----------
+    a : array_like, shape (..., n, n)
+
+    Returns
+    -------
+    ndarray, shape (..., n + 1)
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from udesmc.control._spectra import charpoly
+    >>> charpoly(np.array([[0.0, 1.0], [-2.0, -3.0]])).tolist()
+    [1.0, 3.0, 2.0]
+    """
+    a = np.asarray(a)
+    n = a.shape[-1]
+    dtype = np.result_type(a.dtype, float)
+    coeffs = np.zeros(a.shape[:-2] + (n + 1,), dtype=dtype)
+    coeffs[..., 0] = 1.0
+    eye = np.eye(n, dtype=dtype)
+    m = np.zeros_like(a, dtype=dtype)
+    for k in range(1, n + 1):
+        m = a @ m + coeffs[..., k - 1, None, None] * eye      # M_k = A M_{k-1} + c_{k-1} I
+        coeffs[..., k] = -np.trace(a @ m, axis1=-2, axis2=-1) / k
+    return coeffs
+
+
+def poly_from_roots(roots) -> np.ndarray:
+    """Monic polynomial coefficients (highest first) with the given roots, batched over leading axes."""
+    r = np.asarray(roots, dtype=complex)
+    c = np.zeros(r.shape[:-1] + (r.shape[-1] + 1,), dtype=complex)
+    c[..., 0] = 1.0
+    for k in range(r.shape[-1]):
+        c[..., 1:k + 2] = c[..., 1:k + 2] - r[..., k, None] * c[..., 0:k + 1]
+    if np.all(np.abs(c.imag) <= 1e-12 * (1 + np.abs(c.real))):
+        return c.real.copy()
+    return c
+
+
+def charpoly_error(computed, predicted, scale) -> np.ndarray:
+    """Largest coefficient difference of two monic polynomials in the normalised variable s / scale.
+
+    ``max_k |c_k - p_k| / scale**k``: scale-free, so it can be compared with a
+    small multiple of machine precision whatever the size of the poles.
+    """
+    c = np.asarray(computed)
+    p = np.asarray(predicted)
+    n = c.shape[-1] - 1
+    scale = np.asarray(scale, dtype=float)[..., None]
+    weights = scale ** np.arange(n + 1)
+    return np.max(np.abs(c - p) / weights, axis=-1)
+
+
+class SpectrumMatch:
+    """Result of :func:`spectrum_match` for one matrix.
+
+    Attributes
+    ----------
+    computed, predicted : ndarray (n,) complex
+        Eigenvalues, `computed` reordered to pair with `predicted`.
+    errors : ndarray (n,)
+        |computed - predicted| per pair.
+    multiplicity : ndarray (n,) int
+        Multiplicity of each predicted eigenvalue (clustered within the tolerance of a double root).
+    tolerance : ndarray (n,)
+        Allowed error per pair: scale * (SAFETY * eps)**(1/m), and for a simple eigenvalue
+        near another one SAFETY * eps * scale**2 / gap (capped at the double-root value);
+        scale = max(1, ||A||_2, max |predicted|).
+    charpoly_error : float
+        :func:`charpoly_error` of det(sI - A) against the predicted polynomial.
+    charpoly_tolerance : float
+    ok : bool
+        Every pair within its tolerance and the polynomial within its tolerance.
+    """
+
+    def __init__(self, computed, predicted, errors, multiplicity, tolerance, cp_err, cp_tol, scale):
+        self.computed, self.predicted = computed, predicted
+        self.errors, self.multiplicity, self.tolerance = errors, multiplicity, tolerance
+        self.charpoly_error, self.charpoly_tolerance, self.scale = float(cp_err), float(cp_tol), float(scale)
+        self.max_error = float(np.max(errors)) if errors.size else 0.0
+        self.eigen_ok = bool(np.all(errors <= tolerance))
+        self.charpoly_ok = bool(cp_err <= cp_tol)
+        self.ok = self.eigen_ok and self.charpoly_ok
+
+    def __repr__(self) -> str:
+        return (f"SpectrumMatch(ok={self.ok}, max_error={self.max_error:.3g}, "
+                f"charpoly_error={self.charpoly_error:.3g}, multiplicity={self.multiplicity.tolist()})")
+
+
+def _multiplicity_and_tolerance(pred: np.ndarray, scale: float) -> tuple[np.ndarray, np.ndarray]:
+    n = pred.size
+    dist = np.abs(pred[:, None] - pred[None, :])
+    cluster = dist <= scale * np.sqrt(SAFETY * EPS)
+    mult = cluster.sum(axis=1)
+    tol = scale * (SAFETY * EPS) ** (1.0 / mult)
+    far = np.where(cluster, np.inf, dist)
+    gap = far.min(axis=1) if n > 1 else np.full(n, np.inf)
+    simple = mult == 1
+    near = SAFETY * EPS * scale ** 2 / gap
+    tol[simple] = np.minimum(np.maximum(tol[simple], near[simple]), scale * np.sqrt(SAFETY * EPS))
+    return mult, tol
+
+
+def spectrum_match(a, predicted, computed=None) -> SpectrumMatch:
+    """Compare the spectrum of `a` (n, n) with `predicted` roots (n,), robustly.
+
+    Parameters
+    ----------
+    a : array_like (n, n)
+        The matrix.
+    predicted : array_like (n,)
+        The eigenvalues it should have, with multiplicity.
+    computed : array_like (n,), optional
+        Eigenvalues already computed (default ``numpy.linalg.eigvals(a)``).
+
+    Returns
+    -------
+    SpectrumMatch
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from udesmc.control._spectra import spectrum_match
+    >>> m = spectrum_match(np.array([[-2.0, 1.0], [0.0, -2.0]]), [-2.0, -2.0])
+    >>> m.ok, m.multiplicity.tolist()
+    (True, [2, 2])
+    """
+    from scipy.optimize import linear_sum_assignment
+
+    a = np.asarray(a, dtype=float)
+    pred = np.asarray(predicted, dtype=complex).ravel()
+    comp = np.linalg.eigvals(a) if computed is None else np.asarray(computed, dtype=complex).ravel()
+    scale = max(1.0, float(np.linalg.norm(a, 2)), float(np.max(np.abs(pred), initial=0.0)))
+    cost = np.abs(comp[:, None] - pred[None, :])
+    rows, cols = linear_sum_assignment(cost)
+    paired = np.empty_like(pred)
+    paired[cols] = comp[rows]
+    errors = np.abs(paired - pred)
+    mult, tol = _multiplicity_and_tolerance(pred, scale)
+    cp_err = charpoly_error(charpoly(a), poly_from_roots(pred), scale)
+    cp_tol = SAFETY * a.shape[0] * EPS
+    return SpectrumMatch(paired, pred, errors, mult, tol, cp_err, cp_tol, scale)

@@ -1,0 +1,210 @@
+"""The paper's three controllers, sampled at T_s with zero-order hold.
+
+All three apply Eq. (11), tau = (u_d + v) / b with u_d = -d_hat:
+
+1. :class:`SMC` (Table 3): Eq. (22) on the TRUE joint rates, no UDE (d_hat = 0);
+   the paper gives this baseline no observer.
+2. :class:`PDUDE` (Table 4): v = ref_acc - kd (rate_hat - ref_vel) - kp (theta - ref_pos),
+   with the observer + UDE of :mod:`udesmc.control.estimator`.
+3. :class:`SMCUDE` (Table 2): Eq. (30), Eq. (22) on the observed rate, with the UDE.
+
+Per sample k the caller does ``tau = ctrl.output(theta_k, ref...)`` (from the
+estimator state at k), applies tau (possibly saturated) and then
+``ctrl.advance(theta_k, tau_used)`` to move the estimator to k + 1; which torque
+the estimator takes (commanded or saturated) is the caller's choice.
+
+:meth:`linear_feedback` gives the linear part of v, (kp, kv) with
+v_lin = ref_acc - kv (rate - ref_vel) - kp (theta - ref_pos): the linear analysis
+builds the loop "as implemented" from it and from the estimator matrices.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import DesignError
+from ._checks import check_nonnegative, check_positive, positive_scalar
+from .estimator import Estimator
+from .smc import smc_feedback
+
+__all__ = ["Controller", "SMC", "PDUDE", "SMCUDE"]
+
+
+class Controller:
+    """Common part of the three controllers (not used directly).
+
+    Parameters
+    ----------
+    b : array_like (K,)
+        Nominal input gains b_ii (1/(kg m^2)), Eq. (10).
+    sample_time : float or None
+        Controller period T_s (s); None only for :class:`SMC` (no estimator).
+    estimator : Estimator or None
+    """
+
+    name = "controller"
+    uses_true_rate = False
+
+    def __init__(self, b, sample_time, estimator: Estimator | None):
+        self.b = check_positive(b, "b")
+        self.n_joints = self.b.shape[0]
+        self._inv_b = 1.0 / self.b
+        self.estimator = estimator
+        if estimator is None:
+            self.sample_time = None if sample_time is None else positive_scalar(sample_time, "sample_time")
+            self._disc = None
+        else:
+            if sample_time is None:
+                raise DesignError(f"{self.name}: sample_time is required (the estimator is sampled)")
+            self._disc = estimator.discretise(sample_time)
+            self.sample_time = self._disc.sample_time
+        self._zeros = np.zeros(self.n_joints)
+        self.reset()
+
+    def reset(self) -> None:
+        """Zero estimator state (the paper's initial condition)."""
+        if self._disc is not None:
+            self._disc.reset()
+        self._rate = self._zeros.copy()
+
+    @property
+    def rate_hat(self) -> np.ndarray:
+        """Joint rate used by the feedback (rad/s): observed, or the true rate for SMC."""
+        return self._disc.rate_hat if self._disc is not None else self._rate
+
+    @property
+    def d_hat(self) -> np.ndarray:
+        """UDE estimate (rad/s^2); zeros without UDE."""
+        return self._disc.d_hat if self._disc is not None else self._zeros
+
+    def _feedback(self, theta, rate, ref_pos, ref_vel, ref_acc) -> np.ndarray:
+        raise NotImplementedError
+
+    def output(self, theta, ref_pos, ref_vel, ref_acc, true_rate=None) -> np.ndarray:
+        """Commanded torque tau (N m), Eq. (11), at the current sample; arrays (K,)."""
+        if self.uses_true_rate:
+            if true_rate is None:
+                raise DesignError(f"{self.name}: output() needs true_rate (this controller uses the true joint rates)")
+            self._rate = np.asarray(true_rate, dtype=float)
+            v = self._feedback(theta, self._rate, ref_pos, ref_vel, ref_acc)
+            return v * self._inv_b
+        d = self._disc
+        v = self._feedback(theta, d.rate_hat, ref_pos, ref_vel, ref_acc)
+        return (v - d.d_hat) * self._inv_b
+
+    def advance(self, theta, tau_used) -> None:
+        """Move the estimator over one sample period with theta (rad) and the torque it takes (N m)."""
+        if self._disc is not None:
+            self._disc.step(theta, tau_used)
+
+    def linear_feedback(self, linearise_switching: bool = False) -> tuple[np.ndarray, np.ndarray]:
+        """(kp (1/s^2), kv (1/s)) of the linear part of v, see the module docstring."""
+        raise NotImplementedError
+
+    @property
+    def has_ude(self) -> bool:
+        """True when the controller cancels d_hat (u_d = -d_hat)."""
+        return self.estimator is not None
+
+
+class _SlidingMode(Controller):
+    def __init__(self, lam, eta0, D, b, sample_time, estimator):
+        n = np.asarray(b).size
+        self.lam = check_positive(lam, "lam", n)
+        self.eta0 = check_nonnegative(eta0, "eta0", n)
+        self.D = check_nonnegative(D, "D", n)
+        super().__init__(b, sample_time, estimator)
+
+    def _feedback(self, theta, rate, ref_pos, ref_vel, ref_acc):
+        return smc_feedback(theta, rate, ref_pos, ref_vel, ref_acc, self.lam, self.D, self.eta0)[0]
+
+    def linear_feedback(self, linearise_switching=False):
+        """Linear part of Eq. (22): kv = lam, kp = 0; with the switching term linearised
+        (k sgn(s) ~ eta0 s near s = 0) kv = lam + eta0 and kp = eta0 lam."""
+        if linearise_switching:
+            return self.eta0 * self.lam, self.lam + self.eta0
+        return np.zeros(self.n_joints), self.lam.copy()
+
+
+class SMC(_SlidingMode):
+    """Controller 1: chattering-eliminating SMC on the true joint rates, no UDE (Table 3).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from udesmc.config import load_gains
+    >>> from udesmc.control import SMC
+    >>> c = SMC.from_gains(load_gains().smc, np.ones(6), 0.001)
+    >>> c.output(np.zeros(6), np.zeros(6), np.zeros(6), np.ones(6), true_rate=np.zeros(6)).tolist()
+    [1.0, 1.0, 1.0, 1.0, 1.0, 1.0]
+    """
+
+    name = "smc"
+    uses_true_rate = True
+
+    def __init__(self, lam, eta0, D, b, sample_time=None):
+        super().__init__(lam, eta0, D, b, sample_time, None)
+
+    @classmethod
+    def from_gains(cls, gains, b, sample_time=None) -> "SMC":
+        """From :class:`udesmc.config.SMCGains` (Table 3)."""
+        return cls(gains.lam, gains.eta0, gains.D, b, sample_time)
+
+
+class SMCUDE(_SlidingMode):
+    """Controller 3: SMC + UDE + robust velocity observer (Table 2), Eq. (30).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from udesmc.config import load_gains
+    >>> from udesmc.control import SMCUDE
+    >>> c = SMCUDE.from_gains(load_gains().smc_ude, np.full(6, 2.0), 0.001)
+    >>> c.output(np.zeros(6), np.zeros(6), np.zeros(6), np.ones(6)).tolist()
+    [0.5, 0.5, 0.5, 0.5, 0.5, 0.5]
+    """
+
+    name = "smc-ude"
+
+    def __init__(self, lam, eta0, D, tf, observer_poles, b, sample_time):
+        est = Estimator.from_poles(b, observer_poles, tf)
+        super().__init__(lam, eta0, D, b, sample_time, est)
+
+    @classmethod
+    def from_gains(cls, gains, b, sample_time) -> "SMCUDE":
+        """From :class:`udesmc.config.SMCUDEGains` (Table 2)."""
+        return cls(gains.lam, gains.eta0, gains.D, gains.tf, gains.observer_poles, b, sample_time)
+
+
+class PDUDE(Controller):
+    """Controller 2: PD + UDE with the robust velocity observer (Table 4).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from udesmc.config import load_gains
+    >>> from udesmc.control import PDUDE
+    >>> c = PDUDE.from_gains(load_gains().pd_ude, np.ones(6), 0.001)
+    >>> c.output(np.full(6, 0.1), np.zeros(6), np.zeros(6), np.zeros(6))[:2].tolist()
+    [-1.2000000000000002, -1.3]
+    """
+
+    name = "pd-ude"
+
+    def __init__(self, kp, kd, tf, observer_poles, b, sample_time):
+        n = np.asarray(b).size
+        self.kp = check_positive(kp, "kp", n)
+        self.kd = check_positive(kd, "kd", n)
+        super().__init__(b, sample_time, Estimator.from_poles(b, observer_poles, tf))
+
+    @classmethod
+    def from_gains(cls, gains, b, sample_time) -> "PDUDE":
+        """From :class:`udesmc.config.PDUDEGains` (Table 4)."""
+        return cls(gains.kp, gains.kd, gains.tf, gains.observer_poles, b, sample_time)
+
+    def _feedback(self, theta, rate, ref_pos, ref_vel, ref_acc):
+        return ref_acc - self.kd * (rate - ref_vel) - self.kp * (theta - ref_pos)
+
+    def linear_feedback(self, linearise_switching=False):
+        """(kp, kd): the PD law is linear."""
+        return self.kp.copy(), self.kd.copy()

@@ -1,0 +1,220 @@
+"""The robust velocity observer (Eq. 29) and the UDE (Eq. 14-18) as ONE linear system per joint.
+
+States (x_hat1 rad, x_hat2 rad/s, z rad/s); inputs (theta rad, tau N m);
+outputs (x_hat1, x_hat2, d_hat rad/s^2). The UDE takes the observer's rate
+x_hat2 (only positions are measured) and its estimate d_hat feeds the observer:
+
+    x_hat1' = x_hat2 + beta1 (theta - x_hat1)
+    x_hat2' = b tau + d_hat + beta2 (theta - x_hat1)
+    z'      = b tau + d_hat,          d_hat = (x_hat2 - z) / t_f.
+
+The matrices are composed from :func:`udesmc.control.observer.observer_matrices`
+and :func:`udesmc.control.ude.ude_matrices`, so each equation lives in one place.
+
+Consequence (why the loop "as implemented" differs from Eq. 38): x_hat2 - z
+obeys (x_hat2 - z)' = beta2 (theta - x_hat1), hence d_hat' = (beta2 / t_f) e_o1
+with e_o1 = theta - x_hat1. The observer and estimation errors (e_o, d_tilde)
+then satisfy (plant theta'' = b tau + d)
+
+    e_o1' = -beta1 e_o1 + e_o2,  e_o2' = -beta2 e_o1 + d_tilde,  d_tilde' = -(beta2/t_f) e_o1 + d',
+
+whose characteristic polynomial is s^3 + beta1 s^2 + beta2 s + beta2 / t_f,
+not (s^2 + beta1 s + beta2)(s + 1/t_f) as Eq. (38)-(39) assume (they take the
+UDE fed by the true rate, Eq. 35). The estimator matrix A_est has the same
+characteristic polynomial (it is the error system seen from the estimator side).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.linalg import expm
+
+from ..errors import DesignError
+from ._checks import as_joint_array, check_positive, positive_scalar
+from .observer import observer_gain, observer_matrices
+from .ude import ude_matrices
+
+__all__ = ["Estimator", "DiscreteEstimator", "estimator_matrices", "zoh"]
+
+STATE_NAMES = ("x_hat1", "x_hat2", "z")
+INPUT_NAMES = ("theta", "tau")
+OUTPUT_NAMES = ("x_hat1", "x_hat2", "d_hat")
+
+
+def estimator_matrices(b: float, gain, tf: float):
+    """Continuous-time (A, B, C, D) of the observer + UDE of one joint.
+
+    Parameters
+    ----------
+    b : float
+        Nominal input gain (1/(kg m^2)), Eq. (10).
+    gain : array_like (2,)
+        Observer gain [beta1 (1/s), beta2 (1/s^2)].
+    tf : float
+        UDE filter time constant t_f (s).
+
+    Examples
+    --------
+    >>> from udesmc.control.estimator import estimator_matrices
+    >>> A, B, C, D = estimator_matrices(2.0, [75.0, 1100.0], 0.05)
+    >>> A.tolist()
+    [[-75.0, 1.0, 0.0], [-1100.0, 20.0, -20.0], [0.0, 20.0, -20.0]]
+    >>> B.tolist()
+    [[75.0, 0.0], [1100.0, 2.0], [0.0, 2.0]]
+    """
+    a_o, b_o, _ = observer_matrices(b, gain)            # inputs theta, tau, d_hat
+    a_u, b_u, c_u, d_u = ude_matrices(b, tf)           # inputs rate, tau
+    sel_rate = np.array([[0.0, 1.0]])                   # rate = x_hat2
+    bo_th, bo_tau, bo_d = b_o[:, :1], b_o[:, 1:2], b_o[:, 2:3]
+    du_r, du_t = d_u[:, :1], d_u[:, 1:2]
+    bu_r, bu_t = b_u[:, :1], b_u[:, 1:2]
+    A = np.block([[a_o + bo_d @ du_r @ sel_rate, bo_d @ c_u],
+                  [bu_r @ sel_rate, a_u]])
+    B = np.block([[bo_th, bo_tau + bo_d @ du_t],
+                  [np.zeros((1, 1)), bu_t]])
+    C = np.block([[np.eye(2), np.zeros((2, 1))],
+                  [du_r @ sel_rate, c_u]])
+    D = np.block([[np.zeros((2, 2))], [np.zeros((1, 1)), du_t]])
+    return A, B, C, D
+
+
+def zoh(A, B, sample_time: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact zero-order-hold discretisation: Ad = e^(A T), Bd = int_0^T e^(A s) ds B.
+
+    Uses the exponential of the augmented matrix [[A, B], [0, 0]] T.
+    """
+    n, m = B.shape
+    aug = np.zeros((n + m, n + m))
+    aug[:n, :n], aug[:n, n:] = A, B
+    e = expm(aug * sample_time)
+    return e[:n, :n], e[:n, n:]
+
+
+class Estimator:
+    """Observer + UDE of K joints in continuous time.
+
+    Parameters
+    ----------
+    b : array_like (K,)
+        Nominal input gains (1/(kg m^2)), > 0.
+    observer_gain : array_like (K, 2)
+        [beta1, beta2] per joint (see :func:`udesmc.control.observer.observer_gain`).
+    tf : array_like (K,)
+        UDE time constants t_f (s), > 0.
+
+    Examples
+    --------
+    >>> from udesmc.control.estimator import Estimator
+    >>> est = Estimator.from_poles([2.0], [[-20.0, -55.0]], [0.05])
+    >>> est.charpoly(0).tolist()          # s^3 + beta1 s^2 + beta2 s + beta2/tf
+    [1.0, 75.0, 1100.0, 22000.0]
+    """
+
+    def __init__(self, b, observer_gain, tf):
+        self.b = check_positive(b, "b")
+        k = self.b.shape[0]
+        gain = np.asarray(observer_gain, dtype=float)
+        if gain.shape != (k, 2) or not np.all(np.isfinite(gain)):
+            raise DesignError(f"observer_gain: expected {k} finite pairs [beta1, beta2], got {observer_gain!r}")
+        if np.any(gain <= 0):
+            j = int(np.flatnonzero(np.any(gain <= 0, axis=1))[0])
+            raise DesignError(f"observer_gain[joint {j + 1}] = {gain[j].tolist()}: beta1 and beta2 must be > 0 "
+                              "(otherwise A - L C is not Hurwitz)")
+        self.observer_gain = gain
+        self.tf = check_positive(tf, "tf", k)
+        self.n_joints = k
+
+    @classmethod
+    def from_poles(cls, b, observer_poles, tf) -> "Estimator":
+        """Estimator whose observer A - L C has `observer_poles` (K, 2), Eq. (29)."""
+        b = check_positive(b, "b")
+        poles = np.asarray(observer_poles, dtype=complex)
+        if poles.ndim == 1:
+            poles = np.broadcast_to(poles, (b.shape[0], poles.shape[0]))
+        return cls(b, observer_gain(poles), as_joint_array(tf, "tf", b.shape[0]))
+
+    def matrices(self, joint: int):
+        """Continuous (A, B, C, D) of joint `joint` (0-based)."""
+        return estimator_matrices(self.b[joint], self.observer_gain[joint], self.tf[joint])
+
+    def charpoly(self, joint: int) -> np.ndarray:
+        """[1, beta1, beta2, beta2 / tf]: det(sI - A) of the estimator of `joint` (closed form)."""
+        beta1, beta2 = self.observer_gain[joint]
+        return np.array([1.0, beta1, beta2, beta2 / self.tf[joint]])
+
+    def linear_system(self, joint: int, name: str = "estimator"):
+        """The estimator of `joint` as a named ``control.StateSpace`` (inputs theta, tau)."""
+        import control as ct
+
+        A, B, C, D = self.matrices(joint)
+        return ct.ss(A, B, C, D, inputs=list(INPUT_NAMES), outputs=list(OUTPUT_NAMES),
+                     states=list(STATE_NAMES), name=name)
+
+    def derivative(self, state, theta, tau) -> np.ndarray:
+        """Continuous-time state derivative, `state` shape (3, K) = (x_hat1, x_hat2, z) rows."""
+        x1, x2, z = state
+        beta1, beta2 = self.observer_gain.T
+        d_hat = (x2 - z) / self.tf
+        e = theta - x1
+        return np.stack([x2 + beta1 * e, self.b * tau + d_hat + beta2 * e, self.b * tau + d_hat])
+
+    def discretise(self, sample_time: float) -> "DiscreteEstimator":
+        """Exact zero-order-hold discretisation at `sample_time` (s) (theta and tau held over a sample)."""
+        ts = positive_scalar(sample_time, "sample_time")
+        ad = np.empty((self.n_joints, 3, 3))
+        bd = np.empty((self.n_joints, 3, 2))
+        for j in range(self.n_joints):
+            A, B, _, _ = self.matrices(j)
+            ad[j], bd[j] = zoh(A, B, ts)
+        return DiscreteEstimator(self, ts, ad, bd)
+
+
+class DiscreteEstimator:
+    """The estimator sampled at T_s with zero-order hold; state initially zero.
+
+    Attributes
+    ----------
+    Ad : ndarray (K, 3, 3), Bd : ndarray (K, 3, 2)
+        Per-joint discrete matrices (inputs theta, tau).
+    x_hat1, rate_hat, d_hat : ndarray (K,)
+        Current outputs (rad, rad/s, rad/s^2).
+    """
+
+    def __init__(self, continuous: Estimator, sample_time: float, ad: np.ndarray, bd: np.ndarray):
+        self.continuous, self.sample_time, self.Ad, self.Bd = continuous, sample_time, ad, bd
+        k = continuous.n_joints
+        self.n_joints = k
+        # one block matrix acting on [x_hat1 (K), x_hat2 (K), z (K), theta (K), tau (K)]
+        big = np.zeros((3 * k, 5 * k))
+        idx = np.arange(k)
+        for i in range(3):
+            for j in range(3):
+                big[i * k + idx, j * k + idx] = ad[:, i, j]
+            for j in range(2):
+                big[i * k + idx, (3 + j) * k + idx] = bd[:, i, j]
+        self._big = big
+        self._buf = np.zeros(5 * k)
+        self._inv_tf = 1.0 / continuous.tf
+        self.state = np.zeros(3 * k)
+        self.reset()
+
+    def reset(self) -> None:
+        """Zero state (the paper's initial condition for the observer)."""
+        self.state = np.zeros(3 * self.n_joints)
+        self._outputs()
+
+    def _outputs(self) -> None:
+        k = self.n_joints
+        self.x_hat1 = self.state[:k]
+        self.rate_hat = self.state[k:2 * k]
+        self.d_hat = (self.rate_hat - self.state[2 * k:]) * self._inv_tf
+
+    def step(self, theta, tau) -> None:
+        """Advance one sample with theta (rad) and tau (N m) held, shape (K,)."""
+        k = self.n_joints
+        buf = self._buf
+        buf[:3 * k] = self.state
+        buf[3 * k:4 * k] = theta
+        buf[4 * k:] = tau
+        self.state = self._big @ buf
+        self._outputs()

@@ -1,0 +1,59 @@
+"""Chattering-eliminating sliding-mode feedback, Eq. (20)-(25), vectorised over joints.
+
+    s = (rate - ref_vel) + lam (theta - ref_pos)                 sliding surface
+    k = D + eta0 |1 - exp(-|s|)|                                 Eq. (24)-(25)
+    v = ref_acc - lam (rate - ref_vel) - k sgn(s)                Eq. (22)
+
+`rate` is the joint rate the controller has: the observer's x_hat2 for SMC + UDE
+(Eq. 30), the true rate for the SMC baseline. Near s = 0 the switching term
+k sgn(s) is D sgn(s) + eta0 |s| sgn(s) + O(s^2) = D sgn(s) + eta0 s + O(s^2):
+the reaching gain eta0 acts as a linear gain on s, which is what moves the
+zero eigenvalue of Eq. (38) to about -eta0 (see :mod:`udesmc.linear.error_system`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["sliding_surface", "switching_gain", "smc_feedback"]
+
+
+def sliding_surface(theta, rate, ref_pos, ref_vel, lam) -> np.ndarray:
+    """s = (rate - ref_vel) + lam (theta - ref_pos) (rad/s), Eq. (20)-(23).
+
+    Examples
+    --------
+    >>> from udesmc.control.smc import sliding_surface
+    >>> float(sliding_surface(0.1, 0.5, 0.0, 0.2, 7.0))
+    1.0
+    """
+    return (np.asarray(rate) - ref_vel) + np.asarray(lam) * (np.asarray(theta) - ref_pos)
+
+
+def switching_gain(s, D, eta0) -> np.ndarray:
+    """k = D + eta0 |1 - exp(-|s|)| (rad/s^2), Eq. (24)-(25).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from udesmc.control.smc import switching_gain
+    >>> float(switching_gain(np.log(2.0), 0.005, 0.1))
+    0.055
+    """
+    return np.asarray(D) + np.asarray(eta0) * np.abs(1.0 - np.exp(-np.abs(s)))
+
+
+def smc_feedback(theta, rate, ref_pos, ref_vel, ref_acc, lam, D, eta0) -> tuple[np.ndarray, np.ndarray]:
+    """Feedback output v (rad/s^2) of Eq. (22) and the surface s (rad/s).
+
+    Examples
+    --------
+    >>> from udesmc.control.smc import smc_feedback
+    >>> v, s = smc_feedback(0.0, 0.0, 0.0, 0.0, 1.5, 7.0, 0.005, 0.1)
+    >>> float(v), float(s)
+    (1.5, 0.0)
+    """
+    e_rate = np.asarray(rate) - ref_vel
+    s = e_rate + np.asarray(lam) * (np.asarray(theta) - ref_pos)
+    k = switching_gain(s, D, eta0)
+    return ref_acc - lam * e_rate - k * np.sign(s), s

@@ -1,0 +1,44 @@
+"""Uncertainty and disturbance estimator (UDE) of one joint, Eq. (14)-(18).
+
+Eq. (14) estimates d = theta'' - b tau (Eq. 13 with u_d + v = b tau) through
+the filter G_f = 1 / (1 + t_f s) of Eq. (15). Without an acceleration
+measurement it is realised as
+
+    z' = b tau + d_hat,    d_hat = (rate - z) / t_f,
+
+so that (t_f s + 1) d_hat = s rate - b tau, i.e. d_hat = G_f (rate' - b tau):
+exactly Eq. (14) when `rate` is the true joint rate (then d_hat = G_f d, Eq. 35,
+and d_tilde' = -d_tilde / t_f + d', Eq. 36). Only joint positions are
+measured, so the controllers feed it the observer's rate x_hat2; that changes
+the estimation-error dynamics (see :mod:`udesmc.control.estimator`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._checks import check_positive
+
+__all__ = ["ude_matrices", "ude_estimate"]
+
+
+def ude_matrices(b, tf) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Continuous-time (A, B, C, D) of the UDE of one joint, Eq. (14)-(15).
+
+    State z (rad/s); inputs (rate rad/s, tau N m); output d_hat (rad/s^2).
+
+    Examples
+    --------
+    >>> from udesmc.control.ude import ude_matrices
+    >>> [m.tolist() for m in ude_matrices(2.0, 0.5)]
+    [[[-2.0]], [[2.0, 2.0]], [[-2.0]], [[2.0, 0.0]]]
+    """
+    b = float(check_positive(b, "b")[0])
+    tf = float(check_positive(tf, "tf")[0])
+    return (np.array([[-1.0 / tf]]), np.array([[1.0 / tf, b]]), np.array([[-1.0 / tf]]),
+            np.array([[1.0 / tf, 0.0]]))
+
+
+def ude_estimate(rate, z, tf) -> np.ndarray:
+    """d_hat = (rate - z) / t_f (rad/s^2), the UDE output, vectorised over joints."""
+    return (np.asarray(rate) - np.asarray(z)) / np.asarray(tf)
