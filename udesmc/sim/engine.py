@@ -1,0 +1,352 @@
+"""The closed loop on the full nonlinear free-floating plant.
+
+Two modes:
+
+* :func:`run` - the sampled loop of the paper's study. At each sample t_k the
+  joint angles theta are measured, every controller computes its commanded
+  torque tau_cmd (from its estimator state, Eq. 29 and Eq. 14-18), the torque is
+  saturated to ``|tau| <= saturation``, the scenario's load torque is added and
+  the sum is held over [t_k, t_k + T_s) (zero-order hold) while the plant is
+  integrated with fixed-step RK4 (``substeps`` steps per sample). Then each
+  estimator advances one sample with the commanded or the saturated torque (the
+  scenario's ``controller.estimator_torque``). Several controllers run together
+  as a batch of independent plants in ONE compiled RK4 call per sample.
+* :func:`run_continuous` - for a controller without states (the SMC baseline with
+  true joint rates): the control law is evaluated inside every RK4 stage, so the
+  loop is a plain ODE integrated with a fixed step h.
+
+Divergence (a non-finite state, or a state beyond ``scenario.bounds``) raises
+:class:`~udesmc.errors.SimulationDiverged` naming the time and the state; the
+run up to that instant is kept in ``.partial``.
+
+Momentum. Joint torques and the load torque act between bodies of the robot, so
+with the term of Eq. (40) switched off the free-floating robot's total linear
+and angular momentum stay at their initial values (zero from rest) whatever the
+controllers do. Eq. (40) is added directly to the joint ACCELERATIONS; it is not
+the effect of any force pair inside the robot, so it does change the momentum.
+
+Anti-windup (``anti_windup=True``, off in the paper's runs) makes the
+estimators take the saturated torque whatever ``estimator_torque`` says: the
+UDE's integral action (the ``(1/t_f) int v dt`` of Eq. 18) then sees what the
+plant really received and does not wind up. With the default
+``estimator_torque = "saturated"`` it changes nothing.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from ..errors import ConfigError, SimulationDiverged
+from .results import Study, TrackingResult
+from .scenario import ScenarioSetup
+
+__all__ = ["run", "run_continuous", "paper_controllers", "CONTROLLER_NAMES", "closed_loop_rhs"]
+
+CONTROLLER_NAMES = ("smc", "pd-ude", "smc-ude")
+
+
+def paper_controllers(gains, b, sample_time: float, names=CONTROLLER_NAMES) -> list:
+    """The paper's controllers 1-3 built from a gains file (Tables 2-4) and the nominal b.
+
+    Parameters
+    ----------
+    gains : Gains
+    b : array_like, shape (K,)
+        Nominal input gains (Eq. 10).
+    sample_time : float
+        T_s (s).
+    names : sequence of {"smc", "pd-ude", "smc-ude"}
+    """
+    from ..control.controllers import PDUDE, SMC, SMCUDE
+
+    make = {"smc": lambda: SMC.from_gains(gains.smc, b, sample_time),
+            "pd-ude": lambda: PDUDE.from_gains(gains.pd_ude, b, sample_time),
+            "smc-ude": lambda: SMCUDE.from_gains(gains.smc_ude, b, sample_time)}
+    out = []
+    for n in names:
+        if n not in make:
+            raise ConfigError("<argument>", "controller", n, f"must be one of {', '.join(CONTROLLER_NAMES)}")
+        out.append(make[n]())
+    return out
+
+
+def _describe(x, bounds, t: float, names, N: int, K: int) -> tuple[int, str]:
+    """Index of the first plant (row of `x`) out of bounds and a message naming its state."""
+    bad = ~(np.abs(x) <= bounds)
+    j = int(np.argmax(bad.any(axis=1)))
+    i = int(np.argmax(bad[j]))
+    labels = (["x0 (m)", "y0 (m)"][:N - K - 1] + ["theta_0 (rad)"] + [f"theta_{m + 1} (rad)" for m in range(K)])
+    labels += [f"d/dt {s.split(' ')[0]} ({'m/s' if s.startswith(('x0', 'y0')) else 'rad/s'})" for s in labels]
+    v = x[j, i]
+    what = "non-finite" if not np.isfinite(v) else f"beyond the bound {bounds[i]:g}"
+    return j, (f"controller {names[j]!r}: state {labels[i]} = {v:.6g} is {what} at t = {t:.6g} s "
+               f"(q = {np.array2string(x[j, :N], precision=4)})")
+
+
+def run(setup: ScenarioSetup, controllers, *, estimator_torque: str | None = None, anti_windup: bool | None = None,
+        substeps: int | None = None, duration: float | None = None, keep_going: bool = False) -> Study:
+    """Run the sampled closed loop of every controller on the scenario's true plant.
+
+    Parameters
+    ----------
+    setup : ScenarioSetup
+        From :func:`udesmc.sim.scenario.prepare`.
+    controllers : sequence
+        Controller objects (``udesmc.control.controllers``: ``name``, ``uses_true_rate``,
+        ``reset()``, ``output(theta, ref_pos, ref_vel, ref_acc, true_rate=None)``,
+        ``advance(theta, tau_used)``, ``rate_hat``, ``d_hat``). They are reset first.
+    estimator_torque : {"commanded", "saturated"}, optional
+        What the estimators take; default the scenario's option.
+    anti_windup : bool, optional
+        Default the scenario's option (off in the paper). See the module notes.
+    substeps : int, optional
+        RK4 steps per sample period; default the scenario's.
+    duration : float, optional
+        Shorter run (s), a whole number of samples; default the scenario's duration.
+    keep_going : bool
+        If True, a diverged plant is stopped and marked (``result.diverged``) while the
+        others run on; no error is raised. If False (default) the first divergence raises.
+
+    Returns
+    -------
+    Study
+
+    Raises
+    ------
+    SimulationDiverged
+        With ``.partial`` (a Study up to the failure), ``.time`` (s) and ``.state``.
+    """
+    sc = setup.scenario
+    est = estimator_torque or sc.controller.estimator_torque
+    if est not in ("commanded", "saturated"):
+        raise ConfigError("<argument>", "estimator_torque", est, "must be 'commanded' or 'saturated'")
+    aw = sc.controller.anti_windup if anti_windup is None else bool(anti_windup)
+    use_sat = aw or est == "saturated"
+    n_sub = sc.substeps if substeps is None else int(substeps)
+    if n_sub < 1:
+        raise ConfigError("<argument>", "substeps", n_sub, "must be >= 1")
+    Ts = sc.sample_time
+    n = sc.n_samples if duration is None else int(round(duration / Ts))
+    if n < 1 or n > sc.n_samples:
+        raise ConfigError("<argument>", "duration", duration, f"must be between {Ts} and {sc.duration} s")
+    ctrls = list(controllers)
+    if not ctrls:
+        raise ConfigError("<argument>", "controllers", ctrls, "give at least one controller")
+    names = [c.name for c in ctrls]
+    if len(set(names)) != len(names):
+        names = [f"{nm}#{j + 1}" for j, nm in enumerate(names)]
+    robot = setup.true_robot
+    N, K, B = robot.n_dof, robot.n_joints, len(ctrls)
+    jq = slice(N - K, N)                 # joint angles inside x
+    jqd = slice(2 * N - K, 2 * N)        # joint rates inside x
+    t = np.arange(n + 1) * Ts
+    rp, rv, ra = setup.reference(t)
+    X = np.zeros((n + 1, B, 2 * N))
+    tau_cmd = np.zeros((n, B, K))
+    tau_sat = np.zeros((n, B, K))
+    rate_hat = np.zeros((n, B, K))
+    d_hat = np.zeros((n, B, K))
+    tau_est = tau_sat if use_sat else tau_cmd
+    Q = np.zeros((B, N))
+    load = setup.load_torque
+    sat = setup.saturation
+    pert = setup.perturbation
+    bounds = setup.bound_vector()
+    true_rate = [c.uses_true_rate for c in ctrls]
+    active = np.ones(B, dtype=bool)
+    end = np.full(B, n)                  # last valid sample index of each plant
+    msgs: list[str | None] = [None] * B
+    for c in ctrls:
+        c.reset()
+    x = np.zeros((B, 2 * N))             # the plant starts at rest at q = 0
+    err = None
+    t0 = time.perf_counter()
+    step = robot.step
+    def out_of_bounds(k: int) -> bool:
+        """Mark the plants that left their bounds at sample k; True if the run must stop."""
+        nonlocal err
+        bad = active & ~(np.abs(x) <= bounds).all(axis=1)
+        for j in np.flatnonzero(bad):
+            _, msg = _describe(x[j:j + 1], bounds, t[k], [names[j]], N, K)
+            end[j], msgs[j] = k, msg
+            if not keep_going:
+                err = (msg, t[k], x[j].copy())
+                end[:] = np.minimum(end, k)
+                return True
+            active[j] = False
+            x[j] = 0.0                   # a stopped plant is carried along at rest, unrecorded
+        return not active.any()
+
+    for k in range(n):
+        X[k] = x
+        if not (np.abs(x) <= bounds).all() and out_of_bounds(k):
+            break
+        theta = x[:, jq].copy()
+        tc = tau_cmd[k]
+        for j, c in enumerate(ctrls):
+            if not active[j]:
+                continue
+            rate_hat[k, j] = c.rate_hat
+            d_hat[k, j] = c.d_hat
+            tc[j] = c.output(theta[j], rp[k], rv[k], ra[k], true_rate=x[j, jqd] if true_rate[j] else None)
+        ts = np.clip(tc, -sat, sat, out=tau_sat[k])
+        Q[:, N - K:] = ts + load
+        Q[~active] = 0.0
+        x = step(x, Q, Ts, n_sub, pert)
+        te = tau_est[k]
+        for j, c in enumerate(ctrls):
+            if active[j]:
+                c.advance(theta[j], te[j])
+    else:
+        X[n] = x
+        if not (np.abs(x) <= bounds).all():
+            out_of_bounds(n)
+    wall = time.perf_counter() - t0
+    results = {}
+    for j, c in enumerate(ctrls):
+        m = int(end[j])
+        # a plant that diverged at sample m keeps its state there (the offending state) but no torque after it
+        results[names[j]] = TrackingResult(
+            controller=names[j], t=t[:m + 1], x=X[:m + 1, j].copy(), tau_cmd=tau_cmd[:m, j].copy(),
+            tau=tau_sat[:m, j].copy(), tau_est=tau_est[:m, j].copy(), rate_hat=rate_hat[:m, j].copy(),
+            d_hat=d_hat[:m, j].copy(), ref=(rp[:m + 1], rv[:m + 1], ra[:m + 1]), setup=setup, wall_s=wall / B,
+            diverged=msgs[j], options={"estimator_torque": est, "anti_windup": aw, "substeps": n_sub,
+                                       "mode": "sampled", "sample_time": Ts})
+    study = Study(results, setup, wall_s=wall)
+    if err is not None:
+        raise SimulationDiverged(err[0], time=float(err[1]), state=err[2], partial=study)
+    return study
+
+
+def closed_loop_rhs(setup: ScenarioSetup, controller):
+    """The continuous-time closed loop ``xdot = f(t, x)`` of a controller without states.
+
+    tau = sat(controller law at (theta, true rate, reference(t))) + load torque, then the
+    true plant's forward dynamics with Eq. (40). Used by :func:`run_continuous` and by
+    independent integrators (scipy) in the checks.
+    """
+    _check_stateless(controller)
+    robot = setup.true_robot
+    N, K = robot.n_dof, robot.n_joints
+    spec = setup.scenario.reference
+    from .reference import reference
+
+    Q = np.zeros(N)
+    load, sat, pert = setup.load_torque, setup.saturation, setup.perturbation
+    rhs = robot.rhs
+    out = controller.output
+
+    def f(t, x):
+        rp, rv, ra = reference(spec, t)
+        tau = out(x[N - K:N], rp, rv, ra, true_rate=x[2 * N - K:])
+        Q[N - K:] = np.clip(tau, -sat, sat) + load
+        return rhs(x, Q, perturbation=pert)
+
+    return f
+
+
+def _check_stateless(controller):
+    if not getattr(controller, "uses_true_rate", False):
+        raise ConfigError("<argument>", "controller", getattr(controller, "name", controller),
+                          "the continuous mode needs a controller without estimator states (true joint rates)")
+
+
+def run_continuous(setup: ScenarioSetup, controller, step: float, *, duration: float | None = None,
+                   record_every: int | None = None) -> TrackingResult:
+    """Integrate the closed loop of a stateless controller with fixed-step RK4 (step h in s).
+
+    The law is evaluated in every RK4 stage (no zero-order hold). References are
+    evaluated at the stage times; the end stage of a step uses the limit from the
+    left, so a step that ends when the references stop does not see the stop early.
+
+    Parameters
+    ----------
+    setup : ScenarioSetup
+    controller : object
+        ``uses_true_rate`` True and ``output(...)`` depending only on its arguments
+        (the SMC baseline).
+    step : float
+        h (s); the duration must be a whole number of steps.
+    duration : float, optional
+        Default the scenario's.
+    record_every : int, optional
+        Keep every m-th step in the result (default: the steps that fall on the
+        scenario's sample instants, or every step if h is coarser).
+
+    Returns
+    -------
+    TrackingResult
+        Sampled at the recorded instants; ``tau``/``tau_cmd`` are the law at those
+        instants (N m), ``rate_hat`` the true rates, ``d_hat`` zero.
+    """
+    _check_stateless(controller)
+    sc = setup.scenario
+    T = sc.duration if duration is None else float(duration)
+    n = int(round(T / step))
+    if step <= 0 or n < 1 or abs(n * step - T) > 1e-9 * T:
+        raise ConfigError("<argument>", "step", step, f"duration {T} s must be a whole number of steps")
+    robot = setup.true_robot
+    N, K = robot.n_dof, robot.n_joints
+    h = T / n
+    # references at every stage time: t_k, t_k + h/2 (twice), and t_{k+1} from the left
+    tk = np.arange(n) * h
+    r0 = setup.reference(tk)
+    rm = setup.reference(tk + 0.5 * h)
+    r1 = setup.reference(np.nextafter(tk + h, -np.inf))
+    Q = np.zeros(N)
+    load, sat, pert = setup.load_torque, setup.saturation, setup.perturbation
+    rhs = robot.rhs
+    out = controller.output
+    a, b_ = N - K, 2 * N - K
+    controller.reset()
+    x = np.zeros(2 * N)
+    m = record_every or max(1, int(round(sc.sample_time / h)))
+    idx = np.arange(0, n + 1, m)
+    Xr = np.zeros((len(idx), 2 * N))
+    Xr[0] = x
+    bounds = setup.bound_vector()
+    h2, h6 = 0.5 * h, h / 6.0
+    r = 1
+    t0 = time.perf_counter()
+    for k in range(n):
+        p0, v0, c0 = r0[0][k], r0[1][k], r0[2][k]
+        pm, vm, cm = rm[0][k], rm[1][k], rm[2][k]
+        Q[a:] = np.clip(out(x[a:N], p0, v0, c0, true_rate=x[b_:]), -sat, sat) + load
+        k1 = rhs(x, Q, pert)
+        y = x + h2 * k1
+        Q[a:] = np.clip(out(y[a:N], pm, vm, cm, true_rate=y[b_:]), -sat, sat) + load
+        k2 = rhs(y, Q, pert)
+        y = x + h2 * k2
+        Q[a:] = np.clip(out(y[a:N], pm, vm, cm, true_rate=y[b_:]), -sat, sat) + load
+        k3 = rhs(y, Q, pert)
+        y = x + h * k3
+        Q[a:] = np.clip(out(y[a:N], r1[0][k], r1[1][k], r1[2][k], true_rate=y[b_:]), -sat, sat) + load
+        k4 = rhs(y, Q, pert)
+        x = x + h6 * (k1 + 2.0 * (k2 + k3) + k4)
+        if (k + 1) % m == 0:
+            Xr[r] = x
+            r += 1
+        if not (np.abs(x) <= bounds).all():
+            _, msg = _describe(x[None], bounds, (k + 1) * h, [controller.name], N, K)
+            Xr[r - 1 if (k + 1) % m == 0 else r] = x
+            keep = r if (k + 1) % m == 0 else r + 1
+            part = _continuous_result(setup, controller, Xr[:keep], np.r_[idx[:r], k + 1][:keep] * h,
+                                      time.perf_counter() - t0, msg, h)
+            raise SimulationDiverged(msg, time=(k + 1) * h, state=x.copy(), partial=part)
+    wall = time.perf_counter() - t0
+    return _continuous_result(setup, controller, Xr, idx * h, wall, None, h)
+
+
+def _continuous_result(setup, controller, X, t, wall, msg, h) -> TrackingResult:
+    N = X.shape[1] // 2
+    K = setup.n_joints
+    rp, rv, ra = setup.reference(t)
+    th, rate = X[:-1, N - K:N], X[:-1, 2 * N - K:]
+    tau_cmd = np.array([controller.output(th[i], rp[i], rv[i], ra[i], true_rate=rate[i]) for i in range(len(th))])
+    tau_cmd = tau_cmd.reshape(len(th), K)
+    tau = np.clip(tau_cmd, -setup.saturation, setup.saturation)
+    return TrackingResult(controller=controller.name, t=np.asarray(t, dtype=float), x=X, tau_cmd=tau_cmd, tau=tau,
+                          tau_est=tau, rate_hat=rate.copy(), d_hat=np.zeros_like(tau), ref=(rp, rv, ra), setup=setup,
+                          wall_s=wall, diverged=msg, options={"mode": "continuous", "step": h})

@@ -1,0 +1,285 @@
+"""Results of closed-loop runs as data objects, plotted separately.
+
+:class:`TrackingResult` holds one controller's run (states at the sample
+instants, torques, estimates); :class:`Study` holds several controllers run on
+the same scenario. Their ``.plot*()`` methods return matplotlib Figures, the
+equivalents of the paper's Figures 4-7; nothing is drawn while computing.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+
+from .metrics import TrackingMetrics, decay_rate, tracking_metrics
+
+__all__ = ["TrackingResult", "Study", "CONTROLLER_LABELS"]
+
+CONTROLLER_LABELS = {"smc": "1. SMC", "pd-ude": "2. PD + UDE", "smc-ude": "3. SMC + UDE"}
+
+
+def _label(name: str) -> str:
+    return CONTROLLER_LABELS.get(name, name)
+
+
+def _joint_grid(K: int, title: str):
+    import matplotlib.pyplot as plt
+
+    ncol = 2 if K > 1 else 1
+    nrow = (K + ncol - 1) // ncol
+    fig, axes = plt.subplots(nrow, ncol, figsize=(10, 2.3 * nrow + 0.6), sharex=True, squeeze=False)
+    fig.suptitle(title)
+    flat = axes.T.ravel() if ncol == 2 else axes.ravel()   # joints 1..K/2 in the left column (arm 1)
+    for ax in axes.ravel()[K:]:
+        ax.set_visible(False)
+    for ax in axes[-1]:
+        ax.set_xlabel("time t (s)")
+    return fig, flat[:K]
+
+
+@dataclass
+class TrackingResult:
+    """One controller's closed-loop run on the true plant, sampled at T_s.
+
+    Attributes
+    ----------
+    controller : str
+        "smc", "pd-ude", "smc-ude" or another name.
+    t : ndarray, shape (n + 1,)
+        Sample instants (s).
+    x : ndarray, shape (n + 1, 2N)
+        Plant state (q, qd) at the instants; q = (x0 m, y0 m, theta_0 rad, theta_1..K rad).
+    tau_cmd, tau, tau_est : ndarray, shape (n, K)
+        Commanded torque, applied (saturated) controller torque, and the torque the
+        estimators took, held over [t_k, t_k+1) (N m). The load torque is added to `tau`.
+    rate_hat, d_hat : ndarray, shape (n, K)
+        Observer rate (rad/s) and UDE estimate (rad/s^2) at t_k (the values the law used).
+    ref : tuple of ndarray (n + 1, K)
+        Reference position (rad), rate (rad/s), acceleration (rad/s^2).
+    setup : ScenarioSetup
+    wall_s : float
+        Wall time of the run (s); for a batched run the batch's time divided by its size.
+    diverged : str or None
+        The divergence message when the run stopped early (arrays end there).
+    """
+
+    controller: str
+    t: np.ndarray
+    x: np.ndarray
+    tau_cmd: np.ndarray
+    tau: np.ndarray
+    tau_est: np.ndarray
+    rate_hat: np.ndarray
+    d_hat: np.ndarray
+    ref: tuple
+    setup: object
+    wall_s: float = 0.0
+    diverged: str | None = None
+    options: dict = field(default_factory=dict)
+
+    # -- views --------------------------------------------------------------------------
+    @property
+    def n_dof(self) -> int:
+        return self.x.shape[1] // 2
+
+    @property
+    def n_joints(self) -> int:
+        return self.tau.shape[1]
+
+    @property
+    def q(self) -> np.ndarray:
+        return self.x[:, :self.n_dof]
+
+    @property
+    def qd(self) -> np.ndarray:
+        return self.x[:, self.n_dof:]
+
+    @property
+    def theta(self) -> np.ndarray:
+        """Joint angles (rad), shape (n + 1, K)."""
+        return self.q[:, self.n_dof - self.n_joints:]
+
+    @property
+    def theta_dot(self) -> np.ndarray:
+        """True joint rates (rad/s), shape (n + 1, K)."""
+        return self.qd[:, self.n_dof - self.n_joints:]
+
+    @property
+    def base_attitude(self) -> np.ndarray:
+        """Base attitude theta_0 (rad), shape (n + 1,)."""
+        return self.q[:, self.n_dof - self.n_joints - 1]
+
+    @property
+    def error(self) -> np.ndarray:
+        """Tracking error e = theta - theta_d (rad), shape (n + 1, K)."""
+        return self.theta - self.ref[0][:len(self.t)]
+
+    @cached_property
+    def momentum(self) -> np.ndarray:
+        """Total (p_x, p_y, L) of the true plant at the instants (kg m/s, kg m^2/s), shape (n + 1, 3)."""
+        return self.setup.true_robot.momentum(self.q, self.qd)
+
+    @cached_property
+    def d_true(self) -> np.ndarray:
+        """The true composite uncertainty of Eq. (8) at the instants t_k, shape (n, K) (rad/s^2).
+
+        Eq. (9)-(10) define d by ``theta_ddot = d + b tau``; so
+        ``d = theta_ddot_true - b tau_est`` with theta_ddot from the TRUE plant's forward
+        dynamics at (q_k, qd_k) under the torque held over the sample (saturated
+        controller torque + load torque) and the term of Eq. (40), and tau_est the
+        torque the UDE is given (what it estimates d relative to). Everything the
+        nominal model b tau does not explain - coupling, the +20 % parameters, the
+        velocity terms C1 qd + C2, the load torque, Eq. (40), saturation when the
+        estimators take the commanded torque - is in d.
+        """
+        n = len(self.tau)
+        robot = self.setup.true_robot
+        N, K = self.n_dof, self.n_joints
+        Q = np.zeros((n, N))
+        Q[:, N - K:] = self.tau + self.setup.load_torque
+        xdot = robot.rhs(self.x[:n], Q, perturbation=self.setup.perturbation)
+        thdd = xdot[:, N + N - K:]
+        return thdd - self.setup.b * self.tau_est
+
+    @cached_property
+    def metrics(self) -> TrackingMetrics:
+        """Table 5 and the other measures (see :class:`~udesmc.sim.metrics.TrackingMetrics`)."""
+        return tracking_metrics(self.error, self.setup.scenario.reference.amplitude, self.tau,
+                                self.tau_cmd, self.setup.saturation, self.base_attitude, self.momentum)
+
+    def b_ratio(self) -> np.ndarray:
+        """r_i(t) = b_true,i(q(t)) / b_i along the run, shape (n + 1, K).
+
+        b_true,i is the i-th diagonal entry of H*(q)^-1 of the TRUE free-floating plant
+        (the joint acceleration per unit joint torque with the base free), b the
+        nominal gain the controller uses (Eq. 10).
+        """
+        Hs = self.setup.true_robot.generalized_inertia(self.q)
+        inv = np.linalg.inv(Hs)
+        return np.diagonal(inv, axis1=-2, axis2=-1) / self.setup.b
+
+    def decay_after_stop(self, t_from: float | None = None, t_to: float | None = None):
+        """Measured exponential rate of the error after the references stop (1/s), per joint.
+
+        Fits ``log|e'(t)|`` (the error rate removes a steady-state offset) over
+        [t_from, t_to]; default from 1 s after the stop to the end. Returns
+        ``(sigma, fit_residual)`` as :func:`~udesmc.sim.metrics.decay_rate`.
+        """
+        stop = self.setup.scenario.reference.stop_time
+        t0 = stop + 1.0 if t_from is None else t_from
+        t1 = self.t[-1] if t_to is None else t_to
+        sel = (self.t >= t0) & (self.t <= t1)
+        edot = self.theta_dot - self.ref[1][:len(self.t)]
+        return decay_rate(self.t[sel], edot[sel])
+
+    def time_response(self):
+        """The run as python-control ``TimeResponseData`` (outputs e rad, inputs tau N m, states x)."""
+        import control as ct
+
+        n = len(self.tau)
+        K = self.n_joints
+        u = np.vstack([self.tau, self.tau[-1:]]).T if n else np.zeros((K, len(self.t)))
+        return ct.TimeResponseData(self.t, self.error.T, self.x.T, u,
+                                   output_labels=[f"e{i + 1}" for i in range(K)],
+                                   input_labels=[f"tau{i + 1}" for i in range(K)],
+                                   title=f"{_label(self.controller)} on {self.setup.scenario.name}")
+
+    # -- figures ------------------------------------------------------------------------
+    def plot(self):
+        """Tracking errors of this run (rad) per joint; returns a Figure."""
+        return Study({self.controller: self}, self.setup).plot_errors()
+
+    def plot_estimate(self):
+        """Figure 6 equivalent: the UDE estimate d_hat against the true d of Eq. (8) (rad/s^2)."""
+        fig, axes = _joint_grid(self.n_joints, f"UDE estimate against the true composite uncertainty, {_label(self.controller)}")
+        tt = self.t[:len(self.d_hat)]
+        d = self.d_true
+        for i, ax in enumerate(axes):
+            ax.plot(tt, d[:, i], lw=1.2, label="true d (Eq. 8)")
+            ax.plot(tt, self.d_hat[:, i], lw=0.9, ls="--", label="UDE estimate")
+            ax.set_ylabel(f"d{i + 1} (rad/s$^2$)")
+        axes[0].legend(loc="best", fontsize=8)
+        return fig
+
+    def plot_rates(self):
+        """Figure 7 equivalent: observed against true joint rates (rad/s)."""
+        fig, axes = _joint_grid(self.n_joints, f"Observed against true joint rates, {_label(self.controller)}")
+        tt = self.t[:len(self.rate_hat)]
+        for i, ax in enumerate(axes):
+            ax.plot(self.t, self.theta_dot[:, i], lw=1.2, label="true rate")
+            ax.plot(tt, self.rate_hat[:, i], lw=0.9, ls="--", label="observer")
+            ax.set_ylabel(f"rate {i + 1} (rad/s)")
+        axes[0].legend(loc="best", fontsize=8)
+        return fig
+
+
+@dataclass
+class Study:
+    """Several controllers run on the same scenario: ``results[name] -> TrackingResult``."""
+
+    results: dict
+    setup: object
+    wall_s: float = 0.0
+
+    def __getitem__(self, name: str) -> TrackingResult:
+        return self.results[name]
+
+    def __iter__(self):
+        return iter(self.results)
+
+    @property
+    def names(self) -> list[str]:
+        return list(self.results)
+
+    def table5(self) -> dict:
+        """``{controller: ratio_percent (K,)}``: Table 5 of this run (%)."""
+        return {k: r.metrics.ratio_percent for k, r in self.results.items()}
+
+    def summary(self) -> dict:
+        """Per controller: ratio_percent, rms, saturation_fraction, tv_tau, wall_s, diverged."""
+        out = {}
+        for k, r in self.results.items():
+            m = r.metrics
+            out[k] = {"ratio_percent": m.ratio_percent, "rms": m.rms, "max_error": m.max_error,
+                      "saturation_fraction": m.saturation_fraction, "tv_tau": m.tv_tau,
+                      "base_attitude_max": m.base_attitude_max, "wall_s": r.wall_s,
+                      "diverged": r.diverged, "t_end": float(r.t[-1])}
+        return out
+
+    # -- figures (Figures 4-7) ----------------------------------------------------------
+    def plot_references(self):
+        """Figure 4 equivalent: the joint references theta_d (rad)."""
+        t = self.setup.times
+        pos = self.setup.reference(t)[0]
+        fig, axes = _joint_grid(pos.shape[1], "Joint references")
+        for i, ax in enumerate(axes):
+            ax.plot(t, pos[:, i], lw=1.2)
+            ax.set_ylabel(f"theta_d{i + 1} (rad)")
+        return fig
+
+    def plot_errors(self):
+        """Figure 5 equivalent: tracking errors e = theta - theta_d of every controller (rad)."""
+        first = next(iter(self.results.values()))
+        fig, axes = _joint_grid(first.n_joints, "Tracking errors")
+        for name, r in self.results.items():
+            for i, ax in enumerate(axes):
+                ax.plot(r.t, r.error[:, i], lw=1.0, label=_label(name))
+        for i, ax in enumerate(axes):
+            ax.set_ylabel(f"e{i + 1} (rad)")
+        axes[0].legend(loc="best", fontsize=8)
+        return fig
+
+    def plot(self, figure: str = "errors", controller: str = "smc-ude"):
+        """One of the paper's figures: "references" (4), "errors" (5), "estimate" (6), "rates" (7)."""
+        if figure == "references":
+            return self.plot_references()
+        if figure == "errors":
+            return self.plot_errors()
+        if figure in ("estimate", "rates"):
+            if controller not in self.results:
+                raise KeyError(f"controller {controller!r} not in this study ({', '.join(self.results)})")
+            r = self.results[controller]
+            return r.plot_estimate() if figure == "estimate" else r.plot_rates()
+        raise ValueError(f"figure = {figure!r}: must be one of 'references', 'errors', 'estimate', 'rates'")

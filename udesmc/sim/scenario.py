@@ -1,0 +1,153 @@
+"""A scenario file turned into what the closed loop runs on.
+
+The scenario (:mod:`udesmc.config.scenario`) is data. :func:`prepare` builds
+from it and the nominal robot the objects a simulation needs: the true plant
+(the nominal parameters scaled as the scenario says, e.g. +20 % link masses
+and inertias), the nominal input gains b (Eq. 9-10, computed from the NOMINAL
+robot only, the way the controllers would know it), the actuator limits, the
+load torque, the nonparametric term of Eq. (40) and the sample instants.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..config.scenario import Scenario
+from ..errors import ConfigError
+from .reference import reference
+
+__all__ = ["ScenarioSetup", "prepare", "true_plant"]
+
+
+def true_plant(robot, scenario: Scenario):
+    """The scenario's true plant: `robot` with its parameters scaled by ``scenario.plant``.
+
+    Parameters
+    ----------
+    robot : SpaceRobot
+        The nominal robot (what the controllers know).
+    scenario : Scenario
+
+    Returns
+    -------
+    SpaceRobot
+        Shares the compiled code of `robot`.
+    """
+    p = scenario.plant
+    return robot.with_params(robot.params.scaled(
+        link_mass=p.link_mass_scale, link_inertia=p.link_inertia_scale,
+        base_mass=p.base_mass_scale, base_inertia=p.base_inertia_scale))
+
+
+@dataclass(frozen=True)
+class ScenarioSetup:
+    """Everything a closed-loop run of one scenario needs.
+
+    Attributes
+    ----------
+    scenario : Scenario
+    robot : SpaceRobot
+        Nominal robot (the controllers' knowledge).
+    true_robot : SpaceRobot
+        The plant that is simulated.
+    nominal : NominalModel
+        H0 (kg m^2) and b = 1/H0 (1/(kg m^2)) of Eq. (9)-(10), from `robot`.
+    saturation : float
+        |tau_i| <= saturation (N m).
+    load_torque : ndarray, shape (K,)
+        Constant torque added to every joint after saturation (N m).
+    perturbation : tuple or None
+        ``(amplitude (K,) rad/s^2, wavenumber 1/rad)`` of Eq. (40), or None when it is off.
+    """
+
+    scenario: Scenario
+    robot: object
+    true_robot: object
+    nominal: object
+    saturation: float
+    load_torque: np.ndarray
+    perturbation: tuple | None
+
+    @property
+    def b(self) -> np.ndarray:
+        """Nominal input gains b_ii (1/(kg m^2)), Eq. (10)."""
+        return np.asarray(self.nominal.b, dtype=float)
+
+    @property
+    def n_joints(self) -> int:
+        return self.scenario.n_joints
+
+    @property
+    def sample_time(self) -> float:
+        return self.scenario.sample_time
+
+    @property
+    def n_samples(self) -> int:
+        return self.scenario.n_samples
+
+    @property
+    def times(self) -> np.ndarray:
+        """Sample instants 0, T_s, ..., duration (s), n_samples + 1 of them."""
+        return np.arange(self.n_samples + 1) * self.sample_time
+
+    def reference(self, t):
+        """Joint references (pos rad, vel rad/s, acc rad/s^2) at times `t` (s)."""
+        return reference(self.scenario.reference, t)
+
+    def bound_vector(self) -> np.ndarray:
+        """|x| limits per state entry (q then qd) used for the divergence check."""
+        N, K = self.true_robot.n_dof, self.n_joints
+        bnd = self.scenario.bounds
+        # q = (x0 m, y0 m, th0 rad, theta_1..theta_K rad): the base position is not bounded
+        pos = np.r_[np.full(N - K - 1, np.inf), bnd.base_attitude, np.full(K, bnd.joint_angle)]
+        return np.r_[pos, np.full(N, bnd.rate)]
+
+
+def prepare(scenario: Scenario | None = None, robot=None, *, nominal_b: str | None = None,
+            perturbation: bool = True, nominal=None) -> ScenarioSetup:
+    """Build the run set-up of a scenario.
+
+    Parameters
+    ----------
+    scenario : Scenario, optional
+        Default: the paper's study (``udesmc/data/paper_scenario.toml``).
+    robot : SpaceRobot, optional
+        Nominal robot; default ``udesmc.model.load()``.
+    nominal_b : {"paper", "free_floating"}, optional
+        How b is computed (Eq. 9-10); default the scenario's ``controller.nominal_b``.
+    perturbation : bool
+        Include the term of Eq. (40) (default True). Off, the closed loop conserves the
+        robot's momentum (joint and load torques are internal).
+    nominal : NominalModel, optional
+        Use this nominal model (e.g. a designed b) instead of computing one.
+
+    Raises
+    ------
+    ConfigError
+        If the scenario's joint count differs from the robot's.
+    """
+    if scenario is None:
+        from ..config import load_scenario
+        scenario = load_scenario()
+    if robot is None:
+        from ..model import load
+        robot = load()
+    if scenario.n_joints != robot.n_joints:
+        raise ConfigError(scenario.source, "n_joints", scenario.n_joints,
+                          f"the robot {robot.params.name!r} has {robot.n_joints} joints")
+    if nominal is None:
+        from ..model.nominal import nominal_model
+        method = nominal_b or scenario.controller.nominal_b
+        nominal = nominal_model(robot, scenario.reference, method=method)
+    b = np.asarray(nominal.b, dtype=float)
+    if b.shape != (robot.n_joints,) or not np.all(np.isfinite(b)) or not np.all(b > 0):
+        raise ConfigError("<argument>", "nominal.b", b.tolist(), f"need {robot.n_joints} finite values > 0")
+    pert = None
+    amp = np.asarray(scenario.perturbation.amplitude, dtype=float)
+    if perturbation and np.any(amp != 0.0):
+        pert = (amp, float(scenario.perturbation.wavenumber))
+    return ScenarioSetup(scenario=scenario, robot=robot, true_robot=true_plant(robot, scenario), nominal=nominal,
+                         saturation=float(scenario.actuator.saturation),
+                         load_torque=np.asarray(scenario.actuator.load_torque, dtype=float), perturbation=pert)
