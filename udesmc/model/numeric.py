@@ -38,7 +38,7 @@ import numpy as np
 
 from ..report.writer import atomic_write_bytes
 
-__all__ = ["Kernel", "load_kernel", "cache_dir", "cache_key", "code_version"]
+__all__ = ["Kernel", "load_kernel", "cache_dir", "cache_key", "code_version", "clear_memory"]
 
 log = logging.getLogger(__name__)
 FORMAT = 1
@@ -305,6 +305,11 @@ def _build_entry(folder: Path, key: str, structure, compiler: str | None) -> Non
                 atomic_write_bytes(folder / so_name, so_bytes)
                 manifest["c"] = {"file": so_name, "sha256": so_sha}
     atomic_write_bytes(folder / f"{key}.json", json.dumps(manifest, indent=1).encode())
+
+
+def clear_memory() -> None:
+    """Forget the kernels loaded in this process (the next load reads the disk cache again)."""
+    _MEMO.clear()
 
 
 def load_kernel(structure: tuple[int, ...], folder: str | Path | None = None) -> Kernel:

@@ -1,0 +1,47 @@
+"""Shared test fixtures: robot parameter files of several structures."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+
+def robot_toml(structure, *, base_mass=40.0, link_mass=2.0, link_len=1.0, seed=None) -> str:
+    """A robot file with len(structure) arms spread around the base; optional seeded variation of the values."""
+    rng = np.random.default_rng(seed)
+    jitter = (lambda: 1.0) if seed is None else (lambda: float(rng.uniform(0.7, 1.3)))
+    out = [f'name = "test robot {structure}"', "[base]", f"mass = {base_mass * jitter()}", f"inertia = {6.667 * jitter()}"]
+    for a, n in enumerate(structure):
+        ang = 2 * math.pi * a / len(structure)
+        out += ["[[arms]]", f"mount = [{0.5 * math.cos(ang)}, {0.5 * math.sin(ang)}]", f"mount_angle = {ang}"]
+        for _ in range(n):
+            length = link_len * jitter()
+            out += ["[[arms.links]]", f"mass = {link_mass * jitter()}", f"length = {length}",
+                    f"com = {0.5 * length * jitter()}", f"inertia = {0.1667 * jitter()}"]
+    return "\n".join(out) + "\n"
+
+
+@pytest.fixture(scope="session")
+def robot_files(tmp_path_factory) -> dict:
+    """{name: path} of robot files: the user's one arm of two links, three arms of two links, 1x2 seeded variant."""
+    d = tmp_path_factory.mktemp("robots")
+    files = {}
+    for name, structure, seed in (("one_arm_two_links", (2,), None), ("three_arms_two_links", (2, 2, 2), None),
+                                  ("varied_one_by_two", (2,), 7)):
+        p = Path(d) / f"{name}.toml"
+        p.write_text(robot_toml(structure, seed=seed))
+        files[name] = p
+    return files
+
+
+@pytest.fixture(scope="session")
+def robots(robot_files) -> dict:
+    """SpaceRobot objects: the default dual arm and the user files."""
+    import udesmc
+    out = {"dual_arm": udesmc.model.load()}
+    for name, path in robot_files.items():
+        out[name] = udesmc.model.load(path)
+    return out
