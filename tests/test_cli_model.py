@@ -1,0 +1,79 @@
+"""The ``udesmc model`` command and the CLI's error handling."""
+
+from __future__ import annotations
+
+import doctest
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from udesmc.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def run_cli(*args, env=None):
+    return subprocess.run([sys.executable, "-m", "udesmc", *args], capture_output=True, text=True, timeout=300,
+                          env=dict(os.environ, **(env or {})))
+
+
+def test_model_json_keys_and_values(capsys):
+    assert main(["model", "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    for key in ("n_dof", "n_joints", "H_zero", "Hstar_zero", "b"):
+        assert key in doc
+    assert doc["n_dof"] == 9 and doc["n_joints"] == 6
+    H = np.array(doc["H_zero"])
+    assert H.shape == (9, 9) and np.allclose(H, H.T)
+    assert set(doc["b"]) >= {"paper", "free_floating"}
+    b_paper, b_ff = np.array(doc["b"]["paper"]), np.array(doc["b"]["free_floating"])
+    assert b_paper.shape == (6,) and np.all(b_paper > 0)
+    # the free-floating joints see a smaller inertia than diag(H): a larger gain
+    assert np.all(b_ff > b_paper)
+    # H* at zero is the Schur complement of the base block in H at zero
+    Hs = np.array(doc["Hstar_zero"])
+    ref = H[3:, 3:] - H[:3, 3:].T @ np.linalg.solve(H[:3, :3], H[:3, 3:])
+    np.testing.assert_allclose(Hs, ref, rtol=1e-10)
+
+
+def test_model_text_output(capsys, robot_files):
+    # three arms of two links: six joints, like the default scenario's references
+    assert main(["model", "--params", str(robot_files["three_arms_two_links"])]) == 0
+    out = capsys.readouterr().out
+    assert "N = 9 generalised coordinates" in out and "arm 3" in out
+
+
+def test_model_user_file_with_other_joint_count_needs_matching_scenario(robot_files, capsys):
+    code = main(["model", "--params", str(robot_files["one_arm_two_links"])])
+    err = capsys.readouterr().err
+    assert code == 2 and "n_joints" in err and "2 joints" in err
+
+
+@pytest.mark.parametrize("content, needle", [
+    ("[base\n", "not valid TOML"),
+    ('name = "x"\n[base]\nmass = -1.0\ninertia = 1.0\n[[arms]]\nmount = [0.0, 0.0]\nmount_angle = 0.0\n'
+     '[[arms.links]]\nmass = 1.0\nlength = 1.0\ncom = 0.5\ninertia = 0.1\n', "base.mass = -1.0: must be > 0"),
+])
+def test_bad_file_gives_one_line_and_exit_2(tmp_path, content, needle):
+    p = tmp_path / "bad.toml"
+    p.write_text(content)
+    r = run_cli("model", "--params", str(p), "--json")
+    assert r.returncode == 2
+    assert needle in r.stderr and str(p) in r.stderr
+    assert "Traceback" not in r.stderr and r.stdout == ""
+
+
+def test_console_script_and_module_agree():
+    r = run_cli("--version")
+    assert r.returncode == 0 and r.stdout.startswith("udesmc ")
+
+
+def test_readme_examples_run():
+    """The README's Python examples are doctests."""
+    result = doctest.testfile(str(ROOT / "README.md"), module_relative=False, optionflags=doctest.ELLIPSIS)
+    assert result.attempted >= 3 and result.failed == 0

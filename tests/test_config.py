@@ -1,0 +1,139 @@
+"""Validation of the TOML configuration files: every error names the file, the key and the value."""
+
+from __future__ import annotations
+
+import re
+
+import pytest
+
+from udesmc.config import load_gains, load_robot, load_scenario
+from udesmc.config._reader import data_path
+from udesmc.errors import ConfigError
+
+from conftest import robot_toml
+
+GOOD = robot_toml((2,))
+
+
+def write(tmp_path, text, name="robot.toml"):
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+@pytest.mark.parametrize("old, new, key, reason", [
+    ("mass = 40.0", "", "base.mass", "missing key"),
+    ("mass = 40.0", "mass = 40.0\ncolour = 1", "base.colour", "unknown key"),
+    ("mass = 40.0", 'mass = "heavy"', "base.mass", "expected a number"),
+    ("mass = 40.0", "mass = -40.0", "base.mass", "must be > 0"),
+    ("mass = 40.0", "mass = 0.0", "base.mass", "must be > 0"),
+    ("mass = 40.0", "mass = nan", "base.mass", "must be finite"),
+    ("mass = 40.0", "mass = inf", "base.mass", "must be finite"),
+    ("mass = 2.0\nlength = 1.0", "mass = -2.0\nlength = 1.0", "arms[0].links[0].mass", "must be > 0"),
+    ("length = 1.0", "length = 0.0", "arms[0].links[0].length", "must be > 0"),
+    ("com = 0.5", "com = 1.5", "arms[0].links[0].com", "must lie in [0, length]"),
+    ("com = 0.5", "com = -0.1", "arms[0].links[0].com", "must be >= 0"),
+    ("inertia = 0.1667", "inertia = -0.1", "arms[0].links[0].inertia", "must be > 0"),
+    ("mount = [0.5, 0.0]", "mount = [0.5]", "arms[0].mount", "expected 2 numbers"),
+    ("mount = [0.5, 0.0]", "mount = 0.5", "arms[0].mount", "expected an array"),
+    ("mount_angle = 0.0", "mount_angle = true", "arms[0].mount_angle", "expected a number"),
+])
+def test_robot_file_errors_name_file_key_value(tmp_path, old, new, key, reason):
+    text = GOOD.replace(old, new, 1)
+    assert text != GOOD
+    p = write(tmp_path, text)
+    with pytest.raises(ConfigError) as exc:
+        load_robot(p)
+    msg = str(exc.value)
+    assert str(p) in msg and key in msg and reason in msg, msg
+    assert exc.value.key == key
+
+
+def test_robot_without_arms(tmp_path):
+    text = "arms = []\n" + GOOD[:GOOD.index("[[arms]]")]
+    with pytest.raises(ConfigError, match=r"arms = \[\]: needs at least 1 entry"):
+        load_robot(write(tmp_path, text))
+    with pytest.raises(ConfigError, match="arms: missing key"):
+        load_robot(write(tmp_path, GOOD[:GOOD.index("[[arms]]")]))
+
+
+def test_arm_without_links(tmp_path):
+    text = GOOD[:GOOD.index("[[arms.links]]")]
+    with pytest.raises(ConfigError, match=re.escape("arms[0].links: missing key")):
+        load_robot(write(tmp_path, text))
+
+
+def test_malformed_toml_and_missing_file(tmp_path):
+    p = write(tmp_path, "[base\nmass = 1")
+    with pytest.raises(ConfigError, match="not valid TOML") as exc:
+        load_robot(p)
+    assert str(p) in str(exc.value)
+    with pytest.raises(ConfigError, match="file not found"):
+        load_robot(tmp_path / "nope.toml")
+
+
+def test_default_files_load():
+    r = load_robot()
+    assert r.structure == (3, 3) and r.total_mass == pytest.approx(52.0)
+    g = load_gains()
+    assert g.n_joints == 6 and g.smc.lam[2] == 30.0 and g.pd_ude.kp[0] == 12.0
+    assert g.smc_ude.observer_poles[2] == (-20.0, -55.0)
+    s = load_scenario()
+    assert s.n_joints == 6 and s.reference.stop_time == 12.0 and s.perturbation.amplitude[3] == pytest.approx(0.03)
+
+
+def gains_text():
+    return data_path("gains.toml").read_text()
+
+
+@pytest.mark.parametrize("old, new, key, reason", [
+    ("lam = [7.0, 6.5,", "lam = [-7.0, 6.5,", "smc_ude.lam[0]", "must be > 0"),
+    ("tf = 0.05                                   # UDE", "tf = 0.0  # UDE", "smc_ude.tf", "must be > 0"),
+    ("eta0 = 0.1 ", "eta0 = -0.1 ", "smc_ude.eta0", "must be >= 0"),
+    ("[[-45.0, -90.0], [-15.0, -50.0], [-20.0, -55.0],\n                  [-30.0, -70.0], [-20.0, -65.0], [-20.0, -65.0]]   # 1/s",
+     "[[45.0, -90.0], [-15.0, -50.0], [-20.0, -55.0],\n                  [-30.0, -70.0], [-20.0, -65.0], [-20.0, -65.0]]",
+     "smc_ude.observer_poles[0].pair[0]", "must be < 0"),
+    ("kd = 15.0", "kd = inf", "pd_ude.kd", "must be finite"),
+    ("kp = [12.0, 13.0, 13.0, 13.0, 12.0, 13.0]", "kp = [12.0, 13.0]", "pd_ude.kp", "expected 6 numbers"),
+    ("D = 0.0 ", "Dee = 0.0 ", "smc.Dee", "unknown key"),
+])
+def test_gains_file_errors(tmp_path, old, new, key, reason):
+    text = gains_text()
+    assert old in text, old
+    p = write(tmp_path, text.replace(old, new, 1), "gains.toml")
+    with pytest.raises(ConfigError) as exc:
+        load_gains(p)
+    msg = str(exc.value)
+    assert key in msg and reason in msg and str(p) in msg, msg
+
+
+def scenario_text():
+    return data_path("paper_scenario.toml").read_text()
+
+
+@pytest.mark.parametrize("old, new, key, reason", [
+    ("duration = 16.0", "duration = -1.0", "duration", "must be > 0"),
+    ("sample_time = 0.001", "sample_time = 0.0007", "sample_time", "whole number of sample periods"),
+    ("saturation = 10.0", "saturation = 0.3", "actuator.load_torque", "below the saturation"),
+    ('shape = ["sin", "sin", "sin", "one_minus_cos", "one_minus_cos", "one_minus_cos"]',
+     'shape = ["sin", "sin", "sin", "one_minus_cos", "one_minus_cos", "square"]', "reference.shape[5]", "must be one of"),
+    ('nominal_b = "paper"', 'nominal_b = "guess"', "controller.nominal_b", "must be one of"),
+    ("link_mass_scale = 1.2", "link_mass_scale = -1.2", "plant.link_mass_scale", "must be > 0"),
+    ("substeps = 1 ", "substeps = 0 ", "substeps", "must be >= 1"),
+])
+def test_scenario_file_errors(tmp_path, old, new, key, reason):
+    text = scenario_text()
+    assert old in text, old
+    p = write(tmp_path, text.replace(old, new, 1), "scenario.toml")
+    with pytest.raises(ConfigError) as exc:
+        load_scenario(p)
+    msg = str(exc.value)
+    assert key in msg and reason in msg and str(p) in msg, msg
+
+
+def test_scaled_params_and_bad_factor():
+    r = load_robot()
+    s = r.scaled(link_mass=1.2, link_inertia=1.2)
+    assert s.arms[1].links[2].mass == pytest.approx(2.4) and s.base.mass == r.base.mass
+    with pytest.raises(ConfigError, match="link_mass"):
+        r.scaled(link_mass=-1.0)
