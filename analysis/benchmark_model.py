@@ -89,16 +89,17 @@ def peer(structure, quick) -> dict:
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--quick", action="store_true", help="fewer repetitions and no growth study (for the tests)")
+    ap.add_argument("--quick", action="store_true",
+                    help="fewer repetitions, no peer and no growth study (for the tests)")
     args = ap.parse_args()
     default = measure((3, 3), args.quick)
     out = {"benchmark": "model", "default": default,
            "targets": {"cold_s": 3.0, "warm_load_s": 0.3, "hc_single_us": 30.0, "hc_batch1000_ms": 3.0}}
     out["meets_targets"] = all(default[k] <= v for k, v in out["targets"].items())
-    p = peer((3, 3), args.quick)
-    out["peer_sympy_lambdify_cse"] = p
-    out["speedup_vs_lambdify_single"] = p["hc_single_us"] / default["hc_single_us"]
-    if not args.quick:
+    if not args.quick:  # the peer's build alone takes ~15 s
+        p = peer((3, 3), args.quick)
+        out["peer_sympy_lambdify_cse"] = p
+        out["speedup_vs_lambdify_single"] = p["hc_single_us"] / default["hc_single_us"]
         out["growth"] = [measure(s, False) for s in ((3, 3), (6, 6), (3, 3, 3, 3))]  # 2 x 3, 2 x 6, 4 x 3 links
     print(json.dumps(out))
 
