@@ -144,10 +144,10 @@ def run(setup: ScenarioSetup, controllers, *, estimator_torque: str | None = Non
     t = np.arange(n + 1) * Ts
     rp, rv, ra = setup.reference(t)
     X = np.zeros((n + 1, B, 2 * N))
-    tau_cmd = np.zeros((n, B, K))
-    tau_sat = np.zeros((n, B, K))
-    rate_hat = np.zeros((n, B, K))
-    d_hat = np.zeros((n, B, K))
+    tau_cmd = np.zeros((B, n, K))        # per plant contiguous rows
+    tau_sat = np.zeros((B, n, K))
+    rate_hat = np.zeros((B, n, K))
+    d_hat = np.zeros((B, n, K))
     tau_est = tau_sat if use_sat else tau_cmd
     Q = np.zeros((B, N))
     load = setup.load_torque
@@ -179,26 +179,31 @@ def run(setup: ScenarioSetup, controllers, *, estimator_torque: str | None = Non
             x[j] = 0.0                   # a stopped plant is carried along at rest, unrecorded
         return not active.any()
 
+    # per active controller: (index, output, advance, uses true rate, its log rows)
+    plan = [(j, c.output, c.advance, true_rate[j], rate_hat[j], d_hat[j], tau_cmd[j], tau_est[j], c)
+            for j, c in enumerate(ctrls)]
+    Qj = Q[:, N - K:]
     for k in range(n):
         X[k] = x
         if not (np.abs(x) <= bounds).all() and out_of_bounds(k):
             break
-        theta = x[:, jq].copy()
-        tc = tau_cmd[k]
-        for j, c in enumerate(ctrls):
-            if not active[j]:
-                continue
-            rate_hat[k, j] = c.rate_hat
-            d_hat[k, j] = c.d_hat
-            tc[j] = c.output(theta[j], rp[k], rv[k], ra[k], true_rate=x[j, jqd] if true_rate[j] else None)
-        ts = np.clip(tc, -sat, sat, out=tau_sat[k])
-        Q[:, N - K:] = ts + load
-        Q[~active] = 0.0
+        if not active.all():
+            plan = [p for p in plan if active[p[0]]]
+        theta = x[:, jq]                 # step() returns a new array: this view stays valid
+        rk, vk, ak = rp[k], rv[k], ra[k]
+        for j, out, _, tr, rh, dh, tc, _, c in plan:
+            rh[k] = c.rate_hat
+            dh[k] = c.d_hat
+            tc[k] = out(theta[j], rk, vk, ak, true_rate=x[j, jqd] if tr else None)
+        ts = tau_sat[:, k]
+        np.maximum(tau_cmd[:, k], -sat, out=ts)
+        np.minimum(ts, sat, out=ts)
+        np.add(ts, load, out=Qj)
+        if not active.all():
+            Q[~active] = 0.0
         x = step(x, Q, Ts, n_sub, pert)
-        te = tau_est[k]
-        for j, c in enumerate(ctrls):
-            if active[j]:
-                c.advance(theta[j], te[j])
+        for j, _, adv, _, _, _, _, te, _ in plan:
+            adv(theta[j], te[k])
     else:
         X[n] = x
         if not (np.abs(x) <= bounds).all():
@@ -209,9 +214,9 @@ def run(setup: ScenarioSetup, controllers, *, estimator_torque: str | None = Non
         m = int(end[j])
         # a plant that diverged at sample m keeps its state there (the offending state) but no torque after it
         results[names[j]] = TrackingResult(
-            controller=names[j], t=t[:m + 1], x=X[:m + 1, j].copy(), tau_cmd=tau_cmd[:m, j].copy(),
-            tau=tau_sat[:m, j].copy(), tau_est=tau_est[:m, j].copy(), rate_hat=rate_hat[:m, j].copy(),
-            d_hat=d_hat[:m, j].copy(), ref=(rp[:m + 1], rv[:m + 1], ra[:m + 1]), setup=setup, wall_s=wall / B,
+            controller=names[j], t=t[:m + 1], x=X[:m + 1, j].copy(), tau_cmd=tau_cmd[j, :m].copy(),
+            tau=tau_sat[j, :m].copy(), tau_est=tau_est[j, :m].copy(), rate_hat=rate_hat[j, :m].copy(),
+            d_hat=d_hat[j, :m].copy(), ref=(rp[:m + 1], rv[:m + 1], ra[:m + 1]), setup=setup, wall_s=wall / B,
             diverged=msgs[j], options={"estimator_torque": est, "anti_windup": aw, "substeps": n_sub,
                                        "mode": "sampled", "sample_time": Ts})
     study = Study(results, setup, wall_s=wall)
@@ -253,6 +258,42 @@ def _check_stateless(controller):
                           "the continuous mode needs a controller without estimator states (true joint rates)")
 
 
+class _Accel:
+    """Joint-space accelerations of the true plant for ONE state, with buffers allocated once.
+
+    ``accel(x, Q)`` returns qdd (N,) of ``robot.rhs``. With the compiled kernel it
+    calls the kernel's forward-dynamics entry directly on preallocated buffers
+    (the per-call cost of ``robot.rhs``'s argument handling is several times that
+    of the model evaluation itself); otherwise it uses ``robot.rhs``. The two are
+    checked against each other in the tests.
+    """
+
+    def __init__(self, robot, perturbation):
+        self.robot, self.perturbation = robot, perturbation
+        N = self.N = robot.n_dof
+        lib = getattr(getattr(robot, "kernel", None), "lib", None) if getattr(robot, "backend", "") == "c" else None
+        self.fd = getattr(lib, "udesmc_fd", None)
+        if self.fd is not None:
+            self._p = np.ascontiguousarray(robot.params.vector(), dtype=float)
+            self._x = np.zeros(2 * N)
+            self._Q = np.zeros(N)
+            self._out = np.zeros(N)
+            self._amp = None if perturbation is None else np.ascontiguousarray(perturbation[0], dtype=float)
+            self._wn = 0.0 if perturbation is None else float(perturbation[1])
+            addr = lambda arr: arr.__array_interface__["data"][0]   # noqa: E731
+            self._args = (1, addr(self._p), addr(self._x), addr(self._x) + 8 * N, addr(self._Q),
+                          None if self._amp is None else addr(self._amp), self._wn, addr(self._out))
+
+    def __call__(self, x, Q) -> np.ndarray:
+        if self.fd is None:
+            return self.robot.rhs(x, Q, perturbation=self.perturbation)[self.N:]
+        self._x[:] = x
+        self._Q[:] = Q
+        if self.fd(*self._args):
+            raise np.linalg.LinAlgError("mass matrix is not positive definite")
+        return self._out.copy()
+
+
 def run_continuous(setup: ScenarioSetup, controller, step: float, *, duration: float | None = None,
                    record_every: int | None = None) -> TrackingResult:
     """Integrate the closed loop of a stateless controller with fixed-step RK4 (step h in s).
@@ -284,8 +325,8 @@ def run_continuous(setup: ScenarioSetup, controller, step: float, *, duration: f
     _check_stateless(controller)
     sc = setup.scenario
     T = sc.duration if duration is None else float(duration)
-    n = int(round(T / step))
-    if step <= 0 or n < 1 or abs(n * step - T) > 1e-9 * T:
+    n = int(round(T / step)) if step > 0 else 0
+    if n < 1 or abs(n * step - T) > 1e-9 * T:
         raise ConfigError("<argument>", "step", step, f"duration {T} s must be a whole number of steps")
     robot = setup.true_robot
     N, K = robot.n_dof, robot.n_joints
@@ -296,45 +337,63 @@ def run_continuous(setup: ScenarioSetup, controller, step: float, *, duration: f
     rm = setup.reference(tk + 0.5 * h)
     r1 = setup.reference(np.nextafter(tk + h, -np.inf))
     Q = np.zeros(N)
-    load, sat, pert = setup.load_torque, setup.saturation, setup.perturbation
-    rhs = robot.rhs
+    tq = Q[N - K:]
+    load, sat = setup.load_torque, setup.saturation
+    accel = _Accel(robot, setup.perturbation)
     out = controller.output
     a, b_ = N - K, 2 * N - K
     controller.reset()
-    x = np.zeros(2 * N)
+    q = np.zeros(N)
+    v = np.zeros(N)
     m = record_every or max(1, int(round(sc.sample_time / h)))
+    if n % m:
+        m = 1                            # record every step so the final state is kept
     idx = np.arange(0, n + 1, m)
     Xr = np.zeros((len(idx), 2 * N))
-    Xr[0] = x
     bounds = setup.bound_vector()
     h2, h6 = 0.5 * h, h / 6.0
+    y = np.zeros(2 * N)
+    yq, yv = y[:N], y[N:]
+    mx, mn = np.maximum, np.minimum
+
+    def force(yy, p, vel, acc):
+        np.add(mn(mx(out(yy[a:N], p, vel, acc, true_rate=yy[b_:]), -sat), sat), load, out=tq)
+        return accel(yy, Q)
+
     r = 1
     t0 = time.perf_counter()
     for k in range(n):
-        p0, v0, c0 = r0[0][k], r0[1][k], r0[2][k]
         pm, vm, cm = rm[0][k], rm[1][k], rm[2][k]
-        Q[a:] = np.clip(out(x[a:N], p0, v0, c0, true_rate=x[b_:]), -sat, sat) + load
-        k1 = rhs(x, Q, pert)
-        y = x + h2 * k1
-        Q[a:] = np.clip(out(y[a:N], pm, vm, cm, true_rate=y[b_:]), -sat, sat) + load
-        k2 = rhs(y, Q, pert)
-        y = x + h2 * k2
-        Q[a:] = np.clip(out(y[a:N], pm, vm, cm, true_rate=y[b_:]), -sat, sat) + load
-        k3 = rhs(y, Q, pert)
-        y = x + h * k3
-        Q[a:] = np.clip(out(y[a:N], r1[0][k], r1[1][k], r1[2][k], true_rate=y[b_:]), -sat, sat) + load
-        k4 = rhs(y, Q, pert)
-        x = x + h6 * (k1 + 2.0 * (k2 + k3) + k4)
+        yq[:] = q
+        yv[:] = v
+        a1 = force(y, r0[0][k], r0[1][k], r0[2][k])
+        v1 = v + h2 * a1
+        yq[:] = q + h2 * v
+        yv[:] = v1
+        a2 = force(y, pm, vm, cm)
+        v2 = v + h2 * a2
+        yq[:] = q + h2 * v1
+        yv[:] = v2
+        a3 = force(y, pm, vm, cm)
+        v3 = v + h * a3
+        yq[:] = q + h * v2
+        yv[:] = v3
+        a4 = force(y, r1[0][k], r1[1][k], r1[2][k])
+        q = q + h6 * (v + 2.0 * (v1 + v2) + v3)
+        v = v + h6 * (a1 + 2.0 * (a2 + a3) + a4)
         if (k + 1) % m == 0:
-            Xr[r] = x
+            Xr[r, :N] = q
+            Xr[r, N:] = v
             r += 1
-        if not (np.abs(x) <= bounds).all():
+        if not ((np.abs(q) <= bounds[:N]).all() and (np.abs(v) <= bounds[N:]).all()):
+            x = np.r_[q, v]
             _, msg = _describe(x[None], bounds, (k + 1) * h, [controller.name], N, K)
-            Xr[r - 1 if (k + 1) % m == 0 else r] = x
-            keep = r if (k + 1) % m == 0 else r + 1
-            part = _continuous_result(setup, controller, Xr[:keep], np.r_[idx[:r], k + 1][:keep] * h,
-                                      time.perf_counter() - t0, msg, h)
-            raise SimulationDiverged(msg, time=(k + 1) * h, state=x.copy(), partial=part)
+            if (k + 1) % m:
+                Xr[r] = x
+                r += 1
+            tr = np.r_[idx[:r - 1], k + 1] * h
+            part = _continuous_result(setup, controller, Xr[:r], tr, time.perf_counter() - t0, msg, h)
+            raise SimulationDiverged(msg, time=(k + 1) * h, state=x, partial=part)
     wall = time.perf_counter() - t0
     return _continuous_result(setup, controller, Xr, idx * h, wall, None, h)
 
