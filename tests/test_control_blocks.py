@@ -171,7 +171,6 @@ def test_observer_gain_matches_acker(p1, p2, repeated):
     (dict(lam=[0.0]), "lam[joint 1] = 0.0: must be > 0"),
     (dict(eta0=[-0.1]), "eta0[joint 1] = -0.1: must be >= 0"),
     (dict(sample_time=0.0), "sample_time = 0.0: must be finite and > 0"),
-    (dict(sample_time=None), "sample_time is required"),
 ])
 def test_bad_inputs_are_refused(kwargs, message):
     args = dict(lam=[7.0], eta0=[0.1], D=[0.005], tf=[TF], observer_poles=[(-45.0, -90.0)], b=[B], sample_time=1e-3)
@@ -181,6 +180,9 @@ def test_bad_inputs_are_refused(kwargs, message):
 
 
 def test_smc_needs_true_rate_and_pdude_validates():
+    c = SMCUDE([7.0], [0.1], [0.0], [TF], [(-45.0, -90.0)], [B], sample_time=None)   # analysis only
+    with pytest.raises(DesignError, match="no sample_time was given"):
+        c.output(np.zeros(1), 0, 0, 0)
     with pytest.raises(DesignError, match="needs true_rate"):
         SMC([7.0], [0.1], [0.0], [B]).output(np.zeros(1), 0, 0, 0)
     with pytest.raises(DesignError, match=r"kd\[joint 2\] = -1.0: must be > 0"):

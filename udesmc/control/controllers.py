@@ -38,7 +38,9 @@ class Controller:
     b : array_like (K,)
         Nominal input gains b_ii (1/(kg m^2)), Eq. (10).
     sample_time : float or None
-        Controller period T_s (s); None only for :class:`SMC` (no estimator).
+        Controller period T_s (s). None gives the continuous-time description only
+        (what the linear analysis reads); :meth:`output` of a controller with an
+        estimator then refuses to run.
     estimator : Estimator or None
     """
 
@@ -54,10 +56,8 @@ class Controller:
             self.sample_time = None if sample_time is None else positive_scalar(sample_time, "sample_time")
             self._disc = None
         else:
-            if sample_time is None:
-                raise DesignError(f"{self.name}: sample_time is required (the estimator is sampled)")
-            self._disc = estimator.discretise(sample_time)
-            self.sample_time = self._disc.sample_time
+            self._disc = None if sample_time is None else estimator.discretise(sample_time)
+            self.sample_time = None if sample_time is None else self._disc.sample_time
         self._zeros = np.zeros(self.n_joints)
         self.reset()
 
@@ -77,7 +77,7 @@ class Controller:
         """UDE estimate (rad/s^2); zeros without UDE."""
         return self._disc.d_hat if self._disc is not None else self._zeros
 
-    def _feedback(self, theta, rate, ref_pos, ref_vel, ref_acc) -> np.ndarray:
+    def _feedback(self, theta, rate, ref_pos, ref_vel, ref_acc) -> np.ndarray:  # pragma: no cover
         raise NotImplementedError
 
     def output(self, theta, ref_pos, ref_vel, ref_acc, true_rate=None) -> np.ndarray:
@@ -89,6 +89,8 @@ class Controller:
             v = self._feedback(theta, self._rate, ref_pos, ref_vel, ref_acc)
             return v * self._inv_b
         d = self._disc
+        if d is None:
+            raise DesignError(f"{self.name}: no sample_time was given, so the estimator cannot run")
         v = self._feedback(theta, d.rate_hat, ref_pos, ref_vel, ref_acc)
         return (v - d.d_hat) * self._inv_b
 

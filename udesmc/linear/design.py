@@ -1,0 +1,288 @@
+"""Gain design for one joint: controller gain K (Eq. 31), observer gain L (Eq. 29), k = D + eta,
+and the placement of the observer + UDE as they are implemented.
+
+Two forms:
+
+* :func:`design_joint` -- the paper's way: observer poles (p1, p2) and t_f in, L out
+  (closed form, handles repeated poles); reports the spectrum of the printed error
+  system (Eq. 38-39) and of the loop as implemented, which differ
+  (:mod:`udesmc.linear.error_system`).
+* :func:`design_estimator` -- places the three poles of the observer and UDE together as
+  implemented: s^3 + beta1 s^2 + beta2 s + beta2/t_f = (s - P1)(s - P2)(s - P3), so
+  beta1 = c2, beta2 = c1, t_f = c1 / c0 with c the coefficients of the desired polynomial.
+  Every set in the open left half-plane gives beta1, beta2, t_f > 0 (the coefficients of a
+  Hurwitz polynomial are positive); a set with a non-positive coefficient cannot be placed
+  with any t_f > 0 and is refused with that reason.
+
+:func:`evaluate_designs` evaluates many candidate designs at once (spectra, stability margin,
+damping, exact stable range of the input-gain ratio r), vectorised.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..control._checks import check_nonnegative, check_open_lhp, positive_scalar
+from ..control._spectra import poly_from_roots, spectrum_match
+from ..control.observer import observer_gain, plant_matrices
+from ..errors import DesignError
+from .error_system import implemented_error_matrix, printed_matrix, quadratic_roots
+from .robustness import stable_r_range
+
+__all__ = ["controller_gain", "check_controllable_observable", "JointDesign", "design_joint", "EstimatorDesign",
+           "design_estimator", "DesignBatch", "evaluate_designs"]
+
+
+def controller_gain(lam: float, b: float) -> np.ndarray:
+    """K = [0, lam / b] (Eq. 31), in N m per (rad, rad/s).
+
+    Examples
+    --------
+    >>> from udesmc.linear.design import controller_gain
+    >>> controller_gain(6.5, 2.0).tolist()
+    [0.0, 3.25]
+    """
+    return np.array([0.0, positive_scalar(lam, "lam") / positive_scalar(b, "b")])
+
+
+def check_controllable_observable(b: float) -> None:
+    """Raise DesignError unless (A, B) is controllable and (A, C) observable (Eq. 27-28)."""
+    A, B, _, C = plant_matrices(b)
+    ctrb = np.hstack([B, A @ B])
+    obsv = np.vstack([C, C @ A])
+    if np.linalg.matrix_rank(ctrb) < 2:
+        raise DesignError(f"(A, B) is not controllable for b = {b!r}")
+    if np.linalg.matrix_rank(obsv) < 2:
+        raise DesignError("(A, C) is not observable")
+
+
+def _as_poles(poles, n: int, name: str) -> np.ndarray:
+    p = check_open_lhp(poles, name)
+    if p.ndim != 1 or p.size != n:
+        raise DesignError(f"{name}: expected {n} poles, got {np.size(poles)}")
+    return p
+
+
+@dataclass
+class JointDesign:
+    """Gains of one joint and the spectra they give.
+
+    Attributes
+    ----------
+    b, lam, eta0, D, tf : the inputs (SI); k_max = D + eta0 : largest switching gain (Eq. 24-25)
+    K : (2,) controller gain (Eq. 31); L : (2,) observer gain (Eq. 29)
+    observer_poles : (2,) complex, placed and verified
+    poles : (5,) eigenvalues of the printed error system (Eq. 38), i.e. Eq. (39)'s roots
+    implemented : (5,) eigenvalues of the loop as implemented (printed K)
+    implemented_linearised : (5,) the same with the switching term linearised (eta0 s)
+    margin : -max real part of `implemented_linearised` (1/s)
+    """
+
+    b: float
+    lam: float
+    eta0: float
+    D: float
+    tf: float
+    K: np.ndarray
+    L: np.ndarray
+    observer_poles: np.ndarray
+    poles: np.ndarray
+    implemented: np.ndarray
+    implemented_linearised: np.ndarray
+
+    @property
+    def k_max(self) -> float:
+        return self.D + self.eta0
+
+    @property
+    def margin(self) -> float:
+        return float(-np.max(self.implemented_linearised.real))
+
+    def to_dict(self) -> dict:
+        return {"b": self.b, "lam": self.lam, "eta0": self.eta0, "D": self.D, "tf": self.tf, "k_max": self.k_max,
+                "K": self.K, "L": self.L, "observer_poles": self.observer_poles, "poles": self.poles,
+                "implemented": self.implemented, "implemented_linearised": self.implemented_linearised,
+                "margin": self.margin}
+
+    def plot(self):
+        """Pole map: printed (Eq. 39) against implemented; returns a matplotlib Figure."""
+        from matplotlib.figure import Figure
+
+        fig = Figure(figsize=(6, 4))
+        ax = fig.subplots()
+        for z, m, lab in ((self.poles, "o", "Eq. (38)-(39)"), (self.implemented, "x", "as implemented"),
+                          (self.implemented_linearised, "+", "implemented, eta0 s linearised")):
+            ax.plot(np.real(z), np.imag(z), m, mfc="none", ms=9, label=lab)
+        ax.axvline(0, color="0.6", lw=0.8)
+        ax.set_xscale("symlog", linthresh=1.0)
+        ax.set_xlabel("real part (1/s)")
+        ax.set_ylabel("imaginary part (rad/s)")
+        ax.legend(fontsize=8)
+        fig.tight_layout()
+        return fig
+
+
+def _spectra(kp_printed, lam, eta0, beta1, beta2, tf):
+    impl = np.sort_complex(np.linalg.eigvals(implemented_error_matrix(kp_printed, lam, beta1, beta2, tf)))
+    lin = np.sort_complex(np.linalg.eigvals(implemented_error_matrix(eta0 * lam, lam + eta0, beta1, beta2, tf)))
+    return impl, lin
+
+
+def design_joint(observer_poles, lam: float, tf: float, eta0: float = 0.1, D: float = 0.005,
+                 b: float = 1.0) -> JointDesign:
+    """Gains from desired observer poles and t_f, Eq. (29)-(31), (24)-(25).
+
+    Parameters
+    ----------
+    observer_poles : (2,) desired eigenvalues of A - L C (1/s), open left half-plane
+    lam : sliding-surface slope (1/s), > 0
+    tf : UDE time constant (s), > 0
+    eta0 : reaching gain (rad/s^2), >= 0;  D : bound of the UDE error (rad/s^2), >= 0
+    b : nominal input gain (1/(kg m^2)), > 0
+
+    Raises
+    ------
+    DesignError
+        Naming the offending value.
+
+    Examples
+    --------
+    >>> from udesmc.linear.design import design_joint
+    >>> d = design_joint([-20.0, -55.0], lam=6.5, tf=0.05)
+    >>> d.L.tolist(), d.K.tolist()
+    ([75.0, 1100.0], [0.0, 6.5])
+    >>> sorted(round(float(z.real), 6) for z in d.poles)
+    [-55.0, -20.0, -20.0, -6.5, 0.0]
+    """
+    lam = positive_scalar(lam, "lam")
+    tf = positive_scalar(tf, "tf")
+    b = positive_scalar(b, "b")
+    eta0 = float(check_nonnegative(eta0, "eta0")[0])
+    D = float(check_nonnegative(D, "D")[0])
+    poles = _as_poles(observer_poles, 2, "observer_poles")
+    check_controllable_observable(b)
+    L = observer_gain(poles)[0]
+    K = controller_gain(lam, b)
+    A = printed_matrix(0.0, lam, L[0], L[1], tf)
+    pred = np.concatenate([quadratic_roots(lam, 0.0), poles, [-1.0 / tf]])
+    m = spectrum_match(A, pred)
+    if not m.ok:
+        raise DesignError(f"the printed error system does not have the designed poles: {m!r}")
+    impl, lin = _spectra(0.0, lam, eta0, L[0], L[1], tf)
+    return JointDesign(b, lam, eta0, D, tf, K, L, np.sort_complex(poles), np.sort_complex(m.computed), impl, lin)
+
+
+@dataclass
+class EstimatorDesign:
+    """Observer gain and t_f placing the observer + UDE as implemented, see :func:`design_estimator`.
+
+    Attributes
+    ----------
+    estimator_poles : (3,) requested; L : (2,) [beta1, beta2]; tf : t_f (s)
+    observer_poles : (2,) the eigenvalues of A - L C that result (what Table 2 would list)
+    implemented : (5,) loop as implemented with the printed K; implemented_linearised : with eta0 s
+    joint : JointDesign of the same gains (printed spectrum etc.)
+    """
+
+    estimator_poles: np.ndarray
+    L: np.ndarray
+    tf: float
+    observer_poles: np.ndarray
+    implemented: np.ndarray
+    implemented_linearised: np.ndarray
+    joint: JointDesign
+
+    def to_dict(self) -> dict:
+        return {"estimator_poles": self.estimator_poles, "L": self.L, "tf": self.tf,
+                "observer_poles": self.observer_poles, "implemented": self.implemented,
+                "implemented_linearised": self.implemented_linearised, "K": self.joint.K,
+                "poles": self.joint.poles, "margin": self.joint.margin}
+
+
+def design_estimator(estimator_poles, lam: float, eta0: float = 0.1, D: float = 0.005,
+                     b: float = 1.0) -> EstimatorDesign:
+    """beta1, beta2, t_f placing the three poles of the observer + UDE as implemented.
+
+    Raises
+    ------
+    DesignError
+        If a pole is not finite, complex without its conjugate, if no t_f > 0 can place the set
+        (a non-positive coefficient), or if a pole is not in the open left half-plane.
+
+    Examples
+    --------
+    >>> from udesmc.linear.design import design_estimator
+    >>> d = design_estimator([-20.0, -30.0, -40.0], lam=6.5)
+    >>> d.L.tolist(), round(d.tf, 6)
+    ([90.0, 2600.0], 0.108333)
+    """
+    p = np.asarray(estimator_poles, dtype=complex).ravel()
+    if p.size != 3:
+        raise DesignError(f"estimator_poles: expected 3 poles (observer and UDE together), got {p.size}")
+    if not np.all(np.isfinite(p)):
+        raise DesignError(f"estimator_poles = {estimator_poles!r}: poles must be finite")
+    c = poly_from_roots(p)
+    if np.iscomplexobj(c):
+        raise DesignError(f"estimator_poles = {estimator_poles!r}: complex poles must come in conjugate pairs")
+    c2, c1, c0 = c[1], c[2], c[3]
+    if c1 <= 0 or c0 <= 0 or c2 <= 0:
+        raise DesignError(
+            f"estimator_poles = {estimator_poles!r}: no t_f > 0 can place them: the implemented polynomial "
+            f"s^3 + beta1 s^2 + beta2 s + beta2/t_f needs beta1 = {c2:g} > 0, beta2 = {c1:g} > 0 and "
+            f"t_f = beta2 / (beta2/t_f) = {c1:g} / {c0:g} > 0")
+    _as_poles(p, 3, "estimator_poles")
+    beta1, beta2, tf = float(c2), float(c1), float(c1 / c0)
+    obs = quadratic_roots(beta1, beta2)
+    joint = design_joint(obs, lam, tf, eta0, D, b)
+    A = implemented_error_matrix(0.0, joint.lam, beta1, beta2, tf)
+    m = spectrum_match(A, np.concatenate([quadratic_roots(joint.lam, 0.0), p]))
+    if not m.ok:
+        raise DesignError(f"placement of the implemented loop failed verification: {m!r}")
+    return EstimatorDesign(np.sort_complex(p), np.array([beta1, beta2]), tf, np.sort_complex(obs),
+                           joint.implemented, joint.implemented_linearised, joint)
+
+
+@dataclass
+class DesignBatch:
+    """Many candidate designs evaluated at once (arrays with the candidates' shape).
+
+    Attributes
+    ----------
+    spectra : (..., 5) complex, the loop as implemented with eta0 s linearised (error coordinates)
+    margin : (...,) -max real part (1/s); damping : (...,) smallest damping ratio
+    r_min, r_max : (...,) exact stable range of r = b_true / b_nominal (NaN if unstable at r = 1)
+    """
+
+    spectra: np.ndarray
+    margin: np.ndarray
+    damping: np.ndarray
+    r_min: np.ndarray
+    r_max: np.ndarray
+
+    @property
+    def stable(self) -> np.ndarray:
+        return self.margin > 0
+
+
+def evaluate_designs(lam, eta0, beta1, beta2, tf) -> DesignBatch:
+    """Spectra and margins of candidate designs of the loop as implemented, vectorised over the inputs.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from udesmc.linear.design import evaluate_designs
+    >>> d = evaluate_designs(np.array([7.0, 6.5]), 0.1, np.array([135.0, 75.0]), np.array([4050.0, 1100.0]), 0.05)
+    >>> np.round(d.margin, 6).tolist()
+    [0.1, 0.1]
+    """
+    lam, eta0, beta1, beta2, tf = np.broadcast_arrays(*(np.asarray(x, dtype=float)
+                                                        for x in (lam, eta0, beta1, beta2, tf)))
+    kp, kv = eta0 * lam, lam + eta0
+    spectra = np.linalg.eigvals(implemented_error_matrix(kp, kv, beta1, beta2, tf))
+    margin = -spectra.real.max(axis=-1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        zeta = np.where(np.abs(spectra) > 0, -spectra.real / np.abs(spectra), 1.0)
+    r_min, r_max = stable_r_range(kp, kv, beta1, beta2, tf)
+    return DesignBatch(spectra, margin, zeta.min(axis=-1), r_min, r_max)

@@ -1,0 +1,421 @@
+"""The augmented error system of Eq. (37)-(38) and a numerical verification of Eq. (39).
+
+Two independent constructions per joint, both 5-state with states
+(e_c1, e_c2, e_o1, e_o2, d_tilde) and input d_dot:
+
+(a) :func:`printed_matrix` / :func:`printed_system` -- the block matrix as printed,
+
+        [[A - B K, -B K, 0], [0, A - L C, B_d], [0, 0, -1/t_f]];
+
+(b) :func:`implemented_system` -- ``control.interconnect`` of the blocks as they
+    run (plant, observer + UDE estimator, controller; their linear parts), taken
+    to error coordinates e_c = R - x, e_o = x - x_hat, d_tilde = d - d_hat.
+    :func:`implemented_matrix` is the same loop assembled by hand (vectorised),
+    and :func:`loop_from_blocks` composes it in numpy from the control blocks'
+    matrices (no python-control import; the command line uses it).
+
+Why they differ: the UDE is fed the observer's rate, so d_hat' = (beta2/t_f) e_o1
+(:mod:`udesmc.control.estimator`), and
+
+    d_tilde' = -(beta2 / t_f) e_o1 + d_dot      instead of   d_tilde' = -d_tilde / t_f + d_dot  (Eq. 36).
+
+The (e_o, d_tilde) block then has characteristic polynomial
+s^3 + beta1 s^2 + beta2 s + beta2/t_f instead of (s^2 + beta1 s + beta2)(s + 1/t_f).
+The e_c block is the same in both, with eigenvalues the roots of s^2 + kv s + kp:
+{0, -lam} for K = [0, lam/b] (Eq. 31) -- marginal, not asymptotic -- and {-lam, -eta0}
+with the switching term linearised (eta0 |1 - exp(-|s|)| sgn(s) ~ eta0 s).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..control._spectra import EPS, charpoly, poly_from_roots, spectrum_match
+from ..control.estimator import estimator_matrices
+from ..control.observer import plant_matrices
+from ..errors import DesignError
+from .joint import LoopParameters, controller_system, plant_system
+
+__all__ = ["ERROR_STATES", "printed_matrix", "implemented_matrix", "implemented_error_matrix", "loop_from_blocks",
+           "error_coordinates", "printed_system", "implemented_system", "quadratic_roots", "predicted_spectrum",
+           "JointVerification", "Eq39Verification", "verify_eq39", "classify_stability"]
+
+ERROR_STATES = ("e_c1", "e_c2", "e_o1", "e_o2", "d_tilde")
+LOOP_STATES = ("theta", "theta_dot", "x_hat1", "x_hat2", "z")
+
+
+def _stack(rows, shape):
+    out = np.zeros(shape + (len(rows), len(rows[0])))
+    for i, row in enumerate(rows):
+        for j, v in enumerate(row):
+            out[..., i, j] = v
+    return out
+
+
+def printed_matrix(kp, kv, beta1, beta2, tf) -> np.ndarray:
+    """System matrix of Eq. (38) as printed, (..., 5, 5), with K = [kp/b, kv/b] (Eq. 31: kp = 0, kv = lam).
+
+    b cancels: B K = [[0, 0], [kp, kv]]. Arguments broadcast against each other.
+
+    Examples
+    --------
+    >>> from udesmc.linear.error_system import printed_matrix
+    >>> printed_matrix(0.0, 6.5, 75.0, 1100.0, 0.05).tolist()[1]
+    [0.0, -6.5, 0.0, -6.5, 0.0]
+    """
+    kp, kv, beta1, beta2, tf = np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in (kp, kv, beta1, beta2, tf)))
+    z = np.zeros(kp.shape)
+    o = np.ones(kp.shape)
+    return _stack([[z, o, z, z, z],
+                   [-kp, -kv, -kp, -kv, z],
+                   [z, z, -beta1, o, z],
+                   [z, z, -beta2, z, o],
+                   [z, z, z, z, -1.0 / tf]], kp.shape)
+
+
+def implemented_error_matrix(kp, kv, beta1, beta2, tf) -> np.ndarray:
+    """The loop as implemented in error coordinates (e_c, e_o, d_tilde), b_true = b, (..., 5, 5).
+
+    Differs from :func:`printed_matrix` in the d_tilde row (-(beta2/t_f) e_o1, not -d_tilde/t_f), in the
+    e_c2 row's coupling to d_tilde (-1, which Eq. 38 moves into its small term) and in using the
+    measured theta for the position feedback (no e_o1 in the e_c2 row).
+    """
+    kp, kv, beta1, beta2, tf = np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in (kp, kv, beta1, beta2, tf)))
+    z = np.zeros(kp.shape)
+    o = np.ones(kp.shape)
+    return _stack([[z, o, z, z, z],
+                   [-kp, -kv, z, -kv, -o],
+                   [z, z, -beta1, o, z],
+                   [z, z, -beta2, z, o],
+                   [z, z, -beta2 / tf, z, z]], kp.shape)
+
+
+def implemented_matrix(kp, kv, beta1, beta2, tf, r=1.0) -> np.ndarray:
+    """Closed loop as implemented, states (theta, theta_dot, x_hat1, x_hat2, z), (..., 5, 5), assembled by hand.
+
+    The plant has input gain r b (r = b_true / b_nominal); b itself cancels.
+    With r = 1 its spectrum is that of :func:`implemented_error_matrix`.
+    """
+    kp, kv, beta1, beta2, tf, r = np.broadcast_arrays(*(np.asarray(x, dtype=float)
+                                                         for x in (kp, kv, beta1, beta2, tf, r)))
+    z = np.zeros(kp.shape)
+    o = np.ones(kp.shape)
+    return _stack([[z, o, z, z, z],
+                   [-r * kp, z, z, -r * (kv + 1.0 / tf), r / tf],
+                   [beta1, z, -beta1, o, z],
+                   [beta2 - kp, z, -beta2, -kv, z],
+                   [-kp, z, z, -kv, z]], kp.shape)
+
+
+def loop_from_blocks(params: LoopParameters, j: int, r: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """Closed loop of joint `j` composed in numpy from the control blocks' matrices.
+
+    Plant :func:`udesmc.control.observer.plant_matrices` with gain r b, estimator
+    :func:`udesmc.control.estimator.estimator_matrices`, controller tau = (v_lin - d_hat) / b.
+
+    Returns
+    -------
+    A : (5, 5)
+        States (theta, theta_dot, x_hat1, x_hat2, z).
+    E : (5, 1)
+        Input matrix of the disturbance d (rad/s^2).
+    """
+    b = params.b[j]
+    Ap, Bp, Bd, Cp = plant_matrices(r * b)
+    Ae, Be, Ce, De = estimator_matrices(b, [params.beta1[j], params.beta2[j]], params.tf[j])
+    # tau = f_x x + f_y y_e, y_e = (x_hat1, x_hat2, d_hat) = Ce xe + De [theta, tau]
+    f_x = np.array([[-params.kp[j], 0.0]]) / b
+    f_y = np.array([[0.0, -params.kv[j], -1.0]]) / b
+    de_th, de_tau = De[:, :1], De[:, 1:]
+    gain = 1.0 - (f_y @ de_tau)[0, 0]                 # algebraic loop through the estimator's feedthrough
+    if abs(gain) < 1e-12:
+        raise DesignError("the controller and estimator form a singular algebraic loop")
+    tau_x = (f_x + f_y @ de_th @ Cp) / gain          # tau = tau_x x + tau_e xe
+    tau_e = (f_y @ Ce) / gain
+    be_th, be_tau = Be[:, :1], Be[:, 1:]
+    A = np.block([[Ap + Bp @ tau_x, Bp @ tau_e],
+                  [be_th @ Cp + be_tau @ tau_x, Ae + be_tau @ tau_e]])
+    E = np.vstack([Bd, np.zeros((3, 1))])
+    return A, E
+
+
+def error_coordinates(tf: float) -> np.ndarray:
+    """T (6, 6): (e_c1, e_c2, e_o1, e_o2, d_tilde, d) = T (theta, theta_dot, x_hat1, x_hat2, z, d), references zero."""
+    return np.array([[-1.0, 0, 0, 0, 0, 0],
+                     [0, -1.0, 0, 0, 0, 0],
+                     [1.0, 0, -1.0, 0, 0, 0],
+                     [0, 1.0, 0, -1.0, 0, 0],
+                     [0, 0, 0, -1.0 / tf, 1.0 / tf, 1.0],
+                     [0, 0, 0, 0, 0, 1.0]])
+
+
+def _to_error_system(A5: np.ndarray, E: np.ndarray, tf: float) -> tuple[np.ndarray, np.ndarray]:
+    """Loop (states, input d) -> 5-state error system with input d_dot; checks d drops out."""
+    A6 = np.zeros((6, 6))
+    A6[:5, :5], A6[:5, 5:] = A5, E
+    B6 = np.zeros((6, 1))
+    B6[5, 0] = 1.0                                   # d' = d_dot
+    T = error_coordinates(tf)
+    Ae = T @ A6 @ np.linalg.inv(T)
+    Be = T @ B6
+    leak = np.max(np.abs(Ae[:5, 5]))
+    if leak > 1e-9 * max(1.0, np.abs(Ae).max()):
+        raise DesignError(f"the error dynamics depend on d itself (coupling {leak:.3g}): "
+                          "the 5-state error system needs b_true = b")
+    return Ae[:5, :5], Be[:5]
+
+
+def printed_system(params: LoopParameters, j: int):
+    """Construction (a): Eq. (38) as printed for joint `j`, a ``control.StateSpace`` (input d_dot)."""
+    import control as ct
+
+    A = printed_matrix(params.kp[j], params.kv[j], params.beta1[j], params.beta2[j], params.tf[j])
+    B = np.array([[0.0], [0.0], [0.0], [0.0], [1.0]])
+    return ct.ss(A, B, np.eye(5), np.zeros((5, 1)), inputs=["d_dot"], outputs=list(ERROR_STATES),
+                 states=list(ERROR_STATES), name=f"eq38_joint{j + 1}")
+
+
+def implemented_system(params: LoopParameters, j: int, r: float = 1.0, error_coordinates_: bool = True):
+    """Construction (b): ``control.interconnect`` of plant, estimator and controller of joint `j`.
+
+    With `error_coordinates_` (and r = 1) the result is the 5-state error system
+    (states e_c1, e_c2, e_o1, e_o2, d_tilde; input d_dot); otherwise the loop in its own
+    states (theta, theta_dot, x_hat1, x_hat2, z) with input d.
+    """
+    import control as ct
+    from ..control.estimator import Estimator
+
+    est = Estimator(params.b[j:j + 1], params.observer_gain()[j:j + 1], params.tf[j:j + 1])
+    plant = plant_system(r * params.b[j], name="plant")
+    estimator = est.linear_system(0, name="estimator")
+    ctrl = controller_system(params, j, name="controller")
+    zero_ref = ct.ss(np.zeros((0, 0)), np.zeros((0, 0)), np.zeros((3, 0)), np.zeros((3, 0)),
+                     outputs=["ref_pos", "ref_vel", "ref_acc"], name="reference")
+    loop = ct.interconnect(
+        [plant, estimator, ctrl, zero_ref],
+        connections=[["plant.tau", "controller.tau"], ["estimator.tau", "controller.tau"],
+                     ["estimator.theta", "plant.theta"], ["controller.theta", "plant.theta"],
+                     ["controller.x_hat2", "estimator.x_hat2"], ["controller.d_hat", "estimator.d_hat"],
+                     ["controller.ref_pos", "reference.ref_pos"], ["controller.ref_vel", "reference.ref_vel"],
+                     ["controller.ref_acc", "reference.ref_acc"]],
+        inplist=["plant.d"], inputs=["d"], outlist=["plant.theta"], outputs=["theta"],
+        ignore_outputs=["plant.theta_dot", "estimator.x_hat1"], name=f"loop_joint{j + 1}")
+    names = list(loop.state_labels)
+    order = [next(i for i, n in enumerate(names) if n.endswith(s) and n.startswith(sys))
+             for sys, s in (("plant", "theta"), ("plant", "theta_dot"), ("estimator", "x_hat1"),
+                            ("estimator", "x_hat2"), ("estimator", "z"))]
+    A = np.asarray(loop.A)[np.ix_(order, order)]
+    E = np.asarray(loop.B)[order]
+    if not error_coordinates_:
+        return ct.ss(A, E, np.eye(5), np.zeros((5, 1)), inputs=["d"], outputs=list(LOOP_STATES),
+                     states=list(LOOP_STATES), name=f"loop_joint{j + 1}")
+    Ae, Be = _to_error_system(A, E, params.tf[j])
+    return ct.ss(Ae, Be, np.eye(5), np.zeros((5, 1)), inputs=["d_dot"], outputs=list(ERROR_STATES),
+                 states=list(ERROR_STATES), name=f"implemented_joint{j + 1}")
+
+
+def quadratic_roots(c1, c0) -> np.ndarray:
+    """Roots of s^2 + c1 s + c0 (c1 > 0) without cancellation, shape (..., 2) complex.
+
+    Examples
+    --------
+    >>> from udesmc.linear.error_system import quadratic_roots
+    >>> quadratic_roots(6.5, 0.0).tolist()
+    [(-6.5+0j), 0j]
+    >>> quadratic_roots(40.0, 400.0).tolist()
+    [(-20+0j), (-20+0j)]
+    """
+    c1 = np.asarray(c1, dtype=float)
+    c0 = np.asarray(c0, dtype=float)
+    disc = np.sqrt((c1 * c1 - 4.0 * c0).astype(complex))
+    q = -(c1 + disc) / 2.0                          # the larger-magnitude root (c1 > 0)
+    other = np.where(q == 0, 0.0, c0 / np.where(q == 0, 1.0, q))
+    return np.stack([q, other + 0j], axis=-1)
+
+
+def predicted_spectrum(params: LoopParameters, j: int) -> np.ndarray:
+    """Eq. (39): roots of |sI - (A - BK)|, |sI - (A - LC)| and s + 1/t_f for joint `j`, (5,) complex."""
+    return np.concatenate([quadratic_roots(params.kv[j], params.kp[j]),
+                           quadratic_roots(params.beta1[j], params.beta2[j]),
+                           [-1.0 / params.tf[j] + 0j]])
+
+
+def classify_stability(eigs, tol: float) -> str:
+    """"asymptotic" (all Re < -tol), "marginal" (an eigenvalue within tol of the imaginary axis) or "unstable"."""
+    re = np.real(eigs)
+    if np.any(re > tol):
+        return "unstable"
+    if np.any(re >= -tol):
+        return "marginal"
+    return "asymptotic"
+
+
+@dataclass
+class JointVerification:
+    """Eq. (39) checked for one joint (see :func:`verify_eq39` for the fields' meaning)."""
+
+    joint: int
+    predicted: np.ndarray
+    computed: np.ndarray
+    computed_transformed: np.ndarray
+    errors: np.ndarray
+    multiplicity: np.ndarray
+    tolerance: np.ndarray
+    max_error: float
+    charpoly_error: float
+    charpoly_tolerance: float
+    ok: bool
+    zero_eigenvalue: bool
+    stability: str
+    linearised: np.ndarray
+    linearised_stability: str
+    implemented: np.ndarray
+    implemented_charpoly: np.ndarray
+    printed_charpoly: np.ndarray
+    implemented_matches_eq39: bool
+    implemented_max_error: float
+    implemented_stability: str
+    verdict: str
+
+    def to_dict(self) -> dict:
+        keys = ("joint", "predicted", "computed", "computed_transformed", "errors", "multiplicity", "tolerance",
+                "max_error", "charpoly_error", "charpoly_tolerance", "ok", "zero_eigenvalue", "stability",
+                "linearised", "linearised_stability", "implemented", "implemented_charpoly", "printed_charpoly",
+                "implemented_matches_eq39", "implemented_max_error", "implemented_stability", "verdict")
+        return {k: getattr(self, k) for k in keys}
+
+
+@dataclass
+class Eq39Verification:
+    """Result of :func:`verify_eq39`: one :class:`JointVerification` per joint.
+
+    ``ok`` is True when the eigenvalue identity of Eq. (39) holds numerically for every
+    joint's printed block matrix; the stability verdicts and the comparison with the loop
+    as implemented are reported beside it whatever they say.
+    """
+
+    joints: list = field(default_factory=list)
+    params: LoopParameters | None = None
+
+    @property
+    def ok(self) -> bool:
+        return all(j.ok for j in self.joints)
+
+    def to_dict(self) -> dict:
+        return {"ok": self.ok, "joints": [j.to_dict() for j in self.joints]}
+
+    def plot(self):
+        """Pole map per joint: Eq. (39)'s prediction, the printed matrix's eigenvalues, the loop as
+        implemented and with the switching term linearised. Returns a matplotlib Figure."""
+        import matplotlib
+        from matplotlib.figure import Figure
+
+        n = len(self.joints)
+        cols = min(3, n)
+        rows = -(-n // cols)
+        fig = Figure(figsize=(4.2 * cols, 3.6 * rows))
+        axes = fig.subplots(rows, cols, squeeze=False).ravel()
+        for ax, jv in zip(axes, self.joints):
+            ax.axvline(0.0, color="0.6", lw=0.8)
+            ax.axhline(0.0, color="0.6", lw=0.8)
+            ax.plot(jv.predicted.real, jv.predicted.imag, "o", mfc="none", ms=10, label="Eq. (39) predicted")
+            ax.plot(jv.computed.real, jv.computed.imag, "x", ms=8, label="Eq. (38) matrix")
+            ax.plot(jv.implemented.real, jv.implemented.imag, "s", mfc="none", ms=6, label="as implemented")
+            ax.plot(jv.linearised.real, jv.linearised.imag, "+", ms=9, label="implemented, eta0 s linearised")
+            ax.set_xscale("symlog", linthresh=1.0)
+            ax.set_title(f"joint {jv.joint}: {jv.verdict.split(';')[0]}", fontsize=9)
+            ax.set_xlabel("real part (1/s)")
+            ax.set_ylabel("imaginary part (rad/s)")
+        for ax in axes[n:]:
+            ax.set_visible(False)
+        axes[0].legend(fontsize=7, loc="upper left")
+        fig.suptitle("Closed-loop eigenvalues per joint")
+        fig.tight_layout()
+        return fig
+
+
+def _physical_map(tf: float) -> np.ndarray:
+    """P (5, 5): error coordinates = P (theta, theta_dot, x_hat1, x_hat2, z) with d = 0."""
+    return error_coordinates(tf)[:5, :5]
+
+
+def verify_eq39(params: LoopParameters, zero_tol: float | None = None) -> Eq39Verification:
+    """Check Eq. (39) numerically for every joint.
+
+    For each joint the printed matrix of Eq. (38) (:func:`printed_matrix`, with the printed K,
+    i.e. without the switching term) is compared with the roots of the three factors of
+    Eq. (39) (:func:`predicted_spectrum`): characteristic-polynomial coefficients (Faddeev-LeVerrier,
+    no eigenvalues involved) and eigenvalues with multiplicity-aware tolerances
+    (:func:`udesmc.control._spectra.spectrum_match`), both for the matrix itself and after the
+    similarity transform to the implementation's states (theta, theta_dot, x_hat1, x_hat2, z),
+    where a defective double eigenvalue (an observer pole equal to -1/t_f) is only good to about
+    sqrt(eps).
+
+    Parameters
+    ----------
+    params : LoopParameters
+        Without linearisation (kp, kv) are the printed K = [0, lam/b]; the linearised spectrum
+        is reported beside it.
+    zero_tol : float, optional
+        |eigenvalue| below which an eigenvalue counts as zero (default: the double-root tolerance).
+
+    Returns
+    -------
+    Eq39Verification
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from udesmc.config import load_gains
+    >>> from udesmc.linear import LoopParameters, verify_eq39
+    >>> v = verify_eq39(LoopParameters.from_gains(load_gains().smc_ude, np.ones(6)))
+    >>> v.ok, [j.stability for j in v.joints][:2], v.joints[2].multiplicity.tolist()
+    (True, ['marginal', 'marginal'], [1, 1, 1, 2, 2])
+    """
+    out = Eq39Verification(params=params)
+    for j in range(params.n_joints):
+        kp, kv, b1, b2, tf = params.kp[j], params.kv[j], params.beta1[j], params.beta2[j], params.tf[j]
+        A = printed_matrix(kp, kv, b1, b2, tf)
+        pred = predicted_spectrum(params, j)
+        direct = spectrum_match(A, pred)
+        P = _physical_map(tf)
+        A_phys = np.linalg.solve(P, A @ P)
+        transformed = spectrum_match(A_phys, pred)
+        errors = np.maximum(direct.errors, transformed.errors)
+        tol = np.minimum(direct.tolerance, transformed.tolerance)
+        ok = direct.ok and transformed.ok
+        ztol = direct.scale * np.sqrt(EPS) if zero_tol is None else zero_tol
+        zero = bool(np.any(np.abs(pred) <= ztol))
+        stability = classify_stability(pred, ztol)
+        # the loop as implemented (numpy composition of the control blocks) and with eta0 s linearised
+        A_impl, E = loop_from_blocks(params, j)
+        A_err, _ = _to_error_system(A_impl, E, tf)
+        impl = np.linalg.eigvals(A_err)
+        impl_match = spectrum_match(A_err, pred, computed=impl)
+        eta0 = params.eta0[j]
+        if params.law == "smc-ude" and not params.linearised:
+            lin_A = implemented_error_matrix(eta0 * params.lam[j], params.lam[j] + eta0, b1, b2, tf)
+        else:
+            lin_A = A_err
+        lin = np.linalg.eigvals(lin_A)
+        impl_stab = classify_stability(impl, ztol)
+        lin_stab = classify_stability(lin, ztol)
+        parts = [("Eq. (39) confirmed" if ok else "Eq. (39) NOT confirmed")
+                 + f" (max eigenvalue error {float(np.max(errors)):.2e}, charpoly error "
+                   f"{max(direct.charpoly_error, transformed.charpoly_error):.1e})",
+                 f"printed system {stability}" + (" (eigenvalue 0 from K = [0, lam/b])" if zero else ""),
+                 f"as implemented {impl_stab}, " + ("same spectrum" if impl_match.ok else
+                                                     f"spectrum differs by up to {impl_match.max_error:.3g} 1/s"),
+                 f"with eta0 s linearised {lin_stab} (slowest {np.max(lin.real):.3g} 1/s)"]
+        out.joints.append(JointVerification(
+            joint=j + 1, predicted=pred, computed=direct.computed, computed_transformed=transformed.computed,
+            errors=errors, multiplicity=direct.multiplicity, tolerance=tol, max_error=float(np.max(errors)),
+            charpoly_error=max(direct.charpoly_error, transformed.charpoly_error),
+            charpoly_tolerance=direct.charpoly_tolerance, ok=ok, zero_eigenvalue=zero, stability=stability,
+            linearised=np.sort_complex(lin), linearised_stability=lin_stab, implemented=np.sort_complex(impl),
+            implemented_charpoly=charpoly(A_err), printed_charpoly=poly_from_roots(pred),
+            implemented_matches_eq39=impl_match.ok, implemented_max_error=impl_match.max_error,
+            implemented_stability=impl_stab, verdict="; ".join(parts)))
+    return out
