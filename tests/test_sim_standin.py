@@ -1,6 +1,5 @@
-"""A stand-in plant for the engine tests: decoupled double integrators with the SpaceRobot interface.
+"""Stand-ins for the engine tests: the decoupled plant of udesmc.sim.decoupled and a stateless law.
 
-x = (q, qd) with q = (x0, y0, th0, theta_1..theta_K); qdd = gain * Q (+ Eq. 40 term on the joints).
 The exact zero-order-hold solution of a double integrator is known in closed form, and RK4
 reproduces it exactly (the solution is a quadratic in t), so tests can compare the engine
 with an independent recursion.
@@ -10,46 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-
-class DoubleIntegratorPlant:
-    def __init__(self, gain):
-        self.gain = np.asarray(gain, dtype=float)      # (N,) acceleration per unit generalised force
-        self.n_dof = self.gain.size
-        self.n_joints = self.n_dof - 3
-
-    def _acc(self, x, Q, perturbation):
-        n = self.n_dof
-        qdd = self.gain * np.asarray(Q, dtype=float)
-        if perturbation is not None:
-            amp, wn = perturbation
-            qdd = qdd.copy()
-            qdd[..., 3:] = qdd[..., 3:] + np.asarray(amp) * np.sin(wn * x[..., 3:n])
-        return qdd
-
-    def rhs(self, x, Q, perturbation=None):
-        x = np.asarray(x, dtype=float)
-        n = self.n_dof
-        return np.concatenate([x[..., n:], self._acc(x, Q, perturbation)], axis=-1)
-
-    def step(self, x, Q, dt, n_sub=1, perturbation=None):
-        x = np.array(x, dtype=float)
-        h = dt / n_sub
-        for _ in range(n_sub):
-            k1 = self.rhs(x, Q, perturbation)
-            k2 = self.rhs(x + 0.5 * h * k1, Q, perturbation)
-            k3 = self.rhs(x + 0.5 * h * k2, Q, perturbation)
-            k4 = self.rhs(x + h * k3, Q, perturbation)
-            x = x + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
-        return x
-
-    def momentum(self, q, qd):
-        qd = np.asarray(qd, dtype=float)
-        m = 1.0 / self.gain
-        return np.stack([m[0] * qd[..., 0], m[1] * qd[..., 1], m[2] * qd[..., 2]], axis=-1)
-
-    def generalized_inertia(self, q):
-        q = np.asarray(q, dtype=float)
-        return np.broadcast_to(np.diag(1.0 / self.gain[3:]), q.shape[:-1] + (self.n_joints,) * 2).copy()
+from udesmc.sim.decoupled import DecoupledPlant
 
 
 class FakeNominal:
@@ -65,7 +25,7 @@ def standin_setup(scenario, gain_joint, b=None, perturbation=False):
 
     K = scenario.n_joints
     gain_joint = np.broadcast_to(np.asarray(gain_joint, dtype=float), (K,))
-    plant = DoubleIntegratorPlant(np.r_[1.0, 1.0, 1.0, gain_joint])
+    plant = DecoupledPlant(np.r_[1.0, 1.0, 1.0, gain_joint])
     pert = None
     if perturbation:
         pert = (np.asarray(scenario.perturbation.amplitude), scenario.perturbation.wavenumber)
@@ -105,7 +65,7 @@ class TruePD:
 
 def test_standin_step_is_exact_for_a_held_force():
     """RK4 integrates a double integrator under a constant force exactly (the stand-in's premise)."""
-    plant = DoubleIntegratorPlant(np.r_[1.0, 1.0, 1.0, np.full(6, 2.0)])
+    plant = DecoupledPlant(np.r_[1.0, 1.0, 1.0, np.full(6, 2.0)])
     x0 = np.r_[np.zeros(9), 0.1 * np.arange(9)]
     Q = np.arange(9.0)
     dt = 0.37
