@@ -96,7 +96,8 @@ def check_open_lhp(poles, name: str) -> np.ndarray:
             bad = row[row.real >= 0][0]
             raise DesignError(f"{label} = {_fmt(row)}: pole {_fmt1(bad)} is not in the open left half-plane "
                               "(real part must be < 0)")
-        if not np.allclose(np.sort_complex(row), np.sort_complex(row.conj()), rtol=1e-12, atol=0):
+        gap = np.abs(row[:, None] - row.conj()[None, :]).min(axis=1)
+        if np.any(gap > 1e-9 * np.maximum(np.abs(row), 1.0)):
             raise DesignError(f"{label} = {_fmt(row)}: complex poles must come in conjugate pairs")
     return p
 

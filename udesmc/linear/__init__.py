@@ -1,10 +1,25 @@
-"""Per-joint linear analysis, Eq. (26)-(39): models, UDE filter, gain design, the error system, robustness."""
+"""Per-joint linear analysis, Eq. (26)-(39): models, UDE filter, gain design, the error system, robustness.
 
+python-control is imported only by the functions that return its objects, so the
+numerical checks (and ``udesmc verify-eq39``) start fast.
+"""
+
+from .design import (DesignBatch, EstimatorDesign, JointDesign, controller_gain, design_estimator, design_joint,
+                     evaluate_designs)
 from .error_system import (Eq39Verification, JointVerification, implemented_error_matrix, implemented_matrix,
                            implemented_system, loop_from_blocks, predicted_spectrum, printed_matrix, printed_system,
                            verify_eq39)
+from .filter import FilterResponse, estimation_error_filter, filter_response, implemented_filter, ude_filter
 from .joint import LoopParameters, controller_system, equivalent_ude, plant_system
+from .robustness import (CoupledLoop, InputGainSpread, MismatchSweep, ProposedDesign, coupled_loop,
+                         input_gain_spread, max_stable_sample_time, mismatch_sweep, propose_design,
+                         sampled_r_range, stable_r_range, tracking_error_amplitude)
 
 __all__ = ["LoopParameters", "plant_system", "controller_system", "equivalent_ude", "printed_matrix",
            "printed_system", "implemented_matrix", "implemented_error_matrix", "implemented_system",
-           "loop_from_blocks", "predicted_spectrum", "verify_eq39", "Eq39Verification", "JointVerification"]
+           "loop_from_blocks", "predicted_spectrum", "verify_eq39", "Eq39Verification", "JointVerification",
+           "ude_filter", "estimation_error_filter", "implemented_filter", "filter_response", "FilterResponse",
+           "controller_gain", "design_joint", "design_estimator", "evaluate_designs", "JointDesign",
+           "EstimatorDesign", "DesignBatch", "stable_r_range", "sampled_r_range", "max_stable_sample_time",
+           "mismatch_sweep", "MismatchSweep", "input_gain_spread", "InputGainSpread", "coupled_loop", "CoupledLoop",
+           "propose_design", "ProposedDesign", "tracking_error_amplitude"]

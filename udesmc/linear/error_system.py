@@ -232,6 +232,7 @@ def quadratic_roots(c1, c0) -> np.ndarray:
     disc = np.sqrt((c1 * c1 - 4.0 * c0).astype(complex))
     q = -(c1 + disc) / 2.0                          # the larger-magnitude root (c1 > 0)
     other = np.where(q == 0, 0.0, c0 / np.where(q == 0, 1.0, q))
+    other = np.where(disc.imag != 0, np.conj(q), other)   # a complex pair: exact conjugates
     return np.stack([q, other + 0j], axis=-1)
 
 

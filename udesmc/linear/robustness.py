@@ -121,7 +121,8 @@ def stable_r_range(kp, kv, beta1, beta2, tf):
     lo = np.nanmax(np.where(np.isnan(below), -np.inf, below), axis=-1)
     hi = np.nanmin(np.where(np.isnan(above), np.inf, above), axis=-1)
     lo = np.where(np.isfinite(lo), lo, 0.0)
-    stable1 = np.max(np.linalg.eigvals(implemented_matrix(kp, kv, beta1, beta2, tf, 1.0)).real, axis=-1) < 0
+    eig1 = np.linalg.eigvals(implemented_matrix(kp, kv, beta1, beta2, tf, 1.0))
+    stable1 = np.max(eig1.real, axis=-1) < -1e-9 * np.max(np.abs(eig1), axis=-1)   # a zero eigenvalue is not stable
     return np.where(stable1, lo, np.nan), np.where(stable1, hi, np.nan)
 
 
