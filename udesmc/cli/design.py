@@ -1,0 +1,102 @@
+"""``udesmc design``: gains for one joint from desired poles (Eq. 24-31), in two forms.
+
+* ``--observer-poles=P1,P2 --tf T --lambda L``: the paper's way (observer poles and t_f in; K, L out),
+  with the spectrum of the printed error system (``poles``) and of the loop as implemented.
+* ``--estimator-poles=P1,P2,P3 --lambda L``: places the observer and UDE together as they are
+  implemented and returns the observer gain and t_f that do it.
+
+Write negative values with ``=`` (``--observer-poles=-20,-55``) so they are not read as options.
+Complex poles are written like ``-3+4j,-3-4j``.
+"""
+
+from __future__ import annotations
+
+from ._common import add_common, print_json, print_table
+from ..errors import DesignError
+
+__all__ = ["register", "run", "parse_poles"]
+
+
+def register(sub) -> None:
+    p = sub.add_parser("design", help="turn desired poles and t_f into the gains of one joint (Eq. 24-31)",
+                       description=__doc__.split("\n\n", 1)[1])
+    form = p.add_mutually_exclusive_group(required=True)
+    form.add_argument("--observer-poles", metavar="P1,P2",
+                      help="desired eigenvalues of A - L C (1/s), e.g. --observer-poles=-20,-55")
+    form.add_argument("--estimator-poles", metavar="P1,P2,P3",
+                      help="desired poles of the observer + UDE as implemented (1/s); gives L and t_f")
+    p.add_argument("--lambda", dest="lam", type=str, required=True, metavar="L", help="sliding-surface slope (1/s)")
+    p.add_argument("--tf", type=str, default=None, help="UDE time constant t_f (s); with --observer-poles")
+    p.add_argument("--eta0", type=str, default="0.1", help="reaching gain eta_0 (rad/s^2), default 0.1")
+    p.add_argument("--D", type=str, default="0.005", help="bound of the UDE error (rad/s^2), default 0.005")
+    p.add_argument("--b", type=str, default="1.0", help="nominal input gain b (1/(kg m^2)), default 1")
+    add_common(p, params=False)
+    p.set_defaults(func=run)
+
+
+def _number(text: str, option: str) -> float:
+    try:
+        return float(text)
+    except (TypeError, ValueError):
+        raise DesignError(f"{option} = {text!r}: not a number") from None
+
+
+def parse_poles(text: str, option: str, count: int) -> list[complex]:
+    """'-20,-55' -> [-20, -55]; complex values like '-3+4j' accepted.
+
+    Examples
+    --------
+    >>> from udesmc.cli.design import parse_poles
+    >>> parse_poles("-20,-55", "--observer-poles", 2)
+    [(-20+0j), (-55+0j)]
+    """
+    parts = [s.strip() for s in str(text).split(",") if s.strip()]
+    if len(parts) != count:
+        raise DesignError(f"{option} = {text!r}: expected {count} comma-separated poles, got {len(parts)}")
+    out = []
+    for s in parts:
+        try:
+            out.append(complex(s.replace(" ", "")))
+        except ValueError:
+            raise DesignError(f"{option} = {text!r}: {s!r} is not a number") from None
+    return out
+
+
+def _fmt(z) -> str:
+    z = complex(z)
+    return f"{z.real:.6g}" if abs(z.imag) <= 1e-12 * max(1.0, abs(z)) else f"{z.real:.6g}{z.imag:+.6g}j"
+
+
+def run(args) -> int:
+    from ..linear.design import design_estimator, design_joint
+
+    lam = _number(args.lam, "--lambda")
+    eta0, D, b = _number(args.eta0, "--eta0"), _number(args.D, "--D"), _number(args.b, "--b")
+    if args.observer_poles is not None:
+        if args.tf is None:
+            raise DesignError("--tf is required with --observer-poles (the UDE time constant t_f, s)")
+        tf = _number(args.tf, "--tf")
+        poles = parse_poles(args.observer_poles, "--observer-poles", 2)
+        d = design_joint(poles, lam=lam, tf=tf, eta0=eta0, D=D, b=b)
+        doc = {"form": "observer-poles", **d.to_dict()}
+    else:
+        if args.tf is not None:
+            raise DesignError("--tf is computed from --estimator-poles; do not give it")
+        poles = parse_poles(args.estimator_poles, "--estimator-poles", 3)
+        e = design_estimator(poles, lam=lam, eta0=eta0, D=D, b=b)
+        doc = {"form": "estimator-poles", **e.joint.to_dict(), **e.to_dict()}
+    if args.json:
+        print_json(doc)
+        return 0
+    print(f"Design ({doc['form']}): lambda = {doc['lam']:g} 1/s, t_f = {doc['tf']:.6g} s, eta0 = {doc['eta0']:g}, "
+          f"D = {doc['D']:g} (k <= {doc['k_max']:g} rad/s^2), b = {doc['b']:g}")
+    print(f"  K = [{doc['K'][0]:.6g}, {doc['K'][1]:.6g}]   (Eq. 31)")
+    print(f"  L = [beta1 {doc['L'][0]:.6g}, beta2 {doc['L'][1]:.6g}]   (Eq. 29), "
+          f"observer poles {', '.join(_fmt(z) for z in doc['observer_poles'])}")
+    rows = [(i + 1, _fmt(a), _fmt(c), _fmt(l)) for i, (a, c, l) in
+            enumerate(zip(doc["poles"], doc["implemented"], doc["implemented_linearised"]))]
+    print_table(["#", "Eq. (38)-(39)", "as implemented", "eta0 s linearised"], rows)
+    print(f"  stability margin with eta0 s linearised: {doc['margin']:.6g} 1/s")
+    if any(abs(complex(z)) <= 1e-9 * max(1.0, abs(complex(doc['poles'][0]))) for z in doc["poles"]):
+        print("  note: K = [0, lam/b] leaves an eigenvalue at 0 (marginal); the switching term moves it to ~ -eta0")
+    return 0
