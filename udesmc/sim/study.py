@@ -22,7 +22,7 @@ from .engine import CONTROLLER_NAMES, paper_controllers, run
 from .results import Study
 
 __all__ = ["PAPER_TABLE5", "paper_study", "JointComparison", "linear_comparison", "SoundDesign",
-           "sound_design_study", "predicted_spectrum"]
+           "sound_design_study", "predicted_spectrum", "gain_spread"]
 
 #: Table 5 of the paper: 100 max|e_i| / A_i (%) per joint, controllers 1-3.
 PAPER_TABLE5 = {
@@ -222,3 +222,35 @@ def sound_design_study(setup, margin: float = 0.5, plants=None, **options) -> So
     designed = dataclasses.replace(setup, nominal=SimpleNamespace(method="design", b=b, H0=1.0 / b))
     study = run(designed, [d.controller(sc.sample_time)], keep_going=True, **options)
     return SoundDesign(design=d, study=study, paper_b=setup.b)
+
+
+def gain_spread(robot, joint_angles) -> dict:
+    """How far a per-joint (diagonal) b can match the coupled input matrix H*(q)^-1.
+
+    The UDE loops see the input matrix R(q) = H*(q)^-1 diag(1/b); its eigenvalues are real and
+    positive. Returns the spread max eig / min eig over the configurations for b = the mean
+    diag H*^-1 and the smallest spread any diagonal b reaches (Nelder-Mead on log b), with that b.
+
+    Parameters
+    ----------
+    robot : SpaceRobot
+    joint_angles : array_like, shape (n, K)
+        Configurations (rad); the base at the zero pose.
+    """
+    from scipy.optimize import minimize
+
+    from ..model.nominal import joint_trajectory_configurations
+
+    M = np.linalg.inv(robot.generalized_inertia(joint_trajectory_configurations(robot, joint_angles)))
+
+    def spread(log_inv_b):
+        d = np.exp(0.5 * log_inv_b)
+        ev = np.linalg.eigvalsh(d[:, None] * M * d[None, :])
+        return float(np.log(ev.max() / ev.min()))
+
+    b0 = np.diagonal(M, axis1=-2, axis2=-1).mean(axis=0)
+    x0 = -np.log(b0)
+    res = minimize(spread, x0, method="Nelder-Mead", options={"maxiter": 4000, "xatol": 1e-5, "fatol": 1e-8})
+    best = min(res.fun, spread(x0))
+    return {"spread_mean_diag": float(np.exp(spread(x0))), "spread_best": float(np.exp(best)),
+            "b_best": np.exp(-res.x) if res.fun <= spread(x0) else b0}
