@@ -183,12 +183,14 @@ def run(setup: ScenarioSetup, controllers, *, estimator_torque: str | None = Non
     plan = [(j, c.output, c.advance, true_rate[j], rate_hat[j], d_hat[j], tau_cmd[j], tau_est[j], c)
             for j, c in enumerate(ctrls)]
     Qj = Q[:, N - K:]
+    all_active = True
     for k in range(n):
         X[k] = x
-        if not (np.abs(x) <= bounds).all() and out_of_bounds(k):
-            break
-        if not active.all():
+        if not (np.abs(x) <= bounds).all():
+            if out_of_bounds(k):
+                break
             plan = [p for p in plan if active[p[0]]]
+            all_active = False
         theta = x[:, jq]                 # step() returns a new array: this view stays valid
         rk, vk, ak = rp[k], rv[k], ra[k]
         for j, out, _, tr, rh, dh, tc, _, c in plan:
@@ -199,7 +201,7 @@ def run(setup: ScenarioSetup, controllers, *, estimator_torque: str | None = Non
         np.maximum(tau_cmd[:, k], -sat, out=ts)
         np.minimum(ts, sat, out=ts)
         np.add(ts, load, out=Qj)
-        if not active.all():
+        if not all_active:
             Q[~active] = 0.0
         x = step(x, Q, Ts, n_sub, pert)
         for j, _, adv, _, _, _, _, te, _ in plan:
