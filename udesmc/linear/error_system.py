@@ -326,7 +326,8 @@ class Eq39Verification:
             ax.plot(jv.implemented.real, jv.implemented.imag, "s", mfc="none", ms=6, label="as implemented")
             ax.plot(jv.linearised.real, jv.linearised.imag, "+", ms=9, label="implemented, eta0 s linearised")
             ax.set_xscale("symlog", linthresh=1.0)
-            ax.set_title(f"joint {jv.joint}: {jv.verdict.split(';')[0]}", fontsize=9)
+            ax.set_title(f"joint {jv.joint}: Eq. (39) {'confirmed' if jv.ok else 'NOT confirmed'}, "
+                         f"max error {jv.max_error:.1e}", fontsize=9)
             ax.set_xlabel("real part (1/s)")
             ax.set_ylabel("imaginary part (rad/s)")
         for ax in axes[n:]:

@@ -189,23 +189,24 @@ class MismatchSweep:
         fig = Figure(figsize=(7.5, 4.5 if self.spectral_radius is None else 7))
         n_ax = 1 if self.spectral_radius is None else 2
         axes = fig.subplots(n_ax, 1, sharex=True, squeeze=False)[:, 0]
+        hatches = ("", "//", "..")
         for k in range(self.max_real.shape[0]):
             line, = axes[0].semilogx(self.r, self.max_real[k], label=f"joint {k + 1}")
-            for label, iv in self.marks.items():
-                axes[0].axvspan(iv[k][0], iv[k][1], color=line.get_color(), alpha=0.08)
+            for n, (label, iv) in enumerate(self.marks.items()):
+                axes[0].axvspan(iv[k][0], iv[k][1], color=line.get_color(), alpha=0.15, hatch=hatches[n % 3],
+                                label=label if k == 0 else None)
             if n_ax == 2:
-                axes[1].semilogx(self.r, self.spectral_radius[k], color=line.get_color())
+                axes[1].semilogx(self.r, self.spectral_radius[k] - 1.0, color=line.get_color())
         axes[0].axhline(0.0, color="k", lw=0.8)
+        axes[0].set_yscale("symlog", linthresh=0.1)
         axes[0].set_ylabel("largest real part (1/s)")
-        axes[0].set_title("Loop as implemented against r = b_true / b_nominal"
-                          + ("; shaded: " + ", ".join(self.marks) if self.marks else ""))
-        axes[0].set_ylim(max(-40.0, float(np.nanmin(self.max_real)) - 1), max(5.0, 0.0))
+        axes[0].set_title("Loop as implemented against r = b_true / b_nominal")
         if n_ax == 2:
-            axes[1].axhline(1.0, color="k", lw=0.8)
-            axes[1].set_ylabel(f"spectral radius, T_s = {self.sample_time * 1e3:g} ms")
-            axes[1].set_ylim(0.9, 1.1)
+            axes[1].axhline(0.0, color="k", lw=0.8)
+            axes[1].set_yscale("symlog", linthresh=1e-4)
+            axes[1].set_ylabel(f"spectral radius - 1, T_s = {self.sample_time * 1e3:g} ms")
         axes[-1].set_xlabel("r = b_true / b_nominal (-)")
-        axes[0].legend(fontsize=8, ncol=3)
+        axes[0].legend(fontsize=7, ncol=3)
         fig.tight_layout()
         return fig
 
@@ -219,20 +220,17 @@ def feedback_row(params: LoopParameters) -> np.ndarray:
     return f / params.b[:, None]
 
 
-def sampled_loop_matrix(params: LoopParameters, j: int, r, sample_time: float) -> np.ndarray:
-    """Discrete closed loop of joint `j` at T_s (s), states (theta, theta_dot, x_hat1, x_hat2, z); r batched.
-
-    The plant (gain r b) is discretised with ZOH, the estimator is the one the simulation runs
-    (:meth:`udesmc.control.Estimator.discretise`), tau_k = f x_k is held over the sample.
-    """
-    ts = positive_scalar(sample_time, "sample_time")
-    r = np.asarray(r, dtype=float)
+def _sampled_parts(params: LoopParameters, j: int, ts: float):
     b = params.b[j]
     Ap, Bp, _, _ = plant_matrices(b)
     apd, bpd = zoh(Ap, Bp, ts)                       # plant with gain b; r scales bpd
     est = Estimator(params.b[j:j + 1], params.observer_gain()[j:j + 1], params.tf[j:j + 1]).discretise(ts)
-    ad, bd = est.Ad[0], est.Bd[0]
-    f = feedback_row(params)[j]
+    return apd, bpd, est.Ad[0], est.Bd[0], feedback_row(params)[j]
+
+
+def _assemble_sampled(parts, r) -> np.ndarray:
+    apd, bpd, ad, bd, f = parts
+    r = np.asarray(r, dtype=float)
     M = np.zeros(r.shape + (5, 5))
     M[..., :2, :2] = apd
     M[..., :2, :] += r[..., None, None] * (bpd @ f[None, :])
@@ -242,7 +240,17 @@ def sampled_loop_matrix(params: LoopParameters, j: int, r, sample_time: float) -
     return M
 
 
-def _bisect(fun, lo, hi, iters=60, log=True):
+def sampled_loop_matrix(params: LoopParameters, j: int, r, sample_time: float) -> np.ndarray:
+    """Discrete closed loop of joint `j` at T_s (s), states (theta, theta_dot, x_hat1, x_hat2, z); r batched.
+
+    The plant (gain r b) is discretised with ZOH, the estimator is the one the simulation runs
+    (:meth:`udesmc.control.Estimator.discretise`), tau_k = f x_k is held over the sample.
+    """
+    ts = positive_scalar(sample_time, "sample_time")
+    return _assemble_sampled(_sampled_parts(params, j, ts), r)
+
+
+def _bisect(fun, lo, hi, iters=48, log=True):
     """Boundary between fun(lo) True and fun(hi) False."""
     for _ in range(iters):
         mid = np.sqrt(lo * hi) if log else 0.5 * (lo + hi)
@@ -259,10 +267,11 @@ def sampled_r_range(params: LoopParameters, j: int, sample_time: float, r_grid=N
     Returns (nan, nan) if the sampled loop is unstable at r = 1.
     """
     grid = np.logspace(-3, 3, 1201) if r_grid is None else np.asarray(r_grid, dtype=float)
-    stable = lambda r: bool(np.max(np.abs(np.linalg.eigvals(sampled_loop_matrix(params, j, r, sample_time)))) < 1)
+    parts = _sampled_parts(params, j, positive_scalar(sample_time, "sample_time"))
+    stable = lambda r: bool(np.max(np.abs(np.linalg.eigvals(_assemble_sampled(parts, r)))) < 1)
     if not stable(1.0):
         return float("nan"), float("nan")
-    rho = np.max(np.abs(np.linalg.eigvals(sampled_loop_matrix(params, j, grid, sample_time))), axis=-1)
+    rho = np.max(np.abs(np.linalg.eigvals(_assemble_sampled(parts, grid))), axis=-1)
     ok = rho < 1
     below = np.flatnonzero(~ok & (grid < 1))
     above = np.flatnonzero(~ok & (grid > 1))

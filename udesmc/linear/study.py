@@ -1,0 +1,162 @@
+"""The whole linear study of a configuration, computed once: what ``udesmc report`` and the
+analysis scripts show about stability and pole placement.
+
+:func:`stability_study` runs, for the gains of a file, the robot and a scenario:
+Eq. (39) verification (printed matrix), the loop as implemented, the filter responses,
+the input-gain mismatch sweep (continuous and sampled), the largest stable sample time,
+the spread of r along the references for both choices of b, the coupled loop with the
+true robot's H*(q)^-1, and a proposed sound design (:func:`udesmc.linear.robustness.propose_design`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .error_system import Eq39Verification, verify_eq39
+from .filter import FilterResponse, filter_response
+from .joint import LoopParameters
+from .robustness import (CoupledLoop, InputGainSpread, MismatchSweep, ProposedDesign, coupled_loop,
+                         input_gain_spread, max_stable_sample_time, mismatch_sweep, propose_design,
+                         reference_phasors, tracking_error_amplitude)
+
+__all__ = ["StabilityStudy", "stability_study"]
+
+
+@dataclass
+class StabilityStudy:
+    """Results of :func:`stability_study` (each a data object with ``.plot()``/``.to_dict()`` where it applies).
+
+    Attributes
+    ----------
+    eq39 : Eq39Verification of the SMC + UDE gains (printed K)
+    filters : FilterResponse of G_f, 1 - G_f and the implemented filter of `filter_joint`
+    sweep : MismatchSweep (switching term linearised), sampled at the scenario's T_s
+    max_sample_time : (K,) largest stable T_s (s) per joint at r = 1
+    spread : dict method -> InputGainSpread (the paper's b and the free-floating b)
+    gain_ratio_eigs : dict method -> (2,) min and max eigenvalue of H*^-1 diag(1/b) along the references
+    coupled : dict label -> CoupledLoop (SMC + UDE and PD + UDE with both choices of b)
+    proposed : ProposedDesign or None; proposed_coupled : CoupledLoop of it; proposal_error : str
+    predicted_ratio_paper : dict label -> (K,) predicted steady-state max |e| / A (inf when unstable)
+    """
+
+    eq39: Eq39Verification
+    filters: FilterResponse
+    filter_joint: int
+    sweep: MismatchSweep
+    max_sample_time: np.ndarray
+    sample_time: float
+    spread: dict
+    gain_ratio_eigs: dict
+    coupled: dict
+    proposed: ProposedDesign | None
+    proposed_coupled: CoupledLoop | None
+    proposal_error: str = ""
+    predicted_ratio: dict = field(default_factory=dict)
+
+    def plot_coupled(self):
+        """Largest real part of the coupled loop's eigenvalues along the references, every design; a Figure."""
+        from matplotlib.figure import Figure
+
+        fig = Figure(figsize=(7.5, 4.2))
+        ax = fig.subplots()
+        loops = dict(self.coupled)
+        if self.proposed_coupled is not None:
+            loops["proposed design"] = self.proposed_coupled
+        for label, c in loops.items():
+            ax.plot(c.time, c.max_real, label=f"{label} (worst {c.worst:.3g} 1/s)")
+        ax.axhline(0.0, color="k", lw=0.8)
+        ax.set_yscale("symlog", linthresh=0.1)
+        ax.set_xlabel("time along the reference (s)")
+        ax.set_ylabel("largest real part (1/s)")
+        ax.set_title("Six-joint loop linearised with H*(q)^-1 of the true robot")
+        ax.legend(fontsize=7)
+        fig.tight_layout()
+        return fig
+
+    def to_dict(self) -> dict:
+        return {
+            "eq39": self.eq39.to_dict(),
+            "filters": self.filters.to_dict(), "filter_joint": self.filter_joint,
+            "mismatch": self.sweep.to_dict(), "max_sample_time": self.max_sample_time,
+            "sample_time": self.sample_time,
+            "spread": {k: v.to_dict() for k, v in self.spread.items()},
+            "gain_ratio_eigs": self.gain_ratio_eigs,
+            "coupled": {k: v.to_dict() for k, v in self.coupled.items()},
+            "proposed": None if self.proposed is None else self.proposed.to_dict(),
+            "proposed_coupled": None if self.proposed_coupled is None else self.proposed_coupled.to_dict(),
+            "proposal_error": self.proposal_error,
+            "predicted_ratio": self.predicted_ratio,
+        }
+
+
+def _inv_inertia(robot, angles):
+    from ..model.nominal import joint_trajectory_configurations
+
+    return np.linalg.inv(robot.generalized_inertia(joint_trajectory_configurations(robot, angles)))
+
+
+def stability_study(robot, true_robot, gains, scenario, nominal: dict, n_times: int = 61,
+                    margin: float = 0.5, grid: dict | None = None, filter_joint: int = 2) -> StabilityStudy:
+    """Run the linear study.
+
+    Parameters
+    ----------
+    robot, true_robot : SpaceRobot
+        The nominal robot (what the controllers know) and the scenario's true plant.
+    gains : udesmc.config.Gains
+    scenario : udesmc.config.Scenario
+    nominal : dict method -> NominalModel ("paper" and "free_floating")
+    n_times : int
+        Configurations along the references for the spread and the coupled loop.
+    margin : float
+        Margin (1/s) the proposed design must reach on the coupled loop (continuous and sampled).
+    grid : dict, optional
+        Candidate grid of :func:`udesmc.linear.robustness.propose_design`.
+    filter_joint : int
+        0-based joint whose filters are shown (default joint 3, the defective case).
+    """
+    from ..errors import DesignError
+    from ..sim.reference import reference
+
+    ts = scenario.sample_time
+    b_paper = nominal["paper"].b
+    printed = LoopParameters.from_gains(gains.smc_ude, b_paper)
+    lin = LoopParameters.from_gains(gains.smc_ude, b_paper, linearise_switching=True)
+    eq39 = verify_eq39(printed)
+    filters = filter_response(gains.smc_ude.tf[filter_joint], lin.observer_gain()[filter_joint],
+                              ref_frequency=scenario.reference.frequency,
+                              title=f"Joint {filter_joint + 1}: UDE filter and the filter as implemented")
+    t = np.linspace(0.0, scenario.reference.stop_time, n_times)
+    angles = reference(scenario.reference, t)[0]
+    spread = {m: input_gain_spread(true_robot, nominal[m].b, angles, t, m) for m in ("paper", "free_floating")}
+    Minv = _inv_inertia(true_robot, angles)
+    ratio_eigs = {}
+    for m in ("paper", "free_floating"):
+        s = np.sqrt(1.0 / nominal[m].b)
+        e = np.linalg.eigvalsh(s[:, None] * Minv * s[None, :])
+        ratio_eigs[m] = np.array([e.min(), e.max()])
+    marks = {f"r spread, b {m}": np.stack([spread[m].r_min, spread[m].r_max], axis=1) for m in spread}
+    sweep = mismatch_sweep(lin, sample_time=ts, marks=marks)
+    max_ts = np.array([max_stable_sample_time(lin, j) for j in range(lin.n_joints)])
+    coupled = {}
+    comps = reference_phasors(scenario.reference)
+    amp = np.asarray(scenario.reference.amplitude, dtype=float)
+    predicted = {}
+    for m in ("paper", "free_floating"):
+        for name, g in (("smc-ude", gains.smc_ude), ("pd-ude", gains.pd_ude)):
+            p = LoopParameters.from_gains(g, nominal[m].b, linearise_switching=True)
+            label = f"{name}, b {m}"
+            coupled[label] = coupled_loop(p, true_robot, angles, t, label)
+            predicted[label] = tracking_error_amplitude(p, Minv, comps) / amp
+    proposed, proposed_coupled, err = None, None, ""
+    try:
+        proposed = propose_design(robot, angles, plants=(true_robot,), sample_time=ts, margin=margin, grid=grid,
+                                  reference_spec=scenario.reference)
+        proposed_coupled = coupled_loop(proposed.loop_parameters(), true_robot, angles, t, "proposed design")
+        predicted["proposed"] = proposed.predicted_ratio
+    except DesignError as exc:
+        err = str(exc)
+    return StabilityStudy(eq39, filters, filter_joint, sweep, max_ts, ts, spread, ratio_eigs, coupled, proposed,
+                          proposed_coupled, err, predicted)
