@@ -7,7 +7,9 @@
    udesmc's continuous mode (fixed-step RK4) at several steps. Every candidate's joint
    angles are compared with a DOP853 reference (rtol 1e-10, integrated in two pieces split
    at the reference stop); for each side the FASTEST candidate within 1e-5 rad is kept and
-   the ratio of their wall times reported.
+   the ratio of their wall times reported. udesmc's candidates are its fixed-step RK4 and
+   its scipy path (the same law and model call through ``solve_ivp``), so the ratio at the
+   same solver isolates the per-evaluation overhead of the two frameworks.
 2. The whole sampled study (three controllers batched, the scenario's duration) warm, beside
    the floating-point cost of the model evaluations it needs (the same number of
    forward-dynamics evaluations done in one batched compiled call) and the per-sample cost
@@ -128,15 +130,24 @@ def main(argv=None) -> dict:
 
     # -- udesmc continuous mode ----------------------------------------------------------
     ud = []
-    for h in (0.005, 0.0025, 0.002, 0.001):           # each divides the 0.01 s output grid
-        wall, res = timed(lambda h=h: engine.run_continuous(setup, smc, h, record_every=int(round(0.01 / h))),
-                          repeat=1 if args.quick else 2)
+    ud_cands = [("rk4", 0.005), ("rk4", 0.0025), ("rk4", 0.002), ("rk4", 0.001),   # steps divide the output grid
+                ("BDF", 1e-5), ("LSODA", 1e-5), ("LSODA", 1e-6)]
+    if args.quick:
+        ud_cands = [("rk4", 0.002), ("LSODA", 1e-5)]
+    for method, val in ud_cands:
+        h = val if method == "rk4" else 0.01
+        kw = {} if method == "rk4" else {"method": method, "rtol": val}
+        wall, res = timed(lambda h=h, kw=kw: engine.run_continuous(setup, smc, h, record_every=int(round(0.01 / h)),
+                                                                   **kw), repeat=1 if args.quick else 2)
         err = float(np.max(np.abs(res.x[:, jq] - x_ref[:, jq])))
-        ud.append({"step_s": h, "wall_s": wall, "max_error_rad": err, "ok": err <= TOL})
+        ud.append({"method": method, ("step_s" if method == "rk4" else "rtol"): val, "wall_s": wall,
+                   "max_error_rad": err, "ok": err <= TOL})
 
     best_pc = min((c for c in pc if c["ok"]), key=lambda c: c["wall_s"], default=None)
     best_ud = min((c for c in ud if c["ok"]), key=lambda c: c["wall_s"], default=None)
     ratio = best_pc["wall_s"] / best_ud["wall_s"] if best_pc and best_ud else None
+    same = {f"{c['method']} rtol {c['rtol']:g}": c["wall_s"] / u["wall_s"] for c in pc for u in ud
+            if u["method"] == c["method"] and u.get("rtol") == c["rtol"]}
 
     # -- the sampled study, warm -----------------------------------------------------------
     paper_study(setup, gains, duration=min(T, 0.5))                     # warm-up
@@ -168,7 +179,7 @@ def main(argv=None) -> dict:
             "dop853_reference": {"wall_s": t_ref, "nfev": nfev_ref},
             "python_control": pc, "udesmc": ud,
             "python_control_best": best_pc, "udesmc_best": best_ud,
-            "speedup_udesmc_over_python_control": ratio, "target_speedup": 20.0,
+            "speedup_udesmc_over_python_control": ratio, "speedup_same_solver": same, "target_speedup": 20.0,
             "target_met": bool(ratio is not None and ratio >= 20.0),
         },
         "sampled_study": {

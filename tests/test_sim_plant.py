@@ -55,6 +55,10 @@ def test_continuous_mode_matches_dop853_on_a_smooth_case(robot):
     f = engine.closed_loop_rhs(st, law)
     ref = solve_ivp(f, (0.0, 1.0), np.zeros(18), method="DOP853", rtol=1e-10, atol=1e-12, t_eval=r.t)
     np.testing.assert_allclose(r.x, ref.y.T, atol=1e-8)
+    # the engine's scipy path (its own fast model call) agrees with the same reference
+    s = engine.run_continuous(st, law, 0.002, method="LSODA", rtol=1e-9, atol=1e-11)
+    np.testing.assert_allclose(s.t, r.t)
+    np.testing.assert_allclose(s.x, ref.y.T, atol=1e-6)
 
 
 def test_fast_accelerations_equal_robot_rhs(setup):

@@ -297,7 +297,8 @@ class _Accel:
 
 
 def run_continuous(setup: ScenarioSetup, controller, step: float, *, duration: float | None = None,
-                   record_every: int | None = None) -> TrackingResult:
+                   record_every: int | None = None, method: str = "rk4", rtol: float = 1e-6,
+                   atol: float | None = None) -> TrackingResult:
     """Integrate the closed loop of a stateless controller with fixed-step RK4 (step h in s).
 
     The law is evaluated in every RK4 stage (no zero-order hold). References are
@@ -317,6 +318,11 @@ def run_continuous(setup: ScenarioSetup, controller, step: float, *, duration: f
     record_every : int, optional
         Keep every m-th step in the result (default: the steps that fall on the
         scenario's sample instants, or every step if h is coarser).
+    method : str
+        "rk4" (default, fixed step h) or a ``scipy.integrate.solve_ivp`` method ("LSODA",
+        "BDF", "DOP853", ...) with `rtol`/`atol`, integrated in pieces split where the
+        references stop and reported at the instants k h (m k h with `record_every`).
+        The scipy path evaluates the same law and the same fast model call.
 
     Returns
     -------
@@ -333,6 +339,8 @@ def run_continuous(setup: ScenarioSetup, controller, step: float, *, duration: f
     robot = setup.true_robot
     N, K = robot.n_dof, robot.n_joints
     h = T / n
+    if method != "rk4":
+        return _continuous_scipy(setup, controller, T, h, record_every, method, rtol, atol)
     # references at every stage time: t_k, t_k + h/2 (twice), and t_{k+1} from the left
     tk = np.arange(n) * h
     r0 = setup.reference(tk)
@@ -398,6 +406,54 @@ def run_continuous(setup: ScenarioSetup, controller, step: float, *, duration: f
             raise SimulationDiverged(msg, time=(k + 1) * h, state=x, partial=part)
     wall = time.perf_counter() - t0
     return _continuous_result(setup, controller, Xr, idx * h, wall, None, h)
+
+
+def _continuous_scipy(setup, controller, T, h, record_every, method, rtol, atol) -> TrackingResult:
+    """:func:`run_continuous` through ``scipy.integrate.solve_ivp`` (adaptive step)."""
+    from scipy.integrate import solve_ivp
+
+    from .reference import reference
+
+    robot = setup.true_robot
+    N, K = robot.n_dof, robot.n_joints
+    a, b_ = N - K, 2 * N - K
+    spec = setup.scenario.reference
+    load, sat = setup.load_torque, setup.saturation
+    accel = _Accel(robot, setup.perturbation)
+    out = controller.output
+    Q = np.zeros(N)
+    tq = Q[a:]
+    xdot = np.zeros(2 * N)
+    mx, mn = np.maximum, np.minimum
+
+    def f(t, x):
+        rp, rv, ra = reference(spec, t)
+        np.add(mn(mx(out(x[a:N], rp, rv, ra, true_rate=x[b_:]), -sat), sat), load, out=tq)
+        xdot[:N] = x[N:]
+        xdot[N:] = accel(x, Q)
+        return xdot.copy()
+
+    m = record_every or max(1, int(round(setup.scenario.sample_time / h)))
+    t_rec = np.arange(0, int(round(T / h)) + 1, m) * h
+    stop = spec.stop_time
+    edges = [0.0, stop, T] if 0.0 < stop < T else [0.0, T]
+    controller.reset()
+    x = np.zeros(2 * N)
+    rows = []
+    t0 = time.perf_counter()
+    for i, (lo, hi) in enumerate(zip(edges[:-1], edges[1:])):
+        sel = t_rec[(t_rec >= lo) & (t_rec <= hi)] if i == 0 else t_rec[(t_rec > lo) & (t_rec <= hi)]
+        pts = np.union1d(sel, [hi])
+        sol = solve_ivp(f, (lo, hi), x, method=method, rtol=rtol, atol=rtol * 1e-2 if atol is None else atol,
+                        t_eval=pts)
+        if not sol.success:
+            raise SimulationDiverged(f"controller {controller.name!r}: {method} failed at t = {sol.t[-1]:.6g} s "
+                                     f"({sol.message})", time=float(sol.t[-1]), state=sol.y[:, -1])
+        rows.append(sol.y.T[np.isin(pts, sel)])
+        x = sol.y[:, -1]
+    wall = time.perf_counter() - t0
+    X = np.concatenate(rows)
+    return _continuous_result(setup, controller, X, t_rec, wall, None, h)
 
 
 def _continuous_result(setup, controller, X, t, wall, msg, h) -> TrackingResult:
