@@ -175,15 +175,32 @@ def build(ctx) -> Section:
                       "dominant eigenvalue at the run's mean r (1/s)", "inside"], rows))
     md.append(f"![r along the run against the stable range]({figure_ref(NAME, 'r_against_stable_range')})\n")
     if unstable:
-        md.append("With the paper's choice of b (the diagonal of the joint block of H, which is the inertia a joint "
-                  "meets with the base and the other joints LOCKED) the free-floating robot's true gain is "
+        summ = study.summary()
+        sat = {k: float(np.max(summ[k]["saturation_fraction"])) for k in unstable}
+        div = [k for k in unstable if summ[k]["diverged"]]
+        held = [k for k in unstable if not summ[k]["diverged"]]
+        b_word = ("(the diagonal of the joint block of H, which is the inertia a joint meets with the base and the "
+                  "other joints LOCKED) " if method == "paper" else "")
+        md.append(f"With this choice of b {b_word}the free-floating robot's true gain is "
                   f"{min(float(comp[k].r_min.min()) for k in unstable):.3g} to "
-                  f"{max(float(comp[k].r_max.max()) for k in unstable):.3g} times larger. For "
-                  + " and ".join(LABEL[k] for k in unstable) + " that lies outside the stable range: the linear "
-                  "analysis predicts eigenvalues in the right half-plane (table), and the nonlinear runs show it - "
-                  "they do not leave the state bounds only because the torque saturates (they limit-cycle at the "
-                  "torque limit; see the saturation fractions). The SMC baseline has no UDE and takes the true rates; "
-                  "its loop stays stable for r up to the sampled limit, so it is the best of the three here.\n")
+                  f"{max(float(comp[k].r_max.max()) for k in unstable):.3g} times the nominal one. For "
+                  + " and ".join(LABEL[k] for k in unstable) + " that lies outside the stable range, and the linear "
+                  "analysis predicts eigenvalues in the right half-plane at the run's mean r on "
+                  + ", ".join(f"{int(np.sum(np.real(comp[k].predicted_dominant_r) > 0))} of {K} joints ({LABEL[k]})"
+                              for k in unstable) + " (table). The nonlinear runs "
+                  "agree: " + "; ".join(f"{LABEL[k]} is saturated {100 * sat[k]:.0f} % of the time" for k in unstable)
+                  + (". " + " and ".join(LABEL[k] for k in held) + " stay inside the state bounds only because the "
+                     "torque limit caps the growth (a limit cycle at the limit)" if held else "")
+                  + (". " + " and ".join(LABEL[k] for k in div) + " left the bounds" if div else "") + ".")
+        stable_ctrl = [k for k in comp if k not in unstable]
+        if stable_ctrl:
+            best = min(t5, key=lambda k: float(np.max(t5[k])))
+            md.append(" " + " and ".join(LABEL[k] for k in stable_ctrl) + " stay" + ("s" if len(stable_ctrl) == 1 else "")
+                      + " inside the stable range (the SMC baseline has no UDE and uses the true rates; its sampled "
+                      f"loop tolerates r up to {float(np.min(comp['smc'].stable_r_sampled[:, 1])) if 'smc' in comp else float('nan'):.3g}). "
+                      f"The best of the three here by the largest entry is {LABEL[best]}.\n")
+        else:
+            md.append("\n")
     md.append(f"\nThe other b of Eq. (9)-(10) (\"{other}\", b = " + ", ".join(f"{v:.4g}" for v in study_other.setup.b)
               + "):\n")
     md.append(_table(["controller"] + joints, [[LABEL[k]] + [_f(x) for x in v] for k, v in study_other.table5().items()]))
