@@ -287,7 +287,7 @@ def max_stable_sample_time(params: LoopParameters, j: int, r: float = 1.0, t_max
     The first unstable T_s of a log grid from 1e-5 s is refined by bisection.
     """
     stable = lambda ts: bool(np.max(np.abs(np.linalg.eigvals(sampled_loop_matrix(params, j, r, ts)))) < 1)
-    grid = np.logspace(-5, np.log10(t_max), 301)
+    grid = np.logspace(-5, np.log10(t_max), 121)
     if not stable(grid[0]):
         raise DesignError(f"joint {j + 1}: the sampled loop is unstable even at T_s = {grid[0]:g} s")
     for k in range(1, grid.size):

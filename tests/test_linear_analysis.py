@@ -1,0 +1,33 @@
+"""The linear-analysis scripts under analysis/ run (short variants, MPLBACKEND=Agg) so they never rot."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+ENV = dict(os.environ, MPLBACKEND="Agg",
+           PYTHONPATH=os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")])))
+
+
+def test_benchmark_analysis_prints_one_json_line():
+    r = subprocess.run([sys.executable, str(ROOT / "analysis" / "benchmark_analysis.py"), "--quick"],
+                       capture_output=True, text=True, timeout=300, env=ENV)
+    assert r.returncode == 0, r.stderr
+    lines = r.stdout.strip().splitlines()
+    assert len(lines) == 1
+    doc = json.loads(lines[0])
+    for key in ("verify_eq39_cli_wall_s", "verify_eq39_library_per_joint_ms", "designs_s"):
+        assert doc[key] > 0
+    assert doc["designs"] == 1000 and doc["designs_stable_fraction"] == 1.0
+    assert set(doc["meets"]) == {"cli_wall", "library_per_joint", "designs"}
+
+
+def test_stability_report_script(tmp_path):
+    r = subprocess.run([sys.executable, str(ROOT / "analysis" / "stability_report.py"), "--quick", "--out",
+                        str(tmp_path)], capture_output=True, text=True, timeout=300, env=ENV)
+    assert r.returncode == 0, r.stderr
+    assert "Eq. (39) confirmed" in r.stdout and "UNSTABLE" in r.stdout and "Proposed design" in r.stdout
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["stability_bode.png", "stability_coupled.png",
+                                                          "stability_mismatch.png", "stability_pole_maps.png"]
