@@ -162,3 +162,31 @@ def test_propose_design_meets_its_margin(robots):
     assert np.all(np.isfinite(d.predicted_ratio))
     with pytest.raises(DesignError, match="no candidate of the grid gives a coupled-loop margin of 50"):
         propose_design(robot, angles, plants=(true,), margin=50.0, grid=grid, n_configurations=5)
+
+
+def test_sampled_tracking_prediction_against_a_discrete_simulation(lin):
+    """The z-domain prediction equals what the sampled loop (controller and estimator as the simulation
+    runs them, plant ZOH) settles to; sampling at 1 ms costs this high-gain design accuracy."""
+    from dataclasses import replace
+
+    from udesmc.control import Estimator
+
+    p = replace(lin.joint(1), kp=np.array([15.0]), kv=np.array([16.0]), eta0=np.ones(1), lam=np.array([15.0]),
+                beta1=np.array([840.0]), beta2=np.array([201600.0]), tf=np.array([201600.0 / 13824000.0]))
+    spec = load_scenario().reference
+    comps = [(w, P[1:2]) for w, P in reference_phasors(spec)]
+    ts, M = 1e-3, np.array([[1.3 * p.b[0]]])
+    pred = tracking_error_amplitude(p, M, comps, ts)[0]
+    A = coupled_sampled_matrix(p, M, ts)
+    bd = Estimator(p.b, p.observer_gain(), p.tf).discretise(ts).Bd[0][:, 1]
+    g = np.array([p.kp[0], p.kv[0], 1.0]) / p.b[0]
+    w, a0 = spec.frequency, spec.amplitude[1]
+    x, err = np.zeros(5), []
+    for k in range(12000):
+        t = k * ts
+        rp = a0 * np.sin(w * t)
+        u = g @ [rp, a0 * w * np.cos(w * t), -a0 * w * w * np.sin(w * t)]
+        err.append(x[0] - rp)
+        x = A @ x + np.r_[0.5 * ts * ts * M[0, 0] * u, ts * M[0, 0] * u, bd * u]
+    assert_allclose(np.abs(err[7000:]).max(), pred, rtol=2e-3)
+    assert pred > 2 * tracking_error_amplitude(p, M, comps)[0]

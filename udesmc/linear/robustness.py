@@ -484,32 +484,47 @@ def reference_phasors(spec) -> list[tuple[float, np.ndarray]]:
     return [(0.0, dc), (float(spec.frequency), at_w)]
 
 
-def tracking_error_amplitude(params: LoopParameters, input_matrices, components) -> np.ndarray:
+def tracking_error_amplitude(params: LoopParameters, input_matrices, components,
+                             sample_time: float | None = None) -> np.ndarray:
     """Steady-state tracking-error amplitude per joint (rad) of the coupled linear loop, worst over the stack.
 
-    For each (w, P) of `components` (see :func:`reference_phasors`) the loop of
-    :func:`coupled_matrix` is driven by ref_pos = P, ref_vel = j w P, ref_acc = -w^2 P through
-    tau = (v_lin - d_hat) / b; the error phasors' magnitudes are summed over components (a bound on
-    the largest |theta - ref_pos| once transients have died out). Returns (K,); inf if a loop is unstable.
+    For each (w, P) of `components` (see :func:`reference_phasors`) the loop of :func:`coupled_matrix`
+    (or, with `sample_time`, the sampled loop of :func:`coupled_sampled_matrix`, evaluated at
+    z = exp(j w T_s), references sampled and held like the controller does) is driven by ref_pos = P,
+    ref_vel = j w P, ref_acc = -w^2 P through tau = (v_lin - d_hat) / b; the error phasors' magnitudes
+    are summed over components (a bound on the largest |theta - ref_pos| once transients have died
+    out). Returns (K,); inf if a loop is unstable.
     """
     M = np.asarray(input_matrices, dtype=float)
     K = params.n_joints
-    A = coupled_matrix(params, M)
-    if np.max(np.linalg.eigvals(A).real) >= 0:
-        return np.full(K, np.inf)
     g = np.stack([params.kp, params.kv, np.ones(K)], axis=1) / params.b[:, None]
-    be = np.stack([estimator_matrices(params.b[i], params.observer_gain()[i], params.tf[i])[1][:, 1]
-                   for i in range(K)])                 # (K, 3): how tau enters (x_hat1, x_hat2, z)
+    if sample_time is None:
+        A = coupled_matrix(params, M)
+        if np.max(np.linalg.eigvals(A).real) >= 0:
+            return np.full(K, np.inf)
+        be = np.stack([estimator_matrices(params.b[i], params.observer_gain()[i], params.tf[i])[1][:, 1]
+                       for i in range(K)])             # (K, 3): how tau enters (x_hat1, x_hat2, z)
+        plant_pos, plant_vel = 0.0, 1.0
+    else:
+        ts = positive_scalar(sample_time, "sample_time")
+        A = coupled_sampled_matrix(params, M, ts)
+        if np.max(np.abs(np.linalg.eigvals(A))) >= 1:
+            return np.full(K, np.inf)
+        be = Estimator(params.b, params.observer_gain(), params.tf).discretise(ts).Bd[:, :, 1]
+        plant_pos, plant_vel = 0.5 * ts * ts, ts        # exact ZOH of theta'' = M tau
     total = np.zeros(M.shape[:-2] + (K,))
     for w, P in components:
         if not np.any(P):
             continue
         u = g[:, 0] * P + g[:, 1] * 1j * w * P - g[:, 2] * w * w * P        # feed-forward part of tau (K,)
         rhs = np.zeros(M.shape[:-2] + (5 * K,), dtype=complex)
-        rhs[..., 1::5] = np.einsum("...ik,k->...i", M, u)
+        Mu = np.einsum("...ik,k->...i", M, u)
+        rhs[..., 0::5] = plant_pos * Mu
+        rhs[..., 1::5] = plant_vel * Mu
         for i in range(K):
             rhs[..., 5 * i + 2:5 * i + 5] = be[i] * u[i]
-        X = np.linalg.solve(1j * w * np.eye(5 * K) - A, rhs[..., None])[..., 0]
+        s = 1j * w if sample_time is None else np.exp(1j * w * ts)
+        X = np.linalg.solve(s * np.eye(5 * K) - A, rhs[..., None])[..., 0]
         total = total + np.abs(X[..., 0::5] - P)
     return total.reshape(-1, K).max(axis=0)
 
@@ -568,8 +583,8 @@ class ProposedDesign:
         return {k: getattr(self, k) for k in keys}
 
 
-DEFAULT_GRID = {"b_scale": (0.25, 0.35, 0.5, 0.7, 1.0), "lam": (4.0, 7.0, 10.0, 15.0), "eta0": (0.3, 1.0, 3.0),
-                "slowest_pole": (30.0, 60.0, 120.0), "spacing": (1.3, 2.0)}
+DEFAULT_GRID = {"b_scale": (0.35, 0.5, 0.7), "lam": (10.0, 20.0, 30.0), "eta0": (0.3, 1.0, 2.0),
+                "slowest_pole": (40.0, 80.0, 120.0), "spacing": (1.6, 2.5)}
 
 
 def propose_design(nominal_robot, joint_angles, plants=(), sample_time: float = 1e-3, margin: float = 0.5,
@@ -584,8 +599,9 @@ def propose_design(nominal_robot, joint_angles, plants=(), sample_time: float = 
     H*^-1 diag(1/b) with the factor `safety`), then checked on the coupled loop, continuous and sampled,
     for the nominal robot and each robot of `plants` at `n_configurations` configurations along the
     trajectory. Among the candidates whose worst-case margin reaches `margin`, the one with the smallest
-    predicted steady-state tracking error for `reference_spec` (:func:`tracking_error_amplitude`, worst
-    joint relative to its amplitude) is returned; without `reference_spec`, the one with the largest margin.
+    predicted steady-state tracking error of the sampled loop for `reference_spec`
+    (:func:`tracking_error_amplitude`, worst joint relative to its amplitude) is returned; without
+    `reference_spec`, the one with the largest margin.
 
     Raises
     ------
@@ -637,7 +653,7 @@ def propose_design(nominal_robot, joint_angles, plants=(), sample_time: float = 
             if components is None:
                 score, ratio = m_i, np.full(K, np.nan)
             else:
-                ratio = tracking_error_amplitude(p, mats, components) / amp
+                ratio = tracking_error_amplitude(p, mats, components, sample_time) / amp
                 score = -float(np.max(ratio))
             if score > best_score:
                 best_score, best = score, (scale, i, p, cont, samp, lo, hi, ratio)

@@ -38,7 +38,8 @@ class StabilityStudy:
     gain_ratio_eigs : dict method -> (2,) min and max eigenvalue of H*^-1 diag(1/b) along the references
     coupled : dict label -> CoupledLoop (SMC + UDE and PD + UDE with both choices of b)
     proposed : ProposedDesign or None; proposed_coupled : CoupledLoop of it; proposal_error : str
-    predicted_ratio_paper : dict label -> (K,) predicted steady-state max |e| / A (inf when unstable)
+    predicted_ratio : dict label -> (K,) predicted steady-state max |e| / A of the loop sampled at the
+        scenario's T_s (inf when unstable); "proposed, continuous" without sampling
     """
 
     eq39: Eq39Verification
@@ -149,13 +150,14 @@ def stability_study(robot, true_robot, gains, scenario, nominal: dict, n_times: 
             p = LoopParameters.from_gains(g, nominal[m].b, linearise_switching=True)
             label = f"{name}, b {m}"
             coupled[label] = coupled_loop(p, true_robot, angles, t, label)
-            predicted[label] = tracking_error_amplitude(p, Minv, comps) / amp
+            predicted[label] = tracking_error_amplitude(p, Minv, comps, ts) / amp
     proposed, proposed_coupled, err = None, None, ""
     try:
         proposed = propose_design(robot, angles, plants=(true_robot,), sample_time=ts, margin=margin, grid=grid,
                                   reference_spec=scenario.reference)
         proposed_coupled = coupled_loop(proposed.loop_parameters(), true_robot, angles, t, "proposed design")
         predicted["proposed"] = proposed.predicted_ratio
+        predicted["proposed, continuous"] = tracking_error_amplitude(proposed.loop_parameters(), Minv, comps) / amp
     except DesignError as exc:
         err = str(exc)
     return StabilityStudy(eq39, filters, filter_joint, sweep, max_ts, ts, spread, ratio_eigs, coupled, proposed,

@@ -183,11 +183,16 @@ def build(ctx) -> Section:
                _row(["per-joint stable r", f"{pd.r_range[0, 0]:.3g} to {pd.r_range[0, 1]:.4g}"]),
                _row(["predicted steady-state max abs(e) / A (%)", ", ".join(f"{100 * v:.2g}" for v in pd.predicted_ratio)]),
                "",
-               "The predicted ratio is the linear loop's steady-state error amplitude at the reference frequency, "
-               "worst over the configurations (transients, saturation and the nonlinear terms are not in it). It "
-               "stays above the paper's Table 5 figures for SMC + UDE: with a diagonal nominal model the effective "
-               "gains of the coupled robot spread over more than two decades, and the modes with the smallest gain "
-               "are tracked with a bandwidth reduced by that gain. The stable design is what the linear analysis can "
-               "guarantee; how it does on the full model is in the tracking section.", ""]
+               "The predicted ratio is the steady-state error amplitude of the linear loop sampled at "
+               f"{pd.sample_time * 1e3:g} ms (controller and estimator exactly as the simulation runs them), worst "
+               "over the configurations; transients, saturation, the D sgn(s) term and the nonlinear terms are not "
+               "in it. Without sampling the same design would give "
+               + ", ".join(f"{100 * v:.2g}" for v in study.predicted_ratio["proposed, continuous"]) + " %: the "
+               "estimator takes theta held over each sample, a half-sample lag that its high gains turn into "
+               "tracking error. Either way the figures stay above the paper's Table 5 for SMC + UDE: with a "
+               "diagonal nominal model the effective gains of the coupled robot spread over more than two decades, "
+               "and the modes with the smallest gain are tracked with a bandwidth reduced by that gain. The stable "
+               "design is what the linear analysis can guarantee; how it does on the full model is in the tracking "
+               "section.", ""]
     data = study.to_dict()
     return Section(NAME, "Stability and pole placement", "\n".join(md), figs, data)
