@@ -130,10 +130,10 @@ def main(argv=None) -> dict:
 
     # -- udesmc continuous mode ----------------------------------------------------------
     ud = []
-    ud_cands = [("rk4", 0.005), ("rk4", 0.0025), ("rk4", 0.002), ("rk4", 0.001),   # steps divide the output grid
-                ("BDF", 1e-5), ("LSODA", 1e-5), ("LSODA", 1e-6)]
+    # RK4 steps divide the output grid; the scipy settings are exactly python-control's candidates
+    ud_cands = [("rk4", 0.005), ("rk4", 0.0025), ("rk4", 0.002), ("rk4", 0.001)] + [c for c in cands]
     if args.quick:
-        ud_cands = [("rk4", 0.002), ("LSODA", 1e-5)]
+        ud_cands = [("rk4", 0.002)] + [c for c in cands]
     for method, val in ud_cands:
         h = val if method == "rk4" else 0.01
         kw = {} if method == "rk4" else {"method": method, "rtol": val}

@@ -145,3 +145,14 @@ def test_continuous_mode_matches_solve_ivp_on_standin():
     ref = solve_ivp(f, (0.0, 1.0), np.zeros(18), method="DOP853", rtol=1e-10, atol=1e-12, t_eval=r.t)
     assert np.max(np.abs(r.tau_cmd)) < setup.saturation
     np.testing.assert_allclose(r.x, ref.y.T, atol=1e-9)
+
+
+def test_scalar_reference_equals_the_reference_module():
+    from udesmc.sim.reference import reference
+
+    spec = load_scenario().reference
+    spec = dataclasses.replace(spec, shape=("sin", "one_minus_cos", "zero", "sin", "one_minus_cos", "zero"))
+    ref = engine.scalar_reference(spec)
+    for t in (0.0, 0.37, 5.5, np.nextafter(spec.stop_time, 0.0), spec.stop_time, 13.0, 16.0):
+        for a, b in zip(ref(float(t)), reference(spec, t)):
+            np.testing.assert_allclose(a, b, rtol=0, atol=1e-15)

@@ -34,6 +34,7 @@ plant really received and does not wind up. With the default
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -42,7 +43,7 @@ from ..errors import ConfigError, SimulationDiverged
 from .results import Study, TrackingResult
 from .scenario import ScenarioSetup
 
-__all__ = ["run", "run_continuous", "paper_controllers", "CONTROLLER_NAMES", "closed_loop_rhs"]
+__all__ = ["run", "run_continuous", "paper_controllers", "CONTROLLER_NAMES", "closed_loop_rhs", "scalar_reference"]
 
 CONTROLLER_NAMES = ("smc", "pd-ude", "smc-ude")
 
@@ -408,31 +409,71 @@ def run_continuous(setup: ScenarioSetup, controller, step: float, *, duration: f
     return _continuous_result(setup, controller, Xr, idx * h, wall, None, h)
 
 
-def _continuous_scipy(setup, controller, T, h, record_every, method, rtol, atol) -> TrackingResult:
-    """:func:`run_continuous` through ``scipy.integrate.solve_ivp`` (adaptive step)."""
-    from scipy.integrate import solve_ivp
+def scalar_reference(spec):
+    """The references of :func:`udesmc.sim.reference.reference` specialised to one time t (s).
 
-    from .reference import reference
+    Returns ``ref(t) -> (pos, vel, acc)``, each (K,). The shapes "sin" (A sin(w t)),
+    "one_minus_cos" (A (1 - cos(w t))) and "zero" are linear in (sin(w t_c), cos(w t_c), 1)
+    with t_c = min(t, stop_time), so one small matrix product per call replaces the
+    general broadcasting code (an adaptive solver calls it once per evaluation). The
+    tests check it against :func:`~udesmc.sim.reference.reference`.
+    """
+    A = np.asarray(spec.amplitude, dtype=float)
+    kind = np.asarray(spec.shape)
+    w, stop = float(spec.frequency), float(spec.stop_time)
+    a_s, a_c = A * (kind == "sin"), A * (kind == "one_minus_cos")
+    zero = np.zeros_like(A)
+    # rows: pos, vel, acc; columns: sin(w tc), cos(w tc), 1
+    moving = np.concatenate([np.stack([a_s, -a_c, a_c], 1), np.stack([a_c * w, a_s * w, zero], 1),
+                             np.stack([-a_s * w * w, a_c * w * w, zero], 1)])
+    held = moving.copy()
+    held[A.size:] = 0.0
+    K = A.size
+    sin, cos = math.sin, math.cos
+
+    def ref(t):
+        tc = t if t < stop else stop
+        out = (moving if t < stop else held) @ np.array([sin(w * tc), cos(w * tc), 1.0])
+        return out[:K], out[K:2 * K], out[2 * K:]
+
+    return ref
+
+
+def _continuous_scipy(setup, controller, T, h, record_every, method, rtol, atol) -> TrackingResult:
+    """:func:`run_continuous` through ``scipy.integrate.solve_ivp`` (adaptive step).
+
+    Implicit methods get the Jacobian by forward differences evaluated as ONE batched call
+    of the law and of the model (the 2N perturbed states together) instead of 2N calls.
+    """
+    from scipy.integrate import solve_ivp
 
     robot = setup.true_robot
     N, K = robot.n_dof, robot.n_joints
     a, b_ = N - K, 2 * N - K
+    ref = scalar_reference(setup.scenario.reference)
     spec = setup.scenario.reference
-    load, sat = setup.load_torque, setup.saturation
-    accel = _Accel(robot, setup.perturbation)
+    load, sat, pert = setup.load_torque, setup.saturation, setup.perturbation
+    accel = _Accel(robot, pert)
     out = controller.output
     Q = np.zeros(N)
     tq = Q[a:]
-    xdot = np.zeros(2 * N)
     mx, mn = np.maximum, np.minimum
+    QB = np.zeros((2 * N + 1, N))
 
     def f(t, x):
-        rp, rv, ra = reference(spec, t)
+        rp, rv, ra = ref(t)
         np.add(mn(mx(out(x[a:N], rp, rv, ra, true_rate=x[b_:]), -sat), sat), load, out=tq)
-        xdot[:N] = x[N:]
-        xdot[N:] = accel(x, Q)
-        return xdot.copy()
+        return np.concatenate([x[N:], accel(x, Q)])
 
+    def jac(t, x):
+        eps = 1e-7 * np.maximum(1.0, np.abs(x))
+        X = np.vstack([x, x + np.diag(eps)])
+        rp, rv, ra = ref(t)
+        QB[:, a:] = mn(mx(out(X[:, a:N], rp, rv, ra, true_rate=X[:, b_:]), -sat), sat) + load
+        F = robot.rhs(X, QB, perturbation=pert)
+        return ((F[1:] - F[0]) / eps[:, None]).T
+
+    implicit = method in ("LSODA", "Radau")      # BDF ran slower with it here (more Jacobian updates)
     m = record_every or max(1, int(round(setup.scenario.sample_time / h)))
     t_rec = np.arange(0, int(round(T / h)) + 1, m) * h
     stop = spec.stop_time
@@ -445,7 +486,7 @@ def _continuous_scipy(setup, controller, T, h, record_every, method, rtol, atol)
         sel = t_rec[(t_rec >= lo) & (t_rec <= hi)] if i == 0 else t_rec[(t_rec > lo) & (t_rec <= hi)]
         pts = np.union1d(sel, [hi])
         sol = solve_ivp(f, (lo, hi), x, method=method, rtol=rtol, atol=rtol * 1e-2 if atol is None else atol,
-                        t_eval=pts)
+                        t_eval=pts, **({"jac": jac} if implicit else {}))
         if not sol.success:
             raise SimulationDiverged(f"controller {controller.name!r}: {method} failed at t = {sol.t[-1]:.6g} s "
                                      f"({sol.message})", time=float(sol.t[-1]), state=sol.y[:, -1])
