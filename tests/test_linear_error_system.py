@@ -109,7 +109,7 @@ def test_construction_b_interconnect_matches_hand_assembly(linearise):
         hand = implemented_error_matrix(p.kp[j], p.kv[j], p.beta1[j], p.beta2[j], p.tf[j])
         assert_allclose(sys_b.A, hand, rtol=1e-10, atol=1e-9)
         assert_allclose(np.ravel(sys_b.B), [0, 0, 0, 0, 1], atol=1e-12)
-        loop = implemented_system(p, j, error_coordinates_=False)
+        loop = implemented_system(p, j, in_error_coordinates=False)
         A_blocks, _ = loop_from_blocks(p, j)
         assert_allclose(loop.A, A_blocks, rtol=1e-12, atol=1e-9)
         assert_allclose(A_blocks, implemented_matrix(p.kp[j], p.kv[j], p.beta1[j], p.beta2[j], p.tf[j]),

@@ -177,10 +177,10 @@ def printed_system(params: LoopParameters, j: int):
                  states=list(ERROR_STATES), name=f"eq38_joint{j + 1}")
 
 
-def implemented_system(params: LoopParameters, j: int, r: float = 1.0, error_coordinates_: bool = True):
+def implemented_system(params: LoopParameters, j: int, r: float = 1.0, in_error_coordinates: bool = True):
     """Construction (b): ``control.interconnect`` of plant, estimator and controller of joint `j`.
 
-    With `error_coordinates_` (and r = 1) the result is the 5-state error system
+    With `in_error_coordinates` (and r = 1) the result is the 5-state error system
     (states e_c1, e_c2, e_o1, e_o2, d_tilde; input d_dot); otherwise the loop in its own
     states (theta, theta_dot, x_hat1, x_hat2, z) with input d.
     """
@@ -208,7 +208,7 @@ def implemented_system(params: LoopParameters, j: int, r: float = 1.0, error_coo
                             ("estimator", "x_hat2"), ("estimator", "z"))]
     A = np.asarray(loop.A)[np.ix_(order, order)]
     E = np.asarray(loop.B)[order]
-    if not error_coordinates_:
+    if not in_error_coordinates:
         return ct.ss(A, E, np.eye(5), np.zeros((5, 1)), inputs=["d"], outputs=list(LOOP_STATES),
                      states=list(LOOP_STATES), name=f"loop_joint{j + 1}")
     Ae, Be = _to_error_system(A, E, params.tf[j])
