@@ -53,3 +53,12 @@ def test_linear_comparison_flags_the_unstable_mismatch(section):
     # with the paper's b the UDE loops meet r far outside their stable range, the SMC baseline does not
     assert not any(comp["smc-ude"]["inside"]) and all(comp["smc"]["inside"])
     assert min(comp["smc-ude"]["r_max"]) > max(np.asarray(comp["smc-ude"]["stable_r_sampled"])[:, 1])
+
+
+def test_torque_limit_bound_is_below_every_run(section):
+    """The controller-independent bound must not exceed what any simulated controller reached."""
+    b = section.data["torque_limit_bound"]["bound_percent"]
+    assert b > 0
+    runs = [max(v) for v in section.data["table5"].values()]
+    runs.append(max(section.data["sound_design"]["table5"]))
+    assert all(r >= b for r in runs), (b, runs)

@@ -76,7 +76,8 @@ def build(ctx) -> Section:
     from ..sim.decoupled import decoupled_setup
     from ..sim.engine import paper_controllers, run
     from ..sim.scenario import prepare
-    from ..sim.study import PAPER_TABLE5, gain_spread, linear_comparison, paper_study, sound_design_study
+    from ..sim.study import (PAPER_TABLE5, gain_spread, linear_comparison, paper_study, sound_design_study,
+                             torque_limit_bound)
 
     sc, gains = ctx.scenario, ctx.gains
     method = sc.controller.nominal_b
@@ -158,6 +159,22 @@ def build(ctx) -> Section:
                   + ", ".join(f"{f:.3g}x" for f in factor) + " that of the better baseline (above 1 is worse). "
                   "Against the paper's own SMC + UDE figures it is "
                   + ", ".join(f"{a / p:.3g}x" for a, p in zip(t5["smc-ude"], PAPER_TABLE5["smc-ude"])) + ".\n")
+    bound = torque_limit_bound(setup)
+    data["torque_limit_bound"] = bound.as_dict()
+    below = [k for k, v in PAPER_TABLE5.items() if max(v) < bound.bound_percent]
+    md.append(f"\n**What the torque limit allows at all.** Whatever the controller, |tau_i| <= {setup.saturation:g} N m "
+              "bounds the acceleration of every combination z = u^T theta of the joints; starting from rest against "
+              "references that start with a non-zero rate and stop abruptly, the smallest achievable max |z - z_d| is "
+              "a linear programme (`udesmc.sim.study.torque_limit_bound`). With the true plant's inertia taken along "
+              "the references (a first-order estimate: valid while the errors stay small), no controller can make "
+              f"every entry of a Table 5 row smaller than **{bound.bound_percent:.2f} %** on this robot (direction u = "
+              + ", ".join(f"{x:.2f}" for x in bound.direction) + "). "
+              + ("The paper's rows for " + ", ".join(LABEL[k] for k in below) + " (largest entries "
+                 + ", ".join(f"{max(PAPER_TABLE5[k]):.2f} %" for k in below) + ") lie below it: with this robot's "
+                 "parameters (the paper's, from its reference 20, are not public; `udesmc/data/dual_arm.toml` "
+                 "documents the choice made here) those figures are out of reach for any controller, so the "
+                 "comparison can only be about the ranking and the stability, not the values.\n"
+                 if below else "Every row of the paper's Table 5 is above it.\n"))
     unstable = [k for k, c in comp.items() if not c.inside.all()]
     md.append("\n### Why, in terms of the linear analysis\n")
     rows = []
@@ -265,6 +282,9 @@ def build(ctx) -> Section:
         spread = gain_spread(ctx.robot, angles)
         data["sound_design"]["gain_spread"] = spread
         sat = float(np.max(sound.study.summary()["smc-ude"]["saturation_fraction"]))
+        md.append(f"The goal set for this run, beating the paper's Table 5, is out of reach on this robot for the "
+                  f"row as a whole: no controller can bring the row's largest entry below {bound.bound_percent:.2f} % "
+                  f"(above), while the paper's largest SMC + UDE entry is {max(PAPER_TABLE5['smc-ude']):.2f} %. ")
         md.append(f"The design is stable on the full model (largest fraction of time saturated {sat:.3f}) and "
                   f"beats the printed gains on {int((np.asarray(st5) < np.asarray(t5['smc-ude'])).sum())} of {K} "
                   f"joints, but it beats the paper's Table 5 on {int(better.sum())} of {K}. Why the goal is not "
