@@ -39,7 +39,7 @@ def main(argv=None) -> dict:
     from udesmc.model import load
     from udesmc.report.writer import atomic_write_bytes, figure_png_bytes
     from udesmc.sim import prepare
-    from udesmc.sim.study import PAPER_TABLE5, paper_study, sound_design_study
+    from udesmc.sim.study import PAPER_TABLE5, paper_study, sound_design_study, torque_limit_bound
 
     sc = load_scenario(args.scenario)
     if args.quick:
@@ -52,6 +52,7 @@ def main(argv=None) -> dict:
     rel = {k: float(np.max(np.abs(halved[k].metrics.ratio_percent / t5[k] - 1.0))) for k in t5}
     sound = sound_design_study(setup)                     # separate: designed b and gains, same scenario
     s5 = sound.study.table5()["smc-ude"]
+    bound = torque_limit_bound(setup)                     # no controller with |tau| <= limit does better
     files = []
     if args.out:
         out = Path(args.out)
@@ -76,6 +77,7 @@ def main(argv=None) -> dict:
                             "eta0": sound.design.eta0.tolist(), "tf": sound.design.tf.tolist(),
                             "coupled_margin_per_s": sound.design.margin, "table5_percent": s5.tolist(),
                             "beats_paper": (s5 < np.asarray(PAPER_TABLE5["smc-ude"])).tolist()},
+           "torque_limit_bound_percent": bound.bound_percent,
            "wall_s": study.wall_s, "figures": files}
     print(json.dumps(doc))
     return doc

@@ -26,6 +26,7 @@ def test_paper_table5_quick(tmp_path):
     assert all(len(v) == 6 for v in doc["table5_percent"].values())
     assert doc["step_halving_below_1_percent"] is True
     assert len(doc["sound_design"]["table5_percent"]) == 6
+    assert 0 < doc["torque_limit_bound_percent"] <= min(max(v) for v in doc["table5_percent"].values())
     assert sorted(p.name for p in tmp_path.iterdir()) == ["fig4_references.png", "fig5_errors.png",
                                                           "fig6_estimate.png", "fig7_rates.png",
                                                           "sound_design_errors.png"]
