@@ -180,3 +180,17 @@ def test_figures_have_labelled_axes(setup):
         plt.close(fig)
     with pytest.raises(ValueError, match="figure"):
         study.plot("bode")
+
+
+def test_time_response_data_carries_the_run(setup):
+    import control as ct
+
+    gains, sc = load_gains(), setup.scenario
+    r = engine.run(setup, engine.paper_controllers(gains, setup.b, sc.sample_time, names=["smc"]),
+                   duration=0.05)["smc"]
+    tr = r.time_response()
+    assert isinstance(tr, ct.TimeResponseData)
+    np.testing.assert_array_equal(tr.time, r.t)
+    np.testing.assert_array_equal(tr.outputs, r.error.T)
+    np.testing.assert_array_equal(tr.inputs[:, :-1], r.tau.T)
+    assert tr.output_labels[0] == "e1"
