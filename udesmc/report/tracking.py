@@ -112,7 +112,8 @@ def build(ctx) -> Section:
                "fig6_estimate": study.plot("estimate", controller="smc-ude"),
                "fig7_rates": study.plot("rates", controller="smc-ude"),
                "r_against_stable_range": _ratio_figure(study, comp, setup),
-               "decoupled_errors": dec.plot("errors")}
+               "decoupled_errors": dec.plot_errors("Tracking errors, printed gains on their own decoupled model "
+                                                   "(r = 1)")}
 
     md = []
     md.append(f"The paper's simulation study run on the full nonlinear free-floating model "
@@ -264,7 +265,8 @@ def build(ctx) -> Section:
         d = sound.design
         st5 = sound.study.table5()["smc-ude"]
         data["sound_design"] = {"design": d.to_dict(), "table5": st5, "summary": sound.study.summary()}
-        figures["sound_design_errors"] = sound.study.plot("errors")
+        figures["sound_design_errors"] = sound.study.plot_errors("Tracking errors of the sound design "
+                                                                 "(NOT the paper's gains), same scenario")
         md.append("`udesmc.linear.robustness.propose_design` chose a nominal b and SMC + UDE gains from the NOMINAL "
                   "robot (checked also on the +20 % plant the scenario states), with every eigenvalue of the coupled "
                   "six-joint loop (true input matrix H*(q)^-1 along the references) left of "

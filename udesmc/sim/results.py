@@ -29,7 +29,8 @@ def _joint_grid(K: int, title: str):
 
     ncol = 2 if K > 1 else 1
     nrow = (K + ncol - 1) // ncol
-    fig, axes = plt.subplots(nrow, ncol, figsize=(10, 2.3 * nrow + 0.6), sharex=True, squeeze=False)
+    fig, axes = plt.subplots(nrow, ncol, figsize=(10, 2.3 * nrow + 0.6), sharex=True, squeeze=False,
+                             layout="constrained")
     fig.suptitle(title)
     flat = axes.T.ravel() if ncol == 2 else axes.ravel()   # joints 1..K/2 in the left column (arm 1)
     for ax in axes.ravel()[K:]:
@@ -259,10 +260,10 @@ class Study:
             ax.set_ylabel(f"theta_d{i + 1} (rad)")
         return fig
 
-    def plot_errors(self):
+    def plot_errors(self, title: str = "Tracking errors"):
         """Figure 5 equivalent: tracking errors e = theta - theta_d of every controller (rad)."""
         first = next(iter(self.results.values()))
-        fig, axes = _joint_grid(first.n_joints, "Tracking errors")
+        fig, axes = _joint_grid(first.n_joints, title)
         for name, r in self.results.items():
             for i, ax in enumerate(axes):
                 ax.plot(r.t, r.error[:, i], lw=1.0, label=_label(name))
