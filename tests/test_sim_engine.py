@@ -156,3 +156,15 @@ def test_scalar_reference_equals_the_reference_module():
     for t in (0.0, 0.37, 5.5, np.nextafter(spec.stop_time, 0.0), spec.stop_time, 13.0, 16.0):
         for a, b in zip(ref(float(t)), reference(spec, t)):
             np.testing.assert_allclose(a, b, rtol=0, atol=1e-15)
+
+
+def test_continuous_divergence_keeps_the_partial_run():
+    sc = short_scenario(duration=2.0)
+    setup = standin_setup(sc, gain_joint=1.0, b=1.0)
+    with pytest.raises(SimulationDiverged) as info:
+        engine.run_continuous(setup, TruePD(-50.0, -5.0, setup.b, "bad"), 0.001)
+    err = info.value
+    part = err.partial
+    assert part.t[-1] == pytest.approx(err.time) and 0 < err.time < 2.0
+    assert np.max(np.abs(part.theta[-1])) > sc.bounds.joint_angle
+    np.testing.assert_array_equal(part.x[-1], err.state)

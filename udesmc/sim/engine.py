@@ -192,7 +192,7 @@ def run(setup: ScenarioSetup, controllers, *, estimator_torque: str | None = Non
                 break
             plan = [p for p in plan if active[p[0]]]
             all_active = False
-        theta = x[:, jq]                 # step() returns a new array: this view stays valid
+        theta = x[:, jq].copy()          # the estimators advance with the angles measured at t_k
         rk, vk, ak = rp[k], rv[k], ra[k]
         for j, out, _, tr, rh, dh, tc, _, c in plan:
             rh[k] = c.rate_hat
