@@ -62,7 +62,7 @@ def test_continuous_mode_matches_dop853_on_a_smooth_case(robot):
 
 
 def test_fast_accelerations_equal_robot_rhs(setup):
-    acc = engine._Accel(setup.true_robot, setup.perturbation)
+    acc = setup.true_robot.accelerator(setup.perturbation)
     rng = np.random.default_rng(0)
     for _ in range(5):
         x, Q = rng.normal(size=18) * 0.5, rng.normal(size=9)

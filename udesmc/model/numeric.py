@@ -240,6 +240,35 @@ class Kernel:
             x = x + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
         return x
 
+    def accelerator(self, p, amp=None, wn=0.0):
+        """A callable ``f(x, Q) -> qdd`` for ONE state x = (q, qd) (2N,), its buffers allocated once.
+
+        The hot path of an ODE solver's right-hand side: with the compiled kernel it
+        copies x and Q into fixed buffers and calls the C forward dynamics with
+        addresses taken once (taking an array's address costs microseconds here).
+        """
+        n = self.n_dof
+        p = np.array(p, dtype=float)
+        amp_arr = None if amp is None else np.array(amp, dtype=float)
+        if self.lib is None:
+            def numpy_accel(x, Q):
+                x = np.asarray(x, dtype=float)
+                return self.forward_dynamics(p, x[:n], x[n:], Q, amp_arr, wn)
+            return numpy_accel
+        xb, Qb, out = np.zeros(2 * n), np.zeros(n), np.zeros(n)
+        fd = self.lib.udesmc_fd
+        args = (1, _ptr(p), _ptr(xb), _ptr(xb) + 8 * n, _ptr(Qb), None if amp_arr is None else _ptr(amp_arr),
+                float(wn), _ptr(out))
+
+        def c_accel(x, Q):
+            xb[:] = x
+            Qb[:] = Q
+            if fd(*args):
+                raise np.linalg.LinAlgError("mass matrix is not positive definite")
+            return out.copy()
+        c_accel._keep = (p, amp_arr, xb, Qb, out)  # the buffers live as long as the function
+        return c_accel
+
     def momentum(self, p, q, qd):
         """(px, py, L about the inertial origin), shape (..., 3)."""
         return self.py.momentum(p, np.asarray(q, float), np.asarray(qd, float))

@@ -141,6 +141,15 @@ class SpaceRobot:
         out[..., n:] = qdd
         return out
 
+    def accelerator(self, perturbation=None):
+        """A fast callable ``f(x, Q) -> qdd`` (N,) for one state x = (q, qd), e.g. an ODE's right-hand side.
+
+        The same accelerations as :meth:`rhs` (``rhs(x, Q)[N:]``), with the argument
+        handling done once; a few microseconds a call with the compiled kernel.
+        """
+        amp, wn = (None, 0.0) if perturbation is None else perturbation
+        return self.kernel.accelerator(self._p, amp, wn)
+
     def step(self, x, Q, dt, n_sub=1, perturbation=None) -> np.ndarray:
         """Fixed-step RK4 over `dt` (s) in `n_sub` substeps with Q held (zero-order hold).
 

@@ -261,42 +261,6 @@ def _check_stateless(controller):
                           "the continuous mode needs a controller without estimator states (true joint rates)")
 
 
-class _Accel:
-    """Joint-space accelerations of the true plant for ONE state, with buffers allocated once.
-
-    ``accel(x, Q)`` returns qdd (N,) of ``robot.rhs``. With the compiled kernel it
-    calls the kernel's forward-dynamics entry directly on preallocated buffers
-    (the per-call cost of ``robot.rhs``'s argument handling is several times that
-    of the model evaluation itself); otherwise it uses ``robot.rhs``. The two are
-    checked against each other in the tests.
-    """
-
-    def __init__(self, robot, perturbation):
-        self.robot, self.perturbation = robot, perturbation
-        N = self.N = robot.n_dof
-        lib = getattr(getattr(robot, "kernel", None), "lib", None) if getattr(robot, "backend", "") == "c" else None
-        self.fd = getattr(lib, "udesmc_fd", None)
-        if self.fd is not None:
-            self._p = np.ascontiguousarray(robot.params.vector(), dtype=float)
-            self._x = np.zeros(2 * N)
-            self._Q = np.zeros(N)
-            self._out = np.zeros(N)
-            self._amp = None if perturbation is None else np.ascontiguousarray(perturbation[0], dtype=float)
-            self._wn = 0.0 if perturbation is None else float(perturbation[1])
-            addr = lambda arr: arr.__array_interface__["data"][0]   # noqa: E731
-            self._args = (1, addr(self._p), addr(self._x), addr(self._x) + 8 * N, addr(self._Q),
-                          None if self._amp is None else addr(self._amp), self._wn, addr(self._out))
-
-    def __call__(self, x, Q) -> np.ndarray:
-        if self.fd is None:
-            return self.robot.rhs(x, Q, perturbation=self.perturbation)[self.N:]
-        self._x[:] = x
-        self._Q[:] = Q
-        if self.fd(*self._args):
-            raise np.linalg.LinAlgError("mass matrix is not positive definite")
-        return self._out.copy()
-
-
 def run_continuous(setup: ScenarioSetup, controller, step: float, *, duration: float | None = None,
                    record_every: int | None = None, method: str = "rk4", rtol: float = 1e-6,
                    atol: float | None = None) -> TrackingResult:
@@ -350,7 +314,7 @@ def run_continuous(setup: ScenarioSetup, controller, step: float, *, duration: f
     Q = np.zeros(N)
     tq = Q[N - K:]
     load, sat = setup.load_torque, setup.saturation
-    accel = _Accel(robot, setup.perturbation)
+    accel = robot.accelerator(setup.perturbation)
     out = controller.output
     a, b_ = N - K, 2 * N - K
     controller.reset()
@@ -453,7 +417,7 @@ def _continuous_scipy(setup, controller, T, h, record_every, method, rtol, atol)
     ref = scalar_reference(setup.scenario.reference)
     spec = setup.scenario.reference
     load, sat, pert = setup.load_torque, setup.saturation, setup.perturbation
-    accel = _Accel(robot, pert)
+    accel = robot.accelerator(pert)
     out = controller.output
     Q = np.zeros(N)
     tq = Q[a:]
