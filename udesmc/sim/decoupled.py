@@ -51,6 +51,10 @@ class DecoupledPlant:
         x = np.asarray(x, dtype=float)
         return np.concatenate([x[..., self.n_dof:], self._acc(x, Q, perturbation)], axis=-1)
 
+    def accelerator(self, perturbation=None):
+        """``f(x, Q) -> qdd`` for one state, as :meth:`SpaceRobot.accelerator`."""
+        return lambda x, Q: self._acc(np.asarray(x, dtype=float), Q, perturbation)
+
     def forward_dynamics(self, q, qd, tau, base_wrench=None) -> np.ndarray:
         """qdd for joint torques `tau` (no Eq. 40 term; as :meth:`SpaceRobot.forward_dynamics`)."""
         tau = np.asarray(tau, dtype=float)
