@@ -53,10 +53,8 @@ class ReportContext:
 
     @cached_property
     def true_robot(self):
-        p = self.scenario.plant
-        return self.robot.with_params(self.params.scaled(
-            link_mass=p.link_mass_scale, link_inertia=p.link_inertia_scale,
-            base_mass=p.base_mass_scale, base_inertia=p.base_inertia_scale))
+        from ..sim.scenario import true_plant
+        return true_plant(self.robot, self.scenario)
 
 
 def _section_module(name: str):
