@@ -61,14 +61,19 @@ class ReferenceSpec:
 class ControllerOptions:
     """Options of the controllers' implementation.
 
-    nominal_b : "paper" (H0 from diag H, Eq. 9-10) or "free_floating" (from diag H*);
+    nominal_b : "paper" (H0 from diag H, Eq. 9-10), "free_floating" (from diag H*) or "coupled"
+        (beyond the paper: H0 the full average of H*, tau = H0 (u_d + v));
     estimator_torque : which torque the UDE and observer take, "commanded" or "saturated";
-    anti_windup : off in the paper's runs.
+    anti_windup : off in the paper's runs;
+    estimator_hold : how the sampled estimator treats the measured angle between samples, "zoh"
+        (the paper's runs: held, a half-sample lag) or "foh" (beyond the paper: linear between
+        samples, the update completed when the next angle is measured).
     """
 
     nominal_b: str
     estimator_torque: str
     anti_windup: bool
+    estimator_hold: str = "zoh"
 
 
 @dataclass(frozen=True)
@@ -145,9 +150,10 @@ def parse_scenario(data: dict, source: str) -> Scenario:
     r.done()
 
     c = top.table("controller", default={})
-    ctl = ControllerOptions(c.string("nominal_b", default="paper", choices=("paper", "free_floating")),
+    ctl = ControllerOptions(c.string("nominal_b", default="paper", choices=("paper", "free_floating", "coupled")),
                             c.string("estimator_torque", default="saturated", choices=("commanded", "saturated")),
-                            c.boolean("anti_windup", default=False))
+                            c.boolean("anti_windup", default=False),
+                            c.string("estimator_hold", default="zoh", choices=("zoh", "foh")))
     c.done()
 
     b = top.table("bounds", default={})

@@ -10,7 +10,11 @@ import numpy as np
 
 from ..errors import DesignError
 
-__all__ = ["positive_scalar", "as_joint_array", "check_positive", "check_nonnegative", "as_pole_pairs", "check_open_lhp"]
+__all__ = ["positive_scalar", "as_joint_array", "check_positive", "check_nonnegative", "as_pole_pairs", "check_open_lhp",
+           "nominal_input", "HOLDS"]
+
+#: How the sampled estimator treats the measured angle between samples (see :mod:`udesmc.control.estimator`).
+HOLDS = ("zoh", "foh")
 
 
 def positive_scalar(value, name: str) -> float:
@@ -121,3 +125,31 @@ def _fmt1(z: complex) -> str:
 
 def _fmt(row) -> str:
     return "[" + ", ".join(_fmt1(z) for z in np.ravel(row)) + "]"
+
+
+def nominal_input(b) -> tuple[np.ndarray, np.ndarray | None]:
+    """Split a nominal input description into (per-joint gain (K,), input matrix (K, K) or None).
+
+    `b` is either the per-joint gains b_ii of Eq. (10), shape (K,), returned as they are with
+    None, or a nominal input matrix B0 = H0^-1 (1/(kg m^2)), shape (K, K), symmetric positive
+    definite (Eq. 9 with a full H0): then the per-joint gain is 1 (the estimators take the
+    commanded acceleration a = B0 tau) and B0 is returned.
+
+    Raises
+    ------
+    DesignError
+        If a gain is not finite and > 0, or the matrix is not square, finite, symmetric and
+        positive definite.
+    """
+    arr = np.asarray(b, dtype=float) if not isinstance(b, np.ndarray) else b.astype(float)
+    if arr.ndim != 2:
+        return check_positive(b, "b"), None
+    k = arr.shape[0]
+    if arr.shape != (k, k) or not np.all(np.isfinite(arr)):
+        raise DesignError(f"b: a nominal input matrix must be square and finite, got shape {arr.shape}")
+    if not np.allclose(arr, arr.T, rtol=1e-10, atol=1e-12 * np.max(np.abs(arr))):
+        raise DesignError("b: the nominal input matrix B0 = H0^-1 must be symmetric")
+    ev = np.linalg.eigvalsh(0.5 * (arr + arr.T))
+    if ev.min() <= 0:
+        raise DesignError(f"b: the nominal input matrix must be positive definite (smallest eigenvalue {ev.min():g})")
+    return np.ones(k), arr.copy()

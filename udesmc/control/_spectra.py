@@ -114,16 +114,26 @@ class SpectrumMatch:
 
 
 def _multiplicity_and_tolerance(pred: np.ndarray, scale: float) -> tuple[np.ndarray, np.ndarray]:
+    """Multiplicity of each predicted root and the eigenvalue tolerance it gets.
+
+    A cluster of m roots within scale sqrt(delta) (delta = SAFETY eps) is an m-fold root, good to
+    scale delta^(1/m). Nearby roots make a root more sensitive still: to first order its error is
+    delta scale / prod_j min(1, |lambda_i - lambda_j| / scale)^(1/m), never looser than if all the
+    roots within scale delta^(1/n) formed one cluster.
+    """
     n = pred.size
+    delta = SAFETY * EPS
     dist = np.abs(pred[:, None] - pred[None, :])
-    cluster = dist <= scale * np.sqrt(SAFETY * EPS)
+    cluster = dist <= scale * np.sqrt(delta)
     mult = cluster.sum(axis=1)
-    tol = scale * (SAFETY * EPS) ** (1.0 / mult)
-    far = np.where(cluster, np.inf, dist)
-    gap = far.min(axis=1) if n > 1 else np.full(n, np.inf)
-    simple = mult == 1
-    near = SAFETY * EPS * scale ** 2 / gap
-    tol[simple] = np.minimum(np.maximum(tol[simple], near[simple]), scale * np.sqrt(SAFETY * EPS))
+    tol = scale * delta ** (1.0 / mult)
+    rel = np.minimum(np.where(cluster, 1.0, dist / scale), 1.0)
+    with np.errstate(divide="ignore"):
+        near = scale * (delta / np.prod(rel, axis=1)) ** (1.0 / mult)
+    wide = (dist <= scale * delta ** (1.0 / max(n, 2))).sum(axis=1)
+    cap = scale * delta ** (1.0 / np.maximum(wide, mult))
+    simple_cap = np.where(wide > mult, cap, scale * np.sqrt(delta))     # an isolated simple root: sqrt(delta)
+    tol = np.maximum(tol, np.minimum(near, np.where(mult == 1, simple_cap, cap)))
     return mult, tol
 
 

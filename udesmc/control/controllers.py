@@ -1,6 +1,18 @@
 """The paper's three controllers, sampled at T_s with zero-order hold.
 
-All three apply Eq. (11), tau = (u_d + v) / b with u_d = -d_hat:
+All three apply Eq. (11), tau = (u_d + v) / b with u_d = -d_hat. Beyond the paper, the
+nominal model may be a full matrix: pass b as the nominal input matrix B0 = H0^-1 (K, K)
+(Eq. 9 with H0 a constant full inertia matrix, :func:`udesmc.model.nominal.nominal_model`
+``method="coupled"``); then tau = H0 (u_d + v) and each joint's estimator takes the
+commanded acceleration a = B0 tau_used with unit input gain (``ctrl.b`` is then ones and
+``ctrl.input_matrix`` is B0). With a vector b nothing changes.
+
+Torque allocation (beyond the paper, off unless ``torque_limit`` is given): when a commanded
+torque exceeds the limit, the controller applies instead the torque inside the box
+|tau_i| <= limit whose nominal acceleration B0 tau is closest to the commanded one
+(:func:`allocate_torque`). With a diagonal B0 that is plain clipping; with a coupled H0 it
+keeps the direction of the joints' accelerations, which clipping joint by joint does not
+(clipping tau = H0 a gives light distal joints the full limit and throws them).
 
 1. :class:`SMC` (Table 3): Eq. (22) on the TRUE joint rates, no UDE (d_hat = 0);
    the paper gives this baseline no observer.
@@ -23,11 +35,60 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import DesignError
-from ._checks import check_nonnegative, check_positive, positive_scalar
+from ._checks import HOLDS, check_nonnegative, check_positive, nominal_input, positive_scalar
 from .estimator import Estimator
 from .smc import smc_feedback
 
-__all__ = ["Controller", "SMC", "PDUDE", "SMCUDE"]
+__all__ = ["Controller", "SMC", "PDUDE", "SMCUDE", "allocate_torque"]
+
+
+def allocate_torque(input_matrix, acceleration, limit: float, max_iter: int = 30) -> np.ndarray:
+    """The torque (N m) with |tau_i| <= limit whose acceleration B0 tau is closest to `acceleration`.
+
+    Minimises ||B0 tau - a||_2 over the box by an active-set method (bounded least squares):
+    violators are fixed at the bound, the free torques solved by least squares, and a fixed one
+    released when the gradient shows it should move inward. Where B0 tau = a is feasible, tau = B0^-1 a.
+
+    Parameters
+    ----------
+    input_matrix : ndarray (K, K)
+        Nominal input matrix B0 = H0^-1 (1/(kg m^2)).
+    acceleration : ndarray (K,)
+        Commanded joint acceleration a (rad/s^2).
+    limit : float
+        Torque limit (N m).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from udesmc.control.controllers import allocate_torque
+    >>> allocate_torque(np.eye(2), np.array([3.0, -0.5]), 1.0).tolist()
+    [1.0, -0.5]
+    """
+    B = np.asarray(input_matrix, dtype=float)
+    a = np.asarray(acceleration, dtype=float)
+    tau = np.linalg.solve(B, a)
+    if np.all(np.abs(tau) <= limit):
+        return tau
+    fixed = np.zeros(tau.size, dtype=bool)
+    tol = 1e-12 * (1.0 + float(np.abs(a).max())) * float(np.abs(B).max())
+    for _ in range(max_iter):
+        viol = ~fixed & (np.abs(tau) > limit)
+        if viol.any():
+            fixed |= viol
+            tau[viol] = np.sign(tau[viol]) * limit
+        else:
+            g = B.T @ (B @ tau - a)                         # gradient of 0.5 ||B tau - a||^2
+            push = np.where(fixed, g * np.sign(tau), -np.inf)  # > 0: the bound holds tau away from the optimum
+            i = int(np.argmax(push))
+            if push[i] <= tol:
+                break
+            fixed[i] = False
+        free = ~fixed
+        if free.any():
+            rhs = a - B[:, fixed] @ tau[fixed]
+            tau[free] = np.linalg.lstsq(B[:, free], rhs, rcond=None)[0]
+    return np.clip(tau, -limit, limit)
 
 
 class Controller:
@@ -35,28 +96,41 @@ class Controller:
 
     Parameters
     ----------
-    b : array_like (K,)
-        Nominal input gains b_ii (1/(kg m^2)), Eq. (10).
+    b : array_like (K,) or (K, K)
+        Nominal input gains b_ii (1/(kg m^2)), Eq. (10), or a nominal input matrix B0 = H0^-1
+        (see the module notes).
     sample_time : float or None
         Controller period T_s (s). None gives the continuous-time description only
         (what the linear analysis reads); :meth:`output` of a controller with an
         estimator then refuses to run.
     estimator : Estimator or None
+    hold : {"zoh", "foh"}
+        How the sampled estimator treats the measured angle between samples
+        (:meth:`udesmc.control.Estimator.discretise`); "zoh" in the paper's runs.
+    torque_limit : float or None
+        With a value (N m), torque allocation under the limit (see the module notes); None in
+        the paper's runs (the actuator clips).
     """
 
     name = "controller"
     uses_true_rate = False
 
-    def __init__(self, b, sample_time, estimator: Estimator | None):
-        self.b = check_positive(b, "b")
+    def __init__(self, b, sample_time, estimator: Estimator | None, hold: str = "zoh", torque_limit=None):
+        self.b, self.input_matrix = nominal_input(b)
+        self.torque_limit = None if torque_limit is None else positive_scalar(torque_limit, "torque_limit")
+        self._B0 = np.diag(self.b) if self.input_matrix is None else self.input_matrix
         self.n_joints = self.b.shape[0]
         self._inv_b = 1.0 / self.b
+        self._H0 = None if self.input_matrix is None else np.linalg.inv(self.input_matrix)
+        if hold not in HOLDS:
+            raise DesignError(f"hold = {hold!r}: must be one of {', '.join(HOLDS)}")
+        self.hold = hold
         self.estimator = estimator
         if estimator is None:
             self.sample_time = None if sample_time is None else positive_scalar(sample_time, "sample_time")
             self._disc = None
         else:
-            self._disc = None if sample_time is None else estimator.discretise(sample_time)
+            self._disc = None if sample_time is None else estimator.discretise(sample_time, hold)
             self.sample_time = None if sample_time is None else self._disc.sample_time
         self._zeros = np.zeros(self.n_joints)
         self.reset()
@@ -86,18 +160,28 @@ class Controller:
             if true_rate is None:
                 raise DesignError(f"{self.name}: output() needs true_rate (this controller uses the true joint rates)")
             self._rate = np.asarray(true_rate, dtype=float)
-            v = self._feedback(theta, self._rate, ref_pos, ref_vel, ref_acc)
-            return v * self._inv_b
-        d = self._disc
-        if d is None:
-            raise DesignError(f"{self.name}: no sample_time was given, so the estimator cannot run")
-        v = self._feedback(theta, d.rate_hat, ref_pos, ref_vel, ref_acc)
-        return (v - d.d_hat) * self._inv_b
+            a = self._feedback(theta, self._rate, ref_pos, ref_vel, ref_acc)
+        else:
+            d = self._disc
+            if d is None:
+                raise DesignError(f"{self.name}: no sample_time was given, so the estimator cannot run")
+            if d.theta_next is not None:
+                d.complete(theta)
+            a = self._feedback(theta, d.rate_hat, ref_pos, ref_vel, ref_acc) - d.d_hat
+        tau = a * self._inv_b if self._H0 is None else a @ self._H0
+        lim = self.torque_limit
+        if lim is not None and np.ndim(tau) == 1 and np.abs(tau).max() > lim:
+            return allocate_torque(self._B0, a, lim)
+        return tau
 
     def advance(self, theta, tau_used) -> None:
-        """Move the estimator over one sample period with theta (rad) and the torque it takes (N m)."""
+        """Move the estimator over one sample period with theta (rad) and the torque it takes (N m).
+
+        With a nominal input matrix the estimator takes a = B0 tau_used (rad/s^2). With
+        ``hold="foh"`` the update is completed by the next :meth:`output` (theta_{k+1}).
+        """
         if self._disc is not None:
-            self._disc.step(theta, tau_used)
+            self._disc.step(theta, tau_used if self.input_matrix is None else tau_used @ self.input_matrix)
 
     def linear_feedback(self, linearise_switching: bool = False) -> tuple[np.ndarray, np.ndarray]:
         """(kp (1/s^2), kv (1/s)) of the linear part of v, see the module docstring."""
@@ -110,12 +194,12 @@ class Controller:
 
 
 class _SlidingMode(Controller):
-    def __init__(self, lam, eta0, D, b, sample_time, estimator):
-        n = np.asarray(b).size
+    def __init__(self, lam, eta0, D, b, sample_time, estimator, hold="zoh", torque_limit=None):
+        n = nominal_input(b)[0].size
         self.lam = check_positive(lam, "lam", n)
         self.eta0 = check_nonnegative(eta0, "eta0", n)
         self.D = check_nonnegative(D, "D", n)
-        super().__init__(b, sample_time, estimator)
+        super().__init__(b, sample_time, estimator, hold, torque_limit)
 
     def _feedback(self, theta, rate, ref_pos, ref_vel, ref_acc):
         return smc_feedback(theta, rate, ref_pos, ref_vel, ref_acc, self.lam, self.D, self.eta0)[0]
@@ -168,14 +252,14 @@ class SMCUDE(_SlidingMode):
 
     name = "smc-ude"
 
-    def __init__(self, lam, eta0, D, tf, observer_poles, b, sample_time):
-        est = Estimator.from_poles(b, observer_poles, tf)
-        super().__init__(lam, eta0, D, b, sample_time, est)
+    def __init__(self, lam, eta0, D, tf, observer_poles, b, sample_time, hold="zoh", torque_limit=None):
+        est = Estimator.from_poles(nominal_input(b)[0], observer_poles, tf)
+        super().__init__(lam, eta0, D, b, sample_time, est, hold, torque_limit)
 
     @classmethod
-    def from_gains(cls, gains, b, sample_time) -> "SMCUDE":
+    def from_gains(cls, gains, b, sample_time, hold="zoh") -> "SMCUDE":
         """From :class:`udesmc.config.SMCUDEGains` (Table 2)."""
-        return cls(gains.lam, gains.eta0, gains.D, gains.tf, gains.observer_poles, b, sample_time)
+        return cls(gains.lam, gains.eta0, gains.D, gains.tf, gains.observer_poles, b, sample_time, hold)
 
 
 class PDUDE(Controller):
@@ -193,16 +277,16 @@ class PDUDE(Controller):
 
     name = "pd-ude"
 
-    def __init__(self, kp, kd, tf, observer_poles, b, sample_time):
-        n = np.asarray(b).size
-        self.kp = check_positive(kp, "kp", n)
-        self.kd = check_positive(kd, "kd", n)
-        super().__init__(b, sample_time, Estimator.from_poles(b, observer_poles, tf))
+    def __init__(self, kp, kd, tf, observer_poles, b, sample_time, hold="zoh"):
+        gain = nominal_input(b)[0]
+        self.kp = check_positive(kp, "kp", gain.size)
+        self.kd = check_positive(kd, "kd", gain.size)
+        super().__init__(b, sample_time, Estimator.from_poles(gain, observer_poles, tf), hold)
 
     @classmethod
-    def from_gains(cls, gains, b, sample_time) -> "PDUDE":
+    def from_gains(cls, gains, b, sample_time, hold="zoh") -> "PDUDE":
         """From :class:`udesmc.config.PDUDEGains` (Table 4)."""
-        return cls(gains.kp, gains.kd, gains.tf, gains.observer_poles, b, sample_time)
+        return cls(gains.kp, gains.kd, gains.tf, gains.observer_poles, b, sample_time, hold)
 
     def _feedback(self, theta, rate, ref_pos, ref_vel, ref_acc):
         return ref_acc - self.kd * (rate - ref_vel) - self.kp * (theta - ref_pos)

@@ -30,11 +30,11 @@ import numpy as np
 from scipy.linalg import expm
 
 from ..errors import DesignError
-from ._checks import as_joint_array, check_positive, positive_scalar
+from ._checks import HOLDS, as_joint_array, check_positive, positive_scalar
 from .observer import observer_gain, observer_matrices
 from .ude import ude_matrices
 
-__all__ = ["Estimator", "DiscreteEstimator", "estimator_matrices", "zoh"]
+__all__ = ["Estimator", "DiscreteEstimator", "estimator_matrices", "zoh", "foh"]
 
 STATE_NAMES = ("x_hat1", "x_hat2", "z")
 INPUT_NAMES = ("theta", "tau")
@@ -88,6 +88,30 @@ def zoh(A, B, sample_time: float) -> tuple[np.ndarray, np.ndarray]:
     aug[:n, :n], aug[:n, n:] = A, B
     e = expm(aug * sample_time)
     return e[:n, :n], e[:n, n:]
+
+
+def foh(A, B, sample_time: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Exact first-order-hold (triangle) discretisation: x_{k+1} = Ad x_k + G0 u_k + G1 u_{k+1}.
+
+    The input is taken linear between u_k and u_{k+1} over the sample. From the exponential
+    of [[A, B, 0], [0, 0, I / T], [0, 0, 0]] T: its blocks E12 = int_0^T e^(A s) ds B and
+    E13 (the response to the ramp) give G0 = E12 - E13, G1 = E13 (G0 + G1 is the ZOH input matrix).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from udesmc.control.estimator import foh
+    >>> Ad, G0, G1 = foh(np.zeros((1, 1)), np.ones((1, 1)), 0.5)   # x' = u: trapezoidal rule
+    >>> float(G0[0, 0]), float(G1[0, 0])
+    (0.25, 0.25)
+    """
+    n, m = B.shape
+    aug = np.zeros((n + 2 * m, n + 2 * m))
+    aug[:n, :n], aug[:n, n:n + m] = A, B
+    aug[n:n + m, n + m:] = np.eye(m) / sample_time
+    e = expm(aug * sample_time)
+    e12, e13 = e[:n, n:n + m], e[:n, n + m:]
+    return e[:n, :n], e12 - e13, e13
 
 
 class Estimator:
@@ -158,30 +182,53 @@ class Estimator:
         e = theta - x1
         return np.stack([x2 + beta1 * e, self.b * tau + d_hat + beta2 * e, self.b * tau + d_hat])
 
-    def discretise(self, sample_time: float) -> "DiscreteEstimator":
-        """Exact zero-order-hold discretisation at `sample_time` (s) (theta and tau held over a sample)."""
+    def discretise(self, sample_time: float, hold: str = "zoh") -> "DiscreteEstimator":
+        """Exact discretisation at `sample_time` (s); the torque is always held over a sample.
+
+        hold : "zoh" (the paper's runs: theta held over the sample too, which lags the angle by
+            about half a sample) or "foh" (theta taken linear between theta_k and theta_{k+1}, a
+            current estimator: the update from k to k+1 is completed when theta_{k+1} is measured,
+            see :class:`DiscreteEstimator`).
+        """
         ts = positive_scalar(sample_time, "sample_time")
+        if hold not in HOLDS:
+            raise DesignError(f"hold = {hold!r}: must be one of {', '.join(HOLDS)}")
         ad = np.empty((self.n_joints, 3, 3))
         bd = np.empty((self.n_joints, 3, 2))
+        gb = np.zeros((self.n_joints, 3))
         for j in range(self.n_joints):
             A, B, _, _ = self.matrices(j)
             ad[j], bd[j] = zoh(A, B, ts)
-        return DiscreteEstimator(self, ts, ad, bd)
+            if hold == "foh":
+                _, g0, g1 = foh(A, B[:, :1], ts)
+                bd[j][:, 0], gb[j] = g0[:, 0], g1[:, 0]
+        return DiscreteEstimator(self, ts, ad, bd, gb if hold == "foh" else None)
 
 
 class DiscreteEstimator:
-    """The estimator sampled at T_s with zero-order hold; state initially zero.
+    """The estimator sampled at T_s; state initially zero.
+
+    With zero-order hold (``theta_next`` None) :meth:`step` is the whole update
+    x_{k+1} = Ad x_k + Bd [theta_k, tau_k]. With first-order hold on theta
+    (``theta_next`` = G1, the coefficient of theta_{k+1}) :meth:`step` computes
+    Ad x_k + G0 theta_k + Bd_tau tau_k and :meth:`complete` adds G1 theta_{k+1}
+    once theta_{k+1} is measured (the controller calls it at the start of its output).
 
     Attributes
     ----------
     Ad : ndarray (K, 3, 3), Bd : ndarray (K, 3, 2)
-        Per-joint discrete matrices (inputs theta, tau).
+        Per-joint discrete matrices (inputs theta, tau; with FOH the theta column is G0).
+    theta_next : ndarray (K, 3) or None
+        G1 of the first-order hold.
     x_hat1, rate_hat, d_hat : ndarray (K,)
         Current outputs (rad, rad/s, rad/s^2).
     """
 
-    def __init__(self, continuous: Estimator, sample_time: float, ad: np.ndarray, bd: np.ndarray):
+    def __init__(self, continuous: Estimator, sample_time: float, ad: np.ndarray, bd: np.ndarray,
+                 theta_next: np.ndarray | None = None):
         self.continuous, self.sample_time, self.Ad, self.Bd = continuous, sample_time, ad, bd
+        self.theta_next = theta_next
+        self.hold = "zoh" if theta_next is None else "foh"
         k = continuous.n_joints
         self.n_joints = k
         # one block matrix acting on [x_hat1 (K), x_hat2 (K), z (K), theta (K), tau (K)]
@@ -193,6 +240,8 @@ class DiscreteEstimator:
             for j in range(2):
                 big[i * k + idx, (3 + j) * k + idx] = bd[:, i, j]
         self._big = big
+        self._gb = None if theta_next is None else np.asarray(theta_next, dtype=float).T.reshape(3 * k)
+        self._pending = False
         self._buf = np.zeros(5 * k)
         self._inv_tf = 1.0 / continuous.tf
         self.state = np.zeros(3 * k)
@@ -201,6 +250,7 @@ class DiscreteEstimator:
     def reset(self) -> None:
         """Zero state (the paper's initial condition for the observer)."""
         self.state = np.zeros(3 * self.n_joints)
+        self._pending = False
         self._outputs()
 
     def _outputs(self) -> None:
@@ -217,4 +267,13 @@ class DiscreteEstimator:
         buf[3 * k:4 * k] = theta
         buf[4 * k:] = tau
         self.state = self._big @ buf
+        if self._gb is not None:
+            self._pending = True
         self._outputs()
+
+    def complete(self, theta) -> None:
+        """First-order hold: add G1 theta_{k+1} (rad) to the update begun by :meth:`step` (no-op otherwise)."""
+        if self._pending:
+            self.state += self._gb * np.tile(theta, 3)
+            self._pending = False
+            self._outputs()

@@ -13,7 +13,13 @@ K = [0, lam/b] the loop has an eigenvalue at 0 for every r (marginal at best).
 
 Sampling: the controller runs at T_s with the estimator discretised exactly (ZOH, the
 same matrices the simulation uses, :meth:`udesmc.control.Estimator.discretise`) and the
-torque held over the sample; the plant is discretised exactly with ZOH.
+torque held over the sample; the plant is discretised exactly with ZOH. With
+``hold="foh"`` (beyond the paper) the estimator takes theta linear between samples: its
+update to k + 1 uses theta_{k+1} = the plant's angle at k + 1 (a current estimator).
+
+Coupled nominal model (beyond the paper): with tau = H0 a and unit per-joint gains the
+loops see the input matrix H*(q)^-1 H0 (:func:`effective_input_matrices`); every function
+below that takes an input matrix takes that product, with ``LoopParameters.b`` = 1.
 
 Coupled check: the six joints' loops with the true free-floating input matrix
 H*(q)^-1 in place of diag(r b), frozen at configurations along the reference (the
@@ -37,7 +43,8 @@ from .joint import LoopParameters
 __all__ = ["stable_r_range", "MismatchSweep", "mismatch_sweep", "sampled_loop_matrix", "sampled_r_range",
            "max_stable_sample_time", "InputGainSpread", "input_gain_spread", "CoupledLoop", "coupled_loop",
            "coupled_matrix", "coupled_sampled_matrix", "coupled_margins", "feedback_row", "ProposedDesign",
-           "propose_design", "DEFAULT_GRID", "reference_phasors", "tracking_error_amplitude"]
+           "propose_design", "DEFAULT_GRID", "COUPLED_GRID", "reference_phasors", "tracking_error_amplitude",
+           "effective_input_matrices", "effective_gain_range"]
 
 
 def _poly_r(kp, kv, beta1, beta2, tf):
@@ -220,16 +227,22 @@ def feedback_row(params: LoopParameters) -> np.ndarray:
     return f / params.b[:, None]
 
 
-def _sampled_parts(params: LoopParameters, j: int, ts: float):
+def _discrete_estimator(params: LoopParameters, ts: float, hold: str = "zoh", joints=slice(None)):
+    """The estimators of `joints` discretised as the simulation runs them."""
+    return Estimator(params.b[joints], params.observer_gain()[joints], params.tf[joints]).discretise(ts, hold)
+
+
+def _sampled_parts(params: LoopParameters, j: int, ts: float, hold: str = "zoh"):
     b = params.b[j]
     Ap, Bp, _, _ = plant_matrices(b)
     apd, bpd = zoh(Ap, Bp, ts)                       # plant with gain b; r scales bpd
-    est = Estimator(params.b[j:j + 1], params.observer_gain()[j:j + 1], params.tf[j:j + 1]).discretise(ts)
-    return apd, bpd, est.Ad[0], est.Bd[0], feedback_row(params)[j]
+    est = _discrete_estimator(params, ts, hold, slice(j, j + 1))
+    gb = None if est.theta_next is None else est.theta_next[0]
+    return apd, bpd, est.Ad[0], est.Bd[0], feedback_row(params)[j], gb
 
 
 def _assemble_sampled(parts, r) -> np.ndarray:
-    apd, bpd, ad, bd, f = parts
+    apd, bpd, ad, bd, f, gb = parts
     r = np.asarray(r, dtype=float)
     M = np.zeros(r.shape + (5, 5))
     M[..., :2, :2] = apd
@@ -237,17 +250,19 @@ def _assemble_sampled(parts, r) -> np.ndarray:
     M[..., 2:, 2:] = ad
     M[..., 2:, 0] += bd[:, 0]                         # theta_k into the estimator
     M[..., 2:, :] += bd[:, 1:2] @ f[None, :]          # tau_k into the estimator
+    if gb is not None:                                # first-order hold: theta_{k+1} = row 0 of the update
+        M[..., 2:, :] += gb[:, None] * M[..., 0:1, :]
     return M
 
 
-def sampled_loop_matrix(params: LoopParameters, j: int, r, sample_time: float) -> np.ndarray:
+def sampled_loop_matrix(params: LoopParameters, j: int, r, sample_time: float, hold: str = "zoh") -> np.ndarray:
     """Discrete closed loop of joint `j` at T_s (s), states (theta, theta_dot, x_hat1, x_hat2, z); r batched.
 
     The plant (gain r b) is discretised with ZOH, the estimator is the one the simulation runs
-    (:meth:`udesmc.control.Estimator.discretise`), tau_k = f x_k is held over the sample.
+    (:meth:`udesmc.control.Estimator.discretise` with `hold`), tau_k = f x_k is held over the sample.
     """
     ts = positive_scalar(sample_time, "sample_time")
-    return _assemble_sampled(_sampled_parts(params, j, ts), r)
+    return _assemble_sampled(_sampled_parts(params, j, ts, hold), r)
 
 
 def _bisect(fun, lo, hi, iters=48, log=True):
@@ -427,14 +442,15 @@ def coupled_loop(params: LoopParameters, true_robot, joint_angles, time=None, la
     return CoupledLoop(t, eig, label)
 
 
-def coupled_sampled_matrix(params: LoopParameters, input_matrix, sample_time: float) -> np.ndarray:
+def coupled_sampled_matrix(params: LoopParameters, input_matrix, sample_time: float, hold: str = "zoh") -> np.ndarray:
     """The coupled loop sampled at T_s (s): plant theta'' = M tau with tau held (exact ZOH for a frozen M),
-    each joint's estimator discretised as the simulation runs it. (..., 5K, 5K); states as :func:`coupled_matrix`.
+    each joint's estimator discretised as the simulation runs it (`hold`). (..., 5K, 5K); states as
+    :func:`coupled_matrix`.
     """
     ts = positive_scalar(sample_time, "sample_time")
     M = np.asarray(input_matrix, dtype=float)
     K = params.n_joints
-    est = Estimator(params.b, params.observer_gain(), params.tf).discretise(ts)
+    est = _discrete_estimator(params, ts, hold)
     f = feedback_row(params)
     A = np.zeros(M.shape[:-2] + (5 * K, 5 * K))
     for i in range(K):
@@ -450,6 +466,9 @@ def coupled_sampled_matrix(params: LoopParameters, input_matrix, sample_time: fl
         for k in range(K):
             A[..., 5 * i, 5 * k:5 * k + 5] += 0.5 * ts * ts * M[..., i, k, None] * f[k]
             A[..., 5 * i + 1, 5 * k:5 * k + 5] += ts * M[..., i, k, None] * f[k]
+    if est.theta_next is not None:                    # first-order hold: theta_{k+1} from the plant rows
+        for i in range(K):
+            A[..., 5 * i + 2:5 * i + 5, :] += est.theta_next[i][:, None] * A[..., 5 * i:5 * i + 1, :]
     return A
 
 
@@ -460,7 +479,8 @@ def _inverse_inertia(robot, joint_angles):
     return np.linalg.inv(robot.generalized_inertia(q))
 
 
-def coupled_margins(params: LoopParameters, input_matrices, sample_time: float | None = None) -> tuple[float, float]:
+def coupled_margins(params: LoopParameters, input_matrices, sample_time: float | None = None,
+                    hold: str = "zoh") -> tuple[float, float]:
     """(continuous margin, sampled margin) in 1/s over a stack of input matrices (..., K, K).
 
     The continuous margin is -max Re(eig); the sampled one -ln(spectral radius) / T_s (NaN without T_s).
@@ -468,8 +488,33 @@ def coupled_margins(params: LoopParameters, input_matrices, sample_time: float |
     cont = -float(np.max(np.linalg.eigvals(coupled_matrix(params, input_matrices)).real))
     if sample_time is None:
         return cont, float("nan")
-    rho = float(np.max(np.abs(np.linalg.eigvals(coupled_sampled_matrix(params, input_matrices, sample_time)))))
+    rho = float(np.max(np.abs(np.linalg.eigvals(coupled_sampled_matrix(params, input_matrices, sample_time, hold)))))
     return cont, float(-np.log(rho) / sample_time)
+
+
+def effective_input_matrices(true_robot, joint_angles, nominal_matrix=None) -> np.ndarray:
+    """The input matrix the per-joint loops see, (T, K, K), at each row of `joint_angles` (T, K).
+
+    H*(q)^-1 of `true_robot` (per-joint b, the gains b_ii in the loop parameters), or
+    H*(q)^-1 H0 with a coupled nominal model (`nominal_matrix` = H0 (K, K), kg m^2; loop b = 1).
+    """
+    M = _inverse_inertia(true_robot, joint_angles)
+    return M if nominal_matrix is None else M @ np.asarray(nominal_matrix, dtype=float)
+
+
+def effective_gain_range(input_matrices, b=None) -> np.ndarray:
+    """(min, max) over the stack of the eigenvalues of M diag(1/b) (b None: of M itself).
+
+    They are the joints' effective gains r of the coupled loop: real and positive when M is the
+    product of two symmetric positive definite matrices (H*^-1 with diag(1/b) or with H0).
+    """
+    M = np.asarray(input_matrices, dtype=float)
+    if b is not None:
+        s = np.sqrt(1.0 / np.asarray(b, dtype=float))
+        ev = np.linalg.eigvalsh(s[:, None] * M * s[None, :])
+    else:
+        ev = np.linalg.eigvals(M).real
+    return np.array([float(ev.min()), float(ev.max())])
 
 
 def reference_phasors(spec) -> list[tuple[float, np.ndarray]]:
@@ -485,7 +530,7 @@ def reference_phasors(spec) -> list[tuple[float, np.ndarray]]:
 
 
 def tracking_error_amplitude(params: LoopParameters, input_matrices, components,
-                             sample_time: float | None = None) -> np.ndarray:
+                             sample_time: float | None = None, hold: str = "zoh") -> np.ndarray:
     """Steady-state tracking-error amplitude per joint (rad) of the coupled linear loop, worst over the stack.
 
     For each (w, P) of `components` (see :func:`reference_phasors`) the loop of :func:`coupled_matrix`
@@ -493,7 +538,8 @@ def tracking_error_amplitude(params: LoopParameters, input_matrices, components,
     z = exp(j w T_s), references sampled and held like the controller does) is driven by ref_pos = P,
     ref_vel = j w P, ref_acc = -w^2 P through tau = (v_lin - d_hat) / b; the error phasors' magnitudes
     are summed over components (a bound on the largest |theta - ref_pos| once transients have died
-    out). Returns (K,); inf if a loop is unstable.
+    out). `hold` is the sampled estimator's (see :func:`coupled_sampled_matrix`). Returns (K,); inf
+    if a loop is unstable.
     """
     M = np.asarray(input_matrices, dtype=float)
     K = params.n_joints
@@ -507,10 +553,11 @@ def tracking_error_amplitude(params: LoopParameters, input_matrices, components,
         plant_pos, plant_vel = 0.0, 1.0
     else:
         ts = positive_scalar(sample_time, "sample_time")
-        A = coupled_sampled_matrix(params, M, ts)
+        A = coupled_sampled_matrix(params, M, ts, hold)
         if np.max(np.abs(np.linalg.eigvals(A))) >= 1:
             return np.full(K, np.inf)
-        be = Estimator(params.b, params.observer_gain(), params.tf).discretise(ts).Bd[:, :, 1]
+        disc = _discrete_estimator(params, ts, hold)
+        be, gb = disc.Bd[:, :, 1], disc.theta_next
         plant_pos, plant_vel = 0.5 * ts * ts, ts        # exact ZOH of theta'' = M tau
     total = np.zeros(M.shape[:-2] + (K,))
     for w, P in components:
@@ -523,6 +570,8 @@ def tracking_error_amplitude(params: LoopParameters, input_matrices, components,
         rhs[..., 1::5] = plant_vel * Mu
         for i in range(K):
             rhs[..., 5 * i + 2:5 * i + 5] = be[i] * u[i]
+            if sample_time is not None and gb is not None:      # FOH: the estimator sees theta_{k+1}
+                rhs[..., 5 * i + 2:5 * i + 5] += gb[i] * rhs[..., 5 * i, None]
         s = 1j * w if sample_time is None else np.exp(1j * w * ts)
         X = np.linalg.solve(s * np.eye(5 * K) - A, rhs[..., None])[..., 0]
         total = total + np.abs(X[..., 0::5] - P)
@@ -531,20 +580,26 @@ def tracking_error_amplitude(params: LoopParameters, input_matrices, components,
 
 @dataclass
 class ProposedDesign:
-    """A nominal b and SMC + UDE gains found by :func:`propose_design`, with the checks they passed.
+    """A nominal model and SMC + UDE gains found by :func:`propose_design`, with the checks they passed.
 
     Attributes
     ----------
     b : (K,) nominal input gains (1/(kg m^2)); b_scale : factor on diag(H*^-1) of the nominal robot
+        (ones and 1 for a coupled nominal model, whose per-joint gain is 1)
+    nominal : "diagonal" or "coupled"; H0 : the coupled model's full H0 (K, K) (kg m^2), None when diagonal
+    hold : the sampled estimator's hold ("zoh" or "foh")
     lam, eta0, D, tf : (K,) gains; observer_gain : (K, 2); estimator_poles : (3,) placed as implemented;
     observer_poles : (K, 2) complex, eigenvalues of A - L C
     margin : continuous margin of the coupled loop, worst over plants and configurations (1/s)
     sampled_margin : the same for the loop sampled at `sample_time`
     per_joint_margin : (K,) margins of the decoupled loops (r = 1)
-    gain_ratio_range : (2,) smallest and largest eigenvalue of H*^-1 diag(1/b) over plants and configurations
+    gain_ratio_range : (2,) smallest and largest effective gain (eigenvalue of H*^-1 diag(1/b), or of
+        H*^-1 H0 when coupled) over plants and configurations
     r_range : (K, 2) the per-joint stable range of r these gains give
     candidates : number of candidate designs evaluated; passed : how many met the margin
     predicted_ratio : (K,) predicted steady-state max |e| / amplitude (NaN without a reference)
+    alternatives : further designs that passed, one per (lam, eta0), each with its best estimator
+        poles and hold by the same prediction (for a check by simulation, :func:`udesmc.sim.study`)
     """
 
     b: np.ndarray
@@ -566,42 +621,67 @@ class ProposedDesign:
     candidates: int
     passed: int
     predicted_ratio: np.ndarray
+    nominal: str = "diagonal"
+    H0: np.ndarray | None = None
+    hold: str = "zoh"
+    alternatives: list = field(default_factory=list)
+
+    @property
+    def controller_input(self) -> np.ndarray:
+        """What the controller takes as b: b (K,), or H0^-1 (K, K) for the coupled nominal model."""
+        return self.b if self.H0 is None else np.linalg.inv(self.H0)
 
     def loop_parameters(self, linearise_switching: bool = True) -> LoopParameters:
         return LoopParameters.from_controller(self.controller(None), linearise_switching)
 
-    def controller(self, sample_time):
-        """The design as a :class:`udesmc.control.SMCUDE` at `sample_time` (s) (None: analysis only)."""
+    def controller(self, sample_time, torque_limit=None):
+        """The design as a :class:`udesmc.control.SMCUDE` at `sample_time` (s) (None: analysis only).
+
+        torque_limit : N m, torque allocation under the limit (see :mod:`udesmc.control.controllers`).
+        """
         from ..control import SMCUDE
 
-        return SMCUDE(self.lam, self.eta0, self.D, self.tf, self.observer_poles, self.b, sample_time)
+        return SMCUDE(self.lam, self.eta0, self.D, self.tf, self.observer_poles, self.controller_input, sample_time,
+                      self.hold, torque_limit)
+
+    def label(self) -> str:
+        return (f"{self.nominal} H0, lam {self.lam[0]:g}, eta0 {self.eta0[0]:g}, estimator poles "
+                + ", ".join(f"{p.real:.4g}" for p in self.estimator_poles) + f", {self.hold.upper()}")
 
     def to_dict(self) -> dict:
-        keys = ("b", "b_scale", "lam", "eta0", "D", "tf", "observer_gain", "estimator_poles", "observer_poles",
-                "margin", "sample_time", "sampled_margin", "per_joint_margin", "gain_ratio_range", "r_range",
-                "required_margin", "candidates", "passed", "predicted_ratio")
+        keys = ("b", "b_scale", "nominal", "H0", "hold", "lam", "eta0", "D", "tf", "observer_gain", "estimator_poles",
+                "observer_poles", "margin", "sample_time", "sampled_margin", "per_joint_margin", "gain_ratio_range",
+                "r_range", "required_margin", "candidates", "passed", "predicted_ratio")
         return {k: getattr(self, k) for k in keys}
 
 
 DEFAULT_GRID = {"b_scale": (0.35, 0.5, 0.7), "lam": (10.0, 20.0, 30.0), "eta0": (0.3, 1.0, 2.0),
                 "slowest_pole": (40.0, 80.0, 120.0), "spacing": (1.6, 2.5)}
+#: Candidates for the coupled nominal model: the effective gains are near 1, so the position loop
+#: (-lam, -eta0) and the estimator can be much faster than with a diagonal b.
+COUPLED_GRID = {"b_scale": (1.0,), "lam": (10.0, 20.0, 40.0), "eta0": (3.0, 5.0, 10.0, 20.0),
+                "slowest_pole": (100.0, 200.0, 400.0), "spacing": (2.5,)}
 
 
 def propose_design(nominal_robot, joint_angles, plants=(), sample_time: float = 1e-3, margin: float = 0.5,
                    safety: float = 1.25, D: float = 0.005, grid: dict | None = None,
-                   n_configurations: int = 21, reference_spec=None) -> ProposedDesign:
-    """Search a nominal b and SMC + UDE gains whose coupled loop is stable with `margin` (1/s).
+                   n_configurations: int = 21, reference_spec=None, nominal: str = "diagonal",
+                   nominal_matrix=None, holds=("zoh",)) -> ProposedDesign:
+    """Search a nominal model and SMC + UDE gains whose coupled loop is stable with `margin` (1/s).
 
-    The nominal b is b_scale * mean along `joint_angles` of diag(H*(q)^-1) of `nominal_robot` (the input
-    gain a joint meets when the others are free). Every candidate of `grid` (same gains for every joint,
-    estimator poles -a, -a rho, -a rho^2 placed as implemented) is screened per joint
-    (:func:`udesmc.linear.design.evaluate_designs`: its stable r range must contain the eigenvalues of
-    H*^-1 diag(1/b) with the factor `safety`), then checked on the coupled loop, continuous and sampled,
-    for the nominal robot and each robot of `plants` at `n_configurations` configurations along the
-    trajectory. Among the candidates whose worst-case margin reaches `margin`, the one with the smallest
-    predicted steady-state tracking error of the sampled loop for `reference_spec`
-    (:func:`tracking_error_amplitude`, worst joint relative to its amplitude) is returned; without
-    `reference_spec`, the one with the largest margin.
+    ``nominal="diagonal"``: b = b_scale * mean along `joint_angles` of diag(H*(q)^-1) of
+    `nominal_robot` (the input gain a joint meets when the others are free); the loops see
+    H*^-1 diag(1/b). ``nominal="coupled"`` (beyond the paper): H0 = `nominal_matrix` (default the
+    mean of H*(q) of `nominal_robot` along `joint_angles`), tau = H0 a, unit per-joint gains; the
+    loops see H*^-1 H0. Every candidate of `grid` (default :data:`DEFAULT_GRID` or
+    :data:`COUPLED_GRID`; same gains for every joint, estimator poles -a, -a rho, -a rho^2 placed as
+    implemented) is screened per joint (:func:`udesmc.linear.design.evaluate_designs`: its stable r
+    range must contain the effective gains with the factor `safety`), then checked on the coupled
+    loop, continuous and sampled with each hold of `holds`, for the nominal robot and each robot of
+    `plants` at `n_configurations` configurations along the trajectory. Among the candidates whose
+    worst-case margin reaches `margin`, the one with the smallest predicted steady-state tracking
+    error of the sampled loop for `reference_spec` (:func:`tracking_error_amplitude`, worst joint
+    relative to its amplitude) is returned; without `reference_spec`, the one with the largest margin.
 
     Raises
     ------
@@ -610,18 +690,38 @@ def propose_design(nominal_robot, joint_angles, plants=(), sample_time: float = 
     """
     import itertools
 
+    from ..control._checks import HOLDS
     from .design import design_estimator, evaluate_designs
 
     margin = float(margin)
     if not np.isfinite(margin) or margin < 0:
         raise DesignError(f"margin = {margin!r}: must be finite and >= 0 (1/s)")
-    grid = {**DEFAULT_GRID, **(grid or {})}
-    ang = np.asarray(joint_angles, dtype=float)
-    pick = np.linspace(0, ang.shape[0] - 1, min(n_configurations, ang.shape[0])).round().astype(int)
-    ang = ang[pick]
-    b0 = np.diagonal(_inverse_inertia(nominal_robot, ang), axis1=-2, axis2=-1).mean(axis=0)
+    if nominal not in ("diagonal", "coupled"):
+        raise DesignError(f"nominal = {nominal!r}: must be 'diagonal' or 'coupled'")
+    holds = tuple(holds)
+    if not holds or any(h not in HOLDS for h in holds):
+        raise DesignError(f"holds = {holds!r}: each must be one of {', '.join(HOLDS)}")
+    grid = {**(COUPLED_GRID if nominal == "coupled" else DEFAULT_GRID), **(grid or {})}
+    if nominal == "coupled":
+        grid["b_scale"] = (1.0,)                 # H0 is the model itself; the per-joint gain is 1
+    ang_all = np.asarray(joint_angles, dtype=float)
+    pick = np.linspace(0, ang_all.shape[0] - 1, min(n_configurations, ang_all.shape[0])).round().astype(int)
+    ang = ang_all[pick]
     mats = np.concatenate([_inverse_inertia(rb, ang) for rb in (nominal_robot, *plants)])
-    K = b0.shape[0]
+    K = mats.shape[-1]
+    H0 = None
+    if nominal == "coupled":
+        from ..model.nominal import joint_trajectory_configurations
+
+        if nominal_matrix is None:
+            H0 = nominal_robot.generalized_inertia(joint_trajectory_configurations(nominal_robot, ang_all)).mean(0)
+        else:
+            H0 = np.asarray(nominal_matrix, dtype=float)
+        H0 = 0.5 * (H0 + H0.T)
+        mats = mats @ H0
+        b0 = np.ones(K)
+    else:
+        b0 = np.diagonal(_inverse_inertia(nominal_robot, ang), axis1=-2, axis2=-1).mean(axis=0)
     combos = list(itertools.product(grid["lam"], grid["eta0"], grid["slowest_pole"], grid["spacing"]))
     lam, eta0, a, rho = (np.array(x, dtype=float) for x in zip(*combos))
     poles = -np.stack([a, a * rho, a * rho * rho], axis=-1)
@@ -629,14 +729,17 @@ def propose_design(nominal_robot, joint_angles, plants=(), sample_time: float = 
                   + poles[:, 1] * poles[:, 2], -poles.prod(-1)], axis=-1)
     beta1, beta2, tf = c[:, 1], c[:, 2], c[:, 2] / c[:, 3]
     batch = evaluate_designs(lam, eta0, beta1, beta2, tf)
-    best, best_score, n_pass, n_cand, best_margin = None, -np.inf, 0, 0, -np.inf
+    n_pass, n_cand, best_margin = 0, 0, -np.inf
+    passed = []                                  # (score, scale, i, hold, p, cont, samp, lo, hi, ratio)
     components = None if reference_spec is None else reference_phasors(reference_spec)
     amp = None if reference_spec is None else np.where(np.asarray(reference_spec.amplitude) > 0,
                                                         np.asarray(reference_spec.amplitude, dtype=float), np.inf)
     for scale in grid["b_scale"]:
         b = scale * b0
-        ratios = np.linalg.eigvalsh(np.sqrt(1 / b)[:, None] * mats * np.sqrt(1 / b)[None, :])  # eig(M diag(1/b))
-        lo, hi = float(ratios.min()), float(ratios.max())
+        if nominal == "coupled":
+            lo, hi = effective_gain_range(mats / scale)
+        else:
+            lo, hi = effective_gain_range(mats, b)
         for i in range(len(combos)):
             n_cand += 1
             if not (batch.margin[i] >= margin and batch.r_min[i] * safety <= lo and batch.r_max[i] >= safety * hi):
@@ -644,28 +747,41 @@ def propose_design(nominal_robot, joint_angles, plants=(), sample_time: float = 
             p = LoopParameters(b=b, kp=np.full(K, eta0[i] * lam[i]), kv=np.full(K, lam[i] + eta0[i]),
                                beta1=np.full(K, beta1[i]), beta2=np.full(K, beta2[i]), tf=np.full(K, tf[i]),
                                lam=np.full(K, lam[i]), eta0=np.full(K, eta0[i]), D=np.full(K, D), linearised=True)
-            cont, samp = coupled_margins(p, mats, sample_time)
-            m_i = min(cont, samp)
-            best_margin = max(best_margin, m_i)
-            if m_i < margin:
-                continue
-            n_pass += 1
-            if components is None:
-                score, ratio = m_i, np.full(K, np.nan)
-            else:
-                ratio = tracking_error_amplitude(p, mats, components, sample_time) / amp
-                score = -float(np.max(ratio))
-            if score > best_score:
-                best_score, best = score, (scale, i, p, cont, samp, lo, hi, ratio)
-    if best is None:
+            for hold in holds:
+                cont, samp = coupled_margins(p, mats, sample_time, hold)
+                m_i = min(cont, samp)
+                best_margin = max(best_margin, m_i)
+                if m_i < margin:
+                    continue
+                n_pass += 1
+                if components is None:
+                    score, ratio = m_i, np.full(K, np.nan)
+                else:
+                    ratio = tracking_error_amplitude(p, mats, components, sample_time, hold) / amp
+                    score = -float(np.max(ratio))
+                passed.append((score, scale, i, hold, p, cont, samp, lo, hi, ratio))
+    if not passed:
         raise DesignError(f"no candidate of the grid gives a coupled-loop margin of {margin:g} 1/s "
                           f"(the best reaches {best_margin:.3g} 1/s)")
-    scale, i, p, cont, samp, lo, hi, ratio = best
-    est = design_estimator(poles[i], lam[i], eta0[i], D, 1.0)
-    obs = np.broadcast_to(est.observer_poles, (K, 2)).copy()
-    return ProposedDesign(
-        b=scale * b0, b_scale=float(scale), lam=p.lam, eta0=p.eta0, D=p.D, tf=p.tf, observer_gain=p.observer_gain(),
-        estimator_poles=np.sort_complex(poles[i] + 0j), observer_poles=obs, margin=cont, sample_time=sample_time,
-        sampled_margin=samp, per_joint_margin=np.full(K, batch.margin[i]), gain_ratio_range=np.array([lo, hi]),
-        r_range=np.tile([batch.r_min[i], batch.r_max[i]], (K, 1)), required_margin=margin, candidates=n_cand,
-        passed=n_pass, predicted_ratio=ratio)
+    passed.sort(key=lambda x: -x[0])
+
+    def make(entry):
+        score, scale, i, hold, p, cont, samp, lo, hi, ratio = entry
+        est = design_estimator(poles[i], lam[i], eta0[i], D, 1.0)
+        return ProposedDesign(
+            b=scale * b0, b_scale=float(scale), lam=p.lam, eta0=p.eta0, D=p.D, tf=p.tf,
+            observer_gain=p.observer_gain(), estimator_poles=np.sort_complex(poles[i] + 0j),
+            observer_poles=np.broadcast_to(est.observer_poles, (K, 2)).copy(), margin=cont,
+            sample_time=sample_time, sampled_margin=samp, per_joint_margin=np.full(K, batch.margin[i]),
+            gain_ratio_range=np.array([lo, hi]), r_range=np.tile([batch.r_min[i], batch.r_max[i]], (K, 1)),
+            required_margin=margin, candidates=n_cand * len(holds), passed=n_pass, predicted_ratio=ratio,
+            nominal=nominal, H0=None if H0 is None else H0.copy(), hold=hold)
+
+    best = make(passed[0])
+    seen = {(lam[passed[0][2]], eta0[passed[0][2]])}
+    for entry in passed[1:]:
+        key = (lam[entry[2]], eta0[entry[2]])
+        if key not in seen:
+            seen.add(key)
+            best.alternatives.append(make(entry))
+    return best

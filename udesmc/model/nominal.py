@@ -5,6 +5,11 @@ elements of H during the motion", with b_ii = 1/H0_ii (J_Q is the identity).
 For a free-floating robot the joints actually see the generalised inertia
 H* = H_jj - H_jb H_bb^-1 H_bj (the base recoils), so the alternative
 ``method="free_floating"`` averages diag(H*) instead.
+
+Beyond the paper, ``method="coupled"`` keeps Eq. (9)'s H0 as a constant FULL matrix, the
+average of H*(q) along the motion: the controllers then apply tau = H0 (u_d + v) and each
+joint's estimator takes the commanded acceleration a = H0^-1 tau (unit input gain), so the
+joints see the input matrix H*(q)^-1 H0, close to the identity, instead of H*(q)^-1 diag(1/b).
 """
 
 from __future__ import annotations
@@ -18,17 +23,39 @@ from ..errors import ConfigError
 
 __all__ = ["NominalModel", "nominal_model", "joint_trajectory_configurations", "METHODS"]
 
-METHODS = ("paper", "free_floating")
+METHODS = ("paper", "free_floating", "coupled")
 
 
 @dataclass(frozen=True)
 class NominalModel:
-    """H0 (kg m^2) and b = 1/H0 (1/(kg m^2)) per joint, Eq. (9)-(10), and how they were obtained."""
+    """H0 (kg m^2) and b = 1/H0 (1/(kg m^2)) per joint, Eq. (9)-(10), and how they were obtained.
+
+    H0 and b are (K,): the diagonal of the nominal inertia and the per-joint gains. `matrix`
+    is the K x K nominal inertia H0: diag(H0) for the diagonal methods, the full average of
+    H* for ``"coupled"`` (whose `b` is then diag(matrix^-1), the joint's nominal acceleration
+    per unit torque with the others free, for display only).
+    """
 
     method: str
     H0: np.ndarray
     b: np.ndarray
     n_samples: int
+    matrix: np.ndarray | None = None
+
+    @property
+    def H0_matrix(self) -> np.ndarray:
+        """The nominal inertia H0 as a K x K matrix (kg m^2)."""
+        return np.diag(self.H0) if self.matrix is None else self.matrix
+
+    @property
+    def is_coupled(self) -> bool:
+        """True when H0 is a full matrix (off-diagonal terms present)."""
+        return self.matrix is not None
+
+    @property
+    def controller_input(self) -> np.ndarray:
+        """What the controllers take as b: the gains (K,), or the input matrix H0^-1 (K, K) when coupled."""
+        return np.linalg.inv(self.matrix) if self.matrix is not None else self.b
 
 
 def joint_trajectory_configurations(robot, joint_angles) -> np.ndarray:
@@ -53,8 +80,9 @@ def nominal_model(robot, reference, method: str = "paper", n_samples: int = 1201
     reference : ReferenceSpec or array_like (T, K)
         The joint trajectory to average along: a scenario's references (sampled
         at `n_samples` points over ``[0, stop_time]``) or joint angles (rad).
-    method : {"paper", "free_floating"}
-        Average diag of the joint block of H (the paper) or diag of H*.
+    method : {"paper", "free_floating", "coupled"}
+        Average diag of the joint block of H (the paper), diag of H*, or the whole H*
+        (a full H0, beyond the paper).
 
     Examples
     --------
@@ -75,6 +103,11 @@ def nominal_model(robot, reference, method: str = "paper", n_samples: int = 1201
     else:
         angles = np.asarray(reference, dtype=float)
     q = joint_trajectory_configurations(robot, angles)
+    if method == "coupled":
+        full = robot.generalized_inertia(q).mean(axis=0)
+        full = 0.5 * (full + full.T)
+        return NominalModel(method=method, H0=np.diag(full).copy(), b=np.diag(np.linalg.inv(full)).copy(),
+                            n_samples=q.shape[0], matrix=full)
     if method == "paper":
         diag = np.diagonal(robot.mass_matrix(q)[..., 3:, 3:], axis1=-2, axis2=-1)
     else:

@@ -48,23 +48,25 @@ __all__ = ["run", "run_continuous", "paper_controllers", "CONTROLLER_NAMES", "cl
 CONTROLLER_NAMES = ("smc", "pd-ude", "smc-ude")
 
 
-def paper_controllers(gains, b, sample_time: float, names=CONTROLLER_NAMES) -> list:
+def paper_controllers(gains, b, sample_time: float, names=CONTROLLER_NAMES, hold: str = "zoh") -> list:
     """The paper's controllers 1-3 built from a gains file (Tables 2-4) and the nominal b.
 
     Parameters
     ----------
     gains : Gains
-    b : array_like, shape (K,)
-        Nominal input gains (Eq. 10).
+    b : array_like, shape (K,) or (K, K)
+        Nominal input gains (Eq. 10), or a nominal input matrix H0^-1 (a coupled nominal model).
     sample_time : float
         T_s (s).
     names : sequence of {"smc", "pd-ude", "smc-ude"}
+    hold : {"zoh", "foh"}
+        The estimators' treatment of the angle between samples ("zoh" in the paper's runs).
     """
     from ..control.controllers import PDUDE, SMC, SMCUDE
 
     make = {"smc": lambda: SMC.from_gains(gains.smc, b, sample_time),
-            "pd-ude": lambda: PDUDE.from_gains(gains.pd_ude, b, sample_time),
-            "smc-ude": lambda: SMCUDE.from_gains(gains.smc_ude, b, sample_time)}
+            "pd-ude": lambda: PDUDE.from_gains(gains.pd_ude, b, sample_time, hold),
+            "smc-ude": lambda: SMCUDE.from_gains(gains.smc_ude, b, sample_time, hold)}
     out = []
     for n in names:
         if n not in make:

@@ -142,7 +142,7 @@ class TrackingResult:
         Q[:, N - K:] = self.tau + self.setup.load_torque
         xdot = robot.rhs(self.x[:n], Q, perturbation=self.setup.perturbation)
         thdd = xdot[:, N + N - K:]
-        return thdd - self.setup.b * self.tau_est
+        return thdd - self.setup.nominal_acceleration(self.tau_est)
 
     @cached_property
     def metrics(self) -> TrackingMetrics:
@@ -155,11 +155,15 @@ class TrackingResult:
 
         b_true,i is the i-th diagonal entry of H*(q)^-1 of the TRUE free-floating plant
         (the joint acceleration per unit joint torque with the base free), b the
-        nominal gain the controller uses (Eq. 10).
+        nominal gain the controller uses (Eq. 10). With a coupled nominal model (tau = H0 a)
+        r_i is the i-th diagonal entry of H*(q)^-1 H0.
         """
         Hs = self.setup.true_robot.generalized_inertia(self.q)
         inv = np.linalg.inv(Hs)
-        return np.diagonal(inv, axis1=-2, axis2=-1) / self.setup.b
+        B0 = self.setup.nominal_input
+        if B0.ndim == 2:
+            return np.diagonal(inv @ np.linalg.inv(B0), axis1=-2, axis2=-1)
+        return np.diagonal(inv, axis1=-2, axis2=-1) / B0
 
     def decay_after_stop(self, t_from: float | None = None, t_to: float | None = None):
         """Measured exponential rate of the error after the references stop (1/s), per joint.

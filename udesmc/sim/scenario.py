@@ -76,6 +76,18 @@ class ScenarioSetup:
         return np.asarray(self.nominal.b, dtype=float)
 
     @property
+    def nominal_input(self) -> np.ndarray:
+        """What the controllers take as b: the gains b_ii (K,), or H0^-1 (K, K) for a coupled nominal model."""
+        nm = self.nominal
+        return np.asarray(nm.controller_input if hasattr(nm, "controller_input") else nm.b, dtype=float)
+
+    def nominal_acceleration(self, tau) -> np.ndarray:
+        """The nominal model's joint acceleration for torques `tau` (..., K): b tau or H0^-1 tau (rad/s^2)."""
+        B0 = self.nominal_input
+        tau = np.asarray(tau, dtype=float)
+        return tau * B0 if B0.ndim == 1 else tau @ B0
+
+    @property
     def n_joints(self) -> int:
         return self.scenario.n_joints
 
@@ -115,7 +127,7 @@ def prepare(scenario: Scenario | None = None, robot=None, *, nominal_b: str | No
         Default: the paper's study (``udesmc/data/paper_scenario.toml``).
     robot : SpaceRobot, optional
         Nominal robot; default ``udesmc.model.load()``.
-    nominal_b : {"paper", "free_floating"}, optional
+    nominal_b : {"paper", "free_floating", "coupled"}, optional
         How b is computed (Eq. 9-10); default the scenario's ``controller.nominal_b``.
     perturbation : bool
         Include the term of Eq. (40) (default True). Off, the closed loop conserves the

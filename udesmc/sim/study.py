@@ -47,7 +47,9 @@ def paper_study(setup, gains, names=CONTROLLER_NAMES, keep_going: bool = True, *
     **options
         Passed to :func:`udesmc.sim.engine.run` (estimator_torque, anti_windup, substeps, duration).
     """
-    return run(setup, paper_controllers(gains, setup.b, setup.sample_time, names), keep_going=keep_going, **options)
+    hold = setup.scenario.controller.estimator_hold
+    return run(setup, paper_controllers(gains, setup.nominal_input, setup.sample_time, names, hold),
+               keep_going=keep_going, **options)
 
 
 def predicted_spectrum(ctrl, r: float = 1.0, sample_time: float | None = None) -> list[np.ndarray]:
@@ -184,24 +186,56 @@ def linear_comparison(study: Study, gains) -> dict:
 
 @dataclass
 class SoundDesign:
-    """A nominal b and SMC + UDE gains from :func:`udesmc.linear.robustness.propose_design` and its run."""
+    """A nominal model and SMC + UDE gains from :func:`udesmc.linear.robustness.propose_design` and its run.
+
+    design : the ProposedDesign run; study : its run on the scenario (controller "smc-ude");
+    paper_b : the scenario's b; screening : {label: Table 5 row (%)} of the shortlisted designs on the
+    design model (the NOMINAL robot with the scenario's references, torque limit and load torque,
+    without Eq. 40: what a designer can simulate), empty when no shortlist was simulated;
+    torque_limit : the allocation limit the controller used (N m) or None.
+    """
 
     design: object
     study: Study
     paper_b: np.ndarray
+    screening: dict = field(default_factory=dict)
+    torque_limit: float | None = None
 
     @property
     def result(self):
         return self.study["smc-ude"]
 
+    @property
+    def at_limit_fraction(self) -> float:
+        """Fraction of samples with some joint's applied torque at the limit (allocation or clipping)."""
+        r = self.result
+        return float(np.mean(np.any(np.abs(r.tau) >= r.setup.saturation * (1 - 1e-9), axis=1)))
 
-def sound_design_study(setup, margin: float = 0.5, plants=None, **options) -> SoundDesign:
+
+def _design_inputs(setup, plants):
+    from .reference import reference
+    from .scenario import true_plant
+
+    sc = setup.scenario
+    t = np.linspace(0.0, min(sc.reference.stop_time, sc.duration), 241)
+    angles = reference(sc.reference, t)[0]
+    return angles, ((true_plant(setup.robot, sc),) if plants is None else plants)
+
+
+def sound_design_study(setup, margin: float = 0.5, plants=None, nominal: str = "diagonal",
+                       holds=("zoh", "foh"), screen: bool = True, **options) -> SoundDesign:
     """Design with the linear tools from the NOMINAL robot and run it on the SAME scenario.
 
     The design sees the nominal robot and, as robustness plants, the nominal robot with
     the scenario's parameter scaling (the stated +20 % uncertainty) unless `plants` is given;
-    it never sees the run. b is a multiple of the mean diag(H*(q)^-1) along the references
-    (the joint acceleration per unit torque with the other joints and the base free).
+    it never sees the run. ``nominal="diagonal"``: b is a multiple of the mean diag(H*(q)^-1)
+    along the references (the joint acceleration per unit torque with the other joints and the
+    base free). ``nominal="coupled"`` (beyond the paper): H0 is the full mean of H*(q) of the
+    nominal robot (:func:`udesmc.model.nominal.nominal_model` ``"coupled"``), tau = H0 a, with
+    torque allocation under the scenario's limit; the linear search returns one design per
+    (lam, eta0) and, with `screen`, they are simulated on the design model (nominal robot, no
+    Eq. 40; see :class:`SoundDesign`) and the one with the smallest largest Table 5 entry is run
+    on the scenario. `holds` are the estimator holds the search may choose.
 
     Raises
     ------
@@ -209,20 +243,33 @@ def sound_design_study(setup, margin: float = 0.5, plants=None, **options) -> So
         If the tools find no design with the margin.
     """
     from ..linear.robustness import propose_design
-    from .reference import reference
-    from .scenario import true_plant
+    from ..model.nominal import nominal_model
 
     sc = setup.scenario
-    t = np.linspace(0.0, min(sc.reference.stop_time, sc.duration), 241)
-    angles = reference(sc.reference, t)[0]
-    if plants is None:
-        plants = (true_plant(setup.robot, sc),)
-    d = propose_design(setup.robot, angles, plants=plants, sample_time=sc.sample_time, margin=margin)
-
-    b = np.asarray(d.b, dtype=float)
-    designed = dataclasses.replace(setup, nominal=SimpleNamespace(method="design", b=b, H0=1.0 / b))
-    study = run(designed, [d.controller(sc.sample_time)], keep_going=True, **options)
-    return SoundDesign(design=d, study=study, paper_b=setup.b)
+    angles, plants = _design_inputs(setup, plants)
+    if nominal == "coupled":
+        nm = nominal_model(setup.robot, sc.reference, method="coupled")
+        d = propose_design(setup.robot, angles, plants=plants, sample_time=sc.sample_time, margin=margin,
+                           reference_spec=sc.reference, nominal="coupled", nominal_matrix=nm.matrix, holds=holds)
+        designed = dataclasses.replace(setup, nominal=nm)
+        limit = setup.saturation
+    else:
+        d = propose_design(setup.robot, angles, plants=plants, sample_time=sc.sample_time, margin=margin,
+                           reference_spec=sc.reference, holds=holds)
+        b = np.asarray(d.b, dtype=float)
+        designed = dataclasses.replace(setup, nominal=SimpleNamespace(method="design", b=b, H0=1.0 / b))
+        limit = None
+    screening = {}
+    shortlist = [d] + list(d.alternatives)
+    if screen and len(shortlist) > 1:
+        model = dataclasses.replace(designed, true_robot=setup.robot, perturbation=None)
+        trial = run(model, [c.controller(sc.sample_time, limit) for c in shortlist], keep_going=True, **options)
+        rows = trial.table5()
+        worst = [float(np.max(rows[n])) if trial[n].diverged is None else np.inf for n in trial.names]
+        screening = {c.label(): rows[n] for c, n in zip(shortlist, trial.names)}
+        d = shortlist[int(np.argmin(worst))]
+    study = run(designed, [d.controller(sc.sample_time, limit)], keep_going=True, **options)
+    return SoundDesign(design=d, study=study, paper_b=setup.b, screening=screening, torque_limit=limit)
 
 
 def gain_spread(robot, joint_angles) -> dict:
@@ -263,7 +310,9 @@ class TorqueLimitBound:
 
     bound_percent : lower bound on max_i 100 max_t |e_i(t)| / A_i (%), over all controllers with |tau| <= limit;
     direction : the joint-space direction u (unit vector) that gives it; accel_limit : the bound a on
-    |d^2/dt^2 u^T theta| (rad/s^2); worst_time : where the best trajectory of u^T theta has its largest error (s).
+    |d^2/dt^2 u^T theta| (rad/s^2); worst_time : where the best trajectory of u^T theta has its largest error (s);
+    per_joint_percent : (K,) the same bound for each joint alone (u = the joint's unit vector): no controller
+    brings joint i's Table 5 entry below it; per_joint_time : (K,) where each of those errors occurs (s).
     """
 
     bound_percent: float
@@ -271,6 +320,8 @@ class TorqueLimitBound:
     accel_limit: float
     worst_time: float
     candidates: list
+    per_joint_percent: np.ndarray = None
+    per_joint_time: np.ndarray = None
 
     def as_dict(self) -> dict:
         return {k: getattr(self, k) for k in self.__dataclass_fields__}
@@ -315,7 +366,7 @@ def min_max_tracking_error(zd, accel_limit: float, dt: float):
     return (float(res.x[-1]), res.x[:n]) if res.success else None
 
 
-def torque_limit_bound(setup, dt: float = 0.02) -> TorqueLimitBound:
+def torque_limit_bound(setup, dt: float = 0.02, joint_steps: int = 4) -> TorqueLimitBound:
     """Lower bound on the largest Table 5 entry that ANY controller with |tau_i| <= limit can reach.
 
     For a direction u in joint space, z = u^T theta obeys z'' = (H*^-1 u)^T tau + u^T g with g the
@@ -326,9 +377,15 @@ def torque_limit_bound(setup, dt: float = 0.02) -> TorqueLimitBound:
     (second differences <= a dt^2, a relaxation, so its optimum is a valid lower bound). As
     |u^T e| <= ||u||_1 max_i |e_i|, max_i max_t |e_i| >= optimum / ||u||_1. Directions tried: the
     eigenvectors of H* at the start and at the stop and the maximisers of the ramp formulas
-    (u^T v)^2 / (2 a ||u||_1) (start, from rest) and (u^T v)^2 / (8 a ||u||_1) (the stop's kink).
-    The inertia is taken along the reference, so the bound holds for errors small enough that
-    q stays close to q_d (a first-order statement; the report says so).
+    (u^T v)^2 / (2 a ||u||_1) (start, from rest) and (u^T v)^2 / (8 a ||u||_1) (the stop's kink);
+    the joints' unit vectors give the per-joint bounds (on a grid `joint_steps` times finer). Table 5 takes max |e| over the whole run
+    from t = 0, which is what is bounded.
+
+    The LP and the projection |u^T e| <= ||u||_1 max_i |e_i| are exact. What is not: the inertia
+    and the velocity terms are taken along the reference, so the bound holds for errors small enough
+    that q stays close to q_d (a first-order statement; the report says so). The term of Eq. (40)
+    is NOT taken along the reference: it changes sign every 0.05 rad of error (wavenumber 20 pi), so
+    its worst case sum_i |u_i| amplitude_i enters a instead.
     """
     from scipy.optimize import minimize
 
@@ -345,20 +402,21 @@ def torque_limit_bound(setup, dt: float = 0.02) -> TorqueLimitBound:
     x = np.concatenate([q, np.concatenate([vb, vel], axis=1)], axis=1)
     Q = np.zeros((len(t), N))
     Q[:, N - K:] = setup.load_torque
-    g = robot.rhs(x, Q, perturbation=setup.perturbation)[:, 2 * N - K:]
+    g = robot.rhs(x, Q, perturbation=None)[:, 2 * N - K:]          # velocity terms and load torque
+    pert = np.zeros(K) if setup.perturbation is None else np.abs(np.asarray(setup.perturbation[0], dtype=float))
     Minv = np.linalg.inv(robot.generalized_inertia(q))
     lim = setup.saturation
     amp = np.asarray(sc.reference.amplitude, dtype=float)
 
     def accel(u):
-        return float(np.max(lim * np.abs(Minv @ u).sum(axis=1) + np.abs(g @ u)))
+        return float(np.max(lim * np.abs(Minv @ u).sum(axis=1) + np.abs(g @ u)) + pert @ np.abs(u))
 
     sub = slice(None, None, 10)                             # the direction search uses every 10th configuration
     Msub, gsub = Minv[sub], g[sub]
 
     def ramp(u, k, div):
         u = u / np.linalg.norm(u)
-        a = np.max(lim * np.abs(Msub @ u).sum(axis=1) + np.abs(gsub @ u))
+        a = np.max(lim * np.abs(Msub @ u).sum(axis=1) + np.abs(gsub @ u)) + pert @ np.abs(u)
         return -(u @ vel[k]) ** 2 / (div * a * np.abs(u).sum())
 
     k_stop = int(np.searchsorted(t, sc.reference.stop_time)) - 1
@@ -368,17 +426,27 @@ def torque_limit_bound(setup, dt: float = 0.02) -> TorqueLimitBound:
                              options={"maxiter": 3000, "xatol": 1e-7, "fatol": 1e-12}) for s in range(6)),
                    key=lambda r: r.fun)
         cands.append(best.x / np.linalg.norm(best.x))
-    n = len(t)
-    results = []
-    for u in cands:
+
+    def bound(u, step=1):
         a = accel(u)
-        zd = pos @ u
-        opt = min_max_tracking_error(zd, a, dt)
+        zd = pos[::step] @ u if step == 1 else setup.reference(tf)[0] @ u
+        opt = min_max_tracking_error(zd, a, dt / step)
         if opt is None:
-            continue
+            return None
         e_dir, z = opt
-        results.append((e_dir / np.abs(u).sum(), u, a, float(t[int(np.argmax(np.abs(z - zd)))])))
-    best = max(results, key=lambda r: r[0])
+        tt = t if step == 1 else tf
+        return (e_dir / np.abs(u).sum(), u, a, float(tt[int(np.argmax(np.abs(z - zd)))]))
+
+    results = [r for r in map(bound, cands) if r is not None]
+    # one joint alone can be driven hard, so its bound is small: a finer grid resolves it
+    fine = joint_steps
+    tf = np.arange(int(round(sc.duration / dt * fine)) + 1) * (dt / fine)
+    tf = np.minimum(tf, np.nextafter(sc.duration, 0.0))
+    joint = [bound(u, fine) for u in np.eye(K)]
+    best = max(results + [r for r in joint if r is not None], key=lambda r: r[0])
     pct = 100.0 * best[0] / float(np.max(amp))
+    per = np.array([np.nan if r is None else 100.0 * r[0] / amp[i] for i, r in enumerate(joint)])
+    per_t = np.array([np.nan if r is None else r[3] for r in joint])
     return TorqueLimitBound(bound_percent=pct, direction=best[1], accel_limit=best[2], worst_time=best[3],
-                            candidates=[100.0 * r[0] / float(np.max(amp)) for r in results])
+                            candidates=[100.0 * r[0] / float(np.max(amp)) for r in results],
+                            per_joint_percent=per, per_joint_time=per_t)
