@@ -228,8 +228,8 @@ class SMC(_SlidingMode):
     name = "smc"
     uses_true_rate = True
 
-    def __init__(self, lam, eta0, D, b, sample_time=None):
-        super().__init__(lam, eta0, D, b, sample_time, None)
+    def __init__(self, lam, eta0, D, b, sample_time=None, torque_limit=None):
+        super().__init__(lam, eta0, D, b, sample_time, None, torque_limit=torque_limit)
 
     @classmethod
     def from_gains(cls, gains, b, sample_time=None) -> "SMC":

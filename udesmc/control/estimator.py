@@ -242,6 +242,7 @@ class DiscreteEstimator:
         self._big = big
         self._gb = None if theta_next is None else np.asarray(theta_next, dtype=float).T.reshape(3 * k)
         self._pending = False
+        self._theta3 = np.zeros(3 * k)
         self._buf = np.zeros(5 * k)
         self._inv_tf = 1.0 / continuous.tf
         self.state = np.zeros(3 * k)
@@ -274,6 +275,12 @@ class DiscreteEstimator:
     def complete(self, theta) -> None:
         """First-order hold: add G1 theta_{k+1} (rad) to the update begun by :meth:`step` (no-op otherwise)."""
         if self._pending:
-            self.state += self._gb * np.tile(theta, 3)
+            k = self.n_joints
+            tb = self._theta3
+            tb[:k] = theta
+            tb[k:2 * k] = theta
+            tb[2 * k:] = theta
+            tb *= self._gb
+            self.state += tb
             self._pending = False
-            self._outputs()
+            self.d_hat = (self.rate_hat - self.state[2 * k:]) * self._inv_tf
