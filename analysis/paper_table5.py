@@ -50,7 +50,9 @@ def main(argv=None) -> dict:
     halved = paper_study(setup, gains, substeps=2 * sc.substeps)
     t5 = study.table5()
     rel = {k: float(np.max(np.abs(halved[k].metrics.ratio_percent / t5[k] - 1.0))) for k in t5}
-    sound = sound_design_study(setup)                     # separate: designed b and gains, same scenario
+    # separate runs beyond the paper: designed nominal model and gains, same scenario
+    sounds = {nom: sound_design_study(setup, nominal=nom) for nom in ("coupled", "diagonal")}
+    sound = sounds["coupled"]
     s5 = sound.study.table5()["smc-ude"]
     bound = torque_limit_bound(setup)                     # no controller with |tau| <= limit does better
     files = []
@@ -71,13 +73,21 @@ def main(argv=None) -> dict:
            "saturation_fraction_max": {k: float(study[k].metrics.saturation_fraction.max()) for k in t5},
            "diverged": {k: study[k].diverged for k in t5},
            "step_halving_max_relative_change": rel, "step_halving_below_1_percent": bool(max(rel.values()) < 0.01),
-           "sound_design": {"label": "NOT the paper's gains: nominal b and SMC + UDE gains from "
-                                     "udesmc.linear.robustness.propose_design, same scenario",
-                            "b": sound.design.b.tolist(), "lam": sound.design.lam.tolist(),
-                            "eta0": sound.design.eta0.tolist(), "tf": sound.design.tf.tolist(),
-                            "coupled_margin_per_s": sound.design.margin, "table5_percent": s5.tolist(),
-                            "beats_paper": (s5 < np.asarray(PAPER_TABLE5["smc-ude"])).tolist()},
+           "sound_designs": {nom: {"label": "beyond the paper, NOT its gains or nominal model: "
+                                            + sd.design.label() + " from udesmc.linear.robustness.propose_design, "
+                                            "same scenario",
+                                   "nominal": sd.design.nominal, "hold": sd.design.hold,
+                                   "b": sd.design.b.tolist(), "lam": sd.design.lam.tolist(),
+                                   "eta0": sd.design.eta0.tolist(), "tf": sd.design.tf.tolist(),
+                                   "coupled_margin_per_s": sd.design.margin,
+                                   "predicted_steady_state_percent": (100 * sd.design.predicted_ratio).tolist(),
+                                   "table5_percent": sd.study.table5()["smc-ude"].tolist(),
+                                   "at_torque_limit_fraction": sd.at_limit_fraction,
+                                   "beats_paper": (sd.study.table5()["smc-ude"]
+                                                   < np.asarray(PAPER_TABLE5["smc-ude"])).tolist()}
+                             for nom, sd in sounds.items()},
            "torque_limit_bound_percent": bound.bound_percent,
+           "torque_limit_bound_per_joint_percent": bound.per_joint_percent.tolist(),
            "wall_s": study.wall_s, "figures": files}
     print(json.dumps(doc))
     return doc

@@ -25,7 +25,10 @@ def test_paper_table5_quick(tmp_path):
     assert set(doc["table5_percent"]) == {"smc", "pd-ude", "smc-ude"}
     assert all(len(v) == 6 for v in doc["table5_percent"].values())
     assert doc["step_halving_below_1_percent"] is True
-    assert len(doc["sound_design"]["table5_percent"]) == 6
+    for nom in ("coupled", "diagonal"):
+        sd = doc["sound_designs"][nom]
+        assert len(sd["table5_percent"]) == 6 and sd["nominal"] == nom and "beyond the paper" in sd["label"]
+        assert 0 <= sd["at_torque_limit_fraction"] <= 1
     assert 0 < doc["torque_limit_bound_percent"] <= min(max(v) for v in doc["table5_percent"].values())
     assert sorted(p.name for p in tmp_path.iterdir()) == ["fig4_references.png", "fig5_errors.png",
                                                           "fig6_estimate.png", "fig7_rates.png",

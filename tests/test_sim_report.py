@@ -60,5 +60,5 @@ def test_torque_limit_bound_is_below_every_run(section):
     b = section.data["torque_limit_bound"]["bound_percent"]
     assert b > 0
     runs = [max(v) for v in section.data["table5"].values()]
-    runs.append(max(section.data["sound_design"]["table5"]))
+    runs += [max(section.data["sound_design"][k]["table5"]) for k in ("coupled", "diagonal")]
     assert all(r >= b for r in runs), (b, runs)

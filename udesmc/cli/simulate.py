@@ -17,8 +17,8 @@ def register(sub) -> None:
     add_common(p, params=True, gains=True, scenario=True)
     p.add_argument("--controller", choices=CHOICES, default="all",
                    help="which controller(s) to run (default: all three, batched)")
-    p.add_argument("--nominal-b", choices=("paper", "free_floating"), default=None,
-                   help="how b_ii is computed (Eq. 9-10); default: the scenario's choice")
+    p.add_argument("--nominal-b", choices=("paper", "free_floating", "coupled"), default=None,
+                   help="how b_ii is computed (Eq. 9-10; \"coupled\": a full H0, beyond the paper); default: the scenario's choice")
     p.add_argument("--plot", metavar="DIR", default=None, help="write the Figures 4-7 equivalents as PNG files into DIR")
     p.set_defaults(func=run)
 

@@ -7,7 +7,9 @@ Symbols (paper -> code): b_ii -> ``b``; lambda -> ``lam``; eta_0 -> ``eta0``; D 
 t_f -> ``tf``; L = [beta_1, beta_2] -> ``observer_gain`` / ``beta1``, ``beta2``; K_ip = [0, lambda/b]
 -> ``controller_gain()``, generalised to [kp/b, kv/b]; e_c, e_o, d_tilde -> states ``e_c1``, ``e_c2``,
 ``e_o1``, ``e_o2``, ``d_tilde``; G_f -> ``ude_filter``; r = b_true / b_nominal -> ``r``;
-H*(q)^-1 of the true robot -> ``input_matrix``; T_s -> ``sample_time``.
+H*(q)^-1 of the true robot -> ``input_matrix``; T_s -> ``sample_time``; beyond the paper, a full
+H0 (Eq. 9 kept as a matrix) -> ``nominal_matrix``, the loops then see H*^-1 H0
+(``effective_input_matrices``); the estimator's hold -> ``hold`` ("zoh" as the paper, "foh").
 """
 
 from .design import (DesignBatch, EstimatorDesign, JointDesign, controller_gain, design_estimator, design_joint,

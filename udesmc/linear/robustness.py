@@ -431,12 +431,14 @@ class CoupledLoop:
         return fig
 
 
-def coupled_loop(params: LoopParameters, true_robot, joint_angles, time=None, label: str = "") -> CoupledLoop:
-    """The coupled loop with the true input matrix H*(q)^-1 of `true_robot` at each row of `joint_angles` (T, K)."""
-    from ..model.nominal import joint_trajectory_configurations
+def coupled_loop(params: LoopParameters, true_robot, joint_angles, time=None, label: str = "",
+                 nominal_matrix=None) -> CoupledLoop:
+    """The coupled loop with the true input matrix H*(q)^-1 of `true_robot` at each row of `joint_angles` (T, K).
 
-    q = joint_trajectory_configurations(true_robot, joint_angles)
-    Minv = np.linalg.inv(true_robot.generalized_inertia(q))
+    With a coupled nominal model pass its H0 as `nominal_matrix` (the loops see H*^-1 H0, see
+    :func:`effective_input_matrices`).
+    """
+    Minv = effective_input_matrices(true_robot, joint_angles, nominal_matrix)
     eig = np.linalg.eigvals(coupled_matrix(params, Minv))
     t = np.arange(eig.shape[0], dtype=float) if time is None else np.asarray(time, dtype=float)
     return CoupledLoop(t, eig, label)
@@ -659,7 +661,7 @@ DEFAULT_GRID = {"b_scale": (0.35, 0.5, 0.7), "lam": (10.0, 20.0, 30.0), "eta0": 
                 "slowest_pole": (40.0, 80.0, 120.0), "spacing": (1.6, 2.5)}
 #: Candidates for the coupled nominal model: the effective gains are near 1, so the position loop
 #: (-lam, -eta0) and the estimator can be much faster than with a diagonal b.
-COUPLED_GRID = {"b_scale": (1.0,), "lam": (10.0, 20.0, 40.0), "eta0": (3.0, 5.0, 10.0, 20.0),
+COUPLED_GRID = {"b_scale": (1.0,), "lam": (10.0, 20.0, 40.0), "eta0": (3.0, 10.0),
                 "slowest_pole": (100.0, 200.0, 400.0), "spacing": (2.5,)}
 
 

@@ -18,8 +18,8 @@ from .error_system import Eq39Verification, verify_eq39
 from .filter import FilterResponse, filter_response
 from .joint import LoopParameters
 from .robustness import (CoupledLoop, InputGainSpread, MismatchSweep, ProposedDesign, coupled_loop,
-                         input_gain_spread, max_stable_sample_time, mismatch_sweep, propose_design,
-                         reference_phasors, tracking_error_amplitude)
+                         effective_gain_range, effective_input_matrices, input_gain_spread, max_stable_sample_time,
+                         mismatch_sweep, propose_design, reference_phasors, tracking_error_amplitude)
 
 __all__ = ["StabilityStudy", "stability_study"]
 
@@ -37,9 +37,12 @@ class StabilityStudy:
     spread : dict method -> InputGainSpread (the paper's b and the free-floating b)
     gain_ratio_eigs : dict method -> (2,) min and max eigenvalue of H*^-1 diag(1/b) along the references
     coupled : dict label -> CoupledLoop (SMC + UDE and PD + UDE with both choices of b)
-    proposed : ProposedDesign or None; proposed_coupled : CoupledLoop of it; proposal_error : str
+    proposed : ProposedDesign or None (diagonal b); proposed_coupled : CoupledLoop of it; proposal_error : str
+    proposed_full : ProposedDesign or None with the coupled nominal model (full H0, beyond the paper);
+        proposed_full_coupled : its CoupledLoop; proposal_full_error : str
     predicted_ratio : dict label -> (K,) predicted steady-state max |e| / A of the loop sampled at the
-        scenario's T_s (inf when unstable); "proposed, continuous" without sampling
+        scenario's T_s (inf when unstable); "proposed, continuous" without sampling; "<design>, ZOH" and
+        "<design>, FOH" the same gains with each estimator hold
     """
 
     eq39: Eq39Verification
@@ -55,6 +58,9 @@ class StabilityStudy:
     proposed_coupled: CoupledLoop | None
     proposal_error: str = ""
     predicted_ratio: dict = field(default_factory=dict)
+    proposed_full: ProposedDesign | None = None
+    proposed_full_coupled: CoupledLoop | None = None
+    proposal_full_error: str = ""
 
     def plot_coupled(self):
         """Largest real part of the coupled loop's eigenvalues along the references, every design; a Figure."""
@@ -65,6 +71,8 @@ class StabilityStudy:
         loops = dict(self.coupled)
         if self.proposed_coupled is not None:
             loops["proposed design"] = self.proposed_coupled
+        if self.proposed_full_coupled is not None:
+            loops["proposed design, coupled H0"] = self.proposed_full_coupled
         for label, c in loops.items():
             ax.plot(c.time, c.max_real, label=f"{label} (worst {c.worst:.3g} 1/s)")
         ax.axhline(0.0, color="k", lw=0.8)
@@ -88,6 +96,9 @@ class StabilityStudy:
             "proposed": None if self.proposed is None else self.proposed.to_dict(),
             "proposed_coupled": None if self.proposed_coupled is None else self.proposed_coupled.to_dict(),
             "proposal_error": self.proposal_error,
+            "proposed_full": None if self.proposed_full is None else self.proposed_full.to_dict(),
+            "proposed_full_coupled": None if self.proposed_full_coupled is None else self.proposed_full_coupled.to_dict(),
+            "proposal_full_error": self.proposal_full_error,
             "predicted_ratio": self.predicted_ratio,
         }
 
@@ -151,14 +162,33 @@ def stability_study(robot, true_robot, gains, scenario, nominal: dict, n_times: 
             label = f"{name}, b {m}"
             coupled[label] = coupled_loop(p, true_robot, angles, t, label)
             predicted[label] = tracking_error_amplitude(p, Minv, comps, ts) / amp
-    proposed, proposed_coupled, err = None, None, ""
-    try:
-        proposed = propose_design(robot, angles, plants=(true_robot,), sample_time=ts, margin=margin, grid=grid,
-                                  reference_spec=scenario.reference)
-        proposed_coupled = coupled_loop(proposed.loop_parameters(), true_robot, angles, t, "proposed design")
-        predicted["proposed"] = proposed.predicted_ratio
-        predicted["proposed, continuous"] = tracking_error_amplitude(proposed.loop_parameters(), Minv, comps) / amp
-    except DesignError as exc:
-        err = str(exc)
+    from ..model.nominal import nominal_model
+
+    H0 = (nominal["coupled"] if "coupled" in nominal else nominal_model(robot, scenario.reference, "coupled")).matrix
+    ratio_eigs["coupled"] = effective_gain_range(effective_input_matrices(true_robot, angles, H0))
+
+    def propose(key, label, **kw):
+        """The design with both holds, its coupled loop and its predictions (ZOH, FOH, continuous, best ZOH)."""
+        try:
+            d = propose_design(robot, angles, plants=(true_robot,), sample_time=ts, margin=margin,
+                               reference_spec=scenario.reference, holds=("zoh", "foh"), **kw)
+            H = kw.get("nominal_matrix")
+            loop = coupled_loop(d.loop_parameters(), true_robot, angles, t, label, nominal_matrix=H)
+            M = effective_input_matrices(true_robot, angles, H)
+            p = d.loop_parameters()
+            predicted[key] = d.predicted_ratio
+            predicted[f"{key}, continuous"] = tracking_error_amplitude(p, M, comps) / amp
+            for h in ("zoh", "foh"):
+                predicted[f"{key}, {h.upper()}"] = tracking_error_amplitude(p, M, comps, ts, h) / amp
+            predicted[f"{key}, best with ZOH"] = propose_design(
+                robot, angles, plants=(true_robot,), sample_time=ts, margin=margin,
+                reference_spec=scenario.reference, holds=("zoh",), **kw).predicted_ratio
+            return d, loop, ""
+        except DesignError as exc:
+            return None, None, str(exc)
+
+    proposed, proposed_coupled, err = propose("proposed", "proposed design", grid=grid)
+    full, full_coupled, err_full = propose("coupled", "proposed design, coupled H0", nominal="coupled",
+                                           nominal_matrix=H0)
     return StabilityStudy(eq39, filters, filter_joint, sweep, max_ts, ts, spread, ratio_eigs, coupled, proposed,
-                          proposed_coupled, err, predicted)
+                          proposed_coupled, err, predicted, full, full_coupled, err_full)

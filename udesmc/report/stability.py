@@ -150,8 +150,11 @@ def build(ctx) -> Section:
     for label, c in study.coupled.items():
         md.append(_row([label, f"{c.worst:.4g}", "yes" if c.stable else "**no**"]))
     if study.proposed_coupled is not None:
-        md.append(_row(["proposed design", f"{study.proposed_coupled.worst:.4g}",
+        md.append(_row(["proposed design, diagonal b", f"{study.proposed_coupled.worst:.4g}",
                         "yes" if study.proposed_coupled.stable else "**no**"]))
+    if study.proposed_full_coupled is not None:
+        md.append(_row(["proposed design, coupled H0 (loops see H*^-1 H0)", f"{study.proposed_full_coupled.worst:.4g}",
+                        "yes" if study.proposed_full_coupled.stable else "**no**"]))
     unstable = [k for k, c in study.coupled.items() if not c.stable]
     if unstable:
         md += ["", f"**The paper's gains with its b give an unstable coupled loop** ({', '.join(unstable)}): "
@@ -160,39 +163,63 @@ def build(ctx) -> Section:
     md += ["", f"![Coupled loop along the reference]({figure_ref(NAME, 'coupled')})", ""]
 
     # --- proposal ---------------------------------------------------------------------------------
-    md += ["## A sound design", ""]
-    pd = study.proposed
-    if pd is None:
-        md += [f"No design of the default candidate grid reached the requested margin: {study.proposal_error}", ""]
-    else:
-        md += [f"`udesmc.linear.propose_design` searched {pd.candidates} candidates (the same gains for every joint; "
-               "the estimator placed as implemented) for a nominal b = b_scale x mean diag(H*(q)^-1) of the "
-               f"nominal robot and gains whose coupled loop, for the nominal and the true robot, continuous and "
-               f"sampled at {pd.sample_time * 1e3:g} ms, keeps every eigenvalue left of -{pd.required_margin:g} 1/s; "
-               f"{pd.passed} passed, and the one with the smallest predicted steady-state tracking error was kept:", "",
-               _row(["quantity", "value"]), _row(["---"] * 2),
-               _row(["b (1/(kg m^2))", ", ".join(f"{v:.4g}" for v in pd.b) + f" (b_scale {pd.b_scale:g})"]),
-               _row(["lam (1/s), eta0 (rad/s^2), D", f"{pd.lam[0]:g}, {pd.eta0[0]:g}, {pd.D[0]:g}"]),
-               _row(["estimator poles as implemented (1/s)", _zs(pd.estimator_poles)]),
-               _row(["L = [beta1, beta2], t_f (s)", f"[{pd.observer_gain[0, 0]:g}, {pd.observer_gain[0, 1]:g}], "
-                                                   f"{pd.tf[0]:.4g}"]),
-               _row(["observer poles of A - L C (1/s)", _zs(pd.observer_poles[0])]),
-               _row(["coupled margin, continuous / sampled (1/s)", f"{pd.margin:.3g} / {pd.sampled_margin:.3g}"]),
-               _row(["effective gains (eig H*^-1 diag(1/b))", f"{pd.gain_ratio_range[0]:.3g} to "
-                                                              f"{pd.gain_ratio_range[1]:.3g}"]),
-               _row(["per-joint stable r", f"{pd.r_range[0, 0]:.3g} to {pd.r_range[0, 1]:.4g}"]),
-               _row(["predicted steady-state max abs(e) / A (%)", ", ".join(f"{100 * v:.2g}" for v in pd.predicted_ratio)]),
-               "",
+    ts = study.sample_time
+    md += ["## Sound designs (beyond the paper)", ""]
+    designs = {"diagonal b": study.proposed, "coupled H0": study.proposed_full}
+    found = {k: d for k, d in designs.items() if d is not None}
+    if study.proposal_error:
+        md += [f"Diagonal b: no design of the default grid reached the requested margin: {study.proposal_error}", ""]
+    if study.proposal_full_error:
+        md += [f"Coupled H0: no design reached the requested margin: {study.proposal_full_error}", ""]
+    if found:
+        pr = study.predicted_ratio
+        pct = lambda v: ", ".join(f"{100 * x:.2g}" for x in v)  # noqa: E731
+        key = {"diagonal b": "proposed", "coupled H0": "coupled"}
+        md += [f"`udesmc.linear.propose_design` searched two nominal models, each with the estimator's zero-order "
+               "hold (the paper's) and a first-order hold on theta (the update to k + 1 completed when theta_{k+1} "
+               "is measured): a diagonal b = b_scale x mean diag(H*(q)^-1) of the nominal robot, and the coupled "
+               "model, Eq. (9)'s H0 kept as the full mean of H*(q) with tau = H0 (u_d + v) and the estimators fed "
+               "a = H0^-1 tau (unit gains). Gains are the same for every joint, the estimator is placed as "
+               "implemented; a candidate must keep every eigenvalue of the coupled loop, for the nominal and the "
+               f"true robot, continuous and sampled at {ts * 1e3:g} ms, left of "
+               f"-{next(iter(found.values())).required_margin:g} 1/s, and the one with the smallest predicted "
+               "steady-state tracking error of the sampled loop is kept:", "",
+               _row(["quantity"] + list(found)), _row(["---"] * (1 + len(found)))]
+
+        def line(label, fn):
+            md.append(_row([label] + [fn(d) for d in found.values()]))
+
+        line("candidates / passed", lambda d: f"{d.candidates} / {d.passed}")
+        line("nominal model", lambda d: ("b = " + ", ".join(f"{v:.4g}" for v in d.b) + f" (b_scale {d.b_scale:g})")
+             if d.H0 is None else "H0 = mean H* (6 x 6), diag " + ", ".join(f"{v:.3g}" for v in np.diag(d.H0)))
+        line("lam (1/s), eta0 (rad/s^2), D", lambda d: f"{d.lam[0]:g}, {d.eta0[0]:g}, {d.D[0]:g}")
+        line("estimator hold", lambda d: d.hold.upper())
+        line("estimator poles as implemented (1/s)", lambda d: _zs(d.estimator_poles))
+        line("L = [beta1, beta2], t_f (s)", lambda d: f"[{d.observer_gain[0, 0]:g}, {d.observer_gain[0, 1]:g}], "
+                                                      f"{d.tf[0]:.4g}")
+        line("observer poles of A - L C (1/s)", lambda d: _zs(d.observer_poles[0]))
+        line("coupled margin, continuous / sampled (1/s)", lambda d: f"{d.margin:.3g} / {d.sampled_margin:.3g}")
+        line("effective gains r (eigenvalues of H*^-1 diag(1/b) or H*^-1 H0)",
+             lambda d: f"{d.gain_ratio_range[0]:.3g} to {d.gain_ratio_range[1]:.3g}")
+        line("per-joint stable r", lambda d: f"{d.r_range[0, 0]:.3g} to {d.r_range[0, 1]:.4g}")
+        line("slowest pole of the position loop, -eta0 (1/s)", lambda d: f"-{d.eta0[0]:g}")
+        rows = [("predicted steady-state max abs(e) / A (%), sampled", ""),
+                ("the same without sampling", ", continuous"),
+                ("the best design with the ZOH estimator only", ", best with ZOH")]
+        for label, suffix in rows:
+            md.append(_row([label] + [pct(pr[key[k] + suffix]) if key[k] + suffix in pr else "-" for k in found]))
+        re_c = study.gain_ratio_eigs.get("coupled")
+        md += ["",
                "The predicted ratio is the steady-state error amplitude of the linear loop sampled at "
-               f"{pd.sample_time * 1e3:g} ms (controller and estimator exactly as the simulation runs them), worst "
-               "over the configurations; transients, saturation, the D sgn(s) term and the nonlinear terms are not "
-               "in it. Without sampling the same design would give "
-               + ", ".join(f"{100 * v:.2g}" for v in study.predicted_ratio["proposed, continuous"]) + " %: the "
-               "estimator takes theta held over each sample, a half-sample lag that its high gains turn into "
-               "tracking error. Either way the figures stay above the paper's Table 5 for SMC + UDE: with a "
-               "diagonal nominal model the effective gains of the coupled robot spread over more than two decades, "
-               "and the modes with the smallest gain are tracked with a bandwidth reduced by that gain. The stable "
-               "design is what the linear analysis can guarantee; how it does on the full model is in the tracking "
-               "section.", ""]
+               f"{ts * 1e3:g} ms (controller and estimator exactly as the simulation runs them), worst over the "
+               "configurations; transients (the start from rest, the stop), saturation, the D sgn(s) term and the "
+               "nonlinear terms are not in it. The zero-order hold lags theta by about half a sample, which the "
+               "estimator's high gains turn into tracking error: the best design that keeps it predicts the third "
+               "row, the first-order hold the first. With the switching term linearised the position loop's poles "
+               "are -lam and -eta0, so eta0 is chosen with lam, not left at Table 2's 0.1."
+               + (f" With the coupled H0 the joints' effective gains lie in {re_c[0]:.3g} - {re_c[1]:.3g} on the "
+                  "true robot (the diagonal b spreads them over more than two decades), so much faster loops are "
+                  "stable." if re_c is not None else "")
+               + " How the designs do on the full model, torque limit included, is in the tracking section.", ""]
     data = study.to_dict()
     return Section(NAME, "Stability and pole placement", "\n".join(md), figs, data)

@@ -94,11 +94,12 @@ def build(ctx) -> Section:
     off = prepare(sc, ctx.robot, nominal=ctx.nominal[method], perturbation=False)
     t_mom = min(2.0, sc.duration)
     mom = run(off, paper_controllers(gains, off.b, sc.sample_time), duration=t_mom, keep_going=True)
-    try:
-        sound = sound_design_study(setup)
-        sound_err = None
-    except DesignError as exc:
-        sound, sound_err = None, str(exc)
+    sounds, sound_errs = {}, {}
+    for nom in ("coupled", "diagonal"):
+        try:
+            sounds[nom] = sound_design_study(setup, nominal=nom)
+        except DesignError as exc:
+            sound_errs[nom] = str(exc)
 
     data = {"scenario": sc.source, "nominal_b": method, "b": setup.b, "paper_table5": PAPER_TABLE5,
             "table5": t5, "summary": study.summary(), "wall_s": study.wall_s,
@@ -166,10 +167,15 @@ def build(ctx) -> Section:
     md.append(f"\n**What the torque limit allows at all.** Whatever the controller, |tau_i| <= {setup.saturation:g} N m "
               "bounds the acceleration of every combination z = u^T theta of the joints; starting from rest against "
               "references that start with a non-zero rate and stop abruptly, the smallest achievable max |z - z_d| is "
-              "a linear programme (`udesmc.sim.study.torque_limit_bound`). With the true plant's inertia taken along "
-              "the references (a first-order estimate: valid while the errors stay small), no controller can make "
-              f"every entry of a Table 5 row smaller than **{bound.bound_percent:.2f} %** on this robot (direction u = "
-              + ", ".join(f"{x:.2f}" for x in bound.direction) + "). "
+              "a linear programme (`udesmc.sim.study.torque_limit_bound`). The programme and the step from the "
+              "combination to the joints (|u^T e| <= ||u||_1 max_i |e_i|) are exact; with the true plant's inertia "
+              "and velocity terms taken along the references (a first-order estimate: valid while the errors stay "
+              "small) and the term of Eq. (40) at its worst case (it changes sign every 0.05 rad of error), no "
+              f"controller can make every entry of a Table 5 row smaller than **{bound.bound_percent:.2f} %** on this "
+              "robot (direction u = " + ", ".join(f"{x:.2f}" for x in bound.direction) + f", worst error at "
+              f"t = {bound.worst_time:.3g} s). It bounds the row, not the single entries: each joint alone could be "
+              f"held below {float(np.nanmax(bound.per_joint_percent)):.2g} % (the same programme for u = that "
+              "joint's unit vector). "
               + ("The paper's rows for " + ", ".join(LABEL[k] for k in below) + " (largest entries "
                  + ", ".join(f"{max(PAPER_TABLE5[k]):.2f} %" for k in below) + ") lie below it: with this robot's "
                  "parameters (the paper's, from its reference 20, are not public; `udesmc/data/dual_arm.toml` "
@@ -257,51 +263,141 @@ def build(ctx) -> Section:
               "- it oscillates at the torque limit):\n")
     md.append(_table(["controller (full model)", "measured decay (1/s)", "fit residual"], rows))
 
-    md.append("\n## Separate run: a sound design on the same scenario (NOT the paper's gains)\n")
-    if sound is None:
-        md.append(f"The design tools found no design: {sound_err}\n")
-        data["sound_design"] = {"error": sound_err}
-    else:
-        d = sound.design
-        st5 = sound.study.table5()["smc-ude"]
-        data["sound_design"] = {"design": d.to_dict(), "table5": st5, "summary": sound.study.summary()}
-        figures["sound_design_errors"] = sound.study.plot_errors("Tracking errors of the sound design "
-                                                                 "(NOT the paper's gains), same scenario")
-        md.append("`udesmc.linear.robustness.propose_design` chose a nominal b and SMC + UDE gains from the NOMINAL "
-                  "robot (checked also on the +20 % plant the scenario states), with every eigenvalue of the coupled "
-                  "six-joint loop (true input matrix H*(q)^-1 along the references) left of "
-                  f"-{d.required_margin:g} 1/s, continuous and sampled. It never saw a simulation. b = "
-                  + ", ".join(f"{v:.4g}" for v in d.b) + f" ({d.b_scale:g} x mean diag H*^-1), lambda = {d.lam[0]:g}, "
-                  f"eta0 = {d.eta0[0]:g}, t_f = {d.tf[0]:.4g} s, estimator poles "
-                  + ", ".join(_f(p) for p in d.estimator_poles) + f"; coupled margin {d.margin:.3g} 1/s "
-                  f"(sampled {d.sampled_margin:.3g} 1/s).\n")
-        md.append(_table(["run"] + joints, [["sound design"] + [_f(x) for x in st5],
-                                            ["SMC + UDE, printed gains"] + [_f(x) for x in t5["smc-ude"]],
-                                            ["SMC + UDE (paper)"] + [_f(x) for x in PAPER_TABLE5["smc-ude"]]]))
-        md.append(f"![errors of the sound design]({figure_ref(NAME, 'sound_design_errors')})\n")
-        better = np.asarray(st5) < np.asarray(PAPER_TABLE5["smc-ude"])
-        angles = setup.reference(np.linspace(0.0, min(sc.reference.stop_time, sc.duration), 21))[0]
-        spread = gain_spread(ctx.robot, angles)
-        data["sound_design"]["gain_spread"] = spread
-        sat = float(np.max(sound.study.summary()["smc-ude"]["saturation_fraction"]))
-        md.append(f"The goal set for this run, beating the paper's Table 5, is out of reach on this robot for the "
-                  f"row as a whole: no controller can bring the row's largest entry below {bound.bound_percent:.2f} % "
-                  f"(above), while the paper's largest SMC + UDE entry is {max(PAPER_TABLE5['smc-ude']):.2f} %. ")
-        md.append(f"The design is stable on the full model (largest fraction of time saturated {sat:.3f}) and "
-                  f"beats the printed gains on {int((np.asarray(st5) < np.asarray(t5['smc-ude'])).sum())} of {K} "
-                  f"joints, but it beats the paper's Table 5 on {int(better.sum())} of {K}. Why the goal is not "
-                  "reached with this controller structure: a per-joint b cannot match a coupled input matrix. The "
-                  "eigenvalues of H*(q)^-1 diag(1/b) spread over "
-                  f"{d.gain_ratio_range[0]:.3g} - {d.gain_ratio_range[1]:.3g} (a factor "
-                  f"{d.gain_ratio_range[1] / d.gain_ratio_range[0]:.3g} with the +20 % plant; on the nominal robot "
-                  f"{spread['spread_mean_diag']:.3g} with b = mean diag H*^-1 and still {spread['spread_best']:.3g} "
-                  "with the best diagonal b: the two arms are coupled through the light base). The UDE converges in each direction at about "
-                  f"r / t_f: stability at T_s = {sc.sample_time:g} s bounds r_max / t_f, so the slowest direction "
-                  "(arms swinging together, base counter-rotating) is compensated slowly and the coupled loop's "
-                  f"margin is only {d.margin:.3g} 1/s. The largest errors are on joints "
-                  + " and ".join(str(j + 1) for j in np.argsort(st5)[-2:][::-1]) + "; at the stop the reference "
-                  f"rate jumps by up to {v_stop:.3g} rad/s, a peak the torque limit does not let any controller "
-                  "avoid entirely.\n")
+    _sound_section(md, data, figures, sounds, sound_errs, t5, bound, setup, ctx, v_stop, gain_spread)
     data["figures"] = sorted(figures)
     return Section(name=NAME, title="Tracking on the full free-floating model (Table 5, Figures 4-7)",
                    markdown="\n".join(md), figures=figures, data=data)
+
+
+def _main_sound(sounds: dict) -> str | None:
+    """The report's sound design: the coupled one when its largest Table 5 entry is clearly (10 %) lower."""
+    if not sounds:
+        return None
+    worst = {k: float(np.max(v.study.table5()["smc-ude"])) if v.result.diverged is None else np.inf
+             for k, v in sounds.items()}
+    if "coupled" in worst and "diagonal" in worst:
+        return "coupled" if worst["coupled"] < 0.9 * worst["diagonal"] else "diagonal"
+    return next(iter(worst))
+
+
+def _sound_section(md, data, figures, sounds, errs, t5, bound, setup, ctx, v_stop, gain_spread):
+    """The separately labelled sound designs (beyond the paper) on the same scenario."""
+    from ..sim.study import PAPER_TABLE5
+
+    sc = setup.scenario
+    K = setup.n_joints
+    joints = [f"joint {i + 1}" for i in range(K)]
+    paper = np.asarray(PAPER_TABLE5["smc-ude"])
+    md.append("\n## Separate runs: sound designs on the same scenario (beyond the paper: NOT the paper's gains, "
+              "NOT its nominal model)\n")
+    data["sound_design"] = {k: {"error": e} for k, e in errs.items()}
+    main = _main_sound(sounds)
+    if main is None:
+        md.append("The design tools found no design: " + "; ".join(f"{k}: {e}" for k, e in errs.items()) + "\n")
+        return
+    name = {"coupled": "coupled design", "diagonal": "diagonal design"}
+    for k, sd in sounds.items():
+        d = sd.design
+        data["sound_design"][k] = {"design": d.to_dict(), "table5": sd.study.table5()["smc-ude"],
+                                   "summary": sd.study.summary(), "screening": sd.screening,
+                                   "at_limit_fraction": sd.at_limit_fraction, "windows": sd.window_ratios(),
+                                   "torque_limit": sd.torque_limit}
+    data["sound_design"]["main"] = main
+    sd = sounds[main]
+    figures["sound_design_errors"] = sd.study.plot_errors(f"Tracking errors of the {name[main]} "
+                                                          "(NOT the paper's gains or model), same scenario")
+    if "coupled" in sounds:
+        c = sounds["coupled"].design
+        md.append("**Coupled design.** Eq. (9)'s H0 kept as a constant FULL matrix, the mean of H*(q) of the NOMINAL "
+                  "robot along the references (`nominal_b = \"coupled\"`, `udesmc.model.nominal`); the controller "
+                  "applies tau = H0 (u_d + v) instead of (u_d + v) / b_ii and each joint's observer and UDE take the "
+                  "commanded acceleration a = H0^-1 tau_used with unit input gain. The joints then see "
+                  f"H*(q)^-1 H0, whose eigenvalues (the effective gains r) lie in {c.gain_ratio_range[0]:.3g} - "
+                  f"{c.gain_ratio_range[1]:.3g} over the nominal and the +20 % robot, instead of a spread over two "
+                  "decades with any diagonal b. Clipping tau = H0 a joint by joint would give the light distal "
+                  "joints the full limit and throw them, so the controller allocates the torque under the limit: "
+                  "when a commanded torque exceeds it, it applies the torque within |tau_i| <= "
+                  f"{setup.saturation:g} N m whose nominal acceleration H0^-1 tau is closest to a (bounded least "
+                  "squares). The estimator may use a first-order hold on theta (the update to k + 1 completed when "
+                  "theta_{k+1} is measured), which removes the half-sample lag of the paper's zero-order hold. "
+                  f"`propose_design` checked {c.candidates} candidates (gains the same for every joint) on the "
+                  f"coupled loop, continuous and sampled, nominal and +20 % robot; {c.passed} kept every eigenvalue "
+                  f"left of -{c.required_margin:g} 1/s. Their predicted steady-state errors are all far below the "
+                  "paper's figures, so the prediction cannot rank them for Table 5, whose largest entries come "
+                  "from transients at the torque limit: one design per (lambda, eta0), each with its best "
+                  "estimator and hold by the prediction, was simulated on the design model (the NOMINAL robot with "
+                  "the scenario's references, torque limit and load torque, without Eq. 40), and the one with the "
+                  "smallest largest entry was run on the scenario (the diagonal design below was chosen the same "
+                  "way, among diagonal b):\n")
+        md.append(_table(["shortlisted design (nominal robot)"] + joints,
+                         [[k] + [_f(x) for x in v] for k, v in sounds["coupled"].screening.items()]))
+    rows = []
+    for k, s in sounds.items():
+        d = s.design
+        rows.append([name[k], "full H0 (mean H*)" if d.nominal == "coupled" else
+                     "b = " + ", ".join(f"{v:.3g}" for v in d.b) + f" ({d.b_scale:g} x mean diag H*^-1)",
+                     f"{d.lam[0]:g}, {d.eta0[0]:g}", f"{d.tf[0]:.3g}", ", ".join(_f(p) for p in d.estimator_poles),
+                     d.hold.upper(), "allocation" if s.torque_limit else "clipping (actuator)",
+                     f"{d.margin:.3g} / {d.sampled_margin:.3g}",
+                     f"{d.gain_ratio_range[0]:.3g} - {d.gain_ratio_range[1]:.3g}"])
+    md.append("\n" + _table(["design", "nominal model", "lambda (1/s), eta0", "t_f (s)", "estimator poles (1/s)",
+                              "hold", "torque limit", "coupled margin cont. / sampled (1/s)", "effective gains r"],
+                             rows))
+    rows = []
+    for k, s in sounds.items():
+        rows.append([f"{name[k]} (this run)"] + [_f(x) for x in s.study.table5()["smc-ude"]])
+        rows.append([f"{name[k]}, linear prediction (steady state)"]
+                    + [_f(100 * x, "{:.2g}") for x in s.design.predicted_ratio])
+    rows.append(["SMC + UDE, printed gains (this run)"] + [_f(x) for x in t5["smc-ude"]])
+    rows.append(["SMC + UDE (paper)"] + [_f(x) for x in paper])
+    rows.append(["torque-limit bound, joint alone"] + [_f(x, "{:.2g}") for x in bound.per_joint_percent])
+    md.append("\nTable 5 of the sound designs (%), beside the printed gains and the paper:\n")
+    md.append(_table(["run"] + joints, rows))
+    md.append(f"![errors of the {name[main]}]({figure_ref(NAME, 'sound_design_errors')})\n")
+    st5 = np.asarray(sd.study.table5()["smc-ude"])
+    win = sd.window_ratios()
+    md.append(f"Where the largest errors of the {name[main]} come from (100 max|e| / A over parts of the run, %):\n")
+    md.append(_table(["part of the run"] + joints, [[f"{k}" + (" (t < 3 s)" if k == "start" else
+                                                                " (3 s to the stop)" if k == "tracking" else
+                                                                f" (t >= {sc.reference.stop_time:g} s)")]
+                                                     + [_f(x, "{:.3g}") for x in v] for k, v in win.items()]))
+    better = st5 < paper
+    better_track = win["tracking"] < paper
+    sat = float(np.max(sd.study.summary()["smc-ude"]["saturation_fraction"]))
+    other = [k for k in sounds if k != main]
+    md.append(f"\nThe {name[main]} is stable on the full model (the run stays inside its bounds; some joint's torque "
+              f"is at the {setup.saturation:g} N m limit in {100 * sd.at_limit_fraction:.1f} % of the samples, "
+              f"commanded torque beyond the limit in {100 * sat:.1f} %) and beats the printed gains on "
+              f"{int((st5 < np.asarray(t5['smc-ude'])).sum())} of {K} joints. Against the paper's SMC + UDE row it "
+              f"is better on {int(better.sum())} of {K} joints in Table 5"
+              + (f" ({', '.join(str(j + 1) for j in np.flatnonzero(better))})" if better.any() else "")
+              + f"; between the start transient and the stop it is better on {int(better_track.sum())} of {K}"
+              + (f" ({', '.join(str(j + 1) for j in np.flatnonzero(better_track))})" if better_track.any() else "")
+              + ". "
+              + (f"The {name[other[0]]} gives a largest entry of "
+                 f"{float(np.max(sounds[other[0]].study.table5()['smc-ude'])):.3g} % against "
+                 f"{float(np.max(st5)):.3g} %. " if other else ""))
+    md.append("Why the rest of Table 5 is out of reach: (1) the torque limit: no controller can bring the whole "
+              f"row below {bound.bound_percent:.2f} % (above), while the paper's largest SMC + UDE entry is "
+              f"{max(paper):.2f} %; each joint ALONE could be held below "
+              f"{float(np.max(bound.per_joint_percent)):.2g} %, so it is moving all six together that the limit "
+              "forbids. (2) The start: the plant is at rest while the sine references start with the rate "
+              f"A w = {float(np.max(np.abs(setup.reference(np.array([0.0]))[1]))):.3g} rad/s; the joints must be "
+              "accelerated with the torque the limit leaves, and the error grows meanwhile. (3) The stop at "
+              f"{sc.reference.stop_time:g} s: the reference rate jumps by up to {v_stop:.3g} rad/s and the arm has to "
+              "be braked, again at the limit: the largest entries, on joints "
+              + " and ".join(str(j + 1) for j in np.argsort(st5)[-2:][::-1]) + " (the heaviest joints, where the "
+              "limit buys the least acceleration), are set there. The linear prediction (steady state, sampled "
+              "loop) sees none of these transients; it shows what the loop does once they have died out.\n")
+    if "diagonal" in sounds:
+        dd = sounds["diagonal"].design
+        angles = setup.reference(np.linspace(0.0, min(sc.reference.stop_time, sc.duration), 21))[0]
+        spread = gain_spread(ctx.robot, angles)
+        data["sound_design"]["diagonal"]["gain_spread"] = spread
+        md.append("Why a diagonal nominal model does worse: a per-joint b cannot match a coupled input matrix. The "
+                  f"eigenvalues of H*(q)^-1 diag(1/b) of the diagonal design spread over {dd.gain_ratio_range[0]:.3g}"
+                  f" - {dd.gain_ratio_range[1]:.3g} (a factor {dd.gain_ratio_range[1] / dd.gain_ratio_range[0]:.3g}; "
+                  f"on the nominal robot {spread['spread_mean_diag']:.3g} with b = mean diag H*^-1 and still "
+                  f"{spread['spread_best']:.3g} with the best diagonal b: the two arms are coupled through the light "
+                  "base), so its gains must stay low enough for the largest r and the directions with the smallest "
+                  "r are compensated slowly.\n")

@@ -205,6 +205,23 @@ class SoundDesign:
     def result(self):
         return self.study["smc-ude"]
 
+    def window_ratios(self, start_transient: float = 3.0) -> dict:
+        """100 max|e_i| / A_i (%) over parts of the run: {"start": [0, t1), "tracking": [t1, stop), "after stop": [stop, end]}.
+
+        Table 5 takes the whole run; the parts show where its largest entries come from (the
+        start from rest against references moving at A w, the stop's rate jump, or the tracking itself).
+        """
+        r = self.result
+        stop = r.setup.scenario.reference.stop_time
+        amp = np.asarray(r.setup.scenario.reference.amplitude, dtype=float)
+        e = np.abs(r.error)
+        out = {}
+        for name, lo, hi in (("start", 0.0, start_transient), ("tracking", start_transient, stop),
+                             ("after stop", stop, np.inf)):
+            sel = (r.t >= lo) & (r.t < hi)
+            out[name] = 100.0 * e[sel].max(axis=0) / amp if sel.any() else np.full(amp.shape, np.nan)
+        return out
+
     @property
     def at_limit_fraction(self) -> float:
         """Fraction of samples with some joint's applied torque at the limit (allocation or clipping)."""
