@@ -13,7 +13,7 @@ from udesmc.config.scenario import parse_scenario
 from udesmc.errors import ConfigError
 from udesmc.sim.engine import paper_controllers, run
 from udesmc.sim.scenario import prepare
-from udesmc.sim.study import paper_study, sound_design_study, torque_limit_bound
+from udesmc.sim.study import paper_study, sound_design_study, torque_limit_bound, zoh_counterpart
 
 
 @pytest.fixture(scope="module")
@@ -88,3 +88,8 @@ def test_sound_designs_short_run(robot):
     assert np.max(np.abs(res.tau_cmd)) <= setup.saturation * (1 + 1e-12)
     assert 0.0 < sd.at_limit_fraction < 1.0
     assert res.diverged is None
+    # the same lam and eta0 with a ZOH estimator: searched again, and the half-sample lag costs tracking
+    if sd.design.hold == "foh":
+        z = zoh_counterpart(setup, sd, duration=0.6)
+        assert z.design.hold == "zoh" and z.design.lam[0] == sd.design.lam[0] and z.design.eta0[0] == sd.design.eta0[0]
+        assert np.max(z.design.predicted_ratio) > 10 * np.max(sd.design.predicted_ratio)

@@ -348,6 +348,17 @@ def _sound_section(md, data, figures, sounds, errs, t5, bound, setup, ctx, v_sto
         rows.append([f"{name[k]} (this run)"] + [_f(x) for x in s.study.table5()["smc-ude"]])
         rows.append([f"{name[k]}, linear prediction (steady state)"]
                     + [_f(100 * x, "{:.2g}") for x in s.design.predicted_ratio])
+    from ..sim.study import zoh_counterpart
+
+    zoh = zoh_counterpart(setup, sounds[main])
+    if zoh is not None:
+        rows.append([f"{name[main]}, same lambda and eta0, ZOH estimator (this run)"]
+                    + [_f(x) for x in zoh.study.table5()["smc-ude"]])
+        rows.append([f"{name[main]}, ZOH estimator, linear prediction"]
+                    + [_f(100 * x, "{:.2g}") for x in zoh.design.predicted_ratio])
+        data["sound_design"]["zoh_counterpart"] = {"design": zoh.design.to_dict(),
+                                                   "table5": zoh.study.table5()["smc-ude"],
+                                                   "windows": zoh.window_ratios()}
     rows.append(["SMC + UDE, printed gains (this run)"] + [_f(x) for x in t5["smc-ude"]])
     rows.append(["SMC + UDE (paper)"] + [_f(x) for x in paper])
     rows.append(["torque-limit bound, joint alone"] + [_f(x, "{:.2g}") for x in bound.per_joint_percent])
@@ -377,7 +388,16 @@ def _sound_section(md, data, figures, sounds, errs, t5, bound, setup, ctx, v_sto
               + (f"The {name[other[0]]} gives a largest entry of "
                  f"{float(np.max(sounds[other[0]].study.table5()['smc-ude'])):.3g} % against "
                  f"{float(np.max(st5)):.3g} %. " if other else ""))
-    md.append("Why the rest of Table 5 is out of reach: (1) the torque limit: no controller can bring the whole "
+    if zoh is not None:
+        zw = zoh.window_ratios()["tracking"]
+        md.append(f"What the first-order hold buys: with the same lambda and eta0 and the best estimator the "
+                  f"paper's zero-order hold allows (poles {', '.join(_f(p) for p in zoh.design.estimator_poles)} 1/s; "
+                  f"the FOH design's are unstable with it), the error between the start transient and the stop is "
+                  f"{float(np.max(zw)):.3g} % instead of {float(np.max(win['tracking'])):.2g} % (linear prediction "
+                  f"{100 * float(np.max(zoh.design.predicted_ratio)):.3g} %: the half-sample lag), and the largest "
+                  f"Table 5 entry {float(np.max(zoh.study.table5()['smc-ude'])):.3g} % instead of "
+                  f"{float(np.max(st5)):.3g} %. ")
+    md.append("Why Table 5 is not beaten: (1) the torque limit: no controller can bring the whole "
               f"row below {bound.bound_percent:.2f} % (above), while the paper's largest SMC + UDE entry is "
               f"{max(paper):.2f} %; each joint ALONE could be held below "
               f"{float(np.max(bound.per_joint_percent)):.2g} %, so it is moving all six together that the limit "
@@ -387,8 +407,14 @@ def _sound_section(md, data, figures, sounds, errs, t5, bound, setup, ctx, v_sto
               f"{sc.reference.stop_time:g} s: the reference rate jumps by up to {v_stop:.3g} rad/s and the arm has to "
               "be braked, again at the limit: the largest entries, on joints "
               + " and ".join(str(j + 1) for j in np.argsort(st5)[-2:][::-1]) + " (the heaviest joints, where the "
-              "limit buys the least acceleration), are set there. The linear prediction (steady state, sampled "
-              "loop) sees none of these transients; it shows what the loop does once they have died out.\n")
+              "limit buys the least acceleration), are set there. Only (1) is physics: the bound is "
+              f"{bound.bound_percent:.2f} % while this design reaches {float(np.max(st5)):.3g} %, and the gap is the "
+              "architecture's: a linear sliding surface that meets the limit brakes late and overshoots, and "
+              "approaching the bound would take a time-optimal (bang-bang) reaching phase or a reference governor "
+              "that plans the start and the stop within the limit, both outside the paper's controller structure "
+              "and not tried here. The linear prediction (steady state, sampled loop) sees none of these "
+              "transients; it shows what the loop does once they have died out (the D sgn(s) term, also not in "
+              "it, holds the error below it between the transients).\n")
     if "diagonal" in sounds:
         dd = sounds["diagonal"].design
         angles = setup.reference(np.linspace(0.0, min(sc.reference.stop_time, sc.duration), 21))[0]

@@ -22,8 +22,8 @@ from .engine import CONTROLLER_NAMES, paper_controllers, run
 from .results import Study
 
 __all__ = ["PAPER_TABLE5", "paper_study", "JointComparison", "linear_comparison", "SoundDesign",
-           "sound_design_study", "predicted_spectrum", "gain_spread", "TorqueLimitBound", "torque_limit_bound",
-           "min_max_tracking_error"]
+           "sound_design_study", "zoh_counterpart", "predicted_spectrum", "gain_spread", "TorqueLimitBound",
+           "torque_limit_bound", "min_max_tracking_error"]
 
 #: Table 5 of the paper: 100 max|e_i| / A_i (%) per joint, controllers 1-3.
 PAPER_TABLE5 = {
@@ -287,6 +287,35 @@ def sound_design_study(setup, margin: float = 0.5, plants=None, nominal: str = "
         d = shortlist[int(np.argmin(worst))]
     study = run(designed, [d.controller(sc.sample_time, limit)], keep_going=True, **options)
     return SoundDesign(design=d, study=study, paper_b=setup.b, screening=screening, torque_limit=limit)
+
+
+def zoh_counterpart(setup, sound: SoundDesign, margin: float = 0.5, plants=None, **options) -> SoundDesign | None:
+    """The sound design's lam and eta0 with the best estimator the zero-order hold allows, run on the same scenario.
+
+    Shows what the first-order hold buys on the full model (the estimator poles a FOH design uses
+    may be unstable with ZOH, so the ZOH estimator is searched again, linear checks only).
+    Returns None when the design already uses ZOH or no ZOH estimator passes.
+    """
+    from ..errors import DesignError
+    from ..linear.robustness import propose_design
+
+    d = sound.design
+    if d.hold == "zoh":
+        return None
+    sc = setup.scenario
+    angles, plants = _design_inputs(setup, plants)
+    grid = {"lam": (float(d.lam[0]),), "eta0": (float(d.eta0[0]),)}
+    if d.nominal == "diagonal":
+        grid["b_scale"] = (d.b_scale,)
+    try:
+        z = propose_design(setup.robot, angles, plants=plants, sample_time=sc.sample_time, margin=margin,
+                           reference_spec=sc.reference, nominal=d.nominal, nominal_matrix=d.H0, holds=("zoh",),
+                           grid=grid)
+    except DesignError:
+        return None
+    designed = sound.result.setup
+    study = run(designed, [z.controller(sc.sample_time, sound.torque_limit)], keep_going=True, **options)
+    return SoundDesign(design=z, study=study, paper_b=setup.b, torque_limit=sound.torque_limit)
 
 
 def gain_spread(robot, joint_angles) -> dict:
