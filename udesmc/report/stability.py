@@ -144,7 +144,10 @@ def build(ctx) -> Section:
            "The per-joint view cannot see the coupling: the six loops are coupled through the true input matrix "
            "H*(q)^-1 (the joints' effective gains are the eigenvalues of H*^-1 diag(1/b), "
            f"{re['paper'][0]:.3g} to {re['paper'][1]:.3g} with the paper's b, {re['free_floating'][0]:.3g} to "
-           f"{re['free_floating'][1]:.3g} with the free-floating b). Linearised about configurations along the "
+           f"{re['free_floating'][1]:.3g} with the free-floating b"
+           + (f"; with a coupled nominal model, Eq. (9)'s H0 kept as the full mean of H* and tau = H0 (u_d + v), they "
+              f"are the eigenvalues of H*^-1 H0, {re['coupled'][0]:.3g} to {re['coupled'][1]:.3g}" if "coupled" in re
+              else "") + "). Linearised about configurations along the "
            "reference (velocity terms left out, switching term linearised):", "",
            _row(["design", "largest real part (1/s)", "stable"]), _row(["---"] * 3)]
     for label, c in study.coupled.items():

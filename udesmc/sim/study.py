@@ -5,9 +5,11 @@
 * :func:`linear_comparison` - per joint, the measured decay of the error after the
   references stop beside the eigenvalues the linear analysis predicts, and the measured
   spread of r = b_true / b_nominal along the run beside the stable range of r.
-* :func:`sound_design_study` - a separate run with a nominal b and SMC + UDE gains from
+* :func:`sound_design_study` - a separate run with a nominal model and SMC + UDE gains from
   the design tools of :mod:`udesmc.linear` (stable coupled loop with a margin), on the
-  SAME scenario.
+  SAME scenario: a diagonal b, or (beyond the paper) a full H0 with torque allocation;
+  :func:`zoh_counterpart` runs the same gains with the paper's zero-order-hold estimator.
+* :func:`torque_limit_bound` - what no controller with |tau| <= limit can do better than.
 """
 
 from __future__ import annotations
