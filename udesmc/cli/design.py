@@ -27,7 +27,10 @@ def register(sub) -> None:
                       help="desired poles of the observer + UDE as implemented (1/s); gives L and t_f")
     p.add_argument("--lambda", dest="lam", type=str, required=True, metavar="L", help="sliding-surface slope (1/s)")
     p.add_argument("--tf", type=str, default=None, help="UDE time constant t_f (s); with --observer-poles")
-    p.add_argument("--eta0", type=str, default="0.1", help="reaching gain eta_0 (rad/s^2), default 0.1")
+    p.add_argument("--eta0", type=str, default=None,
+                   help="reaching gain eta_0 (rad/s^2), default 0.1, or the margin when --margin is given")
+    p.add_argument("--margin", type=str, default=None, metavar="M",
+                   help="require every eigenvalue (switching term linearised) left of -M (1/s); refused otherwise")
     p.add_argument("--D", type=str, default="0.005", help="bound of the UDE error (rad/s^2), default 0.005")
     p.add_argument("--b", type=str, default="1.0", help="nominal input gain b (1/(kg m^2)), default 1")
     add_common(p, params=False)
@@ -68,22 +71,28 @@ def _fmt(z) -> str:
 
 
 def run(args) -> int:
-    from ..linear.design import design_estimator, design_joint
+    from ..linear.design import design_estimator, design_joint, require_margin
 
     lam = _number(args.lam, "--lambda")
-    eta0, D, b = _number(args.eta0, "--eta0"), _number(args.D, "--D"), _number(args.b, "--b")
+    margin = None if args.margin is None else _number(args.margin, "--margin")
+    eta0 = _number(args.eta0, "--eta0") if args.eta0 is not None else (margin if margin is not None else 0.1)
+    D, b = _number(args.D, "--D"), _number(args.b, "--b")
     if args.observer_poles is not None:
         if args.tf is None:
             raise DesignError("--tf is required with --observer-poles (the UDE time constant t_f, s)")
         tf = _number(args.tf, "--tf")
         poles = parse_poles(args.observer_poles, "--observer-poles", 2)
         d = design_joint(poles, lam=lam, tf=tf, eta0=eta0, D=D, b=b)
+        if margin is not None:
+            require_margin(d, margin)
         doc = {"form": "observer-poles", **d.to_dict()}
     else:
         if args.tf is not None:
             raise DesignError("--tf is computed from --estimator-poles; do not give it")
         poles = parse_poles(args.estimator_poles, "--estimator-poles", 3)
         e = design_estimator(poles, lam=lam, eta0=eta0, D=D, b=b)
+        if margin is not None:
+            require_margin(e.joint, margin)
         doc = {"form": "estimator-poles", **e.joint.to_dict(), **e.to_dict()}
     if args.json:
         print_json(doc)

@@ -31,7 +31,7 @@ from ..errors import DesignError
 from .error_system import implemented_error_matrix, printed_matrix, quadratic_roots
 from .robustness import stable_r_range
 
-__all__ = ["controller_gain", "check_controllable_observable", "JointDesign", "design_joint", "EstimatorDesign",
+__all__ = ["require_margin", "controller_gain", "check_controllable_observable", "JointDesign", "design_joint", "EstimatorDesign",
            "design_estimator", "DesignBatch", "evaluate_designs"]
 
 
@@ -199,6 +199,38 @@ class EstimatorDesign:
                 "observer_poles": self.observer_poles, "implemented": self.implemented,
                 "implemented_linearised": self.implemented_linearised, "K": self.joint.K,
                 "poles": self.joint.poles, "margin": self.joint.margin}
+
+
+def require_margin(design: JointDesign, margin: float) -> JointDesign:
+    """Check that every eigenvalue of the loop as implemented (switching term linearised) lies left of -margin.
+
+    Returns the design unchanged when it does. The slowest eigenvalue with the
+    linearised switching term is -eta0 (error dynamics (s + lam)(s + eta0)), so a
+    margin M asks for eta0 >= M and lam >= M; the estimator's three poles are
+    placed directly with :func:`design_estimator`.
+
+    Raises
+    ------
+    DesignError
+        Naming the eigenvalues right of -margin and what to change.
+    """
+    m = float(margin)
+    if not (np.isfinite(m) and m > 0):
+        raise DesignError(f"margin = {margin!r}: must be finite and > 0 (1/s)")
+    spec = np.asarray(design.implemented_linearised)
+    bad = spec[spec.real > -m * (1.0 - 1e-9)]
+    if bad.size:
+        shown = ", ".join(f"{complex(z).real:.6g}{complex(z).imag:+.6g}j" for z in bad)
+        hints = []
+        if design.eta0 < m * (1.0 - 1e-9):
+            hints.append(f"eta0 >= {m:g}")
+        if design.lam < m * (1.0 - 1e-9):
+            hints.append(f"lambda >= {m:g}")
+        if not hints or len(bad) > len(hints):
+            hints.append("estimator poles left of the margin (place them with --estimator-poles)")
+        raise DesignError(f"margin = {m:g} 1/s not met: eigenvalue(s) {shown} lie right of {-m:g}; "
+                          f"needs {', '.join(hints)}")
+    return design
 
 
 def design_estimator(estimator_poles, lam: float, eta0: float = 0.1, D: float = 0.005,
