@@ -121,3 +121,18 @@ def test_batch_shapes(robots):
     assert robot.generalized_inertia(q).shape == (2, 3, 6, 6)
     with pytest.raises(ValueError, match="shape"):
         robot.mass_matrix(np.zeros(8))
+
+
+def test_in_place_stepper_equals_step(robots):
+    robot = robots["dual_arm"]
+    rng = np.random.default_rng(13)
+    pert = (np.full(6, 0.02), 62.8)
+    st = robot.stepper(3, 1e-3, 2, pert)
+    st.x[:] = rng.normal(size=(3, 18)) * 0.3
+    st.Q[:] = rng.normal(size=(3, 9))
+    x0, Q = st.x.copy(), st.Q.copy()
+    st()
+    assert_allclose(st.x, robot.step(x0, Q, 1e-3, 2, perturbation=pert), rtol=0, atol=1e-15)
+    assert not np.allclose(st.x, x0)
+    with pytest.raises(ValueError, match="dt"):
+        robot.stepper(1, 0.0)

@@ -53,7 +53,8 @@ def smc_feedback(theta, rate, ref_pos, ref_vel, ref_acc, lam, D, eta0) -> tuple[
     >>> float(v), float(s)
     (1.5, 0.0)
     """
-    e_rate = np.asarray(rate) - ref_vel
-    s = e_rate + np.asarray(lam) * (np.asarray(theta) - ref_pos)
-    k = switching_gain(s, D, eta0)
+    e_rate = np.subtract(rate, ref_vel)
+    s = e_rate + lam * np.subtract(theta, ref_pos)
+    # k sgn(s) with k = D + eta0 |1 - exp(-|s|)| (Eq. 24-25); 1 - exp(-|s|) >= 0 needs no second abs
+    k = D + eta0 * (1.0 - np.exp(-np.abs(s)))
     return ref_acc - lam * e_rate - k * np.sign(s), s

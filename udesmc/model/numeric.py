@@ -38,7 +38,7 @@ import numpy as np
 
 from ..report.writer import atomic_write_bytes
 
-__all__ = ["Kernel", "load_kernel", "cache_dir", "cache_key", "code_version", "clear_memory"]
+__all__ = ["Kernel", "Stepper", "load_kernel", "cache_dir", "cache_key", "code_version", "clear_memory"]
 
 log = logging.getLogger(__name__)
 FORMAT = 1
@@ -269,9 +269,45 @@ class Kernel:
         c_accel._keep = (p, amp_arr, xb, Qb, out)  # the buffers live as long as the function
         return c_accel
 
+    def stepper(self, p, batch: int, dt: float, n_sub: int = 1, amp=None, wn: float = 0.0) -> "Stepper":
+        """An in-place RK4 stepper for `batch` plants (see :class:`Stepper`)."""
+        return Stepper(self, p, batch, dt, n_sub, amp, wn)
+
     def momentum(self, p, q, qd):
         """(px, py, L about the inertial origin), shape (..., 3)."""
         return self.py.momentum(p, np.asarray(q, float), np.asarray(qd, float))
+
+
+class Stepper:
+    """Fixed-step RK4 of `batch` plants over dt with the force held, advancing its own arrays in place.
+
+    Write the generalised forces into ``Q`` (batch, N), call the stepper, read the
+    new states from ``x`` (batch, 2N). The addresses of ``x`` and ``Q`` are taken once,
+    which is what makes a sampled loop cheap (the same arithmetic as :meth:`Kernel.step`).
+    """
+
+    def __init__(self, kernel: Kernel, p, batch: int, dt: float, n_sub: int = 1, amp=None, wn: float = 0.0):
+        n = kernel.n_dof
+        if not (np.isfinite(dt) and dt > 0):
+            raise ValueError(f"dt must be finite and > 0, got {dt!r}")
+        self.kernel, self.dt, self.n_sub = kernel, float(dt), int(n_sub)
+        self.p = np.array(p, dtype=float)
+        self.amp = None if amp is None else np.array(amp, dtype=float)
+        self.wn = float(wn)
+        self.x = np.zeros((int(batch), 2 * n))
+        self.Q = np.zeros((int(batch), n))
+        if kernel.lib is not None:
+            self._args = (int(batch), _ptr(self.p), _ptr(self.x), _ptr(self.Q), self.dt, self.n_sub,
+                          None if self.amp is None else _ptr(self.amp), self.wn)
+            self._fn = kernel.lib.udesmc_step
+
+    def __call__(self) -> None:
+        if self.kernel.lib is None:
+            self.x[...] = self.kernel._step_numpy(self.p, self.x, self.Q, self.dt, self.n_sub, self.amp, self.wn)
+            return
+        bad = self._fn(*self._args)
+        if bad:
+            raise np.linalg.LinAlgError(f"mass matrix is not positive definite (plant {bad - 1})")
 
 
 def _import_py(path: Path, name: str):

@@ -150,6 +150,14 @@ class SpaceRobot:
         amp, wn = (None, 0.0) if perturbation is None else perturbation
         return self.kernel.accelerator(self._p, amp, wn)
 
+    def stepper(self, batch: int, dt: float, n_sub: int = 1, perturbation=None):
+        """An in-place stepper for `batch` plants: set ``.Q`` (batch, N), call it, read ``.x`` (batch, 2N).
+
+        The same RK4 as :meth:`step` without the per-call argument handling (a sampled loop's hot path).
+        """
+        amp, wn = (None, 0.0) if perturbation is None else perturbation
+        return self.kernel.stepper(self._p, batch, dt, n_sub, amp, wn)
+
     def step(self, x, Q, dt, n_sub=1, perturbation=None) -> np.ndarray:
         """Fixed-step RK4 over `dt` (s) in `n_sub` substeps with Q held (zero-order hold).
 

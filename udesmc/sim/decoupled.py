@@ -51,6 +51,20 @@ class DecoupledPlant:
         x = np.asarray(x, dtype=float)
         return np.concatenate([x[..., self.n_dof:], self._acc(x, Q, perturbation)], axis=-1)
 
+    def stepper(self, batch: int, dt: float, n_sub: int = 1, perturbation=None):
+        """In-place stepper with the interface of :meth:`SpaceRobot.stepper`."""
+        plant = self
+
+        class _Stepper:
+            def __init__(self):
+                self.x = np.zeros((int(batch), 2 * plant.n_dof))
+                self.Q = np.zeros((int(batch), plant.n_dof))
+
+            def __call__(self):
+                self.x[...] = plant.step(self.x, self.Q, dt, n_sub, perturbation)
+
+        return _Stepper()
+
     def accelerator(self, perturbation=None):
         """``f(x, Q) -> qdd`` for one state, as :meth:`SpaceRobot.accelerator`."""
         return lambda x, Q: self._acc(np.asarray(x, dtype=float), Q, perturbation)

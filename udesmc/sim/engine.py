@@ -152,10 +152,10 @@ def run(setup: ScenarioSetup, controllers, *, estimator_torque: str | None = Non
     rate_hat = np.zeros((B, n, K))
     d_hat = np.zeros((B, n, K))
     tau_est = tau_sat if use_sat else tau_cmd
-    Q = np.zeros((B, N))
+    stepper = robot.stepper(B, Ts, n_sub, setup.perturbation)  # advances stepper.x in place
+    Q = stepper.Q
     load = setup.load_torque
     sat = setup.saturation
-    pert = setup.perturbation
     bounds = setup.bound_vector()
     true_rate = [c.uses_true_rate for c in ctrls]
     active = np.ones(B, dtype=bool)
@@ -163,10 +163,9 @@ def run(setup: ScenarioSetup, controllers, *, estimator_torque: str | None = Non
     msgs: list[str | None] = [None] * B
     for c in ctrls:
         c.reset()
-    x = np.zeros((B, 2 * N))             # the plant starts at rest at q = 0
+    x = stepper.x                        # the plant starts at rest at q = 0
     err = None
     t0 = time.perf_counter()
-    step = robot.step
     def out_of_bounds(k: int) -> bool:
         """Mark the plants that left their bounds at sample k; True if the run must stop."""
         nonlocal err
@@ -206,7 +205,7 @@ def run(setup: ScenarioSetup, controllers, *, estimator_torque: str | None = Non
         np.add(ts, load, out=Qj)
         if not all_active:
             Q[~active] = 0.0
-        x = step(x, Q, Ts, n_sub, pert)
+        stepper()
         for j, _, adv, _, _, _, _, te, _ in plan:
             adv(theta[j], te[k])
     else:
