@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -29,12 +30,26 @@ class ModelSummary:
     b_ratio: np.ndarray
 
     def to_dict(self) -> dict:
-        return {"name": self.params.name, "source": self.params.source, "params": self.params.to_dict(),
+        source = display_source(self.params.source)
+        params = {**self.params.to_dict(), "source": source}
+        return {"name": self.params.name, "source": source, "params": params,
                 "n_dof": self.n_dof, "n_joints": self.n_joints, "backend": self.backend,
                 "H_zero": self.H_zero, "Hstar_zero": self.Hstar_zero,
                 "H0": {m: nm.H0 for m, nm in self.nominal.items()},
                 "b": {m: nm.b for m, nm in self.nominal.items()},
                 "b_ratio_free_floating_over_paper": self.b_ratio}
+
+
+def display_source(source: str) -> str:
+    """A file's name as reports show it: ``udesmc/data/<name>`` for the embedded files, else as given."""
+    from ..config import data_path
+
+    try:
+        if Path(source).resolve().parent == data_path("").resolve():
+            return f"udesmc/data/{Path(source).name}"
+    except OSError:
+        pass
+    return source
 
 
 def summarize(robot, reference) -> ModelSummary:
