@@ -95,7 +95,13 @@ def write_report(ctx: ReportContext, out_dir: str | Path = "reports") -> dict:
              f"- robot: `{Path(ctx.params.source).name}`",
              f"- gains: `{Path(ctx.gains.source).name}`",
              f"- scenario: `{Path(ctx.scenario.source).name}`", "", "## Sections", ""]
-    lines += [f"- [{s.title}]({s.name}.md)" for s in sections]
+    titles = {s.name: s.title for s in sections}
+    for name in SECTIONS:  # sections written by an earlier run (e.g. with --section) stay listed
+        md = out_dir / f"{name}.md"
+        if name not in titles and md.exists():
+            first = md.read_text(encoding="utf-8").splitlines()[:1]
+            titles[name] = first[0].lstrip("# ").strip() if first else name
+    lines += [f"- [{titles[name]}]({name}.md)" for name in SECTIONS if name in titles]
     atomic_write_text(out_dir / "index.md", "\n".join(lines) + "\n")
     written["index"] = ["index.md"]
     return written
