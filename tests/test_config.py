@@ -82,10 +82,6 @@ def test_default_files_load():
     assert s.n_joints == 6 and s.reference.stop_time == 12.0 and s.perturbation.amplitude[3] == pytest.approx(0.03)
 
 
-def gains_text():
-    return data_path("gains.toml").read_text()
-
-
 @pytest.mark.parametrize("old, new, key, reason", [
     ("lam = [7.0, 6.5,", "lam = [-7.0, 6.5,", "smc_ude.lam[0]", "must be > 0"),
     ("tf = 0.05                                   # UDE", "tf = 0.0  # UDE", "smc_ude.tf", "must be > 0"),
@@ -98,17 +94,18 @@ def gains_text():
     ("D = 0.0 ", "Dee = 0.0 ", "smc.Dee", "unknown key"),
 ])
 def test_gains_file_errors(tmp_path, old, new, key, reason):
-    text = gains_text()
+    check_edit_refused(tmp_path, "gains.toml", load_gains, old, new, key, reason)
+
+
+def check_edit_refused(tmp_path, name, loader, old, new, key, reason):
+    """Edit the embedded file `name` (old -> new): the loader must name the file, the key and the reason."""
+    text = data_path(name).read_text()
     assert old in text, old
-    p = write(tmp_path, text.replace(old, new, 1), "gains.toml")
+    p = write(tmp_path, text.replace(old, new, 1), name)
     with pytest.raises(ConfigError) as exc:
-        load_gains(p)
+        loader(p)
     msg = str(exc.value)
     assert key in msg and reason in msg and str(p) in msg, msg
-
-
-def scenario_text():
-    return data_path("paper_scenario.toml").read_text()
 
 
 @pytest.mark.parametrize("old, new, key, reason", [
@@ -122,13 +119,7 @@ def scenario_text():
     ("substeps = 1 ", "substeps = 0 ", "substeps", "must be >= 1"),
 ])
 def test_scenario_file_errors(tmp_path, old, new, key, reason):
-    text = scenario_text()
-    assert old in text, old
-    p = write(tmp_path, text.replace(old, new, 1), "scenario.toml")
-    with pytest.raises(ConfigError) as exc:
-        load_scenario(p)
-    msg = str(exc.value)
-    assert key in msg and reason in msg and str(p) in msg, msg
+    check_edit_refused(tmp_path, "paper_scenario.toml", load_scenario, old, new, key, reason)
 
 
 def test_scaled_params_and_bad_factor():

@@ -42,6 +42,17 @@ def eliminate(model: SymbolicModel):
     return upper, hc, mom
 
 
+def _hc_assignments(upper, reduced, pr, h_ref, c_ref, end: str = "") -> list[str]:
+    """Lines assigning H (upper triangle, mirrored) and c; `h_ref(i, j)`, `c_ref(i)` print the targets."""
+    lines = []
+    for (i, j), e in zip(upper, reduced):
+        lines.append(f"    {h_ref(i, j)} = {pr.doprint(e)}{end}")
+        if i != j:
+            lines.append(f"    {h_ref(j, i)} = {h_ref(i, j)}{end}")
+    lines += [f"    {c_ref(i)} = {pr.doprint(e)}{end}" for i, e in enumerate(reduced[len(upper):])]
+    return lines
+
+
 def python_source(model: SymbolicModel, eliminated=None) -> str:
     """Source of a Python module with ``hc(p, q, qd)`` and ``momentum(p, q, qd)`` (numpy, batched)."""
     n = model.n_dof
@@ -61,12 +72,7 @@ def python_source(model: SymbolicModel, eliminated=None) -> str:
     body = header("hc")
     body += [f"    {s} = {pr.doprint(e)}" for s, e in reps]
     body += [f"    H = numpy.empty(shape + ({n}, {n}))", f"    c = numpy.empty(shape + ({n},))"]
-    for (i, j), e in zip(upper, reduced):
-        body.append(f"    H[..., {i}, {j}] = {pr.doprint(e)}")
-        if i != j:
-            body.append(f"    H[..., {j}, {i}] = H[..., {i}, {j}]")
-    for i, e in enumerate(reduced[len(upper):]):
-        body.append(f"    c[..., {i}] = {pr.doprint(e)}")
+    body += _hc_assignments(upper, reduced, pr, lambda i, j: f"H[..., {i}, {j}]", lambda i: f"c[..., {i}]")
     body.append("    return H, c")
     lines += body + [""]
 
@@ -92,12 +98,7 @@ def c_source(model: SymbolicModel, eliminated=None) -> str:
     out += [f"    const double {model.q[i]} = q[{i}];" for i in range(n)]
     out += [f"    const double {model.qd[i]} = qd[{i}];" for i in range(n)]
     out += [f"    const double {s} = {pr.doprint(e)};" for s, e in reps]
-    for (i, j), e in zip(upper, reduced):
-        out.append(f"    H[{i * n + j}] = {pr.doprint(e)};")
-        if i != j:
-            out.append(f"    H[{j * n + i}] = H[{i * n + j}];")
-    for i, e in enumerate(reduced[len(upper):]):
-        out.append(f"    c[{i}] = {pr.doprint(e)};")
+    out += _hc_assignments(upper, reduced, pr, lambda i, j: f"H[{i * n + j}]", lambda i: f"c[{i}]", ";")
     out += ["    (void)qd;", "}", ""]
     kernel = (resources.files("udesmc.model") / "kernel.c").read_text()
     return "\n".join(out) + "\n" + kernel
