@@ -66,8 +66,27 @@ def _section_module(name: str):
         raise
 
 
+def check_consistent(ctx: ReportContext) -> None:
+    """The robot, the scenario and (for the analysis sections) the gains must agree on the number of joints.
+
+    Raises
+    ------
+    ConfigError
+        Naming the file whose joint count differs from the robot's.
+    """
+    from ..errors import ConfigError
+
+    k = ctx.robot.n_joints
+    robot = ctx.params.source
+    if ctx.scenario.n_joints != k:
+        raise ConfigError(ctx.scenario.source, "n_joints", ctx.scenario.n_joints, f"the robot {robot} has {k} joints")
+    if set(ctx.sections) - {"model"} and ctx.gains.n_joints != k:
+        raise ConfigError(ctx.gains.source, "n_joints", ctx.gains.n_joints, f"the robot {robot} has {k} joints")
+
+
 def build_report(ctx: ReportContext) -> list[Section]:
     """Build every available section in memory (nothing is written)."""
+    check_consistent(ctx)
     out = []
     for name in ctx.sections:
         mod = _section_module(name)
