@@ -122,3 +122,13 @@ def test_c_and_numpy_backends_agree(robots, monkeypatch, tmp_path):
     amp = np.full(6, 0.01)
     assert_allclose(k.step(robot.params.vector(), x, Q, 1e-3, 2, amp, 62.8),
                     robot.step(x, Q, 1e-3, 2, perturbation=(amp, 62.8)), rtol=1e-11, atol=1e-12)
+
+
+def test_symbolic_matrices_with_values_equal_the_numeric_model(robots):
+    """robot.symbolic with robot.symbolic_values() substituted gives the generated H at a configuration."""
+    robot = robots["one_arm_two_links"]
+    m = robot.symbolic
+    q = np.array([0.3, -0.2, 0.7, 0.4, -1.1])
+    subs = {**robot.symbolic_values(), **dict(zip(m.q, q))}
+    H_sym = np.array(m.mass_matrix.subs(subs).evalf(), dtype=float)
+    assert_allclose(H_sym, robot.mass_matrix(q), rtol=1e-12, atol=1e-12)

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .nominal import NominalModel, nominal_model
+from .nominal import nominal_model
 
 __all__ = ["ModelSummary", "summarize"]
 
@@ -52,9 +52,15 @@ def display_source(source: str) -> str:
     return source
 
 
-def summarize(robot, reference) -> ModelSummary:
-    """Summary of `robot` with H0 averaged along `reference` (a ReferenceSpec or joint angles)."""
-    nominal: dict[str, NominalModel] = {m: nominal_model(robot, reference, m) for m in ("paper", "free_floating")}
+def summarize(robot, reference, nominal: dict | None = None) -> ModelSummary:
+    """Summary of `robot` with H0 averaged along `reference` (a ReferenceSpec or joint angles).
+
+    `nominal` ({"paper": NominalModel, "free_floating": NominalModel}) skips computing them
+    again when the caller already has them.
+    """
+    if nominal is None:
+        nominal = {m: nominal_model(robot, reference, m) for m in ("paper", "free_floating")}
+    nominal = {m: nominal[m] for m in ("paper", "free_floating")}
     q0 = robot.poses["zero"]
     return ModelSummary(params=robot.params, n_dof=robot.n_dof, n_joints=robot.n_joints, backend=robot.backend,
                         H_zero=robot.mass_matrix(q0), Hstar_zero=robot.generalized_inertia(q0), nominal=nominal,

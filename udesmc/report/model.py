@@ -42,7 +42,7 @@ def _diagonals_figure(ctx):
 def build(ctx) -> Section:
     from ..model.summary import summarize
 
-    s = summarize(ctx.robot, ctx.scenario.reference)
+    s = summarize(ctx.robot, ctx.scenario.reference, nominal=ctx.nominal)
     p = s.params
     lines = [
         f"Robot: **{p.name}** (`{p.source.split('/')[-1]}`), N = {s.n_dof} generalised coordinates "
