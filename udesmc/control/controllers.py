@@ -37,7 +37,7 @@ import numpy as np
 from ..errors import DesignError
 from ._checks import HOLDS, check_nonnegative, check_positive, nominal_input, positive_scalar
 from .estimator import Estimator
-from .smc import smc_feedback
+from .smc import feedback_law
 
 __all__ = ["Controller", "SMC", "PDUDE", "SMCUDE", "allocate_torque"]
 
@@ -133,6 +133,7 @@ class Controller:
             self._disc = None if sample_time is None else estimator.discretise(sample_time, hold)
             self.sample_time = None if sample_time is None else self._disc.sample_time
         self._zeros = np.zeros(self.n_joints)
+        self._law = None
         self.reset()
 
     def reset(self) -> None:
@@ -151,8 +152,15 @@ class Controller:
         """UDE estimate (rad/s^2); zeros without UDE."""
         return self._disc.d_hat if self._disc is not None else self._zeros
 
-    def _feedback(self, theta, rate, ref_pos, ref_vel, ref_acc) -> np.ndarray:  # pragma: no cover
+    def law_gains(self) -> tuple[np.ndarray, ...]:  # pragma: no cover
+        """(kp, kv, lam, D, eta0), each (K,): this controller's parameters of
+        :func:`udesmc.control.smc.feedback_law` (the one definition of the three laws)."""
         raise NotImplementedError
+
+    def _feedback(self, theta, rate, ref_pos, ref_vel, ref_acc) -> np.ndarray:
+        if self._law is None:
+            self._law = tuple(np.asarray(g, dtype=float) for g in self.law_gains())
+        return feedback_law(theta, rate, ref_pos, ref_vel, ref_acc, *self._law)[0]
 
     def output(self, theta, ref_pos, ref_vel, ref_acc, true_rate=None) -> np.ndarray:
         """Commanded torque tau (N m), Eq. (11), at the current sample; arrays (K,)."""
@@ -173,6 +181,10 @@ class Controller:
         if lim is not None and np.ndim(tau) == 1 and np.abs(tau).max() > lim:
             return allocate_torque(self._B0, a, lim)
         return tau
+
+    def torque_matrix(self) -> np.ndarray:
+        """M (K, K) with tau = M a, Eq. (11): diag(1/b), or H0 with a nominal input matrix (N m s^2/rad)."""
+        return np.diag(self._inv_b) if self._H0 is None else self._H0.T.copy()
 
     def advance(self, theta, tau_used) -> None:
         """Move the estimator over one sample period with theta (rad) and the torque it takes (N m).
@@ -201,8 +213,9 @@ class _SlidingMode(Controller):
         self.D = check_nonnegative(D, "D", n)
         super().__init__(b, sample_time, estimator, hold, torque_limit)
 
-    def _feedback(self, theta, rate, ref_pos, ref_vel, ref_acc):
-        return smc_feedback(theta, rate, ref_pos, ref_vel, ref_acc, self.lam, self.D, self.eta0)[0]
+    def law_gains(self):
+        """Eq. (22): kp = 0, kv = lam."""
+        return np.zeros(self.n_joints), self.lam, self.lam, self.D, self.eta0
 
     def linear_feedback(self, linearise_switching=False):
         """Linear part of Eq. (22): kv = lam, kp = 0; with the switching term linearised
@@ -288,8 +301,10 @@ class PDUDE(Controller):
         """From :class:`udesmc.config.PDUDEGains` (Table 4)."""
         return cls(gains.kp, gains.kd, gains.tf, gains.observer_poles, b, sample_time, hold)
 
-    def _feedback(self, theta, rate, ref_pos, ref_vel, ref_acc):
-        return ref_acc - self.kd * (rate - ref_vel) - self.kp * (theta - ref_pos)
+    def law_gains(self):
+        """v = ref_acc - kd (rate - ref_vel) - kp (theta - ref_pos): no switching term."""
+        z = np.zeros(self.n_joints)
+        return self.kp, self.kd, z, z, z
 
     def linear_feedback(self, linearise_switching=False):
         """(kp, kd): the PD law is linear."""

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["sliding_surface", "switching_gain", "smc_feedback"]
+__all__ = ["sliding_surface", "switching_gain", "smc_feedback", "feedback_law"]
 
 
 def sliding_surface(theta, rate, ref_pos, ref_vel, lam) -> np.ndarray:
@@ -43,6 +43,25 @@ def switching_gain(s, D, eta0) -> np.ndarray:
     return np.asarray(D) + np.asarray(eta0) * np.abs(1.0 - np.exp(-np.abs(s)))
 
 
+def feedback_law(theta, rate, ref_pos, ref_vel, ref_acc, kp, kv, lam, D, eta0, fn=np):
+    """The feedback v (rad/s^2) of all three controllers and the surface s (rad/s), Eq. (22) with a PD part.
+
+        e = theta - ref_pos,  e_rate = rate - ref_vel,  s = e_rate + lam e
+        v = ref_acc - kv e_rate - kp e - k sgn(s),  k = D + eta0 |1 - exp(-|s|)|  (Eq. 24-25)
+
+    Eq. (22) is kp = 0, kv = lam; the PD law of Table 4 is lam = D = eta0 = 0. This is the
+    one definition of the law: the numpy evaluation (`fn` = numpy, any broadcastable arrays)
+    and the compiled closed loop (``fn`` = sympy, printed to C by
+    :func:`udesmc.model.codegen.law_source`) are both this function.
+    """
+    e_pos = theta - ref_pos
+    e_rate = rate - ref_vel
+    s = e_rate + lam * e_pos
+    # 1 - exp(-|s|) >= 0 needs no second abs
+    k = D + eta0 * (1.0 - fn.exp(-fn.abs(s)))
+    return ref_acc - kv * e_rate - kp * e_pos - k * fn.sign(s), s
+
+
 def smc_feedback(theta, rate, ref_pos, ref_vel, ref_acc, lam, D, eta0) -> tuple[np.ndarray, np.ndarray]:
     """Feedback output v (rad/s^2) of Eq. (22) and the surface s (rad/s).
 
@@ -53,8 +72,5 @@ def smc_feedback(theta, rate, ref_pos, ref_vel, ref_acc, lam, D, eta0) -> tuple[
     >>> float(v), float(s)
     (1.5, 0.0)
     """
-    e_rate = np.subtract(rate, ref_vel)
-    s = e_rate + lam * np.subtract(theta, ref_pos)
-    # k sgn(s) with k = D + eta0 |1 - exp(-|s|)| (Eq. 24-25); 1 - exp(-|s|) >= 0 needs no second abs
-    k = D + eta0 * (1.0 - np.exp(-np.abs(s)))
-    return ref_acc - lam * e_rate - k * np.sign(s), s
+    lam = np.asarray(lam)
+    return feedback_law(np.asarray(theta), np.asarray(rate), ref_pos, ref_vel, ref_acc, 0.0, lam, lam, D, eta0)
