@@ -224,12 +224,12 @@ class DiscreteEstimator:
         Current outputs (rad, rad/s, rad/s^2).
     """
 
-    def __init__(self, continuous: Estimator, sample_time: float, ad: np.ndarray, bd: np.ndarray,
-                 theta_next: np.ndarray | None = None):
+    def __init__(self, continuous: Estimator | None, sample_time: float, ad: np.ndarray, bd: np.ndarray,
+                 theta_next: np.ndarray | None = None, inv_tf: np.ndarray | None = None):
         self.continuous, self.sample_time, self.Ad, self.Bd = continuous, sample_time, ad, bd
         self.theta_next = theta_next
         self.hold = "zoh" if theta_next is None else "foh"
-        k = continuous.n_joints
+        k = ad.shape[0]
         self.n_joints = k
         # one block matrix acting on [x_hat1 (K), x_hat2 (K), z (K), theta (K), tau (K)]
         big = np.zeros((3 * k, 5 * k))
@@ -244,9 +244,32 @@ class DiscreteEstimator:
         self._pending = False
         self._theta3 = np.zeros(3 * k)
         self._buf = np.zeros(5 * k)
-        self._inv_tf = 1.0 / continuous.tf
+        self._inv_tf = 1.0 / continuous.tf if inv_tf is None else np.asarray(inv_tf, dtype=float)
         self.state = np.zeros(3 * k)
         self.reset()
+
+    @classmethod
+    def stack(cls, parts, n_joints: int, sample_time: float) -> "DiscreteEstimator":
+        """ONE estimator whose lanes are those of `parts` side by side (B * K lanes).
+
+        A part None (a controller without estimator) contributes K lanes with zero
+        matrices: their state stays zero, so their rate_hat and d_hat are zero. With any
+        part on first-order hold the stack is too (the others with G1 = 0), which gives
+        every part its own update. Used by :class:`udesmc.control.bank.ControllerBank`.
+        """
+        k = int(n_joints)
+        ad, bd, g1, inv_tf = [], [], [], []
+        for d in parts:
+            if d is not None and (d.n_joints != k or d.sample_time != sample_time):
+                raise DesignError(f"cannot stack an estimator of {d.n_joints} joints at {d.sample_time} s "
+                                  f"with {k} joints at {sample_time} s")
+            ad.append(np.zeros((k, 3, 3)) if d is None else d.Ad)
+            bd.append(np.zeros((k, 3, 2)) if d is None else d.Bd)
+            g1.append(np.zeros((k, 3)) if d is None or d.theta_next is None else d.theta_next)
+            inv_tf.append(np.zeros(k) if d is None else d._inv_tf)
+        foh_any = any(d is not None and d.theta_next is not None for d in parts)
+        return cls(None, sample_time, np.concatenate(ad), np.concatenate(bd),
+                   np.concatenate(g1) if foh_any else None, np.concatenate(inv_tf))
 
     def reset(self) -> None:
         """Zero state (the paper's initial condition for the observer)."""
@@ -259,6 +282,19 @@ class DiscreteEstimator:
         self.x_hat1 = self.state[:k]
         self.rate_hat = self.state[k:2 * k]
         self.d_hat = (self.rate_hat - self.state[2 * k:]) * self._inv_tf
+
+    def output_rows(self) -> np.ndarray:
+        """(K, 2, 3): per lane the rows giving (rate_hat, d_hat) from the state (x_hat1, x_hat2, z):
+        rate_hat = x_hat2 and d_hat = (x_hat2 - z) / t_f (Eq. 18), the outputs of :meth:`_outputs`
+        as a matrix (the compiled sampled loop takes them as data)."""
+        rows = np.zeros((self.n_joints, 2, 3))
+        rows[:, 0, 1] = 1.0
+        rows[:, 1, 1], rows[:, 1, 2] = self._inv_tf, -self._inv_tf
+        return rows
+
+    def lanes(self) -> np.ndarray:
+        """The state as (K, 3) rows (x_hat1, x_hat2, z) per lane (a copy)."""
+        return self.state.reshape(3, self.n_joints).T.copy()
 
     def step(self, theta, tau) -> None:
         """Advance one sample with theta (rad) and tau (N m) held, shape (K,)."""

@@ -10,6 +10,11 @@ Two backends are generated from the same sympy expressions:
 
 Argument order of every generated function: ``p`` (parameters, order of
 ``RobotParams.vector()``), ``q`` (N), ``qd`` (N).
+
+The C kernel also carries the continuous closed loop of a law without states (the
+engine's compiled continuous mode). Its law is printed from
+:func:`udesmc.control.smc.feedback_law` evaluated on sympy symbols
+(:func:`law_source`), so the numpy and the compiled laws are one definition.
 """
 
 from __future__ import annotations
@@ -24,7 +29,7 @@ from sympy.printing.numpy import NumPyPrinter
 
 from .symbolic import SymbolicModel
 
-__all__ = ["eliminate", "python_source", "c_source", "compile_c"]
+__all__ = ["eliminate", "python_source", "c_source", "law_source", "compile_c"]
 
 
 def _hc_exprs(model: SymbolicModel):
@@ -86,6 +91,22 @@ def python_source(model: SymbolicModel, eliminated=None) -> str:
     return "\n".join(lines)
 
 
+LAW_ARGS = ("theta", "rate", "rp", "rv", "ra", "kp", "kv", "lam", "D", "eta0")
+
+
+def law_source() -> str:
+    """C function ``static double law(theta, rate, rp, rv, ra, kp, kv, lam, D, eta0)``: the
+    feedback v (rad/s^2) of one joint, printed from :func:`udesmc.control.smc.feedback_law`."""
+    from types import SimpleNamespace
+
+    from ..control.smc import feedback_law
+
+    syms = sp.symbols(LAW_ARGS, real=True)
+    v, _ = feedback_law(*syms, fn=SimpleNamespace(exp=sp.exp, abs=sp.Abs, sign=sp.sign))
+    args = ", ".join(f"double {a}" for a in LAW_ARGS)
+    return f"static double law({args}) {{\n    return {C99CodePrinter().doprint(v)};\n}}\n"
+
+
 def c_source(model: SymbolicModel, eliminated=None) -> str:
     """Full C source of the compiled kernel (generated ``hc`` + ``kernel.c``)."""
     n = model.n_dof
@@ -101,7 +122,7 @@ def c_source(model: SymbolicModel, eliminated=None) -> str:
     out += _hc_assignments(upper, reduced, pr, lambda i, j: f"H[{i * n + j}]", lambda i: f"c[{i}]", ";")
     out += ["    (void)qd;", "}", ""]
     kernel = (resources.files("udesmc.model") / "kernel.c").read_text()
-    return "\n".join(out) + "\n" + kernel
+    return "\n".join(out) + "\n" + law_source() + "\n" + kernel
 
 
 def compile_c(source: str, out_path: Path, compiler: str, timeout: float = 120.0) -> None:

@@ -38,19 +38,20 @@ import numpy as np
 
 from ..report.writer import atomic_write_bytes
 
-__all__ = ["Kernel", "Stepper", "load_kernel", "cache_dir", "cache_key", "code_version", "clear_memory"]
+__all__ = ["Kernel", "Stepper", "ClosedLoopField", "load_kernel", "cache_dir", "cache_key", "code_version", "clear_memory"]
 
 log = logging.getLogger(__name__)
 FORMAT = 1
-_CODE_FILES = ("symbolic.py", "codegen.py", "kernel.c", "numeric.py")
+_CODE_FILES = (("udesmc.model", "symbolic.py"), ("udesmc.model", "codegen.py"), ("udesmc.model", "kernel.c"),
+               ("udesmc.model", "numeric.py"), ("udesmc.control", "smc.py"))   # smc.py: the law printed into C
 _MEMO: dict = {}
 
 
 def code_version() -> str:
     """Hash of the code that derives and generates the kernel (any change re-derives)."""
     h = hashlib.sha256()
-    for name in _CODE_FILES:
-        h.update((resources.files("udesmc.model") / name).read_bytes())
+    for package, name in _CODE_FILES:
+        h.update((resources.files(package) / name).read_bytes())
     h.update(metadata.version("sympy").encode())
     return h.hexdigest()[:16]
 
@@ -122,8 +123,19 @@ class Kernel:
             lib.udesmc_fd.restype = L
             lib.udesmc_step.argtypes = [L, vp, vp, vp, d, L, vp, d]
             lib.udesmc_step.restype = L
+            lib.udesmc_cl_rk4.argtypes = [L, vp, vp, d, vp, vp, vp, d, vp, vp, d, vp, L, vp]
+            lib.udesmc_cl_rk4.restype = L
+            lib.udesmc_cl_rhs.argtypes = [L, vp, vp, vp, vp, vp, d, vp, vp, d, vp]
+            lib.udesmc_cl_rhs.restype = L
+            lib.udesmc_sampled.argtypes = [L, L, L, vp, vp, d, L, vp, d, vp, vp, vp, vp, vp, vp, vp, vp, vp, vp,
+                                           vp, d, vp, L, vp, vp, vp, vp, vp, vp]
+            lib.udesmc_sampled.restype = L
 
     # --- helpers -----------------------------------------------------------
+    def _need_c(self, what: str) -> None:
+        if self.lib is None:
+            raise RuntimeError(f"{what} needs the C kernel (backend 'c'), this kernel is {self.backend!r}")
+
     def _buf(self, tag: str, shape: tuple) -> tuple[np.ndarray, int]:
         """A scratch array owned by the kernel and its address (computed once: taking it costs microseconds)."""
         key = (tag, shape)
@@ -269,6 +281,111 @@ class Kernel:
         c_accel._keep = (p, amp_arr, xb, Qb, out)  # the buffers live as long as the function
         return c_accel
 
+    def closed_loop_rk4(self, p, x0, h, ref, gains, M, saturation, load, bounds, every=1, amp=None, wn=0.0):
+        """Compiled RK4 of the continuous closed loop of a law without states (C kernel only).
+
+        At every stage tau = clip(M v, -saturation, saturation) + load with v the feedback of
+        :func:`udesmc.control.smc.feedback_law` at the joint angles and TRUE joint rates.
+
+        Parameters
+        ----------
+        x0 : (2N,) initial state.  h : step (s).
+        ref : (n, 3, 3, K) references (pos, vel, acc) at t_k, t_k + h/2 and t_{k+1} from the left.
+        gains : (5, K) rows kp, kv, lam, D, eta0.  M : (K, K) with tau = M v.
+        saturation : float (N m).  load : (K,) (N m).  bounds : (2N,) of |x|.
+        every : record the state after every `every` steps.
+
+        Returns
+        -------
+        status : int
+            0; k + 1 if the state after step k (0-based) is non-finite or beyond the bounds.
+        x : (2N,) final state (the offending one if status > 0).
+        rec : (rows, 2N) the initial state and every recorded state up to the end (or the failure).
+
+        Raises
+        ------
+        numpy.linalg.LinAlgError
+            If the mass matrix is not positive definite.
+        """
+        self._need_c("the compiled closed loop")
+        n, k = self.n_dof, self.n_dof - 3
+        ref = np.ascontiguousarray(ref, dtype=float)
+        steps = ref.shape[0]
+        if ref.shape != (steps, 3, 3, k):
+            raise ValueError(f"ref must have shape (n, 3, 3, {k}), got {ref.shape}")
+        x = np.array(x0, dtype=float).reshape(2 * n)
+        g = np.ascontiguousarray(gains, dtype=float).reshape(5, k)
+        Mc = np.ascontiguousarray(M, dtype=float).reshape(k, k)
+        ld = np.ascontiguousarray(np.broadcast_to(np.asarray(load, dtype=float), (k,)))
+        bd = np.ascontiguousarray(bounds, dtype=float).reshape(2 * n)
+        pc = np.array(p, dtype=float)
+        every = int(every)
+        rec = np.empty((1 + steps // every, 2 * n))
+        amp_arr = None if amp is None else np.ascontiguousarray(amp, dtype=float)
+        status = self.lib.udesmc_cl_rk4(steps, _ptr(pc), _ptr(x), float(h), _ptr(ref), _ptr(g), _ptr(Mc),
+                                        float(saturation), _ptr(ld), None if amp_arr is None else _ptr(amp_arr),
+                                        float(wn), _ptr(bd), every, _ptr(rec))
+        if status < 0:
+            raise np.linalg.LinAlgError(f"mass matrix is not positive definite (step {-status - 1})")
+        done = steps if status == 0 else status
+        return int(status), x, rec[:1 + done // every]
+
+    MAX_SAMPLED_PLANTS = 64
+
+    def sampled_loop(self, p, k0, x, Ts, n_sub, ref, packed, active, saturation, load, use_sat, bounds, logs,
+                     amp=None, wn=0.0) -> int:
+        """Compiled sampled closed loop of B controllers on B plants from sample k0 (C kernel only).
+
+        Runs ``udesmc_sampled`` of ``kernel.c``: per sample the laws
+        (:func:`udesmc.control.smc.feedback_law` printed to C), Eq. (11), saturation, load,
+        RK4 of every active plant over Ts and the estimators' update, with the arrays of
+        :meth:`udesmc.control.bank.ControllerBank.packed` (its ``xe`` advanced in place).
+
+        Parameters
+        ----------
+        x : (B, 2N) C-contiguous, advanced in place.  ref : (n, 3K) references per sample.
+        active : (B,) int64, 0 for a stopped plant.  logs : (X (n + 1, B, 2N), tau_cmd, tau,
+        rate_hat, d_hat (B, n, K)), written in place.
+
+        Returns
+        -------
+        int
+            n when done; k < n if an active plant's state at sample k is non-finite or beyond
+            `bounds` (X[k] recorded, nothing of sample k done). A mass matrix that is not
+            positive definite raises ``numpy.linalg.LinAlgError``.
+        """
+        self._need_c("the compiled sampled loop")
+        B = x.shape[0]
+        if B > self.MAX_SAMPLED_PLANTS:
+            raise ValueError(f"the compiled sampled loop takes at most {self.MAX_SAMPLED_PLANTS} plants, got {B}")
+        Xl, tc, ts, rh, dh = logs
+        n = tc.shape[1]
+        arrs = [x, ref, packed["gains"], packed["M"], packed["E"], packed["true_rate"], active, packed["Ad"],
+                packed["Bd"], packed["Cd"], packed["xe"], load, bounds, Xl, tc, ts, rh, dh]
+        if packed["G1"] is not None:
+            arrs.append(packed["G1"])
+        for a in arrs:
+            if not a.flags.c_contiguous:
+                raise ValueError("sampled_loop: every array must be C-contiguous")
+        pc = np.array(p, dtype=float)
+        amp_arr = None if amp is None else np.ascontiguousarray(amp, dtype=float)
+        G1 = packed["G1"]
+        status = self.lib.udesmc_sampled(
+            int(k0), n, B, _ptr(pc), _ptr(x), float(Ts), int(n_sub), None if amp_arr is None else _ptr(amp_arr),
+            float(wn), _ptr(ref), _ptr(packed["gains"]), _ptr(packed["M"]), _ptr(packed["E"]),
+            _ptr(packed["true_rate"]), _ptr(active), _ptr(packed["Ad"]), _ptr(packed["Bd"]),
+            None if G1 is None else _ptr(G1), _ptr(packed["Cd"]), _ptr(packed["xe"]), float(saturation), _ptr(load),
+            int(bool(use_sat)), _ptr(bounds), _ptr(Xl), _ptr(tc), _ptr(ts), _ptr(rh), _ptr(dh))
+        if status < 0:
+            raise np.linalg.LinAlgError(f"mass matrix is not positive definite (sample {-status - 1})")
+        return int(status)
+
+    def closed_loop_field(self, p, gains, M, saturation, load, batch, amp=None, wn=0.0) -> "ClosedLoopField":
+        """The derivative of the same closed loop as :meth:`closed_loop_rk4` for an ODE solver
+        (see :class:`ClosedLoopField`; the C backend only)."""
+        self._need_c("the compiled closed loop")
+        return ClosedLoopField(self, p, gains, M, saturation, load, batch, amp, wn)
+
     def stepper(self, p, batch: int, dt: float, n_sub: int = 1, amp=None, wn: float = 0.0) -> "Stepper":
         """An in-place RK4 stepper for `batch` plants (see :class:`Stepper`)."""
         return Stepper(self, p, batch, dt, n_sub, amp, wn)
@@ -276,6 +393,45 @@ class Kernel:
     def momentum(self, p, q, qd):
         """(px, py, L about the inertial origin), shape (..., 3)."""
         return self.py.momentum(p, np.asarray(q, float), np.asarray(qd, float))
+
+
+class ClosedLoopField:
+    """xdot = f(x) of the continuous closed loop of a law without states, in C.
+
+    Write the references (pos, vel, acc; 3K) into ``ref``, then call ``field(x)`` for one
+    state (2N,) or ``field.batch(X)`` for `batch` states (batch, 2N) at those references
+    (a forward-difference Jacobian in one call). The law, torque map and saturation are
+    those of :meth:`Kernel.closed_loop_rk4`; addresses are taken once.
+    """
+
+    def __init__(self, kernel: Kernel, p, gains, M, saturation, load, batch, amp=None, wn=0.0):
+        n, k = kernel.n_dof, kernel.n_dof - 3
+        self.p = np.array(p, dtype=float)
+        self.gains = np.ascontiguousarray(gains, dtype=float).reshape(5, k).copy()
+        self.M = np.ascontiguousarray(M, dtype=float).reshape(k, k).copy()
+        self.load = np.ascontiguousarray(np.broadcast_to(np.asarray(load, dtype=float), (k,))).copy()
+        self.amp = None if amp is None else np.array(amp, dtype=float)
+        self.ref = np.zeros(3 * k)
+        self.x, self.out = np.zeros(2 * n), np.zeros(2 * n)
+        self.X, self.F = np.zeros((int(batch), 2 * n)), np.zeros((int(batch), 2 * n))
+        common = (_ptr(self.p),)
+        tail = (_ptr(self.ref), _ptr(self.gains), _ptr(self.M), float(saturation), _ptr(self.load),
+                None if self.amp is None else _ptr(self.amp), float(wn))
+        self._fn = kernel.lib.udesmc_cl_rhs
+        self._one = (1,) + common + (_ptr(self.x),) + tail + (_ptr(self.out),)
+        self._many = (int(batch),) + common + (_ptr(self.X),) + tail + (_ptr(self.F),)
+
+    def __call__(self, x) -> np.ndarray:
+        self.x[:] = x
+        if self._fn(*self._one):
+            raise np.linalg.LinAlgError("mass matrix is not positive definite")
+        return self.out.copy()
+
+    def batch(self, X) -> np.ndarray:
+        self.X[:] = X
+        if self._fn(*self._many):
+            raise np.linalg.LinAlgError("mass matrix is not positive definite")
+        return self.F.copy()
 
 
 class Stepper:

@@ -10,10 +10,15 @@ Two modes:
   integrated with fixed-step RK4 (``substeps`` steps per sample). Then each
   estimator advances one sample with the commanded or the saturated torque (the
   scenario's ``controller.estimator_torque``). Several controllers run together
-  as a batch of independent plants in ONE compiled RK4 call per sample.
+  as a batch of independent plants. With the C kernel the whole loop is ONE
+  compiled call (the laws printed to C from :func:`udesmc.control.smc.feedback_law`,
+  the estimators' discrete matrices passed as data); otherwise (``compiled=False``,
+  duck-typed controllers, torque allocation) a Python loop around a
+  :class:`~udesmc.control.bank.ControllerBank` and one compiled RK4 call per sample.
 * :func:`run_continuous` - for a controller without states (the SMC baseline with
   true joint rates): the control law is evaluated inside every RK4 stage, so the
-  loop is a plain ODE integrated with a fixed step h.
+  loop is a plain ODE, integrated with a fixed step h (one compiled call) or by
+  scipy (``solve_ivp`` methods, ``odeint``) with one compiled evaluation per call.
 
 Divergence (a non-finite state, or a state beyond ``scenario.bounds``) raises
 :class:`~udesmc.errors.SimulationDiverged` naming the time and the state; the
@@ -39,6 +44,7 @@ import time
 
 import numpy as np
 
+from ..control.bank import ControllerBank
 from ..errors import ConfigError, SimulationDiverged
 from .results import Study, TrackingResult
 from .scenario import ScenarioSetup
@@ -75,6 +81,19 @@ def paper_controllers(gains, b, sample_time: float, names=CONTROLLER_NAMES, hold
     return out
 
 
+def _compiled_bank(bank, robot, compiled):
+    """The bank's packed arrays when the sampled loop runs compiled (see :func:`run`), else None."""
+    ok = (robot.backend == "c" and not bank.slow and bank.n_controllers <= robot.kernel.MAX_SAMPLED_PLANTS)
+    packed = bank.packed() if ok else None
+    if packed is not None and packed["torque_limit"]:
+        packed, ok = None, False
+    if compiled and not ok:
+        raise ConfigError("<argument>", "compiled", compiled,
+                          "the compiled sampled loop needs the C kernel and library controllers without "
+                          "torque allocation")
+    return packed if compiled is not False else None
+
+
 def _describe(x, bounds, t: float, names, N: int, K: int) -> tuple[int, str]:
     """Index of the first plant (row of `x`) out of bounds and a message naming its state."""
     bad = ~(np.abs(x) <= bounds)
@@ -89,7 +108,8 @@ def _describe(x, bounds, t: float, names, N: int, K: int) -> tuple[int, str]:
 
 
 def run(setup: ScenarioSetup, controllers, *, estimator_torque: str | None = None, anti_windup: bool | None = None,
-        substeps: int | None = None, duration: float | None = None, keep_going: bool = False) -> Study:
+        substeps: int | None = None, duration: float | None = None, keep_going: bool = False,
+        compiled: bool | None = None) -> Study:
     """Run the sampled closed loop of every controller on the scenario's true plant.
 
     Parameters
@@ -111,6 +131,13 @@ def run(setup: ScenarioSetup, controllers, *, estimator_torque: str | None = Non
     keep_going : bool
         If True, a diverged plant is stopped and marked (``result.diverged``) while the
         others run on; no error is raised. If False (default) the first divergence raises.
+    compiled : bool, optional
+        True: the whole loop in the compiled kernel (``udesmc_sampled``: the laws printed to
+        C from :func:`udesmc.control.smc.feedback_law`, the estimators' own discrete
+        matrices as data). False: the loop in Python around a
+        :class:`~udesmc.control.bank.ControllerBank` and the compiled RK4. The same
+        arithmetic either way (the tests compare them). Default: compiled when the C kernel
+        is loaded and every controller is a library controller without torque allocation.
 
     Returns
     -------
@@ -152,20 +179,18 @@ def run(setup: ScenarioSetup, controllers, *, estimator_torque: str | None = Non
     rate_hat = np.zeros((B, n, K))
     d_hat = np.zeros((B, n, K))
     tau_est = tau_sat if use_sat else tau_cmd
-    stepper = robot.stepper(B, Ts, n_sub, setup.perturbation)  # advances stepper.x in place
-    Q = stepper.Q
+    bank = ControllerBank(ctrls, K)      # the laws and estimators of all controllers, vectorised
+    bank.reset()
+    packed = _compiled_bank(bank, robot, compiled)
     load = setup.load_torque
     sat = setup.saturation
     bounds = setup.bound_vector()
-    true_rate = [c.uses_true_rate for c in ctrls]
     active = np.ones(B, dtype=bool)
     end = np.full(B, n)                  # last valid sample index of each plant
     msgs: list[str | None] = [None] * B
-    for c in ctrls:
-        c.reset()
-    x = stepper.x                        # the plant starts at rest at q = 0
     err = None
-    t0 = time.perf_counter()
+    x = None                             # the plants' states, (B, 2N), set below
+
     def out_of_bounds(k: int) -> bool:
         """Mark the plants that left their bounds at sample k; True if the run must stop."""
         nonlocal err
@@ -181,37 +206,57 @@ def run(setup: ScenarioSetup, controllers, *, estimator_torque: str | None = Non
             x[j] = 0.0                   # a stopped plant is carried along at rest, unrecorded
         return not active.any()
 
-    # per active controller: (index, output, advance, uses true rate, its log rows)
-    plan = [(j, c.output, c.advance, true_rate[j], rate_hat[j], d_hat[j], tau_cmd[j], tau_est[j], c)
-            for j, c in enumerate(ctrls)]
-    Qj = Q[:, N - K:]
-    all_active = True
-    for k in range(n):
-        X[k] = x
-        if not (np.abs(x) <= bounds).all():
+    if packed is not None:
+        x = np.zeros((B, 2 * N))         # the plant starts at rest at q = 0
+        ref = np.ascontiguousarray(np.concatenate([rp, rv, ra], axis=1)[:n])
+        act = np.ones(B, dtype=np.int64)
+        load, bounds = np.ascontiguousarray(load, dtype=float), np.ascontiguousarray(bounds, dtype=float)
+        logs = (X, tau_cmd, tau_sat, rate_hat, d_hat)
+        t0 = time.perf_counter()
+        k = 0
+        while True:
+            k = robot.sampled_loop(k, x, Ts, n_sub, ref, packed, act, sat, load, use_sat, bounds, logs,
+                                   setup.perturbation)
+            if k >= n:
+                if not (np.abs(x) <= bounds).all():
+                    out_of_bounds(n)
+                break
             if out_of_bounds(k):
                 break
-            plan = [p for p in plan if active[p[0]]]
-            all_active = False
-        theta = x[:, jq].copy()          # the estimators advance with the angles measured at t_k
-        rk, vk, ak = rp[k], rv[k], ra[k]
-        for j, out, _, tr, rh, dh, tc, _, c in plan:
-            rh[k] = c.rate_hat
-            dh[k] = c.d_hat
-            tc[k] = out(theta[j], rk, vk, ak, true_rate=x[j, jqd] if tr else None)
-        ts = tau_sat[:, k]
-        np.maximum(tau_cmd[:, k], -sat, out=ts)
-        np.minimum(ts, sat, out=ts)
-        np.add(ts, load, out=Qj)
-        if not all_active:
-            Q[~active] = 0.0
-        stepper()
-        for j, _, adv, _, _, _, _, te, _ in plan:
-            adv(theta[j], te[k])
+            act[:] = active
     else:
-        X[n] = x
-        if not (np.abs(x) <= bounds).all():
-            out_of_bounds(n)
+        stepper = robot.stepper(B, Ts, n_sub, setup.perturbation)  # advances stepper.x in place
+        x = stepper.x                    # the plant starts at rest at q = 0
+        Q = stepper.Q
+        Qj = Q[:, N - K:]
+        rates = x[:, jqd]                # views into the plants' state
+        all_active = True
+        t0 = time.perf_counter()
+        for k in range(n):
+            X[k] = x
+            if not (np.abs(x) <= bounds).all():
+                if out_of_bounds(k):
+                    break
+                for j in np.flatnonzero(~active):
+                    bank.stop(j)
+                all_active = False
+            theta = x[:, jq].copy()      # the estimators advance with the angles measured at t_k
+            tc = tau_cmd[:, k]
+            tc[...] = bank.output(theta, rp[k], rv[k], ra[k], rates)
+            rate_hat[:, k] = bank.rate_hat
+            d_hat[:, k] = bank.d_hat
+            ts = tau_sat[:, k]
+            np.maximum(tc, -sat, out=ts)
+            np.minimum(ts, sat, out=ts)
+            np.add(ts, load, out=Qj)
+            if not all_active:
+                Q[~active] = 0.0
+            stepper()
+            bank.advance(theta, tau_est[:, k])
+        else:
+            X[n] = x
+            if not (np.abs(x) <= bounds).all():
+                out_of_bounds(n)
     wall = time.perf_counter() - t0
     results = {}
     for j, c in enumerate(ctrls):
@@ -262,9 +307,21 @@ def _check_stateless(controller):
                           "the continuous mode needs a controller without estimator states (true joint rates)")
 
 
+def _compiled_law(controller):
+    """(gains (5, K), M (K, K)) when the controller's law can run in the compiled closed loop, else None.
+
+    The library's controllers without torque allocation qualify: their law is
+    :func:`udesmc.control.smc.feedback_law` with :meth:`law_gains`, and tau = M a."""
+    if not (hasattr(controller, "law_gains") and hasattr(controller, "torque_matrix")):
+        return None
+    if getattr(controller, "torque_limit", None) is not None:
+        return None
+    return np.array(controller.law_gains(), dtype=float), controller.torque_matrix()
+
+
 def run_continuous(setup: ScenarioSetup, controller, step: float, *, duration: float | None = None,
                    record_every: int | None = None, method: str = "rk4", rtol: float = 1e-6,
-                   atol: float | None = None) -> TrackingResult:
+                   atol: float | None = None, compiled: bool | None = None) -> TrackingResult:
     """Integrate the closed loop of a stateless controller with fixed-step RK4 (step h in s).
 
     The law is evaluated in every RK4 stage (no zero-order hold). References are
@@ -285,10 +342,18 @@ def run_continuous(setup: ScenarioSetup, controller, step: float, *, duration: f
         Keep every m-th step in the result (default: the steps that fall on the
         scenario's sample instants, or every step if h is coarser).
     method : str
-        "rk4" (default, fixed step h) or a ``scipy.integrate.solve_ivp`` method ("LSODA",
-        "BDF", "DOP853", ...) with `rtol`/`atol`, integrated in pieces split where the
-        references stop and reported at the instants k h (m k h with `record_every`).
-        The scipy path evaluates the same law and the same fast model call.
+        "rk4" (default, fixed step h), a ``scipy.integrate.solve_ivp`` method ("LSODA",
+        "BDF", "DOP853", ...) or "odeint" (``scipy.integrate.odeint``: LSODA stepped inside
+        its Fortran driver, not from Python) with `rtol`/`atol`, integrated in pieces split
+        where the references stop and reported at the instants k h (m k h with
+        `record_every`). A recorded state beyond ``scenario.bounds`` raises as in "rk4".
+    compiled : bool, optional
+        True: the law, saturation and model evaluated in C (the law printed to C from
+        :func:`udesmc.control.smc.feedback_law`); with "rk4" the whole integration is ONE
+        call of the compiled kernel, with scipy each evaluation is one C call. False: the
+        controller's ``output`` in numpy around the model call. Default: compiled when the C
+        kernel is loaded and the controller's law qualifies (the library's controllers
+        without torque allocation).
 
     Returns
     -------
@@ -305,10 +370,38 @@ def run_continuous(setup: ScenarioSetup, controller, step: float, *, duration: f
     robot = setup.true_robot
     N, K = robot.n_dof, robot.n_joints
     h = T / n
+    law = _compiled_law(controller)
+    if compiled is None:
+        compiled = law is not None and robot.backend == "c"
+    elif compiled and (law is None or robot.backend != "c"):
+        raise ConfigError("<argument>", "compiled", compiled,
+                          "the compiled closed loop needs the C kernel and a library controller without "
+                          "torque allocation")
     if method != "rk4":
-        return _continuous_scipy(setup, controller, T, h, record_every, method, rtol, atol)
+        return _continuous_scipy(setup, controller, T, h, record_every, method, rtol, atol, bool(compiled))
+    m = record_every or max(1, int(round(sc.sample_time / h)))
+    if n % m:
+        m = 1                            # record every step so the final state is kept
+    idx = np.arange(0, n + 1, m)
+    bounds = setup.bound_vector()
+    controller.reset()
+    t0 = time.perf_counter()
     # references at every stage time: t_k, t_k + h/2 (twice), and t_{k+1} from the left
     tk = np.arange(n) * h
+    if compiled:
+        stages = np.stack([tk, tk + 0.5 * h, np.nextafter(tk + h, -np.inf)], 1)
+        ref = _reference_rows(sc.reference)[0](stages).reshape(n, 3, 3, K)      # (n, 3 stages, pos/vel/acc, K)
+        status, x, Xr = robot.closed_loop_rk4(np.zeros(2 * N), h, ref, law[0], law[1], setup.saturation,
+                                              setup.load_torque, bounds, every=m, perturbation=setup.perturbation)
+        wall = time.perf_counter() - t0
+        if status:
+            _, msg = _describe(x[None], bounds, status * h, [controller.name], N, K)
+            tr = idx[:len(Xr)] * h
+            if status % m:
+                Xr, tr = np.vstack([Xr, x]), np.r_[tr, status * h]
+            part = _continuous_result(setup, controller, Xr, tr, wall, msg, h)
+            raise SimulationDiverged(msg, time=status * h, state=x, partial=part)
+        return _continuous_result(setup, controller, Xr, idx * h, wall, None, h)
     r0 = setup.reference(tk)
     rm = setup.reference(tk + 0.5 * h)
     r1 = setup.reference(np.nextafter(tk + h, -np.inf))
@@ -318,15 +411,9 @@ def run_continuous(setup: ScenarioSetup, controller, step: float, *, duration: f
     accel = robot.accelerator(setup.perturbation)
     out = controller.output
     a, b_ = N - K, 2 * N - K
-    controller.reset()
     q = np.zeros(N)
     v = np.zeros(N)
-    m = record_every or max(1, int(round(sc.sample_time / h)))
-    if n % m:
-        m = 1                            # record every step so the final state is kept
-    idx = np.arange(0, n + 1, m)
     Xr = np.zeros((len(idx), 2 * N))
-    bounds = setup.bound_vector()
     h2, h6 = 0.5 * h, h / 6.0
     y = np.zeros(2 * N)
     yq, yv = y[:N], y[N:]
@@ -337,7 +424,6 @@ def run_continuous(setup: ScenarioSetup, controller, step: float, *, duration: f
         return accel(yy, Q)
 
     r = 1
-    t0 = time.perf_counter()
     for k in range(n):
         pm, vm, cm = rm[0][k], rm[1][k], rm[2][k]
         yq[:] = q
@@ -374,14 +460,13 @@ def run_continuous(setup: ScenarioSetup, controller, step: float, *, duration: f
     return _continuous_result(setup, controller, Xr, idx * h, wall, None, h)
 
 
-def scalar_reference(spec):
-    """The references of :func:`udesmc.sim.reference.reference` specialised to one time t (s).
+def _reference_rows(spec):
+    """The references of :func:`udesmc.sim.reference.reference` as rows [pos, vel, acc] (3K,).
 
-    Returns ``ref(t) -> (pos, vel, acc)``, each (K,). The shapes "sin" (A sin(w t)),
-    "one_minus_cos" (A (1 - cos(w t))) and "zero" are linear in (sin(w t_c), cos(w t_c), 1)
-    with t_c = min(t, stop_time), so one small matrix product per call replaces the
-    general broadcasting code (an adaptive solver calls it once per evaluation). The
-    tests check it against :func:`~udesmc.sim.reference.reference`.
+    The shapes "sin" (A sin(w t)), "one_minus_cos" (A (1 - cos(w t))) and "zero" are linear
+    in (sin(w t_c), cos(w t_c), 1) with t_c = min(t, stop_time): one small matrix product
+    replaces the general broadcasting code. Returns ``rows(t) -> (..., 3K)`` for an array of
+    times and the pieces (moving, held, w, stop) of that product.
     """
     A = np.asarray(spec.amplitude, dtype=float)
     kind = np.asarray(spec.shape)
@@ -393,7 +478,25 @@ def scalar_reference(spec):
                              np.stack([-a_s * w * w, a_c * w * w, zero], 1)])
     held = moving.copy()
     held[A.size:] = 0.0
-    K = A.size
+
+    def rows(t):
+        t = np.asarray(t, dtype=float)
+        tc = np.minimum(t, stop)
+        basis = np.stack([np.sin(w * tc), np.cos(w * tc), np.ones_like(tc)], -1)
+        return np.where((t < stop)[..., None], basis @ moving.T, basis @ held.T)
+
+    return rows, (moving, held, w, stop)
+
+
+def scalar_reference(spec):
+    """The references of :func:`udesmc.sim.reference.reference` specialised to one time t (s).
+
+    Returns ``ref(t) -> (pos, vel, acc)``, each (K,), from the product of
+    :func:`_reference_rows` (an adaptive solver calls it once per evaluation). The tests
+    check it against :func:`~udesmc.sim.reference.reference`.
+    """
+    _, (moving, held, w, stop) = _reference_rows(spec)
+    K = moving.shape[0] // 3
     sin, cos = math.sin, math.cos
 
     def ref(t):
@@ -404,44 +507,78 @@ def scalar_reference(spec):
     return ref
 
 
-def _continuous_scipy(setup, controller, T, h, record_every, method, rtol, atol) -> TrackingResult:
-    """:func:`run_continuous` through ``scipy.integrate.solve_ivp`` (adaptive step).
+def _closed_loop_field(setup, controller, compiled: bool):
+    """(f(t, x), jac(t, x)) of the continuous closed loop for scipy's integrators.
 
-    Implicit methods get the Jacobian by forward differences evaluated as ONE batched call
-    of the law and of the model (the 2N perturbed states together) instead of 2N calls.
+    Compiled: the law, saturation and model in ONE C call per evaluation
+    (:meth:`udesmc.model.SpaceRobot.closed_loop_field`). Otherwise the controller's
+    ``output`` and the model's fast call. The Jacobian is by forward differences, the 2N
+    perturbed states evaluated together in one batched call.
     """
-    from scipy.integrate import solve_ivp
-
     robot = setup.true_robot
     N, K = robot.n_dof, robot.n_joints
     a, b_ = N - K, 2 * N - K
-    ref = scalar_reference(setup.scenario.reference)
-    spec = setup.scenario.reference
     load, sat, pert = setup.load_torque, setup.saturation, setup.perturbation
-    accel = robot.accelerator(pert)
-    out = controller.output
-    Q = np.zeros(N)
-    tq = Q[a:]
-    mx, mn = np.maximum, np.minimum
-    QB = np.zeros((2 * N + 1, N))
+    if compiled:
+        _, (moving, held, w, stop) = _reference_rows(setup.scenario.reference)
+        gains, M = _compiled_law(controller)
+        field = robot.closed_loop_field(gains, M, sat, load, batch=2 * N + 1, perturbation=pert)
+        r, mm, sin, cos = field.ref, np.matmul, math.sin, math.cos
 
-    def f(t, x):
-        rp, rv, ra = ref(t)
-        np.add(mn(mx(out(x[a:N], rp, rv, ra, true_rate=x[b_:]), -sat), sat), load, out=tq)
-        return np.concatenate([x[N:], accel(x, Q)])
+        def refs(t):
+            tc = t if t < stop else stop
+            mm(moving if t < stop else held, np.array([sin(w * tc), cos(w * tc), 1.0]), out=r)
+
+        def f(t, x):
+            refs(t)
+            return field(x)
+
+        def many(t, X):
+            refs(t)
+            return field.batch(X)
+    else:
+        ref = scalar_reference(setup.scenario.reference)
+        accel = robot.accelerator(pert)
+        out = controller.output
+        Q = np.zeros(N)
+        tq = Q[a:]
+        mx, mn = np.maximum, np.minimum
+        QB = np.zeros((2 * N + 1, N))
+
+        def f(t, x):
+            rp, rv, ra = ref(t)
+            np.add(mn(mx(out(x[a:N], rp, rv, ra, true_rate=x[b_:]), -sat), sat), load, out=tq)
+            return np.concatenate([x[N:], accel(x, Q)])
+
+        def many(t, X):
+            rp, rv, ra = ref(t)
+            QB[:, a:] = mn(mx(out(X[:, a:N], rp, rv, ra, true_rate=X[:, b_:]), -sat), sat) + load
+            return robot.rhs(X, QB, perturbation=pert)
 
     def jac(t, x):
         eps = 1e-7 * np.maximum(1.0, np.abs(x))
-        X = np.vstack([x, x + np.diag(eps)])
-        rp, rv, ra = ref(t)
-        QB[:, a:] = mn(mx(out(X[:, a:N], rp, rv, ra, true_rate=X[:, b_:]), -sat), sat) + load
-        F = robot.rhs(X, QB, perturbation=pert)
+        F = many(t, np.vstack([x, x + np.diag(eps)]))
         return ((F[1:] - F[0]) / eps[:, None]).T
 
+    return f, jac
+
+
+def _continuous_scipy(setup, controller, T, h, record_every, method, rtol, atol, compiled) -> TrackingResult:
+    """:func:`run_continuous` through ``scipy.integrate.solve_ivp`` or ``odeint`` (adaptive step).
+
+    Integrated in pieces split where the references stop; inside the piece that ends there
+    the references are taken from the left (the integrator's last stage does not see the stop
+    early). LSODA, Radau and odeint get the batched forward-difference Jacobian.
+    """
+    from scipy.integrate import odeint, solve_ivp
+
+    N = setup.true_robot.n_dof
+    f, jac = _closed_loop_field(setup, controller, compiled)
     implicit = method in ("LSODA", "Radau")      # BDF ran slower with it here (more Jacobian updates)
+    atol = rtol * 1e-2 if atol is None else atol
     m = record_every or max(1, int(round(setup.scenario.sample_time / h)))
     t_rec = np.arange(0, int(round(T / h)) + 1, m) * h
-    stop = spec.stop_time
+    stop = setup.scenario.reference.stop_time
     edges = [0.0, stop, T] if 0.0 < stop < T else [0.0, T]
     controller.reset()
     x = np.zeros(2 * N)
@@ -450,15 +587,38 @@ def _continuous_scipy(setup, controller, T, h, record_every, method, rtol, atol)
     for i, (lo, hi) in enumerate(zip(edges[:-1], edges[1:])):
         sel = t_rec[(t_rec >= lo) & (t_rec <= hi)] if i == 0 else t_rec[(t_rec > lo) & (t_rec <= hi)]
         pts = np.union1d(sel, [hi])
-        sol = solve_ivp(f, (lo, hi), x, method=method, rtol=rtol, atol=rtol * 1e-2 if atol is None else atol,
-                        t_eval=pts, **({"jac": jac} if implicit else {}))
-        if not sol.success:
-            raise SimulationDiverged(f"controller {controller.name!r}: {method} failed at t = {sol.t[-1]:.6g} s "
-                                     f"({sol.message})", time=float(sol.t[-1]), state=sol.y[:, -1])
-        rows.append(sol.y.T[np.isin(pts, sel)])
-        x = sol.y[:, -1]
+        cap = np.nextafter(hi, -np.inf) if hi == stop else np.inf
+
+        def fs(t, y, cap=cap):
+            return f(t if t < cap else cap, y)
+
+        def js(t, y, cap=cap):
+            return jac(t if t < cap else cap, y)
+
+        if method == "odeint":
+            tt = pts if pts[0] == lo else np.r_[lo, pts]
+            y, info = odeint(fs, x, tt, Dfun=js, tfirst=True, rtol=rtol, atol=atol, tcrit=[hi], full_output=True)
+            ok = info["message"] == "Integration successful."
+            y = y[len(tt) - len(pts):]
+            t_end, why = (hi, "") if ok else (float(info["tcur"][-1]), info["message"])
+        else:
+            sol = solve_ivp(fs, (lo, hi), x, method=method, rtol=rtol, atol=atol, t_eval=pts,
+                            **({"jac": js} if implicit else {}))
+            ok, y, t_end, why = sol.success, sol.y.T, float(sol.t[-1]) if sol.t.size else lo, sol.message
+        if not ok or not np.all(np.isfinite(y)):
+            raise SimulationDiverged(f"controller {controller.name!r}: {method} failed at t = {t_end:.6g} s "
+                                     f"({why or 'non-finite state'})", time=t_end, state=y[-1] if len(y) else x)
+        rows.append(y[np.isin(pts, sel)])
+        x = y[-1]
     wall = time.perf_counter() - t0
     X = np.concatenate(rows)
+    bounds = setup.bound_vector()
+    out = ~(np.abs(X) <= bounds).all(axis=1)
+    if out.any():
+        j = int(np.argmax(out))
+        _, msg = _describe(X[j:j + 1], bounds, t_rec[j], [controller.name], N, setup.n_joints)
+        part = _continuous_result(setup, controller, X[:j + 1], t_rec[:j + 1], wall, msg, h)
+        raise SimulationDiverged(msg, time=float(t_rec[j]), state=X[j].copy(), partial=part)
     return _continuous_result(setup, controller, X, t_rec, wall, None, h)
 
 
@@ -467,7 +627,11 @@ def _continuous_result(setup, controller, X, t, wall, msg, h) -> TrackingResult:
     K = setup.n_joints
     rp, rv, ra = setup.reference(t)
     th, rate = X[:-1, N - K:N], X[:-1, 2 * N - K:]
-    tau_cmd = np.array([controller.output(th[i], rp[i], rv[i], ra[i], true_rate=rate[i]) for i in range(len(th))])
+    if _compiled_law(controller) is not None:     # the library's law broadcasts over the rows
+        tau_cmd = np.asarray(controller.output(th, rp[:-1], rv[:-1], ra[:-1], true_rate=rate), dtype=float)
+    else:
+        tau_cmd = np.array([controller.output(th[i], rp[i], rv[i], ra[i], true_rate=rate[i])
+                            for i in range(len(th))])
     tau_cmd = tau_cmd.reshape(len(th), K)
     tau = np.clip(tau_cmd, -setup.saturation, setup.saturation)
     return TrackingResult(controller=controller.name, t=np.asarray(t, dtype=float), x=X, tau_cmd=tau_cmd, tau=tau,
