@@ -4,16 +4,19 @@
    torque, Eq. 40) in continuous time over the scenario - through python-control
    (``ct.nlsys`` plant and controller blocks, ``ct.interconnect``,
    ``ct.input_output_response``) with each of several solver settings, and through
-   udesmc's continuous mode (fixed-step RK4) at several steps. Every candidate's joint
-   angles are compared with a DOP853 reference (rtol 1e-10, integrated in two pieces split
-   at the reference stop); for each side the FASTEST candidate within 1e-5 rad is kept and
-   the ratio of their wall times reported. udesmc's candidates are its fixed-step RK4 and
-   its scipy path (the same law and model call through ``solve_ivp``), so the ratio at the
-   same solver isolates the per-evaluation overhead of the two frameworks.
-2. The whole sampled study (three controllers batched, the scenario's duration) warm, beside
-   the floating-point cost of the model evaluations it needs (the same number of
-   forward-dynamics evaluations done in one batched compiled call) and the per-sample cost
-   of the controllers' output() + advance().
+   udesmc's continuous mode at several settings. Every candidate's joint angles are
+   compared with a DOP853 reference (rtol 1e-10, integrated in two pieces split at the
+   reference stop, the references taken from the left before it); for each side the
+   FASTEST candidate within 1e-5 rad is kept and the ratio of their wall times reported.
+   udesmc's candidates are its compiled fixed-step RK4 (one C call for the whole run), its
+   scipy path (``solve_ivp`` with the law and model in one C call per evaluation: the same
+   solver settings as python-control's, so the ratio at the same solver isolates the
+   per-evaluation overhead of the two frameworks) and ``odeint`` (LSODA stepped in Fortran).
+2. The whole sampled study (three controllers batched, the scenario's duration) warm, in
+   the compiled loop and in the Python loop around the controller bank, beside the
+   floating-point cost of the model evaluations it needs (the same number of RK4 stage
+   evaluations done in one batched compiled call) and the per-sample cost
+   of the controllers' output() + advance() one by one and in the bank.
 
     python analysis/benchmark_simulation.py [--quick]
 
@@ -43,7 +46,9 @@ def reference_solution(f, T, stop, t_eval):
     for i, (a, b) in enumerate(zip(edges[:-1], edges[1:])):
         sel = t_eval[(t_eval >= a) & (t_eval <= b)] if i == 0 else t_eval[(t_eval > a) & (t_eval <= b)]
         pts = np.union1d(sel, [b])
-        sol = solve_ivp(f, (a, b), x, method="DOP853", rtol=1e-10, atol=1e-12, t_eval=pts)
+        cap = np.nextafter(b, -np.inf) if b == stop else np.inf     # the references from the left before the stop
+        sol = solve_ivp(lambda t, y, cap=cap: f(min(t, cap), y), (a, b), x, method="DOP853", rtol=1e-10,
+                        atol=1e-12, t_eval=pts)
         nfev += sol.nfev
         out.append(sol.y.T[np.isin(pts, sel)])
         x = sol.y[:, -1]
@@ -131,14 +136,15 @@ def main(argv=None) -> dict:
     # -- udesmc continuous mode ----------------------------------------------------------
     ud = []
     # RK4 steps divide the output grid; the scipy settings are exactly python-control's candidates
-    ud_cands = [("rk4", 0.005), ("rk4", 0.0025), ("rk4", 0.002), ("rk4", 0.001)] + [c for c in cands]
+    ud_cands = ([("rk4", 0.005), ("rk4", 0.0025), ("rk4", 0.002), ("rk4", 0.001)] + [c for c in cands]
+                + [("odeint", 1e-4), ("odeint", 1e-5), ("odeint", 1e-6)])
     if args.quick:
-        ud_cands = [("rk4", 0.002)] + [c for c in cands]
+        ud_cands = [("rk4", 0.002)] + [c for c in cands] + [("odeint", 1e-5)]
     for method, val in ud_cands:
         h = val if method == "rk4" else 0.01
         kw = {} if method == "rk4" else {"method": method, "rtol": val}
         wall, res = timed(lambda h=h, kw=kw: engine.run_continuous(setup, smc, h, record_every=int(round(0.01 / h)),
-                                                                   **kw), repeat=1 if args.quick else 2)
+                                                                   **kw), repeat=1 if args.quick else 3)
         err = float(np.max(np.abs(res.x[:, jq] - x_ref[:, jq])))
         ud.append({"method": method, ("step_s" if method == "rk4" else "rtol"): val, "wall_s": wall,
                    "max_error_rad": err, "ok": err <= TOL})
@@ -156,13 +162,15 @@ def main(argv=None) -> dict:
         st = paper_study(setup, gains)
         walls.append(st.wall_s)
     study_wall = float(min(walls))
+    python_loop_wall = paper_study(setup, gains, compiled=False).wall_s
     n = sc.n_samples
     n_eval = n * 3 * 4 * sc.substeps                                      # samples x plants x RK4 stages x substeps
     rng = np.random.default_rng(0)
-    X = rng.normal(scale=0.3, size=(min(n_eval, 200_000), 18))
+    # the floor: the same RK4 stage evaluations (H, c, Cholesky, Eq. 40) in one batched compiled call
+    X = rng.normal(scale=0.3, size=(20_000, 18))
     Q = rng.normal(size=(X.shape[0], 9))
-    per_eval = min(timeit.repeat(lambda: setup.true_robot.rhs(X, Q, perturbation=setup.perturbation),
-                                 number=1, repeat=3)) / X.shape[0]
+    per_eval = min(timeit.repeat(lambda: setup.true_robot.step(X, Q, sc.sample_time, 1, setup.perturbation),
+                                 number=1, repeat=5)) / (4 * X.shape[0])
     fp_floor = per_eval * n_eval
     step_call = min(timeit.repeat(lambda: setup.true_robot.step(np.zeros((3, 18)), np.zeros((3, 9)), sc.sample_time,
                                                                   sc.substeps, setup.perturbation),
@@ -173,6 +181,12 @@ def main(argv=None) -> dict:
         tr = z if c.uses_true_rate else None
         ctl_cost[c.name] = min(timeit.repeat(lambda c=c, tr=tr: (c.output(th, z, z, z, true_rate=tr), c.advance(th, z)),
                                              number=5000, repeat=3)) / 5000 * 1e6
+    from udesmc.control.bank import ControllerBank
+
+    bank = ControllerBank(engine.paper_controllers(gains, setup.b, sc.sample_time), K)
+    TH, Z3 = np.full((3, K), 0.01), np.zeros((3, K))
+    ctl_cost["bank_of_three"] = min(timeit.repeat(lambda: (bank.output(TH, z, z, z, Z3), bank.advance(TH, Z3)),
+                                                  number=5000, repeat=3)) / 5000 * 1e6
     doc = {
         "benchmark": "simulation", "quick": bool(args.quick), "duration_s": T,
         "continuous_smc": {
@@ -184,7 +198,7 @@ def main(argv=None) -> dict:
         },
         "sampled_study": {
             "controllers": 3, "samples": n, "wall_s_warm": study_wall, "target_s": 1.0,
-            "target_met": bool(study_wall <= 1.0 * T / 16.0),
+            "target_met": bool(study_wall <= 1.0 * T / 16.0), "python_loop_wall_s": python_loop_wall,
             "model_evaluations": n_eval, "model_eval_us_batched": per_eval * 1e6,
             "floating_point_floor_s": fp_floor, "wall_over_floor": study_wall / fp_floor,
             "per_sample_us": study_wall / n * 1e6, "step_call_3_plants_us": step_call * 1e6,

@@ -45,3 +45,18 @@ def robots(robot_files) -> dict:
     for name, path in robot_files.items():
         out[name] = udesmc.model.load(path)
     return out
+
+
+@pytest.fixture(scope="session")
+def robot():
+    """The default dual-arm robot (nominal), its kernel loaded once for the session."""
+    from udesmc.model import load
+    return load()
+
+
+@pytest.fixture(scope="session")
+def setup(robot):
+    """The paper's scenario prepared on the default robot (true plant +20 %, Eq. 40, nominal b)."""
+    from udesmc.config import load_scenario
+    from udesmc.sim import prepare
+    return prepare(load_scenario(), robot)

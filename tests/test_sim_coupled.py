@@ -16,11 +16,6 @@ from udesmc.sim.scenario import prepare
 from udesmc.sim.study import paper_study, sound_design_study, torque_limit_bound, zoh_counterpart
 
 
-@pytest.fixture(scope="module")
-def robot():
-    return udesmc.model.load()
-
-
 def _scenario(**controller):
     data = tomllib.loads(open(load_scenario().source, encoding="utf-8").read())
     data["controller"].update(controller)

@@ -13,17 +13,6 @@ from udesmc.sim import engine, prepare
 from test_sim_standin import TruePD
 
 
-@pytest.fixture(scope="module")
-def robot():
-    from udesmc.model import load
-    return load()
-
-
-@pytest.fixture(scope="module")
-def setup(robot):
-    return prepare(load_scenario(), robot)
-
-
 def test_sampled_loop_matches_dop853_per_sample(setup):
     """Each sample's zero-order-hold interval integrated by scipy DOP853 (rtol 1e-10) instead of RK4."""
     gains, sc = load_gains(), setup.scenario

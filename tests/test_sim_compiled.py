@@ -1,0 +1,187 @@
+"""The compiled loops against the Python ones: the law printed to C, the sampled loop, the continuous modes."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from udesmc.config import load_gains, load_scenario
+from udesmc.control import PDUDE, SMC, SMCUDE
+from udesmc.control.bank import ControllerBank
+from udesmc.control.smc import feedback_law
+from udesmc.errors import ConfigError, SimulationDiverged
+from udesmc.sim import engine, prepare
+
+from test_sim_standin import TruePD
+
+
+@pytest.fixture(scope="module")
+def gains():
+    return load_gains()
+
+
+def _assert_same_study(a, b, atol_x, atol_tau):
+    assert list(a) == list(b)
+    for name in a:
+        ra, rb = a[name], b[name]
+        assert ra.diverged == rb.diverged, name
+        np.testing.assert_array_equal(ra.t, rb.t)
+        np.testing.assert_allclose(ra.x, rb.x, rtol=0, atol=atol_x, err_msg=name)
+        for field in ("tau_cmd", "tau", "tau_est", "rate_hat", "d_hat"):
+            np.testing.assert_allclose(getattr(ra, field), getattr(rb, field), rtol=0, atol=atol_tau,
+                                       err_msg=f"{name}.{field}")
+
+
+def test_compiled_law_equals_the_numpy_law(setup, gains):
+    """ClosedLoopField (law printed to C from feedback_law) against feedback_law + torque map + model in numpy."""
+    robot, K = setup.true_robot, setup.n_joints
+    rng = np.random.default_rng(3)
+    coupled = np.linalg.inv(robot.generalized_inertia(np.zeros(robot.n_dof)))
+    ctrls = [SMC.from_gains(gains.smc, setup.b), SMC.from_gains(gains.smc, coupled),
+             PDUDE.from_gains(gains.pd_ude, setup.b, 0.001), SMCUDE.from_gains(gains.smc_ude, setup.b, 0.001)]
+    for c in ctrls:
+        g, M = np.array(c.law_gains()), c.torque_matrix()
+        field = robot.closed_loop_field(g, M, setup.saturation, setup.load_torque, batch=4,
+                                        perturbation=setup.perturbation)
+        for trial in range(6):
+            x = rng.normal(scale=0.3, size=2 * robot.n_dof)
+            ref = rng.normal(scale=0.2, size=3 * K)
+            if trial == 0:                                  # s = 0 exactly: sgn(0) = 0 in both
+                ref[:K], ref[K:2 * K] = x[3:9], x[12:18]
+            field.ref[:] = ref
+            v, _ = feedback_law(x[3:9], x[12:18], ref[:K], ref[K:2 * K], ref[2 * K:], *c.law_gains())
+            Q = np.zeros(robot.n_dof)
+            Q[3:] = np.clip(M @ v, -setup.saturation, setup.saturation) + setup.load_torque
+            want = robot.rhs(x, Q, perturbation=setup.perturbation)
+            np.testing.assert_allclose(field(x), want, rtol=1e-12, atol=1e-12, err_msg=c.name)
+            X = x + rng.normal(scale=0.05, size=(4, 2 * robot.n_dof))
+            F = field.batch(X)
+            for i in range(4):
+                np.testing.assert_allclose(F[i], field(X[i]), rtol=0, atol=1e-14)
+
+
+@pytest.mark.parametrize("case", ["paper", "commanded", "foh-free-floating", "coupled"])
+def test_compiled_sampled_loop_equals_the_python_loop(robot, gains, case):
+    sc = load_scenario()
+    kw = {}
+    if case == "commanded":
+        kw = {"estimator_torque": "commanded"}
+    if case == "foh-free-floating":
+        sc = dataclasses.replace(sc, controller=dataclasses.replace(sc.controller, estimator_hold="foh",
+                                                                    nominal_b="free_floating"))
+    if case == "coupled":
+        sc = dataclasses.replace(sc, controller=dataclasses.replace(sc.controller, nominal_b="coupled"))
+    st = prepare(sc, robot)
+    ctrls = engine.paper_controllers(gains, st.nominal_input, sc.sample_time, hold=sc.controller.estimator_hold)
+    a = engine.run(st, ctrls, duration=1.5, compiled=True, keep_going=True, **kw)
+    b = engine.run(st, ctrls, duration=1.5, compiled=False, keep_going=True, **kw)
+    _assert_same_study(a, b, atol_x=1e-9, atol_tau=1e-6)
+    assert a.wall_s < b.wall_s
+
+
+def test_compiled_keep_going_stops_the_same_plants_at_the_same_samples(robot, gains):
+    """Tight bounds: the plants leave them at different samples; the compiled loop resumes after each stop."""
+    sc = load_scenario()
+    sc = dataclasses.replace(sc, bounds=dataclasses.replace(sc.bounds, joint_angle=0.12))
+    st = prepare(sc, robot)
+    ctrls = engine.paper_controllers(gains, st.b, sc.sample_time)
+    a = engine.run(st, ctrls, duration=3.0, compiled=True, keep_going=True)
+    b = engine.run(st, ctrls, duration=3.0, compiled=False, keep_going=True)
+    stopped = [name for name in a if a[name].diverged]
+    assert len(stopped) >= 2 and len({len(a[n].t) for n in stopped}) >= 2, "the case must stop plants at two samples"
+    _assert_same_study(a, b, atol_x=1e-9, atol_tau=1e-6)
+    with pytest.raises(SimulationDiverged) as info:
+        engine.run(st, ctrls, duration=3.0, compiled=True)
+    err = info.value
+    first = min(len(a[n].t) for n in stopped) - 1
+    assert err.time == pytest.approx(first * sc.sample_time)
+    assert "beyond the bound 0.12" in str(err)
+
+
+def test_bank_equals_the_controllers_one_by_one(setup, gains):
+    """The Python bank (library controllers vectorised, a duck-typed one and torque allocation one by one)."""
+    K, ts = setup.n_joints, 0.001
+    make = lambda: [SMC.from_gains(gains.smc, setup.b, ts), PDUDE.from_gains(gains.pd_ude, setup.b, ts, "foh"),
+                    SMCUDE.from_gains(gains.smc_ude, setup.b, ts),
+                    SMCUDE(gains.smc_ude.lam, gains.smc_ude.eta0, gains.smc_ude.D, gains.smc_ude.tf,
+                           gains.smc_ude.observer_poles, setup.b, ts, torque_limit=2.0),
+                    TruePD(4.0, 3.0, setup.b)]
+    bank, alone = ControllerBank(make(), K), make()
+    bank.reset()
+    rng = np.random.default_rng(5)
+    for k in range(60):
+        theta = rng.normal(scale=0.2, size=(5, K))
+        rate = rng.normal(scale=0.5, size=(5, K))
+        ref = rng.normal(scale=0.2, size=(3, K))
+        tau = bank.output(theta, *ref, rate).copy()
+        for j, c in enumerate(alone):
+            tr = rate[j] if getattr(c, "uses_true_rate", False) else None
+            want = c.output(theta[j], *ref, true_rate=tr)
+            np.testing.assert_allclose(tau[j], want, rtol=1e-12, atol=1e-12, err_msg=f"{c.name} at {k}")
+            if hasattr(c, "d_hat"):
+                np.testing.assert_allclose(bank.d_hat[j], c.d_hat, rtol=1e-12, atol=1e-12)
+                np.testing.assert_allclose(bank.rate_hat[j], c.rate_hat, rtol=1e-12, atol=1e-12)
+            c.advance(theta[j], np.clip(want, -3.0, 3.0))
+        bank.advance(theta, np.clip(tau, -3.0, 3.0))
+    assert np.abs(bank.d_hat[1:4]).max() > 1e-3, "the estimators must have moved for the check to mean anything"
+
+
+def test_compiled_mode_is_refused_where_it_cannot_run(setup, gains):
+    law = TruePD(4.0, 3.0, setup.b)
+    with pytest.raises(ConfigError, match="compiled"):
+        engine.run(setup, [law], duration=0.01, compiled=True)
+    with pytest.raises(ConfigError, match="compiled"):
+        engine.run_continuous(setup, law, 0.001, duration=0.01, compiled=True)
+    # without compiled=True the same runs take the Python paths
+    assert engine.run(setup, [law], duration=0.01)["true-pd"].diverged is None
+
+
+def test_compiled_continuous_equals_the_python_rk4_and_scipy_paths(setup, gains):
+    smc = engine.paper_controllers(gains, setup.b, setup.sample_time, ["smc"])[0]
+    a = engine.run_continuous(setup, smc, 0.001, duration=1.0, compiled=True)
+    b = engine.run_continuous(setup, smc, 0.001, duration=1.0, compiled=False)
+    np.testing.assert_allclose(a.x, b.x, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(a.tau_cmd, b.tau_cmd, rtol=0, atol=1e-9)
+    for method in ("LSODA", "odeint"):
+        c = engine.run_continuous(setup, smc, 0.01, duration=1.0, method=method, rtol=1e-8, compiled=True)
+        d = engine.run_continuous(setup, smc, 0.01, duration=1.0, method=method, rtol=1e-8, compiled=False)
+        np.testing.assert_array_equal(c.t, a.t[::10])
+        # two integrations at rtol 1e-8 of the same field: both within 1e-6 rad of the RK4 run
+        for r in (c, d):
+            np.testing.assert_allclose(r.x[:, 3:9], a.x[::10, 3:9], rtol=0, atol=1e-6, err_msg=method)
+
+
+def test_odeint_matches_dop853_across_the_reference_stop(robot, gains):
+    """The adaptive paths split at the stop and take the references from the left before it."""
+    sc = dataclasses.replace(load_scenario(), duration=2.0)
+    sc = dataclasses.replace(sc, reference=dataclasses.replace(sc.reference, stop_time=1.0))
+    st = prepare(sc, robot)
+    smc = engine.paper_controllers(gains, st.b, sc.sample_time, ["smc"])[0]
+    f = engine.closed_loop_rhs(st, smc)
+    x, rows = np.zeros(18), []
+    t_rec = np.round(np.arange(0.0, 2.0 + 1e-9, 0.01), 10)
+    for lo, hi, cap in ((0.0, 1.0, np.nextafter(1.0, 0.0)), (1.0, 2.0, np.inf)):
+        pts = t_rec[(t_rec > lo) & (t_rec <= hi)]
+        sol = solve_ivp(lambda t, y: f(min(t, cap), y), (lo, hi), x, method="DOP853", rtol=1e-11, atol=1e-13,
+                        t_eval=pts)
+        rows.append(sol.y.T)
+        x = sol.y[:, -1]
+    ref = np.vstack([np.zeros((1, 18))] + rows)
+    r = engine.run_continuous(st, smc, 0.01, method="odeint", rtol=1e-9, atol=1e-11)
+    np.testing.assert_allclose(r.x, ref, rtol=0, atol=1e-6)
+    assert np.max(np.abs(r.x[:, 12:18])) > 0.1
+
+
+def test_scipy_paths_stop_at_the_bounds_with_a_partial_result(robot, gains):
+    sc = load_scenario()
+    sc = dataclasses.replace(sc, duration=2.0, bounds=dataclasses.replace(sc.bounds, joint_angle=0.05))
+    st = prepare(sc, robot)
+    smc = engine.paper_controllers(gains, st.b, sc.sample_time, ["smc"])[0]
+    for method in ("rk4", "odeint"):
+        h = 0.001 if method == "rk4" else 0.01
+        with pytest.raises(SimulationDiverged, match="beyond the bound 0.05") as info:
+            engine.run_continuous(st, smc, h, method=method, rtol=1e-7)
+        err = info.value
+        assert 0 < err.time < 2.0 and np.max(np.abs(err.state[3:9])) > 0.05
+        assert err.partial.t[-1] == pytest.approx(err.time)
