@@ -12,6 +12,7 @@ import dataclasses
 
 import numpy as np
 
+from ..model.summary import display_source
 from .writer import Section, figure_ref
 
 __all__ = ["build"]
@@ -101,7 +102,7 @@ def build(ctx) -> Section:
         except DesignError as exc:
             sound_errs[nom] = str(exc)
 
-    data = {"scenario": sc.source, "nominal_b": method, "b": setup.b, "paper_table5": PAPER_TABLE5,
+    data = {"scenario": display_source(sc.source), "nominal_b": method, "b": setup.b, "paper_table5": PAPER_TABLE5,
             "table5": t5, "summary": study.summary(), "wall_s": study.wall_s,
             "table5_other_b": {"nominal_b": other, "b": study_other.setup.b, "table5": study_other.table5()},
             "table5_decoupled": dec.table5(),
