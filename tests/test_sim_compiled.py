@@ -136,6 +136,21 @@ def test_compiled_mode_is_refused_where_it_cannot_run(setup, gains):
     # without compiled=True the same runs take the Python paths
     assert engine.run(setup, [law], duration=0.01)["true-pd"].diverged is None
 
+    class Bolder(SMC):                                      # a subclass with its own law is not vectorised
+        def _feedback(self, theta, rate, ref_pos, ref_vel, ref_acc):
+            return 2.0 * super()._feedback(theta, rate, ref_pos, ref_vel, ref_acc)
+
+    bold, plain = Bolder.from_gains(gains.smc, setup.b, 0.001), SMC.from_gains(gains.smc, setup.b, 0.001)
+    bank = ControllerBank([bold, plain], setup.n_joints)
+    assert bank.slow == [0] and bank.fast == [1]
+    with pytest.raises(ConfigError, match="compiled"):
+        engine.run(setup, [bold], duration=0.01, compiled=True)
+    with pytest.raises(ConfigError, match="compiled"):
+        engine.run_continuous(setup, bold, 0.001, duration=0.01, compiled=True)
+    z = np.zeros((2, setup.n_joints))
+    tau = bank.output(z, z[0], z[0], np.ones(setup.n_joints), z)
+    np.testing.assert_allclose(tau[0], 2.0 * tau[1])
+
 
 def test_compiled_continuous_equals_the_python_rk4_and_scipy_paths(setup, gains):
     smc = engine.paper_controllers(gains, setup.b, setup.sample_time, ["smc"])[0]

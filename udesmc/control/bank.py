@@ -14,7 +14,8 @@ together with the same arithmetic:
   product; torque allocation for the controllers that ask for it, one by one.
 
 Objects that are not :class:`~udesmc.control.Controller` (duck-typed controllers with
-``output``/``advance``/``rate_hat``/``d_hat``) are called one by one inside the bank.
+``output``/``advance``/``rate_hat``/``d_hat``), and subclasses that override the law or the
+sampling, are called one by one inside the bank.
 The tests compare the bank with the controllers' own ``output``/``advance`` sample by
 sample.
 """
@@ -28,7 +29,15 @@ from .controllers import Controller, allocate_torque
 from .estimator import DiscreteEstimator
 from .smc import feedback_law
 
-__all__ = ["ControllerBank"]
+__all__ = ["ControllerBank", "vectorisable"]
+
+
+def vectorisable(c) -> bool:
+    """A library controller whose law is feedback_law with its law_gains (a subclass that
+    overrides the law or the sampling is called one by one)."""
+    t = type(c)
+    return (isinstance(c, Controller) and t._feedback is Controller._feedback and t.output is Controller.output
+            and t.advance is Controller.advance)
 
 
 class ControllerBank:
@@ -52,7 +61,7 @@ class ControllerBank:
         self.controllers = list(controllers)
         K = self.n_joints = int(n_joints)
         B = self.n_controllers = len(self.controllers)
-        self.fast = [j for j, c in enumerate(self.controllers) if isinstance(c, Controller)]
+        self.fast = [j for j, c in enumerate(self.controllers) if vectorisable(c)]
         self.slow = [j for j in range(B) if j not in self.fast]
         fast = [self.controllers[j] for j in self.fast]
         for c in fast:

@@ -44,7 +44,7 @@ import time
 
 import numpy as np
 
-from ..control.bank import ControllerBank
+from ..control.bank import ControllerBank, vectorisable
 from ..errors import ConfigError, SimulationDiverged
 from .results import Study, TrackingResult
 from .scenario import ScenarioSetup
@@ -312,7 +312,7 @@ def _compiled_law(controller):
 
     The library's controllers without torque allocation qualify: their law is
     :func:`udesmc.control.smc.feedback_law` with :meth:`law_gains`, and tau = M a."""
-    if not (hasattr(controller, "law_gains") and hasattr(controller, "torque_matrix")):
+    if not vectorisable(controller):
         return None
     if getattr(controller, "torque_limit", None) is not None:
         return None
