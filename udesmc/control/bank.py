@@ -70,8 +70,9 @@ class ControllerBank:
         self.rate_hat = np.zeros((B, K))
         self.d_hat = np.zeros((B, K))
         self._tau = np.zeros((B, K))
-        self._idx = np.array(self.fast, dtype=int)
-        self._all_fast = not self.slow
+        # the rows of the vectorised members: all of them as a slice (views, no copies), else an index array
+        self._idx = slice(None) if not self.slow else np.array(self.fast, dtype=int)
+        self._alloc = [(i, c) for i, c in enumerate(fast) if c.torque_limit is not None]
         if not fast:
             return
         gains = np.array([[np.broadcast_to(np.asarray(g, dtype=float), (K,)) for g in c.law_gains()] for c in fast])
@@ -83,91 +84,72 @@ class ControllerBank:
         ts = {c.sample_time for c in stateful}
         if len(ts) > 1:
             raise DesignError(f"controllers sampled at different periods {sorted(ts)} cannot share a bank")
-        self._est = (DiscreteEstimator.stack([c._disc for c in fast], K, ts.pop()) if stateful else None)
+        self._est = DiscreteEstimator.stack([c._disc for c in fast], K, ts.pop() if ts else 1.0)
         self._inv_b = np.array([c._inv_b for c in fast])
-        coupled = [c.input_matrix is not None for c in fast]
-        if any(coupled):                                          # tau = a @ H0, estimator input tau @ B0
-            eye = np.eye(K)
-            self._H0 = np.array([c._H0 if c._H0 is not None else np.diag(c._inv_b) for c in fast])
-            self._B0 = np.array([c.input_matrix if c.input_matrix is not None else eye for c in fast])
-        else:
-            self._H0 = self._B0 = None
-        self._alloc = [(i, c) for i, c in enumerate(fast) if c.torque_limit is not None]
-        F = len(fast)
-        self._f_rate = self.rate_hat[:F] if self._all_fast else np.zeros((F, K))
-        self._f_dhat = self.d_hat[:F] if self._all_fast else np.zeros((F, K))
+        self._M = np.array([c.torque_matrix() for c in fast])    # tau = M a, Eq. (11)
+        eye = np.eye(K)                                         # the estimators take u = B0^T tau (identity: tau)
+        self._E = np.array([eye if c.input_matrix is None else c.input_matrix for c in fast])
+        self._coupled = any(c.input_matrix is not None for c in fast)
+
+    @property
+    def allocates(self) -> bool:
+        """True if a member applies torque allocation (it then runs one by one after the law)."""
+        return bool(self._alloc)
 
     def packed(self) -> dict:
         """The bank as arrays for the compiled sampled loop (every member a library controller).
 
         Keys: gains (B, 5, K) [kp, kv, lam, D, eta0]; M (B, K, K) with tau = M a (Eq. 11);
-        E (B, K, K): the estimator takes u_j = sum_i tau_i E[i, j] (identity, or B0); true_rate (B,) int; Ad (B, K, 3, 3), Bd (B, K, 3, 2), G1 (B, K, 3)
-        or None, Cd (B, K, 2, 3) of the stacked estimator (zeros for a controller without
-        one); xe (B, K, 3) its current state; torque_limit: True if any member allocates.
+        E (B, K, K): the estimator takes u_j = sum_i tau_i E[i, j] (identity, or B0);
+        true_rate (B,) int; Ad (B, K, 3, 3), Bd (B, K, 3, 2), G1 (B, K, 3) or None and
+        Cd (B, K, 2, 3) of the stacked estimator (zeros for a controller without one);
+        xe (B, K, 3) its current state.
         """
         if self.slow:
             raise DesignError("packed(): every member must be a library controller")
         B, K = self.n_controllers, self.n_joints
-        eye = np.eye(K)
-        M = np.array([c.torque_matrix() for c in self.controllers])
-        E = self._B0 if self._B0 is not None else np.broadcast_to(eye, (B, K, K))
-        est = self._est if self._est is not None else DiscreteEstimator.stack([None] * B, K, 1.0)
-        out = {"gains": np.stack(self._gains, 1), "M": M, "E": E, "true_rate": self._true[:, 0].astype(np.int64),
+        est = self._est
+        out = {"gains": np.stack(self._gains, 1), "M": self._M, "E": self._E,
+               "true_rate": self._true[:, 0].astype(np.int64),
                "Ad": est.Ad.reshape(B, K, 3, 3), "Bd": est.Bd.reshape(B, K, 3, 2),
                "G1": None if est.theta_next is None else np.asarray(est.theta_next).reshape(B, K, 3),
                "Cd": est.output_rows().reshape(B, K, 2, 3), "xe": est.lanes().reshape(B, K, 3)}
-        out = {k: None if v is None else np.ascontiguousarray(v, dtype=np.int64 if k == "true_rate" else float)
-               for k, v in out.items()}
-        out["torque_limit"] = bool(self._alloc)
-        return out
+        return {k: None if v is None else np.ascontiguousarray(v, dtype=np.int64 if k == "true_rate" else float)
+                for k, v in out.items()}
 
     def reset(self) -> None:
         """Zero every estimator (the paper's initial condition)."""
-        for j in self.slow:
-            self.controllers[j].reset()
+        for c in self.controllers:
+            c.reset()
         if self.fast:
-            for j in self.fast:
-                self.controllers[j].reset()
-            if self._est is not None:
-                self._est.reset()
+            self._est.reset()
         self.rate_hat[:] = 0.0
         self.d_hat[:] = 0.0
 
     def stop(self, j: int) -> None:
         """Controller j's plant stopped (diverged): zero its estimator lanes so they stay bounded."""
-        if j in self.fast and self._est is not None:
-            i, K = self.fast.index(j), self.n_joints
-            lanes = self._est.state.reshape(3, -1, K)
-            lanes[:, i] = 0.0
+        if j in self.fast:
+            lanes = self._est.state.reshape(3, -1, self.n_joints)
+            lanes[:, self.fast.index(j)] = 0.0
             self._est._outputs()
 
     def output(self, theta, ref_pos, ref_vel, ref_acc, true_rate) -> np.ndarray:
         """Commanded torques (B, K) (N m), Eq. (11), at the current sample."""
         tau = self._tau
         if self.fast:
-            idx = None if self._all_fast else self._idx
-            th = theta if idx is None else theta[idx]
-            tr = true_rate if idx is None else true_rate[idx]
-            est = self._est
-            rate, dh = self._f_rate, self._f_dhat
-            if est is not None:
-                if est.theta_next is not None:
-                    est.complete(th.reshape(-1))
-                K = self.n_joints
-                np.multiply(tr, self._true, out=rate)
-                rate += est.rate_hat.reshape(-1, K)
-                dh[...] = est.d_hat.reshape(-1, K)
-            else:
-                rate[...] = tr
+            idx, K, est = self._idx, self.n_joints, self._est
+            th = theta[idx]
+            if est.theta_next is not None:
+                est.complete(th.reshape(-1))
+            # a controller without estimator has zero lanes: its rate is the true one, its d_hat zero
+            rate = true_rate[idx] * self._true + est.rate_hat.reshape(-1, K)
+            dh = est.d_hat.reshape(-1, K)
             a = feedback_law(th, rate, ref_pos, ref_vel, ref_acc, *self._gains)[0] - dh
-            t = a * self._inv_b if self._H0 is None else np.matmul(a[:, None, :], self._H0)[:, 0, :]
+            t = np.matmul(self._M, a[..., None])[..., 0] if self._coupled else a * self._inv_b
             for i, c in self._alloc:
                 if np.abs(t[i]).max() > c.torque_limit:
                     t[i] = allocate_torque(c._B0, a[i], c.torque_limit)
-            if idx is None:
-                tau[...] = t
-            else:
-                tau[idx], self.rate_hat[idx], self.d_hat[idx] = t, rate, dh
+            tau[idx], self.rate_hat[idx], self.d_hat[idx] = t, rate, dh
         for j in self.slow:
             c = self.controllers[j]
             tau[j] = c.output(theta[j], ref_pos, ref_vel, ref_acc,
@@ -178,12 +160,11 @@ class ControllerBank:
 
     def advance(self, theta, tau_used) -> None:
         """Move every estimator over one sample with theta (B, K) and the torques it takes (B, K)."""
-        if self.fast and self._est is not None:
-            idx = None if self._all_fast else self._idx
-            th = theta if idx is None else theta[idx]
-            u = tau_used if idx is None else tau_used[idx]
-            if self._B0 is not None:
-                u = np.matmul(u[:, None, :], self._B0)[:, 0, :]
-            self._est.step(th.reshape(-1), u.reshape(-1))
+        if self.fast:
+            idx = self._idx
+            u = tau_used[idx]
+            if self._coupled:
+                u = np.matmul(u[:, None, :], self._E)[:, 0, :]
+            self._est.step(theta[idx].reshape(-1), u.reshape(-1))
         for j in self.slow:
             self.controllers[j].advance(theta[j], tau_used[j])

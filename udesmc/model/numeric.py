@@ -414,12 +414,11 @@ class ClosedLoopField:
         self.ref = np.zeros(3 * k)
         self.x, self.out = np.zeros(2 * n), np.zeros(2 * n)
         self.X, self.F = np.zeros((int(batch), 2 * n)), np.zeros((int(batch), 2 * n))
-        common = (_ptr(self.p),)
         tail = (_ptr(self.ref), _ptr(self.gains), _ptr(self.M), float(saturation), _ptr(self.load),
                 None if self.amp is None else _ptr(self.amp), float(wn))
         self._fn = kernel.lib.udesmc_cl_rhs
-        self._one = (1,) + common + (_ptr(self.x),) + tail + (_ptr(self.out),)
-        self._many = (int(batch),) + common + (_ptr(self.X),) + tail + (_ptr(self.F),)
+        self._one = (1, _ptr(self.p), _ptr(self.x)) + tail + (_ptr(self.out),)
+        self._many = (int(batch), _ptr(self.p), _ptr(self.X)) + tail + (_ptr(self.F),)
 
     def __call__(self, x) -> np.ndarray:
         self.x[:] = x

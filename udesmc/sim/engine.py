@@ -83,15 +83,16 @@ def paper_controllers(gains, b, sample_time: float, names=CONTROLLER_NAMES, hold
 
 def _compiled_bank(bank, robot, compiled):
     """The bank's packed arrays when the sampled loop runs compiled (see :func:`run`), else None."""
-    ok = (robot.backend == "c" and not bank.slow and bank.n_controllers <= robot.kernel.MAX_SAMPLED_PLANTS)
-    packed = bank.packed() if ok else None
-    if packed is not None and packed["torque_limit"]:
-        packed, ok = None, False
-    if compiled and not ok:
-        raise ConfigError("<argument>", "compiled", compiled,
-                          "the compiled sampled loop needs the C kernel and library controllers without "
-                          "torque allocation")
-    return packed if compiled is not False else None
+    if compiled is False:
+        return None
+    if (robot.backend != "c" or bank.slow or bank.allocates
+            or bank.n_controllers > robot.kernel.MAX_SAMPLED_PLANTS):
+        if compiled:
+            raise ConfigError("<argument>", "compiled", compiled,
+                              "the compiled sampled loop needs the C kernel and library controllers without "
+                              "torque allocation")
+        return None
+    return bank.packed()
 
 
 def _describe(x, bounds, t: float, names, N: int, K: int) -> tuple[int, str]:
@@ -378,7 +379,8 @@ def run_continuous(setup: ScenarioSetup, controller, step: float, *, duration: f
                           "the compiled closed loop needs the C kernel and a library controller without "
                           "torque allocation")
     if method != "rk4":
-        return _continuous_scipy(setup, controller, T, h, record_every, method, rtol, atol, bool(compiled))
+        return _continuous_scipy(setup, controller, T, h, record_every, method, rtol, atol,
+                                 law if compiled else None)
     m = record_every or max(1, int(round(sc.sample_time / h)))
     if n % m:
         m = 1                            # record every step so the final state is kept
@@ -390,7 +392,7 @@ def run_continuous(setup: ScenarioSetup, controller, step: float, *, duration: f
     tk = np.arange(n) * h
     if compiled:
         stages = np.stack([tk, tk + 0.5 * h, np.nextafter(tk + h, -np.inf)], 1)
-        ref = _reference_rows(sc.reference)[0](stages).reshape(n, 3, 3, K)      # (n, 3 stages, pos/vel/acc, K)
+        ref = np.stack(setup.reference(stages), axis=2)                  # (n, 3 stages, pos/vel/acc, K)
         status, x, Xr = robot.closed_loop_rk4(np.zeros(2 * N), h, ref, law[0], law[1], setup.saturation,
                                               setup.load_torque, bounds, every=m, perturbation=setup.perturbation)
         wall = time.perf_counter() - t0
@@ -460,13 +462,14 @@ def run_continuous(setup: ScenarioSetup, controller, step: float, *, duration: f
     return _continuous_result(setup, controller, Xr, idx * h, wall, None, h)
 
 
-def _reference_rows(spec):
-    """The references of :func:`udesmc.sim.reference.reference` as rows [pos, vel, acc] (3K,).
+def scalar_reference_rows(spec):
+    """The references of :func:`udesmc.sim.reference.reference` specialised to one time t (s), as
+    ONE row [pos, vel, acc] (3K,).
 
     The shapes "sin" (A sin(w t)), "one_minus_cos" (A (1 - cos(w t))) and "zero" are linear
-    in (sin(w t_c), cos(w t_c), 1) with t_c = min(t, stop_time): one small matrix product
-    replaces the general broadcasting code. Returns ``rows(t) -> (..., 3K)`` for an array of
-    times and the pieces (moving, held, w, stop) of that product.
+    in (sin(w t_c), cos(w t_c), 1) with t_c = min(t, stop_time), so one small matrix product
+    per call replaces the general broadcasting code (an adaptive solver calls it once per
+    evaluation). The tests check it against :func:`~udesmc.sim.reference.reference`.
     """
     A = np.asarray(spec.amplitude, dtype=float)
     kind = np.asarray(spec.shape)
@@ -478,39 +481,31 @@ def _reference_rows(spec):
                              np.stack([-a_s * w * w, a_c * w * w, zero], 1)])
     held = moving.copy()
     held[A.size:] = 0.0
+    sin, cos = math.sin, math.cos
 
     def rows(t):
-        t = np.asarray(t, dtype=float)
-        tc = np.minimum(t, stop)
-        basis = np.stack([np.sin(w * tc), np.cos(w * tc), np.ones_like(tc)], -1)
-        return np.where((t < stop)[..., None], basis @ moving.T, basis @ held.T)
+        tc = t if t < stop else stop
+        return (moving if t < stop else held) @ np.array([sin(w * tc), cos(w * tc), 1.0])
 
-    return rows, (moving, held, w, stop)
+    return rows
 
 
 def scalar_reference(spec):
-    """The references of :func:`udesmc.sim.reference.reference` specialised to one time t (s).
-
-    Returns ``ref(t) -> (pos, vel, acc)``, each (K,), from the product of
-    :func:`_reference_rows` (an adaptive solver calls it once per evaluation). The tests
-    check it against :func:`~udesmc.sim.reference.reference`.
-    """
-    _, (moving, held, w, stop) = _reference_rows(spec)
-    K = moving.shape[0] // 3
-    sin, cos = math.sin, math.cos
+    """``ref(t) -> (pos, vel, acc)``, each (K,): :func:`scalar_reference_rows` split."""
+    rows = scalar_reference_rows(spec)
+    K = len(spec.amplitude)
 
     def ref(t):
-        tc = t if t < stop else stop
-        out = (moving if t < stop else held) @ np.array([sin(w * tc), cos(w * tc), 1.0])
+        out = rows(t)
         return out[:K], out[K:2 * K], out[2 * K:]
 
     return ref
 
 
-def _closed_loop_field(setup, controller, compiled: bool):
+def _closed_loop_field(setup, controller, law):
     """(f(t, x), jac(t, x)) of the continuous closed loop for scipy's integrators.
 
-    Compiled: the law, saturation and model in ONE C call per evaluation
+    With `law` = (gains, M) of :func:`_compiled_law`: the law, saturation and model in ONE C call per evaluation
     (:meth:`udesmc.model.SpaceRobot.closed_loop_field`). Otherwise the controller's
     ``output`` and the model's fast call. The Jacobian is by forward differences, the 2N
     perturbed states evaluated together in one batched call.
@@ -519,22 +514,17 @@ def _closed_loop_field(setup, controller, compiled: bool):
     N, K = robot.n_dof, robot.n_joints
     a, b_ = N - K, 2 * N - K
     load, sat, pert = setup.load_torque, setup.saturation, setup.perturbation
-    if compiled:
-        _, (moving, held, w, stop) = _reference_rows(setup.scenario.reference)
-        gains, M = _compiled_law(controller)
-        field = robot.closed_loop_field(gains, M, sat, load, batch=2 * N + 1, perturbation=pert)
-        r, mm, sin, cos = field.ref, np.matmul, math.sin, math.cos
-
-        def refs(t):
-            tc = t if t < stop else stop
-            mm(moving if t < stop else held, np.array([sin(w * tc), cos(w * tc), 1.0]), out=r)
+    if law is not None:
+        rows = scalar_reference_rows(setup.scenario.reference)
+        field = robot.closed_loop_field(*law, sat, load, batch=2 * N + 1, perturbation=pert)
+        r = field.ref
 
         def f(t, x):
-            refs(t)
+            r[:] = rows(t)
             return field(x)
 
         def many(t, X):
-            refs(t)
+            r[:] = rows(t)
             return field.batch(X)
     else:
         ref = scalar_reference(setup.scenario.reference)
@@ -563,7 +553,7 @@ def _closed_loop_field(setup, controller, compiled: bool):
     return f, jac
 
 
-def _continuous_scipy(setup, controller, T, h, record_every, method, rtol, atol, compiled) -> TrackingResult:
+def _continuous_scipy(setup, controller, T, h, record_every, method, rtol, atol, law) -> TrackingResult:
     """:func:`run_continuous` through ``scipy.integrate.solve_ivp`` or ``odeint`` (adaptive step).
 
     Integrated in pieces split where the references stop; inside the piece that ends there
@@ -573,7 +563,7 @@ def _continuous_scipy(setup, controller, T, h, record_every, method, rtol, atol,
     from scipy.integrate import odeint, solve_ivp
 
     N = setup.true_robot.n_dof
-    f, jac = _closed_loop_field(setup, controller, compiled)
+    f, jac = _closed_loop_field(setup, controller, law)
     implicit = method in ("LSODA", "Radau")      # BDF ran slower with it here (more Jacobian updates)
     atol = rtol * 1e-2 if atol is None else atol
     m = record_every or max(1, int(round(setup.scenario.sample_time / h)))
@@ -627,7 +617,7 @@ def _continuous_result(setup, controller, X, t, wall, msg, h) -> TrackingResult:
     K = setup.n_joints
     rp, rv, ra = setup.reference(t)
     th, rate = X[:-1, N - K:N], X[:-1, 2 * N - K:]
-    if _compiled_law(controller) is not None:     # the library's law broadcasts over the rows
+    if vectorisable(controller) and controller.torque_limit is None:   # the library's law broadcasts over rows
         tau_cmd = np.asarray(controller.output(th, rp[:-1], rv[:-1], ra[:-1], true_rate=rate), dtype=float)
     else:
         tau_cmd = np.array([controller.output(th[i], rp[i], rv[i], ra[i], true_rate=rate[i])

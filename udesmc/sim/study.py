@@ -475,22 +475,22 @@ def torque_limit_bound(setup, dt: float = 0.02, joint_steps: int = 4) -> TorqueL
                    key=lambda r: r.fun)
         cands.append(best.x / np.linalg.norm(best.x))
 
-    def bound(u, step=1):
+    def bound(u, times, positions, h):
         a = accel(u)
-        zd = pos[::step] @ u if step == 1 else setup.reference(tf)[0] @ u
-        opt = min_max_tracking_error(zd, a, dt / step)
+        zd = positions @ u
+        opt = min_max_tracking_error(zd, a, h)
         if opt is None:
             return None
         e_dir, z = opt
-        tt = t if step == 1 else tf
-        return (e_dir / np.abs(u).sum(), u, a, float(tt[int(np.argmax(np.abs(z - zd)))]))
+        return (e_dir / np.abs(u).sum(), u, a, float(times[int(np.argmax(np.abs(z - zd)))]))
 
-    results = [r for r in map(bound, cands) if r is not None]
+    results = [r for r in (bound(u, t, pos, dt) for u in cands) if r is not None]
     # one joint alone can be driven hard, so its bound is small: a finer grid resolves it
     fine = joint_steps
     tf = np.arange(int(round(sc.duration / dt * fine)) + 1) * (dt / fine)
     tf = np.minimum(tf, np.nextafter(sc.duration, 0.0))
-    joint = [bound(u, fine) for u in np.eye(K)]
+    pos_f = setup.reference(tf)[0]
+    joint = [bound(u, tf, pos_f, dt / fine) for u in np.eye(K)]
     best = max(results + [r for r in joint if r is not None], key=lambda r: r[0])
     pct = 100.0 * best[0] / float(np.max(amp))
     per = np.array([np.nan if r is None else 100.0 * r[0] / amp[i] for i, r in enumerate(joint)])
