@@ -58,7 +58,7 @@ def reference_solution(f, T, stop, t_eval):
 def python_control_system(setup, ctrl):
     import control as ct
 
-    from udesmc.sim.reference import reference
+    from udesmc.config.reference import reference
 
     robot = setup.true_robot
     N, K = robot.n_dof, robot.n_joints
@@ -103,7 +103,7 @@ def main(argv=None) -> dict:
     from udesmc.config import load_gains, load_scenario
     from udesmc.model import load
     from udesmc.sim import engine, prepare
-    from udesmc.sim.study import paper_study
+    from udesmc.studies.paper import paper_study
 
     robot = load()
     gains = load_gains()

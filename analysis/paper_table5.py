@@ -39,7 +39,9 @@ def main(argv=None) -> dict:
     from udesmc.model import load
     from udesmc.report.writer import atomic_write_bytes, figure_png_bytes
     from udesmc.sim import prepare
-    from udesmc.sim.study import PAPER_TABLE5, paper_study, sound_design_study, torque_limit_bound
+    from udesmc.studies.bound import torque_limit_bound
+    from udesmc.studies.paper import PAPER_TABLE5, paper_study
+    from udesmc.studies.sound import sound_design_study
 
     sc = load_scenario(args.scenario)
     if args.quick:
@@ -74,7 +76,7 @@ def main(argv=None) -> dict:
            "diverged": {k: study[k].diverged for k in t5},
            "step_halving_max_relative_change": rel, "step_halving_below_1_percent": bool(max(rel.values()) < 0.01),
            "sound_designs": {nom: {"label": "beyond the paper, NOT its gains or nominal model: "
-                                            + sd.design.label() + " from udesmc.linear.robustness.propose_design, "
+                                            + sd.design.label() + " from udesmc.linear.search.propose_design, "
                                             "same scenario",
                                    "nominal": sd.design.nominal, "hold": sd.design.hold,
                                    "b": sd.design.b.tolist(), "lam": sd.design.lam.tolist(),

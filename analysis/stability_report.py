@@ -30,7 +30,7 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true")
     args = ap.parse_args(argv)
 
-    from udesmc.linear import stability_study
+    from udesmc.studies.stability import stability_study
     from udesmc.report import ReportContext
 
     ctx = ReportContext(params_path=args.params, gains_path=args.gains, scenario_path=args.scenario)

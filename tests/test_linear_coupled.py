@@ -10,10 +10,10 @@ from udesmc.control import PDUDE
 from udesmc.errors import DesignError
 from udesmc.linear import LoopParameters
 from udesmc.linear.robustness import (coupled_matrix, coupled_sampled_matrix, effective_gain_range,
-                                      effective_input_matrices, propose_design, reference_phasors,
-                                      tracking_error_amplitude)
+                                      effective_input_matrices, reference_phasors, tracking_error_amplitude)
+from udesmc.linear.search import propose_design
 from udesmc.model.nominal import nominal_model
-from udesmc.sim.reference import reference
+from udesmc.config.reference import reference
 from udesmc.sim.scenario import true_plant
 
 K = 6

@@ -31,7 +31,7 @@ def robots():
     p = sc.plant
     true = robot.with_params(robot.params.scaled(link_mass=p.link_mass_scale, link_inertia=p.link_inertia_scale,
                                                  base_mass=p.base_mass_scale, base_inertia=p.base_inertia_scale))
-    from udesmc.sim.reference import reference
+    from udesmc.config.reference import reference
 
     t = np.linspace(0.0, sc.reference.stop_time, 25)
     return robot, true, reference(sc.reference, t)[0], t, sc

@@ -13,7 +13,9 @@ from udesmc.config.scenario import parse_scenario
 from udesmc.errors import ConfigError
 from udesmc.sim.engine import paper_controllers, run
 from udesmc.sim.scenario import prepare
-from udesmc.sim.study import paper_study, sound_design_study, torque_limit_bound, zoh_counterpart
+from udesmc.studies.bound import torque_limit_bound
+from udesmc.studies.paper import paper_study
+from udesmc.studies.sound import sound_design_study, zoh_counterpart
 
 
 def _scenario(**controller):

@@ -148,7 +148,7 @@ def test_continuous_mode_matches_solve_ivp_on_standin():
 
 
 def test_scalar_reference_equals_the_reference_module():
-    from udesmc.sim.reference import reference
+    from udesmc.config.reference import reference
 
     spec = load_scenario().reference
     spec = dataclasses.replace(spec, shape=("sin", "one_minus_cos", "zero", "sin", "one_minus_cos", "zero"))

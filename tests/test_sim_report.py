@@ -24,7 +24,7 @@ def section(tmp_path_factory):
 
 def test_table5_in_markdown_and_data_come_from_the_runs(section):
     from udesmc.sim import prepare
-    from udesmc.sim.study import PAPER_TABLE5, paper_study
+    from udesmc.studies.paper import PAPER_TABLE5, paper_study
     from udesmc.config import load_gains
     from udesmc.model import load
 

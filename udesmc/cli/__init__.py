@@ -25,7 +25,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="udesmc",
         description="UDE + sliding-mode control of multi-arm free-floating space manipulators: "
                     "model, linear analysis, nonlinear verification, reports.")
-    from .. import __version__
+    from .._version import __version__
     parser.add_argument("--version", action="version", version=f"udesmc {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMANDS:

@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import json
-import math
 import sys
-from dataclasses import asdict, is_dataclass
 
 import numpy as np
+
+from ..util import to_jsonable
 
 __all__ = ["add_common", "to_jsonable", "print_json", "print_table"]
 
@@ -25,28 +25,6 @@ def add_common(parser, params: bool = True, gains: bool = False, scenario: bool 
                             help="scenario TOML file (default: the paper's study)")
     if json_flag:
         parser.add_argument("--json", action="store_true", help="print one JSON document on stdout")
-
-
-def to_jsonable(obj):
-    """Convert numpy arrays/scalars, complex numbers ([re, im]) and dataclasses to plain JSON data."""
-    if is_dataclass(obj) and not isinstance(obj, type):
-        return to_jsonable(asdict(obj))
-    if isinstance(obj, dict):
-        return {str(k): to_jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [to_jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return to_jsonable(obj.tolist())
-    if isinstance(obj, (complex, np.complexfloating)):
-        return [to_jsonable(float(obj.real)), to_jsonable(float(obj.imag))]
-    if isinstance(obj, (np.bool_, bool)):
-        return bool(obj)
-    if isinstance(obj, (np.integer,)):
-        return int(obj)
-    if isinstance(obj, (float, np.floating)):
-        x = float(obj)
-        return x if math.isfinite(x) else None if math.isnan(x) else ("inf" if x > 0 else "-inf")
-    return obj
 
 
 def print_json(obj) -> None:

@@ -48,7 +48,7 @@ def run(args) -> int:
     from ..model import load
     from ..sim.engine import CONTROLLER_NAMES
     from ..sim.scenario import prepare
-    from ..sim.study import PAPER_TABLE5, paper_study
+    from ..studies.paper import PAPER_TABLE5, paper_study
 
     robot = load(args.params)
     gains = load_gains(args.gains)

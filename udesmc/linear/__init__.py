@@ -19,10 +19,10 @@ from .error_system import (Eq39Verification, JointVerification, implemented_erro
                            verify_eq39)
 from .filter import FilterResponse, estimation_error_filter, filter_response, implemented_filter, ude_filter
 from .joint import LoopParameters, controller_system, equivalent_ude, plant_system
-from .study import StabilityStudy, stability_study
-from .robustness import (CoupledLoop, InputGainSpread, MismatchSweep, ProposedDesign, coupled_loop,
-                         input_gain_spread, max_stable_sample_time, mismatch_sweep, propose_design,
-                         sampled_r_range, stable_r_range, tracking_error_amplitude)
+from .robustness import (CoupledLoop, InputGainSpread, MismatchSweep, coupled_loop, input_gain_spread,
+                         max_stable_sample_time, mismatch_sweep, sampled_r_range, stable_r_range,
+                         tracking_error_amplitude)
+from .search import ProposedDesign, propose_design
 
 __all__ = ["LoopParameters", "plant_system", "controller_system", "equivalent_ude", "printed_matrix",
            "printed_system", "implemented_matrix", "implemented_error_matrix", "implemented_system",
@@ -31,4 +31,4 @@ __all__ = ["LoopParameters", "plant_system", "controller_system", "equivalent_ud
            "controller_gain", "design_joint", "design_estimator", "evaluate_designs", "JointDesign",
            "EstimatorDesign", "DesignBatch", "stable_r_range", "sampled_r_range", "max_stable_sample_time",
            "mismatch_sweep", "MismatchSweep", "input_gain_spread", "InputGainSpread", "coupled_loop", "CoupledLoop",
-           "propose_design", "ProposedDesign", "tracking_error_amplitude", "stability_study", "StabilityStudy"]
+           "propose_design", "ProposedDesign", "tracking_error_amplitude"]

@@ -97,7 +97,7 @@ def nominal_model(robot, reference, method: str = "paper", n_samples: int = 1201
     if method not in METHODS:
         raise ConfigError("<argument>", "method", method, f"must be one of {', '.join(METHODS)}")
     if isinstance(reference, ReferenceSpec):
-        from ..sim.reference import reference as evaluate
+        from ..config.reference import reference as evaluate
         t = np.linspace(0.0, reference.stop_time, n_samples)
         angles = evaluate(reference, t)[0]
     else:

@@ -36,7 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..report.writer import atomic_write_bytes
+from ..util import atomic_write_bytes
 
 __all__ = ["Kernel", "Stepper", "ClosedLoopField", "load_kernel", "cache_dir", "cache_key", "code_version", "clear_memory"]
 

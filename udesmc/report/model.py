@@ -19,7 +19,7 @@ def _matrix_md(M: np.ndarray) -> str:
 def _diagonals_figure(ctx):
     import matplotlib.pyplot as plt
     from ..model.nominal import joint_trajectory_configurations
-    from ..sim.reference import reference
+    from ..config.reference import reference
 
     ref = ctx.scenario.reference
     t = np.linspace(0.0, ref.stop_time, 601)

@@ -1,7 +1,7 @@
 """Report section "stability": pole placement, Eq. (37)-(39) checked numerically, the loop as
 implemented, robustness to the input-gain mismatch, sampling and the coupled robot, and a sound design.
 
-Every number comes from :func:`udesmc.linear.stability_study`.
+Every number comes from :func:`udesmc.studies.stability.stability_study`.
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ def _row(cells) -> str:
 
 
 def build(ctx) -> Section:
-    from ..linear.study import stability_study
+    from ..studies.stability import stability_study
 
     study = stability_study(ctx.robot, ctx.true_robot, ctx.gains, ctx.scenario, ctx.nominal)
     g = ctx.gains.smc_ude

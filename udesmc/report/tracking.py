@@ -77,8 +77,9 @@ def build(ctx) -> Section:
     from ..sim.decoupled import decoupled_setup
     from ..sim.engine import paper_controllers, run
     from ..sim.scenario import prepare
-    from ..sim.study import (PAPER_TABLE5, gain_spread, linear_comparison, paper_study, sound_design_study,
-                             torque_limit_bound)
+    from ..studies.bound import torque_limit_bound
+    from ..studies.paper import PAPER_TABLE5, linear_comparison, paper_study
+    from ..studies.sound import gain_spread, sound_design_study
 
     sc, gains = ctx.scenario, ctx.gains
     method = sc.controller.nominal_b
@@ -168,7 +169,7 @@ def build(ctx) -> Section:
     md.append(f"\n**What the torque limit allows at all.** Whatever the controller, |tau_i| <= {setup.saturation:g} N m "
               "bounds the acceleration of every combination z = u^T theta of the joints; starting from rest against "
               "references that start with a non-zero rate and stop abruptly, the smallest achievable max |z - z_d| is "
-              "a linear programme (`udesmc.sim.study.torque_limit_bound`). The programme and the step from the "
+              "a linear programme (`udesmc.studies.bound.torque_limit_bound`). The programme and the step from the "
               "combination to the joints (|u^T e| <= ||u||_1 max_i |e_i|) are exact; with the true plant's inertia "
               "and velocity terms taken along the references (a first-order estimate: valid while the errors stay "
               "small) and the term of Eq. (40) at its worst case (it changes sign every 0.05 rad of error), no "
@@ -283,7 +284,7 @@ def _main_sound(sounds: dict) -> str | None:
 
 def _sound_section(md, data, figures, sounds, errs, t5, bound, setup, ctx, v_stop, gain_spread):
     """The separately labelled sound designs (beyond the paper) on the same scenario."""
-    from ..sim.study import PAPER_TABLE5
+    from ..studies.paper import PAPER_TABLE5
 
     sc = setup.scenario
     K = setup.n_joints
@@ -349,7 +350,7 @@ def _sound_section(md, data, figures, sounds, errs, t5, bound, setup, ctx, v_sto
         rows.append([f"{name[k]} (this run)"] + [_f(x) for x in s.study.table5()["smc-ude"]])
         rows.append([f"{name[k]}, linear prediction (steady state)"]
                     + [_f(100 * x, "{:.2g}") for x in s.design.predicted_ratio])
-    from ..sim.study import zoh_counterpart
+    from ..studies.sound import zoh_counterpart
 
     zoh = zoh_counterpart(setup, sounds[main])
     if zoh is not None:

@@ -286,7 +286,7 @@ def closed_loop_rhs(setup: ScenarioSetup, controller):
     robot = setup.true_robot
     N, K = robot.n_dof, robot.n_joints
     spec = setup.scenario.reference
-    from .reference import reference
+    from ..config.reference import reference
 
     Q = np.zeros(N)
     load, sat, pert = setup.load_torque, setup.saturation, setup.perturbation
@@ -463,13 +463,13 @@ def run_continuous(setup: ScenarioSetup, controller, step: float, *, duration: f
 
 
 def scalar_reference_rows(spec):
-    """The references of :func:`udesmc.sim.reference.reference` specialised to one time t (s), as
+    """The references of :func:`udesmc.config.reference.reference` specialised to one time t (s), as
     ONE row [pos, vel, acc] (3K,).
 
     The shapes "sin" (A sin(w t)), "one_minus_cos" (A (1 - cos(w t))) and "zero" are linear
     in (sin(w t_c), cos(w t_c), 1) with t_c = min(t, stop_time), so one small matrix product
     per call replaces the general broadcasting code (an adaptive solver calls it once per
-    evaluation). The tests check it against :func:`~udesmc.sim.reference.reference`.
+    evaluation). The tests check it against :func:`~udesmc.config.reference.reference`.
     """
     A = np.asarray(spec.amplitude, dtype=float)
     kind = np.asarray(spec.shape)

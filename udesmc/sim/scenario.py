@@ -16,7 +16,7 @@ import numpy as np
 
 from ..config.scenario import Scenario
 from ..errors import ConfigError
-from .reference import reference
+from ..config.reference import reference
 
 __all__ = ["ScenarioSetup", "prepare", "true_plant"]
 

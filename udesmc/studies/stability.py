@@ -5,7 +5,7 @@ analysis scripts show about stability and pole placement.
 Eq. (39) verification (printed matrix), the loop as implemented, the filter responses,
 the input-gain mismatch sweep (continuous and sampled), the largest stable sample time,
 the spread of r along the references for both choices of b, the coupled loop with the
-true robot's H*(q)^-1, and a proposed sound design (:func:`udesmc.linear.robustness.propose_design`).
+true robot's H*(q)^-1, and a proposed sound design (:func:`udesmc.linear.search.propose_design`).
 """
 
 from __future__ import annotations
@@ -14,12 +14,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .error_system import Eq39Verification, verify_eq39
-from .filter import FilterResponse, filter_response
-from .joint import LoopParameters
-from .robustness import (CoupledLoop, InputGainSpread, MismatchSweep, ProposedDesign, coupled_loop,
-                         effective_gain_range, effective_input_matrices, input_gain_spread, max_stable_sample_time,
-                         mismatch_sweep, propose_design, reference_phasors, tracking_error_amplitude)
+from ..linear.error_system import Eq39Verification, verify_eq39
+from ..linear.filter import FilterResponse, filter_response
+from ..linear.joint import LoopParameters
+from ..linear.search import ProposedDesign, propose_design
+from ..linear.robustness import (CoupledLoop, InputGainSpread, MismatchSweep, coupled_loop, effective_gain_range,
+                                 effective_input_matrices, input_gain_spread, max_stable_sample_time, mismatch_sweep,
+                                 reference_phasors, tracking_error_amplitude)
 
 __all__ = ["StabilityStudy", "stability_study"]
 
@@ -125,12 +126,12 @@ def stability_study(robot, true_robot, gains, scenario, nominal: dict, n_times: 
     margin : float
         Margin (1/s) the proposed design must reach on the coupled loop (continuous and sampled).
     grid : dict, optional
-        Candidate grid of :func:`udesmc.linear.robustness.propose_design`.
+        Candidate grid of :func:`udesmc.linear.search.propose_design`.
     filter_joint : int
         0-based joint whose filters are shown (default joint 3, the defective case).
     """
     from ..errors import DesignError
-    from ..sim.reference import reference
+    from ..config.reference import reference
 
     ts = scenario.sample_time
     b_paper = nominal["paper"].b

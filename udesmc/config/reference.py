@@ -24,7 +24,7 @@ def reference(spec: ReferenceSpec, t) -> tuple[np.ndarray, np.ndarray, np.ndarra
     Examples
     --------
     >>> from udesmc.config import load_scenario
-    >>> from udesmc.sim.reference import reference
+    >>> from udesmc.config.reference import reference
     >>> pos, vel, acc = reference(load_scenario().reference, [0.0, 20.0])
     >>> pos.shape, float(vel[1, 0]), float(acc[1, 3])
     ((2, 6), 0.0, 0.0)

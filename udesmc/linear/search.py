@@ -1,0 +1,228 @@
+"""Search for a sound design: a nominal model and SMC + UDE gains whose coupled loop keeps a margin.
+
+:func:`propose_design` screens a grid of candidates per joint with the design tools of
+:mod:`udesmc.linear.design`, then checks the survivors on the coupled loop of
+:mod:`udesmc.linear.robustness`, continuous and sampled; :class:`ProposedDesign` is what it returns.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import DesignError
+from .design import design_estimator, evaluate_designs
+from .joint import LoopParameters
+from .robustness import (_inverse_inertia, coupled_margins, effective_gain_range, reference_phasors,
+                         tracking_error_amplitude)
+
+__all__ = ["ProposedDesign", "propose_design", "DEFAULT_GRID", "COUPLED_GRID"]
+
+
+@dataclass
+class ProposedDesign:
+    """A nominal model and SMC + UDE gains found by :func:`propose_design`, with the checks they passed.
+
+    Attributes
+    ----------
+    b : (K,) nominal input gains (1/(kg m^2)); b_scale : factor on diag(H*^-1) of the nominal robot
+        (ones and 1 for a coupled nominal model, whose per-joint gain is 1)
+    nominal : "diagonal" or "coupled"; H0 : the coupled model's full H0 (K, K) (kg m^2), None when diagonal
+    hold : the sampled estimator's hold ("zoh" or "foh")
+    lam, eta0, D, tf : (K,) gains; observer_gain : (K, 2); estimator_poles : (3,) placed as implemented;
+    observer_poles : (K, 2) complex, eigenvalues of A - L C
+    margin : continuous margin of the coupled loop, worst over plants and configurations (1/s)
+    sampled_margin : the same for the loop sampled at `sample_time`
+    per_joint_margin : (K,) margins of the decoupled loops (r = 1)
+    gain_ratio_range : (2,) smallest and largest effective gain (eigenvalue of H*^-1 diag(1/b), or of
+        H*^-1 H0 when coupled) over plants and configurations
+    r_range : (K, 2) the per-joint stable range of r these gains give
+    candidates : number of candidate designs evaluated; passed : how many met the margin
+    predicted_ratio : (K,) predicted steady-state max |e| / amplitude (NaN without a reference)
+    alternatives : further designs that passed, one per (lam, eta0), each with its best estimator
+        poles and hold by the same prediction (for a check by simulation, :mod:`udesmc.studies.sound`)
+    """
+
+    b: np.ndarray
+    b_scale: float
+    lam: np.ndarray
+    eta0: np.ndarray
+    D: np.ndarray
+    tf: np.ndarray
+    observer_gain: np.ndarray
+    estimator_poles: np.ndarray
+    observer_poles: np.ndarray
+    margin: float
+    sample_time: float
+    sampled_margin: float
+    per_joint_margin: np.ndarray
+    gain_ratio_range: np.ndarray
+    r_range: np.ndarray
+    required_margin: float
+    candidates: int
+    passed: int
+    predicted_ratio: np.ndarray
+    nominal: str = "diagonal"
+    H0: np.ndarray | None = None
+    hold: str = "zoh"
+    alternatives: list = field(default_factory=list)
+
+    @property
+    def controller_input(self) -> np.ndarray:
+        """What the controller takes as b: b (K,), or H0^-1 (K, K) for the coupled nominal model."""
+        return self.b if self.H0 is None else np.linalg.inv(self.H0)
+
+    def loop_parameters(self, linearise_switching: bool = True) -> LoopParameters:
+        return LoopParameters.from_controller(self.controller(None), linearise_switching)
+
+    def controller(self, sample_time, torque_limit=None):
+        """The design as a :class:`udesmc.control.SMCUDE` at `sample_time` (s) (None: analysis only).
+
+        torque_limit : N m, torque allocation under the limit (see :mod:`udesmc.control.controllers`).
+        """
+        from ..control import SMCUDE
+
+        return SMCUDE(self.lam, self.eta0, self.D, self.tf, self.observer_poles, self.controller_input, sample_time,
+                      self.hold, torque_limit)
+
+    def label(self) -> str:
+        return (f"{self.nominal} H0, lam {self.lam[0]:g}, eta0 {self.eta0[0]:g}, estimator poles "
+                + ", ".join(f"{p.real:.4g}" for p in self.estimator_poles) + f", {self.hold.upper()}")
+
+    def to_dict(self) -> dict:
+        keys = ("b", "b_scale", "nominal", "H0", "hold", "lam", "eta0", "D", "tf", "observer_gain", "estimator_poles",
+                "observer_poles", "margin", "sample_time", "sampled_margin", "per_joint_margin", "gain_ratio_range",
+                "r_range", "required_margin", "candidates", "passed", "predicted_ratio")
+        return {k: getattr(self, k) for k in keys}
+
+
+DEFAULT_GRID = {"b_scale": (0.35, 0.5, 0.7), "lam": (10.0, 20.0, 30.0), "eta0": (0.3, 1.0, 2.0),
+                "slowest_pole": (40.0, 80.0, 120.0), "spacing": (1.6, 2.5)}
+#: Candidates for the coupled nominal model: the effective gains are near 1, so the position loop
+#: (-lam, -eta0) and the estimator can be much faster than with a diagonal b.
+COUPLED_GRID = {"b_scale": (1.0,), "lam": (10.0, 20.0, 40.0), "eta0": (3.0, 10.0),
+                "slowest_pole": (100.0, 200.0, 400.0), "spacing": (2.5,)}
+
+
+def propose_design(nominal_robot, joint_angles, plants=(), sample_time: float = 1e-3, margin: float = 0.5,
+                   safety: float = 1.25, D: float = 0.005, grid: dict | None = None,
+                   n_configurations: int = 21, reference_spec=None, nominal: str = "diagonal",
+                   nominal_matrix=None, holds=("zoh",)) -> ProposedDesign:
+    """Search a nominal model and SMC + UDE gains whose coupled loop is stable with `margin` (1/s).
+
+    ``nominal="diagonal"``: b = b_scale * mean along `joint_angles` of diag(H*(q)^-1) of
+    `nominal_robot` (the input gain a joint meets when the others are free); the loops see
+    H*^-1 diag(1/b). ``nominal="coupled"`` (beyond the paper): H0 = `nominal_matrix` (default the
+    mean of H*(q) of `nominal_robot` along `joint_angles`), tau = H0 a, unit per-joint gains; the
+    loops see H*^-1 H0. Every candidate of `grid` (default :data:`DEFAULT_GRID` or
+    :data:`COUPLED_GRID`; same gains for every joint, estimator poles -a, -a rho, -a rho^2 placed as
+    implemented) is screened per joint (:func:`udesmc.linear.design.evaluate_designs`: its stable r
+    range must contain the effective gains with the factor `safety`), then checked on the coupled
+    loop, continuous and sampled with each hold of `holds`, for the nominal robot and each robot of
+    `plants` at `n_configurations` configurations along the trajectory. Among the candidates whose
+    worst-case margin reaches `margin`, the one with the smallest predicted steady-state tracking
+    error of the sampled loop for `reference_spec` (:func:`tracking_error_amplitude`, worst joint
+    relative to its amplitude) is returned; without `reference_spec`, the one with the largest margin.
+
+    Raises
+    ------
+    DesignError
+        If no candidate reaches `margin`; the message gives the best margin found.
+    """
+    import itertools
+
+    from ..control._checks import HOLDS
+
+    margin = float(margin)
+    if not np.isfinite(margin) or margin < 0:
+        raise DesignError(f"margin = {margin!r}: must be finite and >= 0 (1/s)")
+    if nominal not in ("diagonal", "coupled"):
+        raise DesignError(f"nominal = {nominal!r}: must be 'diagonal' or 'coupled'")
+    holds = tuple(holds)
+    if not holds or any(h not in HOLDS for h in holds):
+        raise DesignError(f"holds = {holds!r}: each must be one of {', '.join(HOLDS)}")
+    grid = {**(COUPLED_GRID if nominal == "coupled" else DEFAULT_GRID), **(grid or {})}
+    if nominal == "coupled":
+        grid["b_scale"] = (1.0,)                 # H0 is the model itself; the per-joint gain is 1
+    ang_all = np.asarray(joint_angles, dtype=float)
+    pick = np.linspace(0, ang_all.shape[0] - 1, min(n_configurations, ang_all.shape[0])).round().astype(int)
+    ang = ang_all[pick]
+    mats = np.concatenate([_inverse_inertia(rb, ang) for rb in (nominal_robot, *plants)])
+    K = mats.shape[-1]
+    H0 = None
+    if nominal == "coupled":
+        from ..model.nominal import joint_trajectory_configurations
+
+        if nominal_matrix is None:
+            H0 = nominal_robot.generalized_inertia(joint_trajectory_configurations(nominal_robot, ang_all)).mean(0)
+        else:
+            H0 = np.asarray(nominal_matrix, dtype=float)
+        H0 = 0.5 * (H0 + H0.T)
+        mats = mats @ H0
+        b0 = np.ones(K)
+    else:
+        b0 = np.diagonal(_inverse_inertia(nominal_robot, ang), axis1=-2, axis2=-1).mean(axis=0)
+    combos = list(itertools.product(grid["lam"], grid["eta0"], grid["slowest_pole"], grid["spacing"]))
+    lam, eta0, a, rho = (np.array(x, dtype=float) for x in zip(*combos))
+    poles = -np.stack([a, a * rho, a * rho * rho], axis=-1)
+    c = np.stack([np.ones_like(a), -poles.sum(-1), poles[:, 0] * poles[:, 1] + poles[:, 0] * poles[:, 2]
+                  + poles[:, 1] * poles[:, 2], -poles.prod(-1)], axis=-1)
+    beta1, beta2, tf = c[:, 1], c[:, 2], c[:, 2] / c[:, 3]
+    batch = evaluate_designs(lam, eta0, beta1, beta2, tf)
+    n_pass, n_cand, best_margin = 0, 0, -np.inf
+    passed = []                                  # (score, scale, i, hold, p, cont, samp, lo, hi, ratio)
+    components = None if reference_spec is None else reference_phasors(reference_spec)
+    amp = None if reference_spec is None else np.where(np.asarray(reference_spec.amplitude) > 0,
+                                                        np.asarray(reference_spec.amplitude, dtype=float), np.inf)
+    for scale in grid["b_scale"]:
+        b = scale * b0
+        if nominal == "coupled":
+            lo, hi = effective_gain_range(mats / scale)
+        else:
+            lo, hi = effective_gain_range(mats, b)
+        for i in range(len(combos)):
+            n_cand += 1
+            if not (batch.margin[i] >= margin and batch.r_min[i] * safety <= lo and batch.r_max[i] >= safety * hi):
+                continue
+            p = LoopParameters(b=b, kp=np.full(K, eta0[i] * lam[i]), kv=np.full(K, lam[i] + eta0[i]),
+                               beta1=np.full(K, beta1[i]), beta2=np.full(K, beta2[i]), tf=np.full(K, tf[i]),
+                               lam=np.full(K, lam[i]), eta0=np.full(K, eta0[i]), D=np.full(K, D), linearised=True)
+            for hold in holds:
+                cont, samp = coupled_margins(p, mats, sample_time, hold)
+                m_i = min(cont, samp)
+                best_margin = max(best_margin, m_i)
+                if m_i < margin:
+                    continue
+                n_pass += 1
+                if components is None:
+                    score, ratio = m_i, np.full(K, np.nan)
+                else:
+                    ratio = tracking_error_amplitude(p, mats, components, sample_time, hold) / amp
+                    score = -float(np.max(ratio))
+                passed.append((score, scale, i, hold, p, cont, samp, lo, hi, ratio))
+    if not passed:
+        raise DesignError(f"no candidate of the grid gives a coupled-loop margin of {margin:g} 1/s "
+                          f"(the best reaches {best_margin:.3g} 1/s)")
+    passed.sort(key=lambda x: -x[0])
+
+    def make(entry):
+        score, scale, i, hold, p, cont, samp, lo, hi, ratio = entry
+        est = design_estimator(poles[i], lam[i], eta0[i], D, 1.0)
+        return ProposedDesign(
+            b=scale * b0, b_scale=float(scale), lam=p.lam, eta0=p.eta0, D=p.D, tf=p.tf,
+            observer_gain=p.observer_gain(), estimator_poles=np.sort_complex(poles[i] + 0j),
+            observer_poles=np.broadcast_to(est.observer_poles, (K, 2)).copy(), margin=cont,
+            sample_time=sample_time, sampled_margin=samp, per_joint_margin=np.full(K, batch.margin[i]),
+            gain_ratio_range=np.array([lo, hi]), r_range=np.tile([batch.r_min[i], batch.r_max[i]], (K, 1)),
+            required_margin=margin, candidates=n_cand * len(holds), passed=n_pass, predicted_ratio=ratio,
+            nominal=nominal, H0=None if H0 is None else H0.copy(), hold=hold)
+
+    best = make(passed[0])
+    seen = {(lam[passed[0][2]], eta0[passed[0][2]])}
+    for entry in passed[1:]:
+        key = (lam[entry[2]], eta0[entry[2]])
+        if key not in seen:
+            seen.add(key)
+            best.alternatives.append(make(entry))
+    return best

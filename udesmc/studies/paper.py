@@ -1,0 +1,180 @@
+"""The paper's simulation study and what the linear analysis says about it.
+
+* :func:`paper_study` - the three controllers with the printed gains (Tables 2-4) on the
+  scenario's true plant, batched in one run; :data:`PAPER_TABLE5` is the paper's Table 5.
+* :func:`linear_comparison` - per joint, the measured decay of the error after the
+  references stop beside the eigenvalues the linear analysis predicts, and the measured
+  spread of r = b_true / b_nominal along the run beside the stable range of r.
+
+The sound designs beyond the paper are in :mod:`udesmc.studies.sound`, the torque-limit
+bound in :mod:`udesmc.studies.bound`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..sim.engine import CONTROLLER_NAMES, paper_controllers, run
+from ..sim.results import Study
+
+__all__ = ["PAPER_TABLE5", "paper_study", "JointComparison", "linear_comparison", "predicted_spectrum"]
+
+#: Table 5 of the paper: 100 max|e_i| / A_i (%) per joint, controllers 1-3.
+PAPER_TABLE5 = {
+    "smc": (2.10, 0.87, 0.96, 4.10, 2.62, 3.14),
+    "pd-ude": (1.75, 1.92, 5.50, 4.71, 2.23, 2.10),
+    "smc-ude": (0.70, 0.35, 0.44, 2.27, 0.35, 0.23),
+}
+
+
+def paper_study(setup, gains, names=CONTROLLER_NAMES, keep_going: bool = True, **options) -> Study:
+    """Run the paper's controllers (printed gains, the setup's nominal b) on the setup's plant.
+
+    Parameters
+    ----------
+    setup : ScenarioSetup
+    gains : Gains
+    names : sequence of str
+        Controllers to run, batched.
+    keep_going : bool
+        Mark a diverged controller instead of raising (default True, so the others are still compared).
+    **options
+        Passed to :func:`udesmc.sim.engine.run` (estimator_torque, anti_windup, substeps, duration).
+    """
+    hold = setup.scenario.controller.estimator_hold
+    return run(setup, paper_controllers(gains, setup.nominal_input, setup.sample_time, names, hold),
+               keep_going=keep_going, **options)
+
+
+def predicted_spectrum(ctrl, r: float = 1.0, sample_time: float | None = None) -> list[np.ndarray]:
+    """Closed-loop eigenvalues (1/s) of each joint's linear loop as implemented, with r = b_true / b.
+
+    SMC + UDE and PD + UDE use :mod:`udesmc.linear` (observer, UDE fed by the observer's rate,
+    switching term linearised, k sgn(s) ~ eta0 s). The SMC baseline has no estimator; its error
+    obeys e'' + r (lam + eta0) e' + r lam eta0 e = 0 (switching term linearised, true rates).
+    With `sample_time` the sampled loop is used and its eigenvalues are returned as
+    ln(z) / T_s (continuous-time equivalents).
+    """
+    K = ctrl.n_joints
+    if ctrl.estimator is None:
+        lam, eta0 = np.asarray(ctrl.lam), np.asarray(ctrl.eta0)
+        out = []
+        for j in range(K):
+            A = np.array([[0.0, 1.0], [-r * lam[j] * eta0[j], -r * (lam[j] + eta0[j])]])
+            if sample_time is not None:
+                from scipy.linalg import expm
+
+                # plant e'' = r u with u = -(kp e + kv e') held over the sample
+                aug = np.zeros((3, 3))
+                aug[:2, :2] = [[0.0, 1.0], [0.0, 0.0]]
+                aug[1, 2] = r
+                E = expm(aug * sample_time)
+                Kf = np.array([[lam[j] * eta0[j], lam[j] + eta0[j]]])
+                Phi = E[:2, :2] - E[:2, 2:] @ Kf
+                out.append(np.log(np.linalg.eigvals(Phi).astype(complex)) / sample_time)
+            else:
+                out.append(np.linalg.eigvals(A))
+        return out
+    from ..linear import LoopParameters
+    from ..linear.error_system import implemented_matrix
+
+    p = LoopParameters.from_controller(ctrl, linearise_switching=True)
+    out = []
+    for j in range(K):
+        if sample_time is None:
+            out.append(np.linalg.eigvals(implemented_matrix(p.kp[j], p.kv[j], p.beta1[j], p.beta2[j], p.tf[j], r)))
+        else:
+            from ..linear.robustness import sampled_loop_matrix
+
+            z = np.linalg.eigvals(sampled_loop_matrix(p, j, r, sample_time)).astype(complex)
+            out.append(np.log(z) / sample_time)
+    return out
+
+
+def _stable_r(ctrl, sample_time):
+    """Per joint (r_min, r_max) continuous and sampled; NaN where the tools give none."""
+    K = ctrl.n_joints
+    cont = np.full((K, 2), np.nan)
+    samp = np.full((K, 2), np.nan)
+    if ctrl.estimator is None:
+        cont[:, 0], cont[:, 1] = 0.0, np.inf
+        for j in range(K):                   # largest r with the sampled 2 x 2 loop stable (bisection)
+            lo, hi = 1e-6, 1e6
+            f = lambda r: np.max(np.real(predicted_spectrum(ctrl, r, sample_time)[j])) < 0  # noqa: E731
+            if not f(lo):
+                continue
+            for _ in range(80):
+                mid = np.sqrt(lo * hi)
+                lo, hi = (mid, hi) if f(mid) else (lo, mid)
+            samp[j] = (0.0, lo)
+        return cont, samp
+    from ..linear import LoopParameters
+    from ..linear.robustness import sampled_r_range, stable_r_range
+
+    p = LoopParameters.from_controller(ctrl, linearise_switching=True)
+    lo, hi = stable_r_range(p.kp, p.kv, p.beta1, p.beta2, p.tf)
+    cont[:, 0], cont[:, 1] = lo, hi
+    for j in range(K):
+        samp[j] = sampled_r_range(p, j, sample_time)
+    return cont, samp
+
+
+@dataclass
+class JointComparison:
+    """Linear against nonlinear for one controller (arrays per joint).
+
+    measured_decay : rate sigma (1/s) of the error rate after the references stop (fit of log|e'|);
+    fit_residual : RMS residual of that fit (large: not one decaying exponential);
+    predicted_dominant : rightmost eigenvalue of the linear loop at r = 1 (1/s, complex);
+    predicted_dominant_r : the same with r = the run's mean b_true / b (the model's actual gain);
+    r_min, r_max, r_mean : measured b_true / b along the run (diag of H*(q)^-1 of the true plant);
+    stable_r : (K, 2) stable range of r in continuous time; stable_r_sampled : (K, 2) at T_s;
+    inside : whether the measured [r_min, r_max] lies inside the sampled stable range.
+    """
+
+    controller: str
+    measured_decay: np.ndarray
+    fit_residual: np.ndarray
+    predicted_dominant: np.ndarray
+    predicted_dominant_r: np.ndarray
+    r_min: np.ndarray
+    r_max: np.ndarray
+    r_mean: np.ndarray
+    stable_r: np.ndarray
+    stable_r_sampled: np.ndarray
+    inside: np.ndarray
+    notes: list = field(default_factory=list)
+
+    def as_dict(self) -> dict:
+        return {k: getattr(self, k) for k in self.__dataclass_fields__}
+
+
+def linear_comparison(study: Study, gains) -> dict:
+    """{controller: JointComparison} for every controller of `study` (the paper's controllers).
+
+    The decay is measured on [stop + 1 s, end] of each run; runs that diverged are
+    compared up to their end.
+    """
+    setup = study.setup
+    Ts = setup.sample_time
+    ctrls = {c.name: c for c in paper_controllers(gains, setup.b, Ts, [n for n in study.names
+                                                                      if n in CONTROLLER_NAMES])}
+    out = {}
+    for name, c in ctrls.items():
+        res = study[name]
+        sigma, resid = res.decay_after_stop()
+        ratio = res.b_ratio()
+        rmin, rmax, rmean = ratio.min(axis=0), ratio.max(axis=0), ratio.mean(axis=0)
+        pred1 = predicted_spectrum(c, 1.0)
+        dom1 = np.array([e[np.argmax(e.real)] for e in pred1])
+        dom_r = np.array([predicted_spectrum(c, float(rmean[j]))[j][np.argmax(predicted_spectrum(
+            c, float(rmean[j]))[j].real)] for j in range(c.n_joints)])
+        cont, samp = _stable_r(c, Ts)
+        inside = (rmin >= samp[:, 0]) & (rmax <= samp[:, 1])
+        notes = []
+        if res.diverged:
+            notes.append(res.diverged)
+        out[name] = JointComparison(name, sigma, resid, dom1, dom_r, rmin, rmax, rmean, cont, samp, inside, notes)
+    return out
