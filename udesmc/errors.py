@@ -32,6 +32,8 @@ class UdesmcError(Exception):
 class ConfigError(UdesmcError, ValueError):
     """A configuration file or value is invalid.
 
+    The message reads ``"<source>: <key> = <value>: <reason>"``.
+
     Parameters
     ----------
     source : str
@@ -42,6 +44,12 @@ class ConfigError(UdesmcError, ValueError):
         The offending value (``None`` when the key is missing).
     reason : str
         What is wrong with it.
+
+    Examples
+    --------
+    >>> from udesmc.errors import ConfigError
+    >>> str(ConfigError("robot.toml", "base.mass", -1.0, "must be > 0"))
+    'robot.toml: base.mass = -1.0: must be > 0'
     """
 
     def __init__(self, source: str, key: str, value: object, reason: str):
@@ -59,6 +67,24 @@ class SimulationDiverged(UdesmcError, RuntimeError):
     """A simulation left its stated bounds or produced a non-finite state.
 
     The partial result up to the failure is kept in :attr:`partial`.
+
+    Parameters
+    ----------
+    message : str
+        What diverged, shown to the user.
+    time : float
+        Simulation time of the failure (s).
+    state : ndarray, optional
+        The state at the failure (e.g. ``(q, qd)``), for diagnosis.
+    partial : object, optional
+        The result logged up to the failure (a ``Study`` or a ``TrackingResult``), or None.
+
+    Examples
+    --------
+    >>> from udesmc.errors import SimulationDiverged, EXIT_DIVERGED
+    >>> err = SimulationDiverged("joint 2 left |theta| <= 10 rad", time=3.2)
+    >>> err.time, err.exit_code == EXIT_DIVERGED, err.partial is None
+    (3.2, True, True)
     """
 
     exit_code = EXIT_DIVERGED

@@ -24,7 +24,34 @@ def _umask() -> int:
 
 
 def atomic_write_bytes(path: str | Path, data: bytes) -> None:
-    """Write `data` to `path` atomically (tmp file in the same folder + os.replace)."""
+    """Write `data` to `path` atomically (tmp file in the same folder + os.replace).
+
+    The parent folders are created; the file gets the permissions a new file gets under the
+    current umask. On any failure the temporary file is removed and `path` is left as it was.
+
+    Parameters
+    ----------
+    path : str or Path
+        Destination file.
+    data : bytes
+        The complete new content.
+
+    Raises
+    ------
+    OSError
+        If the folder cannot be created or the file cannot be written or moved into place.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> from udesmc.util import atomic_write_bytes
+    >>> tmp = tempfile.TemporaryDirectory()
+    >>> path = pathlib.Path(tmp.name) / "sub" / "x.bin"
+    >>> atomic_write_bytes(path, b"udesmc")
+    >>> path.read_bytes(), [p.name for p in path.parent.iterdir()]    # no temporary file left
+    (b'udesmc', ['x.bin'])
+    >>> tmp.cleanup()
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
@@ -44,12 +71,47 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> None:
 
 
 def atomic_write_text(path: str | Path, text: str) -> None:
-    """Write UTF-8 text atomically."""
+    """Write UTF-8 text atomically (see :func:`atomic_write_bytes`).
+
+    Parameters
+    ----------
+    path : str or Path
+        Destination file.
+    text : str
+        The complete new content, encoded as UTF-8.
+
+    Raises
+    ------
+    OSError
+        If the file cannot be written or moved into place.
+    """
     atomic_write_bytes(path, text.encode("utf-8"))
 
 
 def to_jsonable(obj):
-    """Convert numpy arrays/scalars, complex numbers ([re, im]) and dataclasses to plain JSON data."""
+    """Convert numpy arrays/scalars, complex numbers ([re, im]) and dataclasses to plain JSON data.
+
+    Parameters
+    ----------
+    obj : object
+        Any nesting of dicts, lists, tuples, dataclass instances, numpy arrays and scalars,
+        complex numbers and plain Python values.
+
+    Returns
+    -------
+    object
+        The same data made of dict (string keys), list, float, int, bool, str and None only:
+        arrays and tuples become lists, a complex number ``[re, im]``, a dataclass the dict of its
+        fields, NaN None and an infinity the string ``"inf"`` or ``"-inf"``. Other objects are
+        returned as they are.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from udesmc.util import to_jsonable
+    >>> to_jsonable({"poles": np.array([-1 + 2j, -3.0]), 1: (np.float64(np.inf), np.nan, np.int64(2))})
+    {'poles': [[-1.0, 2.0], [-3.0, 0.0]], '1': ['inf', None, 2]}
+    """
     if is_dataclass(obj) and not isinstance(obj, type):
         return to_jsonable(asdict(obj))
     if isinstance(obj, dict):

@@ -22,12 +22,43 @@ _MISSING = object()
 
 
 def data_path(name: str) -> Path:
-    """Path of a file shipped in ``udesmc/data/``."""
+    """Path of a file shipped in ``udesmc/data/``.
+
+    Parameters
+    ----------
+    name : str
+        File name inside ``udesmc/data/`` (``""`` gives the folder itself).
+
+    Returns
+    -------
+    Path
+        The file's path in the installed package (it need not exist).
+
+    Examples
+    --------
+    >>> from udesmc.config import data_path
+    >>> data_path("gains.toml").name, data_path("gains.toml").is_file()
+    ('gains.toml', True)
+    """
     return Path(str(resources.files("udesmc") / "data" / name))
 
 
 def read_toml(path: str | Path | None, default_name: str) -> tuple[dict, str]:
     """Read a TOML file (``None`` = the embedded default) and return (data, source name).
+
+    Parameters
+    ----------
+    path : str, Path or None
+        The file to read; None reads ``udesmc/data/<default_name>``.
+    default_name : str
+        Name of the embedded file read when `path` is None.
+
+    Returns
+    -------
+    data : dict
+        The parsed document.
+    source : str
+        The path read, as error messages name it.
 
     Raises
     ------
@@ -63,6 +94,26 @@ class Table:
         File name used in error messages.
     prefix : str
         Dotted key of this table inside the file ("" at the top).
+
+    Raises
+    ------
+    ConfigError
+        If `data` is not a table; every accessor raises it for a missing key or a value of the
+        wrong type or range.
+
+    Examples
+    --------
+    >>> from udesmc.config._reader import Table
+    >>> t = Table({"mass": 2.0, "shape": "sin"}, "arm.toml", "arms[0]")
+    >>> t.number("mass", gt=0), t.string("shape", choices=("sin", "one_minus_cos"))
+    (2.0, 'sin')
+    >>> t.number("length", default=1.0)
+    1.0
+    >>> t.done()
+    >>> Table({"mass": -2.0}, "arm.toml", "arms[0]").number("mass", gt=0)
+    Traceback (most recent call last):
+    ...
+    udesmc.errors.ConfigError: arm.toml: arms[0].mass = -2.0: must be > 0
     """
 
     def __init__(self, data: Any, source: str, prefix: str = ""):

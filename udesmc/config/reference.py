@@ -16,6 +16,14 @@ def reference(spec: ReferenceSpec, t) -> tuple[np.ndarray, np.ndarray, np.ndarra
     ("one_minus_cos") or stays at 0 ("zero") until ``stop_time``; after it the
     angle is held at its value at ``stop_time`` with zero rate and acceleration.
 
+    Parameters
+    ----------
+    spec : ReferenceSpec
+        The scenario's references: amplitudes A_i (rad), shape per joint, frequency w (rad/s)
+        and stop time (s).
+    t : float or array_like
+        Times (s), any shape.
+
     Returns
     -------
     pos, vel, acc : ndarray, shape ``t.shape + (K,)``

@@ -37,7 +37,19 @@ DEFAULT_ROBOT_FILE = "dual_arm.toml"
 
 @dataclass(frozen=True)
 class Link:
-    """One rigid link: mass (kg), length (m), CoM distance from its joint (m), inertia about CoM (kg m^2)."""
+    """One rigid link of an arm.
+
+    Attributes
+    ----------
+    mass : float
+        Link mass (kg), > 0.
+    length : float
+        Distance from its joint to the next joint (m), > 0.
+    com : float
+        Distance from its joint to the link's centre of mass along the link (m), in [0, length].
+    inertia : float
+        Moment of inertia about the link's centre of mass (kg m^2), > 0.
+    """
 
     mass: float
     length: float
@@ -47,7 +59,17 @@ class Link:
 
 @dataclass(frozen=True)
 class Arm:
-    """A serial arm of revolute joints mounted on the base."""
+    """A serial arm of revolute joints mounted on the base.
+
+    Attributes
+    ----------
+    mount : tuple of float
+        Position (x, y) of joint 1 in the base frame, from the base centre of mass (m).
+    mount_angle : float
+        Direction of link 1 in the base frame at zero joint angles (rad).
+    links : tuple of Link
+        The links from the base outwards, one per joint.
+    """
 
     mount: tuple[float, float]
     mount_angle: float
@@ -56,7 +78,15 @@ class Arm:
 
 @dataclass(frozen=True)
 class Base:
-    """The free-floating base: mass (kg) and inertia about its CoM (kg m^2)."""
+    """The free-floating base.
+
+    Attributes
+    ----------
+    mass : float
+        Base mass (kg), > 0.
+    inertia : float
+        Moment of inertia about the base centre of mass (kg m^2), > 0.
+    """
 
     mass: float
     inertia: float
@@ -69,10 +99,22 @@ class RobotParams:
     Attributes
     ----------
     name : str
+        The robot's name (the file's ``name`` key, else the file's stem).
     base : Base
+        The free-floating base.
     arms : tuple of Arm
+        The arms, in the order of the generalised coordinates (Eq. 6).
     source : str
-        The file the parameters were read from.
+        The file the parameters were read from (``"<memory>"`` when built in code).
+
+    Examples
+    --------
+    >>> from udesmc.config import Arm, Base, Link, RobotParams
+    >>> p = RobotParams("one arm", Base(40.0, 6.667), (Arm((0.5, 0.0), 0.0, (Link(2.0, 1.0, 0.5, 0.1667),)),))
+    >>> p.structure, p.n_dof, p.total_mass
+    ((1,), 4, 42.0)
+    >>> p.scaled(link_mass=1.2).arms[0].links[0].mass
+    2.4
     """
 
     name: str
@@ -118,6 +160,22 @@ class RobotParams:
         """A copy with every link mass / link inertia / base mass / base inertia scaled.
 
         Used for the paper's plant uncertainty ("+20 % mass", a factor 1.2).
+
+        Parameters
+        ----------
+        link_mass, link_inertia, base_mass, base_inertia : float
+            Factors (dimensionless, finite and > 0) on every link's mass, every link's inertia,
+            the base mass and the base inertia.
+
+        Returns
+        -------
+        RobotParams
+            The scaled parameters, named ``"<name> (scaled)"``.
+
+        Raises
+        ------
+        ConfigError
+            If a factor is not finite and > 0.
         """
         for name, f in (("link_mass", link_mass), ("link_inertia", link_inertia),
                         ("base_mass", base_mass), ("base_inertia", base_inertia)):
@@ -157,7 +215,24 @@ def _arm(t: Table) -> Arm:
 
 
 def parse_robot(data: dict, source: str) -> RobotParams:
-    """Validate a parsed robot TOML document (see the module docstring for the schema)."""
+    """Validate a parsed robot TOML document (see the module docstring for the schema).
+
+    Parameters
+    ----------
+    data : dict
+        The parsed document.
+    source : str
+        File name used in error messages and kept as ``RobotParams.source``.
+
+    Returns
+    -------
+    RobotParams
+
+    Raises
+    ------
+    ConfigError
+        Naming the file, the key and the value that is wrong (missing, unknown, out of range).
+    """
     top = Table(data, source)
     name = top.string("name", default=Path(source).stem)
     bt = top.table("base")
@@ -170,6 +245,17 @@ def parse_robot(data: dict, source: str) -> RobotParams:
 
 def load_robot(path: str | Path | None = None) -> RobotParams:
     """Load and validate a robot file; ``None`` loads the default dual arm.
+
+    Parameters
+    ----------
+    path : str, Path or None
+        A robot TOML file (schema in :mod:`udesmc.config.robot`); None reads
+        ``udesmc/data/dual_arm.toml``.
+
+    Returns
+    -------
+    RobotParams
+        The validated parameters, `source` set to the file read.
 
     Raises
     ------

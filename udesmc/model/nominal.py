@@ -30,10 +30,20 @@ METHODS = ("paper", "free_floating", "coupled")
 class NominalModel:
     """H0 (kg m^2) and b = 1/H0 (1/(kg m^2)) per joint, Eq. (9)-(10), and how they were obtained.
 
-    H0 and b are (K,): the diagonal of the nominal inertia and the per-joint gains. `matrix`
-    is the K x K nominal inertia H0: diag(H0) for the diagonal methods, the full average of
-    H* for ``"coupled"`` (whose `b` is then diag(matrix^-1), the joint's nominal acceleration
-    per unit torque with the others free, for display only).
+    Attributes
+    ----------
+    method : {"paper", "free_floating", "coupled"}
+        How H0 was averaged (see :func:`nominal_model`).
+    H0 : ndarray, shape (K,)
+        Diagonal of the nominal inertia (kg m^2).
+    b : ndarray, shape (K,)
+        Per-joint input gains b_ii (1/(kg m^2)), Eq. (10): 1 / H0 for the diagonal methods; for
+        ``"coupled"`` diag(matrix^-1), the joint's nominal acceleration per unit torque with the
+        others free, for display only.
+    n_samples : int
+        Number of configurations averaged over.
+    matrix : ndarray, shape (K, K), or None
+        The full nominal inertia H0 (kg m^2) for ``"coupled"``; None for the diagonal methods.
     """
 
     method: str
@@ -63,6 +73,23 @@ def joint_trajectory_configurations(robot, joint_angles) -> np.ndarray:
 
     The joint block of H and H* does not depend on the base pose (x0, y0, th0)
     of a planar free-floating robot, so the base pose along the motion is not needed.
+
+    Parameters
+    ----------
+    robot : SpaceRobot
+        Gives the number of joints K.
+    joint_angles : array_like, shape (K,) or (T, K)
+        Joint angles (rad).
+
+    Returns
+    -------
+    ndarray, shape (T, N)
+        ``q = (0, 0, 0, theta_1, ..., theta_K)`` per row (m, m, rad, rad...).
+
+    Raises
+    ------
+    ValueError
+        If `joint_angles` does not have K columns.
     """
     th = np.atleast_2d(np.asarray(joint_angles, dtype=float))
     if th.shape[-1] != robot.n_joints:
@@ -83,6 +110,19 @@ def nominal_model(robot, reference, method: str = "paper", n_samples: int = 1201
     method : {"paper", "free_floating", "coupled"}
         Average diag of the joint block of H (the paper), diag of H*, or the whole H*
         (a full H0, beyond the paper).
+    n_samples : int
+        Number of instants sampled over ``[0, stop_time]`` when `reference` is a ReferenceSpec
+        (ignored for given joint angles).
+
+    Returns
+    -------
+    NominalModel
+        H0 (kg m^2) and b = 1/H0 (1/(kg m^2)) of Eq. (9)-(10).
+
+    Raises
+    ------
+    ConfigError
+        If `method` is not one of :data:`METHODS`.
 
     Examples
     --------

@@ -24,7 +24,26 @@ __all__ = ["SymbolicModel", "derive", "parameter_symbols"]
 
 
 def parameter_symbols(structure: tuple[int, ...]) -> list[sp.Symbol]:
-    """Parameter symbols in the order of :meth:`udesmc.config.RobotParams.vector`."""
+    """Parameter symbols in the order of :meth:`udesmc.config.RobotParams.vector`.
+
+    Parameters
+    ----------
+    structure : tuple of int
+        Number of links of each arm.
+
+    Returns
+    -------
+    list of sympy.Symbol
+        ``m_0, I_0`` (base mass kg, inertia kg m^2), then per arm a ``mx_a, my_a, alpha_a``
+        (mount position m, mount angle rad) and per link k ``m_a_k, l_a_k, c_a_k, I_a_k``
+        (mass kg, length m, CoM distance m, inertia kg m^2).
+
+    Examples
+    --------
+    >>> from udesmc.model.symbolic import parameter_symbols
+    >>> [str(p) for p in parameter_symbols((1,))]
+    ['m_0', 'I_0', 'mx_1', 'my_1', 'alpha_1', 'm_1_1', 'l_1_1', 'c_1_1', 'I_1_1']
+    """
     syms = [sp.Symbol("m_0", positive=True), sp.Symbol("I_0", positive=True)]
     for a, n_links in enumerate(structure, start=1):
         syms += [sp.Symbol(f"mx_{a}", real=True), sp.Symbol(f"my_{a}", real=True), sp.Symbol(f"alpha_{a}", real=True)]
@@ -50,6 +69,8 @@ class SymbolicModel:
 
     Attributes
     ----------
+    structure : tuple of int
+        Number of links of each arm.
     q, qd : sympy Matrix (N, 1)
         Generalised coordinates and speeds.
     params : list of Symbol
@@ -63,7 +84,8 @@ class SymbolicModel:
     bias : Matrix (N, 1)
         c(q, qd) = C1 qd + C2, Eq. (3)-(4), so that ``H qdd + c = Q`` (Eq. 1, 5).
     momentum : Matrix (3, 1)
-        Total linear momentum (px, py) and angular momentum about the inertial origin.
+        Total linear momentum (px, py) (kg m/s) and angular momentum about the inertial
+        origin (kg m^2/s).
     """
 
     structure: tuple[int, ...]
@@ -78,6 +100,7 @@ class SymbolicModel:
 
     @property
     def n_dof(self) -> int:
+        """N = 3 + K generalised coordinates (Eq. 6)."""
         return 3 + sum(self.structure)
 
 
@@ -111,6 +134,21 @@ def derive(structure: tuple[int, ...]) -> SymbolicModel:
     (Eq. 2) and ``c = dH/dt qd - dT/dq``; for rigid bodies this equals
     ``sum_b m_b J_b^T (dJ_b/dt qd)`` (Eq. 3-4), since every body angle is
     linear in q (S_b is constant) and the planar gyroscopic term vanishes.
+
+    Parameters
+    ----------
+    structure : tuple of int
+        Number of links of each arm (at least one arm, each with at least one link).
+
+    Returns
+    -------
+    SymbolicModel
+        H (Eq. 2), c (Eq. 3-4), T and the momentum, in the symbols of :func:`parameter_symbols`.
+
+    Raises
+    ------
+    ValueError
+        If `structure` is empty or an arm has no link.
 
     Examples
     --------
