@@ -26,10 +26,12 @@ def charpoly(a) -> np.ndarray:
     Parameters
     ----------
     a : array_like, shape (..., n, n)
+        One matrix or a batch.
 
     Returns
     -------
     ndarray, shape (..., n + 1)
+        Coefficients c_0 = 1, c_1, ..., c_n of s^n + c_1 s^(n-1) + ... + c_n.
 
     Examples
     --------
@@ -52,7 +54,24 @@ def charpoly(a) -> np.ndarray:
 
 
 def poly_from_roots(roots) -> np.ndarray:
-    """Monic polynomial coefficients (highest first) with the given roots, batched over leading axes."""
+    """Monic polynomial coefficients (highest first) with the given roots, batched over leading axes.
+
+    Parameters
+    ----------
+    roots : array_like, shape (..., n)
+        The roots, with multiplicity.
+
+    Returns
+    -------
+    ndarray, shape (..., n + 1)
+        Real when every imaginary part is negligible (conjugate roots), else complex.
+
+    Examples
+    --------
+    >>> from udesmc.control._spectra import poly_from_roots
+    >>> poly_from_roots([-1.0, -2.0]).tolist(), poly_from_roots([-3 + 4j, -3 - 4j]).tolist()
+    ([1.0, 3.0, 2.0], [1.0, 6.0, 25.0])
+    """
     r = np.asarray(roots, dtype=complex)
     c = np.zeros(r.shape[:-1] + (r.shape[-1] + 1,), dtype=complex)
     c[..., 0] = 1.0
@@ -68,6 +87,24 @@ def charpoly_error(computed, predicted, scale) -> np.ndarray:
 
     ``max_k |c_k - p_k| / scale**k``: scale-free, so it can be compared with a
     small multiple of machine precision whatever the size of the poles.
+
+    Parameters
+    ----------
+    computed, predicted : array_like, shape (..., n + 1)
+        Monic coefficients, highest power first.
+    scale : float or array_like (...)
+        The size of the roots (1/s), e.g. max(1, ||A||, max |root|).
+
+    Returns
+    -------
+    ndarray, shape (...)
+        The largest normalised difference.
+
+    Examples
+    --------
+    >>> from udesmc.control._spectra import charpoly_error
+    >>> float(charpoly_error([1.0, 30.0, 200.0], [1.0, 30.0, 200.1], 10.0))
+    0.001
     """
     c = np.asarray(computed)
     p = np.asarray(predicted)
@@ -79,6 +116,21 @@ def charpoly_error(computed, predicted, scale) -> np.ndarray:
 
 class SpectrumMatch:
     """Result of :func:`spectrum_match` for one matrix.
+
+    Parameters
+    ----------
+    computed, predicted : ndarray (n,) complex
+        Paired eigenvalues (see Attributes).
+    errors : ndarray (n,)
+        |computed - predicted| per pair.
+    multiplicity : ndarray (n,) int
+        Multiplicity of each predicted eigenvalue.
+    tolerance : ndarray (n,)
+        Allowed error per pair.
+    cp_err, cp_tol : float
+        Characteristic-polynomial error and its tolerance.
+    scale : float
+        max(1, ||A||_2, max |predicted|).
 
     Attributes
     ----------
@@ -95,8 +147,15 @@ class SpectrumMatch:
     charpoly_error : float
         :func:`charpoly_error` of det(sI - A) against the predicted polynomial.
     charpoly_tolerance : float
+        SAFETY * n * eps.
+    scale : float
+        max(1, ||A||_2, max |predicted|).
+    max_error : float
+        The largest of `errors`.
+    eigen_ok, charpoly_ok : bool
+        Every pair within its tolerance; the polynomial within its tolerance.
     ok : bool
-        Every pair within its tolerance and the polynomial within its tolerance.
+        Both.
     """
 
     def __init__(self, computed, predicted, errors, multiplicity, tolerance, cp_err, cp_tol, scale):
@@ -152,6 +211,7 @@ def spectrum_match(a, predicted, computed=None) -> SpectrumMatch:
     Returns
     -------
     SpectrumMatch
+        The pairing (by a minimum-cost assignment), the errors, tolerances and verdict.
 
     Examples
     --------

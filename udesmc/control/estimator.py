@@ -51,7 +51,22 @@ def estimator_matrices(b: float, gain, tf: float):
     gain : array_like (2,)
         Observer gain [beta1 (1/s), beta2 (1/s^2)].
     tf : float
-        UDE filter time constant t_f (s).
+        UDE filter time constant t_f (s), Eq. (15).
+
+    Returns
+    -------
+    A : ndarray (3, 3)
+        States (x_hat1 rad, x_hat2 rad/s, z rad/s).
+    B : ndarray (3, 2)
+        Inputs (theta rad, tau N m).
+    C : ndarray (3, 3)
+        Outputs (x_hat1, x_hat2, d_hat rad/s^2).
+    D : ndarray (3, 2)
+
+    Raises
+    ------
+    DesignError
+        If `b` or `tf` is not a finite number > 0.
 
     Examples
     --------
@@ -82,6 +97,28 @@ def zoh(A, B, sample_time: float) -> tuple[np.ndarray, np.ndarray]:
     """Exact zero-order-hold discretisation: Ad = e^(A T), Bd = int_0^T e^(A s) ds B.
 
     Uses the exponential of the augmented matrix [[A, B], [0, 0]] T.
+
+    Parameters
+    ----------
+    A : ndarray (n, n)
+        Continuous-time state matrix (1/s).
+    B : ndarray (n, m)
+        Continuous-time input matrix.
+    sample_time : float
+        Sample time T (s).
+
+    Returns
+    -------
+    Ad : ndarray (n, n)
+    Bd : ndarray (n, m)
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from udesmc.control.estimator import zoh
+    >>> Ad, Bd = zoh(np.array([[0.0, 1.0], [0.0, 0.0]]), np.array([[0.0], [1.0]]), 0.5)
+    >>> Ad.tolist(), Bd.ravel().tolist()        # double integrator: [[1, T], [0, 1]], [T^2/2, T]
+    ([[1.0, 0.5], [0.0, 1.0]], [0.125, 0.5])
     """
     n, m = B.shape
     aug = np.zeros((n + m, n + m))
@@ -96,6 +133,24 @@ def foh(A, B, sample_time: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     The input is taken linear between u_k and u_{k+1} over the sample. From the exponential
     of [[A, B, 0], [0, 0, I / T], [0, 0, 0]] T: its blocks E12 = int_0^T e^(A s) ds B and
     E13 (the response to the ramp) give G0 = E12 - E13, G1 = E13 (G0 + G1 is the ZOH input matrix).
+
+    Parameters
+    ----------
+    A : ndarray (n, n)
+        Continuous-time state matrix (1/s).
+    B : ndarray (n, m)
+        Continuous-time input matrix.
+    sample_time : float
+        Sample time T (s).
+
+    Returns
+    -------
+    Ad : ndarray (n, n)
+        e^(A T).
+    G0 : ndarray (n, m)
+        Coefficient of u_k.
+    G1 : ndarray (n, m)
+        Coefficient of u_{k+1}.
 
     Examples
     --------
@@ -126,6 +181,12 @@ class Estimator:
     tf : array_like (K,)
         UDE time constants t_f (s), > 0.
 
+    Raises
+    ------
+    DesignError
+        If a gain b or t_f is not finite and > 0, or `observer_gain` is not K finite pairs of
+        positive numbers (otherwise A - L C is not Hurwitz).
+
     Examples
     --------
     >>> from udesmc.control.estimator import Estimator
@@ -150,7 +211,27 @@ class Estimator:
 
     @classmethod
     def from_poles(cls, b, observer_poles, tf) -> "Estimator":
-        """Estimator whose observer A - L C has `observer_poles` (K, 2), Eq. (29)."""
+        """Estimator whose observer A - L C has `observer_poles` (K, 2), Eq. (29).
+
+        Parameters
+        ----------
+        b : array_like (K,)
+            Nominal input gains (1/(kg m^2)), > 0.
+        observer_poles : array_like (2,) or (K, 2)
+            Observer poles (1/s) per joint, or one pair for every joint
+            (see :func:`udesmc.control.observer.observer_gain`).
+        tf : float or array_like (K,)
+            UDE time constants t_f (s), > 0.
+
+        Returns
+        -------
+        Estimator
+
+        Raises
+        ------
+        DesignError
+            If a pole is not in the open left half-plane, or a gain or t_f is not > 0.
+        """
         b = check_positive(b, "b")
         poles = np.asarray(observer_poles, dtype=complex)
         if poles.ndim == 1:
@@ -158,16 +239,57 @@ class Estimator:
         return cls(b, observer_gain(poles), as_joint_array(tf, "tf", b.shape[0]))
 
     def matrices(self, joint: int):
-        """Continuous (A, B, C, D) of joint `joint` (0-based)."""
+        """Continuous (A, B, C, D) of joint `joint` (0-based), see :func:`estimator_matrices`.
+
+        Parameters
+        ----------
+        joint : int
+            Joint index, 0-based.
+
+        Returns
+        -------
+        A, B, C, D : ndarray
+        """
         return estimator_matrices(self.b[joint], self.observer_gain[joint], self.tf[joint])
 
     def charpoly(self, joint: int) -> np.ndarray:
-        """[1, beta1, beta2, beta2 / tf]: det(sI - A) of the estimator of `joint` (closed form)."""
+        """[1, beta1, beta2, beta2 / tf]: det(sI - A) of the estimator of `joint` (closed form).
+
+        Parameters
+        ----------
+        joint : int
+            Joint index, 0-based.
+
+        Returns
+        -------
+        ndarray (4,)
+            Coefficients, highest power first (1, 1/s, 1/s^2, 1/s^3).
+        """
         beta1, beta2 = self.observer_gain[joint]
         return np.array([1.0, beta1, beta2, beta2 / self.tf[joint]])
 
     def linear_system(self, joint: int, name: str = "estimator"):
-        """The estimator of `joint` as a named ``control.StateSpace`` (inputs theta, tau)."""
+        """The estimator of `joint` as a named ``control.StateSpace`` (inputs theta, tau).
+
+        Parameters
+        ----------
+        joint : int
+            Joint index, 0-based.
+        name : str
+            The system's name (for ``control.interconnect``).
+
+        Returns
+        -------
+        control.StateSpace
+            States ``x_hat1, x_hat2, z``; inputs ``theta, tau``; outputs ``x_hat1, x_hat2, d_hat``.
+
+        Examples
+        --------
+        >>> from udesmc.control.estimator import Estimator
+        >>> sys = Estimator.from_poles([2.0], [-20.0, -55.0], 0.05).linear_system(0)
+        >>> sys.input_labels, sys.output_labels
+        (['theta', 'tau'], ['x_hat1', 'x_hat2', 'd_hat'])
+        """
         import control as ct
 
         A, B, C, D = self.matrices(joint)
@@ -175,7 +297,22 @@ class Estimator:
                      states=list(STATE_NAMES), name=name)
 
     def derivative(self, state, theta, tau) -> np.ndarray:
-        """Continuous-time state derivative, `state` shape (3, K) = (x_hat1, x_hat2, z) rows."""
+        """Continuous-time state derivative (Eq. 14 and 29 with the UDE fed by x_hat2).
+
+        Parameters
+        ----------
+        state : array_like (3, K)
+            Rows x_hat1 (rad), x_hat2 (rad/s), z (rad/s).
+        theta : array_like (K,)
+            Measured joint angles (rad).
+        tau : array_like (K,)
+            Joint torques the estimator takes (N m).
+
+        Returns
+        -------
+        ndarray (3, K)
+            The derivative of `state` (rad/s, rad/s^2, rad/s^2).
+        """
         x1, x2, z = state
         beta1, beta2 = self.observer_gain.T
         d_hat = (x2 - z) / self.tf
@@ -185,10 +322,25 @@ class Estimator:
     def discretise(self, sample_time: float, hold: str = "zoh") -> "DiscreteEstimator":
         """Exact discretisation at `sample_time` (s); the torque is always held over a sample.
 
-        hold : "zoh" (the paper's runs: theta held over the sample too, which lags the angle by
+        Parameters
+        ----------
+        sample_time : float
+            Sample time T_s (s), > 0.
+        hold : {"zoh", "foh"}
+            "zoh" (the paper's runs: theta held over the sample too, which lags the angle by
             about half a sample) or "foh" (theta taken linear between theta_k and theta_{k+1}, a
             current estimator: the update from k to k+1 is completed when theta_{k+1} is measured,
             see :class:`DiscreteEstimator`).
+
+        Returns
+        -------
+        DiscreteEstimator
+            State zero.
+
+        Raises
+        ------
+        DesignError
+            If `sample_time` is not finite and > 0 or `hold` is not one of ``HOLDS``.
         """
         ts = positive_scalar(sample_time, "sample_time")
         if hold not in HOLDS:
@@ -213,15 +365,43 @@ class DiscreteEstimator:
     (``theta_next`` = G1, the coefficient of theta_{k+1}) :meth:`step` computes
     Ad x_k + G0 theta_k + Bd_tau tau_k and :meth:`complete` adds G1 theta_{k+1}
     once theta_{k+1} is measured (the controller calls it at the start of its output).
+    Usually built by :meth:`Estimator.discretise` or :meth:`stack`.
+
+    Parameters
+    ----------
+    continuous : Estimator or None
+        The continuous estimator sampled (None for a stack of several).
+    sample_time : float
+        Sample time T_s (s).
+    ad : ndarray (K, 3, 3)
+        Per-lane state transition matrices Ad.
+    bd : ndarray (K, 3, 2)
+        Per-lane input matrices (inputs theta, tau; with FOH the theta column is G0).
+    theta_next : ndarray (K, 3), optional
+        G1 of the first-order hold; None for zero-order hold.
+    inv_tf : ndarray (K,), optional
+        1 / t_f per lane (1/s); default from `continuous`.
 
     Attributes
     ----------
-    Ad : ndarray (K, 3, 3), Bd : ndarray (K, 3, 2)
-        Per-joint discrete matrices (inputs theta, tau; with FOH the theta column is G0).
+    Ad : ndarray (K, 3, 3)
+        `ad`.
+    Bd : ndarray (K, 3, 2)
+        `bd`.
     theta_next : ndarray (K, 3) or None
         G1 of the first-order hold.
+    hold : {"zoh", "foh"}
+        Which hold `theta_next` gives.
     x_hat1, rate_hat, d_hat : ndarray (K,)
         Current outputs (rad, rad/s, rad/s^2).
+
+    Examples
+    --------
+    >>> from udesmc.control.estimator import Estimator
+    >>> est = Estimator.from_poles([2.0], [-20.0, -55.0], 0.05).discretise(1e-3)
+    >>> est.step([0.01], [0.0])
+    >>> est.hold, float(est.x_hat1[0]) > 0, float(est.rate_hat[0]) > 0
+    ('zoh', True, True)
     """
 
     def __init__(self, continuous: Estimator | None, sample_time: float, ad: np.ndarray, bd: np.ndarray,
@@ -256,6 +436,25 @@ class DiscreteEstimator:
         matrices: their state stays zero, so their rate_hat and d_hat are zero. With any
         part on first-order hold the stack is too (the others with G1 = 0), which gives
         every part its own update. Used by :class:`udesmc.control.bank.ControllerBank`.
+
+        Parameters
+        ----------
+        parts : sequence of DiscreteEstimator or None
+            The estimators to stack, in lane order.
+        n_joints : int
+            K, the lanes of each part.
+        sample_time : float
+            T_s (s) every part must have.
+
+        Returns
+        -------
+        DiscreteEstimator
+            ``len(parts) * K`` lanes, state zero.
+
+        Raises
+        ------
+        DesignError
+            If a part has another number of joints or another sample time.
         """
         k = int(n_joints)
         ad, bd, g1, inv_tf = [], [], [], []
@@ -284,20 +483,41 @@ class DiscreteEstimator:
         self.d_hat = (self.rate_hat - self.state[2 * k:]) * self._inv_tf
 
     def output_rows(self) -> np.ndarray:
-        """(K, 2, 3): per lane the rows giving (rate_hat, d_hat) from the state (x_hat1, x_hat2, z):
-        rate_hat = x_hat2 and d_hat = (x_hat2 - z) / t_f (Eq. 18), the outputs of :meth:`_outputs`
-        as a matrix (the compiled sampled loop takes them as data)."""
+        """Per lane the rows giving (rate_hat, d_hat) from the state (x_hat1, x_hat2, z).
+
+        rate_hat = x_hat2 and d_hat = (x_hat2 - z) / t_f (Eq. 18): the outputs as a matrix (the
+        compiled sampled loop takes them as data).
+
+        Returns
+        -------
+        ndarray (K, 2, 3)
+            Rows (rate_hat, d_hat) per lane (1 and 1/s entries).
+        """
         rows = np.zeros((self.n_joints, 2, 3))
         rows[:, 0, 1] = 1.0
         rows[:, 1, 1], rows[:, 1, 2] = self._inv_tf, -self._inv_tf
         return rows
 
     def lanes(self) -> np.ndarray:
-        """The state as (K, 3) rows (x_hat1, x_hat2, z) per lane (a copy)."""
+        """The state as (K, 3) rows (x_hat1, x_hat2, z) per lane (a copy).
+
+        Returns
+        -------
+        ndarray (K, 3)
+            x_hat1 (rad), x_hat2 (rad/s), z (rad/s) per lane.
+        """
         return self.state.reshape(3, self.n_joints).T.copy()
 
     def step(self, theta, tau) -> None:
-        """Advance one sample with theta (rad) and tau (N m) held, shape (K,)."""
+        """Advance one sample with theta and tau held (with FOH, :meth:`complete` finishes it).
+
+        Parameters
+        ----------
+        theta : array_like (K,)
+            Measured angles theta_k (rad).
+        tau : array_like (K,)
+            Torques tau_k held over the sample (N m).
+        """
         k = self.n_joints
         buf = self._buf
         buf[:3 * k] = self.state
@@ -309,7 +529,13 @@ class DiscreteEstimator:
         self._outputs()
 
     def complete(self, theta) -> None:
-        """First-order hold: add G1 theta_{k+1} (rad) to the update begun by :meth:`step` (no-op otherwise)."""
+        """First-order hold: add G1 theta_{k+1} to the update begun by :meth:`step` (no-op otherwise).
+
+        Parameters
+        ----------
+        theta : array_like (K,)
+            The angles theta_{k+1} just measured (rad).
+        """
         if self._pending:
             k = self.n_joints
             tb = self._theta3

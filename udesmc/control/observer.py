@@ -29,6 +29,27 @@ __all__ = ["plant_matrices", "observer_gain", "observer_matrices"]
 def plant_matrices(b: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """A, B, B_d, C of the decoupled joint, Eq. (27)-(28), for input gain `b` (1/(kg m^2)).
 
+    Parameters
+    ----------
+    b : float
+        Nominal input gain b_ii (1/(kg m^2)), Eq. (10), > 0.
+
+    Returns
+    -------
+    A : ndarray (2, 2)
+        Double integrator in x = (theta rad, theta_dot rad/s).
+    B : ndarray (2, 1)
+        Torque input (N m), ``[0, b]``.
+    B_d : ndarray (2, 1)
+        Lumped-uncertainty input (rad/s^2), ``[0, 1]``.
+    C : ndarray (1, 2)
+        The measured angle, ``[1, 0]``.
+
+    Raises
+    ------
+    DesignError
+        If `b` is not a finite number > 0.
+
     Examples
     --------
     >>> from udesmc.control.observer import plant_matrices
@@ -89,11 +110,33 @@ def observer_matrices(b, gain) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
     States (x_hat1 rad, x_hat2 rad/s); inputs (theta rad, tau N m, d_hat rad/s^2).
 
+    Parameters
+    ----------
+    b : float
+        Nominal input gain b_ii (1/(kg m^2)), Eq. (10), > 0.
+    gain : array_like, shape (2,)
+        Observer gain L = [beta1 (1/s), beta2 (1/s^2)].
+
     Returns
     -------
-    A_o : (2, 2) = A - L C
-    B_o : (2, 3) = [L, B, B_d]
-    C_o : (2, 2) = I (outputs x_hat1, x_hat2)
+    A_o : ndarray (2, 2)
+        A - L C.
+    B_o : ndarray (2, 3)
+        [L, B, B_d].
+    C_o : ndarray (2, 2)
+        The identity (outputs x_hat1, x_hat2).
+
+    Raises
+    ------
+    DesignError
+        If `b` is not a finite number > 0.
+
+    Examples
+    --------
+    >>> from udesmc.control.observer import observer_matrices
+    >>> A_o, B_o, C_o = observer_matrices(2.0, [75.0, 1100.0])
+    >>> A_o.tolist(), B_o.tolist()
+    ([[-75.0, 1.0], [-1100.0, 0.0]], [[75.0, 0.0, 0.0], [1100.0, 2.0, 1.0]])
     """
     A, B, Bd, C = plant_matrices(b)
     L = np.asarray(gain, dtype=float).reshape(2, 1)

@@ -25,7 +25,27 @@ __all__ = ["ude_matrices", "ude_estimate"]
 def ude_matrices(b, tf) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Continuous-time (A, B, C, D) of the UDE of one joint, Eq. (14)-(15).
 
-    State z (rad/s); inputs (rate rad/s, tau N m); output d_hat (rad/s^2).
+    State z (rad/s); inputs (rate rad/s, tau N m); output d_hat (rad/s^2):
+    ``z' = (rate - z) / t_f + b tau``, ``d_hat = (rate - z) / t_f``.
+
+    Parameters
+    ----------
+    b : float
+        Nominal input gain b_ii (1/(kg m^2)), Eq. (10), > 0.
+    tf : float
+        Filter time constant t_f (s) of G_f = 1 / (1 + t_f s), Eq. (15), > 0.
+
+    Returns
+    -------
+    A : ndarray (1, 1)
+    B : ndarray (1, 2)
+    C : ndarray (1, 1)
+    D : ndarray (1, 2)
+
+    Raises
+    ------
+    DesignError
+        If `b` or `tf` is not a finite number > 0.
 
     Examples
     --------
@@ -40,5 +60,26 @@ def ude_matrices(b, tf) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
 
 
 def ude_estimate(rate, z, tf) -> np.ndarray:
-    """d_hat = (rate - z) / t_f (rad/s^2), the UDE output, vectorised over joints."""
+    """d_hat = (rate - z) / t_f (rad/s^2), the UDE output, vectorised over joints (Eq. 14).
+
+    Parameters
+    ----------
+    rate : array_like, shape (K,)
+        The joint rate the UDE takes (rad/s): the observer's x_hat2 in the controllers.
+    z : array_like, shape (K,)
+        The UDE state (rad/s).
+    tf : array_like, shape (K,)
+        Filter time constants t_f (s), Eq. (15).
+
+    Returns
+    -------
+    ndarray, shape (K,)
+        The estimate d_hat of the lumped uncertainty (rad/s^2).
+
+    Examples
+    --------
+    >>> from udesmc.control.ude import ude_estimate
+    >>> ude_estimate([1.0, 0.5], [0.5, 0.5], [0.05, 0.5]).tolist()
+    [10.0, 0.0]
+    """
     return (np.asarray(rate) - np.asarray(z)) / np.asarray(tf)
