@@ -24,6 +24,20 @@ class DecoupledPlant:
     ----------
     gain : array_like, shape (N,)
         Acceleration per unit generalised force (1/kg, 1/(kg m^2)); q = (x0, y0, th0, theta_1..K).
+
+    Raises
+    ------
+    ValueError
+        If `gain` is not N >= 4 finite values > 0.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from udesmc.sim.decoupled import DecoupledPlant
+    >>> plant = DecoupledPlant([1.0, 1.0, 1.0, 2.0])
+    >>> x = plant.step(np.zeros(8), [0.0, 0.0, 0.0, 1.5], 0.1)    # theta'' = 2 * 1.5 rad/s^2
+    >>> round(float(x[3]), 12), round(float(x[7]), 12)            # theta = a t^2 / 2, rate = a t
+    (0.015, 0.3)
     """
 
     backend = "numpy"
@@ -47,7 +61,21 @@ class DecoupledPlant:
         return qdd
 
     def rhs(self, x, Q, perturbation=None) -> np.ndarray:
-        """State derivative of x = (q, qd), shape (2N,) or (B, 2N)."""
+        """State derivative of x = (q, qd).
+
+        Parameters
+        ----------
+        x : array_like (2N,) or (B, 2N)
+            State (m, rad; m/s, rad/s).
+        Q : array_like (N,) or (B, N)
+            Generalised forces (N, N m).
+        perturbation : tuple, optional
+            ``(amplitude (K,) rad/s^2, wavenumber 1/rad)`` of Eq. (40), or None.
+
+        Returns
+        -------
+        ndarray, the shape of `x`
+        """
         x = np.asarray(x, dtype=float)
         return np.concatenate([x[..., self.n_dof:], self._acc(x, Q, perturbation)], axis=-1)
 
@@ -76,7 +104,26 @@ class DecoupledPlant:
         return self.gain * np.concatenate([w, tau], axis=-1)
 
     def step(self, x, Q, dt, n_sub=1, perturbation=None) -> np.ndarray:
-        """Fixed-step RK4 over dt (s) in n_sub substeps with Q held (exact without Eq. 40)."""
+        """Fixed-step RK4 over dt in n_sub substeps with Q held (exact without Eq. 40).
+
+        Parameters
+        ----------
+        x : array_like (2N,) or (B, 2N)
+            State at the start (m, rad; m/s, rad/s).
+        Q : array_like (N,) or (B, N)
+            Generalised forces held over the step (N, N m).
+        dt : float
+            Step (s).
+        n_sub : int
+            Number of RK4 substeps.
+        perturbation : tuple, optional
+            ``(amplitude (K,) rad/s^2, wavenumber 1/rad)`` of Eq. (40), or None.
+
+        Returns
+        -------
+        ndarray, the shape of `x`
+            The state after `dt`.
+        """
         x = np.array(x, dtype=float)
         h = dt / n_sub
         for _ in range(n_sub):
@@ -104,9 +151,15 @@ def decoupled_setup(setup, gain=None):
     Parameters
     ----------
     setup : ScenarioSetup
+        The set-up to copy (controllers, references and limits are kept).
     gain : array_like (K,), optional
         True joint input gains (1/(kg m^2)); the default ``setup.b`` gives the controllers'
         own model (r = 1).
+
+    Returns
+    -------
+    ScenarioSetup
+        `robot` and `true_robot` replaced by the :class:`DecoupledPlant` (base gains 1).
     """
     K = setup.n_joints
     g = setup.b if gain is None else np.broadcast_to(np.asarray(gain, dtype=float), (K,))

@@ -24,6 +24,11 @@ def ratio_percent(error, amplitude) -> np.ndarray:
     amplitude : array_like, shape (K,)
         Reference amplitudes A_i (rad).
 
+    Returns
+    -------
+    ndarray, shape (K,)
+        The ratio (%).
+
     Examples
     --------
     >>> from udesmc.sim.metrics import ratio_percent
@@ -38,6 +43,15 @@ def ratio_percent(error, amplitude) -> np.ndarray:
 def rms(error) -> np.ndarray:
     """Root mean square over time, per column (same unit as `error`).
 
+    Parameters
+    ----------
+    error : array_like, shape (n,) or (n, K)
+        Samples in time along axis 0 (e.g. rad).
+
+    Returns
+    -------
+    ndarray, shape (K,) (a scalar array for one column given as (n,))
+
     Examples
     --------
     >>> from udesmc.sim.metrics import rms
@@ -51,6 +65,15 @@ def rms(error) -> np.ndarray:
 def total_variation(signal) -> np.ndarray:
     """Chattering measure: ``sum_k |u_{k+1} - u_k|`` per column (same unit as `signal`, e.g. N m).
 
+    Parameters
+    ----------
+    signal : array_like, shape (n, K)
+        Samples in time along axis 0 (e.g. torques, N m).
+
+    Returns
+    -------
+    ndarray, shape (K,)
+
     Examples
     --------
     >>> from udesmc.sim.metrics import total_variation
@@ -63,6 +86,17 @@ def total_variation(signal) -> np.ndarray:
 
 def saturation_fraction(tau_cmd, limit: float) -> np.ndarray:
     """Fraction of samples (0..1) in which ``|tau_cmd| > limit``, per joint.
+
+    Parameters
+    ----------
+    tau_cmd : array_like, shape (n, K)
+        Commanded (unsaturated) torques (N m).
+    limit : float
+        The actuator limit (N m).
+
+    Returns
+    -------
+    ndarray, shape (K,)
 
     Examples
     --------
@@ -85,7 +119,9 @@ def decay_rate(t, rate, *, floor: float = 1e-9):
     Parameters
     ----------
     t : array_like, shape (n,)
-    rate : array_like, shape (n, K)
+        Times (s).
+    rate : array_like, shape (n,) or (n, K)
+        The signal, one column per joint (e.g. the error rate, rad/s).
     floor : float
         Samples with ``|y| <= floor`` are left out.
 
@@ -129,11 +165,24 @@ def decay_rate(t, rate, *, floor: float = 1e-9):
 class TrackingMetrics:
     """Measures of one run, per joint unless stated.
 
-    ratio_percent : Table 5 (%); rms : RMS tracking error (rad); max_error : max |e| (rad);
-    tv_tau : total variation of the applied (saturated) controller torque (N m);
-    saturation_fraction : fraction of samples with |tau_cmd| > limit;
-    base_attitude_max : max |theta_0| of the base (rad); base_attitude_final : theta_0 at the end (rad);
-    momentum_drift : max over time of |p(t) - p(0)| for (p_x, p_y) (kg m/s) and L (kg m^2/s), shape (3,).
+    Attributes
+    ----------
+    ratio_percent : ndarray (K,)
+        Table 5's ``100 max |e_i| / A_i`` (%).
+    rms : ndarray (K,)
+        RMS tracking error (rad).
+    max_error : ndarray (K,)
+        max |e| (rad).
+    tv_tau : ndarray (K,)
+        Total variation of the applied (saturated) controller torque (N m).
+    saturation_fraction : ndarray (K,)
+        Fraction of samples with |tau_cmd| > limit (0..1).
+    base_attitude_max : float
+        max |theta_0| of the base (rad).
+    base_attitude_final : float
+        theta_0 at the end (rad).
+    momentum_drift : ndarray (3,)
+        max over time of |p(t) - p(0)| for (p_x, p_y) (kg m/s) and L (kg m^2/s).
     """
 
     ratio_percent: np.ndarray
@@ -145,12 +194,53 @@ class TrackingMetrics:
     base_attitude_final: float
     momentum_drift: np.ndarray
 
-    def as_dict(self) -> dict:
+    def to_dict(self) -> dict:
+        """Plain-data form: the fields, arrays as lists.
+
+        Returns
+        -------
+        dict
+            ``{field name: value}``.
+        """
         return {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in self.__dict__.items()}
 
 
 def tracking_metrics(error, amplitude, tau, tau_cmd, limit, base_attitude, momentum) -> TrackingMetrics:
-    """All measures of :class:`TrackingMetrics` from the logged arrays."""
+    """All measures of :class:`TrackingMetrics` from the logged arrays.
+
+    Parameters
+    ----------
+    error : array_like (n, K)
+        Tracking errors theta - theta_d at the sample instants (rad).
+    amplitude : array_like (K,)
+        Reference amplitudes A_i (rad).
+    tau : array_like (m, K)
+        Applied (saturated) controller torques (N m).
+    tau_cmd : array_like (m, K)
+        Commanded torques (N m).
+    limit : float
+        Actuator limit (N m).
+    base_attitude : array_like (n,)
+        Base attitude theta_0 (rad).
+    momentum : array_like (n, 3)
+        Linear momentum (kg m/s, two entries) and angular momentum (kg m^2/s).
+
+    Returns
+    -------
+    TrackingMetrics
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from udesmc.sim.metrics import tracking_metrics
+    >>> m = tracking_metrics(error=[[0.0], [0.02]], amplitude=[0.2], tau=[[1.0], [-1.0]],
+    ...                      tau_cmd=[[1.0], [-12.0]], limit=10.0, base_attitude=[0.0, -0.01],
+    ...                      momentum=np.zeros((2, 3)))
+    >>> m.ratio_percent.tolist(), m.tv_tau.tolist(), m.saturation_fraction.tolist(), m.base_attitude_final
+    ([10.0], [2.0], [0.5], -0.01)
+    >>> sorted(m.to_dict())[:3]
+    ['base_attitude_final', 'base_attitude_max', 'max_error']
+    """
     e = np.asarray(error, dtype=float)
     th0 = np.asarray(base_attitude, dtype=float)
     p = np.asarray(momentum, dtype=float)

@@ -29,6 +29,8 @@ def true_plant(robot, scenario: Scenario):
     robot : SpaceRobot
         The nominal robot (what the controllers know).
     scenario : Scenario
+        Its ``plant`` gives the factors on the link masses and inertias and on the base mass
+        and inertia (dimensionless).
 
     Returns
     -------
@@ -48,6 +50,7 @@ class ScenarioSetup:
     Attributes
     ----------
     scenario : Scenario
+        The scenario file's content.
     robot : SpaceRobot
         Nominal robot (the controllers' knowledge).
     true_robot : SpaceRobot
@@ -82,21 +85,35 @@ class ScenarioSetup:
         return np.asarray(nm.controller_input if hasattr(nm, "controller_input") else nm.b, dtype=float)
 
     def nominal_acceleration(self, tau) -> np.ndarray:
-        """The nominal model's joint acceleration for torques `tau` (..., K): b tau or H0^-1 tau (rad/s^2)."""
+        """The nominal model's joint acceleration for torques `tau`: b tau or H0^-1 tau (Eq. 9-10).
+
+        Parameters
+        ----------
+        tau : array_like (..., K)
+            Joint torques (N m).
+
+        Returns
+        -------
+        ndarray (..., K)
+            Accelerations (rad/s^2).
+        """
         B0 = self.nominal_input
         tau = np.asarray(tau, dtype=float)
         return tau * B0 if B0.ndim == 1 else tau @ B0
 
     @property
     def n_joints(self) -> int:
+        """K, the number of joints."""
         return self.scenario.n_joints
 
     @property
     def sample_time(self) -> float:
+        """The controllers' sample time T_s (s)."""
         return self.scenario.sample_time
 
     @property
     def n_samples(self) -> int:
+        """Number of controller samples over the run."""
         return self.scenario.n_samples
 
     @property
@@ -105,11 +122,29 @@ class ScenarioSetup:
         return np.arange(self.n_samples + 1) * self.sample_time
 
     def reference(self, t):
-        """Joint references (pos rad, vel rad/s, acc rad/s^2) at times `t` (s)."""
+        """Joint references at times `t`, see :func:`udesmc.config.reference.reference`.
+
+        Parameters
+        ----------
+        t : float or array_like
+            Times (s).
+
+        Returns
+        -------
+        pos, vel, acc : ndarray, shape ``t.shape + (K,)``
+            rad, rad/s, rad/s^2.
+        """
         return reference(self.scenario.reference, t)
 
     def bound_vector(self) -> np.ndarray:
-        """|x| limits per state entry (q then qd) used for the divergence check."""
+        """|x| limits per state entry (q then qd) used for the divergence check.
+
+        Returns
+        -------
+        ndarray (2N,)
+            inf for the base position, then the base-attitude and joint-angle bounds (rad), then
+            the rate bound for every speed (m/s or rad/s).
+        """
         N, K = self.true_robot.n_dof, self.n_joints
         bnd = self.scenario.bounds
         # q = (x0 m, y0 m, th0 rad, theta_1..theta_K rad): the base position is not bounded
@@ -135,10 +170,25 @@ def prepare(scenario: Scenario | None = None, robot=None, *, nominal_b: str | No
     nominal : NominalModel, optional
         Use this nominal model (e.g. a designed b) instead of computing one.
 
+    Returns
+    -------
+    ScenarioSetup
+        The true plant, the nominal model, the limits, load and Eq. (40) term of the run.
+
     Raises
     ------
     ConfigError
-        If the scenario's joint count differs from the robot's.
+        If the scenario's joint count differs from the robot's, or `nominal` does not give K
+        finite gains b > 0.
+
+    Examples
+    --------
+    >>> from udesmc.sim.scenario import prepare
+    >>> setup = prepare()
+    >>> setup.n_joints, setup.saturation, setup.b.shape, float(setup.times[-1])
+    (6, 10.0, (6,), 16.0)
+    >>> setup.true_robot.params.arms[0].links[0].mass / setup.robot.params.arms[0].links[0].mass
+    1.2
     """
     if scenario is None:
         from ..config import load_scenario
