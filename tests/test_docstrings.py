@@ -10,7 +10,9 @@ module, in every module of ``udesmc`` except the command line (``udesmc.cli``). 
 3. ``Parameters`` lists no name the signature does not have (stale documentation);
 4. a function that returns a value has a ``Returns`` section (a generator: ``Yields``). It returns
    a value when its return annotation says so, or, without an annotation, when its own body (not a
-   nested function or class) has a ``return <value>`` other than ``return None``.
+   nested function or class) has a ``return <value>`` other than ``return None``;
+5. rules 2-4 hold for every public method (a name without a leading underscore, defined in the
+   class itself; properties are left out) of a public class, ``self``/``cls`` not counted.
 
 Modules in :data:`NOT_YET` are exempt while they are being reworked; a module in it that passes
 makes the suite fail, so the list is kept to what still needs doing.
@@ -155,8 +157,26 @@ def _python_init(cls):
     return None
 
 
-def problems(obj) -> list[str]:
-    """What is missing from the docstring of the public function or class `obj` (empty: compliant)."""
+def _methods(cls) -> list[tuple[str, object, bool]]:
+    """(name, function, bound) of each public method defined in `cls` itself (not properties)."""
+    out = []
+    for name, attr in vars(cls).items():
+        if name.startswith("_"):
+            continue
+        if isinstance(attr, staticmethod):
+            out.append((name, attr.__func__, False))
+        elif isinstance(attr, classmethod):
+            out.append((name, attr.__func__, True))
+        elif inspect.isfunction(attr):
+            out.append((name, attr, True))
+    return out
+
+
+def problems(obj, *, bound: bool = False) -> list[str]:
+    """What is missing from the docstring of the public function or class `obj` (empty: compliant).
+
+    `bound` marks a method whose first parameter (self, cls) is not documented.
+    """
     doc = inspect.cleandoc(obj.__doc__ or "")     # a class's own docstring, never a base class's
     if not doc.strip():
         return ["no docstring"]
@@ -174,7 +194,7 @@ def problems(obj) -> list[str]:
             listed = entry_names(found.get("Parameters", "")) | entry_names(init_doc.get("Parameters", ""))
             have = listed | entry_names(found.get("Other Parameters", ""))
     else:
-        wanted = _signature_names(obj, bound=False)
+        wanted = _signature_names(obj, bound=bound)
         listed = entry_names(found.get("Parameters", ""))
         have = listed | entry_names(found.get("Other Parameters", ""))
     missing = [n for n in wanted if n not in have and n.lstrip("*") not in have]
@@ -190,6 +210,9 @@ def problems(obj) -> list[str]:
                 out.append("generator without a Yields section")
         elif returns_value(obj) and "Returns" not in found:
             out.append("returns a value but has no Returns section")
+    else:
+        for name, func, is_bound in _methods(obj):
+            out += [f"method {name}: {p}" for p in problems(func, bound=is_bound)]
     return out
 
 
@@ -365,6 +388,52 @@ class _Init:
         self.b, self.tf = b, tf
 
 
+class _Methods:
+    """A block whose methods are checked (nothing to construct)."""
+
+    def documented(self, theta):
+        """Double it.
+
+        Parameters
+        ----------
+        theta : float
+            Angle (rad).
+
+        Returns
+        -------
+        float
+        """
+        return 2 * theta
+
+    @classmethod
+    def build(cls, b):
+        """Build one.
+
+        Parameters
+        ----------
+        b : float
+            Input gain (1/(kg m^2)).
+
+        Returns
+        -------
+        _Methods
+        """
+        return cls()
+
+    @staticmethod
+    def helper(x):
+        """Helps."""
+        return x
+
+    @property
+    def gain(self):
+        """A property: never checked for parameters or returns."""
+        return 1.0
+
+    def _private(self, y):
+        return y
+
+
 class _InitDocumentsItself:
     """A block (parameters in ``__init__``)."""
 
@@ -408,6 +477,11 @@ def test_checker_catches_stale_and_absent_docstrings():
 def test_checker_reads_classes_and_dataclasses():
     assert problems(_Fields) == ["parameters not documented: tf"]
     assert problems(_Init) == ["parameters not documented: tf"]
+
+
+def test_checker_reads_public_methods():
+    assert problems(_Methods) == ["method helper: parameters not documented: x",
+                                  "method helper: returns a value but has no Returns section"]
 
 
 def test_section_reader_needs_an_underlined_title():

@@ -124,14 +124,50 @@ class Table:
 
     # -- plumbing -------------------------------------------------------
     def key(self, name: str) -> str:
-        """Dotted name of `name` inside this table."""
+        """Dotted name of `name` inside this table.
+
+        Parameters
+        ----------
+        name : str
+            The key inside this table.
+
+        Returns
+        -------
+        str
+            ``"<prefix>.<name>"``, or `name` at the top of the file.
+        """
         return f"{self.prefix}.{name}" if self.prefix else name
 
     def error(self, name: str, value: Any, reason: str) -> ConfigError:
-        """A ConfigError for key `name` of this table."""
+        """A ConfigError for key `name` of this table (returned, for the caller to raise).
+
+        Parameters
+        ----------
+        name : str
+            The key inside this table.
+        value : object
+            The offending value (None when missing).
+        reason : str
+            What is wrong with it.
+
+        Returns
+        -------
+        ConfigError
+        """
         return ConfigError(self.source, self.key(name), value, reason)
 
     def has(self, name: str) -> bool:
+        """Whether the table has key `name` (the key is not marked as read).
+
+        Parameters
+        ----------
+        name : str
+            The key inside this table.
+
+        Returns
+        -------
+        bool
+        """
         return name in self.data
 
     def _get(self, name: str, default: Any):
@@ -143,7 +179,13 @@ class Table:
         return default
 
     def done(self) -> None:
-        """Refuse keys that were never read (unknown keys, typos)."""
+        """Refuse keys that were never read (unknown keys, typos).
+
+        Raises
+        ------
+        ConfigError
+            Naming the file, the dotted key and the value.
+        """
         for name in self.data:
             if name not in self._used:
                 raise self.error(name, self.data[name], "unknown key")
@@ -166,11 +208,52 @@ class Table:
         return v
 
     def number(self, name: str, default: Any = _MISSING, **bounds) -> float:
-        """A finite float, optionally bounded (gt, ge, lt, le)."""
+        """A finite float, optionally bounded (gt, ge, lt, le).
+
+        Parameters
+        ----------
+        name : str
+            The key inside this table.
+        default : object, optional
+            Value used when the key is absent (checked like a given value); without it the key
+            is required.
+        **bounds
+            Any of ``gt``, ``ge``, ``lt``, ``le``: the value must be >, >=, <, <= it.
+
+        Returns
+        -------
+        float
+
+        Raises
+        ------
+        ConfigError
+            Naming the file, the dotted key and the value.
+        """
         v = self._get(name, default)
         return self._check_number(name, v, **bounds)
 
     def integer(self, name: str, default: Any = _MISSING, *, ge=None, le=None) -> int:
+        """An integer (not a bool), optionally bounded.
+
+        Parameters
+        ----------
+        name : str
+            The key inside this table.
+        default : object, optional
+            Value used when the key is absent (checked like a given value); without it the key
+            is required.
+        ge, le : int, optional
+            Lower and upper bounds (inclusive).
+
+        Returns
+        -------
+        int
+
+        Raises
+        ------
+        ConfigError
+            Naming the file, the dotted key and the value.
+        """
         v = self._get(name, default)
         if not isinstance(v, int) or isinstance(v, bool):
             raise self.error(name, v, "expected an integer")
@@ -181,6 +264,27 @@ class Table:
         return v
 
     def string(self, name: str, default: Any = _MISSING, *, choices=None) -> str:
+        """A string, optionally one of `choices`.
+
+        Parameters
+        ----------
+        name : str
+            The key inside this table.
+        default : object, optional
+            Value used when the key is absent (checked like a given value); without it the key
+            is required.
+        choices : sequence of str, optional
+            The allowed values.
+
+        Returns
+        -------
+        str
+
+        Raises
+        ------
+        ConfigError
+            Naming the file, the dotted key and the value.
+        """
         v = self._get(name, default)
         if not isinstance(v, str):
             raise self.error(name, v, "expected a string")
@@ -189,6 +293,25 @@ class Table:
         return v
 
     def boolean(self, name: str, default: Any = _MISSING) -> bool:
+        """A TOML boolean (``true`` or ``false``).
+
+        Parameters
+        ----------
+        name : str
+            The key inside this table.
+        default : object, optional
+            Value used when the key is absent (checked like a given value); without it the key
+            is required.
+
+        Returns
+        -------
+        bool
+
+        Raises
+        ------
+        ConfigError
+            Naming the file, the dotted key and the value.
+        """
         v = self._get(name, default)
         if not isinstance(v, bool):
             raise self.error(name, v, "expected true or false")
@@ -196,7 +319,29 @@ class Table:
 
     # -- arrays ---------------------------------------------------------
     def numbers(self, name: str, default: Any = _MISSING, *, length=None, **bounds) -> tuple[float, ...]:
-        """An array of finite floats (each checked against the bounds)."""
+        """An array of finite floats (each checked against the bounds).
+
+        Parameters
+        ----------
+        name : str
+            The key inside this table.
+        default : object, optional
+            Value used when the key is absent (checked like a given value); without it the key
+            is required.
+        length : int, optional
+            The required number of entries.
+        **bounds
+            Any of ``gt``, ``ge``, ``lt``, ``le``: the value must be >, >=, <, <= it.
+
+        Returns
+        -------
+        tuple of float
+
+        Raises
+        ------
+        ConfigError
+            Naming the file, the dotted key and the value.
+        """
         v = self._get(name, default)
         if not isinstance(v, list):
             raise self.error(name, v, "expected an array of numbers")
@@ -213,6 +358,27 @@ class Table:
         With `n` given, a scalar is broadcast to `n` values and an array must
         have `n` entries; with `n` None a scalar is returned as a float and an
         array as a tuple.
+
+        Parameters
+        ----------
+        name : str
+            The key inside this table.
+        n : int or None
+            The number of joints K.
+        default : object, optional
+            Value used when the key is absent (checked like a given value); without it the key
+            is required.
+        **bounds
+            Any of ``gt``, ``ge``, ``lt``, ``le``: the value must be >, >=, <, <= it.
+
+        Returns
+        -------
+        tuple of float or float
+
+        Raises
+        ------
+        ConfigError
+            Naming the file, the dotted key and the value.
         """
         v = self._get(name, default)
         if _is_number(v):
@@ -222,11 +388,52 @@ class Table:
         return self.numbers(name, default, length=n, **bounds)
 
     def table(self, name: str, default: Any = _MISSING) -> "Table":
+        """A sub-table ``[name]``.
+
+        Parameters
+        ----------
+        name : str
+            The key inside this table.
+        default : object, optional
+            Value used when the key is absent (checked like a given value); without it the key
+            is required.
+
+        Returns
+        -------
+        Table
+            Its keys are named ``"<prefix>.<name>.<key>"`` in errors.
+
+        Raises
+        ------
+        ConfigError
+            Naming the file, the dotted key and the value.
+        """
         v = self._get(name, default)
         return Table(v, self.source, self.key(name))
 
     def tables(self, name: str, default: Any = _MISSING, *, min_length=0) -> list["Table"]:
-        """An array of tables ``[[name]]``."""
+        """An array of tables ``[[name]]``.
+
+        Parameters
+        ----------
+        name : str
+            The key inside this table.
+        default : object, optional
+            Value used when the key is absent (checked like a given value); without it the key
+            is required.
+        min_length : int
+            The fewest entries allowed.
+
+        Returns
+        -------
+        list of Table
+            Named ``"<name>[i]"`` in errors.
+
+        Raises
+        ------
+        ConfigError
+            Naming the file, the dotted key and the value.
+        """
         v = self._get(name, default)
         if not isinstance(v, list) or not all(isinstance(t, dict) for t in v):
             raise self.error(name, v if not isinstance(v, list) else "[...]", "expected an array of tables")

@@ -142,6 +142,12 @@ class RobotParams:
 
         ``[m0, I0, then per arm: mount_x, mount_y, mount_angle, then per link:
         mass, length, com, inertia]``.
+
+        Returns
+        -------
+        ndarray (2 + sum over arms of (3 + 4 N_m),)
+            kg, kg m^2, then m, m, rad, then kg, m, m, kg m^2 per link (the symbols of
+            :func:`udesmc.model.symbolic.parameter_symbols`).
         """
         out = [self.base.mass, self.base.inertia]
         for arm in self.arms:
@@ -191,7 +197,13 @@ class RobotParams:
                                    name=f"{self.name} (scaled)")
 
     def to_dict(self) -> dict:
-        """Plain-data form (JSON-ready)."""
+        """Plain-data form (JSON-ready).
+
+        Returns
+        -------
+        dict
+            ``name``, ``base``, ``arms`` (nested dicts and lists) and ``source``.
+        """
         return dataclasses.asdict(self)
 
 

@@ -80,7 +80,25 @@ class DecoupledPlant:
         return np.concatenate([x[..., self.n_dof:], self._acc(x, Q, perturbation)], axis=-1)
 
     def stepper(self, batch: int, dt: float, n_sub: int = 1, perturbation=None):
-        """In-place stepper with the interface of :meth:`SpaceRobot.stepper`."""
+        """In-place stepper with the interface of :meth:`SpaceRobot.stepper`.
+
+        Parameters
+        ----------
+        batch : int
+            Number of plants B stepped together.
+        dt : float
+            Step (s).
+        n_sub : int
+            RK4 substeps per step.
+        perturbation : tuple, optional
+            ``(amplitude (K,) rad/s^2, wavenumber 1/rad)`` of Eq. (40), or None.
+
+        Returns
+        -------
+        callable
+            With arrays ``.x`` (B, 2N) and ``.Q`` (B, N); calling it advances ``.x`` by `dt`
+            with ``.Q`` held.
+        """
         plant = self
 
         class _Stepper:
@@ -94,11 +112,37 @@ class DecoupledPlant:
         return _Stepper()
 
     def accelerator(self, perturbation=None):
-        """``f(x, Q) -> qdd`` for one state, as :meth:`SpaceRobot.accelerator`."""
+        """``f(x, Q) -> qdd`` for one state, as :meth:`SpaceRobot.accelerator`.
+
+        Parameters
+        ----------
+        perturbation : tuple, optional
+            ``(amplitude (K,) rad/s^2, wavenumber 1/rad)`` of Eq. (40), or None.
+
+        Returns
+        -------
+        callable
+            ``f(x (2N,), Q (N,)) -> qdd (N,)`` (m/s^2, rad/s^2).
+        """
         return lambda x, Q: self._acc(np.asarray(x, dtype=float), Q, perturbation)
 
     def forward_dynamics(self, q, qd, tau, base_wrench=None) -> np.ndarray:
-        """qdd for joint torques `tau` (no Eq. 40 term; as :meth:`SpaceRobot.forward_dynamics`)."""
+        """qdd for joint torques `tau` (no Eq. 40 term; as :meth:`SpaceRobot.forward_dynamics`).
+
+        Parameters
+        ----------
+        q, qd : array_like (..., N)
+            Configuration and speeds (unused: the plant has no position or speed dependence).
+        tau : array_like (..., K)
+            Joint torques (N m).
+        base_wrench : array_like (..., 3), optional
+            Base force and torque (N, N, N m); default zero.
+
+        Returns
+        -------
+        ndarray (..., N)
+            Accelerations (m/s^2, rad/s^2).
+        """
         tau = np.asarray(tau, dtype=float)
         w = np.zeros(tau.shape[:-1] + (3,)) if base_wrench is None else np.asarray(base_wrench, dtype=float)
         return self.gain * np.concatenate([w, tau], axis=-1)
@@ -135,12 +179,36 @@ class DecoupledPlant:
         return x
 
     def momentum(self, q, qd) -> np.ndarray:
-        """(m qd_x0, m qd_y0, I qd_th0) of the base alone (the joints carry no momentum here)."""
+        """(m qd_x0, m qd_y0, I qd_th0) of the base alone (the joints carry no momentum here).
+
+        Parameters
+        ----------
+        q : array_like (..., N)
+            Configuration (unused).
+        qd : array_like (..., N)
+            Speeds (m/s, rad/s).
+
+        Returns
+        -------
+        ndarray (..., 3)
+            kg m/s, kg m/s, kg m^2/s.
+        """
         qd = np.asarray(qd, dtype=float)
         return qd[..., :3] / self.gain[:3]
 
     def generalized_inertia(self, q) -> np.ndarray:
-        """diag(1 / gain) of the joints, shape (..., K, K)."""
+        """diag(1 / gain) of the joints.
+
+        Parameters
+        ----------
+        q : array_like (..., N)
+            Configurations (only their batch shape is used).
+
+        Returns
+        -------
+        ndarray (..., K, K)
+            kg m^2.
+        """
         q = np.asarray(q, dtype=float)
         return np.broadcast_to(np.diag(1.0 / self.gain[3:]), q.shape[:-1] + (self.n_joints,) * 2).copy()
 
