@@ -391,19 +391,19 @@ class _Init:
 class _Methods:
     """A block whose methods are checked (nothing to construct)."""
 
-    def documented(self, theta):
-        """Double it.
+    def documented(self, rate):
+        """The rate in degrees per second.
 
         Parameters
         ----------
-        theta : float
-            Angle (rad).
+        rate : float
+            Rate (rad/s).
 
         Returns
         -------
-        float
+        deg_per_s : float
         """
-        return 2 * theta
+        return rate * 57.29577951308232
 
     @classmethod
     def build(cls, b):
