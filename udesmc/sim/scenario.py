@@ -178,8 +178,8 @@ def prepare(scenario: Scenario | None = None, robot=None, *, nominal_b: str | No
     Raises
     ------
     ConfigError
-        If the scenario's joint count differs from the robot's, or `nominal` does not give K
-        finite gains b > 0.
+        If the scenario's joint count differs from the robot's, `nominal_b` is not one of the
+        methods, or the nominal model does not give K finite gains b > 0.
 
     Examples
     --------
