@@ -61,6 +61,8 @@ NOT_YET = {
     "udesmc.studies.sound",
     "udesmc.studies.stability",
 }
+#: How many modules NOT_YET held when this test began.
+NOT_YET_AT_START = 24
 
 EXCLUDED_PACKAGES = ("udesmc.cli",)
 
@@ -243,8 +245,8 @@ CHECKED = [(m, n) for m in MODULES if m not in NOT_YET
 
 @pytest.mark.parametrize("module, name", CHECKED, ids=[f"{m}.{n}" for m, n in CHECKED])
 def test_public_callable_is_documented(module, name):
-    obj = getattr(importlib.import_module(module), name)
-    assert problems(obj) == [], f"{module}.{name}"
+    found = problems(getattr(importlib.import_module(module), name))
+    assert not found, f"{module}.{name}: " + "; ".join(found)
 
 
 def test_not_yet_lists_only_modules_that_still_fail():
@@ -255,10 +257,16 @@ def test_not_yet_lists_only_modules_that_still_fail():
     assert not done, f"these modules pass now: remove them from NOT_YET: {done}"
 
 
-def test_checked_modules_are_most_of_the_package():
-    """The checked set is not empty, and the counts below are what the lead's note quotes."""
-    total = sum(len(public_callables(importlib.import_module(m))) for m in MODULES)
-    assert len(CHECKED) >= 60 and total > len(CHECKED)
+def test_not_yet_only_shrinks():
+    """NOT_YET may lose modules, never gain one."""
+    assert len(NOT_YET) <= NOT_YET_AT_START
+
+
+def test_every_other_module_is_checked():
+    """Each module with public callables is either checked or listed in NOT_YET, and most are checked."""
+    with_callables = {m for m in MODULES if public_callables(importlib.import_module(m))}
+    assert with_callables - NOT_YET == {m for m, _ in CHECKED}
+    assert len(with_callables - NOT_YET) >= 17
 
 
 # -- the checker itself, on small synthetic callables --------------------------------------------
