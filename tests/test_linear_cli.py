@@ -80,8 +80,8 @@ def test_verify_eq39_exit_code_when_not_confirmed(capsys, monkeypatch):
     """A broken predicted spectrum (a factor's root moved) must give exit 3, with the JSON still printed."""
     import udesmc.linear.error_system as es
 
-    real = es.predicted_spectrum
-    monkeypatch.setattr(es, "predicted_spectrum", lambda p, j: real(p, j) + np.r_[0, 0, 0, 0, 1e-3 * (j == 1)])
+    real = es.eq39_spectrum
+    monkeypatch.setattr(es, "eq39_spectrum", lambda p, j: real(p, j) + np.r_[0, 0, 0, 0, 1e-3 * (j == 1)])
     assert main(["verify-eq39", "--json"]) == EXIT_VERIFICATION_FAILED
     cap = capsys.readouterr()
     doc = json.loads(cap.out)

@@ -8,9 +8,9 @@ import udesmc
 from udesmc.config import load_scenario
 from udesmc.control import PDUDE
 from udesmc.errors import DesignError
-from udesmc.linear import LoopParameters
-from udesmc.linear.robustness import (coupled_matrix, coupled_sampled_matrix, effective_gain_range,
-                                      effective_input_matrices, reference_phasors, tracking_error_amplitude)
+from udesmc.linear import LoopParameters, implemented_loop
+from udesmc.linear.robustness import (effective_gain_range, effective_input_matrices, reference_phasors,
+                                      tracking_error_amplitude)
 from udesmc.linear.search import propose_design
 from udesmc.model.nominal import nominal_model
 from udesmc.config.reference import reference
@@ -59,7 +59,7 @@ def _transition_from_the_controller(ctrl, M_true, ts):
 
 @pytest.mark.parametrize("hold", ["zoh", "foh"])
 def test_coupled_sampled_loop_is_the_controller_it_describes(robots, hold):
-    """coupled_sampled_matrix with H*^-1 H0 and unit gains equals the one-sample map of the real controller
+    """The composed sampled loop with H*^-1 H0 and unit gains equals the one-sample map of the real controller
     (tau = H0 a, estimator fed B0 tau) on the true robot's H*(q)^-1, entry by entry and in its eigenvalues."""
     robot, true, sc = robots
     H0 = nominal_model(robot, sc.reference, "coupled").matrix
@@ -70,13 +70,15 @@ def test_coupled_sampled_loop_is_the_controller_it_describes(robots, hold):
     Phi = _transition_from_the_controller(ctrl, Minv, ts)
     p = LoopParameters.from_controller(ctrl)
     assert np.all(p.b == 1.0)
-    A = coupled_sampled_matrix(p, effective_input_matrices(true, q, H0)[0], ts, hold)
+    A = implemented_loop(p, effective_input_matrices(true, q, H0)[0], sample_time=ts, hold=hold).A
+    # the controller itself, on H*^-1 (tau = H0 a, its estimator fed B0 tau), gives the same loop
+    assert_allclose(implemented_loop(ctrl, Minv, sample_time=ts, hold=hold).A, A, rtol=1e-12, atol=1e-12 * np.abs(A).max())
     assert_allclose(A, Phi, rtol=1e-9, atol=1e-9 * np.abs(Phi).max())
     assert_allclose(np.sort_complex(np.linalg.eigvals(A)), np.sort_complex(np.linalg.eigvals(Phi)), rtol=1e-6)
 
 
 def test_coupled_continuous_loop_is_the_limit_of_the_sampled_one(robots):
-    """Continuous eigenvalues of coupled_matrix(H*^-1 H0) against ln(z)/T_s of the controller's own map at T_s = 1 us."""
+    """Continuous eigenvalues of the composed loop with H*^-1 H0 against ln(z)/T_s of the controller's own map at T_s = 1 us."""
     robot, true, sc = robots
     H0 = nominal_model(robot, sc.reference, "coupled").matrix
     ts = 1e-6
@@ -84,8 +86,7 @@ def test_coupled_continuous_loop_is_the_limit_of_the_sampled_one(robots):
     q = reference(sc.reference, np.array([8.0]))[0]
     Phi = _transition_from_the_controller(ctrl, effective_input_matrices(true, q)[0], ts)
     s_disc = np.log(np.linalg.eigvals(Phi).astype(complex)) / ts
-    s_cont = np.linalg.eigvals(coupled_matrix(LoopParameters.from_controller(ctrl),
-                                              effective_input_matrices(true, q, H0)[0]))
+    s_cont = implemented_loop(LoopParameters.from_controller(ctrl), effective_input_matrices(true, q, H0)[0]).eigenvalues()
     key = lambda z: (round(z.real, 1), round(abs(z.imag), 1))  # noqa: E731
     assert_allclose(sorted(s_disc, key=key), sorted(s_cont, key=key), rtol=2e-3, atol=0.02)
     assert np.max(s_cont.real) < 0

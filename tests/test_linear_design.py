@@ -7,7 +7,8 @@ from numpy.testing import assert_allclose
 
 from udesmc.control._spectra import charpoly, charpoly_error
 from udesmc.errors import DesignError
-from udesmc.linear import design_estimator, design_joint, evaluate_designs, implemented_error_matrix
+from udesmc.linear import design_estimator, design_joint, evaluate_designs
+from test_linear_loop import implemented_error_matrix
 from udesmc.linear.robustness import stable_r_range
 
 

@@ -9,8 +9,8 @@ from udesmc.config import load_gains
 from udesmc.control import observer_gain
 from udesmc.control._spectra import charpoly, poly_from_roots, spectrum_match
 from udesmc.control.observer import plant_matrices
-from udesmc.linear import (LoopParameters, implemented_error_matrix, implemented_matrix, implemented_system,
-                           loop_from_blocks, printed_matrix, verify_eq39)
+from udesmc.linear import LoopParameters, implemented_loop, implemented_system, printed_matrix, verify_eq39
+from test_linear_loop import implemented_error_matrix, implemented_matrix, interconnect_loop
 
 G = load_gains().smc_ude
 B = np.array([0.056, 0.19, 1.5, 0.057, 0.19, 1.5])
@@ -99,7 +99,7 @@ def test_implemented_charpoly_is_the_cubic_times_the_controller_quadratic():
 
 
 @pytest.mark.parametrize("linearise", [False, True])
-def test_construction_b_interconnect_matches_hand_assembly(linearise):
+def test_construction_b_matches_interconnect_and_hand_assembly(linearise):
     pytest.importorskip("control")
     p = table2(linearise)
     for j in range(6):
@@ -110,9 +110,9 @@ def test_construction_b_interconnect_matches_hand_assembly(linearise):
         assert_allclose(sys_b.A, hand, rtol=1e-10, atol=1e-9)
         assert_allclose(np.ravel(sys_b.B), [0, 0, 0, 0, 1], atol=1e-12)
         loop = implemented_system(p, j, in_error_coordinates=False)
-        A_blocks, _ = loop_from_blocks(p, j)
-        assert_allclose(loop.A, A_blocks, rtol=1e-12, atol=1e-9)
-        assert_allclose(A_blocks, implemented_matrix(p.kp[j], p.kv[j], p.beta1[j], p.beta2[j], p.tf[j]),
+        A_ct, _ = interconnect_loop(p, j)
+        assert_allclose(loop.A, A_ct, rtol=1e-12, atol=1e-9)
+        assert_allclose(loop.A, implemented_matrix(p.kp[j], p.kv[j], p.beta1[j], p.beta2[j], p.tf[j]),
                         rtol=1e-12, atol=1e-9)
 
 

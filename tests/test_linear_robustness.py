@@ -8,10 +8,23 @@ from scipy.integrate import solve_ivp
 
 from udesmc.config import load_gains, load_scenario
 from udesmc.errors import DesignError
-from udesmc.linear import LoopParameters, implemented_matrix, mismatch_sweep, propose_design, stable_r_range
-from udesmc.linear.robustness import (coupled_loop, coupled_matrix, coupled_sampled_matrix, input_gain_spread,
-                                      max_stable_sample_time, reference_phasors, sampled_loop_matrix,
+from udesmc.linear import LoopParameters, implemented_loop, mismatch_sweep, propose_design, stable_r_range
+from udesmc.linear.robustness import (coupled_loop, input_gain_spread, max_stable_sample_time, reference_phasors,
                                       sampled_r_range, tracking_error_amplitude)
+from test_linear_loop import feedback_row, implemented_matrix
+
+
+def sampled_loop_matrix(p, j, r, ts, hold="zoh"):
+    """The composer's sampled loop of joint j (r batched)."""
+    return implemented_loop(p.joint(j), r=np.asarray(r, dtype=float)[..., None], sample_time=ts, hold=hold).A[..., 0, :, :]
+
+
+def coupled_matrix(p, M):
+    return implemented_loop(p, M).A
+
+
+def coupled_sampled_matrix(p, M, ts, hold="zoh"):
+    return implemented_loop(p, M, sample_time=ts, hold=hold).A
 
 G = load_gains().smc_ude
 B = np.array([0.056, 0.19, 1.5, 0.057, 0.19, 1.5])
@@ -62,7 +75,6 @@ def test_sampled_loop_against_control_sample_system(lin):
     ct = pytest.importorskip("control")
     from udesmc.control import Estimator
     from udesmc.linear import plant_system
-    from udesmc.linear.robustness import feedback_row
 
     ts, j, r = 2e-3, 2, 1.7
     plant_d = ct.sample_system(plant_system(r * lin.b[j]), ts, method="zoh")
@@ -91,21 +103,6 @@ def test_sampled_range_tends_to_continuous_and_largest_sample_time(lin):
     sweep = mismatch_sweep(lin, r=np.geomspace(0.5, 8, 30), sample_time=1e-3)
     assert_allclose(sweep.r_range[:, 1], hi)
     assert sweep.r_range_sampled.shape == (6, 2) and sweep.plot().axes[-1].get_xlabel().startswith("r =")
-
-
-def test_coupled_matrix_reduces_to_the_joint_loops_for_a_diagonal_input_matrix(lin):
-    r = np.array([0.5, 1.0, 1.5, 2.0, 0.8, 1.2])
-    A = coupled_matrix(lin, np.diag(r * lin.b))
-    Ad = coupled_sampled_matrix(lin, np.diag(r * lin.b), 1e-3)
-    for j in range(6):
-        s = slice(5 * j, 5 * j + 5)
-        assert_allclose(A[s, s], implemented_matrix(lin.kp[j], lin.kv[j], lin.beta1[j], lin.beta2[j], lin.tf[j],
-                                                    r[j]), rtol=1e-12, atol=1e-12)
-        assert_allclose(Ad[s, s], sampled_loop_matrix(lin, j, r[j], 1e-3), rtol=1e-10, atol=1e-13)
-    off = A.copy()
-    for j in range(6):
-        off[5 * j:5 * j + 5, 5 * j:5 * j + 5] = 0
-    assert not off.any()
 
 
 def test_tracking_prediction_against_a_time_response(lin):

@@ -34,24 +34,35 @@ from ._checks import HOLDS, as_joint_array, check_positive, positive_scalar
 from .observer import observer_gain, observer_matrices
 from .ude import ude_matrices
 
-__all__ = ["Estimator", "DiscreteEstimator", "estimator_matrices", "zoh", "foh"]
+__all__ = ["Estimator", "DiscreteEstimator", "estimator_matrices", "zoh", "foh", "discretise_matrices"]
 
 STATE_NAMES = ("x_hat1", "x_hat2", "z")
 INPUT_NAMES = ("theta", "tau")
 OUTPUT_NAMES = ("x_hat1", "x_hat2", "d_hat")
 
 
-def estimator_matrices(b: float, gain, tf: float):
-    """Continuous-time (A, B, C, D) of the observer + UDE of one joint.
+def _blocks(rows, shape):
+    """np.block over the last two axes, each block broadcast to the leading `shape`."""
+    return np.concatenate([np.concatenate([np.broadcast_to(m, shape + m.shape[-2:]) for m in row], axis=-1)
+                           for row in rows], axis=-2)
+
+
+def estimator_matrices(b, gain, tf):
+    """Continuous-time (A, B, C, D) of the observer + UDE of one joint, or of a batch of joints.
 
     Parameters
     ----------
-    b : float
+    b : float or array_like (...,)
         Nominal input gain (1/(kg m^2)), Eq. (10).
-    gain : array_like (2,)
+    gain : array_like (2,) or (..., 2)
         Observer gain [beta1 (1/s), beta2 (1/s^2)].
-    tf : float
+    tf : float or array_like (...,)
         UDE filter time constant t_f (s).
+
+    Returns
+    -------
+    A (..., 3, 3), B (..., 3, 2), C (..., 3, 3), D (..., 3, 2)
+        With the broadcast leading dimensions of the arguments (none for scalars).
 
     Examples
     --------
@@ -64,38 +75,48 @@ def estimator_matrices(b: float, gain, tf: float):
     """
     a_o, b_o, _ = observer_matrices(b, gain)            # inputs theta, tau, d_hat
     a_u, b_u, c_u, d_u = ude_matrices(b, tf)           # inputs rate, tau
+    shape = np.broadcast_shapes(a_o.shape[:-2], a_u.shape[:-2])
     sel_rate = np.array([[0.0, 1.0]])                   # rate = x_hat2
-    bo_th, bo_tau, bo_d = b_o[:, :1], b_o[:, 1:2], b_o[:, 2:3]
-    du_r, du_t = d_u[:, :1], d_u[:, 1:2]
-    bu_r, bu_t = b_u[:, :1], b_u[:, 1:2]
-    A = np.block([[a_o + bo_d @ du_r @ sel_rate, bo_d @ c_u],
-                  [bu_r @ sel_rate, a_u]])
-    B = np.block([[bo_th, bo_tau + bo_d @ du_t],
-                  [np.zeros((1, 1)), bu_t]])
-    C = np.block([[np.eye(2), np.zeros((2, 1))],
-                  [du_r @ sel_rate, c_u]])
-    D = np.block([[np.zeros((2, 2))], [np.zeros((1, 1)), du_t]])
+    bo_th, bo_tau, bo_d = b_o[..., :1], b_o[..., 1:2], b_o[..., 2:3]
+    du_r, du_t = d_u[..., :1], d_u[..., 1:2]
+    bu_r, bu_t = b_u[..., :1], b_u[..., 1:2]
+    zero = np.zeros((1, 1))
+    A = _blocks([[a_o + bo_d @ du_r @ sel_rate, bo_d @ c_u], [bu_r @ sel_rate, a_u]], shape)
+    B = _blocks([[bo_th, bo_tau + bo_d @ du_t], [zero, bu_t]], shape)
+    C = _blocks([[np.eye(2), np.zeros((2, 1))], [du_r @ sel_rate, c_u]], shape)
+    D = _blocks([[np.zeros((2, 2))], [zero, du_t]], shape)
     return A, B, C, D
 
 
-def zoh(A, B, sample_time: float) -> tuple[np.ndarray, np.ndarray]:
+def _times(sample_time, shape):
+    ts = np.asarray(sample_time, dtype=float)
+    if not np.all(np.isfinite(ts) & (ts > 0)):
+        raise DesignError(f"sample_time = {sample_time!r}: must be finite and > 0")
+    return np.broadcast_to(ts, np.broadcast_shapes(shape, ts.shape))
+
+
+def zoh(A, B, sample_time) -> tuple[np.ndarray, np.ndarray]:
     """Exact zero-order-hold discretisation: Ad = e^(A T), Bd = int_0^T e^(A s) ds B.
 
-    Uses the exponential of the augmented matrix [[A, B], [0, 0]] T.
+    Uses the exponential of the augmented matrix [[A, B], [0, 0]] T, one stacked call for a batch:
+    A (..., n, n), B (..., n, m) and `sample_time` (s, scalar or (...,)) broadcast.
     """
-    n, m = B.shape
-    aug = np.zeros((n + m, n + m))
-    aug[:n, :n], aug[:n, n:] = A, B
-    e = expm(aug * sample_time)
-    return e[:n, :n], e[:n, n:]
+    A, B = np.asarray(A, dtype=float), np.asarray(B, dtype=float)
+    n, m = B.shape[-2:]
+    ts = _times(sample_time, np.broadcast_shapes(A.shape[:-2], B.shape[:-2]))
+    aug = np.zeros(ts.shape + (n + m, n + m))
+    aug[..., :n, :n], aug[..., :n, n:] = A, B
+    e = expm(aug * ts[..., None, None])
+    return e[..., :n, :n], e[..., :n, n:]
 
 
-def foh(A, B, sample_time: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def foh(A, B, sample_time) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Exact first-order-hold (triangle) discretisation: x_{k+1} = Ad x_k + G0 u_k + G1 u_{k+1}.
 
     The input is taken linear between u_k and u_{k+1} over the sample. From the exponential
     of [[A, B, 0], [0, 0, I / T], [0, 0, 0]] T: its blocks E12 = int_0^T e^(A s) ds B and
     E13 (the response to the ramp) give G0 = E12 - E13, G1 = E13 (G0 + G1 is the ZOH input matrix).
+    Batched like :func:`zoh`.
 
     Examples
     --------
@@ -105,13 +126,33 @@ def foh(A, B, sample_time: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     >>> float(G0[0, 0]), float(G1[0, 0])
     (0.25, 0.25)
     """
-    n, m = B.shape
-    aug = np.zeros((n + 2 * m, n + 2 * m))
-    aug[:n, :n], aug[:n, n:n + m] = A, B
-    aug[n:n + m, n + m:] = np.eye(m) / sample_time
-    e = expm(aug * sample_time)
-    e12, e13 = e[:n, n:n + m], e[:n, n + m:]
-    return e[:n, :n], e12 - e13, e13
+    A, B = np.asarray(A, dtype=float), np.asarray(B, dtype=float)
+    n, m = B.shape[-2:]
+    ts = _times(sample_time, np.broadcast_shapes(A.shape[:-2], B.shape[:-2]))
+    aug = np.zeros(ts.shape + (n + 2 * m, n + 2 * m))
+    aug[..., :n, :n], aug[..., :n, n:n + m] = A, B
+    aug[..., n:n + m, n + m:] = np.eye(m) / ts[..., None, None]
+    e = expm(aug * ts[..., None, None])
+    e12, e13 = e[..., :n, n:n + m], e[..., :n, n + m:]
+    return e[..., :n, :n], e12 - e13, e13
+
+
+def discretise_matrices(A, B, sample_time, hold: str = "zoh"):
+    """The estimator (A, B) with inputs (theta, tau) sampled at T_s: (Ad, Bd, G1), batched like :func:`zoh`.
+
+    The torque is held over the sample; theta is held too ("zoh", G1 None) or taken linear between
+    theta_k and theta_{k+1} ("foh": the theta column of Bd is G0 and G1 multiplies theta_{k+1}).
+    :meth:`Estimator.discretise` and the linear analysis both use it.
+    """
+    if hold not in HOLDS:
+        raise DesignError(f"hold = {hold!r}: must be one of {', '.join(HOLDS)}")
+    ad, bd = zoh(A, B, sample_time)
+    if hold == "zoh":
+        return ad, bd, None
+    _, g0, g1 = foh(A, np.asarray(B, dtype=float)[..., :1], sample_time)
+    bd = bd.copy()
+    bd[..., 0] = g0[..., 0]
+    return ad, bd, g1[..., 0]
 
 
 class Estimator:
@@ -191,18 +232,9 @@ class Estimator:
             see :class:`DiscreteEstimator`).
         """
         ts = positive_scalar(sample_time, "sample_time")
-        if hold not in HOLDS:
-            raise DesignError(f"hold = {hold!r}: must be one of {', '.join(HOLDS)}")
-        ad = np.empty((self.n_joints, 3, 3))
-        bd = np.empty((self.n_joints, 3, 2))
-        gb = np.zeros((self.n_joints, 3))
-        for j in range(self.n_joints):
-            A, B, _, _ = self.matrices(j)
-            ad[j], bd[j] = zoh(A, B, ts)
-            if hold == "foh":
-                _, g0, g1 = foh(A, B[:, :1], ts)
-                bd[j][:, 0], gb[j] = g0[:, 0], g1[:, 0]
-        return DiscreteEstimator(self, ts, ad, bd, gb if hold == "foh" else None)
+        A, B, _, _ = estimator_matrices(self.b, self.observer_gain, self.tf)
+        ad, bd, gb = discretise_matrices(A, B, ts, hold)
+        return DiscreteEstimator(self, ts, ad, bd, gb)
 
 
 class DiscreteEstimator:

@@ -85,16 +85,28 @@ def observer_gain(poles, verify: bool = True) -> np.ndarray:
 
 
 def observer_matrices(b, gain) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Continuous-time matrices of the observer Eq. (29) for one joint.
+    """Continuous-time matrices of the observer Eq. (29) for one joint, or a batch of them.
 
     States (x_hat1 rad, x_hat2 rad/s); inputs (theta rad, tau N m, d_hat rad/s^2).
 
+    Parameters
+    ----------
+    b : float or array_like (...,)
+        Nominal input gain (1/(kg m^2)), > 0.
+    gain : array_like (2,) or (..., 2)
+        [beta1, beta2]; the leading dimensions broadcast against those of `b`.
+
     Returns
     -------
-    A_o : (2, 2) = A - L C
-    B_o : (2, 3) = [L, B, B_d]
+    A_o : (..., 2, 2) = A - L C
+    B_o : (..., 2, 3) = [L, B, B_d]
     C_o : (2, 2) = I (outputs x_hat1, x_hat2)
     """
-    A, B, Bd, C = plant_matrices(b)
-    L = np.asarray(gain, dtype=float).reshape(2, 1)
-    return A - L @ C, np.hstack([L, B, Bd]), np.eye(2)
+    A, B1, Bd, C = plant_matrices(1.0)
+    b = np.asarray(b, dtype=float)
+    check_positive(b.ravel(), "b")
+    L = np.asarray(gain, dtype=float)
+    shape = np.broadcast_shapes(b.shape, L.shape[:-1])
+    L = np.broadcast_to(L, shape + (2,))[..., :, None]
+    B = np.broadcast_to(b, shape)[..., None, None] * B1          # [0, b]
+    return A - L @ C, np.concatenate([L, B, np.broadcast_to(Bd, shape + (2, 1))], axis=-1), np.eye(2)

@@ -23,9 +23,10 @@ __all__ = ["ude_matrices", "ude_estimate"]
 
 
 def ude_matrices(b, tf) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Continuous-time (A, B, C, D) of the UDE of one joint, Eq. (14)-(15).
+    """Continuous-time (A, B, C, D) of the UDE of one joint, Eq. (14)-(15), or of a batch (b, tf broadcast).
 
-    State z (rad/s); inputs (rate rad/s, tau N m); output d_hat (rad/s^2).
+    State z (rad/s); inputs (rate rad/s, tau N m); output d_hat (rad/s^2). Shapes (..., 1, 1), (..., 1, 2),
+    (..., 1, 1), (..., 1, 2) with the leading dimensions of b and tf.
 
     Examples
     --------
@@ -33,10 +34,11 @@ def ude_matrices(b, tf) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
     >>> [m.tolist() for m in ude_matrices(2.0, 0.5)]
     [[[-2.0]], [[2.0, 2.0]], [[-2.0]], [[2.0, 0.0]]]
     """
-    b = float(check_positive(b, "b")[0])
-    tf = float(check_positive(tf, "tf")[0])
-    return (np.array([[-1.0 / tf]]), np.array([[1.0 / tf, b]]), np.array([[-1.0 / tf]]),
-            np.array([[1.0 / tf, 0.0]]))
+    b, tf = np.broadcast_arrays(np.asarray(b, dtype=float), np.asarray(tf, dtype=float))
+    check_positive(b.ravel(), "b")
+    check_positive(tf.ravel(), "tf")
+    inv = (1.0 / tf)[..., None, None]
+    return -inv, np.concatenate([inv, b[..., None, None]], axis=-1), -inv, np.concatenate([inv, 0.0 * inv], axis=-1)
 
 
 def ude_estimate(rate, z, tf) -> np.ndarray:

@@ -28,8 +28,10 @@ from ..control._checks import check_nonnegative, check_open_lhp, positive_scalar
 from ..control._spectra import poly_from_roots, spectrum_match
 from ..control.observer import observer_gain, plant_matrices
 from ..errors import DesignError
-from .error_system import implemented_error_matrix, printed_matrix, quadratic_roots
-from .robustness import stable_r_range
+from ._threads import small_matrix_work
+from .error_system import printed_matrix, quadratic_roots
+from .loop import compose, realisation
+from .robustness import loop_parameters_of, stable_r_range
 
 __all__ = ["require_margin", "controller_gain", "check_controllable_observable", "JointDesign", "design_joint", "EstimatorDesign",
            "design_estimator", "DesignBatch", "evaluate_designs"]
@@ -124,12 +126,20 @@ class JointDesign:
         return fig
 
 
+def _loop_matrix(kp, kv, beta1, beta2, tf) -> np.ndarray:
+    """The loop as implemented (b_true = b) of the designs, (..., 5, 5), from the composer."""
+    shape = np.broadcast_shapes(*(np.shape(x) for x in (kp, kv, beta1, beta2, tf)))
+    A = compose(realisation(loop_parameters_of(kp, kv, beta1, beta2, tf))).A
+    return A.reshape(shape + A.shape[-2:])
+
+
 def _spectra(kp_printed, lam, eta0, beta1, beta2, tf):
-    impl = np.sort_complex(np.linalg.eigvals(implemented_error_matrix(kp_printed, lam, beta1, beta2, tf)))
-    lin = np.sort_complex(np.linalg.eigvals(implemented_error_matrix(eta0 * lam, lam + eta0, beta1, beta2, tf)))
+    impl = np.sort_complex(np.linalg.eigvals(_loop_matrix(kp_printed, lam, beta1, beta2, tf)))
+    lin = np.sort_complex(np.linalg.eigvals(_loop_matrix(eta0 * lam, lam + eta0, beta1, beta2, tf)))
     return impl, lin
 
 
+@small_matrix_work
 def design_joint(observer_poles, lam: float, tf: float, eta0: float = 0.1, D: float = 0.005,
                  b: float = 1.0) -> JointDesign:
     """Gains from desired observer poles and t_f, Eq. (29)-(31), (24)-(25).
@@ -233,6 +243,7 @@ def require_margin(design: JointDesign, margin: float) -> JointDesign:
     return design
 
 
+@small_matrix_work
 def design_estimator(estimator_poles, lam: float, eta0: float = 0.1, D: float = 0.005,
                      b: float = 1.0) -> EstimatorDesign:
     """beta1, beta2, t_f placing the three poles of the observer + UDE as implemented.
@@ -268,7 +279,7 @@ def design_estimator(estimator_poles, lam: float, eta0: float = 0.1, D: float = 
     beta1, beta2, tf = float(c2), float(c1), float(c1 / c0)
     obs = quadratic_roots(beta1, beta2)
     joint = design_joint(obs, lam, tf, eta0, D, b)
-    A = implemented_error_matrix(0.0, joint.lam, beta1, beta2, tf)
+    A = _loop_matrix(0.0, joint.lam, beta1, beta2, tf)
     m = spectrum_match(A, np.concatenate([quadratic_roots(joint.lam, 0.0), p]))
     if not m.ok:
         raise DesignError(f"placement of the implemented loop failed verification: {m!r}")
@@ -298,6 +309,7 @@ class DesignBatch:
         return self.margin > 0
 
 
+@small_matrix_work
 def evaluate_designs(lam, eta0, beta1, beta2, tf) -> DesignBatch:
     """Spectra and margins of candidate designs of the loop as implemented, vectorised over the inputs.
 
@@ -312,7 +324,7 @@ def evaluate_designs(lam, eta0, beta1, beta2, tf) -> DesignBatch:
     lam, eta0, beta1, beta2, tf = np.broadcast_arrays(*(np.asarray(x, dtype=float)
                                                         for x in (lam, eta0, beta1, beta2, tf)))
     kp, kv = eta0 * lam, lam + eta0
-    spectra = np.linalg.eigvals(implemented_error_matrix(kp, kv, beta1, beta2, tf))
+    spectra = np.linalg.eigvals(_loop_matrix(kp, kv, beta1, beta2, tf))
     margin = -spectra.real.max(axis=-1)
     with np.errstate(invalid="ignore", divide="ignore"):
         zeta = np.where(np.abs(spectra) > 0, -spectra.real / np.abs(spectra), 1.0)

@@ -1,18 +1,16 @@
 """The augmented error system of Eq. (37)-(38) and a numerical verification of Eq. (39).
 
-Two independent constructions per joint, both 5-state with states
-(e_c1, e_c2, e_o1, e_o2, d_tilde) and input d_dot:
+Two objects per joint, both 5-state with states (e_c1, e_c2, e_o1, e_o2, d_tilde) and input d_dot:
 
 (a) :func:`printed_matrix` / :func:`printed_system` -- the block matrix as printed,
 
         [[A - B K, -B K, 0], [0, A - L C, B_d], [0, 0, -1/t_f]];
 
-(b) :func:`implemented_system` -- ``control.interconnect`` of the blocks as they
-    run (plant, observer + UDE estimator, controller; their linear parts), taken
-    to error coordinates e_c = R - x, e_o = x - x_hat, d_tilde = d - d_hat.
-    :func:`implemented_matrix` is the same loop assembled by hand (vectorised),
-    and :func:`loop_from_blocks` composes it in numpy from the control blocks'
-    matrices (no python-control import; the command line uses it).
+(b) :func:`implemented_system` -- the loop as implemented, composed from the blocks as they run
+    (plant, observer + UDE estimator, controller; :func:`udesmc.linear.loop.implemented_loop`),
+    taken to error coordinates e_c = R - x, e_o = x - x_hat, d_tilde = d - d_hat. (The tests check
+    the composer against ``control.interconnect`` of the same blocks and against the loop written
+    out by hand.)
 
 Why they differ: the UDE is fed the observer's rate, so d_hat' = (beta2/t_f) e_o1
 (:mod:`udesmc.control.estimator`), and
@@ -32,15 +30,17 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..control._spectra import EPS, charpoly, poly_from_roots, spectrum_match
-from ..control.estimator import estimator_matrices
-from ..control.observer import plant_matrices
-from ..errors import DesignError
-from .joint import LoopParameters, controller_system, plant_system
+from dataclasses import replace
 
-__all__ = ["ERROR_STATES", "printed_matrix", "implemented_matrix", "implemented_error_matrix", "loop_from_blocks",
-           "error_coordinates", "printed_system", "implemented_system", "quadratic_roots", "predicted_spectrum",
-           "JointVerification", "Eq39Verification", "verify_eq39", "classify_stability"]
+from ..control._spectra import EPS, charpoly, poly_from_roots, spectrum_match
+from ..errors import DesignError
+from ._threads import small_matrix_work
+from .joint import LoopParameters
+from .loop import implemented_loop
+
+__all__ = ["ERROR_STATES", "printed_matrix", "error_coordinates", "to_error_system", "printed_system",
+           "implemented_system", "quadratic_roots", "eq39_spectrum", "JointVerification", "Eq39Verification",
+           "verify_eq39", "classify_stability"]
 
 ERROR_STATES = ("e_c1", "e_c2", "e_o1", "e_o2", "d_tilde")
 LOOP_STATES = ("theta", "theta_dot", "x_hat1", "x_hat2", "z")
@@ -75,72 +75,6 @@ def printed_matrix(kp, kv, beta1, beta2, tf) -> np.ndarray:
                    [z, z, z, z, -1.0 / tf]], kp.shape)
 
 
-def implemented_error_matrix(kp, kv, beta1, beta2, tf) -> np.ndarray:
-    """The loop as implemented in error coordinates (e_c, e_o, d_tilde), b_true = b, (..., 5, 5).
-
-    Differs from :func:`printed_matrix` in the d_tilde row (-(beta2/t_f) e_o1, not -d_tilde/t_f), in the
-    e_c2 row's coupling to d_tilde (-1, which Eq. 38 moves into its small term) and in using the
-    measured theta for the position feedback (no e_o1 in the e_c2 row).
-    """
-    kp, kv, beta1, beta2, tf = np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in (kp, kv, beta1, beta2, tf)))
-    z = np.zeros(kp.shape)
-    o = np.ones(kp.shape)
-    return _stack([[z, o, z, z, z],
-                   [-kp, -kv, z, -kv, -o],
-                   [z, z, -beta1, o, z],
-                   [z, z, -beta2, z, o],
-                   [z, z, -beta2 / tf, z, z]], kp.shape)
-
-
-def implemented_matrix(kp, kv, beta1, beta2, tf, r=1.0) -> np.ndarray:
-    """Closed loop as implemented, states (theta, theta_dot, x_hat1, x_hat2, z), (..., 5, 5), assembled by hand.
-
-    The plant has input gain r b (r = b_true / b_nominal); b itself cancels.
-    With r = 1 its spectrum is that of :func:`implemented_error_matrix`.
-    """
-    kp, kv, beta1, beta2, tf, r = np.broadcast_arrays(*(np.asarray(x, dtype=float)
-                                                         for x in (kp, kv, beta1, beta2, tf, r)))
-    z = np.zeros(kp.shape)
-    o = np.ones(kp.shape)
-    return _stack([[z, o, z, z, z],
-                   [-r * kp, z, z, -r * (kv + 1.0 / tf), r / tf],
-                   [beta1, z, -beta1, o, z],
-                   [beta2 - kp, z, -beta2, -kv, z],
-                   [-kp, z, z, -kv, z]], kp.shape)
-
-
-def loop_from_blocks(params: LoopParameters, j: int, r: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
-    """Closed loop of joint `j` composed in numpy from the control blocks' matrices.
-
-    Plant :func:`udesmc.control.observer.plant_matrices` with gain r b, estimator
-    :func:`udesmc.control.estimator.estimator_matrices`, controller tau = (v_lin - d_hat) / b.
-
-    Returns
-    -------
-    A : (5, 5)
-        States (theta, theta_dot, x_hat1, x_hat2, z).
-    E : (5, 1)
-        Input matrix of the disturbance d (rad/s^2).
-    """
-    b = params.b[j]
-    Ap, Bp, Bd, Cp = plant_matrices(r * b)
-    Ae, Be, Ce, De = estimator_matrices(b, [params.beta1[j], params.beta2[j]], params.tf[j])
-    # tau = f_x x + f_y y_e, y_e = (x_hat1, x_hat2, d_hat) = Ce xe + De [theta, tau]
-    f_x = np.array([[-params.kp[j], 0.0]]) / b
-    f_y = np.array([[0.0, -params.kv[j], -1.0]]) / b
-    de_th, de_tau = De[:, :1], De[:, 1:]
-    gain = 1.0 - (f_y @ de_tau)[0, 0]                 # algebraic loop through the estimator's feedthrough
-    if abs(gain) < 1e-12:
-        raise DesignError("the controller and estimator form a singular algebraic loop")
-    tau_x = (f_x + f_y @ de_th @ Cp) / gain          # tau = tau_x x + tau_e xe
-    tau_e = (f_y @ Ce) / gain
-    be_th, be_tau = Be[:, :1], Be[:, 1:]
-    A = np.block([[Ap + Bp @ tau_x, Bp @ tau_e],
-                  [be_th @ Cp + be_tau @ tau_x, Ae + be_tau @ tau_e]])
-    E = np.vstack([Bd, np.zeros((3, 1))])
-    return A, E
-
-
 def error_coordinates(tf: float) -> np.ndarray:
     """T (6, 6): (e_c1, e_c2, e_o1, e_o2, d_tilde, d) = T (theta, theta_dot, x_hat1, x_hat2, z, d), references zero."""
     return np.array([[-1.0, 0, 0, 0, 0, 0],
@@ -151,8 +85,14 @@ def error_coordinates(tf: float) -> np.ndarray:
                      [0, 0, 0, 0, 0, 1.0]])
 
 
-def _to_error_system(A5: np.ndarray, E: np.ndarray, tf: float) -> tuple[np.ndarray, np.ndarray]:
-    """Loop (states, input d) -> 5-state error system with input d_dot; checks d drops out."""
+def to_error_system(A5: np.ndarray, E: np.ndarray, tf: float) -> tuple[np.ndarray, np.ndarray]:
+    """Loop (states (theta, theta_dot, x_hat1, x_hat2, z), input d) -> 5-state error system with input d_dot.
+
+    Raises
+    ------
+    DesignError
+        If the error dynamics depend on d itself (b_true != b).
+    """
     A6 = np.zeros((6, 6))
     A6[:5, :5], A6[:5, 5:] = A5, E
     B6 = np.zeros((6, 1))
@@ -178,40 +118,21 @@ def printed_system(params: LoopParameters, j: int):
 
 
 def implemented_system(params: LoopParameters, j: int, r: float = 1.0, in_error_coordinates: bool = True):
-    """Construction (b): ``control.interconnect`` of plant, estimator and controller of joint `j`.
+    """Construction (b): the loop as implemented of joint `j` (:func:`udesmc.linear.loop.implemented_loop`)
+    as a ``control.StateSpace``.
 
     With `in_error_coordinates` (and r = 1) the result is the 5-state error system
     (states e_c1, e_c2, e_o1, e_o2, d_tilde; input d_dot); otherwise the loop in its own
     states (theta, theta_dot, x_hat1, x_hat2, z) with input d.
     """
     import control as ct
-    from ..control.estimator import Estimator
 
-    est = Estimator(params.b[j:j + 1], params.observer_gain()[j:j + 1], params.tf[j:j + 1])
-    plant = plant_system(r * params.b[j], name="plant")
-    estimator = est.linear_system(0, name="estimator")
-    ctrl = controller_system(params, j, name="controller")
-    zero_ref = ct.ss(np.zeros((0, 0)), np.zeros((0, 0)), np.zeros((3, 0)), np.zeros((3, 0)),
-                     outputs=["ref_pos", "ref_vel", "ref_acc"], name="reference")
-    loop = ct.interconnect(
-        [plant, estimator, ctrl, zero_ref],
-        connections=[["plant.tau", "controller.tau"], ["estimator.tau", "controller.tau"],
-                     ["estimator.theta", "plant.theta"], ["controller.theta", "plant.theta"],
-                     ["controller.x_hat2", "estimator.x_hat2"], ["controller.d_hat", "estimator.d_hat"],
-                     ["controller.ref_pos", "reference.ref_pos"], ["controller.ref_vel", "reference.ref_vel"],
-                     ["controller.ref_acc", "reference.ref_acc"]],
-        inplist=["plant.d"], inputs=["d"], outlist=["plant.theta"], outputs=["theta"],
-        ignore_outputs=["plant.theta_dot", "estimator.x_hat1"], name=f"loop_joint{j + 1}")
-    names = list(loop.state_labels)
-    order = [next(i for i, n in enumerate(names) if n.endswith(s) and n.startswith(sys))
-             for sys, s in (("plant", "theta"), ("plant", "theta_dot"), ("estimator", "x_hat1"),
-                            ("estimator", "x_hat2"), ("estimator", "z"))]
-    A = np.asarray(loop.A)[np.ix_(order, order)]
-    E = np.asarray(loop.B)[order]
+    loop = implemented_loop(params.joint(j), r=r)
+    A, E = loop.A[0], loop.E[0]
     if not in_error_coordinates:
         return ct.ss(A, E, np.eye(5), np.zeros((5, 1)), inputs=["d"], outputs=list(LOOP_STATES),
                      states=list(LOOP_STATES), name=f"loop_joint{j + 1}")
-    Ae, Be = _to_error_system(A, E, params.tf[j])
+    Ae, Be = to_error_system(A, E, params.tf[j])
     return ct.ss(Ae, Be, np.eye(5), np.zeros((5, 1)), inputs=["d_dot"], outputs=list(ERROR_STATES),
                  states=list(ERROR_STATES), name=f"implemented_joint{j + 1}")
 
@@ -236,7 +157,7 @@ def quadratic_roots(c1, c0) -> np.ndarray:
     return np.stack([q, other + 0j], axis=-1)
 
 
-def predicted_spectrum(params: LoopParameters, j: int) -> np.ndarray:
+def eq39_spectrum(params: LoopParameters, j: int) -> np.ndarray:
     """Eq. (39): roots of |sI - (A - BK)|, |sI - (A - LC)| and s + 1/t_f for joint `j`, (5,) complex."""
     return np.concatenate([quadratic_roots(params.kv[j], params.kp[j]),
                            quadratic_roots(params.beta1[j], params.beta2[j]),
@@ -343,12 +264,13 @@ def _physical_map(tf: float) -> np.ndarray:
     return error_coordinates(tf)[:5, :5]
 
 
+@small_matrix_work
 def verify_eq39(params: LoopParameters, zero_tol: float | None = None) -> Eq39Verification:
     """Check Eq. (39) numerically for every joint.
 
     For each joint the printed matrix of Eq. (38) (:func:`printed_matrix`, with the printed K,
     i.e. without the switching term) is compared with the roots of the three factors of
-    Eq. (39) (:func:`predicted_spectrum`): characteristic-polynomial coefficients (Faddeev-LeVerrier,
+    Eq. (39) (:func:`eq39_spectrum`): characteristic-polynomial coefficients (Faddeev-LeVerrier,
     no eigenvalues involved) and eigenvalues with multiplicity-aware tolerances
     (:func:`udesmc.control._spectra.spectrum_match`), both for the matrix itself and after the
     similarity transform to the implementation's states (theta, theta_dot, x_hat1, x_hat2, z),
@@ -377,10 +299,16 @@ def verify_eq39(params: LoopParameters, zero_tol: float | None = None) -> Eq39Ve
     (True, ['marginal', 'marginal'], [1, 1, 1, 2, 2])
     """
     out = Eq39Verification(params=params)
+    loops = implemented_loop(params)
+    if params.law == "smc-ude" and not params.linearised:
+        lin_params = replace(params, kp=params.eta0 * params.lam, kv=params.lam + params.eta0, linearised=True)
+        lin_loops = implemented_loop(lin_params).A
+    else:
+        lin_loops = None
     for j in range(params.n_joints):
         kp, kv, b1, b2, tf = params.kp[j], params.kv[j], params.beta1[j], params.beta2[j], params.tf[j]
         A = printed_matrix(kp, kv, b1, b2, tf)
-        pred = predicted_spectrum(params, j)
+        pred = eq39_spectrum(params, j)
         direct = spectrum_match(A, pred)
         P = _physical_map(tf)
         A_phys = np.linalg.solve(P, A @ P)
@@ -391,16 +319,11 @@ def verify_eq39(params: LoopParameters, zero_tol: float | None = None) -> Eq39Ve
         ztol = direct.scale * np.sqrt(EPS) if zero_tol is None else zero_tol
         zero = bool(np.any(np.abs(pred) <= ztol))
         stability = classify_stability(pred, ztol)
-        # the loop as implemented (numpy composition of the control blocks) and with eta0 s linearised
-        A_impl, E = loop_from_blocks(params, j)
-        A_err, _ = _to_error_system(A_impl, E, tf)
+        # the loop as implemented (the composer of the control blocks) and with eta0 s linearised
+        A_err, _ = to_error_system(loops.A[j], loops.E[j], tf)
         impl = np.linalg.eigvals(A_err)
         impl_match = spectrum_match(A_err, pred, computed=impl)
-        eta0 = params.eta0[j]
-        if params.law == "smc-ude" and not params.linearised:
-            lin_A = implemented_error_matrix(eta0 * params.lam[j], params.lam[j] + eta0, b1, b2, tf)
-        else:
-            lin_A = A_err
+        lin_A = A_err if lin_loops is None else lin_loops[j]
         lin = np.linalg.eigvals(lin_A)
         impl_stab = classify_stability(impl, ztol)
         lin_stab = classify_stability(lin, ztol)

@@ -1,8 +1,8 @@
 """Robustness of the loop as implemented: input-gain mismatch, sampling, and the coupled robot.
 
 The UDE absorbs a mismatch r = b_true / b_nominal into d, which then depends on tau;
-the linear loop of joint i is :func:`udesmc.linear.error_system.implemented_matrix` with
-the plant's gain r b. Its characteristic polynomial is affine in r (r scales one row):
+every loop below is the composer's, :func:`udesmc.linear.loop.implemented_loop`, here per
+joint with the plant's gain r b. Its characteristic polynomial is affine in r (r scales one row):
 p(s; r) = p0(s) + r p1(s), so the r at which a root crosses the imaginary axis are found
 exactly (:func:`stable_r_range`): s = 0 gives p0(0) + r p1(0) = 0, s = j w needs
 Re/Im parts that vanish together, a polynomial in w^2 whose real roots give the candidates.
@@ -12,7 +12,7 @@ The analysis uses the switching term linearised about the sliding surface
 K = [0, lam/b] the loop has an eigenvalue at 0 for every r (marginal at best).
 
 Sampling: the controller runs at T_s with the estimator discretised exactly (ZOH, the
-same matrices the simulation uses, :meth:`udesmc.control.Estimator.discretise`) and the
+same matrices the simulation uses, :func:`udesmc.control.estimator.discretise_matrices`) and the
 torque held over the sample; the plant is discretised exactly with ZOH. With
 ``hold="foh"`` (beyond the paper) the estimator takes theta linear between samples: its
 update to k + 1 uses theta_{k+1} = the plant's angle at k + 1 (a current estimator).
@@ -23,7 +23,10 @@ below that takes an input matrix takes that product, with ``LoopParameters.b`` =
 
 Coupled check: the six joints' loops with the true free-floating input matrix
 H*(q)^-1 in place of diag(r b), frozen at configurations along the reference (the
-velocity-dependent terms, small at the paper's 0.08 rad/s, are left out).
+velocity-dependent terms, small at the paper's 0.08 rad/s, are left out). When the joints share
+their realisation (every design of :mod:`udesmc.linear.search`) its eigenvalues and responses are
+those of the per-joint loops at r = eig(H*^-1 T) (:func:`coupled_eigenvalues`, :func:`modal_tracking`),
+a few hundred 5 x 5 problems instead of 30 x 30 ones.
 """
 
 from __future__ import annotations
@@ -34,23 +37,35 @@ import numpy as np
 
 from ..control._checks import positive_scalar
 from ..control._spectra import charpoly
-from ..control.estimator import Estimator, estimator_matrices, zoh
-from ..control.observer import plant_matrices
 from ..errors import DesignError
-from .error_system import implemented_matrix
+from ._threads import single_blas_thread, small_matrix_work
 from .joint import LoopParameters
+from .loop import Realisation, compose, gain_modes, realisation
 
-__all__ = ["stable_r_range", "MismatchSweep", "mismatch_sweep", "sampled_loop_matrix", "sampled_r_range",
+__all__ = ["stable_r_range", "MismatchSweep", "mismatch_sweep", "sampled_r_range",
            "max_stable_sample_time", "InputGainSpread", "input_gain_spread", "CoupledLoop", "coupled_loop",
-           "coupled_matrix", "coupled_sampled_matrix", "coupled_margins", "feedback_row", "reference_phasors", "tracking_error_amplitude",
-           "effective_input_matrices", "effective_gain_range"]
+           "coupled_margins", "coupled_eigenvalues", "modal_margins", "modal_tracking", "reference_phasors", "tracking_error_amplitude", "effective_input_matrices",
+           "effective_gain_range", "loop_parameters_of"]
+
+
+def loop_parameters_of(kp, kv, beta1, beta2, tf) -> LoopParameters:
+    """LoopParameters of the designs (kp, kv, beta1, beta2, tf) broadcast and flattened to (N,), b = 1
+    (b cancels in the loop as implemented), for the composer (:mod:`udesmc.linear.loop`)."""
+    kp, kv, beta1, beta2, tf = (np.ravel(x).astype(float) for x in
+                                np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in (kp, kv, beta1, beta2, tf))))
+    one = np.ones(kp.shape)
+    return LoopParameters(b=one, kp=kp, kv=kv, beta1=beta1, beta2=beta2, tf=tf, lam=kv, eta0=0 * one, D=0 * one)
 
 
 def _poly_r(kp, kv, beta1, beta2, tf):
-    """p0, p1 (..., 6): det(sI - A(r)) = p0 + r p1 for the loop as implemented."""
-    c0 = charpoly(implemented_matrix(kp, kv, beta1, beta2, tf, 0.0))
-    c1 = charpoly(implemented_matrix(kp, kv, beta1, beta2, tf, 1.0))
-    return c0, c1 - c0
+    """p0, p1 (..., 6): det(sI - A(r)) = p0 + r p1 for the loop as implemented, and its eigenvalues at r = 1."""
+    shape = np.broadcast_shapes(*(np.shape(x) for x in (kp, kv, beta1, beta2, tf)))
+    real = realisation(loop_parameters_of(kp, kv, beta1, beta2, tf))
+    A0, A1 = compose(real, r=0.0).A, compose(real, r=1.0).A
+    c0, c1 = charpoly(A0), charpoly(A1)
+    eig1 = np.linalg.eigvals(A1)
+    n = A1.shape[-1]
+    return c0.reshape(shape + (n + 1,)), (c1 - c0).reshape(shape + (n + 1,)), eig1.reshape(shape + (n,))
 
 
 def _even_odd(p):
@@ -91,6 +106,7 @@ def _batched_real_positive_roots(coeffs):
     return out.reshape(shape + (m,))
 
 
+@small_matrix_work
 def stable_r_range(kp, kv, beta1, beta2, tf):
     """Exact continuous-time range (r_min, r_max) of r = b_true / b_nominal around r = 1 with a stable loop.
 
@@ -105,7 +121,7 @@ def stable_r_range(kp, kv, beta1, beta2, tf):
     (0.005257, 5.5174)
     """
     kp, kv, beta1, beta2, tf = np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in (kp, kv, beta1, beta2, tf)))
-    p0, p1 = _poly_r(kp, kv, beta1, beta2, tf)
+    p0, p1, eig1 = _poly_r(kp, kv, beta1, beta2, tf)
     a0, b0 = _even_odd(p0)
     a1, b1 = _even_odd(p1)
     # cross(w) = A0 B1 - A1 B0 (polynomial in w, odd): its positive roots are the candidate frequencies
@@ -127,7 +143,6 @@ def stable_r_range(kp, kv, beta1, beta2, tf):
     lo = np.nanmax(np.where(np.isnan(below), -np.inf, below), axis=-1)
     hi = np.nanmin(np.where(np.isnan(above), np.inf, above), axis=-1)
     lo = np.where(np.isfinite(lo), lo, 0.0)
-    eig1 = np.linalg.eigvals(implemented_matrix(kp, kv, beta1, beta2, tf, 1.0))
     stable1 = np.max(eig1.real, axis=-1) < -1e-9 * np.max(np.abs(eig1), axis=-1)   # a zero eigenvalue is not stable
     return np.where(stable1, lo, np.nan), np.where(stable1, hi, np.nan)
 
@@ -217,51 +232,16 @@ class MismatchSweep:
         return fig
 
 
-def feedback_row(params: LoopParameters) -> np.ndarray:
-    """f (K, 5): tau = f . (theta, theta_dot, x_hat1, x_hat2, z) for each joint (references zero), N m per unit."""
-    f = np.zeros((params.n_joints, 5))
-    f[:, 0] = -params.kp
-    f[:, 3] = -(params.kv + 1.0 / params.tf)
-    f[:, 4] = 1.0 / params.tf
-    return f / params.b[:, None]
+def _radius(A) -> np.ndarray:
+    return np.max(np.abs(np.linalg.eigvals(A)), axis=-1)
 
 
-def _discrete_estimator(params: LoopParameters, ts: float, hold: str = "zoh", joints=slice(None)):
-    """The estimators of `joints` discretised as the simulation runs them."""
-    return Estimator(params.b[joints], params.observer_gain()[joints], params.tf[joints]).discretise(ts, hold)
-
-
-def _sampled_parts(params: LoopParameters, j: int, ts: float, hold: str = "zoh"):
-    b = params.b[j]
-    Ap, Bp, _, _ = plant_matrices(b)
-    apd, bpd = zoh(Ap, Bp, ts)                       # plant with gain b; r scales bpd
-    est = _discrete_estimator(params, ts, hold, slice(j, j + 1))
-    gb = None if est.theta_next is None else est.theta_next[0]
-    return apd, bpd, est.Ad[0], est.Bd[0], feedback_row(params)[j], gb
-
-
-def _assemble_sampled(parts, r) -> np.ndarray:
-    apd, bpd, ad, bd, f, gb = parts
-    r = np.asarray(r, dtype=float)
-    M = np.zeros(r.shape + (5, 5))
-    M[..., :2, :2] = apd
-    M[..., :2, :] += r[..., None, None] * (bpd @ f[None, :])
-    M[..., 2:, 2:] = ad
-    M[..., 2:, 0] += bd[:, 0]                         # theta_k into the estimator
-    M[..., 2:, :] += bd[:, 1:2] @ f[None, :]          # tau_k into the estimator
-    if gb is not None:                                # first-order hold: theta_{k+1} = row 0 of the update
-        M[..., 2:, :] += gb[:, None] * M[..., 0:1, :]
-    return M
-
-
-def sampled_loop_matrix(params: LoopParameters, j: int, r, sample_time: float, hold: str = "zoh") -> np.ndarray:
-    """Discrete closed loop of joint `j` at T_s (s), states (theta, theta_dot, x_hat1, x_hat2, z); r batched.
-
-    The plant (gain r b) is discretised with ZOH, the estimator is the one the simulation runs
-    (:meth:`udesmc.control.Estimator.discretise` with `hold`), tau_k = f x_k is held over the sample.
-    """
-    ts = positive_scalar(sample_time, "sample_time")
-    return _assemble_sampled(_sampled_parts(params, j, ts, hold), r)
+def _affine_in_r(real: Realisation, sample_time, hold: str = "zoh"):
+    """r -> the per-joint loops at r (..., K, n, n): the composed loop is affine in r (r scales the plant's
+    input), so two compositions serve every r of a sweep or a bisection."""
+    A0 = compose(real, r=0.0, sample_time=sample_time, hold=hold).A
+    dA = compose(real, r=1.0, sample_time=sample_time, hold=hold).A - A0
+    return lambda r: A0 + np.asarray(r, dtype=float)[..., None, None, None] * dA
 
 
 def _bisect(fun, lo, hi, iters=48, log=True):
@@ -275,17 +255,19 @@ def _bisect(fun, lo, hi, iters=48, log=True):
     return lo
 
 
+@small_matrix_work
 def sampled_r_range(params: LoopParameters, j: int, sample_time: float, r_grid=None) -> tuple[float, float]:
     """Range of r around 1 with a stable sampled loop (spectral radius < 1), grid then bisection.
 
-    Returns (nan, nan) if the sampled loop is unstable at r = 1.
+    The loop of joint `j` is the composer's (:func:`udesmc.linear.loop.implemented_loop`) sampled at
+    `sample_time` (s) with the ZOH estimator. Returns (nan, nan) if the sampled loop is unstable at r = 1.
     """
     grid = np.logspace(-3, 3, 1201) if r_grid is None else np.asarray(r_grid, dtype=float)
-    parts = _sampled_parts(params, j, positive_scalar(sample_time, "sample_time"))
-    stable = lambda r: bool(np.max(np.abs(np.linalg.eigvals(_assemble_sampled(parts, r)))) < 1)
+    loop_at = _affine_in_r(realisation(params).take([j]), positive_scalar(sample_time, "sample_time"))
+    stable = lambda r: bool(_radius(loop_at(r))[0] < 1)  # noqa: E731
     if not stable(1.0):
         return float("nan"), float("nan")
-    rho = np.max(np.abs(np.linalg.eigvals(_assemble_sampled(parts, grid))), axis=-1)
+    rho = _radius(loop_at(grid))[:, 0]
     ok = rho < 1
     below = np.flatnonzero(~ok & (grid < 1))
     above = np.flatnonzero(~ok & (grid > 1))
@@ -295,38 +277,40 @@ def sampled_r_range(params: LoopParameters, j: int, sample_time: float, r_grid=N
     return float(lo), float(hi)
 
 
+@small_matrix_work
 def max_stable_sample_time(params: LoopParameters, j: int, r: float = 1.0, t_max: float = 1.0) -> float:
     """Largest T_s (s) below which the sampled loop of joint `j` is stable for every smaller T_s on a log grid.
 
-    The first unstable T_s of a log grid from 1e-5 s is refined by bisection.
+    The grid (121 points from 1e-5 s) is composed in one batch; its first unstable T_s is refined by bisection.
     """
-    stable = lambda ts: bool(np.max(np.abs(np.linalg.eigvals(sampled_loop_matrix(params, j, r, ts)))) < 1)
+    real = realisation(params).take([j])
+    stable = lambda ts: bool(_radius(compose(real, r=r, sample_time=ts).A)[0] < 1)  # noqa: E731
     grid = np.logspace(-5, np.log10(t_max), 121)
-    if not stable(grid[0]):
+    ok = _radius(compose(real, r=r, sample_time=grid[:, None]).A)[:, 0] < 1
+    if not ok[0]:
         raise DesignError(f"joint {j + 1}: the sampled loop is unstable even at T_s = {grid[0]:g} s")
-    for k in range(1, grid.size):
-        if not stable(grid[k]):
-            return float(_bisect(stable, grid[k - 1], grid[k]))
-    return float(grid[-1])
+    bad = np.flatnonzero(~ok)
+    if bad.size == 0:
+        return float(grid[-1])
+    k = int(bad[0])
+    return float(_bisect(stable, grid[k - 1], grid[k]))
 
 
+@small_matrix_work
 def mismatch_sweep(params: LoopParameters, r=None, sample_time: float | None = None, marks=None) -> MismatchSweep:
     """Eigenvalues of every joint's loop against r (continuous, and sampled when `sample_time` is given)."""
     r = np.logspace(-2, 1.5, 241) if r is None else np.asarray(r, dtype=float)
     K = params.n_joints
-    eig = np.empty((K, r.size, 5), dtype=complex)
+    real = realisation(params)
+    eig = np.moveaxis(np.linalg.eigvals(_affine_in_r(real, None)(r)), 0, 1)        # (K, n_r, n)
     rng = np.empty((K, 2))
-    for j in range(K):
-        eig[j] = np.linalg.eigvals(implemented_matrix(params.kp[j], params.kv[j], params.beta1[j], params.beta2[j],
-                                                      params.tf[j], r))
     lo, hi = stable_r_range(params.kp, params.kv, params.beta1, params.beta2, params.tf)
     rng[:, 0], rng[:, 1] = lo, hi
     out = MismatchSweep(r=r, eigenvalues=eig, max_real=eig.real.max(axis=-1), r_range=rng,
                         marks=dict(marks or {}))
     if sample_time is not None:
         out.sample_time = positive_scalar(sample_time, "sample_time")
-        out.spectral_radius = np.stack([np.max(np.abs(np.linalg.eigvals(
-            sampled_loop_matrix(params, j, r, sample_time))), axis=-1) for j in range(K)])
+        out.spectral_radius = _radius(_affine_in_r(real, out.sample_time)(r)).T
         out.r_range_sampled = np.array([sampled_r_range(params, j, sample_time) for j in range(K)])
     return out
 
@@ -367,25 +351,6 @@ def input_gain_spread(true_robot, b, joint_angles, time=None, method: str = "") 
     r = np.diagonal(Minv, axis1=-2, axis2=-1) / np.asarray(b)[None, :]
     t = np.arange(r.shape[0], dtype=float) if time is None else np.asarray(time, dtype=float)
     return InputGainSpread(method, t, r, np.asarray(b, dtype=float))
-
-
-def coupled_matrix(params: LoopParameters, input_matrix) -> np.ndarray:
-    """The K joints' loops coupled through the true input matrix M (..., K, K): theta'' = M tau.
-
-    States ordered joint by joint, (theta, theta_dot, x_hat1, x_hat2, z) each: (..., 5K, 5K).
-    With M = diag(r b) it is block diagonal with :func:`implemented_matrix` blocks.
-    """
-    M = np.asarray(input_matrix, dtype=float)
-    K = params.n_joints
-    base = implemented_matrix(params.kp, params.kv, params.beta1, params.beta2, params.tf, 0.0)   # (K, 5, 5)
-    A = np.zeros(M.shape[:-2] + (5 * K, 5 * K))
-    for i in range(K):
-        A[..., 5 * i:5 * i + 5, 5 * i:5 * i + 5] = base[i]
-    f = feedback_row(params)                                  # (K, 5)
-    for i in range(K):
-        for k in range(K):
-            A[..., 5 * i + 1, 5 * k:5 * k + 5] += M[..., i, k, None] * f[k]
-    return A
 
 
 @dataclass
@@ -430,6 +395,29 @@ class CoupledLoop:
         return fig
 
 
+def _modes(real: Realisation, input_matrices):
+    """(lambda, V, V^-1) of the stack when the joints share their realisation (see :mod:`udesmc.linear.loop`),
+    else None."""
+    if not real.shared():
+        return None
+    return gain_modes(input_matrices, real.torque_map())
+
+
+def coupled_eigenvalues(params, input_matrices, sample_time: float | None = None, hold: str = "zoh",
+                        linearise_switching: bool = False) -> np.ndarray:
+    """Eigenvalues (..., K n) of the coupled loop (:func:`udesmc.linear.loop.implemented_loop` with `input_matrices`),
+    continuous (1/s) or sampled (z). Joints that share their realisation are evaluated per mode
+    (the per-joint loops at r = eig(M T), :mod:`udesmc.linear.loop`), otherwise on the coupled matrix.
+    """
+    real = realisation(params, linearise_switching)
+    M = np.asarray(input_matrices, dtype=float)
+    modes = _modes(real, M)
+    if modes is None:
+        return compose(real, M, sample_time=sample_time, hold=hold).eigenvalues()
+    ev = compose(real.take([0]), r=modes[0][..., None], sample_time=sample_time, hold=hold).eigenvalues()
+    return ev.reshape(M.shape[:-2] + (-1,))
+
+
 def coupled_loop(params: LoopParameters, true_robot, joint_angles, time=None, label: str = "",
                  nominal_matrix=None) -> CoupledLoop:
     """The coupled loop with the true input matrix H*(q)^-1 of `true_robot` at each row of `joint_angles` (T, K).
@@ -438,39 +426,10 @@ def coupled_loop(params: LoopParameters, true_robot, joint_angles, time=None, la
     :func:`effective_input_matrices`).
     """
     Minv = effective_input_matrices(true_robot, joint_angles, nominal_matrix)
-    eig = np.linalg.eigvals(coupled_matrix(params, Minv))
+    with single_blas_thread():
+        eig = coupled_eigenvalues(params, Minv)
     t = np.arange(eig.shape[0], dtype=float) if time is None else np.asarray(time, dtype=float)
     return CoupledLoop(t, eig, label)
-
-
-def coupled_sampled_matrix(params: LoopParameters, input_matrix, sample_time: float, hold: str = "zoh") -> np.ndarray:
-    """The coupled loop sampled at T_s (s): plant theta'' = M tau with tau held (exact ZOH for a frozen M),
-    each joint's estimator discretised as the simulation runs it (`hold`). (..., 5K, 5K); states as
-    :func:`coupled_matrix`.
-    """
-    ts = positive_scalar(sample_time, "sample_time")
-    M = np.asarray(input_matrix, dtype=float)
-    K = params.n_joints
-    est = _discrete_estimator(params, ts, hold)
-    f = feedback_row(params)
-    A = np.zeros(M.shape[:-2] + (5 * K, 5 * K))
-    for i in range(K):
-        s = slice(5 * i, 5 * i + 5)
-        blk = np.zeros((5, 5))
-        blk[0, :2] = [1.0, ts]
-        blk[1, 1] = 1.0
-        blk[2:, 2:] = est.Ad[i]
-        blk[2:, 0] += est.Bd[i][:, 0]
-        blk[2:, :] += est.Bd[i][:, 1:2] @ f[i][None, :]
-        A[..., s, s] = blk
-    for i in range(K):
-        for k in range(K):
-            A[..., 5 * i, 5 * k:5 * k + 5] += 0.5 * ts * ts * M[..., i, k, None] * f[k]
-            A[..., 5 * i + 1, 5 * k:5 * k + 5] += ts * M[..., i, k, None] * f[k]
-    if est.theta_next is not None:                    # first-order hold: theta_{k+1} from the plant rows
-        for i in range(K):
-            A[..., 5 * i + 2:5 * i + 5, :] += est.theta_next[i][:, None] * A[..., 5 * i:5 * i + 1, :]
-    return A
 
 
 def _inverse_inertia(robot, joint_angles):
@@ -480,16 +439,28 @@ def _inverse_inertia(robot, joint_angles):
     return np.linalg.inv(robot.generalized_inertia(q))
 
 
+def modal_margins(candidates: Realisation, gains, sample_time: float | None = None, hold: str = "zoh") -> np.ndarray:
+    """Margins (N,) (1/s) of N candidate designs, each shared by every joint, over the stack of the
+    joints' effective gains `gains` (..., K) (eigenvalues of M T): -max Re(eig) continuous, or
+    -ln(spectral radius) / T_s sampled."""
+    ev = compose(candidates, r=np.reshape(gains, (-1, 1)), sample_time=sample_time, hold=hold).eigenvalues()
+    if sample_time is None:
+        return -ev.real.max(axis=(0, 2))
+    return -np.log(np.abs(ev).max(axis=(0, 2))) / sample_time
+
+
+@small_matrix_work
 def coupled_margins(params: LoopParameters, input_matrices, sample_time: float | None = None,
                     hold: str = "zoh") -> tuple[float, float]:
     """(continuous margin, sampled margin) in 1/s over a stack of input matrices (..., K, K).
 
     The continuous margin is -max Re(eig); the sampled one -ln(spectral radius) / T_s (NaN without T_s).
     """
-    cont = -float(np.max(np.linalg.eigvals(coupled_matrix(params, input_matrices)).real))
+    cont = -float(np.max(coupled_eigenvalues(params, input_matrices).real))
     if sample_time is None:
         return cont, float("nan")
-    rho = float(np.max(np.abs(np.linalg.eigvals(coupled_sampled_matrix(params, input_matrices, sample_time, hold)))))
+    rho = float(np.max(np.abs(coupled_eigenvalues(params, input_matrices, positive_scalar(sample_time, "sample_time"),
+                                                  hold))))
     return cont, float(-np.log(rho) / sample_time)
 
 
@@ -530,50 +501,68 @@ def reference_phasors(spec) -> list[tuple[float, np.ndarray]]:
     return [(0.0, dc), (float(spec.frequency), at_w)]
 
 
+def _reference_vectors(components, K):
+    """(s-independent) per component: w (rad/s), P (K,) and the reference vector (K, 3) (ref_pos, ref_vel, ref_acc)."""
+    for w, P in components:
+        P = np.asarray(P)
+        if np.any(P):
+            yield w, P, np.stack([P, 1j * w * P, -w * w * P], axis=-1)
+
+
+def _point(w, sample_time):
+    return 1j * w if sample_time is None else np.exp(1j * w * sample_time)
+
+
+def modal_tracking(candidates: Realisation, modes, components, sample_time: float | None = None,
+                   hold: str = "zoh") -> np.ndarray:
+    """:func:`tracking_error_amplitude` (N, K) of N candidate designs each shared by every joint, from the
+    modes (lambda (..., K), V, V^-1) of the stack: the per-joint loops at r = lambda_k driven by V^-1 ref."""
+    lam, V, Vi = modes
+    K = lam.shape[-1]
+    loop = compose(candidates, r=lam[..., None], sample_time=sample_time, hold=hold)     # (..., K, N, n, n)
+    ev = loop.eigenvalues()
+    unstable = (ev.real.max(axis=-1) >= 0) if sample_time is None else (np.abs(ev).max(axis=-1) >= 1)
+    unstable = unstable.reshape(-1, unstable.shape[-1]).any(axis=0)                     # (N,)
+    n = loop.A.shape[-1]
+    total = np.zeros(lam.shape[:-1] + (candidates.n_joints, K))
+    for w, P, ref in _reference_vectors(components, K):
+        modal_ref = Vi @ ref                                                              # (..., K, 3)
+        rhs = loop.B @ modal_ref[..., :, None, :, None]                                   # (..., K, N, n, 1)
+        X = np.linalg.solve(_point(w, sample_time) * np.eye(n) - loop.A, rhs)[..., 0, 0]  # theta of each mode
+        theta = np.einsum("...ik,...kn->...ni", V, X)                                     # (..., N, K)
+        total = total + np.abs(theta - P)
+    out = total.reshape(-1, candidates.n_joints, K).max(axis=0)
+    out[unstable] = np.inf
+    return out
+
+
+@small_matrix_work
 def tracking_error_amplitude(params: LoopParameters, input_matrices, components,
                              sample_time: float | None = None, hold: str = "zoh") -> np.ndarray:
     """Steady-state tracking-error amplitude per joint (rad) of the coupled linear loop, worst over the stack.
 
-    For each (w, P) of `components` (see :func:`reference_phasors`) the loop of :func:`coupled_matrix`
-    (or, with `sample_time`, the sampled loop of :func:`coupled_sampled_matrix`, evaluated at
-    z = exp(j w T_s), references sampled and held like the controller does) is driven by ref_pos = P,
-    ref_vel = j w P, ref_acc = -w^2 P through tau = (v_lin - d_hat) / b; the error phasors' magnitudes
-    are summed over components (a bound on the largest |theta - ref_pos| once transients have died
-    out). `hold` is the sampled estimator's (see :func:`coupled_sampled_matrix`). Returns (K,); inf
-    if a loop is unstable.
+    For each (w, P) of `components` (see :func:`reference_phasors`) the coupled loop of
+    :func:`udesmc.linear.loop.implemented_loop` (continuous, or with `sample_time` sampled and evaluated at
+    z = exp(j w T_s), references sampled and held like the controller does, `hold` the estimator's) is
+    driven by ref_pos = P, ref_vel = j w P, ref_acc = -w^2 P; the error phasors' magnitudes are summed
+    over components (a bound on the largest |theta - ref_pos| once transients have died out).
+    Returns (K,); inf if a loop is unstable.
     """
     M = np.asarray(input_matrices, dtype=float)
     K = params.n_joints
-    g = np.stack([params.kp, params.kv, np.ones(K)], axis=1) / params.b[:, None]
-    if sample_time is None:
-        A = coupled_matrix(params, M)
-        if np.max(np.linalg.eigvals(A).real) >= 0:
-            return np.full(K, np.inf)
-        be = np.stack([estimator_matrices(params.b[i], params.observer_gain()[i], params.tf[i])[1][:, 1]
-                       for i in range(K)])             # (K, 3): how tau enters (x_hat1, x_hat2, z)
-        plant_pos, plant_vel = 0.0, 1.0
-    else:
-        ts = positive_scalar(sample_time, "sample_time")
-        A = coupled_sampled_matrix(params, M, ts, hold)
-        if np.max(np.abs(np.linalg.eigvals(A))) >= 1:
-            return np.full(K, np.inf)
-        disc = _discrete_estimator(params, ts, hold)
-        be, gb = disc.Bd[:, :, 1], disc.theta_next
-        plant_pos, plant_vel = 0.5 * ts * ts, ts        # exact ZOH of theta'' = M tau
+    ts = None if sample_time is None else positive_scalar(sample_time, "sample_time")
+    real = realisation(params)
+    modes = _modes(real, M)
+    if modes is not None and np.linalg.cond(modes[1]).max() < 1e8:
+        return modal_tracking(real.take([0]), modes, components, ts, hold)[0]
+    loop = compose(real, M, sample_time=ts, hold=hold)
+    ev = loop.eigenvalues()
+    if (np.max(ev.real) >= 0) if ts is None else (np.max(np.abs(ev)) >= 1):
+        return np.full(K, np.inf)
+    n = real.n_states
     total = np.zeros(M.shape[:-2] + (K,))
-    for w, P in components:
-        if not np.any(P):
-            continue
-        u = g[:, 0] * P + g[:, 1] * 1j * w * P - g[:, 2] * w * w * P        # feed-forward part of tau (K,)
-        rhs = np.zeros(M.shape[:-2] + (5 * K,), dtype=complex)
-        Mu = np.einsum("...ik,k->...i", M, u)
-        rhs[..., 0::5] = plant_pos * Mu
-        rhs[..., 1::5] = plant_vel * Mu
-        for i in range(K):
-            rhs[..., 5 * i + 2:5 * i + 5] = be[i] * u[i]
-            if sample_time is not None and gb is not None:      # FOH: the estimator sees theta_{k+1}
-                rhs[..., 5 * i + 2:5 * i + 5] += gb[i] * rhs[..., 5 * i, None]
-        s = 1j * w if sample_time is None else np.exp(1j * w * ts)
-        X = np.linalg.solve(s * np.eye(5 * K) - A, rhs[..., None])[..., 0]
-        total = total + np.abs(X[..., 0::5] - P)
+    for w, P, ref in _reference_vectors(components, K):
+        N = loop.A.shape[-1]
+        X = np.linalg.solve(_point(w, ts) * np.eye(N) - loop.A, (loop.B @ ref.reshape(-1))[..., None])[..., 0]
+        total = total + np.abs(X[..., 0::n] - P)
     return total.reshape(-1, K).max(axis=0)

@@ -12,10 +12,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import DesignError
+from ._threads import small_matrix_work
 from .design import design_estimator, evaluate_designs
 from .joint import LoopParameters
-from .robustness import (_inverse_inertia, coupled_margins, effective_gain_range, reference_phasors,
-                         tracking_error_amplitude)
+from .loop import gain_modes, realisation
+from .robustness import _inverse_inertia, effective_gain_range, modal_margins, modal_tracking, reference_phasors
 
 __all__ = ["ProposedDesign", "propose_design", "DEFAULT_GRID", "COUPLED_GRID"]
 
@@ -105,6 +106,7 @@ COUPLED_GRID = {"b_scale": (1.0,), "lam": (10.0, 20.0, 40.0), "eta0": (3.0, 10.0
                 "slowest_pole": (100.0, 200.0, 400.0), "spacing": (2.5,)}
 
 
+@small_matrix_work
 def propose_design(nominal_robot, joint_angles, plants=(), sample_time: float = 1e-3, margin: float = 0.5,
                    safety: float = 1.25, D: float = 0.005, grid: dict | None = None,
                    n_configurations: int = 21, reference_spec=None, nominal: str = "diagonal",
@@ -124,6 +126,10 @@ def propose_design(nominal_robot, joint_angles, plants=(), sample_time: float = 
     worst-case margin reaches `margin`, the one with the smallest predicted steady-state tracking
     error of the sampled loop for `reference_spec` (:func:`tracking_error_amplitude`, worst joint
     relative to its amplitude) is returned; without `reference_spec`, the one with the largest margin.
+
+    Every candidate's loop is the composer's (:func:`udesmc.linear.loop.implemented_loop`); since a
+    candidate gives every joint the same gains, its coupled loop is evaluated through the modes of
+    the input matrices (:func:`udesmc.linear.robustness.modal_margins`), all candidates in one batch.
 
     Raises
     ------
@@ -170,38 +176,70 @@ def propose_design(nominal_robot, joint_angles, plants=(), sample_time: float = 
                   + poles[:, 1] * poles[:, 2], -poles.prod(-1)], axis=-1)
     beta1, beta2, tf = c[:, 1], c[:, 2], c[:, 2] / c[:, 3]
     batch = evaluate_designs(lam, eta0, beta1, beta2, tf)
-    n_pass, n_cand, best_margin = 0, 0, -np.inf
+    n_cand = 0
+    evaluated = []                               # (scale, i, hold, cont, samp, ...) in the order scale, candidate, hold
     passed = []                                  # (score, scale, i, hold, p, cont, samp, lo, hi, ratio)
     components = None if reference_spec is None else reference_phasors(reference_spec)
     amp = None if reference_spec is None else np.where(np.asarray(reference_spec.amplitude) > 0,
                                                         np.asarray(reference_spec.amplitude, dtype=float), np.inf)
+
+    def joint_params(i, b):
+        return LoopParameters(b=b, kp=np.full(K, eta0[i] * lam[i]), kv=np.full(K, lam[i] + eta0[i]),
+                              beta1=np.full(K, beta1[i]), beta2=np.full(K, beta2[i]), tf=np.full(K, tf[i]),
+                              lam=np.full(K, lam[i]), eta0=np.full(K, eta0[i]), D=np.full(K, D), linearised=True)
+
     for scale in grid["b_scale"]:
         b = scale * b0
         if nominal == "coupled":
             lo, hi = effective_gain_range(mats / scale)
         else:
             lo, hi = effective_gain_range(mats, b)
-        for i in range(len(combos)):
-            n_cand += 1
-            if not (batch.margin[i] >= margin and batch.r_min[i] * safety <= lo and batch.r_max[i] >= safety * hi):
-                continue
-            p = LoopParameters(b=b, kp=np.full(K, eta0[i] * lam[i]), kv=np.full(K, lam[i] + eta0[i]),
-                               beta1=np.full(K, beta1[i]), beta2=np.full(K, beta2[i]), tf=np.full(K, tf[i]),
-                               lam=np.full(K, lam[i]), eta0=np.full(K, eta0[i]), D=np.full(K, D), linearised=True)
+        n_cand += len(combos)
+        keep = np.flatnonzero((batch.margin >= margin) & (batch.r_min * safety <= lo) & (batch.r_max >= safety * hi))
+        if keep.size == 0:
+            continue
+        # the candidates as the "joints" of one realisation (b = 1: b cancels), the robot's joints as modes
+        cands = realisation(LoopParameters(b=np.ones(keep.size), kp=eta0[keep] * lam[keep], kv=lam[keep] + eta0[keep],
+                                           beta1=beta1[keep], beta2=beta2[keep], tf=tf[keep], lam=lam[keep],
+                                           eta0=eta0[keep], D=np.full(keep.size, D), linearised=True))
+        modes = gain_modes(mats, np.diag(1.0 / b))
+        cont = modal_margins(cands, modes[0])
+        samp = {}
+        ratio = {}
+        for hold in holds:
+            sel = np.flatnonzero(cont >= margin)
+            samp[hold] = np.full(keep.size, -np.inf)
+            if sel.size:
+                samp[hold][sel] = modal_margins(cands.take(sel), modes[0], sample_time, hold)
+            ok = np.flatnonzero(np.minimum(cont, samp[hold]) >= margin)
+            ratio[hold] = {}
+            if ok.size and components is not None:
+                pred = modal_tracking(cands.take(ok), modes, components, sample_time, hold) / amp
+                ratio[hold] = dict(zip(ok.tolist(), pred))
+        for c, i in enumerate(keep):
             for hold in holds:
-                cont, samp = coupled_margins(p, mats, sample_time, hold)
-                m_i = min(cont, samp)
-                best_margin = max(best_margin, m_i)
+                evaluated.append((scale, i, hold, cont[c], samp[hold][c], c, keep))
+                m_i = min(cont[c], samp[hold][c])
                 if m_i < margin:
                     continue
-                n_pass += 1
                 if components is None:
-                    score, ratio = m_i, np.full(K, np.nan)
+                    score, r_i = m_i, np.full(K, np.nan)
                 else:
-                    ratio = tracking_error_amplitude(p, mats, components, sample_time, hold) / amp
-                    score = -float(np.max(ratio))
-                passed.append((score, scale, i, hold, p, cont, samp, lo, hi, ratio))
+                    r_i = ratio[hold][c]
+                    score = -float(np.max(r_i))
+                passed.append((score, scale, i, hold, joint_params(i, b), float(cont[c]), float(samp[hold][c]), lo, hi,
+                               r_i))
+    n_pass = len(passed)
     if not passed:
+        # the sampled margins skipped above (continuous margin already short) decide the best one reported
+        best_margin = -np.inf
+        for scale, i, hold, c_m, s_m, c, keep in evaluated:
+            if not np.isfinite(s_m):
+                b = scale * b0
+                cands = realisation(joint_params(i, np.ones(K)).joint(0))
+                modes = gain_modes(mats, np.diag(1.0 / b))
+                s_m = modal_margins(cands, modes[0], sample_time, hold)[0]
+            best_margin = max(best_margin, min(c_m, s_m))
         raise DesignError(f"no candidate of the grid gives a coupled-loop margin of {margin:g} 1/s "
                           f"(the best reaches {best_margin:.3g} 1/s)")
     passed.sort(key=lambda x: -x[0])

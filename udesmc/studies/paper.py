@@ -51,46 +51,16 @@ def paper_study(setup, gains, names=CONTROLLER_NAMES, keep_going: bool = True, *
 def predicted_spectrum(ctrl, r: float = 1.0, sample_time: float | None = None) -> list[np.ndarray]:
     """Closed-loop eigenvalues (1/s) of each joint's linear loop as implemented, with r = b_true / b.
 
-    SMC + UDE and PD + UDE use :mod:`udesmc.linear` (observer, UDE fed by the observer's rate,
-    switching term linearised, k sgn(s) ~ eta0 s). The SMC baseline has no estimator; its error
-    obeys e'' + r (lam + eta0) e' + r lam eta0 e = 0 (switching term linearised, true rates).
-    With `sample_time` the sampled loop is used and its eigenvalues are returned as
-    ln(z) / T_s (continuous-time equivalents).
+    The loop is :func:`udesmc.linear.loop.implemented_loop` of the controller with the switching term
+    linearised (k sgn(s) ~ eta0 s): observer, UDE fed by the observer's rate for SMC + UDE and PD + UDE;
+    the SMC baseline has no estimator and uses the true rates, so its error obeys
+    e'' + r (lam + eta0) e' + r lam eta0 e = 0. With `sample_time` the sampled loop is used and its
+    eigenvalues are returned as ln(z) / T_s (continuous-time equivalents). `r` may be one value per joint.
     """
-    K = ctrl.n_joints
-    if ctrl.estimator is None:
-        lam, eta0 = np.asarray(ctrl.lam), np.asarray(ctrl.eta0)
-        out = []
-        for j in range(K):
-            A = np.array([[0.0, 1.0], [-r * lam[j] * eta0[j], -r * (lam[j] + eta0[j])]])
-            if sample_time is not None:
-                from scipy.linalg import expm
+    from ..linear.loop import implemented_loop
 
-                # plant e'' = r u with u = -(kp e + kv e') held over the sample
-                aug = np.zeros((3, 3))
-                aug[:2, :2] = [[0.0, 1.0], [0.0, 0.0]]
-                aug[1, 2] = r
-                E = expm(aug * sample_time)
-                Kf = np.array([[lam[j] * eta0[j], lam[j] + eta0[j]]])
-                Phi = E[:2, :2] - E[:2, 2:] @ Kf
-                out.append(np.log(np.linalg.eigvals(Phi).astype(complex)) / sample_time)
-            else:
-                out.append(np.linalg.eigvals(A))
-        return out
-    from ..linear import LoopParameters
-    from ..linear.error_system import implemented_matrix
-
-    p = LoopParameters.from_controller(ctrl, linearise_switching=True)
-    out = []
-    for j in range(K):
-        if sample_time is None:
-            out.append(np.linalg.eigvals(implemented_matrix(p.kp[j], p.kv[j], p.beta1[j], p.beta2[j], p.tf[j], r)))
-        else:
-            from ..linear.robustness import sampled_loop_matrix
-
-            z = np.linalg.eigvals(sampled_loop_matrix(p, j, r, sample_time)).astype(complex)
-            out.append(np.log(z) / sample_time)
-    return out
+    spec = implemented_loop(ctrl, r=r, sample_time=sample_time, hold=ctrl.hold, linearise_switching=True).spectrum()
+    return list(np.broadcast_to(spec, (ctrl.n_joints,) + spec.shape[-1:]))
 
 
 def _stable_r(ctrl, sample_time):
@@ -100,15 +70,15 @@ def _stable_r(ctrl, sample_time):
     samp = np.full((K, 2), np.nan)
     if ctrl.estimator is None:
         cont[:, 0], cont[:, 1] = 0.0, np.inf
-        for j in range(K):                   # largest r with the sampled 2 x 2 loop stable (bisection)
-            lo, hi = 1e-6, 1e6
-            f = lambda r: np.max(np.real(predicted_spectrum(ctrl, r, sample_time)[j])) < 0  # noqa: E731
-            if not f(lo):
-                continue
-            for _ in range(80):
-                mid = np.sqrt(lo * hi)
-                lo, hi = (mid, hi) if f(mid) else (lo, mid)
-            samp[j] = (0.0, lo)
+        # largest r with the sampled 2 x 2 loop stable, every joint's bisection in one batch
+        f = lambda r: np.max(np.real(np.stack(predicted_spectrum(ctrl, r, sample_time))), axis=-1) < 0  # noqa: E731
+        lo, hi = np.full(K, 1e-6), np.full(K, 1e6)
+        start = f(lo)
+        for _ in range(80):
+            mid = np.sqrt(lo * hi)
+            ok = f(mid)
+            lo, hi = np.where(ok, mid, lo), np.where(ok, hi, mid)
+        samp[start] = np.stack([np.zeros(K), lo], axis=1)[start]
         return cont, samp
     from ..linear import LoopParameters
     from ..linear.robustness import sampled_r_range, stable_r_range
