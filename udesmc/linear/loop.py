@@ -180,6 +180,17 @@ def realisation(source, linearise_switching: bool = False) -> Realisation:
                        np.asarray(source.b, dtype=float), T, S)
 
 
+def _plant_zoh(A, B, ts):
+    """Exact ZOH of the plant: for the double integrator of Eq. (26)-(28) (A^2 = 0) the series of e^(A T)
+    ends after two terms, Ad = I + A T and Bd = (I T + A T^2 / 2) B, for any batch of T; otherwise
+    :func:`udesmc.control.estimator.zoh`."""
+    if np.any(A @ A):
+        return zoh(A, B, ts)
+    t = np.asarray(ts, dtype=float)[..., None, None]
+    n = A.shape[0]
+    return np.eye(n) + A * t, (np.eye(n) * t + A * (0.5 * t * t)) @ B
+
+
 def _parts(real: Realisation, sample_time, hold: str):
     """Per joint: own dynamics (..., K, n, n), plant input per unit acceleration (..., n), estimator input
     per unit of its torque input (..., K, n), disturbance input (..., n), theta row (2,) and the FOH
@@ -193,7 +204,7 @@ def _parts(real: Realisation, sample_time, hold: str):
     else:
         ts = np.asarray(sample_time, dtype=float)
         ts_shape = ts.shape
-        phi, gam = zoh(Ap, np.hstack([Bp, Bd]), ts)                 # exact ZOH of the plant, tau and d held
+        phi, gam = _plant_zoh(Ap, np.hstack([Bp, Bd]), ts)          # exact ZOH of the plant, tau and d held
         gam_p, gam_d = gam[..., 0], gam[..., 1]
         if m:
             ad, bd_e, g1 = discretise_matrices(real.A_e, real.B_e, ts, hold)

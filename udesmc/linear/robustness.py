@@ -244,15 +244,16 @@ def _affine_in_r(real: Realisation, sample_time, hold: str = "zoh"):
     return lambda r: A0 + np.asarray(r, dtype=float)[..., None, None, None] * dA
 
 
-def _bisect(fun, lo, hi, iters=48, log=True):
-    """Boundary between fun(lo) True and fun(hi) False."""
-    for _ in range(iters):
-        mid = np.sqrt(lo * hi) if log else 0.5 * (lo + hi)
-        if fun(mid):
-            lo = mid
-        else:
-            hi = mid
-    return lo
+def _refine(fun, lo: float, hi: float, points: int = 64, rounds: int = 8) -> float:
+    """Boundary between fun(lo) True and fun(hi) False on a log scale (the last True point found), `points`
+    evaluations per round in one batch (`fun` takes an array); 8 rounds of 64 narrow the bracket by
+    65^8 > 2^48, as 48 bisections would."""
+    for _ in range(rounds):
+        x = np.geomspace(lo, hi, points + 2)
+        ok = np.asarray(fun(x[1:-1]), dtype=bool)
+        k = int(np.argmin(ok)) if not ok.all() else points      # first False among the interior points
+        lo, hi = x[k], x[k + 1]
+    return float(lo)
 
 
 @small_matrix_work
@@ -264,16 +265,15 @@ def sampled_r_range(params: LoopParameters, j: int, sample_time: float, r_grid=N
     """
     grid = np.logspace(-3, 3, 1201) if r_grid is None else np.asarray(r_grid, dtype=float)
     loop_at = _affine_in_r(realisation(params).take([j]), positive_scalar(sample_time, "sample_time"))
-    stable = lambda r: bool(_radius(loop_at(r))[0] < 1)  # noqa: E731
-    if not stable(1.0):
+    stable = lambda r: _radius(loop_at(r))[..., 0] < 1  # noqa: E731
+    if not stable(np.array([1.0]))[0]:
         return float("nan"), float("nan")
-    rho = _radius(loop_at(grid))[:, 0]
-    ok = rho < 1
+    ok = stable(grid)
     below = np.flatnonzero(~ok & (grid < 1))
     above = np.flatnonzero(~ok & (grid > 1))
     # between the last unstable grid point below 1 (first above 1) and r = 1 every grid point is stable
-    lo = 0.0 if below.size == 0 else _bisect(lambda r: not stable(r), grid[below[-1]], grid[below[-1] + 1])
-    hi = float("inf") if above.size == 0 else _bisect(stable, grid[above[0] - 1], grid[above[0]])
+    lo = 0.0 if below.size == 0 else _refine(lambda r: ~stable(r), grid[below[-1]], grid[below[-1] + 1])
+    hi = float("inf") if above.size == 0 else _refine(stable, grid[above[0] - 1], grid[above[0]])
     return float(lo), float(hi)
 
 
@@ -281,19 +281,20 @@ def sampled_r_range(params: LoopParameters, j: int, sample_time: float, r_grid=N
 def max_stable_sample_time(params: LoopParameters, j: int, r: float = 1.0, t_max: float = 1.0) -> float:
     """Largest T_s (s) below which the sampled loop of joint `j` is stable for every smaller T_s on a log grid.
 
-    The grid (121 points from 1e-5 s) is composed in one batch; its first unstable T_s is refined by bisection.
+    The grid (121 points from 1e-5 s) is composed in batches of 16 up to its first unstable T_s, which
+    is refined in 16 rounds of 8 sample times (9^16 > 2^48: the precision of 48 bisections).
     """
     real = realisation(params).take([j])
-    stable = lambda ts: bool(_radius(compose(real, r=r, sample_time=ts).A)[0] < 1)  # noqa: E731
+    stable = lambda ts: _radius(compose(real, r=r, sample_time=np.atleast_1d(ts)[:, None]).A)[:, 0] < 1  # noqa: E731
     grid = np.logspace(-5, np.log10(t_max), 121)
-    ok = _radius(compose(real, r=r, sample_time=grid[:, None]).A)[:, 0] < 1
-    if not ok[0]:
+    if not stable(grid[:1])[0]:
         raise DesignError(f"joint {j + 1}: the sampled loop is unstable even at T_s = {grid[0]:g} s")
-    bad = np.flatnonzero(~ok)
-    if bad.size == 0:
-        return float(grid[-1])
-    k = int(bad[0])
-    return float(_bisect(stable, grid[k - 1], grid[k]))
+    for start in range(1, grid.size, 16):                 # the grid in batches, up to its first unstable T_s
+        bad = np.flatnonzero(~stable(grid[start:start + 16]))
+        if bad.size:
+            k = start + int(bad[0])
+            return _refine(stable, grid[k - 1], grid[k], points=8, rounds=16)
+    return float(grid[-1])
 
 
 @small_matrix_work
@@ -514,15 +515,19 @@ def _point(w, sample_time):
 
 
 def modal_tracking(candidates: Realisation, modes, components, sample_time: float | None = None,
-                   hold: str = "zoh") -> np.ndarray:
+                   hold: str = "zoh", stable=None) -> np.ndarray:
     """:func:`tracking_error_amplitude` (N, K) of N candidate designs each shared by every joint, from the
-    modes (lambda (..., K), V, V^-1) of the stack: the per-joint loops at r = lambda_k driven by V^-1 ref."""
+    modes (lambda (..., K), V, V^-1) of the stack: the per-joint loops at r = lambda_k driven by V^-1 ref.
+    `stable` (N,) bool: known stability (e.g. from :func:`modal_margins`); None: computed here."""
     lam, V, Vi = modes
     K = lam.shape[-1]
     loop = compose(candidates, r=lam[..., None], sample_time=sample_time, hold=hold)     # (..., K, N, n, n)
-    ev = loop.eigenvalues()
-    unstable = (ev.real.max(axis=-1) >= 0) if sample_time is None else (np.abs(ev).max(axis=-1) >= 1)
-    unstable = unstable.reshape(-1, unstable.shape[-1]).any(axis=0)                     # (N,)
+    if stable is None:
+        ev = loop.eigenvalues()
+        unstable = (ev.real.max(axis=-1) >= 0) if sample_time is None else (np.abs(ev).max(axis=-1) >= 1)
+        unstable = unstable.reshape(-1, unstable.shape[-1]).any(axis=0)                 # (N,)
+    else:
+        unstable = ~np.asarray(stable, dtype=bool)
     n = loop.A.shape[-1]
     total = np.zeros(lam.shape[:-1] + (candidates.n_joints, K))
     for w, P, ref in _reference_vectors(components, K):

@@ -13,7 +13,9 @@ import numpy as np
 
 from ..errors import DesignError
 from ._threads import small_matrix_work
-from .design import design_estimator, evaluate_designs
+from ..control._spectra import poly_from_roots
+from .design import evaluate_designs
+from .error_system import quadratic_roots
 from .joint import LoopParameters
 from .loop import gain_modes, realisation
 from .robustness import _inverse_inertia, effective_gain_range, modal_margins, modal_tracking, reference_phasors
@@ -214,7 +216,8 @@ def propose_design(nominal_robot, joint_angles, plants=(), sample_time: float = 
             ok = np.flatnonzero(np.minimum(cont, samp[hold]) >= margin)
             ratio[hold] = {}
             if ok.size and components is not None:
-                pred = modal_tracking(cands.take(ok), modes, components, sample_time, hold) / amp
+                pred = modal_tracking(cands.take(ok), modes, components, sample_time, hold,
+                                      stable=np.ones(ok.size, dtype=bool)) / amp
                 ratio[hold] = dict(zip(ok.tolist(), pred))
         for c, i in enumerate(keep):
             for hold in holds:
@@ -246,11 +249,12 @@ def propose_design(nominal_robot, joint_angles, plants=(), sample_time: float = 
 
     def make(entry):
         score, scale, i, hold, p, cont, samp, lo, hi, ratio = entry
-        est = design_estimator(poles[i], lam[i], eta0[i], D, 1.0)
+        c_i = poly_from_roots(poles[i] + 0j).real            # as design_estimator places them (exact here)
+        observer_poles = np.sort_complex(quadratic_roots(c_i[1], c_i[2]))
         return ProposedDesign(
             b=scale * b0, b_scale=float(scale), lam=p.lam, eta0=p.eta0, D=p.D, tf=p.tf,
             observer_gain=p.observer_gain(), estimator_poles=np.sort_complex(poles[i] + 0j),
-            observer_poles=np.broadcast_to(est.observer_poles, (K, 2)).copy(), margin=cont,
+            observer_poles=np.broadcast_to(observer_poles, (K, 2)).copy(), margin=cont,
             sample_time=sample_time, sampled_margin=samp, per_joint_margin=np.full(K, batch.margin[i]),
             gain_ratio_range=np.array([lo, hi]), r_range=np.tile([batch.r_min[i], batch.r_max[i]], (K, 1)),
             required_margin=margin, candidates=n_cand * len(holds), passed=n_pass, predicted_ratio=ratio,
