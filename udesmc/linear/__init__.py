@@ -8,8 +8,8 @@ t_f -> ``tf``; L = [beta_1, beta_2] -> ``observer_gain`` / ``beta1``, ``beta2``;
 -> ``controller_gain()``, generalised to [kp/b, kv/b]; e_c, e_o, d_tilde -> states ``e_c1``, ``e_c2``,
 ``e_o1``, ``e_o2``, ``d_tilde``; G_f -> ``ude_filter``; r = b_true / b_nominal -> ``r``;
 H*(q)^-1 of the true robot -> ``input_matrix``; the loop as implemented -> :func:`implemented_loop`
-(the one composer of plant, estimator and controller, :mod:`udesmc.linear.loop`); T_s -> ``sample_time``; beyond the paper, a full
-H0 (Eq. 9 kept as a matrix) -> ``nominal_matrix``, the loops then see H*^-1 H0
+(the one composer of plant, estimator and controller, :mod:`udesmc.linear.loop`); T_s -> ``sample_time``;
+beyond the paper, a full H0 (Eq. 9 kept as a matrix) -> ``nominal_matrix``, the loops then see H*^-1 H0
 (``effective_input_matrices``); the estimator's hold -> ``hold`` ("zoh" as the paper, "foh").
 """
 
@@ -26,7 +26,8 @@ from .robustness import (CoupledLoop, InputGainSpread, MismatchSweep, coupled_ei
 from .search import ProposedDesign, propose_design
 
 __all__ = ["LoopParameters", "plant_system", "controller_system", "equivalent_ude", "implemented_loop",
-           "ImplementedLoop", "printed_matrix", "printed_system", "implemented_system", "eq39_spectrum", "verify_eq39", "Eq39Verification", "JointVerification",
+           "ImplementedLoop", "printed_matrix", "printed_system", "implemented_system", "eq39_spectrum",
+           "verify_eq39", "Eq39Verification", "JointVerification",
            "ude_filter", "estimation_error_filter", "implemented_filter", "filter_response", "FilterResponse",
            "controller_gain", "design_joint", "design_estimator", "evaluate_designs", "JointDesign",
            "EstimatorDesign", "DesignBatch", "stable_r_range", "sampled_r_range", "max_stable_sample_time",
