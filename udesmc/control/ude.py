@@ -23,29 +23,30 @@ __all__ = ["ude_matrices", "ude_estimate"]
 
 
 def ude_matrices(b, tf) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Continuous-time (A, B, C, D) of the UDE of one joint, Eq. (14)-(15).
+    """Continuous-time (A, B, C, D) of the UDE of one joint, Eq. (14)-(15), or of a batch (b, tf broadcast).
 
     State z (rad/s); inputs (rate rad/s, tau N m); output d_hat (rad/s^2):
     ``z' = (rate - z) / t_f + b tau``, ``d_hat = (rate - z) / t_f``.
 
     Parameters
     ----------
-    b : float
+    b : float or array_like (...,)
         Nominal input gain b_ii (1/(kg m^2)), Eq. (10), > 0.
-    tf : float
+    tf : float or array_like (...,)
         Filter time constant t_f (s) of G_f = 1 / (1 + t_f s), Eq. (15), > 0.
 
     Returns
     -------
-    A : ndarray (1, 1)
-    B : ndarray (1, 2)
-    C : ndarray (1, 1)
-    D : ndarray (1, 2)
+    A : ndarray (..., 1, 1)
+    B : ndarray (..., 1, 2)
+    C : ndarray (..., 1, 1)
+    D : ndarray (..., 1, 2)
+        With the leading dimensions of `b` and `tf`.
 
     Raises
     ------
     DesignError
-        If `b` or `tf` is not a finite number > 0.
+        If `b` or `tf` is not finite and > 0.
 
     Examples
     --------
@@ -53,10 +54,11 @@ def ude_matrices(b, tf) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
     >>> [m.tolist() for m in ude_matrices(2.0, 0.5)]
     [[[-2.0]], [[2.0, 2.0]], [[-2.0]], [[2.0, 0.0]]]
     """
-    b = float(check_positive(b, "b")[0])
-    tf = float(check_positive(tf, "tf")[0])
-    return (np.array([[-1.0 / tf]]), np.array([[1.0 / tf, b]]), np.array([[-1.0 / tf]]),
-            np.array([[1.0 / tf, 0.0]]))
+    b, tf = np.broadcast_arrays(np.asarray(b, dtype=float), np.asarray(tf, dtype=float))
+    check_positive(b.ravel(), "b")
+    check_positive(tf.ravel(), "tf")
+    inv = (1.0 / tf)[..., None, None]
+    return -inv, np.concatenate([inv, b[..., None, None]], axis=-1), -inv, np.concatenate([inv, 0.0 * inv], axis=-1)
 
 
 def ude_estimate(rate, z, tf) -> np.ndarray:
