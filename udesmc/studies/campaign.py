@@ -1,0 +1,855 @@
+"""Monte Carlo robustness campaigns: dispersed plants and scenarios, chunks of runs as Dask tasks.
+
+A campaign is a :class:`CampaignSpec` (the dispersion file and the files it names, as text, the
+designs, the seed K, the number of runs and the code version). Run i draws its plant and scenario
+from ``SeedSequence(K, spawn_key=(i, ...))`` (:mod:`udesmc.config.dispersions`), so a row depends on
+(spec, i, design) alone. :func:`run_campaign` splits the runs not yet in the store into chunks,
+evaluates each chunk as one pure Dask task (:func:`evaluate_chunk`) on a ``distributed`` cluster
+(a local one by default) and writes each finished chunk as one Parquet file, atomically, as it
+arrives. :func:`rerun` reproduces one run with its trajectory; :func:`summary` computes success
+rates, metric distributions, the worst runs and the rank correlation of each dispersed input with
+the worst metric.
+
+Store layout::
+
+    STORE/campaign.json                       the spec (JSON), written once; a resume must match it
+    STORE/chunks/runs-000000000-000000050.parquet   rows of runs [0, 50), every design, one file per chunk
+
+A chunk file is complete or absent (temporary file + ``os.replace``); files whose row count or
+spec key do not match are ignored and their runs recomputed. One row per (run, design): ``run``,
+``design``, ``seed``, the run's inputs (:func:`udesmc.config.dispersions.input_columns`), per joint
+j ``ratio_percent_j`` (Table 5, %), ``rms_j`` (rad), ``saturation_fraction_j``, then
+``base_attitude_max`` (rad), ``diverged``, ``diverged_at`` (s, NaN if not), ``t_end`` (s) and
+``message`` (the divergence message or "").
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+import os
+import re
+import time
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .._version import __version__
+from ..config._reader import Table, data_path, read_toml
+from ..config.dispersions import Dispersions, dispersions_from_text, input_columns, load_dispersions
+from ..config.gains import DEFAULT_GAINS_FILE, parse_gains
+from ..config.robot import DEFAULT_ROBOT_FILE, parse_robot
+from ..config.scenario import DEFAULT_SCENARIO_FILE, parse_scenario
+from ..errors import ConfigError
+from ..util import atomic_write_bytes, atomic_write_text
+
+__all__ = ["CampaignSpec", "CampaignStore", "CampaignRun", "CampaignSummary", "DesignSummary", "run_campaign",
+           "evaluate_chunk", "build_designs", "rerun", "summary", "read_rows", "run_row", "code_version",
+           "DESIGN_NAMES", "METRICS"]
+
+SPEC_FILE = "campaign.json"
+CHUNK_DIR = "chunks"
+_CHUNK_RE = re.compile(r"^runs-(\d{9})-(\d{9})\.parquet$")
+FORMAT = 1
+#: Designs a campaign can name today (the paper's controllers).
+DESIGN_NAMES = ("smc", "pd-ude", "smc-ude")
+#: Per-joint metrics of a row: column stem -> (label, unit).
+METRICS = {"ratio_percent": ("Table 5 ratio 100 max|e|/A", "%"), "rms": ("RMS tracking error", "rad"),
+           "saturation_fraction": ("fraction of samples in saturation", "1")}
+
+
+# -- the spec ----------------------------------------------------------------------------------
+def code_version() -> str:
+    """``"<version>+<sha256 of the package's source and data files, 12 hex>"``: what computed the rows."""
+    root = Path(__file__).resolve().parents[1]
+    h = hashlib.sha256()
+    for p in sorted(root.rglob("*")):
+        if p.suffix in (".py", ".c", ".toml") and "__pycache__" not in p.parts:
+            h.update(str(p.relative_to(root)).encode())
+            h.update(p.read_bytes())
+    return f"{__version__}+{h.hexdigest()[:12]}"
+
+
+def _file_text(path, default: str) -> tuple[str, str]:
+    """(text, source) of a TOML file (None: the embedded default), checked to be valid TOML."""
+    _, source = read_toml(path, default)
+    return Path(source).read_bytes().decode("utf-8"), source
+
+
+@dataclass(frozen=True)
+class CampaignSpec:
+    """Everything that determines a campaign's rows.
+
+    Attributes
+    ----------
+    dispersions, scenario, robot, gains : str
+        The files' text (the store is self-contained: a rerun needs none of the files).
+    sources : dict
+        Where each file was read from (for messages only; not compared on resume).
+    designs : tuple of str
+    seed : int
+        K of ``SeedSequence(K)``.
+    runs : int
+    version : str
+        :func:`code_version` of the code that computes the rows.
+    """
+
+    dispersions: str
+    scenario: str
+    robot: str
+    gains: str
+    designs: tuple[str, ...]
+    seed: int
+    runs: int
+    version: str
+    sources: dict = field(default_factory=dict, compare=False)
+    format: int = FORMAT
+
+    @classmethod
+    def create(cls, dispersions=None, designs=("smc-ude",), seed: int = 0, runs: int = 100) -> "CampaignSpec":
+        """A spec from a dispersion file (path, :class:`Dispersions` or None = the embedded default).
+
+        Raises
+        ------
+        ConfigError
+            A bad file, an unknown design, a negative seed, fewer than one run, or a draw that
+            breaks a relation between quantities (naming the run).
+        """
+        disp = dispersions if isinstance(dispersions, Dispersions) else load_dispersions(dispersions)
+        designs = tuple(designs)
+        if not designs:
+            raise ConfigError("<argument>", "design", designs, "name at least one design")
+        for d in designs:
+            if d not in DESIGN_NAMES:
+                raise ConfigError("<argument>", "design", d, f"must be one of {', '.join(DESIGN_NAMES)}")
+        if len(set(designs)) != len(designs):
+            raise ConfigError("<argument>", "design", list(designs), "names a design twice")
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+            raise ConfigError("<argument>", "seed", seed, "must be an integer >= 0")
+        if isinstance(runs, bool) or not isinstance(runs, (int, np.integer)) or runs < 1:
+            raise ConfigError("<argument>", "runs", runs, "must be an integer >= 1")
+        texts, sources = {}, {"dispersions": disp.source}
+        for key, default in (("scenario", DEFAULT_SCENARIO_FILE), ("robot", DEFAULT_ROBOT_FILE),
+                             ("gains", DEFAULT_GAINS_FILE)):
+            texts[key], sources[key] = _file_text(getattr(disp, key), default)
+        spec = cls(dispersions=disp.text, designs=designs, seed=int(seed), runs=int(runs), version=code_version(),
+                   sources=sources, **texts)
+        cfg = _config(spec)
+        for i in range(spec.runs):
+            cfg.dispersions.check(cfg.draw(i))
+        return spec
+
+    @property
+    def key(self) -> str:
+        """A hash of everything compared on resume (names the Dask tasks and marks the chunk files)."""
+        d = self.to_dict()
+        d.pop("sources")
+        return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
+
+    def to_dict(self) -> dict:
+        d = dataclasses.asdict(self)
+        d["designs"] = list(self.designs)
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict, source: str = "<memory>") -> "CampaignSpec":
+        t = Table(d, source)
+        fmt = t.integer("format")
+        if fmt != FORMAT:
+            raise t.error("format", fmt, f"this udesmc reads campaign stores of format {FORMAT}")
+        out = cls(dispersions=t.string("dispersions"), scenario=t.string("scenario"), robot=t.string("robot"),
+                  gains=t.string("gains"), designs=tuple(t.data.get("designs", ())), seed=t.integer("seed", ge=0),
+                  runs=t.integer("runs", ge=1), version=t.string("version"), sources=t.table("sources").data)
+        t._used.add("designs")
+        t.done()
+        return out
+
+    def differences(self, other: "CampaignSpec") -> list[str]:
+        """What differs from `other`, one phrase per field."""
+        out = []
+        for f in ("dispersions", "scenario", "robot", "gains"):
+            if getattr(self, f) != getattr(other, f):
+                out.append(f"the {f} file's content ({other.sources.get(f, '?')} now, "
+                           f"{self.sources.get(f, '?')} in the store)")
+        for f in ("designs", "seed", "runs", "version"):
+            a, b = getattr(self, f), getattr(other, f)
+            if a != b:
+                shown = (lambda v: ",".join(v)) if f == "designs" else str
+                out.append(f"{'code version' if f == 'version' else f} = {shown(b)} (the store has {shown(a)})")
+        return out
+
+
+@dataclass(frozen=True)
+class _Config:
+    """The spec's files parsed (config layer only: enough to draw and check runs)."""
+
+    spec: CampaignSpec
+    dispersions: Dispersions
+    scenario: object
+    robot_params: object
+    plant: object
+    gains: object
+
+    def draw(self, i: int):
+        return self.dispersions.draw(i, self.spec.seed, self.plant, self.scenario)
+
+
+def _parse(text: str, source: str, parse):
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(source, "<file>", None, f"not valid TOML: {exc}") from None
+    return parse(data, source)
+
+
+def _config(spec: CampaignSpec) -> _Config:
+    src = spec.sources
+    disp = dispersions_from_text(spec.dispersions, src.get("dispersions", "<dispersions>"))
+    scenario = disp.base_scenario(_parse(spec.scenario, src.get("scenario", "<scenario>"), parse_scenario))
+    params = _parse(spec.robot, src.get("robot", "<robot>"), parse_robot)
+    gains = _parse(spec.gains, src.get("gains", "<gains>"), parse_gains)
+    p = scenario.plant
+    plant = params.scaled(link_mass=p.link_mass_scale, link_inertia=p.link_inertia_scale,
+                          base_mass=p.base_mass_scale, base_inertia=p.base_inertia_scale)
+    if scenario.n_joints != params.n_joints or gains.n_joints != params.n_joints:
+        raise ConfigError(src.get("scenario", "<scenario>"), "n_joints", scenario.n_joints,
+                          f"the robot has {params.n_joints} joints and the gains {gains.n_joints}")
+    return _Config(spec, disp, scenario, params, plant, gains)
+
+
+# -- evaluation ---------------------------------------------------------------------------------
+def build_designs(designs, setup, gains) -> dict:
+    """The controllers of a campaign's designs for one sample time: ``{name: controller}``.
+
+    Today the designs are the paper's controllers by name ("smc", "pd-ude", "smc-ude", Tables 2-4),
+    built from the setup's nominal model (Eq. 9-10) and sample time; the one place that turns a
+    campaign's designs into controllers.
+
+    Parameters
+    ----------
+    designs : sequence of str
+    setup : ScenarioSetup
+    gains : Gains
+    """
+    from ..sim.engine import paper_controllers
+
+    ctrls = paper_controllers(gains, setup.nominal_input, setup.sample_time, tuple(designs),
+                              setup.scenario.controller.estimator_hold)
+    return dict(zip(designs, ctrls))
+
+
+class _Context:
+    """A process's evaluation state for one spec: the nominal robot, the prepared base setup and the
+    controllers per sample time (built once per worker process, reused by every chunk)."""
+
+    def __init__(self, spec: CampaignSpec):
+        from ..model.robot import SpaceRobot
+        from ..sim.scenario import prepare
+
+        mine = code_version()
+        if mine != spec.version:
+            raise ConfigError("<worker>", "version", mine, f"this process runs other code than the campaign's "
+                                                            f"{spec.version}")
+        self.cfg = _config(spec)
+        self.robot = SpaceRobot(self.cfg.robot_params)
+        self.setup = prepare(self.cfg.scenario, self.robot)
+        self._designs: dict[float, dict] = {}
+
+    def run_setup(self, draw):
+        """The ScenarioSetup of a drawn run: its scenario prepared on the nominal model, its true plant."""
+        from ..sim.scenario import prepare
+
+        s = prepare(draw.scenario, self.robot, nominal=self.setup.nominal)
+        return dataclasses.replace(s, true_robot=self.robot.with_params(draw.params))
+
+    def designs(self, setup) -> dict:
+        ts = setup.sample_time
+        if ts not in self._designs:
+            self._designs[ts] = build_designs(self.cfg.spec.designs, setup, self.cfg.gains)
+        return self._designs[ts]
+
+
+_CONTEXTS: dict[str, _Context] = {}
+
+
+def _context(spec: CampaignSpec) -> _Context:
+    ctx = _CONTEXTS.get(spec.key)
+    if ctx is None:
+        _CONTEXTS.clear()
+        ctx = _CONTEXTS[spec.key] = _Context(spec)
+    return ctx
+
+
+def run_row(result, setup) -> dict:
+    """The metrics of one run (a :class:`~udesmc.sim.results.TrackingResult`) as row columns.
+
+    Per joint j: ``ratio_percent_j`` (Table 5, %), ``rms_j`` (rad), ``saturation_fraction_j``; then
+    ``base_attitude_max`` (rad), ``diverged``, ``diverged_at`` (s, NaN if not), ``t_end`` (s), ``message``.
+    Over the samples the run reached (up to the divergence).
+    """
+    from ..sim.metrics import ratio_percent, rms, saturation_fraction
+
+    e = result.error
+    K = e.shape[1]
+    sat = (saturation_fraction(result.tau_cmd, setup.saturation) if len(result.tau_cmd)
+           else np.full(K, np.nan))
+    row = {}
+    for stem, v in (("ratio_percent", ratio_percent(e, setup.scenario.reference.amplitude)), ("rms", rms(e)),
+                    ("saturation_fraction", sat)):
+        row.update({f"{stem}_{j + 1}": float(x) for j, x in enumerate(v)})
+    t_end = float(result.t[-1])
+    row.update(base_attitude_max=float(np.max(np.abs(result.base_attitude))), diverged=result.diverged is not None,
+               diverged_at=t_end if result.diverged else math.nan, t_end=t_end, message=result.diverged or "")
+    return row
+
+
+def _run_one(ctx: _Context, i: int, design: str | None = None):
+    """(draw, setup, {design: TrackingResult}) of run i, every design (or one) run on its own."""
+    from ..sim.engine import run
+
+    draw = ctx.cfg.draw(i)
+    setup = ctx.run_setup(draw)
+    ctrls = ctx.designs(setup)
+    out = {}
+    for name in ([design] if design else ctx.cfg.spec.designs):
+        study = run(setup, [ctrls[name]], keep_going=True)
+        out[name] = study
+    return draw, setup, out
+
+
+def evaluate_chunk(spec: CampaignSpec, run_indices) -> list[dict]:
+    """The rows of runs `run_indices`, every design: the one function a batched loop replaces.
+
+    Each run is drawn (:meth:`~udesmc.config.dispersions.Dispersions.draw`), prepared on the
+    nominal model, and each design is run on its own through :func:`udesmc.sim.engine.run`
+    (``keep_going=True``: a diverged run is a row, not an error).
+
+    Parameters
+    ----------
+    spec : CampaignSpec
+    run_indices : iterable of int
+
+    Returns
+    -------
+    list of dict
+        One row per (run, design), runs in the given order, designs in the spec's order.
+    """
+    ctx = _context(spec)
+    rows = []
+    for i in run_indices:
+        draw, setup, studies = _run_one(ctx, int(i))
+        for name, study in studies.items():
+            result = next(iter(study.results.values()))
+            rows.append({"run": int(i), "design": name, "seed": spec.seed, **draw.inputs, **run_row(result, setup)})
+    return rows
+
+
+def _columns(spec: CampaignSpec) -> list[tuple[str, str]]:
+    cfg_struct = _config(spec).robot_params.structure
+    K = sum(cfg_struct)
+    cols = [("run", "int64"), ("design", "string"), ("seed", "int64")]
+    cols += [(c, "float64") for c in input_columns(cfg_struct)]
+    cols += [(f"{stem}_{j + 1}", "float64") for stem in METRICS for j in range(K)]
+    cols += [("base_attitude_max", "float64"), ("diverged", "bool"), ("diverged_at", "float64"),
+             ("t_end", "float64"), ("message", "string")]
+    return cols
+
+
+def _schema(spec: CampaignSpec):
+    import pyarrow as pa
+
+    types = {"int64": pa.int64(), "float64": pa.float64(), "bool": pa.bool_(), "string": pa.string()}
+    return pa.schema([(n, types[t]) for n, t in _columns(spec)], metadata={b"udesmc.spec": spec.key.encode()})
+
+
+def _chunk_task(spec_dict: dict, lo: int, hi: int):
+    """One Dask task: the rows of runs [lo, hi) as a pyarrow Table (pure: same inputs, same table)."""
+    import pyarrow as pa
+
+    spec = CampaignSpec.from_dict(spec_dict)
+    t0 = time.perf_counter()
+    rows = evaluate_chunk(spec, range(lo, hi))
+    schema = _schema(spec)
+    table = pa.Table.from_pylist(rows, schema=schema)
+    meta = dict(schema.metadata)
+    meta[b"udesmc.wall_s"] = repr(time.perf_counter() - t0).encode()
+    meta[b"udesmc.pid"] = str(os.getpid()).encode()
+    return table.replace_schema_metadata(meta)
+
+
+# -- the store ----------------------------------------------------------------------------------
+class CampaignStore:
+    """A campaign's folder: ``campaign.json`` (the spec) and ``chunks/runs-LO-HI.parquet`` (rows of runs [LO, HI)).
+
+    Parameters
+    ----------
+    root : path
+    """
+
+    def __init__(self, root):
+        self.root = Path(root)
+        self.spec_path = self.root / SPEC_FILE
+        self.chunk_dir = self.root / CHUNK_DIR
+
+    def spec(self) -> CampaignSpec:
+        """The stored spec.
+
+        Raises
+        ------
+        ConfigError
+            If the folder holds no campaign or its spec file is unreadable.
+        """
+        if not self.spec_path.is_file():
+            raise ConfigError(str(self.root), SPEC_FILE, None, "no campaign in this folder (run `udesmc campaign run`)")
+        try:
+            d = json.loads(self.spec_path.read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise ConfigError(str(self.spec_path), "<file>", None, f"not a campaign spec ({exc})") from None
+        return CampaignSpec.from_dict(d, str(self.spec_path))
+
+    def open(self, spec: CampaignSpec) -> None:
+        """Start the store with `spec`, or check that it holds the same campaign.
+
+        Raises
+        ------
+        ConfigError
+            Naming what differs when the store holds another campaign.
+        """
+        if self.spec_path.exists():
+            old = self.spec()
+            diff = old.differences(spec)
+            if diff:
+                raise ConfigError(str(self.spec_path), "campaign", None,
+                                  "this store holds another campaign; it differs in " + "; ".join(diff)
+                                  + ". Use another --store or the same settings")
+            return
+        if self.root.exists() and any(p.name != CHUNK_DIR for p in self.root.iterdir()):
+            raise ConfigError(str(self.root), "<store>", None, "folder exists, is not empty and holds no campaign")
+        atomic_write_text(self.spec_path, json.dumps(spec.to_dict(), indent=1, sort_keys=True) + "\n")
+
+    def chunks(self, spec: CampaignSpec) -> dict[tuple[int, int], Path]:
+        """The complete chunk files of `spec`: ``{(lo, hi): path}``; anything else is ignored."""
+        import pyarrow.parquet as pq
+
+        out = {}
+        if not self.chunk_dir.is_dir():
+            return out
+        n_designs = len(spec.designs)
+        for p in sorted(self.chunk_dir.iterdir()):
+            m = _CHUNK_RE.match(p.name)
+            if not m:
+                continue
+            lo, hi = int(m.group(1)), int(m.group(2))
+            if not 0 <= lo < hi <= spec.runs:
+                continue
+            try:
+                meta = pq.read_metadata(p)
+            except Exception:   # an unreadable file is not a chunk: its runs are recomputed
+                continue
+            kv = meta.metadata or {}
+            if meta.num_rows == (hi - lo) * n_designs and kv.get(b"udesmc.spec") == spec.key.encode():
+                out[(lo, hi)] = p
+        return out
+
+    def done(self, spec: CampaignSpec) -> np.ndarray:
+        """Boolean (runs,): runs held by a complete chunk."""
+        mask = np.zeros(spec.runs, dtype=bool)
+        for lo, hi in self.chunks(spec):
+            mask[lo:hi] = True
+        return mask
+
+    def write(self, lo: int, hi: int, table) -> Path:
+        """Write the rows of runs [lo, hi) atomically."""
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        sink = pa.BufferOutputStream()
+        pq.write_table(table, sink, compression="zstd")
+        path = self.chunk_dir / f"runs-{lo:09d}-{hi:09d}.parquet"
+        atomic_write_bytes(path, sink.getvalue().to_pybytes())
+        return path
+
+
+def read_rows(store):
+    """All rows of a store as one pyarrow Table, sorted by run then design (the spec's order), each once.
+
+    Parameters
+    ----------
+    store : path or CampaignStore
+    """
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    st = store if isinstance(store, CampaignStore) else CampaignStore(store)
+    spec = st.spec()
+    schema = _schema(spec)
+    covered = np.zeros(spec.runs, dtype=bool)
+    tables = []
+    for (lo, hi), p in sorted(st.chunks(spec).items()):
+        if covered[lo:hi].any():          # overlapping files: each run is read from the first that holds it
+            t = pq.read_table(p)
+            keep = ~covered[t.column("run").to_numpy()]
+            t = t.filter(pa.array(keep))
+        else:
+            t = pq.read_table(p)
+        covered[lo:hi] = True
+        tables.append(t.replace_schema_metadata(schema.metadata))
+    if not tables:
+        return schema.empty_table()
+    table = pa.concat_tables(tables)
+    order = {d: k for k, d in enumerate(spec.designs)}
+    key = table.column("run").to_numpy() * len(order) + np.array([order[d] for d in table.column("design").to_pylist()])
+    return table.take(pa.array(np.argsort(key, kind="stable")))
+
+
+# -- running ------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class CampaignRun:
+    """What one call of :func:`run_campaign` did.
+
+    runs, designs : the campaign's size; chunks : chunks of the whole campaign now in the store;
+    resumed_runs : runs found in the store before this call; computed_runs : runs this call computed;
+    wall_s : wall time of this call (s); workers : Dask workers used (0 = in process);
+    compute_s : the chunks' own evaluation time added up (s).
+    """
+
+    store: str
+    runs: int
+    designs: tuple[str, ...]
+    chunks: int
+    resumed_runs: int
+    computed_runs: int
+    wall_s: float
+    workers: int
+    compute_s: float
+
+    def to_dict(self) -> dict:
+        d = dataclasses.asdict(self)
+        d["designs"] = list(self.designs)
+        return d
+
+
+def _plan(done: np.ndarray, chunk_size: int) -> list[tuple[int, int]]:
+    """Contiguous ranges [lo, hi) of at most `chunk_size` runs covering the runs not done."""
+    out = []
+    i, n = 0, len(done)
+    while i < n:
+        if done[i]:
+            i += 1
+            continue
+        j = i
+        while j < n and not done[j] and j - i < chunk_size:
+            j += 1
+        out.append((i, j))
+        i = j
+    return out
+
+
+def run_campaign(spec: CampaignSpec, store, client=None, *, n_workers: int | None = None,
+                 chunk_size: int | None = None, progress=None, in_process: bool = False) -> CampaignRun:
+    """Run (or resume) a campaign into `store`.
+
+    Parameters
+    ----------
+    spec : CampaignSpec
+    store : path
+        The campaign folder (created; an existing one must hold the same spec).
+    client : distributed.Client or str, optional
+        A client, or a scheduler address ("tcp://HOST:PORT"). Default: a ``LocalCluster`` of
+        `n_workers` single-threaded worker processes (default one per core), closed at the end.
+    n_workers : int, optional
+    chunk_size : int, optional
+        Runs per task; default about four chunks per worker, at most 50 runs.
+    progress : callable, optional
+        ``progress(done_runs, total_runs)`` after each stored chunk (and once at the start).
+    in_process : bool
+        Evaluate the chunks one after the other in this process, without Dask (the same rows).
+
+    Returns
+    -------
+    CampaignRun
+
+    Raises
+    ------
+    ConfigError
+        If the store holds another campaign, or a bad argument.
+    KeyboardInterrupt
+        Passed on after the pending tasks are cancelled; every stored chunk is complete.
+    """
+    t0 = time.perf_counter()
+    st = CampaignStore(store)
+    st.open(spec)
+    done = st.done(spec)
+    resumed = int(done.sum())
+    if n_workers is not None and (isinstance(n_workers, bool) or int(n_workers) < 1):
+        raise ConfigError("<argument>", "workers", n_workers, "must be >= 1")
+    if chunk_size is not None and (isinstance(chunk_size, bool) or int(chunk_size) < 1):
+        raise ConfigError("<argument>", "chunk_size", chunk_size, "must be >= 1")
+    todo = spec.runs - resumed
+    workers_hint = n_workers or os.cpu_count() or 1
+    size = int(chunk_size) if chunk_size else max(1, min(50, math.ceil(todo / (4 * workers_hint)) if todo else 1))
+    plan = _plan(done, size)
+    n_done = resumed
+    compute = 0.0
+    if progress:
+        progress(n_done, spec.runs)
+
+    def store_one(lo, hi, table):
+        nonlocal n_done, compute
+        st.write(lo, hi, table)
+        compute += float((table.schema.metadata or {}).get(b"udesmc.wall_s", b"0"))
+        n_done += hi - lo
+        if progress:
+            progress(n_done, spec.runs)
+
+    workers = 0
+    if plan and in_process:
+        d = spec.to_dict()
+        for lo, hi in plan:
+            store_one(lo, hi, _chunk_task(d, lo, hi))
+    elif plan:
+        workers = _run_dask(spec, plan, client, n_workers, store_one)
+    chunks = len(st.chunks(spec))
+    return CampaignRun(store=str(st.root), runs=spec.runs, designs=spec.designs, chunks=chunks, resumed_runs=resumed,
+                       computed_runs=n_done - resumed, wall_s=time.perf_counter() - t0, workers=workers,
+                       compute_s=compute)
+
+
+def _run_dask(spec, plan, client, n_workers, store_one) -> int:
+    """Submit the chunks of `plan` as pure tasks and store each as it completes; returns the worker count."""
+    import logging
+
+    from distributed import Client, LocalCluster, as_completed
+
+    own = []
+    try:
+        if client is None:
+            cluster = LocalCluster(n_workers=n_workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
+                                   dashboard_address=None, silence_logs=logging.ERROR)
+            own.append(cluster)
+            client = Client(cluster)
+            own.insert(0, client)
+        elif isinstance(client, str):
+            try:
+                client = Client(client, timeout=30)
+            except (OSError, TimeoutError) as exc:
+                raise ConfigError("<argument>", "scheduler", client, f"cannot connect ({exc})") from None
+            own.append(client)
+        d = spec.to_dict()
+        futures = {client.submit(_chunk_task, d, lo, hi, key=f"udesmc-chunk-{spec.key}-{lo}-{hi}", pure=True): (lo, hi)
+                   for lo, hi in plan}
+        try:
+            for fut in as_completed(futures):
+                lo, hi = futures[fut]
+                store_one(lo, hi, fut.result())
+                fut.release()
+        except BaseException:
+            client.cancel(list(futures))
+            raise
+        return len(client.scheduler_info().get("workers", {}))
+    finally:
+        for obj in own:
+            try:
+                obj.close()
+            except Exception:   # closing after an interrupt must not hide it
+                pass
+
+
+# -- one run again ------------------------------------------------------------------------------
+def rerun(store, run: int, design: str):
+    """Reproduce run `run` of `design` from a store, with its full trajectory.
+
+    Parameters
+    ----------
+    store : path or CampaignStore
+    run : int
+    design : str
+
+    Returns
+    -------
+    Study
+        One :class:`~udesmc.sim.results.TrackingResult` (the same arithmetic as the campaign's row:
+        :func:`run_row` of it equals the stored row).
+
+    Raises
+    ------
+    ConfigError
+        If the run or design is not in the campaign, or the code differs from the store's.
+    """
+    st = store if isinstance(store, CampaignStore) else CampaignStore(store)
+    spec = st.spec()
+    if isinstance(run, bool) or not isinstance(run, (int, np.integer)) or not 0 <= run < spec.runs:
+        raise ConfigError(str(st.spec_path), "run", run, f"must be an integer in [0, {spec.runs - 1}]")
+    if design not in spec.designs:
+        raise ConfigError(str(st.spec_path), "design", design, f"the campaign ran {', '.join(spec.designs)}")
+    _, _, studies = _run_one(_context(spec), int(run), design)
+    return studies[design]
+
+
+# -- summary ------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class DesignSummary:
+    """One design over a campaign's runs.
+
+    Attributes
+    ----------
+    design : str
+    runs : int
+    stable : float
+        Fraction of runs that did not diverge (finite and inside the scenario's state bounds).
+    within_bounds : float
+        Fraction stable with max |theta_0| <= the base-attitude limit and every joint's saturation
+        fraction <= the saturation limit.
+    success : float
+        Fraction within bounds whose worst joint's Table 5 ratio is <= the accuracy threshold.
+    quantiles : dict
+        ``{metric: {"q": levels, "joint_j": values}}`` of the per-joint metrics over the stable runs,
+        plus ``base_attitude_max``.
+    worst : list of dict
+        The runs with the largest worst-joint ratio (diverged first): run, worst_ratio_percent,
+        diverged, diverged_at, and the dispersed inputs.
+    drivers : list of dict
+        Per dispersed input: Spearman's rank correlation ``rho`` with the worst-joint ratio (a
+        diverged run ranks worst) and its p-value, largest |rho| first.
+    """
+
+    design: str
+    runs: int
+    stable: float
+    within_bounds: float
+    success: float
+    quantiles: dict
+    worst: list
+    drivers: list
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+@dataclass(frozen=True)
+class CampaignSummary:
+    """A campaign's outcome per design; :meth:`plot` draws the CDFs of the per-joint ratio."""
+
+    store: str
+    runs: int
+    runs_present: int
+    seed: int
+    thresholds: dict
+    designs: dict
+    curves: dict = field(repr=False, compare=False)
+
+    def to_dict(self) -> dict:
+        return {"store": self.store, "runs": self.runs, "runs_present": self.runs_present, "seed": self.seed,
+                "thresholds": self.thresholds, "designs": {k: v.to_dict() for k, v in self.designs.items()}}
+
+    def plot(self):
+        """Empirical CDF of the Table 5 ratio (%) per joint, one line per design (stable runs); a Figure."""
+        import matplotlib.pyplot as plt
+
+        first = next(iter(self.curves.values()), None)
+        K = 0 if first is None else first.shape[1]
+        ncol = 2 if K > 1 else 1
+        nrow = max(1, (K + ncol - 1) // ncol)
+        fig, axes = plt.subplots(nrow, ncol, figsize=(10, 2.4 * nrow + 0.6), squeeze=False, layout="constrained")
+        fig.suptitle(f"Campaign {Path(self.store).name}: CDF of 100 max|e|/A over {self.runs_present} runs")
+        flat = axes.T.ravel() if ncol == 2 else axes.ravel()
+        for ax in axes.ravel()[K:]:
+            ax.set_visible(False)
+        acc = self.thresholds["accuracy_percent"]
+        for name, r in self.curves.items():
+            for j in range(K):
+                x = np.sort(r[:, j])
+                x = x[np.isfinite(x)]
+                if x.size:
+                    flat[j].step(x, np.arange(1, x.size + 1) / r.shape[0], where="post", label=name)
+        for j in range(K):
+            ax = flat[j]
+            ax.axvline(acc, color="0.5", lw=0.8, ls="--")
+            ax.set_xscale("log")
+            ax.set_xlabel(f"joint {j + 1}: 100 max|e|/A (%)")
+            ax.set_ylabel("fraction of runs")
+            ax.set_ylim(0, 1.02)
+        if K:
+            flat[0].legend(loc="lower right", fontsize=8)
+        return fig
+
+
+def summary(store, *, accuracy_percent: float = 10.0, base_attitude_limit: float = 0.5,
+            saturation_limit: float = 0.5, worst: int = 5) -> CampaignSummary:
+    """Success rates, metric distributions, worst runs and failure drivers of a campaign, per design.
+
+    Parameters
+    ----------
+    store : path or CampaignStore
+    accuracy_percent : float
+        A run is accurate when its worst joint's Table 5 ratio 100 max|e|/A is at most this (%).
+    base_attitude_limit : float
+        Largest acceptable max |theta_0| of the base (rad).
+    saturation_limit : float
+        Largest acceptable fraction of samples in saturation, per joint.
+    worst : int
+        How many worst runs to list.
+
+    Returns
+    -------
+    CampaignSummary
+    """
+    from scipy.stats import spearmanr
+
+    for name, v in (("accuracy_percent", accuracy_percent), ("base_attitude_limit", base_attitude_limit),
+                    ("saturation_limit", saturation_limit)):
+        if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+            raise ConfigError("<argument>", name, v, "must be a finite number > 0")
+    st = store if isinstance(store, CampaignStore) else CampaignStore(store)
+    spec = st.spec()
+    table = read_rows(st)
+    structure = _config(spec).robot_params.structure
+    K = sum(structure)
+    cols = {n: table.column(n).to_numpy(zero_copy_only=False) for n in table.column_names}
+    inputs = input_columns(structure)
+    levels = [0.0, 0.05, 0.25, 0.5, 0.75, 0.95, 1.0]
+    out, curves = {}, {}
+    design_col = np.asarray(cols["design"], dtype=object)
+    for name in spec.designs:
+        sel = design_col == name
+        n = int(sel.sum())
+        c = {k: v[sel] for k, v in cols.items()}
+        ratio = np.stack([c[f"ratio_percent_{j + 1}"] for j in range(K)], axis=1) if n else np.zeros((0, K))
+        satf = np.stack([c[f"saturation_fraction_{j + 1}"] for j in range(K)], axis=1) if n else np.zeros((0, K))
+        div = c["diverged"].astype(bool)
+        stable = ~div
+        bounded = stable & (c["base_attitude_max"] <= base_attitude_limit) & np.all(satf <= saturation_limit, axis=1)
+        worst_ratio = np.where(div, np.inf, np.max(ratio, axis=1) if n else np.zeros(0))
+        accurate = bounded & (worst_ratio <= accuracy_percent)
+        curves[name] = np.where(stable[:, None], ratio, np.inf)
+        quant = {}
+        for stem in METRICS:
+            m = np.stack([c[f"{stem}_{j + 1}"] for j in range(K)], axis=1)[stable] if n else np.zeros((0, K))
+            quant[stem] = {"q": levels, **{f"joint_{j + 1}": (np.quantile(m[:, j], levels).tolist() if len(m) else [])
+                                           for j in range(K)}}
+        b = c["base_attitude_max"][stable] if n else np.zeros(0)
+        quant["base_attitude_max"] = {"q": levels, "value": np.quantile(b, levels).tolist() if len(b) else []}
+        varied = [k for k in inputs if n > 1 and np.ptp(c[k]) > 0]
+        order = np.lexsort((c["run"], -np.nan_to_num(worst_ratio, nan=np.inf)))[:worst] if n else []
+        worst_rows = [{"run": int(c["run"][i]), "worst_ratio_percent": float(worst_ratio[i]),
+                       "diverged": bool(div[i]), "diverged_at": float(c["diverged_at"][i]),
+                       "inputs": {k: float(c[k][i]) for k in varied}} for i in order]
+        drivers = []
+        score = np.nan_to_num(worst_ratio, nan=np.inf)
+        if n > 2 and np.unique(score).size > 1:
+            for k in varied:
+                rho, p = spearmanr(c[k], score)
+                drivers.append({"input": k, "rho": float(rho), "p_value": float(p)})
+            drivers.sort(key=lambda d: -abs(d["rho"]) if math.isfinite(d["rho"]) else 0.0)
+        frac = (lambda m: float(m.mean()) if n else math.nan)
+        out[name] = DesignSummary(design=name, runs=n, stable=frac(stable), within_bounds=frac(bounded),
+                                  success=frac(accurate), quantiles=quant, worst=worst_rows, drivers=drivers)
+    present = int(st.done(spec).sum())
+    return CampaignSummary(store=str(st.root), runs=spec.runs, runs_present=present, seed=spec.seed,
+                           thresholds={"accuracy_percent": accuracy_percent, "base_attitude_limit": base_attitude_limit,
+                                       "saturation_limit": saturation_limit},
+                           designs=out, curves=curves)
