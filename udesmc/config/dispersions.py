@@ -101,17 +101,21 @@ class Distribution:
         return (self.low, self.high)
 
     def sample(self, rng: np.random.Generator, size: int) -> np.ndarray:
-        """`size` draws from `rng` (the truncated normal by its inverse CDF, so one uniform per draw)."""
+        """`size` draws from `rng` (the truncated normal by its inverse CDF: one uniform per draw)."""
         if self.kind == "uniform":
             return rng.uniform(self.low, self.high, size)
         if self.kind == "normal":
             return rng.normal(self.mean, self.sigma, size)
         if self.kind == "log_uniform":
             return np.exp(rng.uniform(math.log(self.low), math.log(self.high), size))
-        from scipy.stats import truncnorm
+        from scipy.special import ndtr, ndtri
 
         a, b = (self.low - self.mean) / self.sigma, (self.high - self.mean) / self.sigma
-        x = truncnorm.ppf(rng.random(size), a, b, loc=self.mean, scale=self.sigma)
+        u = rng.random(size)
+        if a > 0:       # both bounds above the mean: invert the mirrored (lower-tail) interval, accurate in the tail
+            x = self.mean - self.sigma * ndtri(ndtr(-b) + u * (ndtr(-a) - ndtr(-b)))
+        else:
+            x = self.mean + self.sigma * ndtri(ndtr(a) + u * (ndtr(b) - ndtr(a)))
         return np.clip(x, self.low, self.high)
 
 

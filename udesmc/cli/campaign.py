@@ -1,0 +1,194 @@
+"""``udesmc campaign run|rerun|summary``: Monte Carlo robustness campaigns on Dask."""
+
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+
+from ._common import print_json, print_table
+
+__all__ = ["register"]
+
+
+def register(sub) -> None:
+    p = sub.add_parser("campaign", help="Monte Carlo robustness campaigns (dispersed plants, Dask)")
+    cmds = p.add_subparsers(dest="campaign_command", metavar="ACTION")
+    p.set_defaults(func=lambda args: (p.print_help(sys.stderr), 2)[1])
+
+    r = cmds.add_parser("run", help="run or resume a campaign into a store")
+    r.add_argument("--dispersions", metavar="FILE", default=None,
+                   help="dispersion TOML file (default: the embedded one around the paper's study)")
+    r.add_argument("--design", metavar="NAME", nargs="+", required=True, help="designs to run: smc, pd-ude, smc-ude")
+    r.add_argument("--runs", type=int, required=True, help="number of runs")
+    r.add_argument("--seed", type=int, required=True, help="campaign seed K (run i draws from SeedSequence(K), child i)")
+    r.add_argument("--store", metavar="DIR", required=True, help="campaign folder (re-running the same command resumes)")
+    r.add_argument("--scheduler", metavar="tcp://HOST:PORT", default=None, help="an existing Dask scheduler")
+    r.add_argument("--workers", type=int, default=None, help="local cluster size (default: one worker per core)")
+    r.add_argument("--chunk-size", type=int, default=None, help="runs per task (default: about four tasks per worker)")
+    r.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    r.add_argument("--json", action="store_true", help="print one JSON document on stdout")
+    r.set_defaults(func=_run)
+
+    q = cmds.add_parser("rerun", help="reproduce one run of a campaign with its trajectory")
+    q.add_argument("--store", metavar="DIR", required=True)
+    q.add_argument("--run", type=int, required=True)
+    q.add_argument("--design", required=True)
+    q.add_argument("--plot", metavar="DIR", default=None, help="write the run's figures as PNG files into DIR")
+    q.add_argument("--json", action="store_true", help="print one JSON document on stdout")
+    q.set_defaults(func=_rerun)
+
+    s = cmds.add_parser("summary", help="success rates, metric distributions, worst runs, failure drivers")
+    s.add_argument("--store", metavar="DIR", required=True)
+    s.add_argument("--accuracy", type=float, default=10.0, help="accuracy threshold on the worst joint's ratio (%%)")
+    s.add_argument("--base-attitude-limit", type=float, default=0.5, help="largest max |theta_0| (rad)")
+    s.add_argument("--saturation-limit", type=float, default=0.5, help="largest fraction of samples in saturation")
+    s.add_argument("--plot", metavar="DIR", default=None, help="write the CDF figure as a PNG file into DIR")
+    s.add_argument("--json", action="store_true", help="print one JSON document on stdout")
+    s.set_defaults(func=_summary)
+
+
+def _progress_bar(total_hint: bool):
+    from tqdm import tqdm
+
+    state = {}
+
+    def cb(done, total):
+        bar = state.get("bar")
+        if bar is None:
+            bar = state["bar"] = tqdm(total=total, initial=done, unit="run", file=sys.stderr, dynamic_ncols=True)
+        else:
+            bar.update(done - bar.n)
+
+    def close():
+        if "bar" in state:
+            state["bar"].close()
+
+    return cb, close
+
+
+def _one_line(s) -> str:
+    parts = [f"{name}: success {100 * d.success:.1f} % (stable {100 * d.stable:.1f} %)" for name, d in s.designs.items()]
+    return "; ".join(parts)
+
+
+def _run(args) -> int:
+    from ..studies.campaign import CampaignSpec, run_campaign, summary
+
+    spec = CampaignSpec.create(args.dispersions, args.design, seed=args.seed, runs=args.runs)
+    cb, close = (None, lambda: None) if args.no_progress else _progress_bar(True)
+    try:
+        res = run_campaign(spec, args.store, client=args.scheduler, n_workers=args.workers,
+                           chunk_size=args.chunk_size, progress=cb)
+    finally:
+        close()
+    s = summary(args.store)
+    if args.json:
+        print_json({"run": res.to_dict(), "summary": s.to_dict()})
+    else:
+        print(f"campaign {args.store}: {res.runs} runs x {len(res.designs)} design(s), {res.computed_runs} computed, "
+              f"{res.resumed_runs} resumed, {res.wall_s:.1f} s on {res.workers or 'no'} worker(s); " + _one_line(s))
+    return 0
+
+
+def _rerun(args) -> int:
+    from ..studies.campaign import read_rows, rerun, run_row
+
+    study = rerun(args.store, args.run, args.design)
+    result = next(iter(study.results.values()))
+    row = run_row(result, result.setup)
+    stored = [r for r in read_rows(args.store).to_pylist() if r["run"] == args.run and r["design"] == args.design]
+    same = None
+    if stored:
+        same = all(_same(stored[0][k], v) for k, v in row.items())
+    files = _figures(study, Path(args.plot)) if args.plot else []
+    doc = {"run": args.run, "design": args.design, "metrics": row, "stored": stored[0] if stored else None,
+           "identical_to_store": same, "figures": files}
+    if args.json:
+        print_json(doc)
+    else:
+        K = result.n_joints
+        print(f"run {args.run}, design {args.design}: "
+              + ("diverged at t = {:.6g} s: {}".format(row["diverged_at"], row["message"]) if row["diverged"]
+                 else f"ran {row['t_end']:g} s"))
+        print_table(["metric"] + [f"joint {j + 1}" for j in range(K)],
+                    [[stem] + [row[f"{stem}_{j + 1}"] for j in range(K)]
+                     for stem in ("ratio_percent", "rms", "saturation_fraction")])
+        print(f"max |theta_0| = {row['base_attitude_max']:.6g} rad")
+        print("stored row: " + ("not in the store yet" if same is None else "identical" if same else "DIFFERENT"))
+        for f in files:
+            print(f"wrote {Path(args.plot) / f}")
+    return 0 if same is not False else 1
+
+
+def _same(a, b) -> bool:
+    if isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b):
+        return True
+    return a == b
+
+
+def _write_pngs(figs: dict, out: Path) -> list[str]:
+    import matplotlib.pyplot as plt
+
+    from ..report.writer import atomic_write_bytes, figure_png_bytes
+
+    rendered = {f"{stem}.png": figure_png_bytes(fig) for stem, fig in figs.items()}
+    for fig in figs.values():
+        plt.close(fig)
+    for name, data in rendered.items():
+        atomic_write_bytes(out / name, data)
+    return sorted(rendered)
+
+
+def _figures(study, out: Path) -> list[str]:
+    import matplotlib
+    matplotlib.use("Agg")
+
+    name = study.names[0]
+    figs = {"errors": study.plot("errors")}
+    r = study[name]
+    if r.rate_hat.size:
+        figs["estimate"] = r.plot_estimate()
+        figs["rates"] = r.plot_rates()
+    return _write_pngs(figs, out)
+
+
+def _summary(args) -> int:
+    from ..studies.campaign import summary
+
+    s = summary(args.store, accuracy_percent=args.accuracy, base_attitude_limit=args.base_attitude_limit,
+                saturation_limit=args.saturation_limit)
+    files = []
+    if args.plot:
+        import matplotlib
+        matplotlib.use("Agg")
+        files = _write_pngs({"campaign_cdf": s.plot()}, Path(args.plot))
+    if args.json:
+        doc = s.to_dict()
+        doc["figures"] = files
+        print_json(doc)
+        return 0
+    t = s.thresholds
+    print(f"campaign {s.store}: {s.runs_present} of {s.runs} runs present, seed {s.seed}; success = stable, "
+          f"max|theta_0| <= {t['base_attitude_limit']:g} rad, saturation <= {t['saturation_limit']:g}, "
+          f"worst ratio <= {t['accuracy_percent']:g} %")
+    for name, d in s.designs.items():
+        print(f"\n{name}: {d.runs} runs, stable {100 * d.stable:.1f} %, within bounds {100 * d.within_bounds:.1f} %, "
+              f"success {100 * d.success:.1f} %")
+        q = d.quantiles["ratio_percent"]
+        if q["joint_1"]:
+            print("Table 5 ratio (%) quantiles over the stable runs")
+            print_table(["quantile"] + [f"joint {j}" for j in range(1, len(q))],
+                        [[f"q{lv:g}"] + [q[f"joint_{j}"][i] for j in range(1, len(q))] for i, lv in enumerate(q["q"])])
+        if d.worst:
+            print("worst runs")
+            for w in d.worst:
+                print(f"  run {w['run']}: worst ratio {w['worst_ratio_percent']:.4g} %"
+                      + (f", diverged at {w['diverged_at']:.4g} s" if w["diverged"] else ""))
+        if d.drivers:
+            print("rank correlation (Spearman) of each dispersed input with the worst ratio")
+            for dr in d.drivers[:8]:
+                print(f"  {dr['input']:>26s}  rho = {dr['rho']:+.3f}  p = {dr['p_value']:.3g}")
+    for f in files:
+        print(f"wrote {Path(args.plot) / f}")
+    return 0
