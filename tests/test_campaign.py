@@ -1,0 +1,365 @@
+"""Campaigns: determinism over workers and chunking, a row equal to a single engine run, resume,
+a killed worker and SIGINT with real Dask processes on 127.0.0.1."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("distributed", reason="install udesmc[campaign]")
+pytest.importorskip("pyarrow", reason="install udesmc[campaign]")
+
+from udesmc.config import load_gains, load_scenario  # noqa: E402
+from udesmc.config.robot import parse_robot  # noqa: E402
+from udesmc.errors import ConfigError  # noqa: E402
+from udesmc.studies.campaign import (CampaignSpec, CampaignStore, read_rows, rerun, run_campaign,  # noqa: E402
+                                     run_row, summary)
+
+DISPERSIONS = """
+name = "short test"
+duration = {duration}
+[link_mass]
+distribution = "uniform"
+low = 0.7
+high = 1.3
+[link_inertia]
+distribution = "truncated_normal"
+mean = 1.0
+sigma = 0.2
+low = 0.6
+high = 1.4
+per = "arm"
+[base_mass]
+distribution = "log_uniform"
+low = 0.5
+high = 2.0
+[load_torque]
+distribution = "normal"
+relative = false
+mean = 0.5
+sigma = 0.5
+per = "joint"
+[perturbation_amplitude]
+distribution = "uniform"
+low = 0.0
+high = 3.0
+per = "shared"
+[torque_limit]
+distribution = "uniform"
+relative = false
+low = 4.0
+high = 10.0
+"""
+
+DESIGNS = ("smc", "smc-ude")
+
+
+def _spec(tmp_path_factory, duration, seed, runs):
+    d = tmp_path_factory.mktemp("disp")
+    path = d / "short.toml"
+    path.write_text(DISPERSIONS.format(duration=duration), encoding="utf-8")
+    return CampaignSpec.create(path, DESIGNS, seed=seed, runs=runs), path
+
+
+def _rows(store) -> str:
+    """The rows as text (exact float reprs; NaN compares equal to NaN)."""
+    return json.dumps(read_rows(store).to_pylist())
+
+
+@pytest.fixture(scope="module")
+def short(tmp_path_factory):
+    spec, path = _spec(tmp_path_factory, 0.5, 7, 6)
+    store = tmp_path_factory.mktemp("ref") / "store"
+    res = run_campaign(spec, store, in_process=True, chunk_size=4)
+    assert res.computed_runs == 6 and res.chunks == 2 and res.workers == 0
+    return spec, path, store
+
+
+def test_rows_are_one_per_run_and_design(short):
+    spec, _, store = short
+    t = read_rows(store)
+    assert t.num_rows == 6 * 2
+    assert list(zip(t.column("run").to_pylist(), t.column("design").to_pylist())) == \
+        [(i, d) for i in range(6) for d in DESIGNS]
+    assert set(t.column("seed").to_pylist()) == {7}
+    assert len(set(t.column("torque_limit").to_pylist())) == 6          # a fresh draw per run ...
+    tl = np.array(t.column("torque_limit").to_pylist()).reshape(6, 2)
+    assert np.all(tl[:, 0] == tl[:, 1])                                  # ... shared by the designs
+
+
+def test_same_rows_with_one_and_two_workers_and_other_chunk_sizes(short, tmp_path):
+    """Two local worker processes (chunks of 1), then one (chunks of 3): the in-process rows, bit for bit."""
+    import logging
+
+    import pyarrow.parquet as pq
+    from distributed import Client, LocalCluster
+
+    spec, _, ref = short
+    cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                           silence_logs=logging.ERROR)
+    client = Client(cluster)
+    try:
+        two = run_campaign(spec, tmp_path / "two", client, chunk_size=1)
+        assert two.workers == 2 and two.chunks == 6
+        pids = {pq.read_metadata(p).metadata[b"udesmc.pid"] for p in (tmp_path / "two" / "chunks").iterdir()}
+        assert len(pids) == 2                                             # both workers computed chunks
+        cluster.scale(1)
+        deadline = time.monotonic() + 30
+        while len(client.scheduler_info()["workers"]) != 1:
+            assert time.monotonic() < deadline, "the cluster did not scale down"
+            time.sleep(0.1)
+        one = run_campaign(spec, tmp_path / "one", client, chunk_size=3)
+        assert one.workers == 1 and one.chunks == 2
+    finally:
+        client.close()
+        cluster.close()
+    assert _rows(tmp_path / "two") == _rows(ref)
+    assert _rows(tmp_path / "one") == _rows(ref)
+
+
+def _robot_toml(row, structure=(3, 3)) -> str:
+    """The drawn true plant as a robot file, from the row's columns alone."""
+    out = ['name = "drawn"', "[base]", f"mass = {row['base_mass']!r}", f"inertia = {row['base_inertia']!r}"]
+    j = 0
+    for a, n in enumerate(structure):
+        out += ["[[arms]]", f"mount = [{0.5 if a == 0 else -0.5}, 0.0]", f"mount_angle = {0.0 if a == 0 else np.pi!r}"]
+        for _ in range(n):
+            j += 1
+            out += ["[[arms.links]]"] + [f"{k} = {row[f'link_{k}_{j}']!r}" for k in ("mass", "length", "com", "inertia")]
+    return "\n".join(out) + "\n"
+
+
+def test_a_row_equals_a_single_engine_run_of_its_drawn_configuration(short):
+    """Rebuild run 4 from its row (a robot file and a scenario file written from the columns), run it with
+    the paper study's route through the engine and compare the Table 5 metrics (relative 1e-13)."""
+    import tomllib
+
+    from udesmc.config.scenario import parse_scenario
+    from udesmc.model import load
+    from udesmc.sim.scenario import prepare
+    from udesmc.studies.paper import paper_study
+
+    spec, _, store = short
+    rows = [r for r in read_rows(store).to_pylist() if r["run"] == 4]
+    nominal = load()
+    drawn = nominal.with_params(parse_robot(tomllib.loads(_robot_toml(rows[0])), "<drawn>"))
+    text = Path(load_scenario().source).read_text(encoding="utf-8")
+    K = 6
+    text = text.replace("duration = 16.0", "duration = 0.5")
+    text = text.replace("saturation = 10.0", f"saturation = {rows[0]['torque_limit']!r}")
+    text = text.replace("load_torque = 0.5", "load_torque = [" + ", ".join(repr(rows[0][f"load_torque_{j + 1}"])
+                                                                          for j in range(K)) + "]")
+    text = text.replace("amplitude = [0.03, 0.01, 0.003, 0.03, 0.01, 0.003]", "amplitude = [" + ", ".join(
+        repr(rows[0][f"perturbation_amplitude_{j + 1}"]) for j in range(K)) + "]")
+    scenario = parse_scenario(tomllib.loads(text), "<drawn scenario>")
+    assert scenario.actuator.saturation == rows[0]["torque_limit"]
+    setup = dataclasses.replace(prepare(scenario, nominal), true_robot=drawn)
+    study = paper_study(setup, load_gains(), DESIGNS)
+    s = study.summary()
+    for row in rows:
+        m = s[row["design"]]
+        for stem in ("ratio_percent", "rms", "saturation_fraction"):
+            np.testing.assert_allclose([row[f"{stem}_{j + 1}"] for j in range(K)], m[stem], rtol=1e-13, atol=0)
+        np.testing.assert_allclose(row["base_attitude_max"], m["base_attitude_max"], rtol=1e-13)
+        assert row["diverged"] == (m["diverged"] is not None)
+
+
+def test_rerun_reproduces_the_row_exactly_and_returns_the_trajectory(short):
+    spec, _, store = short
+    study = rerun(store, 2, "smc-ude")
+    r = study["smc-ude"]
+    assert r.x.shape == (501, 18) and r.d_hat.shape == (500, 6)
+    stored = [x for x in read_rows(store).to_pylist() if x["run"] == 2 and x["design"] == "smc-ude"][0]
+    assert all(stored[k] == v or (v != v and stored[k] != stored[k]) for k, v in run_row(r, r.setup).items())
+    with pytest.raises(ConfigError, match="must be an integer in"):
+        rerun(store, 6, "smc")
+    with pytest.raises(ConfigError, match="the campaign ran smc, smc-ude"):
+        rerun(store, 0, "pd-ude")
+
+
+def test_resume_computes_nothing_twice_and_ignores_partial_files(short, tmp_path):
+    spec, _, ref = short
+    store = tmp_path / "s"
+    run_campaign(spec, store, in_process=True, chunk_size=2)
+    chunks = sorted((store / "chunks").iterdir())
+    chunks[1].unlink()                                                       # runs 2-3 lost
+    chunks[2].write_bytes(chunks[2].read_bytes()[:100])                      # runs 4-5 half written
+    (store / "chunks" / ".runs-000000000-000000002.parquet.x.tmp").write_bytes(b"partial")
+    seen = []
+    res = run_campaign(spec, store, in_process=True, chunk_size=5, progress=lambda d, n: seen.append((d, n)))
+    assert res.resumed_runs == 2 and res.computed_runs == 4
+    assert seen == [(2, 6), (6, 6)]                                          # runs 2-5: one new chunk
+    assert sorted(CampaignStore(store).chunks(spec)) == [(0, 2), (2, 6)]
+    assert _rows(store) == _rows(ref)
+    again = run_campaign(spec, store, in_process=True)
+    assert again.computed_runs == 0 and again.resumed_runs == 6
+
+
+def test_a_different_spec_is_refused_naming_what_differs(short, tmp_path_factory):
+    spec, path, store = short
+    other = CampaignSpec.create(path, ("smc",), seed=8, runs=6)
+    with pytest.raises(ConfigError) as info:
+        run_campaign(other, store, in_process=True)
+    msg = str(info.value)
+    assert "designs = smc (the store has smc,smc-ude)" in msg and "seed = 8 (the store has 7)" in msg
+    text = path.read_text().replace("high = 10.0", "high = 9.0")
+    p2 = tmp_path_factory.mktemp("d2") / "other.toml"
+    p2.write_text(text)
+    with pytest.raises(ConfigError, match="the dispersions file's content"):
+        run_campaign(CampaignSpec.create(p2, DESIGNS, seed=7, runs=6), store, in_process=True)
+
+
+def test_summary_rates_quantiles_worst_runs_and_drivers(short):
+    """Rates recounted from the rows; the drivers are Spearman's rho recomputed by hand (ranks, Pearson)."""
+    from scipy.stats import rankdata
+
+    spec, _, store = short
+    rows = read_rows(store).to_pylist()
+    s = summary(store, accuracy_percent=60.0, base_attitude_limit=0.2, saturation_limit=0.9)
+    assert s.runs_present == 6 and set(s.designs) == set(DESIGNS)
+    for name in DESIGNS:
+        mine = [r for r in rows if r["design"] == name]
+        worst = np.array([np.inf if r["diverged"] else max(r[f"ratio_percent_{j}"] for j in range(1, 7)) for r in mine])
+        ok = np.array([not r["diverged"] and r["base_attitude_max"] <= 0.2
+                       and all(r[f"saturation_fraction_{j}"] <= 0.9 for j in range(1, 7)) for r in mine])
+        d = s.designs[name]
+        assert d.within_bounds == pytest.approx(ok.mean()) and d.success == pytest.approx((ok & (worst <= 60)).mean())
+        assert d.worst[0]["worst_ratio_percent"] == worst.max()
+        q = d.quantiles["ratio_percent"]
+        np.testing.assert_allclose(q["joint_3"][3], np.median([r["ratio_percent_3"] for r in mine if not r["diverged"]]))
+        top = d.drivers[0]
+        x = np.array([r[top["input"]] for r in mine])
+        rx, ry = rankdata(x), rankdata(worst)
+        np.testing.assert_allclose(top["rho"], np.corrcoef(rx, ry)[0, 1], rtol=1e-12)
+        assert abs(top["rho"]) >= max(abs(v["rho"]) for v in d.drivers)
+        assert "torque_limit" in {v["input"] for v in d.drivers} and "sample_time" not in {v["input"] for v in d.drivers}
+    fig = s.plot()
+    assert len([a for a in fig.axes if a.get_visible()]) == 6 and fig.axes[0].get_xlabel().startswith("joint 1")
+    json.dumps(s.to_dict())
+
+
+# -- real processes on 127.0.0.1 -----------------------------------------------------------------
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _env():
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", PYTHONUNBUFFERED="1")
+    env.setdefault("UDESMC_CACHE_DIR", os.environ.get("UDESMC_CACHE_DIR", ""))
+    return env
+
+
+def _kill(proc):
+    if proc.poll() is None:
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+    proc.wait(timeout=10)
+
+
+@pytest.fixture(scope="module")
+def dask_cluster():
+    """A `dask scheduler` and two `dask worker` processes (no nanny) on 127.0.0.1; killed afterwards."""
+    from distributed import Client
+
+    port = _free_port()
+    addr = f"tcp://127.0.0.1:{port}"
+    bindir = Path(sys.executable).parent
+    procs = {}
+    try:
+        procs["scheduler"] = subprocess.Popen(
+            [str(bindir / "dask"), "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
+            env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+        for name in ("w1", "w2"):
+            procs[name] = subprocess.Popen(
+                [str(bindir / "dask"), "worker", addr, "--nthreads", "1", "--no-nanny", "--name", name,
+                 "--host", "127.0.0.1", "--no-dashboard", "--death-timeout", "60"],
+                env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+        client = Client(addr, timeout=60)
+        try:
+            client.wait_for_workers(2, timeout=60)
+        finally:
+            client.close()
+        yield addr, procs
+    finally:
+        for p in procs.values():
+            _kill(p)
+
+
+def test_sigint_leaves_a_store_that_resumes_to_the_uninterrupted_rows(dask_cluster, tmp_path_factory, tmp_path):
+    addr, _ = dask_cluster
+    spec, path = _spec(tmp_path_factory, 1.0, 21, 10)
+    ref = tmp_path / "ref"
+    run_campaign(spec, ref, in_process=True)
+    store = tmp_path / "s"
+    cmd = [sys.executable, "-m", "udesmc", "campaign", "run", "--dispersions", str(path), "--design", *DESIGNS,
+           "--runs", "10", "--seed", "21", "--store", str(store), "--scheduler", addr, "--chunk-size", "1",
+           "--no-progress"]
+    proc = subprocess.Popen(cmd, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 90
+        while not (store / "chunks").is_dir() or not any(p.suffix == ".parquet" for p in (store / "chunks").iterdir()):
+            assert proc.poll() is None and time.monotonic() < deadline, proc.stderr.read() if proc.poll() else "slow"
+            time.sleep(0.02)
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=60)
+    finally:
+        _kill(proc)
+    assert proc.returncode == 130 and "interrupted" in err and "Traceback" not in err
+    st = CampaignStore(store)
+    files = list((store / "chunks").iterdir())
+    assert all(p.suffix == ".parquet" for p in files) and len(st.chunks(spec)) == len(files)   # no partial file
+    assert 1 <= len(files) < 10, "the campaign finished before the interrupt: nothing was tested"
+    done = subprocess.run(cmd, env=_env(), capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert f"{10 - len(files)} computed, {len(files)} resumed" in done.stdout
+    assert _rows(store) == _rows(ref)
+
+
+def test_a_killed_worker_costs_no_row(dask_cluster, tmp_path_factory, tmp_path):
+    """Kill the worker that holds tasks (SIGKILL) after the first chunk arrives: every row is present once and
+    equals the in-process rows."""
+    from distributed import Client
+
+    addr, procs = dask_cluster
+    spec, _ = _spec(tmp_path_factory, 1.0, 33, 12)
+    client = Client(addr, timeout=30)
+    killed = {}
+
+    def progress(done, total):
+        if done == 0 or killed:
+            return
+        busy = {a: len(k) for a, k in client.processing().items() if k}
+        if not busy:
+            return
+        victim = max(busy, key=busy.get)
+        name = client.scheduler_info()["workers"][victim]["name"]
+        killed.update(name=name, tasks=busy[victim])
+        os.killpg(procs[name].pid, signal.SIGKILL)
+
+    try:
+        res = run_campaign(spec, tmp_path / "s", client, chunk_size=1, progress=progress)
+        alive = len(client.scheduler_info()["workers"])
+    finally:
+        client.close()
+    assert killed and killed["tasks"] >= 1 and procs[killed["name"]].wait(timeout=10) == -signal.SIGKILL
+    assert alive == 1 and res.computed_runs == 12 and res.chunks == 12
+    t = read_rows(tmp_path / "s")
+    pairs = list(zip(t.column("run").to_pylist(), t.column("design").to_pylist()))
+    assert pairs == [(i, d) for i in range(12) for d in DESIGNS]                 # every row, once
+    ref = tmp_path / "ref"
+    run_campaign(spec, ref, in_process=True)
+    assert _rows(tmp_path / "s") == _rows(ref)
