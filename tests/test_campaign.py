@@ -106,7 +106,7 @@ def test_same_rows_with_one_and_two_workers_and_other_chunk_sizes(short, tmp_pat
 
     spec, _, ref = short
     cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
-                           silence_logs=logging.ERROR)
+                           silence_logs=logging.CRITICAL)
     client = Client(cluster)
     try:
         two = run_campaign(spec, tmp_path / "two", client, chunk_size=1)

@@ -258,6 +258,7 @@ class _Context:
         self.robot = SpaceRobot(self.cfg.robot_params)
         self.setup = prepare(self.cfg.scenario, self.robot)
         self._designs: dict[float, dict] = {}
+        self.designs(self.setup)               # the nominal sample time's controllers, built once here
 
     def run_setup(self, draw):
         """The ScenarioSetup of a drawn run: its scenario prepared on the nominal model, its true plant."""
@@ -629,7 +630,7 @@ def _run_dask(spec, plan, client, n_workers, store_one) -> int:
     try:
         if client is None:
             cluster = LocalCluster(n_workers=n_workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
-                                   dashboard_address=None, silence_logs=logging.ERROR)
+                                   dashboard_address=None, silence_logs=logging.CRITICAL)
             own.append(cluster)
             client = Client(cluster)
             own.insert(0, client)
