@@ -363,3 +363,19 @@ def test_a_killed_worker_costs_no_row(dask_cluster, tmp_path_factory, tmp_path):
     ref = tmp_path / "ref"
     run_campaign(spec, ref, in_process=True)
     assert _rows(tmp_path / "s") == _rows(ref)
+
+
+def test_cli_summary_and_rerun_print_one_json_document(short, tmp_path, capsys):
+    from udesmc.cli import main
+
+    _, _, store = short
+    assert main(["campaign", "summary", "--store", str(store), "--json", "--plot", str(tmp_path)]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["runs_present"] == 6 and set(doc["designs"]) == set(DESIGNS)
+    assert doc["figures"] == ["campaign_cdf.png"] and (tmp_path / "campaign_cdf.png").stat().st_size > 0
+    assert main(["campaign", "rerun", "--store", str(store), "--run", "1", "--design", "smc", "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["identical_to_store"] is True and doc["metrics"]["t_end"] == 0.5
+    assert main(["campaign", "summary", "--store", str(tmp_path / "nothing")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "no campaign in this folder" in err
