@@ -256,9 +256,7 @@ def _free_port() -> int:
 
 
 def _env():
-    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", PYTHONUNBUFFERED="1")
-    env.setdefault("UDESMC_CACHE_DIR", os.environ.get("UDESMC_CACHE_DIR", ""))
-    return env
+    return dict(os.environ, OPENBLAS_NUM_THREADS="1", PYTHONUNBUFFERED="1")
 
 
 def _kill(proc):

@@ -750,6 +750,7 @@ class CampaignSummary:
     def plot(self):
         """Empirical CDF of the Table 5 ratio (%) per joint, one line per design (stable runs); a Figure."""
         import matplotlib.pyplot as plt
+        from matplotlib.ticker import NullFormatter, ScalarFormatter
 
         first = next(iter(self.curves.values()), None)
         K = 0 if first is None else first.shape[1]
@@ -771,6 +772,8 @@ class CampaignSummary:
             ax = flat[j]
             ax.axvline(acc, color="0.5", lw=0.8, ls="--")
             ax.set_xscale("log")
+            ax.xaxis.set_major_formatter(ScalarFormatter())
+            ax.xaxis.set_minor_formatter(NullFormatter())
             ax.set_xlabel(f"joint {j + 1}: 100 max|e|/A (%)")
             ax.set_ylabel("fraction of runs")
             ax.set_ylim(0, 1.02)
