@@ -14,7 +14,10 @@ and one design (default the paper's SMC + UDE), the same runs and chunks three w
 The cost per run is set against the model-evaluation floor: the 4 RK4 stage evaluations per plant
 step a run needs (H, c, the Cholesky solve and Eq. 40), timed as one batched compiled call
 (``SpaceRobot.step`` on 20000 states). Every store's rows are checked identical. The machine's load
-average is reported: the two cores are shared.
+average is reported: the two cores are shared, and when other programs use them the wall times
+stretch; the CPU time of the evaluating processes per run does not (``cpu_s_per_run``), and
+``cpu_bound_wall_s_for_runs_on_two_free_cores`` is what it implies for two free cores (a
+projection, labelled so, not a measurement of wall time).
 
     python analysis/benchmark_campaign.py [--runs N] [--design NAME] [--quick]
 
@@ -74,11 +77,9 @@ def _bench(args, runs, chunk, tmp) -> dict:
     spec = CampaignSpec.create(disp, (args.design,), seed=2024, runs=runs)
     load0 = os.getloadavg()[0]
 
-    import logging
+    from distributed import Client
 
-    from distributed import Client, LocalCluster
-
-    from udesmc.studies.campaign import _context
+    from udesmc.studies.campaign import _context, local_cluster
 
     def timed(name, **kw):
         t0 = time.perf_counter()
@@ -87,8 +88,7 @@ def _bench(args, runs, chunk, tmp) -> dict:
 
     d = spec.to_dict()
     t0 = time.perf_counter()
-    cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=not args.quick, dashboard_address=None,
-                           silence_logs=logging.CRITICAL)
+    cluster = local_cluster(2, processes=not args.quick)
     client = Client(cluster)
     try:
         start = time.perf_counter() - t0
@@ -119,6 +119,8 @@ def _bench(args, runs, chunk, tmp) -> dict:
     floor = per_eval * evals_per_run
     per_run_inproc = wall0 / runs
     per_run_task = res0.compute_s / runs
+    cpu_per_run = {k: r.compute_cpu_s / runs for k, r in (("two_workers", res2), ("one_worker", res1),
+                                                           ("in_process", res0))}
     doc = {
         "benchmark": "campaign", "quick": bool(args.quick), "runs": runs, "design": args.design,
         "duration_s": sc.duration, "sample_time_s": sc.sample_time, "chunk_size": chunk,
@@ -133,6 +135,8 @@ def _bench(args, runs, chunk, tmp) -> dict:
         "floor": {"rk4_stage_evaluations_per_run": evals_per_run, "per_evaluation_us": per_eval * 1e6,
                   "per_run_s": floor},
         "cost_over_floor": per_run_task / floor,
+        "cpu_s_per_run": cpu_per_run,
+        "cpu_bound_wall_s_for_runs_on_two_free_cores": runs * cpu_per_run["two_workers"] / 2.0,
         "rows_identical": len(set(rows)) == 1,
         "target_wall_s_for_1000_runs": 40.0,
         "target_met": bool(start + warm + wall2 <= 40.0) if runs >= 1000 and not args.quick else None,

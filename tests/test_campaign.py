@@ -99,14 +99,13 @@ def test_rows_are_one_per_run_and_design(short):
 
 def test_same_rows_with_one_and_two_workers_and_other_chunk_sizes(short, tmp_path):
     """Two local worker processes (chunks of 1), then one (chunks of 3): the in-process rows, bit for bit."""
-    import logging
-
     import pyarrow.parquet as pq
-    from distributed import Client, LocalCluster
+    from distributed import Client
+
+    from udesmc.studies.campaign import local_cluster
 
     spec, _, ref = short
-    cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
-                           silence_logs=logging.CRITICAL)
+    cluster = local_cluster(2)
     client = Client(cluster)
     try:
         two = run_campaign(spec, tmp_path / "two", client, chunk_size=1)

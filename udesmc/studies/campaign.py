@@ -48,7 +48,7 @@ from ..errors import ConfigError
 from ..util import atomic_write_bytes, atomic_write_text
 
 __all__ = ["CampaignSpec", "CampaignStore", "CampaignRun", "CampaignSummary", "DesignSummary", "run_campaign",
-           "evaluate_chunk", "build_designs", "rerun", "summary", "read_rows", "run_row", "code_version",
+           "evaluate_chunk", "build_designs", "local_cluster", "rerun", "summary", "read_rows", "run_row", "code_version",
            "DESIGN_NAMES", "METRICS"]
 
 SPEC_FILE = "campaign.json"
@@ -372,12 +372,13 @@ def _chunk_task(spec_dict: dict, lo: int, hi: int):
     import pyarrow as pa
 
     spec = CampaignSpec.from_dict(spec_dict)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     rows = evaluate_chunk(spec, range(lo, hi))
     schema = _schema(spec)
     table = pa.Table.from_pylist(rows, schema=schema)
     meta = dict(schema.metadata)
     meta[b"udesmc.wall_s"] = repr(time.perf_counter() - t0).encode()
+    meta[b"udesmc.cpu_s"] = repr(time.process_time() - c0).encode()
     meta[b"udesmc.pid"] = str(os.getpid()).encode()
     return table.replace_schema_metadata(meta)
 
@@ -515,7 +516,9 @@ class CampaignRun:
     runs, designs : the campaign's size; chunks : chunks of the whole campaign now in the store;
     resumed_runs : runs found in the store before this call; computed_runs : runs this call computed;
     wall_s : wall time of this call (s); workers : Dask workers used (0 = in process);
-    compute_s : the chunks' own evaluation time added up (s).
+    compute_s : the chunks' own evaluation time added up (s); compute_cpu_s : the CPU time of the
+    processes that evaluated them, added up over the chunks (s; unlike wall time, not stretched by other
+    programs sharing the cores).
     """
 
     store: str
@@ -527,6 +530,7 @@ class CampaignRun:
     wall_s: float
     workers: int
     compute_s: float
+    compute_cpu_s: float = 0.0
 
     def to_dict(self) -> dict:
         d = dataclasses.asdict(self)
@@ -595,14 +599,16 @@ def run_campaign(spec: CampaignSpec, store, client=None, *, n_workers: int | Non
     size = int(chunk_size) if chunk_size else max(1, min(50, math.ceil(todo / (4 * workers_hint)) if todo else 1))
     plan = _plan(done, size)
     n_done = resumed
-    compute = 0.0
+    compute = cpu = 0.0
     if progress:
         progress(n_done, spec.runs)
 
     def store_one(lo, hi, table):
-        nonlocal n_done, compute
+        nonlocal n_done, compute, cpu
         st.write(lo, hi, table)
-        compute += float((table.schema.metadata or {}).get(b"udesmc.wall_s", b"0"))
+        meta = table.schema.metadata or {}
+        compute += float(meta.get(b"udesmc.wall_s", b"0"))
+        cpu += float(meta.get(b"udesmc.cpu_s", b"0"))
         n_done += hi - lo
         if progress:
             progress(n_done, spec.runs)
@@ -617,20 +623,30 @@ def run_campaign(spec: CampaignSpec, store, client=None, *, n_workers: int | Non
     chunks = len(st.chunks(spec))
     return CampaignRun(store=str(st.root), runs=spec.runs, designs=spec.designs, chunks=chunks, resumed_runs=resumed,
                        computed_runs=n_done - resumed, wall_s=time.perf_counter() - t0, workers=workers,
-                       compute_s=compute)
+                       compute_s=compute, compute_cpu_s=cpu)
+
+
+def local_cluster(n_workers: int | None = None, processes: bool = True):
+    """A ``distributed.LocalCluster`` on 127.0.0.1 of `n_workers` single-threaded workers (default one per core),
+    without a dashboard (its HTTP server on a free port) and quiet logs."""
+    import logging
+
+    from distributed import LocalCluster
+
+    where = {"host": "127.0.0.1"} if processes else {}      # worker threads talk in process
+    return LocalCluster(n_workers=n_workers or os.cpu_count() or 1, threads_per_worker=1, processes=processes,
+                        dashboard_address=None, scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
+                        silence_logs=logging.CRITICAL, **where)
 
 
 def _run_dask(spec, plan, client, n_workers, store_one) -> int:
     """Submit the chunks of `plan` as pure tasks and store each as it completes; returns the worker count."""
-    import logging
-
-    from distributed import Client, LocalCluster, as_completed
+    from distributed import Client, as_completed
 
     own = []
     try:
         if client is None:
-            cluster = LocalCluster(n_workers=n_workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
-                                   dashboard_address=None, silence_logs=logging.CRITICAL)
+            cluster = local_cluster(n_workers)
             own.append(cluster)
             client = Client(cluster)
             own.insert(0, client)
