@@ -48,7 +48,8 @@ def register(sub) -> None:
     s.set_defaults(func=_summary)
 
 
-def _progress_bar(total_hint: bool):
+def _progress_bar():
+    """A tqdm bar over runs on stderr: (callback(done, total), close())."""
     from tqdm import tqdm
 
     state = {}
@@ -76,7 +77,7 @@ def _run(args) -> int:
     from ..studies.campaign import CampaignSpec, run_campaign, summary
 
     spec = CampaignSpec.create(args.dispersions, args.design, seed=args.seed, runs=args.runs)
-    cb, close = (None, lambda: None) if args.no_progress else _progress_bar(True)
+    cb, close = (None, lambda: None) if args.no_progress else _progress_bar()
     try:
         res = run_campaign(spec, args.store, client=args.scheduler, n_workers=args.workers,
                            chunk_size=args.chunk_size, progress=cb)

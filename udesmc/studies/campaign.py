@@ -39,7 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from .._version import __version__
-from ..config._reader import Table, data_path, read_toml
+from ..config._reader import Table, read_toml
 from ..config.dispersions import Dispersions, dispersions_from_text, input_columns, load_dispersions
 from ..config.gains import DEFAULT_GAINS_FILE, parse_gains
 from ..config.robot import DEFAULT_ROBOT_FILE, parse_robot
@@ -161,8 +161,11 @@ class CampaignSpec:
         fmt = t.integer("format")
         if fmt != FORMAT:
             raise t.error("format", fmt, f"this udesmc reads campaign stores of format {FORMAT}")
+        designs = t.data.get("designs")
+        if not isinstance(designs, list) or not designs or not all(isinstance(x, str) for x in designs):
+            raise t.error("designs", designs, "expected a non-empty list of design names")
         out = cls(dispersions=t.string("dispersions"), scenario=t.string("scenario"), robot=t.string("robot"),
-                  gains=t.string("gains"), designs=tuple(t.data.get("designs", ())), seed=t.integer("seed", ge=0),
+                  gains=t.string("gains"), designs=tuple(designs), seed=t.integer("seed", ge=0),
                   runs=t.integer("runs", ge=1), version=t.string("version"), sources=t.table("sources").data)
         t._used.add("designs")
         t.done()
