@@ -13,6 +13,7 @@ def register(sub) -> None:
     p.add_argument("--out", default="reports", metavar="DIR", help="output folder (default: reports)")
     p.add_argument("--section", action="append", default=None, metavar="NAME",
                    help="only this section (repeatable): model, stability, tracking")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr (--json implies it)")
     p.set_defaults(func=run)
 
 
@@ -27,10 +28,49 @@ def run(args) -> int:
         if s not in SECTIONS:
             raise ConfigError("<argument>", "--section", s, f"must be one of {', '.join(SECTIONS)}")
     ctx = ReportContext(params_path=args.params, gains_path=args.gains, scenario_path=args.scenario, sections=sections)
-    written = write_report(ctx, args.out)
+    bar = None if (args.quiet or args.json) else _Progress()
+    try:
+        written = write_report(ctx, args.out, progress=bar)
+    finally:
+        if bar is not None:
+            bar.close()
     if args.json:
         print_json({"out": args.out, "files": written})
     else:
         for name, files in written.items():
             print(f"{name}: {len(files)} file(s) in {args.out}/")
     return 0
+
+
+class _Progress:
+    """Progress on stderr: the section being computed, a bar over its steps (tqdm), its wall time when done."""
+
+    def __init__(self):
+        self.bar = None
+        self.section = None
+        self.t0 = 0.0
+
+    def __call__(self, section: str, step: str, done: int, total: int) -> None:
+        import sys
+        import time
+
+        from tqdm import tqdm
+
+        if section != self.section:
+            self.close()
+            self.section, self.t0 = section, time.perf_counter()
+            self.bar = tqdm(total=total, desc=section, file=sys.stderr, leave=False, dynamic_ncols=True)
+        if self.bar.total != total:
+            self.bar.reset(total=total)
+        self.bar.n = done
+        self.bar.set_postfix_str(step)
+        self.bar.refresh()
+
+    def close(self) -> None:
+        import sys
+        import time
+
+        if self.bar is not None:
+            self.bar.close()
+            print(f"{self.section}: {time.perf_counter() - self.t0:.1f} s", file=sys.stderr)
+            self.bar = None

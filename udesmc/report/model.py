@@ -26,20 +26,22 @@ def _diagonals_figure(ctx):
     q = joint_trajectory_configurations(ctx.robot, reference(ref, t)[0])
     dH = np.diagonal(ctx.robot.mass_matrix(q)[:, 3:, 3:], axis1=1, axis2=2)
     dS = np.diagonal(ctx.robot.generalized_inertia(q), axis1=1, axis2=2)
-    fig, ax = plt.subplots(figsize=(7, 4))
+    from ..sim.results import joint_colors
+
+    colors = joint_colors(ctx.robot.n_joints)
+    fig, ax = plt.subplots(figsize=(8, 4), layout="constrained")
     for i in range(ctx.robot.n_joints):
-        line, = ax.plot(t, dH[:, i], label=f"joint {i + 1}: diag H")
-        ax.plot(t, dS[:, i], "--", color=line.get_color(), label=f"joint {i + 1}: diag H*")
+        ax.plot(t, dH[:, i], color=colors[i], label=f"joint {i + 1}: diag H")
+        ax.plot(t, dS[:, i], "--", color=colors[i], label=f"joint {i + 1}: diag H*")
     ax.set_xlabel("time along the reference (s)")
     ax.set_ylabel("joint inertia (kg m$^2$)")
     ax.set_yscale("log")
     ax.set_title("Diagonal of the joint block of H (solid) and of H* (dashed)")
-    ax.legend(fontsize=7, ncol=2)
-    fig.tight_layout()
+    ax.legend(fontsize=7, ncol=1 if ctx.robot.n_joints <= 8 else 2, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     return fig
 
 
-def build(ctx) -> Section:
+def build(ctx, progress=None) -> Section:
     from ..model.summary import summarize
 
     s = summarize(ctx.robot, ctx.scenario.reference, nominal=ctx.nominal)

@@ -44,6 +44,8 @@ class Section:
     figures : dict of str -> matplotlib Figure
     data : dict
         Every number the section quotes (written to ``reports/<name>.json``).
+    findings : object, optional
+        The section's typed result (verdict fields) the index's summary reads.
     """
 
     name: str
@@ -51,6 +53,7 @@ class Section:
     markdown: str
     figures: dict = field(default_factory=dict)
     data: dict = field(default_factory=dict)
+    findings: object = None
 
     def render(self) -> dict[str, bytes]:
         """All files of the section as {relative path: bytes}, rendered in memory."""

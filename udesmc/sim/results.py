@@ -15,13 +15,59 @@ import numpy as np
 
 from .metrics import TrackingMetrics, decay_rate, tracking_metrics
 
-__all__ = ["TrackingResult", "Study", "CONTROLLER_LABELS"]
+__all__ = ["TrackingResult", "Study", "CONTROLLER_LABELS", "joint_colors", "envelope"]
 
 CONTROLLER_LABELS = {"smc": "1. SMC", "pd-ude": "2. PD + UDE", "smc-ude": "3. SMC + UDE"}
 
 
 def _label(name: str) -> str:
     return CONTROLLER_LABELS.get(name, name)
+
+
+def joint_colors(K: int) -> list:
+    """One colour per joint, the same in every figure of the package (joint i -> ``joint_colors(K)[i]``)."""
+    import matplotlib
+
+    cmap = matplotlib.colormaps["tab10" if K <= 10 else "turbo"]
+    return [cmap(i) if K <= 10 else cmap(i / max(K - 1, 1)) for i in range(K)]
+
+
+def envelope(t, y, bins: int = 400):
+    """(t_mid, low, high, mean) of `y` over `bins` equal time bins, or None when `y` is short enough to plot raw.
+
+    A signal in a limit cycle (oscillating faster than the figure can show) reads as its envelope
+    (the band between the bins' min and max) and its bin mean, instead of a solid band.
+    """
+    t = np.asarray(t, dtype=float)
+    y = np.asarray(y, dtype=float)
+    n = len(y) // bins
+    if n < 4:
+        return None
+    m = n * bins
+    yy = y[:m].reshape(bins, n)
+    return t[:m].reshape(bins, n).mean(axis=1), yy.min(axis=1), yy.max(axis=1), yy.mean(axis=1)
+
+
+def _trace(ax, t, y, color, label, ls="-", band: bool = True):
+    """Plot `y` as a line, or as its envelope (shaded, when `band`) and bin mean when it is long."""
+    env = envelope(t, y)
+    if env is None:
+        ax.plot(t, y, color=color, ls=ls, lw=1.0, label=label)
+        return
+    tm, lo, hi, mean = env
+    if band:
+        ax.fill_between(tm, lo, hi, color=color, alpha=0.25, lw=0, label=f"{label}: min-max envelope")
+    else:
+        ax.plot(tm, lo, color=color, ls=ls, lw=0.7)
+        ax.plot(tm, hi, color=color, ls=ls, lw=0.7, label=f"{label}: min and max")
+    ax.plot(tm, mean, color=color, ls=ls, lw=1.1, label=f"{label}: mean")
+
+
+def _legend_above(fig, axes) -> None:
+    """One legend for the figure, outside the axes (below the title), from the first panel's lines."""
+    handles, labels = axes[0].get_legend_handles_labels()
+    if handles:
+        fig.legend(handles, labels, loc="outside upper center", ncol=min(len(labels), 4), fontsize=8, frameon=False)
 
 
 def _joint_grid(K: int, title: str):
@@ -196,27 +242,50 @@ class TrackingResult:
         """Tracking errors of this run (rad) per joint; returns a Figure."""
         return Study({self.controller: self}, self.setup).plot_errors()
 
+    @property
+    def has_ude(self) -> bool:
+        """Whether the controller has a UDE (its estimate is not identically zero)."""
+        return bool(np.any(self.d_hat != 0.0))
+
+    @property
+    def has_observer(self) -> bool:
+        """Whether the controller estimated its rates (the SMC baseline takes the true rates)."""
+        n = len(self.rate_hat)
+        return bool(np.any(self.rate_hat != self.theta_dot[:n]))
+
     def plot_estimate(self):
-        """Figure 6 equivalent: the UDE estimate d_hat against the true d of Eq. (8) (rad/s^2)."""
-        fig, axes = _joint_grid(self.n_joints, f"UDE estimate against the true composite uncertainty, {_label(self.controller)}")
+        """Figure 6 equivalent: the UDE estimate d_hat against the true d of Eq. (8) (rad/s^2).
+
+        Without a UDE (the SMC baseline) only the true d is drawn. Long runs are drawn as envelopes
+        (see :func:`envelope`) so a limit cycle stays readable.
+        """
+        title = (f"UDE estimate against the true composite uncertainty, {_label(self.controller)}" if self.has_ude
+                 else f"True composite uncertainty d (Eq. 8), {_label(self.controller)} (no UDE)")
+        fig, axes = _joint_grid(self.n_joints, title)
         tt = self.t[:len(self.d_hat)]
         d = self.d_true
+        colors = joint_colors(self.n_joints)
         for i, ax in enumerate(axes):
-            ax.plot(tt, d[:, i], lw=1.2, label="true d (Eq. 8)")
-            ax.plot(tt, self.d_hat[:, i], lw=0.9, ls="--", label="UDE estimate")
+            _trace(ax, tt, d[:, i], colors[i], "true d (Eq. 8)")
+            if self.has_ude:
+                _trace(ax, tt, self.d_hat[:, i], "k", "UDE estimate", ls="--", band=False)
             ax.set_ylabel(f"d{i + 1} (rad/s$^2$)")
-        axes[0].legend(loc="best", fontsize=8)
+        _legend_above(fig, axes)
         return fig
 
     def plot_rates(self):
-        """Figure 7 equivalent: observed against true joint rates (rad/s)."""
-        fig, axes = _joint_grid(self.n_joints, f"Observed against true joint rates, {_label(self.controller)}")
+        """Figure 7 equivalent: observed against true joint rates (rad/s); the true rates only without an observer."""
+        title = (f"Observed against true joint rates, {_label(self.controller)}" if self.has_observer
+                 else f"Joint rates, {_label(self.controller)} (no observer: true rates used)")
+        fig, axes = _joint_grid(self.n_joints, title)
         tt = self.t[:len(self.rate_hat)]
+        colors = joint_colors(self.n_joints)
         for i, ax in enumerate(axes):
-            ax.plot(self.t, self.theta_dot[:, i], lw=1.2, label="true rate")
-            ax.plot(tt, self.rate_hat[:, i], lw=0.9, ls="--", label="observer")
+            _trace(ax, self.t, self.theta_dot[:, i], colors[i], "true rate")
+            if self.has_observer:
+                _trace(ax, tt, self.rate_hat[:, i], "k", "observer", ls="--", band=False)
             ax.set_ylabel(f"rate {i + 1} (rad/s)")
-        axes[0].legend(loc="best", fontsize=8)
+        _legend_above(fig, axes)
         return fig
 
 
@@ -259,8 +328,9 @@ class Study:
         t = self.setup.times
         pos = self.setup.reference(t)[0]
         fig, axes = _joint_grid(pos.shape[1], "Joint references")
+        colors = joint_colors(pos.shape[1])
         for i, ax in enumerate(axes):
-            ax.plot(t, pos[:, i], lw=1.2)
+            ax.plot(t, pos[:, i], lw=1.2, color=colors[i])
             ax.set_ylabel(f"theta_d{i + 1} (rad)")
         return fig
 
@@ -268,12 +338,12 @@ class Study:
         """Figure 5 equivalent: tracking errors e = theta - theta_d of every controller (rad)."""
         first = next(iter(self.results.values()))
         fig, axes = _joint_grid(first.n_joints, title)
-        for name, r in self.results.items():
+        for c, (name, r) in enumerate(self.results.items()):
             for i, ax in enumerate(axes):
-                ax.plot(r.t, r.error[:, i], lw=1.0, label=_label(name))
+                _trace(ax, r.t, r.error[:, i], f"C{c}", _label(name))
         for i, ax in enumerate(axes):
             ax.set_ylabel(f"e{i + 1} (rad)")
-        axes[0].legend(loc="best", fontsize=8)
+        _legend_above(fig, axes)
         return fig
 
     def plot(self, figure: str = "errors", controller: str = "smc-ude"):

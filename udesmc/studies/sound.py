@@ -42,22 +42,17 @@ class SoundDesign:
     def result(self):
         return self.study["smc-ude"]
 
-    def window_ratios(self, start_transient: float = 3.0) -> dict:
-        """100 max|e_i| / A_i (%) over parts of the run: {"start": [0, t1), "tracking": [t1, stop), "after stop": [stop, end]}.
+    def window_ratios(self) -> dict:
+        """100 max|e_i| / A_i (%) over the parts of the run {"start", "tracking", "stop"}
+        (:func:`udesmc.studies.report_data.phase_windows`).
 
         Table 5 takes the whole run; the parts show where its largest entries come from (the
         start from rest against references moving at A w, the stop's rate jump, or the tracking itself).
         """
-        r = self.result
-        stop = r.setup.scenario.reference.stop_time
-        amp = np.asarray(r.setup.scenario.reference.amplitude, dtype=float)
-        e = np.abs(r.error)
-        out = {}
-        for name, lo, hi in (("start", 0.0, start_transient), ("tracking", start_transient, stop),
-                             ("after stop", stop, np.inf)):
-            sel = (r.t >= lo) & (r.t < hi)
-            out[name] = 100.0 * e[sel].max(axis=0) / amp if sel.any() else np.full(amp.shape, np.nan)
-        return out
+        from .report_data import phase_percent, phase_windows
+
+        sc = self.result.setup.scenario
+        return phase_percent(self.result, phase_windows(sc.reference, sc.duration))
 
     @property
     def at_limit_fraction(self) -> float:

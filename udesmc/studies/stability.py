@@ -18,6 +18,7 @@ from ..linear.error_system import Eq39Verification, verify_eq39
 from ..linear.filter import FilterResponse, filter_response
 from ..linear.joint import LoopParameters
 from ..linear.search import ProposedDesign, propose_design
+from .report_data import design_dict, design_name, filter_joint_rule
 from ..linear.robustness import (CoupledLoop, InputGainSpread, MismatchSweep, coupled_loop, effective_gain_range,
                                  effective_input_matrices, input_gain_spread, max_stable_sample_time, mismatch_sweep,
                                  reference_phasors, tracking_error_amplitude)
@@ -41,9 +42,10 @@ class StabilityStudy:
     proposed : ProposedDesign or None (diagonal b); proposed_coupled : CoupledLoop of it; proposal_error : str
     proposed_full : ProposedDesign or None with the coupled nominal model (full H0, beyond the paper);
         proposed_full_coupled : its CoupledLoop; proposal_full_error : str
-    predicted_ratio : dict label -> (K,) predicted steady-state max |e| / A of the loop sampled at the
-        scenario's T_s (inf when unstable); "proposed, continuous" without sampling; "<design>, ZOH" and
+    predicted_percent : dict label -> (K,) predicted steady-state 100 max |e| / A (%) of the loop sampled at
+        the scenario's T_s (inf when unstable); "proposed, continuous" without sampling; "<design>, ZOH" and
         "<design>, FOH" the same gains with each estimator hold
+    filter_joint : 0-based joint whose filters are shown; filter_joint_rule : the rule that chose it
     """
 
     eq39: Eq39Verification
@@ -58,50 +60,52 @@ class StabilityStudy:
     proposed: ProposedDesign | None
     proposed_coupled: CoupledLoop | None
     proposal_error: str = ""
-    predicted_ratio: dict = field(default_factory=dict)
+    predicted_percent: dict = field(default_factory=dict)
     proposed_full: ProposedDesign | None = None
     proposed_full_coupled: CoupledLoop | None = None
     proposal_full_error: str = ""
+    filter_joint_rule: str = ""
 
     def plot_coupled(self):
         """Largest real part of the coupled loop's eigenvalues along the references, every design; a Figure."""
         from matplotlib.figure import Figure
 
-        fig = Figure(figsize=(7.5, 4.2))
+        fig = Figure(figsize=(8.5, 4.2), layout="constrained")
         ax = fig.subplots()
         loops = dict(self.coupled)
         if self.proposed_coupled is not None:
-            loops["proposed design"] = self.proposed_coupled
+            loops[design_name(self.proposed)] = self.proposed_coupled
         if self.proposed_full_coupled is not None:
-            loops["proposed design, coupled H0"] = self.proposed_full_coupled
+            loops[design_name(self.proposed_full)] = self.proposed_full_coupled
         for label, c in loops.items():
             ax.plot(c.time, c.max_real, label=f"{label} (worst {c.worst:.3g} 1/s)")
         ax.axhline(0.0, color="k", lw=0.8)
         ax.set_yscale("symlog", linthresh=0.1)
         ax.set_xlabel("time along the reference (s)")
         ax.set_ylabel("largest real part (1/s)")
-        ax.set_title("Six-joint loop linearised with H*(q)^-1 of the true robot")
-        ax.legend(fontsize=7)
-        fig.tight_layout()
+        ax.set_title(f"{self.eq39.params.n_joints}-joint loop linearised with H*(q)^-1 of the true robot")
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
         return fig
 
     def to_dict(self) -> dict:
         return {
             "eq39": self.eq39.to_dict(),
-            "filters": self.filters.to_dict(), "filter_joint": self.filter_joint,
-            "mismatch": self.sweep.to_dict(), "max_sample_time": self.max_sample_time,
-            "sample_time": self.sample_time,
+            "filters": self.filters.to_dict(), "filter_joint": self.filter_joint + 1,
+            "filter_joint_rule": self.filter_joint_rule,
+            "mismatch": self.sweep.to_dict(), "max_sample_time_s": self.max_sample_time,
+            "sample_time_s": self.sample_time,
             "spread": {k: v.to_dict() for k, v in self.spread.items()},
             "gain_ratio_eigs": self.gain_ratio_eigs,
             "coupled": {k: v.to_dict() for k, v in self.coupled.items()},
-            "proposed": None if self.proposed is None else self.proposed.to_dict(),
+            "proposed": None if self.proposed is None else design_dict(self.proposed),
             "proposed_coupled": None if self.proposed_coupled is None else self.proposed_coupled.to_dict(),
             "proposal_error": self.proposal_error,
-            "proposed_full": None if self.proposed_full is None else self.proposed_full.to_dict(),
+            "proposed_full": None if self.proposed_full is None else design_dict(self.proposed_full),
             "proposed_full_coupled": None if self.proposed_full_coupled is None else self.proposed_full_coupled.to_dict(),
             "proposal_full_error": self.proposal_full_error,
-            "predicted_ratio": self.predicted_ratio,
+            "predicted_percent": self.predicted_percent,
         }
+
 
 
 def _inv_inertia(robot, angles):
@@ -111,7 +115,7 @@ def _inv_inertia(robot, angles):
 
 
 def stability_study(robot, true_robot, gains, scenario, nominal: dict, n_times: int = 61,
-                    margin: float = 0.5, grid: dict | None = None, filter_joint: int = 2) -> StabilityStudy:
+                    margin: float = 0.5, grid: dict | None = None, filter_joint: int | None = None) -> StabilityStudy:
     """Run the linear study.
 
     Parameters
@@ -127,8 +131,10 @@ def stability_study(robot, true_robot, gains, scenario, nominal: dict, n_times: 
         Margin (1/s) the proposed design must reach on the coupled loop (continuous and sampled).
     grid : dict, optional
         Candidate grid of :func:`udesmc.linear.search.propose_design`.
-    filter_joint : int
-        0-based joint whose filters are shown (default joint 3, the defective case).
+    filter_joint : int, optional
+        0-based joint whose filters are shown; by default chosen by
+        :func:`udesmc.studies.report_data.filter_joint_rule` (the first joint with a defective double
+        eigenvalue, else the last joint).
     """
     from ..errors import DesignError
     from ..config.reference import reference
@@ -138,6 +144,10 @@ def stability_study(robot, true_robot, gains, scenario, nominal: dict, n_times: 
     printed = LoopParameters.from_gains(gains.smc_ude, b_paper)
     lin = LoopParameters.from_gains(gains.smc_ude, b_paper, linearise_switching=True)
     eq39 = verify_eq39(printed)
+    if filter_joint is None:
+        filter_joint, rule = filter_joint_rule(eq39)
+    else:
+        rule = "chosen by the caller"
     filters = filter_response(gains.smc_ude.tf[filter_joint], lin.observer_gain()[filter_joint],
                               ref_frequency=scenario.reference.frequency,
                               title=f"Joint {filter_joint + 1}: UDE filter and the filter as implemented")
@@ -156,13 +166,13 @@ def stability_study(robot, true_robot, gains, scenario, nominal: dict, n_times: 
     coupled = {}
     comps = reference_phasors(scenario.reference)
     amp = np.asarray(scenario.reference.amplitude, dtype=float)
-    predicted = {}
+    predicted_pct = {}
     for m in ("paper", "free_floating"):
         for name, g in (("smc-ude", gains.smc_ude), ("pd-ude", gains.pd_ude)):
             p = LoopParameters.from_gains(g, nominal[m].b, linearise_switching=True)
             label = f"{name}, b {m}"
             coupled[label] = coupled_loop(p, true_robot, angles, t, label)
-            predicted[label] = tracking_error_amplitude(p, Minv, comps, ts) / amp
+            predicted_pct[label] = 100.0 * (tracking_error_amplitude(p, Minv, comps, ts) / amp)
     from ..model.nominal import nominal_model
 
     H0 = (nominal["coupled"] if "coupled" in nominal else nominal_model(robot, scenario.reference, "coupled")).matrix
@@ -177,11 +187,11 @@ def stability_study(robot, true_robot, gains, scenario, nominal: dict, n_times: 
             loop = coupled_loop(d.loop_parameters(), true_robot, angles, t, label, nominal_matrix=H)
             M = effective_input_matrices(true_robot, angles, H)
             p = d.loop_parameters()
-            predicted[key] = d.predicted_ratio
-            predicted[f"{key}, continuous"] = tracking_error_amplitude(p, M, comps) / amp
+            predicted_pct[key] = 100.0 * np.asarray(d.predicted_ratio)
+            predicted_pct[f"{key}, continuous"] = 100.0 * (tracking_error_amplitude(p, M, comps) / amp)
             for h in ("zoh", "foh"):
-                predicted[f"{key}, {h.upper()}"] = tracking_error_amplitude(p, M, comps, ts, h) / amp
-            predicted[f"{key}, best with ZOH"] = propose_design(
+                predicted_pct[f"{key}, {h.upper()}"] = 100.0 * (tracking_error_amplitude(p, M, comps, ts, h) / amp)
+            predicted_pct[f"{key}, best with ZOH"] = 100.0 * propose_design(
                 robot, angles, plants=(true_robot,), sample_time=ts, margin=margin,
                 reference_spec=scenario.reference, holds=("zoh",), **kw).predicted_ratio
             return d, loop, ""
@@ -192,4 +202,4 @@ def stability_study(robot, true_robot, gains, scenario, nominal: dict, n_times: 
     full, full_coupled, err_full = propose("coupled", "proposed design, coupled H0", nominal="coupled",
                                            nominal_matrix=H0)
     return StabilityStudy(eq39, filters, filter_joint, sweep, max_ts, ts, spread, ratio_eigs, coupled, proposed,
-                          proposed_coupled, err, predicted, full, full_coupled, err_full)
+                          proposed_coupled, err, predicted_pct, full, full_coupled, err_full, rule)

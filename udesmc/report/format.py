@@ -1,0 +1,61 @@
+"""Formatting helpers of the report's templates: they format values, never compute or judge."""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: How a run phase (:data:`udesmc.studies.report_data.PHASES`) reads in a sentence.
+PHASE_TEXT = {"start": "at the start", "tracking": "during tracking", "stop": "at the stop"}
+
+__all__ = ["PHASE_TEXT", "num", "per_joint", "table", "z", "zs", "joints_list", "pct"]
+
+
+def num(v, fmt: str = "{:.3g}") -> str:
+    """One value; "-" for None or NaN."""
+    if v is None or (isinstance(v, float) and np.isnan(v)):
+        return "-"
+    if isinstance(v, (complex, np.complexfloating)):
+        return z(v)
+    return fmt.format(v)
+
+
+def per_joint(values, fmt: str = "{:.3g}", unit: str = "") -> str:
+    """Per-joint values in one phrase: "-0.1 1/s on every joint" when they print the same, else the list."""
+    items = [num(v, fmt) for v in values]
+    u = f" {unit}" if unit else ""
+    if len(items) > 1 and len(set(items)) == 1:
+        return f"{items[0]}{u} on every joint"
+    return ", ".join(items) + u + (" (joints 1-%d)" % len(items) if len(items) > 1 else "")
+
+
+def pct(v, fmt: str = "{:.3g}") -> str:
+    return num(v, fmt) + " %" if v is not None else "-"
+
+
+def joints_list(js) -> str:
+    """"joints 3, 5, 6" / "joint 2" / "no joint"."""
+    js = list(js)
+    if not js:
+        return "no joint"
+    return ("joint " if len(js) == 1 else "joints ") + ", ".join(str(j) for j in js)
+
+
+def z(v, digits: int = 4) -> str:
+    """A complex eigenvalue as "re" or "re +/- im j"."""
+    v = complex(v)
+    if abs(v.imag) <= 1e-12 * max(1.0, abs(v)):
+        return f"{v.real:.{digits}g}"
+    return f"{v.real:.{digits}g} {'+' if v.imag > 0 else '-'} {abs(v.imag):.{digits}g}j"
+
+
+def zs(values, digits: int = 4) -> str:
+    """Eigenvalues, rightmost first."""
+    return ", ".join(z(v, digits) for v in sorted(np.asarray(values, dtype=complex), key=lambda w: (-w.real, w.imag)))
+
+
+def table(headers, rows) -> str:
+    """A Markdown table."""
+    out = "| " + " | ".join(str(h) for h in headers) + " |\n|" + "---|" * len(headers) + "\n"
+    for r in rows:
+        out += "| " + " | ".join(str(c) for c in r) + " |\n"
+    return out

@@ -1,0 +1,616 @@
+"""What the report found, computed before anything is written: typed results with their verdicts.
+
+Each report section is computed here into a frozen dataclass (numbers AND verdicts as fields,
+``to_dict()`` for the section's JSON); :mod:`udesmc.report` only formats those fields.
+
+* :func:`is_paper_configuration` - the one place that decides whether the paper's Table 5 values apply.
+* :func:`phase_windows` - the start / tracking / stop windows of a run (defined once).
+* :func:`outcome` - one controller's run as a :class:`ControllerOutcome`.
+* :func:`stability_findings`, :func:`tracking_findings` - the sections' results.
+* :func:`claims` - the summary table of the paper's claims, each with its verdict.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+__all__ = ["PHASES", "Progress", "is_paper_configuration", "paper_configuration_reason", "phase_windows",
+           "phase_percent", "ControllerOutcome", "outcome", "StartStopPeaks", "start_stop_peaks", "LoopVerdict",
+           "StabilityFindings", "stability_findings", "EstimatorVariant", "LimitBound", "limit_bound",
+           "DesignOutcome", "TrackingFindings", "tracking_findings", "Claim", "claims", "filter_joint_rule",
+           "run_paper_controllers", "design_name", "design_dict", "OBSERVER_TOLERANCE_PERCENT", "VALUES_TOLERANCE"]
+
+#: The parts of a run, in order: the start transient, tracking, and from the references' stop to the end.
+PHASES = ("start", "tracking", "stop")
+
+#: Progress callback: ``progress(step_label, done, total)``; the library never prints.
+Progress = Callable[[str, int, int], None]
+
+#: The observer claim holds when its rate error stays within this fraction of the largest reference rate (%).
+OBSERVER_TOLERANCE_PERCENT = 10.0
+#: Table 5's values count as reproduced when every entry is within this relative distance of the paper's.
+VALUES_TOLERANCE = 0.25
+
+
+def _plain(x):
+    if dataclasses.is_dataclass(x) and not isinstance(x, type):
+        return x.to_dict()
+    if isinstance(x, dict):
+        return {k: _plain(v) for k, v in x.items()}
+    if isinstance(x, (tuple, list)):
+        return [_plain(v) for v in x]
+    if isinstance(x, (np.floating, np.integer, np.bool_)):
+        return x.item()
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    return x
+
+
+class _Dict:
+    def to_dict(self) -> dict:
+        """The fields as plain JSON-ready values (units in the field names)."""
+        return {f.name: _plain(getattr(self, f.name)) for f in dataclasses.fields(self)}
+
+
+def _t(v) -> tuple:
+    return tuple(float(x) for x in np.asarray(v, dtype=float).ravel())
+
+
+# --- the configuration ----------------------------------------------------------------------------------
+def _strip(x):
+    return dataclasses.replace(x, source="")
+
+
+def paper_configuration_reason(params, gains, scenario) -> str:
+    """Why the configuration is not the paper's ("" when it is: robot, gains and scenario all the embedded files).
+
+    Parameters
+    ----------
+    params : RobotParams
+    gains : Gains or None
+    scenario : Scenario
+    """
+    from ..config import load_gains, load_robot, load_scenario
+
+    parts = []
+    if _strip(params) != _strip(load_robot()):
+        parts.append("the robot")
+    if gains is not None and _strip(gains) != _strip(load_gains()):
+        parts.append("the gains")
+    if _strip(scenario) != _strip(load_scenario()):
+        parts.append("the scenario")
+    if not parts:
+        return ""
+    return (" and ".join(parts) + (" is" if len(parts) == 1 else " are") + " not the paper's (Tables 1-4, Eq. 40), "
+            "so the paper's Table 5 values do not apply to this configuration")
+
+
+def is_paper_configuration(params, gains, scenario) -> bool:
+    """True when robot, gains and scenario are the embedded defaults (the paper's configuration).
+
+    The one function that decides whether the paper's Table 5 values are shown and compared.
+    """
+    return paper_configuration_reason(params, gains, scenario) == ""
+
+
+def run_paper_controllers(setup, gains, names=None, **options):
+    """The paper's controllers (printed gains) run on `setup`: the one place the report builds them.
+
+    Parameters
+    ----------
+    setup : ScenarioSetup
+    gains : Gains
+    names : sequence of str, optional
+    **options : passed to :func:`udesmc.studies.paper.paper_study`
+    """
+    from .paper import paper_study
+
+    return paper_study(setup, gains, **({} if names is None else {"names": names}), **options)
+
+
+# --- windows of a run -----------------------------------------------------------------------------------
+def phase_windows(reference_spec, duration: float) -> dict:
+    """{phase: (t0, t1)} (s): "start" the first quarter of the references' active time (3 s for the paper's
+    12 s), "tracking" up to the stop, "stop" from the stop to the end of the run.
+    """
+    stop = float(min(reference_spec.stop_time, duration))
+    t1 = 0.25 * stop
+    return {"start": (0.0, t1), "tracking": (t1, stop), "stop": (stop, float(duration))}
+
+
+def phase_percent(result, windows: dict) -> dict:
+    """{phase: (K,) 100 max|e_i| / A_i (%) over the window}; NaN where the window holds no sample."""
+    amp = np.asarray(result.setup.scenario.reference.amplitude, dtype=float)
+    e = np.abs(result.error)
+    out = {}
+    for name, (lo, hi) in windows.items():
+        sel = (result.t >= lo) & ((result.t < hi) if name != "stop" else (result.t <= hi))
+        out[name] = 100.0 * e[sel].max(axis=0) / amp if sel.any() else np.full(amp.shape, np.nan)
+    return out
+
+
+@dataclass(frozen=True)
+class ControllerOutcome(_Dict):
+    """One controller's run on the full model, with its verdicts.
+
+    table5_percent : 100 max|e_i| / A_i per joint (%); largest_percent, largest_joint (1-based);
+    phase_percent : {phase: per joint (%)}; largest_phase : "start" | "tracking" | "stop", where the largest
+    entry arises; diverged, diverged_at_s (None unless diverged); at_limit_fraction_percent : samples with some
+    joint's applied torque at the limit (%); commanded_beyond_limit_percent : largest per joint fraction of
+    samples with the commanded torque beyond the limit (%); tv_tau_Nm : largest total variation of tau (N m);
+    rms_max_rad; base_attitude_max_rad.
+    """
+
+    name: str
+    table5_percent: tuple
+    largest_percent: float
+    largest_joint: int
+    phase_percent: dict
+    largest_phase: str
+    diverged: bool
+    diverged_at_s: float | None
+    at_limit_fraction_percent: float
+    commanded_beyond_limit_percent: float
+    tv_tau_Nm: float
+    rms_max_rad: float
+    base_attitude_max_rad: float
+
+
+def outcome(result) -> ControllerOutcome:
+    """:class:`ControllerOutcome` of one :class:`~udesmc.sim.results.TrackingResult`."""
+    m = result.metrics
+    row = np.asarray(m.ratio_percent, dtype=float)
+    sc = result.setup.scenario
+    win = phase_percent(result, phase_windows(sc.reference, sc.duration))
+    j = int(np.argmax(row))
+    at_j = {p: (v[j] if np.isfinite(v[j]) else -np.inf) for p, v in win.items()}
+    phase = max(PHASES, key=lambda p: at_j[p])
+    at_limit = float(np.mean(np.any(np.abs(result.tau) >= result.setup.saturation * (1 - 1e-9), axis=1))) \
+        if len(result.tau) else 0.0
+    return ControllerOutcome(
+        name=result.controller, table5_percent=_t(row), largest_percent=float(row[j]), largest_joint=j + 1,
+        phase_percent={p: _t(v) for p, v in win.items()}, largest_phase=phase,
+        diverged=result.diverged is not None, diverged_at_s=float(result.t[-1]) if result.diverged else None,
+        at_limit_fraction_percent=100.0 * at_limit,
+        commanded_beyond_limit_percent=100.0 * float(np.max(m.saturation_fraction)),
+        tv_tau_Nm=float(np.max(m.tv_tau)), rms_max_rad=float(np.max(m.rms)),
+        base_attitude_max_rad=float(m.base_attitude_max))
+
+
+def design_name(design) -> str:
+    """A design's distinct name: nominal model, lam, eta0, estimator hold (e.g. "coupled H0, lam 10, eta0 3, FOH")."""
+    nominal = "coupled H0" if design.nominal == "coupled" else f"diagonal b ({design.b_scale:g} x mean diag H*^-1)"
+    return f"{nominal}, lam {design.lam[0]:g}, eta0 {design.eta0[0]:g}, {design.hold.upper()}"
+
+
+def design_dict(design) -> dict:
+    """A ProposedDesign's fields for JSON, its predicted error in percent (``predicted_percent``, %)."""
+    d = dict(design.to_dict())
+    d["predicted_percent"] = 100.0 * np.asarray(d.pop("predicted_ratio"), dtype=float)
+    return d
+
+
+# --- start and stop transients --------------------------------------------------------------------------
+def _peak(lam, eta0, e0, edot0):
+    """max_t>=0 |e(t)| of (s + lam)(s + eta0) e = 0 from e(0) = e0, e'(0) = edot0 (closed form; lam != eta0)."""
+    c1 = (edot0 + eta0 * e0) / (eta0 - lam)      # e = c1 exp(-lam t) + c2 exp(-eta0 t)
+    c2 = e0 - c1
+    cand = [abs(e0)]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = -(c2 * eta0) / (c1 * lam) if c1 != 0 else np.nan
+        if np.isfinite(ratio) and ratio > 0:
+            ts = np.log(ratio) / (eta0 - lam)
+            if ts > 0:
+                cand.append(abs(c1 * np.exp(-lam * ts) + c2 * np.exp(-eta0 * ts)))
+    return max(cand)
+
+
+@dataclass(frozen=True)
+class StartStopPeaks(_Dict):
+    """The linearised SMC + UDE transients per joint (switching term linearised: (s + lam)(s + eta0) e = 0).
+
+    At the start the plant is at rest at q = 0: e(0) = -theta_d(0), e'(0) = -theta_d'(0) of that joint's own
+    reference (its acceleration is fed forward and leaves no error in this model), so a joint whose reference
+    starts at rest (A (1 - cos w t)) has a start peak of 0. At the stop the reference rate jumps to 0:
+    e'(stop+) - e'(stop-) = theta_d'(stop-). Peaks in % of A, without saturation.
+    """
+
+    initial_rate_rad_s: tuple
+    initial_acceleration_rad_s2: tuple
+    start_peak_percent: tuple
+    stop_rate_jump_rad_s: tuple
+    stop_peak_percent: tuple
+    slow_pole_1_s: tuple
+
+
+def start_stop_peaks(reference, amplitude, lam, eta0, stop_time: float) -> StartStopPeaks:
+    """:class:`StartStopPeaks` of the references `reference(t) -> (pos, vel, acc)` with SMC gains `lam`, `eta0`."""
+    p0, v0, a0 = (np.asarray(x, dtype=float)[0] for x in reference(np.array([0.0])))
+    vs = np.asarray(reference(np.array([np.nextafter(stop_time, 0.0)]))[1], dtype=float)[0]
+    amp = np.broadcast_to(np.asarray(amplitude, dtype=float), v0.shape)
+    lam = np.broadcast_to(np.asarray(lam, dtype=float), v0.shape)
+    eta0 = np.broadcast_to(np.asarray(eta0, dtype=float), v0.shape)
+    start = [100.0 * _peak(lam[j], eta0[j], -p0[j], -v0[j]) / amp[j] for j in range(v0.size)]
+    stop = [100.0 * _peak(lam[j], eta0[j], 0.0, vs[j]) / amp[j] for j in range(v0.size)]
+    return StartStopPeaks(_t(v0), _t(a0), _t(start), _t(vs), _t(stop), _t(-eta0))
+
+
+# --- stability ------------------------------------------------------------------------------------------
+def filter_joint_rule(eq39) -> tuple[int, str]:
+    """The joint whose filters the report shows (0-based) and the rule that chose it.
+
+    The first joint with a defective double eigenvalue of Eq. (39) (an observer pole at -1/t_f, the case
+    where numerics are hardest); without one, the last joint.
+    """
+    for jv in eq39.joints:
+        if np.max(jv.multiplicity) > 1:
+            return jv.joint - 1, "the first joint with a defective double eigenvalue of Eq. (39)"
+    return len(eq39.joints) - 1, "the last joint (no joint has a repeated eigenvalue)"
+
+
+@dataclass(frozen=True)
+class LoopVerdict(_Dict):
+    """A coupled loop's verdict: stable iff its deciding (rightmost) eigenvalue's real part is < 0 (1/s)."""
+
+    name: str
+    stable: bool
+    deciding_real_part_1_s: float
+
+
+@dataclass(frozen=True)
+class StabilityFindings(_Dict):
+    """The stability section's verdicts.
+
+    eq39_confirmed, eq39_max_error_1_s; defective_joints (1-based); defective_pole_1_s (-1/t_f of the first);
+    asymptotic (False when Eq. 39's rightmost eigenvalue is 0: marginal), eq39_rightmost_real_1_s;
+    linearised_slowest_1_s per joint with the switching term linearised, its time constant (s);
+    filter_joint (1-based) and filter_joint_rule; filter magnitudes; implemented_pair_real_1_s (real part of
+    the implemented estimator's complex pair, per joint; NaN without a pair); per-joint stable r ranges;
+    joints_leaving_range (paper's b, 1-based); max_sample_time_s and its joint; loops (coupled loop verdicts
+    on the true robot); paper_loop_robust (the paper's SMC + UDE with its b stable on the +20 % robot).
+    """
+
+    n_joints: int
+    eq39_confirmed: bool
+    eq39_max_error_1_s: float
+    defective_joints: tuple
+    defective_pole_1_s: float | None
+    defective_max_error_1_s: float | None
+    asymptotic: bool
+    eq39_rightmost_real_1_s: float
+    linearised_slowest_1_s: tuple
+    linearised_time_constant_s: float
+    reference_period_s: float
+    filter_joint: int
+    filter_joint_rule: str
+    filter_bandwidth_rad_s: float
+    implemented_bandwidth_rad_s: float
+    implemented_peak_dB: float
+    attenuation_at_reference: float
+    implemented_attenuation_at_reference: float
+    implemented_pair_real_1_s: tuple
+    stable_r_continuous: tuple
+    stable_r_sampled: tuple
+    joints_leaving_range: tuple
+    max_sample_time_s: float
+    max_sample_time_joint: int
+    loops: tuple
+    paper_loop_robust: bool
+    paper_loop_deciding_real_1_s: float
+
+
+def stability_findings(study, scenario) -> StabilityFindings:
+    """:class:`StabilityFindings` of a :class:`~udesmc.studies.stability.StabilityStudy`."""
+    eq = study.eq39
+    defective = [jv for jv in eq.joints if np.max(jv.multiplicity) > 1]
+    rightmost = max(float(np.max(np.real(jv.predicted))) for jv in eq.joints)
+    lin = [float(np.max(np.real(jv.linearised))) for jv in eq.joints]
+    tfs = study.eq39.params.tf
+    pair = []
+    for jv in eq.joints:
+        c = [abs(z.real) for z in np.asarray(jv.implemented) if abs(z.imag) > 0]
+        pair.append(-min(c) if c else np.nan)
+    f = study.filters
+    over = [j + 1 for j in range(len(eq.joints))
+            if study.spread["paper"].r_max[j] > study.sweep.r_range[j, 1]]
+    loops = {label: c for label, c in study.coupled.items()}
+    if study.proposed_coupled is not None:
+        loops[design_name(study.proposed)] = study.proposed_coupled
+    if study.proposed_full_coupled is not None:
+        loops[design_name(study.proposed_full)] = study.proposed_full_coupled
+    verdicts = tuple(LoopVerdict(k, bool(c.stable), float(c.worst)) for k, c in loops.items())
+    paper = study.coupled["smc-ude, b paper"]
+    return StabilityFindings(
+        n_joints=len(eq.joints), eq39_confirmed=bool(eq.ok),
+        eq39_max_error_1_s=max(float(jv.max_error) for jv in eq.joints),
+        defective_joints=tuple(jv.joint for jv in defective),
+        defective_pole_1_s=float(-1.0 / tfs[defective[0].joint - 1]) if defective else None,
+        defective_max_error_1_s=max(float(jv.max_error) for jv in defective) if defective else None,
+        asymptotic=rightmost < 0, eq39_rightmost_real_1_s=rightmost,
+        linearised_slowest_1_s=_t(lin), linearised_time_constant_s=float(-1.0 / max(lin)),
+        reference_period_s=float(2 * np.pi / scenario.reference.frequency),
+        filter_joint=study.filter_joint + 1, filter_joint_rule=study.filter_joint_rule,
+        filter_bandwidth_rad_s=float(f.bandwidth["G_f"]), implemented_bandwidth_rad_s=float(f.bandwidth["G_impl"]),
+        implemented_peak_dB=float(20 * np.log10(np.max(f.magnitude["G_impl"]))),
+        attenuation_at_reference=float(f.attenuation["1 - G_f"]),
+        implemented_attenuation_at_reference=float(f.attenuation["1 - G_impl"]),
+        implemented_pair_real_1_s=_t(pair),
+        stable_r_continuous=tuple(_t(r) for r in study.sweep.r_range),
+        stable_r_sampled=tuple(_t(r) for r in study.sweep.r_range_sampled),
+        joints_leaving_range=tuple(over),
+        max_sample_time_s=float(np.min(study.max_sample_time)),
+        max_sample_time_joint=int(np.argmin(study.max_sample_time)) + 1,
+        loops=verdicts, paper_loop_robust=bool(paper.stable), paper_loop_deciding_real_1_s=float(paper.worst))
+
+
+# --- tracking -------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class EstimatorVariant(_Dict):
+    """A paper UDE controller run with its estimators fed the "commanded" or the "saturated" (applied) torque.
+
+    Feeding the applied torque is the UDE's anti-windup (the estimate then never absorbs the clipped part).
+    """
+
+    controller: str
+    estimator_torque: str
+    table5_percent: tuple
+    largest_percent: float
+    left_bounds: bool
+    left_bounds_at_s: float | None
+
+
+@dataclass(frozen=True)
+class LimitBound(_Dict):
+    """The torque limit's lower bound as the report shows it: "no controller can do better than row_percent".
+
+    window : the window over which max |e| is taken; initial_state : the plant's state at t = 0;
+    achievable_percent : the best row found by optimal control (None when not available) and missing_reason.
+    """
+
+    row_percent: float
+    window: str
+    window_s: tuple
+    initial_state: str
+    accel_limit_rad_s2: float
+    achievable_percent: float | None
+    missing_reason: str
+    source: str
+
+
+def limit_bound(setup) -> LimitBound:
+    """The lower bound the report renders: ``limit_brackets(setup)["whole"]`` where it exists, else the
+    whole-window LP of :func:`udesmc.studies.bound.torque_limit_bound` (plant at rest at q = 0)."""
+    from . import bound as _bound
+
+    sc = setup.scenario
+    if hasattr(_bound, "limit_brackets"):
+        br = _bound.limit_brackets(setup, windows=("whole",), achievable="cached")["whole"]
+        lo = br.lower
+        ach = None if br.achievable is None else float(br.achievable.row_percent)
+        return LimitBound(float(lo.row_percent), lo.window, _t(lo.window_s), lo.initial_state,
+                          float(lo.accel_limit), ach, br.missing_reason, "udesmc.studies.bound.limit_brackets")
+    b = _bound.torque_limit_bound(setup)
+    return LimitBound(float(b.bound_percent), "whole", (0.0, float(sc.duration)), "rest", float(b.accel_limit), None,
+                      "the achievable side (optimal control) is not computed by this version",
+                      "udesmc.studies.bound.torque_limit_bound")
+
+
+@dataclass(frozen=True)
+class DesignOutcome(_Dict):
+    """A design beyond the paper run on the scenario: its name, linear margins and run."""
+
+    name: str
+    nominal: str
+    hold: str
+    lam_1_s: float
+    eta0_rad_s2: float
+    margin_1_s: float
+    sampled_margin_1_s: float
+    linearly_stable: bool
+    gain_ratio_range: tuple
+    predicted_percent: tuple
+    torque_handling: str
+    run: ControllerOutcome
+    joints_better_than_printed: int
+    joints_better_than_paper: int | None
+
+
+@dataclass(frozen=True)
+class TrackingFindings(_Dict):
+    """The tracking section's verdicts (paper's controllers on the scenario, and the designs beyond the paper).
+
+    paper_configuration, not_comparable_reason; paper_table5_percent (None unless the paper's configuration);
+    outcomes {controller: ControllerOutcome}; winner_per_joint (controller name per joint); ranking (by the
+    largest entry, best first); smc_ude_joints_won; ranking_claim_holds (SMC + UDE best on every joint);
+    ratio_to_paper (run / paper per joint, SMC + UDE; None unless comparable); values_reproduced;
+    paper_rows_below_bound (controllers whose paper row no controller can reach); estimator_variants and
+    within_bounds_under (the estimator-torque conventions under which no UDE controller left the bounds); linear_inside
+    {controller: per joint r inside the stable range}; peaks; estimator_variants; bound; designs; best_design.
+    """
+
+    n_joints: int
+    paper_configuration: bool
+    not_comparable_reason: str
+    nominal_b: str
+    estimator_torque: str
+    outcomes: dict
+    winner_per_joint: tuple
+    ranking: tuple
+    smc_ude_joints_won: int
+    ranking_claim_holds: bool
+    paper_table5_percent: dict | None
+    ratio_to_paper: tuple | None
+    values_reproduced: bool | None
+    paper_rows_below_bound: tuple
+    linear_inside: dict
+    unstable_by_linear: tuple
+    peaks: StartStopPeaks
+    estimator_variants: tuple
+    within_bounds_under: tuple
+    bound: LimitBound
+    chattering_smc_ude_Nm: float
+    chattering_smc_Nm: float
+    observer_error_percent: float
+    designs: tuple
+    best_design: str | None
+    design_errors: dict = field(default_factory=dict)
+
+
+def _winners(outcomes: dict, K: int) -> tuple:
+    names = list(outcomes)
+    rows = np.array([outcomes[n].table5_percent for n in names])
+    return tuple(names[int(i)] for i in np.argmin(rows, axis=0)) if len(names) else ("",) * K
+
+
+def _observer_error_percent(result) -> float:
+    """max_t,i |x_hat2 - theta_dot| in % of the largest reference rate (the SMC + UDE run's observer)."""
+    n = len(result.rate_hat)
+    err = np.abs(result.rate_hat - result.theta_dot[:n])
+    scale = float(np.max(np.abs(result.ref[1])))
+    return 100.0 * float(np.max(err)) / scale if scale > 0 else float("nan")
+
+
+def tracking_findings(*, study, comparison, gains, params, variants: dict, sounds: dict, sound_errors: dict,
+                      bound: LimitBound) -> TrackingFindings:
+    """:class:`TrackingFindings` from the runs of the report's tracking section.
+
+    Parameters
+    ----------
+    study : Study of the paper's controllers on the scenario
+    comparison : {controller: JointComparison} (:func:`udesmc.studies.paper.linear_comparison`)
+    gains : Gains; params : RobotParams
+    variants : {estimator_torque: Study} of the paper's UDE controllers with each estimator torque
+    sounds : {"coupled" | "diagonal": SoundDesign}; sound_errors : {kind: message}
+    bound : LimitBound
+    """
+    from .paper import PAPER_TABLE5
+
+    setup = study.setup
+    sc = setup.scenario
+    K = setup.n_joints
+    reason = paper_configuration_reason(params, gains, sc)
+    paper = reason == ""
+    outs = {k: outcome(study[k]) for k in study.names}
+    winners = _winners(outs, K)
+    ranking = tuple(sorted(outs, key=lambda k: (outs[k].diverged, outs[k].largest_percent)))
+    won = sum(1 for w in winners if w == "smc-ude")
+    ratio = _t(np.asarray(outs["smc-ude"].table5_percent) / np.asarray(PAPER_TABLE5["smc-ude"])) if paper else None
+    reproduced = None
+    below = ()
+    if paper:
+        rel = [np.max(np.abs(np.asarray(outs[k].table5_percent) / np.asarray(v) - 1.0))
+               for k, v in PAPER_TABLE5.items() if k in outs]
+        reproduced = bool(max(rel) <= VALUES_TOLERANCE)
+        below = tuple(k for k, v in PAPER_TABLE5.items() if max(v) < bound.row_percent)
+    inside = {k: tuple(bool(x) for x in c.inside) for k, c in comparison.items()}
+    var = []
+    for torque, vs in variants.items():
+        for k in vs.names:
+            o = outcome(vs[k])
+            var.append(EstimatorVariant(k, torque, o.table5_percent, o.largest_percent, o.diverged, o.diverged_at_s))
+    designs = []
+    paper_row = np.asarray(PAPER_TABLE5["smc-ude"]) if paper else None
+    printed = np.asarray(outs["smc-ude"].table5_percent)
+    for kind, s in sounds.items():
+        d = s.design
+        o = outcome(s.result)
+        row = np.asarray(o.table5_percent)
+        designs.append(DesignOutcome(
+            name=design_name(d), nominal=d.nominal, hold=d.hold, lam_1_s=float(d.lam[0]), eta0_rad_s2=float(d.eta0[0]),
+            margin_1_s=float(d.margin), sampled_margin_1_s=float(d.sampled_margin),
+            linearly_stable=bool(min(d.margin, d.sampled_margin) > 0), gain_ratio_range=_t(d.gain_ratio_range),
+            predicted_percent=_t(100.0 * np.asarray(d.predicted_ratio)),
+            torque_handling="allocation" if s.torque_limit else "clipping", run=o,
+            joints_better_than_printed=int(np.sum(row < printed)),
+            joints_better_than_paper=None if paper_row is None else int(np.sum(row < paper_row))))
+    ok = [d for d in designs if not d.run.diverged]
+    best = min(ok, key=lambda d: d.run.largest_percent).name if ok else None
+    return TrackingFindings(
+        n_joints=K, paper_configuration=paper, not_comparable_reason=reason, nominal_b=sc.controller.nominal_b,
+        estimator_torque=sc.controller.estimator_torque, outcomes=outs, winner_per_joint=winners, ranking=ranking,
+        smc_ude_joints_won=won, ranking_claim_holds=won == K,
+        paper_table5_percent={k: _t(v) for k, v in PAPER_TABLE5.items()} if paper else None,
+        ratio_to_paper=ratio, values_reproduced=reproduced, paper_rows_below_bound=below,
+        linear_inside=inside, unstable_by_linear=tuple(k for k, v in inside.items() if not all(v)),
+        peaks=start_stop_peaks(setup.reference, sc.reference.amplitude, gains.smc_ude.lam, gains.smc_ude.eta0,
+                               sc.reference.stop_time),
+        estimator_variants=tuple(var),
+        within_bounds_under=tuple(tq for tq in variants if not any(v.left_bounds for v in var
+                                                                  if v.estimator_torque == tq)),
+        bound=bound,
+        chattering_smc_ude_Nm=outs["smc-ude"].tv_tau_Nm, chattering_smc_Nm=outs["smc"].tv_tau_Nm,
+        observer_error_percent=_observer_error_percent(study["smc-ude"]),
+        designs=tuple(designs), best_design=best, design_errors=dict(sound_errors))
+
+
+# --- the summary ----------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Claim(_Dict):
+    """One of the paper's claims with the report's verdict.
+
+    holds : True, False, or None (not decided: not comparable or not computed); verdict : the short word shown;
+    quantity, value, unit : the number that decides it; evidence : "section.md#anchor".
+    """
+
+    claim: str
+    holds: bool | None
+    verdict: str
+    quantity: str
+    value: float | None
+    unit: str
+    evidence: str
+
+
+def claims(stability: StabilityFindings | None, tracking: TrackingFindings | None) -> tuple:
+    """The summary table of the paper's claims (Eq. 39 spectrum, asymptotic stability, robustness to the +20 %
+    plant, chattering elimination, the observer, Table 5 ranking, Table 5 values), in that order."""
+    out = []
+    missing = "not computed in this run"
+    if stability is not None:
+        s = stability
+        out.append(Claim("Eq. (39): the error system's spectrum is the three factors' roots", s.eq39_confirmed,
+                         "confirmed" if s.eq39_confirmed else "not confirmed", "largest eigenvalue error",
+                         s.eq39_max_error_1_s, "1/s", "stability.md#eq-39-checked-numerically"))
+        out.append(Claim("The closed loop is asymptotically stable", s.asymptotic,
+                         "holds" if s.asymptotic else "marginal only", "rightmost eigenvalue of Eq. (39)",
+                         s.eq39_rightmost_real_1_s, "1/s", "stability.md#what-the-spectrum-means-an-eigenvalue-at-0"))
+        out.append(Claim("Robust to the +20 % plant (paper's gains and b)", s.paper_loop_robust,
+                         "holds" if s.paper_loop_robust else "fails",
+                         "rightmost real part of the coupled loop on the +20 % robot",
+                         s.paper_loop_deciding_real_1_s, "1/s", "stability.md#the-coupled-robot"))
+    else:
+        out += [Claim(c, None, missing, "", None, "", "stability.md") for c in
+                ("Eq. (39): the error system's spectrum is the three factors' roots",
+                 "The closed loop is asymptotically stable", "Robust to the +20 % plant (paper's gains and b)")]
+    if tracking is not None:
+        t = tracking
+        chat = t.chattering_smc_ude_Nm < t.chattering_smc_Nm
+        out.append(Claim("SMC + UDE removes the chattering of SMC", chat, "holds" if chat else "fails",
+                         f"total variation of tau, SMC + UDE (SMC: {t.chattering_smc_Nm:.4g} N m)",
+                         t.chattering_smc_ude_Nm, "N m", "tracking.md#other-measures"))
+        obs = t.observer_error_percent < OBSERVER_TOLERANCE_PERCENT
+        out.append(Claim("The observer recovers the joint rates", obs, "holds" if obs else "fails",
+                         f"largest rate error in % of the largest reference rate (holds below "
+                         f"{OBSERVER_TOLERANCE_PERCENT:g} %)", t.observer_error_percent, "%",
+                         "tracking.md#table-5-100-maxe_i--a_i-"))
+        out.append(Claim("Table 5 ranking: SMC + UDE best on every joint", t.ranking_claim_holds,
+                         "holds" if t.ranking_claim_holds else "fails", f"joints won by SMC + UDE (of {t.n_joints})",
+                         float(t.smc_ude_joints_won), "joints", "tracking.md#does-smc--ude-beat-the-baselines"))
+        if t.paper_configuration:
+            out.append(Claim("Table 5 values", t.values_reproduced,
+                             "reproduced" if t.values_reproduced else "not reproduced",
+                             "largest SMC + UDE entry of this run (paper: "
+                             f"{max(t.paper_table5_percent['smc-ude']):.2f} %)",
+                             t.outcomes["smc-ude"].largest_percent, "%", "tracking.md#table-5-100-maxe_i--a_i-"))
+        else:
+            out.append(Claim("Table 5 values", None, "not comparable", t.not_comparable_reason, None, "",
+                             "tracking.md#table-5-100-maxe_i--a_i-"))
+    else:
+        out += [Claim(c, None, missing, "", None, "", "tracking.md") for c in
+                ("SMC + UDE removes the chattering of SMC", "The observer recovers the joint rates",
+                 "Table 5 ranking: SMC + UDE best on every joint", "Table 5 values")]
+    return tuple(out)
