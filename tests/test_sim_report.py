@@ -29,15 +29,19 @@ def test_table5_in_markdown_and_data_come_from_the_runs(section):
     from udesmc.model import load
 
     d = section.data
-    assert d["paper_table5"] == PAPER_TABLE5
+    f = d["findings"]
+    # the short scenario is not the paper's: its Table 5 values are not shown beside this run
+    assert f["paper_configuration"] is False and f["paper_table5_percent"] is None
+    assert "(paper) |" not in section.markdown and "The paper's rows are not shown" in section.markdown
     sc = load_scenario(d["scenario"])
     study = paper_study(prepare(sc, load()), load_gains())
     for k, v in study.table5().items():
-        np.testing.assert_allclose(d["table5"][k], v, rtol=1e-12)
+        np.testing.assert_allclose(f["outcomes"][k]["table5_percent"], v, rtol=1e-12)
         row = f"(this run) | " + " | ".join(f"{x:.2f}" for x in v) + " |"
         assert row in section.markdown, k
-    assert "honest verdict" in section.markdown
+    assert "Does SMC + UDE beat the baselines?" in section.markdown
     assert "NOT the paper's gains" in section.markdown
+    assert "wall" not in section.markdown and "wall_s" not in str(d)
 
 
 def test_section_renders_every_figure_it_cites(section):
@@ -57,8 +61,25 @@ def test_linear_comparison_flags_the_unstable_mismatch(section):
 
 def test_torque_limit_bound_is_below_every_run(section):
     """The controller-independent bound must not exceed what any simulated controller reached."""
-    b = section.data["torque_limit_bound"]["bound_percent"]
-    assert b > 0
-    runs = [max(v) for v in section.data["table5"].values()]
-    runs += [max(section.data["sound_design"][k]["table5"]) for k in ("coupled", "diagonal")]
-    assert all(r >= b for r in runs), (b, runs)
+    f = section.findings
+    b = f.bound.row_percent
+    assert b > 0 and f.bound.initial_state == "rest" and f.bound.window == "whole"
+    runs = [o.largest_percent for o in f.outcomes.values()] + [d.run.largest_percent for d in f.designs]
+    assert len(f.designs) == 2 and all(r >= b for r in runs), (b, runs)
+    assert f"can do better than {b:.2f} %" in section.markdown
+
+
+def test_tracking_verdicts_on_the_paper_robot(section):
+    """The verdict fields on the paper's robot (short scenario): printed gains lose to SMC on every joint."""
+    f = section.findings
+    assert f.n_joints == 6 and not f.ranking_claim_holds and f.smc_ude_joints_won == 0
+    assert set(f.winner_per_joint) == {"smc"} and f.ranking[0] == "smc"
+    assert set(f.unstable_by_linear) == {"pd-ude", "smc-ude"}
+    assert f.peaks.start_peak_percent[3:] == (0.0, 0.0, 0.0) and min(f.peaks.start_peak_percent[:3]) > 10
+    assert f.best_design is not None and f.best_design.startswith("coupled H0, lam ")
+    names = [d.name for d in f.designs]
+    assert len(set(names)) == len(names)
+    for o in f.outcomes.values():
+        assert o.largest_phase in ("start", "tracking", "stop")
+    sat = {v.controller: v for v in f.estimator_variants if v.estimator_torque == "saturated"}
+    assert sat["smc-ude"].table5_percent == f.outcomes["smc-ude"].table5_percent

@@ -95,13 +95,12 @@ def _filters(f) -> list[str]:
 
 def _mismatch(f, study) -> list[str]:
     sp, sf = study.spread["paper"], study.spread["free_floating"]
-    ts = study.sample_time
     rows = [[j + 1, f"{lo:.3g} to {hi:.4g}", f"{f.stable_r_sampled[j][0]:.3g} to {f.stable_r_sampled[j][1]:.4g}",
-             f"{study.max_sample_time[j] * 1e3:.3g}", f"{sp.r_min[j]:.3g} to {sp.r_max[j]:.3g}",
+             f"{f.max_sample_time_per_joint_ms[j]:.3g}", f"{sp.r_min[j]:.3g} to {sp.r_max[j]:.3g}",
              f"{sf.r_min[j]:.3g} to {sf.r_max[j]:.3g}"] for j, (lo, hi) in enumerate(f.stable_r_continuous)]
     md = ["## Input-gain mismatch and sampling", "",
           "The UDE absorbs a mismatch r = b_true / b_nominal into d. With the switching term linearised, each joint's "
-          f"loop as implemented is stable for (continuous, and sampled at T_s = {ts * 1e3:g} ms with exact ZOH); "
+          f"loop as implemented is stable for (continuous, and sampled at T_s = {f.sample_time_ms:g} ms with exact ZOH); "
           "r_i = (H*(q)^-1)_ii / b_i of the +20 % robot along the references:", "",
           table(["joint", "stable r (continuous)", "stable r (sampled)", "largest stable T_s at r = 1 (ms)",
                  "r along the reference, b paper", "r, b free-floating"], rows)]
@@ -110,7 +109,7 @@ def _mismatch(f, study) -> list[str]:
                   "this per-joint view.")
     else:
         md.append("With the paper's b every joint stays within its stable range in this per-joint view.")
-    md[-1] += (f" The largest stable sample time of the paper's gains is {f.max_sample_time_s * 1e3:.3g} ms "
+    md[-1] += (f" The largest stable sample time of the paper's gains is {f.max_sample_time_ms:.3g} ms "
                f"(joint {f.max_sample_time_joint}).")
     md += ["", f"![Largest real part against r]({figure_ref(NAME, 'mismatch')})", ""]
     return md
@@ -135,7 +134,7 @@ def _coupled(f, study) -> list[str]:
     return md
 
 
-def _designs(study) -> list[str]:
+def _designs(study, f) -> list[str]:
     from ..studies.report_data import design_name
 
     md = ["## Designs beyond the paper", ""]
@@ -147,11 +146,10 @@ def _designs(study) -> list[str]:
     if not found:
         return md
     pr = study.predicted_percent
-    ts = study.sample_time
     md += ["`udesmc.linear.propose_design` searched a diagonal b (b_scale x mean diag H*(q)^-1 of the nominal robot) "
            "and the coupled model (H0 the full mean of H*(q), tau = H0 (u_d + v)), with the estimator's zero-order "
            "hold (the paper's) or a first-order hold on theta. A candidate must keep every eigenvalue of the coupled "
-           f"loop, nominal and +20 % robot, continuous and sampled at {ts * 1e3:g} ms, left of -{found[0][1].required_margin:g}"
+           f"loop, nominal and +20 % robot, continuous and sampled at {f.sample_time_ms:g} ms, left of -{found[0][1].required_margin:g}"
            " 1/s; the one with the smallest predicted steady-state error of the sampled loop is kept. Predicted errors "
            "leave out the transients (start, stop), saturation and the nonlinear terms: the tracking section runs "
            "the designs on the full model.", ""]
@@ -180,7 +178,7 @@ def render(ctx, study, findings) -> Section:
     md = [f"SMC + UDE gains of Table 2 (`{ctx.gains.source.split('/')[-1]}`) on the decoupled model "
           "theta'' = b tau + d of Eq. (26)-(28), built from the same controller blocks the simulation runs.", ""]
     md += _eq39(f, study) + _spectrum(f, g) + _implemented(f, study, g) + _filters(f) + _mismatch(f, study)
-    md += _coupled(f, study) + _designs(study)
+    md += _coupled(f, study) + _designs(study, f)
     data = {"findings": f.to_dict(), "study": study.to_dict()}
     return Section(NAME, "Stability and pole placement", "\n".join(md), figs, data, findings=f)
 

@@ -6,6 +6,7 @@ second (:func:`render`): the templates only format fields and choose sentences b
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -47,7 +48,7 @@ def compute(ctx, progress=None) -> TrackingRuns:
     from ..sim.engine import paper_controllers, run
     from ..sim.scenario import prepare
     from ..studies.paper import linear_comparison
-    from ..studies.report_data import limit_bound, run_paper_controllers, tracking_findings
+    from ..studies.report_data import design_outcome, limit_bound, run_paper_controllers, tracking_findings
     from ..studies.sound import gain_spread, sound_design_study, zoh_counterpart
 
     steps = ["the paper's controllers", "the other b", "decoupled model", "momentum check",
@@ -99,10 +100,14 @@ def compute(ctx, progress=None) -> TrackingRuns:
     comp = linear_comparison(study, gains)
     dec_comp = linear_comparison(dec, gains)
     findings = tracking_findings(study=study, comparison=comp, gains=gains, params=ctx.params, variants=variants,
-                                 sounds=sounds, sound_errors=errs, bound=bound)
+                                 sounds=sounds, sound_errors=errs, bound=bound, momentum=mom)
     if findings.best_design is not None:
         main = next(s for s in sounds.values() if _name(s) == findings.best_design)
         zoh = zoh_counterpart(setup, main)
+        if zoh is not None:
+            findings = dataclasses.replace(findings, zoh_counterpart=design_outcome(
+                zoh, findings.outcomes["smc-ude"].table5_percent,
+                None if findings.paper_table5_percent is None else findings.paper_table5_percent["smc-ude"]))
     if progress:
         progress("done", len(steps), len(steps))
     return TrackingRuns(setup, study, comp, study_other, other, dec, dec_comp, mom, t_mom, sounds, errs, zoh, spread,
@@ -192,16 +197,13 @@ def _measures(runs) -> list[str]:
     f = runs.findings
     rows = [[LABEL.get(k, k), f"{o.rms_max_rad:.4g}", f"{o.tv_tau_Nm:.4g}", f"{o.commanded_beyond_limit_percent:.1f}",
              f"{o.base_attitude_max_rad:.3g}", "yes" if o.diverged else "no"] for k, o in f.outcomes.items()]
-    mom = runs.momentum
-    drift_off = max(float(np.max(mom[k].metrics.momentum_drift)) for k in mom)
-    drift_on = max(float(np.max(runs.study[k].metrics.momentum_drift)) for k in runs.study)
     return ["## Other measures", "",
             table(["controller", "max RMS error (rad)", "max total variation of tau (N m)",
                    "commanded beyond the limit (% of samples, worst joint)", "max base attitude (rad)",
                    "left the bounds"], rows),
             table(["momentum drift (kg m/s or kg m^2/s)", "value"],
-                  [[f"Eq. (40) off, {runs.momentum_time_s:g} s (internal torques only: should be 0)", f"{drift_off:.2g}"],
-                   ["Eq. (40) on, the run above (Eq. 40 is not an internal force pair)", f"{drift_on:.3g}"]])]
+                  [[f"Eq. (40) off, {runs.momentum_time_s:g} s (internal torques only: should be 0)", f"{f.momentum_drift_without_eq40:.2g}"],
+                   ["Eq. (40) on, the run above (Eq. 40 is not an internal force pair)", f"{f.momentum_drift_with_eq40:.3g}"]])]
 
 
 def _ranking(runs) -> list[str]:
@@ -305,8 +307,6 @@ def _linear(runs) -> list[str]:
 
 
 def _designs(runs) -> list[str]:
-    from ..studies.report_data import design_name
-
     f = runs.findings
     K = f.n_joints
     joints = [f"joint {i + 1}" for i in range(K)]
@@ -334,11 +334,10 @@ def _designs(runs) -> list[str]:
     for d in f.designs:
         rows.append([f"{d.name} (this run)"] + _row_cells(d.run.table5_percent))
         rows.append([f"{d.name}, linear prediction (steady state)"] + _row_cells(d.predicted_percent, "{:.2g}"))
-    if runs.zoh is not None:
-        zn = design_name(runs.zoh.design)
-        zr = runs.zoh.study.table5()["smc-ude"]
-        rows.append([f"{zn} (this run)"] + _row_cells(zr))
-        rows.append([f"{zn}, linear prediction"] + _row_cells(100 * np.asarray(runs.zoh.design.predicted_ratio), "{:.2g}"))
+    z = f.zoh_counterpart
+    if z is not None:
+        rows.append([f"{z.name} (this run)"] + _row_cells(z.run.table5_percent))
+        rows.append([f"{z.name}, linear prediction (steady state)"] + _row_cells(z.predicted_percent, "{:.2g}"))
     rows.append(["SMC + UDE, printed gains (this run)"] + _row_cells(f.outcomes["smc-ude"].table5_percent))
     if f.paper_table5_percent is not None:
         rows.append(["SMC + UDE (paper)"] + _row_cells(f.paper_table5_percent["smc-ude"]))
@@ -391,9 +390,7 @@ def render(ctx, runs: TrackingRuns) -> Section:
                         for k, s in runs.sounds.items()},
             "gain_spread": runs.gain_spread, "figures": sorted(figures)}
     if runs.zoh is not None:
-        data["zoh_counterpart"] = {"design": design_dict(runs.zoh.design),
-                                   "table5_percent": runs.zoh.study.table5()["smc-ude"],
-                                   "phase_percent": runs.zoh.window_ratios()}
+        data["zoh_counterpart_design"] = design_dict(runs.zoh.design)
     return Section(name=NAME, title="Tracking on the full free-floating model (Table 5, Figures 4-7)",
                    markdown="\n".join(md), figures=figures, data=data, findings=f)
 

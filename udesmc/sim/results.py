@@ -64,10 +64,10 @@ def _trace(ax, t, y, color, label, ls="-", band: bool = True):
 
 
 def _legend_above(fig, axes) -> None:
-    """One legend for the figure, outside the axes (below the title), from the first panel's lines."""
+    """One legend for the figure, outside the axes (below the panels), from the first panel's lines."""
     handles, labels = axes[0].get_legend_handles_labels()
     if handles:
-        fig.legend(handles, labels, loc="outside upper center", ncol=min(len(labels), 4), fontsize=8, frameon=False)
+        fig.legend(handles, labels, loc="outside lower center", ncol=min(len(labels), 4), fontsize=8, frameon=False)
 
 
 def _joint_grid(K: int, title: str):

@@ -21,7 +21,7 @@ import numpy as np
 __all__ = ["PHASES", "Progress", "is_paper_configuration", "paper_configuration_reason", "phase_windows",
            "phase_percent", "ControllerOutcome", "outcome", "StartStopPeaks", "start_stop_peaks", "LoopVerdict",
            "StabilityFindings", "stability_findings", "EstimatorVariant", "LimitBound", "limit_bound",
-           "DesignOutcome", "TrackingFindings", "tracking_findings", "Claim", "claims", "filter_joint_rule",
+           "DesignOutcome", "design_outcome", "TrackingFindings", "tracking_findings", "Claim", "claims", "filter_joint_rule",
            "run_paper_controllers", "design_name", "design_dict", "OBSERVER_TOLERANCE_PERCENT", "VALUES_TOLERANCE"]
 
 #: The parts of a run, in order: the start transient, tracking, and from the references' stop to the end.
@@ -85,7 +85,8 @@ def paper_configuration_reason(params, gains, scenario) -> str:
         parts.append("the scenario")
     if not parts:
         return ""
-    return (" and ".join(parts) + (" is" if len(parts) == 1 else " are") + " not the paper's (Tables 1-4, Eq. 40), "
+    names = parts[0] if len(parts) == 1 else ", ".join(parts[:-1]) + " and " + parts[-1]
+    return (names + (" is" if len(parts) == 1 else " are") + " not the paper's (Tables 1-4, Eq. 40), "
             "so the paper's Table 5 values do not apply to this configuration")
 
 
@@ -270,7 +271,7 @@ class StabilityFindings(_Dict):
     linearised_slowest_1_s per joint with the switching term linearised, its time constant (s);
     filter_joint (1-based) and filter_joint_rule; filter magnitudes; implemented_pair_real_1_s (real part of
     the implemented estimator's complex pair, per joint; NaN without a pair); per-joint stable r ranges;
-    joints_leaving_range (paper's b, 1-based); max_sample_time_s and its joint; loops (coupled loop verdicts
+    joints_leaving_range (paper's b, 1-based); max_sample_time_ms (the smallest over joints) and its joint; loops (coupled loop verdicts
     on the true robot); paper_loop_robust (the paper's SMC + UDE with its b stable on the +20 % robot).
     """
 
@@ -296,8 +297,10 @@ class StabilityFindings(_Dict):
     stable_r_continuous: tuple
     stable_r_sampled: tuple
     joints_leaving_range: tuple
-    max_sample_time_s: float
+    max_sample_time_ms: float
     max_sample_time_joint: int
+    max_sample_time_per_joint_ms: tuple
+    sample_time_ms: float
     loops: tuple
     paper_loop_robust: bool
     paper_loop_deciding_real_1_s: float
@@ -342,8 +345,9 @@ def stability_findings(study, scenario) -> StabilityFindings:
         stable_r_continuous=tuple(_t(r) for r in study.sweep.r_range),
         stable_r_sampled=tuple(_t(r) for r in study.sweep.r_range_sampled),
         joints_leaving_range=tuple(over),
-        max_sample_time_s=float(np.min(study.max_sample_time)),
+        max_sample_time_ms=1e3 * float(np.min(study.max_sample_time)),
         max_sample_time_joint=int(np.argmin(study.max_sample_time)) + 1,
+        max_sample_time_per_joint_ms=_t(1e3 * np.asarray(study.max_sample_time)), sample_time_ms=1e3 * study.sample_time,
         loops=verdicts, paper_loop_robust=bool(paper.stable), paper_loop_deciding_real_1_s=float(paper.worst))
 
 
@@ -419,6 +423,22 @@ class DesignOutcome(_Dict):
     joints_better_than_paper: int | None
 
 
+def design_outcome(sound, printed_row, paper_row=None) -> DesignOutcome:
+    """:class:`DesignOutcome` of a :class:`~udesmc.studies.sound.SoundDesign` beside the printed gains' row (%)
+    and the paper's (None when the configuration is not the paper's)."""
+    d = sound.design
+    o = outcome(sound.result)
+    row = np.asarray(o.table5_percent)
+    return DesignOutcome(
+        name=design_name(d), nominal=d.nominal, hold=d.hold, lam_1_s=float(d.lam[0]), eta0_rad_s2=float(d.eta0[0]),
+        margin_1_s=float(d.margin), sampled_margin_1_s=float(d.sampled_margin),
+        linearly_stable=bool(min(d.margin, d.sampled_margin) > 0), gain_ratio_range=_t(d.gain_ratio_range),
+        predicted_percent=_t(100.0 * np.asarray(d.predicted_ratio)),
+        torque_handling="allocation" if sound.torque_limit else "clipping", run=o,
+        joints_better_than_printed=int(np.sum(row < np.asarray(printed_row))),
+        joints_better_than_paper=None if paper_row is None else int(np.sum(row < paper_row)))
+
+
 @dataclass(frozen=True)
 class TrackingFindings(_Dict):
     """The tracking section's verdicts (paper's controllers on the scenario, and the designs beyond the paper).
@@ -429,7 +449,9 @@ class TrackingFindings(_Dict):
     ratio_to_paper (run / paper per joint, SMC + UDE; None unless comparable); values_reproduced;
     paper_rows_below_bound (controllers whose paper row no controller can reach); estimator_variants and
     within_bounds_under (the estimator-torque conventions under which no UDE controller left the bounds); linear_inside
-    {controller: per joint r inside the stable range}; peaks; estimator_variants; bound; designs; best_design.
+    {controller: per joint r inside the stable range}; peaks; estimator_variants; bound; designs; best_design;
+    momentum drifts (kg m/s or kg m^2/s, largest component); zoh_counterpart (the best design's lam and eta0 with
+    the zero-order-hold estimator).
     """
 
     n_joints: int
@@ -457,7 +479,10 @@ class TrackingFindings(_Dict):
     observer_error_percent: float
     designs: tuple
     best_design: str | None
+    momentum_drift_without_eq40: float
+    momentum_drift_with_eq40: float
     design_errors: dict = field(default_factory=dict)
+    zoh_counterpart: DesignOutcome | None = None
 
 
 def _winners(outcomes: dict, K: int) -> tuple:
@@ -475,7 +500,7 @@ def _observer_error_percent(result) -> float:
 
 
 def tracking_findings(*, study, comparison, gains, params, variants: dict, sounds: dict, sound_errors: dict,
-                      bound: LimitBound) -> TrackingFindings:
+                      bound: LimitBound, momentum) -> TrackingFindings:
     """:class:`TrackingFindings` from the runs of the report's tracking section.
 
     Parameters
@@ -486,6 +511,7 @@ def tracking_findings(*, study, comparison, gains, params, variants: dict, sound
     variants : {estimator_torque: Study} of the paper's UDE controllers with each estimator torque
     sounds : {"coupled" | "diagonal": SoundDesign}; sound_errors : {kind: message}
     bound : LimitBound
+    momentum : Study of the paper's controllers with Eq. (40) off (momentum conserved)
     """
     from .paper import PAPER_TABLE5
 
@@ -512,21 +538,9 @@ def tracking_findings(*, study, comparison, gains, params, variants: dict, sound
         for k in vs.names:
             o = outcome(vs[k])
             var.append(EstimatorVariant(k, torque, o.table5_percent, o.largest_percent, o.diverged, o.diverged_at_s))
-    designs = []
     paper_row = np.asarray(PAPER_TABLE5["smc-ude"]) if paper else None
     printed = np.asarray(outs["smc-ude"].table5_percent)
-    for kind, s in sounds.items():
-        d = s.design
-        o = outcome(s.result)
-        row = np.asarray(o.table5_percent)
-        designs.append(DesignOutcome(
-            name=design_name(d), nominal=d.nominal, hold=d.hold, lam_1_s=float(d.lam[0]), eta0_rad_s2=float(d.eta0[0]),
-            margin_1_s=float(d.margin), sampled_margin_1_s=float(d.sampled_margin),
-            linearly_stable=bool(min(d.margin, d.sampled_margin) > 0), gain_ratio_range=_t(d.gain_ratio_range),
-            predicted_percent=_t(100.0 * np.asarray(d.predicted_ratio)),
-            torque_handling="allocation" if s.torque_limit else "clipping", run=o,
-            joints_better_than_printed=int(np.sum(row < printed)),
-            joints_better_than_paper=None if paper_row is None else int(np.sum(row < paper_row))))
+    designs = [design_outcome(s, printed, paper_row) for s in sounds.values()]
     ok = [d for d in designs if not d.run.diverged]
     best = min(ok, key=lambda d: d.run.largest_percent).name if ok else None
     return TrackingFindings(
@@ -544,7 +558,10 @@ def tracking_findings(*, study, comparison, gains, params, variants: dict, sound
         bound=bound,
         chattering_smc_ude_Nm=outs["smc-ude"].tv_tau_Nm, chattering_smc_Nm=outs["smc"].tv_tau_Nm,
         observer_error_percent=_observer_error_percent(study["smc-ude"]),
-        designs=tuple(designs), best_design=best, design_errors=dict(sound_errors))
+        designs=tuple(designs), best_design=best,
+        momentum_drift_without_eq40=max(float(np.max(momentum[k].metrics.momentum_drift)) for k in momentum.names),
+        momentum_drift_with_eq40=max(float(np.max(study[k].metrics.momentum_drift)) for k in study.names),
+        design_errors=dict(sound_errors))
 
 
 # --- the summary ----------------------------------------------------------------------------------------
