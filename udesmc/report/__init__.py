@@ -119,7 +119,11 @@ def write_report(ctx: ReportContext, out_dir: str | Path = "reports", progress=N
     from .index import render_index
 
     sections = build_report(ctx, progress)
-    rendered = {s.name: s.render() for s in sections}
+    rendered = {}
+    for i, s in enumerate(sections):
+        if progress:
+            progress("figures", s.name, i, len(sections))
+        rendered[s.name] = s.render()
     out_dir = Path(out_dir)
     written = {}
     for s in sections:

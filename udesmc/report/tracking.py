@@ -378,7 +378,8 @@ def render(ctx, runs: TrackingRuns) -> Section:
     md = ["The paper's simulation study on the full nonlinear free-floating model, gains of Tables 2-4.", "",
           _scenario_table(runs)]
     md += _table5(runs) + _measures(runs) + _ranking(runs) + _linear(runs) + _designs(runs)
-    data = {"scenario": display_source(runs.setup.scenario.source), "findings": f.to_dict(),
+    data = {"scenario": display_source(runs.setup.scenario.source), "b": runs.setup.b, "findings": f.to_dict(),
+            "summary": _summary(study),
             "table5_other_b": {"nominal_b": runs.other_b, "b": runs.study_other.setup.b,
                                "table5_percent": runs.study_other.table5()},
             "table5_decoupled_percent": runs.decoupled.table5(),
@@ -386,7 +387,8 @@ def render(ctx, runs: TrackingRuns) -> Section:
             "linear_comparison_decoupled": {k: v.as_dict() for k, v in runs.decoupled_comparison.items()},
             "momentum_drift_without_eq40": {k: runs.momentum[k].metrics.momentum_drift for k in runs.momentum},
             "momentum_drift_with_eq40": {k: study[k].metrics.momentum_drift for k in study},
-            "designs": {k: {"design": design_dict(s.design), "screening_percent": s.screening}
+            "designs": {k: {"design": design_dict(s.design), "screening_percent": s.screening,
+                            "summary": _summary(s.study)}
                         for k, s in runs.sounds.items()},
             "gain_spread": runs.gain_spread, "figures": sorted(figures)}
     if runs.zoh is not None:
@@ -394,6 +396,11 @@ def render(ctx, runs: TrackingRuns) -> Section:
     return Section(name=NAME, title="Tracking on the full free-floating model (Table 5, Figures 4-7)",
                    markdown="\n".join(md), figures=figures, data=data, findings=f)
 
+
+
+def _summary(study) -> dict:
+    """Per controller the run's measures (:meth:`Study.summary`) without its wall time (reproducible output)."""
+    return {k: {m: v for m, v in s.items() if m != "wall_s"} for k, s in study.summary().items()}
 
 
 def build(ctx, progress=None) -> Section:

@@ -32,35 +32,35 @@ def joint_colors(K: int) -> list:
     return [cmap(i) if K <= 10 else cmap(i / max(K - 1, 1)) for i in range(K)]
 
 
-def envelope(t, y, bins: int = 400):
-    """(t_mid, low, high, mean) of `y` over `bins` equal time bins, or None when `y` is short enough to plot raw.
+def envelope(t, y, bin_s: float = 0.1, min_bins: int = 100):
+    """(t_mid, low, high, mean) of `y` over time bins of `bin_s` seconds, or None when the run is shorter than
+    `min_bins` bins (then it is plotted as is).
 
     A signal in a limit cycle (oscillating faster than the figure can show) reads as its envelope
     (the band between the bins' min and max) and its bin mean, instead of a solid band.
     """
     t = np.asarray(t, dtype=float)
     y = np.asarray(y, dtype=float)
-    n = len(y) // bins
-    if n < 4:
+    if len(t) < 2:
+        return None
+    bins = int((t[-1] - t[0]) / bin_s)
+    n = len(y) // bins if bins else 0
+    if bins < min_bins or n < 4:
         return None
     m = n * bins
     yy = y[:m].reshape(bins, n)
     return t[:m].reshape(bins, n).mean(axis=1), yy.min(axis=1), yy.max(axis=1), yy.mean(axis=1)
 
 
-def _trace(ax, t, y, color, label, ls="-", band: bool = True):
-    """Plot `y` as a line, or as its envelope (shaded, when `band`) and bin mean when it is long."""
+def _trace(ax, t, y, color, label, ls="-", alpha: float = 0.3):
+    """Plot `y` as a line, or, for a long run, as its min-max envelope (shaded) and its bin mean."""
     env = envelope(t, y)
     if env is None:
         ax.plot(t, y, color=color, ls=ls, lw=1.0, label=label)
         return
     tm, lo, hi, mean = env
-    if band:
-        ax.fill_between(tm, lo, hi, color=color, alpha=0.25, lw=0, label=f"{label}: min-max envelope")
-    else:
-        ax.plot(tm, lo, color=color, ls=ls, lw=0.7)
-        ax.plot(tm, hi, color=color, ls=ls, lw=0.7, label=f"{label}: min and max")
-    ax.plot(tm, mean, color=color, ls=ls, lw=1.1, label=f"{label}: mean")
+    ax.fill_between(tm, lo, hi, color=color, alpha=alpha, lw=0, label=f"{label}: min-max over 0.1 s")
+    ax.plot(tm, mean, color=color, ls=ls, lw=1.2, label=f"{label}: mean over 0.1 s")
 
 
 def _legend_above(fig, axes) -> None:
@@ -268,7 +268,7 @@ class TrackingResult:
         for i, ax in enumerate(axes):
             _trace(ax, tt, d[:, i], colors[i], "true d (Eq. 8)")
             if self.has_ude:
-                _trace(ax, tt, self.d_hat[:, i], "k", "UDE estimate", ls="--", band=False)
+                _trace(ax, tt, self.d_hat[:, i], "k", "UDE estimate", ls="--", alpha=0.12)
             ax.set_ylabel(f"d{i + 1} (rad/s$^2$)")
         _legend_above(fig, axes)
         return fig
@@ -283,7 +283,7 @@ class TrackingResult:
         for i, ax in enumerate(axes):
             _trace(ax, self.t, self.theta_dot[:, i], colors[i], "true rate")
             if self.has_observer:
-                _trace(ax, tt, self.rate_hat[:, i], "k", "observer", ls="--", band=False)
+                _trace(ax, tt, self.rate_hat[:, i], "k", "observer", ls="--", alpha=0.12)
             ax.set_ylabel(f"rate {i + 1} (rad/s)")
         _legend_above(fig, axes)
         return fig
