@@ -15,7 +15,7 @@ from udesmc.report.writer import Section, atomic_write_text
 def test_failed_section_writes_nothing(tmp_path, monkeypatch):
     import udesmc.report.model as model_section
 
-    def broken(ctx):
+    def broken(ctx, progress=None):
         raise RuntimeError("section failed")
 
     monkeypatch.setattr(model_section, "build", broken)
