@@ -45,7 +45,6 @@ def compute(ctx, progress=None) -> TrackingRuns:
     """Every run of the section and its :class:`~udesmc.studies.report_data.TrackingFindings`."""
     from ..errors import DesignError
     from ..sim.decoupled import decoupled_setup
-    from ..sim.engine import paper_controllers, run
     from ..sim.scenario import prepare
     from ..studies.paper import linear_comparison
     from ..studies.report_data import design_outcome, limit_bound, run_paper_controllers, tracking_findings
@@ -73,7 +72,7 @@ def compute(ctx, progress=None) -> TrackingRuns:
     step(3)
     off = prepare(sc, ctx.robot, nominal=ctx.nominal[method], perturbation=False)
     t_mom = min(2.0, sc.duration)
-    mom = run(off, paper_controllers(gains, off.b, sc.sample_time), duration=t_mom, keep_going=True)
+    mom = run_paper_controllers(off, gains, duration=t_mom)
     step(4)
     torque = sc.controller.estimator_torque
     flip = "commanded" if torque == "saturated" else "saturated"

@@ -147,8 +147,13 @@ class JointComparison:
     inside: np.ndarray
     notes: list = field(default_factory=list)
 
+    #: JSON keys with their units (1/s for rates and eigenvalues; r and residuals are dimensionless)
+    UNIT_KEYS = {"measured_decay": "measured_decay_1_s", "predicted_dominant": "predicted_dominant_1_s",
+                 "predicted_dominant_r": "predicted_dominant_r_1_s"}
+
     def as_dict(self) -> dict:
-        return {k: getattr(self, k) for k in self.__dataclass_fields__}
+        """The fields for JSON, units in the keys (``*_1_s``: 1/s)."""
+        return {self.UNIT_KEYS.get(k, k): getattr(self, k) for k in self.__dataclass_fields__}
 
 
 def linear_comparison(study: Study, gains) -> dict:
