@@ -16,7 +16,7 @@ from typing import Any
 
 from ..errors import ConfigError
 
-__all__ = ["Table", "read_toml", "data_path"]
+__all__ = ["Table", "read_toml", "data_path", "file_error"]
 
 _MISSING = object()
 
@@ -39,13 +39,22 @@ def read_toml(path: str | Path | None, default_name: str) -> tuple[dict, str]:
     try:
         text = path.read_bytes().decode("utf-8")
     except FileNotFoundError:
-        raise ConfigError(source, "<file>", None, "file not found") from None
+        raise file_error(source, "file not found") from None
+    except IsADirectoryError:
+        raise file_error(source, "is a folder, not a file") from None
     except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(source, "<file>", None, f"cannot read file ({exc})") from None
+        raise file_error(source, f"cannot read file ({exc})") from None
     try:
         return tomllib.loads(text), source
     except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(source, "<file>", None, f"not valid TOML: {exc}") from None
+        raise file_error(source, f"not valid TOML: {exc}") from None
+
+
+def file_error(source: str, reason: str) -> ConfigError:
+    """A ConfigError about a whole file: the message reads ``FILE: reason`` (no key)."""
+    exc = ConfigError("", source, None, reason)
+    exc.source, exc.key = source, ""
+    return exc
 
 
 def _is_number(v: Any) -> bool:

@@ -79,26 +79,36 @@ def _poles(t: Table, name: str, n: int) -> tuple[tuple[float, float], ...]:
     return tuple(out)
 
 
-def _joint_count(t: Table, names: tuple[str, ...]) -> int | None:
-    for name in names:
-        v = t.data.get(name)
-        if isinstance(v, list):
-            return len(v)
-    return None
+def _joint_count(tables) -> int | None:
+    """The joint count most per-joint arrays of the tables agree on (ties: the first seen), None without arrays.
+
+    So a single array of the wrong length is the one the error names, not the others.
+    """
+    counts: dict[int, int] = {}
+    for t in tables:
+        for v in t.data.values():
+            if isinstance(v, list):
+                counts[len(v)] = counts.get(len(v), 0) + 1
+    return max(counts, key=lambda c: counts[c]) if counts else None
 
 
-def parse_gains(data: dict, source: str) -> Gains:
-    """Validate a parsed gains document."""
+def parse_gains(data: dict, source: str, n_joints: int | None = None) -> Gains:
+    """Validate a parsed gains document; with `n_joints` (the robot's) every array must have that many entries."""
     top = Table(data, source)
     tabs = {k: top.table(k) for k in ("smc_ude", "smc", "pd_ude")}
     n = top.integer("n_joints", default=None) if top.has("n_joints") else None
+    if n is not None and n_joints is not None and n != n_joints:
+        raise top.error("n_joints", n, f"the robot has {n_joints} joints")
+    n = n_joints if n_joints is not None else n
     if n is None:
-        for k, names in (("smc_ude", ("lam", "observer_poles")), ("smc", ("lam",)), ("pd_ude", ("kp", "kd", "observer_poles"))):
-            n = _joint_count(tabs[k], names)
-            if n is not None:
-                break
+        n = _joint_count(tabs.values())
     if n is None or n < 1:
         raise top.error("n_joints", n, "give at least one per-joint array (or n_joints) so the joint count is known")
+    for t in tabs.values():   # name the array whose count is wrong, before the pole pairs are read
+        for k, v in t.data.items():
+            if isinstance(v, list) and len(v) != n:
+                what = "pole pairs" if k == "observer_poles" else "values"
+                raise t.error(k, v, f"expected {n} {what}, one per joint, got {len(v)}")
     a = tabs["smc_ude"]
     smc_ude = SMCUDEGains(
         lam=a.per_joint("lam", n, gt=0), eta0=a.per_joint("eta0", n, ge=0),
@@ -117,8 +127,10 @@ def parse_gains(data: dict, source: str) -> Gains:
     return Gains(smc_ude=smc_ude, smc=smc, pd_ude=pd, n_joints=n, source=source)
 
 
-def load_gains(path: str | Path | None = None) -> Gains:
+def load_gains(path: str | Path | None = None, n_joints: int | None = None) -> Gains:
     """Load and validate a gains file; ``None`` loads the paper's Tables 2-4.
+
+    `n_joints` (the robot's joint count), when given, is required of every per-joint array.
 
     Examples
     --------
@@ -130,4 +142,4 @@ def load_gains(path: str | Path | None = None) -> Gains:
     (-45.0, -90.0)
     """
     data, source = read_toml(path, DEFAULT_GAINS_FILE)
-    return parse_gains(data, source)
+    return parse_gains(data, source, n_joints)

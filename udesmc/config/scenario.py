@@ -59,7 +59,12 @@ class ReferenceSpec:
 
 @dataclass(frozen=True)
 class ControllerOptions:
-    """Options of the controllers' implementation.
+    """The controllers' structure as older scenario files gave it in a ``[controller]`` table.
+
+    What a controller is now lives in its design file (:class:`udesmc.config.design.Structure`).
+    A scenario file may still hold ``[controller]``: it is read into this object and becomes the
+    structure of the designs built from a gains file (``--gains``); a design file's own
+    ``[structure]`` always wins. Without the table every field keeps the paper's value.
 
     nominal_b : "paper" (H0 from diag H, Eq. 9-10), "free_floating" (from diag H*) or "coupled"
         (beyond the paper: H0 the full average of H*, tau = H0 (u_d + v));
@@ -70,10 +75,16 @@ class ControllerOptions:
         samples, the update completed when the next angle is measured).
     """
 
-    nominal_b: str
-    estimator_torque: str
-    anti_windup: bool
+    nominal_b: str = "paper"
+    estimator_torque: str = "saturated"
+    anti_windup: bool = False
     estimator_hold: str = "zoh"
+
+    def structure(self):
+        """These options as the :class:`~udesmc.config.design.Structure` of a design."""
+        from .design import Structure
+        return Structure(nominal=self.nominal_b, hold=self.estimator_hold, estimator_torque=self.estimator_torque,
+                         anti_windup=self.anti_windup)
 
 
 @dataclass(frozen=True)
@@ -99,6 +110,8 @@ class Scenario:
     bounds: Bounds
     n_joints: int
     source: str = "<memory>"
+    #: True when the file had a ``[controller]`` table (the older layout).
+    has_controller_table: bool = False
 
     @property
     def n_samples(self) -> int:
@@ -149,6 +162,7 @@ def parse_scenario(data: dict, source: str) -> Scenario:
                         r.number("stop_time", default=duration, ge=0))
     r.done()
 
+    legacy = top.has("controller")
     c = top.table("controller", default={})
     ctl = ControllerOptions(c.string("nominal_b", default="paper", choices=("paper", "free_floating", "coupled")),
                             c.string("estimator_torque", default="saturated", choices=("commanded", "saturated")),
@@ -164,7 +178,7 @@ def parse_scenario(data: dict, source: str) -> Scenario:
     top.done()
     return Scenario(name=name, duration=duration, sample_time=ts, substeps=substeps, plant=plant,
                     actuator=act, perturbation=pert, reference=ref, controller=ctl, bounds=bounds,
-                    n_joints=n, source=source)
+                    n_joints=n, source=source, has_controller_table=legacy)
 
 
 def load_scenario(path: str | Path | None = None) -> Scenario:

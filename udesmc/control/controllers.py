@@ -35,7 +35,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import DesignError
-from ._checks import HOLDS, check_nonnegative, check_positive, nominal_input, positive_scalar
+from ._checks import HOLDS, as_joint_array, check_nonnegative, check_positive, nominal_input, positive_scalar
 from .estimator import Estimator
 from .smc import feedback_law
 
@@ -205,6 +205,18 @@ class Controller:
         return self.estimator is not None
 
 
+def _estimator(b, observer_poles, observer_gain, tf) -> Estimator:
+    """The observer + UDE from pole pairs (Eq. 29) or, with `observer_poles` None, from the gain [beta1, beta2]."""
+    gain = nominal_input(b)[0]
+    if observer_poles is None:
+        if observer_gain is None:
+            raise DesignError("give observer_poles or observer_gain")
+        return Estimator(gain, observer_gain, as_joint_array(tf, "tf", gain.size))
+    if observer_gain is not None:
+        raise DesignError("give observer_poles or observer_gain, not both")
+    return Estimator.from_poles(gain, observer_poles, tf)
+
+
 class _SlidingMode(Controller):
     def __init__(self, lam, eta0, D, b, sample_time, estimator, hold="zoh", torque_limit=None):
         n = nominal_input(b)[0].size
@@ -265,8 +277,9 @@ class SMCUDE(_SlidingMode):
 
     name = "smc-ude"
 
-    def __init__(self, lam, eta0, D, tf, observer_poles, b, sample_time, hold="zoh", torque_limit=None):
-        est = Estimator.from_poles(nominal_input(b)[0], observer_poles, tf)
+    def __init__(self, lam, eta0, D, tf, observer_poles, b, sample_time, hold="zoh", torque_limit=None,
+                 observer_gain=None):
+        est = _estimator(b, observer_poles, observer_gain, tf)
         super().__init__(lam, eta0, D, b, sample_time, est, hold, torque_limit)
 
     @classmethod
@@ -290,11 +303,12 @@ class PDUDE(Controller):
 
     name = "pd-ude"
 
-    def __init__(self, kp, kd, tf, observer_poles, b, sample_time, hold="zoh"):
+    def __init__(self, kp, kd, tf, observer_poles, b, sample_time, hold="zoh", torque_limit=None,
+                 observer_gain=None):
         gain = nominal_input(b)[0]
         self.kp = check_positive(kp, "kp", gain.size)
         self.kd = check_positive(kd, "kd", gain.size)
-        super().__init__(b, sample_time, Estimator.from_poles(gain, observer_poles, tf), hold)
+        super().__init__(b, sample_time, _estimator(b, observer_poles, observer_gain, tf), hold, torque_limit)
 
     @classmethod
     def from_gains(cls, gains, b, sample_time, hold="zoh") -> "PDUDE":
