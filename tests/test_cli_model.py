@@ -49,9 +49,16 @@ def test_model_text_output(capsys, robot_files):
 
 
 def test_model_user_file_with_other_joint_count_needs_matching_scenario(robot_files, capsys):
-    code = main(["model", "--params", str(robot_files["one_arm_two_links"])])
+    from udesmc.config import data_path
+
+    paper = str(data_path("paper_scenario.toml"))
+    code = main(["model", "--params", str(robot_files["one_arm_two_links"]), "--scenario", paper])
     err = capsys.readouterr().err
-    assert code == 2 and "n_joints" in err and "2 joints" in err
+    assert code == 2 and "n_joints" in err and "2 joints" in err and paper in err
+    # without a scenario file the derived scenario is used, said in one line on stderr
+    assert main(["model", "--params", str(robot_files["one_arm_two_links"])]) == 0
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "derived" in err and "not the paper's robot" in err
 
 
 @pytest.mark.parametrize("content, needle", [

@@ -114,7 +114,6 @@ def check_edit_refused(tmp_path, name, loader, old, new, key, reason):
     ("saturation = 10.0", "saturation = 0.3", "actuator.load_torque", "below the saturation"),
     ('shape = ["sin", "sin", "sin", "one_minus_cos", "one_minus_cos", "one_minus_cos"]',
      'shape = ["sin", "sin", "sin", "one_minus_cos", "one_minus_cos", "square"]', "reference.shape[5]", "must be one of"),
-    ('nominal_b = "paper"', 'nominal_b = "guess"', "controller.nominal_b", "must be one of"),
     ("link_mass_scale = 1.2", "link_mass_scale = -1.2", "plant.link_mass_scale", "must be > 0"),
     ("substeps = 1 ", "substeps = 0 ", "substeps", "must be >= 1"),
 ])

@@ -55,7 +55,9 @@ def test_design_text_output(capsys):
     (["--observer-poles=-20", "--lambda", "6.5", "--tf", "0.05"], "expected 2 comma-separated poles"),
     (["--observer-poles=-20,abc", "--lambda", "6.5", "--tf", "0.05"], "'abc' is not a number"),
     (["--observer-poles=-20,-55", "--lambda", "6.5"], "--tf is required"),
-    (["--estimator-poles=1,2,3", "--lambda", "6.5"], "no t_f > 0 can place them"),
+    (["--estimator-poles=1,2,3", "--lambda", "6.5"], "pole 1 is not in the open left half-plane"),
+    (["--estimator-poles=-20,-55,60", "--lambda", "6.5"], "pole 60 is not in the open left half-plane"),
+    (["--observer-poles=-20,-55", "--tf", "0.05", "--lambda", "6.5", "--margin", "-1"], "--margin = -1: must be"),
     (["--estimator-poles=-1,-2,-3", "--lambda", "6.5", "--tf", "0.05"], "--tf is computed"),
 ])
 def test_design_refuses_bad_inputs(capsys, argv, message):
@@ -66,7 +68,9 @@ def test_design_refuses_bad_inputs(capsys, argv, message):
 
 def test_verify_eq39_json(capsys):
     assert main(["verify-eq39", "--json"]) == 0
-    doc = json.loads(capsys.readouterr().out)
+    top = json.loads(capsys.readouterr().out)
+    assert top["ok"] is True and [d["design"] for d in top["designs"]] == ["paper-smc-ude"]
+    doc = top["designs"][0]
     assert doc["ok"] is True and len(doc["joints"]) == 6
     for jv in doc["joints"]:
         assert {"joint", "predicted", "computed", "max_error", "charpoly_error", "zero_eigenvalue", "implemented",
@@ -84,8 +88,9 @@ def test_verify_eq39_exit_code_when_not_confirmed(capsys, monkeypatch):
     monkeypatch.setattr(es, "predicted_spectrum", lambda p, j: real(p, j) + np.r_[0, 0, 0, 0, 1e-3 * (j == 1)])
     assert main(["verify-eq39", "--json"]) == EXIT_VERIFICATION_FAILED
     cap = capsys.readouterr()
-    doc = json.loads(cap.out)
-    assert doc["ok"] is False and [j["joint"] for j in doc["joints"] if not j["ok"]] == [2]
+    top = json.loads(cap.out)
+    doc = top["designs"][0]
+    assert top["ok"] is False and [j["joint"] for j in doc["joints"] if not j["ok"]] == [2]
     assert "not confirmed numerically for joints 2" in cap.err
 
 

@@ -22,11 +22,13 @@ def test_json_document_has_the_contract_keys(tmp_path, capsys):
     figs = tmp_path / "figs"
     assert main(["simulate", "--scenario", path, "--json", "--plot", str(figs)]) == 0
     doc = json.loads(capsys.readouterr().out)
-    assert set(doc["controllers"]) == {"smc", "pd-ude", "smc-ude"}
+    assert set(doc["controllers"]) == {"paper-smc", "paper-pd-ude", "paper-smc-ude"}
     for c in doc["controllers"].values():
         assert len(c["ratio_percent"]) == 6 and len(c["rms"]) == 6 and len(c["saturation_fraction"]) == 6
         assert c["wall_s"] > 0
-    assert doc["paper_table5"]["smc-ude"][0] == pytest.approx(0.70)
+    # a shortened scenario is not the paper's: its Table 5 values are not shown
+    assert doc["paper_table5"] is None and "not the paper's" in doc["paper_table5_not_shown"]
+    assert set(doc["verdicts"]) == set(doc["controllers"])
     assert sorted(p.name for p in figs.iterdir()) == ["fig4_references.png", "fig5_errors.png",
                                                       "fig6_estimate.png", "fig7_rates.png"]
 
@@ -34,7 +36,8 @@ def test_json_document_has_the_contract_keys(tmp_path, capsys):
 def test_single_controller_text_output(tmp_path, capsys):
     assert main(["simulate", "--scenario", scenario_file(tmp_path), "--controller", "smc"]) == 0
     out = capsys.readouterr().out
-    assert "Table 5" in out and "smc (paper)" in out and "pd-ude" not in out
+    assert "Table 5" in out and "paper-smc" in out and "pd-ude" not in out and "(paper)" not in out
+    assert out.rstrip().splitlines()[-1].startswith("paper-smc: ")
 
 
 def test_bad_scenario_file_exits_2_naming_the_key(tmp_path, capsys):
@@ -55,5 +58,6 @@ def test_diverged_run_exits_4(tmp_path, capsys):
     assert main(["simulate", "--scenario", str(path), "--controller", "smc", "--json"]) == 4
     cap = capsys.readouterr()
     doc = json.loads(cap.out)
-    assert doc["controllers"]["smc"]["diverged"]
-    assert "udesmc: error: controller 'smc'" in cap.err and "beyond the bound 0.001" in cap.err
+    assert doc["controllers"]["paper-smc"]["diverged"]
+    assert doc["verdicts"]["paper-smc"]["status"] == "diverged"
+    assert "udesmc: error: controller 'paper-smc'" in cap.err and "beyond the bound 0.001" in cap.err

@@ -20,7 +20,7 @@ from udesmc.studies.sound import sound_design_study, zoh_counterpart
 
 def _scenario(**controller):
     data = tomllib.loads(open(load_scenario().source, encoding="utf-8").read())
-    data["controller"].update(controller)
+    data.setdefault("controller", {}).update(controller)   # the older layout's [controller] table
     return parse_scenario(data, "test.toml")
 
 

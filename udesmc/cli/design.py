@@ -11,15 +11,15 @@ Complex poles are written like ``-3+4j,-3-4j``.
 
 from __future__ import annotations
 
-from ._common import add_common, print_json, print_table
+from ._common import add_common, add_parser, print_json, print_table
 from ..errors import DesignError
 
 __all__ = ["register", "run", "parse_poles"]
 
 
 def register(sub) -> None:
-    p = sub.add_parser("design", help="turn desired poles and t_f into the gains of one joint (Eq. 24-31)",
-                       description=__doc__.split("\n\n", 1)[1])
+    p = add_parser(sub, "design", "turn desired poles and t_f into the gains of one joint (Eq. 24-31)",
+                   __doc__.split("\n\n", 1)[1])
     form = p.add_mutually_exclusive_group(required=True)
     form.add_argument("--observer-poles", metavar="P1,P2",
                       help="desired eigenvalues of A - L C (1/s), e.g. --observer-poles=-20,-55")
@@ -53,6 +53,8 @@ def parse_poles(text: str, option: str, count: int) -> list[complex]:
     >>> parse_poles("-20,-55", "--observer-poles", 2)
     [(-20+0j), (-55+0j)]
     """
+    from ..control._checks import check_open_lhp
+
     parts = [s.strip() for s in str(text).split(",") if s.strip()]
     if len(parts) != count:
         raise DesignError(f"{option} = {text!r}: expected {count} comma-separated poles, got {len(parts)}")
@@ -62,6 +64,7 @@ def parse_poles(text: str, option: str, count: int) -> list[complex]:
             out.append(complex(s.replace(" ", "")))
         except ValueError:
             raise DesignError(f"{option} = {text!r}: {s!r} is not a number") from None
+    check_open_lhp(out, option)
     return out
 
 
@@ -75,6 +78,8 @@ def run(args) -> int:
 
     lam = _number(args.lam, "--lambda")
     margin = None if args.margin is None else _number(args.margin, "--margin")
+    if margin is not None and not (margin >= 0 and margin < float("inf")):
+        raise DesignError(f"--margin = {margin:g}: must be a finite number >= 0 (1/s)")
     eta0 = _number(args.eta0, "--eta0") if args.eta0 is not None else (margin if margin is not None else 0.1)
     D, b = _number(args.D, "--D"), _number(args.b, "--b")
     if args.observer_poles is not None:

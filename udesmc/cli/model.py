@@ -4,28 +4,24 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._common import add_common, print_json
+from ._common import add_common, add_parser, print_json, resolve
 
 __all__ = ["register", "run"]
 
 
 def register(sub) -> None:
-    p = sub.add_parser("model", help="print the model: parameters, H and H* at the zero pose, b_ii (Eq. 9-10)")
+    p = add_parser(sub, "model", "print the model: parameters, H and H* at the zero pose, b_ii (Eq. 9-10)",
+                   "Print the robot's parameters, H and H* at the zero pose, and the nominal input gains b_ii\n"
+                   "(Eq. 9-10) averaged along the scenario's references.")
     add_common(p, params=True, scenario=True)
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
-    from ..config import load_scenario
-    from ..model import load
     from ..model.summary import summarize
 
-    robot = load(args.params)
-    scenario = load_scenario(args.scenario)
-    if scenario.n_joints != robot.n_joints:
-        from ..errors import ConfigError
-        raise ConfigError(scenario.source, "n_joints", scenario.n_joints,
-                          f"the robot {robot.params.source} has {robot.n_joints} joints")
+    cfg = resolve(args, need_designs=False)
+    robot, scenario = cfg.robot, cfg.scenario
     s = summarize(robot, scenario.reference)
     if args.json:
         print_json(s.to_dict())
@@ -43,7 +39,7 @@ def run(args) -> int:
         print(s.H_zero)
         print("\nH* = H_jj - H_jb H_bb^-1 H_bj at the zero pose:")
         print(s.Hstar_zero)
-    print("\nNominal input gain b_ii = 1/H0_ii (Eq. 9-10), H0 averaged along the scenario's references:")
+    print(f"\nNominal input gain b_ii = 1/H0_ii (Eq. 9-10), H0 averaged along the references of {scenario.source}:")
     print(f"  {'joint':>5}  {'b paper':>12}  {'b free-floating':>16}  {'ratio':>8}")
     for i in range(s.n_joints):
         print(f"  {i + 1:>5}  {s.nominal['paper'].b[i]:>12.6g}  {s.nominal['free_floating'].b[i]:>16.6g}  {s.b_ratio[i]:>8.4f}")

@@ -2,14 +2,16 @@
 
 from __future__ import annotations
 
-from ._common import add_common, print_json
+from ._common import add_common, add_parser, check_output_dir, print_json
 
 __all__ = ["register", "run"]
 
 
 def register(sub) -> None:
-    p = sub.add_parser("report", help="write the model, stability and tracking report (Markdown + figures)")
-    add_common(p, params=True, gains=True, scenario=True)
+    p = add_parser(sub, "report", "write the model, stability and tracking report (Markdown + figures)",
+                   "Write the model, stability and tracking report (Markdown, JSON and figures) for a robot,\n"
+                   "a scenario and designs into a folder. The folder is checked before anything is computed.")
+    add_common(p, params=True, gains=True, scenario=True, designs=True)
     p.add_argument("--out", default="reports", metavar="DIR", help="output folder (default: reports)")
     p.add_argument("--section", action="append", default=None, metavar="NAME",
                    help="only this section (repeatable): model, stability, tracking")
@@ -17,16 +19,22 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    import matplotlib
-    matplotlib.use("Agg")
+    import sys
+
     from ..errors import ConfigError
     from ..report import SECTIONS, ReportContext, write_report
 
     sections = tuple(args.section) if args.section else SECTIONS
     for s in sections:
         if s not in SECTIONS:
-            raise ConfigError("<argument>", "--section", s, f"must be one of {', '.join(SECTIONS)}")
-    ctx = ReportContext(params_path=args.params, gains_path=args.gains, scenario_path=args.scenario, sections=sections)
+            raise ConfigError("", "--section", s, f"must be one of {', '.join(SECTIONS)}")
+    check_output_dir(args.out, "--out")
+    import matplotlib
+    matplotlib.use("Agg")
+    ctx = ReportContext(params_path=args.params, gains_path=args.gains, scenario_path=args.scenario,
+                        design_paths=tuple(args.design or ()), sections=sections)
+    if ctx.notice:
+        print(ctx.notice, file=sys.stderr)
     written = write_report(ctx, args.out)
     if args.json:
         print_json({"out": args.out, "files": written})

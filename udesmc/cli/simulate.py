@@ -1,10 +1,16 @@
-"""``udesmc simulate``: the paper's study (Table 5, Figures 4-7) on the full free-floating model."""
+"""``udesmc simulate``: run designs on the full free-floating model (Table 5, Figures 4-7).
+
+Each design runs on its own (its nominal model, estimator and wall time). The output ends with one
+verdict line per design: stable, unstable (the tracking error grew over the last quarter of the
+run) or diverged at t. The paper's Table 5 values are printed beside the run only when the
+configuration is the paper's (robot, scenario and designs the embedded defaults, full duration).
+"""
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from ._common import add_common, print_json, print_table
+from ._common import add_common, add_parser, check_output_dir, print_json, print_table, resolve
 
 __all__ = ["register", "run"]
 
@@ -13,27 +19,31 @@ FIGURES = {"references": "fig4_references", "errors": "fig5_errors", "estimate":
 
 
 def register(sub) -> None:
-    p = sub.add_parser("simulate", help="run the paper's closed-loop study on the full model (Table 5, Figures 4-7)")
-    add_common(p, params=True, gains=True, scenario=True)
+    p = add_parser(sub, "simulate", "run the closed-loop study of the designs on the full model (Table 5, Figures 4-7)",
+                   __doc__.split("\n\n", 1)[1])
+    add_common(p, params=True, gains=True, scenario=True, designs=True)
     p.add_argument("--controller", choices=CHOICES, default="all",
-                   help="which controller(s) to run (default: all three, batched)")
+                   help="run only the designs of this kind (default: all designs)")
     p.add_argument("--nominal-b", choices=("paper", "free_floating", "coupled"), default=None,
-                   help="how b_ii is computed (Eq. 9-10; \"coupled\": a full H0, beyond the paper); default: the scenario's choice")
+                   help="override the designs' nominal model with this one (Eq. 9-10; \"coupled\": a full H0, "
+                        "beyond the paper)")
+    p.add_argument("--duration", type=float, default=None, metavar="S",
+                   help="run only the first S seconds of the scenario (a whole number of samples)")
     p.add_argument("--plot", metavar="DIR", default=None, help="write the Figures 4-7 equivalents as PNG files into DIR")
     p.set_defaults(func=run)
 
 
-def _write_figures(study, out: Path) -> list[str]:
+def _write_figures(study, designs, out: Path) -> list[str]:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from ..report.writer import atomic_write_bytes, figure_png_bytes
+    from ..util import atomic_write_bytes
+    from ..report.writer import figure_png_bytes
 
-    which = "smc-ude" if "smc-ude" in study.names else study.names[0]
-    figs = {}
-    for kind, stem in FIGURES.items():
-        figs[stem] = study.plot(kind, controller=which)
+    observed = [d.name for d in designs if d.has_estimator]
+    which = next((d.name for d in designs if d.kind == "smc-ude"), observed[0] if observed else designs[0].name)
+    figs = {stem: study.plot(kind, controller=which) for kind, stem in FIGURES.items()}
     rendered = {f"{stem}.png": figure_png_bytes(fig) for stem, fig in figs.items()}   # all in memory first
     for fig in figs.values():
         plt.close(fig)
@@ -42,42 +52,79 @@ def _write_figures(study, out: Path) -> list[str]:
     return sorted(rendered)
 
 
-def run(args) -> int:
-    from ..config import load_gains, load_scenario
-    from ..errors import SimulationDiverged
-    from ..model import load
-    from ..sim.engine import CONTROLLER_NAMES
-    from ..sim.scenario import prepare
-    from ..studies.paper import PAPER_TABLE5, paper_study
+def _paper_reason(cfg, duration) -> str | None:
+    """None when the paper's Table 5 is comparable with this run, else why not."""
+    if not cfg.paper_robot:
+        return "the robot is not the paper's"
+    if not cfg.is_paper:
+        return "the scenario or the designs are not the paper's"
+    if duration is not None and duration < cfg.scenario.duration:
+        return f"the run is {duration:g} s, not the scenario's {cfg.scenario.duration:g} s"
+    return None
 
-    robot = load(args.params)
-    gains = load_gains(args.gains)
-    scenario = load_scenario(args.scenario)
-    setup = prepare(scenario, robot, nominal_b=args.nominal_b)
-    names = CONTROLLER_NAMES if args.controller == "all" else (args.controller,)
-    study = paper_study(setup, gains, names)
+
+def run(args) -> int:
+    import dataclasses
+
+    from ..errors import ConfigError, SimulationDiverged
+    from ..sim.design import run_designs, run_verdict
+    from ..sim.scenario import prepare
+    from ..studies.paper import PAPER_TABLE5
+
+    out_dir = check_output_dir(args.plot, "--plot") if args.plot else None
+    cfg = resolve(args)
+    designs = [d for d in cfg.designs if args.controller in ("all", d.kind)]
+    if not designs:
+        raise ConfigError("", "--controller", args.controller, "no design of this kind is given")
+    if args.nominal_b:
+        designs = [dataclasses.replace(d, structure=dataclasses.replace(d.structure, nominal=args.nominal_b,
+                                                                        b=None, H0=None)) for d in designs]
+        cfg.is_paper = cfg.is_paper and args.nominal_b == "paper"
+    sc = cfg.scenario
+    if args.duration is not None and not (sc.sample_time <= args.duration <= sc.duration):
+        raise ConfigError("", "--duration", args.duration, f"must be between {sc.sample_time:g} and {sc.duration:g} s")
+    setup = prepare(sc, cfg.robot)
+    study = run_designs(setup, designs, duration=args.duration)
+    names = study.names
     summary = study.summary()
-    files = _write_figures(study, Path(args.plot)) if args.plot else []
-    doc = {"scenario": scenario.source, "nominal_b": setup.nominal.method, "b": setup.b,
-           "sample_time": scenario.sample_time, "duration": scenario.duration, "wall_s": study.wall_s,
-           "controllers": summary, "paper_table5": {k: PAPER_TABLE5[k] for k in names}, "figures": files}
+    verdicts = {k: run_verdict(study[k]) for k in names}
+    reason = _paper_reason(cfg, args.duration)
+    paper = {} if reason else {k: PAPER_TABLE5[d.kind] for k, d in zip(names, designs)}
+    files = _write_figures(study, designs, out_dir) if out_dir is not None else []
+    doc = {"robot": cfg.robot.params.source, "scenario": sc.source,
+           "designs": {d.name: {"kind": d.kind, "source": d.source, "nominal": d.structure.nominal,
+                                "b": study[d.name].setup.b} for d in designs},
+           "sample_time": sc.sample_time, "duration": args.duration or sc.duration, "wall_s": study.wall_s,
+           "controllers": summary, "verdicts": {k: v.to_dict() for k, v in verdicts.items()},
+           "paper_table5": paper or None, "paper_table5_not_shown": reason, "figures": files}
     if args.json:
         print_json(doc)
     else:
-        print(f"scenario {scenario.name} ({scenario.source}), {scenario.duration:g} s at T_s = {scenario.sample_time:g} s, "
-              f"b from {setup.nominal.method}: " + ", ".join(f"{v:.4g}" for v in setup.b))
-        print("\nTable 5: 100 max|e_i| / A_i (%) - this run, then the paper")
+        print(f"robot {cfg.robot.params.name} ({cfg.robot.params.source})")
+        print(f"scenario {sc.name} ({sc.source}), {doc['duration']:g} s at T_s = {sc.sample_time:g} s")
+        for d in designs:
+            b = study[d.name].setup.b
+            print(f"  design {d.name} ({d.kind}, {d.source}): nominal {d.structure.nominal}, hold {d.structure.hold}, "
+                  f"torque {d.structure.torque}, b " + ", ".join(f"{v:.4g}" for v in b))
+        head = "this run, then the paper" if paper else "this run"
+        print(f"\nTable 5: 100 max|e_i| / A_i (%) - {head}")
         rows = []
         for k in names:
-            rows.append([f"{k}"] + [float(v) for v in summary[k]["ratio_percent"]])
-            rows.append([f"{k} (paper)"] + list(PAPER_TABLE5[k]))
-        print_table(["controller"] + [f"joint {i + 1}" for i in range(setup.n_joints)], rows, fmt="{:>12.3f}")
-        print("\nRMS error (rad), largest fraction of samples in saturation, wall time (s)")
-        print_table(["controller", "max RMS", "saturation", "wall_s"],
-                    [[k, float(summary[k]["rms"].max()), float(summary[k]["saturation_fraction"].max()),
-                      float(summary[k]["wall_s"])] for k in names])
+            rows.append([k] + [float(v) for v in summary[k]["ratio_percent"]])
+            if k in paper:
+                rows.append([f"{k} (paper)"] + list(paper[k]))
+        print_table(["design"] + [f"joint {i + 1}" for i in range(setup.n_joints)], rows, fmt="{:>12.3f}")
+        if reason:
+            print(f"(the paper's Table 5 values are not shown: {reason})")
+        print("\nRMS error (rad), largest fraction of samples in saturation")
+        print_table(["design", "max RMS", "saturation"],
+                    [[k, float(summary[k]["rms"].max()), float(summary[k]["saturation_fraction"].max())]
+                     for k in names])
         for f in files:
-            print(f"wrote {Path(args.plot) / f}")
+            print(f"wrote {out_dir / f}")
+        print()
+        for k in names:
+            print(verdicts[k].line())
     diverged = [(k, study[k]) for k in names if study[k].diverged]
     if diverged:
         k, r = diverged[0]

@@ -216,7 +216,7 @@ def check_joint_count(design: Design, n_joints: int, robot: str) -> None:
         return
     first, value = next(iter(design.gains().items()))
     raise ConfigError(design.source, f"gains.{first}", list(value),
-                      f"design {design.name!r}: expected {n_joints} values, one per joint of the robot {robot}, "
+                      f"design {design.name!r}: expected {n_joints} numbers, one per joint of the robot {robot}, "
                       f"got {design.n_joints}")
 
 
@@ -281,7 +281,7 @@ def _parse_one(t: Table, name: str, n_expected: int | None) -> Design:
 def _per_joint(g: Table, k: str, n: int, **kw):
     v = g.data.get(k)
     if isinstance(v, list) and len(v) != n:
-        raise g.error(k, v, f"expected {n} values, one per joint, got {len(v)}")
+        raise g.error(k, v, f"expected {n} numbers, one per joint, got {len(v)}")
     return g.per_joint(k, n, **kw)
 
 

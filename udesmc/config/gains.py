@@ -107,7 +107,7 @@ def parse_gains(data: dict, source: str, n_joints: int | None = None) -> Gains:
     for t in tabs.values():   # name the array whose count is wrong, before the pole pairs are read
         for k, v in t.data.items():
             if isinstance(v, list) and len(v) != n:
-                what = "pole pairs" if k == "observer_poles" else "values"
+                what = "pole pairs" if k == "observer_poles" else "numbers"
                 raise t.error(k, v, f"expected {n} {what}, one per joint, got {len(v)}")
     a = tabs["smc_ude"]
     smc_ude = SMCUDEGains(

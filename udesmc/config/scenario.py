@@ -15,7 +15,8 @@ from pathlib import Path
 from ._reader import Table, read_toml
 
 __all__ = ["PlantSpec", "ActuatorSpec", "PerturbationSpec", "ReferenceSpec", "ControllerOptions",
-           "Bounds", "Scenario", "load_scenario", "DEFAULT_SCENARIO_FILE", "REFERENCE_SHAPES"]
+           "Bounds", "Scenario", "load_scenario", "parse_scenario", "scenario_to_toml", "DEFAULT_SCENARIO_FILE",
+           "REFERENCE_SHAPES"]
 
 DEFAULT_SCENARIO_FILE = "paper_scenario.toml"
 REFERENCE_SHAPES = ("sin", "one_minus_cos", "zero")
@@ -193,3 +194,51 @@ def load_scenario(path: str | Path | None = None) -> Scenario:
     """
     data, source = read_toml(path, DEFAULT_SCENARIO_FILE)
     return parse_scenario(data, source)
+
+
+def scenario_to_toml(scenario: Scenario, header_comment: str = "") -> str:
+    """TOML text of `scenario` that :func:`load_scenario` reads back to an equal scenario (floats by repr).
+
+    The legacy ``[controller]`` table is never written: what the controllers are belongs in design files.
+
+    Examples
+    --------
+    >>> import tomllib
+    >>> from udesmc.config.scenario import load_scenario, parse_scenario, scenario_to_toml
+    >>> s = load_scenario()
+    >>> parse_scenario(tomllib.loads(scenario_to_toml(s)), s.source) == s
+    True
+    """
+    def num(x) -> str:
+        return repr(float(x))
+
+    def arr(v) -> str:
+        return "[" + ", ".join(num(x) for x in v) + "]"
+
+    def text(s: str) -> str:
+        return '"' + s.replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+    p, a, e, r, b = scenario.plant, scenario.actuator, scenario.perturbation, scenario.reference, scenario.bounds
+    out = [("# " + line).rstrip() for line in header_comment.splitlines()] if header_comment else []
+    if out:
+        out.append("")
+    out += [f"name = {text(scenario.name)}", f"n_joints = {scenario.n_joints}",
+            f"duration = {num(scenario.duration)}            # s",
+            f"sample_time = {num(scenario.sample_time)}       # s, controller period",
+            f"substeps = {scenario.substeps}                 # RK4 steps of the plant per sample period", "",
+            "[plant]                      # the true plant: factors on the robot file's values",
+            f"link_mass_scale = {num(p.link_mass_scale)}", f"link_inertia_scale = {num(p.link_inertia_scale)}",
+            f"base_mass_scale = {num(p.base_mass_scale)}", f"base_inertia_scale = {num(p.base_inertia_scale)}", "",
+            "[actuator]",
+            f"saturation = {num(a.saturation)}            # |tau_i| <= saturation, N m",
+            f"load_torque = {arr(a.load_torque)}   # N m per joint", "",
+            "[perturbation]               # Eq. (40): d''_i = amplitude_i sin(wavenumber q_i)",
+            f"amplitude = {arr(e.amplitude)}   # rad/s^2", f"wavenumber = {num(e.wavenumber)}   # 1/rad", "",
+            "[reference]",
+            f"amplitude = {arr(r.amplitude)}   # A_i, rad", f"frequency = {num(r.frequency)}   # w, rad/s",
+            "shape = [" + ", ".join(text(s) for s in r.shape) + "]",
+            f"stop_time = {num(r.stop_time)}   # s", "",
+            "[bounds]                     # a run that leaves these stops with an error",
+            f"joint_angle = {num(b.joint_angle)}   # rad", f"base_attitude = {num(b.base_attitude)}   # rad",
+            f"rate = {num(b.rate)}   # rad/s (and m/s for the base)"]
+    return "\n".join(out) + "\n"

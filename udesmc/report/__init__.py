@@ -19,13 +19,20 @@ SECTIONS = ("model", "stability", "tracking")
 
 @dataclass
 class ReportContext:
-    """What every section reads: the configuration files and the objects built from them (built once)."""
+    """What every section reads: the configuration files and the objects built from them (built once).
+
+    The scenario and the designs are resolved by :func:`udesmc.studies.defaults.configuration`: the
+    given files, else the paper's for the paper's robot, else the scenario and designs derived for the
+    robot (:attr:`notice` says so in one line, :attr:`derived` names what was derived); :attr:`is_paper`
+    tells whether the paper's Table 5 values are comparable.
+    """
 
     params_path: str | None = None
     gains_path: str | None = None
     scenario_path: str | None = None
     sections: tuple[str, ...] = SECTIONS
     cache: dict = field(default_factory=dict)
+    design_paths: tuple[str, ...] = ()
 
     @cached_property
     def robot(self):
@@ -42,9 +49,35 @@ class ReportContext:
         return load_gains(self.gains_path)
 
     @cached_property
+    def config(self):
+        """The resolved :class:`udesmc.studies.defaults.Configuration` (robot, scenario, designs)."""
+        from ..studies.defaults import configuration
+        return configuration(self.params_path, self.scenario_path, self.design_paths, self.gains_path,
+                             robot=self.robot, need_designs=bool(set(self.sections) - {"model"}))
+
+    @property
     def scenario(self):
-        from ..config import load_scenario
-        return load_scenario(self.scenario_path)
+        return self.config.scenario
+
+    @property
+    def designs(self) -> list:
+        """The designs (:class:`udesmc.config.design.Design`) the report runs, in order, names distinct."""
+        return self.config.designs
+
+    @property
+    def is_paper(self) -> bool:
+        """Robot, scenario and designs are the embedded defaults (the paper's Table 5 is comparable)."""
+        return self.config.is_paper
+
+    @property
+    def derived(self) -> tuple:
+        """Which parts come from the rule of :mod:`udesmc.studies.defaults` ("scenario", "designs")."""
+        return self.config.derived
+
+    @property
+    def notice(self) -> str | None:
+        """One line saying what was derived for a robot other than the paper's, or None."""
+        return self.config.notice
 
     @cached_property
     def nominal(self) -> dict:
@@ -67,7 +100,10 @@ def _section_module(name: str):
 
 
 def check_consistent(ctx: ReportContext) -> None:
-    """The robot, the scenario and (for the analysis sections) the gains must agree on the number of joints.
+    """The robot, the scenario, the designs and (when read) the gains must agree on the number of joints.
+
+    The scenario and the designs are checked when the configuration is resolved; the gains file is
+    checked when one is given or the robot is the paper's (whose default gains are Tables 2-4).
 
     Raises
     ------
@@ -75,13 +111,17 @@ def check_consistent(ctx: ReportContext) -> None:
         Naming the file whose joint count differs from the robot's.
     """
     from ..errors import ConfigError
+    from ..config.design import check_joint_count
 
     k = ctx.robot.n_joints
     robot = ctx.params.source
     if ctx.scenario.n_joints != k:
         raise ConfigError(ctx.scenario.source, "n_joints", ctx.scenario.n_joints, f"the robot {robot} has {k} joints")
-    if set(ctx.sections) - {"model"} and ctx.gains.n_joints != k:
-        raise ConfigError(ctx.gains.source, "n_joints", ctx.gains.n_joints, f"the robot {robot} has {k} joints")
+    if set(ctx.sections) - {"model"}:
+        for d in ctx.designs:
+            check_joint_count(d, k, robot)
+        if (ctx.gains_path is not None or ctx.config.paper_robot) and ctx.gains.n_joints != k:
+            raise ConfigError(ctx.gains.source, "n_joints", ctx.gains.n_joints, f"the robot {robot} has {k} joints")
 
 
 def build_report(ctx: ReportContext) -> list[Section]:

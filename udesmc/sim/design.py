@@ -157,43 +157,50 @@ def run_designs(setup: ScenarioSetup, designs, *, duration: float | None = None,
 
 @dataclass(frozen=True)
 class RunVerdict:
-    """What one run did: "stable", "unstable" or "diverged" (at `time`, s), with its wall time (s).
+    """What one run did: "stable", "unstable" or "diverged" (at `time`, s), with its own wall time (s).
 
-    stable : the run stayed inside its bounds and its tracking error did not grow: the largest
-        |e_i| over the last quarter of the run is at most `growth_limit` times the largest over the
-        first three quarters, for every joint; unstable : it grew beyond that; diverged : the run
-        left its bounds (or became non-finite) at `time`.
+    stable : the run stayed inside its bounds and, over the last tenth of the run, every joint's
+        |e_i| stays below its reference amplitude A_i and has not grown (at most `growth_limit` times
+        its largest before); unstable : the run stayed inside its bounds but one of these fails (a
+        limit cycle larger than the motion itself, or a growing error); diverged : the run left its
+        bounds (or became non-finite) at `time`.
+    end_error : largest |e_i| / A_i over the last tenth (NaN when diverged); growth : largest ratio of
+        |e_i| over the last tenth to its largest before.
     """
 
     name: str
     status: str
     time: float | None
     wall_s: float
+    end_error: float
     growth: float
     growth_limit: float
     message: str | None = None
 
     def line(self) -> str:
-        """One line for a terminal: ``NAME: stable (wall 0.12 s)``."""
-        what = self.status if self.status != "diverged" else f"diverged at t = {self.time:.6g} s"
-        extra = "" if self.status == "diverged" else f", last-quarter error {self.growth:.3g} x the earlier largest"
-        return f"{self.name}: {what} (wall {self.wall_s:.3g} s{extra})"
+        """One line for a terminal, e.g. ``paper-smc: stable, error over the last tenth up to 0.18 A (wall 0.06 s)``."""
+        if self.status == "diverged":
+            return f"{self.name}: diverged at t = {self.time:.6g} s (wall {self.wall_s:.3g} s)"
+        return (f"{self.name}: {self.status}, error over the last tenth up to {self.end_error:.3g} A, "
+                f"{self.growth:.3g} x its largest before (wall {self.wall_s:.3g} s)")
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
 
 
 def run_verdict(result, growth_limit: float = 2.0) -> RunVerdict:
-    """The :class:`RunVerdict` of one :class:`~udesmc.sim.results.TrackingResult`."""
+    """The :class:`RunVerdict` of one :class:`~udesmc.sim.results.TrackingResult` (rule in its docstring)."""
     if result.diverged:
         return RunVerdict(result.controller, "diverged", float(result.t[-1]), float(result.wall_s), float("nan"),
-                          growth_limit, result.diverged)
+                          float("nan"), growth_limit, result.diverged)
     e = np.abs(np.asarray(result.error, dtype=float))
+    amp = np.abs(np.asarray(result.setup.scenario.reference.amplitude, dtype=float))
+    amp = np.where(amp > 0, amp, amp.max() if amp.max() > 0 else 1.0)
     n = e.shape[0]
-    cut = max(1, (3 * n) // 4)
-    early = e[:cut].max(axis=0)
-    late = e[cut:].max(axis=0) if cut < n else np.zeros(e.shape[1])
-    scale = np.maximum(early, 1e-12)
-    growth = float(np.max(late / scale))
-    status = "stable" if growth <= growth_limit else "unstable"
-    return RunVerdict(result.controller, status, None, float(result.wall_s), growth, growth_limit)
+    cut = min(n - 1, max(1, (9 * n) // 10))
+    late = e[cut:].max(axis=0)
+    early = np.maximum(e[:cut].max(axis=0), 1e-3 * amp)
+    end_error = float(np.max(late / amp))
+    growth = float(np.max(late / early))
+    status = "stable" if end_error < 1.0 and growth <= growth_limit else "unstable"
+    return RunVerdict(result.controller, status, None, float(result.wall_s), end_error, growth, growth_limit)

@@ -1,0 +1,284 @@
+"""Defaults for any robot: a scenario and designs derived from the paper's by one documented rule.
+
+:func:`derived_configuration` is the rule; ``udesmc init`` writes its result and every command
+uses it when a robot other than the paper's comes without the other files. The rule, for a robot
+of arms a = 1..n with joints at positions p = 1..m_a along each arm:
+
+* the world is the paper's: true plant with +20 % link masses and inertias, |tau_i| <= 10 N m,
+  a 0.5 N m load torque on every joint, T_s = 1 ms, 16 s with the references stopping at 12 s;
+* references by arm, as the paper's two arms: odd arms ``A sin(w t)``, even arms
+  ``A (1 - cos(w t))``, A = 0.2 rad, w = 0.4 pi rad/s, the same for every joint of an arm;
+* Eq. (40) amplitudes by position along the arm, the paper's 0.01 x [3, 1, 0.3] rad/s^2 for
+  positions 1-3, and each further position 0.3 times the one before (0.0009 at position 4);
+  wavenumber 20 pi 1/rad;
+* the designs come from the design tools for THAT robot: :func:`udesmc.linear.search.propose_design`
+  on the nominal robot with the scenario's true plant (+20 %) as robustness plant, margin 0.5 1/s,
+  the zero- or first-order hold, along the scenario's references (as the report's sound design does).
+  Its nominal b, hold, lam, eta0, D, t_f and observer gain give ``derived-smc-ude``;
+  ``derived-pd-ude`` takes the same nominal model and estimator with kp = eta0 lam, kd = lam + eta0
+  (the SMC + UDE law with its switching term linearised, so both have the same linear loop);
+  ``derived-smc`` the same b, lam and eta0 with D = 0 on the true rates (the paper's baseline).
+
+On the paper's robot the rule gives the paper's scenario (:func:`derived_scenario`); the paper's
+Tables 2-4 are not what the design tools give, so the paper's robot keeps the embedded designs.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..config.design import Design, Structure, designs_from_gains, load_designs
+from ..config.scenario import (ActuatorSpec, Bounds, ControllerOptions, PerturbationSpec, PlantSpec, ReferenceSpec,
+                               Scenario)
+
+__all__ = ["derived_scenario", "derived_designs", "derived_configuration", "design_from_proposal",
+           "is_paper_robot", "Configuration", "configuration", "DERIVED_SOURCE", "perturbation_pattern"]
+
+#: The `source` of derived objects, as messages and reports name them.
+DERIVED_SOURCE = "udesmc.studies.defaults.derived_configuration"
+
+_PAPER_PATTERN = (0.03, 0.01, 0.003)     # rad/s^2, Eq. (40) amplitudes of joints 1-3 of an arm
+_PATTERN_RATIO = 0.3                     # beyond position 3: 0.3 x the previous one
+
+
+def perturbation_pattern(position: int) -> float:
+    """Eq. (40) amplitude (rad/s^2) of the joint at `position` (1-based) along its arm, by the rule above.
+
+    Examples
+    --------
+    >>> from udesmc.studies.defaults import perturbation_pattern
+    >>> [round(perturbation_pattern(p), 6) for p in (1, 2, 3, 4)]
+    [0.03, 0.01, 0.003, 0.0009]
+    """
+    if position < 1:
+        raise ValueError(f"position = {position!r}: must be >= 1")
+    if position <= len(_PAPER_PATTERN):
+        return _PAPER_PATTERN[position - 1]
+    return _PAPER_PATTERN[-1] * _PATTERN_RATIO ** (position - len(_PAPER_PATTERN))
+
+
+def derived_scenario(params) -> Scenario:
+    """The scenario of the rule (module notes) for robot parameters `params` (RobotParams or SpaceRobot).
+
+    Examples
+    --------
+    >>> import dataclasses
+    >>> from udesmc.config import load_robot, load_scenario
+    >>> from udesmc.studies.defaults import derived_scenario
+    >>> s = derived_scenario(load_robot())
+    >>> paper = load_scenario()
+    >>> dataclasses.replace(s, name=paper.name, source=paper.source) == paper
+    True
+    """
+    params = getattr(params, "params", params)
+    shapes, amps = [], []
+    for a, arm in enumerate(params.arms):
+        shape = "sin" if a % 2 == 0 else "one_minus_cos"
+        for p in range(len(arm.links)):
+            shapes.append(shape)
+            amps.append(perturbation_pattern(p + 1))
+    K = len(shapes)
+    two_pi = 2.0 * math.pi
+    return Scenario(
+        name="derived", duration=16.0, sample_time=0.001, substeps=1,
+        plant=PlantSpec(1.2, 1.2, 1.0, 1.0), actuator=ActuatorSpec(10.0, (0.5,) * K),
+        perturbation=PerturbationSpec(tuple(amps), 20.0 * math.pi),
+        reference=ReferenceSpec((0.2,) * K, 0.4 * math.pi, tuple(shapes), 12.0),
+        controller=ControllerOptions(), bounds=Bounds(two_pi, two_pi, 50.0), n_joints=K, source=DERIVED_SOURCE)
+
+
+def design_from_proposal(proposed, name: str, *, torque: str | None = None, estimator_torque: str = "saturated",
+                         anti_windup: bool = False) -> Design:
+    """A :class:`~udesmc.linear.search.ProposedDesign` as a ``smc-ude`` :class:`~udesmc.config.design.Design`.
+
+    The design file of the result reproduces ``proposed.controller(T_s, limit)`` exactly: the nominal
+    model is written explicitly (b, or the coupled H0), the observer as its gain [beta1, beta2]
+    (what :meth:`udesmc.control.Estimator.from_poles` computes from the poles).
+
+    Parameters
+    ----------
+    proposed : ProposedDesign
+    name : str
+    torque : {"clip", "allocate"}, optional
+        Default: "allocate" for a coupled nominal model (as the report runs it), "clip" otherwise.
+    estimator_torque : {"commanded", "saturated"}
+    anti_windup : bool
+    """
+    from ..control.observer import observer_gain
+
+    coupled = proposed.H0 is not None
+    if torque is None:
+        torque = "allocate" if coupled else "clip"
+    st = Structure(nominal="explicit",
+                   b=None if coupled else tuple(float(x) for x in np.asarray(proposed.b, dtype=float)),
+                   H0=tuple(tuple(float(x) for x in row) for row in np.asarray(proposed.H0, dtype=float))
+                   if coupled else None,
+                   hold=proposed.hold, estimator_torque=estimator_torque, torque=torque, anti_windup=anti_windup)
+    gain = observer_gain(np.asarray(proposed.observer_poles, dtype=complex))
+    f = lambda v: tuple(float(x) for x in np.asarray(v, dtype=float))  # noqa: E731
+    return Design(name=name, kind="smc-ude", n_joints=len(proposed.lam), structure=st, lam=f(proposed.lam),
+                  eta0=f(proposed.eta0), D=f(proposed.D), tf=f(proposed.tf),
+                  observer_gain=tuple((float(g[0]), float(g[1])) for g in gain), source=DERIVED_SOURCE)
+
+
+_CACHE: dict = {}
+
+
+def derived_designs(robot, scenario: Scenario, prefix: str = "derived") -> list[Design]:
+    """The designs of the rule (module notes) for `robot` (SpaceRobot) in `scenario`.
+
+    Computed once per robot and scenario in a process (the design search takes seconds).
+
+    Raises
+    ------
+    DesignError
+        If the design tools find no design with the margin for this robot.
+    """
+    from ..config.reference import reference
+    from ..linear.search import propose_design
+    from ..sim.scenario import true_plant
+
+    key = (robot.params.structure, tuple(robot.params.vector()),
+           dataclasses.replace(scenario, source="", name=""), prefix)
+    if key in _CACHE:
+        return list(_CACHE[key])
+    t = np.linspace(0.0, min(scenario.reference.stop_time, scenario.duration), 241)
+    angles = reference(scenario.reference, t)[0]
+    d = propose_design(robot, angles, plants=(true_plant(robot, scenario),), sample_time=scenario.sample_time,
+                       margin=0.5, reference_spec=scenario.reference, holds=("zoh", "foh"))
+    sud = design_from_proposal(d, f"{prefix}-smc-ude")
+    lam, eta0 = sud.lam, sud.eta0
+    pd = dataclasses.replace(sud, name=f"{prefix}-pd-ude", kind="pd-ude", lam=None, eta0=None, D=None,
+                             kp=tuple(e * l for e, l in zip(eta0, lam)), kd=tuple(l + e for l, e in zip(lam, eta0)))
+    smc = Design(name=f"{prefix}-smc", kind="smc", n_joints=sud.n_joints,
+                 structure=dataclasses.replace(sud.structure, hold="zoh"), lam=lam, eta0=eta0,
+                 D=(0.0,) * sud.n_joints, source=DERIVED_SOURCE)
+    out = [smc, pd, sud]
+    _CACHE[key] = tuple(out)
+    return out
+
+
+def derived_configuration(robot) -> tuple[Scenario, list[Design]]:
+    """The scenario and designs of the rule (module notes) for `robot` (SpaceRobot).
+
+    Returns
+    -------
+    (Scenario, [Design, ...])
+        The scenario of :func:`derived_scenario` and the designs ``derived-smc``, ``derived-pd-ude``,
+        ``derived-smc-ude`` of :func:`derived_designs` for it.
+    """
+    scenario = derived_scenario(robot.params)
+    return scenario, derived_designs(robot, scenario)
+
+
+def is_paper_robot(params) -> bool:
+    """True when `params` (RobotParams) are the embedded dual arm's values (whatever file they came from)."""
+    from ..config import load_robot
+
+    paper = load_robot()
+    return params.structure == paper.structure and bool(np.array_equal(params.vector(), paper.vector()))
+
+
+@dataclass
+class Configuration:
+    """What a command runs on: the robot, the scenario, the designs, and where each came from.
+
+    derived : which parts come from :func:`derived_configuration` ("scenario", "designs");
+    is_paper : the robot, the scenario and the designs are all the embedded defaults (the paper's study),
+    so the paper's Table 5 values are comparable; notice : the one line to print on stderr, or None.
+    """
+
+    robot: object
+    scenario: Scenario
+    designs: list
+    derived: tuple = ()
+    is_paper: bool = False
+    notice: str | None = None
+    paper_robot: bool = False
+    sources: dict = field(default_factory=dict)
+
+
+def _same_scenario(a: Scenario, b: Scenario) -> bool:
+    return dataclasses.replace(a, source="", name="") == dataclasses.replace(b, source="", name="")
+
+
+def configuration(params=None, scenario=None, designs=(), gains=None, *, need_designs: bool = True,
+                  robot=None) -> Configuration:
+    """Resolve the files a command was given into a :class:`Configuration`.
+
+    Parameters
+    ----------
+    params, scenario : path or None
+        Robot and scenario files; None = the embedded paper's for the paper's robot, the derived
+        scenario for any other robot.
+    designs : sequence of paths
+        Design files (each may hold several designs); their designs are taken in order.
+    gains : path or None
+        A gains file (Tables 2-4 layout): its three controllers as designs ``gains-smc`` ...,
+        with the scenario's legacy ``[controller]`` options (the paper's by default) as structure.
+    need_designs : bool
+        False for commands that use no controller (``udesmc model``): no designs are derived.
+    robot : SpaceRobot, optional
+        Already loaded robot (then `params` is ignored).
+
+    Without design or gains files: the paper's robot takes the embedded designs (with the scenario's
+    legacy ``[controller]`` table as their structure, if it has one); any other robot the derived designs.
+
+    Raises
+    ------
+    ConfigError
+        A file that does not match the robot (naming the file, key and value), repeated design names.
+    """
+    from ..config import load_gains, load_scenario
+    from ..errors import ConfigError
+    from ..model import load
+
+    robot = load(params) if robot is None else robot
+    K = robot.n_joints
+    paper_robot = is_paper_robot(robot.params)
+    derived = []
+    if scenario is not None:
+        sc = load_scenario(scenario)
+    elif paper_robot:
+        sc = load_scenario()
+    else:
+        sc = derived_scenario(robot.params)
+        derived.append("scenario")
+    if sc.n_joints != K:
+        raise ConfigError(sc.source, "n_joints", sc.n_joints, f"the robot {robot.params.source} has {K} joints")
+    out: list[Design] = []
+    if need_designs:
+        for path in designs or ():
+            out += load_designs(path, n_joints=K)
+        if gains is not None:
+            out += designs_from_gains(load_gains(gains, n_joints=K), sc.controller.structure(), prefix="gains")
+        if not out:
+            if paper_robot:
+                out = load_designs(None, n_joints=K)
+                if sc.has_controller_table:
+                    out = designs_from_gains(load_gains(None, n_joints=K), sc.controller.structure())
+            else:
+                out = derived_designs(robot, sc)
+                derived.append("designs")
+        seen = {}
+        for d in out:
+            if d.name in seen:
+                raise ConfigError(d.source, "name", d.name, f"a design of this name is already given by {seen[d.name]}")
+            seen[d.name] = d.source
+    is_paper = (paper_robot and _same_scenario(sc, load_scenario())
+                and (not need_designs or _paper_designs(out)))
+    notice = None
+    if derived:
+        notice = (f"udesmc: {robot.params.source} is not the paper's robot: using the "
+                  f"{' and '.join(derived)} derived from it by {DERIVED_SOURCE} (`udesmc init` writes them)")
+    return Configuration(robot=robot, scenario=sc, designs=out, derived=tuple(derived), is_paper=is_paper,
+                         notice=notice, paper_robot=paper_robot)
+
+
+def _paper_designs(designs) -> bool:
+    paper = {d.name: d for d in load_designs()}
+    return bool(designs) and all(d.name in paper and d == paper[d.name] for d in designs)
