@@ -33,6 +33,9 @@ class ReportContext:
     sections: tuple[str, ...] = SECTIONS
     cache: dict = field(default_factory=dict)
     design_paths: tuple[str, ...] = ()
+    #: The sections read :attr:`gains` (the Tables 2-4 layout), so its joint count is checked; False once
+    #: every section reads :attr:`designs` instead.
+    gains_required: bool = True
 
     @cached_property
     def robot(self):
@@ -102,8 +105,8 @@ def _section_module(name: str):
 def check_consistent(ctx: ReportContext) -> None:
     """The robot, the scenario, the designs and (when read) the gains must agree on the number of joints.
 
-    The scenario and the designs are checked when the configuration is resolved; the gains file is
-    checked when one is given or the robot is the paper's (whose default gains are Tables 2-4).
+    The scenario and the designs are checked when the configuration is resolved; the gains file (the
+    embedded Tables 2-4 unless one is given) when the sections read it (``ctx.gains_required``).
 
     Raises
     ------
@@ -120,7 +123,7 @@ def check_consistent(ctx: ReportContext) -> None:
     if set(ctx.sections) - {"model"}:
         for d in ctx.designs:
             check_joint_count(d, k, robot)
-        if (ctx.gains_path is not None or ctx.config.paper_robot) and ctx.gains.n_joints != k:
+        if (ctx.gains_required or ctx.gains_path is not None) and ctx.gains.n_joints != k:
             raise ConfigError(ctx.gains.source, "n_joints", ctx.gains.n_joints, f"the robot {robot} has {k} joints")
 
 
