@@ -127,3 +127,25 @@ def test_scaled_params_and_bad_factor():
     assert s.arms[1].links[2].mass == pytest.approx(2.4) and s.base.mass == r.base.mass
     with pytest.raises(ConfigError, match="link_mass"):
         r.scaled(link_mass=-1.0)
+
+
+@pytest.mark.parametrize("table, key", [
+    ('nominal_b = "guess"', "controller.nominal_b"),
+    ('estimator_hold = "cubic"', "controller.estimator_hold"),
+    ("anti_windup = 1", "controller.anti_windup"),
+    ("colour = 1", "controller.colour"),
+])
+def test_older_controller_table_is_still_validated(tmp_path, table, key):
+    text = data_path("paper_scenario.toml").read_text() + f"\n[controller]\n{table}\n"
+    p = write(tmp_path, text, "old.toml")
+    with pytest.raises(ConfigError) as exc:
+        load_scenario(p)
+    assert exc.value.key == key and str(p) in str(exc.value)
+
+
+def test_older_controller_table_is_read_as_the_default_structure(tmp_path):
+    text = data_path("paper_scenario.toml").read_text() + '\n[controller]\nnominal_b = "coupled"\nanti_windup = true\n'
+    s = load_scenario(write(tmp_path, text, "old.toml"))
+    assert s.has_controller_table and not load_scenario().has_controller_table
+    st = s.controller.structure()
+    assert (st.nominal, st.anti_windup, st.hold, st.estimator_torque) == ("coupled", True, "zoh", "saturated")

@@ -132,7 +132,9 @@ def test_bad_scenario_files_name_the_key(tmp_path, text, key):
     src = open(base, encoding="utf-8").read()
     # replace the table / key the case is about, keep the rest of the paper's file
     head = text.split("\n")[0]
-    if head.startswith("["):
+    if head.startswith("[") and head not in src:     # a table the paper's file leaves out (the older [controller])
+        src = src + "\n" + text + "\n"
+    elif head.startswith("["):
         start = src.index(head)
         end = src.find("\n[", start + 1)
         src = src[:start] + text + "\n" + (src[end:] if end >= 0 else "")

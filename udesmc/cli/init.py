@@ -10,8 +10,6 @@ runs what `udesmc simulate --params ROBOT` runs. Existing files are kept unless 
 
 from __future__ import annotations
 
-from pathlib import Path
-
 from ._common import add_parser, check_output_dir, print_json
 
 __all__ = ["register", "run", "FILES"]

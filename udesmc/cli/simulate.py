@@ -1,8 +1,9 @@
 """``udesmc simulate``: run designs on the full free-floating model (Table 5, Figures 4-7).
 
 Each design runs on its own (its nominal model, estimator and wall time). The output ends with one
-verdict line per design: stable, unstable (the tracking error grew over the last quarter of the
-run) or diverged at t. The paper's Table 5 values are printed beside the run only when the
+verdict line per design: stable (over the last tenth of the run every joint's error stays below its
+reference amplitude and has not grown), unstable (a limit cycle larger than the motion, or a growing
+error) or diverged at t; the rule is udesmc.sim.design.run_verdict. The paper's Table 5 values are printed beside the run only when the
 configuration is the paper's (robot, scenario and designs the embedded defaults, full duration).
 """
 

@@ -18,7 +18,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..config.design import Design, check_joint_count
-from ..errors import SimulationDiverged
 from .results import Study
 from .scenario import ScenarioSetup
 
@@ -128,6 +127,8 @@ def run_designs(setup: ScenarioSetup, designs, *, duration: float | None = None,
     ------
     ConfigError
         For a design whose joint count is not the robot's, or repeated names.
+    SimulationDiverged
+        With ``keep_going=False``, at the first run that leaves its bounds.
     """
     import time
 
@@ -144,11 +145,8 @@ def run_designs(setup: ScenarioSetup, designs, *, duration: float | None = None,
         s = design_setup(d, setup)
         st = d.structure
         t0 = time.perf_counter()
-        try:
-            study = run(s, [ctrl], estimator_torque=st.estimator_torque, anti_windup=st.anti_windup,
-                        duration=duration, keep_going=keep_going, **options)
-        except SimulationDiverged:
-            raise
+        study = run(s, [ctrl], estimator_torque=st.estimator_torque, anti_windup=st.anti_windup,
+                    duration=duration, keep_going=keep_going, **options)
         wall += time.perf_counter() - t0
         results[d.name] = study[d.name]
         setups.append(s)

@@ -280,5 +280,7 @@ def configuration(params=None, scenario=None, designs=(), gains=None, *, need_de
 
 
 def _paper_designs(designs) -> bool:
-    paper = {d.name: d for d in load_designs()}
-    return bool(designs) and all(d.name in paper and d == paper[d.name] for d in designs)
+    """Every design is one of the paper's three (by content: kind, structure and gains; names aside)."""
+    paper = {d.kind: d for d in load_designs()}
+    return bool(designs) and all(d.kind in paper and dataclasses.replace(d, name=paper[d.kind].name) == paper[d.kind]
+                                 for d in designs)
