@@ -15,8 +15,9 @@ from udesmc.config import load_robot, load_scenario
 from udesmc.config.design import load_designs
 from udesmc.studies.defaults import derived_configuration, derived_scenario, perturbation_pattern
 
-#: one arm of two links; two arms of different link counts; three arms of two links
-STRUCTURES = {"one_arm_two_links": (2,), "arms_of_one_and_three": (1, 3), "three_arms_two_links": (2, 2, 2)}
+#: one arm of two links; two arms of different link counts; three arms of two links; four arms of one link
+STRUCTURES = {"one_arm_two_links": (2,), "arms_of_one_and_three": (1, 3), "three_arms_two_links": (2, 2, 2),
+              "four_arms_one_link": (1, 1, 1, 1)}
 
 
 @pytest.fixture(scope="module")

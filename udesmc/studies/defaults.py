@@ -13,11 +13,13 @@ of arms a = 1..n with joints at positions p = 1..m_a along each arm:
   wavenumber 20 pi 1/rad;
 * the designs come from the design tools for THAT robot: :func:`udesmc.linear.search.propose_design`
   on the nominal robot with the scenario's true plant (+20 %) as robustness plant, margin 0.5 1/s,
-  the zero- or first-order hold, along the scenario's references (as the report's sound design does).
-  Its nominal b, hold, lam, eta0, D, t_f and observer gain give ``derived-smc-ude``;
+  the zero- or first-order hold, a diagonal b, along the scenario's references (as the report's sound
+  design does); when no candidate keeps 0.5 1/s (robots with many joints), the margin is halved, down
+  to 0.125 1/s, before the robot is refused.
+  Its nominal model, hold, lam, eta0, D, t_f and observer gain give ``derived-smc-ude``;
   ``derived-pd-ude`` takes the same nominal model and estimator with kp = eta0 lam, kd = lam + eta0
   (the SMC + UDE law with its switching term linearised, so both have the same linear loop);
-  ``derived-smc`` the same b, lam and eta0 with D = 0 on the true rates (the paper's baseline).
+  ``derived-smc`` the same nominal model, lam and eta0 with D = 0 on the true rates (the paper's baseline).
 
 On the paper's robot the rule gives the paper's scenario (:func:`derived_scenario`); the paper's
 Tables 2-4 are not what the design tools give, so the paper's robot keeps the embedded designs.
@@ -41,6 +43,8 @@ __all__ = ["derived_scenario", "derived_designs", "derived_configuration", "desi
 #: The `source` of derived objects, as messages and reports name them.
 DERIVED_SOURCE = "udesmc.studies.defaults.derived_configuration"
 
+#: The coupled-loop margins (1/s) the derived designs try in turn, on the nominal and the +20 % plant.
+DERIVED_MARGINS = (0.5, 0.25, 0.125)
 _PAPER_PATTERN = (0.03, 0.01, 0.003)     # rad/s^2, Eq. (40) amplitudes of joints 1-3 of an arm
 _PATTERN_RATIO = 0.3                     # beyond position 3: 0.3 x the previous one
 
@@ -139,6 +143,7 @@ def derived_designs(robot, scenario: Scenario, prefix: str = "derived") -> list[
         If the design tools find no design with the margin for this robot.
     """
     from ..config.reference import reference
+    from ..errors import DesignError
     from ..linear.search import propose_design
     from ..sim.scenario import true_plant
 
@@ -148,8 +153,17 @@ def derived_designs(robot, scenario: Scenario, prefix: str = "derived") -> list[
         return list(_CACHE[key])
     t = np.linspace(0.0, min(scenario.reference.stop_time, scenario.duration), 241)
     angles = reference(scenario.reference, t)[0]
-    d = propose_design(robot, angles, plants=(true_plant(robot, scenario),), sample_time=scenario.sample_time,
-                       margin=0.5, reference_spec=scenario.reference, holds=("zoh", "foh"))
+    common = dict(plants=(true_plant(robot, scenario),), sample_time=scenario.sample_time,
+                  reference_spec=scenario.reference, holds=("zoh", "foh"))
+    for margin in DERIVED_MARGINS:
+        try:
+            d = propose_design(robot, angles, margin=margin, **common)
+            break
+        except DesignError as exc:
+            last = exc
+    else:
+        raise DesignError(f"no derived design for the robot {robot.params.source} keeps a coupled-loop margin of "
+                          f"{DERIVED_MARGINS[-1]:g} 1/s: {last}")
     sud = design_from_proposal(d, f"{prefix}-smc-ude")
     lam, eta0 = sud.lam, sud.eta0
     pd = dataclasses.replace(sud, name=f"{prefix}-pd-ude", kind="pd-ude", lam=None, eta0=None, D=None,
