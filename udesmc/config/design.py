@@ -36,6 +36,8 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 from ..errors import ConfigError
 from ._reader import Table, _is_number, read_toml
 
@@ -297,11 +299,7 @@ def _matrix(s: Table, name: str, n: int) -> tuple[tuple[float, ...], ...]:
         for j in range(i):
             if abs(rows[i][j] - rows[j][i]) > 1e-12 * max(abs(rows[i][j]), abs(rows[j][i]), 1e-300):
                 raise s.error(f"{name}[{i}][{j}]", rows[i][j], f"H0 must be symmetric (H0[{j}][{i}] = {rows[j][i]!r})")
-    try:
-        import numpy as np
-        ev = np.linalg.eigvalsh(np.asarray(rows))
-    except Exception:  # pragma: no cover - numpy is a dependency
-        ev = [1.0]
+    ev = np.linalg.eigvalsh(np.asarray(rows))
     if min(ev) <= 0:
         raise s.error(name, v, f"H0 must be positive definite (smallest eigenvalue {min(ev):g})")
     return tuple(rows)
