@@ -122,7 +122,7 @@ class RobotParams:
         for name, f in (("link_mass", link_mass), ("link_inertia", link_inertia),
                         ("base_mass", base_mass), ("base_inertia", base_inertia)):
             if not (np.isfinite(f) and f > 0):
-                raise ConfigError("<argument>", name, f, "scale factor must be finite and > 0")
+                raise ConfigError("", name, f, "scale factor must be finite and > 0")
         arms = tuple(
             dataclasses.replace(a, links=tuple(
                 dataclasses.replace(l, mass=l.mass * link_mass, inertia=l.inertia * link_inertia)
