@@ -51,7 +51,20 @@ def read_toml(path: str | Path | None, default_name: str) -> tuple[dict, str]:
 
 
 def file_error(source: str, reason: str) -> ConfigError:
-    """A ConfigError about a whole file: the message reads ``FILE: reason`` (no key)."""
+    """A ConfigError about a whole file: the message reads ``FILE: reason`` (no key).
+
+    Parameters
+    ----------
+    source : str
+        The file.
+    reason : str
+        What is wrong with it.
+
+    Returns
+    -------
+    ConfigError
+        With ``source`` the file and an empty ``key``.
+    """
     exc = ConfigError("", source, None, reason)
     exc.source, exc.key = source, ""
     return exc

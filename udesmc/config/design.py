@@ -60,15 +60,24 @@ _OBSERVED = ("pd-ude", "smc-ude")
 class Structure:
     """How a controller is built.
 
-    nominal : "paper" (H0 = mean diag H, Eq. 9-10), "free_floating" (mean diag H*), "coupled" (the full
-        mean of H*, beyond the paper) or "explicit" (`b` or `H0` given);
-    b : explicit nominal input gains b_ii (1/(kg m^2)), or None; H0 : explicit full nominal inertia
-        (kg m^2), rows, or None;
-    hold : the sampled estimator's treatment of the angle between samples, "zoh" or "foh";
-    estimator_torque : what the UDE and observer take, "commanded" or "saturated";
-    torque : "clip" (the actuator clips joint by joint) or "allocate" (the controller keeps the box
-        |tau_i| <= the scenario's limit, :func:`udesmc.control.controllers.allocate_torque`);
-    anti_windup : the estimators take the saturated torque whatever `estimator_torque` says.
+    Parameters
+    ----------
+    nominal : str
+        "paper" (H0 = mean diag H, Eq. 9-10), "free_floating" (mean diag H*), "coupled" (the full
+        mean of H*, beyond the paper) or "explicit" (`b` or `H0` given).
+    b : tuple of float or None
+        Explicit nominal input gains b_ii (1/(kg m^2)).
+    H0 : tuple of tuples of float or None
+        Explicit full nominal inertia (kg m^2), by rows.
+    hold : str
+        The sampled estimator's treatment of the angle between samples, "zoh" or "foh".
+    estimator_torque : str
+        What the UDE and observer take, "commanded" or "saturated".
+    torque : str
+        "clip" (the actuator clips joint by joint) or "allocate" (the controller keeps the box
+        |tau_i| <= the scenario's limit, :func:`udesmc.control.controllers.allocate_torque`).
+    anti_windup : bool
+        The estimators take the saturated torque whatever `estimator_torque` says.
     """
 
     nominal: str = "paper"
@@ -84,9 +93,31 @@ class Structure:
 class Design:
     """One controller: its name, kind, structure and gains per joint (tuples of K values).
 
-    Gains a kind does not take are None. `observer_poles` are (K, 2) pairs (float, or complex for a
-    conjugate pair), `observer_gain` (K, 2) pairs [beta1 (1/s), beta2 (1/s^2)]; exactly one of them
-    is given for the kinds with an estimator.
+    Gains a kind does not take are None; exactly one of `observer_poles` and `observer_gain` is given
+    for the kinds with an estimator.
+
+    Parameters
+    ----------
+    name : str
+        Distinct name (what runs and reports call it).
+    kind : str
+        "smc", "pd-ude" or "smc-ude".
+    n_joints : int
+        K.
+    structure : Structure
+    lam, eta0, D : tuple of float or None
+        Sliding-surface slope (1/s, Eq. 20), reaching gain (rad/s^2, Eq. 25), UDE error bound
+        (rad/s^2, Eq. 19).
+    tf : tuple of float or None
+        UDE filter time constant t_f (s), Eq. (15).
+    kp, kd : tuple of float or None
+        PD gains (1/s^2, 1/s).
+    observer_poles : tuple of pairs or None
+        (K, 2) poles of A - L C (1/s), Eq. (29): float, or complex for a conjugate pair.
+    observer_gain : tuple of pairs or None
+        (K, 2) [beta1 (1/s), beta2 (1/s^2)].
+    source : str
+        The file it was read from (not compared).
     """
 
     name: str
@@ -108,12 +139,25 @@ class Design:
         return self.kind in _OBSERVED
 
     def gains(self) -> dict:
-        """{gain name: tuple} of the gains this design's kind takes."""
+        """The gains this design's kind takes.
+
+        Returns
+        -------
+        dict
+            {gain name: tuple}, in the order a design file lists them.
+        """
         names = _GAINS[self.kind] + ((("observer_poles",) if self.observer_poles is not None else ("observer_gain",))
                                      if self.has_estimator else ())
         return {k: getattr(self, k) for k in names}
 
     def to_dict(self) -> dict:
+        """Plain data (JSON-ready).
+
+        Returns
+        -------
+        dict
+            name, kind, n_joints, structure, the gains and source.
+        """
         from dataclasses import asdict
         return {"name": self.name, "kind": self.kind, "n_joints": self.n_joints,
                 "structure": asdict(self.structure), **self.gains(), "source": self.source}
@@ -208,6 +252,14 @@ def _joint_count(t: Table) -> int | None:
 
 def check_joint_count(design: Design, n_joints: int, robot: str) -> None:
     """Refuse a design whose joint count differs from the robot's, naming the file and the first gain.
+
+    Parameters
+    ----------
+    design : Design
+    n_joints : int
+        The robot's joint count.
+    robot : str
+        The robot's name or file, for the message.
 
     Raises
     ------
@@ -308,6 +360,19 @@ def _matrix(s: Table, name: str, n: int) -> tuple[tuple[float, ...], ...]:
 def parse_designs(data: dict, source: str, n_joints: int | None = None) -> list[Design]:
     """Validate a parsed design document: one design (top-level ``name``) or ``[designs.NAME]`` tables.
 
+    Parameters
+    ----------
+    data : dict
+        The parsed TOML document.
+    source : str
+        File name for messages.
+    n_joints : int, optional
+        The robot's joint count, required of every per-joint array.
+
+    Returns
+    -------
+    list of Design
+
     Raises
     ------
     ConfigError
@@ -342,6 +407,16 @@ def load_designs(path: str | Path | None = None, n_joints: int | None = None) ->
     n_joints : int, optional
         The robot's joint count: every per-joint array must have this many entries.
 
+    Returns
+    -------
+    list of Design
+        In the file's order.
+
+    Raises
+    ------
+    ConfigError
+        Naming the file, the dotted key and the value.
+
     Examples
     --------
     >>> from udesmc.config.design import load_designs
@@ -356,6 +431,17 @@ def designs_from_gains(gains, structure: Structure = Structure(), prefix: str = 
     """The three controllers of a gains file (Tables 2-4) as designs ``PREFIX-smc``, ``-pd-ude``, ``-smc-ude``.
 
     The SMC baseline takes no estimator, so `structure`'s hold and estimator feed do not matter for it.
+
+    Parameters
+    ----------
+    gains : Gains
+    structure : Structure
+        The structure of all three (default: the paper's).
+    prefix : str
+
+    Returns
+    -------
+    list of Design
     """
     n, src = gains.n_joints, gains.source
     a, b, c = gains.smc, gains.pd_ude, gains.smc_ude
@@ -420,6 +506,10 @@ def design_to_toml(designs, header_comment: str = "") -> str:
     designs : Design or sequence of Design
     header_comment : str
         Written first, each line prefixed with ``# ``.
+
+    Returns
+    -------
+    str
 
     Raises
     ------

@@ -31,6 +31,15 @@ def design_nominal(design: Design, setup: ScenarioSetup):
     "paper", "free_floating", "coupled": Eq. (9)-(10) along the scenario's references, from the
     nominal robot (the setup's own model when it was computed the same way); "explicit": the design's b
     (b_ii, 1/(kg m^2)) or H0 (kg m^2).
+
+    Parameters
+    ----------
+    design : Design
+    setup : ScenarioSetup
+
+    Returns
+    -------
+    NominalModel
     """
     from ..model.nominal import NominalModel, nominal_model
 
@@ -48,7 +57,17 @@ def design_nominal(design: Design, setup: ScenarioSetup):
 
 
 def design_setup(design: Design, setup: ScenarioSetup) -> ScenarioSetup:
-    """`setup` with the nominal model of `design` (what its run's estimates and b ratios refer to)."""
+    """`setup` with the nominal model of `design` (what its run's estimates and b ratios refer to).
+
+    Parameters
+    ----------
+    design : Design
+    setup : ScenarioSetup
+
+    Returns
+    -------
+    ScenarioSetup
+    """
     nm = design_nominal(design, setup)
     return setup if nm is setup.nominal else dataclasses.replace(setup, nominal=nm)
 
@@ -100,6 +119,15 @@ def analysis_controller(design: Design):
     """The continuous-time description of `design` with unit nominal gains (b cancels in Eq. 38-39).
 
     What the linear analysis (:mod:`udesmc.linear`) reads for checks that do not depend on b.
+
+    Parameters
+    ----------
+    design : Design
+
+    Returns
+    -------
+    SMC, PDUDE or SMCUDE
+        Without a sample time.
     """
     return _make(design, np.ones(design.n_joints), None, None)
 
@@ -122,6 +150,11 @@ def run_designs(setup: ScenarioSetup, designs, *, duration: float | None = None,
         Mark a diverged run instead of raising (default True).
     **options
         Passed to :func:`udesmc.sim.engine.run` (substeps, compiled).
+
+    Returns
+    -------
+    Study
+        ``study[design.name]`` for each design.
 
     Raises
     ------
@@ -162,8 +195,24 @@ class RunVerdict:
         its largest before); unstable : the run stayed inside its bounds but one of these fails (a
         limit cycle larger than the motion itself, or a growing error); diverged : the run left its
         bounds (or became non-finite) at `time`.
-    end_error : largest |e_i| / A_i over the last tenth (NaN when diverged); growth : largest ratio of
-        |e_i| over the last tenth to its largest before.
+
+    Parameters
+    ----------
+    name : str
+        The run's controller (design) name.
+    status : str
+        "stable", "unstable" or "diverged".
+    time : float or None
+        When it diverged (s).
+    wall_s : float
+        The run's own wall time (s).
+    end_error : float
+        Largest |e_i| / A_i over the last tenth (NaN when diverged).
+    growth : float
+        Largest ratio of |e_i| over the last tenth to its largest before (NaN when diverged).
+    growth_limit : float
+    message : str or None
+        The divergence message.
     """
 
     name: str
@@ -176,18 +225,40 @@ class RunVerdict:
     message: str | None = None
 
     def line(self) -> str:
-        """One line for a terminal, e.g. ``paper-smc: stable, error over the last tenth up to 0.18 A (wall 0.06 s)``."""
+        """One line for a terminal, e.g. ``paper-smc: stable, error over the last tenth up to 0.18 A ...``.
+
+        Returns
+        -------
+        str
+        """
         if self.status == "diverged":
             return f"{self.name}: diverged at t = {self.time:.6g} s (wall {self.wall_s:.3g} s)"
         return (f"{self.name}: {self.status}, error over the last tenth up to {self.end_error:.3g} A, "
                 f"{self.growth:.3g} x its largest before (wall {self.wall_s:.3g} s)")
 
     def to_dict(self) -> dict:
+        """Plain data (JSON-ready).
+
+        Returns
+        -------
+        dict
+        """
         return dataclasses.asdict(self)
 
 
 def run_verdict(result, growth_limit: float = 2.0) -> RunVerdict:
-    """The :class:`RunVerdict` of one :class:`~udesmc.sim.results.TrackingResult` (rule in its docstring)."""
+    """The :class:`RunVerdict` of one :class:`~udesmc.sim.results.TrackingResult` (rule in its docstring).
+
+    Parameters
+    ----------
+    result : TrackingResult
+    growth_limit : float
+        Largest allowed ratio of the last tenth's error to the earlier largest.
+
+    Returns
+    -------
+    RunVerdict
+    """
     if result.diverged:
         return RunVerdict(result.controller, "diverged", float(result.t[-1]), float(result.wall_s), float("nan"),
                           float("nan"), growth_limit, result.diverged)

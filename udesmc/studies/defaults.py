@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -52,6 +52,15 @@ _PATTERN_RATIO = 0.3                     # beyond position 3: 0.3 x the previous
 def perturbation_pattern(position: int) -> float:
     """Eq. (40) amplitude (rad/s^2) of the joint at `position` (1-based) along its arm, by the rule above.
 
+    Parameters
+    ----------
+    position : int
+        1 for the joint at the base.
+
+    Returns
+    -------
+    float
+
     Examples
     --------
     >>> from udesmc.studies.defaults import perturbation_pattern
@@ -66,7 +75,16 @@ def perturbation_pattern(position: int) -> float:
 
 
 def derived_scenario(params) -> Scenario:
-    """The scenario of the rule (module notes) for robot parameters `params` (RobotParams or SpaceRobot).
+    """The scenario of the rule (module notes) for robot parameters `params`.
+
+    Parameters
+    ----------
+    params : RobotParams or SpaceRobot
+
+    Returns
+    -------
+    Scenario
+        Its source is :data:`DERIVED_SOURCE`.
 
     Examples
     --------
@@ -111,6 +129,10 @@ def design_from_proposal(proposed, name: str, *, torque: str | None = None, esti
         Default: "allocate" for a coupled nominal model (as the report runs it), "clip" otherwise.
     estimator_torque : {"commanded", "saturated"}
     anti_windup : bool
+
+    Returns
+    -------
+    Design
     """
     from ..control.observer import observer_gain
 
@@ -136,6 +158,18 @@ def derived_designs(robot, scenario: Scenario, prefix: str = "derived") -> list[
     """The designs of the rule (module notes) for `robot` (SpaceRobot) in `scenario`.
 
     Computed once per robot and scenario in a process (the design search takes seconds).
+
+    Parameters
+    ----------
+    robot : SpaceRobot
+        The nominal robot.
+    scenario : Scenario
+    prefix : str
+        Names are ``PREFIX-smc``, ``PREFIX-pd-ude``, ``PREFIX-smc-ude``.
+
+    Returns
+    -------
+    list of Design
 
     Raises
     ------
@@ -177,7 +211,11 @@ def derived_designs(robot, scenario: Scenario, prefix: str = "derived") -> list[
 
 
 def derived_configuration(robot) -> tuple[Scenario, list[Design]]:
-    """The scenario and designs of the rule (module notes) for `robot` (SpaceRobot).
+    """The scenario and designs of the rule (module notes) for `robot`.
+
+    Parameters
+    ----------
+    robot : SpaceRobot
 
     Returns
     -------
@@ -190,7 +228,16 @@ def derived_configuration(robot) -> tuple[Scenario, list[Design]]:
 
 
 def is_paper_robot(params) -> bool:
-    """True when `params` (RobotParams) are the embedded dual arm's values (whatever file they came from)."""
+    """True when `params` are the embedded dual arm's values (whatever file they came from).
+
+    Parameters
+    ----------
+    params : RobotParams
+
+    Returns
+    -------
+    bool
+    """
     from ..config import load_robot
 
     paper = load_robot()
@@ -201,9 +248,20 @@ def is_paper_robot(params) -> bool:
 class Configuration:
     """What a command runs on: the robot, the scenario, the designs, and where each came from.
 
-    derived : which parts come from :func:`derived_configuration` ("scenario", "designs");
-    is_paper : the robot, the scenario and the designs are all the embedded defaults (the paper's study),
-    so the paper's Table 5 values are comparable; notice : the one line to print on stderr, or None.
+    Parameters
+    ----------
+    robot : SpaceRobot
+    scenario : Scenario
+    designs : list of Design
+    derived : tuple of str
+        Which parts come from :func:`derived_configuration` ("scenario", "designs").
+    is_paper : bool
+        The robot, the scenario and the designs are all the embedded defaults (the paper's study),
+        so the paper's Table 5 values are comparable.
+    notice : str or None
+        The one line to print on stderr.
+    paper_robot : bool
+        The robot is the embedded dual arm.
     """
 
     robot: object
@@ -213,7 +271,6 @@ class Configuration:
     is_paper: bool = False
     notice: str | None = None
     paper_robot: bool = False
-    sources: dict = field(default_factory=dict)
 
 
 def _same_scenario(a: Scenario, b: Scenario) -> bool:
@@ -241,6 +298,10 @@ def configuration(params=None, scenario=None, designs=(), gains=None, *, need_de
 
     Without design or gains files: the paper's robot takes the embedded designs (with the scenario's
     legacy ``[controller]`` table as their structure, if it has one); any other robot the derived designs.
+
+    Returns
+    -------
+    Configuration
 
     Raises
     ------
