@@ -1,0 +1,131 @@
+"""udesmc.studies.tune and ``udesmc tune``: the parametrisation, the linear constraint, determinism, resume, reproduction."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import subprocess
+import sys
+import tomllib
+
+import numpy as np
+import pytest
+
+pytest.importorskip("cma", reason="tune needs the cma package (pip install -e '.[test]')")
+
+from udesmc.config.design import load_designs, parse_designs  # noqa: E402
+from udesmc.errors import ConfigError  # noqa: E402
+from udesmc.studies.tune import (INFEASIBLE, TuneOptions, _evaluate, design_vector, estimator_from_poles,  # noqa: E402
+                                 robust_plants, tune, vector_design)
+
+
+def test_estimator_poles_are_placed_where_asked():
+    a, rho = np.array([20.0, 35.0, 80.0]), np.array([1.5, 2.0, 3.2])
+    beta1, beta2, tf = estimator_from_poles(a, rho)
+    for j in range(3):
+        roots = np.sort(np.roots([1.0, beta1[j], beta2[j], beta2[j] / tf[j]]).real)
+        want = np.sort(-a[j] * rho[j] ** np.arange(3))
+        np.testing.assert_allclose(roots, want, rtol=1e-9)
+
+
+def test_the_coordinates_map_back_to_the_same_design():
+    d = load_designs()[2]                                     # paper-smc-ude
+    x = design_vector(d)
+    d1 = vector_design(x, d, "once")
+    d2 = vector_design(design_vector(d1), d, "twice")
+    np.testing.assert_allclose(np.array(d2.observer_gain), np.array(d1.observer_gain), rtol=1e-10)
+    np.testing.assert_allclose(d2.tf, d1.tf, rtol=1e-10)
+    np.testing.assert_allclose(d1.lam, d.lam, rtol=1e-14)
+    assert d1.D == d.D and d1.structure == d.structure
+
+
+def test_only_smc_ude_designs_are_tuned():
+    from udesmc.errors import DesignError
+
+    with pytest.raises(DesignError, match="SMC \\+ UDE"):
+        design_vector(load_designs()[0])
+
+
+@pytest.mark.parametrize("bad", [dict(objective="max"), dict(budget=0), dict(margin=float("nan")), dict(popsize=1),
+                                 dict(duration=-1.0)])
+def test_bad_options_name_the_option(bad):
+    with pytest.raises(ConfigError, match=next(iter(bad))):
+        TuneOptions(**bad)
+
+
+@pytest.fixture(scope="module")
+def small(robot_files):
+    """A one-arm, two-link robot with its derived scenario (0.3 s runs) and derived SMC + UDE design."""
+    from udesmc.model import load
+    from udesmc.sim.scenario import prepare
+    from udesmc.studies.defaults import derived_configuration
+
+    robot = load(robot_files["one_arm_two_links"])
+    scenario, designs = derived_configuration(robot)
+    return prepare(scenario, robot), designs[-1]
+
+
+def test_a_candidate_without_the_margin_is_refused_before_it_is_simulated(small):
+    setup, start = small
+    slow = dataclasses.replace(start, name="slow", eta0=(0.05,) * start.n_joints)     # slowest pole -eta0
+    plants = robust_plants(setup, 0, 0)
+    angles = np.zeros((3, setup.n_joints))
+    res = _evaluate([slow, dataclasses.replace(start, name="ok")], plants, angles, TuneOptions(margin=0.5, duration=0.05))
+    assert res[0].value >= INFEASIBLE and res[0].rows is None and res[0].margin < 0.5
+    assert res[1].value < 100.0 and res[1].rows.shape == (1, setup.n_joints)
+
+
+def test_same_seed_same_design_and_a_resumed_tune_ends_where_an_uninterrupted_one_does(small, tmp_path):
+    setup, start = small
+    opts = TuneOptions(budget=12, popsize=4, robust=1, seed=5, duration=0.3)
+    a = tune(setup, start, opts)
+    b = tune(setup, start, opts)
+    assert a.design_text() == b.design_text() and a.evaluations == 12 and a.generations == 3
+    assert a.value <= a.start_value
+
+    ck = tmp_path / "tune.ckpt"
+
+    class Stop(Exception):
+        pass
+
+    def interrupt(gen, *_):
+        if gen == 1:
+            raise Stop
+    with pytest.raises(Stop):
+        tune(setup, start, opts, checkpoint=ck, progress=interrupt)
+    assert ck.exists()
+    c = tune(setup, start, opts, checkpoint=ck)
+    assert c.design_text() == a.design_text() and c.generations == 3
+    with pytest.raises(ConfigError, match="another"):
+        tune(setup, start, dataclasses.replace(opts, seed=6), checkpoint=ck)
+
+
+def test_the_tuned_value_is_what_a_run_of_the_written_design_gives(small):
+    from udesmc.sim.design import run_designs
+
+    setup, start = small
+    r = tune(setup, start, TuneOptions(budget=4, popsize=4, robust=0, seed=1, duration=0.3))
+    design = parse_designs(tomllib.loads(r.design_text()), "tuned.toml")[0]
+    assert dataclasses.replace(design, source="") == dataclasses.replace(r.design, source="")
+    study = run_designs(setup, [design], duration=0.3)
+    row = study.table5()[design.name]
+    np.testing.assert_allclose(row, r.rows[0], rtol=1e-12)
+    assert r.value == pytest.approx(float(np.max(row)), rel=1e-12)
+
+
+def test_cli_writes_a_design_that_loads_and_refuses_a_folder_as_out(robot_files, small, tmp_path):
+    from udesmc.config.design import design_to_toml
+
+    start = tmp_path / "start.toml"
+    start.write_text(design_to_toml(small[1]))
+    out = tmp_path / "tuned.toml"
+    cmd = [sys.executable, "-m", "udesmc", "tune", "--params", str(robot_files["one_arm_two_links"]), "--out", str(out),
+           "--budget", "4", "--popsize", "4", "--robust", "0", "--duration", "0.2", "--design", str(start), "--json"]
+    p = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    doc = json.loads(p.stdout)
+    assert doc["evaluations"] == 4 and doc["out"] == str(out) and doc["start"] == small[1].name
+    assert load_designs(out)[0].kind == "smc-ude"
+    bad = subprocess.run(cmd[:7] + [str(tmp_path)] + cmd[8:], capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2 and "--out" in bad.stderr and "Traceback" not in bad.stderr
+    assert len(bad.stderr.strip().splitlines()) == 1

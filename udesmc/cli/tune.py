@@ -1,0 +1,95 @@
+"""``udesmc tune``: optimise an SMC + UDE design's gains on the full nonlinear model, robust to the uncertainty.
+
+CMA-ES over lambda, eta0 and the estimator's three poles of every joint (udesmc.studies.tune), the
+worst over the scenario's plant and --robust plants drawn from the dispersion file; candidates whose
+coupled linearised loop is not stable with --margin are refused before they are simulated. The start
+design is --design (an smc-ude design; with several, the first smc-ude one) or, without it, the one
+the design tools give for the robot (udesmc.studies.defaults.derived_designs). The result is written
+to --out as a design file that `udesmc simulate --design` reproduces exactly; with --checkpoint an
+interrupted tune resumes where it stopped.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from ._common import add_common, add_parser, check_output_dir, print_json
+
+__all__ = ["register", "run"]
+
+
+def register(sub) -> None:
+    p = add_parser(sub, "tune", "optimise an SMC + UDE design's gains (CMA-ES, robust set, linear margin)",
+                   __doc__.split("\n\n", 1)[1])
+    add_common(p, params=True, scenario=True, designs=True)
+    p.add_argument("--out", metavar="FILE", required=True, help="design file to write (TOML)")
+    p.add_argument("--objective", default="table5", choices=("table5", "rms", "table5+tv"),
+                   help="largest Table 5 entry (default), largest relative RMS error, or Table 5 plus torque variation")
+    p.add_argument("--budget", type=int, default=400, help="candidate evaluations at most (default 400)")
+    p.add_argument("--robust", type=int, default=3, help="plants drawn from the dispersions besides the scenario's (default 3)")
+    p.add_argument("--dispersions", metavar="FILE", default=None, help="dispersion file (default: the embedded one)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the search and of the drawn plants (default 0)")
+    p.add_argument("--margin", type=float, default=0.5, help="required margin of the coupled loop, 1/s (default 0.5)")
+    p.add_argument("--popsize", type=int, default=None, help="candidates per generation (default: CMA-ES's)")
+    p.add_argument("--duration", type=float, default=None, help="shorter runs than the scenario's (s)")
+    p.add_argument("--checkpoint", metavar="FILE", default=None,
+                   help="state written after every generation; an existing one for the same problem is resumed")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    p.set_defaults(func=run)
+
+
+def _out_file(path: str) -> Path:
+    from ..errors import ConfigError
+
+    p = Path(path)
+    if p.is_dir():
+        raise ConfigError("", "--out", path, "is a folder, not a file")
+    check_output_dir(p.parent if str(p.parent) else ".", "--out")
+    return p
+
+
+def run(args) -> int:
+    from ..config.dispersions import load_dispersions
+    from ..errors import ConfigError
+    from ..sim.scenario import prepare
+    from ..studies.defaults import derived_designs
+    from ..studies.tune import TuneOptions, tune
+    from ..util import atomic_write_text
+    from ._common import resolve
+
+    out = _out_file(args.out)
+    if args.checkpoint:
+        _out_file(args.checkpoint)
+    options = TuneOptions(objective=args.objective, budget=args.budget, robust=args.robust, seed=args.seed,
+                          margin=args.margin, popsize=args.popsize, duration=args.duration)
+    disp = load_dispersions(args.dispersions)
+    cfg = resolve(args, need_designs=bool(args.design))
+    setup = prepare(cfg.scenario, cfg.robot)
+    if args.design:
+        starts = [d for d in cfg.designs if d.kind == "smc-ude"]
+        if not starts:
+            raise ConfigError(", ".join(args.design), "kind", [d.kind for d in cfg.designs],
+                              "tune needs an smc-ude design to start from")
+        start = starts[0]
+    else:
+        start = derived_designs(cfg.robot, cfg.scenario)[-1]
+
+    def progress(gen, evals, best, rate):
+        if not args.quiet and not args.json:
+            print(f"udesmc tune: generation {gen}, {evals} evaluations, best {best:.4g}, {rate:.3g} evaluations/s",
+                  file=sys.stderr, flush=True)
+
+    result = tune(setup, start, options, checkpoint=args.checkpoint, dispersions=disp, progress=progress)
+    atomic_write_text(out, result.design_text())
+    if args.json:
+        doc = result.to_dict()
+        doc["out"] = str(out)
+        doc["start"] = start.name
+        print_json(doc)
+    else:
+        print(f"start design {start.name}: {result.start_value:.4g}; tuned: {result.value:.4g} "
+              f"({options.objective}, worst over {len(result.plants)} plants); {result.evaluations} evaluations in "
+              f"{result.generations} generations ({result.refused} refused by the margin, {result.diverged} diverged)")
+        print(f"wrote {out}")
+    return 0

@@ -1,0 +1,547 @@
+"""Tune the gains of an SMC + UDE design on the full nonlinear model, robust to the scenario's uncertainty.
+
+:func:`tune` optimises, per joint, the sliding-surface slope lambda (1/s), the reaching gain eta_0
+(rad/s^2) and the three poles of the observer + UDE as implemented (-a, -a rho, -a rho^2, 1/s; they
+give the observer gain L = [beta_1, beta_2] of Eq. (29) and the filter time constant t_f of Eq. (15)),
+with CMA-ES (the ``cma`` package). The structure of the start design (nominal model, estimator hold,
+what the estimators are fed, clipping or torque allocation) is kept; D is kept.
+
+The objective of a candidate is its worst value over the robust set: the scenario's true plant and
+`robust` plants drawn from a dispersion file (:mod:`udesmc.config.dispersions`, a seed of its own),
+each simulated on the full free-floating model through the engine, all candidates of a generation
+batched in one run per plant:
+
+* ``"table5"`` (default): the largest Table 5 entry, 100 max_t |e_i| / A_i (%);
+* ``"rms"``: the largest per-joint RMS error relative to the amplitude (%);
+* ``"table5+tv"``: the largest Table 5 entry plus ``tv_weight`` times the largest total variation of
+  the applied torque (N m), which penalises chattering.
+
+Hard constraint: the coupled loop linearised along the references (:mod:`udesmc.linear`, switching
+term linearised) must have every eigenvalue left of ``-margin`` (1/s), continuous and sampled at
+T_s with the design's hold, for every plant of the robust set. A candidate that violates it is
+refused before it is simulated (its value is ``INFEASIBLE`` plus the shortfall, so the search
+still sees which way is feasible); a run that leaves the scenario's bounds is ``DIVERGED`` minus the
+time it lasted.
+
+Deterministic for a given seed: the search draws its samples from its own generator, the robust set
+from the dispersion file's seeded draws, and the engine is deterministic. After each generation the
+whole state is written atomically to a checkpoint; :func:`tune` given the same checkpoint resumes
+and ends where an uninterrupted run ends.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+import pickle
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..config.design import Design, design_to_toml
+from ..errors import ConfigError, DesignError
+from ..util import atomic_write_bytes
+
+__all__ = ["TuneOptions", "TuneResult", "Candidate", "tune", "robust_plants", "OBJECTIVES", "INFEASIBLE",
+           "DIVERGED", "design_vector", "vector_design", "estimator_from_poles"]
+
+OBJECTIVES = ("table5", "rms", "table5+tv")
+#: Objective value of a candidate refused by the linear constraint (plus its margin shortfall, 1/s).
+INFEASIBLE = 1.0e5
+#: Objective value of a candidate whose run left the bounds (minus the time it lasted, s).
+DIVERGED = 1.0e4
+_PER_JOINT = 4          # ln lam, ln eta0, ln a, ln(rho - 1)
+
+
+@dataclass(frozen=True)
+class TuneOptions:
+    """What :func:`tune` optimises and how long.
+
+    Parameters
+    ----------
+    objective : {"table5", "rms", "table5+tv"}
+        See the module notes.
+    budget : int
+        Candidate evaluations at most (each candidate is run on every plant of the robust set).
+    robust : int
+        Plants drawn from the dispersions besides the scenario's own true plant.
+    seed : int
+        Seed of the search and of the robust set's draws.
+    margin : float
+        Required margin of the coupled linearised loop (1/s), continuous and sampled.
+    popsize : int or None
+        Candidates per generation; None: CMA-ES's default 4 + 3 ln(n).
+    sigma0 : float
+        Initial step of the search in the log-parameters (0.3 is about 35 % per gain).
+    tv_weight : float
+        Weight of the torque's total variation (% per N m) for ``"table5+tv"``.
+    duration : float or None
+        Shorter runs (s) than the scenario's, e.g. for tests.
+    """
+
+    objective: str = "table5"
+    budget: int = 400
+    robust: int = 3
+    seed: int = 0
+    margin: float = 0.5
+    popsize: int | None = None
+    sigma0: float = 0.3
+    tv_weight: float = 0.1
+    duration: float | None = None
+
+    def __post_init__(self):
+        if self.objective not in OBJECTIVES:
+            raise ConfigError("--objective", "objective", self.objective, f"must be one of {', '.join(OBJECTIVES)}")
+        for name, lo in (("budget", 1), ("robust", 0), ("seed", 0)):
+            v = getattr(self, name)
+            if not isinstance(v, (int, np.integer)) or isinstance(v, bool) or v < lo:
+                raise ConfigError(f"--{name}", name, v, f"must be a whole number >= {lo}")
+        for name in ("margin", "sigma0", "tv_weight"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0) or (name == "sigma0" and v == 0):
+                raise ConfigError(f"--{name.replace('_', '-')}", name, v, "must be finite and positive")
+        if self.popsize is not None and (not isinstance(self.popsize, (int, np.integer)) or self.popsize < 2):
+            raise ConfigError("--popsize", "popsize", self.popsize, "must be a whole number >= 2")
+        if self.duration is not None and not (math.isfinite(self.duration) and self.duration > 0):
+            raise ConfigError("--duration", "duration", self.duration, "must be finite and > 0 (s)")
+
+
+def estimator_from_poles(a, rho):
+    """beta_1, beta_2 (Eq. 29) and t_f (Eq. 15) placing the implemented estimator at -a, -a rho, -a rho^2.
+
+    The observer + UDE as implemented has the characteristic polynomial
+    s^3 + beta_1 s^2 + beta_2 s + beta_2 / t_f, so
+    (s + a)(s + a rho)(s + a rho^2) gives beta_1 = a (1 + rho + rho^2),
+    beta_2 = a^2 rho (1 + rho + rho^2) and beta_2 / t_f = a^3 rho^3.
+
+    Parameters
+    ----------
+    a : array_like
+        The slowest pole's magnitude (1/s), > 0.
+    rho : array_like
+        The spacing between the poles, > 1.
+
+    Returns
+    -------
+    beta1 : ndarray (1/s)
+    beta2 : ndarray (1/s^2)
+    tf : ndarray (s)
+    """
+    a, rho = np.asarray(a, dtype=float), np.asarray(rho, dtype=float)
+    s = 1.0 + rho + rho * rho
+    beta1 = a * s
+    beta2 = a * a * rho * s
+    return beta1, beta2, beta2 / (a ** 3 * rho ** 3)
+
+
+def _poles_of(beta1, beta2, tf) -> np.ndarray:
+    """The implemented estimator's three poles per joint, (K, 3), sorted by magnitude."""
+    out = []
+    for b1, b2, t in zip(beta1, beta2, tf):
+        r = np.roots([1.0, b1, b2, b2 / t])
+        out.append(r[np.argsort(np.abs(r))])
+    return np.array(out)
+
+
+def design_vector(design: Design) -> np.ndarray:
+    """The search's coordinates of an SMC + UDE design: per joint ln lam, ln eta0, ln a, ln(rho - 1).
+
+    a and rho come from the magnitudes of the implemented estimator's poles (slowest a, spacing the
+    square root of the fastest over the slowest), so a design whose poles are not -a, -a rho, -a rho^2
+    is mapped to the nearest such placement.
+
+    Parameters
+    ----------
+    design : Design
+        Kind "smc-ude", with observer_gain or observer_poles.
+
+    Returns
+    -------
+    ndarray, shape (4 K,)
+
+    Raises
+    ------
+    DesignError
+        For another kind of design.
+    """
+    if design.kind != "smc-ude":
+        raise DesignError(f"design {design.name!r}: tune optimises SMC + UDE designs, not {design.kind!r}")
+    from ..control.observer import observer_gain
+
+    if design.observer_gain is not None:
+        L = np.asarray(design.observer_gain, dtype=float)
+    else:
+        L = observer_gain(np.asarray(design.observer_poles, dtype=complex))
+    mag = np.abs(_poles_of(L[:, 0], L[:, 1], np.asarray(design.tf, dtype=float)))
+    a = mag[:, 0]
+    rho = np.maximum(np.sqrt(mag[:, 2] / mag[:, 0]), 1.0 + 1e-3)
+    lam, eta0 = np.asarray(design.lam, dtype=float), np.maximum(np.asarray(design.eta0, dtype=float), 1e-6)
+    return np.stack([np.log(lam), np.log(eta0), np.log(a), np.log(rho - 1.0)], axis=1).ravel()
+
+
+def vector_design(x, template: Design, name: str) -> Design:
+    """The SMC + UDE design at the search's coordinates `x` (see :func:`design_vector`), structure and D of `template`.
+
+    Parameters
+    ----------
+    x : array_like, shape (4 K,)
+    template : Design
+    name : str
+
+    Returns
+    -------
+    Design
+    """
+    K = template.n_joints
+    v = np.asarray(x, dtype=float).reshape(K, _PER_JOINT)
+    lam, eta0, a, rho = np.exp(v[:, 0]), np.exp(v[:, 1]), np.exp(v[:, 2]), 1.0 + np.exp(v[:, 3])
+    beta1, beta2, tf = estimator_from_poles(a, rho)
+    return dataclasses.replace(template, name=name, lam=tuple(map(float, lam)), eta0=tuple(map(float, eta0)),
+                               tf=tuple(map(float, tf)), observer_poles=None,
+                               observer_gain=tuple((float(p), float(q)) for p, q in zip(beta1, beta2)),
+                               source="<tune>")
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """One evaluated candidate: its coordinates, value and what decided it.
+
+    Attributes
+    ----------
+    x : ndarray (4 K,)
+    value : float
+        Objective (%), or INFEASIBLE + shortfall (1/s), or DIVERGED - survival time (s).
+    margin : float
+        Worst margin of the coupled linearised loop over the robust set (1/s).
+    rows : ndarray (P, K) or None
+        Table 5 rows (%) on each plant; None when refused by the constraint.
+    """
+
+    x: np.ndarray
+    value: float
+    margin: float
+    rows: np.ndarray | None
+
+
+@dataclass
+class TuneResult:
+    """What :func:`tune` found.
+
+    Attributes
+    ----------
+    design : Design
+        The best candidate as a design (write it with :meth:`design_text`).
+    value : float
+        Its objective over the robust set (%).
+    start_value : float
+        The start design's objective on the same robust set (%).
+    rows : ndarray (P, K)
+        The best design's Table 5 rows (%) on each plant of the robust set (plant 0: the scenario's).
+    plants : list of str
+        Labels of the robust set's plants.
+    history : ndarray (E, 2)
+        Evaluation count and best value so far after each generation.
+    evaluations, generations, refused, diverged : int
+        Candidates evaluated, generations, refused by the linear constraint, whose run diverged.
+    margin : float
+        The best design's worst coupled-loop margin (1/s).
+    wall_s : float
+        Wall time of the search (s), resumed parts included.
+    options : TuneOptions
+    """
+
+    design: Design
+    value: float
+    start_value: float
+    rows: np.ndarray
+    plants: list
+    history: np.ndarray
+    evaluations: int
+    generations: int
+    refused: int
+    diverged: int
+    margin: float
+    wall_s: float
+    options: TuneOptions
+
+    @property
+    def evaluations_per_s(self) -> float:
+        """Candidate evaluations per second of wall time (each on every plant)."""
+        return self.evaluations / self.wall_s if self.wall_s > 0 else float("nan")
+
+    def header(self) -> str:
+        """How the design was found, for the design file's header comment."""
+        o = self.options
+        return (f"Tuned by `udesmc tune`: CMA-ES, objective {o.objective}, budget {o.budget} evaluations "
+                f"({self.evaluations} used, {self.generations} generations), seed {o.seed}, robust set of "
+                f"{len(self.plants)} plants, margin {o.margin:g} 1/s.\n"
+                f"Best objective over the robust set: {self.value:.6g} (start design: {self.start_value:.6g}).")
+
+    def design_text(self) -> str:
+        """The design file's text (TOML, loads back to :attr:`design`)."""
+        return design_to_toml(self.design, header_comment=self.header())
+
+    def to_dict(self) -> dict:
+        return {"design": self.design.to_dict(), "value_percent": self.value, "start_value_percent": self.start_value,
+                "rows_percent": self.rows, "plants": self.plants, "history": self.history,
+                "evaluations": self.evaluations, "generations": self.generations, "refused": self.refused,
+                "diverged": self.diverged, "margin_per_s": self.margin, "wall_s": self.wall_s,
+                "evaluations_per_s": self.evaluations_per_s, "options": dataclasses.asdict(self.options)}
+
+    def plot(self):
+        """The best objective against the number of evaluations; a matplotlib Figure."""
+        from matplotlib.figure import Figure
+
+        fig = Figure(figsize=(6.5, 3.6), layout="constrained")
+        ax = fig.subplots()
+        h = self.history
+        ax.step(h[:, 0], h[:, 1], where="post", label="best so far")
+        ax.axhline(self.start_value, color="0.5", ls=":", label="start design")
+        ax.set_xlabel("candidate evaluations")
+        ax.set_ylabel(f"objective ({self.options.objective}, %)")
+        ax.set_yscale("log")
+        ax.legend(loc="upper right", fontsize=8)
+        return fig
+
+
+# --- the robust set ------------------------------------------------------------------------------
+
+def robust_plants(setup, robust: int, seed: int, dispersions=None) -> list[tuple[str, object]]:
+    """The scenario's setup and `robust` setups with plants drawn from `dispersions`, as (label, setup).
+
+    Parameters
+    ----------
+    setup : ScenarioSetup
+        The scenario on the nominal robot (:func:`udesmc.sim.scenario.prepare`); its true plant is plant 0.
+    robust : int
+        How many drawn plants.
+    seed : int
+        The draws' seed (run i of the dispersion file with this seed is plant i + 1).
+    dispersions : Dispersions, optional
+        Default: the embedded dispersion file. Quantities that change the sample time are not used
+        here (every plant runs at the scenario's T_s).
+
+    Returns
+    -------
+    list of (str, ScenarioSetup)
+    """
+    out = [("scenario's plant", setup)]
+    if robust <= 0:
+        return out
+    from ..config.dispersions import load_dispersions
+
+    disp = load_dispersions() if dispersions is None else dispersions
+    base_params = setup.true_robot.params
+    for i in range(robust):
+        d = disp.draw(i, seed, base_params, setup.scenario)
+        disp.check(d)
+        sc = dataclasses.replace(d.scenario, sample_time=setup.scenario.sample_time, duration=setup.scenario.duration)
+        amp = np.asarray(sc.perturbation.amplitude, dtype=float)
+        pert = (amp, float(sc.perturbation.wavenumber)) if np.any(amp != 0.0) else None
+        s = dataclasses.replace(setup, scenario=sc, true_robot=setup.robot.with_params(d.params),
+                                saturation=float(sc.actuator.saturation),
+                                load_torque=np.asarray(sc.actuator.load_torque, dtype=float), perturbation=pert)
+        out.append((f"drawn plant {i} (seed {seed})", s))
+    return out
+
+
+# --- evaluation -------------------------------------------------------------------------------
+
+class _Randn:
+    """CMA-ES's normal draws from a generator of our own (so the search state pickles with its RNG)."""
+
+    def __init__(self, seed: int):
+        self.rng = np.random.default_rng(np.random.SeedSequence(int(seed), spawn_key=(7,)))
+
+    def __call__(self, *shape):
+        return self.rng.standard_normal(shape)
+
+
+def _input_matrices(ctrl, setup, angles) -> np.ndarray:
+    from ..linear.robustness import effective_input_matrices
+
+    H0 = None if ctrl.input_matrix is None else np.linalg.inv(ctrl.input_matrix)
+    return effective_input_matrices(setup.true_robot, angles, H0)
+
+
+def _margin(design: Design, plants, angles) -> float:
+    """Worst margin (1/s) of the coupled linearised loop, continuous and sampled, over the plants."""
+    from ..linear.joint import LoopParameters
+    from ..linear.robustness import coupled_margins
+    from ..sim.design import build_controller
+
+    worst = np.inf
+    for _, s in plants:
+        ctrl = build_controller(design, s)
+        p = LoopParameters.from_controller(ctrl, linearise_switching=True)
+        cont, samp = coupled_margins(p, _input_matrices(ctrl, s, angles), s.sample_time, design.structure.hold)
+        worst = min(worst, cont, samp)
+        if worst < -1e3:
+            break
+    return float(worst)
+
+
+def _objective(study, names, options, amp) -> tuple[np.ndarray, np.ndarray]:
+    """Per candidate: objective value and Table 5 row (%) on one plant's batched run."""
+    rows = study.table5()
+    vals, out_rows = [], []
+    for n in names:
+        r = study[n]
+        row = np.asarray(rows[n], dtype=float)
+        out_rows.append(row)
+        if r.diverged is not None:
+            vals.append(DIVERGED - float(r.t[-1]))
+            continue
+        if options.objective == "rms":
+            v = float(np.max(100.0 * np.sqrt(np.mean(r.error ** 2, axis=0)) / amp))
+        else:
+            v = float(np.max(row))
+            if options.objective == "table5+tv":
+                v += options.tv_weight * float(np.max(np.abs(np.diff(r.tau, axis=0)).sum(axis=0)))
+        vals.append(v)
+    return np.array(vals), np.array(out_rows)
+
+
+def _evaluate(designs, plants, angles, options) -> list[Candidate]:
+    from ..sim.design import build_controller, design_setup
+    from ..sim.engine import run
+
+    margins = [_margin(d, plants, angles) for d in designs]
+    ok = [i for i, m in enumerate(margins) if m >= options.margin]
+    values = {i: INFEASIBLE + (options.margin - margins[i]) if np.isfinite(margins[i]) else 2 * INFEASIBLE
+              for i in range(len(designs)) if i not in ok}
+    rows = {}
+    if ok:
+        per_plant = []
+        for _, s in plants:
+            d0 = designs[ok[0]]
+            st = d0.structure
+            ss = design_setup(d0, s)
+            ctrls = [build_controller(designs[i], s) for i in ok]
+            study = run(ss, ctrls, estimator_torque=st.estimator_torque, anti_windup=st.anti_windup,
+                        duration=options.duration, keep_going=True)
+            amp = np.where(np.asarray(s.scenario.reference.amplitude) > 0,
+                           np.asarray(s.scenario.reference.amplitude, dtype=float), np.inf)
+            per_plant.append(_objective(study, [designs[i].name for i in ok], options, amp))
+        v = np.max(np.stack([p[0] for p in per_plant]), axis=0)          # worst over the plants
+        R = np.stack([p[1] for p in per_plant], axis=1)                  # (candidates, plants, K)
+        for k, i in enumerate(ok):
+            values[i] = float(v[k])
+            rows[i] = R[k]
+    return [Candidate(x=None, value=values[i], margin=margins[i], rows=rows.get(i)) for i in range(len(designs))]
+
+
+# --- the search -------------------------------------------------------------------------------
+
+def _fingerprint(setup, start: Design, options: TuneOptions, dispersions_text: str) -> str:
+    doc = {"robot": dataclasses.asdict(setup.robot.params), "scenario": dataclasses.asdict(setup.scenario),
+           "start": start.to_dict(), "options": dataclasses.asdict(options), "dispersions": dispersions_text}
+    doc["robot"].pop("source", None)
+    doc["scenario"].pop("source", None)
+    doc["start"].pop("source", None)
+    return hashlib.sha256(json.dumps(doc, sort_keys=True, default=str).encode()).hexdigest()
+
+
+def tune(setup, start: Design, options: TuneOptions = TuneOptions(), *, checkpoint: str | Path | None = None,
+         dispersions=None, progress=None, name: str = "tuned-smc-ude") -> TuneResult:
+    """Optimise the gains of the SMC + UDE design `start` on `setup`'s scenario (see the module notes).
+
+    Parameters
+    ----------
+    setup : ScenarioSetup
+        The scenario on the nominal robot; the design is built on it (:func:`udesmc.sim.design.build_controller`).
+    start : Design
+        Kind "smc-ude"; its structure and D are kept, its gains are the search's start.
+    options : TuneOptions
+    checkpoint : path, optional
+        Written atomically after every generation; when it exists and belongs to the same problem
+        (robot, scenario, start design, options, dispersions) the search resumes from it.
+    dispersions : Dispersions, optional
+        Where the robust set is drawn from (default: the embedded file).
+    progress : callable, optional
+        Called after each generation with (generation, evaluations, best value, evaluations per second).
+    name : str
+        Name of the returned design.
+
+    Returns
+    -------
+    TuneResult
+
+    Raises
+    ------
+    DesignError
+        If `start` is not an SMC + UDE design, or no candidate within the budget meets the margin
+        and stays bounded on every plant.
+    ConfigError
+        If the checkpoint belongs to another problem (naming the file).
+    """
+    import cma
+
+    from ..config.reference import reference
+    from ..config.dispersions import load_dispersions
+
+    disp = load_dispersions() if dispersions is None else dispersions
+    x0 = design_vector(start)
+    plants = robust_plants(setup, options.robust, options.seed, disp)
+    sc = setup.scenario
+    t = np.linspace(0.0, min(sc.reference.stop_time, sc.duration), 41)
+    angles = reference(sc.reference, t)[0]
+    fp = _fingerprint(setup, start, options, getattr(disp, "text", ""))
+    ck = None if checkpoint is None else Path(checkpoint)
+    state = None
+    if ck is not None and ck.exists():
+        try:
+            state = pickle.loads(ck.read_bytes())
+        except Exception as exc:                           # a damaged checkpoint is not resumed from
+            raise ConfigError(str(ck), "checkpoint", "<unreadable>", f"cannot be read ({exc}); remove it") from None
+        if state.get("fingerprint") != fp:
+            raise ConfigError(str(ck), "checkpoint", "<another problem>",
+                              "belongs to another robot, scenario, start design or options; remove it or "
+                              "choose another --checkpoint")
+    if state is None:
+        opts = {"seed": np.nan, "randn": _Randn(options.seed), "verbose": -9, "verb_log": 0, "verb_disp": 0,
+                "maxfevals": options.budget, "tolfun": 1e-6}
+        if options.popsize is not None:
+            opts["popsize"] = int(options.popsize)
+        es = cma.CMAEvolutionStrategy(x0, options.sigma0, opts)
+        start_c = _evaluate([dataclasses.replace(start, name="start")], plants, angles, options)[0]
+        state = {"fingerprint": fp, "es": es, "evaluations": 0, "generations": 0, "best": None, "history": [],
+                 "refused": 0, "diverged": 0, "wall_s": 0.0, "start_value": start_c.value,
+                 "start": Candidate(x0, start_c.value, start_c.margin, start_c.rows)}
+        if start_c.rows is not None and start_c.value < DIVERGED:
+            state["best"] = state["start"]
+    es = state["es"]
+    while not es.stop() and state["evaluations"] < options.budget:
+        t0 = time.perf_counter()
+        X = es.ask()
+        cands = [vector_design(x, start, f"c{k}") for k, x in enumerate(X)]
+        res = _evaluate(cands, plants, angles, options)
+        values = [c.value for c in res]
+        es.tell(X, values)
+        for x, c in zip(X, res):
+            state["refused"] += c.value >= INFEASIBLE
+            state["diverged"] += DIVERGED / 2 <= c.value < INFEASIBLE
+            if c.rows is not None and c.value < DIVERGED / 2 and (state["best"] is None or c.value < state["best"].value):
+                state["best"] = Candidate(np.asarray(x, dtype=float).copy(), c.value, c.margin, c.rows)
+        state["evaluations"] += len(X)
+        state["generations"] += 1
+        state["wall_s"] += time.perf_counter() - t0
+        best = state["best"].value if state["best"] is not None else float("nan")
+        state["history"].append((state["evaluations"], best))
+        if ck is not None:
+            atomic_write_bytes(ck, pickle.dumps(state))
+        if progress is not None:
+            progress(state["generations"], state["evaluations"], best, state["evaluations"] / max(state["wall_s"], 1e-9))
+    b = state["best"]
+    if b is None:
+        raise DesignError(f"no candidate of {state['evaluations']} met the margin {options.margin:g} 1/s and stayed "
+                          "inside the bounds on every plant of the robust set; raise --budget or lower --margin")
+    design = vector_design(b.x, start, name)
+    return TuneResult(design=design, value=b.value, start_value=state["start_value"], rows=b.rows,
+                      plants=[p[0] for p in plants], history=np.array(state["history"], dtype=float).reshape(-1, 2),
+                      evaluations=state["evaluations"], generations=state["generations"], refused=state["refused"],
+                      diverged=state["diverged"], margin=b.margin, wall_s=state["wall_s"], options=options)
