@@ -479,7 +479,10 @@ def tune(setup, start: Design, options: TuneOptions = TuneOptions(), *, checkpoi
     ConfigError
         If the checkpoint belongs to another problem (naming the file).
     """
-    import cma
+    try:
+        import cma
+    except ModuleNotFoundError:
+        raise ConfigError("", "tune", "cma", "needs the cma package: pip install 'udesmc[tune]'") from None
 
     from ..config.reference import reference
     from ..config.dispersions import load_dispersions
