@@ -37,7 +37,7 @@ BAD = [
     ('[payload_mass]\ndistribution = "uniform"\nlow = 1.0\nhigh = 5.0\n', "payload_mass", "reserved"),
     ('[link_mass]\ndistribution = "uniform"\nlow = 0.9\n', "link_mass.high", "missing key"),
     ('duration = -1.0\n', "duration", "must be > 0"),
-    ('[link_mass\n', "<file>", "not valid TOML"),
+    ('[link_mass\n', "", "not valid TOML"),
 ]
 
 

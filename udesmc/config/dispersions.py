@@ -43,7 +43,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ConfigError
-from ._reader import Table, read_toml
+from ._reader import Table, file_error, read_toml
 from .robot import RobotParams
 from .scenario import Scenario
 
@@ -408,5 +408,5 @@ def dispersions_from_text(text: str, source: str) -> Dispersions:
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(source, "<file>", None, f"not valid TOML: {exc}") from None
+        raise file_error(source, f"not valid TOML: {exc}") from None
     return parse_dispersions(data, source, text)

@@ -39,7 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from .._version import __version__
-from ..config._reader import Table, read_toml
+from ..config._reader import Table, file_error, read_toml
 from ..config.dispersions import Dispersions, dispersions_from_text, input_columns, load_dispersions
 from ..config.gains import DEFAULT_GAINS_FILE, parse_gains
 from ..config.robot import DEFAULT_ROBOT_FILE, parse_robot
@@ -205,7 +205,7 @@ def _parse(text: str, source: str, parse):
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(source, "<file>", None, f"not valid TOML: {exc}") from None
+        raise file_error(source, f"not valid TOML: {exc}") from None
     return parse(data, source)
 
 
@@ -413,7 +413,7 @@ class CampaignStore:
         try:
             d = json.loads(self.spec_path.read_text(encoding="utf-8"))
         except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-            raise ConfigError(str(self.spec_path), "<file>", None, f"not a campaign spec ({exc})") from None
+            raise file_error(str(self.spec_path), f"not a campaign spec ({exc})") from None
         return CampaignSpec.from_dict(d, str(self.spec_path))
 
     def open(self, spec: CampaignSpec) -> None:
