@@ -11,7 +11,7 @@ from udesmc.control import PDUDE, SMC, SMCUDE
 from udesmc.control.bank import ControllerBank
 from udesmc.control.smc import feedback_law
 from udesmc.errors import ConfigError, SimulationDiverged
-from udesmc.sim import engine, prepare
+from udesmc.sim import compiled, engine, prepare
 
 from test_sim_standin import TruePD
 
@@ -42,7 +42,7 @@ def test_compiled_law_equals_the_numpy_law(setup, gains):
              PDUDE.from_gains(gains.pd_ude, setup.b, 0.001), SMCUDE.from_gains(gains.smc_ude, setup.b, 0.001)]
     for c in ctrls:
         g, M = np.array(c.law_gains()), c.torque_matrix()
-        field = robot.closed_loop_field(g, M, setup.saturation, setup.load_torque, batch=4,
+        field = compiled.ClosedLoopField(robot, g, M, setup.saturation, setup.load_torque, batch=4,
                                         perturbation=setup.perturbation)
         for trial in range(6):
             x = rng.normal(scale=0.3, size=2 * robot.n_dof)

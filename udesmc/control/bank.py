@@ -22,6 +22,8 @@ sample.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from ..errors import DesignError
@@ -29,7 +31,45 @@ from .controllers import Controller, allocate_torque
 from .estimator import DiscreteEstimator
 from .smc import feedback_law
 
-__all__ = ["ControllerBank", "vectorisable"]
+__all__ = ["ControllerBank", "PackedBank", "vectorisable"]
+
+
+@dataclass(frozen=True)
+class PackedBank:
+    """A bank of B library controllers of K joints as C-contiguous arrays (the compiled sampled loop's view).
+
+    The field names are the argument names of the compiled loop (``udesmc.sim.compiled``),
+    which checks every array's dtype and shape before a call.
+
+    Attributes
+    ----------
+    gains : ndarray (B, 5, K)
+        Rows kp, kv, lam, D, eta0 of :func:`udesmc.control.smc.feedback_law`.
+    M : ndarray (B, K, K)
+        tau = M a, Eq. (11).
+    E : ndarray (B, K, K)
+        The estimator takes u_j = sum_i tau_i E[i, j] (identity, or B0).
+    true_rate : ndarray (B,) of C long
+        1 for a controller that takes the true joint rates.
+    Ad, Bd : ndarray (B, K, 3, 3), (B, K, 3, 2)
+        The stacked estimator's discrete matrices (zeros for a controller without one).
+    G1 : ndarray (B, K, 3) or None
+        Its first-order-hold completion (None with a zero-order hold).
+    Cd : ndarray (B, K, 2, 3)
+        Its output rows (rate estimate, d_hat).
+    xe : ndarray (B, K, 3)
+        Its current state, advanced in place by the compiled loop.
+    """
+
+    gains: np.ndarray
+    M: np.ndarray
+    E: np.ndarray
+    true_rate: np.ndarray
+    Ad: np.ndarray
+    Bd: np.ndarray
+    G1: np.ndarray | None
+    Cd: np.ndarray
+    xe: np.ndarray
 
 
 def vectorisable(c) -> bool:
@@ -96,26 +136,29 @@ class ControllerBank:
         """True if a member applies torque allocation (it then runs one by one after the law)."""
         return bool(self._alloc)
 
-    def packed(self) -> dict:
+    def packed(self) -> PackedBank:
         """The bank as arrays for the compiled sampled loop (every member a library controller).
 
-        Keys: gains (B, 5, K) [kp, kv, lam, D, eta0]; M (B, K, K) with tau = M a (Eq. 11);
-        E (B, K, K): the estimator takes u_j = sum_i tau_i E[i, j] (identity, or B0);
-        true_rate (B,) int; Ad (B, K, 3, 3), Bd (B, K, 3, 2), G1 (B, K, 3) or None and
-        Cd (B, K, 2, 3) of the stacked estimator (zeros for a controller without one);
-        xe (B, K, 3) its current state.
+        Returns
+        -------
+        PackedBank
+            Copies, except ``xe``: the estimator state the compiled loop advances.
+
+        Raises
+        ------
+        DesignError
+            If a member is not a library controller.
         """
         if self.slow:
             raise DesignError("packed(): every member must be a library controller")
         B, K = self.n_controllers, self.n_joints
         est = self._est
-        out = {"gains": np.stack(self._gains, 1), "M": self._M, "E": self._E,
-               "true_rate": self._true[:, 0].astype(np.int64),
-               "Ad": est.Ad.reshape(B, K, 3, 3), "Bd": est.Bd.reshape(B, K, 3, 2),
-               "G1": None if est.theta_next is None else np.asarray(est.theta_next).reshape(B, K, 3),
-               "Cd": est.output_rows().reshape(B, K, 2, 3), "xe": est.lanes().reshape(B, K, 3)}
-        return {k: None if v is None else np.ascontiguousarray(v, dtype=np.int64 if k == "true_rate" else float)
-                for k, v in out.items()}
+        f = lambda a: np.ascontiguousarray(a, dtype=float)
+        return PackedBank(gains=f(np.stack(self._gains, 1)), M=f(self._M), E=f(self._E),
+                          true_rate=np.ascontiguousarray(self._true[:, 0], dtype=np.dtype("l")),
+                          Ad=f(est.Ad.reshape(B, K, 3, 3)), Bd=f(est.Bd.reshape(B, K, 3, 2)),
+                          G1=None if est.theta_next is None else f(np.asarray(est.theta_next).reshape(B, K, 3)),
+                          Cd=f(est.output_rows().reshape(B, K, 2, 3)), xe=f(est.lanes().reshape(B, K, 3)))
 
     def reset(self) -> None:
         """Zero every estimator (the paper's initial condition)."""

@@ -52,7 +52,7 @@ def feedback_law(theta, rate, ref_pos, ref_vel, ref_acc, kp, kv, lam, D, eta0, f
     Eq. (22) is kp = 0, kv = lam; the PD law of Table 4 is lam = D = eta0 = 0. This is the
     one definition of the law: the numpy evaluation (`fn` = numpy, any broadcastable arrays)
     and the compiled closed loop (``fn`` = sympy, printed to C by
-    :func:`udesmc.model.codegen.law_source`) are both this function.
+    :func:`udesmc.sim.compiled.law_source`) are both this function.
     """
     e_pos = theta - ref_pos
     e_rate = rate - ref_vel

@@ -10,12 +10,22 @@ else ``~/.cache/udesmc``)::
 
     <key>.json               manifest, written last: file names and SHA-256 of each file
     <key>-<sha12>.py         generated numpy module
-    <key>-<sha12>.so         compiled C kernel (absent without a C compiler)
+    <key>-<sha12>.c          generated C source of the model kernel (the base of extensions)
+    <key>-<sha12>.so         compiled C kernel (absent without a working C compiler)
+    x<...>.json, x<...>.so   extensions: the kernel's C source with extra source appended
+                             (:func:`load_extension`, e.g. the closed loops of ``udesmc.sim.compiled``)
 
 Every file is written atomically and named by its own hash. A load checks the
 manifest and every hash; a missing, truncated, corrupted or half-written entry
 (or one from a concurrent writer) is re-derived, never trusted and never a
-crash. Set ``UDESMC_BACKEND=numpy`` to skip the C kernel.
+crash.
+
+The key covers the structure, the code that generates the kernel, the compiler's
+path and version (``--version``, first line), the machine architecture and the
+Python version. ``UDESMC_BACKEND`` chooses the backend: unset or ``auto`` (the C
+kernel when a compiler builds it, else numpy with ONE warning), ``c`` (the C kernel
+or a :class:`~udesmc.errors.ConfigError`), ``numpy`` (no compiler used). The exported
+C functions are described once, in :data:`MODEL_FUNCTIONS` (see :mod:`udesmc.model.cabi`).
 """
 
 from __future__ import annotations
@@ -26,25 +36,59 @@ import importlib.util
 import json
 import logging
 import os
+import platform
 import shutil
 import subprocess
 import sys
 import sysconfig
 import tempfile
+import warnings
+from functools import lru_cache
 from importlib import metadata, resources
 from pathlib import Path
 
 import numpy as np
 
-from ..report.writer import atomic_write_bytes
+from ..errors import ConfigError
+from ..util import atomic_write_bytes
+from .cabi import Arg, CFunction
 
-__all__ = ["Kernel", "Stepper", "ClosedLoopField", "load_kernel", "cache_dir", "cache_key", "code_version", "clear_memory"]
+__all__ = ["Kernel", "Stepper", "MODEL_FUNCTIONS", "CompilerWarning", "load_kernel", "load_extension", "backend",
+           "cache_dir", "cache_key", "code_version", "compiler_identity", "clear_memory", "BACKENDS"]
 
 log = logging.getLogger(__name__)
-FORMAT = 1
+FORMAT = 2
 _CODE_FILES = (("udesmc.model", "symbolic.py"), ("udesmc.model", "codegen.py"), ("udesmc.model", "kernel.c"),
-               ("udesmc.model", "numeric.py"), ("udesmc.control", "smc.py"))   # smc.py: the law printed into C
+               ("udesmc.model", "numeric.py"), ("udesmc.model", "cabi.py"))
 _MEMO: dict = {}
+_WARNED: set = set()
+#: the values of UDESMC_BACKEND ("" = unset = "auto")
+BACKENDS = ("auto", "c", "numpy")
+
+
+class CompilerWarning(UserWarning):
+    """The C compiler is missing or failed: the numpy backend is used instead."""
+
+
+_P, _Q, _H = ("P",), ("n", "N"), ("n", "N", "N")
+_X, _AMP = ("n", "2 * N"), ("K",)
+#: The exported functions of the model kernel (``kernel.c``): ctypes argtypes and the C prototypes
+#: in the generated source both come from here.
+MODEL_FUNCTIONS = (
+    CFunction("udesmc_hc", "void", (Arg("n", "long"), Arg("p", "const double *", _P), Arg("q", "const double *", _Q),
+                                     Arg("qd", "const double *", _Q), Arg("H", "double *", _H),
+                                     Arg("c", "double *", _Q)),
+              "mass matrix H and velocity terms c of n configurations, Eq. (1)-(4)"),
+    CFunction("udesmc_fd", "long", (Arg("n", "long"), Arg("p", "const double *", _P), Arg("q", "const double *", _Q),
+                                    Arg("qd", "const double *", _Q), Arg("Q", "const double *", _Q),
+                                    Arg("amp", "const double *", _AMP, optional=True), Arg("wn", "double"),
+                                    Arg("qdd", "double *", _Q)),
+              "forward dynamics qdd = H^-1 (Q - c) (+ amp sin(wn theta)); the number of failed Cholesky factorisations"),
+    CFunction("udesmc_step", "long", (Arg("n", "long"), Arg("p", "const double *", _P), Arg("x", "double *", _X),
+                                      Arg("Q", "const double *", _Q), Arg("dt", "double"), Arg("nsub", "long"),
+                                      Arg("amp", "const double *", _AMP, optional=True), Arg("wn", "double")),
+              "RK4 of n plants over dt in nsub substeps with Q held; 0, or 1 + the first failing plant"),
+)
 
 
 def code_version() -> str:
@@ -74,15 +118,85 @@ def find_compiler() -> str | None:
     return None
 
 
+@lru_cache(maxsize=None)
+def _compiler_identity(path: str) -> str:
+    try:
+        proc = subprocess.run([path, "--version"], capture_output=True, text=True, timeout=30)
+    except (OSError, subprocess.SubprocessError) as exc:
+        return f"unknown ({type(exc).__name__})"
+    lines = (proc.stdout or proc.stderr).strip().splitlines()
+    return (lines[0].strip() if lines else "") + ("" if proc.returncode == 0 else f" (exit {proc.returncode})")
+
+
+def compiler_identity(compiler: str | None) -> str | None:
+    """The first line of ``<compiler> --version`` (cached per process), None without a compiler.
+
+    Parameters
+    ----------
+    compiler : str or None
+        Path of the compiler.
+
+    Returns
+    -------
+    str or None
+    """
+    return None if compiler is None else _compiler_identity(str(compiler))
+
+
+def backend() -> str:
+    """The backend asked for by ``UDESMC_BACKEND``: "auto" (unset), "c" or "numpy".
+
+    Returns
+    -------
+    str
+
+    Raises
+    ------
+    ConfigError
+        If the variable holds another value (naming UDESMC_BACKEND and the allowed values).
+    """
+    value = os.environ.get("UDESMC_BACKEND", "").strip().lower() or "auto"
+    if value not in BACKENDS:
+        raise ConfigError("<environment>", "UDESMC_BACKEND", os.environ.get("UDESMC_BACKEND"),
+                          f"must be one of {', '.join(BACKENDS)} (or unset)")
+    return value
+
+
 def _want_c() -> bool:
-    return os.environ.get("UDESMC_BACKEND", "").lower() not in ("numpy", "python")
+    return backend() != "numpy"
 
 
 def cache_key(structure: tuple[int, ...], compiler: str | None) -> str:
-    """Cache key: structure, code version, compiler and Python version (not the parameter values)."""
+    """Cache key of a kernel (not the parameter values).
+
+    Covers the structure, the code version, the compiler's path and identity
+    (:func:`compiler_identity`), the machine architecture and the Python version.
+
+    Parameters
+    ----------
+    structure : tuple of int
+        Links per arm.
+    compiler : str or None
+        Path of the C compiler (None: the numpy backend).
+
+    Returns
+    -------
+    str
+    """
     blob = json.dumps({"format": FORMAT, "structure": list(structure), "code": code_version(),
-                       "compiler": compiler, "python": list(sys.version_info[:2])}, sort_keys=True)
+                       "compiler": compiler, "compiler_version": compiler_identity(compiler),
+                       "machine": platform.machine(), "python": list(sys.version_info[:2])}, sort_keys=True)
     return "k" + hashlib.sha256(blob.encode()).hexdigest()[:20]
+
+
+def _no_c(message: str) -> None:
+    """The C kernel cannot be had: a ConfigError if UDESMC_BACKEND=c, else ONE warning per message and process."""
+    if backend() == "c":
+        raise ConfigError("<environment>", "UDESMC_BACKEND", "c", f"the C kernel cannot be built: {message}")
+    if message not in _WARNED:
+        _WARNED.add(message)
+        warnings.warn(f"udesmc: {message}; using the numpy backend (set UDESMC_BACKEND=numpy to choose it)",
+                      CompilerWarning, stacklevel=3)
 
 
 def _sha(data: bytes) -> str:
@@ -106,30 +220,33 @@ class Kernel:
         the numpy module is always there and serves batches of momenta.
     """
 
-    def __init__(self, structure, py_module, lib=None, files=()):
+    def __init__(self, structure, py_module, lib=None, files=(), *, key=None, folder=None, compiler=None,
+                 c_source=None):
         self.structure = tuple(structure)
         self.n_dof = 3 + sum(self.structure)
+        self.n_params = int(py_module.NPARAM)
         self.py = py_module
         self.lib = lib
         self.files = tuple(files)
         self.backend = "c" if lib is not None else "numpy"
+        #: cache key and folder, the compiler and the generated C source file (the base of extensions)
+        self.key, self.folder, self.compiler, self.c_source = key, folder, compiler, c_source
         self._scratch: dict = {}
         self._last_p, self._last_pptr = None, 0
         if lib is not None:
-            L, vp, d = ctypes.c_long, ctypes.c_void_p, ctypes.c_double
-            lib.udesmc_hc.argtypes = [L, vp, vp, vp, vp, vp]
-            lib.udesmc_hc.restype = None
-            lib.udesmc_fd.argtypes = [L, vp, vp, vp, vp, vp, d, vp]
-            lib.udesmc_fd.restype = L
-            lib.udesmc_step.argtypes = [L, vp, vp, vp, d, L, vp, d]
-            lib.udesmc_step.restype = L
-            lib.udesmc_cl_rk4.argtypes = [L, vp, vp, d, vp, vp, vp, d, vp, vp, d, vp, L, vp]
-            lib.udesmc_cl_rk4.restype = L
-            lib.udesmc_cl_rhs.argtypes = [L, vp, vp, vp, vp, vp, d, vp, vp, d, vp]
-            lib.udesmc_cl_rhs.restype = L
-            lib.udesmc_sampled.argtypes = [L, L, L, vp, vp, d, L, vp, d, vp, vp, vp, vp, vp, vp, vp, vp, vp, vp,
-                                           vp, d, vp, L, vp, vp, vp, vp, vp, vp]
-            lib.udesmc_sampled.restype = L
+            self.fn = {f.name: f.bind(lib) for f in MODEL_FUNCTIONS}
+            self._hc, self._fd, self._step = (self.fn[n] for n in ("udesmc_hc", "udesmc_fd", "udesmc_step"))
+
+    @property
+    def dims(self) -> dict:
+        """The named dimensions of the C interface's shapes: N (DOF), K (joints), P (parameters)."""
+        return {"N": self.n_dof, "K": self.n_dof - 3, "P": self.n_params}
+
+    def arguments(self, name: str, **values) -> tuple:
+        """The checked positional arguments of the exported function `name` (see
+        :meth:`udesmc.model.cabi.CFunction.arguments`)."""
+        spec = {f.name: f for f in MODEL_FUNCTIONS}[name]
+        return spec.arguments(self.dims, **values)
 
     # --- helpers -----------------------------------------------------------
     def _need_c(self, what: str) -> None:
@@ -146,7 +263,12 @@ class Kernel:
         return hit
 
     def _pptr(self, p: np.ndarray) -> int:
+        """Address of the parameter vector, checked (float64, C-contiguous, n_params long) when it changes."""
         if p is not self._last_p:
+            if not (isinstance(p, np.ndarray) and p.dtype == np.float64 and p.shape == (self.n_params,)
+                    and p.flags.c_contiguous):
+                raise ValueError(f"p must be a C-contiguous float64 array of shape ({self.n_params},), got "
+                                 f"{getattr(p, 'dtype', type(p).__name__)} {np.shape(p)}")
             self._last_p, self._last_pptr = p, _ptr(p)
         return self._last_pptr
 
@@ -170,13 +292,14 @@ class Kernel:
             cb, cp = self._buf("c", (n,))
             qb[:] = q
             qdb[:] = qd
-            self.lib.udesmc_hc(1, self._pptr(p), qp, qdp, Hp, cp)
+            self._hc(1, self._pptr(p), qp, qdp, Hp, cp)        # kernel-owned buffers of the right shapes
             return Hb.copy(), cb.copy()
         (qb, qdb), shape = self._batch(q, qd)
         m = qb.shape[0]
         H = np.empty((m, n, n))
         c = np.empty((m, n))
-        self.lib.udesmc_hc(m, self._pptr(p), _ptr(qb), _ptr(qdb), _ptr(H), _ptr(c))
+        self._pptr(p)
+        self._hc(*self.arguments("udesmc_hc", n=m, p=p, q=qb, qd=qdb, H=H, c=c))
         return H.reshape(shape + (n, n)), c.reshape(shape + (n,))
 
     def forward_dynamics(self, p, q, qd, Q, amp=None, wn=0.0):
@@ -203,12 +326,14 @@ class Kernel:
             qb[:] = q
             qdb[:] = qd
             Qb[:] = Q
-            if self.lib.udesmc_fd(1, self._pptr(p), qp, qdp, Qp, ap, float(wn), op):
+            if self._fd(1, self._pptr(p), qp, qdp, Qp, ap, float(wn), op):   # kernel-owned buffers
                 raise np.linalg.LinAlgError("mass matrix is not positive definite")
             return ob.copy()
         (qb, qdb, Qb), shape = self._batch(q, qd, Q)
         out = np.empty_like(qb)
-        bad = self.lib.udesmc_fd(qb.shape[0], self._pptr(p), _ptr(qb), _ptr(qdb), _ptr(Qb), ap, float(wn), _ptr(out))
+        self._pptr(p)
+        bad = self._fd(*self.arguments("udesmc_fd", n=qb.shape[0], p=p, q=qb, qd=qdb, Q=Qb,
+                                       amp=None if amp is None else ab, wn=wn, qdd=out))
         if bad:
             raise np.linalg.LinAlgError("mass matrix is not positive definite")
         return out.reshape(shape + (n,))
@@ -231,7 +356,10 @@ class Kernel:
         else:
             ab, ap = self._buf("amp", (n - 3,))
             ab[:] = amp
-        bad = self.lib.udesmc_step(xb.size // (2 * n), self._pptr(p), xp, Qp, float(dt), int(n_sub), ap, float(wn))
+        self._pptr(p)
+        m = xb.size // (2 * n)
+        bad = self._step(*self.arguments("udesmc_step", n=m, p=p, x=xb.reshape(m, 2 * n), Q=Qb.reshape(m, n), dt=dt,
+                                         nsub=n_sub, amp=None if amp is None else ab, wn=wn))
         if bad:
             raise np.linalg.LinAlgError(f"mass matrix is not positive definite (plant {bad - 1})")
         return xb.copy()
@@ -267,124 +395,18 @@ class Kernel:
                 x = np.asarray(x, dtype=float)
                 return self.forward_dynamics(p, x[:n], x[n:], Q, amp_arr, wn)
             return numpy_accel
-        xb, Qb, out = np.zeros(2 * n), np.zeros(n), np.zeros(n)
-        fd = self.lib.udesmc_fd
-        args = (1, _ptr(p), _ptr(xb), _ptr(xb) + 8 * n, _ptr(Qb), None if amp_arr is None else _ptr(amp_arr),
-                float(wn), _ptr(out))
+        xb, Qb, out = np.zeros((1, 2 * n)), np.zeros((1, n)), np.zeros((1, n))
+        fd = self._fd
+        args = self.arguments("udesmc_fd", n=1, p=p, q=xb[:, :n], qd=xb[:, n:], Q=Qb, amp=amp_arr, wn=wn, qdd=out)
 
         def c_accel(x, Q):
-            xb[:] = x
-            Qb[:] = Q
+            xb[0] = x
+            Qb[0] = Q
             if fd(*args):
                 raise np.linalg.LinAlgError("mass matrix is not positive definite")
-            return out.copy()
+            return out[0].copy()
         c_accel._keep = (p, amp_arr, xb, Qb, out)  # the buffers live as long as the function
         return c_accel
-
-    def closed_loop_rk4(self, p, x0, h, ref, gains, M, saturation, load, bounds, every=1, amp=None, wn=0.0):
-        """Compiled RK4 of the continuous closed loop of a law without states (C kernel only).
-
-        At every stage tau = clip(M v, -saturation, saturation) + load with v the feedback of
-        :func:`udesmc.control.smc.feedback_law` at the joint angles and TRUE joint rates.
-
-        Parameters
-        ----------
-        x0 : (2N,) initial state.  h : step (s).
-        ref : (n, 3, 3, K) references (pos, vel, acc) at t_k, t_k + h/2 and t_{k+1} from the left.
-        gains : (5, K) rows kp, kv, lam, D, eta0.  M : (K, K) with tau = M v.
-        saturation : float (N m).  load : (K,) (N m).  bounds : (2N,) of |x|.
-        every : record the state after every `every` steps.
-
-        Returns
-        -------
-        status : int
-            0; k + 1 if the state after step k (0-based) is non-finite or beyond the bounds.
-        x : (2N,) final state (the offending one if status > 0).
-        rec : (rows, 2N) the initial state and every recorded state up to the end (or the failure).
-
-        Raises
-        ------
-        numpy.linalg.LinAlgError
-            If the mass matrix is not positive definite.
-        """
-        self._need_c("the compiled closed loop")
-        n, k = self.n_dof, self.n_dof - 3
-        ref = np.ascontiguousarray(ref, dtype=float)
-        steps = ref.shape[0]
-        if ref.shape != (steps, 3, 3, k):
-            raise ValueError(f"ref must have shape (n, 3, 3, {k}), got {ref.shape}")
-        x = np.array(x0, dtype=float).reshape(2 * n)
-        g = np.ascontiguousarray(gains, dtype=float).reshape(5, k)
-        Mc = np.ascontiguousarray(M, dtype=float).reshape(k, k)
-        ld = np.ascontiguousarray(np.broadcast_to(np.asarray(load, dtype=float), (k,)))
-        bd = np.ascontiguousarray(bounds, dtype=float).reshape(2 * n)
-        pc = np.array(p, dtype=float)
-        every = int(every)
-        rec = np.empty((1 + steps // every, 2 * n))
-        amp_arr = None if amp is None else np.ascontiguousarray(amp, dtype=float)
-        status = self.lib.udesmc_cl_rk4(steps, _ptr(pc), _ptr(x), float(h), _ptr(ref), _ptr(g), _ptr(Mc),
-                                        float(saturation), _ptr(ld), None if amp_arr is None else _ptr(amp_arr),
-                                        float(wn), _ptr(bd), every, _ptr(rec))
-        if status < 0:
-            raise np.linalg.LinAlgError(f"mass matrix is not positive definite (step {-status - 1})")
-        done = steps if status == 0 else status
-        return int(status), x, rec[:1 + done // every]
-
-    MAX_SAMPLED_PLANTS = 64
-
-    def sampled_loop(self, p, k0, x, Ts, n_sub, ref, packed, active, saturation, load, use_sat, bounds, logs,
-                     amp=None, wn=0.0) -> int:
-        """Compiled sampled closed loop of B controllers on B plants from sample k0 (C kernel only).
-
-        Runs ``udesmc_sampled`` of ``kernel.c``: per sample the laws
-        (:func:`udesmc.control.smc.feedback_law` printed to C), Eq. (11), saturation, load,
-        RK4 of every active plant over Ts and the estimators' update, with the arrays of
-        :meth:`udesmc.control.bank.ControllerBank.packed` (its ``xe`` advanced in place).
-
-        Parameters
-        ----------
-        x : (B, 2N) C-contiguous, advanced in place.  ref : (n, 3K) references per sample.
-        active : (B,) int64, 0 for a stopped plant.  logs : (X (n + 1, B, 2N), tau_cmd, tau,
-        rate_hat, d_hat (B, n, K)), written in place.
-
-        Returns
-        -------
-        int
-            n when done; k < n if an active plant's state at sample k is non-finite or beyond
-            `bounds` (X[k] recorded, nothing of sample k done). A mass matrix that is not
-            positive definite raises ``numpy.linalg.LinAlgError``.
-        """
-        self._need_c("the compiled sampled loop")
-        B = x.shape[0]
-        if B > self.MAX_SAMPLED_PLANTS:
-            raise ValueError(f"the compiled sampled loop takes at most {self.MAX_SAMPLED_PLANTS} plants, got {B}")
-        Xl, tc, ts, rh, dh = logs
-        n = tc.shape[1]
-        arrs = [x, ref, packed["gains"], packed["M"], packed["E"], packed["true_rate"], active, packed["Ad"],
-                packed["Bd"], packed["Cd"], packed["xe"], load, bounds, Xl, tc, ts, rh, dh]
-        if packed["G1"] is not None:
-            arrs.append(packed["G1"])
-        for a in arrs:
-            if not a.flags.c_contiguous:
-                raise ValueError("sampled_loop: every array must be C-contiguous")
-        pc = np.array(p, dtype=float)
-        amp_arr = None if amp is None else np.ascontiguousarray(amp, dtype=float)
-        G1 = packed["G1"]
-        status = self.lib.udesmc_sampled(
-            int(k0), n, B, _ptr(pc), _ptr(x), float(Ts), int(n_sub), None if amp_arr is None else _ptr(amp_arr),
-            float(wn), _ptr(ref), _ptr(packed["gains"]), _ptr(packed["M"]), _ptr(packed["E"]),
-            _ptr(packed["true_rate"]), _ptr(active), _ptr(packed["Ad"]), _ptr(packed["Bd"]),
-            None if G1 is None else _ptr(G1), _ptr(packed["Cd"]), _ptr(packed["xe"]), float(saturation), _ptr(load),
-            int(bool(use_sat)), _ptr(bounds), _ptr(Xl), _ptr(tc), _ptr(ts), _ptr(rh), _ptr(dh))
-        if status < 0:
-            raise np.linalg.LinAlgError(f"mass matrix is not positive definite (sample {-status - 1})")
-        return int(status)
-
-    def closed_loop_field(self, p, gains, M, saturation, load, batch, amp=None, wn=0.0) -> "ClosedLoopField":
-        """The derivative of the same closed loop as :meth:`closed_loop_rk4` for an ODE solver
-        (see :class:`ClosedLoopField`; the C backend only)."""
-        self._need_c("the compiled closed loop")
-        return ClosedLoopField(self, p, gains, M, saturation, load, batch, amp, wn)
 
     def stepper(self, p, batch: int, dt: float, n_sub: int = 1, amp=None, wn: float = 0.0) -> "Stepper":
         """An in-place RK4 stepper for `batch` plants (see :class:`Stepper`)."""
@@ -393,44 +415,6 @@ class Kernel:
     def momentum(self, p, q, qd):
         """(px, py, L about the inertial origin), shape (..., 3)."""
         return self.py.momentum(p, np.asarray(q, float), np.asarray(qd, float))
-
-
-class ClosedLoopField:
-    """xdot = f(x) of the continuous closed loop of a law without states, in C.
-
-    Write the references (pos, vel, acc; 3K) into ``ref``, then call ``field(x)`` for one
-    state (2N,) or ``field.batch(X)`` for `batch` states (batch, 2N) at those references
-    (a forward-difference Jacobian in one call). The law, torque map and saturation are
-    those of :meth:`Kernel.closed_loop_rk4`; addresses are taken once.
-    """
-
-    def __init__(self, kernel: Kernel, p, gains, M, saturation, load, batch, amp=None, wn=0.0):
-        n, k = kernel.n_dof, kernel.n_dof - 3
-        self.p = np.array(p, dtype=float)
-        self.gains = np.ascontiguousarray(gains, dtype=float).reshape(5, k).copy()
-        self.M = np.ascontiguousarray(M, dtype=float).reshape(k, k).copy()
-        self.load = np.ascontiguousarray(np.broadcast_to(np.asarray(load, dtype=float), (k,))).copy()
-        self.amp = None if amp is None else np.array(amp, dtype=float)
-        self.ref = np.zeros(3 * k)
-        self.x, self.out = np.zeros(2 * n), np.zeros(2 * n)
-        self.X, self.F = np.zeros((int(batch), 2 * n)), np.zeros((int(batch), 2 * n))
-        tail = (_ptr(self.ref), _ptr(self.gains), _ptr(self.M), float(saturation), _ptr(self.load),
-                None if self.amp is None else _ptr(self.amp), float(wn))
-        self._fn = kernel.lib.udesmc_cl_rhs
-        self._one = (1, _ptr(self.p), _ptr(self.x)) + tail + (_ptr(self.out),)
-        self._many = (int(batch), _ptr(self.p), _ptr(self.X)) + tail + (_ptr(self.F),)
-
-    def __call__(self, x) -> np.ndarray:
-        self.x[:] = x
-        if self._fn(*self._one):
-            raise np.linalg.LinAlgError("mass matrix is not positive definite")
-        return self.out.copy()
-
-    def batch(self, X) -> np.ndarray:
-        self.X[:] = X
-        if self._fn(*self._many):
-            raise np.linalg.LinAlgError("mass matrix is not positive definite")
-        return self.F.copy()
 
 
 class Stepper:
@@ -452,9 +436,9 @@ class Stepper:
         self.x = np.zeros((int(batch), 2 * n))
         self.Q = np.zeros((int(batch), n))
         if kernel.lib is not None:
-            self._args = (int(batch), _ptr(self.p), _ptr(self.x), _ptr(self.Q), self.dt, self.n_sub,
-                          None if self.amp is None else _ptr(self.amp), self.wn)
-            self._fn = kernel.lib.udesmc_step
+            self._args = kernel.arguments("udesmc_step", n=int(batch), p=self.p, x=self.x, Q=self.Q, dt=self.dt,
+                                          nsub=self.n_sub, amp=self.amp, wn=self.wn)
+            self._fn = kernel._step
 
     def __call__(self) -> None:
         if self.kernel.lib is None:
@@ -472,80 +456,123 @@ def _import_py(path: Path, name: str):
     return mod
 
 
-def _load_entry(folder: Path, key: str, structure) -> Kernel:
+def _verified(folder: Path, entry: dict) -> Path:
+    """The file of a manifest entry ({"file", "sha256"}) after checking its hash."""
+    path = folder / entry["file"]
+    if _sha(path.read_bytes()) != entry["sha256"]:
+        raise ValueError(f"hash mismatch: {path.name}")
+    return path
+
+
+def _store(folder: Path, key: str, suffix: str, data: bytes) -> dict:
+    """Write `data` as ``<key>-<sha12><suffix>`` atomically; its manifest entry."""
+    sha = _sha(data)
+    name = f"{key}-{sha[:12]}{suffix}"
+    atomic_write_bytes(folder / name, data)
+    return {"file": name, "sha256": sha}
+
+
+def _compile_entry(folder: Path, key: str, source: str, compiler: str) -> dict:
+    """Compile `source` into a stored shared library: {"c": entry} or {"c": None, "c_error": message}."""
+    from .codegen import compile_c
+
+    with tempfile.TemporaryDirectory(prefix="udesmc-cc-") as tmp:
+        so_tmp = Path(tmp) / "kernel.so"
+        try:
+            compile_c(source, so_tmp, compiler)
+        except (RuntimeError, OSError, subprocess.SubprocessError) as exc:
+            return {"c": None, "c_error": str(exc)[:2000]}
+        return {"c": _store(folder, key, ".so", so_tmp.read_bytes())}
+
+
+def _open_library(folder: Path, man: dict, compiler: str | None):
+    """The manifest's verified shared library (None for the numpy backend); a recorded build failure
+    gives the one warning (or the ConfigError of UDESMC_BACKEND=c)."""
+    if not _want_c() or compiler is None:
+        return None, None
+    if man.get("c"):
+        path = _verified(folder, man["c"])
+        return ctypes.CDLL(str(path)), path
+    _no_c(f"the C compiler {compiler} failed: {man.get('c_error', 'no library recorded')}")
+    return None, None
+
+
+def _load_entry(folder: Path, key: str, structure, compiler: str | None = None) -> Kernel:
     """Load and verify a cache entry; raises on anything missing, malformed or corrupted."""
     man = json.loads((folder / f"{key}.json").read_text())
     if man.get("format") != FORMAT or man.get("key") != key or tuple(man.get("structure", ())) != tuple(structure):
         raise ValueError("manifest does not match")
-    files = []
-    py_entry = man["python"]
-    py_path = folder / py_entry["file"]
-    if _sha(py_path.read_bytes()) != py_entry["sha256"]:
-        raise ValueError(f"hash mismatch: {py_path.name}")
-    files.append(py_path)
-    py = _import_py(py_path, f"udesmc_generated_{key}_{py_entry['sha256'][:12]}")
+    py_path = _verified(folder, man["python"])
+    files = [py_path]
+    py = _import_py(py_path, f"udesmc_generated_{key}_{man['python']['sha256'][:12]}")
     if tuple(py.STRUCTURE) != tuple(structure):
         raise ValueError("generated module structure does not match")
-    lib = None
-    c_entry = man.get("c")
-    if c_entry and _want_c():
-        so_path = folder / c_entry["file"]
-        if _sha(so_path.read_bytes()) != c_entry["sha256"]:
-            raise ValueError(f"hash mismatch: {so_path.name}")
-        lib = ctypes.CDLL(str(so_path))
+    c_src = _verified(folder, man["source"])
+    lib, so_path = _open_library(folder, man, compiler)
+    if so_path is not None:
         files.append(so_path)
-    return Kernel(structure, py, lib, files)
+    return Kernel(structure, py, lib, files, key=key, folder=folder, compiler=compiler, c_source=c_src)
 
 
 def _build_entry(folder: Path, key: str, structure, compiler: str | None) -> None:
     """Derive, generate, compile and write a cache entry (manifest last)."""
-    from .codegen import c_source, compile_c, eliminate, python_source
+    from .codegen import c_source, eliminate, python_source
     from .symbolic import derive
 
     model = derive(structure)
     elim = eliminate(model)
-    py_bytes = python_source(model, elim).encode()
-    py_sha = _sha(py_bytes)
-    py_name = f"{key}-{py_sha[:12]}.py"
     folder.mkdir(parents=True, exist_ok=True)
-    atomic_write_bytes(folder / py_name, py_bytes)
+    source = c_source(model, elim)
     manifest = {"format": FORMAT, "key": key, "structure": list(structure), "code": code_version(),
-                "python": {"file": py_name, "sha256": py_sha}, "c": None}
+                "python": _store(folder, key, ".py", python_source(model, elim).encode()),
+                "source": _store(folder, key, ".c", source.encode()), "c": None}
     if compiler is not None:
-        with tempfile.TemporaryDirectory(prefix="udesmc-cc-") as tmp:
-            so_tmp = Path(tmp) / "kernel.so"
-            try:
-                compile_c(c_source(model, elim), so_tmp, compiler)
-            except (RuntimeError, OSError, subprocess.SubprocessError) as exc:
-                log.warning("udesmc: C kernel not built, using numpy: %s", exc)
-            else:
-                so_bytes = so_tmp.read_bytes()
-                so_sha = _sha(so_bytes)
-                so_name = f"{key}-{so_sha[:12]}.so"
-                atomic_write_bytes(folder / so_name, so_bytes)
-                manifest["c"] = {"file": so_name, "sha256": so_sha}
+        manifest.update(_compile_entry(folder, key, source, compiler))
     atomic_write_bytes(folder / f"{key}.json", json.dumps(manifest, indent=1).encode())
 
 
 def clear_memory() -> None:
-    """Forget the kernels loaded in this process (the next load reads the disk cache again)."""
+    """Forget the kernels and extensions loaded in this process (the next load reads the disk cache again)."""
     _MEMO.clear()
+    _WARNED.clear()
 
 
 def load_kernel(structure: tuple[int, ...], folder: str | Path | None = None) -> Kernel:
     """The kernel of a robot structure: from memory, else from the cache, else derived and cached.
 
     A cache folder that cannot be written falls back to a private temporary one.
+    Without a C compiler, or with one that fails, the kernel is the numpy one and ONE
+    :class:`CompilerWarning` says why.
+
+    Parameters
+    ----------
+    structure : tuple of int
+        Links per arm.
+    folder : str or Path, optional
+        Cache folder (default :func:`cache_dir`).
+
+    Returns
+    -------
+    Kernel
+
+    Raises
+    ------
+    ConfigError
+        If ``UDESMC_BACKEND`` has an unknown value, or is "c" and the C kernel cannot be built.
     """
     structure = tuple(int(n) for n in structure)
     folder = Path(folder) if folder is not None else cache_dir()
     compiler = find_compiler() if _want_c() else None
+    if compiler is None and _want_c():
+        _no_c("no C compiler found ($CC, cc, gcc, clang)")
     key = cache_key(structure, compiler)
     memo_key = (str(folder), key)
     if memo_key in _MEMO:
         return _MEMO[memo_key]
     try:
-        kernel = _load_entry(folder, key, structure)
+        kernel = _load_entry(folder, key, structure, compiler)
+    except ConfigError:
+        raise
     except Exception as exc:  # missing, partial, corrupted or foreign entry: re-derive
         if not isinstance(exc, FileNotFoundError):
             log.info("udesmc: cache entry %s unusable (%s); re-deriving", key, exc)
@@ -555,6 +582,68 @@ def load_kernel(structure: tuple[int, ...], folder: str | Path | None = None) ->
             log.warning("udesmc: cache folder %s not writable (%s); using a temporary one", folder, exc2)
             folder = Path(tempfile.mkdtemp(prefix="udesmc-cache-"))
             _build_entry(folder, key, structure, compiler)
-        kernel = _load_entry(folder, key, structure)
+        kernel = _load_entry(folder, key, structure, compiler)
     _MEMO[memo_key] = kernel
     return kernel
+
+
+def load_extension(kernel: Kernel, name: str, code: str, source, functions):
+    """A shared library of the kernel's generated C source followed by `source()`, cached like the kernel.
+
+    The model knows nothing of what an extension computes: the caller gives the extra
+    C source (built lazily, on a cache miss only), a hash `code` of everything that
+    determines it, and the table of the functions it exports.
+
+    Parameters
+    ----------
+    kernel : Kernel
+        A kernel from :func:`load_kernel`.
+    name : str
+        A name for the extension (part of its key).
+    code : str
+        Hash of the code that generates `source` (part of its key: a change rebuilds).
+    source : callable
+        ``source() -> str``, the C source appended to the kernel's.
+    functions : sequence of udesmc.model.cabi.CFunction
+        The exported functions (their prototypes are part of the key; the caller binds them).
+
+    Returns
+    -------
+    ctypes.CDLL or None
+        None for a numpy kernel, or if the compiler failed (ONE :class:`CompilerWarning`).
+
+    Raises
+    ------
+    ConfigError
+        If ``UDESMC_BACKEND=c`` and the extension cannot be built.
+    """
+    if kernel.lib is None or kernel.c_source is None:
+        return None
+    protos = "\n".join(f.prototype() for f in functions)
+    key = "x" + hashlib.sha256(json.dumps([kernel.key, name, code, protos]).encode()).hexdigest()[:20]
+    memo_key = (str(kernel.folder), key)
+    if memo_key in _MEMO:
+        return _MEMO[memo_key]
+    folder = Path(kernel.folder)
+
+    def load():
+        man = json.loads((folder / f"{key}.json").read_text())
+        if man.get("format") != FORMAT or man.get("key") != key or man.get("base") != kernel.key:
+            raise ValueError("manifest does not match")
+        return _open_library(folder, man, kernel.compiler)[0]
+
+    try:
+        lib = load()
+    except ConfigError:
+        raise
+    except Exception as exc:   # missing or damaged: rebuild (the kernel's folder was writable when it was built)
+        if not isinstance(exc, FileNotFoundError):
+            log.info("udesmc: extension %s unusable (%s); rebuilding", key, exc)
+        full = kernel.c_source.read_text() + "\n" + source()
+        manifest = {"format": FORMAT, "key": key, "base": kernel.key, "name": name,
+                    "source": _store(folder, key, ".c", full.encode())}
+        manifest.update(_compile_entry(folder, key, full, kernel.compiler))
+        atomic_write_bytes(folder / f"{key}.json", json.dumps(manifest, indent=1).encode())
+        lib = load()
+    _MEMO[memo_key] = lib
+    return lib

@@ -55,6 +55,11 @@ class SpaceRobot:
         return f"SpaceRobot({self.params.name!r}, structure={self.params.structure}, backend={self.backend!r})"
 
     @property
+    def parameter_vector(self) -> np.ndarray:
+        """The parameter values in the kernel's order (``RobotParams.vector()``), float64 (P,); do not modify."""
+        return self._p
+
+    @property
     def backend(self) -> str:
         """"c" (compiled kernel) or "numpy"."""
         return self.kernel.backend
@@ -157,26 +162,6 @@ class SpaceRobot:
         """
         amp, wn = (None, 0.0) if perturbation is None else perturbation
         return self.kernel.stepper(self._p, batch, dt, n_sub, amp, wn)
-
-    def closed_loop_rk4(self, x0, h, ref, gains, M, saturation, load, bounds, every=1, perturbation=None):
-        """Compiled fixed-step RK4 of the continuous closed loop of a law without states
-        (:meth:`udesmc.model.numeric.Kernel.closed_loop_rk4`; the C backend only)."""
-        amp, wn = (None, 0.0) if perturbation is None else perturbation
-        return self.kernel.closed_loop_rk4(self._p, x0, h, ref, gains, M, saturation, load, bounds, every, amp, wn)
-
-    def sampled_loop(self, k0, x, Ts, n_sub, ref, packed, active, saturation, load, use_sat, bounds, logs,
-                     perturbation=None) -> int:
-        """The compiled sampled closed loop of several controllers
-        (:meth:`udesmc.model.numeric.Kernel.sampled_loop`; the C backend only)."""
-        amp, wn = (None, 0.0) if perturbation is None else perturbation
-        return self.kernel.sampled_loop(self._p, k0, x, Ts, n_sub, ref, packed, active, saturation, load, use_sat,
-                                        bounds, logs, amp, wn)
-
-    def closed_loop_field(self, gains, M, saturation, load, batch=1, perturbation=None):
-        """The derivative of the same closed loop for an ODE solver
-        (:class:`udesmc.model.numeric.ClosedLoopField`; the C backend only)."""
-        amp, wn = (None, 0.0) if perturbation is None else perturbation
-        return self.kernel.closed_loop_field(self._p, gains, M, saturation, load, batch, amp, wn)
 
     def step(self, x, Q, dt, n_sub=1, perturbation=None) -> np.ndarray:
         """Fixed-step RK4 over `dt` (s) in `n_sub` substeps with Q held (zero-order hold).

@@ -46,6 +46,7 @@ import numpy as np
 
 from ..control.bank import ControllerBank, vectorisable
 from ..errors import ConfigError, SimulationDiverged
+from . import compiled as _c
 from .results import Study, TrackingResult
 from .scenario import ScenarioSetup
 
@@ -85,8 +86,7 @@ def _compiled_bank(bank, robot, compiled):
     """The bank's packed arrays when the sampled loop runs compiled (see :func:`run`), else None."""
     if compiled is False:
         return None
-    if (robot.backend != "c" or bank.slow or bank.allocates
-            or bank.n_controllers > robot.kernel.MAX_SAMPLED_PLANTS):
+    if bank.slow or bank.allocates or bank.n_controllers > _c.MAX_PLANTS or not _c.available(robot):
         if compiled:
             raise ConfigError("<argument>", "compiled", compiled,
                               "the compiled sampled loop needs the C kernel and library controllers without "
@@ -209,15 +209,17 @@ def run(setup: ScenarioSetup, controllers, *, estimator_torque: str | None = Non
 
     if packed is not None:
         x = np.zeros((B, 2 * N))         # the plant starts at rest at q = 0
-        ref = np.ascontiguousarray(np.concatenate([rp, rv, ra], axis=1)[:n])
-        act = np.ones(B, dtype=np.int64)
-        load, bounds = np.ascontiguousarray(load, dtype=float), np.ascontiguousarray(bounds, dtype=float)
-        logs = (X, tau_cmd, tau_sat, rate_hat, d_hat)
+        act = np.ones(B, dtype=np.dtype("l"))
+        amp, wn = (None, 0.0) if setup.perturbation is None else setup.perturbation
+        loop = _c.SampledLoop(x=x, ref=np.ascontiguousarray(np.concatenate([rp, rv, ra], axis=1)[:n]), bank=packed,
+                              active=act, Ts=Ts, nsub=n_sub, sat=sat, load=np.ascontiguousarray(load, dtype=float),
+                              use_sat=use_sat, bounds=np.ascontiguousarray(bounds, dtype=float), X=X,
+                              tau_cmd=tau_cmd, tau_sat=tau_sat, rate_hat=rate_hat, d_hat=d_hat,
+                              amp=None if amp is None else np.ascontiguousarray(amp, dtype=float), wn=wn)
         t0 = time.perf_counter()
         k = 0
         while True:
-            k = robot.sampled_loop(k, x, Ts, n_sub, ref, packed, act, sat, load, use_sat, bounds, logs,
-                                   setup.perturbation)
+            k = loop.run(robot, k)
             if k >= n:
                 if not (np.abs(x) <= bounds).all():
                     out_of_bounds(n)
@@ -373,8 +375,8 @@ def run_continuous(setup: ScenarioSetup, controller, step: float, *, duration: f
     h = T / n
     law = _compiled_law(controller)
     if compiled is None:
-        compiled = law is not None and robot.backend == "c"
-    elif compiled and (law is None or robot.backend != "c"):
+        compiled = law is not None and _c.available(robot)
+    elif compiled and (law is None or not _c.available(robot)):
         raise ConfigError("<argument>", "compiled", compiled,
                           "the compiled closed loop needs the C kernel and a library controller without "
                           "torque allocation")
@@ -393,8 +395,8 @@ def run_continuous(setup: ScenarioSetup, controller, step: float, *, duration: f
     if compiled:
         stages = np.stack([tk, tk + 0.5 * h, np.nextafter(tk + h, -np.inf)], 1)
         ref = np.stack(setup.reference(stages), axis=2)                  # (n, 3 stages, pos/vel/acc, K)
-        status, x, Xr = robot.closed_loop_rk4(np.zeros(2 * N), h, ref, law[0], law[1], setup.saturation,
-                                              setup.load_torque, bounds, every=m, perturbation=setup.perturbation)
+        status, x, Xr = _c.closed_loop_rk4(robot, np.zeros(2 * N), h, ref, law[0], law[1], setup.saturation,
+                                           setup.load_torque, bounds, every=m, perturbation=setup.perturbation)
         wall = time.perf_counter() - t0
         if status:
             _, msg = _describe(x[None], bounds, status * h, [controller.name], N, K)
@@ -506,7 +508,7 @@ def _closed_loop_field(setup, controller, law):
     """(f(t, x), jac(t, x)) of the continuous closed loop for scipy's integrators.
 
     With `law` = (gains, M) of :func:`_compiled_law`: the law, saturation and model in ONE C call per evaluation
-    (:meth:`udesmc.model.SpaceRobot.closed_loop_field`). Otherwise the controller's
+    (:class:`udesmc.sim.compiled.ClosedLoopField`). Otherwise the controller's
     ``output`` and the model's fast call. The Jacobian is by forward differences, the 2N
     perturbed states evaluated together in one batched call.
     """
@@ -516,7 +518,7 @@ def _closed_loop_field(setup, controller, law):
     load, sat, pert = setup.load_torque, setup.saturation, setup.perturbation
     if law is not None:
         rows = scalar_reference_rows(setup.scenario.reference)
-        field = robot.closed_loop_field(*law, sat, load, batch=2 * N + 1, perturbation=pert)
+        field = _c.ClosedLoopField(robot, *law, sat, load, batch=2 * N + 1, perturbation=pert)
         r = field.ref
 
         def f(t, x):

@@ -1,0 +1,165 @@
+/* Hand-written part of the compiled closed loops (udesmc.sim.compiled). The generator puts
+ * the model's kernel source (udesmc.model: NDOF, NJOINT, hc, accel, rhs, udesmc_step), the law
+ *     static double law(theta, rate, rp, rv, ra, kp, kv, lam, D, eta0)
+ * (udesmc.control.smc.feedback_law printed to C), "#define MAX_PLANTS" and the prototypes of
+ * the table udesmc.sim.compiled.CLOSED_LOOP_FUNCTIONS in front of this file. */
+#include <math.h>
+
+/* Generalised force of the closed loop of a law without states at state x and references r
+ * (pos, vel, acc; each NJOINT): v_j = law(theta_j, rate_j, r..., gains of joint j), then
+ * tau = clip(M v, -sat, sat) + load on the joints, zero on the base. g: rows kp, kv, lam, D,
+ * eta0 (5 x NJOINT); M: NJOINT x NJOINT row-major (tau = M v, diag(1/b) for the paper's b). */
+static void cl_force(const double *x, const double *r, const double *g, const double *M, double sat,
+                     const double *load, double *Q) {
+    double v[NJOINT];
+    for (int j = 0; j < NJOINT; ++j)
+        v[j] = law(x[3 + j], x[NDOF + 3 + j], r[j], r[NJOINT + j], r[2 * NJOINT + j], g[j], g[NJOINT + j],
+                   g[2 * NJOINT + j], g[3 * NJOINT + j], g[4 * NJOINT + j]);
+    for (int i = 0; i < 3; ++i) Q[i] = 0.0;
+    for (int i = 0; i < NJOINT; ++i) {
+        double t = 0.0;
+        for (int j = 0; j < NJOINT; ++j) t += M[i * NJOINT + j] * v[j];
+        if (t > sat) t = sat;
+        else if (t < -sat) t = -sat;
+        Q[3 + i] = t + load[i];
+    }
+}
+
+/* Derivative of the continuous closed loop (see cl_force) for n states x (rows of 2N), all at
+ * the references r (pos, vel, acc; 3 NJOINT). Returns 0, or 1 + the first failing row. */
+long udesmc_cl_rhs(long n, const double *p, const double *x, const double *r, const double *g,
+                   const double *M, double sat, const double *load, const double *amp, double wn,
+                   double *xdot) {
+    double Q[NDOF];
+    for (long b = 0; b < n; ++b) {
+        cl_force(x + b * 2 * NDOF, r, g, M, sat, load, Q);
+        if (rhs(p, x + b * 2 * NDOF, Q, amp, wn, xdot + b * 2 * NDOF)) return 1 + b;
+    }
+    return 0;
+}
+
+/* Classical RK4 with step h over n steps of the continuous closed loop (the law evaluated at
+ * every stage, see cl_force). ref: per step the references at t_k, t_k + h/2 and t_{k+1} from
+ * the left, (n, 3 stages, 3 NJOINT). x (2N) advances in place; rec receives the initial state
+ * and the state after every `every` steps (rows of 2N). Returns 0; k + 1 if the state after
+ * step k is non-finite or beyond `bounds` (2N), x then holding it; -(k + 1) if the mass
+ * matrix was not positive definite in step k. */
+long udesmc_cl_rk4(long n, const double *p, double *x, double h, const double *ref, const double *g,
+                   const double *M, double sat, const double *load, const double *amp, double wn,
+                   const double *bounds, long every, double *rec) {
+    double k1[2 * NDOF], k2[2 * NDOF], k3[2 * NDOF], k4[2 * NDOF], y[2 * NDOF], Q[NDOF];
+    const long S = 9 * NJOINT;
+    long r = 1;
+    for (int i = 0; i < 2 * NDOF; ++i) rec[i] = x[i];
+    for (long k = 0; k < n; ++k) {
+        const double *rk = ref + k * S;
+        int bad;
+        cl_force(x, rk, g, M, sat, load, Q);
+        bad = rhs(p, x, Q, amp, wn, k1);
+        for (int i = 0; i < 2 * NDOF; ++i) y[i] = x[i] + 0.5 * h * k1[i];
+        cl_force(y, rk + 3 * NJOINT, g, M, sat, load, Q);
+        bad |= rhs(p, y, Q, amp, wn, k2);
+        for (int i = 0; i < 2 * NDOF; ++i) y[i] = x[i] + 0.5 * h * k2[i];
+        cl_force(y, rk + 3 * NJOINT, g, M, sat, load, Q);
+        bad |= rhs(p, y, Q, amp, wn, k3);
+        for (int i = 0; i < 2 * NDOF; ++i) y[i] = x[i] + h * k3[i];
+        cl_force(y, rk + 6 * NJOINT, g, M, sat, load, Q);
+        bad |= rhs(p, y, Q, amp, wn, k4);
+        if (bad) return -(k + 1);
+        for (int i = 0; i < 2 * NDOF; ++i) x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+        if ((k + 1) % every == 0) {
+            for (int i = 0; i < 2 * NDOF; ++i) rec[r * 2 * NDOF + i] = x[i];
+            ++r;
+        }
+        for (int i = 0; i < 2 * NDOF; ++i)
+            if (!(fabs(x[i]) <= bounds[i])) return k + 1;
+    }
+    return 0;
+}
+
+/* The sampled closed loop of B controllers on B plants (the engine's compiled sampled mode),
+ * samples k0 .. n-1. Per sample k and active plant b (active[b] != 0):
+ *   record X[k, b] = x_b; if x_b is non-finite or beyond `bounds`, return k (nothing of
+ *   sample k done, so a caller can stop that plant and call again from k);
+ *   first-order hold: xe += G1 theta_k (the update begun at k - 1 completed, k > 0);
+ *   rate = the true joint rates (true_rate[b]) or Cd row 0 . xe, d_hat = Cd row 1 . xe (per joint);
+ *   a = law(theta, rate, ref_k, gains_b) - d_hat;  tau_cmd = M_b a;  tau = clip(tau_cmd);
+ *   Q_b = (0, 0, 0, tau + load); every active plant is integrated over Ts by RK4 (nsub steps);
+ *   xe = Ad xe + Bd (theta_k, E_b tau_e) with tau_e = tau (use_sat) or tau_cmd.
+ * Shapes (row-major): x (B, 2N); ref (n, 3K) [pos, vel, acc]; gains (B, 5, K); M, E (B, K, K);
+ * Ad (B, K, 3, 3); Bd (B, K, 3, 2); G1 (B, K, 3) or NULL; Cd (B, K, 2, 3); xe (B, K, 3);
+ * logs X (n + 1, B, 2N), tau_cmd, tau, rate_hat, d_hat (B, n, K). A stopped plant's rows are
+ * neither computed nor written. Returns n when done; -(1 + k) if a mass matrix failed at k. */
+long udesmc_sampled(long k0, long n, long B, const double *p, double *x, double Ts, long nsub,
+                    const double *amp, double wn, const double *ref, const double *gains, const double *M,
+                    const double *E, const long *true_rate, const long *active, const double *Ad,
+                    const double *Bd, const double *G1, const double *Cd, double *xe, double sat,
+                    const double *load, long use_sat, const double *bounds, double *X, double *tau_cmd,
+                    double *tau_sat, double *rate_hat, double *d_hat) {
+    const int K = NJOINT, S = 2 * NDOF;
+    double Q[MAX_PLANTS * NDOF];
+    double th[MAX_PLANTS * NJOINT];
+    if (B > MAX_PLANTS) return -(1 + k0);
+    for (long k = k0; k < n; ++k) {
+        const double *rk = ref + k * 3 * K;
+        for (long b = 0; b < B; ++b) {
+            if (!active[b]) continue;
+            double *xb = x + b * S;
+            for (int i = 0; i < S; ++i) X[(k * B + b) * S + i] = xb[i];
+            for (int i = 0; i < S; ++i)
+                if (!(fabs(xb[i]) <= bounds[i])) return k;
+        }
+        for (long b = 0; b < B; ++b) {
+            if (!active[b]) continue;
+            const double *xb = x + b * S, *g = gains + b * 5 * K, *Mb = M + b * K * K;
+            double *eb = xe + b * K * 3, *Qb = Q + b * NDOF, *thb = th + b * K;
+            double a[NJOINT];
+            for (int j = 0; j < K; ++j) {
+                double *e = eb + 3 * j;
+                const double *c = Cd + (b * K + j) * 6;
+                thb[j] = xb[3 + j];
+                if (G1 && k > 0)
+                    for (int i = 0; i < 3; ++i) e[i] += G1[(b * K + j) * 3 + i] * thb[j];
+                const double rate = true_rate[b] ? xb[NDOF + 3 + j] : c[0] * e[0] + c[1] * e[1] + c[2] * e[2];
+                const double d = c[3] * e[0] + c[4] * e[1] + c[5] * e[2];
+                a[j] = law(thb[j], rate, rk[j], rk[K + j], rk[2 * K + j], g[j], g[K + j], g[2 * K + j],
+                           g[3 * K + j], g[4 * K + j]) - d;
+                rate_hat[(b * n + k) * K + j] = rate;
+                d_hat[(b * n + k) * K + j] = d;
+            }
+            for (int i = 0; i < 3; ++i) Qb[i] = 0.0;
+            for (int i = 0; i < K; ++i) {
+                double t = 0.0;
+                for (int j = 0; j < K; ++j) t += Mb[i * K + j] * a[j];
+                tau_cmd[(b * n + k) * K + i] = t;
+                if (t > sat) t = sat;
+                else if (t < -sat) t = -sat;
+                tau_sat[(b * n + k) * K + i] = t;
+                Qb[3 + i] = t + load[i];
+            }
+        }
+        for (long b = 0; b < B; ++b) {
+            if (!active[b]) continue;
+            long bad = udesmc_step(1, p, x + b * S, Q + b * NDOF, Ts, nsub, amp, wn);
+            if (bad) return -(1 + k);
+        }
+        for (long b = 0; b < B; ++b) {
+            if (!active[b]) continue;
+            const double *te = (use_sat ? tau_sat : tau_cmd) + (b * n + k) * K, *Eb = E + b * K * K;
+            double *eb = xe + b * K * 3, *thb = th + b * K;
+            for (int j = 0; j < K; ++j) {
+                double u = 0.0, *e = eb + 3 * j, nx[3];
+                for (int i = 0; i < K; ++i) u += te[i] * Eb[i * K + j];
+                const double *A = Ad + (b * K + j) * 9, *Bm = Bd + (b * K + j) * 6;
+                for (int i = 0; i < 3; ++i)
+                    nx[i] = A[3 * i] * e[0] + A[3 * i + 1] * e[1] + A[3 * i + 2] * e[2] + Bm[2 * i] * thb[j]
+                            + Bm[2 * i + 1] * u;
+                for (int i = 0; i < 3; ++i) e[i] = nx[i];
+            }
+        }
+    }
+    for (long b = 0; b < B; ++b)
+        if (active[b])
+            for (int i = 0; i < S; ++i) X[(n * B + b) * S + i] = x[b * S + i];
+    return n;
+}

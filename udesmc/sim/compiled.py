@@ -1,0 +1,404 @@
+"""The compiled closed loops: the control law printed to C, the sampled loop, the continuous loop.
+
+The model's kernel (:mod:`udesmc.model.numeric`) knows H, c, the forward dynamics and
+RK4, nothing of controllers. This module adds the closed loops to it as an
+*extension* (:func:`udesmc.model.numeric.load_extension`): the kernel's generated C
+source, then
+
+- ``law``: :func:`udesmc.control.smc.feedback_law` evaluated on sympy symbols and printed
+  to C (:func:`law_source`), so the numpy and the compiled laws are one definition;
+- ``#define MAX_PLANTS`` from :data:`MAX_PLANTS` (the C buffers and the Python check read
+  the same number) and the prototypes of :data:`CLOSED_LOOP_FUNCTIONS`;
+- ``closed_loop.c``: the continuous closed loop (derivative and fixed-step RK4) and the
+  sampled loop of several controllers.
+
+The extension's cache key covers the kernel's key and the source of the law
+(``control/smc.py``), of this module and of ``closed_loop.c``. Every call takes its
+arguments by name through the table (dtype, shape and contiguity checked).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import weakref
+from dataclasses import dataclass
+from importlib import metadata, resources
+
+import numpy as np
+
+from ..control.bank import PackedBank
+from ..model.cabi import Arg, CFunction, define, prototypes
+from ..model.numeric import load_extension
+
+__all__ = ["LAW_ARGS", "MAX_PLANTS", "CLOSED_LOOP_FUNCTIONS", "law_source", "closed_loop_source", "code_version",
+           "ClosedLoopLibrary", "library", "available", "closed_loop_rk4", "ClosedLoopField", "SampledLoop"]
+
+#: the arguments of the printed law, in order
+LAW_ARGS = ("theta", "rate", "rp", "rv", "ra", "kp", "kv", "lam", "D", "eta0")
+#: the most plants one compiled sampled call takes (sizes its C buffers)
+MAX_PLANTS = 64
+
+_D, _W = "const double *", "double *"
+_P, _K, _KK, _S = ("P",), ("K",), ("K", "K"), ("2 * N",)
+#: The exported functions of ``closed_loop.c``: ctypes argtypes and the C prototypes both come from here.
+CLOSED_LOOP_FUNCTIONS = (
+    CFunction("udesmc_cl_rhs", "long", (
+        Arg("n", "long"), Arg("p", _D, _P), Arg("x", _D, ("n", "2 * N")), Arg("r", _D, ("3 * K",)),
+        Arg("g", _D, (5, "K")), Arg("M", _D, _KK), Arg("sat", "double"), Arg("load", _D, _K),
+        Arg("amp", _D, _K, optional=True), Arg("wn", "double"), Arg("xdot", _W, ("n", "2 * N"))),
+        "derivative of the continuous closed loop of a law without states for n states; 0 or 1 + failing row"),
+    CFunction("udesmc_cl_rk4", "long", (
+        Arg("n", "long"), Arg("p", _D, _P), Arg("x", _W, _S), Arg("h", "double"), Arg("ref", _D, ("n", 3, 3, "K")),
+        Arg("g", _D, (5, "K")), Arg("M", _D, _KK), Arg("sat", "double"), Arg("load", _D, _K),
+        Arg("amp", _D, _K, optional=True), Arg("wn", "double"), Arg("bounds", _D, _S), Arg("every", "long"),
+        Arg("rec", _W, ("1 + n // every", "2 * N"))),
+        "fixed-step RK4 of the continuous closed loop over n steps; 0, k + 1 (out of bounds) or -(k + 1)"),
+    CFunction("udesmc_sampled", "long", (
+        Arg("k0", "long"), Arg("n", "long"), Arg("B", "long"), Arg("p", _D, _P), Arg("x", _W, ("B", "2 * N")),
+        Arg("Ts", "double"), Arg("nsub", "long"), Arg("amp", _D, _K, optional=True), Arg("wn", "double"),
+        Arg("ref", _D, ("n", "3 * K")), Arg("gains", _D, ("B", 5, "K")), Arg("M", _D, ("B", "K", "K")),
+        Arg("E", _D, ("B", "K", "K")), Arg("true_rate", "const long *", ("B",)),
+        Arg("active", "const long *", ("B",)), Arg("Ad", _D, ("B", "K", 3, 3)), Arg("Bd", _D, ("B", "K", 3, 2)),
+        Arg("G1", _D, ("B", "K", 3), optional=True), Arg("Cd", _D, ("B", "K", 2, 3)),
+        Arg("xe", _W, ("B", "K", 3)), Arg("sat", "double"), Arg("load", _D, _K), Arg("use_sat", "long"),
+        Arg("bounds", _D, _S), Arg("X", _W, ("n + 1", "B", "2 * N")), Arg("tau_cmd", _W, ("B", "n", "K")),
+        Arg("tau_sat", _W, ("B", "n", "K")), Arg("rate_hat", _W, ("B", "n", "K")),
+        Arg("d_hat", _W, ("B", "n", "K"))),
+        "the sampled closed loop of B controllers on B plants from sample k0; n, k (out of bounds) or -(1 + k)"),
+)
+_BY_NAME = {f.name: f for f in CLOSED_LOOP_FUNCTIONS}
+_CODE_FILES = (("udesmc.control", "smc.py"), ("udesmc.sim", "compiled.py"), ("udesmc.sim", "closed_loop.c"))
+
+
+def law_source() -> str:
+    """C function ``static double law(theta, rate, rp, rv, ra, kp, kv, lam, D, eta0)``: the
+    feedback v (rad/s^2) of one joint, printed from :func:`udesmc.control.smc.feedback_law` (Eq. 22-25).
+
+    Returns
+    -------
+    str
+    """
+    from types import SimpleNamespace
+
+    import sympy as sp
+    from sympy.printing.c import C99CodePrinter
+
+    from ..control.smc import feedback_law
+
+    syms = sp.symbols(LAW_ARGS, real=True)
+    v, _ = feedback_law(*syms, fn=SimpleNamespace(exp=sp.exp, abs=sp.Abs, sign=sp.sign))
+    args = ", ".join(f"double {a}" for a in LAW_ARGS)
+    return f"static double law({args}) {{\n    return {C99CodePrinter().doprint(v)};\n}}\n"
+
+
+def closed_loop_source() -> str:
+    """The C source appended to the model kernel's: the law, MAX_PLANTS, the prototypes and ``closed_loop.c``.
+
+    Returns
+    -------
+    str
+    """
+    body = (resources.files("udesmc.sim") / "closed_loop.c").read_text()
+    return ("/* Generated by udesmc.sim.compiled; do not edit. */\n" + define("MAX_PLANTS", MAX_PLANTS) + "\n"
+            + prototypes(CLOSED_LOOP_FUNCTIONS) + "\n" + law_source() + "\n" + body)
+
+
+def code_version() -> str:
+    """Hash of the code that generates the closed-loop source (the law's module included).
+
+    Returns
+    -------
+    str
+    """
+    h = hashlib.sha256()
+    for package, name in _CODE_FILES:
+        h.update((resources.files(package) / name).read_bytes())
+    h.update(metadata.version("sympy").encode())
+    return h.hexdigest()[:16]
+
+
+class ClosedLoopLibrary:
+    """The compiled closed loops of one kernel: the bound functions of :data:`CLOSED_LOOP_FUNCTIONS`.
+
+    Parameters
+    ----------
+    kernel : udesmc.model.numeric.Kernel
+    lib : ctypes.CDLL
+    """
+
+    def __init__(self, kernel, lib):
+        self.kernel, self.lib = kernel, lib
+        self.fn = {f.name: f.bind(lib) for f in CLOSED_LOOP_FUNCTIONS}
+
+    def arguments(self, name: str, **values) -> tuple:
+        """The checked positional arguments of `name` (:meth:`udesmc.model.cabi.CFunction.arguments`)."""
+        return _BY_NAME[name].arguments(self.kernel.dims, **values)
+
+    def call(self, name: str, **values) -> int:
+        """Call `name` with its arguments by name, every array checked first.
+
+        Returns
+        -------
+        int
+            The function's status.
+
+        Raises
+        ------
+        ValueError
+            If an array does not fit the table (dtype, shape, contiguity, writeability).
+        """
+        return int(self.fn[name](*self.arguments(name, **values)))
+
+
+_LIBRARIES: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+
+
+def library(robot) -> ClosedLoopLibrary | None:
+    """The compiled closed loops of a robot's kernel (built and cached once), None without the C kernel.
+
+    Parameters
+    ----------
+    robot : udesmc.model.SpaceRobot
+
+    Returns
+    -------
+    ClosedLoopLibrary or None
+    """
+    kernel = robot.kernel
+    if kernel.lib is None:
+        return None
+    if kernel not in _LIBRARIES:
+        lib = load_extension(kernel, "closed_loop", code_version(), closed_loop_source, CLOSED_LOOP_FUNCTIONS)
+        _LIBRARIES[kernel] = None if lib is None else ClosedLoopLibrary(kernel, lib)
+    return _LIBRARIES[kernel]
+
+
+def available(robot) -> bool:
+    """True if the compiled closed loops run for this robot (the C kernel and its extension built)."""
+    return library(robot) is not None
+
+
+def _need(robot) -> ClosedLoopLibrary:
+    lib = library(robot)
+    if lib is None:
+        raise RuntimeError(f"the compiled closed loop needs the C kernel, this robot's backend is {robot.backend!r}")
+    return lib
+
+
+def _perturbation(perturbation):
+    if perturbation is None:
+        return None, 0.0
+    amp, wn = perturbation
+    return np.ascontiguousarray(amp, dtype=float), float(wn)
+
+
+def closed_loop_rk4(robot, x0, h, ref, gains, M, saturation, load, bounds, every=1, perturbation=None):
+    """Compiled RK4 of the continuous closed loop of a law without states.
+
+    At every stage tau = clip(M v, -saturation, saturation) + load with v the feedback of
+    :func:`udesmc.control.smc.feedback_law` at the joint angles and TRUE joint rates.
+
+    Parameters
+    ----------
+    robot : udesmc.model.SpaceRobot
+        The plant (C backend).
+    x0 : array_like, shape (2N,)
+        Initial state.
+    h : float
+        Step (s).
+    ref : array_like, shape (n, 3, 3, K)
+        References (pos, vel, acc) at t_k, t_k + h/2 and t_{k+1} from the left.
+    gains : array_like, shape (5, K)
+        Rows kp, kv, lam, D, eta0.
+    M : array_like, shape (K, K)
+        tau = M v.
+    saturation : float
+        N m.
+    load : array_like, shape (K,)
+        N m.
+    bounds : array_like, shape (2N,)
+        Of |x|.
+    every : int
+        Record the state after every `every` steps.
+    perturbation : (amplitude (K,), wavenumber), optional
+        Eq. (40).
+
+    Returns
+    -------
+    status : int
+        0; k + 1 if the state after step k (0-based) is non-finite or beyond the bounds.
+    x : ndarray, shape (2N,)
+        Final state (the offending one if status > 0).
+    rec : ndarray, shape (rows, 2N)
+        The initial state and every recorded state up to the end (or the failure).
+
+    Raises
+    ------
+    numpy.linalg.LinAlgError
+        If the mass matrix is not positive definite.
+    RuntimeError
+        Without the C kernel.
+    """
+    lib = _need(robot)
+    n, k = robot.n_dof, robot.n_joints
+    ref = np.ascontiguousarray(ref, dtype=float)
+    steps = ref.shape[0]
+    every = int(every)
+    x = np.array(x0, dtype=float).reshape(2 * n)
+    rec = np.empty((1 + steps // every, 2 * n))
+    amp, wn = _perturbation(perturbation)
+    status = lib.call("udesmc_cl_rk4", n=steps, p=robot.parameter_vector, x=x, h=h, ref=ref,
+                      g=np.ascontiguousarray(gains, dtype=float), M=np.ascontiguousarray(M, dtype=float),
+                      sat=saturation, load=np.ascontiguousarray(np.broadcast_to(np.asarray(load, float), (k,))),
+                      amp=amp, wn=wn, bounds=np.ascontiguousarray(bounds, dtype=float), every=every, rec=rec)
+    if status < 0:
+        raise np.linalg.LinAlgError(f"mass matrix is not positive definite (step {-status - 1})")
+    done = steps if status == 0 else status
+    return int(status), x, rec[:1 + done // every]
+
+
+class ClosedLoopField:
+    """xdot = f(x) of the continuous closed loop of a law without states, in C.
+
+    Write the references (pos, vel, acc; 3K) into ``ref``, then call ``field(x)`` for one
+    state (2N,) or ``field.batch(X)`` for `batch` states (batch, 2N) at those references
+    (a forward-difference Jacobian in one call). The law, torque map and saturation are
+    those of :func:`closed_loop_rk4`; the arguments are checked and their addresses taken once.
+
+    Parameters
+    ----------
+    robot : udesmc.model.SpaceRobot
+        The plant (C backend).
+    gains : array_like, shape (5, K)
+    M : array_like, shape (K, K)
+    saturation : float
+        N m.
+    load : array_like, shape (K,)
+        N m.
+    batch : int
+        Rows of :meth:`batch`.
+    perturbation : (amplitude (K,), wavenumber), optional
+        Eq. (40).
+    """
+
+    def __init__(self, robot, gains, M, saturation, load, batch=1, perturbation=None):
+        lib = _need(robot)
+        n, k = robot.n_dof, robot.n_joints
+        self.p = robot.parameter_vector
+        self.gains = np.array(gains, dtype=float)
+        self.M = np.array(M, dtype=float)
+        self.load = np.array(np.broadcast_to(np.asarray(load, dtype=float), (k,)))
+        self.amp, wn = _perturbation(perturbation)
+        self.ref = np.zeros(3 * k)
+        self.x, self.out = np.zeros((1, 2 * n)), np.zeros((1, 2 * n))
+        self.X, self.F = np.zeros((int(batch), 2 * n)), np.zeros((int(batch), 2 * n))
+        common = dict(p=self.p, r=self.ref, g=self.gains, M=self.M, sat=saturation, load=self.load, amp=self.amp,
+                      wn=wn)
+        self._fn = lib.fn["udesmc_cl_rhs"]
+        self._one = lib.arguments("udesmc_cl_rhs", n=1, x=self.x, xdot=self.out, **common)
+        self._many = lib.arguments("udesmc_cl_rhs", n=int(batch), x=self.X, xdot=self.F, **common)
+
+    def __call__(self, x) -> np.ndarray:
+        """The derivative (2N,) at one state x (2N,)."""
+        self.x[0] = x
+        if self._fn(*self._one):
+            raise np.linalg.LinAlgError("mass matrix is not positive definite")
+        return self.out[0].copy()
+
+    def batch(self, X) -> np.ndarray:
+        """The derivatives (batch, 2N) at the states X (batch, 2N)."""
+        self.X[:] = X
+        if self._fn(*self._many):
+            raise np.linalg.LinAlgError("mass matrix is not positive definite")
+        return self.F.copy()
+
+
+@dataclass(frozen=True)
+class SampledLoop:
+    """Everything the compiled sampled loop of B controllers on B plants reads and writes, by name.
+
+    Per sample: the laws (:func:`udesmc.control.smc.feedback_law` printed to C), Eq. (11),
+    saturation, load, RK4 of every active plant over Ts and the estimators' update with the
+    bank's arrays (``bank.xe`` advanced in place). The field names are the C argument names of
+    ``udesmc_sampled``; :meth:`run` checks every array against :data:`CLOSED_LOOP_FUNCTIONS`
+    (dtype, shape, C-contiguity, writeability) before the call.
+
+    Attributes
+    ----------
+    x : ndarray (B, 2N)
+        Plant states, advanced in place.
+    ref : ndarray (n, 3K)
+        References [pos, vel, acc] per sample.
+    bank : PackedBank
+        The controllers (:meth:`udesmc.control.bank.ControllerBank.packed`).
+    active : ndarray (B,) of C long
+        0 for a stopped plant.
+    Ts, nsub : float, int
+        Sample period (s) and RK4 steps per sample.
+    sat : float
+        Saturation (N m).
+    load : ndarray (K,)
+        Load torque (N m).
+    use_sat : bool
+        The estimators take the saturated (True) or the commanded torque.
+    bounds : ndarray (2N,)
+        Of |x|.
+    X : ndarray (n + 1, B, 2N)
+        States per sample, written.
+    tau_cmd, tau_sat, rate_hat, d_hat : ndarray (B, n, K)
+        Logs, written.
+    amp, wn : ndarray (K,) or None, float
+        Eq. (40).
+    """
+
+    x: np.ndarray
+    ref: np.ndarray
+    bank: PackedBank
+    active: np.ndarray
+    Ts: float
+    nsub: int
+    sat: float
+    load: np.ndarray
+    use_sat: bool
+    bounds: np.ndarray
+    X: np.ndarray
+    tau_cmd: np.ndarray
+    tau_sat: np.ndarray
+    rate_hat: np.ndarray
+    d_hat: np.ndarray
+    amp: np.ndarray | None = None
+    wn: float = 0.0
+
+    def run(self, robot, k0: int) -> int:
+        """Run from sample k0 (the arrays checked first).
+
+        Parameters
+        ----------
+        robot : udesmc.model.SpaceRobot
+            The true plant (C backend).
+        k0 : int
+
+        Returns
+        -------
+        int
+            n when done; k < n if an active plant's state at sample k is non-finite or beyond
+            `bounds` (X[k] recorded, nothing of sample k done).
+
+        Raises
+        ------
+        ValueError
+            If an array does not fit (more than :data:`MAX_PLANTS` plants included).
+        numpy.linalg.LinAlgError
+            If a mass matrix is not positive definite.
+        """
+        lib = _need(robot)
+        B = self.x.shape[0]
+        if B > MAX_PLANTS:
+            raise ValueError(f"the compiled sampled loop takes at most {MAX_PLANTS} plants, got {B}")
+        named = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name != "bank"}
+        named.update({f.name: getattr(self.bank, f.name) for f in dataclasses.fields(self.bank)})
+        status = lib.call("udesmc_sampled", k0=k0, n=self.ref.shape[0], B=B, p=robot.parameter_vector, **named)
+        if status < 0:
+            raise np.linalg.LinAlgError(f"mass matrix is not positive definite (sample {-status - 1})")
+        return status
