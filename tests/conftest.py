@@ -1,12 +1,70 @@
-"""Shared test fixtures: robot parameter files of several structures."""
+"""Shared test fixtures: robot parameter files of several structures, BLAS threads, the C-kernel marker."""
 
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
 import pytest
+from threadpoolctl import threadpool_limits
+
+
+def pytest_configure(config):
+    config.addinivalue_line("markers", "requires_c_kernel: the test needs the compiled C kernel and its closed "
+                                       "loops (skipped under UDESMC_BACKEND=numpy or without a working compiler)")
+
+
+@lru_cache(maxsize=None)
+def _c_kernel_reason() -> str | None:
+    """None if the compiled closed loops run for the default robot, else why not."""
+    import os
+
+    from udesmc.model import load
+    from udesmc.sim import compiled
+
+    robot = load()
+    if robot.backend != "c":
+        return f"needs the compiled C kernel; this run uses the numpy backend (UDESMC_BACKEND=" \
+               f"{os.environ.get('UDESMC_BACKEND', '')!r})"
+    if not compiled.available(robot):
+        return "needs the compiled closed loops, which did not build"
+    return None
+
+
+def pytest_runtest_setup(item):
+    if item.get_closest_marker("requires_c_kernel") is not None:
+        reason = _c_kernel_reason()
+        if reason is not None:
+            pytest.skip(reason)
+
+
+_BLAS_ENV = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+@pytest.fixture(scope="session", autouse=True)
+def one_blas_thread():
+    """One BLAS thread: the suite's matrices are small (at most 18 x 18), extra threads only contend for the cores.
+
+    threadpoolctl limits the BLAS libraries loaded in this process (scipy's own is loaded
+    first); the environment does the same for the scripts the tests run in subprocesses.
+    """
+    import os
+
+    import scipy.linalg  # noqa: F401  (loads scipy's BLAS so that the limit reaches it)
+
+    saved = {k: os.environ.get(k) for k in _BLAS_ENV}
+    os.environ.update({k: "1" for k in _BLAS_ENV})
+    try:
+        with threadpool_limits(limits=1, user_api="blas"):
+            yield
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
 
 
 def robot_toml(structure, *, base_mass=40.0, link_mass=2.0, link_len=1.0, seed=None) -> str:

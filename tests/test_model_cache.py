@@ -130,3 +130,111 @@ def test_numpy_backend_by_environment(fresh, monkeypatch):
     H2, c2 = reference_values(k2)
     assert_allclose(H1, H2, rtol=1e-12)
     assert_allclose(c1, c2, rtol=1e-12)
+
+
+def test_key_covers_the_compiler_version_and_the_machine(monkeypatch):
+    base = numeric.cache_key(STRUCT, "/usr/bin/cc")
+    numeric._compiler_identity.cache_clear()
+    monkeypatch.setattr(numeric, "_compiler_identity", lambda path: "cc (Other) 99.1")
+    assert numeric.cache_key(STRUCT, "/usr/bin/cc") != base
+    monkeypatch.undo()
+    assert numeric.cache_key(STRUCT, "/usr/bin/cc") == base
+    monkeypatch.setattr(numeric.platform, "machine", lambda: "riscv64")
+    assert numeric.cache_key(STRUCT, "/usr/bin/cc") != base
+
+
+@pytest.mark.skipif(numeric.find_compiler() is None, reason="needs a C compiler")
+def test_compiler_identity_is_its_version_line_read_once():
+    cc = numeric.find_compiler()
+    numeric._compiler_identity.cache_clear()
+    first = numeric.compiler_identity(cc)
+    want = subprocess.run([cc, "--version"], capture_output=True, text=True).stdout.splitlines()[0].strip()
+    assert first == want and first
+    numeric.compiler_identity(cc)
+    assert numeric._compiler_identity.cache_info().hits >= 1
+
+
+@pytest.fixture
+def failing_cc(tmp_path):
+    """A compiler that rejects the kernel's flags (answers --version like the real one)."""
+    real = numeric.find_compiler()
+    if real is None:
+        pytest.skip("needs a C compiler to wrap")
+    path = tmp_path / "bin" / "picky-cc"
+    path.parent.mkdir()
+    path.write_text(f'#!/bin/sh\nfor a in "$@"; do case "$a" in -O2|-fPIC) echo "picky-cc: unsupported option $a" >&2; '
+                    f'exit 1;; esac; done\nexec {real} "$@"\n')
+    path.chmod(0o755)
+    return path
+
+
+def test_a_compiler_that_rejects_the_flags_falls_back_to_numpy_with_one_warning(fresh, failing_cc, monkeypatch):
+    monkeypatch.setenv("CC", str(failing_cc))
+    monkeypatch.delenv("UDESMC_BACKEND", raising=False)
+    with pytest.warns(numeric.CompilerWarning) as rec:
+        k = load_kernel(STRUCT)
+        numeric._MEMO.clear()                              # a second load reads the recorded failure
+        k2 = load_kernel(STRUCT)
+    assert k.backend == "numpy" and k2.backend == "numpy"
+    assert len(rec) == 1, [str(w.message) for w in rec]
+    assert "picky-cc" in str(rec[0].message) and "unsupported option" in str(rec[0].message)
+    assert "UDESMC_BACKEND=numpy" in str(rec[0].message)
+    # the numbers are those of the generated numpy module
+    monkeypatch.setenv("UDESMC_BACKEND", "numpy")
+    numeric.clear_memory()
+    H, c = reference_values(load_kernel(STRUCT))
+    assert_allclose(reference_values(k)[0], H, rtol=0, atol=0)
+    # UDESMC_BACKEND=c asks for the C kernel: the failure is an error naming the variable
+    monkeypatch.setenv("UDESMC_BACKEND", "c")
+    numeric.clear_memory()
+    with pytest.raises(numeric.ConfigError, match="UDESMC_BACKEND = 'c': the C kernel cannot be built.*unsupported"):
+        load_kernel(STRUCT)
+
+
+def test_the_numpy_backend_chosen_warns_nothing(fresh, monkeypatch, recwarn):
+    monkeypatch.setenv("UDESMC_BACKEND", "numpy")
+    monkeypatch.setenv("CC", "/nonexistent/cc")
+    assert load_kernel(STRUCT).backend == "numpy"
+    assert not [w for w in recwarn if issubclass(w.category, numeric.CompilerWarning)]
+
+
+@pytest.mark.parametrize("value", ["nmpy", "C++", "python"])
+def test_an_unknown_backend_is_refused(fresh, monkeypatch, value):
+    monkeypatch.setenv("UDESMC_BACKEND", value)
+    with pytest.raises(numeric.ConfigError) as info:
+        load_kernel(STRUCT)
+    msg = str(info.value)
+    assert "UDESMC_BACKEND" in msg and repr(value) in msg and "auto, c, numpy" in msg
+
+
+@pytest.mark.skipif(numeric.find_compiler() is None, reason="needs a C compiler")
+def test_an_extension_is_keyed_by_its_code_and_built_once(fresh, monkeypatch):
+    """The model's build-and-cache machinery takes extra source it knows nothing about."""
+    monkeypatch.delenv("UDESMC_BACKEND", raising=False)
+    k = load_kernel(STRUCT)
+    if k.backend != "c":
+        pytest.skip("the C kernel did not build")
+    fn = numeric.CFunction("udesmc_twice_h00", "long", (numeric.Arg("p", "const double *", ("P",)),
+                                                         numeric.Arg("out", "double *", (1,))))
+    built = []
+
+    def source(factor):
+        def make():
+            built.append(factor)
+            return (fn.prototype() + "\nlong udesmc_twice_h00(const double *p, double *out) {\n"
+                    "    double q[NDOF] = {0}, H[NDOF * NDOF], c[NDOF];\n    hc(p, q, q, H, c);\n"
+                    f"    out[0] = {factor}.0 * H[0];\n    return 0;\n}}\n")
+        return make
+
+    p = np.array([40.0, 6.0, 0.5, 0.0, 0.0, 2.0, 1.0, 0.5, 0.2])
+    results = []
+    for code, factor in (("v1", 2), ("v1", 2), ("v2", 3)):
+        numeric._MEMO.pop(next((m for m in numeric._MEMO if m[1].startswith("x")), None), None)
+        lib = numeric.load_extension(k, "test", code, source(factor), (fn,))
+        out = np.zeros(1)
+        f = fn.bind(lib)
+        f(*fn.arguments(k.dims, p=p, out=out))
+        results.append(out[0])
+    assert built == [2, 3]                                 # "v1" the second time came from the disk cache
+    H = reference_values(k)[0]
+    assert results == [2 * 42.0, 2 * 42.0, 3 * 42.0] and H[0, 0] == 42.0

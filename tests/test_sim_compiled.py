@@ -33,6 +33,7 @@ def _assert_same_study(a, b, atol_x, atol_tau):
                                        err_msg=f"{name}.{field}")
 
 
+@pytest.mark.requires_c_kernel
 def test_compiled_law_equals_the_numpy_law(setup, gains):
     """ClosedLoopField (law printed to C from feedback_law) against feedback_law + torque map + model in numpy."""
     robot, K = setup.true_robot, setup.n_joints
@@ -61,6 +62,7 @@ def test_compiled_law_equals_the_numpy_law(setup, gains):
                 np.testing.assert_allclose(F[i], field(X[i]), rtol=0, atol=1e-14)
 
 
+@pytest.mark.requires_c_kernel
 @pytest.mark.parametrize("case", ["paper", "commanded", "foh-free-floating", "coupled"])
 def test_compiled_sampled_loop_equals_the_python_loop(robot, gains, case):
     sc = load_scenario()
@@ -80,6 +82,7 @@ def test_compiled_sampled_loop_equals_the_python_loop(robot, gains, case):
     assert a.wall_s < b.wall_s
 
 
+@pytest.mark.requires_c_kernel
 def test_compiled_keep_going_stops_the_same_plants_at_the_same_samples(robot, gains):
     """Tight bounds: the plants leave them at different samples; the compiled loop resumes after each stop."""
     sc = load_scenario()
@@ -152,6 +155,7 @@ def test_compiled_mode_is_refused_where_it_cannot_run(setup, gains):
     np.testing.assert_allclose(tau[0], 2.0 * tau[1])
 
 
+@pytest.mark.requires_c_kernel
 def test_compiled_continuous_equals_the_python_rk4_and_scipy_paths(setup, gains):
     smc = engine.paper_controllers(gains, setup.b, setup.sample_time, ["smc"])[0]
     a = engine.run_continuous(setup, smc, 0.001, duration=1.0, compiled=True)

@@ -53,7 +53,7 @@ from ..errors import ConfigError
 from ..util import atomic_write_bytes
 from .cabi import Arg, CFunction
 
-__all__ = ["Kernel", "Stepper", "MODEL_FUNCTIONS", "CompilerWarning", "load_kernel", "load_extension", "backend",
+__all__ = ["Kernel", "Stepper", "MODEL_FUNCTIONS", "Arg", "CFunction", "CompilerWarning", "load_kernel", "load_extension", "backend",
            "cache_dir", "cache_key", "code_version", "compiler_identity", "clear_memory", "BACKENDS"]
 
 log = logging.getLogger(__name__)
@@ -284,6 +284,7 @@ class Kernel:
         """Mass matrix H (..., N, N) and velocity terms c (..., N), Eq. (1)-(4)."""
         n = self.n_dof
         if self.lib is None:
+            self._pptr(p)
             return self.py.hc(p, np.asarray(q, float), np.asarray(qd, float))
         if np.ndim(q) == 1 and np.ndim(qd) == 1:  # one configuration: scratch buffers, no broadcasting
             qb, qp = self._buf("q", (n,))
@@ -306,6 +307,7 @@ class Kernel:
         """qdd = H^-1 (Q - c) (+ amp_j sin(wn theta_j) on the joints); raises LinAlgError where H is not positive definite."""
         n = self.n_dof
         if self.lib is None:
+            self._pptr(p)
             H, c = self.py.hc(p, np.asarray(q, float), np.asarray(qd, float))
             rhs = np.asarray(Q, float) - c
             qdd = np.linalg.solve(H, rhs[..., None])[..., 0]

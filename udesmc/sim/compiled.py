@@ -159,14 +159,15 @@ def library(robot) -> ClosedLoopLibrary | None:
 
     Parameters
     ----------
-    robot : udesmc.model.SpaceRobot
+    robot : udesmc.model.SpaceRobot or a duck-typed plant
+        A plant whose ``backend`` is not "c" (a stand-in) has none.
 
     Returns
     -------
     ClosedLoopLibrary or None
     """
-    kernel = robot.kernel
-    if kernel.lib is None:
+    kernel = getattr(robot, "kernel", None)
+    if getattr(robot, "backend", None) != "c" or kernel is None or kernel.lib is None:
         return None
     if kernel not in _LIBRARIES:
         lib = load_extension(kernel, "closed_loop", code_version(), closed_loop_source, CLOSED_LOOP_FUNCTIONS)
