@@ -218,6 +218,11 @@ class Kernel:
     backend : {"c", "numpy"}
         "c" when the compiled kernel is loaded (H, c, forward dynamics and RK4 in C);
         the numpy module is always there and serves batches of momenta.
+    fn : dict
+        The bound C functions of :data:`MODEL_FUNCTIONS` (C backend only).
+    key, folder, compiler, c_source
+        Cache key and folder, the compiler and the generated C source (the base of
+        :func:`load_extension`).
     """
 
     def __init__(self, structure, py_module, lib=None, files=(), *, key=None, folder=None, compiler=None,
@@ -249,10 +254,6 @@ class Kernel:
         return spec.arguments(self.dims, **values)
 
     # --- helpers -----------------------------------------------------------
-    def _need_c(self, what: str) -> None:
-        if self.lib is None:
-            raise RuntimeError(f"{what} needs the C kernel (backend 'c'), this kernel is {self.backend!r}")
-
     def _buf(self, tag: str, shape: tuple) -> tuple[np.ndarray, int]:
         """A scratch array owned by the kernel and its address (computed once: taking it costs microseconds)."""
         key = (tag, shape)
