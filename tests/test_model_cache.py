@@ -63,7 +63,7 @@ def test_damaged_entry_is_rederived(fresh, damage):
         replace_file(py, py.read_bytes()[:100])
     elif damage == "truncate_so":
         if not data["c"]:
-            pytest.skip("no C compiler: no shared library in the entry")
+            pytest.skip("no shared library in the entry (the numpy backend, or no working C compiler)")
         so = fresh / data["c"]["file"]
         replace_file(so, so.read_bytes()[:500])
     elif damage == "garbage_manifest":
