@@ -11,7 +11,8 @@ from __future__ import annotations
 import io
 import json
 from dataclasses import dataclass, field
-from pathlib import Path
+
+from ..util import atomic_write_bytes, atomic_write_text  # re-exported: the report's writer API
 
 from ..util import atomic_write_bytes, atomic_write_text, to_jsonable
 
