@@ -37,7 +37,7 @@ class ConfigError(UdesmcError, ValueError):
     Parameters
     ----------
     source : str
-        The file (or ``"<argument>"``) the value came from.
+        The file the value came from, or "" for a function argument or a command-line option (the key names it).
     key : str
         Dotted key of the offending value, e.g. ``"arms[1].links[0].mass"``.
     value : object

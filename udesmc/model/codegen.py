@@ -12,7 +12,7 @@ Argument order of every generated function: ``p`` (parameters, order of
 ``RobotParams.vector()``), ``q`` (N), ``qd`` (N).
 
 The prototypes of the exported C functions are printed from the one table
-:data:`udesmc.model.numeric.MODEL_FUNCTIONS`, which also gives ctypes its argtypes.
+:data:`udesmc.model.abi.MODEL_FUNCTIONS`, which also gives ctypes its argtypes.
 Code that adds to the kernel (the closed loops of :mod:`udesmc.sim.compiled`) appends
 its own source through :func:`udesmc.model.numeric.load_extension`; this module knows
 nothing of controllers.
@@ -29,7 +29,7 @@ from sympy.printing.c import C99CodePrinter
 from sympy.printing.numpy import NumPyPrinter
 
 from .cabi import define, prototypes
-from .numeric import MODEL_FUNCTIONS
+from .abi import MODEL_FUNCTIONS
 from .symbolic import SymbolicModel
 
 __all__ = ["eliminate", "python_source", "c_source", "compile_c", "CFLAGS"]

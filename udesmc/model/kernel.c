@@ -1,6 +1,6 @@
 /* Hand-written part of the compiled udesmc model kernel. The code generator
  * (udesmc.model.codegen.c_source) puts "#define NDOF", "#define NJOINT", "#define NPARAM",
- * the prototypes of the exported functions (from the table udesmc.model.numeric.MODEL_FUNCTIONS:
+ * the prototypes of the exported functions (from the table udesmc.model.abi.MODEL_FUNCTIONS:
  * a definition here that disagrees with it does not compile) and the generated function
  *     static void hc(const double *p, const double *q, const double *qd, double *H, double *c)
  * (mass matrix H row-major N x N, velocity terms c, Eq. 1-4) in front of this file.

@@ -135,7 +135,7 @@ def nominal_model(robot, reference, method: str = "paper", n_samples: int = 1201
     ((6,), True)
     """
     if method not in METHODS:
-        raise ConfigError("<argument>", "method", method, f"must be one of {', '.join(METHODS)}")
+        raise ConfigError("", "method", method, f"must be one of {', '.join(METHODS)}")
     if isinstance(reference, ReferenceSpec):
         from ..config.reference import reference as evaluate
         t = np.linspace(0.0, reference.stop_time, n_samples)

@@ -51,6 +51,7 @@ import numpy as np
 
 from ..errors import ConfigError
 from ..util import atomic_write_bytes
+from .abi import MODEL_FUNCTIONS
 from .cabi import Arg, CFunction
 
 __all__ = ["Kernel", "Stepper", "MODEL_FUNCTIONS", "Arg", "CFunction", "CompilerWarning", "load_kernel", "load_extension", "backend",
@@ -59,7 +60,8 @@ __all__ = ["Kernel", "Stepper", "MODEL_FUNCTIONS", "Arg", "CFunction", "Compiler
 log = logging.getLogger(__name__)
 FORMAT = 2
 _CODE_FILES = (("udesmc.model", "symbolic.py"), ("udesmc.model", "codegen.py"), ("udesmc.model", "kernel.c"),
-               ("udesmc.model", "numeric.py"), ("udesmc.model", "cabi.py"))
+               ("udesmc.model", "numeric.py"), ("udesmc.model", "cabi.py"),
+               ("udesmc.model", "abi.py"))
 _MEMO: dict = {}
 _WARNED: set = set()
 #: the values of UDESMC_BACKEND ("" = unset = "auto")
@@ -68,27 +70,6 @@ BACKENDS = ("auto", "c", "numpy")
 
 class CompilerWarning(UserWarning):
     """The C compiler is missing or failed: the numpy backend is used instead."""
-
-
-_P, _Q, _H = ("P",), ("n", "N"), ("n", "N", "N")
-_X, _AMP = ("n", "2 * N"), ("K",)
-#: The exported functions of the model kernel (``kernel.c``): ctypes argtypes and the C prototypes
-#: in the generated source both come from here.
-MODEL_FUNCTIONS = (
-    CFunction("udesmc_hc", "void", (Arg("n", "long"), Arg("p", "const double *", _P), Arg("q", "const double *", _Q),
-                                     Arg("qd", "const double *", _Q), Arg("H", "double *", _H),
-                                     Arg("c", "double *", _Q)),
-              "mass matrix H and velocity terms c of n configurations, Eq. (1)-(4)"),
-    CFunction("udesmc_fd", "long", (Arg("n", "long"), Arg("p", "const double *", _P), Arg("q", "const double *", _Q),
-                                    Arg("qd", "const double *", _Q), Arg("Q", "const double *", _Q),
-                                    Arg("amp", "const double *", _AMP, optional=True), Arg("wn", "double"),
-                                    Arg("qdd", "double *", _Q)),
-              "forward dynamics qdd = H^-1 (Q - c) (+ amp sin(wn theta)); the number of failed Cholesky factorisations"),
-    CFunction("udesmc_step", "long", (Arg("n", "long"), Arg("p", "const double *", _P), Arg("x", "double *", _X),
-                                      Arg("Q", "const double *", _Q), Arg("dt", "double"), Arg("nsub", "long"),
-                                      Arg("amp", "const double *", _AMP, optional=True), Arg("wn", "double")),
-              "RK4 of n plants over dt in nsub substeps with Q held; 0, or 1 + the first failing plant"),
-)
 
 
 def code_version() -> str:

@@ -77,7 +77,7 @@ def paper_controllers(gains, b, sample_time: float, names=CONTROLLER_NAMES, hold
     out = []
     for n in names:
         if n not in make:
-            raise ConfigError("<argument>", "controller", n, f"must be one of {', '.join(CONTROLLER_NAMES)}")
+            raise ConfigError("", "controller", n, f"must be one of {', '.join(CONTROLLER_NAMES)}")
         out.append(make[n]())
     return out
 
@@ -88,7 +88,7 @@ def _compiled_bank(bank, robot, compiled):
         return None
     if bank.slow or bank.allocates or bank.n_controllers > _c.MAX_PLANTS or not _c.available(robot):
         if compiled:
-            raise ConfigError("<argument>", "compiled", compiled,
+            raise ConfigError("", "compiled", compiled,
                               "the compiled sampled loop needs the C kernel and library controllers without "
                               "torque allocation")
         return None
@@ -152,19 +152,19 @@ def run(setup: ScenarioSetup, controllers, *, estimator_torque: str | None = Non
     sc = setup.scenario
     est = estimator_torque or sc.controller.estimator_torque
     if est not in ("commanded", "saturated"):
-        raise ConfigError("<argument>", "estimator_torque", est, "must be 'commanded' or 'saturated'")
+        raise ConfigError("", "estimator_torque", est, "must be 'commanded' or 'saturated'")
     aw = sc.controller.anti_windup if anti_windup is None else bool(anti_windup)
     use_sat = aw or est == "saturated"
     n_sub = sc.substeps if substeps is None else int(substeps)
     if n_sub < 1:
-        raise ConfigError("<argument>", "substeps", n_sub, "must be >= 1")
+        raise ConfigError("", "substeps", n_sub, "must be >= 1")
     Ts = sc.sample_time
     n = sc.n_samples if duration is None else int(round(duration / Ts))
     if n < 1 or n > sc.n_samples:
-        raise ConfigError("<argument>", "duration", duration, f"must be between {Ts} and {sc.duration} s")
+        raise ConfigError("", "duration", duration, f"must be between {Ts} and {sc.duration} s")
     ctrls = list(controllers)
     if not ctrls:
-        raise ConfigError("<argument>", "controllers", ctrls, "give at least one controller")
+        raise ConfigError("", "controllers", ctrls, "give at least one controller")
     names = [c.name for c in ctrls]
     if len(set(names)) != len(names):
         names = [f"{nm}#{j + 1}" for j, nm in enumerate(names)]
@@ -306,7 +306,7 @@ def closed_loop_rhs(setup: ScenarioSetup, controller):
 
 def _check_stateless(controller):
     if not getattr(controller, "uses_true_rate", False):
-        raise ConfigError("<argument>", "controller", getattr(controller, "name", controller),
+        raise ConfigError("", "controller", getattr(controller, "name", controller),
                           "the continuous mode needs a controller without estimator states (true joint rates)")
 
 
@@ -369,7 +369,7 @@ def run_continuous(setup: ScenarioSetup, controller, step: float, *, duration: f
     T = sc.duration if duration is None else float(duration)
     n = int(round(T / step)) if step > 0 else 0
     if n < 1 or abs(n * step - T) > 1e-9 * T:
-        raise ConfigError("<argument>", "step", step, f"duration {T} s must be a whole number of steps")
+        raise ConfigError("", "step", step, f"duration {T} s must be a whole number of steps")
     robot = setup.true_robot
     N, K = robot.n_dof, robot.n_joints
     h = T / n
@@ -377,7 +377,7 @@ def run_continuous(setup: ScenarioSetup, controller, step: float, *, duration: f
     if compiled is None:
         compiled = law is not None and _c.available(robot)
     elif compiled and (law is None or not _c.available(robot)):
-        raise ConfigError("<argument>", "compiled", compiled,
+        raise ConfigError("", "compiled", compiled,
                           "the compiled closed loop needs the C kernel and a library controller without "
                           "torque allocation")
     if method != "rk4":

@@ -205,7 +205,7 @@ def prepare(scenario: Scenario | None = None, robot=None, *, nominal_b: str | No
         nominal = nominal_model(robot, scenario.reference, method=method)
     b = np.asarray(nominal.b, dtype=float)
     if b.shape != (robot.n_joints,) or not np.all(np.isfinite(b)) or not np.all(b > 0):
-        raise ConfigError("<argument>", "nominal.b", b.tolist(), f"need {robot.n_joints} finite values > 0")
+        raise ConfigError("", "nominal.b", b.tolist(), f"need {robot.n_joints} finite values > 0")
     pert = None
     amp = np.asarray(scenario.perturbation.amplitude, dtype=float)
     if perturbation and np.any(amp != 0.0):

@@ -122,16 +122,16 @@ class CampaignSpec:
         disp = dispersions if isinstance(dispersions, Dispersions) else load_dispersions(dispersions)
         designs = tuple(designs)
         if not designs:
-            raise ConfigError("<argument>", "design", designs, "name at least one design")
+            raise ConfigError("", "design", designs, "name at least one design")
         for d in designs:
             if d not in DESIGN_NAMES:
-                raise ConfigError("<argument>", "design", d, f"must be one of {', '.join(DESIGN_NAMES)}")
+                raise ConfigError("", "design", d, f"must be one of {', '.join(DESIGN_NAMES)}")
         if len(set(designs)) != len(designs):
-            raise ConfigError("<argument>", "design", list(designs), "names a design twice")
+            raise ConfigError("", "design", list(designs), "names a design twice")
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-            raise ConfigError("<argument>", "seed", seed, "must be an integer >= 0")
+            raise ConfigError("", "seed", seed, "must be an integer >= 0")
         if isinstance(runs, bool) or not isinstance(runs, (int, np.integer)) or runs < 1:
-            raise ConfigError("<argument>", "runs", runs, "must be an integer >= 1")
+            raise ConfigError("", "runs", runs, "must be an integer >= 1")
         texts, sources = {}, {"dispersions": disp.source}
         for key, default in (("scenario", DEFAULT_SCENARIO_FILE), ("robot", DEFAULT_ROBOT_FILE),
                              ("gains", DEFAULT_GAINS_FILE)):
@@ -594,9 +594,9 @@ def run_campaign(spec: CampaignSpec, store, client=None, *, n_workers: int | Non
     done = st.done(spec)
     resumed = int(done.sum())
     if n_workers is not None and (isinstance(n_workers, bool) or int(n_workers) < 1):
-        raise ConfigError("<argument>", "workers", n_workers, "must be >= 1")
+        raise ConfigError("", "workers", n_workers, "must be >= 1")
     if chunk_size is not None and (isinstance(chunk_size, bool) or int(chunk_size) < 1):
-        raise ConfigError("<argument>", "chunk_size", chunk_size, "must be >= 1")
+        raise ConfigError("", "chunk_size", chunk_size, "must be >= 1")
     todo = spec.runs - resumed
     workers_hint = n_workers or os.cpu_count() or 1
     size = int(chunk_size) if chunk_size else max(1, min(50, math.ceil(todo / (4 * workers_hint)) if todo else 1))
@@ -657,7 +657,7 @@ def _run_dask(spec, plan, client, n_workers, store_one) -> int:
             try:
                 client = Client(client, timeout=30)
             except (OSError, TimeoutError) as exc:
-                raise ConfigError("<argument>", "scheduler", client, f"cannot connect ({exc})") from None
+                raise ConfigError("", "scheduler", client, f"cannot connect ({exc})") from None
             own.append(client)
         d = spec.to_dict()
         futures = {client.submit(_chunk_task, d, lo, hi, key=f"udesmc-chunk-{spec.key}-{lo}-{hi}", pure=True): (lo, hi)
@@ -826,7 +826,7 @@ def summary(store, *, accuracy_percent: float = 10.0, base_attitude_limit: float
     for name, v in (("accuracy_percent", accuracy_percent), ("base_attitude_limit", base_attitude_limit),
                     ("saturation_limit", saturation_limit)):
         if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-            raise ConfigError("<argument>", name, v, "must be a finite number > 0")
+            raise ConfigError("", name, v, "must be a finite number > 0")
     st = store if isinstance(store, CampaignStore) else CampaignStore(store)
     spec = st.spec()
     table = read_rows(st)

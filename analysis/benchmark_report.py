@@ -1,0 +1,96 @@
+"""How long ``udesmc report`` takes, section by section, warm and cold, with OpenBLAS at its default threads and at one.
+
+Prints one JSON line::
+
+    {"default_threads": {"warm_s": ..., "cold_s": ..., "sections_s": {...}},
+     "one_thread": {"warm_s": ..., "sections_s": {...}}, "target_warm_s": 10, "target_cold_s": 20, ...}
+
+Each figure comes from a fresh Python process (``--child``) that builds and renders the report in memory
+(nothing is written), timing the shared context (robot, scenario, nominal models) and then each section.
+"Warm" runs with the model cache already filled, "cold" with an empty cache folder (the model is derived and
+compiled first). ``--quick`` times the model section only (for the test suite).
+
+Usage: ``python analysis/benchmark_report.py [--quick] [--repeat N]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+
+
+def child(sections: list[str]) -> dict:
+    """Time the report in this process: the context first, then each section built and rendered."""
+    import matplotlib
+    matplotlib.use("Agg")
+    t0 = time.perf_counter()
+    from udesmc.report import ReportContext, build_report
+
+    ctx = ReportContext(sections=tuple(sections))
+    _ = ctx.robot, ctx.scenario, ctx.nominal, ctx.true_robot
+    out = {"import_and_context": time.perf_counter() - t0}
+    for name in sections:
+        t = time.perf_counter()
+        for s in build_report(ReportContext(sections=(name,), **_shared(ctx))):
+            s.render()
+        out[name] = time.perf_counter() - t
+    out["total"] = time.perf_counter() - t0
+    return out
+
+
+def _shared(ctx) -> dict:
+    """The context's file arguments, so each section's context reads the same configuration."""
+    return {"params_path": ctx.params_path, "gains_path": ctx.gains_path, "scenario_path": ctx.scenario_path}
+
+
+def _run_child(sections, env_extra: dict, cache_dir: str | None) -> dict:
+    env = dict(os.environ, MPLBACKEND="Agg", **env_extra)
+    if cache_dir is not None:
+        env["UDESMC_CACHE_DIR"] = cache_dir
+    t = time.perf_counter()
+    out = subprocess.run([sys.executable, __file__, "--child", *sections], env=env, check=True,
+                         capture_output=True, text=True)
+    wall = time.perf_counter() - t
+    doc = json.loads(out.stdout.strip().splitlines()[-1])
+    doc["process_wall"] = wall
+    return doc
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="the model section only")
+    ap.add_argument("--repeat", type=int, default=1, help="warm runs per setting; the best is kept")
+    ap.add_argument("--child", nargs="*", default=None, help=argparse.SUPPRESS)
+    args = ap.parse_args(argv)
+    if args.child is not None:
+        print(json.dumps(child(args.child)))
+        return 0
+    from udesmc.report import SECTIONS
+
+    sections = ["model"] if args.quick else list(SECTIONS)
+    _run_child(sections[:1], {}, None)                                  # fill the model cache
+    settings = {"default_threads": {}, "one_thread": {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}}
+    doc = {}
+    for label, env in settings.items():
+        runs = [_run_child(sections, env, None) for _ in range(max(1, args.repeat))]
+        best = min(runs, key=lambda r: r["process_wall"])
+        doc[label] = {"warm_s": round(best["process_wall"], 3),
+                      "sections_s": {k: round(v, 3) for k, v in best.items() if k != "process_wall"}}
+    with tempfile.TemporaryDirectory() as cold:
+        c = _run_child(sections, {}, os.path.join(cold, "cache"))
+    doc["default_threads"]["cold_s"] = round(c["process_wall"], 3)
+    doc["default_threads"]["cold_sections_s"] = {k: round(v, 3) for k, v in c.items() if k != "process_wall"}
+    doc.update({"sections": sections, "target_warm_s": 10.0, "target_cold_s": 20.0,
+                "one_thread_over_default": round(doc["one_thread"]["warm_s"] / doc["default_threads"]["warm_s"], 3),
+                "cpu_count": os.cpu_count()})
+    print(json.dumps(doc))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
