@@ -8,7 +8,7 @@ Prints one JSON line::
 Each figure comes from a fresh Python process (``--child``) that builds and renders the report in memory
 (nothing is written), timing the shared context (robot, scenario, nominal models) and then each section.
 "Warm" runs with the model cache already filled, "cold" with an empty cache folder (the model is derived and
-compiled first). ``--quick`` times the model section only (for the test suite).
+compiled first). ``--quick`` times the model section only, warm, with the default threads (for the test suite).
 
 Usage: ``python analysis/benchmark_report.py [--quick] [--repeat N]``
 """
@@ -75,19 +75,22 @@ def main(argv=None) -> int:
     sections = ["model"] if args.quick else list(SECTIONS)
     _run_child(sections[:1], {}, None)                                  # fill the model cache
     settings = {"default_threads": {}, "one_thread": {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}}
+    if args.quick:
+        del settings["one_thread"]
     doc = {}
     for label, env in settings.items():
         runs = [_run_child(sections, env, None) for _ in range(max(1, args.repeat))]
         best = min(runs, key=lambda r: r["process_wall"])
         doc[label] = {"warm_s": round(best["process_wall"], 3),
                       "sections_s": {k: round(v, 3) for k, v in best.items() if k != "process_wall"}}
-    with tempfile.TemporaryDirectory() as cold:
-        c = _run_child(sections, {}, os.path.join(cold, "cache"))
-    doc["default_threads"]["cold_s"] = round(c["process_wall"], 3)
-    doc["default_threads"]["cold_sections_s"] = {k: round(v, 3) for k, v in c.items() if k != "process_wall"}
-    doc.update({"sections": sections, "target_warm_s": 10.0, "target_cold_s": 20.0,
-                "one_thread_over_default": round(doc["one_thread"]["warm_s"] / doc["default_threads"]["warm_s"], 3),
-                "cpu_count": os.cpu_count()})
+    if not args.quick:
+        with tempfile.TemporaryDirectory() as cold:
+            c = _run_child(sections, {}, os.path.join(cold, "cache"))
+        doc["default_threads"]["cold_s"] = round(c["process_wall"], 3)
+        doc["default_threads"]["cold_sections_s"] = {k: round(v, 3) for k, v in c.items() if k != "process_wall"}
+        doc["one_thread_over_default"] = round(doc["one_thread"]["warm_s"] / doc["default_threads"]["warm_s"], 3)
+    doc.update({"sections": sections, "target_warm_s": 10.0, "target_cold_s": 20.0, "cpu_count": os.cpu_count(),
+                "load_average_1min": round(os.getloadavg()[0], 2)})
     print(json.dumps(doc))
     return 0
 
