@@ -1,0 +1,348 @@
+"""The nonlinear closed loop of the paper's Figure 2 joined by ``control.interconnect``.
+
+:func:`closed_loop` builds the loop the engine's continuous mode would run (the
+estimator in continuous time): reference -> law (Eq. 22) -> Eq. (11) -> actuator
+(saturation, load torque) -> plant (Eq. 1-6, 40), with the observer (Eq. 29) and the UDE
+(Eq. 14-18) in the feedback path of the controllers that have them. The blocks are
+those of :mod:`udesmc.blocks.systems`; their signals carry the same names, so the
+interconnection is implicit (by name) and ``sys.connection_table(show_names=True)``
+describes it. :func:`connection_rows` gives the same table as data (grouped vector
+signals) for any ``InterconnectedSystem``, and :func:`plot_diagram` draws the block
+diagram from the system's own subsystems and connection map.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import ConfigError
+from .systems import (actuator_block, estimator_block, law_block, observer_block, plant_block, reference_block,
+                      torque_block, ude_block, vector)
+
+__all__ = ["closed_loop", "loop_setup", "make_design", "connection_rows", "Connection", "plot_diagram",
+           "equilibrium_state", "ESTIMATORS"]
+
+#: how the estimator appears in the loop: the observer and the UDE as two blocks, or one block
+ESTIMATORS = ("split", "combined")
+
+
+def loop_setup(robot=None, scenario=None, setup=None):
+    """The :class:`~udesmc.sim.scenario.ScenarioSetup` a loop is built on (robot and scenario default to the
+    embedded paper configuration)."""
+    if setup is not None:
+        return setup
+    from ..sim.scenario import prepare
+
+    return prepare(scenario, robot)
+
+
+def make_design(design, setup):
+    """The controller a loop runs: the one place where a design becomes a controller object.
+
+    Parameters
+    ----------
+    design : Controller, str or None
+        A controller of :mod:`udesmc.control` (used as given); one of ``"smc"``, ``"pd-ude"``,
+        ``"smc-ude"`` (the paper's gains of ``udesmc.config.load_gains()`` with the set-up's
+        nominal b, as :func:`udesmc.sim.engine.paper_controllers` builds them); None: ``"smc-ude"``.
+    setup : ScenarioSetup
+
+    Raises
+    ------
+    ConfigError
+        For an unknown name or an object that is not a controller.
+    """
+    if design is None:
+        design = "smc-ude"
+    if isinstance(design, str):
+        from ..config import load_gains
+        from ..sim.engine import paper_controllers
+
+        hold = setup.scenario.controller.estimator_hold
+        return paper_controllers(load_gains(), setup.nominal_input, setup.sample_time, [design], hold)[0]
+    if not (hasattr(design, "law_gains") and hasattr(design, "torque_matrix")):
+        raise ConfigError("<argument>", "design", design, "must be a controller of udesmc.control or a paper "
+                          "controller name (smc, pd-ude, smc-ude)")
+    if design.n_joints != setup.n_joints:
+        raise ConfigError("<argument>", "design", design.name,
+                          f"has {design.n_joints} joints, the robot {setup.n_joints}")
+    return design
+
+
+def closed_loop(robot=None, design=None, scenario=None, *, setup=None, estimator: str = "split",
+                name: str = "closed_loop"):
+    """The nonlinear closed loop as a ``control.InterconnectedSystem``.
+
+    Parameters
+    ----------
+    robot : SpaceRobot, optional
+        Nominal robot (default ``udesmc.model.load()``); the loop's plant is the scenario's true plant.
+    design : Controller or str, optional
+        See :func:`make_design` (default the paper's SMC + UDE).
+    scenario : Scenario, optional
+        Default the paper's (``udesmc/data/paper_scenario.toml``).
+    setup : ScenarioSetup, optional
+        A prepared set-up instead of `robot` and `scenario` (e.g. the decoupled model of
+        :func:`udesmc.sim.decoupled.decoupled_setup`, or one without Eq. 40).
+    estimator : {"split", "combined"}
+        The observer and the UDE as two blocks (Figure 2) or as the estimator's one linear system.
+    name : str
+
+    Returns
+    -------
+    control.InterconnectedSystem
+        Input ``wrench[0..2]`` (the base wrench, zero in the paper: the robot floats freely);
+        outputs ``theta[i]`` (rad), ``theta_dot[i]`` (rad/s), ``tau_cmd[i]``, ``tau_sat[i]`` (N m)
+        and, with a UDE, ``x_hat2[i]`` (rad/s) and ``d_hat[i]`` (rad/s^2). States: the plant's
+        (q, qd), then the estimator's. The estimators take the torque the scenario says
+        (``controller.estimator_torque``, or the saturated one with ``anti_windup``).
+
+    Raises
+    ------
+    ConfigError
+        For an unknown `estimator` or an unusable design.
+
+    Examples
+    --------
+    >>> from udesmc.blocks import closed_loop
+    >>> sys = closed_loop(design="smc")
+    >>> [s.name for s in sys.syslist]
+    ['plant', 'actuator', 'torque', 'law', 'reference']
+    >>> sys.nstates, sys.ninputs
+    (18, 3)
+    """
+    import control as ct
+
+    if estimator not in ESTIMATORS:
+        raise ConfigError("<argument>", "estimator", estimator, f"must be one of {', '.join(ESTIMATORS)}")
+    setup = loop_setup(robot, scenario, setup)
+    ctrl = make_design(design, setup)
+    robot_true = setup.true_robot
+    K = setup.n_joints
+    opts = setup.scenario.controller
+    tau_est = "tau_sat" if (opts.anti_windup or opts.estimator_torque == "saturated") else "tau_cmd"
+    blocks = [plant_block(robot_true, setup.perturbation),
+              actuator_block(K, setup.saturation, setup.load_torque)]
+    has_ude = ctrl.estimator is not None
+    if has_ude:
+        if estimator == "split":
+            blocks += [observer_block(ctrl, tau_est), ude_block(ctrl, tau_est)]
+        else:
+            blocks.append(estimator_block(ctrl, None, tau_est))
+    blocks += [torque_block(ctrl), law_block(ctrl, "x_hat2" if has_ude else "theta_dot"),
+               reference_block(setup.scenario.reference)]
+    outputs = vector("theta", K) + vector("theta_dot", K) + vector("tau_cmd", K) + vector("tau_sat", K)
+    if has_ude:
+        outputs += vector("x_hat2", K) + vector("d_hat", K)
+    nb = robot_true.n_dof - K
+    return ct.interconnect(blocks, inputs=vector("wrench", nb), outputs=outputs, check_unused=False, name=name)
+
+
+@dataclass(frozen=True)
+class Connection:
+    """One row of a connection table: a vector signal from one block's outputs to another's inputs.
+
+    Attributes
+    ----------
+    signal : str
+        The signal as the destination names it, with its index range (``"theta[0:6]"``).
+    source : str
+        ``"<block>.<output>[range]"`` or ``"input"`` (an input of the interconnected system).
+    destination : str
+        ``"<block>.<input>[range]"``.
+    """
+
+    signal: str
+    source: str
+    destination: str
+
+    def to_dict(self) -> dict:
+        return {"signal": self.signal, "source": self.source, "destination": self.destination}
+
+
+def _split_label(label: str) -> tuple[str, int | None]:
+    if label.endswith("]") and "[" in label:
+        base, idx = label[:-1].split("[", 1)
+        if idx.isdigit():
+            return base, int(idx)
+    return label, None
+
+
+def _ranges(items):
+    """Group (label, ...) sequences into 'base[a:b]' spans of consecutive indices."""
+    out = []
+    for base, idx in items:
+        if out and idx is not None and out[-1][0] == base and out[-1][2] == idx - 1:
+            out[-1][2] = idx
+        else:
+            out.append([base, idx, idx])
+    return [b if i is None else (f"{b}[{i}]" if i == j else f"{b}[{i}:{j + 1}]") for b, i, j in out]
+
+
+def _signal_maps(sys):
+    """(input owners, output owners): per row of connect_map its (block, label), per column its (block, label)."""
+    ins, outs = [], []
+    for s in sys.syslist:
+        ins += [(s.name, lab) for lab in s.input_labels]
+        outs += [(s.name, lab) for lab in s.output_labels]
+    return ins, outs
+
+
+def connection_rows(sys) -> list[Connection]:
+    """The connections of an ``InterconnectedSystem`` read from its connection and input maps.
+
+    Consecutive scalar signals between the same two blocks are grouped into one row
+    (``plant.theta[0:6] -> law.theta[0:6]``). Works for implicitly and explicitly connected systems.
+    """
+    ins, outs = _signal_maps(sys)
+    cm = np.asarray(sys.connect_map)
+    im = np.asarray(sys.input_map)
+    groups: dict = {}
+    order = []
+    for i, (dst_sys, dst_lab) in enumerate(ins):
+        srcs = [("output", j) for j in np.flatnonzero(cm[i])] + [("input", j) for j in np.flatnonzero(im[i])]
+        for kind, j in srcs:
+            if kind == "output":
+                src_sys, src_lab = outs[j]
+            else:
+                src_sys, src_lab = "input", sys.input_labels[j]
+            sb, si = _split_label(src_lab)
+            db, di = _split_label(dst_lab)
+            key = (src_sys, sb, dst_sys, db)
+            if key not in groups:
+                groups[key] = []
+                order.append(key)
+            groups[key].append((si, di))
+    rows = []
+    for key in order:
+        src_sys, sb, dst_sys, db = key
+        pairs = groups[key]
+        src = _ranges([(sb, a) for a, _ in pairs])
+        dst = _ranges([(db, b) for _, b in pairs])
+        for s, d in zip(src, dst) if len(src) == len(dst) else [(", ".join(src), ", ".join(dst))]:
+            rows.append(Connection(signal=d, source="input" if src_sys == "input" else f"{src_sys}.{s}",
+                                   destination=f"{dst_sys}.{d}"))
+    return rows
+
+
+def _edges(sys):
+    """{(source block, destination block): [signal bases]} of the connection map (inputs as 'input')."""
+    edges: dict = {}
+    for row in connection_rows(sys):
+        src = "input" if row.source == "input" else row.source.split(".", 1)[0]
+        dst = row.destination.split(".", 1)[0]
+        base = row.signal.split("[", 1)[0]
+        edges.setdefault((src, dst), [])
+        if base not in edges[(src, dst)]:
+            edges[(src, dst)].append(base)
+    return edges
+
+
+def _layers(names, edges):
+    """Columns of a left-to-right layout: sources first, each block one column right of its first feeder."""
+    feeders = {n: [s for (s, d) in edges if d == n and s in names and s != n] for n in names}
+    col = {}
+    start = [n for n in names if not feeders[n]] or [names[-1]]
+    frontier = list(start)
+    for n in frontier:
+        col[n] = 0
+    while frontier:                      # breadth-first along the signal flow; feedback edges do not move a block
+        nxt = []
+        for n in frontier:
+            for (s, d) in edges:
+                if s == n and d in names and d not in col:
+                    col[d] = col[n] + 1
+                    nxt.append(d)
+        frontier = nxt
+    for n in names:
+        col.setdefault(n, 0)
+    return col
+
+
+def plot_diagram(sys, title: str | None = None):
+    """The block diagram of an ``InterconnectedSystem``, drawn from its subsystems and connection map.
+
+    Each subsystem is a box labelled with its name, kind (states, static) and signal counts;
+    each arrow is one (source block, destination block) pair of :func:`connection_rows`,
+    labelled with the signal names it carries. Blocks are placed in columns along the
+    signal flow from the sources (references) on; arrows that run back are the feedback paths.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    from matplotlib.figure import Figure
+    from matplotlib.patches import FancyBboxPatch
+
+    names = [s.name for s in sys.syslist]
+    edges = _edges(sys)
+    col = _layers(names, edges)
+    n_col = max(col.values()) + 1
+    rows_in: dict = {}
+    pos = {}
+    for n in names:
+        r = rows_in.get(col[n], 0)
+        rows_in[col[n]] = r + 1
+        pos[n] = (col[n] * 3.2, -r * 2.2)
+    fig = Figure(figsize=(2.9 * n_col + 1.5, 2.0 * max(rows_in.values()) + 2.4))
+    ax = fig.subplots()
+    w, h = 2.2, 1.0
+    for s in sys.syslist:
+        x, y = pos[s.name]
+        ax.add_patch(FancyBboxPatch((x - w / 2, y - h / 2), w, h, boxstyle="round,pad=0.05", fc="#eef3fb",
+                                    ec="#2b4c7e", lw=1.2))
+        kind = f"{s.nstates} states" if s.nstates else "static"
+        dt = "" if not s.dt else f", dt = {s.dt:g} s"
+        ax.text(x, y + 0.17, s.name, ha="center", va="center", fontsize=10, weight="bold")
+        ax.text(x, y - 0.22, f"{kind}{dt}\n{s.ninputs} in / {s.noutputs} out", ha="center", va="center", fontsize=7)
+    if any(src == "input" for src, _ in edges):
+        pos["input"] = (-3.0, 0.0)
+        ax.text(-3.0, 0.0, "input", ha="center", va="center", fontsize=9, style="italic")
+    for k, ((src, dst), bases) in enumerate(sorted(edges.items())):
+        (x0, y0), (x1, y1) = pos[src], pos[dst]
+        back = x1 <= x0
+        rad = (0.35 if back else 0.12) * (1 if k % 2 else -1)
+        ax.annotate("", xy=(x1 - (w / 2 if not back else -w / 2) * 0.9, y1), xytext=(x0 + (w / 2 if not back else -w / 2) * 0.9, y0),
+                    arrowprops=dict(arrowstyle="-|>", lw=1.0, color="#c0392b" if back else "#34495e",
+                                    connectionstyle=f"arc3,rad={rad}", shrinkA=2, shrinkB=2))
+        mx, my = (x0 + x1) / 2, (y0 + y1) / 2 + (0.9 if back else 0.25) * (1 if k % 2 else -1) * (abs(x1 - x0) / 6 + 0.4)
+        ax.text(mx, my, ", ".join(bases), ha="center", va="center", fontsize=6.5,
+                color="#c0392b" if back else "#34495e", bbox=dict(fc="white", ec="none", alpha=0.8, pad=0.5))
+    xs = [p[0] for p in pos.values()]
+    ys = [p[1] for p in pos.values()]
+    ax.set_xlim(min(xs) - 2.0, max(xs) + 2.0)
+    ax.set_ylim(min(ys) - 2.0, max(ys) + 2.0)
+    ax.set_aspect("equal")
+    ax.axis("off")
+    ax.set_title(title or f"{sys.name}: {len(names)} blocks, {sys.nstates} states (arrows: signals; red: run back)",
+                 fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def equilibrium_state(sys, setup, controller, joint_angles) -> np.ndarray:
+    """The state of :func:`closed_loop` at rest at `joint_angles` (K,) (rad) with the references held there.
+
+    Plant at q = (base at the origin, `joint_angles`), qd = 0; observer x_hat1 = theta, x_hat2 = 0;
+    the UDE holding the load torque: tau_cmd = -load (inside the limit), so d_hat = -M^-1 tau_cmd
+    (Eq. 11 with v = 0) and z = x_hat2 - t_f d_hat. Use with the reference block's
+    ``freeze_time`` at the instant of `joint_angles` and without Eq. (40) (which has no rest point).
+    """
+    K = setup.n_joints
+    th = np.asarray(joint_angles, dtype=float)
+    x = np.zeros(sys.nstates)
+    labels = list(sys.state_labels)
+
+    def put(block, base, values):
+        for i in range(K):
+            x[labels.index(f"{block}_{base}[{i}]")] = values[i]
+
+    put("plant", "theta", th)
+    if controller.estimator is not None:
+        d_hat = np.linalg.solve(np.asarray(controller.torque_matrix(), dtype=float), setup.load_torque)
+        blk = "observer" if any(lab.startswith("observer_") for lab in labels) else "estimator"
+        put(blk, "x_hat1", th)
+        put("ude" if blk == "observer" else blk, "z", -controller.estimator.tf * d_hat)
+    return x

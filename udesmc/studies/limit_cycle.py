@@ -1,0 +1,293 @@
+"""Limit cycles at the torque limit: the describing function's prediction against the nonlinear runs.
+
+For the paper's PD + UDE and SMC + UDE (printed gains) and each joint:
+
+* predicted - :func:`udesmc.linear.describing.describing_function` on the joint's loop as
+  implemented (switching term linearised, the saturation the only nonlinearity), with the
+  plant's input gain r b: r = 1 for the controllers' own decoupled model
+  (:mod:`udesmc.sim.decoupled`), and for the full model the r the run shows, the mean over
+  the measuring window of diag(H*(q)^-1)_i / b_i of the true plant (the per-joint analysis's
+  view of the coupled robot: the other joints and the base free, their torques ignored);
+* measured - the sampled runs of :func:`udesmc.sim.engine.run` on both plants, after the
+  references stop and a settling time: the amplitude of the commanded torque and of the
+  tracking error (half their peak-to-peak), the frequency of the spectrum's peak of the
+  commanded torque, and the fraction of samples at the limit (a cycle is present when it
+  reaches ``min_saturated_fraction``).
+
+Each row's verdict: the prediction holds when both say "no limit cycle", or when both have
+one and the measured amplitude and frequency are within ``tolerance`` of the predicted
+stable cycle (ratios measured / predicted); the deciding number is stored with it.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import ConfigError
+from ..linear import LoopParameters
+from ..linear.describing import JointDescribingFunction, LimitCyclePrediction, describing_function
+from ..sim.decoupled import decoupled_setup
+from ..sim.engine import paper_controllers, run
+
+__all__ = ["MeasuredCycle", "LimitCycleRow", "LimitCycleStudy", "limit_cycle_study", "measure_cycle", "MODELS"]
+
+MODELS = ("decoupled", "full")
+
+
+@dataclass
+class MeasuredCycle:
+    """The oscillation of one joint in a run's window [start, end] (s).
+
+    amplitude_tau : half peak-to-peak of tau_cmd (N m); amplitude_error : of theta - ref_pos (rad);
+    frequency : peak of the spectrum of tau_cmd (rad/s); saturated_fraction : samples with
+    |tau_cmd| > limit (-); present : saturated_fraction >= the study's threshold.
+    """
+
+    amplitude_tau: float
+    amplitude_error: float
+    frequency: float
+    saturated_fraction: float
+    present: bool
+
+    def to_dict(self) -> dict:
+        return {k: getattr(self, k) for k in self.__dataclass_fields__}
+
+
+def _peak_frequency(y: np.ndarray, dt: float) -> float:
+    """Frequency (rad/s) of the largest spectral peak of `y` (mean removed, Hann window, zero padding
+    x16, parabolic interpolation of the log magnitude); NaN for a constant signal."""
+    y = np.asarray(y, dtype=float) - np.mean(y)
+    if not np.any(np.abs(y) > 1e-12 * max(1.0, float(np.max(np.abs(y))))):
+        return float("nan")
+    n = 16 * y.size
+    mag = np.abs(np.fft.rfft(y * np.hanning(y.size), n))
+    k = int(np.argmax(mag[1:])) + 1
+    if 1 <= k < mag.size - 1 and np.all(mag[k - 1:k + 2] > 0):
+        a, b, c = np.log(mag[k - 1:k + 2])
+        den = a - 2 * b + c
+        k = k + (0.5 * (a - c) / den if den != 0 else 0.0)
+    return float(2.0 * np.pi * k / (n * dt))
+
+
+def measure_cycle(result, joint: int, limit: float, start: float, min_saturated_fraction: float) -> MeasuredCycle:
+    """:class:`MeasuredCycle` of joint `joint` (0-based) of a :class:`~udesmc.sim.results.TrackingResult`
+    over [start, end of the run]."""
+    t = result.t[:-1]
+    m = t >= start
+    if m.sum() < 16:
+        raise ConfigError("<argument>", "window", start, f"leaves {int(m.sum())} samples of the run (need 16)")
+    N = result.x.shape[1] // 2
+    K = result.tau_cmd.shape[1]
+    tau = result.tau_cmd[m, joint]
+    err = result.x[:-1, N - K + joint][m] - result.ref[0][:-1, joint][m]
+    frac = float(np.mean(np.abs(tau) > limit))
+    return MeasuredCycle(amplitude_tau=float(0.5 * (tau.max() - tau.min())),
+                         amplitude_error=float(0.5 * (err.max() - err.min())),
+                         frequency=_peak_frequency(tau, float(t[1] - t[0])), saturated_fraction=frac,
+                         present=bool(frac >= min_saturated_fraction))
+
+
+@dataclass
+class LimitCycleRow:
+    """Predicted against measured for one (model, controller, joint).
+
+    predicted : the stable predicted cycle of largest amplitude (None: none predicted);
+    n_predicted : all predicted cycles, stable or not; amplitude_ratio, frequency_ratio :
+    measured / predicted (NaN unless both exist); holds : the verdict; decided_by : the
+    number that decides it and its name (``"max |ratio - 1|"`` or ``"saturated fraction"``).
+    """
+
+    model: str
+    controller: str
+    joint: int
+    r: float
+    predicted: LimitCyclePrediction | None
+    n_predicted: int
+    measured: MeasuredCycle
+    amplitude_ratio: float
+    frequency_ratio: float
+    holds: bool
+    decided_by: str
+    deciding_value: float
+
+    def to_dict(self) -> dict:
+        return {"model": self.model, "controller": self.controller, "joint": self.joint, "r": self.r,
+                "predicted": None if self.predicted is None else self.predicted.to_dict(),
+                "n_predicted": self.n_predicted, "measured": self.measured.to_dict(),
+                "amplitude_ratio": self.amplitude_ratio, "frequency_ratio": self.frequency_ratio,
+                "holds": self.holds, "decided_by": self.decided_by, "deciding_value": self.deciding_value}
+
+
+def _verdict(pred: LimitCyclePrediction | None, meas: MeasuredCycle, tol: float):
+    if pred is None or not meas.present:
+        same = (pred is None) == (not meas.present)
+        return float("nan"), float("nan"), same, "saturated fraction", meas.saturated_fraction
+    ra = meas.amplitude_tau / pred.amplitude
+    rw = meas.frequency / pred.frequency
+    worst = float(max(abs(ra - 1.0), abs(rw - 1.0)))
+    return float(ra), float(rw), worst <= tol, "max |ratio - 1|", worst
+
+
+@dataclass
+class LimitCycleStudy:
+    """Result of :func:`limit_cycle_study`.
+
+    Attributes
+    ----------
+    rows : list of LimitCycleRow, models x controllers x joints
+    analyses : {(model, controller): [JointDescribingFunction per joint]}
+    window : (start, end) of the measurement (s); limit : torque limit (N m)
+    tolerance : relative tolerance of the verdict; min_saturated_fraction : threshold of "present"
+    estimator_torque : what the estimators took; wall_s : {"runs": s, "describing_function": s}
+    """
+
+    rows: list
+    analyses: dict = field(repr=False)
+    window: tuple
+    limit: float
+    tolerance: float
+    min_saturated_fraction: float
+    estimator_torque: str
+    wall_s: dict
+
+    def row(self, model: str, controller: str, joint: int) -> LimitCycleRow:
+        """The row of `joint` (1-based)."""
+        for r in self.rows:
+            if (r.model, r.controller, r.joint) == (model, controller, joint):
+                return r
+        raise KeyError((model, controller, joint))
+
+    def example(self) -> tuple[str, int]:
+        """(controller, joint 1-based) to show: the first full-model row with a predicted stable cycle,
+        else the first row."""
+        for r in self.rows:
+            if r.model == "full" and r.predicted is not None:
+                return r.controller, r.joint
+        return self.rows[0].controller, self.rows[0].joint
+
+    def holds(self, model: str | None = None) -> np.ndarray:
+        """The verdicts of the rows (of one model), in row order."""
+        return np.array([r.holds for r in self.rows if model is None or r.model == model])
+
+    def to_dict(self) -> dict:
+        return {"window_s": list(self.window), "limit": self.limit, "tolerance": self.tolerance,
+                "min_saturated_fraction": self.min_saturated_fraction, "estimator_torque": self.estimator_torque,
+                "wall_s": self.wall_s, "holds_all": {m: bool(self.holds(m).all()) for m in MODELS},
+                "holds_count": {m: int(self.holds(m).sum()) for m in MODELS},
+                "rows": [r.to_dict() for r in self.rows],
+                "analyses": {f"{m}/{c}": [a.to_dict() for a in v] for (m, c), v in self.analyses.items()}}
+
+    def plot(self, controller: str = "pd-ude", joint: int = 1):
+        """The describing-function plots of one joint (1-based) on both models side by side, the measured
+        cycle marked: -1/N(a) at the measured amplitude, and L(jw) at the measured frequency. A Figure."""
+        from matplotlib.figure import Figure
+
+        from ..linear.describing import saturation_gain
+
+        models = [m for m in MODELS if (m, controller) in self.analyses]
+        fig = Figure(figsize=(6.2 * len(models), 5.0))
+        axes = fig.subplots(1, len(models), squeeze=False)[0]
+        for ax, m in zip(axes, models):
+            dfa: JointDescribingFunction = self.analyses[(m, controller)][joint - 1]
+            dfa.plot(ax=ax)
+            meas = self.row(m, controller, joint).measured
+            if meas.present:
+                n = float(saturation_gain(meas.amplitude_tau, self.limit))
+                ax.plot([-1.0 / n], [0.0], "x", ms=9, color="k",
+                        label=f"measured: -1/N(a) at a = {meas.amplitude_tau:.3g} N m")
+                z = dfa.response(meas.frequency)[0]
+                ax.plot([z.real], [z.imag], "+", ms=11, color="k",
+                        label=f"measured: L(jw) at w = {meas.frequency:.3g} rad/s")
+                lim = 1.15 * max(-ax.get_xlim()[0], 1.0 / n, abs(z.real), abs(z.imag) / 0.75)
+                ax.set_xlim(-lim, 0.5 * lim)
+                ax.set_ylim(-0.75 * lim, 0.75 * lim)
+                ax.legend(fontsize=7, loc="lower left")
+            ax.set_title(f"{m} model: " + ax.get_title(), fontsize=8)
+        fig.tight_layout()
+        return fig
+
+
+def limit_cycle_study(setup, gains, names=("pd-ude", "smc-ude"), settle: float = 1.0, tolerance: float = 0.2,
+                      min_saturated_fraction: float = 0.05, models=MODELS, runs: dict | None = None) -> LimitCycleStudy:
+    """Predicted (describing function) against measured (nonlinear runs) limit cycles, per joint.
+
+    Parameters
+    ----------
+    setup : ScenarioSetup
+        The scenario on the full model (:func:`udesmc.sim.scenario.prepare`).
+    gains : Gains
+        The printed gains (Tables 2 and 4).
+    names : sequence of {"pd-ude", "smc-ude"}
+        Controllers with a UDE (the per-joint loop of :mod:`udesmc.linear` needs one).
+    settle : float
+        The window starts `settle` s after the references stop (s).
+    tolerance : float
+        Relative tolerance on amplitude and frequency for "the prediction holds".
+    min_saturated_fraction : float
+        Fraction of the window's samples at the limit from which a limit cycle counts as present.
+    models : sequence of {"decoupled", "full"}
+    runs : dict, optional
+        {model: Study} already run with these controllers (e.g. cached); missing ones are run.
+
+    Returns
+    -------
+    LimitCycleStudy
+
+    Raises
+    ------
+    ConfigError
+        For a controller without UDE, an unknown model or a window outside the run.
+    """
+    names = tuple(names)
+    bad = [n for n in names if n not in ("pd-ude", "smc-ude")]
+    if bad:
+        raise ConfigError("<argument>", "names", bad[0], "must be 'pd-ude' or 'smc-ude' (controllers with a UDE)")
+    bad = [m for m in models if m not in MODELS]
+    if bad:
+        raise ConfigError("<argument>", "models", bad[0], f"must be one of {', '.join(MODELS)}")
+    sc = setup.scenario
+    start = sc.reference.stop_time + float(settle)
+    if not start < sc.duration:
+        raise ConfigError(sc.source, "duration", sc.duration, f"leaves no window after the stop + {settle:g} s")
+    limit = setup.saturation
+    opts = sc.controller
+    est_torque = "saturated" if (opts.anti_windup or opts.estimator_torque == "saturated") else "commanded"
+    hold = opts.estimator_hold
+    runs = dict(runs or {})
+    t0 = time.perf_counter()
+    for m in models:
+        if m not in runs:
+            s = decoupled_setup(setup) if m == "decoupled" else setup
+            runs[m] = run(s, paper_controllers(gains, s.nominal_input, s.sample_time, names, hold), keep_going=True)
+    t_runs = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    ctrls = {c.name: c for c in paper_controllers(gains, setup.nominal_input, None, names)}
+    rows, analyses = [], {}
+    for m in models:
+        for name in names:
+            res = runs[m][name]
+            params = LoopParameters.from_controller(ctrls[name], linearise_switching=True)
+            if m == "decoupled":
+                r = np.ones(setup.n_joints)
+            else:
+                sel = res.t >= start
+                r = res.b_ratio()[sel].mean(axis=0)
+            dfs = []
+            for j in range(setup.n_joints):
+                dfa = describing_function(params, j, limit, r=float(r[j]), estimator_torque=est_torque)
+                dfs.append(dfa)
+                meas = measure_cycle(res, j, limit, start, min_saturated_fraction)
+                pred = dfa.stable_cycle
+                ra, rw, ok, what, val = _verdict(pred, meas, tolerance)
+                rows.append(LimitCycleRow(model=m, controller=name, joint=j + 1, r=float(r[j]), predicted=pred,
+                                          n_predicted=len(dfa.predictions), measured=meas, amplitude_ratio=ra,
+                                          frequency_ratio=rw, holds=bool(ok), decided_by=what, deciding_value=val))
+            analyses[(m, name)] = dfs
+    t_df = time.perf_counter() - t0
+    return LimitCycleStudy(rows=rows, analyses=analyses, window=(start, sc.duration), limit=limit,
+                           tolerance=float(tolerance), min_saturated_fraction=float(min_saturated_fraction),
+                           estimator_torque=est_torque, wall_s={"runs": t_runs, "describing_function": t_df})
+
