@@ -58,7 +58,11 @@ def make_design(design, setup):
         design = "smc-ude"
     if isinstance(design, str):
         from ..config import load_gains
-        from ..sim.engine import paper_controllers
+        from ..sim.engine import CONTROLLER_NAMES, paper_controllers
+
+        if design not in CONTROLLER_NAMES:
+            raise ConfigError("<argument>", "design", design, f"must be one of {', '.join(CONTROLLER_NAMES)} "
+                              "or a controller of udesmc.control")
 
         hold = setup.scenario.controller.estimator_hold
         return paper_controllers(load_gains(), setup.nominal_input, setup.sample_time, [design], hold)[0]

@@ -286,7 +286,8 @@ def estimator_block(controller, sample_time: float | None = None, torque: str = 
     hold the state is the estimator's, x_{k+1} = Ad x_k + Bd [theta_k, tau_k]. With
     first-order hold (a current estimator: the update to k + 1 is completed with G1 theta_{k+1})
     the state is w_k = x_k - G1 theta_k, which gives the proper system
-    w_{k+1} = Ad w_k + (Ad G1 + G0) theta_k + Bd_tau tau_k, outputs C (w_k + G1 theta_k).
+    w_{k+1} = Ad w_k + (Ad G1 + G0) theta_k + Bd_tau tau_k, outputs C (w_k + G1 theta_k)
+    (so the estimator's initial x_0 is w_0 = x_0 - G1 theta_0).
 
     Parameters
     ----------

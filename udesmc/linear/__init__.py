@@ -12,6 +12,7 @@ H0 (Eq. 9 kept as a matrix) -> ``nominal_matrix``, the loops then see H*^-1 H0
 (``effective_input_matrices``); the estimator's hold -> ``hold`` ("zoh" as the paper, "foh").
 """
 
+from .describing import JointDescribingFunction, LimitCyclePrediction, describing_function, harmonic_balance
 from .design import (DesignBatch, EstimatorDesign, JointDesign, controller_gain, design_estimator, design_joint,
                      evaluate_designs)
 from .error_system import (Eq39Verification, JointVerification, implemented_error_matrix, implemented_matrix,
@@ -32,3 +33,4 @@ __all__ = ["LoopParameters", "plant_system", "controller_system", "equivalent_ud
            "EstimatorDesign", "DesignBatch", "stable_r_range", "sampled_r_range", "max_stable_sample_time",
            "mismatch_sweep", "MismatchSweep", "input_gain_spread", "InputGainSpread", "coupled_loop", "CoupledLoop",
            "propose_design", "ProposedDesign", "tracking_error_amplitude", "stability_study", "StabilityStudy"]
+__all__ += ["describing_function", "harmonic_balance", "JointDescribingFunction", "LimitCyclePrediction"]

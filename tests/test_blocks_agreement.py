@@ -1,0 +1,118 @@
+"""control.input_output_response of the block-diagram loop against the engine.
+
+* SMC baseline, the whole 16 s scenario: the blocks against the engine's continuous mode
+  (``run_continuous`` with DOP853, rtol 1e-11), within 1e-5 rad. The one full-length check.
+* A stable SMC + UDE design from the design tools (``propose_design``), continuous estimator, over
+  the first 3 s (the start at the torque limit and the tracking after it): the blocks against an
+  independent right-hand side assembled from the engine's pieces (the model's ``rhs``,
+  ``feedback_law``, the estimator's own ``derivative``, not its matrices) integrated by DOP853,
+  within 1e-5 rad. The engine's continuous mode takes controllers without states only.
+* The engine's sampled loop approaches the continuous blocks' response as T_s shrinks: first
+  order (the zero-order hold delays the torque by T_s / 2), observed rate between 0.8 and 1.3.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+ct = pytest.importorskip("control")
+
+from udesmc.blocks import closed_loop  # noqa: E402
+from udesmc.config import load_gains  # noqa: E402
+from udesmc.control.smc import feedback_law  # noqa: E402
+from udesmc.sim import engine, prepare  # noqa: E402
+
+TOL = 1e-5       # rad
+DT_OUT = 0.01    # s, output grid
+
+
+def blocks_response(sys_, T, rtol):
+    t = np.round(np.arange(0.0, T + 1e-9, DT_OUT), 10)
+    res = ct.input_output_response(sys_, t, 0.0, X0=np.zeros(sys_.nstates), solve_ivp_method="LSODA",
+                                   solve_ivp_kwargs={"rtol": rtol, "atol": rtol * 1e-2})
+    return t, np.asarray(res.outputs[:6]).T
+
+
+@pytest.fixture(scope="module")
+def smc_case(setup):
+    smc = engine.paper_controllers(load_gains(), setup.b, setup.sample_time, ["smc"])[0]
+    t, th = blocks_response(closed_loop(setup=setup, design=smc), setup.scenario.duration, 1e-6)
+    ref = engine.run_continuous(setup, smc, DT_OUT / 10, record_every=10, method="DOP853", rtol=1e-11, atol=1e-13)
+    return t, th, ref
+
+
+def test_smc_blocks_equal_engine_continuous_over_the_scenario(smc_case, setup):
+    t, th, ref = smc_case
+    N, K = setup.true_robot.n_dof, setup.n_joints
+    np.testing.assert_allclose(ref.t, t, atol=1e-12)
+    err = np.max(np.abs(th - ref.x[:, N - K:N]))
+    assert err <= TOL, err
+    assert np.max(np.abs(ref.x[:, N - K:N])) > 0.1          # the joints did move
+
+
+def test_sampled_engine_approaches_the_blocks_as_ts_shrinks(smc_case, setup, robot):
+    t, th, _ = smc_case
+    T = 2.0
+    N, K = setup.true_robot.n_dof, setup.n_joints
+    sel = t <= T + 1e-9
+    errs = []
+    steps = (0.004, 0.002, 0.001)
+    for ts in steps:
+        sc = dataclasses.replace(setup.scenario, sample_time=ts)
+        st = prepare(sc, robot, nominal=setup.nominal)
+        smc = engine.paper_controllers(load_gains(), st.b, ts, ["smc"])[0]
+        res = engine.run(st, [smc], duration=T)["smc"]
+        every = int(round(DT_OUT / ts))
+        errs.append(float(np.max(np.abs(res.x[::every, N - K:N] - th[sel]))))
+    rates = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
+    assert errs[0] > errs[1] > errs[2]
+    assert np.all((rates > 0.8) & (rates < 1.3)), (errs, rates)
+
+
+def ude_field(setup, ctrl):
+    """x' of the plant + continuous estimator, from the model's rhs, feedback_law and Estimator.derivative."""
+    robot = setup.true_robot
+    N, K = robot.n_dof, robot.n_joints
+    est = ctrl.estimator
+    gains = [np.asarray(g, dtype=float) for g in ctrl.law_gains()]
+    M = ctrl.torque_matrix()
+    ref = engine.scalar_reference(setup.scenario.reference)
+    Q = np.zeros(N)
+
+    def f(t, y):
+        x, e = y[:2 * N], y[2 * N:].reshape(3, K)
+        theta = x[N - K:N]
+        d_hat = (e[1] - e[2]) / est.tf
+        rp, rv, ra = ref(t)
+        v, _ = feedback_law(theta, e[1], rp, rv, ra, *gains)
+        ts = np.clip(M @ (v - d_hat), -setup.saturation, setup.saturation)
+        Q[N - K:] = ts + setup.load_torque
+        return np.concatenate([robot.rhs(x, Q, perturbation=setup.perturbation),
+                               est.derivative(e, theta, ts).ravel()])
+
+    return f
+
+
+def test_stable_smc_ude_design_blocks_equal_independent_field(setup):
+    from scipy.integrate import solve_ivp
+
+    from udesmc.linear import propose_design
+
+    sc = setup.scenario
+    angles = setup.reference(np.linspace(0.0, sc.reference.stop_time, 61))[0]
+    design = propose_design(setup.robot, angles, plants=(setup.true_robot,), sample_time=sc.sample_time,
+                            margin=0.5, reference_spec=sc.reference)
+    ctrl = design.controller(None)
+    assert design.margin >= 0.5 and design.nominal == "diagonal"
+    T = 3.0
+    sys_ = closed_loop(setup=setup, design=ctrl)
+    t, th = blocks_response(sys_, T, 1e-7)
+    f = ude_field(setup, ctrl)
+    sol = solve_ivp(f, (0.0, T), np.zeros(sys_.nstates), method="DOP853", rtol=1e-11, atol=1e-13, t_eval=t)
+    N, K = setup.true_robot.n_dof, setup.n_joints
+    err = np.max(np.abs(th - sol.y[N - K:N].T))
+    assert err <= TOL, err
+    assert np.max(np.abs(sol.y[N - K:N])) > 0.1
