@@ -2,7 +2,8 @@
 
 1. The same ODE - the full true plant with the SMC baseline (true rates, saturation, load
    torque, Eq. 40) in continuous time over the scenario - through python-control
-   (``ct.nlsys`` plant and controller blocks, ``ct.interconnect``,
+   (the block diagram of :func:`udesmc.blocks.closed_loop`: plant, actuator, Eq. 11, law and
+   reference as ``ct.nlsys``/``ct.ss`` blocks joined by ``ct.interconnect``;
    ``ct.input_output_response``) with each of several solver settings, and through
    udesmc's continuous mode at several settings. Every candidate's joint angles are
    compared with a DOP853 reference (rtol 1e-10, integrated in two pieces split at the
@@ -56,32 +57,11 @@ def reference_solution(f, T, stop, t_eval):
 
 
 def python_control_system(setup, ctrl):
-    import control as ct
+    """The closed loop as python-control blocks (:func:`udesmc.blocks.closed_loop`: plant, actuator, Eq. 11,
+    law and reference blocks joined by ``ct.interconnect``)."""
+    from udesmc.blocks import closed_loop
 
-    from udesmc.sim.reference import reference
-
-    robot = setup.true_robot
-    N, K = robot.n_dof, robot.n_joints
-    load, sat, pert, spec = setup.load_torque, setup.saturation, setup.perturbation, setup.scenario.reference
-
-    def plant_update(t, x, u, params):
-        Q = np.zeros(N)
-        Q[N - K:] = u + load
-        return robot.rhs(x, Q, perturbation=pert)
-
-    def plant_output(t, x, u, params):
-        return np.concatenate([x[N - K:N], x[2 * N - K:]])
-
-    def law(t, x, u, params):
-        rp, rv, ra = reference(spec, t)
-        return np.clip(ctrl.output(u[:K], rp, rv, ra, true_rate=u[K:]), -sat, sat)
-
-    th = [f"theta{i + 1}" for i in range(K)]
-    om = [f"rate{i + 1}" for i in range(K)]
-    tau = [f"tau{i + 1}" for i in range(K)]
-    plant = ct.nlsys(plant_update, plant_output, inputs=tau, outputs=th + om, states=2 * N, name="plant")
-    controller = ct.nlsys(None, law, inputs=th + om, outputs=tau, name="smc")
-    return ct.interconnect([plant, controller], inputs=[], outputs=th, name="closed_loop")
+    return closed_loop(setup=setup, design=ctrl)
 
 
 def timed(fn, repeat=1):

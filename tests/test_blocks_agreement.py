@@ -8,7 +8,9 @@
   ``feedback_law``, the estimator's own ``derivative``, not its matrices) integrated by DOP853,
   within 1e-5 rad. The engine's continuous mode takes controllers without states only.
 * The engine's sampled loop approaches the continuous blocks' response as T_s shrinks: first
-  order (the zero-order hold delays the torque by T_s / 2), observed rate between 0.8 and 1.3.
+  order (the zero-order hold delays the torque by T_s / 2), observed rate between 0.8 and 1.3 for
+  T_s = 1.25, 0.625, 0.3125 ms over 2 s (1.4e-4, 6.9e-5, ... rad). Above about 2 ms the sampled
+  SMC is not in that regime yet (6e-2 rad at 5 ms, 1.2e-2 rad at 2.5 ms).
 """
 
 from __future__ import annotations
@@ -59,7 +61,7 @@ def test_sampled_engine_approaches_the_blocks_as_ts_shrinks(smc_case, setup, rob
     N, K = setup.true_robot.n_dof, setup.n_joints
     sel = t <= T + 1e-9
     errs = []
-    steps = (0.004, 0.002, 0.001)
+    steps = (0.00125, 0.000625, 0.0003125)        # each divides the 0.01 s output grid
     for ts in steps:
         sc = dataclasses.replace(setup.scenario, sample_time=ts)
         st = prepare(sc, robot, nominal=setup.nominal)

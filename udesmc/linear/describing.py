@@ -272,6 +272,14 @@ def _growth(L, gain: float, w: float) -> float:
     return float(eig[np.argmin(np.abs(eig - 1j * w))].real)
 
 
+def describing_function_response_local(ct, L, F, a, omega_bracket):
+    """python-control's intersections on a fine grid around one coarse intersection (a N m, omega bracket)."""
+    w = np.linspace(float(omega_bracket[0]), float(omega_bracket[-1]), 80)
+    amps = a * np.linspace(0.8, 1.25, 91)
+    amps = amps[amps > F.ub * (1 + 1e-9)]
+    return ct.describing_function_response(L, F, amps, omega=w, refine=True).intersections or []
+
+
 def describing_function(params: LoopParameters, j: int, limit: float, r: float = 1.0,
                         estimator_torque: str = "saturated", omega=None, amplitudes=None) -> JointDescribingFunction:
     """Predicted limit cycles of joint `j`'s loop with the torque saturation, python-control's describing function.
@@ -317,11 +325,19 @@ def describing_function(params: LoopParameters, j: int, limit: float, r: float =
     amps = (limit * np.logspace(np.log10(1.001), 4.0, 16) if amplitudes is None
             else np.asarray(amplitudes, dtype=float))
     L, P = saturation_loop(params, j, r, estimator_torque)
+    F = ct.saturation_nonlinearity(limit)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        resp = ct.describing_function_response(L, ct.saturation_nonlinearity(limit), amps, omega=w, refine=True)
+        coarse = ct.describing_function_response(L, F, amps, omega=w, refine=True).intersections or []
+        found = []
+        for a, wc in coarse:
+            # second pass on a fine local grid: python-control's first guess interpolates a linearly between
+            # the coarse amplitudes, and its refinement (scipy minimize) stops at precision loss near there
+            i = int(np.clip(np.searchsorted(w, wc), 2, w.size - 2))
+            local = describing_function_response_local(ct, L, F, float(a), w[i - 2:i + 2])
+            found += local if local else [(a, wc)]
     preds = []
-    for a, wc in (resp.intersections or []):
+    for a, wc in found:
         a, wc = float(a), float(wc)
         n = float(saturation_gain(a, limit))
         below, above = _growth(L, float(saturation_gain(0.99 * a, limit)), wc), \
