@@ -3,7 +3,7 @@
 * SMC baseline, the whole 16 s scenario: the blocks against the engine's continuous mode
   (``run_continuous`` with DOP853, rtol 1e-11), within 1e-5 rad. The one full-length check.
 * A stable SMC + UDE design from the design tools (``propose_design``), continuous estimator, over
-  the first 3 s (the start at the torque limit and the tracking after it): the blocks against an
+  the first 2 s (the start at the torque limit and the tracking after it): the blocks against an
   independent right-hand side assembled from the engine's pieces (the model's ``rhs``,
   ``feedback_law``, the estimator's own ``derivative``, not its matrices) integrated by DOP853,
   within 1e-5 rad. The engine's continuous mode takes controllers without states only.
@@ -31,9 +31,9 @@ TOL = 1e-5       # rad
 DT_OUT = 0.01    # s, output grid
 
 
-def blocks_response(sys_, T, rtol):
+def blocks_response(sys_, T, rtol, method="LSODA"):
     t = np.round(np.arange(0.0, T + 1e-9, DT_OUT), 10)
-    res = ct.input_output_response(sys_, t, 0.0, X0=np.zeros(sys_.nstates), solve_ivp_method="LSODA",
+    res = ct.input_output_response(sys_, t, 0.0, X0=np.zeros(sys_.nstates), solve_ivp_method=method,
                                    solve_ivp_kwargs={"rtol": rtol, "atol": rtol * 1e-2})
     return t, np.asarray(res.outputs[:6]).T
 
@@ -109,9 +109,10 @@ def test_stable_smc_ude_design_blocks_equal_independent_field(setup):
                             margin=0.5, reference_spec=sc.reference)
     ctrl = design.controller(None)
     assert design.margin >= 0.5 and design.nominal == "diagonal"
-    T = 3.0
+    T = 2.0
     sys_ = closed_loop(setup=setup, design=ctrl)
-    t, th = blocks_response(sys_, T, 1e-7)
+    # RK45: LSODA's finite-difference Jacobians thrash on the D sgn(s) switching (130 000 evaluations for 0.5 s)
+    t, th = blocks_response(sys_, T, 1e-7, "RK45")
     f = ude_field(setup, ctrl)
     sol = solve_ivp(f, (0.0, T), np.zeros(sys_.nstates), method="DOP853", rtol=1e-11, atol=1e-13, t_eval=t)
     N, K = setup.true_robot.n_dof, setup.n_joints

@@ -66,27 +66,28 @@ def test_no_cycle_on_the_controllers_own_model(params, name):
 
 
 def test_predicted_stable_cycle_matches_a_simulation_of_the_same_loop(params):
-    """The SISO loop tau_cmd = -L u, u = sat(tau_cmd) simulated by python-control settles to the predicted
-    stable cycle: amplitude within 15 % and frequency within 5 % (the describing function neglects the
-    higher harmonics the saturation makes)."""
+    """The SISO loop tau_cmd = -L u, u = sat(tau_cmd), integrated by scipy (DOP853) from a small push, settles
+    to the predicted stable cycle: amplitude within 15 % and frequency within 5 % (the describing function
+    neglects the higher harmonics the saturation makes)."""
+    from scipy.integrate import solve_ivp
+
+    from udesmc.studies.limit_cycle import _peak_frequency
+
     p, j, r = params["pd-ude"], 0, 14.2
     pred = describing_function(p, j, LIMIT, r=r).stable_cycle
     assert pred is not None and pred.stable
     L, _ = saturation_loop(p, j, r)
-    sat = ct.nlsys(None, lambda t, x, u, prm: np.clip(-u, -LIMIT, LIMIT), inputs=["y"], outputs=["u"], name="sat")
-    lin = ct.ss(L.A, L.B, L.C, L.D, inputs=["u"], outputs=["y"], name="L")
-    loop = ct.interconnect([lin, sat], inputs=[], outputs=["y"], check_unused=False)
-    T = 4.0
-    t = np.linspace(0.0, T, 40001)
-    x0 = np.zeros(loop.nstates)
+    A, B, C, D = (np.asarray(m, dtype=float) for m in (L.A, L.B, L.C, L.D))
+    assert D[0, 0] == 0.0                               # no algebraic loop through the saturation
+    T, dt = 3.0, 1e-3
+    x0 = np.zeros(A.shape[0])
     x0[0] = 1e-3                                        # a small push: the loop at rest is unstable for r this large
-    res = ct.input_output_response(loop, t, 0.0, X0=x0, solve_ivp_method="LSODA",
-                                   solve_ivp_kwargs={"rtol": 1e-8, "atol": 1e-10})
-    tau = -np.asarray(res.outputs).ravel()[t >= T / 2]
+    t = np.arange(0.0, T + dt / 2, dt)
+    sol = solve_ivp(lambda t, x: A @ x + B[:, 0] * np.clip(-(C[0] @ x), -LIMIT, LIMIT), (0.0, T), x0,
+                    method="DOP853", rtol=1e-9, atol=1e-12, t_eval=t)
+    tau = -(C[0] @ sol.y)[t >= T / 2]
     amp = 0.5 * (tau.max() - tau.min())
-    from udesmc.studies.limit_cycle import _peak_frequency
-
-    w = _peak_frequency(tau, t[1] - t[0])
+    w = _peak_frequency(tau, dt)
     assert amp == pytest.approx(pred.amplitude, rel=0.15)
     assert w == pytest.approx(pred.frequency, rel=0.05)
 
@@ -125,3 +126,28 @@ def test_verdict_rule():
     assert _verdict(pred, near, 0.2)[2] and _verdict(pred, near, 0.2)[4] == pytest.approx(0.1)
     assert not _verdict(pred, far, 0.2)[2]
     assert _verdict(None, none, 0.2)[2] and not _verdict(None, near, 0.2)[2] and not _verdict(pred, none, 0.2)[2]
+
+
+def test_report_cache_computes_once_then_reads(tmp_path, monkeypatch, setup):
+    """The report section's cache: the first call computes and writes atomically, the second reads the same
+    result; another configuration (other gains) has another key."""
+    import dataclasses
+
+    import udesmc.studies.limit_cycle as lc
+    from udesmc.report.blocks import cached_limit_cycle_study
+
+    calls = []
+
+    def fake(setup_, gains_):
+        calls.append(gains_)
+        return {"gains": gains_.source, "n": len(calls)}
+
+    monkeypatch.setattr(lc, "limit_cycle_study", fake)
+    gains = load_gains()
+    first, cached1 = cached_limit_cycle_study(setup, gains, folder=tmp_path)
+    second, cached2 = cached_limit_cycle_study(setup, gains, folder=tmp_path)
+    assert (cached1, cached2) == (False, True) and first == second and len(calls) == 1
+    other = dataclasses.replace(gains, smc_ude=dataclasses.replace(gains.smc_ude, tf=0.04))
+    _, cached3 = cached_limit_cycle_study(setup, other, folder=tmp_path)
+    assert not cached3 and len(calls) == 2
+    assert not [p for p in (tmp_path / "limit_cycle").iterdir() if p.suffix != ".pkl"]   # no temporary left
