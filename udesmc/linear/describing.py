@@ -103,7 +103,7 @@ def saturation_gain(a, limit: float) -> np.ndarray:
     --------
     >>> from udesmc.linear.describing import saturation_gain
     >>> float(saturation_gain(5.0, 10.0)), round(float(saturation_gain(20.0, 10.0)), 6)
-    (1.0, 0.609239)
+    (1.0, 0.608998)
     """
     a = np.asarray(a, dtype=float)
     x = np.clip(float(limit) / np.maximum(a, 1e-300), 0.0, 1.0)
@@ -314,7 +314,7 @@ def describing_function(params: LoopParameters, j: int, limit: float, r: float =
     []
     >>> dfa = describing_function(p, 0, 10.0, r=15.0)
     >>> [(round(c.amplitude), round(c.frequency, 1), c.stable) for c in dfa.predictions]
-    [(67, 58.4, True)]
+    [(67, 58.5, True)]
     """
     import warnings
 
