@@ -13,6 +13,7 @@ beyond the paper, a full H0 (Eq. 9 kept as a matrix) -> ``nominal_matrix``, the 
 (``effective_input_matrices``); the estimator's hold -> ``hold`` ("zoh" as the paper, "foh").
 """
 
+from .describing import JointDescribingFunction, LimitCyclePrediction, describing_function, harmonic_balance
 from .design import (DesignBatch, EstimatorDesign, JointDesign, controller_gain, design_estimator, design_joint,
                      evaluate_designs)
 from .error_system import (Eq39Verification, JointVerification, eq39_spectrum, implemented_system, printed_matrix,
@@ -34,3 +35,4 @@ __all__ = ["LoopParameters", "plant_system", "controller_system", "equivalent_ud
            "mismatch_sweep", "MismatchSweep", "input_gain_spread", "InputGainSpread", "coupled_loop", "CoupledLoop",
            "coupled_eigenvalues", "coupled_margins", "effective_input_matrices",
            "propose_design", "ProposedDesign", "tracking_error_amplitude"]
+__all__ += ["describing_function", "harmonic_balance", "JointDescribingFunction", "LimitCyclePrediction"]
