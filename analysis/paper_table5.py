@@ -39,7 +39,7 @@ def main(argv=None) -> dict:
     from udesmc.model import load
     from udesmc.report.writer import atomic_write_bytes, figure_png_bytes
     from udesmc.sim import prepare
-    from udesmc.studies.bound import torque_limit_bound
+    from udesmc.studies.bound import lower_bound
     from udesmc.studies.paper import PAPER_TABLE5, paper_study
     from udesmc.studies.sound import sound_design_study
 
@@ -56,7 +56,7 @@ def main(argv=None) -> dict:
     sounds = {nom: sound_design_study(setup, nominal=nom) for nom in ("coupled", "diagonal")}
     sound = sounds["coupled"]
     s5 = sound.study.table5()["smc-ude"]
-    bound = torque_limit_bound(setup)                     # no controller with |tau| <= limit does better
+    bound = lower_bound(setup, "whole", "rest")          # no controller with |tau| <= limit does better
     files = []
     if args.out:
         out = Path(args.out)
@@ -88,8 +88,11 @@ def main(argv=None) -> dict:
                                    "beats_paper": (sd.study.table5()["smc-ude"]
                                                    < np.asarray(PAPER_TABLE5["smc-ude"])).tolist()}
                              for nom, sd in sounds.items()},
-           "torque_limit_bound_percent": bound.bound_percent,
+           "torque_limit_bound_percent": bound.row_percent,
+           "torque_limit_bound_assumptions": {"window_s": list(bound.window_s), "initial_state": bound.initial_state,
+                                              "set_time_s": bound.set_time_s, "grid_step_s": bound.grid_step_s},
            "torque_limit_bound_per_joint_percent": bound.per_joint_percent.tolist(),
+           "torque_limit_bound_per_joint_resolved": bound.per_joint_resolved.tolist(),
            "wall_s": study.wall_s, "figures": files}
     print(json.dumps(doc))
     return doc

@@ -67,6 +67,10 @@ def test_torque_bound_per_joint_and_the_eq40_worst_case(robot):
     b = torque_limit_bound(setup, dt=0.1, joint_steps=1)
     assert b.per_joint_percent.shape == (6,)
     assert np.all(b.per_joint_percent <= b.bound_percent + 1e-9)
+    # the bound is set in the first steps of the start (the first time the optimum is reached), not at one
+    # of the later nodes where the optimal trajectory's error ties with it
+    assert b.worst_time <= 0.2
+    assert np.all((b.per_joint_percent > 0) | ~b.per_joint_resolved)
     # a larger Eq. (40) amplitude can only lower the bound (it enters as a worst case, not along the reference)
     amp = np.asarray(setup.perturbation[0]) * 30.0
     louder = dataclasses.replace(setup, perturbation=(amp, setup.perturbation[1]))

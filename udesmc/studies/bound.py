@@ -1,43 +1,187 @@
-"""What no controller with |tau| <= limit can do better than: a lower bound on Table 5 from the torque limit."""
+"""The torque limit bracketed from both sides: what no controller with |tau| <= limit can do better than
+(a linear programme, :func:`lower_bound`) and what one can achieve (direct optimal control, re-simulated:
+:mod:`udesmc.studies.optimal`), per window of the run and per joint.
+
+A lower bound is only as absolute as its assumptions, so :class:`LowerBound` carries them as data: the
+window over which max |e| is taken, the state the plant starts from, the time at which the bound is set
+(the FIRST time the optimum is reached) and the grid, with a flag where a per-joint value is below what
+that grid can resolve.
+"""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["TorqueLimitBound", "torque_limit_bound", "min_max_tracking_error"]
+from ..errors import ConfigError
+from ..util import to_jsonable
+
+__all__ = ["LowerBound", "Achievable", "Bracket", "lower_bound", "limit_brackets", "window_span",
+           "WINDOWS", "INITIAL_STATES", "DEFAULT_INITIAL_STATE", "START_WINDOW_S", "STOP_LEAD_S", "TorqueLimitBound", "torque_limit_bound",
+           "min_max_tracking_error"]
+
+#: window names: "whole" the run, "start" [0, START_WINDOW_S), "stop" [stop_time - STOP_LEAD_S, duration]
+#: (the approach to the stop and after it), "tracking" [0, stop_time) (the run before the references stop)
+WINDOWS = ("whole", "start", "stop", "tracking")
+#: the initial state each window is taken from by default: the scenario's start for the windows that
+#: contain it, on the reference for the stop (a run that tracked until then)
+DEFAULT_INITIAL_STATE = {"whole": "rest", "start": "rest", "stop": "on_reference", "tracking": "rest"}
+#: "rest": at rest at q = 0 at t = 0 (the scenario's start); "on_reference": on the reference (angle and
+#: rate) at the window's start
+INITIAL_STATES = ("rest", "on_reference")
+START_WINDOW_S = 3.0
+#: the stop window opens this long before the references stop (s): a controller that tracked until then
+#: may start braking before the stop, so a window opening AT the stop, on the reference's rate, would
+#: force the whole braking distance into the count
+STOP_LEAD_S = 1.0
 
 
-@dataclass
-class TorqueLimitBound:
-    """A controller-independent lower bound on Table 5 from the torque limit (see :func:`torque_limit_bound`).
+def window_span(scenario, window: str) -> tuple[float, float]:
+    """The time span (s) of a named window of `scenario` (see :data:`WINDOWS`).
 
-    bound_percent : lower bound on max_i 100 max_t |e_i(t)| / A_i (%), over all controllers with |tau| <= limit;
-    direction : the joint-space direction u (unit vector) that gives it; accel_limit : the bound a on
-    |d^2/dt^2 u^T theta| (rad/s^2); worst_time : where the best trajectory of u^T theta has its largest error (s);
-    per_joint_percent : (K,) the same bound for each joint alone (u = the joint's unit vector): no controller
-    brings joint i's Table 5 entry below it; per_joint_time : (K,) where each of those errors occurs (s).
+    Raises
+    ------
+    ConfigError
+        For an unknown window name.
+    """
+    stop, T = float(scenario.reference.stop_time), float(scenario.duration)
+    spans = {"whole": (0.0, T), "start": (0.0, min(START_WINDOW_S, stop, T)), "stop": (max(min(stop, T) - STOP_LEAD_S, 0.0), T),
+             "tracking": (0.0, min(stop, T))}
+    if window not in spans:
+        raise ConfigError("<argument>", "window", window, f"must be one of {', '.join(WINDOWS)}")
+    return spans[window]
+
+
+@dataclass(frozen=True)
+class LowerBound:
+    """No controller with |tau_i| <= limit makes a Table 5 entry smaller, under the stated assumptions.
+
+    Attributes
+    ----------
+    window : str
+        "whole", "start", "stop" or "tracking" (:func:`window_span`).
+    window_s : (float, float)
+        The span over which max |e| is taken (s).
+    initial_state : str
+        "rest" (at rest at q = 0 at t = 0, as the scenario starts) or "on_reference" (on the reference's
+        angle and rate at the window's start).
+    row_percent : float
+        No controller makes every entry of a Table 5 row (max_t |e_i| / A_i over the window) smaller (%).
+    per_joint_percent : ndarray (K,)
+        No controller makes joint i's entry smaller (%).
+    per_joint_resolved : ndarray (K,) of bool
+        False where the value is at or below the grid's resolution (a_i h^2, see :func:`lower_bound`):
+        there the grid cannot tell a small positive bound from zero.
+    set_time_s : float
+        The first time the row's optimum is reached (s): max |e| counted only up to this time already
+        gives `row_percent`.
+    grid_step_s : float
+        The row's grid step h (s).
+    direction : ndarray (K,)
+        The joint-space direction u (unit vector) that gives `row_percent`.
+    accel_limit : float
+        The bound a on |d^2/dt^2 u^T theta| (rad/s^2) over the programme's horizon.
+    per_joint_grid_step_s : float
+        The per-joint grid step (s).
+    per_joint_accel_limit : ndarray (K,)
+        a_i for the joint's own direction (rad/s^2).
     """
 
-    bound_percent: float
+    window: str
+    window_s: tuple
+    initial_state: str
+    row_percent: float
+    per_joint_percent: np.ndarray
+    per_joint_resolved: np.ndarray
+    set_time_s: float
+    grid_step_s: float
     direction: np.ndarray
     accel_limit: float
-    worst_time: float
-    candidates: list
-    per_joint_percent: np.ndarray = None
-    per_joint_time: np.ndarray = None
+    per_joint_grid_step_s: float = float("nan")
+    per_joint_accel_limit: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
-    def as_dict(self) -> dict:
-        return {k: getattr(self, k) for k in self.__dataclass_fields__}
+    def to_dict(self) -> dict:
+        """Plain JSON data; keys as the field names (units in the names: _percent, _s; accel in rad/s^2)."""
+        return to_jsonable({k: getattr(self, k) for k in self.__dataclass_fields__})
 
 
-def min_max_tracking_error(zd, accel_limit: float, dt: float):
-    """Smallest max_k |z_k - zd_k| over trajectories from rest at 0 with |z''| <= accel_limit (linear programme).
+@dataclass(frozen=True)
+class Achievable:
+    """What a controller with |tau_i| <= limit can achieve: direct optimal control re-simulated on the plant.
 
-    The grid has step `dt` (s); |z''| <= a implies second differences <= a dt^2 and
-    |z_1 - z_0| <= a dt^2 / 2, so the optimum is a lower bound for the continuous problem.
-    Returns ``(optimum, z)`` or None if the solver fails.
+    Attributes
+    ----------
+    window : str
+    row_percent : float
+        Re-simulated largest Table 5 entry over the window (%): the honest number.
+    per_joint_percent : ndarray (K,)
+        Re-simulated entries (%).
+    optimiser_row_percent : float
+        What the transcription itself claimed (%).
+    wall_s : float
+        Wall time of the solve (s); for "whole" built from "start" and "stop", their sum.
+    solver : str
+    window_s : (float, float)
+    initial_state : str
+        "rest" or "on_reference" (as :class:`LowerBound`).
+    control_step_s : float
+        The torque is piecewise constant over this step (s).
+    integration_step_s : float
+        The transcription's RK4 step (s).
+    status : str
+        The solver's return status.
+    note : str
+        How the value was obtained when it is not one solve (e.g. "whole" from "start" and "stop").
+    """
+
+    window: str
+    row_percent: float
+    per_joint_percent: np.ndarray
+    optimiser_row_percent: float
+    wall_s: float
+    solver: str
+    window_s: tuple = (float("nan"), float("nan"))
+    initial_state: str = ""
+    control_step_s: float = float("nan")
+    integration_step_s: float = float("nan")
+    status: str = ""
+    note: str = ""
+
+    def to_dict(self) -> dict:
+        """Plain JSON data; keys as the field names."""
+        return to_jsonable({k: getattr(self, k) for k in self.__dataclass_fields__})
+
+
+@dataclass(frozen=True)
+class Bracket:
+    """The torque limit bracketed: [lower.row_percent, achievable.row_percent] for one window."""
+
+    window: str
+    lower: LowerBound
+    achievable: Achievable | None
+    missing_reason: str
+
+    def to_dict(self) -> dict:
+        """Plain JSON data: window, lower (dict), achievable (dict or None), missing_reason."""
+        return {"window": self.window, "lower": self.lower.to_dict(),
+                "achievable": None if self.achievable is None else self.achievable.to_dict(),
+                "missing_reason": self.missing_reason}
+
+
+def min_max_tracking_error(zd, accel_limit: float, dt, *, z0: float = 0.0, v0: float = 0.0, count=None):
+    """Smallest max_k |z_k - zd_k| over trajectories with |z''| <= accel_limit (linear programme).
+
+    The grid starts at z_0 = `z0` with rate `v0`; its steps are `dt` (s; a scalar, or (n - 1,) steps
+    h_k for a non-uniform grid). |z''| <= a implies, for the mean rates over adjacent intervals,
+    |(z_{k+1} - z_k) / h_k - (z_k - z_{k-1}) / h_{k-1}| <= a (h_{k-1} + h_k) / 2 (their difference is
+    the integral of z'' against a hat of that area; for a uniform grid: second differences <= a h^2),
+    and |z_1 - z_0 - v0 h_0| <= a h_0^2 / 2, so the optimum is a lower bound for the continuous
+    problem. The maximum is taken over the nodes where `count` (bool mask) is True (default all).
+
+    Returns
+    -------
+    (optimum, z) or None if the solver fails.
 
     Examples
     --------
@@ -55,103 +199,345 @@ def min_max_tracking_error(zd, accel_limit: float, dt: float):
 
     zd = np.asarray(zd, dtype=float)
     n, a = zd.size, float(accel_limit)
-    D2 = sp.diags([np.ones(n - 2), -2.0 * np.ones(n - 2), np.ones(n - 2)], [0, 1, 2], shape=(n - 2, n))
-    I = sp.identity(n, format="csr")
-    col = sp.csr_matrix(np.ones((n, 1)))
+    h = np.broadcast_to(np.asarray(dt, dtype=float), (max(n - 1, 0),))
+    cnt = np.ones(n, dtype=bool) if count is None else np.asarray(count, dtype=bool)
+    if n < 2 or not cnt.any():
+        return (0.0, np.full(n, float(z0)))
+    idx = np.flatnonzero(cnt)
+    m = idx.size
+    rows, bounds = [], []
+    if n > 2:
+        h0, h1 = h[:-1], h[1:]
+        s = 2.0 * h0 * h1 / (h0 + h1)           # row scale: uniform grids give 1, -2, 1 and a h^2
+        D2 = sp.diags([s / h0, -(s / h0 + s / h1), s / h1], [0, 1, 2], shape=(n - 2, n))
+        pad2 = sp.csr_matrix((n - 2, 1))
+        rows += [sp.hstack([D2, pad2]), sp.hstack([-D2, pad2])]
+        bounds += [a * h0 * h1] * 2
+    S = sp.csr_matrix((np.ones(m), (np.arange(m), idx)), shape=(m, n))
+    col = sp.csr_matrix(np.ones((m, 1)))
     d1 = sp.csr_matrix(([-1.0, 1.0], ([0, 0], [0, 1])), shape=(1, n))
-    pad2, pad1 = sp.csr_matrix((n - 2, 1)), sp.csr_matrix((1, 1))
-    A_ub = sp.vstack([sp.hstack([D2, pad2]), sp.hstack([-D2, pad2]), sp.hstack([I, -col]), sp.hstack([-I, -col]),
-                      sp.hstack([d1, pad1]), sp.hstack([-d1, pad1])]).tocsr()
-    b_ub = np.concatenate([np.full(2 * (n - 2), a * dt * dt), zd, -zd, [0.5 * a * dt * dt] * 2])
+    pad1 = sp.csr_matrix((1, 1))
+    rows += [sp.hstack([S, -col]), sp.hstack([-S, -col]), sp.hstack([d1, pad1]), sp.hstack([-d1, pad1])]
+    A_ub = sp.vstack(rows).tocsr()
+    half = 0.5 * a * h[0] ** 2
+    b_ub = np.concatenate(bounds + [zd[idx], -zd[idx], [half + v0 * h[0], half - v0 * h[0]]])
     A_eq = sp.csr_matrix(([1.0], ([0], [0])), shape=(1, n + 1))
     c = np.zeros(n + 1)
     c[-1] = 1.0
-    res = linprog(c, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=[0.0], bounds=[(None, None)] * n + [(0, None)],
+    res = linprog(c, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=[float(z0)], bounds=[(None, None)] * n + [(0, None)],
                   method="highs")
     return (float(res.x[-1]), res.x[:n]) if res.success else None
 
 
-def torque_limit_bound(setup, dt: float = 0.02, joint_steps: int = 4) -> TorqueLimitBound:
-    """Lower bound on the largest Table 5 entry that ANY controller with |tau_i| <= limit can reach.
+def _set_index(zd, a, h, z0, v0, count, optimum, rtol=1e-5):
+    """The smallest node index k such that the programme on nodes 0..k alone reaches `optimum` (bisection)."""
+    tol = rtol * optimum + 1e-12
+    idx = np.flatnonzero(count)
+    h = np.broadcast_to(np.asarray(h, dtype=float), (zd.size - 1,))
+    lo, hi = 0, idx.size - 1          # the answer is idx[j] for the smallest j that reaches the optimum
+    while lo < hi:
+        mid = (lo + hi) // 2
+        k = idx[mid]
+        r = min_max_tracking_error(zd[:k + 1], a, h[:k], z0=z0, v0=v0, count=count[:k + 1])
+        if r is not None and r[0] >= optimum - tol:
+            hi = mid
+        else:
+            lo = mid + 1
+    return int(idx[lo])
 
-    For a direction u in joint space, z = u^T theta obeys z'' = (H*^-1 u)^T tau + u^T g with g the
-    joint acceleration at zero controller torque (velocity terms, load torque, Eq. 40). Evaluated
-    along the reference (q = q_d, the base velocity from zero momentum), |z''| <= a with
-    a = max_t (limit ||H*^-1 u||_1 + |u^T g|). Starting from rest at z = 0, the smallest possible
-    max_t |z - u^T theta_d| under |z''| <= a is a linear programme on a grid of step `dt`
-    (second differences <= a dt^2, a relaxation, so its optimum is a valid lower bound). As
-    |u^T e| <= ||u||_1 max_i |e_i|, max_i max_t |e_i| >= optimum / ||u||_1. Directions tried: the
-    eigenvectors of H* at the start and at the stop and the maximisers of the ramp formulas
-    (u^T v)^2 / (2 a ||u||_1) (start, from rest) and (u^T v)^2 / (8 a ||u||_1) (the stop's kink);
-    the joints' unit vectors give the per-joint bounds (on a grid `joint_steps` times finer). Table 5 takes max |e| over the whole run
-    from t = 0, which is what is bounded.
 
-    The LP and the projection |u^T e| <= ||u||_1 max_i |e_i| are exact. What is not: the inertia
-    and the velocity terms are taken along the reference, so the bound holds for errors small enough
-    that q stays close to q_d (a first-order statement; the report says so). The term of Eq. (40)
-    is NOT taken along the reference: it changes sign every 0.05 rad of error (wavenumber 20 pi), so
-    its worst case sum_i |u_i| amplitude_i enters a instead.
-    """
+class _AlongReference:
+    """The model along the reference on a fine grid: H*^-1, the zero-torque joint acceleration g (velocity
+    terms and load torque), the references, and the Eq. (40) worst case."""
+
+    def __init__(self, setup, h: float):
+        from ..model.nominal import joint_trajectory_configurations
+
+        sc = setup.scenario
+        robot = setup.true_robot
+        N, K = robot.n_dof, robot.n_joints
+        n = int(round(sc.duration / h))
+        if n < 2 or abs(n * h - sc.duration) > 1e-9 * sc.duration:
+            raise ConfigError("<argument>", "dt", h, f"the duration {sc.duration} s must be a whole number of steps")
+        self.h = sc.duration / n
+        t = np.arange(n + 1) * self.h
+        self.t = t
+        self.setup = setup
+        # the references from the left at the stop: a node at the stop still moves (its right limit is held)
+        self.pos, self.vel, _ = setup.reference(np.minimum(t, np.nextafter(sc.duration, 0.0)))
+        q = joint_trajectory_configurations(robot, self.pos)
+        H = robot.mass_matrix(q)
+        vb = -np.linalg.solve(H[:, :N - K, :N - K], (H[:, :N - K, N - K:] @ self.vel[..., None]))[..., 0]
+        x = np.concatenate([q, np.concatenate([vb, self.vel], axis=1)], axis=1)
+        Q = np.zeros((len(t), N))
+        Q[:, N - K:] = setup.load_torque
+        self.g = robot.rhs(x, Q, perturbation=None)[:, 2 * N - K:]
+        self.pert = np.zeros(K) if setup.perturbation is None else np.abs(np.asarray(setup.perturbation[0], float))
+        self.Minv = np.linalg.inv(robot.generalized_inertia(q))
+        self.lim = float(setup.saturation)
+        self.amp = np.asarray(sc.reference.amplitude, dtype=float)
+        self.stop = float(sc.reference.stop_time)
+
+    def rate_before(self, t0: float) -> np.ndarray:
+        """The reference rate arriving at t0 (its limit from the left; rad/s): a plant on the reference
+        at t0 moves with it, also at the stop."""
+        tt = np.nextafter(t0, -np.inf) if t0 > 0 else 0.0
+        return self.setup.reference(tt)[1]
+
+    def accel(self, u, sel=slice(None)) -> float:
+        """a(u) = max_t (limit ||H*^-1 u||_1 + |u^T g|) + sum_i |u_i| amplitude_i over the nodes `sel` (rad/s^2)."""
+        return float(np.max(self.lim * np.abs(self.Minv[sel] @ u).sum(axis=1) + np.abs(self.g[sel] @ u))
+                     + self.pert @ np.abs(u))
+
+
+def _directions(ref: _AlongReference, step: int) -> list:
+    """Candidate directions: the heaviest eigenvector of H* at the start and the stop, and the maximisers
+    of the ramp formulas (u^T v)^2 / (2 a ||u||_1) (from rest) and (u^T v)^2 / (8 a ||u||_1) (the stop),
+    evaluated on the row's grid (every `step`-th node)."""
     from scipy.optimize import minimize
 
-    from ..model.nominal import joint_trajectory_configurations
-
-    sc = setup.scenario
-    robot = setup.true_robot
-    N, K = robot.n_dof, robot.n_joints
-    t = np.arange(int(round(sc.duration / dt)) + 1) * dt
-    pos, vel, _ = setup.reference(np.minimum(t, np.nextafter(sc.duration, 0.0)))
-    q = joint_trajectory_configurations(robot, pos)
-    H = robot.mass_matrix(q)
-    vb = -np.linalg.solve(H[:, :N - K, :N - K], (H[:, :N - K, N - K:] @ vel[..., None]))[..., 0]  # zero momentum
-    x = np.concatenate([q, np.concatenate([vb, vel], axis=1)], axis=1)
-    Q = np.zeros((len(t), N))
-    Q[:, N - K:] = setup.load_torque
-    g = robot.rhs(x, Q, perturbation=None)[:, 2 * N - K:]          # velocity terms and load torque
-    pert = np.zeros(K) if setup.perturbation is None else np.abs(np.asarray(setup.perturbation[0], dtype=float))
-    Minv = np.linalg.inv(robot.generalized_inertia(q))
-    lim = setup.saturation
-    amp = np.asarray(sc.reference.amplitude, dtype=float)
-
-    def accel(u):
-        return float(np.max(lim * np.abs(Minv @ u).sum(axis=1) + np.abs(g @ u)) + pert @ np.abs(u))
-
-    sub = slice(None, None, 10)                             # the direction search uses every 10th configuration
-    Msub, gsub = Minv[sub], g[sub]
+    K = ref.amp.size
+    sub = slice(None, None, 10 * step)                     # every 10th configuration of the row's grid
+    Msub, gsub = ref.Minv[sub], ref.g[sub]
+    tc = ref.t[::step]
+    k_stop = max(int(np.searchsorted(tc, ref.stop)) - 1, 0) * step   # the row's last node before the stop
 
     def ramp(u, k, div):
         u = u / np.linalg.norm(u)
-        a = np.max(lim * np.abs(Msub @ u).sum(axis=1) + np.abs(gsub @ u)) + pert @ np.abs(u)
-        return -(u @ vel[k]) ** 2 / (div * a * np.abs(u).sum())
+        a = np.max(ref.lim * np.abs(Msub @ u).sum(axis=1) + np.abs(gsub @ u)) + ref.pert @ np.abs(u)
+        return -(u @ ref.vel[k]) ** 2 / (div * a * np.abs(u).sum())
 
-    k_stop = int(np.searchsorted(t, sc.reference.stop_time)) - 1
-    cands = [np.linalg.eigh(np.linalg.inv(Minv[k]))[1][:, -1] for k in (0, max(k_stop, 0))]
-    for k, div in ((0, 2.0), (max(k_stop, 0), 8.0)):
+    cands = [np.linalg.eigh(np.linalg.inv(ref.Minv[k]))[1][:, -1] for k in (0, k_stop)]
+    for k, div in ((0, 2.0), (k_stop, 8.0)):
         best = min((minimize(ramp, np.random.default_rng(s).normal(size=K), args=(k, div), method="Nelder-Mead",
                              options={"maxiter": 3000, "xatol": 1e-7, "fatol": 1e-12}) for s in range(6)),
                    key=lambda r: r.fun)
         cands.append(best.x / np.linalg.norm(best.x))
+    return cands
 
-    def bound(u, times, positions, h):
-        a = accel(u)
-        zd = positions @ u
-        opt = min_max_tracking_error(zd, a, h)
-        if opt is None:
-            return None
-        e_dir, z = opt
-        return (e_dir / np.abs(u).sum(), u, a, float(times[int(np.argmax(np.abs(z - zd)))]))
 
-    results = [r for r in (bound(u, t, pos, dt) for u in cands) if r is not None]
-    # one joint alone can be driven hard, so its bound is small: a finer grid resolves it
-    fine = joint_steps
-    tf = np.arange(int(round(sc.duration / dt * fine)) + 1) * (dt / fine)
-    tf = np.minimum(tf, np.nextafter(sc.duration, 0.0))
-    pos_f = setup.reference(tf)[0]
-    joint = [bound(u, tf, pos_f, dt / fine) for u in np.eye(K)]
-    best = max(results + [r for r in joint if r is not None], key=lambda r: r[0])
-    pct = 100.0 * best[0] / float(np.max(amp))
-    per = np.array([np.nan if r is None else 100.0 * r[0] / amp[i] for i, r in enumerate(joint)])
-    per_t = np.array([np.nan if r is None else r[3] for r in joint])
-    return TorqueLimitBound(bound_percent=pct, direction=best[1], accel_limit=best[2], worst_time=best[3],
-                            candidates=[100.0 * r[0] / float(np.max(amp)) for r in results],
-                            per_joint_percent=per, per_joint_time=per_t)
+#: the per-joint grid is fine (the scenario's sample time) within this long of the start of the
+#: programme and of the stop, coarse (the row's step) in between (s)
+FINE_ZONE_S = 1.0
+
+
+def _joint_nodes(ref: _AlongReference, step: int, t_first: float, t_last: float) -> np.ndarray:
+    """Node indices of the per-joint grid: fine in [t_first, t_first + START_WINDOW_S] and within
+    FINE_ZONE_S of the stop, every `step`-th node elsewhere."""
+    t = ref.t
+    fine = (t <= t_first + START_WINDOW_S) | (np.abs(t - ref.stop) <= FINE_ZONE_S)
+    k = np.arange(t.size)
+    keep = fine | (k % step == 0)
+    keep &= (t >= t_first - 1e-12) & (t <= t_last + 1e-12)
+    return np.flatnonzero(keep)
+
+
+def _programme(ref: _AlongReference, u, nodes, span, initial_state: str):
+    """The LP for direction u on the nodes `nodes` (indices into `ref`'s grid): (error bound in rad along
+    u per ||u||_1, a, z, LP arguments, node times) or None."""
+    t_all = ref.t[nodes]
+    t0, t1 = span
+    eps = 1e-9 * max(1.0, t1)
+    last = t1 >= ref.t[-1] - eps
+    inside = (t_all >= t0 - eps) & ((t_all <= t1 + eps) if last else (t_all < t1 - eps))
+    zd_all = ref.pos[nodes] @ u
+    if initial_state == "rest":
+        horizon = np.flatnonzero(t_all <= (t1 + eps if last else t1 - eps))
+        z0, v0 = 0.0, 0.0
+    else:
+        horizon = np.flatnonzero(inside)
+        z0, v0 = float(zd_all[horizon[0]]), float(ref.rate_before(float(t_all[horizon[0]])) @ u)
+    sl = slice(horizon[0], horizon[-1] + 1)
+    a = ref.accel(u, slice(nodes[horizon[0]], nodes[horizon[-1]] + 1))
+    zd, count, times = zd_all[sl], inside[sl], t_all[sl]
+    h = np.diff(times)
+    opt = min_max_tracking_error(zd, a, h, z0=z0, v0=v0, count=count)
+    if opt is None:
+        return None
+    return opt[0] / np.abs(u).sum(), a, opt[1], (zd, a, h, z0, v0, count, opt[0]), times
+
+
+def _local_step(r) -> float:
+    """The grid step (s) where programme result `r` first reaches its optimum (the larger adjacent step)."""
+    zd, _, h, _, _, count, opt = r[3]
+    err = np.where(count, np.abs(r[2] - zd), 0.0)
+    k = int(np.argmax(err >= opt * (1 - 1e-6)))
+    return float(max(h[max(k - 1, 0)], h[min(k, h.size - 1)]))
+
+
+def _check_options(window, initial_state):
+    if window not in WINDOWS:
+        raise ConfigError("<argument>", "window", window, f"must be one of {', '.join(WINDOWS)}")
+    if initial_state not in INITIAL_STATES:
+        raise ConfigError("<argument>", "initial_state", initial_state, f"must be one of {', '.join(INITIAL_STATES)}")
+
+
+def lower_bound(setup, window: str = "whole", initial_state: str | None = None, *, dt: float = 0.02,
+                joint_dt: float | None = None, _ref=None, _cands=None) -> LowerBound:
+    """Lower bound on Table 5 that ANY controller with |tau_i| <= limit obeys, over a window of the run.
+
+    For a direction u in joint space, z = u^T theta obeys z'' = (H*^-1 u)^T tau + u^T g with g the
+    joint acceleration at zero controller torque (velocity terms, load torque). Evaluated along the
+    reference (q = q_d, the base velocity from zero momentum), |z''| <= a with
+    a = max_t (limit ||H*^-1 u||_1 + |u^T g|) + sum_i |u_i| amplitude_i (Eq. 40 as its worst case: it
+    changes sign every 0.05 rad of error). The smallest possible max_t |z - u^T theta_d| over the
+    window under |z''| <= a is a linear programme on a grid of step h (second differences <= a h^2, a
+    relaxation, so its optimum is a valid lower bound). As |u^T e| <= ||u||_1 max_i |e_i|,
+    max_i max_t |e_i| >= optimum / ||u||_1. The row's directions: the heaviest eigenvectors of H* at
+    the start and the stop and the maximisers of the ramp formulas; each joint's unit vector gives its
+    own bound, on the finer grid `joint_dt`.
+
+    What is not exact: the inertia and velocity terms are taken along the reference, so the bound is a
+    first-order statement (it holds for errors small enough that q stays close to q_d).
+
+    Parameters
+    ----------
+    setup : ScenarioSetup
+    window : {"whole", "start", "stop", "tracking"}
+        Where max |e| is taken (:func:`window_span`).
+    initial_state : {"rest", "on_reference"}, optional
+        "rest": the plant at rest at q = 0 at t = 0, as the scenario starts (the programme runs from t = 0
+        and counts the window only). "on_reference": on the reference's angle and rate at the window's
+        start (the programme runs over the window). Default :data:`DEFAULT_INITIAL_STATE` of the window.
+    dt : float
+        The row's grid step (s).
+    joint_dt : float, optional
+        The per-joint grid step (s); default the scenario's sample time.
+
+    Returns
+    -------
+    LowerBound
+        With ``set_time_s`` the first time the optimum is reached (bisection on the programme restricted
+        to [start, T]) and ``per_joint_resolved`` False where a joint's bound (rad) is at or below
+        a_i h^2, the scale of the grid's own relaxation (a ramp from rest lags v^2 / (2 a); the grid
+        sees nothing of it when v <= a h / 2).
+
+    Raises
+    ------
+    ConfigError
+        For an unknown window or initial state, or a step that does not divide the duration.
+    """
+    initial_state = DEFAULT_INITIAL_STATE.get(window, "rest") if initial_state is None else initial_state
+    _check_options(window, initial_state)
+    sc = setup.scenario
+    jdt = float(sc.sample_time if joint_dt is None else joint_dt)
+    ratio = float(dt) / jdt
+    step = int(round(ratio))
+    if step < 1 or abs(step - ratio) > 1e-9 * ratio:
+        raise ConfigError("<argument>", "dt", dt, f"must be a whole multiple of the per-joint step {jdt} s")
+    ref = _ref if _ref is not None else _AlongReference(setup, jdt)
+    span = window_span(sc, window)
+    cands = _cands if _cands is not None else _directions(ref, step)
+    K = ref.amp.size
+    t_first = 0.0 if initial_state == "rest" else span[0]
+    row_nodes = np.arange(0, ref.t.size, step)
+    joint_nodes = _joint_nodes(ref, step, t_first, span[1])
+    best = None
+    for u in cands:
+        r = _programme(ref, u, row_nodes, span, initial_state)
+        if r is not None and (best is None or r[0] > best[0][0]):
+            best = (r, u)
+    per, per_ok, per_a = np.full(K, np.nan), np.zeros(K, dtype=bool), np.full(K, np.nan)
+    for i, u in enumerate(np.eye(K)):
+        r = _programme(ref, u, joint_nodes, span, initial_state)
+        if r is not None:
+            per[i], per_a[i] = 100.0 * r[0] / ref.amp[i], r[1]
+            per_ok[i] = r[0] > r[1] * _local_step(r) ** 2
+            if best is None or r[0] > best[0][0]:    # a joint alone may give a larger row bound
+                best = (r, u)
+    if best is None:
+        raise RuntimeError("the linear programme failed for every direction")
+    (e, a, _, args, times), u = best
+    k_set = _set_index(*args)
+    return LowerBound(window=window, window_s=span, initial_state=initial_state,
+                      row_percent=100.0 * e / float(np.max(ref.amp)), per_joint_percent=per,
+                      per_joint_resolved=per_ok, set_time_s=float(times[k_set]),
+                      grid_step_s=float(times[1] - times[0]), direction=np.asarray(u, dtype=float),
+                      accel_limit=float(a), per_joint_grid_step_s=ref.h, per_joint_accel_limit=per_a)
+
+
+def limit_brackets(setup, windows=("whole", "start", "stop"), *, achievable: str = "cached",
+                   initial_state: str | None = None) -> dict:
+    """The torque limit bracketed per window: the lower bound and the achievable row.
+
+    Parameters
+    ----------
+    setup : ScenarioSetup
+    windows : sequence of str
+        Window names (:data:`WINDOWS`).
+    achievable : {"cached", "solve", "none"}
+        "cached": read the cached optimal-control result only (never solves, so a report stays fast);
+        "solve": solve what is not cached and cache it (needs the ``udesmc[bound]`` extra); "none".
+    initial_state : {"rest", "on_reference"}, optional
+        The lower bound's assumption; default per window (:data:`DEFAULT_INITIAL_STATE`: from rest for
+        "whole" and "start", on the reference for "stop"), the same as the achievable side's.
+
+    Returns
+    -------
+    dict
+        {window: Bracket}.
+
+    Raises
+    ------
+    ConfigError
+        For an unknown window, initial state or `achievable` mode.
+    """
+    if achievable not in ("cached", "solve", "none"):
+        raise ConfigError("<argument>", "achievable", achievable, "must be 'cached', 'solve' or 'none'")
+    windows = tuple(windows)
+    for w in windows:
+        _check_options(w, initial_state or DEFAULT_INITIAL_STATE.get(w, "rest"))
+    ref = _AlongReference(setup, float(setup.scenario.sample_time))
+    step = int(round(0.02 / ref.h)) if 0.02 / ref.h >= 1 else 1
+    cands = _directions(ref, step)
+    out = {}
+    for w in windows:
+        lo = lower_bound(setup, w, initial_state, dt=step * ref.h, joint_dt=ref.h, _ref=ref, _cands=cands)
+        ach, why = None, ""
+        if achievable == "none":
+            why = "The achievable side was not requested."
+        else:
+            from . import optimal
+            ach, why = optimal.achievable(setup, w, solve=achievable == "solve")
+        out[w] = Bracket(window=w, lower=lo, achievable=ach, missing_reason="" if ach is not None else why)
+    return out
+
+
+@dataclass
+class TorqueLimitBound:
+    """The whole-run bound from rest (see :func:`torque_limit_bound`); :class:`LowerBound` carries more.
+
+    bound_percent : lower bound on max_i 100 max_t |e_i(t)| / A_i (%), over all controllers with |tau| <= limit;
+    direction : the joint-space direction u (unit vector) that gives it; accel_limit : the bound a on
+    |d^2/dt^2 u^T theta| (rad/s^2); worst_time : the FIRST time the optimum is reached (s);
+    per_joint_percent : (K,) the same bound for each joint alone (u = the joint's unit vector): no controller
+    brings joint i's Table 5 entry below it; per_joint_resolved : (K,) False where it is below the grid's
+    resolution.
+    """
+
+    bound_percent: float
+    direction: np.ndarray
+    accel_limit: float
+    worst_time: float
+    candidates: list
+    per_joint_percent: np.ndarray = None
+    per_joint_time: np.ndarray = None
+    per_joint_resolved: np.ndarray = None
+
+    def as_dict(self) -> dict:
+        return {k: getattr(self, k) for k in self.__dataclass_fields__}
+
+
+def torque_limit_bound(setup, dt: float = 0.02, joint_steps: int = 20) -> TorqueLimitBound:
+    """The whole run from rest (:func:`lower_bound` with window "whole", initial state "rest").
+
+    The per-joint bounds use a grid `joint_steps` times finer than `dt` (default 1 ms, where the old
+    5 ms grid gave zeros for joints 2-6). ``worst_time`` is the first time
+    the optimum is reached; ``per_joint_time`` is NaN (a per-joint optimum is tied over many nodes).
+    """
+    lb = lower_bound(setup, "whole", "rest", dt=dt, joint_dt=dt / joint_steps)
+    return TorqueLimitBound(bound_percent=lb.row_percent, direction=lb.direction, accel_limit=lb.accel_limit,
+                            worst_time=lb.set_time_s, candidates=[lb.row_percent],
+                            per_joint_percent=lb.per_joint_percent,
+                            per_joint_time=np.full(lb.per_joint_percent.shape, np.nan),
+                            per_joint_resolved=lb.per_joint_resolved)
