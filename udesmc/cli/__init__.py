@@ -17,7 +17,7 @@ from ..errors import UdesmcError
 
 __all__ = ["main", "COMMANDS"]
 
-COMMANDS = ("model", "design", "verify_eq39", "simulate", "report")
+COMMANDS = ("model", "design", "verify_eq39", "simulate", "report", "bound")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,0 +1,85 @@
+"""The achievable side of the torque-limit bracket: direct optimal control (casadi), re-simulated, cached."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from udesmc.config import load_scenario
+from udesmc.sim import prepare
+from udesmc.studies import optimal as O
+from udesmc.studies.bound import Achievable, limit_brackets, lower_bound
+
+casadi = pytest.importorskip("casadi", reason="the optimal control needs the udesmc[bound] extra (casadi)")
+
+
+@pytest.fixture(scope="module")
+def setup(robot):
+    return prepare(load_scenario(), robot)
+
+
+def test_casadi_model_is_the_compiled_plant(setup):
+    """The sympy model lambdified to casadi against the generated kernel (a separate code path), with the load
+    and Eq. (40): the same accelerations to 1e-9 relative at random states."""
+    robot = setup.true_robot
+    N, K = robot.n_dof, robot.n_joints
+    f = O.casadi_dynamics(robot, setup.perturbation)
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        x = rng.normal(size=2 * N)
+        Q = np.r_[np.zeros(N - K), rng.uniform(-10, 10, K)]
+        want = robot.rhs(x, Q, perturbation=setup.perturbation)[N:]
+        got = np.asarray(f(x, Q), dtype=float).ravel()
+        np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-9 * np.max(np.abs(want)))
+
+
+def test_short_start_solve_is_honest_and_above_the_lower_bound(setup):
+    """A 0.3 s start from rest: the re-simulated row on the engine's plant is close to what the optimiser
+    claims (the transcription is accurate), and no better than the LP lower bound over the same span
+    (two independent computations bracket the same quantity)."""
+    d = O.solve_window(setup, "start", O.OCPOptions(control_step=0.02), span=(0.0, 0.3))
+    assert d["status"] in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+    assert d["tau"].shape == (300, setup.n_joints)
+    assert np.max(np.abs(d["tau"])) <= setup.saturation + 1e-9
+    assert abs(d["row_percent"] - d["optimiser_row_percent"]) < 0.05 * d["row_percent"]
+    lb = lower_bound(setup, "start", "rest", dt=0.01)       # the start is set well before 0.3 s
+    assert lb.set_time_s < 0.3
+    assert d["row_percent"] >= lb.row_percent - 1e-6
+    # re-simulating the optimal torque reproduces the recorded row
+    th = O.resimulate(setup, np.zeros(2 * setup.true_robot.n_dof), d["tau"], 0.0)
+    ts = np.arange(th.shape[0]) * setup.sample_time
+    keep = ts < 0.3 - 1e-9
+    e = th[keep] - setup.reference(ts[keep])[0]
+    amp = np.asarray(setup.scenario.reference.amplitude)
+    np.testing.assert_allclose(100 * np.max(np.abs(e), axis=0) / amp, d["per_joint_percent"], rtol=1e-12)
+
+
+def test_cache_is_read_not_solved(setup, tmp_path, monkeypatch):
+    """achievable="cached" never solves; "solve" solves once, writes the cache atomically, and later reads it."""
+    monkeypatch.setenv("UDESMC_CACHE_DIR", str(tmp_path))
+    calls = []
+    K = setup.n_joints
+
+    def fake_solve(setup_, window, options=O.OCPOptions(), **kw):
+        calls.append(window)
+        per = np.arange(1.0, K + 1.0) * (2.0 if window == "start" else 1.0)
+        return {"window": window, "window_s": (0.0, 3.0), "initial_state": "rest", "row_percent": float(per.max()),
+                "per_joint_percent": per, "optimiser_row_percent": float(per.max()) - 0.1,
+                "optimiser_per_joint_percent": per, "wall_s": 1.0, "solver": "stand-in", "status": "ok",
+                "control_step_s": 0.01, "integration_step_s": 0.01, "tau": np.zeros((3, K)), "t0": 0.0}
+
+    monkeypatch.setattr(O, "solve_window", fake_solve)
+    a, why = O.achievable(setup, "start")
+    assert a is None and "--solve" in why and not calls
+    a, why = O.achievable(setup, "whole", solve=True)
+    assert isinstance(a, Achievable) and why == "" and calls == ["start", "stop"]
+    np.testing.assert_allclose(a.per_joint_percent, np.arange(1.0, K + 1.0) * 2.0)
+    assert "start" in a.note and "stop" in a.note
+    files = list((tmp_path / "optimal").iterdir())
+    assert len(files) == 2 and not any(f.name.endswith(".tmp") for f in files)
+    json.loads(files[0].read_text())
+    br = limit_brackets(setup, ("start",), achievable="cached")
+    assert br["start"].achievable.row_percent == 2.0 * K and calls == ["start", "stop"]
+    assert br["start"].missing_reason == ""
