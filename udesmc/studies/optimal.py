@@ -61,11 +61,15 @@ class OCPOptions:
     Attributes
     ----------
     control_step : float
-        The torque is constant over this step (s); a whole multiple of the sample time.
+        The torque is constant over this step (s); a whole multiple of the sample time. 20 ms: the
+        error peaks the optimum shapes last 0.1-0.3 s (the braking times v / a of the heavy directions).
     substeps : int
-        RK4 steps per control interval in the transcription.
+        RK4 steps per control interval in the transcription. One 20 ms RK4 step: the fastest free
+        motion is Eq. (40)'s (sqrt(amplitude wavenumber) < 1.4 rad/s, h omega < 0.03), the torque is
+        constant over the step; the re-simulation at the sample time measures what is left.
     max_iter : int
-        IPOPT's iteration limit.
+        IPOPT's iteration limit (the objective settles to 4 digits within about 30 iterations from the
+        PD guess; a solve that stops there is still honest, as its torque is re-simulated).
     tol : float
         IPOPT's tolerance.
     hessian : {"limited-memory", "exact"}
@@ -75,10 +79,10 @@ class OCPOptions:
         The initial guess is the run of a saturated PD law on the plant with this bandwidth (rad/s).
     """
 
-    control_step: float = 0.01
+    control_step: float = 0.02
     substeps: int = 1
-    max_iter: int = 1500
-    tol: float = 1e-6
+    max_iter: int = 35
+    tol: float = 1e-5
     hessian: str = "limited-memory"
     guess_bandwidth: float = 20.0
 
@@ -94,8 +98,7 @@ def have_casadi() -> bool:
 
 def _code_hash() -> str:
     h = hashlib.sha256()
-    for name in ("optimal.py", "bound.py"):
-        h.update((resources.files("udesmc.studies") / name).read_bytes())
+    h.update((resources.files("udesmc.studies") / "optimal.py").read_bytes())
     for name in ("symbolic.py",):
         h.update((resources.files("udesmc.model") / name).read_bytes())
     return h.hexdigest()[:16]
@@ -116,7 +119,7 @@ def cache_path(setup, window: str, options: OCPOptions = OCPOptions()) -> Path:
     robot = setup.true_robot
     blob = json.dumps({"format": FORMAT, "structure": list(robot.params.structure),
                        "params": [float(v) for v in robot.params.vector()], "scenario": _scenario_blob(setup),
-                       "window": window, "options": to_jsonable(options), "code": _code_hash()},
+                       "window": window, "span": window_span(setup.scenario, window), "options": to_jsonable(options), "code": _code_hash()},
                       sort_keys=True, default=str)
     return cache_dir() / "optimal" / ("o" + hashlib.sha256(blob.encode()).hexdigest()[:20] + ".json")
 
