@@ -364,6 +364,20 @@ def _window_result(setup, window, options, solve, verbose=False) -> dict | None:
     return d
 
 
+def tracking_torque(setup, span) -> float:
+    """The largest |tau_i| (N m) that holds the joints exactly on the reference over `span` (s): H* (qdd_d - g)
+    along the reference (g the acceleration at zero controller torque: velocity terms and load), plus
+    Eq. (40)'s worst case |H*| amplitude. Below the limit, a controller that knows the plant can track there."""
+    from .bound import _AlongReference
+
+    r = _AlongReference(setup, setup.scenario.sample_time * 10)
+    acc = setup.reference(np.minimum(r.t, np.nextafter(setup.scenario.duration, 0.0)))[2]
+    Hs = np.linalg.inv(r.Minv)
+    need = np.abs(np.einsum("nij,nj->ni", Hs, acc - r.g)) + np.einsum("nij,j->ni", np.abs(Hs), r.pert)
+    sel = (r.t >= span[0]) & (r.t < span[1])
+    return float(need[sel].max()) if sel.any() else 0.0
+
+
 def achievable(setup, window: str, *, solve: bool = False, options: OCPOptions = OCPOptions(),
                verbose: bool = False):
     """The achievable row of a window: (Achievable, "") or (None, reason).
@@ -394,6 +408,8 @@ def achievable(setup, window: str, *, solve: bool = False, options: OCPOptions =
     if window != "whole":
         return _to_achievable(got[0]), ""
     a, b = got
+    gap = (float(a["window_s"][1]), float(b["window_s"][0]))
+    need = tracking_torque(setup, gap)
     per = np.maximum(np.asarray(a["per_joint_percent"]), np.asarray(b["per_joint_percent"]))
     return Achievable(window="whole", row_percent=float(per.max()), per_joint_percent=per,
                       optimiser_row_percent=max(a["optimiser_row_percent"], b["optimiser_row_percent"]),
@@ -402,6 +418,9 @@ def achievable(setup, window: str, *, solve: bool = False, options: OCPOptions =
                       control_step_s=a["control_step_s"], integration_step_s=a["integration_step_s"],
                       status=f"start: {a['status']}; stop: {b['status']}",
                       note=("per joint the larger of 'start' (from rest, ending on the reference) and 'stop' "
-                            f"(from the reference at {b['window_s'][0]:g} s); assumes the run in between "
-                            "tracks the reference")), ""
+                            f"(from the reference at {gap[1]:g} s); in between the joints stay on the reference "
+                            f"with |tau| <= {need:.3g} N m (inverse dynamics along it"
+                            + (", within the limit)" if need <= setup.saturation else
+                               f", BEYOND the limit {setup.saturation:g} N m: the whole row is not shown "
+                               "achievable)"))), ""
 
