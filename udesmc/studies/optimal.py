@@ -47,7 +47,7 @@ from ..util import atomic_write_bytes, to_jsonable
 from .bound import DEFAULT_INITIAL_STATE, Achievable, window_span
 
 __all__ = ["OCPOptions", "achievable", "solve_window", "have_casadi", "INSTALL_HINT", "cache_path",
-           "casadi_dynamics", "resimulate", "store"]
+           "casadi_dynamics", "resimulate", "store", "DEFAULT_OPTIONS", "tracking_torque"]
 
 INSTALL_HINT = ("The achievable side (direct optimal control) needs casadi: pip install 'udesmc[bound]', "
                 "then run `udesmc bound --solve` once to cache it.")
@@ -85,6 +85,11 @@ class OCPOptions:
     tol: float = 1e-5
     hessian: str = "limited-memory"
     guess_bandwidth: float = 20.0
+
+
+#: the transcription per window: the start's peaks are short (set in the first 0.15 s), so its torque
+#: steps are 10 ms; the stop's braking lasts longer, 20 ms steps
+DEFAULT_OPTIONS = {"start": OCPOptions(control_step=0.01, max_iter=33), "stop": OCPOptions()}
 
 
 def have_casadi() -> bool:
@@ -378,7 +383,7 @@ def tracking_torque(setup, span) -> float:
     return float(need[sel].max()) if sel.any() else 0.0
 
 
-def achievable(setup, window: str, *, solve: bool = False, options: OCPOptions = OCPOptions(),
+def achievable(setup, window: str, *, solve: bool = False, options: OCPOptions | None = None,
                verbose: bool = False):
     """The achievable row of a window: (Achievable, "") or (None, reason).
 
@@ -389,7 +394,8 @@ def achievable(setup, window: str, *, solve: bool = False, options: OCPOptions =
         "whole" is built from "start" and "stop" (see the module notes).
     solve : bool
         Solve and cache what is not cached (needs casadi); False reads the cache only.
-    options : OCPOptions
+    options : OCPOptions, optional
+        Default :data:`DEFAULT_OPTIONS` of each window.
 
     Returns
     -------
@@ -401,7 +407,7 @@ def achievable(setup, window: str, *, solve: bool = False, options: OCPOptions =
     if solve and not have_casadi():
         return None, INSTALL_HINT
     parts = ("start", "stop") if window == "whole" else (window,)
-    got = [_window_result(setup, w, options, solve, verbose) for w in parts]
+    got = [_window_result(setup, w, options or DEFAULT_OPTIONS[w], solve, verbose) for w in parts]
     if any(d is None for d in got):
         return None, (INSTALL_HINT if not have_casadi() else
                       "Not cached yet: run `udesmc bound --solve` once (a few minutes) to compute it.")
