@@ -361,11 +361,9 @@ def store(setup, window: str, result: dict, options: OCPOptions = OCPOptions()) 
 
 
 def _window_result(setup, window, options, solve, verbose=False) -> dict | None:
-    path = cache_path(setup, window, options)
-    d = _read(path)
-    if d is None and solve:
-        store(setup, window, solve_window(setup, window, options, verbose=verbose), options)
-        d = _read(path)
+    d = _read(cache_path(setup, window, options))
+    if d is None and solve:   # the key is taken again after the solve, from the code as it is then
+        d = _read(store(setup, window, solve_window(setup, window, options, verbose=verbose), options))
     return d
 
 
