@@ -16,42 +16,12 @@ import numpy as np
 
 from ..errors import ConfigError
 from ..util import to_jsonable
+from .optimal import (DEFAULT_INITIAL_STATE, INITIAL_STATES, START_WINDOW_S, STOP_LEAD_S, WINDOWS, Achievable,
+                      window_span)
 
 __all__ = ["LowerBound", "Achievable", "Bracket", "lower_bound", "limit_brackets", "window_span",
            "WINDOWS", "INITIAL_STATES", "DEFAULT_INITIAL_STATE", "START_WINDOW_S", "STOP_LEAD_S", "TorqueLimitBound", "torque_limit_bound",
-           "min_max_tracking_error"]
-
-#: window names: "whole" the run, "start" [0, START_WINDOW_S), "stop" [stop_time - STOP_LEAD_S, duration]
-#: (the approach to the stop and after it), "tracking" [0, stop_time) (the run before the references stop)
-WINDOWS = ("whole", "start", "stop", "tracking")
-#: the initial state each window is taken from by default: the scenario's start for the windows that
-#: contain it, on the reference for the stop (a run that tracked until then)
-DEFAULT_INITIAL_STATE = {"whole": "rest", "start": "rest", "stop": "on_reference", "tracking": "rest"}
-#: "rest": at rest at q = 0 at t = 0 (the scenario's start); "on_reference": on the reference (angle and
-#: rate) at the window's start
-INITIAL_STATES = ("rest", "on_reference")
-START_WINDOW_S = 3.0
-#: the stop window opens this long before the references stop (s): a controller that tracked until then
-#: may start braking before the stop, so a window opening AT the stop, on the reference's rate, would
-#: force the whole braking distance into the count
-STOP_LEAD_S = 1.0
-
-
-def window_span(scenario, window: str) -> tuple[float, float]:
-    """The time span (s) of a named window of `scenario` (see :data:`WINDOWS`).
-
-    Raises
-    ------
-    ConfigError
-        For an unknown window name.
-    """
-    stop, T = float(scenario.reference.stop_time), float(scenario.duration)
-    spans = {"whole": (0.0, T), "start": (0.0, min(START_WINDOW_S, stop, T)), "stop": (max(min(stop, T) - STOP_LEAD_S, 0.0), T),
-             "tracking": (0.0, min(stop, T))}
-    if window not in spans:
-        raise ConfigError("<argument>", "window", window, f"must be one of {', '.join(WINDOWS)}")
-    return spans[window]
-
+           "min_max_tracking_error", "tracking_torque"]
 
 @dataclass(frozen=True)
 class LowerBound:
@@ -103,53 +73,6 @@ class LowerBound:
 
     def to_dict(self) -> dict:
         """Plain JSON data; keys as the field names (units in the names: _percent, _s; accel in rad/s^2)."""
-        return to_jsonable({k: getattr(self, k) for k in self.__dataclass_fields__})
-
-
-@dataclass(frozen=True)
-class Achievable:
-    """What a controller with |tau_i| <= limit can achieve: direct optimal control re-simulated on the plant.
-
-    Attributes
-    ----------
-    window : str
-    row_percent : float
-        Re-simulated largest Table 5 entry over the window (%): the honest number.
-    per_joint_percent : ndarray (K,)
-        Re-simulated entries (%).
-    optimiser_row_percent : float
-        What the transcription itself claimed (%).
-    wall_s : float
-        Wall time of the solve (s); for "whole" built from "start" and "stop", their sum.
-    solver : str
-    window_s : (float, float)
-    initial_state : str
-        "rest" or "on_reference" (as :class:`LowerBound`).
-    control_step_s : float
-        The torque is piecewise constant over this step (s).
-    integration_step_s : float
-        The transcription's RK4 step (s).
-    status : str
-        The solver's return status.
-    note : str
-        How the value was obtained when it is not one solve (e.g. "whole" from "start" and "stop").
-    """
-
-    window: str
-    row_percent: float
-    per_joint_percent: np.ndarray
-    optimiser_row_percent: float
-    wall_s: float
-    solver: str
-    window_s: tuple = (float("nan"), float("nan"))
-    initial_state: str = ""
-    control_step_s: float = float("nan")
-    integration_step_s: float = float("nan")
-    status: str = ""
-    note: str = ""
-
-    def to_dict(self) -> dict:
-        """Plain JSON data; keys as the field names."""
         return to_jsonable({k: getattr(self, k) for k in self.__dataclass_fields__})
 
 
@@ -456,6 +379,18 @@ def lower_bound(setup, window: str = "whole", initial_state: str | None = None, 
                       accel_limit=float(a), per_joint_grid_step_s=ref.h, per_joint_accel_limit=per_a)
 
 
+def tracking_torque(setup, span) -> float:
+    """The largest |tau_i| (N m) that holds the joints exactly on the reference over `span` (s): H* (qdd_d - g)
+    along the reference (g the acceleration at zero controller torque: velocity terms and load), plus
+    Eq. (40)'s worst case |H*| amplitude. Below the limit, a controller that knows the plant can track there."""
+    r = _AlongReference(setup, setup.scenario.sample_time * 10)
+    acc = setup.reference(np.minimum(r.t, np.nextafter(setup.scenario.duration, 0.0)))[2]
+    Hs = np.linalg.inv(r.Minv)
+    need = np.abs(np.einsum("nij,nj->ni", Hs, acc - r.g)) + np.einsum("nij,j->ni", np.abs(Hs), r.pert)
+    sel = (r.t >= span[0]) & (r.t < span[1])
+    return float(need[sel].max()) if sel.any() else 0.0
+
+
 def limit_brackets(setup, windows=("whole", "start", "stop"), *, achievable: str = "cached",
                    initial_state: str | None = None) -> dict:
     """The torque limit bracketed per window: the lower bound and the achievable row.
@@ -498,7 +433,9 @@ def limit_brackets(setup, windows=("whole", "start", "stop"), *, achievable: str
             why = "The achievable side was not requested."
         else:
             from . import optimal
-            ach, why = optimal.achievable(setup, w, solve=achievable == "solve")
+            between = (window_span(setup.scenario, "start")[1], window_span(setup.scenario, "stop")[0])
+            ach, why = optimal.achievable(setup, w, solve=achievable == "solve",
+                                          between_torque=tracking_torque(setup, between) if w == "whole" else None)
         out[w] = Bracket(window=w, lower=lo, achievable=ach, missing_reason="" if ach is not None else why)
     return out
 

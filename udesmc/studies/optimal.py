@@ -44,7 +44,85 @@ import numpy as np
 
 from ..errors import ConfigError
 from ..util import atomic_write_bytes, to_jsonable
-from .bound import DEFAULT_INITIAL_STATE, Achievable, window_span
+
+#: window names: "whole" the run, "start" [0, START_WINDOW_S), "stop" [stop_time - STOP_LEAD_S, duration]
+#: (the approach to the stop and after it), "tracking" [0, stop_time) (the run before the references stop)
+WINDOWS = ("whole", "start", "stop", "tracking")
+#: the initial state each window is taken from by default: the scenario's start for the windows that
+#: contain it, on the reference for the stop (a run that tracked until then)
+DEFAULT_INITIAL_STATE = {"whole": "rest", "start": "rest", "stop": "on_reference", "tracking": "rest"}
+#: "rest": at rest at q = 0 at t = 0 (the scenario's start); "on_reference": on the reference (angle and
+#: rate) at the window's start
+INITIAL_STATES = ("rest", "on_reference")
+START_WINDOW_S = 3.0
+#: the stop window opens this long before the references stop (s): a controller that tracked until then
+#: may start braking before the stop, so a window opening AT the stop, on the reference's rate, would
+#: force the whole braking distance into the count
+STOP_LEAD_S = 1.0
+
+def window_span(scenario, window: str) -> tuple[float, float]:
+    """The time span (s) of a named window of `scenario` (see :data:`WINDOWS`).
+
+    Raises
+    ------
+    ConfigError
+        For an unknown window name.
+    """
+    stop, T = float(scenario.reference.stop_time), float(scenario.duration)
+    spans = {"whole": (0.0, T), "start": (0.0, min(START_WINDOW_S, stop, T)), "stop": (max(min(stop, T) - STOP_LEAD_S, 0.0), T),
+             "tracking": (0.0, min(stop, T))}
+    if window not in spans:
+        raise ConfigError("<argument>", "window", window, f"must be one of {', '.join(WINDOWS)}")
+    return spans[window]
+
+
+@dataclass(frozen=True)
+class Achievable:
+    """What a controller with |tau_i| <= limit can achieve: direct optimal control re-simulated on the plant.
+
+    Attributes
+    ----------
+    window : str
+    row_percent : float
+        Re-simulated largest Table 5 entry over the window (%): the honest number.
+    per_joint_percent : ndarray (K,)
+        Re-simulated entries (%).
+    optimiser_row_percent : float
+        What the transcription itself claimed (%).
+    wall_s : float
+        Wall time of the solve (s); for "whole" built from "start" and "stop", their sum.
+    solver : str
+    window_s : (float, float)
+    initial_state : str
+        "rest" or "on_reference" (as :class:`LowerBound`).
+    control_step_s : float
+        The torque is piecewise constant over this step (s).
+    integration_step_s : float
+        The transcription's RK4 step (s).
+    status : str
+        The solver's return status.
+    note : str
+        How the value was obtained when it is not one solve (e.g. "whole" from "start" and "stop").
+    """
+
+    window: str
+    row_percent: float
+    per_joint_percent: np.ndarray
+    optimiser_row_percent: float
+    wall_s: float
+    solver: str
+    window_s: tuple = (float("nan"), float("nan"))
+    initial_state: str = ""
+    control_step_s: float = float("nan")
+    integration_step_s: float = float("nan")
+    status: str = ""
+    note: str = ""
+
+    def to_dict(self) -> dict:
+        """Plain JSON data; keys as the field names."""
+        return to_jsonable({k: getattr(self, k) for k in self.__dataclass_fields__})
+
+
 
 __all__ = ["OCPOptions", "achievable", "solve_window", "have_casadi", "INSTALL_HINT", "cache_path",
            "casadi_dynamics", "resimulate", "store", "DEFAULT_OPTIONS", "tracking_torque"]
@@ -367,22 +445,8 @@ def _window_result(setup, window, options, solve, verbose=False) -> dict | None:
     return d
 
 
-def tracking_torque(setup, span) -> float:
-    """The largest |tau_i| (N m) that holds the joints exactly on the reference over `span` (s): H* (qdd_d - g)
-    along the reference (g the acceleration at zero controller torque: velocity terms and load), plus
-    Eq. (40)'s worst case |H*| amplitude. Below the limit, a controller that knows the plant can track there."""
-    from .bound import _AlongReference
-
-    r = _AlongReference(setup, setup.scenario.sample_time * 10)
-    acc = setup.reference(np.minimum(r.t, np.nextafter(setup.scenario.duration, 0.0)))[2]
-    Hs = np.linalg.inv(r.Minv)
-    need = np.abs(np.einsum("nij,nj->ni", Hs, acc - r.g)) + np.einsum("nij,j->ni", np.abs(Hs), r.pert)
-    sel = (r.t >= span[0]) & (r.t < span[1])
-    return float(need[sel].max()) if sel.any() else 0.0
-
-
 def achievable(setup, window: str, *, solve: bool = False, options: OCPOptions | None = None,
-               verbose: bool = False):
+               verbose: bool = False, between_torque: float | None = None):
     """The achievable row of a window: (Achievable, "") or (None, reason).
 
     Parameters
@@ -413,7 +477,7 @@ def achievable(setup, window: str, *, solve: bool = False, options: OCPOptions |
         return _to_achievable(got[0]), ""
     a, b = got
     gap = (float(a["window_s"][1]), float(b["window_s"][0]))
-    need = tracking_torque(setup, gap)
+    need = float("nan") if between_torque is None else float(between_torque)
     per = np.maximum(np.asarray(a["per_joint_percent"]), np.asarray(b["per_joint_percent"]))
     return Achievable(window="whole", row_percent=float(per.max()), per_joint_percent=per,
                       optimiser_row_percent=max(a["optimiser_row_percent"], b["optimiser_row_percent"]),
