@@ -17,7 +17,8 @@ from ..errors import UdesmcError
 
 __all__ = ["main", "COMMANDS"]
 
-COMMANDS = ("init", "model", "design", "verify_eq39", "simulate", "report", "blocks", "campaign", "tune")
+COMMANDS = ("init", "model", "design", "verify_eq39", "simulate", "report", "blocks", "bound", "campaign",
+            "tune")
 
 
 def build_parser() -> argparse.ArgumentParser:
