@@ -124,7 +124,7 @@ class Achievable:
 
 
 
-__all__ = ["OCPOptions", "achievable", "solve_window", "have_casadi", "INSTALL_HINT", "cache_path",
+__all__ = ["OCPOptions", "achievable", "solve_window", "have_casadi", "INSTALL_HINT", "cache_path", "shipped_path",
            "casadi_dynamics", "resimulate", "store", "DEFAULT_OPTIONS", "tracking_torque"]
 
 INSTALL_HINT = ("The achievable side (direct optimal control) needs casadi: pip install 'udesmc[bound]', "
@@ -179,11 +179,24 @@ def have_casadi() -> bool:
     return True
 
 
+def _code_text(source: bytes) -> str:
+    """The code of a module without its docstrings and comments (the AST), so a documentation edit keeps the key."""
+    import ast
+
+    tree = ast.parse(source)
+    for node in ast.walk(tree):
+        body = getattr(node, "body", None)
+        if (isinstance(body, list) and body and isinstance(body[0], ast.Expr)
+                and isinstance(body[0].value, ast.Constant) and isinstance(body[0].value.value, str)):
+            body[0] = ast.Pass()
+    return ast.dump(tree, include_attributes=False)
+
+
 def _code_hash() -> str:
+    """Hash of the code an optimal-control result depends on: this module and the model's derivation."""
     h = hashlib.sha256()
-    h.update((resources.files("udesmc.studies") / "optimal.py").read_bytes())
-    for name in ("symbolic.py",):
-        h.update((resources.files("udesmc.model") / name).read_bytes())
+    for package, name in (("udesmc.studies", "optimal.py"), ("udesmc.model", "symbolic.py")):
+        h.update(_code_text((resources.files(package) / name).read_bytes()).encode())
     return h.hexdigest()[:16]
 
 
@@ -438,8 +451,16 @@ def store(setup, window: str, result: dict, options: OCPOptions = OCPOptions()) 
     return path
 
 
+def shipped_path(setup, window: str, options: OCPOptions = OCPOptions()) -> Path:
+    """Where the package ships a solved result for this key (``udesmc/data/optimal/``): the embedded
+    default configuration's windows, so its report shows both sides of the bracket on any machine."""
+    return Path(str(resources.files("udesmc.data") / "optimal" / cache_path(setup, window, options).name))
+
+
 def _window_result(setup, window, options, solve, verbose=False) -> dict | None:
     d = _read(cache_path(setup, window, options))
+    if d is None:
+        d = _read(shipped_path(setup, window, options))
     if d is None and solve:   # the key is taken again after the solve, from the code as it is then
         d = _read(store(setup, window, solve_window(setup, window, options, verbose=verbose), options))
     return d

@@ -1,0 +1,56 @@
+"""The optimal-control results shipped for the embedded default configuration (udesmc/data/optimal/).
+
+They let the default report show both sides of the torque-limit bracket on any machine without a
+25-minute solve. They must belong to the code as it is (their file names are the cache keys of the
+default configuration, so a change to the optimal-control code or the model's derivation that would
+change the result makes this test fail until they are solved again with `udesmc bound --solve`),
+and their re-simulated rows must be what the engine's plant gives under their torque sequences.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from udesmc.sim.scenario import prepare
+from udesmc.studies import optimal
+
+
+@pytest.fixture(scope="module")
+def setup():
+    return prepare()
+
+
+@pytest.mark.parametrize("window", ["start", "stop"])
+def test_shipped_result_is_keyed_to_the_code_as_it_is(setup, window):
+    path = optimal.shipped_path(setup, window)
+    assert path.exists(), f"no shipped result {path.name} for the {window} window: run `udesmc bound --solve` " \
+                          "and copy the cache entries into udesmc/data/optimal/"
+    d = json.loads(path.read_text())
+    assert d["window"] == window and tuple(d["window_s"]) == optimal.window_span(setup.scenario, window)
+
+
+@pytest.mark.parametrize("window", ["start", "stop"])
+def test_shipped_torque_resimulated_on_the_engine_gives_the_shipped_row(setup, window):
+    d = json.loads(optimal.shipped_path(setup, window).read_text())
+    tau = np.asarray(d["tau"], dtype=float)
+    t0, t1 = d["window_s"]
+    sc = setup.scenario
+    assert np.max(np.abs(tau)) <= setup.saturation * (1 + 1e-12)
+    th = optimal.resimulate(setup, optimal._initial_state(setup, window, t0), tau, t0)
+    ts = t0 + np.arange(len(tau) + 1) * sc.sample_time
+    keep = ts < t1 - 1e-9 if t1 < sc.duration - 1e-9 else np.ones(ts.size, dtype=bool)
+    amp = np.asarray(sc.reference.amplitude, dtype=float)
+    per = 100.0 * np.max(np.abs(th[keep] - setup.reference(ts[keep])[0]), axis=0) / amp
+    np.testing.assert_allclose(per, d["per_joint_percent"], rtol=1e-9)
+    assert d["row_percent"] == pytest.approx(float(per.max()), rel=1e-9)
+
+
+def test_docstring_edits_keep_the_key():
+    src = b'def f(x):\n    """One text."""\n    return x + 1  # a comment\n'
+    other = b'def f(x):\n    """Another text, longer."""\n    return x + 1\n'
+    changed = b'def f(x):\n    """One text."""\n    return x + 2\n'
+    assert optimal._code_text(src) == optimal._code_text(other)
+    assert optimal._code_text(src) != optimal._code_text(changed)
