@@ -85,7 +85,32 @@ _TOP_KEYS = ("name", "scenario", "robot", "gains", "duration")
 
 @dataclass(frozen=True)
 class Distribution:
-    """One distribution: ``kind`` in :data:`DISTRIBUTIONS` and its parameters (NaN where unused)."""
+    """One distribution: ``kind`` in :data:`DISTRIBUTIONS` and its parameters (NaN where unused).
+
+    The parameters are in the unit of the quantity drawn, or dimensionless factors when the
+    dispersion is relative (:attr:`Dispersion.relative`).
+
+    Parameters
+    ----------
+    kind : str
+        ``"uniform"`` (on [low, high]), ``"normal"`` (mean, sigma), ``"truncated_normal"`` (the
+        normal of mean and sigma restricted to [low, high]) or ``"log_uniform"`` (log of the draw
+        uniform on [log low, log high], 0 < low).
+    low, high : float
+        Bounds of the support, low < high (uniform, truncated_normal, log_uniform; NaN for normal).
+    mean, sigma : float
+        Mean and standard deviation, sigma > 0 (normal, truncated_normal; NaN otherwise). For the
+        truncated normal they are those of the normal before truncation.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from udesmc.config.dispersions import Distribution
+    >>> d = Distribution("truncated_normal", low=0.9, high=1.1, mean=1.0, sigma=0.05)
+    >>> x = d.sample(np.random.default_rng(0), 1000)
+    >>> x.shape, bool(x.min() >= 0.9 and x.max() <= 1.1)
+    ((1000,), True)
+    """
 
     kind: str
     low: float = math.nan
@@ -101,7 +126,21 @@ class Distribution:
         return (self.low, self.high)
 
     def sample(self, rng: np.random.Generator, size: int) -> np.ndarray:
-        """`size` draws from `rng` (the truncated normal by its inverse CDF: one uniform per draw)."""
+        """`size` draws from `rng` (the truncated normal by its inverse CDF: one uniform per draw).
+
+        Parameters
+        ----------
+        rng : numpy.random.Generator
+            The random stream drawn from (advanced by the call).
+        size : int
+            Number of draws.
+
+        Returns
+        -------
+        ndarray (size,)
+            The draws, each in :attr:`support` (a truncated normal is clipped to [low, high]
+            against rounding).
+        """
         if self.kind == "uniform":
             return rng.uniform(self.low, self.high, size)
         if self.kind == "normal":
@@ -121,7 +160,22 @@ class Distribution:
 
 @dataclass(frozen=True)
 class Dispersion:
-    """How one quantity is drawn: `distribution`, scope `per` ("link", "arm", "shared"), `relative`."""
+    """How one quantity is drawn: `distribution`, scope `per` ("link", "arm", "shared"), `relative`.
+
+    Parameters
+    ----------
+    quantity : str
+        The quantity dispersed, a key of :data:`QUANTITIES` (e.g. ``"link_mass"``).
+    distribution : Distribution
+        What each draw is taken from.
+    per : str
+        Scope of one draw: ``"link"`` (one per link, i.e. per joint; the file may write
+        ``"joint"``), ``"arm"`` (one per arm, shared by its links) or ``"shared"`` (one for the
+        whole robot). A scalar quantity (base, sample time, torque limit) is always ``"shared"``.
+    relative : bool
+        True: the draws are dimensionless factors on the scenario's value; False: the draws are
+        the values themselves, in the quantity's SI unit.
+    """
 
     quantity: str
     distribution: Distribution
@@ -184,7 +238,25 @@ class Dispersions:
         return tuple(d.quantity for d in self.items)
 
     def base_scenario(self, scenario: Scenario) -> Scenario:
-        """`scenario` with this file's duration (if it sets one)."""
+        """`scenario` with this file's duration (if it sets one).
+
+        Parameters
+        ----------
+        scenario : Scenario
+            The scenario dispersed.
+
+        Returns
+        -------
+        Scenario
+            `scenario` itself when the file sets no duration, else a copy with ``duration``
+            replaced (s).
+
+        Raises
+        ------
+        ConfigError
+            Naming this file and ``duration``: shorter than the scenario's sample time, or not a
+            whole number of sample periods.
+        """
         if self.duration is None:
             return scenario
         ts = scenario.sample_time
@@ -234,6 +306,14 @@ class Dispersions:
     def check(self, draw: Draw) -> None:
         """Refuse a draw that breaks a relation between quantities.
 
+        The relations: each link's CoM offset at most its length, each load torque below the
+        torque limit in magnitude, the sample time no longer than the run.
+
+        Parameters
+        ----------
+        draw : Draw
+            A draw of this file (:meth:`draw`).
+
         Raises
         ------
         ConfigError
@@ -257,6 +337,14 @@ class Dispersions:
                               f"run {r}: longer than the run ({sc.duration:g} s)")
 
     def to_dict(self) -> dict:
+        """Plain-data form (JSON-ready).
+
+        Returns
+        -------
+        dict
+            ``name``, ``source``, ``quantities`` (the names dispersed) and ``items`` (each
+            :class:`Dispersion` as a dict, its distribution nested).
+        """
         return {"name": self.name, "source": self.source, "quantities": list(self.quantities),
                 "items": [dataclasses.asdict(d) for d in self.items]}
 
@@ -268,6 +356,22 @@ def input_columns(structure: tuple[int, ...]) -> list[str]:
     the link moved by joint j = 1..K (arm by arm), ``base_mass`` (kg), ``base_inertia`` (kg m^2),
     ``load_torque_j`` (N m), ``perturbation_amplitude_j`` (rad/s^2), ``sample_time`` (s),
     ``torque_limit`` (N m).
+
+    Parameters
+    ----------
+    structure : tuple of int
+        Number of links of each arm (:attr:`RobotParams.structure`); K = sum(structure) joints.
+
+    Returns
+    -------
+    list of str
+        The column names, in the order of :data:`QUANTITIES` (6 K + 4 names).
+
+    Examples
+    --------
+    >>> from udesmc.config.dispersions import input_columns
+    >>> input_columns((1,))[:4], len(input_columns((2, 2)))
+    (['link_mass_1', 'link_inertia_1', 'link_length_1', 'link_com_1'], 28)
     """
     K = sum(structure)
     out = []
@@ -357,6 +461,21 @@ def _dispersion(top: Table, name: str) -> Dispersion:
 def parse_dispersions(data: dict, source: str, text: str = "") -> Dispersions:
     """Validate a parsed dispersion document (see the module docstring for the schema).
 
+    Parameters
+    ----------
+    data : dict
+        The parsed TOML document.
+    source : str
+        The file it came from: named in errors, its folder anchors the relative paths of
+        ``scenario``, ``robot`` and ``gains``, its stem is the default ``name``.
+    text : str
+        The file's content, kept in :attr:`Dispersions.text` (``""``: not kept).
+
+    Returns
+    -------
+    Dispersions
+        The validated file, its items in the order of :data:`QUANTITIES`.
+
     Raises
     ------
     ConfigError
@@ -387,6 +506,16 @@ def parse_dispersions(data: dict, source: str, text: str = "") -> Dispersions:
 def load_dispersions(path: str | Path | None = None) -> Dispersions:
     """Load and validate a dispersion file; ``None`` loads the embedded default (around the paper's scenario).
 
+    Parameters
+    ----------
+    path : str, Path or None
+        The file to read; None reads ``udesmc/data/dispersions.toml``.
+
+    Returns
+    -------
+    Dispersions
+        The validated file, its text kept (:attr:`Dispersions.text`).
+
     Raises
     ------
     ConfigError
@@ -404,7 +533,26 @@ def load_dispersions(path: str | Path | None = None) -> Dispersions:
 
 
 def dispersions_from_text(text: str, source: str) -> Dispersions:
-    """Validate the text of a dispersion file (`source` names it in errors and anchors relative paths)."""
+    """Validate the text of a dispersion file (`source` names it in errors and anchors relative paths).
+
+    Parameters
+    ----------
+    text : str
+        The TOML text.
+    source : str
+        The file name the text stands for (its folder anchors the relative paths of ``scenario``,
+        ``robot`` and ``gains``).
+
+    Returns
+    -------
+    Dispersions
+        The validated file, `text` kept.
+
+    Raises
+    ------
+    ConfigError
+        If the text is not valid TOML, or as :func:`parse_dispersions`.
+    """
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
