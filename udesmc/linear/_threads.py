@@ -44,7 +44,19 @@ class single_blas_thread:
 
 
 def small_matrix_work(fun):
-    """Decorator: run `fun` inside :class:`single_blas_thread`."""
+    """Decorator: run `fun` inside :class:`single_blas_thread`.
+
+    Parameters
+    ----------
+    fun : callable
+        The function to wrap (a public entry point of :mod:`udesmc.linear`).
+
+    Returns
+    -------
+    callable
+        A wrapper with `fun`'s name, docstring and signature (``functools.wraps``) that calls
+        `fun` with BLAS limited to one thread and returns what `fun` returns.
+    """
 
     @functools.wraps(fun)
     def wrapper(*args, **kwargs):

@@ -56,14 +56,29 @@ REFERENCE_INPUTS = ("ref_pos", "ref_vel", "ref_acc")
 class Realisation:
     """The linear parts of K joints' controller blocks, read once (arrays per joint).
 
+    Made by :func:`realisation`, composed into a loop by :func:`compose`. A joint has n = 2 + m
+    states (theta rad, theta_dot rad/s, then the estimator's x_hat1 rad, x_hat2 rad/s, z rad/s).
+
     Attributes
     ----------
-    law : (K, n) acceleration command a = law . x (references zero) on the joint's states, rad/s^2 per unit
-    feedforward : (K, 3) a += feedforward . (ref_pos, ref_vel, ref_acc)
-    A_e, B_e : (K, m, m), (K, m, 2) the estimator (inputs theta, tau), m = 3 or 0 (no estimator)
-    est_gain : (K,) diagonal of Q = S T, the estimators' input per unit a (coupled: `est_input` @ `torque`)
-    torque : (K, K) or None T of tau = T a (None: diag(1 / b) with `b`); est_input : (K, K) or None S (None: I)
-    b : (K,) the nominal gains (for T when `torque` is None)
+    law : ndarray (K, n)
+        The acceleration command a = law . x (rad/s^2) on the joint's states, references zero:
+        the linear part of Eq. (30), -kp theta - kv rate - d_hat, the rate the true theta_dot or
+        the estimator's x_hat2, d_hat (the UDE's estimate) only with a UDE.
+    feedforward : ndarray (K, 3)
+        a += feedforward . (ref_pos rad, ref_vel rad/s, ref_acc rad/s^2): the rows (kp, kv, 1).
+    A_e, B_e : ndarray (K, m, m), (K, m, 2)
+        The continuous observer + UDE of each joint (Eq. 15, 29), inputs (theta rad, tau N m);
+        m = 3, or 0 without estimator (the SMC baseline).
+    est_gain : ndarray (K,)
+        Diagonal of Q = S T, the estimators' torque input per unit a (coupled: `est_input` @ `torque`).
+    b : ndarray (K,)
+        The nominal input gains b_ii (1/(kg m^2)), Eq. (10) (for T when `torque` is None).
+    torque : ndarray (K, K) or None
+        T of tau = T a (Eq. 11); None: diag(1 / b).
+    est_input : ndarray (K, K) or None
+        S: the estimators are fed S tau (a nominal input matrix B0 transposed, as
+        :meth:`udesmc.control.Controller.advance` does); None: the identity (fed tau).
     """
 
     law: np.ndarray
@@ -77,27 +92,54 @@ class Realisation:
 
     @property
     def n_joints(self) -> int:
+        """K, the number of joints."""
         return int(self.law.shape[0])
 
     @property
     def n_states(self) -> int:
+        """n, the number of states of one joint's loop (2, or 5 with an estimator)."""
         return int(self.law.shape[1])
 
     @property
     def states(self) -> tuple[str, ...]:
+        """The n state names of one joint's loop."""
         return PLANT_STATES + (STATE_NAMES if self.A_e.shape[-1] else ())
 
     def torque_map(self) -> np.ndarray:
-        """T (K, K), tau = T a."""
+        """T (K, K), tau = T a.
+
+        Returns
+        -------
+        ndarray (K, K)
+            :attr:`torque`, or diag(1 / b) when it is None (N m per rad/s^2).
+        """
         return np.diag(1.0 / self.b) if self.torque is None else self.torque
 
     def estimator_map(self) -> np.ndarray:
-        """Q = S T (K, K): the estimators' torque input per unit a."""
+        """Q = S T (K, K): the estimators' torque input per unit a.
+
+        Returns
+        -------
+        ndarray (K, K)
+            :meth:`torque_map` premultiplied by :attr:`est_input` (itself when that is None).
+        """
         T = self.torque_map()
         return T if self.est_input is None else self.est_input @ T
 
     def take(self, joints) -> "Realisation":
-        """The realisation of `joints` (an index array or slice) alone, uncoupled."""
+        """The realisation of `joints` (an index array or slice) alone, uncoupled.
+
+        Parameters
+        ----------
+        joints : int array_like or slice
+            Indices (from 0) of the joints kept.
+
+        Returns
+        -------
+        Realisation
+            The rows of the joints kept; `torque` and `est_input` cut to their rows and columns,
+            so couplings with the joints left out are dropped.
+        """
         idx = np.arange(self.n_joints)[joints]
         pick = lambda x: None if x is None else x[np.ix_(idx, idx)]  # noqa: E731
         return replace(self, law=self.law[idx], feedforward=self.feedforward[idx], A_e=self.A_e[idx],
@@ -105,7 +147,16 @@ class Realisation:
                        est_input=pick(self.est_input))
 
     def shared(self) -> bool:
-        """True when every joint's loop is the same once b is divided out (see the module notes)."""
+        """True when every joint's loop is the same once b is divided out (see the module notes).
+
+        Returns
+        -------
+        bool
+            Whether the laws, feedforwards, estimator matrices (the torque column times
+            :attr:`est_gain`) agree across joints to a relative 1e-13, and Q
+            (:meth:`estimator_map`) is diagonal: then :func:`gain_modes` evaluates the coupled
+            loop per joint. Always True for one joint.
+        """
         if self.n_joints == 1:
             return True
         if self.torque is not None:
@@ -146,14 +197,22 @@ def realisation(source, linearise_switching: bool = False) -> Realisation:
     Parameters
     ----------
     source : udesmc.control.Controller or LoopParameters
+        The controller (SMC, PD + UDE, SMC + UDE) or the loop parameters read from one.
     linearise_switching : bool
         For a controller: take the switching term linearised (k sgn(s) ~ eta0 s,
         ``linear_feedback(True)``). LoopParameters carry their own choice.
 
+    Returns
+    -------
+    Realisation
+        The blocks' linear parts per joint. For LoopParameters: rate from the observer, UDE,
+        tau = a / b, estimator fed tau.
+
     Raises
     ------
     DesignError
-        For an object that is neither, or a controller without estimator that does not use the true rates.
+        For an object that is neither, or a controller without estimator that does not use the true rates,
+        or an estimator that feeds the torque straight through to the command (an algebraic loop).
     """
     if isinstance(source, LoopParameters):
         kp, kv = np.asarray(source.kp, float), np.asarray(source.kv, float)
@@ -231,12 +290,21 @@ class ImplementedLoop:
 
     Attributes
     ----------
-    A : (..., K, n, n) per joint, or (..., K n, K n) coupled: x' = A x + B ref + E d (continuous) or
-        x_{k+1} = A x_k + B ref_k + E d_k (sampled, d held over the sample)
-    B : (..., K, n, 3) or (..., K n, 3 K): the references (ref_pos rad, ref_vel rad/s, ref_acc rad/s^2)
-    E : (..., K, n, 1) or (..., K n, K): the disturbance d (rad/s^2)
-    joint_states : the n state names of one joint; coupled : whether A couples the joints
-    sample_time : None (continuous) or T_s (s); hold : the sampled estimator's hold
+    A : ndarray (..., K, n, n) per joint, or (..., K n, K n) coupled
+        x' = A x + B ref + E d (continuous) or x_{k+1} = A x_k + B ref_k + E d_k (sampled, d held
+        over the sample).
+    B : ndarray (..., K, n, 3) or (..., K n, 3 K)
+        Input of the references (ref_pos rad, ref_vel rad/s, ref_acc rad/s^2), per joint.
+    E : ndarray (..., K, n, 1) or (..., K n, K)
+        Input of the lumped disturbance d (rad/s^2), Eq. (27).
+    joint_states : tuple of str
+        The n state names of one joint.
+    coupled : bool
+        Whether A couples the joints (built with an input matrix; states joint by joint).
+    sample_time : None, float or ndarray
+        None (continuous) or T_s (s); per joint it may be an array broadcast against the joints.
+    hold : str or None
+        The sampled estimator's hold, ``"zoh"`` or ``"foh"``; None for a continuous loop.
     """
 
     A: np.ndarray
@@ -256,11 +324,25 @@ class ImplementedLoop:
         return [f"{s}[{i + 1}]" for i in range(K) for s in self.joint_states]
 
     def eigenvalues(self) -> np.ndarray:
-        """Eigenvalues of A (1/s continuous; z sampled), shape A.shape[:-1]."""
+        """Eigenvalues of A (1/s continuous; z sampled), shape A.shape[:-1].
+
+        Returns
+        -------
+        ndarray A.shape[:-1]
+            The eigenvalues (complex in general): continuous poles (1/s), or sampled poles z
+            (dimensionless).
+        """
         return np.linalg.eigvals(self.A)
 
     def spectrum(self) -> np.ndarray:
-        """Continuous-time eigenvalues (1/s): those of A, or ln(z) / T_s for a sampled loop."""
+        """Continuous-time eigenvalues (1/s): those of A, or ln(z) / T_s for a sampled loop.
+
+        Returns
+        -------
+        ndarray A.shape[:-1]
+            The poles (1/s), complex for a sampled loop (the principal logarithm: imaginary
+            parts within +-pi / T_s); each joint's own T_s when the sample time is per joint.
+        """
         z = self.eigenvalues()
         if self.sample_time is None:
             return z
@@ -271,7 +353,46 @@ class ImplementedLoop:
 
 
 def compose(real: Realisation, input_matrix=None, r=1.0, sample_time=None, hold: str = "zoh") -> ImplementedLoop:
-    """:func:`implemented_loop` on a :class:`Realisation` read before (e.g. batched over candidates)."""
+    """:func:`implemented_loop` on a :class:`Realisation` read before (e.g. batched over candidates).
+
+    The plant is the double integrator of Eq. (26)-(28), theta'' = b_true tau + d: per joint
+    theta'' = r a + d (tau = a / b, b_true = r b); coupled theta'' = M T a + d (tau = T a, Eq. 11). The estimators are driven by
+    theta and by Q a (:meth:`Realisation.estimator_map`).
+
+    Parameters
+    ----------
+    real : Realisation
+        The controller's linear parts (:func:`realisation`).
+    input_matrix : array_like (..., K, K), optional
+        The coupled plant's M of theta'' = M tau + d (a stack is fine); None: each joint alone.
+    r : float or array_like
+        Per joint only: b_true / b, broadcast against the K joints (shape (..., K) or (..., 1));
+        ignored with `input_matrix`.
+    sample_time : float or array_like, optional
+        T_s (s): the loop sampled (plant exact ZOH, estimator discretised with `hold`, torque and
+        references held). Per joint it may broadcast like `r`; coupled, one value. None: continuous.
+    hold : {"zoh", "foh"}
+        The sampled estimator's treatment of the angle.
+
+    Returns
+    -------
+    ImplementedLoop
+        Per joint shape (..., K, n, n); coupled (..., K n, K n) with the states joint by joint.
+
+    Raises
+    ------
+    DesignError
+        For a hold not in ``HOLDS``, a sample time not finite and > 0 (or not scalar when coupled),
+        or an input matrix not of shape (..., K, K).
+
+    Examples
+    --------
+    >>> from udesmc.control import SMC
+    >>> from udesmc.linear.loop import compose, realisation
+    >>> real = realisation(SMC([2.0], [3.0], [0.0], [1.0]), linearise_switching=True)
+    >>> compose(real, r=2.0).A[0].tolist()         # the plant twice as responsive as the nominal
+    [[0.0, 1.0], [-12.0, -10.0]]
+    """
     if hold not in HOLDS:
         raise DesignError(f"hold = {hold!r}: must be one of {', '.join(HOLDS)}")
     if sample_time is not None:
@@ -373,6 +494,32 @@ def gain_modes(input_matrices, torque_matrix):
     are the coupled loop in the coordinates (V^-1 (x) I) x when the joints share their realisation
     (:meth:`Realisation.shared`); lambda is real when M and T are symmetric positive definite
     (H*^-1 with diag(1/b)) or M is H*^-1 H0 with T = I.
+
+    Parameters
+    ----------
+    input_matrices : array_like (..., K, K)
+        The plant's M of theta'' = M tau + d, e.g. H*(q)^-1 (1/(kg m^2)), a stack of
+        configurations or plants.
+    torque_matrix : array_like (K, K)
+        T of tau = T a (N m per rad/s^2).
+
+    Returns
+    -------
+    lam : ndarray (..., K)
+        Eigenvalues of P (dimensionless gain ratios); real when every imaginary part is below
+        1e-12 times the largest magnitude, complex otherwise.
+    V : ndarray (..., K, K)
+        Eigenvectors, column k for lam[..., k] (real when lam is).
+    V_inv : ndarray (..., K, K)
+        The inverse of V.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from udesmc.linear.loop import gain_modes
+    >>> lam, V, V_inv = gain_modes(np.diag([2.0, 3.0]), np.diag([0.5, 0.5]))
+    >>> sorted(lam.tolist())
+    [1.0, 1.5]
     """
     P = np.asarray(input_matrices, dtype=float) @ np.asarray(torque_matrix, dtype=float)
     lam, V = np.linalg.eig(P)
