@@ -64,7 +64,16 @@ METRICS = {"ratio_percent": ("Table 5 ratio 100 max|e|/A", "%"), "rms": ("RMS tr
 
 # -- the spec ----------------------------------------------------------------------------------
 def code_version() -> str:
-    """``"<version>+<sha256 of the package's source and data files, 12 hex>"``: what computed the rows."""
+    """``"<version>+<sha256 of the package's source and data files, 12 hex>"``: what computed the rows.
+
+    The hash covers the path and bytes of every ``.py``, ``.c`` and ``.toml`` file of the installed
+    package, so any edit of code or data gives another version.
+
+    Returns
+    -------
+    str
+        The package version, ``+``, and the first 12 hex digits of the hash.
+    """
     root = Path(__file__).resolve().parents[1]
     h = hashlib.sha256()
     for p in sorted(root.rglob("*")):
@@ -88,14 +97,18 @@ class CampaignSpec:
     ----------
     dispersions, scenario, robot, gains : str
         The files' text (the store is self-contained: a rerun needs none of the files).
-    sources : dict
-        Where each file was read from (for messages only; not compared on resume).
     designs : tuple of str
+        The designs run on every drawn plant, names of :data:`DESIGN_NAMES`.
     seed : int
-        K of ``SeedSequence(K)``.
+        K of ``SeedSequence(K)``, >= 0.
     runs : int
+        Number of runs (drawn plants and scenarios), >= 1.
     version : str
         :func:`code_version` of the code that computes the rows.
+    sources : dict
+        Where each file was read from (for messages only; not compared on resume).
+    format : int
+        Version of the store's layout (``FORMAT``); a store of another format is refused.
     """
 
     dispersions: str
@@ -112,6 +125,26 @@ class CampaignSpec:
     @classmethod
     def create(cls, dispersions=None, designs=("smc-ude",), seed: int = 0, runs: int = 100) -> "CampaignSpec":
         """A spec from a dispersion file (path, :class:`Dispersions` or None = the embedded default).
+
+        The scenario, robot and gains files the dispersion file names (or the embedded defaults)
+        are read as text, and every run's draw is checked
+        (:meth:`~udesmc.config.dispersions.Dispersions.check`) before anything runs.
+
+        Parameters
+        ----------
+        dispersions : str, Path, Dispersions or None
+            The dispersion file, or one already loaded; None: ``udesmc/data/dispersions.toml``.
+        designs : sequence of str
+            The designs to run, names of :data:`DESIGN_NAMES`, each once.
+        seed : int
+            The campaign seed K >= 0.
+        runs : int
+            Number of runs >= 1.
+
+        Returns
+        -------
+        CampaignSpec
+            With the files' text, their sources and the current :func:`code_version`.
 
         Raises
         ------
@@ -151,12 +184,38 @@ class CampaignSpec:
         return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
 
     def to_dict(self) -> dict:
+        """Plain-data form, what ``campaign.json`` holds.
+
+        Returns
+        -------
+        dict
+            ``{field name: value}`` (JSON-ready; `designs` as a list); :meth:`from_dict` reads it back.
+        """
         d = dataclasses.asdict(self)
         d["designs"] = list(self.designs)
         return d
 
     @classmethod
     def from_dict(cls, d: dict, source: str = "<memory>") -> "CampaignSpec":
+        """The spec of a :meth:`to_dict` document (a store's ``campaign.json``), validated.
+
+        Parameters
+        ----------
+        d : dict
+            The document.
+        source : str
+            What it was read from, named in errors.
+
+        Returns
+        -------
+        CampaignSpec
+
+        Raises
+        ------
+        ConfigError
+            Naming `source`, the key and the value: another store format, a missing or mistyped
+            field, an empty design list, a negative seed, fewer than one run, an unknown key.
+        """
         t = Table(d, source)
         fmt = t.integer("format")
         if fmt != FORMAT:
@@ -172,7 +231,22 @@ class CampaignSpec:
         return out
 
     def differences(self, other: "CampaignSpec") -> list[str]:
-        """What differs from `other`, one phrase per field."""
+        """What differs from `other`, one phrase per field.
+
+        The fields compared on resume: the four files' content, the designs, the seed, the number
+        of runs and the code version (not `sources`). `self` is read as the stored spec, `other`
+        as the one asked for now.
+
+        Parameters
+        ----------
+        other : CampaignSpec
+            The spec to compare with.
+
+        Returns
+        -------
+        list of str
+            One phrase per differing field (empty: the same campaign).
+        """
         out = []
         for f in ("dispersions", "scenario", "robot", "gains"):
             if getattr(self, f) != getattr(other, f):
@@ -235,8 +309,22 @@ def build_designs(designs, setup, gains) -> dict:
     Parameters
     ----------
     designs : sequence of str
+        Names of :data:`DESIGN_NAMES`.
     setup : ScenarioSetup
+        The run's prepared scenario: its nominal input (b_ii of Eq. 10, or H0^-1 for a coupled
+        nominal model), its sample time (s) and its estimators' hold.
     gains : Gains
+        The controllers' gains (Tables 2-4).
+
+    Returns
+    -------
+    dict
+        ``{design name: controller}`` in the order of `designs`.
+
+    Raises
+    ------
+    ConfigError
+        For a name that is not a design.
     """
     from ..sim.engine import paper_controllers
 
@@ -294,6 +382,20 @@ def run_row(result, setup) -> dict:
     Per joint j: ``ratio_percent_j`` (Table 5, %), ``rms_j`` (rad), ``saturation_fraction_j``; then
     ``base_attitude_max`` (rad), ``diverged``, ``diverged_at`` (s, NaN if not), ``t_end`` (s), ``message``.
     Over the samples the run reached (up to the divergence).
+
+    Parameters
+    ----------
+    result : TrackingResult
+        One design's run: its tracking errors (rad), commanded torques (N m), times (s), base
+        attitude (rad) and divergence message (None when it did not diverge).
+    setup : ScenarioSetup
+        The run's setup: its torque limit (N m) and reference amplitudes (rad).
+
+    Returns
+    -------
+    dict
+        ``{column: value}``; ``saturation_fraction_j`` is NaN when no torque was commanded,
+        ``diverged_at`` is the last time reached (s) for a diverged run.
     """
     from ..sim.metrics import ratio_percent, rms, saturation_fraction
 
@@ -335,7 +437,9 @@ def evaluate_chunk(spec: CampaignSpec, run_indices) -> list[dict]:
     Parameters
     ----------
     spec : CampaignSpec
+        The campaign (its code version must be this process's).
     run_indices : iterable of int
+        The runs i to evaluate, each in [0, spec.runs).
 
     Returns
     -------
@@ -392,7 +496,8 @@ class CampaignStore:
 
     Parameters
     ----------
-    root : path
+    root : str or Path
+        The campaign folder (nothing is created or read until a method needs it).
     """
 
     def __init__(self, root):
@@ -402,6 +507,11 @@ class CampaignStore:
 
     def spec(self) -> CampaignSpec:
         """The stored spec.
+
+        Returns
+        -------
+        CampaignSpec
+            Read from ``campaign.json``.
 
         Raises
         ------
@@ -419,10 +529,18 @@ class CampaignStore:
     def open(self, spec: CampaignSpec) -> None:
         """Start the store with `spec`, or check that it holds the same campaign.
 
+        A new store gets ``campaign.json`` written atomically.
+
+        Parameters
+        ----------
+        spec : CampaignSpec
+            The campaign to run into this store.
+
         Raises
         ------
         ConfigError
-            Naming what differs when the store holds another campaign.
+            Naming what differs when the store holds another campaign, or when the folder exists,
+            is not empty and holds no campaign.
         """
         if self.spec_path.exists():
             old = self.spec()
@@ -437,7 +555,22 @@ class CampaignStore:
         atomic_write_text(self.spec_path, json.dumps(spec.to_dict(), indent=1, sort_keys=True) + "\n")
 
     def chunks(self, spec: CampaignSpec) -> dict[tuple[int, int], Path]:
-        """The complete chunk files of `spec`: ``{(lo, hi): path}``; anything else is ignored."""
+        """The complete chunk files of `spec`: ``{(lo, hi): path}``; anything else is ignored.
+
+        A chunk file is complete when its name is ``runs-LO-HI.parquet`` with 0 <= LO < HI <= runs,
+        it is readable Parquet, it holds (HI - LO) times the number of designs rows and it is marked
+        with `spec`'s key.
+
+        Parameters
+        ----------
+        spec : CampaignSpec
+            The campaign the files must belong to.
+
+        Returns
+        -------
+        dict
+            ``{(lo, hi): Path}`` sorted by file name (empty when there is no chunk folder).
+        """
         import pyarrow.parquet as pq
 
         out = {}
@@ -461,14 +594,38 @@ class CampaignStore:
         return out
 
     def done(self, spec: CampaignSpec) -> np.ndarray:
-        """Boolean (runs,): runs held by a complete chunk."""
+        """Boolean (runs,): runs held by a complete chunk.
+
+        Parameters
+        ----------
+        spec : CampaignSpec
+            The campaign.
+
+        Returns
+        -------
+        ndarray of bool (spec.runs,)
+            True where run i is in a complete chunk (:meth:`chunks`).
+        """
         mask = np.zeros(spec.runs, dtype=bool)
         for lo, hi in self.chunks(spec):
             mask[lo:hi] = True
         return mask
 
     def write(self, lo: int, hi: int, table) -> Path:
-        """Write the rows of runs [lo, hi) atomically."""
+        """Write the rows of runs [lo, hi) atomically.
+
+        Parameters
+        ----------
+        lo, hi : int
+            The runs [lo, hi) the rows belong to (they name the file).
+        table : pyarrow.Table
+            Their rows, every design (written zstd-compressed with its schema's metadata).
+
+        Returns
+        -------
+        Path
+            The chunk file written, ``chunks/runs-LO-HI.parquet``.
+        """
         import pyarrow as pa
         import pyarrow.parquet as pq
 
@@ -484,7 +641,19 @@ def read_rows(store):
 
     Parameters
     ----------
-    store : path or CampaignStore
+    store : str, Path or CampaignStore
+        The campaign folder.
+
+    Returns
+    -------
+    pyarrow.Table
+        The rows of the complete chunks (a run in two overlapping files read from the first), in
+        the campaign's schema; empty with that schema when no chunk is stored.
+
+    Raises
+    ------
+    ConfigError
+        If the folder holds no campaign (:meth:`CampaignStore.spec`).
     """
     import pyarrow as pa
     import pyarrow.parquet as pq
@@ -516,12 +685,29 @@ def read_rows(store):
 class CampaignRun:
     """What one call of :func:`run_campaign` did.
 
-    runs, designs : the campaign's size; chunks : chunks of the whole campaign now in the store;
-    resumed_runs : runs found in the store before this call; computed_runs : runs this call computed;
-    wall_s : wall time of this call (s); workers : Dask workers used (0 = in process);
-    compute_s : the chunks' own evaluation time added up (s); compute_cpu_s : the CPU time of the
-    processes that evaluated them, added up over the chunks (s; unlike wall time, not stretched by other
-    programs sharing the cores).
+    Attributes
+    ----------
+    store : str
+        The campaign folder.
+    runs : int
+        The campaign's number of runs.
+    designs : tuple of str
+        The campaign's designs.
+    chunks : int
+        Chunks of the whole campaign now in the store.
+    resumed_runs : int
+        Runs found in the store before this call.
+    computed_runs : int
+        Runs this call computed.
+    wall_s : float
+        Wall time of this call (s).
+    workers : int
+        Dask workers used (0 = in process, or nothing to compute).
+    compute_s : float
+        The chunks' own evaluation time added up (s).
+    compute_cpu_s : float
+        The CPU time of the processes that evaluated them, added up over the chunks (s; unlike wall
+        time, not stretched by other programs sharing the cores).
     """
 
     store: str
@@ -536,6 +722,13 @@ class CampaignRun:
     compute_cpu_s: float = 0.0
 
     def to_dict(self) -> dict:
+        """Plain-data form (JSON-ready).
+
+        Returns
+        -------
+        dict
+            ``{field name: value}``, `designs` as a list (units in the names: s).
+        """
         d = dataclasses.asdict(self)
         d["designs"] = list(self.designs)
         return d
@@ -564,12 +757,14 @@ def run_campaign(spec: CampaignSpec, store, client=None, *, n_workers: int | Non
     Parameters
     ----------
     spec : CampaignSpec
-    store : path
+        The campaign (:meth:`CampaignSpec.create`).
+    store : str or Path
         The campaign folder (created; an existing one must hold the same spec).
     client : distributed.Client or str, optional
         A client, or a scheduler address ("tcp://HOST:PORT"). Default: a ``LocalCluster`` of
         `n_workers` single-threaded worker processes (default one per core), closed at the end.
     n_workers : int, optional
+        Worker processes of the default local cluster, >= 1 (ignored with `client`).
     chunk_size : int, optional
         Runs per task; default about four chunks per worker, at most 50 runs.
     progress : callable, optional
@@ -631,7 +826,20 @@ def run_campaign(spec: CampaignSpec, store, client=None, *, n_workers: int | Non
 
 def local_cluster(n_workers: int | None = None, processes: bool = True):
     """A ``distributed.LocalCluster`` on 127.0.0.1 of `n_workers` single-threaded workers (default one per core),
-    without a dashboard (its HTTP server on a free port) and quiet logs."""
+    without a dashboard (its HTTP server on a free port) and quiet logs.
+
+    Parameters
+    ----------
+    n_workers : int, optional
+        Number of workers; None: one per core (``os.cpu_count()``).
+    processes : bool
+        True: each worker a separate process on 127.0.0.1; False: worker threads in this process.
+
+    Returns
+    -------
+    distributed.LocalCluster
+        The running cluster; the caller closes it.
+    """
     import logging
 
     from distributed import LocalCluster
@@ -685,9 +893,12 @@ def rerun(store, run: int, design: str):
 
     Parameters
     ----------
-    store : path or CampaignStore
+    store : str, Path or CampaignStore
+        The campaign folder.
     run : int
+        The run i, in [0, runs).
     design : str
+        One of the campaign's designs.
 
     Returns
     -------
@@ -718,7 +929,9 @@ class DesignSummary:
     Attributes
     ----------
     design : str
+        The design's name (:data:`DESIGN_NAMES`).
     runs : int
+        Runs of this design in the store.
     stable : float
         Fraction of runs that did not diverge (finite and inside the scenario's state bounds).
     within_bounds : float
@@ -747,12 +960,39 @@ class DesignSummary:
     drivers: list
 
     def to_dict(self) -> dict:
+        """Plain-data form (JSON-ready).
+
+        Returns
+        -------
+        dict
+            ``{field name: value}``.
+        """
         return dataclasses.asdict(self)
 
 
 @dataclass(frozen=True)
 class CampaignSummary:
-    """A campaign's outcome per design; :meth:`plot` draws the CDFs of the per-joint ratio."""
+    """A campaign's outcome per design; :meth:`plot` draws the CDFs of the per-joint ratio.
+
+    Attributes
+    ----------
+    store : str
+        The campaign folder summarised.
+    runs : int
+        Runs the spec asks for (those not yet stored are left out: see `runs_present`).
+    runs_present : int
+        Runs held by complete chunks (what the summary covers).
+    seed : int
+        The campaign seed K.
+    thresholds : dict
+        ``accuracy_percent`` (%), ``base_attitude_limit`` (rad) and ``saturation_limit`` (fraction),
+        as passed to :func:`summary`.
+    designs : dict
+        ``{design name: DesignSummary}`` in the spec's order.
+    curves : dict
+        ``{design name: ndarray (runs of the design, K)}``: each run's Table 5 ratio per joint (%), inf for a
+        diverged run (what :meth:`plot` draws; left out of :meth:`to_dict`).
+    """
 
     store: str
     runs: int
@@ -763,11 +1003,28 @@ class CampaignSummary:
     curves: dict = field(repr=False, compare=False)
 
     def to_dict(self) -> dict:
+        """Plain-data form (JSON-ready), without `curves`.
+
+        Returns
+        -------
+        dict
+            ``store``, ``runs``, ``runs_present``, ``seed``, ``thresholds`` and ``designs`` (each
+            :meth:`DesignSummary.to_dict`).
+        """
         return {"store": self.store, "runs": self.runs, "runs_present": self.runs_present, "seed": self.seed,
                 "thresholds": self.thresholds, "designs": {k: v.to_dict() for k, v in self.designs.items()}}
 
     def plot(self):
-        """Empirical CDF of the Table 5 ratio (%) per joint, one line per design (stable runs); a Figure."""
+        """Empirical CDF of the Table 5 ratio (%) per joint, one line per design (stable runs); a Figure.
+
+        A diverged run counts in the fraction's denominator but never reaches the curve; a dashed
+        line marks the accuracy threshold.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            One axis per joint (log ratio axis in %, fraction of runs 0..1).
+        """
         import matplotlib.pyplot as plt
         from matplotlib.ticker import NullFormatter, ScalarFormatter
 
@@ -807,7 +1064,8 @@ def summary(store, *, accuracy_percent: float = 10.0, base_attitude_limit: float
 
     Parameters
     ----------
-    store : path or CampaignStore
+    store : str, Path or CampaignStore
+        The campaign folder.
     accuracy_percent : float
         A run is accurate when its worst joint's Table 5 ratio 100 max|e|/A is at most this (%).
     base_attitude_limit : float
@@ -820,6 +1078,11 @@ def summary(store, *, accuracy_percent: float = 10.0, base_attitude_limit: float
     Returns
     -------
     CampaignSummary
+
+    Raises
+    ------
+    ConfigError
+        If a threshold is not a finite number > 0, or the folder holds no campaign.
     """
     from scipy.stats import spearmanr
 
