@@ -252,6 +252,7 @@ class TuneResult:
     wall_s : float
         Wall time of the search (s), resumed parts included.
     options : TuneOptions
+        The search's settings.
     """
 
     design: Design
@@ -274,7 +275,14 @@ class TuneResult:
         return self.evaluations / self.wall_s if self.wall_s > 0 else float("nan")
 
     def header(self) -> str:
-        """How the design was found, for the design file's header comment."""
+        """How the design was found, for the design file's header comment.
+
+        Returns
+        -------
+        str
+            Two lines: the search (objective, budget and evaluations used, generations, seed, size
+            of the robust set, margin in 1/s) and the best objective against the start design's.
+        """
         o = self.options
         return (f"Tuned by `udesmc tune`: CMA-ES, objective {o.objective}, budget {o.budget} evaluations "
                 f"({self.evaluations} used, {self.generations} generations), seed {o.seed}, robust set of "
@@ -282,10 +290,25 @@ class TuneResult:
                 f"Best objective over the robust set: {self.value:.6g} (start design: {self.start_value:.6g}).")
 
     def design_text(self) -> str:
-        """The design file's text (TOML, loads back to :attr:`design`)."""
+        """The design file's text (TOML, loads back to :attr:`design`).
+
+        Returns
+        -------
+        str
+            :func:`udesmc.config.design.design_to_toml` of :attr:`design`, :meth:`header` as its
+            header comment.
+        """
         return design_to_toml(self.design, header_comment=self.header())
 
     def to_dict(self) -> dict:
+        """Plain-data form, units in the key names (``value_percent``, ``margin_per_s``, ``wall_s``).
+
+        Returns
+        -------
+        dict
+            The fields, the design as :meth:`Design.to_dict`, the options as a dict, and
+            ``evaluations_per_s``; ``rows_percent`` and ``history`` stay ndarrays.
+        """
         return {"design": self.design.to_dict(), "value_percent": self.value, "start_value_percent": self.start_value,
                 "rows_percent": self.rows, "plants": self.plants, "history": self.history,
                 "evaluations": self.evaluations, "generations": self.generations, "refused": self.refused,
@@ -293,7 +316,14 @@ class TuneResult:
                 "evaluations_per_s": self.evaluations_per_s, "options": dataclasses.asdict(self.options)}
 
     def plot(self):
-        """The best objective against the number of evaluations; a matplotlib Figure."""
+        """The best objective against the number of evaluations; a matplotlib Figure.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            The best value so far (log axis) as a step over the evaluation count, the start
+            design's value dotted.
+        """
         from matplotlib.figure import Figure
 
         fig = Figure(figsize=(6.5, 3.6), layout="constrained")
