@@ -23,9 +23,17 @@ def setup():
     return prepare()
 
 
+def test_the_default_report_finds_both_sides_of_every_window(setup):
+    from udesmc.studies.bound import limit_brackets
+
+    for window, b in limit_brackets(setup).items():
+        assert b.achievable is not None, (window, b.missing_reason)
+        assert b.lower.row_percent <= b.achievable.row_percent
+
+
 @pytest.mark.parametrize("window", ["start", "stop"])
 def test_shipped_result_is_keyed_to_the_code_as_it_is(setup, window):
-    path = optimal.shipped_path(setup, window)
+    path = optimal.shipped_path(setup, window, optimal.DEFAULT_OPTIONS[window])
     assert path.exists(), f"no shipped result {path.name} for the {window} window: run `udesmc bound --solve` " \
                           "and copy the cache entries into udesmc/data/optimal/"
     d = json.loads(path.read_text())
@@ -34,7 +42,7 @@ def test_shipped_result_is_keyed_to_the_code_as_it_is(setup, window):
 
 @pytest.mark.parametrize("window", ["start", "stop"])
 def test_shipped_torque_resimulated_on_the_engine_gives_the_shipped_row(setup, window):
-    d = json.loads(optimal.shipped_path(setup, window).read_text())
+    d = json.loads(optimal.shipped_path(setup, window, optimal.DEFAULT_OPTIONS[window]).read_text())
     tau = np.asarray(d["tau"], dtype=float)
     t0, t1 = d["window_s"]
     sc = setup.scenario

@@ -61,16 +61,16 @@ def make_design(design, setup):
         from ..sim.engine import CONTROLLER_NAMES, paper_controllers
 
         if design not in CONTROLLER_NAMES:
-            raise ConfigError("<argument>", "design", design, f"must be one of {', '.join(CONTROLLER_NAMES)} "
+            raise ConfigError("", "design", design, f"must be one of {', '.join(CONTROLLER_NAMES)} "
                               "or a controller of udesmc.control")
 
         hold = setup.scenario.controller.estimator_hold
         return paper_controllers(load_gains(), setup.nominal_input, setup.sample_time, [design], hold)[0]
     if not (hasattr(design, "law_gains") and hasattr(design, "torque_matrix")):
-        raise ConfigError("<argument>", "design", design, "must be a controller of udesmc.control or a paper "
+        raise ConfigError("", "design", design, "must be a controller of udesmc.control or a paper "
                           "controller name (smc, pd-ude, smc-ude)")
     if design.n_joints != setup.n_joints:
-        raise ConfigError("<argument>", "design", design.name,
+        raise ConfigError("", "design", design.name,
                           f"has {design.n_joints} joints, the robot {setup.n_joints}")
     return design
 
@@ -120,7 +120,7 @@ def closed_loop(robot=None, design=None, scenario=None, *, setup=None, estimator
     import control as ct
 
     if estimator not in ESTIMATORS:
-        raise ConfigError("<argument>", "estimator", estimator, f"must be one of {', '.join(ESTIMATORS)}")
+        raise ConfigError("", "estimator", estimator, f"must be one of {', '.join(ESTIMATORS)}")
     setup = loop_setup(robot, scenario, setup)
     ctrl = make_design(design, setup)
     robot_true = setup.true_robot

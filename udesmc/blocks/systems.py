@@ -132,10 +132,10 @@ def actuator_block(n_joints: int, saturation: float, load_torque, name: str = "a
 
 def _check_block_controller(controller):
     if getattr(controller, "torque_limit", None) is not None:
-        raise ConfigError("<argument>", "design", getattr(controller, "name", controller),
+        raise ConfigError("", "design", getattr(controller, "name", controller),
                           "torque allocation (torque_limit) has no block; use a controller without it")
     if not hasattr(controller, "law_gains"):
-        raise ConfigError("<argument>", "design", controller, "must be a controller of udesmc.control")
+        raise ConfigError("", "design", controller, "must be a controller of udesmc.control")
 
 
 def law_block(controller, rate: str = "x_hat2", name: str = "law"):
@@ -229,7 +229,7 @@ def _estimator_of(controller):
     _check_block_controller(controller)
     est = controller.estimator
     if est is None:
-        raise ConfigError("<argument>", "design", controller.name, "has no observer or UDE (it uses the true rates)")
+        raise ConfigError("", "design", controller.name, "has no observer or UDE (it uses the true rates)")
     return est
 
 

@@ -181,7 +181,7 @@ class _AlongReference:
         N, K = robot.n_dof, robot.n_joints
         n = int(round(sc.duration / h))
         if n < 2 or abs(n * h - sc.duration) > 1e-9 * sc.duration:
-            raise ConfigError("<argument>", "dt", h, f"the duration {sc.duration} s must be a whole number of steps")
+            raise ConfigError("", "dt", h, f"the duration {sc.duration} s must be a whole number of steps")
         self.h = sc.duration / n
         t = np.arange(n + 1) * self.h
         self.t = t
@@ -290,9 +290,9 @@ def _local_step(r) -> float:
 
 def _check_options(window, initial_state):
     if window not in WINDOWS:
-        raise ConfigError("<argument>", "window", window, f"must be one of {', '.join(WINDOWS)}")
+        raise ConfigError("", "window", window, f"must be one of {', '.join(WINDOWS)}")
     if initial_state not in INITIAL_STATES:
-        raise ConfigError("<argument>", "initial_state", initial_state, f"must be one of {', '.join(INITIAL_STATES)}")
+        raise ConfigError("", "initial_state", initial_state, f"must be one of {', '.join(INITIAL_STATES)}")
 
 
 def lower_bound(setup, window: str = "whole", initial_state: str | None = None, *, dt: float = 0.02,
@@ -347,7 +347,7 @@ def lower_bound(setup, window: str = "whole", initial_state: str | None = None, 
     ratio = float(dt) / jdt
     step = int(round(ratio))
     if step < 1 or abs(step - ratio) > 1e-9 * ratio:
-        raise ConfigError("<argument>", "dt", dt, f"must be a whole multiple of the per-joint step {jdt} s")
+        raise ConfigError("", "dt", dt, f"must be a whole multiple of the per-joint step {jdt} s")
     ref = _ref if _ref is not None else _AlongReference(setup, jdt)
     span = window_span(sc, window)
     cands = _cands if _cands is not None else _directions(ref, step)
@@ -391,6 +391,49 @@ def tracking_torque(setup, span) -> float:
     return float(need[sel].max()) if sel.any() else 0.0
 
 
+def _lower_cache_path(setup, window: str, initial_state):
+    """Cache file of :func:`limit_brackets`' lower bound for a window: keyed like the optimal-control cache
+    (plant, scenario, window, initial state, the code of this module and of the model's derivation)."""
+    import hashlib
+    import json
+    from importlib import resources
+
+    from ..model.numeric import cache_dir
+    from .optimal import _code_text, _scenario_blob
+
+    robot = setup.true_robot
+    code = hashlib.sha256(_code_text((resources.files("udesmc.studies") / "bound.py").read_bytes()).encode())
+    blob = json.dumps({"structure": list(robot.params.structure), "params": [float(v) for v in robot.params.vector()],
+                       "scenario": _scenario_blob(setup), "window": window, "initial_state": initial_state,
+                       "code": code.hexdigest()[:16]}, sort_keys=True, default=str)
+    return cache_dir() / "bound" / ("b" + hashlib.sha256(blob.encode()).hexdigest()[:20] + ".json")
+
+
+def _cached_lower(setup, window: str, initial_state) -> LowerBound | None:
+    import json
+
+    try:
+        d = json.loads(_lower_cache_path(setup, window, initial_state).read_text())
+        arrays = ("per_joint_percent", "per_joint_resolved", "direction", "per_joint_accel_limit")
+        d = {k: (np.asarray(v, dtype=bool if k == "per_joint_resolved" else float) if k in arrays else v)
+             for k, v in d.items()}
+        d["window_s"] = tuple(d["window_s"])
+        return LowerBound(**d)
+    except (OSError, ValueError, TypeError, KeyError):
+        return None                               # missing, unreadable or of another format: computed again
+
+
+def _store_lower(setup, window: str, initial_state, lower: LowerBound) -> None:
+    import json
+
+    from ..util import atomic_write_text
+
+    try:
+        atomic_write_text(_lower_cache_path(setup, window, initial_state), json.dumps(lower.to_dict()))
+    except OSError:
+        pass                                      # an unwritable cache only costs the time
+
+
 def limit_brackets(setup, windows=("whole", "start", "stop"), *, achievable: str = "cached",
                    initial_state: str | None = None) -> dict:
     """The torque limit bracketed per window: the lower bound and the achievable row.
@@ -418,16 +461,22 @@ def limit_brackets(setup, windows=("whole", "start", "stop"), *, achievable: str
         For an unknown window, initial state or `achievable` mode.
     """
     if achievable not in ("cached", "solve", "none"):
-        raise ConfigError("<argument>", "achievable", achievable, "must be 'cached', 'solve' or 'none'")
+        raise ConfigError("", "achievable", achievable, "must be 'cached', 'solve' or 'none'")
     windows = tuple(windows)
     for w in windows:
         _check_options(w, initial_state or DEFAULT_INITIAL_STATE.get(w, "rest"))
-    ref = _AlongReference(setup, float(setup.scenario.sample_time))
-    step = int(round(0.02 / ref.h)) if 0.02 / ref.h >= 1 else 1
-    cands = _directions(ref, step)
+    lows = {w: _cached_lower(setup, w, initial_state) for w in windows}
+    missing = [w for w in windows if lows[w] is None]
+    if missing:
+        ref = _AlongReference(setup, float(setup.scenario.sample_time))
+        step = int(round(0.02 / ref.h)) if 0.02 / ref.h >= 1 else 1
+        cands = _directions(ref, step)
+        for w in missing:
+            lows[w] = lower_bound(setup, w, initial_state, dt=step * ref.h, joint_dt=ref.h, _ref=ref, _cands=cands)
+            _store_lower(setup, w, initial_state, lows[w])
     out = {}
     for w in windows:
-        lo = lower_bound(setup, w, initial_state, dt=step * ref.h, joint_dt=ref.h, _ref=ref, _cands=cands)
+        lo = lows[w]
         ach, why = None, ""
         if achievable == "none":
             why = "The achievable side was not requested."

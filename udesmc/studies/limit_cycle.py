@@ -78,7 +78,7 @@ def measure_cycle(result, joint: int, limit: float, start: float, min_saturated_
     t = result.t[:-1]
     m = t >= start
     if m.sum() < 16:
-        raise ConfigError("<argument>", "window", start, f"leaves {int(m.sum())} samples of the run (need 16)")
+        raise ConfigError("", "window", start, f"leaves {int(m.sum())} samples of the run (need 16)")
     N = result.x.shape[1] // 2
     K = result.tau_cmd.shape[1]
     tau = result.tau_cmd[m, joint]
@@ -244,10 +244,10 @@ def limit_cycle_study(setup, gains, names=("pd-ude", "smc-ude"), settle: float =
     names = tuple(names)
     bad = [n for n in names if n not in ("pd-ude", "smc-ude")]
     if bad:
-        raise ConfigError("<argument>", "names", bad[0], "must be 'pd-ude' or 'smc-ude' (controllers with a UDE)")
+        raise ConfigError("", "names", bad[0], "must be 'pd-ude' or 'smc-ude' (controllers with a UDE)")
     bad = [m for m in models if m not in MODELS]
     if bad:
-        raise ConfigError("<argument>", "models", bad[0], f"must be one of {', '.join(MODELS)}")
+        raise ConfigError("", "models", bad[0], f"must be one of {', '.join(MODELS)}")
     sc = setup.scenario
     start = sc.reference.stop_time + float(settle)
     if not start < sc.duration:

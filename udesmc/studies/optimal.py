@@ -72,7 +72,7 @@ def window_span(scenario, window: str) -> tuple[float, float]:
     spans = {"whole": (0.0, T), "start": (0.0, min(START_WINDOW_S, stop, T)), "stop": (max(min(stop, T) - STOP_LEAD_S, 0.0), T),
              "tracking": (0.0, min(stop, T))}
     if window not in spans:
-        raise ConfigError("<argument>", "window", window, f"must be one of {', '.join(WINDOWS)}")
+        raise ConfigError("", "window", window, f"must be one of {', '.join(WINDOWS)}")
     return spans[window]
 
 
@@ -341,12 +341,12 @@ def solve_window(setup, window: str, options: OCPOptions = OCPOptions(), *, span
     import casadi as ca
 
     if window not in ("start", "stop"):
-        raise ConfigError("<argument>", "window", window, "the optimal control solves 'start' or 'stop'")
+        raise ConfigError("", "window", window, "the optimal control solves 'start' or 'stop'")
     sc = setup.scenario
     Ts = sc.sample_time
     m = int(round(options.control_step / Ts))
     if m < 1 or abs(m * Ts - options.control_step) > 1e-9:
-        raise ConfigError("<argument>", "control_step", options.control_step,
+        raise ConfigError("", "control_step", options.control_step,
                           f"must be a whole multiple of the sample time {Ts} s")
     t0, t1 = window_span(sc, window) if span is None else (float(span[0]), float(span[1]))
     n_samples = int(round((t1 - t0) / Ts))
