@@ -21,7 +21,7 @@ def test_stability_section_content(section):
     assert "Eq. (39) is **confirmed** for every joint's printed matrix" in md
     assert "Joints 3, 5, 6 have a defective double eigenvalue" in md
     assert "marginal, not asymptotic" in md and "s^3 + beta1 s^2 + beta2 s + beta2/t_f" in md
-    assert "**The paper's SMC + UDE gains with its b give an unstable coupled loop**" in md
+    assert "**The design `paper-smc-ude` with its b gives an unstable coupled loop**" in md
     d = section.data["study"]
     ts = np.asarray(d["max_sample_time_s"])
     assert f"{ts.min() * 1e3:.3g} ms" in md

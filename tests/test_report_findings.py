@@ -74,16 +74,25 @@ def test_phase_windows_cover_the_run_once():
 
 
 def test_paper_configuration_is_decided_in_one_place(tmp_path):
+    """One rule (udesmc.studies.defaults.is_paper_configuration): the report's and the Configuration's answers agree."""
     from udesmc.config import load_robot
+    from udesmc.config.design import load_designs
+    from udesmc.studies.defaults import configuration
 
-    params, gains, sc = load_robot(), load_gains(), load_scenario()
-    assert is_paper_configuration(params, gains, sc)
+    params, designs, sc = load_robot(), load_designs(), load_scenario()
+    assert is_paper_configuration(params, sc, designs) and configuration().is_paper
     short = tmp_path / "short.toml"
     short.write_text(_short_scenario())
-    reason = paper_configuration_reason(params, gains, load_scenario(short))
+    reason = paper_configuration_reason(params, load_scenario(short), designs)
     assert reason.startswith("the scenario is not the paper's")
-    other = dataclasses.replace(gains, smc_ude=dataclasses.replace(gains.smc_ude, eta0=(0.2,) * 6))
-    assert not is_paper_configuration(params, other, sc)
+    assert configuration(None, str(short)).is_paper is False
+    other = [dataclasses.replace(d, eta0=(0.2,) * 6) if d.kind == "smc-ude" else d for d in designs]
+    assert not is_paper_configuration(params, sc, other)
+    assert paper_configuration_reason(params, sc, other).startswith("the designs are not the paper's")
+    # names aside, the paper's gains file gives the paper's designs
+    gains = tmp_path / "gains.toml"
+    gains.write_text(open(load_gains().source, encoding="utf-8").read())
+    assert configuration(None, None, (), str(gains)).is_paper
 
 
 def test_per_joint_formatting_collapses_equal_values():
@@ -116,7 +125,8 @@ def test_stability_verdicts_on_a_two_joint_robot(two_joint):
     assert f.n_joints == 2 and f.eq39_confirmed and not f.asymptotic and f.eq39_rightmost_real_1_s == 0.0
     # the filter joint by its rule, not a fixed index
     assert 1 <= f.filter_joint <= 2 and f.filter_joint_rule
-    paper = next(v for v in f.loops if v.name == "smc-ude, b paper")
+    assert study.design == "gains-smc-ude" and study.design_loop_label == "gains-smc-ude, b paper"
+    paper = next(v for v in f.loops if v.name == "gains-smc-ude, b paper")
     assert paper.stable == f.paper_loop_robust == (paper.deciding_real_part_1_s < 0)
     sec = __import__("udesmc.report.stability", fromlist=["render"]).render(ctx, study, f)
     md = sec.markdown
@@ -132,7 +142,8 @@ def test_tracking_verdicts_on_a_two_joint_robot(two_joint):
     ctx, _, _, runs = two_joint
     f = runs.findings
     assert f.n_joints == 2 and not f.paper_configuration and f.paper_table5_percent is None
-    assert "the robot, the gains and the scenario are not the paper's" in f.not_comparable_reason
+    assert "the robot, the scenario and the designs are not the paper's" in f.not_comparable_reason
+    assert f.roles == {"smc": "gains-smc", "pd-ude": "gains-pd-ude", "smc-ude": "gains-smc-ude"}
     for name, o in f.outcomes.items():
         assert o.largest_phase in PHASES and len(o.table5_percent) == 2
         assert o.largest_percent == max(o.table5_percent)
@@ -160,7 +171,7 @@ def test_rendered_sentences_follow_a_flipped_verdict(two_joint):
 
     _, _, _, runs = two_joint
     f = runs.findings
-    won = dataclasses.replace(f, ranking_claim_holds=True, smc_ude_joints_won=2, winner_per_joint=("smc-ude",) * 2)
+    won = dataclasses.replace(f, ranking_claim_holds=True, smc_ude_joints_won=2, winner_per_joint=(f.roles["smc-ude"],) * 2)
     lost = dataclasses.replace(f, ranking_claim_holds=False, smc_ude_joints_won=1)
     text_won = "\n".join(_ranking(dataclasses.replace(runs, findings=won)))
     text_lost = "\n".join(_ranking(dataclasses.replace(runs, findings=lost)))

@@ -69,9 +69,12 @@ def test_section_render_contains_title_and_data():
     assert b'"a": 1.5' in files["x.json"]
 
 
-def test_report_refuses_a_robot_whose_joint_count_differs(robot_files, tmp_path):
+def test_report_refuses_a_scenario_whose_joint_count_differs(robot_files, tmp_path):
+    from udesmc.config import load_scenario
+
     r = subprocess.run([sys.executable, "-m", "udesmc", "report", "--params", str(robot_files["one_arm_two_links"]),
-                        "--out", str(tmp_path / "r")], capture_output=True, text=True, timeout=300)
+                        "--scenario", load_scenario().source, "--out", str(tmp_path / "r")],
+                       capture_output=True, text=True, timeout=300)
     assert r.returncode == 2 and "Traceback" not in r.stderr
     assert "n_joints = 6" in r.stderr and "has 2 joints" in r.stderr
     assert not (tmp_path / "r").exists()

@@ -35,8 +35,8 @@ def test_table5_in_markdown_and_data_come_from_the_runs(section):
     assert "(paper) |" not in section.markdown and "The paper's rows are not shown" in section.markdown
     sc = load_scenario(d["scenario"])
     study = paper_study(prepare(sc, load()), load_gains())
-    for k, v in study.table5().items():
-        np.testing.assert_allclose(f["outcomes"][k]["table5_percent"], v, rtol=1e-12)
+    for k, v in study.table5().items():   # the gains path and the paper's designs: the same runs, bit for bit
+        assert f["outcomes"][f"paper-{k}"]["table5_percent"] == list(v)
         row = f"(this run) | " + " | ".join(f"{x:.2f}" for x in v) + " |"
         assert row in section.markdown, k
     assert "Does SMC + UDE beat the baselines?" in section.markdown
@@ -55,8 +55,8 @@ def test_section_renders_every_figure_it_cites(section):
 def test_linear_comparison_flags_the_unstable_mismatch(section):
     comp = section.data["linear_comparison"]
     # with the paper's b the UDE loops meet r far outside their stable range, the SMC baseline does not
-    assert not any(comp["smc-ude"]["inside"]) and all(comp["smc"]["inside"])
-    assert min(comp["smc-ude"]["r_max"]) > max(np.asarray(comp["smc-ude"]["stable_r_sampled"])[:, 1])
+    assert not any(comp["paper-smc-ude"]["inside"]) and all(comp["paper-smc"]["inside"])
+    assert min(comp["paper-smc-ude"]["r_max"]) > max(np.asarray(comp["paper-smc-ude"]["stable_r_sampled"])[:, 1])
 
 
 def test_torque_limit_bound_is_below_every_run(section):
@@ -73,8 +73,9 @@ def test_tracking_verdicts_on_the_paper_robot(section):
     """The verdict fields on the paper's robot (short scenario): printed gains lose to SMC on every joint."""
     f = section.findings
     assert f.n_joints == 6 and not f.ranking_claim_holds and f.smc_ude_joints_won == 0
-    assert set(f.winner_per_joint) == {"smc"} and f.ranking[0] == "smc"
-    assert set(f.unstable_by_linear) == {"pd-ude", "smc-ude"}
+    assert f.roles == {"smc": "paper-smc", "pd-ude": "paper-pd-ude", "smc-ude": "paper-smc-ude"}
+    assert set(f.winner_per_joint) == {"paper-smc"} and f.ranking[0] == "paper-smc"
+    assert set(f.unstable_by_linear) == {"paper-pd-ude", "paper-smc-ude"}
     assert f.peaks.start_peak_percent[3:] == (0.0, 0.0, 0.0) and min(f.peaks.start_peak_percent[:3]) > 10
     assert f.best_design is not None and f.best_design.startswith("coupled H0, lam ")
     names = [d.name for d in f.designs]
@@ -82,4 +83,4 @@ def test_tracking_verdicts_on_the_paper_robot(section):
     for o in f.outcomes.values():
         assert o.largest_phase in ("start", "tracking", "stop")
     sat = {v.controller: v for v in f.estimator_variants if v.estimator_torque == "saturated"}
-    assert sat["smc-ude"].table5_percent == f.outcomes["smc-ude"].table5_percent
+    assert sat["paper-smc-ude"].table5_percent == f.outcomes["paper-smc-ude"].table5_percent

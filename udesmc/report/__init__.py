@@ -33,9 +33,9 @@ class ReportContext:
     sections: tuple[str, ...] = SECTIONS
     cache: dict = field(default_factory=dict)
     design_paths: tuple[str, ...] = ()
-    #: The sections read :attr:`gains` (the Tables 2-4 layout), so its joint count is checked; False once
-    #: every section reads :attr:`designs` instead.
-    gains_required: bool = True
+    #: The sections read :attr:`gains` (the Tables 2-4 layout), so its joint count is checked. False: every
+    #: section reads :attr:`designs` (a gains file given with ``--gains`` is still checked).
+    gains_required: bool = False
 
     @cached_property
     def robot(self):

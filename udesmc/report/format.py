@@ -11,7 +11,18 @@ __all__ = ["PHASE_TEXT", "num", "per_joint", "table", "z", "zs", "joints_list", 
 
 
 def num(v, fmt: str = "{:.3g}") -> str:
-    """One value; "-" for None or NaN."""
+    """One value; "-" for None or NaN.
+
+    Parameters
+    ----------
+    v : float, complex or None
+    fmt : str
+        Format of a real value.
+
+    Returns
+    -------
+    str
+    """
     if v is None or (isinstance(v, float) and np.isnan(v)):
         return "-"
     if isinstance(v, (complex, np.complexfloating)):
@@ -20,7 +31,19 @@ def num(v, fmt: str = "{:.3g}") -> str:
 
 
 def per_joint(values, fmt: str = "{:.3g}", unit: str = "") -> str:
-    """Per-joint values in one phrase: "-0.1 1/s on every joint" when they print the same, else the list."""
+    """Per-joint values in one phrase: "-0.1 1/s on every joint" when they print the same, else the list.
+
+    Parameters
+    ----------
+    values : sequence of float
+    fmt : str
+    unit : str
+        Appended after the values ("" for none).
+
+    Returns
+    -------
+    str
+    """
     items = [num(v, fmt) for v in values]
     u = f" {unit}" if unit else ""
     if len(items) > 1 and len(set(items)) == 1:
@@ -29,11 +52,33 @@ def per_joint(values, fmt: str = "{:.3g}", unit: str = "") -> str:
 
 
 def pct(v, fmt: str = "{:.3g}") -> str:
+    """A value in percent, "-" for None.
+
+    Parameters
+    ----------
+    v : float or None
+        In %.
+    fmt : str
+
+    Returns
+    -------
+    str
+    """
     return num(v, fmt) + " %" if v is not None else "-"
 
 
 def joints_list(js) -> str:
-    """"joints 3, 5, 6" / "joint 2" / "no joint"."""
+    """"joints 3, 5, 6" / "joint 2" / "no joint".
+
+    Parameters
+    ----------
+    js : iterable of int
+        1-based joints.
+
+    Returns
+    -------
+    str
+    """
     js = list(js)
     if not js:
         return "no joint"
@@ -41,7 +86,19 @@ def joints_list(js) -> str:
 
 
 def z(v, digits: int = 4) -> str:
-    """A complex eigenvalue as "re" or "re +/- im j"."""
+    """A complex eigenvalue as "re" or "re +/- im j".
+
+    Parameters
+    ----------
+    v : complex
+        (1/s).
+    digits : int
+        Significant digits.
+
+    Returns
+    -------
+    str
+    """
     v = complex(v)
     if abs(v.imag) <= 1e-12 * max(1.0, abs(v)):
         return f"{v.real:.{digits}g}"
@@ -49,12 +106,34 @@ def z(v, digits: int = 4) -> str:
 
 
 def zs(values, digits: int = 4) -> str:
-    """Eigenvalues, rightmost first."""
+    """Eigenvalues, rightmost first.
+
+    Parameters
+    ----------
+    values : array_like of complex
+        (1/s).
+    digits : int
+
+    Returns
+    -------
+    str
+    """
     return ", ".join(z(v, digits) for v in sorted(np.asarray(values, dtype=complex), key=lambda w: (-w.real, w.imag)))
 
 
 def table(headers, rows) -> str:
-    """A Markdown table."""
+    """A Markdown table.
+
+    Parameters
+    ----------
+    headers : sequence
+    rows : sequence of sequences
+        One cell per header.
+
+    Returns
+    -------
+    str
+    """
     out = "| " + " | ".join(str(h) for h in headers) + " |\n|" + "---|" * len(headers) + "\n"
     for r in rows:
         out += "| " + " | ".join(str(c) for c in r) + " |\n"

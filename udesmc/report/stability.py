@@ -7,6 +7,8 @@ Computed by :func:`udesmc.studies.stability.stability_study` and
 
 from __future__ import annotations
 
+import numpy as np
+
 from .format import joints_list, num, per_joint, table, zs
 from .writer import Section, figure_ref
 
@@ -22,7 +24,7 @@ def compute(ctx, progress=None):
 
     if progress:
         progress("linear study (Eq. 39, robustness, design search)", 0, 1)
-    study = stability_study(ctx.robot, ctx.true_robot, ctx.gains, ctx.scenario, ctx.nominal)
+    study = stability_study(ctx.robot, ctx.true_robot, ctx.designs, ctx.scenario, ctx.nominal)
     if progress:
         progress("linear study done", 1, 1)
     return study, stability_findings(study, ctx.scenario)
@@ -63,20 +65,21 @@ def _spectrum(f, g) -> list[str]:
         ["slowest eigenvalue, switching term linearised", per_joint(f.linearised_slowest_1_s, unit="1/s")],
         ["its time constant", f"{f.linearised_time_constant_s:.3g} s"],
         ["the references' period", f"{f.reference_period_s:.3g} s"],
-        ["D of the D sgn(s) term (reaches s = 0 in finite time while abs(d_tilde) < D)", per_joint(g.D, "{:g}")]])]
+        ["D of the D sgn(s) term (reaches s = 0 in finite time while abs(d_tilde) < D)", per_joint(g.D, "{:g}") if g.D is not None else "-"]])]
     return md
 
 
 def _implemented(f, study, g) -> list[str]:
     L = study.eq39.params
-    rows = [[jv.joint, zs(g.observer_poles[j]), f"[{L.beta1[j]:g}, {L.beta2[j]:g}]", zs(jv.implemented),
+    rows = [[jv.joint, zs(np.roots([1.0, L.beta1[j], L.beta2[j]])), f"[{L.beta1[j]:g}, {L.beta2[j]:g}]",
+             zs(jv.implemented),
              f"{jv.implemented_max_error:.3g}"] for j, jv in enumerate(study.eq39.joints)]
     return ["## The loop as implemented differs from Eq. (38)", "",
             "Only positions are measured, so the UDE takes the observer's rate x_hat2, not the true rate of Eq. (35): "
             "the (e_o, d_tilde) block has the characteristic polynomial s^3 + beta1 s^2 + beta2 s + beta2/t_f instead "
             "of (s^2 + beta1 s + beta2)(s + 1/t_f). Two constructions (the printed matrix, and `control.interconnect` "
             "of the blocks) agree; `udesmc design --estimator-poles=P1,P2,P3` places the three poles directly.", "",
-            table(["joint", "observer poles (Table 2, 1/s)", "L = [beta1, beta2]", "as implemented (1/s)",
+            table(["joint", "observer poles (1/s)", "L = [beta1, beta2]", "as implemented (1/s)",
                    "distance to Eq. (39) (1/s)"], rows),
             "Real part of the implemented estimator's lightly damped pair: "
             + per_joint(f.implemented_pair_real_1_s, unit="1/s") + ".", ""]
@@ -126,9 +129,9 @@ def _coupled(f, study) -> list[str]:
           f"All {f.n_joints} loops linearised together about configurations along the reference (velocity terms left "
           "out, switching term linearised), on the +20 % robot:", "",
           table(["design", "deciding eigenvalue: largest real part (1/s)", "stable"], rows)]
-    md.append(("The paper's SMC + UDE gains with its b give a **stable** coupled loop on the +20 % robot."
+    md.append((f"The design `{study.design}` with its b gives a **stable** coupled loop on the +20 % robot."
                if f.paper_loop_robust else
-               "**The paper's SMC + UDE gains with its b give an unstable coupled loop** on the +20 % robot: "
+               f"**The design `{study.design}` with its b gives an unstable coupled loop** on the +20 % robot: "
                "the nonlinear runs with the printed gains cannot be expected to track (tracking section)."))
     md += ["", f"![Coupled loop along the reference]({figure_ref(NAME, 'coupled')})", ""]
     return md
@@ -172,10 +175,10 @@ def _designs(study, f) -> list[str]:
 def render(ctx, study, findings) -> Section:
     """The section from the computed study and findings (formatting only)."""
     f = findings
-    g = ctx.gains.smc_ude
+    g = next(d for d in ctx.designs if d.name == study.design)
     figs = {"pole_maps": study.eq39.plot(), "bode": study.filters.plot(), "mismatch": study.sweep.plot(),
             "coupled": study.plot_coupled()}
-    md = [f"SMC + UDE gains of Table 2 (`{ctx.gains.source.split('/')[-1]}`) on the decoupled model "
+    md = [f"The design `{g.name}` ({g.kind}) on the decoupled model "
           "theta'' = b tau + d of Eq. (26)-(28), built from the same controller blocks the simulation runs.", ""]
     md += _eq39(f, study) + _spectrum(f, g) + _implemented(f, study, g) + _filters(f) + _mismatch(f, study)
     md += _coupled(f, study) + _designs(study, f)

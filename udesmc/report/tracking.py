@@ -18,7 +18,15 @@ from .writer import Section, figure_ref
 __all__ = ["build", "compute", "render", "TrackingRuns"]
 
 NAME = "tracking"
-LABEL = {"smc": "1. SMC", "pd-ude": "2. PD + UDE", "smc-ude": "3. SMC + UDE"}
+
+
+def _label(f, name: str) -> str:
+    """A design's row label: its name and kind, e.g. "paper-smc-ude (SMC + UDE)"."""
+    from ..studies.report_data import KIND_TEXT
+
+    kind = f.kinds.get(name)
+    return f"{name} ({KIND_TEXT[kind]})" if kind else name
+
 
 
 @dataclass
@@ -42,15 +50,31 @@ class TrackingRuns:
 
 
 def compute(ctx, progress=None) -> TrackingRuns:
-    """Every run of the section and its :class:`~udesmc.studies.report_data.TrackingFindings`."""
+    """Every run of the section and its :class:`~udesmc.studies.report_data.TrackingFindings`.
+
+    The configuration's designs (``ctx.designs``) each run with their own structure
+    (:func:`udesmc.studies.report_data.run_report_designs`); the set-up takes the main design's nominal model
+    (:func:`udesmc.studies.report_data.main_design`).
+
+    Parameters
+    ----------
+    ctx : ReportContext
+    progress : callable(step, done, total), optional
+
+    Returns
+    -------
+    TrackingRuns
+    """
     from ..errors import DesignError
     from ..sim.decoupled import decoupled_setup
+    from ..sim.design import design_setup
     from ..sim.scenario import prepare
     from ..studies.paper import linear_comparison
-    from ..studies.report_data import design_outcome, limit_bound, run_paper_controllers, tracking_findings
+    from ..studies.report_data import (design_outcome, flipped_estimator_torque, limit_bound, main_design,
+                                       other_nominal, run_report_designs, tracking_findings, with_nominal)
     from ..studies.sound import gain_spread, sound_design_study, zoh_counterpart
 
-    steps = ["the paper's controllers", "the other b", "decoupled model", "momentum check",
+    steps = ["the designs", "the other b", "decoupled model", "momentum check",
              "estimators fed the other torque", "coupled-H0 design", "diagonal-b design", "ZOH counterpart",
              "torque-limit bound", "linear comparison"]
     count = iter(range(len(steps)))
@@ -59,26 +83,31 @@ def compute(ctx, progress=None) -> TrackingRuns:
         if progress:
             progress(steps[i], next(count), len(steps))
 
-    sc, gains = ctx.scenario, ctx.gains
-    method = sc.controller.nominal_b
+    sc, designs = ctx.scenario, list(ctx.designs)
+    main = main_design(designs)
     step(0)
-    setup = prepare(sc, ctx.robot, nominal=ctx.nominal[method])
-    study = run_paper_controllers(setup, gains)
+    setup = design_setup(main, prepare(sc, ctx.robot, nominal=ctx.nominal["paper"]))
+    study = run_report_designs(setup, designs)
     step(1)
-    other = "free_floating" if method == "paper" else "paper"
-    study_other = run_paper_controllers(prepare(sc, ctx.robot, nominal=ctx.nominal[other]), gains)
+    other = other_nominal(main)
+    study_other = run_report_designs(prepare(sc, ctx.robot, nominal=ctx.nominal[other]),
+                                     [with_nominal(d, other) for d in designs])
     step(2)
-    dec = run_paper_controllers(decoupled_setup(setup), gains)
+    dec = run_report_designs(decoupled_setup(setup), designs)
     step(3)
-    off = prepare(sc, ctx.robot, nominal=ctx.nominal[method], perturbation=False)
+    off = prepare(sc, ctx.robot, nominal=setup.nominal, perturbation=False)
     t_mom = min(2.0, sc.duration)
-    mom = run_paper_controllers(off, gains, duration=t_mom)
+    mom = run_report_designs(off, designs, duration=t_mom)
     step(4)
-    torque = sc.controller.estimator_torque
-    flip = "commanded" if torque == "saturated" else "saturated"
-    ude = [n for n in study.names if n != "smc"]
-    variants = {torque: type(study)({n: study[n] for n in ude}, setup),
-                flip: run_paper_controllers(setup, gains, names=ude, estimator_torque=flip)}
+    ude = [d for d in designs if d.has_estimator]
+    variants = {}
+    if ude:
+        flipped = run_report_designs(setup, [flipped_estimator_torque(d) for d in ude])
+        for d in ude:
+            variants.setdefault(d.structure.estimator_torque, {})[d.name] = study[d.name]
+        for d in ude:
+            variants.setdefault(flipped_estimator_torque(d).structure.estimator_torque, {})[d.name] = flipped[d.name]
+    variants = {k: type(study)(v, setup) for k, v in variants.items()}
     sounds, errs = {}, {}
     for i, nom in ((5, "coupled"), (6, "diagonal")):
         step(i)
@@ -87,7 +116,7 @@ def compute(ctx, progress=None) -> TrackingRuns:
         except DesignError as exc:
             errs[nom] = str(exc)
     step(7)
-    main = None
+    main_sound = None
     zoh = None
     spread = None
     if "diagonal" in sounds:
@@ -96,21 +125,40 @@ def compute(ctx, progress=None) -> TrackingRuns:
     step(8)
     bound = limit_bound(setup)
     step(9)
-    comp = linear_comparison(study, gains)
-    dec_comp = linear_comparison(dec, gains)
-    findings = tracking_findings(study=study, comparison=comp, gains=gains, params=ctx.params, variants=variants,
-                                 sounds=sounds, sound_errors=errs, bound=bound, momentum=mom)
+    comp = linear_comparison(study, designs)
+    dec_comp = linear_comparison(dec, designs)
+    files = {k: design_file_path(k) for k in sounds}
+    findings = tracking_findings(study=study, comparison=comp, designs=designs, params=ctx.params, variants=variants,
+                                 sounds=sounds, sound_errors=errs, bound=bound, momentum=mom, design_files=files)
     if findings.best_design is not None:
-        main = next(s for s in sounds.values() if _name(s) == findings.best_design)
-        zoh = zoh_counterpart(setup, main)
+        main_sound = next(s for s in sounds.values() if _name(s) == findings.best_design)
+        zoh = zoh_counterpart(setup, main_sound)
         if zoh is not None:
             findings = dataclasses.replace(findings, zoh_counterpart=design_outcome(
-                zoh, findings.outcomes["smc-ude"].table5_percent,
-                None if findings.paper_table5_percent is None else findings.paper_table5_percent["smc-ude"]))
+                zoh, findings.outcomes[main.name].table5_percent,
+                None if findings.paper_table5_percent is None else findings.paper_table5_percent[main.name]))
     if progress:
         progress("done", len(steps), len(steps))
     return TrackingRuns(setup, study, comp, study_other, other, dec, dec_comp, mom, t_mom, sounds, errs, zoh, spread,
                         findings)
+
+
+#: The names of the report's sound designs in their design files, by nominal model.
+SOUND_DESIGN_NAMES = {"coupled": "sound-coupled-h0", "diagonal": "sound-diagonal-b"}
+
+
+def design_file_path(kind: str) -> str:
+    """The design file of the sound design `kind` ("coupled" or "diagonal"), relative to the report folder.
+
+    Parameters
+    ----------
+    kind : str
+
+    Returns
+    -------
+    str
+    """
+    return f"designs/{SOUND_DESIGN_NAMES[kind]}.toml"
 
 
 def _name(sound) -> str:
@@ -127,13 +175,15 @@ def _ratio_figure(runs):
     fig = Figure(figsize=(8, 4.2), layout="constrained")
     ax = fig.subplots()
     x = np.arange(1, K + 1)
-    for off, name, color in ((-0.2, "pd-ude", "C1"), (0.2, "smc-ude", "C2")):
+    f = runs.findings
+    for off, kind, color in ((-0.2, "pd-ude", "C1"), (0.2, "smc-ude", "C2")):
+        name = f.roles.get(kind)
         if name not in comp:
             continue
         c = comp[name]
         ax.vlines(x + off, c.stable_r_sampled[:, 0], c.stable_r_sampled[:, 1], color=color, lw=6, alpha=0.35,
-                  label=f"{LABEL[name]}: stable r at T_s (linear)")
-        ax.vlines(x + off, c.r_min, c.r_max, color=color, lw=2.0, label=f"{LABEL[name]}: r along the run")
+                  label=f"{_label(f, name)}: stable r at T_s (linear)")
+        ax.vlines(x + off, c.r_min, c.r_max, color=color, lw=2.0, label=f"{_label(f, name)}: r along the run")
     ax.axhline(1.0, color="k", lw=0.8, ls=":")
     ax.set_yscale("log")
     ax.set_xticks(x)
@@ -168,14 +218,14 @@ def _table5(runs) -> list[str]:
     joints = [f"joint {i + 1}" for i in range(K)]
     rows = []
     for k, o in f.outcomes.items():
-        rows.append([f"{LABEL.get(k, k)} (this run)"] + _row_cells(o.table5_percent))
+        rows.append([f"{_label(f, k)} (this run)"] + _row_cells(o.table5_percent))
         if f.paper_table5_percent is not None and k in f.paper_table5_percent:
-            rows.append([f"{LABEL.get(k, k)} (paper)"] + _row_cells(f.paper_table5_percent[k]))
+            rows.append([f"{_label(f, k)} (paper)"] + _row_cells(f.paper_table5_percent[k]))
     md = ["## Table 5: 100 max|e_i| / A_i (%)", "", table(["controller"] + joints, rows)]
     if not f.paper_configuration:
         md.append(f"The paper's rows are not shown: {f.not_comparable_reason}. What compares is the stability and "
                   "the ranking below.")
-    verdicts = [[LABEL.get(k, k), f"{o.largest_percent:.3g} % (joint {o.largest_joint})", PHASE_TEXT[o.largest_phase],
+    verdicts = [[_label(f, k), f"{o.largest_percent:.3g} % (joint {o.largest_joint})", PHASE_TEXT[o.largest_phase],
                  f"yes, at t = {o.diverged_at_s:.3g} s" if o.diverged else "no",
                  f"{o.at_limit_fraction_percent:.1f} %",
                  "yes" if all(f.linear_inside[k]) else "no"] for k, o in f.outcomes.items()]
@@ -194,7 +244,7 @@ def _table5(runs) -> list[str]:
 
 def _measures(runs) -> list[str]:
     f = runs.findings
-    rows = [[LABEL.get(k, k), f"{o.rms_max_rad:.4g}", f"{o.tv_tau_Nm:.4g}", f"{o.commanded_beyond_limit_percent:.1f}",
+    rows = [[_label(f, k), f"{o.rms_max_rad:.4g}", f"{o.tv_tau_Nm:.4g}", f"{o.commanded_beyond_limit_percent:.1f}",
              f"{o.base_attitude_max_rad:.3g}", "yes" if o.diverged else "no"] for k, o in f.outcomes.items()]
     return ["## Other measures", "",
             table(["controller", "max RMS error (rad)", "max total variation of tau (N m)",
@@ -210,12 +260,15 @@ def _ranking(runs) -> list[str]:
     K = f.n_joints
     md = ["## Does SMC + UDE beat the baselines?", "",
           table(["", *[f"joint {i + 1}" for i in range(K)]],
-                [["best controller"] + [LABEL.get(w, w) for w in f.winner_per_joint]])]
-    if f.ranking_claim_holds:
+                [["best controller"] + [_label(f, w) for w in f.winner_per_joint]])]
+    if f.ranking_claim_holds is None:
+        md.append("Not decided: the designs do not include an SMC + UDE design and a baseline. By the largest entry "
+                  "the order is " + ", ".join(_label(f, k) for k in f.ranking) + ".")
+    elif f.ranking_claim_holds:
         md.append("Yes: SMC + UDE has the smallest entry on every joint, as Table 5 claims.")
     else:
         md.append(f"No: SMC + UDE has the smallest entry on {f.smc_ude_joints_won} of {K} joints. By the largest "
-                  "entry the order is " + ", ".join(LABEL.get(k, k) for k in f.ranking) + ".")
+                  "entry the order is " + ", ".join(_label(f, k) for k in f.ranking) + ".")
     if f.ratio_to_paper is not None:
         md.append("Against the paper's SMC + UDE row this run is " + per_joint(f.ratio_to_paper, "{:.3g}", "x") + ".")
     md.append("")
@@ -230,13 +283,13 @@ def _ranking(runs) -> list[str]:
     md[-1] += (f" {b.achievable_percent:.3g} % is achievable (optimal control, re-simulated)."
                if b.achievable_percent is not None else f" The other side: {b.missing_reason}.")
     if f.paper_rows_below_bound:
-        md.append("The paper's rows for " + " and ".join(LABEL.get(k, k) for k in f.paper_rows_below_bound)
+        md.append("The paper's rows for " + " and ".join(_label(f, k) for k in f.paper_rows_below_bound)
                   + " lie below it: out of reach for any controller on this robot under these assumptions (the "
                   "paper's parameters and metric window are not given).")
     md += ["", "### Estimators fed the commanded or the applied torque", "",
            "Feeding the estimators the applied (saturated) torque is the UDE's anti-windup; fed the commanded torque, "
            "the UDE absorbs the clipped part. The paper's UDE controllers both ways (Table 5 row, %):", ""]
-    rows = [[LABEL.get(v.controller, v.controller), v.estimator_torque] + _row_cells(v.table5_percent, "{:.3g}")
+    rows = [[_label(f, v.controller), v.estimator_torque] + _row_cells(v.table5_percent, "{:.3g}")
             + [f"yes, at t = {v.left_bounds_at_s:.3g} s" if v.left_bounds else "no"] for v in f.estimator_variants]
     md.append(table(["controller", "estimators fed", *[f"joint {i + 1}" for i in range(K)], "left the bounds"], rows))
     if len(f.within_bounds_under) == len({v.estimator_torque for v in f.estimator_variants}):
@@ -255,7 +308,7 @@ def _linear(runs) -> list[str]:
     rows = []
     for k, c in runs.comparison.items():
         for j in range(f.n_joints):
-            rows.append([LABEL[k], str(j + 1), f"{c.r_min[j]:.3g} - {c.r_max[j]:.3g}",
+            rows.append([_label(f, k), str(j + 1), f"{c.r_min[j]:.3g} - {c.r_max[j]:.3g}",
                          f"{c.stable_r_sampled[j, 0]:.3g} - {c.stable_r_sampled[j, 1]:.3g}",
                          num(c.predicted_dominant[j]), num(c.predicted_dominant_r[j]), "yes" if c.inside[j] else "NO"])
     md = ["### Why, in terms of the linear analysis", "",
@@ -265,7 +318,7 @@ def _linear(runs) -> list[str]:
                  "dominant eigenvalue at the run's mean r (1/s)", "inside"], rows),
           f"![r along the run against the stable range]({figure_ref(NAME, 'r_against_stable_range')})", ""]
     if f.unstable_by_linear:
-        md.append("Outside the stable range: " + " and ".join(LABEL.get(k, k) for k in f.unstable_by_linear)
+        md.append("Outside the stable range: " + " and ".join(_label(f, k) for k in f.unstable_by_linear)
                   + ". The runs agree where they saturate or diverge (table above: samples at the limit, left the "
                   "bounds); a run that stays within the bounds while outside its range is a limit cycle held by "
                   "the torque limit.")
@@ -276,29 +329,32 @@ def _linear(runs) -> list[str]:
     joints = [f"joint {i + 1}" for i in range(K)]
     md += [f"The other b of Eq. (9)-(10) (\"{runs.other_b}\", b = " + per_joint(runs.study_other.setup.b, "{:.4g}")
            + "):", "",
-           table(["controller"] + joints, [[LABEL.get(k, k)] + _row_cells(v) for k, v in runs.study_other.table5().items()]),
+           table(["controller"] + joints, [[_label(f, k)] + _row_cells(v) for k, v in runs.study_other.table5().items()]),
            "### The printed gains on their own model (no coupling, r = 1)", "",
            "The same runs with the controllers' own decoupled model as the plant (Eq. 10 + Eq. 40, the b the "
            "controllers use):", "",
-           table(["controller"] + joints, [[LABEL.get(k, k)] + _row_cells(v) for k, v in runs.decoupled.table5().items()]),
+           table(["controller"] + joints, [[_label(f, k)] + _row_cells(v) for k, v in runs.decoupled.table5().items()]),
            f"![errors on the decoupled model]({figure_ref(NAME, 'decoupled_errors')})", ""]
     p = f.peaks
-    md += ["Linearised about the sliding surface the SMC + UDE error obeys (s + lambda)(s + eta0) e = 0. From the "
-           "plant at rest, e(0) = -theta_d(0) and e'(0) = -theta_d'(0) of each joint's OWN reference (the reference "
-           "acceleration is fed forward); at the stop e' jumps by the reference rate there. Peaks without "
-           "saturation:", "",
-           table(["", *joints], [
-               ["initial reference rate (rad/s)"] + _row_cells(p.initial_rate_rad_s, "{:.3g}"),
-               ["start peak (% of A)"] + _row_cells(p.start_peak_percent, "{:.3g}"),
-               ["reference rate at the stop (rad/s)"] + _row_cells(p.stop_rate_jump_rad_s, "{:.3g}"),
-               ["stop peak (% of A)"] + _row_cells(p.stop_peak_percent, "{:.3g}")]),
-           "Both then decay with the slow pole " + per_joint(p.slow_pole_1_s, "{:g}", "1/s") + ". Measured decay "
-           "after the stop against the prediction:", ""]
-    rows = [[LABEL[k], per_joint(c.measured_decay), per_joint(c.predicted_dominant), per_joint(c.fit_residual, "{:.2g}")]
+    if p is not None:
+        md += ["Linearised about the sliding surface the SMC + UDE error obeys (s + lambda)(s + eta0) e = 0. From the "
+               "plant at rest, e(0) = -theta_d(0) and e'(0) = -theta_d'(0) of each joint's OWN reference (the reference "
+               "acceleration is fed forward); at the stop e' jumps by the reference rate there. Peaks without "
+               "saturation:", "",
+               table(["", *joints], [
+                   ["initial reference rate (rad/s)"] + _row_cells(p.initial_rate_rad_s, "{:.3g}"),
+                   ["start peak (% of A)"] + _row_cells(p.start_peak_percent, "{:.3g}"),
+                   ["reference rate at the stop (rad/s)"] + _row_cells(p.stop_rate_jump_rad_s, "{:.3g}"),
+                   ["stop peak (% of A)"] + _row_cells(p.stop_peak_percent, "{:.3g}")]),
+               "Both then decay with the slow pole " + per_joint(p.slow_pole_1_s, "{:g}", "1/s") + ". Measured decay "
+               "after the stop against the prediction:", ""]
+    else:
+        md += ["Measured decay after the stop against the prediction:", ""]
+    rows = [[_label(f, k), per_joint(c.measured_decay), per_joint(c.predicted_dominant), per_joint(c.fit_residual, "{:.2g}")]
             for k, c in runs.decoupled_comparison.items()]
     md.append(table(["controller (decoupled model)", "measured decay of e' (1/s)", "predicted dominant eigenvalue (1/s)",
                      "fit residual"], rows))
-    rows = [[LABEL[k], per_joint(c.measured_decay), per_joint(c.fit_residual, "{:.2g}")]
+    rows = [[_label(f, k), per_joint(c.measured_decay), per_joint(c.fit_residual, "{:.2g}")]
             for k, c in runs.comparison.items()]
     md += ["On the full model (a large residual: not one decaying exponential, e.g. a limit cycle at the limit):", "",
            table(["controller (full model)", "measured decay (1/s)", "fit residual"], rows)]
@@ -321,7 +377,9 @@ def _designs(runs) -> list[str]:
     if "coupled" in runs.sounds and runs.sounds["coupled"].screening:
         md += [table(["shortlisted coupled-H0 design (nominal robot, %)"] + joints,
                      [[k] + _row_cells(v) for k, v in runs.sounds["coupled"].screening.items()])]
-    rows = [[d.name, d.torque_handling, f"{d.margin_1_s:.3g} / {d.sampled_margin_1_s:.3g}",
+    link = {d.name: f.design_files.get(d.nominal) for d in f.designs}
+    rows = [[d.name + (f" ([design file]({link[d.name]}))" if link.get(d.name) else ""), d.torque_handling,
+             f"{d.margin_1_s:.3g} / {d.sampled_margin_1_s:.3g}",
              f"{d.gain_ratio_range[0]:.3g} - {d.gain_ratio_range[1]:.3g}", f"{d.run.largest_percent:.3g} %",
              PHASE_TEXT[d.run.largest_phase], f"{d.run.at_limit_fraction_percent:.1f} %",
              f"yes, at t = {d.run.diverged_at_s:.3g} s" if d.run.diverged else "no",
@@ -337,9 +395,10 @@ def _designs(runs) -> list[str]:
     if z is not None:
         rows.append([f"{z.name} (this run)"] + _row_cells(z.run.table5_percent))
         rows.append([f"{z.name}, linear prediction (steady state)"] + _row_cells(z.predicted_percent, "{:.2g}"))
-    rows.append(["SMC + UDE, printed gains (this run)"] + _row_cells(f.outcomes["smc-ude"].table5_percent))
+    main = runs.study.names[0] if "smc-ude" not in f.roles else f.roles["smc-ude"]
+    rows.append([f"{_label(f, main)} (this run)"] + _row_cells(f.outcomes[main].table5_percent))
     if f.paper_table5_percent is not None:
-        rows.append(["SMC + UDE (paper)"] + _row_cells(f.paper_table5_percent["smc-ude"]))
+        rows.append([f"{_label(f, main)} (paper)"] + _row_cells(f.paper_table5_percent[main]))
     md += ["Table 5 of the designs (%):", "", table(["run"] + joints, rows)]
     if f.best_design is None:
         md.append("Every design left the bounds.")
@@ -364,9 +423,10 @@ def render(ctx, runs: TrackingRuns) -> Section:
 
     f = runs.findings
     study = runs.study
+    observed = f.roles.get("smc-ude", f.roles.get("pd-ude", study.names[0]))
     figures = {"fig4_references": study.plot("references"), "fig5_errors": study.plot("errors"),
-               "fig6_estimate": study.plot("estimate", controller="smc-ude"),
-               "fig7_rates": study.plot("rates", controller="smc-ude"),
+               "fig6_estimate": study.plot("estimate", controller=observed),
+               "fig7_rates": study.plot("rates", controller=observed),
                "r_against_stable_range": _ratio_figure(runs),
                "decoupled_errors": runs.decoupled.plot_errors("Tracking errors, printed gains on their own decoupled "
                                                               "model (r = 1)")}
@@ -374,8 +434,8 @@ def render(ctx, runs: TrackingRuns) -> Section:
         best = next(s for s in runs.sounds.values() if _name(s) == f.best_design)
         figures["sound_design_errors"] = best.study.plot_errors(f"Tracking errors of {f.best_design} "
                                                                 "(NOT the paper's gains or model)")
-    md = ["The paper's simulation study on the full nonlinear free-floating model, gains of Tables 2-4.", "",
-          _scenario_table(runs)]
+    md = ["The configuration's designs (" + ", ".join(f"`{n}`" for n in study.names) + ") on the full nonlinear "
+          "free-floating model, each with its own structure.", "", _scenario_table(runs)]
     md += _table5(runs) + _measures(runs) + _ranking(runs) + _linear(runs) + _designs(runs)
     data = {"scenario": display_source(runs.setup.scenario.source), "b": runs.setup.b, "findings": f.to_dict(),
             "summary": _summary(study),
@@ -393,7 +453,35 @@ def render(ctx, runs: TrackingRuns) -> Section:
     if runs.zoh is not None:
         data["zoh_counterpart_design"] = design_dict(runs.zoh.design)
     return Section(name=NAME, title="Tracking on the full free-floating model (Table 5, Figures 4-7)",
-                   markdown="\n".join(md), figures=figures, data=data, findings=f)
+                   markdown="\n".join(md), figures=figures, data=data, findings=f, files=design_files(runs))
+
+
+def design_files(runs) -> dict:
+    """{relative path: TOML bytes} of the sound designs' design files (:func:`design_file_path`).
+
+    Each file reproduces the report's run of its design: ``udesmc simulate --design FILE`` on the same
+    robot and scenario (:func:`udesmc.studies.report_data.sound_design_file`).
+
+    Parameters
+    ----------
+    runs : TrackingRuns
+
+    Returns
+    -------
+    dict
+    """
+    from ..config.design import design_to_toml
+    from ..studies.report_data import design_name, sound_design_file
+
+    sc = runs.setup.scenario
+    out = {}
+    for kind, s in runs.sounds.items():
+        d = sound_design_file(s, SOUND_DESIGN_NAMES[kind], sc)
+        head = (f"{design_name(s.design)}: a design beyond the paper found by udesmc report "
+                f"(udesmc.linear.search.propose_design) for the robot\n{display_source(runs.setup.robot.params.source)} "
+                f"in the scenario {display_source(sc.source)}. Run it with: udesmc simulate --design THIS_FILE")
+        out[design_file_path(kind)] = design_to_toml(d, header_comment=head).encode("utf-8")
+    return out
 
 
 

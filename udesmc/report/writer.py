@@ -46,6 +46,8 @@ class Section:
         Every number the section quotes (written to ``reports/<name>.json``).
     findings : object, optional
         The section's typed result (verdict fields) the index's summary reads.
+    files : dict of str -> bytes
+        Further files of the section (e.g. design files), {path relative to the report folder: content}.
     """
 
     name: str
@@ -54,12 +56,13 @@ class Section:
     figures: dict = field(default_factory=dict)
     data: dict = field(default_factory=dict)
     findings: object = None
+    files: dict = field(default_factory=dict)
 
     def render(self) -> dict[str, bytes]:
         """All files of the section as {relative path: bytes}, rendered in memory."""
         import matplotlib.pyplot as plt
 
-        files = {}
+        files = dict(self.files)
         for key, fig in self.figures.items():
             files[figure_ref(self.name, key)] = figure_png_bytes(fig)
             plt.close(fig)

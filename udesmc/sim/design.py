@@ -108,7 +108,7 @@ def build_controller(design: Design, setup: ScenarioSetup):
     ConfigError
         If the design's joint count differs from the robot's (naming the design's file).
     """
-    check_joint_count(design, setup.n_joints, setup.robot.params.source)
+    check_joint_count(design, setup.n_joints, getattr(getattr(setup.robot, "params", None), "source", "of the set-up"))
     nm = design_nominal(design, setup)
     b = np.asarray(nm.controller_input, dtype=float)
     limit = setup.saturation if design.structure.torque == "allocate" else None

@@ -38,7 +38,8 @@ from ..config.scenario import (ActuatorSpec, Bounds, ControllerOptions, Perturba
                                Scenario)
 
 __all__ = ["derived_scenario", "derived_designs", "derived_configuration", "design_from_proposal",
-           "is_paper_robot", "Configuration", "configuration", "DERIVED_SOURCE", "perturbation_pattern"]
+           "is_paper_robot", "is_paper_configuration", "paper_configuration_reason", "Configuration", "configuration",
+           "DERIVED_SOURCE", "perturbation_pattern"]
 
 #: The `source` of derived objects, as messages and reports name them.
 DERIVED_SOURCE = "udesmc.studies.defaults.derived_configuration"
@@ -344,14 +345,74 @@ def configuration(params=None, scenario=None, designs=(), gains=None, *, need_de
             if d.name in seen:
                 raise ConfigError(d.source, "name", d.name, f"a design of this name is already given by {seen[d.name]}")
             seen[d.name] = d.source
-    is_paper = (paper_robot and _same_scenario(sc, load_scenario())
-                and (not need_designs or _paper_designs(out)))
+    is_paper = is_paper_configuration(robot.params, sc, out if need_designs else None)
     notice = None
     if derived:
         notice = (f"udesmc: {robot.params.source} is not the paper's robot: using the "
                   f"{' and '.join(derived)} derived from it by {DERIVED_SOURCE} (`udesmc init` writes them)")
     return Configuration(robot=robot, scenario=sc, designs=out, derived=tuple(derived), is_paper=is_paper,
                          notice=notice, paper_robot=paper_robot)
+
+
+def paper_configuration_reason(params, scenario: Scenario, designs=None) -> str:
+    """Why a configuration is not the paper's, "" when it is (the one rule; see :func:`is_paper_configuration`).
+
+    Parameters
+    ----------
+    params : RobotParams
+    scenario : Scenario
+    designs : sequence of Design or None
+        None: the designs are not part of the question (a command that runs no controller).
+
+    Returns
+    -------
+    str
+        E.g. "the robot and the designs are not the paper's (Tables 1-4, Eq. 40), so the paper's Table 5
+        values do not apply to this configuration"; "" for the paper's configuration.
+    """
+    from ..config import load_scenario
+
+    parts = []
+    if not is_paper_robot(params):
+        parts.append("the robot")
+    if not _same_scenario(scenario, load_scenario()):
+        parts.append("the scenario")
+    if designs is not None and not _paper_designs(designs):
+        parts.append("the designs")
+    if not parts:
+        return ""
+    names = parts[0] if len(parts) == 1 else ", ".join(parts[:-1]) + " and " + parts[-1]
+    return (names + (" is" if len(parts) == 1 else " are") + " not the paper's (Tables 1-4, Eq. 40), "
+            "so the paper's Table 5 values do not apply to this configuration")
+
+
+def is_paper_configuration(params, scenario: Scenario, designs=None) -> bool:
+    """True when robot, scenario and designs are the paper's: the one function that decides whether the
+    paper's Table 5 values are shown and compared (:attr:`Configuration.is_paper` is its answer).
+
+    Robot and designs are compared by content (:func:`is_paper_robot`; the designs' kind, structure and
+    gains, names aside), the scenario by its values.
+
+    Parameters
+    ----------
+    params : RobotParams
+    scenario : Scenario
+    designs : sequence of Design or None
+        None: not part of the question.
+
+    Returns
+    -------
+    bool
+
+    Examples
+    --------
+    >>> from udesmc.config import load_robot, load_scenario
+    >>> from udesmc.config.design import load_designs
+    >>> from udesmc.studies.defaults import is_paper_configuration
+    >>> is_paper_configuration(load_robot(), load_scenario(), load_designs())
+    True
+    """
+    return paper_configuration_reason(params, scenario, designs) == ""
 
 
 def _paper_designs(designs) -> bool:

@@ -126,19 +126,34 @@ class JointComparison:
         return {self.UNIT_KEYS.get(k, k): getattr(self, k) for k in self.__dataclass_fields__}
 
 
-def linear_comparison(study: Study, gains) -> dict:
-    """{controller: JointComparison} for every controller of `study` (the paper's controllers).
+def linear_comparison(study: Study, designs) -> dict:
+    """{design name: JointComparison} for every design of `study` run with its own structure.
 
-    The decay is measured on [stop + 1 s, end] of each run; runs that diverged are
-    compared up to their end.
+    Each design's controller is built as its run used it (:func:`udesmc.sim.design.build_controller` on
+    the run's own set-up). The decay is measured on [stop + 1 s, end] of each run; runs that diverged
+    are compared up to their end.
+
+    Parameters
+    ----------
+    study : Study
+        From :func:`udesmc.sim.design.run_designs` (keyed by design name).
+    designs : sequence of Design
+        The designs of `study`; those not in it are left out.
+
+    Returns
+    -------
+    dict
+        {design name: JointComparison}, in the order of `designs`.
     """
-    setup = study.setup
-    Ts = setup.sample_time
-    ctrls = {c.name: c for c in paper_controllers(gains, setup.b, Ts, [n for n in study.names
-                                                                      if n in CONTROLLER_NAMES])}
+    from ..sim.design import build_controller
+
     out = {}
-    for name, c in ctrls.items():
-        res = study[name]
+    for d in designs:
+        if d.name not in study.names:
+            continue
+        res = study[d.name]
+        c = build_controller(d, res.setup)
+        Ts = res.setup.sample_time
         sigma, resid = res.decay_after_stop()
         ratio = res.b_ratio()
         rmin, rmax, rmean = ratio.min(axis=0), ratio.max(axis=0), ratio.mean(axis=0)
@@ -151,5 +166,6 @@ def linear_comparison(study: Study, gains) -> dict:
         notes = []
         if res.diverged:
             notes.append(res.diverged)
-        out[name] = JointComparison(name, sigma, resid, dom1, dom_r, rmin, rmax, rmean, cont, samp, inside, notes)
+        out[d.name] = JointComparison(d.name, sigma, resid, dom1, dom_r, rmin, rmax, rmean, cont, samp, inside,
+                                      notes)
     return out

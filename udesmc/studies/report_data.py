@@ -21,8 +21,10 @@ import numpy as np
 __all__ = ["PHASES", "Progress", "is_paper_configuration", "paper_configuration_reason", "phase_windows",
            "phase_percent", "ControllerOutcome", "outcome", "StartStopPeaks", "start_stop_peaks", "LoopVerdict",
            "StabilityFindings", "stability_findings", "EstimatorVariant", "LimitBound", "limit_bound",
-           "DesignOutcome", "design_outcome", "TrackingFindings", "tracking_findings", "Claim", "claims", "filter_joint_rule",
-           "run_paper_controllers", "design_name", "design_dict", "OBSERVER_TOLERANCE_PERCENT", "VALUES_TOLERANCE"]
+           "DesignOutcome", "design_outcome", "TrackingFindings", "tracking_findings", "Claim", "claims",
+           "filter_joint_rule", "KIND_TEXT", "roles", "main_design", "design_loop", "with_nominal", "other_nominal",
+           "flipped_estimator_torque", "run_report_designs", "sound_design_file", "design_name", "design_dict",
+           "OBSERVER_TOLERANCE_PERCENT", "VALUES_TOLERANCE"]
 
 #: The parts of a run, in order: the start transient, tracking, and from the references' stop to the end.
 PHASES = ("start", "tracking", "stop")
@@ -60,63 +62,248 @@ def _t(v) -> tuple:
     return tuple(float(x) for x in np.asarray(v, dtype=float).ravel())
 
 
-# --- the configuration ----------------------------------------------------------------------------------
-def _strip(x):
-    return dataclasses.replace(x, source="")
-
-
-def paper_configuration_reason(params, gains, scenario) -> str:
-    """Why the configuration is not the paper's ("" when it is: robot, gains and scenario all the embedded files).
+# --- the configuration and the designs ------------------------------------------------------------------
+def is_paper_configuration(params, scenario, designs=None) -> bool:
+    """True when robot, scenario and designs are the paper's: :func:`udesmc.studies.defaults.is_paper_configuration`.
 
     Parameters
     ----------
     params : RobotParams
-    gains : Gains or None
     scenario : Scenario
+    designs : sequence of Design or None
+        None: the designs are not part of the question.
+
+    Returns
+    -------
+    bool
     """
-    from ..config import load_gains, load_robot, load_scenario
+    from .defaults import is_paper_configuration as rule
 
-    parts = []
-    if _strip(params) != _strip(load_robot()):
-        parts.append("the robot")
-    if gains is not None and _strip(gains) != _strip(load_gains()):
-        parts.append("the gains")
-    if _strip(scenario) != _strip(load_scenario()):
-        parts.append("the scenario")
-    if not parts:
-        return ""
-    names = parts[0] if len(parts) == 1 else ", ".join(parts[:-1]) + " and " + parts[-1]
-    return (names + (" is" if len(parts) == 1 else " are") + " not the paper's (Tables 1-4, Eq. 40), "
-            "so the paper's Table 5 values do not apply to this configuration")
+    return rule(params, scenario, designs)
 
 
-def is_paper_configuration(params, gains, scenario) -> bool:
-    """True when robot, gains and scenario are the embedded defaults (the paper's configuration).
+def paper_configuration_reason(params, scenario, designs=None) -> str:
+    """Why the configuration is not the paper's ("" when it is): :func:`udesmc.studies.defaults.paper_configuration_reason`.
 
-    The one function that decides whether the paper's Table 5 values are shown and compared.
+    Parameters
+    ----------
+    params : RobotParams
+    scenario : Scenario
+    designs : sequence of Design or None
+
+    Returns
+    -------
+    str
     """
-    return paper_configuration_reason(params, gains, scenario) == ""
+    from .defaults import paper_configuration_reason as rule
+
+    return rule(params, scenario, designs)
 
 
-def run_paper_controllers(setup, gains, names=None, **options):
-    """The paper's controllers (printed gains) run on `setup`: the one place the report builds them.
+#: How a design's kind reads in the report.
+KIND_TEXT = {"smc": "SMC", "pd-ude": "PD + UDE", "smc-ude": "SMC + UDE"}
+
+
+def roles(designs) -> dict:
+    """{kind: name} of the first design of each kind: the rows the paper's claims compare.
+
+    The SMC + UDE row is the first ``smc-ude`` design, the baselines the first ``smc`` and ``pd-ude``
+    designs, whatever their names.
+
+    Parameters
+    ----------
+    designs : sequence of Design
+
+    Returns
+    -------
+    dict
+        Only the kinds that are given.
+    """
+    out = {}
+    for d in designs:
+        out.setdefault(d.kind, d.name)
+    return out
+
+
+def main_design(designs):
+    """The design whose structure the report's set-up takes: the first SMC + UDE design, else the first.
+
+    Parameters
+    ----------
+    designs : sequence of Design
+
+    Returns
+    -------
+    Design
+    """
+    designs = list(designs)
+    return next((d for d in designs if d.kind == "smc-ude"), designs[0])
+
+
+def design_loop(design, b, linearise_switching: bool = False):
+    """The linear loop parameters (:class:`udesmc.linear.LoopParameters`) of a UDE `design` with nominal gains `b`.
+
+    Parameters
+    ----------
+    design : Design
+        Of kind "pd-ude" or "smc-ude".
+    b : array_like, shape (K,)
+        Nominal input gains b_ii (1/(kg m^2)), Eq. (10).
+    linearise_switching : bool
+        k sgn(s) ~ eta0 s near s = 0.
+
+    Returns
+    -------
+    LoopParameters
+        Its ``law`` is the design's kind (what :func:`udesmc.linear.verify_eq39` reads).
+    """
+    from ..control.controllers import PDUDE, SMCUDE
+    from ..linear.joint import LoopParameters
+
+    b = np.asarray(b, dtype=float)
+    if design.kind == "smc-ude":
+        c = SMCUDE(design.lam, design.eta0, design.D, design.tf, design.observer_poles, b, None,
+                   design.structure.hold, observer_gain=design.observer_gain)
+    else:
+        c = PDUDE(design.kp, design.kd, design.tf, design.observer_poles, b, None, design.structure.hold,
+                  observer_gain=design.observer_gain)
+    return LoopParameters.from_controller(c, linearise_switching)   # law = the kind ("smc-ude" or "pd-ude")
+
+
+def with_nominal(design, nominal: str):
+    """`design` with its nominal model replaced by the method `nominal` of Eq. (9)-(10).
+
+    Parameters
+    ----------
+    design : Design
+    nominal : {"paper", "free_floating", "coupled"}
+
+    Returns
+    -------
+    Design
+    """
+    st = dataclasses.replace(design.structure, nominal=nominal, b=None, H0=None)
+    return dataclasses.replace(design, structure=st)
+
+
+def other_nominal(design) -> str:
+    """The other b of Eq. (9)-(10) the report compares with: "free_floating" for a design on the paper's b,
+    else "paper".
+
+    Parameters
+    ----------
+    design : Design
+
+    Returns
+    -------
+    str
+    """
+    return "free_floating" if design.structure.nominal == "paper" else "paper"
+
+
+def flipped_estimator_torque(design):
+    """`design` with its estimators fed the other torque ("commanded" <-> "saturated").
+
+    Parameters
+    ----------
+    design : Design
+
+    Returns
+    -------
+    Design
+    """
+    st = design.structure
+    flip = "commanded" if st.estimator_torque == "saturated" else "saturated"
+    return dataclasses.replace(design, structure=dataclasses.replace(st, estimator_torque=flip))
+
+
+def run_report_designs(setup, designs, **options):
+    """Run `designs` on `setup`, each with its own structure, as one Study keyed by design name.
+
+    Designs that share the set-up's nominal model and their estimator feed and anti-windup run
+    batched in one :func:`udesmc.sim.engine.run` (as the report always ran the paper's three), every
+    other design on its own (:func:`udesmc.sim.design.run_designs`); each controller is the one
+    :func:`udesmc.sim.design.build_controller` makes of its design.
 
     Parameters
     ----------
     setup : ScenarioSetup
-    gains : Gains
-    names : sequence of str, optional
-    **options : passed to :func:`udesmc.studies.paper.paper_study`
-    """
-    from .paper import paper_study
+    designs : sequence of Design
+        Distinct names.
+    **options
+        Passed to :func:`udesmc.sim.engine.run` (duration, substeps).
 
-    return paper_study(setup, gains, **({} if names is None else {"names": names}), **options)
+    Returns
+    -------
+    Study
+        ``study[design.name]`` in the order of `designs`; its setup the first design's.
+    """
+    from ..sim.design import build_controller, design_setup, run_designs
+    from ..sim.engine import run
+    from ..sim.results import Study
+
+    designs = list(designs)
+    groups = []
+    for d in designs:
+        st = d.structure
+        key = (st.estimator_torque, st.anti_windup)
+        if design_setup(d, setup) is setup and groups and groups[-1][0] == key:
+            groups[-1][1].append(d)
+        else:
+            groups.append((key if design_setup(d, setup) is setup else None, [d]))
+    results, wall = {}, 0.0
+    for key, ds in groups:
+        if key is None:
+            part = run_designs(setup, ds, **options)
+        else:
+            part = run(setup, [build_controller(d, setup) for d in ds], estimator_torque=key[0],
+                       anti_windup=key[1], keep_going=True, **options)
+        results.update(part.results)
+        wall += part.wall_s
+    return Study({d.name: results[d.name] for d in designs}, design_setup(designs[0], setup), wall_s=wall)
+
+
+def sound_design_file(sound, name: str, scenario):
+    """A sound design (:class:`~udesmc.studies.sound.SoundDesign`) as the design file that reproduces its run.
+
+    Built by :func:`udesmc.studies.defaults.design_from_proposal`, with the torque handling and the
+    estimator feed the report's run used (the scenario's options).
+
+    Parameters
+    ----------
+    sound : SoundDesign
+    name : str
+        The design's name in the file.
+    scenario : Scenario
+        The scenario the design ran in.
+
+    Returns
+    -------
+    Design
+    """
+    from .defaults import design_from_proposal
+
+    c = scenario.controller
+    return design_from_proposal(sound.design, name, torque="allocate" if sound.torque_limit is not None else "clip",
+                                estimator_torque=c.estimator_torque, anti_windup=bool(c.anti_windup))
 
 
 # --- windows of a run -----------------------------------------------------------------------------------
 def phase_windows(reference_spec, duration: float) -> dict:
     """{phase: (t0, t1)} (s): "start" the first quarter of the references' active time (3 s for the paper's
     12 s), "tracking" up to the stop, "stop" from the stop to the end of the run.
+
+    Parameters
+    ----------
+    reference_spec : ReferenceSpec
+        Its ``stop_time`` (s).
+    duration : float
+        The run (s).
+
+    Returns
+    -------
+    dict
+        {"start" | "tracking" | "stop": (t0, t1)} (s).
     """
     stop = float(min(reference_spec.stop_time, duration))
     t1 = 0.25 * stop
@@ -124,7 +311,19 @@ def phase_windows(reference_spec, duration: float) -> dict:
 
 
 def phase_percent(result, windows: dict) -> dict:
-    """{phase: (K,) 100 max|e_i| / A_i (%) over the window}; NaN where the window holds no sample."""
+    """{phase: (K,) 100 max|e_i| / A_i (%) over the window}; NaN where the window holds no sample.
+
+    Parameters
+    ----------
+    result : TrackingResult
+    windows : dict
+        From :func:`phase_windows` (s).
+
+    Returns
+    -------
+    dict
+        {phase: (K,) array (%)}.
+    """
     amp = np.asarray(result.setup.scenario.reference.amplitude, dtype=float)
     e = np.abs(result.error)
     out = {}
@@ -138,12 +337,33 @@ def phase_percent(result, windows: dict) -> dict:
 class ControllerOutcome(_Dict):
     """One controller's run on the full model, with its verdicts.
 
-    table5_percent : 100 max|e_i| / A_i per joint (%); largest_percent, largest_joint (1-based);
-    phase_percent : {phase: per joint (%)}; largest_phase : "start" | "tracking" | "stop", where the largest
-    entry arises; diverged, diverged_at_s (None unless diverged); at_limit_fraction_percent : samples with some
-    joint's applied torque at the limit (%); commanded_beyond_limit_percent : largest per joint fraction of
-    samples with the commanded torque beyond the limit (%); tv_tau_Nm : largest total variation of tau (N m);
-    rms_max_rad; base_attitude_max_rad.
+    Parameters
+    ----------
+    name : str
+        The design (controller) name.
+    table5_percent : tuple
+        100 max|e_i| / A_i per joint (%).
+    largest_percent : float
+        Its largest entry (%).
+    largest_joint : int
+        1-based.
+    phase_percent : dict
+        {phase: per joint (%)}.
+    largest_phase : str
+        "start" | "tracking" | "stop", where the largest entry arises.
+    diverged : bool
+    diverged_at_s : float or None
+        When it left the bounds (s).
+    at_limit_fraction_percent : float
+        Samples with some joint's applied torque at the limit (%).
+    commanded_beyond_limit_percent : float
+        Largest per joint fraction of samples with the commanded torque beyond the limit (%).
+    tv_tau_Nm : float
+        Largest total variation of tau (N m).
+    rms_max_rad : float
+        Largest RMS error (rad).
+    base_attitude_max_rad : float
+        Largest base attitude (rad).
     """
 
     name: str
@@ -162,7 +382,16 @@ class ControllerOutcome(_Dict):
 
 
 def outcome(result) -> ControllerOutcome:
-    """:class:`ControllerOutcome` of one :class:`~udesmc.sim.results.TrackingResult`."""
+    """:class:`ControllerOutcome` of one :class:`~udesmc.sim.results.TrackingResult`.
+
+    Parameters
+    ----------
+    result : TrackingResult
+
+    Returns
+    -------
+    ControllerOutcome
+    """
     m = result.metrics
     row = np.asarray(m.ratio_percent, dtype=float)
     sc = result.setup.scenario
@@ -183,13 +412,31 @@ def outcome(result) -> ControllerOutcome:
 
 
 def design_name(design) -> str:
-    """A design's distinct name: nominal model, lam, eta0, estimator hold (e.g. "coupled H0, lam 10, eta0 3, FOH")."""
+    """A design's distinct name: nominal model, lam, eta0, estimator hold (e.g. "coupled H0, lam 10, eta0 3, FOH").
+
+    Parameters
+    ----------
+    design : ProposedDesign
+
+    Returns
+    -------
+    str
+    """
     nominal = "coupled H0" if design.nominal == "coupled" else f"diagonal b ({design.b_scale:g} x mean diag H*^-1)"
     return f"{nominal}, lam {design.lam[0]:g}, eta0 {design.eta0[0]:g}, {design.hold.upper()}"
 
 
 def design_dict(design) -> dict:
-    """A ProposedDesign's fields for JSON, its predicted error in percent (``predicted_percent``, %)."""
+    """A ProposedDesign's fields for JSON, its predicted error in percent (``predicted_percent``, %).
+
+    Parameters
+    ----------
+    design : ProposedDesign
+
+    Returns
+    -------
+    dict
+    """
     d = dict(design.to_dict())
     d["predicted_percent"] = 100.0 * np.asarray(d.pop("predicted_ratio"), dtype=float)
     return d
@@ -218,6 +465,21 @@ class StartStopPeaks(_Dict):
     reference (its acceleration is fed forward and leaves no error in this model), so a joint whose reference
     starts at rest (A (1 - cos w t)) has a start peak of 0. At the stop the reference rate jumps to 0:
     e'(stop+) - e'(stop-) = theta_d'(stop-). Peaks in % of A, without saturation.
+
+    Parameters
+    ----------
+    initial_rate_rad_s : tuple
+        theta_d'(0) per joint (rad/s).
+    initial_acceleration_rad_s2 : tuple
+        theta_d''(0) per joint (rad/s^2).
+    start_peak_percent : tuple
+        Start peak per joint (% of A).
+    stop_rate_jump_rad_s : tuple
+        The reference rate just before the stop (rad/s).
+    stop_peak_percent : tuple
+        Stop peak per joint (% of A).
+    slow_pole_1_s : tuple
+        -eta0 per joint (1/s).
     """
 
     initial_rate_rad_s: tuple
@@ -229,7 +491,25 @@ class StartStopPeaks(_Dict):
 
 
 def start_stop_peaks(reference, amplitude, lam, eta0, stop_time: float) -> StartStopPeaks:
-    """:class:`StartStopPeaks` of the references `reference(t) -> (pos, vel, acc)` with SMC gains `lam`, `eta0`."""
+    """:class:`StartStopPeaks` of the references `reference(t) -> (pos, vel, acc)` with SMC gains `lam`, `eta0`.
+
+    Parameters
+    ----------
+    reference : callable
+        t (s) -> (angles (rad), rates (rad/s), accelerations (rad/s^2)), each (n, K).
+    amplitude : array_like
+        A_i (rad).
+    lam : array_like
+        Sliding-surface slope (1/s), Eq. (20).
+    eta0 : array_like
+        Reaching gain (rad/s^2), Eq. (25).
+    stop_time : float
+        When the references stop (s).
+
+    Returns
+    -------
+    StartStopPeaks
+    """
     p0, v0, a0 = (np.asarray(x, dtype=float)[0] for x in reference(np.array([0.0])))
     vs = np.asarray(reference(np.array([np.nextafter(stop_time, 0.0)]))[1], dtype=float)[0]
     amp = np.broadcast_to(np.asarray(amplitude, dtype=float), v0.shape)
@@ -246,6 +526,15 @@ def filter_joint_rule(eq39) -> tuple[int, str]:
 
     The first joint with a defective double eigenvalue of Eq. (39) (an observer pole at -1/t_f, the case
     where numerics are hardest); without one, the last joint.
+
+    Parameters
+    ----------
+    eq39 : Eq39Verification
+
+    Returns
+    -------
+    (int, str)
+        The 0-based joint and the rule.
     """
     for jv in eq39.joints:
         if np.max(jv.multiplicity) > 1:
@@ -255,7 +544,16 @@ def filter_joint_rule(eq39) -> tuple[int, str]:
 
 @dataclass(frozen=True)
 class LoopVerdict(_Dict):
-    """A coupled loop's verdict: stable iff its deciding (rightmost) eigenvalue's real part is < 0 (1/s)."""
+    """A coupled loop's verdict: stable iff its deciding (rightmost) eigenvalue's real part is < 0 (1/s).
+
+    Parameters
+    ----------
+    name : str
+        The loop's label ("<design>, b <method>", or a design beyond the paper).
+    stable : bool
+    deciding_real_part_1_s : float
+        (1/s).
+    """
 
     name: str
     stable: bool
@@ -266,13 +564,57 @@ class LoopVerdict(_Dict):
 class StabilityFindings(_Dict):
     """The stability section's verdicts.
 
-    eq39_confirmed, eq39_max_error_1_s; defective_joints (1-based); defective_pole_1_s (-1/t_f of the first);
-    asymptotic (False when Eq. 39's rightmost eigenvalue is 0: marginal), eq39_rightmost_real_1_s;
-    linearised_slowest_1_s per joint with the switching term linearised, its time constant (s);
-    filter_joint (1-based) and filter_joint_rule; filter magnitudes; implemented_pair_real_1_s (real part of
-    the implemented estimator's complex pair, per joint; NaN without a pair); per-joint stable r ranges;
-    joints_leaving_range (paper's b, 1-based); max_sample_time_ms (the smallest over joints) and its joint; loops (coupled loop verdicts
-    on the true robot); paper_loop_robust (the paper's SMC + UDE with its b stable on the +20 % robot).
+    Parameters
+    ----------
+    n_joints : int
+    eq39_confirmed : bool
+        Eq. (39) confirmed on every joint.
+    eq39_max_error_1_s : float
+        Largest eigenvalue error (1/s).
+    defective_joints : tuple
+        1-based joints with a defective double eigenvalue.
+    defective_pole_1_s : float or None
+        -1/t_f of the first (1/s).
+    defective_max_error_1_s : float or None
+        (1/s).
+    asymptotic : bool
+        False when Eq. (39)'s rightmost eigenvalue is 0 (marginal).
+    eq39_rightmost_real_1_s : float
+        (1/s).
+    linearised_slowest_1_s : tuple
+        Per joint, with the switching term linearised (1/s).
+    linearised_time_constant_s : float
+        (s).
+    reference_period_s : float
+        (s).
+    filter_joint : int
+        1-based joint whose filters are shown.
+    filter_joint_rule : str
+    filter_bandwidth_rad_s, implemented_bandwidth_rad_s : float
+        -3 dB points of G_f and of the implemented filter (rad/s).
+    implemented_peak_dB : float
+    attenuation_at_reference, implemented_attenuation_at_reference : float
+        abs(1 - G) at the reference frequency.
+    implemented_pair_real_1_s : tuple
+        Real part of the implemented estimator's complex pair per joint (1/s; NaN without a pair).
+    stable_r_continuous, stable_r_sampled : tuple
+        Per joint stable (r_min, r_max).
+    joints_leaving_range : tuple
+        1-based joints whose r with the paper's b leaves the range.
+    max_sample_time_ms : float
+        The smallest over joints of the largest stable T_s (ms).
+    max_sample_time_joint : int
+        1-based.
+    max_sample_time_per_joint_ms : tuple
+        (ms).
+    sample_time_ms : float
+        The scenario's T_s (ms).
+    loops : tuple of LoopVerdict
+        The coupled loops on the true robot.
+    paper_loop_robust : bool
+        The SMC + UDE design with its own b stable on the +20 % robot.
+    paper_loop_deciding_real_1_s : float
+        (1/s).
     """
 
     n_joints: int
@@ -307,7 +649,17 @@ class StabilityFindings(_Dict):
 
 
 def stability_findings(study, scenario) -> StabilityFindings:
-    """:class:`StabilityFindings` of a :class:`~udesmc.studies.stability.StabilityStudy`."""
+    """:class:`StabilityFindings` of a :class:`~udesmc.studies.stability.StabilityStudy`.
+
+    Parameters
+    ----------
+    study : StabilityStudy
+    scenario : Scenario
+
+    Returns
+    -------
+    StabilityFindings
+    """
     eq = study.eq39
     defective = [jv for jv in eq.joints if np.max(jv.multiplicity) > 1]
     rightmost = max(float(np.max(np.real(jv.predicted))) for jv in eq.joints)
@@ -326,7 +678,7 @@ def stability_findings(study, scenario) -> StabilityFindings:
     if study.proposed_full_coupled is not None:
         loops[design_name(study.proposed_full)] = study.proposed_full_coupled
     verdicts = tuple(LoopVerdict(k, bool(c.stable), float(c.worst)) for k, c in loops.items())
-    paper = study.coupled["smc-ude, b paper"]
+    paper = study.coupled[study.design_loop_label]
     return StabilityFindings(
         n_joints=len(eq.joints), eq39_confirmed=bool(eq.ok),
         eq39_max_error_1_s=max(float(jv.max_error) for jv in eq.joints),
@@ -357,6 +709,20 @@ class EstimatorVariant(_Dict):
     """A paper UDE controller run with its estimators fed the "commanded" or the "saturated" (applied) torque.
 
     Feeding the applied torque is the UDE's anti-windup (the estimate then never absorbs the clipped part).
+
+    Parameters
+    ----------
+    controller : str
+        The design name.
+    estimator_torque : str
+        "commanded" or "saturated".
+    table5_percent : tuple
+        (%).
+    largest_percent : float
+        (%).
+    left_bounds : bool
+    left_bounds_at_s : float or None
+        (s).
     """
 
     controller: str
@@ -373,6 +739,22 @@ class LimitBound(_Dict):
 
     window : the window over which max |e| is taken; initial_state : the plant's state at t = 0;
     achievable_percent : the best row found by optimal control (None when not available) and missing_reason.
+
+    Parameters
+    ----------
+    row_percent : float
+        The bound on the largest entry of a Table 5 row (%).
+    window : str
+    window_s : tuple
+        (t0, t1) (s).
+    initial_state : str
+    accel_limit_rad_s2 : float
+        (rad/s^2).
+    achievable_percent : float or None
+        (%).
+    missing_reason : str
+    source : str
+        The function that computed it.
     """
 
     row_percent: float
@@ -387,7 +769,16 @@ class LimitBound(_Dict):
 
 def limit_bound(setup) -> LimitBound:
     """The lower bound the report renders: ``limit_brackets(setup)["whole"]`` where it exists, else the
-    whole-window LP of :func:`udesmc.studies.bound.torque_limit_bound` (plant at rest at q = 0)."""
+    whole-window LP of :func:`udesmc.studies.bound.torque_limit_bound` (plant at rest at q = 0).
+
+    Parameters
+    ----------
+    setup : ScenarioSetup
+
+    Returns
+    -------
+    LimitBound
+    """
     from . import bound as _bound
 
     sc = setup.scenario
@@ -405,7 +796,34 @@ def limit_bound(setup) -> LimitBound:
 
 @dataclass(frozen=True)
 class DesignOutcome(_Dict):
-    """A design beyond the paper run on the scenario: its name, linear margins and run."""
+    """A design beyond the paper run on the scenario: its name, linear margins and run.
+
+    Parameters
+    ----------
+    name : str
+        :func:`design_name`.
+    nominal : str
+        "diagonal" or "coupled".
+    hold : str
+    lam_1_s : float
+        (1/s).
+    eta0_rad_s2 : float
+        (rad/s^2).
+    margin_1_s, sampled_margin_1_s : float
+        Coupled-loop margins (1/s).
+    linearly_stable : bool
+    gain_ratio_range : tuple
+        Effective gains r.
+    predicted_percent : tuple
+        Predicted steady-state error (%).
+    torque_handling : str
+        "allocation" or "clipping".
+    run : ControllerOutcome
+    joints_better_than_printed : int
+        Joints better than the main design's run.
+    joints_better_than_paper : int or None
+        Joints better than the paper's SMC + UDE row (None when not comparable).
+    """
 
     name: str
     nominal: str
@@ -425,7 +843,20 @@ class DesignOutcome(_Dict):
 
 def design_outcome(sound, printed_row, paper_row=None) -> DesignOutcome:
     """:class:`DesignOutcome` of a :class:`~udesmc.studies.sound.SoundDesign` beside the printed gains' row (%)
-    and the paper's (None when the configuration is not the paper's)."""
+    and the paper's (None when the configuration is not the paper's).
+
+    Parameters
+    ----------
+    sound : SoundDesign
+    printed_row : array_like
+        The main design's Table 5 row (%).
+    paper_row : array_like, optional
+        The paper's SMC + UDE row (%).
+
+    Returns
+    -------
+    DesignOutcome
+    """
     d = sound.design
     o = outcome(sound.result)
     row = np.asarray(o.table5_percent)
@@ -441,17 +872,65 @@ def design_outcome(sound, printed_row, paper_row=None) -> DesignOutcome:
 
 @dataclass(frozen=True)
 class TrackingFindings(_Dict):
-    """The tracking section's verdicts (paper's controllers on the scenario, and the designs beyond the paper).
+    """The tracking section's verdicts (the configuration's designs on the scenario, and the designs beyond the paper).
 
-    paper_configuration, not_comparable_reason; paper_table5_percent (None unless the paper's configuration);
-    outcomes {controller: ControllerOutcome}; winner_per_joint (controller name per joint); ranking (by the
-    largest entry, best first); smc_ude_joints_won; ranking_claim_holds (SMC + UDE best on every joint);
-    ratio_to_paper (run / paper per joint, SMC + UDE; None unless comparable); values_reproduced;
-    paper_rows_below_bound (controllers whose paper row no controller can reach); estimator_variants and
-    within_bounds_under (the estimator-torque conventions under which no UDE controller left the bounds); linear_inside
-    {controller: per joint r inside the stable range}; peaks; estimator_variants; bound; designs; best_design;
-    momentum drifts (kg m/s or kg m^2/s, largest component); zoh_counterpart (the best design's lam and eta0 with
-    the zero-order-hold estimator).
+    Parameters
+    ----------
+    n_joints : int
+    paper_configuration : bool
+        Robot, scenario and designs are the paper's (:func:`is_paper_configuration`).
+    not_comparable_reason : str
+        Why the paper's Table 5 values do not apply ("" when they do).
+    nominal_b : str
+        The nominal model of the main design (:func:`main_design`).
+    estimator_torque : str
+        What its estimators take.
+    kinds : dict
+        {design name: kind}.
+    roles : dict
+        {kind: design name}: the rows the paper's claims compare (:func:`roles`).
+    outcomes : dict
+        {design name: ControllerOutcome}.
+    winner_per_joint : tuple
+        The design name with the smallest entry per joint.
+    ranking : tuple
+        By the largest entry, best first (runs that left the bounds last).
+    smc_ude_joints_won : int or None
+        Joints won by the SMC + UDE design (None without one).
+    ranking_claim_holds : bool or None
+        The SMC + UDE design best on every joint (None without one, or without a baseline).
+    paper_table5_percent : dict or None
+        {design name: the paper's row (%)}, only for the paper's configuration.
+    ratio_to_paper : tuple or None
+        SMC + UDE run / paper per joint.
+    values_reproduced : bool or None
+        Every entry within :data:`VALUES_TOLERANCE` of the paper's.
+    paper_rows_below_bound : tuple
+        Designs whose paper row no controller can reach.
+    linear_inside : dict
+        {design name: per joint, r inside the stable range}.
+    unstable_by_linear : tuple
+    peaks : StartStopPeaks or None
+        Of the SMC + UDE design (None without one).
+    estimator_variants : tuple of EstimatorVariant
+    within_bounds_under : tuple
+        The estimator-torque conventions under which no UDE design left the bounds.
+    bound : LimitBound
+    chattering_smc_ude_Nm, chattering_smc_Nm : float or None
+        Largest total variation of tau (N m) of the SMC + UDE and the SMC designs.
+    observer_error_percent : float or None
+        The SMC + UDE design's observer (:data:`OBSERVER_TOLERANCE_PERCENT`).
+    designs : tuple of DesignOutcome
+        The sound designs beyond the paper.
+    best_design : str or None
+    momentum_drift_without_eq40, momentum_drift_with_eq40 : float
+        Largest component (kg m/s or kg m^2/s).
+    design_errors : dict
+        {kind: message} of the sound designs the tools did not find.
+    zoh_counterpart : DesignOutcome or None
+        The best design's lam and eta0 with the zero-order-hold estimator.
+    design_files : dict
+        {sound design kind: path of its design file relative to the report folder}.
     """
 
     n_joints: int
@@ -459,30 +938,33 @@ class TrackingFindings(_Dict):
     not_comparable_reason: str
     nominal_b: str
     estimator_torque: str
+    kinds: dict
+    roles: dict
     outcomes: dict
     winner_per_joint: tuple
     ranking: tuple
-    smc_ude_joints_won: int
-    ranking_claim_holds: bool
+    smc_ude_joints_won: int | None
+    ranking_claim_holds: bool | None
     paper_table5_percent: dict | None
     ratio_to_paper: tuple | None
     values_reproduced: bool | None
     paper_rows_below_bound: tuple
     linear_inside: dict
     unstable_by_linear: tuple
-    peaks: StartStopPeaks
+    peaks: StartStopPeaks | None
     estimator_variants: tuple
     within_bounds_under: tuple
     bound: LimitBound
-    chattering_smc_ude_Nm: float
-    chattering_smc_Nm: float
-    observer_error_percent: float
+    chattering_smc_ude_Nm: float | None
+    chattering_smc_Nm: float | None
+    observer_error_percent: float | None
     designs: tuple
     best_design: str | None
     momentum_drift_without_eq40: float
     momentum_drift_with_eq40: float
     design_errors: dict = field(default_factory=dict)
     zoh_counterpart: DesignOutcome | None = None
+    design_files: dict = field(default_factory=dict)
 
 
 def _winners(outcomes: dict, K: int) -> tuple:
@@ -499,39 +981,61 @@ def _observer_error_percent(result) -> float:
     return 100.0 * float(np.max(err)) / scale if scale > 0 else float("nan")
 
 
-def tracking_findings(*, study, comparison, gains, params, variants: dict, sounds: dict, sound_errors: dict,
-                      bound: LimitBound, momentum) -> TrackingFindings:
+def tracking_findings(*, study, comparison, designs, params, variants: dict, sounds: dict, sound_errors: dict,
+                      bound: LimitBound, momentum, design_files: dict | None = None) -> TrackingFindings:
     """:class:`TrackingFindings` from the runs of the report's tracking section.
 
     Parameters
     ----------
-    study : Study of the paper's controllers on the scenario
-    comparison : {controller: JointComparison} (:func:`udesmc.studies.paper.linear_comparison`)
-    gains : Gains; params : RobotParams
-    variants : {estimator_torque: Study} of the paper's UDE controllers with each estimator torque
-    sounds : {"coupled" | "diagonal": SoundDesign}; sound_errors : {kind: message}
+    study : Study
+        The designs on the scenario (keyed by design name).
+    comparison : dict
+        {design name: JointComparison} (:func:`udesmc.studies.paper.linear_comparison`).
+    designs : sequence of Design
+        The designs of `study`, in order.
+    params : RobotParams
+    variants : dict
+        {estimator_torque: Study} of the UDE designs with each estimator torque.
+    sounds : dict
+        {"coupled" | "diagonal": SoundDesign}.
+    sound_errors : dict
+        {kind: message}.
     bound : LimitBound
-    momentum : Study of the paper's controllers with Eq. (40) off (momentum conserved)
+    momentum : Study
+        The designs with Eq. (40) off (momentum conserved).
+    design_files : dict, optional
+        {sound design kind: relative path of its design file}.
+
+    Returns
+    -------
+    TrackingFindings
     """
     from .paper import PAPER_TABLE5
 
+    designs = list(designs)
     setup = study.setup
     sc = setup.scenario
     K = setup.n_joints
-    reason = paper_configuration_reason(params, gains, sc)
+    reason = paper_configuration_reason(params, sc, designs)
     paper = reason == ""
+    kinds = {d.name: d.kind for d in designs}
+    role = roles(designs)
+    main = main_design(designs)
+    sud = role.get("smc-ude")
     outs = {k: outcome(study[k]) for k in study.names}
     winners = _winners(outs, K)
     ranking = tuple(sorted(outs, key=lambda k: (outs[k].diverged, outs[k].largest_percent)))
-    won = sum(1 for w in winners if w == "smc-ude")
-    ratio = _t(np.asarray(outs["smc-ude"].table5_percent) / np.asarray(PAPER_TABLE5["smc-ude"])) if paper else None
+    won = None if sud is None else sum(1 for w in winners if w == sud)
+    ranking_holds = None if sud is None or len(outs) < 2 else won == K
+    paper_rows = {k: PAPER_TABLE5[kinds[k]] for k in outs} if paper else None
+    ratio = _t(np.asarray(outs[sud].table5_percent) / np.asarray(PAPER_TABLE5["smc-ude"])) \
+        if paper and sud is not None else None
     reproduced = None
     below = ()
     if paper:
-        rel = [np.max(np.abs(np.asarray(outs[k].table5_percent) / np.asarray(v) - 1.0))
-               for k, v in PAPER_TABLE5.items() if k in outs]
+        rel = [np.max(np.abs(np.asarray(outs[k].table5_percent) / np.asarray(v) - 1.0)) for k, v in paper_rows.items()]
         reproduced = bool(max(rel) <= VALUES_TOLERANCE)
-        below = tuple(k for k, v in PAPER_TABLE5.items() if max(v) < bound.row_percent)
+        below = tuple(k for k, v in paper_rows.items() if max(v) < bound.row_percent)
     inside = {k: tuple(bool(x) for x in c.inside) for k, c in comparison.items()}
     var = []
     for torque, vs in variants.items():
@@ -539,29 +1043,32 @@ def tracking_findings(*, study, comparison, gains, params, variants: dict, sound
             o = outcome(vs[k])
             var.append(EstimatorVariant(k, torque, o.table5_percent, o.largest_percent, o.diverged, o.diverged_at_s))
     paper_row = np.asarray(PAPER_TABLE5["smc-ude"]) if paper else None
-    printed = np.asarray(outs["smc-ude"].table5_percent)
-    designs = [design_outcome(s, printed, paper_row) for s in sounds.values()]
-    ok = [d for d in designs if not d.run.diverged]
+    printed = np.asarray(outs[main.name].table5_percent)
+    found = [design_outcome(s, printed, paper_row) for s in sounds.values()]
+    ok = [d for d in found if not d.run.diverged]
     best = min(ok, key=lambda d: d.run.largest_percent).name if ok else None
+    sd = next((d for d in designs if d.name == sud), None)
+    smc = role.get("smc")
     return TrackingFindings(
-        n_joints=K, paper_configuration=paper, not_comparable_reason=reason, nominal_b=sc.controller.nominal_b,
-        estimator_torque=sc.controller.estimator_torque, outcomes=outs, winner_per_joint=winners, ranking=ranking,
-        smc_ude_joints_won=won, ranking_claim_holds=won == K,
-        paper_table5_percent={k: _t(v) for k, v in PAPER_TABLE5.items()} if paper else None,
+        n_joints=K, paper_configuration=paper, not_comparable_reason=reason, nominal_b=main.structure.nominal,
+        estimator_torque=main.structure.estimator_torque, kinds=kinds, roles=role, outcomes=outs,
+        winner_per_joint=winners, ranking=ranking, smc_ude_joints_won=won, ranking_claim_holds=ranking_holds,
+        paper_table5_percent={k: _t(v) for k, v in paper_rows.items()} if paper else None,
         ratio_to_paper=ratio, values_reproduced=reproduced, paper_rows_below_bound=below,
         linear_inside=inside, unstable_by_linear=tuple(k for k, v in inside.items() if not all(v)),
-        peaks=start_stop_peaks(setup.reference, sc.reference.amplitude, gains.smc_ude.lam, gains.smc_ude.eta0,
-                               sc.reference.stop_time),
+        peaks=None if sd is None else start_stop_peaks(setup.reference, sc.reference.amplitude, sd.lam, sd.eta0,
+                                                       sc.reference.stop_time),
         estimator_variants=tuple(var),
         within_bounds_under=tuple(tq for tq in variants if not any(v.left_bounds for v in var
                                                                   if v.estimator_torque == tq)),
         bound=bound,
-        chattering_smc_ude_Nm=outs["smc-ude"].tv_tau_Nm, chattering_smc_Nm=outs["smc"].tv_tau_Nm,
-        observer_error_percent=_observer_error_percent(study["smc-ude"]),
-        designs=tuple(designs), best_design=best,
+        chattering_smc_ude_Nm=None if sud is None else outs[sud].tv_tau_Nm,
+        chattering_smc_Nm=None if smc is None else outs[smc].tv_tau_Nm,
+        observer_error_percent=None if sud is None else _observer_error_percent(study[sud]),
+        designs=tuple(found), best_design=best,
         momentum_drift_without_eq40=max(float(np.max(momentum[k].metrics.momentum_drift)) for k in momentum.names),
         momentum_drift_with_eq40=max(float(np.max(study[k].metrics.momentum_drift)) for k in study.names),
-        design_errors=dict(sound_errors))
+        design_errors=dict(sound_errors), design_files=dict(design_files or {}))
 
 
 # --- the summary ----------------------------------------------------------------------------------------
@@ -571,6 +1078,16 @@ class Claim(_Dict):
 
     holds : True, False, or None (not decided: not comparable or not computed); verdict : the short word shown;
     quantity, value, unit : the number that decides it; evidence : "section.md#anchor".
+
+    Parameters
+    ----------
+    claim : str
+    holds : bool or None
+    verdict : str
+    quantity : str
+    value : float or None
+    unit : str
+    evidence : str
     """
 
     claim: str
@@ -584,7 +1101,18 @@ class Claim(_Dict):
 
 def claims(stability: StabilityFindings | None, tracking: TrackingFindings | None) -> tuple:
     """The summary table of the paper's claims (Eq. 39 spectrum, asymptotic stability, robustness to the +20 %
-    plant, chattering elimination, the observer, Table 5 ranking, Table 5 values), in that order."""
+    plant, chattering elimination, the observer, Table 5 ranking, Table 5 values), in that order.
+
+    Parameters
+    ----------
+    stability : StabilityFindings or None
+        None: the section was not computed.
+    tracking : TrackingFindings or None
+
+    Returns
+    -------
+    tuple of Claim
+    """
     out = []
     missing = "not computed in this run"
     if stability is not None:
@@ -595,34 +1123,48 @@ def claims(stability: StabilityFindings | None, tracking: TrackingFindings | Non
         out.append(Claim("The closed loop is asymptotically stable", s.asymptotic,
                          "holds" if s.asymptotic else "marginal only", "rightmost eigenvalue of Eq. (39)",
                          s.eq39_rightmost_real_1_s, "1/s", "stability.md#what-the-spectrum-means-an-eigenvalue-at-0"))
-        out.append(Claim("Robust to the +20 % plant (paper's gains and b)", s.paper_loop_robust,
+        out.append(Claim("Robust to the +20 % plant (the SMC + UDE design with its b)", s.paper_loop_robust,
                          "holds" if s.paper_loop_robust else "fails",
                          "rightmost real part of the coupled loop on the +20 % robot",
                          s.paper_loop_deciding_real_1_s, "1/s", "stability.md#the-coupled-robot"))
     else:
         out += [Claim(c, None, missing, "", None, "", "stability.md") for c in
                 ("Eq. (39): the error system's spectrum is the three factors' roots",
-                 "The closed loop is asymptotically stable", "Robust to the +20 % plant (paper's gains and b)")]
+                 "The closed loop is asymptotically stable", "Robust to the +20 % plant (the SMC + UDE design with its b)")]
     if tracking is not None:
         t = tracking
-        chat = t.chattering_smc_ude_Nm < t.chattering_smc_Nm
-        out.append(Claim("SMC + UDE removes the chattering of SMC", chat, "holds" if chat else "fails",
-                         f"total variation of tau, SMC + UDE (SMC: {t.chattering_smc_Nm:.4g} N m)",
-                         t.chattering_smc_ude_Nm, "N m", "tracking.md#other-measures"))
-        obs = t.observer_error_percent < OBSERVER_TOLERANCE_PERCENT
-        out.append(Claim("The observer recovers the joint rates", obs, "holds" if obs else "fails",
-                         f"largest rate error in % of the largest reference rate (holds below "
-                         f"{OBSERVER_TOLERANCE_PERCENT:g} %)", t.observer_error_percent, "%",
-                         "tracking.md#table-5-100-maxe_i--a_i-"))
-        out.append(Claim("Table 5 ranking: SMC + UDE best on every joint", t.ranking_claim_holds,
-                         "holds" if t.ranking_claim_holds else "fails", f"joints won by SMC + UDE (of {t.n_joints})",
-                         float(t.smc_ude_joints_won), "joints", "tracking.md#does-smc--ude-beat-the-baselines"))
-        if t.paper_configuration:
+        absent = "not decided: no design of this kind is given"
+        if t.chattering_smc_ude_Nm is not None and t.chattering_smc_Nm is not None:
+            chat = t.chattering_smc_ude_Nm < t.chattering_smc_Nm
+            out.append(Claim("SMC + UDE removes the chattering of SMC", chat, "holds" if chat else "fails",
+                             f"total variation of tau, SMC + UDE (SMC: {t.chattering_smc_Nm:.4g} N m)",
+                             t.chattering_smc_ude_Nm, "N m", "tracking.md#other-measures"))
+        else:
+            out.append(Claim("SMC + UDE removes the chattering of SMC", None, absent, "", None, "",
+                             "tracking.md#other-measures"))
+        if t.observer_error_percent is not None:
+            obs = t.observer_error_percent < OBSERVER_TOLERANCE_PERCENT
+            out.append(Claim("The observer recovers the joint rates", obs, "holds" if obs else "fails",
+                             f"largest rate error in % of the largest reference rate (holds below "
+                             f"{OBSERVER_TOLERANCE_PERCENT:g} %)", t.observer_error_percent, "%",
+                             "tracking.md#table-5-100-maxe_i--a_i-"))
+        else:
+            out.append(Claim("The observer recovers the joint rates", None, absent, "", None, "",
+                             "tracking.md#table-5-100-maxe_i--a_i-"))
+        if t.ranking_claim_holds is not None:
+            out.append(Claim("Table 5 ranking: SMC + UDE best on every joint", t.ranking_claim_holds,
+                             "holds" if t.ranking_claim_holds else "fails",
+                             f"joints won by SMC + UDE (of {t.n_joints})", float(t.smc_ude_joints_won), "joints",
+                             "tracking.md#does-smc--ude-beat-the-baselines"))
+        else:
+            out.append(Claim("Table 5 ranking: SMC + UDE best on every joint", None, absent, "", None, "",
+                             "tracking.md#does-smc--ude-beat-the-baselines"))
+        if t.paper_configuration and "smc-ude" in t.roles:
             out.append(Claim("Table 5 values", t.values_reproduced,
                              "reproduced" if t.values_reproduced else "not reproduced",
                              "largest SMC + UDE entry of this run (paper: "
-                             f"{max(t.paper_table5_percent['smc-ude']):.2f} %)",
-                             t.outcomes["smc-ude"].largest_percent, "%", "tracking.md#table-5-100-maxe_i--a_i-"))
+                             f"{max(t.paper_table5_percent[t.roles['smc-ude']]):.2f} %)",
+                             t.outcomes[t.roles["smc-ude"]].largest_percent, "%", "tracking.md#table-5-100-maxe_i--a_i-"))
         else:
             out.append(Claim("Table 5 values", None, "not comparable", t.not_comparable_reason, None, "",
                              "tracking.md#table-5-100-maxe_i--a_i-"))

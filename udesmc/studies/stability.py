@@ -16,7 +16,6 @@ import numpy as np
 
 from ..linear.error_system import Eq39Verification, verify_eq39
 from ..linear.filter import FilterResponse, filter_response
-from ..linear.joint import LoopParameters
 from ..linear.search import ProposedDesign, propose_design
 from .report_data import design_dict, design_name, filter_joint_rule
 from ..linear.robustness import (CoupledLoop, InputGainSpread, MismatchSweep, coupled_loop, effective_gain_range,
@@ -46,6 +45,8 @@ class StabilityStudy:
         the scenario's T_s (inf when unstable); "proposed, continuous" without sampling; "<design>, ZOH" and
         "<design>, FOH" the same gains with each estimator hold
     filter_joint : 0-based joint whose filters are shown; filter_joint_rule : the rule that chose it
+    design : the design whose Eq. (39), filters and robustness are shown (SMC + UDE, else PD + UDE)
+    design_loop_label : the key of `coupled` of that design with its own b (the robustness claim)
     """
 
     eq39: Eq39Verification
@@ -65,6 +66,8 @@ class StabilityStudy:
     proposed_full_coupled: CoupledLoop | None = None
     proposal_full_error: str = ""
     filter_joint_rule: str = ""
+    design: str = ""
+    design_loop_label: str = ""
 
     def plot_coupled(self):
         """Largest real part of the coupled loop's eigenvalues along the references, every design; a Figure."""
@@ -114,15 +117,35 @@ def _inv_inertia(robot, angles):
     return np.linalg.inv(robot.generalized_inertia(joint_trajectory_configurations(robot, angles)))
 
 
-def stability_study(robot, true_robot, gains, scenario, nominal: dict, n_times: int = 61,
+def _design_b(design, robot, scenario, nominal: dict) -> np.ndarray:
+    """The nominal input gains b_ii (1/(kg m^2)) `design` takes (Eq. 9-10, or its explicit b / H0)."""
+    st = design.structure
+    if st.nominal == "explicit":
+        if st.b is not None:
+            return np.asarray(st.b, dtype=float)
+        return np.diag(np.linalg.inv(np.asarray(st.H0, dtype=float))).copy()
+    if st.nominal in nominal:
+        return np.asarray(nominal[st.nominal].b, dtype=float)
+    from ..model.nominal import nominal_model
+
+    return np.asarray(nominal_model(robot, scenario.reference, method=st.nominal).b, dtype=float)
+
+
+def stability_study(robot, true_robot, designs, scenario, nominal: dict, n_times: int = 61,
                     margin: float = 0.5, grid: dict | None = None, filter_joint: int | None = None) -> StabilityStudy:
-    """Run the linear study.
+    """Run the linear study of the configuration's designs.
+
+    Eq. (39), the filters, the mismatch sweep and the largest sample time are those of the SMC + UDE
+    design (the first of its kind; without one the first PD + UDE design), with its own b; the coupled
+    loops those of the SMC + UDE and PD + UDE designs with the paper's and the free-floating b (and the
+    design's own b when it is neither), labelled ``"<design>, b <method>"``.
 
     Parameters
     ----------
     robot, true_robot : SpaceRobot
         The nominal robot (what the controllers know) and the scenario's true plant.
-    gains : udesmc.config.Gains
+    designs : sequence of Design
+        The configuration's designs (:func:`udesmc.studies.report_data.roles` picks the rows).
     scenario : udesmc.config.Scenario
     nominal : dict method -> NominalModel ("paper" and "free_floating")
     n_times : int
@@ -135,20 +158,38 @@ def stability_study(robot, true_robot, gains, scenario, nominal: dict, n_times: 
         0-based joint whose filters are shown; by default chosen by
         :func:`udesmc.studies.report_data.filter_joint_rule` (the first joint with a defective double
         eigenvalue, else the last joint).
+
+    Returns
+    -------
+    StabilityStudy
+
+    Raises
+    ------
+    DesignError
+        If no design has a UDE (the error system of Eq. 37-39 needs one).
     """
     from ..errors import DesignError
     from ..config.reference import reference
+    from .report_data import design_loop, roles
 
+    designs = list(designs)
+    role = roles(designs)
+    by_name = {d.name: d for d in designs}
+    ude = [by_name[role[k]] for k in ("smc-ude", "pd-ude") if k in role]
+    if not ude:
+        raise DesignError("the stability section needs a design with a UDE (kind \"smc-ude\" or \"pd-ude\"), got "
+                          + ", ".join(f"{d.name} ({d.kind})" for d in designs))
+    main = ude[0]
     ts = scenario.sample_time
-    b_paper = nominal["paper"].b
-    printed = LoopParameters.from_gains(gains.smc_ude, b_paper)
-    lin = LoopParameters.from_gains(gains.smc_ude, b_paper, linearise_switching=True)
+    b_main = _design_b(main, robot, scenario, nominal)
+    printed = design_loop(main, b_main)
+    lin = design_loop(main, b_main, linearise_switching=True)
     eq39 = verify_eq39(printed)
     if filter_joint is None:
         filter_joint, rule = filter_joint_rule(eq39)
     else:
         rule = "chosen by the caller"
-    filters = filter_response(gains.smc_ude.tf[filter_joint], lin.observer_gain()[filter_joint],
+    filters = filter_response(main.tf[filter_joint], lin.observer_gain()[filter_joint],
                               ref_frequency=scenario.reference.frequency,
                               title=f"Joint {filter_joint + 1}: UDE filter and the filter as implemented")
     t = np.linspace(0.0, scenario.reference.stop_time, n_times)
@@ -167,10 +208,16 @@ def stability_study(robot, true_robot, gains, scenario, nominal: dict, n_times: 
     comps = reference_phasors(scenario.reference)
     amp = np.asarray(scenario.reference.amplitude, dtype=float)
     predicted_pct = {}
-    for m in ("paper", "free_floating"):
-        for name, g in (("smc-ude", gains.smc_ude), ("pd-ude", gains.pd_ude)):
-            p = LoopParameters.from_gains(g, nominal[m].b, linearise_switching=True)
-            label = f"{name}, b {m}"
+    gains_b = [(m, nominal[m].b) for m in ("paper", "free_floating")]
+    own = [(d.structure.nominal, _design_b(d, robot, scenario, nominal)) for d in ude
+           if d.structure.nominal not in ("paper", "free_floating")]
+    for m, b in gains_b + own[:1]:
+        for d in ude:
+            if m not in ("paper", "free_floating") and m != d.structure.nominal:
+                continue
+            p = design_loop(d, b if m in ("paper", "free_floating") else _design_b(d, robot, scenario, nominal),
+                            linearise_switching=True)
+            label = f"{d.name}, b {m}"
             coupled[label] = coupled_loop(p, true_robot, angles, t, label)
             predicted_pct[label] = 100.0 * (tracking_error_amplitude(p, Minv, comps, ts) / amp)
     from ..model.nominal import nominal_model
@@ -202,4 +249,5 @@ def stability_study(robot, true_robot, gains, scenario, nominal: dict, n_times: 
     full, full_coupled, err_full = propose("coupled", "proposed design, coupled H0", nominal="coupled",
                                            nominal_matrix=H0)
     return StabilityStudy(eq39, filters, filter_joint, sweep, max_ts, ts, spread, ratio_eigs, coupled, proposed,
-                          proposed_coupled, err, predicted_pct, full, full_coupled, err_full, rule)
+                          proposed_coupled, err, predicted_pct, full, full_coupled, err_full, rule, main.name,
+                          f"{main.name}, b {main.structure.nominal}")

@@ -1,0 +1,123 @@
+"""``udesmc report`` for robots other than the paper's, end to end through the command line: only --params and a
+short scenario; the paper's Table 5 values are "not comparable"; a design file of the derived designs gives the
+same report byte for byte; the report's sound designs, as the design files it writes, are reproduced exactly by
+``udesmc simulate --design``."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from conftest import robot_toml
+
+#: one arm of one link; two arms of one and two links; three arms of one link
+STRUCTURES = {"one_link": (1,), "arms_of_one_and_two": (1, 2), "three_arms_one_link": (1, 1, 1)}
+DURATION, STOP = 1.0, 0.5   # s: a short scenario
+
+
+def _cli(*args, timeout=600):
+    env = dict(os.environ, MPLBACKEND="Agg")
+    return subprocess.run([sys.executable, "-m", "udesmc", *args], capture_output=True, text=True, timeout=timeout,
+                          env=env)
+
+
+def _shorten(path: Path) -> Path:
+    """The scenario `udesmc init` wrote, with a shorter run and an earlier stop of the references."""
+    text = path.read_text(encoding="utf-8")
+    text, n1 = re.subn(r"^duration = [0-9.]+", f"duration = {DURATION}", text, flags=re.M)
+    text, n2 = re.subn(r"^stop_time = [0-9.]+", f"stop_time = {STOP}", text, flags=re.M)
+    assert n1 == n2 == 1, text
+    out = path.with_name("short.toml")
+    out.write_text(text, encoding="utf-8")
+    return out
+
+
+@pytest.fixture(scope="module")
+def reports(tmp_path_factory) -> dict:
+    """{name: (robot file, short scenario, report folder)}: `udesmc init`, shortened, then `udesmc report`."""
+    out = {}
+    for name, structure in STRUCTURES.items():
+        d = Path(tmp_path_factory.mktemp(name))
+        robot = d / "robot.toml"
+        robot.write_text(robot_toml(structure))
+        r = _cli("init", "--params", str(robot), str(d / "init"))
+        assert r.returncode == 0, r.stderr
+        scenario = _shorten(d / "init" / "scenario.toml")
+        r = _cli("report", "--params", str(robot), "--scenario", str(scenario), "--out", str(d / "report"), "--quiet")
+        assert r.returncode == 0, r.stderr
+        assert "Traceback" not in r.stderr
+        out[name] = (robot, scenario, d / "report")
+    return out
+
+
+@pytest.mark.parametrize("name", list(STRUCTURES))
+def test_report_for_any_robot_says_table5_values_are_not_comparable(name, reports):
+    robot, scenario, folder = reports[name]
+    K = sum(STRUCTURES[name])
+    index = (folder / "index.md").read_text(encoding="utf-8")
+    row = next(line for line in index.splitlines() if line.startswith("| Table 5 values |"))
+    assert "not comparable" in row and "the robot" in row and "not the paper's" in row
+    assert "`derived-smc`, `derived-pd-ude`, `derived-smc-ude`" in index
+    tracking = json.loads((folder / "tracking.json").read_text(encoding="utf-8"))["findings"]
+    assert tracking["n_joints"] == K and tracking["paper_configuration"] is False
+    assert tracking["paper_table5_percent"] is None and tracking["values_reproduced"] is None
+    assert tracking["roles"] == {"smc": "derived-smc", "pd-ude": "derived-pd-ude", "smc-ude": "derived-smc-ude"}
+    for o in tracking["outcomes"].values():
+        assert len(o["table5_percent"]) == K
+    stability = json.loads((folder / "stability.json").read_text(encoding="utf-8"))["findings"]
+    assert stability["n_joints"] == K
+    md = (folder / "tracking.md").read_text(encoding="utf-8")
+    assert "(paper) |" not in md and "The paper's rows are not shown" in md
+
+
+def test_design_file_of_the_derived_designs_gives_the_same_report(reports, tmp_path):
+    """`report --params R --scenario S --design D` with D the designs derived for S = `report --params R --scenario S`.
+
+    D is written by the library (``udesmc init`` derives its designs for the full scenario it writes, not for the
+    shortened one), as `udesmc init` writes it.
+    """
+    from udesmc.config.design import design_to_toml
+    from udesmc.studies.defaults import configuration
+
+    robot, scenario, folder = reports["arms_of_one_and_two"]
+    cfg = configuration(str(robot), str(scenario))
+    assert cfg.derived == ("designs",)
+    design = tmp_path / "design.toml"
+    design.write_text(design_to_toml(cfg.designs, "the derived designs"), encoding="utf-8")
+    r = _cli("report", "--params", str(robot), "--scenario", str(scenario), "--design", str(design),
+             "--out", str(tmp_path / "r"), "--quiet")
+    assert r.returncode == 0, r.stderr
+    a = sorted(p.relative_to(folder) for p in folder.rglob("*") if p.is_file())
+    b = sorted(p.relative_to(tmp_path / "r") for p in (tmp_path / "r").rglob("*") if p.is_file())
+    assert a == b and Path("designs/sound-diagonal-b.toml") in a
+    for rel in a:
+        assert (folder / rel).read_bytes() == (tmp_path / "r" / rel).read_bytes(), rel
+
+
+@pytest.mark.parametrize("kind", ["coupled", "diagonal"])
+def test_simulate_with_the_reports_design_file_reproduces_its_run(kind, reports):
+    """The design file the report writes for a sound design: `udesmc simulate --design` gives its Table 5 row and
+    measures exactly (no tolerance: JSON floats round-trip)."""
+    robot, scenario, folder = reports["arms_of_one_and_two"]
+    doc = json.loads((folder / "tracking.json").read_text(encoding="utf-8"))
+    rel = doc["findings"]["design_files"][kind]
+    r = _cli("simulate", "--params", str(robot), "--scenario", str(scenario), "--design", str(folder / rel), "--json")
+    assert r.returncode == 0, r.stderr
+    sim = json.loads(r.stdout)
+    (name, got), = sim["controllers"].items()
+    want = doc["designs"][kind]["summary"]["smc-ude"]
+    for key in ("ratio_percent", "rms", "max_error", "saturation_fraction", "tv_tau", "base_attitude_max", "t_end"):
+        assert got[key] == want[key], key
+    row = next(d for d in doc["findings"]["designs"] if d["nominal"] == kind)
+    assert got["ratio_percent"] == row["run"]["table5_percent"]
+    index = (folder / "index.md").read_text(encoding="utf-8")
+    tracking = (folder / "tracking.md").read_text(encoding="utf-8")
+    assert f"({rel})" in tracking
+    if doc["findings"]["best_design"] == row["name"]:
+        assert f"({rel})" in index
