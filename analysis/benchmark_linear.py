@@ -59,7 +59,9 @@ def child() -> dict:
     robot, true, sc = ctx.robot, ctx.true_robot, ctx.scenario
     ctx.gains, ctx.nominal                                           # load before timing
     times = {}
-    _, times["stability_study"] = _timed(lambda: stability_study(robot, true, ctx.gains, sc, ctx.nominal))
+    import inspect   # a baseline revision from before design files takes the gains
+    which = ctx.designs if "designs" in inspect.signature(stability_study).parameters else ctx.gains
+    _, times["stability_study"] = _timed(lambda: stability_study(robot, true, which, sc, ctx.nominal))
     t = np.linspace(0.0, min(sc.reference.stop_time, sc.duration), 241)   # as sound_design_study
     angles = reference(sc.reference, t)[0]
     common = dict(plants=(true,), sample_time=sc.sample_time, margin=0.5, reference_spec=sc.reference)

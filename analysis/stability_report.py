@@ -36,7 +36,7 @@ def main(argv=None) -> int:
     ctx = ReportContext(params_path=args.params, gains_path=args.gains, scenario_path=args.scenario)
     grid = ({"b_scale": (0.5,), "lam": (15.0,), "eta0": (1.0,), "slowest_pole": (120.0,), "spacing": (2.0,)}
             if args.quick else None)
-    s = stability_study(ctx.robot, ctx.true_robot, ctx.gains, ctx.scenario, ctx.nominal, grid=grid)
+    s = stability_study(ctx.robot, ctx.true_robot, ctx.designs, ctx.scenario, ctx.nominal, grid=grid)
 
     print("Eq. (39), printed matrix of Eq. (38), Table 2 gains")
     print(f"{'joint':>5}  {'max error':>10}  {'charpoly':>9}  {'mult':>4}  {'verdict':<13}  {'stability':<10}  "

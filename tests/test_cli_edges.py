@@ -119,10 +119,12 @@ def test_report_context_carries_the_designs(robot_files):
     from udesmc.report import ReportContext, check_consistent
 
     ctx = ReportContext()
+    assert not ctx.gains_required                 # every section reads the designs
     assert ctx.designs == load_designs() and ctx.is_paper and ctx.notice is None and ctx.derived == ()
     other = ReportContext(params_path=str(robot_files["one_arm_two_links"]))
     assert [d.name for d in other.designs] == ["derived-smc", "derived-pd-ude", "derived-smc-ude"]
     assert other.derived == ("scenario", "designs") and not other.is_paper and "derived" in other.notice
+    other.gains_required = True
     with pytest.raises(ConfigError, match=r"gains\.toml: n_joints = 6: .* has 2 joints"):
         check_consistent(other)                   # while the sections read the Tables 2-4 gains
     other.gains_required = False

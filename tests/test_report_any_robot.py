@@ -21,10 +21,20 @@ STRUCTURES = {"one_link": (1,), "arms_of_one_and_two": (1, 2), "three_arms_one_l
 DURATION, STOP = 1.0, 0.5   # s: a short scenario
 
 
+def _env():
+    return dict(os.environ, MPLBACKEND="Agg")
+
+
 def _cli(*args, timeout=600):
-    env = dict(os.environ, MPLBACKEND="Agg")
     return subprocess.run([sys.executable, "-m", "udesmc", *args], capture_output=True, text=True, timeout=timeout,
-                          env=env)
+                          env=_env())
+
+
+def _all(commands: dict, timeout=900) -> dict:
+    """Run the udesmc commands {key: argv} side by side (the machine's cores); {key: (returncode, stderr)}."""
+    procs = {k: subprocess.Popen([sys.executable, "-m", "udesmc", *argv], stdout=subprocess.DEVNULL,
+                                 stderr=subprocess.PIPE, text=True, env=_env()) for k, argv in commands.items()}
+    return {k: (p.wait(timeout=timeout), p.stderr.read()) for k, p in procs.items()}
 
 
 def _shorten(path: Path) -> Path:
@@ -38,21 +48,40 @@ def _shorten(path: Path) -> Path:
     return out
 
 
+#: The robot whose report is also made from a design file of its derived designs.
+TWICE = "arms_of_one_and_two"
+
+
 @pytest.fixture(scope="module")
 def reports(tmp_path_factory) -> dict:
-    """{name: (robot file, short scenario, report folder)}: `udesmc init`, shortened, then `udesmc report`."""
-    out = {}
+    """{name: (robot file, short scenario, report folder)}: `udesmc init`, shortened, then `udesmc report`;
+    and under "design file" the report of TWICE from `--design` D, D the designs derived for its short scenario
+    (written by the library as `udesmc init` writes them: init derives for the full scenario it writes)."""
+    from udesmc.config.design import design_to_toml
+    from udesmc.studies.defaults import configuration
+
+    root = Path(tmp_path_factory.mktemp("report_any_robot"))
+    robots = {}
     for name, structure in STRUCTURES.items():
-        d = Path(tmp_path_factory.mktemp(name))
-        robot = d / "robot.toml"
-        robot.write_text(robot_toml(structure))
-        r = _cli("init", "--params", str(robot), str(d / "init"))
-        assert r.returncode == 0, r.stderr
-        scenario = _shorten(d / "init" / "scenario.toml")
-        r = _cli("report", "--params", str(robot), "--scenario", str(scenario), "--out", str(d / "report"), "--quiet")
-        assert r.returncode == 0, r.stderr
-        assert "Traceback" not in r.stderr
-        out[name] = (robot, scenario, d / "report")
+        (root / name).mkdir()
+        robots[name] = root / name / "robot.toml"
+        robots[name].write_text(robot_toml(structure))
+    done = _all({name: ["init", "--params", str(r), str(root / name / "init")] for name, r in robots.items()})
+    assert all(rc == 0 for rc, _ in done.values()), done
+    scenarios = {name: _shorten(root / name / "init" / "scenario.toml") for name in robots}
+    cfg = configuration(str(robots[TWICE]), str(scenarios[TWICE]))
+    assert cfg.derived == ("designs",)
+    design = root / TWICE / "derived_design.toml"
+    design.write_text(design_to_toml(cfg.designs, "the designs derived for the short scenario"), encoding="utf-8")
+    commands = {name: ["report", "--params", str(robots[name]), "--scenario", str(scenarios[name]),
+                       "--out", str(root / name / "report"), "--quiet"] for name in robots}
+    commands["design file"] = ["report", "--params", str(robots[TWICE]), "--scenario", str(scenarios[TWICE]),
+                               "--design", str(design), "--out", str(root / TWICE / "report_from_design"), "--quiet"]
+    done = _all(commands)
+    for k, (rc, err) in done.items():
+        assert rc == 0 and "Traceback" not in err, (k, err)
+    out = {name: (robots[name], scenarios[name], root / name / "report") for name in robots}
+    out["design file"] = (robots[TWICE], scenarios[TWICE], root / TWICE / "report_from_design")
     return out
 
 
@@ -76,35 +105,21 @@ def test_report_for_any_robot_says_table5_values_are_not_comparable(name, report
     assert "(paper) |" not in md and "The paper's rows are not shown" in md
 
 
-def test_design_file_of_the_derived_designs_gives_the_same_report(reports, tmp_path):
-    """`report --params R --scenario S --design D` with D the designs derived for S = `report --params R --scenario S`.
-
-    D is written by the library (``udesmc init`` derives its designs for the full scenario it writes, not for the
-    shortened one), as `udesmc init` writes it.
-    """
-    from udesmc.config.design import design_to_toml
-    from udesmc.studies.defaults import configuration
-
-    robot, scenario, folder = reports["arms_of_one_and_two"]
-    cfg = configuration(str(robot), str(scenario))
-    assert cfg.derived == ("designs",)
-    design = tmp_path / "design.toml"
-    design.write_text(design_to_toml(cfg.designs, "the derived designs"), encoding="utf-8")
-    r = _cli("report", "--params", str(robot), "--scenario", str(scenario), "--design", str(design),
-             "--out", str(tmp_path / "r"), "--quiet")
-    assert r.returncode == 0, r.stderr
+def test_design_file_of_the_derived_designs_gives_the_same_report(reports):
+    """`report --params R --scenario S --design D` with D the designs derived for S = `report --params R --scenario S`."""
+    folder, again = reports[TWICE][2], reports["design file"][2]
     a = sorted(p.relative_to(folder) for p in folder.rglob("*") if p.is_file())
-    b = sorted(p.relative_to(tmp_path / "r") for p in (tmp_path / "r").rglob("*") if p.is_file())
-    assert a == b and Path("designs/sound-diagonal-b.toml") in a
+    b = sorted(p.relative_to(again) for p in again.rglob("*") if p.is_file())
+    assert a == b and Path("designs/sound-diagonal-b.toml") in a and Path("index.md") in a
     for rel in a:
-        assert (folder / rel).read_bytes() == (tmp_path / "r" / rel).read_bytes(), rel
+        assert (folder / rel).read_bytes() == (again / rel).read_bytes(), rel
 
 
 @pytest.mark.parametrize("kind", ["coupled", "diagonal"])
 def test_simulate_with_the_reports_design_file_reproduces_its_run(kind, reports):
     """The design file the report writes for a sound design: `udesmc simulate --design` gives its Table 5 row and
     measures exactly (no tolerance: JSON floats round-trip)."""
-    robot, scenario, folder = reports["arms_of_one_and_two"]
+    robot, scenario, folder = reports[TWICE]
     doc = json.loads((folder / "tracking.json").read_text(encoding="utf-8"))
     rel = doc["findings"]["design_files"][kind]
     r = _cli("simulate", "--params", str(robot), "--scenario", str(scenario), "--design", str(folder / rel), "--json")

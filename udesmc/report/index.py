@@ -79,8 +79,8 @@ def render_index(ctx, sections, titles: dict, order) -> str:
                 ["coupled-loop margin, continuous / sampled (1/s)", f"{d.margin_1_s:.3g} / {d.sampled_margin_1_s:.3g}"],
                 ["largest Table 5 entry (this run)", f"{o.largest_percent:.3g} % (joint {o.largest_joint}, "
                                                      f"{PHASE_TEXT[o.largest_phase]})"],
-                ["design file", f"[{Path(t.design_files[kind]).name}]({t.design_files[kind]}) "
-                                f"(`udesmc simulate --design {t.design_files[kind]}`)" if kind else "-"],
+                ["design file", f"[{Path(t.design_files[kind]).name}]({t.design_files[kind]}): "
+                                "`udesmc simulate --design` on it reproduces this run" if kind else "-"],
                 [f"{main}'s largest entry (this run)", f"{t.outcomes[main].largest_percent:.3g} %"],
                 ["no controller can do better than", f"{t.bound.row_percent:.2f} %"],
                 ["left the bounds", "yes" if o.diverged else "no"],

@@ -382,7 +382,8 @@ def paper_configuration_reason(params, scenario: Scenario, designs=None) -> str:
     if not parts:
         return ""
     names = parts[0] if len(parts) == 1 else ", ".join(parts[:-1]) + " and " + parts[-1]
-    return (names + (" is" if len(parts) == 1 else " are") + " not the paper's (Tables 1-4, Eq. 40), "
+    plural = len(parts) > 1 or parts[0] == "the designs"
+    return (names + (" are" if plural else " is") + " not the paper's (Tables 1-4, Eq. 40), "
             "so the paper's Table 5 values do not apply to this configuration")
 
 

@@ -3,7 +3,11 @@
 Each report section is computed here into a frozen dataclass (numbers AND verdicts as fields,
 ``to_dict()`` for the section's JSON); :mod:`udesmc.report` only formats those fields.
 
-* :func:`is_paper_configuration` - the one place that decides whether the paper's Table 5 values apply.
+* :func:`is_paper_configuration` - whether the paper's Table 5 values apply (the one rule,
+  :func:`udesmc.studies.defaults.is_paper_configuration`, which :class:`~udesmc.studies.defaults.Configuration` uses too).
+* :func:`roles`, :func:`main_design`, :func:`run_report_designs` - the configuration's designs: the SMC + UDE,
+  PD + UDE and SMC rows by kind, and their runs, each with its own structure.
+* :func:`sound_design_file` - a sound design as the design file that reproduces its run.
 * :func:`phase_windows` - the start / tracking / stop windows of a run (defined once).
 * :func:`outcome` - one controller's run as a :class:`ControllerOutcome`.
 * :func:`stability_findings`, :func:`tracking_findings` - the sections' results.
