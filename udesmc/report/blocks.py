@@ -77,7 +77,7 @@ def _g(v, fmt="{:.3g}") -> str:
     return "-" if v is None or (isinstance(v, float) and not np.isfinite(v)) else fmt.format(v)
 
 
-def build(ctx) -> Section:
+def build(ctx, progress=None) -> Section:
     from ..blocks import closed_loop, connection_rows, plot_diagram
     from ..model.summary import display_source
     from ..sim.scenario import prepare
