@@ -83,6 +83,9 @@ def render_index(ctx, sections, titles: dict, order) -> str:
                                 "`udesmc simulate --design` on it reproduces this run" if kind else "-"],
                 [f"{main}'s largest entry (this run)", f"{t.outcomes[main].largest_percent:.3g} %"],
                 ["no controller can do better than", f"{t.bound.row_percent:.2f} %"],
+                ["achievable (optimal control, re-simulated on the plant)",
+                 f"{t.bound.achievable_percent:.2f} %" if t.bound.achievable_percent is not None
+                 else t.bound.missing_reason],
                 ["left the bounds", "yes" if o.diverged else "no"],
                 ["samples with some torque at the limit", f"{o.at_limit_fraction_percent:.1f} %"]]),
                 f"![errors of {d.name}]({figure_ref('tracking', 'sound_design_errors')})", "",
