@@ -10,7 +10,9 @@ from udesmc.cli import main
 
 
 def test_bound_json_and_text(capsys, tmp_path, monkeypatch):
-    monkeypatch.setenv("UDESMC_CACHE_DIR", str(tmp_path))    # an empty cache: no achievable side yet
+    monkeypatch.setenv("UDESMC_CACHE_DIR", str(tmp_path))    # an empty cache and no shipped result: no achievable side
+    from udesmc.studies import optimal
+    monkeypatch.setattr(optimal, "shipped_path", lambda *a, **k: tmp_path / "nowhere.json")
     assert main(["bound", "--window", "start", "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)
     b = doc["brackets"]["start"]
@@ -38,3 +40,11 @@ def test_bound_rejects_an_unknown_window(capsys):
     with pytest.raises(SystemExit) as exc:
         main(["bound", "--window", "middle"])
     assert exc.value.code == 2
+
+
+def test_bound_reads_the_shipped_result_of_the_default_configuration(capsys, tmp_path, monkeypatch):
+    monkeypatch.setenv("UDESMC_CACHE_DIR", str(tmp_path))    # an empty cache: the package's shipped result is read
+    assert main(["bound", "--window", "start", "--json"]) == 0
+    b = json.loads(capsys.readouterr().out)["brackets"]["start"]
+    assert b["achievable"] is not None and b["missing_reason"] == ""
+    assert b["lower"]["row_percent"] <= b["achievable"]["row_percent"] == pytest.approx(10.008, abs=5e-3)
