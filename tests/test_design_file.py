@@ -131,6 +131,7 @@ def test_written_designs_load_back_equal(tmp_path):
         design_to_toml([ds[0], ds[0]])
 
 
+@pytest.mark.requires_c_kernel      # bitwise: the compiled loop; the numpy path batches in another summation order
 def test_paper_designs_give_exactly_the_paper_controllers_runs(setup):
     a = run(setup, paper_controllers(load_gains(), setup.nominal_input, setup.sample_time), duration=0.3)
     b = run_designs(setup, load_designs(), duration=0.3)
