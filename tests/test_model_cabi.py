@@ -31,7 +31,7 @@ def test_hand_written_definitions_are_the_table(table, package, name):
 
 def test_prototypes_and_argtypes_come_from_the_table():
     sampled = next(f for f in compiled.CLOSED_LOOP_FUNCTIONS if f.name == "udesmc_sampled")
-    assert len(sampled.args) == 29
+    assert len(sampled.args) == 31
     proto = sampled.prototype()
     assert proto.startswith("long udesmc_sampled(long k0, long n, long B, const double *p, double *x, double Ts,")
     assert proto.endswith("double *tau_sat, double *rate_hat, double *d_hat);")

@@ -83,6 +83,31 @@ def test_compiled_sampled_loop_equals_the_python_loop(robot, gains, case):
 
 
 @pytest.mark.requires_c_kernel
+def test_compiled_torque_allocation_equals_the_python_loop(robot, gains):
+    """Torque allocation under the limit (bounded least squares, coupled H0 and diagonal b) in C and in Python."""
+    sc = load_scenario()
+    sc = dataclasses.replace(sc, controller=dataclasses.replace(sc.controller, nominal_b="coupled"))
+    st = prepare(sc, robot)
+    g = gains.smc_ude
+    lim = 0.6 * st.saturation
+    make = lambda b, cls=SMCUDE: SMCUDE(g.lam, g.eta0, g.D, g.tf, g.observer_poles, b, sc.sample_time,
+                                       torque_limit=lim)
+    ctrls = [make(st.nominal_input), make(st.b), make(np.linalg.inv(np.linalg.inv(st.nominal_input) * 1.3))]
+    for j, c in enumerate(ctrls):
+        c.name = f"alloc-{j}"
+    a = engine.run(st, ctrls, duration=1.5, compiled=True, keep_going=True)
+    b = engine.run(st, ctrls, duration=1.5, compiled=False, keep_going=True)
+    _assert_same_study(a, b, atol_x=1e-9, atol_tau=1e-6)
+    for name in a:
+        tau = np.abs(a[name].tau_cmd)
+        # the allocation was active (some torques held at the limit, others strictly inside it)
+        at = np.isclose(tau, lim, rtol=0, atol=1e-12)
+        assert tau.max() <= lim + 1e-12 and at.any(axis=1).sum() >= 5, name
+        assert (at.any(axis=1) & (tau < lim - 1e-6).any(axis=1)).any(), name
+    assert a.wall_s < b.wall_s
+
+
+@pytest.mark.requires_c_kernel
 def test_compiled_keep_going_stops_the_same_plants_at_the_same_samples(robot, gains):
     """Tight bounds: the plants leave them at different samples; the compiled loop resumes after each stop."""
     sc = load_scenario()

@@ -49,6 +49,10 @@ class PackedBank:
         tau = M a, Eq. (11).
     E : ndarray (B, K, K)
         The estimator takes u_j = sum_i tau_i E[i, j] (identity, or B0).
+    B0 : ndarray (B, K, K)
+        The nominal input matrix (1/(kg m^2)) the torque allocation reads.
+    limit : ndarray (B,)
+        Torque-allocation limit (N m) of each controller; 0 for none (the actuator clips).
     true_rate : ndarray (B,) of C long
         1 for a controller that takes the true joint rates.
     Ad, Bd : ndarray (B, K, 3, 3), (B, K, 3, 2)
@@ -64,6 +68,8 @@ class PackedBank:
     gains: np.ndarray
     M: np.ndarray
     E: np.ndarray
+    B0: np.ndarray
+    limit: np.ndarray
     true_rate: np.ndarray
     Ad: np.ndarray
     Bd: np.ndarray
@@ -154,7 +160,9 @@ class ControllerBank:
         B, K = self.n_controllers, self.n_joints
         est = self._est
         f = lambda a: np.ascontiguousarray(a, dtype=float)
-        return PackedBank(gains=f(np.stack(self._gains, 1)), M=f(self._M), E=f(self._E),
+        B0 = np.array([c._B0 for c in self.controllers])
+        limit = np.array([0.0 if c.torque_limit is None else c.torque_limit for c in self.controllers])
+        return PackedBank(gains=f(np.stack(self._gains, 1)), M=f(self._M), E=f(self._E), B0=f(B0), limit=f(limit),
                           true_rate=np.ascontiguousarray(self._true[:, 0], dtype=np.dtype("l")),
                           Ad=f(est.Ad.reshape(B, K, 3, 3)), Bd=f(est.Bd.reshape(B, K, 3, 2)),
                           G1=None if est.theta_next is None else f(np.asarray(est.theta_next).reshape(B, K, 3)),

@@ -20,9 +20,24 @@ __all__ = ["Section", "atomic_write_bytes", "atomic_write_text", "figure_png_byt
 
 
 def figure_png_bytes(fig) -> bytes:
-    """Render a matplotlib Figure to reproducible PNG bytes (no date or software stamp)."""
+    """Render a matplotlib Figure to reproducible PNG bytes (no date or software stamp).
+
+    A figure laid out by matplotlib's constrained layout is saved as laid out (cropping it to
+    its tight bounding box would draw it twice); any other is cropped to that box.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+
+    Returns
+    -------
+    bytes
+    """
+    from matplotlib.layout_engine import ConstrainedLayoutEngine
+
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight", metadata={"Software": None})
+    tight = None if isinstance(fig.get_layout_engine(), ConstrainedLayoutEngine) else "tight"
+    fig.savefig(buf, format="png", dpi=110, bbox_inches=tight, metadata={"Software": None})
     return buf.getvalue()
 
 

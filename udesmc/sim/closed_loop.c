@@ -77,22 +77,111 @@ long udesmc_cl_rk4(long n, const double *p, double *x, double h, const double *r
     return 0;
 }
 
+/* Torque allocation of one controller (udesmc.control.controllers.allocate_torque, the same
+ * active-set method step for step): the torque with |tau_i| <= lim whose acceleration B0 tau is
+ * closest to a in the 2-norm. tau holds M a on entry (B0 tau = a, outside the box) and the
+ * allocated torque on return. The free torques are solved by least squares through a
+ * Householder QR of B0's free columns. B0: NJOINT x NJOINT row-major. */
+static void allocate(const double *B0, const double *a, double lim, double *tau) {
+    const int K = NJOINT;
+    int fixed[NJOINT], cols[NJOINT];
+    double amax = 0.0, bmax = 0.0;
+    for (int i = 0; i < K; ++i) {
+        fixed[i] = 0;
+        if (fabs(a[i]) > amax) amax = fabs(a[i]);
+        for (int j = 0; j < K; ++j)
+            if (fabs(B0[i * K + j]) > bmax) bmax = fabs(B0[i * K + j]);
+    }
+    const double tol = 1e-12 * (1.0 + amax) * bmax;
+    for (int it = 0; it < 30; ++it) {
+        int viol = 0;
+        for (int i = 0; i < K; ++i)
+            if (!fixed[i] && fabs(tau[i]) > lim) {
+                fixed[i] = 1;
+                tau[i] = tau[i] > 0.0 ? lim : -lim;
+                viol = 1;
+            }
+        if (!viol) {
+            double r[NJOINT];               /* B0 tau - a, then the gradient B0^T r */
+            for (int i = 0; i < K; ++i) {
+                r[i] = -a[i];
+                for (int j = 0; j < K; ++j) r[i] += B0[i * K + j] * tau[j];
+            }
+            int best = -1;
+            double push = -INFINITY;
+            for (int j = 0; j < K; ++j) {
+                if (!fixed[j]) continue;
+                double g = 0.0;
+                for (int i = 0; i < K; ++i) g += B0[i * K + j] * r[i];
+                g *= tau[j] > 0.0 ? 1.0 : (tau[j] < 0.0 ? -1.0 : 0.0);
+                if (g > push) { push = g; best = j; }
+            }
+            if (best < 0 || push <= tol) break;
+            fixed[best] = 0;
+        }
+        int nf = 0;
+        for (int j = 0; j < K; ++j)
+            if (!fixed[j]) cols[nf++] = j;
+        if (nf == 0) continue;
+        double A[NJOINT * NJOINT], rhs[NJOINT];   /* A: K x nf, column-major */
+        for (int i = 0; i < K; ++i) {
+            rhs[i] = a[i];
+            for (int j = 0; j < K; ++j)
+                if (fixed[j]) rhs[i] -= B0[i * K + j] * tau[j];
+            for (int c = 0; c < nf; ++c) A[c * K + i] = B0[i * K + cols[c]];
+        }
+        for (int c = 0; c < nf; ++c) {      /* Householder QR, Q^T applied to rhs as it goes */
+            double *v = A + c * K, norm = 0.0;
+            for (int i = c; i < K; ++i) norm += v[i] * v[i];
+            norm = sqrt(norm);
+            if (norm == 0.0) continue;
+            const double alpha = v[c] > 0.0 ? -norm : norm;
+            v[c] -= alpha;
+            double vv = 0.0;
+            for (int i = c; i < K; ++i) vv += v[i] * v[i];
+            for (int d = c + 1; d < nf; ++d) {
+                double *w = A + d * K, s = 0.0;
+                for (int i = c; i < K; ++i) s += v[i] * w[i];
+                s = 2.0 * s / vv;
+                for (int i = c; i < K; ++i) w[i] -= s * v[i];
+            }
+            double s = 0.0;
+            for (int i = c; i < K; ++i) s += v[i] * rhs[i];
+            s = 2.0 * s / vv;
+            for (int i = c; i < K; ++i) rhs[i] -= s * v[i];
+            v[c] = alpha;                   /* R's diagonal */
+        }
+        for (int c = nf - 1; c >= 0; --c) { /* R x = (Q^T rhs)[:nf] */
+            double s = rhs[c];
+            for (int d = c + 1; d < nf; ++d) s -= A[d * K + c] * tau[cols[d]];
+            tau[cols[c]] = A[c * K + c] != 0.0 ? s / A[c * K + c] : 0.0;
+        }
+    }
+    for (int i = 0; i < K; ++i) {
+        if (tau[i] > lim) tau[i] = lim;
+        else if (tau[i] < -lim) tau[i] = -lim;
+    }
+}
+
 /* The sampled closed loop of B controllers on B plants (the engine's compiled sampled mode),
  * samples k0 .. n-1. Per sample k and active plant b (active[b] != 0):
  *   record X[k, b] = x_b; if x_b is non-finite or beyond `bounds`, return k (nothing of
  *   sample k done, so a caller can stop that plant and call again from k);
  *   first-order hold: xe += G1 theta_k (the update begun at k - 1 completed, k > 0);
  *   rate = the true joint rates (true_rate[b]) or Cd row 0 . xe, d_hat = Cd row 1 . xe (per joint);
- *   a = law(theta, rate, ref_k, gains_b) - d_hat;  tau_cmd = M_b a;  tau = clip(tau_cmd);
+ *   a = law(theta, rate, ref_k, gains_b) - d_hat;  tau_cmd = M_b a, or allocate(B0_b, a, limit_b)
+ *   where limit_b > 0 and max |M_b a| > limit_b;  tau = clip(tau_cmd);
  *   Q_b = (0, 0, 0, tau + load); every active plant is integrated over Ts by RK4 (nsub steps);
  *   xe = Ad xe + Bd (theta_k, E_b tau_e) with tau_e = tau (use_sat) or tau_cmd.
- * Shapes (row-major): x (B, 2N); ref (n, 3K) [pos, vel, acc]; gains (B, 5, K); M, E (B, K, K);
+ * Shapes (row-major): x (B, 2N); ref (n, 3K) [pos, vel, acc]; gains (B, 5, K); M, E, B0 (B, K, K);
+ * limit (B,) (0: no allocation);
  * Ad (B, K, 3, 3); Bd (B, K, 3, 2); G1 (B, K, 3) or NULL; Cd (B, K, 2, 3); xe (B, K, 3);
  * logs X (n + 1, B, 2N), tau_cmd, tau, rate_hat, d_hat (B, n, K). A stopped plant's rows are
  * neither computed nor written. Returns n when done; -(1 + k) if a mass matrix failed at k. */
 long udesmc_sampled(long k0, long n, long B, const double *p, double *x, double Ts, long nsub,
                     const double *amp, double wn, const double *ref, const double *gains, const double *M,
-                    const double *E, const long *true_rate, const long *active, const double *Ad,
+                    const double *E, const double *B0, const double *limit,
+                    const long *true_rate, const long *active, const double *Ad,
                     const double *Bd, const double *G1, const double *Cd, double *xe, double sat,
                     const double *load, long use_sat, const double *bounds, double *X, double *tau_cmd,
                     double *tau_sat, double *rate_hat, double *d_hat) {
@@ -127,10 +216,17 @@ long udesmc_sampled(long k0, long n, long B, const double *p, double *x, double 
                 rate_hat[(b * n + k) * K + j] = rate;
                 d_hat[(b * n + k) * K + j] = d;
             }
-            for (int i = 0; i < 3; ++i) Qb[i] = 0.0;
+            double tc[NJOINT], tmax = 0.0;
             for (int i = 0; i < K; ++i) {
                 double t = 0.0;
                 for (int j = 0; j < K; ++j) t += Mb[i * K + j] * a[j];
+                tc[i] = t;
+                if (fabs(t) > tmax) tmax = fabs(t);
+            }
+            if (limit[b] > 0.0 && tmax > limit[b]) allocate(B0 + b * K * K, a, limit[b], tc);
+            for (int i = 0; i < 3; ++i) Qb[i] = 0.0;
+            for (int i = 0; i < K; ++i) {
+                double t = tc[i];
                 tau_cmd[(b * n + k) * K + i] = t;
                 if (t > sat) t = sat;
                 else if (t < -sat) t = -sat;

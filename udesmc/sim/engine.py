@@ -13,7 +13,7 @@ Two modes:
   as a batch of independent plants. With the C kernel the whole loop is ONE
   compiled call (the laws printed to C from :func:`udesmc.control.smc.feedback_law`,
   the estimators' discrete matrices passed as data); otherwise (``compiled=False``,
-  duck-typed controllers, torque allocation) a Python loop around a
+  duck-typed controllers) a Python loop around a
   :class:`~udesmc.control.bank.ControllerBank` and one compiled RK4 call per sample.
 * :func:`run_continuous` - for a controller without states (the SMC baseline with
   true joint rates): the control law is evaluated inside every RK4 stage, so the
@@ -86,11 +86,11 @@ def _compiled_bank(bank, robot, compiled):
     """The bank's packed arrays when the sampled loop runs compiled (see :func:`run`), else None."""
     if compiled is False:
         return None
-    if bank.slow or bank.allocates or bank.n_controllers > _c.MAX_PLANTS or not _c.available(robot):
+    if bank.slow or bank.n_controllers > _c.MAX_PLANTS or not _c.available(robot):
         if compiled:
             raise ConfigError("", "compiled", compiled,
-                              "the compiled sampled loop needs the C kernel and library controllers without "
-                              "torque allocation")
+                              f"the compiled sampled loop needs the C kernel, library controllers and at most "
+                              f"{_c.MAX_PLANTS} of them")
         return None
     return bank.packed()
 
@@ -138,7 +138,7 @@ def run(setup: ScenarioSetup, controllers, *, estimator_torque: str | None = Non
         matrices as data). False: the loop in Python around a
         :class:`~udesmc.control.bank.ControllerBank` and the compiled RK4. The same
         arithmetic either way (the tests compare them). Default: compiled when the C kernel
-        is loaded and every controller is a library controller without torque allocation.
+        is loaded and every controller is a library controller (torque allocation included).
 
     Returns
     -------
