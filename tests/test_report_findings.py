@@ -164,6 +164,46 @@ def test_tracking_verdicts_on_a_two_joint_robot(two_joint):
     assert cl["Table 5 values"].holds is None and cl["Table 5 values"].verdict == "not comparable"
 
 
+def test_every_row_stands_beside_the_torque_limit_bracket(two_joint):
+    """Each row's entries over the bracket's windows (computed here from the run's own errors) stand beside the
+    bracket [lower bound, achievable]; without a cached optimal-control result the achievable side says so."""
+    from udesmc.report.tracking import _against_limit, _table5
+    from udesmc.studies.optimal import window_span
+    from udesmc.studies.report_data import LIMIT_WINDOWS
+
+    ctx, _, _, runs = two_joint
+    f = runs.findings
+    assert set(f.brackets) == set(LIMIT_WINDOWS)
+    sc = runs.setup.scenario
+    amp = np.asarray(sc.reference.amplitude, dtype=float)
+    for name, o in f.outcomes.items():
+        r = runs.study[name]
+        for w in LIMIT_WINDOWS:
+            t0, t1 = window_span(sc, w)
+            # half-open [t0, t1) but for the window that ends the run, as the bound counts its samples
+            keep = (r.t >= t0) & ((r.t < t1) if t1 < sc.duration - 1e-9 else (r.t <= t1))
+            want = 100.0 * np.abs(r.error[keep]).max(axis=0) / amp
+            np.testing.assert_allclose(o.limit_window_percent[w], want, rtol=1e-12, err_msg=f"{name} {w}")
+    for w, b in f.brackets.items():
+        assert b.window == w and 0.0 <= b.lower_row_percent and len(b.lower_per_joint_percent) == 2
+        # no controller does better on a row than on its hardest joint alone
+        assert b.lower_row_percent >= max(b.lower_per_joint_percent) - 1e-9
+    text = "\n".join(_table5(runs))
+    assert "torque limit: no controller does better, each joint alone (whole run)" in text
+    for name, o in f.outcomes.items():
+        whole = max(o.limit_window_percent["whole"])
+        assert f"{whole:.3g} % ({whole / f.brackets['whole'].lower_row_percent:.3g}x" in text, name
+    if f.brackets["whole"].achievable_row_percent is None:
+        assert "not computed] %" in text and "The achievable side:" in text
+    # a bracket with an achievable side gives both ratios
+    b = dataclasses.replace(f.brackets["stop"], achievable_row_percent=2.0 * f.brackets["stop"].lower_row_percent)
+    g = dataclasses.replace(f, brackets={"stop": b})
+    o = next(iter(f.outcomes.values()))
+    v = max(o.limit_window_percent["stop"])
+    line = next(x for x in _against_limit(g, [("row", o)]) if x.startswith("| run"))
+    assert f"{v:.3g} % ({v / b.lower_row_percent:.3g}x / {v / b.achievable_row_percent:.3g}x)" in line
+
+
 def test_rendered_sentences_follow_a_flipped_verdict(two_joint):
     """Flip verdicts in the findings: the rendered sentences and the summary follow the fields, not the default."""
     from udesmc.report.index import _claims_table

@@ -70,7 +70,8 @@ def compute(ctx, progress=None) -> TrackingRuns:
     from ..sim.design import design_setup
     from ..sim.scenario import prepare
     from ..studies.paper import linear_comparison
-    from ..studies.report_data import (design_outcome, flipped_estimator_torque, limit_bound, main_design,
+    from ..studies.report_data import (design_outcome, flipped_estimator_torque, limit_bound, limit_windows,
+                                       main_design,
                                        other_nominal, run_report_designs, tracking_findings, with_nominal)
     from ..studies.sound import gain_spread, sound_design_study, zoh_counterpart
 
@@ -124,12 +125,14 @@ def compute(ctx, progress=None) -> TrackingRuns:
         spread = gain_spread(ctx.robot, angles)
     step(8)
     bound = limit_bound(setup)
+    brackets = limit_windows(setup)
     step(9)
     comp = linear_comparison(study, designs)
     dec_comp = linear_comparison(dec, designs)
     files = {k: design_file_path(k) for k in sounds}
     findings = tracking_findings(study=study, comparison=comp, designs=designs, params=ctx.params, variants=variants,
-                                 sounds=sounds, sound_errors=errs, bound=bound, momentum=mom, design_files=files)
+                                 sounds=sounds, sound_errors=errs, bound=bound, momentum=mom, design_files=files,
+                                 brackets=brackets)
     if findings.best_design is not None:
         main_sound = next(s for s in sounds.values() if _name(s) == findings.best_design)
         zoh = zoh_counterpart(setup, main_sound)
@@ -212,6 +215,55 @@ def _scenario_table(runs) -> str:
         ["estimators fed", f"the {f.estimator_torque} torque (feeding the applied torque is the UDE's anti-windup)"]])
 
 
+WINDOW_TEXT = {"whole": "whole run", "start": "start", "stop": "stop"}
+STATE_TEXT = {"rest": "from rest at q = 0", "on_reference": "from the reference"}
+
+
+def _bracket_rows(f) -> list[list[str]]:
+    """Per-joint rows of the whole run's bracket, for a Table 5 table (empty without brackets)."""
+    b = f.brackets.get("whole")
+    if b is None:
+        return []
+    lower = [num(v, "{:.3g}") if ok else f"{num(v, '{:.2g}')} (grid)" for v, ok in
+             zip(b.lower_per_joint_percent, b.lower_resolved)]
+    rows = [["torque limit: no controller does better, each joint alone (whole run)"] + lower]
+    if b.achievable_per_joint_percent is not None:
+        rows.append(["torque limit: one optimal-control run minimising the row, re-simulated (whole run)"]
+                    + _row_cells(b.achievable_per_joint_percent, "{:.3g}"))
+    return rows
+
+
+def _against_limit(f, items) -> list[str]:
+    """Each run's largest entry per bracket window beside the bracket [lower, achievable] (markdown lines)."""
+    wins = [w for w in f.brackets if f.brackets[w] is not None]
+    if not wins:
+        return []
+    head = ["run"] + [f"{WINDOW_TEXT.get(w, w)}, {f.brackets[w].window_s[0]:g}-{f.brackets[w].window_s[1]:g} s "
+                      f"({STATE_TEXT.get(f.brackets[w].initial_state, f.brackets[w].initial_state)})" for w in wins]
+
+    def bracket(b):
+        hi = f"{b.achievable_row_percent:.3g}" if b.achievable_row_percent is not None else "not computed"
+        return f"[{b.lower_row_percent:.3g}, {hi}] %"
+
+    rows = [["**torque limit: [no controller does better, achievable]**"] + [bracket(f.brackets[w]) for w in wins]]
+    for label, o in items:
+        cells = []
+        for w in wins:
+            b, v = f.brackets[w], float(np.nanmax(o.limit_window_percent[w]))
+            ratio = f"{v / b.lower_row_percent:.3g}x" if b.lower_row_percent > 0 else "-"
+            if b.achievable_row_percent:
+                ratio += f" / {v / b.achievable_row_percent:.3g}x"
+            cells.append(f"{v:.3g} % ({ratio})")
+        rows.append([label] + cells)
+    missing = sorted({f.brackets[w].missing_reason for w in wins if f.brackets[w].achievable_row_percent is None})
+    md = ["Largest entry of each row over the windows the torque limit is bracketed over, beside the bracket "
+          "(in brackets: how many times the lower bound / the achievable value):", "", table(head, rows)]
+    if missing:
+        md.append("The achievable side: " + " ".join(missing))
+    md.append("")
+    return md
+
+
 def _table5(runs) -> list[str]:
     f = runs.findings
     K = f.n_joints
@@ -221,7 +273,9 @@ def _table5(runs) -> list[str]:
         rows.append([f"{_label(f, k)} (this run)"] + _row_cells(o.table5_percent))
         if f.paper_table5_percent is not None and k in f.paper_table5_percent:
             rows.append([f"{_label(f, k)} (paper)"] + _row_cells(f.paper_table5_percent[k]))
+    rows += _bracket_rows(f)
     md = ["## Table 5: 100 max|e_i| / A_i (%)", "", table(["controller"] + joints, rows)]
+    md += _against_limit(f, [(_label(f, k), o) for k, o in f.outcomes.items()])
     if not f.paper_configuration:
         md.append(f"The paper's rows are not shown: {f.not_comparable_reason}. What compares is the stability and "
                   "the ranking below.")
@@ -399,7 +453,10 @@ def _designs(runs) -> list[str]:
     rows.append([f"{_label(f, main)} (this run)"] + _row_cells(f.outcomes[main].table5_percent))
     if f.paper_table5_percent is not None:
         rows.append([f"{_label(f, main)} (paper)"] + _row_cells(f.paper_table5_percent[main]))
+    rows += _bracket_rows(f)
     md += ["Table 5 of the designs (%):", "", table(["run"] + joints, rows)]
+    md += _against_limit(f, [(d.name, d.run) for d in f.designs]
+                         + ([(z.name, z.run)] if z is not None else []))
     if f.best_design is None:
         md.append("Every design left the bounds.")
         return md

@@ -22,9 +22,12 @@ from typing import Callable
 
 import numpy as np
 
+from .optimal import window_span
+
 __all__ = ["PHASES", "Progress", "is_paper_configuration", "paper_configuration_reason", "phase_windows",
            "phase_percent", "ControllerOutcome", "outcome", "StartStopPeaks", "start_stop_peaks", "LoopVerdict",
            "StabilityFindings", "stability_findings", "EstimatorVariant", "LimitBound", "limit_bound",
+           "LIMIT_WINDOWS", "LimitWindow", "limit_windows",
            "DesignOutcome", "design_outcome", "TrackingFindings", "tracking_findings", "Claim", "claims",
            "filter_joint_rule", "KIND_TEXT", "roles", "main_design", "design_loop", "with_nominal", "other_nominal",
            "flipped_estimator_torque", "run_report_designs", "sound_design_file", "design_name", "design_dict",
@@ -322,6 +325,8 @@ def phase_percent(result, windows: dict) -> dict:
     result : TrackingResult
     windows : dict
         From :func:`phase_windows` (s).
+        A window is half-open, [t0, t1), except where it ends the run: then it holds the last sample too (the
+        convention of the torque-limit bound's sample count, :mod:`udesmc.studies.optimal`).
 
     Returns
     -------
@@ -330,9 +335,10 @@ def phase_percent(result, windows: dict) -> dict:
     """
     amp = np.asarray(result.setup.scenario.reference.amplitude, dtype=float)
     e = np.abs(result.error)
+    end = float(result.setup.scenario.duration)
     out = {}
     for name, (lo, hi) in windows.items():
-        sel = (result.t >= lo) & ((result.t < hi) if name != "stop" else (result.t <= hi))
+        sel = (result.t >= lo) & ((result.t <= hi) if hi >= end - 1e-9 else (result.t < hi))
         out[name] = 100.0 * e[sel].max(axis=0) / amp if sel.any() else np.full(amp.shape, np.nan)
     return out
 
@@ -368,6 +374,9 @@ class ControllerOutcome(_Dict):
         Largest RMS error (rad).
     base_attitude_max_rad : float
         Largest base attitude (rad).
+    limit_window_percent : dict
+        {window: per joint (%)}: the entries over the windows the torque limit is bracketed over
+        (:data:`LIMIT_WINDOWS`, spans of :func:`udesmc.studies.optimal.window_span`).
     """
 
     name: str
@@ -383,6 +392,7 @@ class ControllerOutcome(_Dict):
     tv_tau_Nm: float
     rms_max_rad: float
     base_attitude_max_rad: float
+    limit_window_percent: dict = field(default_factory=dict)
 
 
 def outcome(result) -> ControllerOutcome:
@@ -400,6 +410,7 @@ def outcome(result) -> ControllerOutcome:
     row = np.asarray(m.ratio_percent, dtype=float)
     sc = result.setup.scenario
     win = phase_percent(result, phase_windows(sc.reference, sc.duration))
+    lim = phase_percent(result, {w: window_span(sc, w) for w in LIMIT_WINDOWS})
     j = int(np.argmax(row))
     at_j = {p: (v[j] if np.isfinite(v[j]) else -np.inf) for p, v in win.items()}
     phase = max(PHASES, key=lambda p: at_j[p])
@@ -412,7 +423,7 @@ def outcome(result) -> ControllerOutcome:
         at_limit_fraction_percent=100.0 * at_limit,
         commanded_beyond_limit_percent=100.0 * float(np.max(m.saturation_fraction)),
         tv_tau_Nm=float(np.max(m.tv_tau)), rms_max_rad=float(np.max(m.rms)),
-        base_attitude_max_rad=float(m.base_attitude_max))
+        base_attitude_max_rad=float(m.base_attitude_max), limit_window_percent={w: _t(v) for w, v in lim.items()})
 
 
 def design_name(design) -> str:
@@ -798,6 +809,76 @@ def limit_bound(setup) -> LimitBound:
                       "udesmc.studies.bound.torque_limit_bound")
 
 
+#: The windows over which the torque limit is bracketed beside every row of the report.
+LIMIT_WINDOWS = ("whole", "start", "stop")
+
+
+@dataclass(frozen=True)
+class LimitWindow(_Dict):
+    """The torque limit bracketed over one window: [no controller can do better, achieved by optimal control].
+
+    Parameters
+    ----------
+    window : str
+        "whole", "start" or "stop" (:func:`udesmc.studies.optimal.window_span`).
+    window_s : tuple
+        (t0, t1) (s) over which max |e| is taken.
+    initial_state : str
+        "rest" (at rest at q = 0 at t = 0) or "on_reference" (on the reference at t0).
+    lower_row_percent : float
+        No controller makes every entry of the row smaller over the window (%).
+    lower_per_joint_percent : tuple
+        No controller makes joint i's entry smaller (%), each joint alone.
+    lower_resolved : tuple of bool
+        False where the per-joint value is at or below the grid's resolution (zero cannot be told apart).
+    achievable_row_percent : float or None
+        The largest entry of one optimal-control run minimising the row, re-simulated on the plant (%);
+        None when it is not available.
+    achievable_per_joint_percent : tuple or None
+        That run's entries (%).
+    missing_reason : str
+        Why the achievable side is missing ("" when it is there).
+    """
+
+    window: str
+    window_s: tuple
+    initial_state: str
+    lower_row_percent: float
+    lower_per_joint_percent: tuple
+    lower_resolved: tuple
+    achievable_row_percent: float | None
+    achievable_per_joint_percent: tuple | None
+    missing_reason: str
+
+
+def limit_windows(setup, windows=LIMIT_WINDOWS) -> dict:
+    """{window: :class:`LimitWindow`} from :func:`udesmc.studies.bound.limit_brackets` (cached results only:
+    the optimal-control side is read, never solved).
+
+    Parameters
+    ----------
+    setup : ScenarioSetup
+    windows : sequence of str
+
+    Returns
+    -------
+    dict
+    """
+    from .bound import limit_brackets
+
+    out = {}
+    for w, br in limit_brackets(setup, windows=tuple(windows), achievable="cached").items():
+        lo, ach = br.lower, br.achievable
+        out[w] = LimitWindow(
+            window=w, window_s=_t(lo.window_s), initial_state=lo.initial_state,
+            lower_row_percent=float(lo.row_percent), lower_per_joint_percent=_t(lo.per_joint_percent),
+            lower_resolved=tuple(bool(x) for x in lo.per_joint_resolved),
+            achievable_row_percent=None if ach is None else float(ach.row_percent),
+            achievable_per_joint_percent=None if ach is None else _t(ach.per_joint_percent),
+            missing_reason=br.missing_reason)
+    return out
+
+
 @dataclass(frozen=True)
 class DesignOutcome(_Dict):
     """A design beyond the paper run on the scenario: its name, linear margins and run.
@@ -935,6 +1016,8 @@ class TrackingFindings(_Dict):
         The best design's lam and eta0 with the zero-order-hold estimator.
     design_files : dict
         {sound design kind: path of its design file relative to the report folder}.
+    brackets : dict
+        {window: LimitWindow}: the torque limit bracketed over the windows beside every row.
     """
 
     n_joints: int
@@ -969,6 +1052,7 @@ class TrackingFindings(_Dict):
     design_errors: dict = field(default_factory=dict)
     zoh_counterpart: DesignOutcome | None = None
     design_files: dict = field(default_factory=dict)
+    brackets: dict = field(default_factory=dict)
 
 
 def _winners(outcomes: dict, K: int) -> tuple:
@@ -986,7 +1070,8 @@ def _observer_error_percent(result) -> float:
 
 
 def tracking_findings(*, study, comparison, designs, params, variants: dict, sounds: dict, sound_errors: dict,
-                      bound: LimitBound, momentum, design_files: dict | None = None) -> TrackingFindings:
+                      bound: LimitBound, momentum, design_files: dict | None = None,
+                      brackets: dict | None = None) -> TrackingFindings:
     """:class:`TrackingFindings` from the runs of the report's tracking section.
 
     Parameters
@@ -1009,6 +1094,8 @@ def tracking_findings(*, study, comparison, designs, params, variants: dict, sou
         The designs with Eq. (40) off (momentum conserved).
     design_files : dict, optional
         {sound design kind: relative path of its design file}.
+    brackets : dict, optional
+        {window: LimitWindow} (:func:`limit_windows`).
 
     Returns
     -------
@@ -1072,7 +1159,7 @@ def tracking_findings(*, study, comparison, designs, params, variants: dict, sou
         designs=tuple(found), best_design=best,
         momentum_drift_without_eq40=max(float(np.max(momentum[k].metrics.momentum_drift)) for k in momentum.names),
         momentum_drift_with_eq40=max(float(np.max(study[k].metrics.momentum_drift)) for k in study.names),
-        design_errors=dict(sound_errors), design_files=dict(design_files or {}))
+        design_errors=dict(sound_errors), design_files=dict(design_files or {}), brackets=dict(brackets or {}))
 
 
 # --- the summary ----------------------------------------------------------------------------------------
