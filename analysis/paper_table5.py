@@ -60,8 +60,8 @@ def main(argv=None) -> dict:
     files = []
     if args.out:
         out = Path(args.out)
-        figs = {stem: study.plot(kind, controller="smc-ude") for kind, stem in FIGURES.items()}
-        figs["sound_design_errors"] = sound.study.plot("errors")
+        figs = {stem: study.plot(kind, controller="smc-ude").figure for kind, stem in FIGURES.items()}
+        figs["sound_design_errors"] = sound.study.plot("errors").figure
         rendered = {f"{stem}.png": figure_png_bytes(fig) for stem, fig in figs.items()}
         for fig in figs.values():
             plt.close(fig)

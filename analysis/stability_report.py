@@ -79,8 +79,8 @@ def main(argv=None) -> int:
         from udesmc.report.writer import atomic_write_bytes, figure_png_bytes
 
         out = Path(args.out)
-        figs = {"pole_maps": s.eq39.plot(), "bode": s.filters.plot(), "mismatch": s.sweep.plot(),
-                "coupled": s.plot_coupled()}
+        figs = {"pole_maps": s.eq39.plot().figure, "bode": s.filters.plot().figure,
+                "mismatch": s.sweep.plot().figure, "coupled": s.plot_coupled().figure}
         rendered = {f"stability_{k}.png": figure_png_bytes(f) for k, f in figs.items()}
         for name, data in rendered.items():
             atomic_write_bytes(out / name, data)

@@ -242,8 +242,8 @@ def test_summary_rates_quantiles_worst_runs_and_drivers(short):
         np.testing.assert_allclose(top["rho"], np.corrcoef(rx, ry)[0, 1], rtol=1e-12)
         assert abs(top["rho"]) >= max(abs(v["rho"]) for v in d.drivers)
         assert "torque_limit" in {v["input"] for v in d.drivers} and "sample_time" not in {v["input"] for v in d.drivers}
-    fig = s.plot()
-    assert len([a for a in fig.axes if a.get_visible()]) == 6 and fig.axes[0].get_xlabel().startswith("joint 1")
+    out = s.plot()
+    assert len([a for a in out.axes if a.get_visible()]) == 6 and out.axes[0].get_xlabel().startswith("joint 1")
     json.dumps(s.to_dict())
 
 

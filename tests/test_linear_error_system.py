@@ -131,5 +131,5 @@ def test_construction_b_decay_rate_from_a_time_response():
 def test_plot_returns_a_figure():
     from matplotlib.figure import Figure
 
-    fig = verify_eq39(table2()).plot()
-    assert isinstance(fig, Figure) and fig.axes[0].get_xlabel() == "real part (1/s)"
+    out = verify_eq39(table2()).plot()
+    assert isinstance(out.figure, Figure) and out.axes[0].get_xlabel() == "real part (1/s)"

@@ -50,5 +50,5 @@ def test_bad_time_constant_and_plot():
         ude_filter(0.0)
     with pytest.raises(DesignError, match="tf = nan"):
         filter_response(np.nan)
-    fig = filter_response(TF, (75.0, 1100.0)).plot()
-    assert fig.axes[1].get_xlabel() == "frequency (rad/s)" and fig.axes[0].get_ylabel() == "magnitude (dB)"
+    out = filter_response(TF, (75.0, 1100.0)).plot()
+    assert out.axes[1].get_xlabel() == "frequency (rad/s)" and out.axes[0].get_ylabel() == "magnitude (dB)"

@@ -163,12 +163,12 @@ def test_figures_have_labelled_axes(setup):
     gains, sc = load_gains(), setup.scenario
     study = engine.run(setup, engine.paper_controllers(gains, setup.b, sc.sample_time), duration=0.2)
     for kind in ("references", "errors", "estimate", "rates"):
-        fig = study.plot(kind)
-        axes = [ax for ax in fig.axes if ax.get_visible()]
+        out = study.plot(kind)
+        axes = [ax for ax in out.axes if ax.get_visible()]
         assert len(axes) == 6
         assert all(ax.get_ylabel() for ax in axes) and "(s)" in axes[-1].get_xlabel()
         assert all("(" in ax.get_ylabel() for ax in axes)
-        plt.close(fig)
+        plt.close(out.figure)
     with pytest.raises(ValueError, match="figure"):
         study.plot("bode")
 

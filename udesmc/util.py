@@ -1,4 +1,5 @@
-"""Small helpers every layer may use: atomic file writes and conversion to plain JSON data.
+"""Small helpers every layer may use: atomic file writes, conversion to plain JSON data and the
+object every ``.plot()`` returns.
 
 Files are written to a temporary file in their destination folder and moved into place with
 ``os.replace``, so an interrupted or failed run never leaves a half-written file behind.
@@ -14,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["atomic_write_bytes", "atomic_write_text", "to_jsonable"]
+__all__ = ["PlotResult", "atomic_write_bytes", "atomic_write_text", "to_jsonable"]
 
 
 def _umask() -> int:
@@ -130,3 +131,64 @@ def to_jsonable(obj):
         x = float(obj)
         return x if math.isfinite(x) else None if math.isnan(x) else ("inf" if x > 0 else "-inf")
     return obj
+
+
+class PlotResult:
+    """What every ``.plot()`` of udesmc returns: the figure, its axes and their lines.
+
+    Computation and drawing are separate in udesmc (a result object first, its ``.plot()``
+    second); the drawing hands back this object so a caller can adjust the axes or save the
+    figure, the way ``control.ControlPlot`` does for python-control's plots.
+
+    Parameters
+    ----------
+    figure : matplotlib.figure.Figure
+        The figure that was drawn.
+    axes : sequence of matplotlib.axes.Axes, optional
+        The panels that carry the data, in the order the plot documents (e.g. one per joint);
+        default: every Axes of `figure`, in the order they were added.
+
+    Attributes
+    ----------
+    figure : matplotlib.figure.Figure
+        The figure.
+    axes : numpy.ndarray of matplotlib.axes.Axes
+        The panels, one-dimensional.
+    lines : numpy.ndarray of list of matplotlib.lines.Line2D
+        ``lines[i]`` is the list of lines drawn in ``axes[i]`` when the plot was made
+        (filled areas and markers drawn with ``scatter`` are not lines and are not listed).
+
+    Examples
+    --------
+    >>> from matplotlib.figure import Figure
+    >>> from udesmc.util import PlotResult
+    >>> fig = Figure()
+    >>> ax = fig.subplots()
+    >>> _ = ax.plot([0.0, 1.0], [0.0, 2.0])
+    >>> out = PlotResult(fig)
+    >>> out.figure is fig, out.axes.shape, len(out.lines[0])
+    (True, (1,), 1)
+    """
+
+    def __init__(self, figure, axes=None):
+        self.figure = figure
+        panels = list(figure.axes if axes is None else axes)
+        self.axes = np.empty(len(panels), dtype=object)
+        self.axes[:] = panels
+        self.lines = np.empty(len(panels), dtype=object)
+        for i, ax in enumerate(panels):
+            self.lines[i] = list(ax.get_lines())
+
+    def savefig(self, *args, **kwargs):
+        """Save the figure: ``self.figure.savefig(*args, **kwargs)``.
+
+        Parameters
+        ----------
+        *args, **kwargs
+            Passed to :meth:`matplotlib.figure.Figure.savefig` (file name or file object,
+            ``format``, ``dpi``, ``metadata``, ...).
+        """
+        self.figure.savefig(*args, **kwargs)
+
+    def __repr__(self) -> str:
+        return f"PlotResult(figure={self.figure!r}, {len(self.axes)} axes)"

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ConfigError
+from ..util import PlotResult
 from .systems import (actuator_block, estimator_block, law_block, observer_block, plant_block, reference_block,
                       torque_block, ude_block, vector)
 
@@ -273,9 +274,17 @@ def plot_diagram(sys, title: str | None = None):
     labelled with the signal names it carries. Blocks are placed in columns along the
     signal flow from the sources (references) on; arrows that run back are the feedback paths.
 
+    Parameters
+    ----------
+    sys : control.InterconnectedSystem
+        The interconnection to draw (e.g. from :func:`closed_loop`).
+    title : str, optional
+        Figure title; default: the system's name, block and state counts.
+
     Returns
     -------
-    matplotlib.figure.Figure
+    udesmc.util.PlotResult
+        One axis (no ticks) holding the boxes and arrows.
     """
     from matplotlib.figure import Figure
     from matplotlib.patches import FancyBboxPatch
@@ -323,7 +332,7 @@ def plot_diagram(sys, title: str | None = None):
     ax.set_title(title or f"{sys.name}: {len(names)} blocks, {sys.nstates} states (arrows: signals; red: run back)",
                  fontsize=10)
     fig.tight_layout()
-    return fig
+    return PlotResult(fig)
 
 
 def equilibrium_state(sys, setup, controller, joint_angles) -> np.ndarray:

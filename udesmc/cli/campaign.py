@@ -146,11 +146,11 @@ def _figures(study, out: Path) -> list[str]:
     matplotlib.use("Agg")
 
     name = study.names[0]
-    figs = {"errors": study.plot("errors")}
+    figs = {"errors": study.plot("errors").figure}
     r = study[name]
     if r.rate_hat.size:
-        figs["estimate"] = r.plot_estimate()
-        figs["rates"] = r.plot_rates()
+        figs["estimate"] = r.plot_estimate().figure
+        figs["rates"] = r.plot_rates().figure
     return _write_pngs(figs, out)
 
 
@@ -163,7 +163,7 @@ def _summary(args) -> int:
     if args.plot:
         import matplotlib
         matplotlib.use("Agg")
-        files = _write_pngs({"campaign_cdf": s.plot()}, Path(args.plot))
+        files = _write_pngs({"campaign_cdf": s.plot().figure}, Path(args.plot))
     if args.json:
         doc = s.to_dict()
         doc["figures"] = files

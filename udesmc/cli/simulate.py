@@ -44,7 +44,7 @@ def _write_figures(study, designs, out: Path) -> list[str]:
 
     observed = [d.name for d in designs if d.has_estimator]
     which = next((d.name for d in designs if d.kind == "smc-ude"), observed[0] if observed else designs[0].name)
-    figs = {stem: study.plot(kind, controller=which) for kind, stem in FIGURES.items()}
+    figs = {stem: study.plot(kind, controller=which).figure for kind, stem in FIGURES.items()}
     rendered = {f"{stem}.png": figure_png_bytes(fig) for stem, fig in figs.items()}   # all in memory first
     for fig in figs.values():
         plt.close(fig)

@@ -32,6 +32,7 @@ import numpy as np
 
 from ..control.estimator import Estimator
 from ..errors import DesignError
+from ..util import PlotResult
 from .joint import LoopParameters, controller_system, plant_system
 
 __all__ = ["saturation_loop", "saturation_gain", "inverse_saturation_gain", "harmonic_balance",
@@ -261,7 +262,7 @@ class JointDescribingFunction:
         ax.legend(fontsize=7, loc="lower left")
         if fig is not None:
             fig.tight_layout()
-        return fig if fig is not None else ax.figure
+        return PlotResult(ax.figure, [ax])
 
 
 def _growth(L, gain: float, w: float) -> float:

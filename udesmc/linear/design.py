@@ -28,6 +28,7 @@ from ..control._checks import check_nonnegative, check_open_lhp, positive_scalar
 from ..control._spectra import poly_from_roots, spectrum_match
 from ..control.observer import observer_gain, plant_matrices
 from ..errors import DesignError
+from ..util import PlotResult
 from ._threads import small_matrix_work
 from .error_system import printed_matrix, quadratic_roots
 from .loop import compose, realisation
@@ -109,7 +110,14 @@ class JointDesign:
                 "margin": self.margin}
 
     def plot(self):
-        """Pole map: printed (Eq. 39) against implemented; returns a matplotlib Figure."""
+        """Pole map: printed (Eq. 39) against implemented.
+
+        Returns
+        -------
+        udesmc.util.PlotResult
+            One axis: the Eq. (38)-(39) poles, the loop as implemented and the loop with the
+            switching term linearised, real part (1/s, symlog) against imaginary part (rad/s).
+        """
         from matplotlib.figure import Figure
 
         fig = Figure(figsize=(6, 4))
@@ -123,7 +131,7 @@ class JointDesign:
         ax.set_ylabel("imaginary part (rad/s)")
         ax.legend(fontsize=8)
         fig.tight_layout()
-        return fig
+        return PlotResult(fig)
 
 
 def _loop_matrix(kp, kv, beta1, beta2, tf) -> np.ndarray:

@@ -34,6 +34,7 @@ from dataclasses import replace
 
 from ..control._spectra import EPS, charpoly, poly_from_roots, spectrum_match
 from ..errors import DesignError
+from ..util import PlotResult
 from ._threads import small_matrix_work
 from .joint import LoopParameters
 from .loop import implemented_loop
@@ -230,7 +231,14 @@ class Eq39Verification:
 
     def plot(self):
         """Pole map per joint: Eq. (39)'s prediction, the printed matrix's eigenvalues, the loop as
-        implemented and with the switching term linearised. Returns a matplotlib Figure."""
+        implemented and with the switching term linearised.
+
+        Returns
+        -------
+        udesmc.util.PlotResult
+            One axis per joint, in joint order: real part (1/s, symlog) against imaginary part
+            (rad/s).
+        """
         import matplotlib
         from matplotlib.figure import Figure
 
@@ -256,7 +264,7 @@ class Eq39Verification:
         axes[0].legend(fontsize=7, loc="upper left")
         fig.suptitle("Closed-loop eigenvalues per joint")
         fig.tight_layout()
-        return fig
+        return PlotResult(fig, axes[:n])
 
 
 def _physical_map(tf: float) -> np.ndarray:

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..control._checks import positive_scalar
+from ..util import PlotResult
 
 __all__ = ["ude_filter", "estimation_error_filter", "implemented_filter", "FilterResponse", "filter_response",
            "bandwidth"]
@@ -101,7 +102,14 @@ class FilterResponse:
                 "attenuation": self.attenuation}
 
     def plot(self):
-        """Bode magnitude and phase of each filter; returns a matplotlib Figure."""
+        """Bode magnitude and phase of each filter.
+
+        Returns
+        -------
+        udesmc.util.PlotResult
+            ``axes[0]``: magnitude (dB), ``axes[1]``: phase (deg), against frequency (rad/s),
+            one line per filter, the reference frequency dotted.
+        """
         from matplotlib.figure import Figure
 
         fig = Figure(figsize=(7, 6))
@@ -120,7 +128,7 @@ class FilterResponse:
         ax_m.legend(fontsize=8)
         ax_m.set_title(self.title or f"UDE filter, t_f = {self.tf:g} s")
         fig.tight_layout()
-        return fig
+        return PlotResult(fig, [ax_m, ax_p])
 
 
 def filter_response(tf: float, observer_gain=None, ref_frequency: float = 0.4 * np.pi,

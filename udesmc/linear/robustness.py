@@ -38,6 +38,7 @@ import numpy as np
 from ..control._checks import positive_scalar
 from ..control._spectra import charpoly
 from ..errors import DesignError
+from ..util import PlotResult
 from ._threads import single_blas_thread, small_matrix_work
 from .joint import LoopParameters
 from .loop import Realisation, compose, gain_modes, realisation
@@ -204,7 +205,15 @@ class MismatchSweep:
         return d
 
     def plot(self):
-        """Largest real part of the eigenvalues (and sampled spectral radius) against r; a Figure."""
+        """Largest real part of the eigenvalues (and sampled spectral radius) against r.
+
+        Returns
+        -------
+        udesmc.util.PlotResult
+            ``axes[0]``: the largest real part (1/s) per joint against r, the stable ranges in
+            :attr:`marks` shaded; ``axes[1]`` (when the sweep was sampled): the spectral radius
+            of the sampled loop minus one.
+        """
         from matplotlib.figure import Figure
 
         fig = Figure(figsize=(7.5, 4.5 if self.spectral_radius is None else 7))
@@ -229,7 +238,7 @@ class MismatchSweep:
         axes[-1].set_xlabel("r = b_true / b_nominal (-)")
         axes[0].legend(fontsize=7, ncol=3)
         fig.tight_layout()
-        return fig
+        return PlotResult(fig, axes)
 
 
 def _radius(A) -> np.ndarray:
@@ -383,6 +392,13 @@ class CoupledLoop:
         return {"label": self.label, "max_real_part": self.worst, "stable": self.stable}
 
     def plot(self):
+        """Largest real part of the coupled loop's eigenvalues along the reference.
+
+        Returns
+        -------
+        udesmc.util.PlotResult
+            One axis: :attr:`max_real` (1/s) against :attr:`time` (s), zero marked.
+        """
         from matplotlib.figure import Figure
 
         fig = Figure(figsize=(7, 3.8))
@@ -393,7 +409,7 @@ class CoupledLoop:
         ax.set_ylabel("largest real part (1/s)")
         ax.set_title(f"Coupled loop with H*(q)^-1 of the true robot{': ' + self.label if self.label else ''}")
         fig.tight_layout()
-        return fig
+        return PlotResult(fig)
 
 
 def _modes(real: Realisation, input_matrices):

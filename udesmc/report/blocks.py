@@ -93,8 +93,8 @@ def build(ctx, progress=None) -> Section:
     t_study = time.perf_counter() - t0 - t_loop
     ex_ctrl, ex_joint = study.example()
     figures = {"diagram": plot_diagram(loop, title=f"{loop.name}: the paper's Figure 2 as python-control blocks "
-                                                   f"(SMC + UDE; {loop.nstates} states)"),
-               "describing_function": study.plot(ex_ctrl, ex_joint)}
+                                                   f"(SMC + UDE; {loop.nstates} states)").figure,
+               "describing_function": study.plot(ex_ctrl, ex_joint).figure}
     wall = time.perf_counter() - t0
     data = {"scenario": display_source(sc.source), "design": "smc-ude (Table 2)",
             "blocks": [{"name": s.name, "states": s.nstates, "inputs": s.ninputs, "outputs": s.noutputs,

@@ -424,16 +424,16 @@ def render(ctx, runs: TrackingRuns) -> Section:
     f = runs.findings
     study = runs.study
     observed = f.roles.get("smc-ude", f.roles.get("pd-ude", study.names[0]))
-    figures = {"fig4_references": study.plot("references"), "fig5_errors": study.plot("errors"),
-               "fig6_estimate": study.plot("estimate", controller=observed),
-               "fig7_rates": study.plot("rates", controller=observed),
+    figures = {"fig4_references": study.plot("references").figure, "fig5_errors": study.plot("errors").figure,
+               "fig6_estimate": study.plot("estimate", controller=observed).figure,
+               "fig7_rates": study.plot("rates", controller=observed).figure,
                "r_against_stable_range": _ratio_figure(runs),
                "decoupled_errors": runs.decoupled.plot_errors("Tracking errors, printed gains on their own decoupled "
-                                                              "model (r = 1)")}
+                                                              "model (r = 1)").figure}
     if f.best_design is not None:
         best = next(s for s in runs.sounds.values() if _name(s) == f.best_design)
         figures["sound_design_errors"] = best.study.plot_errors(f"Tracking errors of {f.best_design} "
-                                                                "(NOT the paper's gains or model)")
+                                                                "(NOT the paper's gains or model)").figure
     md = ["The configuration's designs (" + ", ".join(f"`{n}`" for n in study.names) + ") on the full nonlinear "
           "free-floating model, each with its own structure.", "", _scenario_table(runs)]
     md += _table5(runs) + _measures(runs) + _ranking(runs) + _linear(runs) + _designs(runs)
@@ -442,8 +442,8 @@ def render(ctx, runs: TrackingRuns) -> Section:
             "table5_other_b": {"nominal_b": runs.other_b, "b": runs.study_other.setup.b,
                                "table5_percent": runs.study_other.table5()},
             "table5_decoupled_percent": runs.decoupled.table5(),
-            "linear_comparison": {k: v.as_dict() for k, v in runs.comparison.items()},
-            "linear_comparison_decoupled": {k: v.as_dict() for k, v in runs.decoupled_comparison.items()},
+            "linear_comparison": {k: v.to_dict() for k, v in runs.comparison.items()},
+            "linear_comparison_decoupled": {k: v.to_dict() for k, v in runs.decoupled_comparison.items()},
             "momentum_drift_without_eq40": {k: runs.momentum[k].metrics.momentum_drift for k in runs.momentum},
             "momentum_drift_with_eq40": {k: study[k].metrics.momentum_drift for k in study},
             "designs": {k: {"design": design_dict(s.design), "screening_percent": s.screening,

@@ -2,8 +2,8 @@
 
 :class:`TrackingResult` holds one controller's run (states at the sample
 instants, torques, estimates); :class:`Study` holds several controllers run on
-the same scenario. Their ``.plot*()`` methods return matplotlib Figures, the
-equivalents of the paper's Figures 4-7; nothing is drawn while computing.
+the same scenario. Their ``.plot*()`` methods return a :class:`udesmc.util.PlotResult`
+(figure, axes, lines), the equivalents of the paper's Figures 4-7; nothing is drawn while computing.
 """
 
 from __future__ import annotations
@@ -13,6 +13,7 @@ from functools import cached_property
 
 import numpy as np
 
+from ..util import PlotResult
 from .metrics import TrackingMetrics, decay_rate, tracking_metrics
 
 __all__ = ["TrackingResult", "Study", "CONTROLLER_LABELS", "joint_colors", "envelope"]
@@ -271,7 +272,7 @@ class TrackingResult:
                 _trace(ax, tt, self.d_hat[:, i], "k", "UDE estimate", ls="--", alpha=0.12)
             ax.set_ylabel(f"d{i + 1} (rad/s$^2$)")
         _legend_above(fig, axes)
-        return fig
+        return PlotResult(fig, axes)
 
     def plot_rates(self):
         """Figure 7 equivalent: observed against true joint rates (rad/s); the true rates only without an observer."""
@@ -286,7 +287,7 @@ class TrackingResult:
                 _trace(ax, tt, self.rate_hat[:, i], "k", "observer", ls="--", alpha=0.12)
             ax.set_ylabel(f"rate {i + 1} (rad/s)")
         _legend_above(fig, axes)
-        return fig
+        return PlotResult(fig, axes)
 
 
 @dataclass
@@ -332,7 +333,7 @@ class Study:
         for i, ax in enumerate(axes):
             ax.plot(t, pos[:, i], lw=1.2, color=colors[i])
             ax.set_ylabel(f"theta_d{i + 1} (rad)")
-        return fig
+        return PlotResult(fig, axes)
 
     def plot_errors(self, title: str = "Tracking errors"):
         """Figure 5 equivalent: tracking errors e = theta - theta_d of every controller (rad)."""
@@ -344,7 +345,7 @@ class Study:
         for i, ax in enumerate(axes):
             ax.set_ylabel(f"e{i + 1} (rad)")
         _legend_above(fig, axes)
-        return fig
+        return PlotResult(fig, axes)
 
     def plot(self, figure: str = "errors", controller: str = "smc-ude"):
         """One of the paper's figures: "references" (4), "errors" (5), "estimate" (6), "rates" (7)."""

@@ -510,7 +510,7 @@ class TorqueLimitBound:
     per_joint_time: np.ndarray = None
     per_joint_resolved: np.ndarray = None
 
-    def as_dict(self) -> dict:
+    def to_dict(self) -> dict:
         return {k: getattr(self, k) for k in self.__dataclass_fields__}
 
 

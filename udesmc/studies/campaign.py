@@ -45,7 +45,7 @@ from ..config.gains import DEFAULT_GAINS_FILE, parse_gains
 from ..config.robot import DEFAULT_ROBOT_FILE, parse_robot
 from ..config.scenario import DEFAULT_SCENARIO_FILE, parse_scenario
 from ..errors import ConfigError
-from ..util import atomic_write_bytes, atomic_write_text
+from ..util import PlotResult, atomic_write_bytes, atomic_write_text
 
 __all__ = ["CampaignSpec", "CampaignStore", "CampaignRun", "CampaignSummary", "DesignSummary", "run_campaign",
            "evaluate_chunk", "build_designs", "local_cluster", "rerun", "summary", "read_rows", "run_row", "code_version",
@@ -1022,8 +1022,8 @@ class CampaignSummary:
 
         Returns
         -------
-        matplotlib.figure.Figure
-            One axis per joint (log ratio axis in %, fraction of runs 0..1).
+        udesmc.util.PlotResult
+            One axis per joint, in joint order (log ratio axis in %, fraction of runs 0..1).
         """
         import matplotlib.pyplot as plt
         from matplotlib.ticker import NullFormatter, ScalarFormatter
@@ -1055,7 +1055,7 @@ class CampaignSummary:
             ax.set_ylim(0, 1.02)
         if K:
             flat[0].legend(loc="lower right", fontsize=8)
-        return fig
+        return PlotResult(fig, flat[:K])
 
 
 def summary(store, *, accuracy_percent: float = 10.0, base_attitude_limit: float = 0.5,

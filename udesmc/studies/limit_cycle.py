@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import ConfigError
+from ..util import PlotResult
 from ..linear import LoopParameters
 from ..linear.describing import JointDescribingFunction, LimitCyclePrediction, describing_function
 from ..sim.decoupled import decoupled_setup
@@ -207,7 +208,7 @@ class LimitCycleStudy:
                 ax.legend(fontsize=7, loc="lower left")
             ax.set_title(f"{m} model: " + ax.get_title(), fontsize=8)
         fig.tight_layout()
-        return fig
+        return PlotResult(fig, axes)
 
 
 def limit_cycle_study(setup, gains, names=("pd-ude", "smc-ude"), settle: float = 1.0, tolerance: float = 0.2,

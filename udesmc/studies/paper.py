@@ -121,7 +121,7 @@ class JointComparison:
     UNIT_KEYS = {"measured_decay": "measured_decay_1_s", "predicted_dominant": "predicted_dominant_1_s",
                  "predicted_dominant_r": "predicted_dominant_r_1_s"}
 
-    def as_dict(self) -> dict:
+    def to_dict(self) -> dict:
         """The fields for JSON, units in the keys (``*_1_s``: 1/s)."""
         return {self.UNIT_KEYS.get(k, k): getattr(self, k) for k in self.__dataclass_fields__}
 

@@ -17,6 +17,7 @@ import numpy as np
 from ..linear.error_system import Eq39Verification, verify_eq39
 from ..linear.filter import FilterResponse, filter_response
 from ..linear.search import ProposedDesign, propose_design
+from ..util import PlotResult
 from .report_data import design_dict, design_name, filter_joint_rule
 from ..linear.robustness import (CoupledLoop, InputGainSpread, MismatchSweep, coupled_loop, effective_gain_range,
                                  effective_input_matrices, input_gain_spread, max_stable_sample_time, mismatch_sweep,
@@ -88,7 +89,7 @@ class StabilityStudy:
         ax.set_ylabel("largest real part (1/s)")
         ax.set_title(f"{self.eq39.params.n_joints}-joint loop linearised with H*(q)^-1 of the true robot")
         ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
-        return fig
+        return PlotResult(fig)
 
     def to_dict(self) -> dict:
         return {

@@ -44,7 +44,7 @@ import numpy as np
 
 from ..config.design import Design, design_to_toml
 from ..errors import ConfigError, DesignError
-from ..util import atomic_write_bytes
+from ..util import PlotResult, atomic_write_bytes
 
 __all__ = ["TuneOptions", "TuneResult", "Candidate", "tune", "robust_plants", "OBJECTIVES", "INFEASIBLE",
            "DIVERGED", "design_vector", "vector_design", "estimator_from_poles"]
@@ -320,9 +320,9 @@ class TuneResult:
 
         Returns
         -------
-        matplotlib.figure.Figure
-            The best value so far (log axis) as a step over the evaluation count, the start
-            design's value dotted.
+        udesmc.util.PlotResult
+            One axis: the best value so far (log axis) as a step over the evaluation count, the
+            start design's value dotted.
         """
         from matplotlib.figure import Figure
 
@@ -335,7 +335,7 @@ class TuneResult:
         ax.set_ylabel(f"objective ({self.options.objective}, %)")
         ax.set_yscale("log")
         ax.legend(loc="upper right", fontsize=8)
-        return fig
+        return PlotResult(fig)
 
 
 # --- the robust set ------------------------------------------------------------------------------
