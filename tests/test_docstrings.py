@@ -36,14 +36,8 @@ import udesmc
 #: Modules whose docstrings are still to be completed. This list may only shrink: remove a module
 #: once it passes (the suite fails while a module listed here passes); never add one.
 NOT_YET = {
-    "udesmc.config.gains",
-    "udesmc.config.scenario",
     "udesmc.control.bank",
     "udesmc.control.controllers",
-    "udesmc.linear.design",
-    "udesmc.linear.error_system",
-    "udesmc.linear.filter",
-    "udesmc.linear.joint",
     "udesmc.linear.robustness",
     "udesmc.linear.search",
     "udesmc.model.codegen",

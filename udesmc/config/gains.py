@@ -22,9 +22,18 @@ DEFAULT_GAINS_FILE = "gains.toml"
 class SMCUDEGains:
     """Controller 3, SMC + UDE (Table 2).
 
-    lam : slope of the sliding surface lambda (1/s), Eq. (20);
-    eta0 : reaching gain eta_0 (rad/s^2), Eq. (25); D : bound on the UDE error (rad/s^2), Eq. (19), (24);
-    tf : UDE filter time constant t_f (s), Eq. (15); observer_poles : desired poles of A - L C (1/s), Eq. (29).
+    Parameters
+    ----------
+    lam : tuple of float, (K,)
+        Slope lambda of the sliding surface s (1/s), Eq. (20), one per joint, > 0.
+    eta0 : tuple of float, (K,)
+        Reaching gain eta_0 (rad/s^2), Eq. (25), >= 0.
+    D : tuple of float, (K,)
+        Bound D on the UDE estimation error |d~| (rad/s^2), Eq. (19), (24), >= 0.
+    tf : tuple of float, (K,)
+        UDE filter time constant t_f (s), Eq. (15), > 0.
+    observer_poles : tuple of (float, float), (K, 2)
+        Desired eigenvalues of A - L C of each joint's velocity observer (1/s), Eq. (29), both < 0.
     """
 
     lam: tuple[float, ...]
@@ -36,7 +45,17 @@ class SMCUDEGains:
 
 @dataclass(frozen=True)
 class SMCGains:
-    """Controller 1, SMC without UDE (Table 3); D = 0 and true joint rates."""
+    """Controller 1, SMC without UDE (Table 3); it takes the true joint rates (no observer).
+
+    Parameters
+    ----------
+    lam : tuple of float, (K,)
+        Slope lambda of the sliding surface (1/s), Eq. (20), > 0.
+    eta0 : tuple of float, (K,)
+        Reaching gain eta_0 (rad/s^2), Eq. (25), >= 0.
+    D : tuple of float, (K,)
+        Bound D of Eq. (24) (rad/s^2), >= 0; the file may leave it out (0: no UDE error to cover).
+    """
 
     lam: tuple[float, ...]
     eta0: tuple[float, ...]
@@ -45,7 +64,19 @@ class SMCGains:
 
 @dataclass(frozen=True)
 class PDUDEGains:
-    """Controller 2, PD + UDE (Table 4): kp (1/s^2), kd (1/s); observer poles as Table 2."""
+    """Controller 2, PD + UDE (Table 4).
+
+    Parameters
+    ----------
+    kp : tuple of float, (K,)
+        Proportional gain on the tracking error (1/s^2), > 0.
+    kd : tuple of float, (K,)
+        Derivative gain on the rate error (1/s), > 0.
+    tf : tuple of float, (K,)
+        UDE filter time constant t_f (s), Eq. (15), > 0.
+    observer_poles : tuple of (float, float), (K, 2)
+        Desired observer eigenvalues (1/s), Eq. (29), as in Table 2.
+    """
 
     kp: tuple[float, ...]
     kd: tuple[float, ...]
@@ -55,7 +86,21 @@ class PDUDEGains:
 
 @dataclass(frozen=True)
 class Gains:
-    """The three controllers' gains for `n_joints` joints."""
+    """The three controllers' gains for `n_joints` joints (Tables 2-4).
+
+    Parameters
+    ----------
+    smc_ude : SMCUDEGains
+        Controller 3, SMC + UDE (Table 2).
+    smc : SMCGains
+        Controller 1, SMC (Table 3).
+    pd_ude : PDUDEGains
+        Controller 2, PD + UDE (Table 4).
+    n_joints : int
+        Joint count K every per-joint tuple has.
+    source : str
+        The file the gains were read from (``"<memory>"`` when built in code), for messages.
+    """
 
     smc_ude: SMCUDEGains
     smc: SMCGains
@@ -93,7 +138,26 @@ def _joint_count(tables) -> int | None:
 
 
 def parse_gains(data: dict, source: str, n_joints: int | None = None) -> Gains:
-    """Validate a parsed gains document; with `n_joints` (the robot's) every array must have that many entries."""
+    """Validate a parsed gains document; with `n_joints` (the robot's) every array must have that many entries.
+
+    Parameters
+    ----------
+    data : dict
+        The parsed TOML document (tables ``smc_ude``, ``smc``, ``pd_ude``, optional ``n_joints``).
+    source : str
+        Where it came from, for messages.
+    n_joints : int, optional
+        The robot's joint count; default: the count the per-joint arrays agree on.
+
+    Returns
+    -------
+    Gains
+
+    Raises
+    ------
+    udesmc.errors.ConfigError
+        On a missing, unknown or out-of-range key, or an array of the wrong length.
+    """
     top = Table(data, source)
     tabs = {k: top.table(k) for k in ("smc_ude", "smc", "pd_ude")}
     n = top.integer("n_joints", default=None) if top.has("n_joints") else None
@@ -130,7 +194,23 @@ def parse_gains(data: dict, source: str, n_joints: int | None = None) -> Gains:
 def load_gains(path: str | Path | None = None, n_joints: int | None = None) -> Gains:
     """Load and validate a gains file; ``None`` loads the paper's Tables 2-4.
 
-    `n_joints` (the robot's joint count), when given, is required of every per-joint array.
+    Parameters
+    ----------
+    path : str or Path, optional
+        The TOML file; default: the packaged ``udesmc/data/gains.toml``.
+    n_joints : int, optional
+        The robot's joint count; when given, every per-joint array must have that many entries.
+
+    Returns
+    -------
+    Gains
+        The validated gains of the three controllers.
+
+    Raises
+    ------
+    udesmc.errors.ConfigError
+        If the file cannot be read, is not TOML, or a key is missing, unknown or out of range
+        (the message names the file, the key and the value).
 
     Examples
     --------

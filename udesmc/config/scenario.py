@@ -24,7 +24,19 @@ REFERENCE_SHAPES = ("sin", "one_minus_cos", "zero")
 
 @dataclass(frozen=True)
 class PlantSpec:
-    """How the true plant differs from the nominal robot file (factors, 1.0 = nominal)."""
+    """How the true plant differs from the nominal robot file (factors, 1.0 = nominal).
+
+    Parameters
+    ----------
+    link_mass_scale : float
+        Factor on every link's mass (-), > 0 (the paper's study: 1.2).
+    link_inertia_scale : float
+        Factor on every link's moment of inertia (-), > 0.
+    base_mass_scale : float
+        Factor on the base's mass (-), > 0.
+    base_inertia_scale : float
+        Factor on the base's moment of inertia (-), > 0.
+    """
 
     link_mass_scale: float
     link_inertia_scale: float
@@ -34,7 +46,15 @@ class PlantSpec:
 
 @dataclass(frozen=True)
 class ActuatorSpec:
-    """Saturation |tau_i| <= saturation (N m) and a constant load torque added at each joint (N m)."""
+    """The joint actuators: saturation, then a constant load torque.
+
+    Parameters
+    ----------
+    saturation : float
+        Torque limit (N m): the applied torque is clipped to |tau_i| <= saturation.
+    load_torque : tuple of float, (K,)
+        Constant torque added at each joint after the clip (N m), |load| < saturation.
+    """
 
     saturation: float
     load_torque: tuple[float, ...]
@@ -42,7 +62,15 @@ class ActuatorSpec:
 
 @dataclass(frozen=True)
 class PerturbationSpec:
-    """Eq. (40): joint acceleration ``amplitude_i * sin(wavenumber * q_i)`` (rad/s^2, 1/rad)."""
+    """The nonparametric perturbation of Eq. (40): joint acceleration ``amplitude_i * sin(wavenumber * q_i)``.
+
+    Parameters
+    ----------
+    amplitude : tuple of float, (K,)
+        Amplitude per joint (rad/s^2); zeros switch the term off.
+    wavenumber : float
+        Factor on the joint angle inside the sine (1/rad), >= 0.
+    """
 
     amplitude: tuple[float, ...]
     wavenumber: float
@@ -50,7 +78,19 @@ class PerturbationSpec:
 
 @dataclass(frozen=True)
 class ReferenceSpec:
-    """Joint references: ``A sin(w t)`` or ``A (1 - cos(w t))`` until `stop_time`, then held."""
+    """Joint references: ``A sin(w t)`` or ``A (1 - cos(w t))`` until `stop_time`, then held.
+
+    Parameters
+    ----------
+    amplitude : tuple of float, (K,)
+        Amplitude A_i per joint (rad).
+    frequency : float
+        Angular frequency w (rad/s), >= 0.
+    shape : tuple of str, (K,)
+        Per joint one of :data:`REFERENCE_SHAPES`: ``"sin"``, ``"one_minus_cos"`` or ``"zero"``.
+    stop_time : float
+        Time (s) after which each reference holds its value (rate and acceleration zero).
+    """
 
     amplitude: tuple[float, ...]
     frequency: float
@@ -67,12 +107,18 @@ class ControllerOptions:
     structure of the designs built from a gains file (``--gains``); a design file's own
     ``[structure]`` always wins. Without the table every field keeps the paper's value.
 
-    nominal_b : "paper" (H0 from diag H, Eq. 9-10), "free_floating" (from diag H*) or "coupled"
-        (beyond the paper: H0 the full average of H*, tau = H0 (u_d + v));
-    estimator_torque : which torque the UDE and observer take, "commanded" or "saturated";
-    anti_windup : off in the paper's runs;
-    estimator_hold : how the sampled estimator treats the measured angle between samples, "zoh"
-        (the paper's runs: held, a half-sample lag) or "foh" (beyond the paper: linear between
+    Parameters
+    ----------
+    nominal_b : str
+        ``"paper"`` (H0 from diag H, Eq. 9-10), ``"free_floating"`` (from diag H*) or ``"coupled"``
+        (beyond the paper: H0 the full average of H*, tau = H0 (u_d + v)).
+    estimator_torque : str
+        Which torque the UDE and observer take, ``"commanded"`` or ``"saturated"``.
+    anti_windup : bool
+        Anti-windup of the estimator on saturation; off in the paper's runs.
+    estimator_hold : str
+        How the sampled estimator treats the measured angle between samples, ``"zoh"``
+        (the paper's runs: held, a half-sample lag) or ``"foh"`` (beyond the paper: linear between
         samples, the update completed when the next angle is measured).
     """
 
@@ -82,7 +128,13 @@ class ControllerOptions:
     estimator_hold: str = "zoh"
 
     def structure(self):
-        """These options as the :class:`~udesmc.config.design.Structure` of a design."""
+        """These options as the :class:`~udesmc.config.design.Structure` of a design.
+
+        Returns
+        -------
+        udesmc.config.design.Structure
+            ``nominal``, ``hold``, ``estimator_torque`` and ``anti_windup`` taken from these options.
+        """
         from .design import Structure
         return Structure(nominal=self.nominal_b, hold=self.estimator_hold, estimator_torque=self.estimator_torque,
                          anti_windup=self.anti_windup)
@@ -90,7 +142,17 @@ class ControllerOptions:
 
 @dataclass(frozen=True)
 class Bounds:
-    """Divergence bounds: |joint angle| (rad), |base attitude| (rad), |rate| (rad/s or m/s)."""
+    """Divergence bounds: a run that leaves them stops and is marked diverged.
+
+    Parameters
+    ----------
+    joint_angle : float
+        Bound on |joint angle| (rad), > 0 (default 2 pi).
+    base_attitude : float
+        Bound on |base attitude| (rad), > 0 (default 2 pi).
+    rate : float
+        Bound on every |generalized rate| (rad/s for angles, m/s for the base position), > 0.
+    """
 
     joint_angle: float
     base_attitude: float
@@ -99,6 +161,38 @@ class Bounds:
 
 @dataclass(frozen=True)
 class Scenario:
+    """One closed-loop study: duration, sampling, the true plant, actuators, perturbation and references.
+
+    Parameters
+    ----------
+    name : str
+        The scenario's name (default: the file's stem).
+    duration : float
+        Length of a run (s), a whole number of `sample_time`.
+    sample_time : float
+        Controller sample period T_s (s).
+    substeps : int
+        RK4 steps of the plant per sample period (1-1000).
+    plant : PlantSpec
+        How the true plant differs from the robot file.
+    actuator : ActuatorSpec
+        Saturation and load torque.
+    perturbation : PerturbationSpec
+        The Eq. (40) term.
+    reference : ReferenceSpec
+        The joint references.
+    controller : ControllerOptions
+        The older ``[controller]`` table (the paper's values without it).
+    bounds : Bounds
+        Divergence bounds.
+    n_joints : int
+        Joint count K every per-joint array has.
+    source : str
+        The file it was read from (``"<memory>"`` when built in code).
+    has_controller_table : bool
+        True when the file had a ``[controller]`` table (the older layout).
+    """
+
     name: str
     duration: float
     sample_time: float
@@ -121,7 +215,26 @@ class Scenario:
 
 
 def parse_scenario(data: dict, source: str) -> Scenario:
-    """Validate a parsed scenario document."""
+    """Validate a parsed scenario document.
+
+    Parameters
+    ----------
+    data : dict
+        The parsed TOML document (see ``udesmc/data/paper_scenario.toml`` for the keys).
+    source : str
+        Where it came from, for messages; the default name is its stem.
+
+    Returns
+    -------
+    Scenario
+        The validated scenario; absent optional tables take their defaults.
+
+    Raises
+    ------
+    udesmc.errors.ConfigError
+        If the file cannot be read, is not TOML, or a key is missing, unknown or out of range
+        (the message names the file, the key and the value).
+    """
     top = Table(data, source)
     name = top.string("name", default=Path(source).stem)
     n = top.integer("n_joints", ge=1)
@@ -185,6 +298,21 @@ def parse_scenario(data: dict, source: str) -> Scenario:
 def load_scenario(path: str | Path | None = None) -> Scenario:
     """Load and validate a scenario file; ``None`` loads the paper's study.
 
+    Parameters
+    ----------
+    path : str or Path, optional
+        The TOML file; default: the packaged ``udesmc/data/paper_scenario.toml``.
+
+    Returns
+    -------
+    Scenario
+
+    Raises
+    ------
+    udesmc.errors.ConfigError
+        If the file cannot be read, is not TOML, or a key is missing, unknown or out of range
+        (the message names the file, the key and the value).
+
     Examples
     --------
     >>> from udesmc.config import load_scenario
@@ -200,6 +328,18 @@ def scenario_to_toml(scenario: Scenario, header_comment: str = "") -> str:
     """TOML text of `scenario` that :func:`load_scenario` reads back to an equal scenario (floats by repr).
 
     The legacy ``[controller]`` table is never written: what the controllers are belongs in design files.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario to write.
+    header_comment : str
+        Text written first, each line as a ``#`` comment (none when empty).
+
+    Returns
+    -------
+    str
+        The TOML document, units in comments, ending in a newline.
 
     Examples
     --------

@@ -41,6 +41,23 @@ __all__ = ["require_margin", "controller_gain", "check_controllable_observable",
 def controller_gain(lam: float, b: float) -> np.ndarray:
     """K = [0, lam / b] (Eq. 31), in N m per (rad, rad/s).
 
+    Parameters
+    ----------
+    lam : float
+        Sliding-surface slope lambda (1/s), > 0.
+    b : float
+        Nominal input gain b_ii (1/(kg m^2)), > 0.
+
+    Returns
+    -------
+    ndarray (2,)
+        The state feedback gain on (theta, theta_dot).
+
+    Raises
+    ------
+    udesmc.errors.DesignError
+        If `lam` or `b` is not finite and > 0.
+
     Examples
     --------
     >>> from udesmc.linear.design import controller_gain
@@ -51,7 +68,18 @@ def controller_gain(lam: float, b: float) -> np.ndarray:
 
 
 def check_controllable_observable(b: float) -> None:
-    """Raise DesignError unless (A, B) is controllable and (A, C) observable (Eq. 27-28)."""
+    """Raise DesignError unless (A, B) is controllable and (A, C) observable (Eq. 27-28).
+
+    Parameters
+    ----------
+    b : float
+        Input gain b_ii of the joint's plant (1/(kg m^2)).
+
+    Raises
+    ------
+    udesmc.errors.DesignError
+        If the rank test fails (b = 0 makes (A, B) uncontrollable).
+    """
     A, B, _, C = plant_matrices(b)
     ctrb = np.hstack([B, A @ B])
     obsv = np.vstack([C, C @ A])
@@ -74,13 +102,32 @@ class JointDesign:
 
     Attributes
     ----------
-    b, lam, eta0, D, tf : the inputs (SI); k_max = D + eta0 : largest switching gain (Eq. 24-25)
-    K : (2,) controller gain (Eq. 31); L : (2,) observer gain (Eq. 29)
-    observer_poles : (2,) complex, placed and verified
-    poles : (5,) eigenvalues of the printed error system (Eq. 38), i.e. Eq. (39)'s roots
-    implemented : (5,) eigenvalues of the loop as implemented (printed K)
-    implemented_linearised : (5,) the same with the switching term linearised (eta0 s)
-    margin : -max real part of `implemented_linearised` (1/s)
+    b : float
+        Nominal input gain (1/(kg m^2)).
+    lam : float
+        Sliding-surface slope (1/s).
+    eta0 : float
+        Reaching gain (rad/s^2), Eq. (25).
+    D : float
+        Bound of the UDE error (rad/s^2), Eq. (19), (24).
+    tf : float
+        UDE filter time constant (s).
+    k_max : float
+        D + eta0, the largest switching gain (rad/s^2), Eq. (24)-(25).
+    K : ndarray (2,)
+        Controller gain (Eq. 31), N m per (rad, rad/s).
+    L : ndarray (2,)
+        Observer gain [beta1, beta2] (1/s, 1/s^2), Eq. (29).
+    observer_poles : ndarray (2,) complex
+        The eigenvalues of A - L C (1/s), placed and verified.
+    poles : ndarray (5,) complex
+        Eigenvalues of the printed error system (Eq. 38), i.e. Eq. (39)'s roots (1/s).
+    implemented : ndarray (5,) complex
+        Eigenvalues of the loop as implemented with the printed K (1/s).
+    implemented_linearised : ndarray (5,) complex
+        The same with the switching term linearised (eta0 s).
+    margin : float
+        -max real part of `implemented_linearised` (1/s).
     """
 
     b: float
@@ -104,6 +151,13 @@ class JointDesign:
         return float(-np.max(self.implemented_linearised.real))
 
     def to_dict(self) -> dict:
+        """Plain-data form: every attribute, ``k_max`` and ``margin`` included.
+
+        Returns
+        -------
+        dict
+            The fields by name (arrays as they are; :func:`udesmc.util.to_jsonable` makes them JSON).
+        """
         return {"b": self.b, "lam": self.lam, "eta0": self.eta0, "D": self.D, "tf": self.tf, "k_max": self.k_max,
                 "K": self.K, "L": self.L, "observer_poles": self.observer_poles, "poles": self.poles,
                 "implemented": self.implemented, "implemented_linearised": self.implemented_linearised,
@@ -154,11 +208,23 @@ def design_joint(observer_poles, lam: float, tf: float, eta0: float = 0.1, D: fl
 
     Parameters
     ----------
-    observer_poles : (2,) desired eigenvalues of A - L C (1/s), open left half-plane
-    lam : sliding-surface slope (1/s), > 0
-    tf : UDE time constant (s), > 0
-    eta0 : reaching gain (rad/s^2), >= 0;  D : bound of the UDE error (rad/s^2), >= 0
-    b : nominal input gain (1/(kg m^2)), > 0
+    observer_poles : array_like (2,)
+        Desired eigenvalues of A - L C (1/s), open left half-plane (repeated poles allowed).
+    lam : float
+        Sliding-surface slope (1/s), > 0.
+    tf : float
+        UDE time constant (s), > 0.
+    eta0 : float
+        Reaching gain (rad/s^2), >= 0.
+    D : float
+        Bound of the UDE error (rad/s^2), >= 0.
+    b : float
+        Nominal input gain (1/(kg m^2)), > 0.
+
+    Returns
+    -------
+    JointDesign
+        The gains, the verified printed spectrum of Eq. (39) and the implemented spectra.
 
     Raises
     ------
@@ -198,10 +264,20 @@ class EstimatorDesign:
 
     Attributes
     ----------
-    estimator_poles : (3,) requested; L : (2,) [beta1, beta2]; tf : t_f (s)
-    observer_poles : (2,) the eigenvalues of A - L C that result (what Table 2 would list)
-    implemented : (5,) loop as implemented with the printed K; implemented_linearised : with eta0 s
-    joint : JointDesign of the same gains (printed spectrum etc.)
+    estimator_poles : ndarray (3,) complex
+        The requested poles of s^3 + beta1 s^2 + beta2 s + beta2/t_f (1/s).
+    L : ndarray (2,)
+        [beta1, beta2] (1/s, 1/s^2).
+    tf : float
+        t_f (s).
+    observer_poles : ndarray (2,) complex
+        The eigenvalues of A - L C that result (what Table 2 would list) (1/s).
+    implemented : ndarray (5,) complex
+        Loop as implemented with the printed K (1/s).
+    implemented_linearised : ndarray (5,) complex
+        The same with eta0 s.
+    joint : JointDesign
+        The same gains as a :func:`design_joint` result (printed spectrum etc.).
     """
 
     estimator_poles: np.ndarray
@@ -213,6 +289,13 @@ class EstimatorDesign:
     joint: JointDesign
 
     def to_dict(self) -> dict:
+        """Plain-data form.
+
+        Returns
+        -------
+        dict
+            The attributes except `joint`, with its ``K``, ``poles`` and ``margin`` (1/s).
+        """
         return {"estimator_poles": self.estimator_poles, "L": self.L, "tf": self.tf,
                 "observer_poles": self.observer_poles, "implemented": self.implemented,
                 "implemented_linearised": self.implemented_linearised, "K": self.joint.K,
@@ -226,6 +309,18 @@ def require_margin(design: JointDesign, margin: float) -> JointDesign:
     linearised switching term is -eta0 (error dynamics (s + lam)(s + eta0)), so a
     margin M asks for eta0 >= M and lam >= M; the estimator's three poles are
     placed directly with :func:`design_estimator`.
+
+    Parameters
+    ----------
+    design : JointDesign
+        The design to check.
+    margin : float
+        Required stability margin M (1/s), finite and > 0.
+
+    Returns
+    -------
+    JointDesign
+        `design` itself.
 
     Raises
     ------
@@ -255,6 +350,25 @@ def require_margin(design: JointDesign, margin: float) -> JointDesign:
 def design_estimator(estimator_poles, lam: float, eta0: float = 0.1, D: float = 0.005,
                      b: float = 1.0) -> EstimatorDesign:
     """beta1, beta2, t_f placing the three poles of the observer + UDE as implemented.
+
+    Parameters
+    ----------
+    estimator_poles : array_like (3,)
+        Desired roots of s^3 + beta1 s^2 + beta2 s + beta2/t_f (1/s), open left half-plane,
+        complex ones in conjugate pairs.
+    lam : float
+        Sliding-surface slope (1/s), > 0.
+    eta0 : float
+        Reaching gain (rad/s^2), >= 0.
+    D : float
+        Bound of the UDE error (rad/s^2), >= 0.
+    b : float
+        Nominal input gain (1/(kg m^2)), > 0.
+
+    Returns
+    -------
+    EstimatorDesign
+        The gains and the verified spectra.
 
     Raises
     ------
@@ -301,9 +415,16 @@ class DesignBatch:
 
     Attributes
     ----------
-    spectra : (..., 5) complex, the loop as implemented with eta0 s linearised (error coordinates)
-    margin : (...,) -max real part (1/s); damping : (...,) smallest damping ratio
-    r_min, r_max : (...,) exact stable range of r = b_true / b_nominal (NaN if unstable at r = 1)
+    spectra : ndarray (..., 5) complex
+        Eigenvalues of the loop as implemented with eta0 s linearised (error coordinates) (1/s).
+    margin : ndarray (...,)
+        -max real part (1/s).
+    damping : ndarray (...,)
+        Smallest damping ratio -Re(z)/|z| of the spectrum (-).
+    r_min, r_max : ndarray (...,)
+        Exact stable range of r = b_true / b_nominal (NaN if unstable at r = 1).
+    stable : ndarray (...,) of bool
+        margin > 0.
     """
 
     spectra: np.ndarray
@@ -320,6 +441,22 @@ class DesignBatch:
 @small_matrix_work
 def evaluate_designs(lam, eta0, beta1, beta2, tf) -> DesignBatch:
     """Spectra and margins of candidate designs of the loop as implemented, vectorised over the inputs.
+
+    Parameters
+    ----------
+    lam : array_like
+        Sliding-surface slopes (1/s).
+    eta0 : array_like
+        Reaching gains (rad/s^2); the switching term is linearised (kp = eta0 lam, kv = lam + eta0).
+    beta1, beta2 : array_like
+        Observer gains (1/s, 1/s^2).
+    tf : array_like
+        UDE time constants (s).
+        All five broadcast against each other; the result has the broadcast shape.
+
+    Returns
+    -------
+    DesignBatch
 
     Examples
     --------

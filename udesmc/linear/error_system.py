@@ -60,6 +60,22 @@ def printed_matrix(kp, kv, beta1, beta2, tf) -> np.ndarray:
 
     b cancels: B K = [[0, 0], [kp, kv]]. Arguments broadcast against each other.
 
+    Parameters
+    ----------
+    kp : array_like
+        Feedback on the angle error (1/s^2); 0 for the printed K of Eq. (31).
+    kv : array_like
+        Feedback on the rate error (1/s); lam for the printed K.
+    beta1, beta2 : array_like
+        Observer gain L (1/s, 1/s^2), Eq. (29).
+    tf : array_like
+        UDE time constant t_f (s), > 0.
+
+    Returns
+    -------
+    ndarray (..., 5, 5)
+        The matrix on (e_c1, e_c2, e_o1, e_o2, d_tilde), the broadcast shape of the inputs first.
+
     Examples
     --------
     >>> from udesmc.linear.error_system import printed_matrix
@@ -77,7 +93,21 @@ def printed_matrix(kp, kv, beta1, beta2, tf) -> np.ndarray:
 
 
 def error_coordinates(tf: float) -> np.ndarray:
-    """T (6, 6): (e_c1, e_c2, e_o1, e_o2, d_tilde, d) = T (theta, theta_dot, x_hat1, x_hat2, z, d), references zero."""
+    """T (6, 6): (e_c1, e_c2, e_o1, e_o2, d_tilde, d) = T (theta, theta_dot, x_hat1, x_hat2, z, d), references zero.
+
+    Eq. (33)-(36): e_c = R - x, e_o = x - x_hat, d_tilde = d - d_hat with the UDE's
+    d_hat = (z - x_hat2) / t_f.
+
+    Parameters
+    ----------
+    tf : float
+        UDE time constant t_f (s).
+
+    Returns
+    -------
+    ndarray (6, 6)
+        The invertible change of coordinates.
+    """
     return np.array([[-1.0, 0, 0, 0, 0, 0],
                      [0, -1.0, 0, 0, 0, 0],
                      [1.0, 0, -1.0, 0, 0, 0],
@@ -88,6 +118,22 @@ def error_coordinates(tf: float) -> np.ndarray:
 
 def to_error_system(A5: np.ndarray, E: np.ndarray, tf: float) -> tuple[np.ndarray, np.ndarray]:
     """Loop (states (theta, theta_dot, x_hat1, x_hat2, z), input d) -> 5-state error system with input d_dot.
+
+    Parameters
+    ----------
+    A5 : ndarray (5, 5)
+        The loop's system matrix on (theta, theta_dot, x_hat1, x_hat2, z) (1/s units per entry).
+    E : ndarray (5, 1)
+        The loop's input matrix of d (rad/s^2).
+    tf : float
+        UDE time constant t_f (s) of the loop, for :func:`error_coordinates`.
+
+    Returns
+    -------
+    A : ndarray (5, 5)
+        The error system's matrix on (e_c1, e_c2, e_o1, e_o2, d_tilde).
+    B : ndarray (5, 1)
+        Its input matrix of d_dot.
 
     Raises
     ------
@@ -109,7 +155,20 @@ def to_error_system(A5: np.ndarray, E: np.ndarray, tf: float) -> tuple[np.ndarra
 
 
 def printed_system(params: LoopParameters, j: int):
-    """Construction (a): Eq. (38) as printed for joint `j`, a ``control.StateSpace`` (input d_dot)."""
+    """Construction (a): Eq. (38) as printed for joint `j`, a ``control.StateSpace`` (input d_dot).
+
+    Parameters
+    ----------
+    params : LoopParameters
+        The loop's parameters (their kp, kv as K).
+    j : int
+        Joint index, 0-based.
+
+    Returns
+    -------
+    control.StateSpace
+        States and outputs :data:`ERROR_STATES`, input ``d_dot`` (rad/s^3), named ``eq38_joint<j+1>``.
+    """
     import control as ct
 
     A = printed_matrix(params.kp[j], params.kv[j], params.beta1[j], params.beta2[j], params.tf[j])
@@ -125,6 +184,26 @@ def implemented_system(params: LoopParameters, j: int, r: float = 1.0, in_error_
     With `in_error_coordinates` (and r = 1) the result is the 5-state error system
     (states e_c1, e_c2, e_o1, e_o2, d_tilde; input d_dot); otherwise the loop in its own
     states (theta, theta_dot, x_hat1, x_hat2, z) with input d.
+
+    Parameters
+    ----------
+    params : LoopParameters
+        The loop's parameters.
+    j : int
+        Joint index, 0-based.
+    r : float
+        b_true / b_nominal of the plant (1: the controller's own model).
+    in_error_coordinates : bool
+        Return the 5-state error system (needs r = 1) instead of the loop's own states.
+
+    Returns
+    -------
+    control.StateSpace
+
+    Raises
+    ------
+    udesmc.errors.DesignError
+        If `in_error_coordinates` is asked for with r != 1 (the errors then depend on d itself).
     """
     import control as ct
 
@@ -140,6 +219,16 @@ def implemented_system(params: LoopParameters, j: int, r: float = 1.0, in_error_
 
 def quadratic_roots(c1, c0) -> np.ndarray:
     """Roots of s^2 + c1 s + c0 (c1 > 0) without cancellation, shape (..., 2) complex.
+
+    Parameters
+    ----------
+    c1, c0 : array_like
+        The coefficients (c1 > 0), broadcast against each other.
+
+    Returns
+    -------
+    ndarray (..., 2) complex
+        The larger-magnitude root first; a complex pair as exact conjugates.
 
     Examples
     --------
@@ -159,14 +248,40 @@ def quadratic_roots(c1, c0) -> np.ndarray:
 
 
 def eq39_spectrum(params: LoopParameters, j: int) -> np.ndarray:
-    """Eq. (39): roots of |sI - (A - BK)|, |sI - (A - LC)| and s + 1/t_f for joint `j`, (5,) complex."""
+    """Eq. (39): roots of |sI - (A - BK)|, |sI - (A - LC)| and s + 1/t_f for joint `j`, (5,) complex.
+
+    Parameters
+    ----------
+    params : LoopParameters
+        The loop's parameters.
+    j : int
+        Joint index, 0-based.
+
+    Returns
+    -------
+    ndarray (5,) complex
+        Roots of s^2 + kv s + kp, of s^2 + beta1 s + beta2, and -1/t_f (1/s).
+    """
     return np.concatenate([quadratic_roots(params.kv[j], params.kp[j]),
                            quadratic_roots(params.beta1[j], params.beta2[j]),
                            [-1.0 / params.tf[j] + 0j]])
 
 
 def classify_stability(eigs, tol: float) -> str:
-    """"asymptotic" (all Re < -tol), "marginal" (an eigenvalue within tol of the imaginary axis) or "unstable"."""
+    """"asymptotic" (all Re < -tol), "marginal" (an eigenvalue within tol of the imaginary axis) or "unstable".
+
+    Parameters
+    ----------
+    eigs : array_like
+        Eigenvalues of a continuous-time system (1/s).
+    tol : float
+        Tolerance on the real parts (1/s).
+
+    Returns
+    -------
+    str
+        ``"asymptotic"``, ``"marginal"`` or ``"unstable"``.
+    """
     re = np.real(eigs)
     if np.any(re > tol):
         return "unstable"
@@ -177,7 +292,53 @@ def classify_stability(eigs, tol: float) -> str:
 
 @dataclass
 class JointVerification:
-    """Eq. (39) checked for one joint (see :func:`verify_eq39` for the fields' meaning)."""
+    """Eq. (39) checked for one joint (see :func:`verify_eq39` for how).
+
+    Eigenvalues are in 1/s, complex arrays of shape (5,).
+
+    Attributes
+    ----------
+    joint : int
+        Joint number, 1-based.
+    predicted : ndarray (5,)
+        The roots of Eq. (39)'s three factors (:func:`eq39_spectrum`).
+    computed : ndarray (5,)
+        Eigenvalues of the printed matrix of Eq. (38), matched to `predicted`.
+    computed_transformed : ndarray (5,)
+        The same after the similarity transform to (theta, theta_dot, x_hat1, x_hat2, z).
+    errors : ndarray (5,)
+        Per predicted root, the larger of the two matching errors.
+    multiplicity : ndarray (5,) of int
+        Multiplicity of each predicted root.
+    tolerance : ndarray (5,)
+        Multiplicity-aware tolerance of each root (a double root: about sqrt(eps) relative).
+    max_error : float
+        max(errors).
+    charpoly_error, charpoly_tolerance : float
+        Largest relative difference of the characteristic-polynomial coefficients and its tolerance.
+    ok : bool
+        Whether Eq. (39) holds within the tolerances.
+    zero_eigenvalue : bool
+        Whether a predicted root is zero (K = [0, lam/b] as printed).
+    stability : str
+        :func:`classify_stability` of `predicted`.
+    linearised : ndarray (5,)
+        Eigenvalues of the loop as implemented with eta0 s linearised (sorted).
+    linearised_stability : str
+        Its classification.
+    implemented : ndarray (5,)
+        Eigenvalues of the loop as implemented with the printed K (sorted).
+    implemented_charpoly, printed_charpoly : ndarray (6,)
+        Characteristic-polynomial coefficients of the implemented error system and of Eq. (39).
+    implemented_matches_eq39 : bool
+        Whether the implemented spectrum equals Eq. (39)'s within tolerance.
+    implemented_max_error : float
+        Largest distance between the two spectra (1/s).
+    implemented_stability : str
+        Classification of `implemented`.
+    verdict : str
+        One sentence summing up the above (computed from the fields).
+    """
 
     joint: int
     predicted: np.ndarray
@@ -203,6 +364,13 @@ class JointVerification:
     verdict: str
 
     def to_dict(self) -> dict:
+        """Plain-data form.
+
+        Returns
+        -------
+        dict
+            Every field by name (arrays as they are).
+        """
         keys = ("joint", "predicted", "computed", "computed_transformed", "errors", "multiplicity", "tolerance",
                 "max_error", "charpoly_error", "charpoly_tolerance", "ok", "zero_eigenvalue", "stability",
                 "linearised", "linearised_stability", "implemented", "implemented_charpoly", "printed_charpoly",
@@ -217,6 +385,13 @@ class Eq39Verification:
     ``ok`` is True when the eigenvalue identity of Eq. (39) holds numerically for every
     joint's printed block matrix; the stability verdicts and the comparison with the loop
     as implemented are reported beside it whatever they say.
+
+    Parameters
+    ----------
+    joints : list of JointVerification
+        One per joint, in joint order.
+    params : LoopParameters, optional
+        The parameters that were verified.
     """
 
     joints: list = field(default_factory=list)
@@ -227,6 +402,13 @@ class Eq39Verification:
         return all(j.ok for j in self.joints)
 
     def to_dict(self) -> dict:
+        """Plain-data form.
+
+        Returns
+        -------
+        dict
+            ``ok`` and ``joints`` (each :meth:`JointVerification.to_dict`).
+        """
         return {"ok": self.ok, "joints": [j.to_dict() for j in self.joints]}
 
     def plot(self):

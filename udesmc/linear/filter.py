@@ -25,7 +25,23 @@ __all__ = ["ude_filter", "estimation_error_filter", "implemented_filter", "Filte
 
 
 def ude_filter(tf: float):
-    """G_f(s) = 1 / (1 + t_f s), Eq. (15), as a ``control.TransferFunction`` (input d, output d_hat)."""
+    """G_f(s) = 1 / (1 + t_f s), Eq. (15), as a ``control.TransferFunction`` (input d, output d_hat).
+
+    Parameters
+    ----------
+    tf : float
+        UDE filter time constant t_f (s), > 0.
+
+    Returns
+    -------
+    control.TransferFunction
+        Named ``G_f``, input ``d``, output ``d_hat`` (both rad/s^2).
+
+    Raises
+    ------
+    udesmc.errors.DesignError
+        If `tf` is not finite and > 0.
+    """
     import control as ct
 
     tf = positive_scalar(tf, "tf")
@@ -33,7 +49,23 @@ def ude_filter(tf: float):
 
 
 def estimation_error_filter(tf: float):
-    """1 - G_f(s) = t_f s / (1 + t_f s): d -> d_tilde with the true rate (Eq. 35-36)."""
+    """1 - G_f(s) = t_f s / (1 + t_f s): d -> d_tilde with the true rate (Eq. 35-36).
+
+    Parameters
+    ----------
+    tf : float
+        UDE filter time constant t_f (s), > 0.
+
+    Returns
+    -------
+    control.TransferFunction
+        Named ``one_minus_G_f``, input ``d``, output ``d_tilde`` (both rad/s^2).
+
+    Raises
+    ------
+    udesmc.errors.DesignError
+        If `tf` is not finite and > 0.
+    """
     import control as ct
 
     tf = positive_scalar(tf, "tf")
@@ -41,7 +73,27 @@ def estimation_error_filter(tf: float):
 
 
 def implemented_filter(beta1: float, beta2: float, tf: float):
-    """d -> d_hat as implemented: (beta2/t_f) / (s^3 + beta1 s^2 + beta2 s + beta2/t_f)."""
+    """d -> d_hat as implemented: (beta2/t_f) / (s^3 + beta1 s^2 + beta2 s + beta2/t_f).
+
+    The UDE of Eq. (18) fed by the observer of Eq. (29) instead of the true rate.
+
+    Parameters
+    ----------
+    beta1, beta2 : float
+        Observer gain L = [beta1, beta2] (1/s, 1/s^2), Eq. (29).
+    tf : float
+        UDE filter time constant t_f (s), > 0.
+
+    Returns
+    -------
+    control.TransferFunction
+        Named ``G_impl``, input ``d``, output ``d_hat``; unit DC gain.
+
+    Raises
+    ------
+    udesmc.errors.DesignError
+        If `tf` is not finite and > 0.
+    """
     import control as ct
 
     tf = positive_scalar(tf, "tf")
@@ -57,6 +109,19 @@ def bandwidth(num, den, w_max: float = 1e6) -> float:
     """-3 dB frequency (rad/s) of a low-pass with unit DC gain: first w where |G(jw)| = 1/sqrt(2).
 
     Found by bisection on a log grid (the magnitude need not be monotonic).
+
+    Parameters
+    ----------
+    num, den : array_like
+        Numerator and denominator coefficients in s, highest power first (``numpy.polyval`` order).
+    w_max : float
+        Highest frequency searched (rad/s).
+
+    Returns
+    -------
+    float
+        The first -3 dB crossing (rad/s), refined to about 1e-12 relative; inf if the magnitude
+        stays above 1/sqrt(2) up to `w_max`.
     """
     w = np.logspace(-4, np.log10(w_max), 4001)
     mag = np.abs(_eval(num, den, w))
@@ -80,12 +145,22 @@ class FilterResponse:
 
     Attributes
     ----------
-    frequency : ndarray (rad/s)
-    magnitude, phase : dict name -> ndarray (absolute value; rad)
-    bandwidth : dict name -> -3 dB frequency (rad/s) of the low-pass filters (G_f: 1/t_f)
-    ref_frequency : float (rad/s)
-    attenuation : dict name -> |1 - G(j ref_frequency)|, the fraction of a disturbance at the
-        reference frequency left in d_tilde
+    tf : float
+        UDE filter time constant t_f (s).
+    frequency : ndarray (F,)
+        Frequencies of the responses (rad/s).
+    magnitude, phase : dict
+        ``{filter name: ndarray (F,)}``: absolute value (-) and phase (rad); names ``"G_f"``,
+        ``"1 - G_f"`` and, with an observer gain, ``"G_impl"``, ``"1 - G_impl"``.
+    bandwidth : dict
+        ``{name: -3 dB frequency (rad/s)}`` of the low-pass filters (G_f: 1/t_f).
+    ref_frequency : float
+        Frequency of the references (rad/s).
+    attenuation : dict
+        ``{name: |1 - G(j ref_frequency)|}``, the fraction of a disturbance at the reference
+        frequency left in d_tilde.
+    title : str
+        Title of :meth:`plot` (default: one naming t_f).
     """
 
     tf: float
@@ -98,6 +173,13 @@ class FilterResponse:
     title: str = ""
 
     def to_dict(self) -> dict:
+        """Plain-data form (JSON-ready), without the response arrays.
+
+        Returns
+        -------
+        dict
+            ``tf`` (s), ``bandwidth`` (rad/s per filter), ``ref_frequency`` (rad/s), ``attenuation`` (-).
+        """
         return {"tf": self.tf, "bandwidth": self.bandwidth, "ref_frequency": self.ref_frequency,
                 "attenuation": self.attenuation}
 
@@ -140,10 +222,22 @@ def filter_response(tf: float, observer_gain=None, ref_frequency: float = 0.4 * 
     tf : float
         t_f (s).
     observer_gain : (beta1, beta2), optional
+        Observer gain (1/s, 1/s^2); with it the implemented filter G_impl and 1 - G_impl are added.
     ref_frequency : float
         Frequency (rad/s) of the references (the paper's w = 0.4 pi rad/s).
     frequency : array_like, optional
         Frequencies (rad/s); default 1e-2 .. 1e4 rad/s.
+    title : str
+        Title of the plot (default: one naming t_f).
+
+    Returns
+    -------
+    FilterResponse
+
+    Raises
+    ------
+    udesmc.errors.DesignError
+        If `tf` is not finite and > 0.
 
     Examples
     --------

@@ -33,10 +33,24 @@ class LoopParameters:
 
     Attributes
     ----------
-    b : nominal input gain b_ii (1/(kg m^2)); kp (1/s^2), kv (1/s) : linear feedback;
-    beta1 (1/s), beta2 (1/s^2) : observer gain L; tf : UDE time constant t_f (s);
-    lam, eta0, D : SMC gains (lam = kv and eta0 = D = 0 for PD + UDE);
-    law : "smc-ude" or "pd-ude"; linearised : whether (kp, kv) include eta0 s.
+    b : ndarray (K,)
+        Nominal input gain b_ii = 1 / H0_ii (1/(kg m^2)), Eq. (9)-(10).
+    kp : ndarray (K,)
+        Linear feedback on the angle error (1/s^2): 0 for the SMC as printed, eta0 lam with the
+        switching term linearised, kp for PD + UDE.
+    kv : ndarray (K,)
+        Linear feedback on the rate error (1/s): lam (SMC), lam + eta0 (linearised), kd (PD + UDE).
+    beta1, beta2 : ndarray (K,)
+        Observer gain L = [beta1, beta2] of Eq. (29) (1/s, 1/s^2).
+    tf : ndarray (K,)
+        UDE filter time constant t_f (s), Eq. (15).
+    lam, eta0, D : ndarray (K,)
+        SMC slope (1/s), reaching gain (rad/s^2) and bound (rad/s^2) of Eq. (20)-(25);
+        lam = kv and eta0 = D = 0 for PD + UDE.
+    law : str
+        ``"smc-ude"`` or ``"pd-ude"``.
+    linearised : bool
+        Whether (kp, kv) include the switching term eta0 s linearised about s = 0.
     """
 
     b: np.ndarray
@@ -53,7 +67,26 @@ class LoopParameters:
 
     @classmethod
     def from_controller(cls, ctrl: Controller, linearise_switching: bool = False) -> "LoopParameters":
-        """Read a controller with a UDE (SMCUDE or PDUDE) of :mod:`udesmc.control`."""
+        """Read a controller with a UDE (SMCUDE or PDUDE) of :mod:`udesmc.control`.
+
+        Parameters
+        ----------
+        ctrl : udesmc.control.Controller
+            A controller with an estimator (UDE and observer); its own linear feedback, observer
+            gain and t_f are read, so the analysis sees what the simulation runs.
+        linearise_switching : bool
+            Linearise the switching term eta0 (1 - exp(-|s|)) sgn(s) of Eq. (25) about s = 0
+            (it adds eta0 s to the feedback; the SMC as printed has none).
+
+        Returns
+        -------
+        LoopParameters
+
+        Raises
+        ------
+        udesmc.errors.DesignError
+            If `ctrl` has no estimator (the SMC baseline): Eq. (37)-(38) needs a UDE.
+        """
         if ctrl.estimator is None:
             raise DesignError(f"{ctrl.name}: the linear error system of Eq. (37)-(38) needs a controller with a UDE")
         kp, kv = ctrl.linear_feedback(linearise_switching)
@@ -69,6 +102,20 @@ class LoopParameters:
     @classmethod
     def from_gains(cls, gains, b, linearise_switching: bool = False) -> "LoopParameters":
         """From :class:`udesmc.config.SMCUDEGains` or :class:`udesmc.config.PDUDEGains` and b (K,).
+
+        Parameters
+        ----------
+        gains : udesmc.config.SMCUDEGains or udesmc.config.PDUDEGains
+            The gains of one controller with a UDE.
+        b : array_like (K,)
+            Nominal input gain per joint (1/(kg m^2)).
+        linearise_switching : bool
+            As for :meth:`from_controller`.
+
+        Returns
+        -------
+        LoopParameters
+            Those of the continuous-time controller built from the gains.
 
         Examples
         --------
@@ -90,7 +137,22 @@ class LoopParameters:
         return int(self.b.shape[0])
 
     def joint(self, j: int) -> "LoopParameters":
-        """The parameters of joint `j` (0-based) alone (arrays of shape (1,))."""
+        """The parameters of joint `j` (0-based) alone (arrays of shape (1,)).
+
+        Parameters
+        ----------
+        j : int
+            Joint index, 0-based.
+
+        Returns
+        -------
+        LoopParameters
+
+        Raises
+        ------
+        udesmc.errors.DesignError
+            If `j` is not a joint.
+        """
         if not 0 <= j < self.n_joints:
             raise DesignError(f"joint {j + 1} does not exist (there are {self.n_joints})")
         pick = {f: getattr(self, f)[j:j + 1].copy() for f in ("b", "kp", "kv", "beta1", "beta2", "tf", "lam",
@@ -98,18 +160,40 @@ class LoopParameters:
         return replace(self, **pick)
 
     def controller_gain(self) -> np.ndarray:
-        """K = [kp / b, kv / b] per joint (K, 2): Eq. (31) gives K = [0, lam / b]."""
+        """The state feedback gain K = [kp / b, kv / b] per joint, Eq. (31) (K = [0, lam / b] as printed).
+
+        Returns
+        -------
+        ndarray (K, 2)
+            Per joint (kg m^2 / s^2, kg m^2 / s), i.e. N m per rad and per rad/s.
+        """
         return np.stack([self.kp / self.b, self.kv / self.b], axis=1)
 
     def observer_gain(self) -> np.ndarray:
-        """L = [beta1, beta2] per joint (K, 2), Eq. (29)."""
+        """The observer gain L = [beta1, beta2] per joint, Eq. (29).
+
+        Returns
+        -------
+        ndarray (K, 2)
+            beta1 (1/s), beta2 (1/s^2).
+        """
         return np.stack([self.beta1, self.beta2], axis=1)
 
 
 def plant_system(b: float, name: str = "plant"):
     """The decoupled joint of Eq. (26)-(28) as ``control.StateSpace``: inputs (tau, d), outputs (theta, theta_dot).
 
-    `b` is the input gain of the plant (the true one when studying a mismatch).
+    Parameters
+    ----------
+    b : float
+        Input gain of the plant (1/(kg m^2)); the true one when studying a mismatch.
+    name : str
+        The system's name in python-control interconnections.
+
+    Returns
+    -------
+    control.StateSpace
+        States and outputs (theta (rad), theta_dot (rad/s)); inputs tau (N m) and d (rad/s^2).
     """
     import control as ct
 
@@ -121,7 +205,20 @@ def plant_system(b: float, name: str = "plant"):
 def controller_system(params: LoopParameters, j: int, name: str = "controller"):
     """Linear part of Eq. (11) with v_lin, a static ``control.StateSpace`` for joint `j`.
 
-    Inputs (theta, x_hat2, d_hat, ref_pos, ref_vel, ref_acc); output tau = (v_lin - d_hat) / b.
+    Parameters
+    ----------
+    params : LoopParameters
+        The loop's parameters (K joints).
+    j : int
+        Joint index, 0-based.
+    name : str
+        The system's name in python-control interconnections.
+
+    Returns
+    -------
+    control.StateSpace
+        No states; inputs (theta (rad), x_hat2 (rad/s), d_hat (rad/s^2), ref_pos (rad),
+        ref_vel (rad/s), ref_acc (rad/s^2)); output tau = (v_lin - d_hat) / b (N m).
     """
     import control as ct
 
@@ -132,7 +229,18 @@ def controller_system(params: LoopParameters, j: int, name: str = "controller"):
 
 
 def equivalent_ude(tf: float):
-    """The equivalent UDE controller of Eq. (17): u_d = -(1 / (t_f s)) (theta'' - v), a ``control.TransferFunction``."""
+    """The equivalent UDE controller of Eq. (17): u_d = -(1 / (t_f s)) (theta'' - v).
+
+    Parameters
+    ----------
+    tf : float
+        UDE filter time constant t_f (s).
+
+    Returns
+    -------
+    control.TransferFunction
+        Input ``accel_minus_v`` (rad/s^2), output ``u_d`` (rad/s^2).
+    """
     import control as ct
 
     return ct.tf([-1.0], [tf, 0.0], inputs="accel_minus_v", outputs="u_d", name="ude_equivalent")
