@@ -38,8 +38,6 @@ import udesmc
 NOT_YET = {
     "udesmc.control.bank",
     "udesmc.control.controllers",
-    "udesmc.linear.robustness",
-    "udesmc.linear.search",
     "udesmc.model.codegen",
     "udesmc.model.numeric",
     "udesmc.model.robot",
@@ -59,7 +57,6 @@ NOT_YET = {
     # studies): listed once, when they were merged; from here the list only shrinks
     "udesmc.blocks.loop",
     "udesmc.blocks.systems",
-    "udesmc.linear.describing",
     "udesmc.model.cabi",
     "udesmc.report.blocks",
     "udesmc.sim.compiled",

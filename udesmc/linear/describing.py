@@ -100,6 +100,18 @@ def saturation_gain(a, limit: float) -> np.ndarray:
 
         N = 1 (a <= limit),  N = (2/pi) (asin(l/a) + (l/a) sqrt(1 - (l/a)^2))  (a > limit).
 
+    Parameters
+    ----------
+    a : array_like
+        Amplitude of the sinusoidal input (N m), >= 0.
+    limit : float
+        Saturation limit l (N m), > 0.
+
+    Returns
+    -------
+    ndarray
+        N(a) (-), in (0, 1], the shape of `a`.
+
     Examples
     --------
     >>> from udesmc.linear.describing import saturation_gain
@@ -112,7 +124,25 @@ def saturation_gain(a, limit: float) -> np.ndarray:
 
 
 def inverse_saturation_gain(n: float, limit: float) -> float:
-    """The amplitude a > limit with N(a) = n, 0 < n < 1 (scipy ``brentq`` on :func:`saturation_gain`)."""
+    """The amplitude a > limit with N(a) = n, 0 < n < 1 (scipy ``brentq`` on :func:`saturation_gain`).
+
+    Parameters
+    ----------
+    n : float
+        Describing gain (-), 0 < n < 1.
+    limit : float
+        Saturation limit (N m).
+
+    Returns
+    -------
+    float
+        The amplitude a (N m), to about 1e-14 relative.
+
+    Raises
+    ------
+    udesmc.errors.DesignError
+        If `n` is not in (0, 1).
+    """
     from scipy.optimize import brentq
 
     if not 0.0 < n < 1.0:
@@ -144,6 +174,20 @@ def harmonic_balance(L, limit: float, omega=None) -> list[tuple[float, float]]:
 
     Sign changes of Im L(jw) on `omega` are refined by scipy ``brentq``; where Re L(jw) < -1 there,
     a follows from N(a) = -1 / Re L(jw) (:func:`inverse_saturation_gain`).
+
+    Parameters
+    ----------
+    L : control.StateSpace or tuple
+        The SISO loop cut at the saturation (:func:`saturation_loop`), or its (A, B, C, D).
+    limit : float
+        Saturation limit (N m).
+    omega : array_like, optional
+        Frequency grid searched for sign changes (rad/s); default :data:`DEFAULT_OMEGA`.
+
+    Returns
+    -------
+    list of (float, float)
+        (amplitude a of tau_cmd in N m, frequency w in rad/s) of each solution, by increasing w.
     """
     from scipy.optimize import brentq
 
@@ -173,8 +217,10 @@ class LimitCyclePrediction:
     error_amplitude : float
         Amplitude of the tracking error it implies, N(a) a |P(jw)| (rad), the first harmonic.
     stable : bool
-        Attracting (see the module notes); ``growth_below``/``growth_above`` are the real parts
-        (1/s) of the closed-loop pole near jw with the gain of amplitudes 1 % below and above a.
+        Attracting (see the module notes): growth_below > 0 > growth_above.
+    growth_below, growth_above : float
+        Real parts (1/s) of the closed-loop pole near jw with the gain of amplitudes 1 % below
+        and above a.
     """
 
     amplitude: float
@@ -186,6 +232,13 @@ class LimitCyclePrediction:
     growth_above: float
 
     def to_dict(self) -> dict:
+        """Plain-data form.
+
+        Returns
+        -------
+        dict
+            Every field by name.
+        """
         return {k: getattr(self, k) for k in self.__dataclass_fields__}
 
 
@@ -195,14 +248,30 @@ class JointDescribingFunction:
 
     Attributes
     ----------
-    joint : int (1-based); law : str; r : float (b_true / b_nominal); limit : float (N m)
-    predictions : list of LimitCyclePrediction (empty: no limit cycle predicted)
+    joint : int
+        Joint number, 1-based.
+    law : str
+        The controller (``"smc-ude"`` or ``"pd-ude"``).
+    r : float
+        b_true / b_nominal of the plant (-).
+    limit : float
+        Saturation limit (N m).
+    predictions : list of LimitCyclePrediction
+        Predicted limit cycles (empty: none predicted).
     linear_stable : bool
-        The loop without saturation (N = 1) is asymptotically stable; ``linear_max_real`` its
-        rightmost closed-loop eigenvalue's real part (1/s).
-    omega : ndarray (rad/s); nyquist : ndarray complex, L(jw) on omega
-    amplitudes : ndarray (N m); locus : ndarray, -1/N(a) on amplitudes
-    loop : (A, B, C, D) of the L of :func:`saturation_loop`
+        The loop without saturation (N = 1) is asymptotically stable.
+    linear_max_real : float
+        Real part of its rightmost closed-loop eigenvalue (1/s).
+    omega : ndarray (W,)
+        Frequencies of the Nyquist curve (rad/s).
+    nyquist : ndarray (W,) complex
+        L(jw) on omega (-).
+    amplitudes : ndarray (M,)
+        Torque amplitudes of the locus (N m).
+    locus : ndarray (M,)
+        -1/N(a) on amplitudes (-).
+    loop : tuple
+        (A, B, C, D) of the L of :func:`saturation_loop`.
     """
 
     joint: int
@@ -219,7 +288,18 @@ class JointDescribingFunction:
     loop: object = field(default=None, repr=False)
 
     def response(self, w) -> np.ndarray:
-        """L(jw) at frequencies `w` (rad/s)."""
+        """L(jw) at frequencies `w`.
+
+        Parameters
+        ----------
+        w : array_like
+            Frequencies (rad/s).
+
+        Returns
+        -------
+        ndarray complex
+            L(jw) (-), one per frequency (1-D).
+        """
         return _response(self.loop, w)
 
     @property
@@ -229,12 +309,30 @@ class JointDescribingFunction:
         return max(st, key=lambda p: p.amplitude) if st else None
 
     def to_dict(self) -> dict:
+        """Plain-data form, without the curves.
+
+        Returns
+        -------
+        dict
+            ``joint``, ``law``, ``r``, ``limit``, ``linear_stable``, ``linear_max_real`` and ``predictions``.
+        """
         return {"joint": self.joint, "law": self.law, "r": self.r, "limit": self.limit,
                 "linear_stable": self.linear_stable, "linear_max_real": self.linear_max_real,
                 "predictions": [p.to_dict() for p in self.predictions]}
 
     def plot(self, ax=None):
-        """Nyquist curve of L(jw) and the locus -1/N(a), predicted limit cycles marked. Returns the Figure."""
+        """Nyquist curve of L(jw) and the locus -1/N(a), predicted limit cycles marked.
+
+        Parameters
+        ----------
+        ax : matplotlib.axes.Axes, optional
+            Axes to draw into; default: a new figure with one axis.
+
+        Returns
+        -------
+        udesmc.util.PlotResult
+            The figure of the axes and that one axis (Re L against Im L, both -).
+        """
         from matplotlib.figure import Figure
 
         fig = None

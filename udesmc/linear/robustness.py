@@ -51,7 +51,25 @@ __all__ = ["stable_r_range", "MismatchSweep", "mismatch_sweep", "sampled_r_range
 
 def loop_parameters_of(kp, kv, beta1, beta2, tf) -> LoopParameters:
     """LoopParameters of the designs (kp, kv, beta1, beta2, tf) broadcast and flattened to (N,), b = 1
-    (b cancels in the loop as implemented), for the composer (:mod:`udesmc.linear.loop`)."""
+    (b cancels in the loop as implemented), for the composer (:mod:`udesmc.linear.loop`).
+
+    Parameters
+    ----------
+    kp : array_like
+        Feedback on the angle error (1/s^2).
+    kv : array_like
+        Feedback on the rate error (1/s).
+    beta1, beta2 : array_like
+        Observer gain L (1/s, 1/s^2), Eq. (29).
+    tf : array_like
+        UDE time constant t_f (s).
+        The five broadcast against each other.
+
+    Returns
+    -------
+    LoopParameters
+        N = size of the broadcast shape "joints", lam = kv, eta0 = D = 0.
+    """
     kp, kv, beta1, beta2, tf = (np.ravel(x).astype(float) for x in
                                 np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in (kp, kv, beta1, beta2, tf))))
     one = np.ones(kp.shape)
@@ -113,6 +131,22 @@ def stable_r_range(kp, kv, beta1, beta2, tf):
 
     Vectorised: arguments broadcast, results have their shape. NaN when the loop is not
     asymptotically stable at r = 1; r_min may be 0 and r_max inf.
+
+    Parameters
+    ----------
+    kp : array_like
+        Feedback on the angle error (1/s^2).
+    kv : array_like
+        Feedback on the rate error (1/s).
+    beta1, beta2 : array_like
+        Observer gain L (1/s, 1/s^2), Eq. (29).
+    tf : array_like
+        UDE time constant t_f (s).
+
+    Returns
+    -------
+    r_min, r_max : ndarray
+        The ends of the stable interval of r (-), the broadcast shape of the inputs.
 
     Examples
     --------
@@ -179,13 +213,21 @@ class MismatchSweep:
     Attributes
     ----------
     r : ndarray (n_r,)
-    eigenvalues : ndarray (K, n_r, 5) complex, continuous time
-    max_real : ndarray (K, n_r) (1/s)
-    r_range : ndarray (K, 2), exact continuous-time stable range (:func:`stable_r_range`)
+        The ratios b_true / b_nominal swept (-).
+    eigenvalues : ndarray (K, n_r, 5) complex
+        Continuous-time eigenvalues of each joint's loop (1/s).
+    max_real : ndarray (K, n_r)
+        Their largest real part (1/s).
+    r_range : ndarray (K, 2)
+        Exact continuous-time stable range (:func:`stable_r_range`).
     sample_time : float or None
-    spectral_radius : ndarray (K, n_r) of the sampled loop (when sample_time is given)
-    r_range_sampled : ndarray (K, 2) (when sample_time is given)
-    marks : dict label -> (K, 2) r intervals to show (e.g. the spread along the trajectory)
+        T_s (s) of the sampled loop, None without one.
+    spectral_radius : ndarray (K, n_r) or None
+        Spectral radius of the sampled loop (when sample_time is given).
+    r_range_sampled : ndarray (K, 2) or None
+        Stable range of the sampled loop (when sample_time is given).
+    marks : dict
+        ``{label: (K, 2) r intervals}`` to shade in :meth:`plot` (e.g. the spread along the trajectory).
     """
 
     r: np.ndarray
@@ -198,6 +240,13 @@ class MismatchSweep:
     marks: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
+        """Plain-data form, without the swept arrays.
+
+        Returns
+        -------
+        dict
+            ``r_range``, ``sample_time`` (s), ``r_range_sampled`` when sampled, and ``marks``.
+        """
         d = {"r_range": self.r_range, "sample_time": self.sample_time}
         if self.r_range_sampled is not None:
             d["r_range_sampled"] = self.r_range_sampled
@@ -271,6 +320,27 @@ def sampled_r_range(params: LoopParameters, j: int, sample_time: float, r_grid=N
 
     The loop of joint `j` is the composer's (:func:`udesmc.linear.loop.implemented_loop`) sampled at
     `sample_time` (s) with the ZOH estimator. Returns (nan, nan) if the sampled loop is unstable at r = 1.
+
+    Parameters
+    ----------
+    params : LoopParameters
+        The loop's parameters.
+    j : int
+        Joint index, 0-based.
+    sample_time : float
+        T_s (s), > 0.
+    r_grid : array_like, optional
+        Ratios searched before the bisection (default: 1201 points from 1e-3 to 1e3).
+
+    Returns
+    -------
+    r_min, r_max : float
+        The stable interval of r around 1 (r_min may be 0, r_max inf).
+
+    Raises
+    ------
+    udesmc.errors.DesignError
+        If `sample_time` is not finite and > 0.
     """
     grid = np.logspace(-3, 3, 1201) if r_grid is None else np.asarray(r_grid, dtype=float)
     loop_at = _affine_in_r(realisation(params).take([j]), positive_scalar(sample_time, "sample_time"))
@@ -292,6 +362,27 @@ def max_stable_sample_time(params: LoopParameters, j: int, r: float = 1.0, t_max
 
     The grid (121 points from 1e-5 s) is composed in batches of 16 up to its first unstable T_s, which
     is refined in 16 rounds of 8 sample times (9^16 > 2^48: the precision of 48 bisections).
+
+    Parameters
+    ----------
+    params : LoopParameters
+        The loop's parameters.
+    j : int
+        Joint index, 0-based.
+    r : float
+        b_true / b_nominal of the plant.
+    t_max : float
+        Largest T_s searched (s); returned when every grid point is stable.
+
+    Returns
+    -------
+    float
+        The largest stable T_s (s).
+
+    Raises
+    ------
+    udesmc.errors.DesignError
+        If the loop is unstable even at the grid's smallest T_s (1e-5 s).
     """
     real = realisation(params).take([j])
     stable = lambda ts: _radius(compose(real, r=r, sample_time=np.atleast_1d(ts)[:, None]).A)[:, 0] < 1  # noqa: E731
@@ -308,7 +399,23 @@ def max_stable_sample_time(params: LoopParameters, j: int, r: float = 1.0, t_max
 
 @small_matrix_work
 def mismatch_sweep(params: LoopParameters, r=None, sample_time: float | None = None, marks=None) -> MismatchSweep:
-    """Eigenvalues of every joint's loop against r (continuous, and sampled when `sample_time` is given)."""
+    """Eigenvalues of every joint's loop against r (continuous, and sampled when `sample_time` is given).
+
+    Parameters
+    ----------
+    params : LoopParameters
+        The loop's parameters (K joints).
+    r : array_like, optional
+        Ratios b_true / b_nominal (default: 241 points from 0.01 to 10^1.5).
+    sample_time : float, optional
+        T_s (s); with it the sampled loop's spectral radius and stable range are added.
+    marks : dict, optional
+        ``{label: (K, 2) r intervals}`` to shade in the plot.
+
+    Returns
+    -------
+    MismatchSweep
+    """
     r = np.logspace(-2, 1.5, 241) if r is None else np.asarray(r, dtype=float)
     K = params.n_joints
     real = realisation(params)
@@ -331,8 +438,16 @@ class InputGainSpread:
 
     Attributes
     ----------
-    method : str ("paper" or "free_floating": where b came from)
-    time : ndarray (T,) (s);  r : ndarray (T, K);  r_min, r_max : ndarray (K,)
+    method : str
+        Where b came from (``"paper"`` or ``"free_floating"``; free text).
+    time : ndarray (T,)
+        Time along the reference (s).
+    r : ndarray (T, K)
+        The ratio true / nominal input gain of each joint (-).
+    b : ndarray (K,)
+        The nominal input gains (1/(kg m^2)).
+    r_min, r_max : ndarray (K,)
+        Smallest and largest r of each joint along the reference.
     """
 
     method: str
@@ -349,11 +464,36 @@ class InputGainSpread:
         return self.r.max(axis=0)
 
     def to_dict(self) -> dict:
+        """Plain-data form, without the time series.
+
+        Returns
+        -------
+        dict
+            ``method``, ``b``, ``r_min``, ``r_max``.
+        """
         return {"method": self.method, "b": self.b, "r_min": self.r_min, "r_max": self.r_max}
 
 
 def input_gain_spread(true_robot, b, joint_angles, time=None, method: str = "") -> InputGainSpread:
-    """The true input gain of each joint, (H*^-1)_ii of `true_robot`, over the nominal b (K,), along `joint_angles` (T, K)."""
+    """The true input gain of each joint, (H*^-1)_ii of `true_robot`, over the nominal b (K,), along `joint_angles` (T, K).
+
+    Parameters
+    ----------
+    true_robot : udesmc.model.SpaceRobot
+        The true plant (its generalized inertia H* at each configuration).
+    b : array_like (K,)
+        Nominal input gains (1/(kg m^2)).
+    joint_angles : array_like (T, K)
+        Joint angles along the reference (rad); the base attitude follows from zero momentum.
+    time : array_like (T,), optional
+        The times of the rows (s); default 0, 1, 2, ...
+    method : str
+        Label of where `b` came from.
+
+    Returns
+    -------
+    InputGainSpread
+    """
     from ..model.nominal import joint_trajectory_configurations
 
     q = joint_trajectory_configurations(true_robot, joint_angles)
@@ -367,9 +507,23 @@ def input_gain_spread(true_robot, b, joint_angles, time=None, method: str = "") 
 class CoupledLoop:
     """Eigenvalues of the coupled K-joint loop at configurations along the reference.
 
+    Parameters
+    ----------
+    time : ndarray (T,)
+        Times of the configurations along the reference (s).
+    eigenvalues : ndarray (T, 5K) complex
+        Eigenvalues of the coupled loop at each configuration (1/s).
+    label : str
+        Which design and nominal b this is, for plots and reports.
+
     Attributes
     ----------
-    time : ndarray (T,) (s); max_real : ndarray (T,) (1/s); eigenvalues : ndarray (T, 5K)
+    max_real : ndarray (T,)
+        Largest real part at each configuration (1/s).
+    worst : float
+        max(max_real) (1/s).
+    stable : bool
+        worst < 0.
     """
 
     time: np.ndarray
@@ -389,6 +543,13 @@ class CoupledLoop:
         return self.worst < 0
 
     def to_dict(self) -> dict:
+        """Plain-data form.
+
+        Returns
+        -------
+        dict
+            ``label``, ``max_real_part`` (the worst, 1/s) and ``stable``.
+        """
         return {"label": self.label, "max_real_part": self.worst, "stable": self.stable}
 
     def plot(self):
@@ -425,6 +586,24 @@ def coupled_eigenvalues(params, input_matrices, sample_time: float | None = None
     """Eigenvalues (..., K n) of the coupled loop (:func:`udesmc.linear.loop.implemented_loop` with `input_matrices`),
     continuous (1/s) or sampled (z). Joints that share their realisation are evaluated per mode
     (the per-joint loops at r = eig(M T), :mod:`udesmc.linear.loop`), otherwise on the coupled matrix.
+
+    Parameters
+    ----------
+    params : LoopParameters
+        The K joints' loop parameters.
+    input_matrices : array_like (..., K, K)
+        The input matrices the joints see (e.g. H*(q)^-1, 1/(kg m^2)).
+    sample_time : float, optional
+        Controller sample period T_s (s); None: continuous time.
+    hold : str
+        The estimator's treatment of the measured angle between samples, ``"zoh"`` or ``"foh"``.
+    linearise_switching : bool
+        Linearise the switching term eta0 s if `params` do not already.
+
+    Returns
+    -------
+    ndarray (..., K n) complex
+        Continuous eigenvalues (1/s) or sampled ones (z-plane, -).
     """
     real = realisation(params, linearise_switching)
     M = np.asarray(input_matrices, dtype=float)
@@ -441,6 +620,25 @@ def coupled_loop(params: LoopParameters, true_robot, joint_angles, time=None, la
 
     With a coupled nominal model pass its H0 as `nominal_matrix` (the loops see H*^-1 H0, see
     :func:`effective_input_matrices`).
+
+    Parameters
+    ----------
+    params : LoopParameters
+        The K joints' loop parameters.
+    true_robot : udesmc.model.SpaceRobot
+        The true plant.
+    joint_angles : array_like (T, K)
+        Joint angles along the reference (rad).
+    time : array_like (T,), optional
+        Times of the rows (s); default 0, 1, 2, ...
+    label : str
+        Label of the result.
+    nominal_matrix : array_like (K, K), optional
+        H0 of a coupled nominal model (kg m^2).
+
+    Returns
+    -------
+    CoupledLoop
     """
     Minv = effective_input_matrices(true_robot, joint_angles, nominal_matrix)
     with single_blas_thread():
@@ -459,7 +657,24 @@ def _inverse_inertia(robot, joint_angles):
 def modal_margins(candidates: Realisation, gains, sample_time: float | None = None, hold: str = "zoh") -> np.ndarray:
     """Margins (N,) (1/s) of N candidate designs, each shared by every joint, over the stack of the
     joints' effective gains `gains` (..., K) (eigenvalues of M T): -max Re(eig) continuous, or
-    -ln(spectral radius) / T_s sampled."""
+    -ln(spectral radius) / T_s sampled.
+
+    Parameters
+    ----------
+    candidates : udesmc.linear.loop.Realisation
+        N candidate designs, one realisation each.
+    gains : array_like (..., K)
+        The effective gains r of the modes (-).
+    sample_time : float, optional
+        Controller sample period T_s (s); None: continuous time.
+    hold : str
+        The estimator's treatment of the measured angle between samples, ``"zoh"`` or ``"foh"``.
+
+    Returns
+    -------
+    ndarray (N,)
+        The worst margin of each candidate over the stack (1/s; negative: unstable).
+    """
     ev = compose(candidates, r=np.reshape(gains, (-1, 1)), sample_time=sample_time, hold=hold).eigenvalues()
     if sample_time is None:
         return -ev.real.max(axis=(0, 2))
@@ -472,6 +687,27 @@ def coupled_margins(params: LoopParameters, input_matrices, sample_time: float |
     """(continuous margin, sampled margin) in 1/s over a stack of input matrices (..., K, K).
 
     The continuous margin is -max Re(eig); the sampled one -ln(spectral radius) / T_s (NaN without T_s).
+
+    Parameters
+    ----------
+    params : LoopParameters
+        The K joints' loop parameters.
+    input_matrices : array_like (..., K, K)
+        The input matrices the joints see.
+    sample_time : float, optional
+        Controller sample period T_s (s); None: continuous time.
+    hold : str
+        The estimator's treatment of the measured angle between samples, ``"zoh"`` or ``"foh"``.
+
+    Returns
+    -------
+    continuous, sampled : float
+        The two margins (1/s).
+
+    Raises
+    ------
+    udesmc.errors.DesignError
+        If `sample_time` is given and not finite and > 0.
     """
     cont = -float(np.max(coupled_eigenvalues(params, input_matrices).real))
     if sample_time is None:
@@ -486,6 +722,20 @@ def effective_input_matrices(true_robot, joint_angles, nominal_matrix=None) -> n
 
     H*(q)^-1 of `true_robot` (per-joint b, the gains b_ii in the loop parameters), or
     H*(q)^-1 H0 with a coupled nominal model (`nominal_matrix` = H0 (K, K), kg m^2; loop b = 1).
+
+    Parameters
+    ----------
+    true_robot : udesmc.model.SpaceRobot
+        The true plant.
+    joint_angles : array_like (T, K)
+        Joint angles along the reference (rad).
+    nominal_matrix : array_like (K, K), optional
+        H0 of a coupled nominal model (kg m^2).
+
+    Returns
+    -------
+    ndarray (T, K, K)
+        H*^-1 (1/(kg m^2)) or H*^-1 H0 (-).
     """
     M = _inverse_inertia(true_robot, joint_angles)
     return M if nominal_matrix is None else M @ np.asarray(nominal_matrix, dtype=float)
@@ -496,6 +746,18 @@ def effective_gain_range(input_matrices, b=None) -> np.ndarray:
 
     They are the joints' effective gains r of the coupled loop: real and positive when M is the
     product of two symmetric positive definite matrices (H*^-1 with diag(1/b) or with H0).
+
+    Parameters
+    ----------
+    input_matrices : array_like (..., K, K)
+        The stack of input matrices.
+    b : array_like (K,), optional
+        Nominal input gains (1/(kg m^2)).
+
+    Returns
+    -------
+    ndarray (2,)
+        The smallest and largest eigenvalue (-).
     """
     M = np.asarray(input_matrices, dtype=float)
     if b is not None:
@@ -510,6 +772,16 @@ def reference_phasors(spec) -> list[tuple[float, np.ndarray]]:
     """The references of a :class:`udesmc.config.scenario.ReferenceSpec` as (w rad/s, phasor (K,)) components.
 
     ref_pos(t) = sum Re(P e^(j w t)): "sin" gives -j A at w, "one_minus_cos" A at 0 and -A at w, "zero" nothing.
+
+    Parameters
+    ----------
+    spec : udesmc.config.scenario.ReferenceSpec
+        The references (the stop time is ignored: a steady-state analysis).
+
+    Returns
+    -------
+    list of (float, ndarray (K,) complex)
+        Two components: (0, the constant parts) and (w, the phasors at w) (rad/s, rad).
     """
     A = np.asarray(spec.amplitude, dtype=float)
     kind = np.asarray(spec.shape)
@@ -534,7 +806,28 @@ def modal_tracking(candidates: Realisation, modes, components, sample_time: floa
                    hold: str = "zoh", stable=None) -> np.ndarray:
     """:func:`tracking_error_amplitude` (N, K) of N candidate designs each shared by every joint, from the
     modes (lambda (..., K), V, V^-1) of the stack: the per-joint loops at r = lambda_k driven by V^-1 ref.
-    `stable` (N,) bool: known stability (e.g. from :func:`modal_margins`); None: computed here."""
+
+    Parameters
+    ----------
+    candidates : udesmc.linear.loop.Realisation
+        N candidate designs, each shared by every joint.
+    modes : tuple
+        (lambda (..., K), V (..., K, K), V^-1 (..., K, K)): the modal decomposition of the stack
+        (:func:`udesmc.linear.loop.gain_modes`).
+    components : list of (float, ndarray (K,))
+        Reference components (w rad/s, phasor rad), see :func:`reference_phasors`.
+    sample_time : float, optional
+        Controller sample period T_s (s); None: continuous time.
+    hold : str
+        The estimator's treatment of the measured angle between samples, ``"zoh"`` or ``"foh"``.
+    stable : array_like (N,) of bool, optional
+        Known stability of the candidates (e.g. from :func:`modal_margins`); None: computed here.
+
+    Returns
+    -------
+    ndarray (N, K)
+        Error amplitude bound per candidate and joint (rad), inf for an unstable candidate.
+    """
     lam, V, Vi = modes
     K = lam.shape[-1]
     loop = compose(candidates, r=lam[..., None], sample_time=sample_time, hold=hold)     # (..., K, N, n, n)
@@ -567,7 +860,24 @@ def tracking_error_amplitude(params: LoopParameters, input_matrices, components,
     z = exp(j w T_s), references sampled and held like the controller does, `hold` the estimator's) is
     driven by ref_pos = P, ref_vel = j w P, ref_acc = -w^2 P; the error phasors' magnitudes are summed
     over components (a bound on the largest |theta - ref_pos| once transients have died out).
-    Returns (K,); inf if a loop is unstable.
+
+    Parameters
+    ----------
+    params : LoopParameters
+        The K joints' loop parameters.
+    input_matrices : array_like (..., K, K)
+        The input matrices the joints see.
+    components : list of (float, ndarray (K,))
+        Reference components (w rad/s, phasor rad), see :func:`reference_phasors`.
+    sample_time : float, optional
+        Controller sample period T_s (s); None: continuous time.
+    hold : str
+        The estimator's treatment of the measured angle between samples, ``"zoh"`` or ``"foh"``.
+
+    Returns
+    -------
+    ndarray (K,)
+        The amplitude bound per joint (rad), worst over the stack; inf if a loop is unstable.
     """
     M = np.asarray(input_matrices, dtype=float)
     K = params.n_joints

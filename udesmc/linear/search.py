@@ -29,22 +29,50 @@ class ProposedDesign:
 
     Attributes
     ----------
-    b : (K,) nominal input gains (1/(kg m^2)); b_scale : factor on diag(H*^-1) of the nominal robot
-        (ones and 1 for a coupled nominal model, whose per-joint gain is 1)
-    nominal : "diagonal" or "coupled"; H0 : the coupled model's full H0 (K, K) (kg m^2), None when diagonal
-    hold : the sampled estimator's hold ("zoh" or "foh")
-    lam, eta0, D, tf : (K,) gains; observer_gain : (K, 2); estimator_poles : (3,) placed as implemented;
-    observer_poles : (K, 2) complex, eigenvalues of A - L C
-    margin : continuous margin of the coupled loop, worst over plants and configurations (1/s)
-    sampled_margin : the same for the loop sampled at `sample_time`
-    per_joint_margin : (K,) margins of the decoupled loops (r = 1)
-    gain_ratio_range : (2,) smallest and largest effective gain (eigenvalue of H*^-1 diag(1/b), or of
-        H*^-1 H0 when coupled) over plants and configurations
-    r_range : (K, 2) the per-joint stable range of r these gains give
-    candidates : number of candidate designs evaluated; passed : how many met the margin
-    predicted_ratio : (K,) predicted steady-state max |e| / amplitude (NaN without a reference)
-    alternatives : further designs that passed, one per (lam, eta0), each with its best estimator
-        poles and hold by the same prediction (for a check by simulation, :mod:`udesmc.studies.sound`)
+    b : ndarray (K,)
+        Nominal input gains (1/(kg m^2)); ones for a coupled nominal model.
+    b_scale : float
+        Factor on diag(H*^-1) of the nominal robot that gave `b` (1 when coupled).
+    nominal : str
+        ``"diagonal"`` or ``"coupled"``.
+    H0 : ndarray (K, K) or None
+        The coupled model's full H0 (kg m^2), None when diagonal.
+    hold : str
+        The sampled estimator's hold (``"zoh"`` or ``"foh"``).
+    lam, eta0, D, tf : ndarray (K,)
+        SMC + UDE gains: slope (1/s), reaching gain (rad/s^2), bound (rad/s^2), t_f (s).
+    observer_gain : ndarray (K, 2)
+        [beta1, beta2] per joint (1/s, 1/s^2), Eq. (29).
+    estimator_poles : ndarray (3,) complex
+        The poles of observer + UDE placed as implemented (1/s).
+    observer_poles : ndarray (K, 2) complex
+        Eigenvalues of A - L C (1/s).
+    margin : float
+        Continuous margin of the coupled loop, worst over plants and configurations (1/s).
+    sample_time : float
+        T_s of the sampled check (s).
+    sampled_margin : float
+        The margin of the loop sampled at `sample_time` (1/s).
+    per_joint_margin : ndarray (K,)
+        Margins of the decoupled loops at r = 1 (1/s).
+    gain_ratio_range : ndarray (2,)
+        Smallest and largest effective gain (eigenvalue of H*^-1 diag(1/b), or of H*^-1 H0 when
+        coupled) over plants and configurations (-).
+    r_range : ndarray (K, 2)
+        The per-joint stable range of r these gains give.
+    required_margin : float
+        The margin the search asked for (1/s).
+    candidates : int
+        Number of candidate designs evaluated.
+    passed : int
+        How many met the margin.
+    predicted_ratio : ndarray (K,)
+        Predicted steady-state max |e| / amplitude (-; NaN without a reference).
+    alternatives : list of ProposedDesign
+        Further designs that passed, one per (lam, eta0), each with its best estimator poles and
+        hold by the same prediction (for a check by simulation, :mod:`udesmc.studies.sound`).
+    controller_input : ndarray
+        What the controller takes as b: b (K,), or H0^-1 (K, K) when coupled.
     """
 
     b: np.ndarray
@@ -77,12 +105,33 @@ class ProposedDesign:
         return self.b if self.H0 is None else np.linalg.inv(self.H0)
 
     def loop_parameters(self, linearise_switching: bool = True) -> LoopParameters:
+        """The linear-loop parameters of the continuous-time controller of this design.
+
+        Parameters
+        ----------
+        linearise_switching : bool
+            Linearise the switching term eta0 s (the search's own assumption).
+
+        Returns
+        -------
+        LoopParameters
+        """
         return LoopParameters.from_controller(self.controller(None), linearise_switching)
 
     def controller(self, sample_time, torque_limit=None):
         """The design as a :class:`udesmc.control.SMCUDE` at `sample_time` (s) (None: analysis only).
 
-        torque_limit : N m, torque allocation under the limit (see :mod:`udesmc.control.controllers`).
+        Parameters
+        ----------
+        sample_time : float or None
+            Controller sample period T_s (s); None: continuous, for analysis only.
+        torque_limit : float, optional
+            Torque limit (N m) for the torque allocation under the limit
+            (see :mod:`udesmc.control.controllers`).
+
+        Returns
+        -------
+        udesmc.control.SMCUDE
         """
         from ..control import SMCUDE
 
@@ -90,10 +139,23 @@ class ProposedDesign:
                       self.hold, torque_limit)
 
     def label(self) -> str:
+        """A one-line name of the design: nominal model, lam, eta0, estimator poles, hold.
+
+        Returns
+        -------
+        str
+        """
         return (f"{self.nominal} H0, lam {self.lam[0]:g}, eta0 {self.eta0[0]:g}, estimator poles "
                 + ", ".join(f"{p.real:.4g}" for p in self.estimator_poles) + f", {self.hold.upper()}")
 
     def to_dict(self) -> dict:
+        """Plain-data form.
+
+        Returns
+        -------
+        dict
+            The attributes by name, without `alternatives`.
+        """
         keys = ("b", "b_scale", "nominal", "H0", "hold", "lam", "eta0", "D", "tf", "observer_gain", "estimator_poles",
                 "observer_poles", "margin", "sample_time", "sampled_margin", "per_joint_margin", "gain_ratio_range",
                 "r_range", "required_margin", "candidates", "passed", "predicted_ratio")
@@ -132,6 +194,41 @@ def propose_design(nominal_robot, joint_angles, plants=(), sample_time: float = 
     Every candidate's loop is the composer's (:func:`udesmc.linear.loop.implemented_loop`); since a
     candidate gives every joint the same gains, its coupled loop is evaluated through the modes of
     the input matrices (:func:`udesmc.linear.robustness.modal_margins`), all candidates in one batch.
+
+    Parameters
+    ----------
+    nominal_robot : udesmc.model.SpaceRobot
+        The robot the controller assumes (b or H0 come from it).
+    joint_angles : array_like (T, K)
+        Joint angles along the reference (rad).
+    plants : sequence of udesmc.model.SpaceRobot
+        Further true plants the coupled loop must be stable with.
+    sample_time : float
+        T_s of the sampled check (s).
+    margin : float
+        Required worst-case margin (1/s), >= 0.
+    safety : float
+        Factor by which each candidate's stable r range must exceed the effective gains (-).
+    D : float
+        Bound of the UDE error given to every candidate (rad/s^2).
+    grid : dict, optional
+        Candidate values: ``b_scale``, ``lam`` (1/s), ``eta0`` (rad/s^2), ``slowest_pole`` (1/s) and
+        ``spacing`` rho (-); default :data:`DEFAULT_GRID` or :data:`COUPLED_GRID`.
+    n_configurations : int
+        Configurations along `joint_angles` the coupled loop is checked at.
+    reference_spec : udesmc.config.scenario.ReferenceSpec, optional
+        References whose predicted tracking error ranks the candidates.
+    nominal : str
+        ``"diagonal"`` or ``"coupled"``.
+    nominal_matrix : array_like (K, K), optional
+        H0 of the coupled model (kg m^2); default the mean of H* along the trajectory.
+    holds : sequence of str
+        Estimator holds to try (``"zoh"``, ``"foh"``).
+
+    Returns
+    -------
+    ProposedDesign
+        The best candidate, the others that passed in ``alternatives``.
 
     Raises
     ------
