@@ -38,9 +38,6 @@ import udesmc
 NOT_YET = {
     "udesmc.control.bank",
     "udesmc.control.controllers",
-    "udesmc.model.codegen",
-    "udesmc.model.numeric",
-    "udesmc.model.robot",
     "udesmc.report",
     "udesmc.report.model",
     "udesmc.report.stability",
@@ -57,7 +54,6 @@ NOT_YET = {
     # studies): listed once, when they were merged; from here the list only shrinks
     "udesmc.blocks.loop",
     "udesmc.blocks.systems",
-    "udesmc.model.cabi",
     "udesmc.report.blocks",
     "udesmc.sim.compiled",
     "udesmc.studies.limit_cycle",

@@ -79,7 +79,12 @@ class Arg:
         return self.pointer and not self.ctype.startswith("const")
 
     def declaration(self) -> str:
-        """The C parameter declaration, e.g. ``const double *p``."""
+        """The C parameter declaration, e.g. ``const double *p``.
+
+        Returns
+        -------
+        str
+        """
         return f"{self.ctype}{self.name}" if self.pointer else f"{self.ctype} {self.name}"
 
 
@@ -115,7 +120,12 @@ class CFunction:
             raise ValueError(f"{self.name}: repeated argument names {names}")
 
     def prototype(self) -> str:
-        """The C declaration, e.g. ``long udesmc_fd(long n, const double *p, ...);``."""
+        """The C declaration, e.g. ``long udesmc_fd(long n, const double *p, ...);``.
+
+        Returns
+        -------
+        str
+        """
         return f"{self.restype} {self.name}({', '.join(a.declaration() for a in self.args)});"
 
     @property
@@ -201,7 +211,18 @@ class CFunction:
 
 
 def prototypes(functions) -> str:
-    """The C prototypes of `functions`, one per line, each after a comment with its doc."""
+    """The C prototypes of `functions`, one per line, each after a comment with its doc.
+
+    Parameters
+    ----------
+    functions : iterable of CFunction
+        The table's rows.
+
+    Returns
+    -------
+    str
+        C declarations, ending in a newline.
+    """
     lines = []
     for f in functions:
         if f.doc:
@@ -211,7 +232,20 @@ def prototypes(functions) -> str:
 
 
 def define(name: str, value: int) -> str:
-    """``#define NAME value``: a constant sizing C buffers, emitted from its one Python definition."""
+    """``#define NAME value``: a constant sizing C buffers, emitted from its one Python definition.
+
+    Parameters
+    ----------
+    name : str
+        The macro's name.
+    value : int
+        Its value.
+
+    Returns
+    -------
+    str
+        One line of C (no newline).
+    """
     return f"#define {name} {int(value)}"
 
 
@@ -224,6 +258,21 @@ def definition_signatures(source: str) -> dict:
 
     Used by the tests to compare the hand-written definitions with the table, names
     included (the compiler catches a type mismatch; two swapped arrays of one type it cannot).
+
+    Parameters
+    ----------
+    source : str
+        C source text.
+
+    Returns
+    -------
+    dict
+        ``{function name: (return type, ((parameter C type, parameter name), ...))}``.
+
+    Raises
+    ------
+    ValueError
+        If a parameter of an exported definition is not of the form ``[const] long|double [*] name``.
     """
     out = {}
     for m in _DEF.finditer(source):

@@ -46,7 +46,22 @@ def _hc_exprs(model: SymbolicModel):
 
 
 def eliminate(model: SymbolicModel):
-    """Common-subexpression elimination of (H upper triangle + c) and of the momentum, done once for both backends."""
+    """Common-subexpression elimination of (H upper triangle + c) and of the momentum, done once for both backends.
+
+    Parameters
+    ----------
+    model : udesmc.model.symbolic.SymbolicModel
+        The symbolic model: mass matrix H and velocity terms c of Eq. (1)-(4), and the momentum.
+
+    Returns
+    -------
+    upper : list of (int, int)
+        The (i, j), i <= j, of H's upper-triangle entries, in the order of the eliminated list.
+    hc : tuple
+        ``sympy.cse`` of [H upper triangle..., c...]: (replacements, reduced expressions).
+    momentum : tuple
+        ``sympy.cse`` of the momentum's entries.
+    """
     upper, exprs = _hc_exprs(model)
     hc = sp.cse(exprs, symbols=sp.numbered_symbols("t"))
     mom = sp.cse(list(model.momentum), symbols=sp.numbered_symbols("t"))
@@ -65,7 +80,21 @@ def _hc_assignments(upper, reduced, pr, h_ref, c_ref, end: str = "") -> list[str
 
 
 def python_source(model: SymbolicModel, eliminated=None) -> str:
-    """Source of a Python module with ``hc(p, q, qd)`` and ``momentum(p, q, qd)`` (numpy, batched)."""
+    """Source of a Python module with ``hc(p, q, qd)`` and ``momentum(p, q, qd)`` (numpy, batched).
+
+    Parameters
+    ----------
+    model : udesmc.model.symbolic.SymbolicModel
+        The symbolic model (its parameter, coordinate and rate symbols fix the argument order).
+    eliminated : tuple, optional
+        :func:`eliminate` of `model`, when already computed (the C backend shares it).
+
+    Returns
+    -------
+    str
+        The module's source: ``hc`` returns H (..., N, N) (kg m^2, kg m, kg) and c (..., N)
+        (N m, N) of Eq. (1)-(4); ``momentum`` the momenta (..., 3) (kg m/s, kg m^2/s).
+    """
     n = model.n_dof
     upper, (reps, reduced), mom = eliminated or eliminate(model)
     pr = NumPyPrinter({"fully_qualified_modules": True, "allow_unknown_functions": False})
@@ -100,7 +129,20 @@ def python_source(model: SymbolicModel, eliminated=None) -> str:
 
 def c_source(model: SymbolicModel, eliminated=None) -> str:
     """Full C source of the compiled kernel: sizes, the prototypes of :data:`MODEL_FUNCTIONS`,
-    the generated ``hc`` (Eq. 1-4) and ``kernel.c``."""
+    the generated ``hc`` (Eq. 1-4) and ``kernel.c``.
+
+    Parameters
+    ----------
+    model : udesmc.model.symbolic.SymbolicModel
+        The symbolic model.
+    eliminated : tuple, optional
+        :func:`eliminate` of `model`, when already computed.
+
+    Returns
+    -------
+    str
+        One C translation unit.
+    """
     n = model.n_dof
     pr = C99CodePrinter()
     upper, (reps, reduced), _ = eliminated or eliminate(model)
@@ -121,8 +163,23 @@ def c_source(model: SymbolicModel, eliminated=None) -> str:
 def compile_c(source: str, out_path: Path, compiler: str, timeout: float = 120.0) -> None:
     """Compile `source` into the shared library `out_path`.
 
+    The source is written next to the library (same stem, ``.c``) and compiled with :data:`CFLAGS`.
+
+    Parameters
+    ----------
+    source : str
+        The C source (:func:`c_source`).
+    out_path : Path
+        The shared library to write.
+    compiler : str
+        The C compiler's command (e.g. ``cc``).
+    timeout : float
+        Seconds the compiler may take.
+
     Raises
     ------
+    subprocess.TimeoutExpired
+        If the compiler takes longer than `timeout`.
     RuntimeError
         If the compiler fails (its message is included).
     """

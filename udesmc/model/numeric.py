@@ -73,7 +73,13 @@ class CompilerWarning(UserWarning):
 
 
 def code_version() -> str:
-    """Hash of the code that derives and generates the kernel (any change re-derives)."""
+    """Hash of the code that derives and generates the kernel (any change re-derives).
+
+    Returns
+    -------
+    str
+        16 hex digits of the SHA-256 of the deriving and generating source files and the sympy version.
+    """
     h = hashlib.sha256()
     for package, name in _CODE_FILES:
         h.update((resources.files(package) / name).read_bytes())
@@ -82,7 +88,13 @@ def code_version() -> str:
 
 
 def cache_dir() -> Path:
-    """The cache folder (``UDESMC_CACHE_DIR`` overrides)."""
+    """The cache folder (``UDESMC_CACHE_DIR`` overrides).
+
+    Returns
+    -------
+    Path
+        ``$UDESMC_CACHE_DIR``, else ``$XDG_CACHE_HOME/udesmc``, else ``~/.cache/udesmc`` (not created here).
+    """
     env = os.environ.get("UDESMC_CACHE_DIR")
     if env:
         return Path(env).expanduser()
@@ -192,10 +204,31 @@ def _ptr(a: np.ndarray) -> int:
 class Kernel:
     """Numeric evaluation of one robot structure (all functions take the parameter vector `p`).
 
+    Parameters
+    ----------
+    structure : sequence of int
+        Links per arm.
+    py_module : module
+        The generated numpy module (``hc``, ``momentum``, ``NPARAM``), always present.
+    lib : ctypes.CDLL, optional
+        The compiled kernel; None: the numpy backend.
+    files : sequence of Path
+        The cache files the kernel was loaded from.
+    key : str, optional
+        Cache key of the kernel.
+    folder : Path, optional
+        Cache folder.
+    compiler : str, optional
+        The C compiler that built `lib`.
+    c_source : Path, optional
+        The generated C source file (the base of :func:`load_extension`).
+
     Attributes
     ----------
     structure : tuple of int
+        Links per arm.
     n_dof : int
+        N = 3 + number of joints.
     backend : {"c", "numpy"}
         "c" when the compiled kernel is loaded (H, c, forward dynamics and RK4 in C);
         the numpy module is always there and serves batches of momenta.
@@ -230,7 +263,25 @@ class Kernel:
 
     def arguments(self, name: str, **values) -> tuple:
         """The checked positional arguments of the exported function `name` (see
-        :meth:`udesmc.model.cabi.CFunction.arguments`)."""
+        :meth:`udesmc.model.cabi.CFunction.arguments`).
+
+        Parameters
+        ----------
+        name : str
+            An exported function of :data:`MODEL_FUNCTIONS` (e.g. ``"udesmc_fd"``).
+        **values
+            Its arguments by name (arrays of the shapes the table gives, in :attr:`dims`).
+
+        Returns
+        -------
+        tuple
+            The ctypes arguments in C order.
+
+        Raises
+        ------
+        ValueError
+            If an argument is missing, unknown, or an array of the wrong dtype, shape or layout.
+        """
         spec = {f.name: f for f in MODEL_FUNCTIONS}[name]
         return spec.arguments(self.dims, **values)
 
@@ -263,7 +314,23 @@ class Kernel:
 
     # --- evaluations -------------------------------------------------------
     def hc(self, p, q, qd):
-        """Mass matrix H (..., N, N) and velocity terms c (..., N), Eq. (1)-(4)."""
+        """Mass matrix H (..., N, N) and velocity terms c (..., N), Eq. (1)-(4).
+
+        Parameters
+        ----------
+        p : ndarray (P,)
+            The robot's parameter vector (float64, C-contiguous; order of the generated ``PARAMS``).
+        q, qd : array_like (..., N)
+            Generalized coordinates (base x, y in m, base attitude and joint angles in rad) and
+            their rates (m/s, rad/s).
+
+        Returns
+        -------
+        H : ndarray (..., N, N)
+            Mass matrix (kg, kg m, kg m^2 by entry).
+        c : ndarray (..., N)
+            Velocity terms C1 qd + C2 (N, N m).
+        """
         n = self.n_dof
         if self.lib is None:
             self._pptr(p)
@@ -286,7 +353,32 @@ class Kernel:
         return H.reshape(shape + (n, n)), c.reshape(shape + (n,))
 
     def forward_dynamics(self, p, q, qd, Q, amp=None, wn=0.0):
-        """qdd = H^-1 (Q - c) (+ amp_j sin(wn theta_j) on the joints); raises LinAlgError where H is not positive definite."""
+        """qdd = H^-1 (Q - c) (+ amp_j sin(wn theta_j) on the joints), Eq. (1) and (40).
+
+        Parameters
+        ----------
+        p : ndarray (P,)
+            The robot's parameter vector (float64, C-contiguous; order of the generated ``PARAMS``).
+        q, qd : array_like (..., N)
+            Generalized coordinates (base x, y in m, base attitude and joint angles in rad) and
+            their rates (m/s, rad/s).
+        Q : array_like (..., N)
+            Generalized forces (N, N m).
+        amp : array_like (K,), optional
+            Amplitudes of the Eq. (40) perturbation on the joints (rad/s^2); None: none.
+        wn : float
+            Its wavenumber (1/rad).
+
+        Returns
+        -------
+        ndarray (..., N)
+            Generalized accelerations (m/s^2, rad/s^2).
+
+        Raises
+        ------
+        numpy.linalg.LinAlgError
+            Where H is not positive definite.
+        """
         n = self.n_dof
         if self.lib is None:
             self._pptr(p)
@@ -323,7 +415,37 @@ class Kernel:
         return out.reshape(shape + (n,))
 
     def step(self, p, x, Q, dt, n_sub=1, amp=None, wn=0.0):
-        """Fixed-step RK4 of x = (q, qd) over dt in n_sub substeps with Q held; returns the new state."""
+        """Fixed-step RK4 of x = (q, qd) over dt in n_sub substeps with Q held.
+
+        Parameters
+        ----------
+        p : ndarray (P,)
+            The robot's parameter vector (float64, C-contiguous; order of the generated ``PARAMS``).
+        x : array_like (..., 2N)
+            States (q, qd).
+        Q : array_like (..., N)
+            Generalized forces held over the step (N, N m).
+        dt : float
+            Step (s).
+        n_sub : int
+            RK4 substeps in `dt`.
+        amp : array_like (K,), optional
+            Amplitudes of the Eq. (40) perturbation on the joints (rad/s^2); None: none.
+        wn : float
+            Its wavenumber (1/rad).
+
+        Returns
+        -------
+        ndarray (..., 2N)
+            The new states.
+
+        Raises
+        ------
+        ValueError
+            If `x` does not end in 2N.
+        numpy.linalg.LinAlgError
+            If H is not positive definite on the way (the C backend names the plant).
+        """
         n = self.n_dof
         if self.lib is None:
             x = np.array(x, dtype=float, order="C", copy=True)
@@ -367,6 +489,21 @@ class Kernel:
     def accelerator(self, p, amp=None, wn=0.0):
         """A callable ``f(x, Q) -> qdd`` for ONE state x = (q, qd) (2N,), its buffers allocated once.
 
+        Parameters
+        ----------
+        p : ndarray (P,)
+            The robot's parameter vector (float64, C-contiguous; order of the generated ``PARAMS``).
+        amp : array_like (K,), optional
+            Amplitudes of the Eq. (40) perturbation on the joints (rad/s^2); None: none.
+        wn : float
+            Its wavenumber (1/rad).
+
+        Returns
+        -------
+        callable
+            ``f(x (2N,), Q (N,)) -> qdd (N,)``; raises ``numpy.linalg.LinAlgError`` where H is not
+            positive definite.
+
         The hot path of an ODE solver's right-hand side: with the compiled kernel it
         copies x and Q into fixed buffers and calls the C forward dynamics with
         addresses taken once (taking an array's address costs microseconds here).
@@ -393,11 +530,45 @@ class Kernel:
         return c_accel
 
     def stepper(self, p, batch: int, dt: float, n_sub: int = 1, amp=None, wn: float = 0.0) -> "Stepper":
-        """An in-place RK4 stepper for `batch` plants (see :class:`Stepper`)."""
+        """An in-place RK4 stepper for `batch` plants (see :class:`Stepper`).
+
+        Parameters
+        ----------
+        p : ndarray (P,)
+            The robot's parameter vector (float64, C-contiguous; order of the generated ``PARAMS``).
+        batch : int
+            Number of plants stepped together.
+        dt : float
+            Step (s), finite and > 0.
+        n_sub : int
+            RK4 substeps per step.
+        amp : array_like (K,), optional
+            Amplitudes of the Eq. (40) perturbation on the joints (rad/s^2); None: none.
+        wn : float
+            Its wavenumber (1/rad).
+
+        Returns
+        -------
+        Stepper
+        """
         return Stepper(self, p, batch, dt, n_sub, amp, wn)
 
     def momentum(self, p, q, qd):
-        """(px, py, L about the inertial origin), shape (..., 3)."""
+        """Linear momentum (px, py) and angular momentum L about the inertial origin.
+
+        Parameters
+        ----------
+        p : ndarray (P,)
+            The robot's parameter vector (float64, C-contiguous; order of the generated ``PARAMS``).
+        q, qd : array_like (..., N)
+            Generalized coordinates (base x, y in m, base attitude and joint angles in rad) and
+            their rates (m/s, rad/s).
+
+        Returns
+        -------
+        ndarray (..., 3)
+            (px, py) (kg m/s) and L (kg m^2/s).
+        """
         return self.py.momentum(p, np.asarray(q, float), np.asarray(qd, float))
 
 
@@ -407,6 +578,28 @@ class Stepper:
     Write the generalised forces into ``Q`` (batch, N), call the stepper, read the
     new states from ``x`` (batch, 2N). The addresses of ``x`` and ``Q`` are taken once,
     which is what makes a sampled loop cheap (the same arithmetic as :meth:`Kernel.step`).
+
+    Parameters
+    ----------
+    kernel : Kernel
+        The robot's kernel.
+    p : array_like (P,)
+        The parameter vector (copied).
+    batch : int
+        Number of plants.
+    dt : float
+        Step (s), finite and > 0.
+    n_sub : int
+        RK4 substeps per step.
+    amp : array_like (K,), optional
+        Eq. (40) amplitudes (rad/s^2).
+    wn : float
+        Eq. (40) wavenumber (1/rad).
+
+    Raises
+    ------
+    ValueError
+        If `dt` is not finite and > 0.
     """
 
     def __init__(self, kernel: Kernel, p, batch: int, dt: float, n_sub: int = 1, amp=None, wn: float = 0.0):

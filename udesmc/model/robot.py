@@ -25,6 +25,7 @@ class SpaceRobot:
     Parameters
     ----------
     params : RobotParams
+        The robot's structure and parameter values (SI).
     kernel : Kernel, optional
         Generated code for ``params.structure`` (loaded from the cache if omitted).
 
@@ -65,7 +66,17 @@ class SpaceRobot:
         return self.kernel.backend
 
     def with_params(self, params: RobotParams) -> "SpaceRobot":
-        """The same structure with other parameter values (shares the compiled code)."""
+        """The same structure with other parameter values (shares the compiled code).
+
+        Parameters
+        ----------
+        params : RobotParams
+            The new values (another structure builds a new kernel).
+
+        Returns
+        -------
+        SpaceRobot
+        """
         if params.structure != self.params.structure:
             return SpaceRobot(params)
         return SpaceRobot(params, self.kernel)
@@ -77,7 +88,13 @@ class SpaceRobot:
         return derive(self.params.structure)
 
     def symbolic_values(self) -> dict:
-        """{parameter symbol: value} to substitute into :attr:`symbolic`."""
+        """{parameter symbol: value} to substitute into :attr:`symbolic`.
+
+        Returns
+        -------
+        dict
+            sympy symbol -> float (SI).
+        """
         return dict(zip(self.symbolic.params, self._p))
 
     # --- dynamics ---------------------------------------------------------------
@@ -88,20 +105,90 @@ class SpaceRobot:
         return q
 
     def mass_matrix(self, q) -> np.ndarray:
-        """H(q), (..., N, N), Eq. (2) (kg, kg m, kg m^2)."""
+        """H(q), (..., N, N), Eq. (2) (kg, kg m, kg m^2).
+
+        Parameters
+        ----------
+        q : array_like (..., N)
+            Configurations (x0, y0 in m; th0 and joint angles in rad).
+
+        Returns
+        -------
+        ndarray (..., N, N)
+
+        Raises
+        ------
+        ValueError
+            If an argument's last axis is not N long.
+        """
         q = self._check_q(q)
         return self.kernel.hc(self._p, q, np.zeros_like(q))[0]
 
     def bias(self, q, qd) -> np.ndarray:
-        """c(q, qd) = C1 qd + C2, (..., N), Eq. (3)-(4), so that ``H qdd + c = Q``."""
+        """c(q, qd) = C1 qd + C2, (..., N), Eq. (3)-(4), so that ``H qdd + c = Q``.
+
+        Parameters
+        ----------
+        q : array_like (..., N)
+            Configurations (x0, y0 in m; th0 and joint angles in rad).
+        qd : array_like (..., N)
+            Generalized rates (m/s, rad/s).
+
+        Returns
+        -------
+        ndarray (..., N)
+            (N, N, N m, N m, ...).
+
+        Raises
+        ------
+        ValueError
+            If an argument's last axis is not N long.
+        """
         return self.kernel.hc(self._p, self._check_q(q), self._check_q(qd, "qd"))[1]
 
     def mass_matrix_and_bias(self, q, qd):
-        """(H, c) in one evaluation."""
+        """(H, c) in one evaluation, Eq. (1)-(4).
+
+        Parameters
+        ----------
+        q : array_like (..., N)
+            Configurations (x0, y0 in m; th0 and joint angles in rad).
+        qd : array_like (..., N)
+            Generalized rates (m/s, rad/s).
+
+        Returns
+        -------
+        H : ndarray (..., N, N)
+            :meth:`mass_matrix`.
+        c : ndarray (..., N)
+            :meth:`bias`.
+
+        Raises
+        ------
+        ValueError
+            If an argument's last axis is not N long.
+        """
         return self.kernel.hc(self._p, self._check_q(q), self._check_q(qd, "qd"))
 
     def generalized_force(self, tau, base_wrench=None) -> np.ndarray:
-        """Q = (base wrench (fx, fy, n0), joint torques), Eq. (5)."""
+        """Q = (base wrench (fx, fy, n0), joint torques), Eq. (5).
+
+        Parameters
+        ----------
+        tau : array_like (..., K)
+            Joint torques (N m).
+        base_wrench : array_like (..., 3), optional
+            Force (N, N) and moment (N m) on the base; default zero (free floating).
+
+        Returns
+        -------
+        ndarray (..., N)
+
+        Raises
+        ------
+        ValueError
+            If `tau` does not end in K.
+        """
         tau = np.asarray(tau, dtype=float)
         if tau.shape[-1:] != (self.n_joints,):
             raise ValueError(f"tau must have shape (..., {self.n_joints}), got {tau.shape}")
@@ -110,24 +197,99 @@ class SpaceRobot:
         return np.concatenate([w, tau], axis=-1)
 
     def forward_dynamics(self, q, qd, tau, base_wrench=None) -> np.ndarray:
-        """qdd solving ``H qdd = Q - c`` (free floating: zero base wrench unless given)."""
+        """qdd solving ``H qdd = Q - c``, Eq. (1) (free floating: zero base wrench unless given).
+
+        Parameters
+        ----------
+        q : array_like (..., N)
+            Configurations (x0, y0 in m; th0 and joint angles in rad).
+        qd : array_like (..., N)
+            Generalized rates (m/s, rad/s).
+        tau : array_like (..., K)
+            Joint torques (N m).
+        base_wrench : array_like (..., 3), optional
+            Force and moment on the base (N, N m).
+
+        Returns
+        -------
+        ndarray (..., N)
+            Accelerations (m/s^2, rad/s^2).
+
+        Raises
+        ------
+        ValueError
+            If an argument's last axis is not N long.
+        numpy.linalg.LinAlgError
+            Where H is not positive definite.
+        """
         Q = self.generalized_force(tau, base_wrench)
         return self.kernel.forward_dynamics(self._p, self._check_q(q), self._check_q(qd, "qd"), Q)
 
     def generalized_inertia(self, q) -> np.ndarray:
-        """H* = H_jj - H_jb H_bb^-1 H_bj, (..., K, K): the free-floating joint-space inertia."""
+        """H* = H_jj - H_jb H_bb^-1 H_bj, (..., K, K): the free-floating joint-space inertia.
+
+        Parameters
+        ----------
+        q : array_like (..., N)
+            Configurations (x0, y0 in m; th0 and joint angles in rad).
+
+        Returns
+        -------
+        ndarray (..., K, K)
+            (kg m^2).
+
+        Raises
+        ------
+        ValueError
+            If an argument's last axis is not N long.
+        """
         H = self.mass_matrix(q)
         Hbb, Hbj, Hjj = H[..., :3, :3], H[..., :3, 3:], H[..., 3:, 3:]
         return Hjj - np.swapaxes(Hbj, -1, -2) @ np.linalg.solve(Hbb, Hbj)
 
     def kinetic_energy(self, q, qd) -> np.ndarray:
-        """T = qd^T H qd / 2 (J)."""
+        """T = qd^T H qd / 2 (J).
+
+        Parameters
+        ----------
+        q : array_like (..., N)
+            Configurations (x0, y0 in m; th0 and joint angles in rad).
+        qd : array_like (..., N)
+            Generalized rates (m/s, rad/s).
+
+        Returns
+        -------
+        ndarray (...)
+            Kinetic energy (J).
+
+        Raises
+        ------
+        ValueError
+            If an argument's last axis is not N long.
+        """
         qd = self._check_q(qd, "qd")
         H = self.mass_matrix(q)
         return 0.5 * np.einsum("...i,...ij,...j->...", qd, H, qd)
 
     def momentum(self, q, qd) -> np.ndarray:
-        """(px, py, L): total linear momentum (kg m/s) and angular momentum about the inertial origin (kg m^2/s)."""
+        """(px, py, L): total linear momentum (kg m/s) and angular momentum about the inertial origin (kg m^2/s).
+
+        Parameters
+        ----------
+        q : array_like (..., N)
+            Configurations (x0, y0 in m; th0 and joint angles in rad).
+        qd : array_like (..., N)
+            Generalized rates (m/s, rad/s).
+
+        Returns
+        -------
+        ndarray (..., 3)
+
+        Raises
+        ------
+        ValueError
+            If an argument's last axis is not N long.
+        """
         return self.kernel.momentum(self._p, self._check_q(q), self._check_q(qd, "qd"))
 
     # --- time stepping ----------------------------------------------------------
@@ -136,6 +298,20 @@ class SpaceRobot:
 
         `perturbation` = (amplitude (K,), wavenumber) adds
         ``amplitude_i sin(wavenumber theta_i)`` to the joint accelerations (Eq. 40).
+
+        Parameters
+        ----------
+        x : array_like (..., 2N)
+            States (q, qd).
+        Q : array_like (..., N)
+            Generalized forces (N, N m).
+        perturbation : tuple, optional
+            (amplitude (K,) in rad/s^2, wavenumber in 1/rad) of Eq. (40); None: none.
+
+        Returns
+        -------
+        ndarray (..., 2N)
+            (qd, qdd).
         """
         x = np.asarray(x, dtype=float)
         n = self.n_dof
@@ -151,6 +327,16 @@ class SpaceRobot:
 
         The same accelerations as :meth:`rhs` (``rhs(x, Q)[N:]``), with the argument
         handling done once; a few microseconds a call with the compiled kernel.
+
+        Parameters
+        ----------
+        perturbation : tuple, optional
+            (amplitude (K,) in rad/s^2, wavenumber in 1/rad) of Eq. (40); None: none.
+
+        Returns
+        -------
+        callable
+            ``f(x (2N,), Q (N,)) -> qdd (N,)``.
         """
         amp, wn = (None, 0.0) if perturbation is None else perturbation
         return self.kernel.accelerator(self._p, amp, wn)
@@ -159,6 +345,21 @@ class SpaceRobot:
         """An in-place stepper for `batch` plants: set ``.Q`` (batch, N), call it, read ``.x`` (batch, 2N).
 
         The same RK4 as :meth:`step` without the per-call argument handling (a sampled loop's hot path).
+
+        Parameters
+        ----------
+        batch : int
+            Number of plants.
+        dt : float
+            Step (s), finite and > 0.
+        n_sub : int
+            RK4 substeps per step.
+        perturbation : tuple, optional
+            (amplitude (K,) in rad/s^2, wavenumber in 1/rad) of Eq. (40); None: none.
+
+        Returns
+        -------
+        udesmc.model.numeric.Stepper
         """
         amp, wn = (None, 0.0) if perturbation is None else perturbation
         return self.kernel.stepper(self._p, batch, dt, n_sub, amp, wn)
@@ -166,7 +367,30 @@ class SpaceRobot:
     def step(self, x, Q, dt, n_sub=1, perturbation=None) -> np.ndarray:
         """Fixed-step RK4 over `dt` (s) in `n_sub` substeps with Q held (zero-order hold).
 
-        x has shape (2N,) or (B, 2N) (B plants in one compiled call); Q (N,) or (B, N).
+        Parameters
+        ----------
+        x : array_like (2N,) or (B, 2N)
+            States (q, qd) of one or B plants (one compiled call).
+        Q : array_like (N,) or (B, N)
+            Generalized forces held over the step (N, N m).
+        dt : float
+            Step (s).
+        n_sub : int
+            RK4 substeps.
+        perturbation : tuple, optional
+            (amplitude (K,) in rad/s^2, wavenumber in 1/rad) of Eq. (40); None: none.
+
+        Returns
+        -------
+        ndarray
+            The new states, the shape of `x`.
+
+        Raises
+        ------
+        ValueError
+            If `dt` is not finite and > 0, or `x` does not end in 2N.
+        numpy.linalg.LinAlgError
+            If H is not positive definite on the way.
         """
         if not (dt > 0 and np.isfinite(dt)):
             raise ValueError(f"dt must be finite and > 0, got {dt!r}")
@@ -176,6 +400,16 @@ class SpaceRobot:
 
 def load(path: str | Path | None = None) -> SpaceRobot:
     """Load a robot parameter file (None = the default dual arm) and its numeric model.
+
+    Parameters
+    ----------
+    path : str or Path, optional
+        The robot TOML file; default the packaged dual-arm robot.
+
+    Returns
+    -------
+    SpaceRobot
+        With its kernel from the cache (derived and compiled on first use).
 
     Raises
     ------
