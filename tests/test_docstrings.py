@@ -44,9 +44,6 @@ NOT_YET = {
     "udesmc.report.tracking",
     "udesmc.report.writer",
     "udesmc.sim.engine",
-    "udesmc.sim.results",
-    "udesmc.studies.bound",
-    "udesmc.studies.paper",
     "udesmc.studies.sound",
     "udesmc.studies.stability",
     # landed in the same round as this test, written in parallel with it (the blocks, the describing

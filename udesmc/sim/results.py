@@ -26,7 +26,18 @@ def _label(name: str) -> str:
 
 
 def joint_colors(K: int) -> list:
-    """One colour per joint, the same in every figure of the package (joint i -> ``joint_colors(K)[i]``)."""
+    """One colour per joint, the same in every figure of the package (joint i -> ``joint_colors(K)[i]``).
+
+    Parameters
+    ----------
+    K : int
+        Number of joints.
+
+    Returns
+    -------
+    list of tuple
+        K RGBA colours (``tab10``, or samples of ``turbo`` beyond ten joints).
+    """
     import matplotlib
 
     cmap = matplotlib.colormaps["tab10" if K <= 10 else "turbo"]
@@ -39,6 +50,22 @@ def envelope(t, y, bin_s: float = 0.1, min_bins: int = 100):
 
     A signal in a limit cycle (oscillating faster than the figure can show) reads as its envelope
     (the band between the bins' min and max) and its bin mean, instead of a solid band.
+
+    Parameters
+    ----------
+    t : array_like (n,)
+        Sample times (s), increasing, evenly spaced.
+    y : array_like (n,)
+        The signal (any unit).
+    bin_s : float
+        Width of a bin (s).
+    min_bins : int
+        Fewest bins for which an envelope is returned.
+
+    Returns
+    -------
+    tuple of ndarray (bins,) or None
+        (bin mid time (s), min, max, mean) of `y` per bin; None for a short run.
     """
     t = np.asarray(t, dtype=float)
     y = np.asarray(y, dtype=float)
@@ -111,6 +138,9 @@ class TrackingResult:
         Wall time of the run (s); for a batched run the batch's time divided by its size.
     diverged : str or None
         The divergence message when the run stopped early (arrays end there).
+    options : dict
+        How the run was made, e.g. ``estimator_torque``, ``anti_windup``, ``substeps`` of a
+        sampled run, or ``{"mode": "continuous", "step": h (s)}``.
     """
 
     controller: str
@@ -204,6 +234,11 @@ class TrackingResult:
         (the joint acceleration per unit joint torque with the base free), b the
         nominal gain the controller uses (Eq. 10). With a coupled nominal model (tau = H0 a)
         r_i is the i-th diagonal entry of H*(q)^-1 H0.
+
+        Returns
+        -------
+        ndarray (n + 1, K)
+            r (-) at the sample instants.
         """
         Hs = self.setup.true_robot.generalized_inertia(self.q)
         inv = np.linalg.inv(Hs)
@@ -216,8 +251,21 @@ class TrackingResult:
         """Measured exponential rate of the error after the references stop (1/s), per joint.
 
         Fits ``log|e'(t)|`` (the error rate removes a steady-state offset) over
-        [t_from, t_to]; default from 1 s after the stop to the end. Returns
-        ``(sigma, fit_residual)`` as :func:`~udesmc.sim.metrics.decay_rate`.
+        [t_from, t_to]; default from 1 s after the stop to the end.
+
+        Parameters
+        ----------
+        t_from : float, optional
+            Start of the fit (s); default the reference stop time + 1 s.
+        t_to : float, optional
+            End of the fit (s); default the end of the run.
+
+        Returns
+        -------
+        sigma : ndarray (K,)
+            Decay rate per joint (1/s; negative: decaying).
+        fit_residual : ndarray (K,)
+            RMS residual of the log fit, as :func:`~udesmc.sim.metrics.decay_rate`.
         """
         stop = self.setup.scenario.reference.stop_time
         t0 = stop + 1.0 if t_from is None else t_from
@@ -227,7 +275,14 @@ class TrackingResult:
         return decay_rate(self.t[sel], edot[sel])
 
     def time_response(self):
-        """The run as python-control ``TimeResponseData`` (outputs e rad, inputs tau N m, states x)."""
+        """The run as python-control ``TimeResponseData``.
+
+        Returns
+        -------
+        control.TimeResponseData
+            Time t (s); outputs the tracking errors e1..eK (rad); inputs the applied torques
+            tau1..tauK (N m, the last held value repeated at the end); states x (q, qd).
+        """
         import control as ct
 
         n = len(self.tau)
@@ -240,7 +295,14 @@ class TrackingResult:
 
     # -- figures ------------------------------------------------------------------------
     def plot(self):
-        """Tracking errors of this run (rad) per joint; returns a Figure."""
+        """Tracking errors of this run (rad) per joint.
+
+        Returns
+        -------
+        udesmc.util.PlotResult
+            One axis per joint, in joint order (the spare panel of an odd joint count is hidden
+            and not listed), time t (s) on the x axes.
+        """
         return Study({self.controller: self}, self.setup).plot_errors()
 
     @property
@@ -259,6 +321,12 @@ class TrackingResult:
 
         Without a UDE (the SMC baseline) only the true d is drawn. Long runs are drawn as envelopes
         (see :func:`envelope`) so a limit cycle stays readable.
+
+        Returns
+        -------
+        udesmc.util.PlotResult
+            One axis per joint, in joint order (the spare panel of an odd joint count is hidden
+            and not listed), time t (s) on the x axes.
         """
         title = (f"UDE estimate against the true composite uncertainty, {_label(self.controller)}" if self.has_ude
                  else f"True composite uncertainty d (Eq. 8), {_label(self.controller)} (no UDE)")
@@ -275,7 +343,14 @@ class TrackingResult:
         return PlotResult(fig, axes)
 
     def plot_rates(self):
-        """Figure 7 equivalent: observed against true joint rates (rad/s); the true rates only without an observer."""
+        """Figure 7 equivalent: observed against true joint rates (rad/s); the true rates only without an observer.
+
+        Returns
+        -------
+        udesmc.util.PlotResult
+            One axis per joint, in joint order (the spare panel of an odd joint count is hidden
+            and not listed), time t (s) on the x axes.
+        """
         title = (f"Observed against true joint rates, {_label(self.controller)}" if self.has_observer
                  else f"Joint rates, {_label(self.controller)} (no observer: true rates used)")
         fig, axes = _joint_grid(self.n_joints, title)
@@ -292,7 +367,17 @@ class TrackingResult:
 
 @dataclass
 class Study:
-    """Several controllers run on the same scenario: ``results[name] -> TrackingResult``."""
+    """Several controllers run on the same scenario: ``results[name] -> TrackingResult``.
+
+    Parameters
+    ----------
+    results : dict
+        ``{controller name: TrackingResult}``, in run order.
+    setup : udesmc.sim.scenario.ScenarioSetup
+        The scenario they ran on.
+    wall_s : float
+        Wall time of the whole study (s).
+    """
 
     results: dict
     setup: object
@@ -309,11 +394,25 @@ class Study:
         return list(self.results)
 
     def table5(self) -> dict:
-        """``{controller: ratio_percent (K,)}``: Table 5 of this run (%)."""
+        """Table 5 of this run: 100 max |e_i| / A_i per controller and joint.
+
+        Returns
+        -------
+        dict
+            ``{controller: ndarray (K,)}`` (%).
+        """
         return {k: r.metrics.ratio_percent for k, r in self.results.items()}
 
     def summary(self) -> dict:
-        """Per controller: ratio_percent, rms, saturation_fraction, tv_tau, wall_s, diverged."""
+        """The main measures of every run.
+
+        Returns
+        -------
+        dict
+            ``{controller: {"ratio_percent" (K,) %, "rms" (K,) rad, "max_error" (K,) rad,
+            "saturation_fraction" (K,) -, "tv_tau" (K,) N m, "base_attitude_max" rad, "wall_s" s,
+            "diverged" str or None, "t_end" s}}``.
+        """
         out = {}
         for k, r in self.results.items():
             m = r.metrics
@@ -325,7 +424,14 @@ class Study:
 
     # -- figures (Figures 4-7) ----------------------------------------------------------
     def plot_references(self):
-        """Figure 4 equivalent: the joint references theta_d (rad)."""
+        """Figure 4 equivalent: the joint references theta_d (rad).
+
+        Returns
+        -------
+        udesmc.util.PlotResult
+            One axis per joint, in joint order (the spare panel of an odd joint count is hidden
+            and not listed), time t (s) on the x axes.
+        """
         t = self.setup.times
         pos = self.setup.reference(t)[0]
         fig, axes = _joint_grid(pos.shape[1], "Joint references")
@@ -336,7 +442,19 @@ class Study:
         return PlotResult(fig, axes)
 
     def plot_errors(self, title: str = "Tracking errors"):
-        """Figure 5 equivalent: tracking errors e = theta - theta_d of every controller (rad)."""
+        """Figure 5 equivalent: tracking errors e = theta - theta_d of every controller (rad).
+
+        Parameters
+        ----------
+        title : str
+            The figure's title.
+
+        Returns
+        -------
+        udesmc.util.PlotResult
+            One axis per joint, in joint order (the spare panel of an odd joint count is hidden
+            and not listed), time t (s) on the x axes.
+        """
         first = next(iter(self.results.values()))
         fig, axes = _joint_grid(first.n_joints, title)
         for c, (name, r) in enumerate(self.results.items()):
@@ -348,7 +466,28 @@ class Study:
         return PlotResult(fig, axes)
 
     def plot(self, figure: str = "errors", controller: str = "smc-ude"):
-        """One of the paper's figures: "references" (4), "errors" (5), "estimate" (6), "rates" (7)."""
+        """One of the paper's figures: "references" (4), "errors" (5), "estimate" (6), "rates" (7).
+
+        Parameters
+        ----------
+        figure : str
+            ``"references"``, ``"errors"``, ``"estimate"`` or ``"rates"``.
+        controller : str
+            The run whose estimate or rates are drawn (Figures 6-7).
+
+        Returns
+        -------
+        udesmc.util.PlotResult
+            One axis per joint, in joint order (the spare panel of an odd joint count is hidden
+            and not listed), time t (s) on the x axes.
+
+        Raises
+        ------
+        KeyError
+            If `controller` is not in the study (Figures 6-7).
+        ValueError
+            If `figure` is none of the four.
+        """
         if figure == "references":
             return self.plot_references()
         if figure == "errors":

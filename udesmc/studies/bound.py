@@ -72,13 +72,31 @@ class LowerBound:
     per_joint_accel_limit: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     def to_dict(self) -> dict:
-        """Plain JSON data; keys as the field names (units in the names: _percent, _s; accel in rad/s^2)."""
+        """Plain JSON data; keys as the field names (units in the names: _percent, _s; accel in rad/s^2).
+
+        Returns
+        -------
+        dict
+            Every field, made JSON-ready by :func:`udesmc.util.to_jsonable`.
+        """
         return to_jsonable({k: getattr(self, k) for k in self.__dataclass_fields__})
 
 
 @dataclass(frozen=True)
 class Bracket:
-    """The torque limit bracketed: [lower.row_percent, achievable.row_percent] for one window."""
+    """The torque limit bracketed: [lower.row_percent, achievable.row_percent] for one window.
+
+    Attributes
+    ----------
+    window : str
+        ``"whole"``, ``"start"``, ``"stop"`` or ``"tracking"``.
+    lower : LowerBound
+        What no controller under the limit can beat.
+    achievable : udesmc.studies.optimal.Achievable or None
+        What an optimal-control torque programme achieves, re-simulated; None when not computed.
+    missing_reason : str
+        Why `achievable` is None (empty otherwise).
+    """
 
     window: str
     lower: LowerBound
@@ -86,7 +104,12 @@ class Bracket:
     missing_reason: str
 
     def to_dict(self) -> dict:
-        """Plain JSON data: window, lower (dict), achievable (dict or None), missing_reason."""
+        """Plain JSON data: window, lower (dict), achievable (dict or None), missing_reason.
+
+        Returns
+        -------
+        dict
+        """
         return {"window": self.window, "lower": self.lower.to_dict(),
                 "achievable": None if self.achievable is None else self.achievable.to_dict(),
                 "missing_reason": self.missing_reason}
@@ -102,9 +125,26 @@ def min_max_tracking_error(zd, accel_limit: float, dt, *, z0: float = 0.0, v0: f
     and |z_1 - z_0 - v0 h_0| <= a h_0^2 / 2, so the optimum is a lower bound for the continuous
     problem. The maximum is taken over the nodes where `count` (bool mask) is True (default all).
 
+    Parameters
+    ----------
+    zd : array_like (n,)
+        The target on the grid's nodes (rad, or any unit of z).
+    accel_limit : float
+        The bound a on |z''| (unit of z per s^2).
+    dt : float or array_like (n - 1,)
+        The grid's step(s) (s).
+    z0 : float
+        z at the first node.
+    v0 : float
+        z' at the first node (unit of z per s).
+    count : array_like (n,) of bool, optional
+        The nodes where |z - zd| counts; default all.
+
     Returns
     -------
-    (optimum, z) or None if the solver fails.
+    tuple or None
+        (optimum, z (n,)): the smallest max |z_k - zd_k| and a trajectory reaching it; None if the
+        solver fails.
 
     Examples
     --------
@@ -316,6 +356,7 @@ def lower_bound(setup, window: str = "whole", initial_state: str | None = None, 
     Parameters
     ----------
     setup : ScenarioSetup
+        The scenario on its true plant (reference, torque limit, load, Eq. 40 term).
     window : {"whole", "start", "stop", "tracking"}
         Where max |e| is taken (:func:`window_span`).
     initial_state : {"rest", "on_reference"}, optional
@@ -326,6 +367,9 @@ def lower_bound(setup, window: str = "whole", initial_state: str | None = None, 
         The row's grid step (s).
     joint_dt : float, optional
         The per-joint grid step (s); default the scenario's sample time.
+    _ref, _cands : optional
+        Internal: the precomputed quantities along the reference and the candidate directions,
+        passed by :func:`limit_brackets` so several windows share them; leave unset.
 
     Returns
     -------
@@ -382,7 +426,20 @@ def lower_bound(setup, window: str = "whole", initial_state: str | None = None, 
 def tracking_torque(setup, span) -> float:
     """The largest |tau_i| (N m) that holds the joints exactly on the reference over `span` (s): H* (qdd_d - g)
     along the reference (g the acceleration at zero controller torque: velocity terms and load), plus
-    Eq. (40)'s worst case |H*| amplitude. Below the limit, a controller that knows the plant can track there."""
+    Eq. (40)'s worst case |H*| amplitude. Below the limit, a controller that knows the plant can track there.
+
+    Parameters
+    ----------
+    setup : ScenarioSetup
+        The scenario on its true plant.
+    span : (float, float)
+        The time span [start, end) (s).
+
+    Returns
+    -------
+    float
+        The torque (N m); 0 for an empty span.
+    """
     r = _AlongReference(setup, setup.scenario.sample_time * 10)
     acc = setup.reference(np.minimum(r.t, np.nextafter(setup.scenario.duration, 0.0)))[2]
     Hs = np.linalg.inv(r.Minv)
@@ -493,12 +550,25 @@ def limit_brackets(setup, windows=("whole", "start", "stop"), *, achievable: str
 class TorqueLimitBound:
     """The whole-run bound from rest (see :func:`torque_limit_bound`); :class:`LowerBound` carries more.
 
-    bound_percent : lower bound on max_i 100 max_t |e_i(t)| / A_i (%), over all controllers with |tau| <= limit;
-    direction : the joint-space direction u (unit vector) that gives it; accel_limit : the bound a on
-    |d^2/dt^2 u^T theta| (rad/s^2); worst_time : the FIRST time the optimum is reached (s);
-    per_joint_percent : (K,) the same bound for each joint alone (u = the joint's unit vector): no controller
-    brings joint i's Table 5 entry below it; per_joint_resolved : (K,) False where it is below the grid's
-    resolution.
+    Attributes
+    ----------
+    bound_percent : float
+        Lower bound on max_i 100 max_t |e_i(t)| / A_i (%), over all controllers with |tau| <= limit.
+    direction : ndarray (K,)
+        The joint-space direction u (unit vector) that gives it.
+    accel_limit : float
+        The bound a on |d^2/dt^2 u^T theta| (rad/s^2).
+    worst_time : float
+        The FIRST time the optimum is reached (s).
+    candidates : list of float
+        The bounds of the candidate directions tried (%).
+    per_joint_percent : ndarray (K,)
+        The same bound for each joint alone (u = the joint's unit vector): no controller brings
+        joint i's Table 5 entry below it (%).
+    per_joint_time : ndarray (K,)
+        NaN (a per-joint optimum is tied over many nodes).
+    per_joint_resolved : ndarray (K,) of bool
+        False where the per-joint bound is below the grid's resolution.
     """
 
     bound_percent: float
@@ -511,6 +581,13 @@ class TorqueLimitBound:
     per_joint_resolved: np.ndarray = None
 
     def to_dict(self) -> dict:
+        """Plain-data form.
+
+        Returns
+        -------
+        dict
+            Every field by name (arrays as they are).
+        """
         return {k: getattr(self, k) for k in self.__dataclass_fields__}
 
 
@@ -520,6 +597,24 @@ def torque_limit_bound(setup, dt: float = 0.02, joint_steps: int = 20) -> Torque
     The per-joint bounds use a grid `joint_steps` times finer than `dt` (default 1 ms, where the old
     5 ms grid gave zeros for joints 2-6). ``worst_time`` is the first time
     the optimum is reached; ``per_joint_time`` is NaN (a per-joint optimum is tied over many nodes).
+
+    Parameters
+    ----------
+    setup : ScenarioSetup
+        The scenario on its true plant.
+    dt : float
+        The row's grid step (s).
+    joint_steps : int
+        How many times finer the per-joint grid is.
+
+    Returns
+    -------
+    TorqueLimitBound
+
+    Raises
+    ------
+    ConfigError
+        If a step does not divide the duration.
     """
     lb = lower_bound(setup, "whole", "rest", dt=dt, joint_dt=dt / joint_steps)
     return TorqueLimitBound(bound_percent=lb.row_percent, direction=lb.direction, accel_limit=lb.accel_limit,

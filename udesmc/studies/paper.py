@@ -35,13 +35,20 @@ def paper_study(setup, gains, names=CONTROLLER_NAMES, keep_going: bool = True, *
     Parameters
     ----------
     setup : ScenarioSetup
+        The scenario on its true plant, with the nominal b the controllers use.
     gains : Gains
+        The printed gains (Tables 2-4).
     names : sequence of str
         Controllers to run, batched.
     keep_going : bool
         Mark a diverged controller instead of raising (default True, so the others are still compared).
     **options
         Passed to :func:`udesmc.sim.engine.run` (estimator_torque, anti_windup, substeps, duration).
+
+    Returns
+    -------
+    Study
+        One :class:`~udesmc.sim.results.TrackingResult` per controller of `names`.
     """
     hold = setup.scenario.controller.estimator_hold
     return run(setup, paper_controllers(gains, setup.nominal_input, setup.sample_time, names, hold),
@@ -56,6 +63,20 @@ def predicted_spectrum(ctrl, r: float = 1.0, sample_time: float | None = None) -
     the SMC baseline has no estimator and uses the true rates, so its error obeys
     e'' + r (lam + eta0) e' + r lam eta0 e = 0. With `sample_time` the sampled loop is used and its
     eigenvalues are returned as ln(z) / T_s (continuous-time equivalents). `r` may be one value per joint.
+
+    Parameters
+    ----------
+    ctrl : udesmc.control.Controller
+        The controller (SMC, PD + UDE or SMC + UDE) as the run builds it.
+    r : float or array_like (K,)
+        b_true / b_nominal of the plant.
+    sample_time : float, optional
+        T_s (s); None: the continuous loop.
+
+    Returns
+    -------
+    list of ndarray
+        Per joint, the loop's eigenvalues (1/s, complex): 5 with an estimator, 2 for the SMC baseline.
     """
     from ..linear.loop import implemented_loop
 
@@ -95,13 +116,28 @@ def _stable_r(ctrl, sample_time):
 class JointComparison:
     """Linear against nonlinear for one controller (arrays per joint).
 
-    measured_decay : rate sigma (1/s) of the error rate after the references stop (fit of log|e'|);
-    fit_residual : RMS residual of that fit (large: not one decaying exponential);
-    predicted_dominant : rightmost eigenvalue of the linear loop at r = 1 (1/s, complex);
-    predicted_dominant_r : the same with r = the run's mean b_true / b (the model's actual gain);
-    r_min, r_max, r_mean : measured b_true / b along the run (diag of H*(q)^-1 of the true plant);
-    stable_r : (K, 2) stable range of r in continuous time; stable_r_sampled : (K, 2) at T_s;
-    inside : whether the measured [r_min, r_max] lies inside the sampled stable range.
+    Attributes
+    ----------
+    controller : str
+        The design's name.
+    measured_decay : ndarray (K,)
+        Rate sigma (1/s) of the error rate after the references stop (fit of log|e'|).
+    fit_residual : ndarray (K,)
+        RMS residual of that fit (large: not one decaying exponential).
+    predicted_dominant : ndarray (K,) complex
+        Rightmost eigenvalue of the linear loop at r = 1 (1/s).
+    predicted_dominant_r : ndarray (K,) complex
+        The same with r = the run's mean b_true / b (the model's actual gain).
+    r_min, r_max, r_mean : ndarray (K,)
+        Measured b_true / b along the run (diag of H*(q)^-1 of the true plant).
+    stable_r : ndarray (K, 2)
+        Stable range of r in continuous time.
+    stable_r_sampled : ndarray (K, 2)
+        Stable range of r of the loop sampled at T_s.
+    inside : ndarray (K,) of bool
+        Whether the measured [r_min, r_max] lies inside the sampled stable range.
+    notes : list of str
+        Remarks on the run (its divergence message).
     """
 
     controller: str
@@ -122,7 +158,14 @@ class JointComparison:
                  "predicted_dominant_r": "predicted_dominant_r_1_s"}
 
     def to_dict(self) -> dict:
-        """The fields for JSON, units in the keys (``*_1_s``: 1/s)."""
+        """The fields for JSON, units in the keys (``*_1_s``: 1/s).
+
+        Returns
+        -------
+        dict
+            Every field; ``measured_decay``, ``predicted_dominant`` and ``predicted_dominant_r``
+            under their ``*_1_s`` keys.
+        """
         return {self.UNIT_KEYS.get(k, k): getattr(self, k) for k in self.__dataclass_fields__}
 
 
