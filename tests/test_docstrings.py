@@ -44,17 +44,11 @@ NOT_YET = {
     "udesmc.report.tracking",
     "udesmc.report.writer",
     "udesmc.sim.engine",
-    "udesmc.studies.sound",
-    "udesmc.studies.stability",
     # landed in the same round as this test, written in parallel with it (the blocks, the describing
     # function, the C interface table, the compiled closed loops, the limit-cycle and optimal-control
     # studies): listed once, when they were merged; from here the list only shrinks
-    "udesmc.blocks.loop",
-    "udesmc.blocks.systems",
     "udesmc.report.blocks",
     "udesmc.sim.compiled",
-    "udesmc.studies.limit_cycle",
-    "udesmc.studies.optimal",
 }
 #: How many modules NOT_YET held when the last modules were merged into it (it may only shrink).
 NOT_YET_AT_START = 32

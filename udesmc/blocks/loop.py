@@ -31,7 +31,21 @@ ESTIMATORS = ("split", "combined")
 
 def loop_setup(robot=None, scenario=None, setup=None):
     """The :class:`~udesmc.sim.scenario.ScenarioSetup` a loop is built on (robot and scenario default to the
-    embedded paper configuration)."""
+    embedded paper configuration).
+
+    Parameters
+    ----------
+    robot : SpaceRobot, optional
+        The nominal robot; default the packaged dual arm.
+    scenario : udesmc.config.Scenario, optional
+        The scenario; default the paper's.
+    setup : ScenarioSetup, optional
+        A prepared set-up, returned as it is (`robot` and `scenario` are then ignored).
+
+    Returns
+    -------
+    ScenarioSetup
+    """
     if setup is not None:
         return setup
     from ..sim.scenario import prepare
@@ -49,6 +63,11 @@ def make_design(design, setup):
         ``"smc-ude"`` (the paper's gains of ``udesmc.config.load_gains()`` with the set-up's
         nominal b, as :func:`udesmc.sim.engine.paper_controllers` builds them); None: ``"smc-ude"``.
     setup : ScenarioSetup
+        The set-up whose nominal b and sample time a named design takes.
+
+    Returns
+    -------
+    udesmc.control.Controller
 
     Raises
     ------
@@ -164,6 +183,13 @@ class Connection:
     destination: str
 
     def to_dict(self) -> dict:
+        """Plain-data form.
+
+        Returns
+        -------
+        dict
+            ``signal``, ``source``, ``destination``.
+        """
         return {"signal": self.signal, "source": self.source, "destination": self.destination}
 
 
@@ -200,6 +226,16 @@ def connection_rows(sys) -> list[Connection]:
 
     Consecutive scalar signals between the same two blocks are grouped into one row
     (``plant.theta[0:6] -> law.theta[0:6]``). Works for implicitly and explicitly connected systems.
+
+    Parameters
+    ----------
+    sys : control.InterconnectedSystem
+        The interconnection (e.g. :func:`closed_loop`).
+
+    Returns
+    -------
+    list of Connection
+        One row per (source block, destination block, signal) group, in the order of the inputs.
     """
     ins, outs = _signal_maps(sys)
     cm = np.asarray(sys.connect_map)
@@ -342,6 +378,22 @@ def equilibrium_state(sys, setup, controller, joint_angles) -> np.ndarray:
     the UDE holding the load torque: tau_cmd = -load (inside the limit), so d_hat = -M^-1 tau_cmd
     (Eq. 11 with v = 0) and z = x_hat2 - t_f d_hat. Use with the reference block's
     ``freeze_time`` at the instant of `joint_angles` and without Eq. (40) (which has no rest point).
+
+    Parameters
+    ----------
+    sys : control.InterconnectedSystem
+        The loop of :func:`closed_loop` (its state labels locate each block's states).
+    setup : ScenarioSetup
+        The set-up it was built on (the load torque).
+    controller : udesmc.control.Controller
+        The loop's controller (its torque matrix and t_f).
+    joint_angles : array_like (K,)
+        The configuration (rad).
+
+    Returns
+    -------
+    ndarray (n_states,)
+        The loop's state vector.
     """
     K = setup.n_joints
     th = np.asarray(joint_angles, dtype=float)

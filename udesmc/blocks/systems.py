@@ -60,12 +60,37 @@ def _memo(fn):
 
 
 def vector(name: str, n: int) -> list[str]:
-    """Signal labels ``name[0] .. name[n-1]`` (python-control's vector-signal convention)."""
+    """Signal labels ``name[0] .. name[n-1]`` (python-control's vector-signal convention).
+
+    Parameters
+    ----------
+    name : str
+        The signal's base name.
+    n : int
+        Its length.
+
+    Returns
+    -------
+    list of str
+    """
     return [f"{name}[{i}]" for i in range(n)]
 
 
 def coordinate_names(n_dof: int, n_joints: int) -> tuple[list[str], list[str]]:
-    """Labels of q and qd: base coordinates (``x0``, ``y0``, ``th0``) then ``theta[i]``; rates with ``_dot``."""
+    """Labels of q and qd: base coordinates (``x0``, ``y0``, ``th0``) then ``theta[i]``; rates with ``_dot``.
+
+    Parameters
+    ----------
+    n_dof : int
+        N, the generalized coordinates.
+    n_joints : int
+        K, the joints (N - K base coordinates come first).
+
+    Returns
+    -------
+    q, qd : list of str
+        N labels each.
+    """
     base = ["x0", "y0"][:n_dof - n_joints - 1] + ["th0"]
     q = base + vector("theta", n_joints)
     qd = [f"{b}_dot" for b in base] + vector("theta_dot", n_joints)
@@ -113,8 +138,21 @@ def plant_block(robot, perturbation=None, name: str = "plant"):
 def actuator_block(n_joints: int, saturation: float, load_torque, name: str = "actuator"):
     """The actuator of the scenario: tau_sat = clip(tau_cmd, -limit, limit), tau = tau_sat + load (N m).
 
-    A static ``control.NonlinearIOSystem``, inputs ``tau_cmd[i]``, outputs ``tau_sat[i]`` then
-    ``tau[i]``; parameters ``saturation`` (N m) and ``load_torque`` (K,) (N m).
+    Parameters
+    ----------
+    n_joints : int
+        K.
+    saturation : float
+        Torque limit (N m), the block's default parameter ``saturation``.
+    load_torque : float or array_like (K,)
+        Load added after the clip (N m), the default parameter ``load_torque``.
+    name : str
+        The block's name in the interconnection (its signals are prefixed with it).
+
+    Returns
+    -------
+    control.NonlinearIOSystem
+        Static; inputs ``tau_cmd[i]``, outputs ``tau_sat[i]`` then ``tau[i]``.
     """
     import control as ct
 
@@ -178,8 +216,24 @@ def law_block(controller, rate: str = "x_hat2", name: str = "law"):
 def torque_block(controller, name: str = "torque"):
     """Eq. (11): tau_cmd = M (v + u_d) with u_d = -d_hat (N m); M = ``controller.torque_matrix()``.
 
-    A static linear ``control.StateSpace``: inputs ``v[i]`` (and ``d_hat[i]`` when the
-    controller has a UDE), outputs ``tau_cmd[i]``.
+    Parameters
+    ----------
+    controller : udesmc.control.Controller
+        The controller (its torque matrix M and whether it has a UDE).
+    name : str
+        The block's name in the interconnection (its signals are prefixed with it).
+
+    Returns
+    -------
+    control.StateSpace
+        Static; inputs ``v[i]`` (rad/s^2, and ``d_hat[i]`` when the controller has a UDE),
+        outputs ``tau_cmd[i]`` (N m).
+
+    Raises
+    ------
+    udesmc.errors.ConfigError
+        If `controller` is not a controller of :mod:`udesmc.control`, or allocates torque
+        under a limit (that has no block).
     """
     import control as ct
 
@@ -265,8 +319,20 @@ def observer_block(controller, torque: str = "tau_sat", name: str = "observer"):
 def ude_block(controller, torque: str = "tau_sat", name: str = "ude"):
     """The UDE of K joints fed by the observer's rate, Eq. (14)-(18), from :func:`~udesmc.control.ude.ude_matrices`.
 
-    Inputs ``x_hat2[i]`` (rad/s) and ``<torque>[i]`` (N m); state ``z[i]`` (rad/s); output
-    ``d_hat[i]`` (rad/s^2). A ``control.StateSpace``.
+    Parameters
+    ----------
+    controller : udesmc.control.Controller
+        A controller with a UDE (its estimator's b and t_f).
+    torque : str
+        The signal the UDE takes as its torque: ``"tau_sat"`` (saturated) or ``"tau_cmd"``.
+    name : str
+        The block's name in the interconnection (its signals are prefixed with it).
+
+    Returns
+    -------
+    control.StateSpace
+        Inputs ``x_hat2[i]`` (rad/s) and ``<torque>[i]`` (N m); state ``z[i]`` (rad/s); output
+        ``d_hat[i]`` (rad/s^2).
     """
     import control as ct
 
@@ -344,6 +410,13 @@ def reference_block(spec, name: str = "reference"):
     Parameter ``freeze_time`` (s, default None): when set, the block outputs the position at
     that instant with zero rate and acceleration at every t (a configuration along the
     reference held still, e.g. to linearise about it).
+
+    Parameters
+    ----------
+    spec : udesmc.config.scenario.ReferenceSpec
+        The references.
+    name : str
+        The block's name in the interconnection (its signals are prefixed with it).
 
     Returns
     -------

@@ -42,9 +42,18 @@ MODELS = ("decoupled", "full")
 class MeasuredCycle:
     """The oscillation of one joint in a run's window [start, end] (s).
 
-    amplitude_tau : half peak-to-peak of tau_cmd (N m); amplitude_error : of theta - ref_pos (rad);
-    frequency : peak of the spectrum of tau_cmd (rad/s); saturated_fraction : samples with
-    |tau_cmd| > limit (-); present : saturated_fraction >= the study's threshold.
+    Attributes
+    ----------
+    amplitude_tau : float
+        Half peak-to-peak of the commanded torque tau_cmd (N m).
+    amplitude_error : float
+        Half peak-to-peak of theta - ref_pos (rad).
+    frequency : float
+        Peak of the spectrum of tau_cmd (rad/s).
+    saturated_fraction : float
+        Fraction of the samples with |tau_cmd| > limit (-).
+    present : bool
+        saturated_fraction >= the study's threshold (a limit cycle is there).
     """
 
     amplitude_tau: float
@@ -54,6 +63,13 @@ class MeasuredCycle:
     present: bool
 
     def to_dict(self) -> dict:
+        """Plain-data form.
+
+        Returns
+        -------
+        dict
+            Every field by name.
+        """
         return {k: getattr(self, k) for k in self.__dataclass_fields__}
 
 
@@ -75,7 +91,30 @@ def _peak_frequency(y: np.ndarray, dt: float) -> float:
 
 def measure_cycle(result, joint: int, limit: float, start: float, min_saturated_fraction: float) -> MeasuredCycle:
     """:class:`MeasuredCycle` of joint `joint` (0-based) of a :class:`~udesmc.sim.results.TrackingResult`
-    over [start, end of the run]."""
+    over [start, end of the run].
+
+    Parameters
+    ----------
+    result : TrackingResult
+        The run.
+    joint : int
+        Joint index, 0-based.
+    limit : float
+        The torque limit (N m).
+    start : float
+        Start of the measurement window (s).
+    min_saturated_fraction : float
+        Fraction of samples beyond the limit from which the cycle counts as present (-).
+
+    Returns
+    -------
+    MeasuredCycle
+
+    Raises
+    ------
+    udesmc.errors.ConfigError
+        If the window holds fewer than 16 samples.
+    """
     t = result.t[:-1]
     m = t >= start
     if m.sum() < 16:
@@ -95,10 +134,30 @@ def measure_cycle(result, joint: int, limit: float, start: float, min_saturated_
 class LimitCycleRow:
     """Predicted against measured for one (model, controller, joint).
 
-    predicted : the stable predicted cycle of largest amplitude (None: none predicted);
-    n_predicted : all predicted cycles, stable or not; amplitude_ratio, frequency_ratio :
-    measured / predicted (NaN unless both exist); holds : the verdict; decided_by : the
-    number that decides it and its name (``"max |ratio - 1|"`` or ``"saturated fraction"``).
+    Attributes
+    ----------
+    model : str
+        ``"decoupled"`` or ``"full"``.
+    controller : str
+        ``"pd-ude"`` or ``"smc-ude"``.
+    joint : int
+        Joint number, 1-based.
+    r : float
+        b_true / b_nominal the prediction used (-).
+    predicted : LimitCyclePrediction or None
+        The stable predicted cycle of largest amplitude (None: none predicted).
+    n_predicted : int
+        Number of predicted cycles, stable or not.
+    measured : MeasuredCycle
+        What the run shows.
+    amplitude_ratio, frequency_ratio : float
+        Measured / predicted (NaN unless both exist).
+    holds : bool
+        The verdict: the prediction holds within the tolerance (or both say "no cycle").
+    decided_by : str
+        The name of the number that decides it (``"max |ratio - 1|"`` or ``"saturated fraction"``).
+    deciding_value : float
+        That number.
     """
 
     model: str
@@ -115,6 +174,13 @@ class LimitCycleRow:
     deciding_value: float
 
     def to_dict(self) -> dict:
+        """Plain-data form (the prediction and measurement as their dicts).
+
+        Returns
+        -------
+        dict
+            Every field by name.
+        """
         return {"model": self.model, "controller": self.controller, "joint": self.joint, "r": self.r,
                 "predicted": None if self.predicted is None else self.predicted.to_dict(),
                 "n_predicted": self.n_predicted, "measured": self.measured.to_dict(),
@@ -138,11 +204,22 @@ class LimitCycleStudy:
 
     Attributes
     ----------
-    rows : list of LimitCycleRow, models x controllers x joints
-    analyses : {(model, controller): [JointDescribingFunction per joint]}
-    window : (start, end) of the measurement (s); limit : torque limit (N m)
-    tolerance : relative tolerance of the verdict; min_saturated_fraction : threshold of "present"
-    estimator_torque : what the estimators took; wall_s : {"runs": s, "describing_function": s}
+    rows : list of LimitCycleRow
+        Models x controllers x joints.
+    analyses : dict
+        ``{(model, controller): [JointDescribingFunction per joint]}``.
+    window : (float, float)
+        Start and end of the measurement (s).
+    limit : float
+        Torque limit (N m).
+    tolerance : float
+        Relative tolerance of the verdict (-).
+    min_saturated_fraction : float
+        Threshold of "present" (-).
+    estimator_torque : str
+        What the estimators took (``"saturated"`` or ``"commanded"``).
+    wall_s : dict
+        ``{"runs": s, "describing_function": s}``.
     """
 
     rows: list
@@ -155,7 +232,26 @@ class LimitCycleStudy:
     wall_s: dict
 
     def row(self, model: str, controller: str, joint: int) -> LimitCycleRow:
-        """The row of `joint` (1-based)."""
+        """The row of one (model, controller, joint).
+
+        Parameters
+        ----------
+        model : str
+            ``"decoupled"`` or ``"full"``.
+        controller : str
+            The controller's name.
+        joint : int
+            Joint number, 1-based.
+
+        Returns
+        -------
+        LimitCycleRow
+
+        Raises
+        ------
+        KeyError
+            If the study has no such row.
+        """
         for r in self.rows:
             if (r.model, r.controller, r.joint) == (model, controller, joint):
                 return r
@@ -163,17 +259,38 @@ class LimitCycleStudy:
 
     def example(self) -> tuple[str, int]:
         """(controller, joint 1-based) to show: the first full-model row with a predicted stable cycle,
-        else the first row."""
+        else the first row.
+
+        Returns
+        -------
+        tuple of (str, int)
+        """
         for r in self.rows:
             if r.model == "full" and r.predicted is not None:
                 return r.controller, r.joint
         return self.rows[0].controller, self.rows[0].joint
 
     def holds(self, model: str | None = None) -> np.ndarray:
-        """The verdicts of the rows (of one model), in row order."""
+        """The verdicts of the rows (of one model), in row order.
+
+        Parameters
+        ----------
+        model : str, optional
+            Only this model's rows; default all.
+
+        Returns
+        -------
+        ndarray of bool
+        """
         return np.array([r.holds for r in self.rows if model is None or r.model == model])
 
     def to_dict(self) -> dict:
+        """Plain-data form: settings, verdict counts per model, rows and analyses.
+
+        Returns
+        -------
+        dict
+        """
         return {"window_s": list(self.window), "limit": self.limit, "tolerance": self.tolerance,
                 "min_saturated_fraction": self.min_saturated_fraction, "estimator_torque": self.estimator_torque,
                 "wall_s": self.wall_s, "holds_all": {m: bool(self.holds(m).all()) for m in MODELS},
@@ -183,7 +300,20 @@ class LimitCycleStudy:
 
     def plot(self, controller: str = "pd-ude", joint: int = 1):
         """The describing-function plots of one joint (1-based) on both models side by side, the measured
-        cycle marked: -1/N(a) at the measured amplitude, and L(jw) at the measured frequency. A Figure."""
+        cycle marked: -1/N(a) at the measured amplitude, and L(jw) at the measured frequency.
+
+        Parameters
+        ----------
+        controller : str
+            The controller whose analyses are drawn.
+        joint : int
+            Joint number, 1-based.
+
+        Returns
+        -------
+        udesmc.util.PlotResult
+            One axis per model that has the controller (Re L against Im L, both -).
+        """
         from matplotlib.figure import Figure
 
         from ..linear.describing import saturation_gain
@@ -230,6 +360,7 @@ def limit_cycle_study(setup, gains, names=("pd-ude", "smc-ude"), settle: float =
     min_saturated_fraction : float
         Fraction of the window's samples at the limit from which a limit cycle counts as present.
     models : sequence of {"decoupled", "full"}
+        The plant models run: the controllers' own decoupled model and the full robot.
     runs : dict, optional
         {model: Study} already run with these controllers (e.g. cached); missing ones are run.
 

@@ -171,7 +171,12 @@ DEFAULT_OPTIONS = {"start": OCPOptions(control_step=0.01, max_iter=33), "stop": 
 
 
 def have_casadi() -> bool:
-    """True when casadi can be imported (the ``udesmc[bound]`` extra)."""
+    """True when casadi can be imported (the ``udesmc[bound]`` extra).
+
+    Returns
+    -------
+    bool
+    """
     try:
         import casadi  # noqa: F401
     except ImportError:
@@ -209,7 +214,22 @@ def _scenario_blob(setup) -> dict:
 
 def cache_path(setup, window: str, options: OCPOptions = OCPOptions()) -> Path:
     """The cache file of a window's result: keyed by the robot structure and the plant's parameters, the
-    scenario, the options and the code hash (like the model cache)."""
+    scenario, the options and the code hash (like the model cache).
+
+    Parameters
+    ----------
+    setup : ScenarioSetup
+        The scenario on its true plant.
+    window : str
+        ``"whole"``, ``"start"``, ``"stop"`` or ``"tracking"``.
+    options : OCPOptions
+        The transcription's options.
+
+    Returns
+    -------
+    Path
+        ``<cache dir>/optimal/o<20 hex digits>.json`` (not created here).
+    """
     from ..model.numeric import cache_dir
 
     robot = setup.true_robot
@@ -227,6 +247,18 @@ def casadi_dynamics(robot, perturbation=None):
     expressions, the parameters `robot`'s values), solved by casadi; `perturbation` = (amplitude (K,)
     rad/s^2, wavenumber 1/rad) adds ``amplitude_i sin(wavenumber theta_i)`` to the joint accelerations
     (Eq. 40), as the engine does. x = (q, qd) (2N,), Q (N,) the generalised force.
+
+    Parameters
+    ----------
+    robot : SpaceRobot
+        The plant (its symbolic model and parameter values).
+    perturbation : tuple, optional
+        (amplitude (K,) in rad/s^2, wavenumber in 1/rad); None: none.
+
+    Returns
+    -------
+    casadi.Function
+        ``qdd = f(x, Q)`` (m/s^2, rad/s^2).
     """
     import casadi as ca
     import sympy
@@ -267,7 +299,24 @@ def _initial_state(setup, window: str, t0: float) -> np.ndarray:
 def resimulate(setup, x0, tau, t0: float) -> np.ndarray:
     """The joint angles (n + 1, K) at the sample instants t0 + k T_s under the torque samples `tau` (n, K)
     (N m, saturated to the limit), the load torque added, on the engine's plant (its compiled RK4 with
-    the scenario's substeps and Eq. 40)."""
+    the scenario's substeps and Eq. 40).
+
+    Parameters
+    ----------
+    setup : ScenarioSetup
+        The scenario on its true plant.
+    x0 : array_like (2N,)
+        The state at `t0`.
+    tau : array_like (n, K)
+        Torque samples held over each T_s (N m).
+    t0 : float
+        Start time (s); the plant is autonomous, so it only fixes what the samples mean.
+
+    Returns
+    -------
+    ndarray (n + 1, K)
+        Joint angles (rad).
+    """
     robot = setup.true_robot
     N, K = robot.n_dof, robot.n_joints
     sc = setup.scenario
@@ -445,7 +494,24 @@ def _read(path: Path) -> dict | None:
 
 
 def store(setup, window: str, result: dict, options: OCPOptions = OCPOptions()) -> Path:
-    """Write a :func:`solve_window` result to the cache (atomically); returns its path."""
+    """Write a :func:`solve_window` result to the cache (atomically).
+
+    Parameters
+    ----------
+    setup : ScenarioSetup
+        The scenario it was solved for.
+    window : str
+        The window.
+    result : dict
+        :func:`solve_window`'s result.
+    options : OCPOptions
+        The options it was solved with.
+
+    Returns
+    -------
+    Path
+        The file written (:func:`cache_path`).
+    """
     path = cache_path(setup, window, options)
     atomic_write_bytes(path, json.dumps(to_jsonable({**result, "format": FORMAT}), indent=1).encode())
     return path
@@ -453,7 +519,22 @@ def store(setup, window: str, result: dict, options: OCPOptions = OCPOptions()) 
 
 def shipped_path(setup, window: str, options: OCPOptions = OCPOptions()) -> Path:
     """Where the package ships a solved result for this key (``udesmc/data/optimal/``): the embedded
-    default configuration's windows, so its report shows both sides of the bracket on any machine."""
+    default configuration's windows, so its report shows both sides of the bracket on any machine.
+
+    Parameters
+    ----------
+    setup : ScenarioSetup
+        The scenario.
+    window : str
+        The window.
+    options : OCPOptions
+        The transcription's options.
+
+    Returns
+    -------
+    Path
+        The packaged file's path (it may not exist).
+    """
     return Path(str(resources.files("udesmc.data") / "optimal" / cache_path(setup, window, options).name))
 
 
@@ -473,12 +554,18 @@ def achievable(setup, window: str, *, solve: bool = False, options: OCPOptions |
     Parameters
     ----------
     setup : ScenarioSetup
+        The scenario on its true plant.
     window : {"whole", "start", "stop"}
         "whole" is built from "start" and "stop" (see the module notes).
     solve : bool
         Solve and cache what is not cached (needs casadi); False reads the cache only.
     options : OCPOptions, optional
         Default :data:`DEFAULT_OPTIONS` of each window.
+    verbose : bool
+        Let the solver print its iterations.
+    between_torque : float, optional
+        For "whole": the torque (N m) that holds the joints on the reference between the two
+        windows (:func:`udesmc.studies.bound.tracking_torque`), quoted in the note.
 
     Returns
     -------

@@ -25,11 +25,22 @@ __all__ = ["SoundDesign", "sound_design_study", "zoh_counterpart", "gain_spread"
 class SoundDesign:
     """A nominal model and SMC + UDE gains from :func:`udesmc.linear.search.propose_design` and its run.
 
-    design : the ProposedDesign run; study : its run on the scenario (controller "smc-ude");
-    paper_b : the scenario's b; screening : {label: Table 5 row (%)} of the shortlisted designs on the
-    design model (the NOMINAL robot with the scenario's references, torque limit and load torque,
-    without Eq. 40: what a designer can simulate), empty when no shortlist was simulated;
-    torque_limit : the allocation limit the controller used (N m) or None.
+    Attributes
+    ----------
+    design : udesmc.linear.search.ProposedDesign
+        The design that was run.
+    study : Study
+        Its run on the scenario (controller ``"smc-ude"``).
+    paper_b : ndarray (K,)
+        The scenario's nominal b (1/(kg m^2)), for comparison.
+    screening : dict
+        ``{design label: Table 5 row (K,) (%)}`` of the shortlisted designs on the design model (the
+        NOMINAL robot with the scenario's references, torque limit and load torque, without Eq. 40:
+        what a designer can simulate); empty when no shortlist was simulated.
+    torque_limit : float or None
+        The allocation limit the controller used (N m), None without allocation.
+    result : TrackingResult
+        The run of the design (``study["smc-ude"]``).
     """
 
     design: object
@@ -48,6 +59,11 @@ class SoundDesign:
 
         Table 5 takes the whole run; the parts show where its largest entries come from (the
         start from rest against references moving at A w, the stop's rate jump, or the tracking itself).
+
+        Returns
+        -------
+        dict
+            ``{part: ndarray (K,)}`` (%), NaN where a part holds no sample.
         """
         from .report_data import phase_percent, phase_windows
 
@@ -85,6 +101,27 @@ def sound_design_study(setup, margin: float = 0.5, plants=None, nominal: str = "
     (lam, eta0) and, with `screen`, they are simulated on the design model (nominal robot, no
     Eq. 40; see :class:`SoundDesign`) and the one with the smallest largest Table 5 entry is run
     on the scenario. `holds` are the estimator holds the search may choose.
+
+    Parameters
+    ----------
+    setup : ScenarioSetup
+        The scenario on its true plant; the design sees only ``setup.robot`` (the nominal robot).
+    margin : float
+        Required margin of the coupled loop (1/s).
+    plants : sequence of SpaceRobot, optional
+        Robustness plants of the search; default the nominal robot with the scenario's scaling.
+    nominal : str
+        ``"diagonal"`` or ``"coupled"``.
+    holds : sequence of str
+        Estimator holds the search may choose (``"zoh"``, ``"foh"``).
+    screen : bool
+        Simulate the shortlist on the design model and run the best of it.
+    **options
+        Passed to :func:`udesmc.sim.engine.run` (e.g. ``duration``, ``substeps``).
+
+    Returns
+    -------
+    SoundDesign
 
     Raises
     ------
@@ -126,7 +163,23 @@ def zoh_counterpart(setup, sound: SoundDesign, margin: float = 0.5, plants=None,
 
     Shows what the first-order hold buys on the full model (the estimator poles a FOH design uses
     may be unstable with ZOH, so the ZOH estimator is searched again, linear checks only).
-    Returns None when the design already uses ZOH or no ZOH estimator passes.
+    Parameters
+    ----------
+    setup : ScenarioSetup
+        The scenario the sound design ran on.
+    sound : SoundDesign
+        The design whose lam and eta0 are kept.
+    margin : float
+        Required margin (1/s).
+    plants : sequence of SpaceRobot, optional
+        Robustness plants, as for :func:`sound_design_study`.
+    **options
+        Passed to :func:`udesmc.sim.engine.run` (e.g. ``duration``, ``substeps``).
+
+    Returns
+    -------
+    SoundDesign or None
+        The ZOH design's run; None when the design already uses ZOH or no ZOH estimator passes.
     """
     from ..errors import DesignError
     from ..linear.search import propose_design
@@ -160,8 +213,15 @@ def gain_spread(robot, joint_angles) -> dict:
     Parameters
     ----------
     robot : SpaceRobot
+        The robot whose H* is matched.
     joint_angles : array_like, shape (n, K)
         Configurations (rad); the base at the zero pose.
+
+    Returns
+    -------
+    dict
+        ``spread_mean_diag``: the spread (-) for b = the mean of diag H*^-1; ``spread_best``: the
+        smallest spread found (-); ``b_best`` (K,): the b reaching it (1/(kg m^2)).
     """
     from scipy.optimize import minimize
 

@@ -32,22 +32,46 @@ class StabilityStudy:
 
     Attributes
     ----------
-    eq39 : Eq39Verification of the SMC + UDE gains (printed K)
-    filters : FilterResponse of G_f, 1 - G_f and the implemented filter of `filter_joint`
-    sweep : MismatchSweep (switching term linearised), sampled at the scenario's T_s
-    max_sample_time : (K,) largest stable T_s (s) per joint at r = 1
-    spread : dict method -> InputGainSpread (the paper's b and the free-floating b)
-    gain_ratio_eigs : dict method -> (2,) min and max eigenvalue of H*^-1 diag(1/b) along the references
-    coupled : dict label -> CoupledLoop (SMC + UDE and PD + UDE with both choices of b)
-    proposed : ProposedDesign or None (diagonal b); proposed_coupled : CoupledLoop of it; proposal_error : str
-    proposed_full : ProposedDesign or None with the coupled nominal model (full H0, beyond the paper);
-        proposed_full_coupled : its CoupledLoop; proposal_full_error : str
-    predicted_percent : dict label -> (K,) predicted steady-state 100 max |e| / A (%) of the loop sampled at
-        the scenario's T_s (inf when unstable); "proposed, continuous" without sampling; "<design>, ZOH" and
-        "<design>, FOH" the same gains with each estimator hold
-    filter_joint : 0-based joint whose filters are shown; filter_joint_rule : the rule that chose it
-    design : the design whose Eq. (39), filters and robustness are shown (SMC + UDE, else PD + UDE)
-    design_loop_label : the key of `coupled` of that design with its own b (the robustness claim)
+    eq39 : Eq39Verification
+        Eq. (39) checked for the shown design's gains (printed K).
+    filters : FilterResponse
+        G_f, 1 - G_f and the implemented filter of `filter_joint`.
+    filter_joint : int
+        0-based joint whose filters are shown.
+    sweep : MismatchSweep
+        Against r, switching term linearised, sampled at the scenario's T_s.
+    max_sample_time : ndarray (K,)
+        Largest stable T_s (s) per joint at r = 1.
+    sample_time : float
+        The scenario's T_s (s).
+    spread : dict
+        ``{method: InputGainSpread}`` (the paper's b and the free-floating b).
+    gain_ratio_eigs : dict
+        ``{method: (2,) min and max eigenvalue of H*^-1 diag(1/b)}`` along the references.
+    coupled : dict
+        ``{label: CoupledLoop}`` (SMC + UDE and PD + UDE with both choices of b).
+    proposed : ProposedDesign or None
+        The design proposed with a diagonal b (None when the search failed).
+    proposed_coupled : CoupledLoop or None
+        Its coupled loop along the references.
+    proposal_error : str
+        Why the search failed (empty otherwise).
+    predicted_percent : dict
+        ``{label: (K,)}`` predicted steady-state 100 max |e| / A (%) of the loop sampled at the
+        scenario's T_s (inf when unstable); ``"proposed, continuous"`` without sampling;
+        ``"<design>, ZOH"`` and ``"<design>, FOH"`` the same gains with each estimator hold.
+    proposed_full : ProposedDesign or None
+        The design proposed with the coupled nominal model (full H0, beyond the paper).
+    proposed_full_coupled : CoupledLoop or None
+        Its coupled loop.
+    proposal_full_error : str
+        Why that search failed (empty otherwise).
+    filter_joint_rule : str
+        The rule that chose `filter_joint`.
+    design : str
+        The design whose Eq. (39), filters and robustness are shown (SMC + UDE, else PD + UDE).
+    design_loop_label : str
+        The key of `coupled` of that design with its own b (the robustness claim).
     """
 
     eq39: Eq39Verification
@@ -71,7 +95,14 @@ class StabilityStudy:
     design_loop_label: str = ""
 
     def plot_coupled(self):
-        """Largest real part of the coupled loop's eigenvalues along the references, every design; a Figure."""
+        """Largest real part of the coupled loop's eigenvalues along the references, every design.
+
+        Returns
+        -------
+        udesmc.util.PlotResult
+            One axis: one line per coupled loop (the proposed designs included), largest real part
+            (1/s, symlog) against time along the reference (s).
+        """
         from matplotlib.figure import Figure
 
         fig = Figure(figsize=(8.5, 4.2), layout="constrained")
@@ -92,6 +123,12 @@ class StabilityStudy:
         return PlotResult(fig)
 
     def to_dict(self) -> dict:
+        """Plain-data form (each part's ``to_dict``; the filter joint 1-based).
+
+        Returns
+        -------
+        dict
+        """
         return {
             "eq39": self.eq39.to_dict(),
             "filters": self.filters.to_dict(), "filter_joint": self.filter_joint + 1,
@@ -148,7 +185,9 @@ def stability_study(robot, true_robot, designs, scenario, nominal: dict, n_times
     designs : sequence of Design
         The configuration's designs (:func:`udesmc.studies.report_data.roles` picks the rows).
     scenario : udesmc.config.Scenario
-    nominal : dict method -> NominalModel ("paper" and "free_floating")
+        The scenario (references, sample time).
+    nominal : dict
+        ``{method: NominalModel}`` for ``"paper"`` and ``"free_floating"``.
     n_times : int
         Configurations along the references for the spread and the coupled loop.
     margin : float
