@@ -38,16 +38,12 @@ import udesmc
 NOT_YET = {
     "udesmc.control.bank",
     "udesmc.control.controllers",
-    "udesmc.report",
-    "udesmc.report.model",
-    "udesmc.report.stability",
     "udesmc.report.tracking",
     "udesmc.report.writer",
     "udesmc.sim.engine",
     # landed in the same round as this test, written in parallel with it (the blocks, the describing
     # function, the C interface table, the compiled closed loops, the limit-cycle and optimal-control
     # studies): listed once, when they were merged; from here the list only shrinks
-    "udesmc.report.blocks",
     "udesmc.sim.compiled",
 }
 #: How many modules NOT_YET held when the last modules were merged into it (it may only shrink).

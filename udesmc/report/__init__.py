@@ -25,6 +25,24 @@ class ReportContext:
     given files, else the paper's for the paper's robot, else the scenario and designs derived for the
     robot (:attr:`notice` says so in one line, :attr:`derived` names what was derived); :attr:`is_paper`
     tells whether the paper's Table 5 values are comparable.
+
+    Parameters
+    ----------
+    params_path : str, optional
+        The robot file; default the packaged dual arm.
+    gains_path : str, optional
+        A gains file (Tables 2-4 layout); default the paper's.
+    scenario_path : str, optional
+        A scenario file; default the paper's for the paper's robot, else one derived for the robot.
+    sections : tuple of str
+        The sections to build, of :data:`SECTIONS`.
+    cache : dict
+        Objects computed once and shared between sections.
+    design_paths : tuple of str
+        Design files; default the configuration's designs.
+    gains_required : bool
+        The sections read :attr:`gains` (the Tables 2-4 layout), so its joint count is checked.
+        False: every section reads :attr:`designs` (a gains file given with ``--gains`` is still checked).
     """
 
     params_path: str | None = None
@@ -130,8 +148,22 @@ def check_consistent(ctx: ReportContext) -> None:
 def build_report(ctx: ReportContext, progress=None) -> list[Section]:
     """Build every available section in memory (nothing is written).
 
+    Parameters
+    ----------
+    ctx : ReportContext
+        The configuration.
     progress : callable(section, step, done, total), optional
         Called as the sections run (the library never prints); see :func:`write_report`.
+
+    Returns
+    -------
+    list of Section
+        The sections of ``ctx.sections`` that exist, in that order, computed and rendered as text.
+
+    Raises
+    ------
+    ConfigError
+        If the robot, scenario, designs or gains disagree on the joint count (:func:`check_consistent`).
     """
     check_consistent(ctx)
     out = []
@@ -155,9 +187,23 @@ def write_report(ctx: ReportContext, out_dir: str | Path = "reports", progress=N
     Parameters
     ----------
     ctx : ReportContext
-    out_dir : path
+        The configuration.
+    out_dir : str or Path
+        The report folder (created if needed).
     progress : callable(section: str, step: str, done: int, total: int), optional
         Progress callback (e.g. a progress bar on stderr); nothing is printed by the library.
+
+    Returns
+    -------
+    dict
+        ``{section name: sorted list of the files written, relative to out_dir}``, ``"index"`` last.
+
+    Raises
+    ------
+    ConfigError
+        If the configuration is inconsistent (nothing is written then).
+    OSError
+        If a file cannot be written.
     """
     from .index import render_index
 

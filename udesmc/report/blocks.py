@@ -47,6 +47,18 @@ def _code_hash() -> str:
 def cached_limit_cycle_study(setup, gains, folder=None):
     """:func:`~udesmc.studies.limit_cycle.limit_cycle_study` of `setup` and `gains`, from the cache when it has it.
 
+    The key covers the scenario, the gains, the robot's parameters, the nominal b, the model's code
+    version and the code of the study's modules; the entry is written atomically.
+
+    Parameters
+    ----------
+    setup : ScenarioSetup
+        The scenario on its true plant.
+    gains : Gains
+        The printed gains.
+    folder : Path, optional
+        Cache folder; default :func:`udesmc.model.numeric.cache_dir`.
+
     Returns
     -------
     (LimitCycleStudy, bool)
@@ -78,6 +90,20 @@ def _g(v, fmt="{:.3g}") -> str:
 
 
 def build(ctx, progress=None) -> Section:
+    """The blocks section: Figure 2 as python-control blocks and the describing-function study.
+
+    Parameters
+    ----------
+    ctx : ReportContext
+        The configuration (files and the objects built from them).
+    progress : callable(step: str, done: int, total: int), optional
+        Called as the section's steps run (the library never prints).
+
+    Returns
+    -------
+    Section
+        The block diagram, the connection table, the limit-cycle rows and the example's figure.
+    """
     from ..blocks import closed_loop, connection_rows, plot_diagram
     from ..model.summary import display_source
     from ..sim.scenario import prepare

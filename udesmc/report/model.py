@@ -42,6 +42,21 @@ def _diagonals_figure(ctx):
 
 
 def build(ctx, progress=None) -> Section:
+    """The model section: the robot, its numeric backend and the nominal models (Eq. 9-10).
+
+    Parameters
+    ----------
+    ctx : ReportContext
+        The configuration (files and the objects built from them).
+    progress : callable(step: str, done: int, total: int), optional
+        Called as the section's steps run (the library never prints).
+
+    Returns
+    -------
+    Section
+        Markdown, the figure of diag H and diag H* along the reference, and the data of
+        :func:`udesmc.model.summary.summarize`.
+    """
     from ..model.summary import summarize
 
     s = summarize(ctx.robot, ctx.scenario.reference, nominal=ctx.nominal)

@@ -18,7 +18,26 @@ NAME = "stability"
 
 
 def compute(ctx, progress=None):
-    """(StabilityStudy, StabilityFindings) of the context's configuration."""
+    """(StabilityStudy, StabilityFindings) of the context's configuration.
+
+    Parameters
+    ----------
+    ctx : ReportContext
+        The configuration (files and the objects built from them).
+    progress : callable(step: str, done: int, total: int), optional
+        Called as the section's steps run (the library never prints).
+
+    Returns
+    -------
+    study : udesmc.studies.stability.StabilityStudy
+    findings : udesmc.studies.report_data.StabilityFindings
+        The verdicts the section states.
+
+    Raises
+    ------
+    DesignError
+        If no design has a UDE.
+    """
     from ..studies.report_data import stability_findings
     from ..studies.stability import stability_study
 
@@ -173,7 +192,21 @@ def _designs(study, f) -> list[str]:
 
 
 def render(ctx, study, findings) -> Section:
-    """The section from the computed study and findings (formatting only)."""
+    """The section from the computed study and findings (formatting only).
+
+    Parameters
+    ----------
+    ctx : ReportContext
+        The configuration (its designs name the rows).
+    study : udesmc.studies.stability.StabilityStudy
+        From :func:`compute`.
+    findings : udesmc.studies.report_data.StabilityFindings
+        From :func:`compute`.
+
+    Returns
+    -------
+    Section
+    """
     f = findings
     g = next(d for d in ctx.designs if d.name == study.design)
     figs = {"pole_maps": study.eq39.plot().figure, "bode": study.filters.plot().figure,
@@ -187,6 +220,18 @@ def render(ctx, study, findings) -> Section:
 
 
 def build(ctx, progress=None) -> Section:
-    """Compute the section, then render it."""
+    """Compute the section, then render it.
+
+    Parameters
+    ----------
+    ctx : ReportContext
+        The configuration (files and the objects built from them).
+    progress : callable(step: str, done: int, total: int), optional
+        Called as the section's steps run (the library never prints).
+
+    Returns
+    -------
+    Section
+    """
     study, findings = compute(ctx, progress)
     return render(ctx, study, findings)
