@@ -36,41 +36,15 @@ import udesmc
 #: Modules whose docstrings are still to be completed. This list may only shrink: remove a module
 #: once it passes (the suite fails while a module listed here passes); never add one.
 NOT_YET = {
-    "udesmc.config.gains",
-    "udesmc.config.scenario",
     "udesmc.control.bank",
     "udesmc.control.controllers",
-    "udesmc.linear.design",
-    "udesmc.linear.error_system",
-    "udesmc.linear.filter",
-    "udesmc.linear.joint",
-    "udesmc.linear.robustness",
-    "udesmc.linear.search",
-    "udesmc.model.codegen",
-    "udesmc.model.numeric",
-    "udesmc.model.robot",
-    "udesmc.report",
-    "udesmc.report.model",
-    "udesmc.report.stability",
     "udesmc.report.tracking",
     "udesmc.report.writer",
     "udesmc.sim.engine",
-    "udesmc.sim.results",
-    "udesmc.studies.bound",
-    "udesmc.studies.paper",
-    "udesmc.studies.sound",
-    "udesmc.studies.stability",
     # landed in the same round as this test, written in parallel with it (the blocks, the describing
     # function, the C interface table, the compiled closed loops, the limit-cycle and optimal-control
     # studies): listed once, when they were merged; from here the list only shrinks
-    "udesmc.blocks.loop",
-    "udesmc.blocks.systems",
-    "udesmc.linear.describing",
-    "udesmc.model.cabi",
-    "udesmc.report.blocks",
     "udesmc.sim.compiled",
-    "udesmc.studies.limit_cycle",
-    "udesmc.studies.optimal",
 }
 #: How many modules NOT_YET held when the last modules were merged into it (it may only shrink).
 NOT_YET_AT_START = 32
