@@ -15,10 +15,13 @@ Two modes:
   the estimators' discrete matrices passed as data); otherwise (``compiled=False``,
   duck-typed controllers) a Python loop around a
   :class:`~udesmc.control.bank.ControllerBank` and one compiled RK4 call per sample.
-* :func:`run_continuous` - for a controller without states (the SMC baseline with
-  true joint rates): the control law is evaluated inside every RK4 stage, so the
-  loop is a plain ODE, integrated with a fixed step h (one compiled call) or by
-  scipy (``solve_ivp`` methods, ``odeint``) with one compiled evaluation per call.
+* :func:`run_continuous` - the loop in continuous time: the control law is evaluated
+  inside every stage, so the loop is a plain ODE, integrated with a fixed step h or by
+  scipy (``solve_ivp`` methods, ``odeint``). For a controller without states (the SMC
+  baseline with true joint rates) with one compiled call (RK4) or one compiled evaluation
+  per call; for a controller with an observer and UDE, their continuous-time estimator's
+  states join the plant's (:class:`~udesmc.sim.continuous.EstimatorLoop`, the loop of
+  :func:`udesmc.blocks.closed_loop`), numpy around the compiled model.
 
 Divergence (a non-finite state, or a state beyond ``scenario.bounds``) raises
 :class:`~udesmc.errors.SimulationDiverged` naming the time and the state; the
@@ -47,6 +50,7 @@ import numpy as np
 from ..control.bank import ControllerBank, vectorisable
 from ..errors import ConfigError, SimulationDiverged
 from . import compiled as _c
+from .continuous import EstimatorLoop
 from .results import Study, TrackingResult
 from .scenario import ScenarioSetup
 
@@ -325,7 +329,7 @@ def _compiled_law(controller):
 def run_continuous(setup: ScenarioSetup, controller, step: float, *, duration: float | None = None,
                    record_every: int | None = None, method: str = "rk4", rtol: float = 1e-6,
                    atol: float | None = None, compiled: bool | None = None) -> TrackingResult:
-    """Integrate the closed loop of a stateless controller with fixed-step RK4 (step h in s).
+    """Integrate the continuous-time closed loop with fixed-step RK4 (step h in s) or scipy.
 
     The law is evaluated in every RK4 stage (no zero-order hold). References are
     evaluated at the stage times; the end stage of a step uses the limit from the
@@ -335,8 +339,10 @@ def run_continuous(setup: ScenarioSetup, controller, step: float, *, duration: f
     ----------
     setup : ScenarioSetup
     controller : object
-        ``uses_true_rate`` True and ``output(...)`` depending only on its arguments
-        (the SMC baseline).
+        Either ``uses_true_rate`` True and ``output(...)`` depending only on its arguments
+        (the SMC baseline), or a controller of :mod:`udesmc.control` with an observer and UDE:
+        its continuous estimator (Eq. 14, 29) then runs with the plant, from zero, taking the
+        torque the scenario says (:class:`~udesmc.sim.continuous.EstimatorLoop`).
     step : float
         h (s); the duration must be a whole number of steps.
     duration : float, optional
@@ -362,9 +368,19 @@ def run_continuous(setup: ScenarioSetup, controller, step: float, *, duration: f
     -------
     TrackingResult
         Sampled at the recorded instants; ``tau``/``tau_cmd`` are the law at those
-        instants (N m), ``rate_hat`` the true rates, ``d_hat`` zero.
+        instants (N m); ``rate_hat`` the true rates and ``d_hat`` zero for a stateless
+        controller, the estimator's x_hat2 and d_hat otherwise. ``x`` holds the plant's states.
+
+    Raises
+    ------
+    ConfigError
+        For a step that does not divide the duration, or ``compiled=True`` where the loop
+        cannot be compiled (torque allocation, estimator states).
+    SimulationDiverged
+        With ``.partial`` when a recorded state leaves ``scenario.bounds`` or the integrator fails.
     """
-    _check_stateless(controller)
+    stateless = bool(getattr(controller, "uses_true_rate", False))
+    loop = None if stateless else EstimatorLoop(setup, controller)
     sc = setup.scenario
     T = sc.duration if duration is None else float(duration)
     n = int(round(T / step)) if step > 0 else 0
@@ -373,6 +389,13 @@ def run_continuous(setup: ScenarioSetup, controller, step: float, *, duration: f
     robot = setup.true_robot
     N, K = robot.n_dof, robot.n_joints
     h = T / n
+    if loop is not None:
+        if compiled:
+            raise ConfigError("", "compiled", compiled, "the continuous loop with estimator states runs in numpy "
+                              "around the compiled model; give compiled=None or False")
+        if method == "rk4":
+            return _continuous_estimator_rk4(setup, controller, loop, T, n, record_every)
+        return _continuous_scipy(setup, controller, T, h, record_every, method, rtol, atol, None, loop)
     law = _compiled_law(controller)
     if compiled is None:
         compiled = law is not None and _c.available(robot)
@@ -555,17 +578,74 @@ def _closed_loop_field(setup, controller, law):
     return f, jac
 
 
-def _continuous_scipy(setup, controller, T, h, record_every, method, rtol, atol, law) -> TrackingResult:
+def _estimator_field(setup, loop):
+    """(f(t, y), jac(t, y)) of an :class:`~udesmc.sim.continuous.EstimatorLoop` for scipy's integrators
+    (the Jacobian by forward differences, the perturbed states in one batched evaluation)."""
+    ref = scalar_reference(setup.scenario.reference)
+
+    def f(t, y):
+        return loop.derivative(y, *ref(t))
+
+    def jac(t, y):
+        eps = 1e-7 * np.maximum(1.0, np.abs(y))
+        F = loop.derivative(np.vstack([y, y + np.diag(eps)]), *ref(t))
+        return ((F[1:] - F[0]) / eps[:, None]).T
+
+    return f, jac
+
+
+def _continuous_estimator_rk4(setup, controller, loop, T, n, record_every) -> TrackingResult:
+    """:func:`run_continuous` with fixed-step RK4 for a controller with estimator states (numpy around the
+    model; the references at the stage times, the end stage from the left as in the stateless loop)."""
+    sc = setup.scenario
+    h = T / n
+    m = record_every or max(1, int(round(sc.sample_time / h)))
+    if n % m:
+        m = 1
+    idx = np.arange(0, n + 1, m)
+    tk = np.arange(n) * h
+    r0, rm, r1 = (setup.reference(tt) for tt in (tk, tk + 0.5 * h, np.nextafter(tk + h, -np.inf)))
+    bounds = setup.bound_vector()
+    n_plant = loop.n_plant
+    f = loop.derivative
+    y = np.zeros(loop.n_states)
+    Y = np.zeros((len(idx), loop.n_states))
+    t0 = time.perf_counter()
+    r = 1
+    for k in range(n):
+        a = (r0[0][k], r0[1][k], r0[2][k])
+        mid = (rm[0][k], rm[1][k], rm[2][k])
+        k1 = f(y, *a)
+        k2 = f(y + 0.5 * h * k1, *mid)
+        k3 = f(y + 0.5 * h * k2, *mid)
+        k4 = f(y + h * k3, r1[0][k], r1[1][k], r1[2][k])
+        y = y + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
+        if (k + 1) % m == 0:
+            Y[r] = y
+            r += 1
+        if not (np.abs(y[:n_plant]) <= bounds).all():
+            _, msg = _describe(y[None, :n_plant], bounds, (k + 1) * h, [controller.name], loop.N, loop.K)
+            if (k + 1) % m:
+                Y[r] = y
+                r += 1
+            tr = np.r_[idx[:r - 1], k + 1] * h
+            part = _continuous_result(setup, controller, Y[:r], tr, time.perf_counter() - t0, msg, h, loop)
+            raise SimulationDiverged(msg, time=(k + 1) * h, state=y[:n_plant].copy(), partial=part)
+    return _continuous_result(setup, controller, Y, idx * h, time.perf_counter() - t0, None, h, loop)
+
+
+def _continuous_scipy(setup, controller, T, h, record_every, method, rtol, atol, law, loop=None) -> TrackingResult:
     """:func:`run_continuous` through ``scipy.integrate.solve_ivp`` or ``odeint`` (adaptive step).
 
     Integrated in pieces split where the references stop; inside the piece that ends there
     the references are taken from the left (the integrator's last stage does not see the stop
-    early). LSODA, Radau and odeint get the batched forward-difference Jacobian.
+    early). LSODA, Radau and odeint get the batched forward-difference Jacobian. With `loop`
+    (an :class:`~udesmc.sim.continuous.EstimatorLoop`) the state carries the estimator's too.
     """
     from scipy.integrate import odeint, solve_ivp
 
     N = setup.true_robot.n_dof
-    f, jac = _closed_loop_field(setup, controller, law)
+    f, jac = _closed_loop_field(setup, controller, law) if loop is None else _estimator_field(setup, loop)
     implicit = method in ("LSODA", "Radau")      # BDF ran slower with it here (more Jacobian updates)
     atol = rtol * 1e-2 if atol is None else atol
     m = record_every or max(1, int(round(setup.scenario.sample_time / h)))
@@ -573,7 +653,7 @@ def _continuous_scipy(setup, controller, T, h, record_every, method, rtol, atol,
     stop = setup.scenario.reference.stop_time
     edges = [0.0, stop, T] if 0.0 < stop < T else [0.0, T]
     controller.reset()
-    x = np.zeros(2 * N)
+    x = np.zeros(2 * N if loop is None else loop.n_states)
     rows = []
     t0 = time.perf_counter()
     for i, (lo, hi) in enumerate(zip(edges[:-1], edges[1:])):
@@ -599,25 +679,32 @@ def _continuous_scipy(setup, controller, T, h, record_every, method, rtol, atol,
             ok, y, t_end, why = sol.success, sol.y.T, float(sol.t[-1]) if sol.t.size else lo, sol.message
         if not ok or not np.all(np.isfinite(y)):
             raise SimulationDiverged(f"controller {controller.name!r}: {method} failed at t = {t_end:.6g} s "
-                                     f"({why or 'non-finite state'})", time=t_end, state=y[-1] if len(y) else x)
+                                     f"({why or 'non-finite state'})", time=t_end,
+                                     state=(y[-1] if len(y) else x)[:2 * N])
         rows.append(y[np.isin(pts, sel)])
         x = y[-1]
     wall = time.perf_counter() - t0
     X = np.concatenate(rows)
     bounds = setup.bound_vector()
-    out = ~(np.abs(X) <= bounds).all(axis=1)
+    out = ~(np.abs(X[:, :2 * N]) <= bounds).all(axis=1)
     if out.any():
         j = int(np.argmax(out))
-        _, msg = _describe(X[j:j + 1], bounds, t_rec[j], [controller.name], N, setup.n_joints)
-        part = _continuous_result(setup, controller, X[:j + 1], t_rec[:j + 1], wall, msg, h)
-        raise SimulationDiverged(msg, time=float(t_rec[j]), state=X[j].copy(), partial=part)
-    return _continuous_result(setup, controller, X, t_rec, wall, None, h)
+        _, msg = _describe(X[j:j + 1, :2 * N], bounds, t_rec[j], [controller.name], N, setup.n_joints)
+        part = _continuous_result(setup, controller, X[:j + 1], t_rec[:j + 1], wall, msg, h, loop)
+        raise SimulationDiverged(msg, time=float(t_rec[j]), state=X[j, :2 * N].copy(), partial=part)
+    return _continuous_result(setup, controller, X, t_rec, wall, None, h, loop)
 
 
-def _continuous_result(setup, controller, X, t, wall, msg, h) -> TrackingResult:
-    N = X.shape[1] // 2
+def _continuous_result(setup, controller, X, t, wall, msg, h, loop=None) -> TrackingResult:
     K = setup.n_joints
     rp, rv, ra = setup.reference(t)
+    if loop is not None:
+        s = loop.signals(X[:-1], rp[:-1], rv[:-1], ra[:-1])
+        return TrackingResult(controller=controller.name, t=np.asarray(t, dtype=float), x=X[:, :loop.n_plant].copy(),
+                              tau_cmd=s["tau_cmd"], tau=s["tau_sat"], tau_est=s["tau_est"], rate_hat=s["rate_hat"],
+                              d_hat=s["d_hat"], ref=(rp, rv, ra), setup=setup, wall_s=wall, diverged=msg,
+                              options={"mode": "continuous", "step": h, "estimator": "continuous"})
+    N = X.shape[1] // 2
     th, rate = X[:-1, N - K:N], X[:-1, 2 * N - K:]
     if vectorisable(controller) and controller.torque_limit is None:   # the library's law broadcasts over rows
         tau_cmd = np.asarray(controller.output(th, rp[:-1], rv[:-1], ra[:-1], true_rate=rate), dtype=float)
