@@ -33,19 +33,10 @@ import pytest
 
 import udesmc
 
-#: Modules whose docstrings are still to be completed. This list may only shrink: remove a module
-#: once it passes (the suite fails while a module listed here passes); never add one.
-NOT_YET = {
-    "udesmc.control.bank",
-    "udesmc.control.controllers",
-    "udesmc.report.tracking",
-    "udesmc.report.writer",
-    "udesmc.sim.engine",
-    # landed in the same round as this test, written in parallel with it (the blocks, the describing
-    # function, the C interface table, the compiled closed loops, the limit-cycle and optimal-control
-    # studies): listed once, when they were merged; from here the list only shrinks
-    "udesmc.sim.compiled",
-}
+#: Modules whose docstrings are still to be completed: none, every module is checked. The set stays
+#: (empty) so the rules below keep their form; it may only shrink, so never add a module to it: a new
+#: module is documented when it is merged.
+NOT_YET: set[str] = set()
 #: How many modules NOT_YET held when the last modules were merged into it (it may only shrink).
 NOT_YET_AT_START = 32
 

@@ -79,8 +79,21 @@ class PackedBank:
 
 
 def vectorisable(c) -> bool:
-    """A library controller whose law is feedback_law with its law_gains (a subclass that
-    overrides the law or the sampling is called one by one)."""
+    """Whether `c` is a library controller whose law is feedback_law with its law_gains (a subclass that
+    overrides the law or the sampling is called one by one).
+
+    Parameters
+    ----------
+    c : object
+        A controller, library or duck-typed.
+
+    Returns
+    -------
+    bool
+        True if `c` is a :class:`~udesmc.control.Controller` whose type keeps the base class's
+        law (``_feedback``), :meth:`~udesmc.control.Controller.output` and
+        :meth:`~udesmc.control.Controller.advance`: the bank then evaluates it vectorised.
+    """
     t = type(c)
     return (isinstance(c, Controller) and t._feedback is Controller._feedback and t.output is Controller.output
             and t.advance is Controller.advance)
@@ -178,14 +191,43 @@ class ControllerBank:
         self.d_hat[:] = 0.0
 
     def stop(self, j: int) -> None:
-        """Controller j's plant stopped (diverged): zero its estimator lanes so they stay bounded."""
+        """Controller j's plant stopped (diverged): zero its estimator lanes so they stay bounded.
+
+        A controller called one by one is left as it is.
+
+        Parameters
+        ----------
+        j : int
+            The controller's index in the bank (0-based, the order of `controllers`).
+        """
         if j in self.fast:
             lanes = self._est.state.reshape(3, -1, self.n_joints)
             lanes[:, self.fast.index(j)] = 0.0
             self._est._outputs()
 
     def output(self, theta, ref_pos, ref_vel, ref_acc, true_rate) -> np.ndarray:
-        """Commanded torques (B, K) (N m), Eq. (11), at the current sample."""
+        """Commanded torques (B, K) (N m), Eq. (11), at the current sample.
+
+        The same arithmetic as each controller's :meth:`~udesmc.control.Controller.output`; sets
+        :attr:`rate_hat` and :attr:`d_hat` to what each controller used.
+
+        Parameters
+        ----------
+        theta : ndarray (B, K)
+            Joint angles theta_k of each controller's plant at this sample (rad).
+        ref_pos, ref_vel, ref_acc : array_like (K,)
+            Reference angle (rad), rate (rad/s) and acceleration (rad/s^2) at this sample, the
+            same for every controller.
+        true_rate : ndarray (B, K)
+            True joint rates of each plant (rad/s); only the controllers on the true rates
+            (``uses_true_rate``) read their row.
+
+        Returns
+        -------
+        ndarray (B, K)
+            The commanded torques (N m), allocated under the limit for the members with a
+            ``torque_limit``. The bank's own buffer, overwritten by the next call: copy it to keep it.
+        """
         tau = self._tau
         if self.fast:
             idx, K, est = self._idx, self.n_joints, self._est
@@ -210,7 +252,17 @@ class ControllerBank:
         return tau
 
     def advance(self, theta, tau_used) -> None:
-        """Move every estimator over one sample with theta (B, K) and the torques it takes (B, K)."""
+        """Move every estimator over one sample with theta (B, K) and the torques it takes (B, K).
+
+        Parameters
+        ----------
+        theta : ndarray (B, K)
+            The joint angles given to :meth:`output` at this sample (rad).
+        tau_used : ndarray (B, K)
+            The torque each controller's estimator takes over the sample (N m): commanded or
+            saturated, the caller's choice (with a nominal input matrix the estimator takes
+            a = B0 tau_used, as :meth:`~udesmc.control.Controller.advance`).
+        """
         if self.fast:
             idx = self._idx
             u = tau_used[idx]

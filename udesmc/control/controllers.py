@@ -57,6 +57,15 @@ def allocate_torque(input_matrix, acceleration, limit: float, max_iter: int = 30
         Commanded joint acceleration a (rad/s^2).
     limit : float
         Torque limit (N m).
+    max_iter : int
+        Most active-set iterations (each fixes the violators or releases one bound); the
+        result is clipped to the box whether or not the iteration has converged.
+
+    Returns
+    -------
+    ndarray (K,)
+        The torque tau (N m), every |tau_i| <= `limit`: B0^-1 a itself when that lies inside
+        the box.
 
     Examples
     --------
@@ -153,8 +162,27 @@ class Controller:
         return self._disc.d_hat if self._disc is not None else self._zeros
 
     def law_gains(self) -> tuple[np.ndarray, ...]:  # pragma: no cover
-        """(kp, kv, lam, D, eta0), each (K,): this controller's parameters of
-        :func:`udesmc.control.smc.feedback_law` (the one definition of the three laws)."""
+        """This controller's parameters of :func:`udesmc.control.smc.feedback_law` (the one
+        definition of the three laws); each subclass gives its own.
+
+        Returns
+        -------
+        kp : ndarray (K,)
+            Proportional gain (1/s^2).
+        kv : ndarray (K,)
+            Rate gain (1/s).
+        lam : ndarray (K,)
+            Surface slope lambda (1/s), Eq. (20).
+        D : ndarray (K,)
+            Constant part of the switching gain (rad/s^2), Eq. (24).
+        eta0 : ndarray (K,)
+            Reaching gain (rad/s^2), Eq. (25).
+
+        Raises
+        ------
+        NotImplementedError
+            In this base class.
+        """
         raise NotImplementedError
 
     def _feedback(self, theta, rate, ref_pos, ref_vel, ref_acc) -> np.ndarray:
@@ -163,7 +191,37 @@ class Controller:
         return feedback_law(theta, rate, ref_pos, ref_vel, ref_acc, *self._law)[0]
 
     def output(self, theta, ref_pos, ref_vel, ref_acc, true_rate=None) -> np.ndarray:
-        """Commanded torque tau (N m), Eq. (11), at the current sample; arrays (K,)."""
+        """Commanded torque tau (N m), Eq. (11), at the current sample.
+
+        tau = (u_d + v) / b with u_d = -d_hat from the estimator state at this sample (zero
+        without UDE) and v the feedback law at the rate the controller has (observed, or the
+        true rate); tau = H0 (u_d + v) with a nominal input matrix. With ``hold="foh"`` the
+        estimator update begun by the last :meth:`advance` is first completed with `theta`.
+
+        Parameters
+        ----------
+        theta : array_like (K,)
+            Joint angles theta_k measured at this sample (rad).
+        ref_pos, ref_vel, ref_acc : array_like (K,)
+            Reference angle (rad), rate (rad/s) and acceleration (rad/s^2) at this sample.
+        true_rate : array_like (K,), optional
+            The true joint rates (rad/s): required by a controller on the true rates
+            (``uses_true_rate``, the SMC baseline), ignored by the others. Such a controller
+            has no state and also takes rows (n, K) of samples in every argument (without
+            torque allocation, which acts on one sample).
+
+        Returns
+        -------
+        ndarray (K,)
+            The commanded torque tau (N m), (n, K) for rows of samples; with a `torque_limit`
+            that it exceeds, the allocated torque of :func:`allocate_torque` instead.
+
+        Raises
+        ------
+        DesignError
+            If a controller on the true rates gets no `true_rate`, or a controller with an
+            estimator was built without a sample time.
+        """
         if self.uses_true_rate:
             if true_rate is None:
                 raise DesignError(f"{self.name}: output() needs true_rate (this controller uses the true joint rates)")
@@ -183,7 +241,13 @@ class Controller:
         return tau
 
     def torque_matrix(self) -> np.ndarray:
-        """M (K, K) with tau = M a, Eq. (11): diag(1/b), or H0 with a nominal input matrix (N m s^2/rad)."""
+        """M (K, K) with tau = M a, Eq. (11): diag(1/b), or H0 with a nominal input matrix.
+
+        Returns
+        -------
+        ndarray (K, K)
+            A new matrix M (N m s^2/rad): diag(1/b_ii), or H0^T = H0 (H0 is symmetric).
+        """
         return np.diag(self._inv_b) if self._H0 is None else self._H0.T.copy()
 
     def advance(self, theta, tau_used) -> None:
@@ -191,12 +255,40 @@ class Controller:
 
         With a nominal input matrix the estimator takes a = B0 tau_used (rad/s^2). With
         ``hold="foh"`` the update is completed by the next :meth:`output` (theta_{k+1}).
+        A controller without estimator (the SMC baseline) has nothing to advance.
+
+        Parameters
+        ----------
+        theta : array_like (K,)
+            The joint angles theta_k given to :meth:`output` at this sample (rad).
+        tau_used : array_like (K,)
+            The torque the estimator takes over the sample (N m): the commanded torque or the
+            saturated one, the caller's choice.
         """
         if self._disc is not None:
             self._disc.step(theta, tau_used if self.input_matrix is None else tau_used @ self.input_matrix)
 
     def linear_feedback(self, linearise_switching: bool = False) -> tuple[np.ndarray, np.ndarray]:
-        """(kp (1/s^2), kv (1/s)) of the linear part of v, see the module docstring."""
+        """(kp, kv) of the linear part of v, v_lin = ref_acc - kv (rate - ref_vel) - kp (theta - ref_pos).
+
+        Parameters
+        ----------
+        linearise_switching : bool
+            Replace the switching term k sgn(s) of Eq. (22) by its linearisation eta0 s near
+            s = 0 (sliding-mode controllers); a law without switching term ignores it.
+
+        Returns
+        -------
+        kp : ndarray (K,)
+            Gain on the angle error (1/s^2).
+        kv : ndarray (K,)
+            Gain on the rate error (1/s).
+
+        Raises
+        ------
+        NotImplementedError
+            In this base class.
+        """
         raise NotImplementedError
 
     @property
@@ -226,12 +318,31 @@ class _SlidingMode(Controller):
         super().__init__(b, sample_time, estimator, hold, torque_limit)
 
     def law_gains(self):
-        """Eq. (22): kp = 0, kv = lam."""
+        """Eq. (22): kp = 0, kv = lam.
+
+        Returns
+        -------
+        kp, kv, lam, D, eta0 : ndarray (K,)
+            Zeros (1/s^2), lam (1/s), lam (1/s), D (rad/s^2), eta0 (rad/s^2).
+        """
         return np.zeros(self.n_joints), self.lam, self.lam, self.D, self.eta0
 
     def linear_feedback(self, linearise_switching=False):
         """Linear part of Eq. (22): kv = lam, kp = 0; with the switching term linearised
-        (k sgn(s) ~ eta0 s near s = 0) kv = lam + eta0 and kp = eta0 lam."""
+        (k sgn(s) ~ eta0 s near s = 0) kv = lam + eta0 and kp = eta0 lam.
+
+        Parameters
+        ----------
+        linearise_switching : bool
+            Include the linearised switching term.
+
+        Returns
+        -------
+        kp : ndarray (K,)
+            Gain on the angle error (1/s^2).
+        kv : ndarray (K,)
+            Gain on the rate error (1/s).
+        """
         if linearise_switching:
             return self.eta0 * self.lam, self.lam + self.eta0
         return np.zeros(self.n_joints), self.lam.copy()
@@ -239,6 +350,33 @@ class _SlidingMode(Controller):
 
 class SMC(_SlidingMode):
     """Controller 1: chattering-eliminating SMC on the true joint rates, no UDE (Table 3).
+
+    Eq. (22) with d_hat = 0: v = ref_acc - lam (rate - ref_vel) - k sgn(s), k of Eq. (24)-(25),
+    on the TRUE joint rates (``uses_true_rate``); tau of Eq. (11). No state: :meth:`output`
+    needs `true_rate`, :meth:`advance` does nothing.
+
+    Parameters
+    ----------
+    lam : float or array_like (K,)
+        Slope lambda of the sliding surface (1/s), Eq. (20), > 0.
+    eta0 : float or array_like (K,)
+        Reaching gain eta_0 (rad/s^2), Eq. (25), >= 0.
+    D : float or array_like (K,)
+        Constant part D of the switching gain (rad/s^2), Eq. (24), >= 0 (without UDE there is no
+        estimation error to cover; Table 3 may leave it 0).
+    b : array_like (K,) or (K, K)
+        Nominal input gains b_ii (1/(kg m^2)), Eq. (10), or a nominal input matrix B0 = H0^-1
+        (see the module notes).
+    sample_time : float, optional
+        Controller period T_s (s), > 0; the law has no state, so it runs without one.
+    torque_limit : float, optional
+        Torque allocation under this limit (N m), see the module notes; None (default) in the
+        paper's runs.
+
+    Raises
+    ------
+    DesignError
+        If a gain is not finite and positive (lam, b) or non-negative (eta0, D), or has not K entries.
 
     Examples
     --------
@@ -258,12 +396,66 @@ class SMC(_SlidingMode):
 
     @classmethod
     def from_gains(cls, gains, b, sample_time=None) -> "SMC":
-        """From :class:`udesmc.config.SMCGains` (Table 3)."""
+        """From :class:`udesmc.config.SMCGains` (Table 3).
+
+        Parameters
+        ----------
+        gains : udesmc.config.SMCGains
+            lam (1/s), eta0 and D (rad/s^2) per joint.
+        b : array_like (K,) or (K, K)
+            Nominal input gains (1/(kg m^2)) or input matrix B0, as for :class:`SMC`.
+        sample_time : float, optional
+            T_s (s).
+
+        Returns
+        -------
+        SMC
+            Without torque allocation.
+        """
         return cls(gains.lam, gains.eta0, gains.D, b, sample_time)
 
 
 class SMCUDE(_SlidingMode):
     """Controller 3: SMC + UDE + robust velocity observer (Table 2), Eq. (30).
+
+    Eq. (22) on the observed rate x_hat2 of the observer (Eq. 29) with u_d = -d_hat of the UDE
+    (Eq. 14-18), tau of Eq. (11). Give the observer as `observer_poles` or as `observer_gain`,
+    not both.
+
+    Parameters
+    ----------
+    lam : float or array_like (K,)
+        Slope lambda of the sliding surface (1/s), Eq. (20), > 0.
+    eta0 : float or array_like (K,)
+        Reaching gain eta_0 (rad/s^2), Eq. (25), >= 0.
+    D : float or array_like (K,)
+        Bound D on the UDE estimation error |d_tilde| (rad/s^2), Eq. (19), (24), >= 0.
+    tf : float or array_like (K,)
+        UDE filter time constant t_f (s), Eq. (15), > 0.
+    observer_poles : array_like (2,) or (K, 2), or None
+        Eigenvalues of A - L C of each joint's observer (1/s), Eq. (29), in the open left
+        half-plane: one pair for every joint or a pair per joint. None: `observer_gain` gives
+        the observer.
+    b : array_like (K,) or (K, K)
+        Nominal input gains b_ii (1/(kg m^2)), Eq. (10), or a nominal input matrix B0 = H0^-1
+        (see the module notes).
+    sample_time : float or None
+        Controller period T_s (s), > 0. None gives the continuous-time description only (what
+        the linear analysis reads); :meth:`output` then refuses to run.
+    hold : {"zoh", "foh"}
+        How the sampled estimator treats the measured angle between samples
+        (:meth:`udesmc.control.Estimator.discretise`); "zoh" in the paper's runs.
+    torque_limit : float, optional
+        Torque allocation under this limit (N m), see the module notes; None (default) in the
+        paper's runs.
+    observer_gain : array_like (K, 2), optional
+        The observer gain [beta1 (1/s), beta2 (1/s^2)] per joint, instead of `observer_poles`.
+
+    Raises
+    ------
+    DesignError
+        If both or neither of `observer_poles` and `observer_gain` are given, a pole is not in the
+        open left half-plane, or a gain is out of range (see :class:`SMC`, :class:`Estimator`).
 
     Examples
     --------
@@ -284,12 +476,66 @@ class SMCUDE(_SlidingMode):
 
     @classmethod
     def from_gains(cls, gains, b, sample_time, hold="zoh") -> "SMCUDE":
-        """From :class:`udesmc.config.SMCUDEGains` (Table 2)."""
+        """From :class:`udesmc.config.SMCUDEGains` (Table 2).
+
+        Parameters
+        ----------
+        gains : udesmc.config.SMCUDEGains
+            lam (1/s), eta0 and D (rad/s^2), tf (s) and the observer pole pairs (1/s) per joint.
+        b : array_like (K,) or (K, K)
+            Nominal input gains (1/(kg m^2)) or input matrix B0, as for :class:`SMCUDE`.
+        sample_time : float or None
+            T_s (s); None: the continuous-time description only.
+        hold : {"zoh", "foh"}
+            The sampled estimator's hold.
+
+        Returns
+        -------
+        SMCUDE
+            Without torque allocation.
+        """
         return cls(gains.lam, gains.eta0, gains.D, gains.tf, gains.observer_poles, b, sample_time, hold)
 
 
 class PDUDE(Controller):
     """Controller 2: PD + UDE with the robust velocity observer (Table 4).
+
+    v = ref_acc - kd (rate_hat - ref_vel) - kp (theta - ref_pos) on the observed rate, with
+    u_d = -d_hat of the UDE (Eq. 14-18) and tau of Eq. (11). Give the observer as
+    `observer_poles` or as `observer_gain`, not both.
+
+    Parameters
+    ----------
+    kp : float or array_like (K,)
+        Proportional gain on the angle error (1/s^2), > 0.
+    kd : float or array_like (K,)
+        Derivative gain on the rate error (1/s), > 0.
+    tf : float or array_like (K,)
+        UDE filter time constant t_f (s), Eq. (15), > 0.
+    observer_poles : array_like (2,) or (K, 2), or None
+        Eigenvalues of A - L C of each joint's observer (1/s), Eq. (29), in the open left
+        half-plane: one pair for every joint or a pair per joint. None: `observer_gain` gives
+        the observer.
+    b : array_like (K,) or (K, K)
+        Nominal input gains b_ii (1/(kg m^2)), Eq. (10), or a nominal input matrix B0 = H0^-1
+        (see the module notes).
+    sample_time : float or None
+        Controller period T_s (s), > 0. None gives the continuous-time description only (what
+        the linear analysis reads); :meth:`output` then refuses to run.
+    hold : {"zoh", "foh"}
+        How the sampled estimator treats the measured angle between samples
+        (:meth:`udesmc.control.Estimator.discretise`); "zoh" in the paper's runs.
+    torque_limit : float, optional
+        Torque allocation under this limit (N m), see the module notes; None (default) in the
+        paper's runs.
+    observer_gain : array_like (K, 2), optional
+        The observer gain [beta1 (1/s), beta2 (1/s^2)] per joint, instead of `observer_poles`.
+
+    Raises
+    ------
+    DesignError
+        If both or neither of `observer_poles` and `observer_gain` are given, a pole is not in the
+        open left half-plane, or a gain is not finite and > 0.
 
     Examples
     --------
@@ -312,14 +558,50 @@ class PDUDE(Controller):
 
     @classmethod
     def from_gains(cls, gains, b, sample_time, hold="zoh") -> "PDUDE":
-        """From :class:`udesmc.config.PDUDEGains` (Table 4)."""
+        """From :class:`udesmc.config.PDUDEGains` (Table 4).
+
+        Parameters
+        ----------
+        gains : udesmc.config.PDUDEGains
+            kp (1/s^2), kd (1/s), tf (s) and the observer pole pairs (1/s) per joint.
+        b : array_like (K,) or (K, K)
+            Nominal input gains (1/(kg m^2)) or input matrix B0, as for :class:`PDUDE`.
+        sample_time : float or None
+            T_s (s); None: the continuous-time description only.
+        hold : {"zoh", "foh"}
+            The sampled estimator's hold.
+
+        Returns
+        -------
+        PDUDE
+            Without torque allocation.
+        """
         return cls(gains.kp, gains.kd, gains.tf, gains.observer_poles, b, sample_time, hold)
 
     def law_gains(self):
-        """v = ref_acc - kd (rate - ref_vel) - kp (theta - ref_pos): no switching term."""
+        """v = ref_acc - kd (rate - ref_vel) - kp (theta - ref_pos): no switching term.
+
+        Returns
+        -------
+        kp, kv, lam, D, eta0 : ndarray (K,)
+            kp (1/s^2), kd (1/s), and zeros for lam, D and eta0.
+        """
         z = np.zeros(self.n_joints)
         return self.kp, self.kd, z, z, z
 
     def linear_feedback(self, linearise_switching=False):
-        """(kp, kd): the PD law is linear."""
+        """(kp, kd): the PD law is linear.
+
+        Parameters
+        ----------
+        linearise_switching : bool
+            Ignored: the law has no switching term.
+
+        Returns
+        -------
+        kp : ndarray (K,)
+            Copy of the proportional gain (1/s^2).
+        kv : ndarray (K,)
+            Copy of the derivative gain kd (1/s).
+        """
         return self.kp.copy(), self.kd.copy()

@@ -31,7 +31,50 @@ def _label(f, name: str) -> str:
 
 @dataclass
 class TrackingRuns:
-    """The runs behind the section (for its figures and detail tables); the verdicts are in `findings`."""
+    """The runs behind the section (for its figures and detail tables); the verdicts are in `findings`.
+
+    Made by :func:`compute`; "the designs" are the configuration's (``ctx.designs``), each run with its
+    own structure (:func:`udesmc.studies.report_data.run_report_designs`).
+
+    Attributes
+    ----------
+    setup : udesmc.sim.scenario.ScenarioSetup
+        The scenario on its true plant with the main design's nominal model
+        (:func:`udesmc.studies.report_data.main_design`).
+    study : udesmc.sim.results.Study
+        The designs on `setup`, keyed by design name (Table 5, Figures 4-7).
+    comparison : dict
+        {design name: :class:`udesmc.studies.paper.JointComparison`}: the linear analysis against
+        `study` (:func:`udesmc.studies.paper.linear_comparison`).
+    study_other : udesmc.sim.results.Study
+        The designs with the other nominal b of Eq. (9)-(10), `other_b`.
+    other_b : str
+        That nominal model: ``"free_floating"`` for a main design on the paper's b, else ``"paper"``
+        (:func:`udesmc.studies.report_data.other_nominal`).
+    decoupled : udesmc.sim.results.Study
+        The designs on their own decoupled model as the plant (r = 1,
+        :func:`udesmc.sim.decoupled.decoupled_setup`).
+    decoupled_comparison : dict
+        {design name: JointComparison} of `decoupled`.
+    momentum : udesmc.sim.results.Study
+        The designs with Eq. (40) off for `momentum_time_s` (the momentum must stay at zero).
+    momentum_time_s : float
+        Length of that run (s): 2 s, or the scenario's duration if shorter.
+    sounds : dict
+        {nominal model ("coupled", "diagonal"): :class:`udesmc.studies.sound.SoundDesign`}: the
+        designs beyond the paper that the design tools found and ran.
+    sound_errors : dict
+        {nominal model: str}: why the design tools found no design for it.
+    zoh : udesmc.studies.sound.SoundDesign or None
+        The best sound design's zero-order-hold counterpart
+        (:func:`udesmc.studies.sound.zoh_counterpart`); None without a best design, when it already
+        uses ZOH, or when no ZOH estimator passes.
+    gain_spread : dict or None
+        How far a diagonal b can match H*(q)^-1 along the references
+        (:func:`udesmc.studies.sound.gain_spread`); None without a diagonal sound design.
+    findings : udesmc.studies.report_data.TrackingFindings
+        The section's verdicts.
+    """
 
     setup: object
     study: object
@@ -475,7 +518,22 @@ def _designs(runs) -> list[str]:
 
 
 def render(ctx, runs: TrackingRuns) -> Section:
-    """The section from the computed runs and findings (formatting only)."""
+    """The section from the computed runs and findings (formatting only).
+
+    Parameters
+    ----------
+    ctx : ReportContext
+        The configuration; not read here (`runs` carries all the section shows).
+    runs : TrackingRuns
+        From :func:`compute`.
+
+    Returns
+    -------
+    Section
+        Markdown (Table 5, the other measures, the ranking, the linear analysis, the designs beyond
+        the paper), the figures (Figures 4-7 and the section's own), the data and the sound
+        designs' design files (:func:`design_files`).
+    """
     from ..studies.report_data import design_dict
 
     f = runs.findings
@@ -548,5 +606,18 @@ def _summary(study) -> dict:
 
 
 def build(ctx, progress=None) -> Section:
-    """Compute the section, then render it."""
+    """Compute the section, then render it.
+
+    Parameters
+    ----------
+    ctx : ReportContext
+        The configuration (files and the objects built from them).
+    progress : callable(step: str, done: int, total: int), optional
+        Called as the section's steps run (the library never prints).
+
+    Returns
+    -------
+    Section
+        :func:`render` of :func:`compute`.
+    """
     return render(ctx, compute(ctx, progress))

@@ -42,7 +42,21 @@ def figure_png_bytes(fig) -> bytes:
 
 
 def figure_ref(section: str, key: str) -> str:
-    """Relative path the report uses for figure `key` of `section`."""
+    """Relative path the report uses for figure `key` of `section`.
+
+    Parameters
+    ----------
+    section : str
+        The section's name (:attr:`Section.name`, its file stem).
+    key : str
+        The figure's key in :attr:`Section.figures`.
+
+    Returns
+    -------
+    str
+        ``"figures/<section>_<key>.png"``, relative to the report folder (where :meth:`Section.render`
+        puts the figure's PNG).
+    """
     return f"figures/{section}_{key}.png"
 
 
@@ -75,7 +89,18 @@ class Section:
     files: dict = field(default_factory=dict)
 
     def render(self) -> dict[str, bytes]:
-        """All files of the section as {relative path: bytes}, rendered in memory."""
+        """All files of the section as {relative path: bytes}, rendered in memory.
+
+        Each figure is rendered to PNG (:func:`figure_png_bytes`) and then closed.
+
+        Returns
+        -------
+        dict of str -> bytes
+            Paths relative to the report folder: the section's :attr:`files`, one PNG per figure
+            at :func:`figure_ref` ``(name, key)``, ``<name>.md`` (the title as a heading, then the
+            markdown; UTF-8) and ``<name>.json`` (:attr:`data` made JSON-ready by
+            :func:`udesmc.util.to_jsonable`, indented).
+        """
         import matplotlib.pyplot as plt
 
         files = dict(self.files)

@@ -133,19 +133,58 @@ class ClosedLoopLibrary:
         self.fn = {f.name: f.bind(lib) for f in CLOSED_LOOP_FUNCTIONS}
 
     def arguments(self, name: str, **values) -> tuple:
-        """The checked positional arguments of `name` (:meth:`udesmc.model.cabi.CFunction.arguments`)."""
+        """The checked positional arguments of `name` (:meth:`udesmc.model.cabi.CFunction.arguments`).
+
+        The shapes' named dimensions N, K and P are the kernel's (``kernel.dims``); the scalar
+        arguments (n, B, ...) count as dimensions under their own names.
+
+        Parameters
+        ----------
+        name : str
+            A function of :data:`CLOSED_LOOP_FUNCTIONS` (``"udesmc_cl_rhs"``, ``"udesmc_cl_rk4"``
+            or ``"udesmc_sampled"``).
+        **values
+            Every argument by its C name: scalars as numbers, arrays as numpy arrays (``None``
+            for an optional one).
+
+        Returns
+        -------
+        tuple
+            The ctypes arguments in C order: scalars as int/float, arrays as their data addresses.
+
+        Raises
+        ------
+        KeyError
+            If `name` is not one of :data:`CLOSED_LOOP_FUNCTIONS`.
+        TypeError
+            If an argument is missing or unknown.
+        ValueError
+            If an array does not fit the table (dtype, shape, contiguity, writeability).
+        """
         return _BY_NAME[name].arguments(self.kernel.dims, **values)
 
     def call(self, name: str, **values) -> int:
         """Call `name` with its arguments by name, every array checked first.
 
+        Parameters
+        ----------
+        name : str
+            A function of :data:`CLOSED_LOOP_FUNCTIONS`.
+        **values
+            Every argument by its C name, as for :meth:`arguments`; the output arrays are
+            written in place.
+
         Returns
         -------
         int
-            The function's status.
+            The function's status (its meaning per function: :data:`CLOSED_LOOP_FUNCTIONS`).
 
         Raises
         ------
+        KeyError
+            If `name` is not one of :data:`CLOSED_LOOP_FUNCTIONS`.
+        TypeError
+            If an argument is missing or unknown.
         ValueError
             If an array does not fit the table (dtype, shape, contiguity, writeability).
         """
@@ -177,7 +216,20 @@ def library(robot) -> ClosedLoopLibrary | None:
 
 
 def available(robot) -> bool:
-    """True if the compiled closed loops run for this robot (the C kernel and its extension built)."""
+    """True if the compiled closed loops run for this robot (the C kernel and its extension built).
+
+    The first call for a kernel builds (or loads from the cache) the extension, as :func:`library`.
+
+    Parameters
+    ----------
+    robot : udesmc.model.SpaceRobot or a duck-typed plant
+        A plant whose ``backend`` is not "c" (a stand-in) has no compiled closed loops.
+
+    Returns
+    -------
+    bool
+        ``library(robot) is not None``.
+    """
     return library(robot) is not None
 
 
@@ -309,7 +361,24 @@ class ClosedLoopField:
         return self.out[0].copy()
 
     def batch(self, X) -> np.ndarray:
-        """The derivatives (batch, 2N) at the states X (batch, 2N)."""
+        """The derivatives (batch, 2N) at the states X (batch, 2N).
+
+        Parameters
+        ----------
+        X : array_like (batch, 2N)
+            States (q, qd), as many rows as the `batch` the field was built with, all at the
+            references in ``ref``.
+
+        Returns
+        -------
+        ndarray (batch, 2N)
+            (qd, qdd) of each state, a new array.
+
+        Raises
+        ------
+        numpy.linalg.LinAlgError
+            If a mass matrix is not positive definite.
+        """
         self.X[:] = X
         if self._fn(*self._many):
             raise np.linalg.LinAlgError("mass matrix is not positive definite")

@@ -61,13 +61,29 @@ def paper_controllers(gains, b, sample_time: float, names=CONTROLLER_NAMES, hold
     Parameters
     ----------
     gains : Gains
+        The three controllers' gains (:func:`udesmc.config.load_gains`).
     b : array_like, shape (K,) or (K, K)
-        Nominal input gains (Eq. 10), or a nominal input matrix H0^-1 (a coupled nominal model).
+        Nominal input gains (Eq. 10) (1/(kg m^2)), or a nominal input matrix H0^-1 (a coupled
+        nominal model).
     sample_time : float
         T_s (s).
     names : sequence of {"smc", "pd-ude", "smc-ude"}
+        The controllers to build, in this order (default all three).
     hold : {"zoh", "foh"}
-        The estimators' treatment of the angle between samples ("zoh" in the paper's runs).
+        The estimators' treatment of the angle between samples ("zoh" in the paper's runs); the
+        SMC baseline has no estimator.
+
+    Returns
+    -------
+    list
+        One controller per name, in the order of `names`: :class:`~udesmc.control.SMC` (Table 3),
+        :class:`~udesmc.control.PDUDE` (Table 4), :class:`~udesmc.control.SMCUDE` (Table 2), none
+        with torque allocation.
+
+    Raises
+    ------
+    ConfigError
+        If a name is not one of :data:`CONTROLLER_NAMES`.
     """
     from ..control.controllers import PDUDE, SMC, SMCUDE
 
@@ -283,6 +299,26 @@ def closed_loop_rhs(setup: ScenarioSetup, controller):
     tau = sat(controller law at (theta, true rate, reference(t))) + load torque, then the
     true plant's forward dynamics with Eq. (40). Used by :func:`run_continuous` and by
     independent integrators (scipy) in the checks.
+
+    Parameters
+    ----------
+    setup : ScenarioSetup
+        The true plant, the references, the saturation (N m), the load torque (N m) and the
+        perturbation of Eq. (40) (:func:`udesmc.sim.scenario.prepare`).
+    controller : object
+        ``uses_true_rate`` True and ``output(theta, ref_pos, ref_vel, ref_acc, true_rate=...)``
+        depending only on its arguments (the SMC baseline).
+
+    Returns
+    -------
+    callable
+        ``f(t, x) -> xdot``: at time t (s) and state x = (q, qd) (2N,) of the true plant, the
+        derivative (qd, qdd) (2N,), the references evaluated at t (:func:`udesmc.config.reference.reference`).
+
+    Raises
+    ------
+    ConfigError
+        If the controller has estimator states (``uses_true_rate`` false or missing).
     """
     _check_stateless(controller)
     robot = setup.true_robot
@@ -350,6 +386,11 @@ def run_continuous(setup: ScenarioSetup, controller, step: float, *, duration: f
         its Fortran driver, not from Python) with `rtol`/`atol`, integrated in pieces split
         where the references stop and reported at the instants k h (m k h with
         `record_every`). A recorded state beyond ``scenario.bounds`` raises as in "rk4".
+    rtol : float
+        Relative tolerance of the scipy methods; "rk4" ignores it.
+    atol : float, optional
+        Absolute tolerance of the scipy methods, in the units of the state (m, rad, m/s,
+        rad/s); default ``rtol * 1e-2``. "rk4" ignores it.
     compiled : bool, optional
         True: the law, saturation and model evaluated in C (the law printed to C from
         :func:`udesmc.control.smc.feedback_law`); with "rk4" the whole integration is ONE
@@ -493,7 +534,21 @@ def scalar_reference_rows(spec):
 
 
 def scalar_reference(spec):
-    """``ref(t) -> (pos, vel, acc)``, each (K,): :func:`scalar_reference_rows` split."""
+    """``ref(t) -> (pos, vel, acc)``, each (K,): :func:`scalar_reference_rows` split.
+
+    Parameters
+    ----------
+    spec : ReferenceSpec
+        The scenario's references (``scenario.reference``): amplitudes (rad), shapes,
+        frequency (rad/s) and stop time (s).
+
+    Returns
+    -------
+    callable
+        ``ref(t)`` for one time t (s, a float): the reference angle (rad), rate (rad/s) and
+        acceleration (rad/s^2), each ndarray (K,), as :func:`udesmc.config.reference.reference`
+        gives them at t.
+    """
     rows = scalar_reference_rows(spec)
     K = len(spec.amplitude)
 
