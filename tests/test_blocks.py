@@ -236,8 +236,8 @@ def test_linearised_loop_is_the_coupled_matrix(robot, name):
 
 
 def test_cli_blocks_json_and_text(tmp_path):
-    r = subprocess.run([sys.executable, "-m", "udesmc", "blocks", "--design", "smc", "--json"], capture_output=True,
-                       text=True, timeout=300)
+    r = subprocess.run([sys.executable, "-m", "udesmc", "blocks", "--controller", "smc", "--json"],
+                       capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
     doc = json.loads(r.stdout)
     assert doc["states"] == 18 and [b["name"] for b in doc["blocks"]] == ["plant", "actuator", "torque", "law",
@@ -248,3 +248,58 @@ def test_cli_blocks_json_and_text(tmp_path):
     r = subprocess.run([sys.executable, "-m", "udesmc", "blocks", "--params", str(bad)], capture_output=True,
                        text=True, timeout=300)
     assert r.returncode == 2 and "Traceback" not in r.stderr and r.stdout == ""
+
+
+def test_cli_blocks_on_another_robot_and_a_design_file(robot_files, tmp_path):
+    """Any robot: the derived designs by default; a design file's design runs as given, a kind missing from the
+    designs or a design with torque allocation is refused in one line."""
+    from udesmc.config.design import design_to_toml, load_designs
+
+    rf = robot_files["one_arm_two_links"]
+    r = subprocess.run([sys.executable, "-m", "udesmc", "blocks", "--params", str(rf), "--json"],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    doc = json.loads(r.stdout)
+    assert doc["kind"] == "smc-ude" and doc["design"].startswith("derived")
+    assert doc["states"] == 2 * 5 + 3 * 2                   # plant (base 3 + 2 joints), estimator 3 per joint
+    paper = load_designs()
+    one = tmp_path / "one.toml"
+    one.write_text(design_to_toml([paper[1]]))               # the paper's PD + UDE alone
+    r = subprocess.run([sys.executable, "-m", "udesmc", "blocks", "--design", str(one), "--controller", "pd-ude",
+                        "--json"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert json.loads(r.stdout)["design"] == paper[1].name
+    r = subprocess.run([sys.executable, "-m", "udesmc", "blocks", "--design", str(one)], capture_output=True,
+                       text=True, timeout=300)
+    assert r.returncode == 2 and "--controller" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_closed_loop_takes_a_design_file(setup, tmp_path):
+    """closed_loop(design=FILE) builds the design as udesmc simulate --design does: its controller's law and
+    estimator, and the estimator fed the torque the design's structure says (not the scenario's)."""
+    import dataclasses
+
+    from udesmc.config.design import design_to_toml, load_designs
+    from udesmc.errors import ConfigError
+    from udesmc.sim.design import build_controller, design_setup
+
+    d = load_designs()[2]
+    d = dataclasses.replace(d, name="commanded-feed", structure=dataclasses.replace(d.structure,
+                                                                                    estimator_torque="commanded"))
+    path = tmp_path / "d.toml"
+    path.write_text(design_to_toml([d]))
+    loop = closed_loop(setup=setup, design=str(path))
+    ctrl = build_controller(d, design_setup(d, setup))
+    obs = next(s for s in loop.syslist if s.name == "observer")
+    assert "tau_cmd[0]" in obs.input_labels and "tau_sat[0]" not in obs.input_labels
+    law = next(s for s in loop.syslist if s.name == "law")
+    for k, g in zip(("kp", "kv", "lam", "D", "eta0"), ctrl.law_gains()):
+        np.testing.assert_array_equal(law.params[k], g)
+    ref = observer_block(ctrl, "tau_cmd")
+    np.testing.assert_array_equal(obs.A, ref.A)
+    np.testing.assert_array_equal(obs.B, ref.B)
+    # the same loop from the Design object itself
+    same = closed_loop(setup=setup, design=d)
+    assert same.nstates == loop.nstates
+    with pytest.raises(ConfigError, match="no_such.toml"):
+        closed_loop(setup=setup, design=str(tmp_path / "no_such.toml"))

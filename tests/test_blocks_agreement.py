@@ -1,12 +1,17 @@
 """control.input_output_response of the block-diagram loop against the engine.
 
 * SMC baseline, the whole 16 s scenario: the blocks against the engine's continuous mode
-  (``run_continuous`` with DOP853, rtol 1e-11), within 1e-5 rad. The one full-length check.
+  (``run_continuous`` with DOP853, rtol 1e-11), within 1e-5 rad.
 * A stable SMC + UDE design from the design tools (``propose_design``), continuous estimator, over
   the first 0.1 s (the start at the torque limit): the blocks against an
   independent right-hand side assembled from the engine's pieces (the model's ``rhs``,
   ``feedback_law``, the estimator's own ``derivative``, not its matrices) integrated by DOP853,
-  within 1e-5 rad. The engine's continuous mode takes controllers without states only.
+  within 1e-5 rad.
+* A stable SMC + UDE design of the design tools with the chattering-free law (D = 0: k(s) sgn(s) =
+  eta0 (1 - e^-|s|) sgn(s) is Lipschitz), continuous estimator, over the whole 16 s scenario: the
+  blocks (RK45, rtol 1e-7) against the engine's continuous mode with estimator states
+  (``run_continuous``, DOP853 rtol 1e-10), within 1e-5 rad (2.4e-7 rad seen). With D > 0 the
+  D sgn(s) switching collapses every adaptive step on s = 0, which is why the run above is 0.1 s.
 * The engine's sampled loop approaches the continuous blocks' response as T_s shrinks: first
   order (the zero-order hold delays the torque by T_s / 2), observed rate between 0.8 and 1.3 for
   T_s = 1.25, 0.625, 0.3125 ms over 2 s (1.4e-4, 6.9e-5, ... rad). Above about 2 ms the sampled
@@ -119,3 +124,22 @@ def test_stable_smc_ude_design_blocks_equal_independent_field(setup):
     err = np.max(np.abs(th - sol.y[N - K:N].T))
     assert err <= TOL, err
     assert np.max(np.abs(sol.y[N - K:N])) > 0.005
+
+
+def test_stable_smc_ude_blocks_equal_engine_continuous_over_the_scenario(setup):
+    from udesmc.linear import propose_design
+
+    sc = setup.scenario
+    angles = setup.reference(np.linspace(0.0, sc.reference.stop_time, 61))[0]
+    design = propose_design(setup.robot, angles, plants=(setup.true_robot,), sample_time=sc.sample_time,
+                            margin=0.5, reference_spec=sc.reference)
+    assert design.margin >= 0.5
+    ctrl = dataclasses.replace(design, D=np.zeros(setup.n_joints)).controller(None)
+    t, th = blocks_response(closed_loop(setup=setup, design=ctrl), sc.duration, 1e-7, "RK45")
+    ref = engine.run_continuous(setup, ctrl, DT_OUT, method="DOP853", rtol=1e-10, atol=1e-12)
+    N, K = setup.true_robot.n_dof, setup.n_joints
+    np.testing.assert_allclose(ref.t, t, atol=1e-12)
+    err = np.max(np.abs(th - ref.x[:, N - K:N]))
+    assert err <= TOL, err
+    assert np.max(np.abs(ref.x[:, N - K:N])) > 0.1                # the joints did move
+    assert np.abs(ref.tau_cmd).max() > setup.saturation           # the start is at the torque limit

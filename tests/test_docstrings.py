@@ -38,7 +38,7 @@ import udesmc
 #: module is documented when it is merged.
 NOT_YET: set[str] = set()
 #: How many modules NOT_YET held when the last modules were merged into it (it may only shrink).
-NOT_YET_AT_START = 32
+NOT_YET_AT_START = 0
 
 EXCLUDED_PACKAGES = ("udesmc.cli",)
 

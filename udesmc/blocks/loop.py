@@ -58,12 +58,15 @@ def make_design(design, setup):
 
     Parameters
     ----------
-    design : Controller, str or None
-        A controller of :mod:`udesmc.control` (used as given); one of ``"smc"``, ``"pd-ude"``,
-        ``"smc-ude"`` (the paper's gains of ``udesmc.config.load_gains()`` with the set-up's
-        nominal b, as :func:`udesmc.sim.engine.paper_controllers` builds them); None: ``"smc-ude"``.
+    design : Controller, Design, str, Path or None
+        A controller of :mod:`udesmc.control` (used as given); a :class:`udesmc.config.Design`
+        (built as ``udesmc simulate --design`` builds it: its nominal model on the set-up's robot,
+        sampled at the scenario's T_s); the path of a design file (its first ``smc-ude`` design,
+        else its first design); one of ``"smc"``, ``"pd-ude"``, ``"smc-ude"`` (the paper's gains of
+        ``udesmc.config.load_gains()`` with the set-up's nominal b, as
+        :func:`udesmc.sim.engine.paper_controllers` builds them); None: ``"smc-ude"``.
     setup : ScenarioSetup
-        The set-up whose nominal b and sample time a named design takes.
+        The set-up whose robot, nominal b and sample time the design takes.
 
     Returns
     -------
@@ -72,27 +75,50 @@ def make_design(design, setup):
     Raises
     ------
     ConfigError
-        For an unknown name or an object that is not a controller.
+        For an unknown name, an unreadable or invalid design file (naming it), a design for another
+        joint count, or an object that is not a controller.
     """
+    return _loop_design(design, setup)[0]
+
+
+def _loop_design(design, setup):
+    """(controller, estimator torque signal) of a loop: ``"tau_sat"`` or ``"tau_cmd"``, from the design's
+    structure for a design (file), else from the scenario's options."""
+    from pathlib import Path
+
+    from ..config.design import Design, load_designs
+    from ..sim.engine import CONTROLLER_NAMES
+
     if design is None:
         design = "smc-ude"
+    if isinstance(design, Path) or (isinstance(design, str) and design not in CONTROLLER_NAMES
+                                    and (design.endswith(".toml") or Path(design).exists())):
+        found = load_designs(design, setup.n_joints)
+        design = next((d for d in found if d.kind == "smc-ude"), found[0])
+    opts = setup.scenario.controller
+    if isinstance(design, Design):
+        from ..sim.design import build_controller, design_setup
+
+        st = design.structure
+        ctrl = build_controller(design, design_setup(design, setup))
+        return ctrl, "tau_sat" if (st.anti_windup or st.estimator_torque == "saturated") else "tau_cmd"
+    feed = "tau_sat" if (opts.anti_windup or opts.estimator_torque == "saturated") else "tau_cmd"
     if isinstance(design, str):
         from ..config import load_gains
-        from ..sim.engine import CONTROLLER_NAMES, paper_controllers
+        from ..sim.engine import paper_controllers
 
         if design not in CONTROLLER_NAMES:
-            raise ConfigError("", "design", design, f"must be one of {', '.join(CONTROLLER_NAMES)} "
-                              "or a controller of udesmc.control")
-
-        hold = setup.scenario.controller.estimator_hold
-        return paper_controllers(load_gains(), setup.nominal_input, setup.sample_time, [design], hold)[0]
+            raise ConfigError("", "design", design, f"must be one of {', '.join(CONTROLLER_NAMES)}, a design "
+                              "file (.toml), a Design or a controller of udesmc.control")
+        hold = opts.estimator_hold
+        return paper_controllers(load_gains(), setup.nominal_input, setup.sample_time, [design], hold)[0], feed
     if not (hasattr(design, "law_gains") and hasattr(design, "torque_matrix")):
-        raise ConfigError("", "design", design, "must be a controller of udesmc.control or a paper "
-                          "controller name (smc, pd-ude, smc-ude)")
+        raise ConfigError("", "design", design, "must be a controller of udesmc.control, a Design, a design "
+                          "file or a paper controller name (smc, pd-ude, smc-ude)")
     if design.n_joints != setup.n_joints:
         raise ConfigError("", "design", design.name,
                           f"has {design.n_joints} joints, the robot {setup.n_joints}")
-    return design
+    return design, feed
 
 
 def closed_loop(robot=None, design=None, scenario=None, *, setup=None, estimator: str = "split",
@@ -103,8 +129,9 @@ def closed_loop(robot=None, design=None, scenario=None, *, setup=None, estimator
     ----------
     robot : SpaceRobot, optional
         Nominal robot (default ``udesmc.model.load()``); the loop's plant is the scenario's true plant.
-    design : Controller or str, optional
-        See :func:`make_design` (default the paper's SMC + UDE).
+    design : Controller, Design, str or Path, optional
+        See :func:`make_design` (default the paper's SMC + UDE); a design file or a Design runs as
+        ``udesmc simulate --design`` runs it.
     scenario : Scenario, optional
         Default the paper's (``udesmc/data/paper_scenario.toml``).
     setup : ScenarioSetup, optional
@@ -120,8 +147,9 @@ def closed_loop(robot=None, design=None, scenario=None, *, setup=None, estimator
         Input ``wrench[0..2]`` (the base wrench, zero in the paper: the robot floats freely);
         outputs ``theta[i]`` (rad), ``theta_dot[i]`` (rad/s), ``tau_cmd[i]``, ``tau_sat[i]`` (N m)
         and, with a UDE, ``x_hat2[i]`` (rad/s) and ``d_hat[i]`` (rad/s^2). States: the plant's
-        (q, qd), then the estimator's. The estimators take the torque the scenario says
-        (``controller.estimator_torque``, or the saturated one with ``anti_windup``).
+        (q, qd), then the estimator's. The estimators take the torque the design's structure says
+        (a Design or design file) or else the scenario's (``controller.estimator_torque``; the
+        saturated one with ``anti_windup``).
 
     Raises
     ------
@@ -142,11 +170,9 @@ def closed_loop(robot=None, design=None, scenario=None, *, setup=None, estimator
     if estimator not in ESTIMATORS:
         raise ConfigError("", "estimator", estimator, f"must be one of {', '.join(ESTIMATORS)}")
     setup = loop_setup(robot, scenario, setup)
-    ctrl = make_design(design, setup)
+    ctrl, tau_est = _loop_design(design, setup)
     robot_true = setup.true_robot
     K = setup.n_joints
-    opts = setup.scenario.controller
-    tau_est = "tau_sat" if (opts.anti_windup or opts.estimator_torque == "saturated") else "tau_cmd"
     blocks = [plant_block(robot_true, setup.perturbation),
               actuator_block(K, setup.saturation, setup.load_torque)]
     has_ude = ctrl.estimator is not None

@@ -4,29 +4,73 @@ from __future__ import annotations
 
 from ._common import add_common, print_json
 
-__all__ = ["register", "run"]
+__all__ = ["register", "run", "describe", "pick_design"]
 
-DESIGNS = ("smc", "pd-ude", "smc-ude")
+KINDS = ("smc", "pd-ude", "smc-ude")
 
 
 def register(sub) -> None:
     p = sub.add_parser("blocks", help="the closed loop of Figure 2 as python-control blocks: blocks and connections")
-    add_common(p, params=True, gains=False, scenario=True)
-    p.add_argument("--design", choices=DESIGNS, default="smc-ude",
-                   help="which of the paper's controllers the loop runs (default: smc-ude, Table 2)")
+    add_common(p, params=True, gains=True, scenario=True, designs=True)
+    p.add_argument("--controller", choices=KINDS, default="smc-ude",
+                   help="the loop runs the first design of this kind (default: smc-ude; of the paper's Tables 2-4 "
+                        "for the paper's robot, of the derived designs for any other robot, or of --design)")
     p.add_argument("--estimator", choices=("split", "combined"), default="split",
                    help="observer and UDE as two blocks (default) or as the estimator's one linear system")
     p.set_defaults(func=run)
 
 
-def describe(robot=None, scenario=None, design: str = "smc-ude", estimator: str = "split") -> dict:
-    """What ``udesmc blocks`` prints: the loop's blocks and connections (library data only)."""
+def pick_design(designs, kind: str = "smc-ude"):
+    """The design a loop runs: the first of `kind` (a design with torque allocation only if no other has it).
+
+    Parameters
+    ----------
+    designs : sequence of Design
+    kind : {"smc", "pd-ude", "smc-ude"}
+
+    Returns
+    -------
+    Design
+
+    Raises
+    ------
+    ConfigError
+        If no design is of that kind (naming ``--controller``).
+    """
+    from ..errors import ConfigError
+
+    of_kind = [d for d in designs if d.kind == kind]
+    if not of_kind:
+        raise ConfigError("", "--controller", kind, "no design of this kind is given "
+                          f"(designs: {', '.join(d.name for d in designs) or 'none'})")
+    return next((d for d in of_kind if d.structure.torque != "allocate"), of_kind[0])
+
+
+def describe(cfg, kind: str = "smc-ude", estimator: str = "split") -> dict:
+    """What ``udesmc blocks`` prints: the loop's blocks and connections (library data only).
+
+    Parameters
+    ----------
+    cfg : Configuration
+        Robot, scenario and designs (:func:`udesmc.studies.defaults.configuration`).
+    kind : str
+        Which design runs (:func:`pick_design`).
+    estimator : {"split", "combined"}
+
+    Returns
+    -------
+    dict
+    """
     from ..blocks import closed_loop, connection_rows
+    from ..model.summary import display_source
     from ..sim.scenario import prepare
 
-    setup = prepare(scenario, robot)
+    design = pick_design(cfg.designs, kind)
+    setup = prepare(cfg.scenario, cfg.robot)
     loop = closed_loop(setup=setup, design=design, estimator=estimator)
-    return {"scenario": setup.scenario.source, "design": design, "estimator": estimator, "name": loop.name,
+    return {"robot": display_source(cfg.robot.params.source), "scenario": display_source(cfg.scenario.source),
+            "design": design.name, "design_source": display_source(design.source), "kind": design.kind,
+            "estimator": estimator, "name": loop.name,
             "states": loop.nstates, "inputs": list(loop.input_labels), "outputs": list(loop.output_labels),
             "blocks": [{"name": s.name, "kind": type(s).__name__, "states": s.nstates, "inputs": s.ninputs,
                         "outputs": s.noutputs, "dt": s.dt} for s in loop.syslist],
@@ -34,15 +78,14 @@ def describe(robot=None, scenario=None, design: str = "smc-ude", estimator: str 
 
 
 def run(args) -> int:
-    from ..config import load_scenario
-    from ..model import load
+    from ._common import resolve
 
-    doc = describe(load(args.params), load_scenario(args.scenario), args.design, args.estimator)
+    doc = describe(resolve(args), args.controller, args.estimator)
     if args.json:
         print_json(doc)
         return 0
-    print(f"{doc['name']}: {doc['design']} on {doc['scenario']}, {doc['states']} states, "
-          f"inputs {', '.join(doc['inputs'])}")
+    print(f"{doc['name']}: design {doc['design']} ({doc['kind']}, {doc['design_source']}) on {doc['robot']}, "
+          f"scenario {doc['scenario']}; {doc['states']} states, inputs {', '.join(doc['inputs'])}")
     print("\nblocks")
     _print_rows(["block", "kind", "states", "inputs", "outputs"],
                 [[b["name"], b["kind"], b["states"], b["inputs"], b["outputs"]] for b in doc["blocks"]])

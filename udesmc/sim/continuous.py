@@ -62,8 +62,8 @@ class EstimatorLoop:
         est = getattr(controller, "estimator", None)
         if est is None or not hasattr(controller, "law_gains"):
             raise ConfigError("", "controller", getattr(controller, "name", controller),
-                              "the continuous estimator loop needs a controller of udesmc.control with an "
-                              "observer and UDE")
+                              "the continuous mode needs a controller with true joint rates (uses_true_rate) "
+                              "or a controller of udesmc.control with an observer and UDE")
         opts = setup.scenario.controller
         feed = estimator_torque or opts.estimator_torque
         if feed not in ("commanded", "saturated"):

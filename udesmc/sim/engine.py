@@ -364,7 +364,8 @@ def _compiled_law(controller):
 
 def run_continuous(setup: ScenarioSetup, controller, step: float, *, duration: float | None = None,
                    record_every: int | None = None, method: str = "rk4", rtol: float = 1e-6,
-                   atol: float | None = None, compiled: bool | None = None) -> TrackingResult:
+                   atol: float | None = None, compiled: bool | None = None, estimator_torque: str | None = None,
+                   anti_windup: bool | None = None) -> TrackingResult:
     """Integrate the continuous-time closed loop with fixed-step RK4 (step h in s) or scipy.
 
     The law is evaluated in every RK4 stage (no zero-order hold). References are
@@ -404,6 +405,11 @@ def run_continuous(setup: ScenarioSetup, controller, step: float, *, duration: f
         controller's ``output`` in numpy around the model call. Default: compiled when the C
         kernel is loaded and the controller's law qualifies (the library's controllers
         without torque allocation).
+    estimator_torque : {"commanded", "saturated"}, optional
+        What a controller's estimator takes (as in :func:`run`); default the scenario's option.
+    anti_windup : bool, optional
+        Default the scenario's option; as in :func:`run`. Both are ignored for a controller
+        without estimator states.
 
     Returns
     -------
@@ -421,7 +427,7 @@ def run_continuous(setup: ScenarioSetup, controller, step: float, *, duration: f
         With ``.partial`` when a recorded state leaves ``scenario.bounds`` or the integrator fails.
     """
     stateless = bool(getattr(controller, "uses_true_rate", False))
-    loop = None if stateless else EstimatorLoop(setup, controller)
+    loop = None if stateless else EstimatorLoop(setup, controller, estimator_torque, anti_windup)
     sc = setup.scenario
     T = sc.duration if duration is None else float(duration)
     n = int(round(T / step)) if step > 0 else 0
