@@ -130,24 +130,29 @@ def test_verdict_rule():
 
 def test_report_cache_computes_once_then_reads(tmp_path, monkeypatch, setup):
     """The report section's cache: the first call computes and writes atomically, the second reads the same
-    result; another configuration (other gains) has another key."""
+    result; another configuration (other designs, another window) has another key; the file a design came from
+    does not count."""
     import dataclasses
 
     import udesmc.studies.limit_cycle as lc
+    from udesmc.config.design import load_designs
     from udesmc.report.blocks import cached_limit_cycle_study
 
     calls = []
 
-    def fake(setup_, gains_):
-        calls.append(gains_)
-        return {"gains": gains_.source, "n": len(calls)}
+    def fake(setup_, designs_, settle):
+        calls.append(designs_)
+        return {"designs": [d.name for d in designs_], "n": len(calls), "settle": settle}
 
     monkeypatch.setattr(lc, "limit_cycle_study", fake)
-    gains = load_gains()
-    first, cached1 = cached_limit_cycle_study(setup, gains, folder=tmp_path)
-    second, cached2 = cached_limit_cycle_study(setup, gains, folder=tmp_path)
+    designs = load_designs()
+    first, cached1 = cached_limit_cycle_study(setup, designs, folder=tmp_path)
+    second, cached2 = cached_limit_cycle_study(setup, designs, folder=tmp_path)
     assert (cached1, cached2) == (False, True) and first == second and len(calls) == 1
-    other = dataclasses.replace(gains, smc_ude=dataclasses.replace(gains.smc_ude, tf=0.04))
+    moved = [dataclasses.replace(d, source="/elsewhere/d.toml") for d in designs]
+    assert cached_limit_cycle_study(setup, moved, folder=tmp_path)[1]
+    other = [dataclasses.replace(d, tf=(0.04,) * d.n_joints) if d.tf is not None else d for d in designs]
     _, cached3 = cached_limit_cycle_study(setup, other, folder=tmp_path)
-    assert not cached3 and len(calls) == 2
+    _, cached4 = cached_limit_cycle_study(setup, designs, folder=tmp_path, settle=0.5)
+    assert not cached3 and not cached4 and len(calls) == 3
     assert not [p for p in (tmp_path / "limit_cycle").iterdir() if p.suffix != ".pkl"]   # no temporary left

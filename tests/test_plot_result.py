@@ -140,7 +140,7 @@ def test_limit_cycle_study_plot(lin):
     rows = [LimitCycleRow(m, "smc-ude", 1, 1.0, None, 0, absent, float("nan"), float("nan"), True,
                           "saturated fraction", 0.0) for m in ("decoupled", "full")]
     s = LimitCycleStudy(rows, {("decoupled", "smc-ude"): [dfa], ("full", "smc-ude"): [dfa]}, (1.0, 2.0), 10.0,
-                        0.2, 0.05, "saturated", {})
+                        0.2, 0.05, {"smc-ude": "saturated"}, {})
     check(s.plot("smc-ude", 1), 2, xlabel="Re L(jw)")
 
 

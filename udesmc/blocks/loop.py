@@ -22,7 +22,7 @@ from ..util import PlotResult
 from .systems import (actuator_block, estimator_block, law_block, observer_block, plant_block, reference_block,
                       torque_block, ude_block, vector)
 
-__all__ = ["closed_loop", "loop_setup", "make_design", "connection_rows", "Connection", "plot_diagram",
+__all__ = ["closed_loop", "loop_setup", "make_design", "pick_design", "connection_rows", "Connection", "plot_diagram",
            "equilibrium_state", "ESTIMATORS"]
 
 #: how the estimator appears in the loop: the observer and the UDE as two blocks, or one block
@@ -119,6 +119,33 @@ def _loop_design(design, setup):
         raise ConfigError("", "design", design.name,
                           f"has {design.n_joints} joints, the robot {setup.n_joints}")
     return design, feed
+
+
+def pick_design(designs, kind: str | None = "smc-ude"):
+    """The design a loop runs: the first of `kind` (one with torque allocation only if no other has it).
+
+    Parameters
+    ----------
+    designs : sequence of Design
+    kind : {"smc", "pd-ude", "smc-ude"} or None
+        None: the first SMC + UDE, else the first PD + UDE, else the first SMC, preferring designs
+        without torque allocation (which has no block) over every kind.
+
+    Returns
+    -------
+    Design
+
+    Raises
+    ------
+    ConfigError
+        If no design is of that kind (naming ``--controller``), or there is no design.
+    """
+    order = [kind] if kind is not None else ["smc-ude", "pd-ude", "smc"]
+    of_kind = [d for k in order for d in designs if d.kind == k]
+    if not of_kind:
+        raise ConfigError("", "--controller", kind, "no design of this kind is given "
+                          f"(designs: {', '.join(d.name for d in designs) or 'none'})")
+    return next((d for d in of_kind if d.structure.torque != "allocate"), of_kind[0])
 
 
 def closed_loop(robot=None, design=None, scenario=None, *, setup=None, estimator: str = "split",

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from ._common import add_common, print_json
 
-__all__ = ["register", "run", "describe", "pick_design"]
+__all__ = ["register", "run", "describe"]
 
 KINDS = ("smc", "pd-ude", "smc-ude")
 
@@ -20,32 +20,6 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
-def pick_design(designs, kind: str = "smc-ude"):
-    """The design a loop runs: the first of `kind` (a design with torque allocation only if no other has it).
-
-    Parameters
-    ----------
-    designs : sequence of Design
-    kind : {"smc", "pd-ude", "smc-ude"}
-
-    Returns
-    -------
-    Design
-
-    Raises
-    ------
-    ConfigError
-        If no design is of that kind (naming ``--controller``).
-    """
-    from ..errors import ConfigError
-
-    of_kind = [d for d in designs if d.kind == kind]
-    if not of_kind:
-        raise ConfigError("", "--controller", kind, "no design of this kind is given "
-                          f"(designs: {', '.join(d.name for d in designs) or 'none'})")
-    return next((d for d in of_kind if d.structure.torque != "allocate"), of_kind[0])
-
-
 def describe(cfg, kind: str = "smc-ude", estimator: str = "split") -> dict:
     """What ``udesmc blocks`` prints: the loop's blocks and connections (library data only).
 
@@ -54,14 +28,14 @@ def describe(cfg, kind: str = "smc-ude", estimator: str = "split") -> dict:
     cfg : Configuration
         Robot, scenario and designs (:func:`udesmc.studies.defaults.configuration`).
     kind : str
-        Which design runs (:func:`pick_design`).
+        Which design runs (:func:`udesmc.blocks.pick_design`).
     estimator : {"split", "combined"}
 
     Returns
     -------
     dict
     """
-    from ..blocks import closed_loop, connection_rows
+    from ..blocks import closed_loop, connection_rows, pick_design
     from ..model.summary import display_source
     from ..sim.scenario import prepare
 

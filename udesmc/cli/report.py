@@ -8,13 +8,15 @@ __all__ = ["register", "run"]
 
 
 def register(sub) -> None:
-    p = add_parser(sub, "report", "write the model, stability and tracking report (Markdown + figures)",
-                   "Write the model, stability and tracking report (Markdown, JSON and figures) for a robot,\n"
-                   "a scenario and designs into a folder. The folder is checked before anything is computed.")
+    from ..report import SECTIONS
+
+    p = add_parser(sub, "report", "write the model, stability, tracking and blocks report (Markdown + figures)",
+                   "Write the model, stability, tracking and blocks report (Markdown, JSON and figures) for a\n"
+                   "robot, a scenario and designs into a folder. The folder is checked before anything is computed.")
     add_common(p, params=True, gains=True, scenario=True, designs=True)
     p.add_argument("--out", default="reports", metavar="DIR", help="output folder (default: reports)")
     p.add_argument("--section", action="append", default=None, metavar="NAME",
-                   help="only this section (repeatable): model, stability, tracking")
+                   help=f"only this section (repeatable): {', '.join(SECTIONS)}")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr (--json implies it)")
     p.set_defaults(func=run)
 

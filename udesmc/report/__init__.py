@@ -14,7 +14,7 @@ from .writer import Section, atomic_write_bytes, atomic_write_text
 
 __all__ = ["SECTIONS", "ReportContext", "build_report", "write_report", "Section"]
 
-SECTIONS = ("model", "stability", "tracking")
+SECTIONS = ("model", "stability", "tracking", "blocks")
 
 
 @dataclass

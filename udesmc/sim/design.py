@@ -88,7 +88,7 @@ def _make(design: Design, b, sample_time, torque_limit):
     return c
 
 
-def build_controller(design: Design, setup: ScenarioSetup):
+def build_controller(design: Design, setup: ScenarioSetup, continuous: bool = False):
     """The controller `design` describes, sampled at the scenario's T_s, for `setup`'s robot.
 
     Parameters
@@ -96,6 +96,9 @@ def build_controller(design: Design, setup: ScenarioSetup):
     design : Design
     setup : ScenarioSetup
         From :func:`udesmc.sim.scenario.prepare`.
+    continuous : bool
+        True: without a sample time, the continuous-time description the linear analysis reads
+        (:mod:`udesmc.linear`), with the design's own nominal b.
 
     Returns
     -------
@@ -112,7 +115,7 @@ def build_controller(design: Design, setup: ScenarioSetup):
     nm = design_nominal(design, setup)
     b = np.asarray(nm.controller_input, dtype=float)
     limit = setup.saturation if design.structure.torque == "allocate" else None
-    return _make(design, b, setup.sample_time, limit)
+    return _make(design, b, None if continuous else setup.sample_time, limit)
 
 
 def analysis_controller(design: Design):

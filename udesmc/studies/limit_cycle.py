@@ -1,10 +1,12 @@
 """Limit cycles at the torque limit: the describing function's prediction against the nonlinear runs.
 
-For the paper's PD + UDE and SMC + UDE (printed gains) and each joint:
+For each design with a UDE (the paper's PD + UDE and SMC + UDE with their printed gains by default;
+any robot's designs; not those with torque allocation or a coupled nominal model, see
+:func:`eligible`) and each joint:
 
 * predicted - :func:`udesmc.linear.describing.describing_function` on the joint's loop as
   implemented (switching term linearised, the saturation the only nonlinearity), with the
-  plant's input gain r b: r = 1 for the controllers' own decoupled model
+  plant's input gain r b: r = 1 for the design's own decoupled model
   (:mod:`udesmc.sim.decoupled`), and for the full model the r the run shows, the mean over
   the measuring window of diag(H*(q)^-1)_i / b_i of the true plant (the per-joint analysis's
   view of the coupled robot: the other joints and the base free, their torques ignored);
@@ -31,9 +33,9 @@ from ..util import PlotResult
 from ..linear import LoopParameters
 from ..linear.describing import JointDescribingFunction, LimitCyclePrediction, describing_function
 from ..sim.decoupled import decoupled_setup
-from ..sim.engine import paper_controllers, run
 
-__all__ = ["MeasuredCycle", "LimitCycleRow", "LimitCycleStudy", "limit_cycle_study", "measure_cycle", "MODELS"]
+__all__ = ["MeasuredCycle", "LimitCycleRow", "LimitCycleStudy", "limit_cycle_study", "measure_cycle", "eligible",
+           "MODELS"]
 
 MODELS = ("decoupled", "full")
 
@@ -216,10 +218,12 @@ class LimitCycleStudy:
         Relative tolerance of the verdict (-).
     min_saturated_fraction : float
         Threshold of "present" (-).
-    estimator_torque : str
-        What the estimators took (``"saturated"`` or ``"commanded"``).
+    estimator_torque : dict
+        {design: what its estimator took, ``"saturated"`` or ``"commanded"``}.
     wall_s : dict
-        ``{"runs": s, "describing_function": s}``.
+        ``{"runs": s, "describing_function": s}`` (not in :meth:`to_dict`: wall times are not results).
+    skipped : dict
+        {design: why it is not analysed} (:func:`eligible`).
     """
 
     rows: list
@@ -228,8 +232,9 @@ class LimitCycleStudy:
     limit: float
     tolerance: float
     min_saturated_fraction: float
-    estimator_torque: str
+    estimator_torque: dict
     wall_s: dict
+    skipped: dict = field(default_factory=dict)
 
     def row(self, model: str, controller: str, joint: int) -> LimitCycleRow:
         """The row of one (model, controller, joint).
@@ -257,14 +262,16 @@ class LimitCycleStudy:
                 return r
         raise KeyError((model, controller, joint))
 
-    def example(self) -> tuple[str, int]:
+    def example(self) -> tuple[str, int] | None:
         """(controller, joint 1-based) to show: the first full-model row with a predicted stable cycle,
-        else the first row.
+        else the first row; None without rows.
 
         Returns
         -------
-        tuple of (str, int)
+        tuple of (str, int) or None
         """
+        if not self.rows:
+            return None
         for r in self.rows:
             if r.model == "full" and r.predicted is not None:
                 return r.controller, r.joint
@@ -293,12 +300,12 @@ class LimitCycleStudy:
         """
         return {"window_s": list(self.window), "limit": self.limit, "tolerance": self.tolerance,
                 "min_saturated_fraction": self.min_saturated_fraction, "estimator_torque": self.estimator_torque,
-                "wall_s": self.wall_s, "holds_all": {m: bool(self.holds(m).all()) for m in MODELS},
+                "skipped": dict(self.skipped), "holds_all": {m: bool(self.holds(m).all()) for m in MODELS},
                 "holds_count": {m: int(self.holds(m).sum()) for m in MODELS},
                 "rows": [r.to_dict() for r in self.rows],
                 "analyses": {f"{m}/{c}": [a.to_dict() for a in v] for (m, c), v in self.analyses.items()}}
 
-    def plot(self, controller: str = "pd-ude", joint: int = 1):
+    def plot(self, controller: str = "paper-pd-ude", joint: int = 1):
         """The describing-function plots of one joint (1-based) on both models side by side, the measured
         cycle marked: -1/N(a) at the measured amplitude, and L(jw) at the measured frequency.
 
@@ -341,18 +348,40 @@ class LimitCycleStudy:
         return PlotResult(fig, axes)
 
 
-def limit_cycle_study(setup, gains, names=("pd-ude", "smc-ude"), settle: float = 1.0, tolerance: float = 0.2,
-                      min_saturated_fraction: float = 0.05, models=MODELS, runs: dict | None = None) -> LimitCycleStudy:
+def eligible(design) -> str | None:
+    """Why `design` cannot enter the per-joint describing-function analysis, or None when it can.
+
+    Parameters
+    ----------
+    design : Design
+
+    Returns
+    -------
+    str or None
+        The reason: no UDE, torque allocation, or a coupled nominal model (the per-joint loop takes one
+        input gain b_i per joint).
+    """
+    st = design.structure
+    if design.kind not in ("pd-ude", "smc-ude"):
+        return "no UDE; the per-joint loop as implemented needs one"
+    if st.torque == "allocate":
+        return "torque allocation; the saturation is then not the only nonlinearity"
+    if st.nominal == "coupled" or (st.nominal == "explicit" and st.H0 is not None):
+        return "a coupled nominal model H0; the per-joint loop takes one input gain b_i per joint"
+    return None
+
+
+def limit_cycle_study(setup, designs, settle: float = 1.0, tolerance: float = 0.2,
+                      min_saturated_fraction: float = 0.05, models=MODELS) -> LimitCycleStudy:
     """Predicted (describing function) against measured (nonlinear runs) limit cycles, per joint.
 
     Parameters
     ----------
     setup : ScenarioSetup
         The scenario on the full model (:func:`udesmc.sim.scenario.prepare`).
-    gains : Gains
-        The printed gains (Tables 2 and 4).
-    names : sequence of {"pd-ude", "smc-ude"}
-        Controllers with a UDE (the per-joint loop of :mod:`udesmc.linear` needs one).
+    designs : sequence of Design
+        The designs to study; those :func:`eligible` refuses are listed in ``skipped`` with the reason.
+        Each runs as ``udesmc simulate --design`` runs it (its nominal model, hold, estimator feed).
     settle : float
         The window starts `settle` s after the references stop (s).
     tolerance : float
@@ -360,23 +389,20 @@ def limit_cycle_study(setup, gains, names=("pd-ude", "smc-ude"), settle: float =
     min_saturated_fraction : float
         Fraction of the window's samples at the limit from which a limit cycle counts as present.
     models : sequence of {"decoupled", "full"}
-        The plant models run: the controllers' own decoupled model and the full robot.
-    runs : dict, optional
-        {model: Study} already run with these controllers (e.g. cached); missing ones are run.
+        The plant models run: each design's own decoupled model (r = 1) and the full robot.
 
     Returns
     -------
     LimitCycleStudy
+        Rows keyed by design name.
 
     Raises
     ------
     ConfigError
-        For a controller without UDE, an unknown model or a window outside the run.
+        For an unknown model or a window outside the run.
     """
-    names = tuple(names)
-    bad = [n for n in names if n not in ("pd-ude", "smc-ude")]
-    if bad:
-        raise ConfigError("", "names", bad[0], "must be 'pd-ude' or 'smc-ude' (controllers with a UDE)")
+    from ..sim.design import build_controller, design_setup, run_designs
+
     bad = [m for m in models if m not in MODELS]
     if bad:
         raise ConfigError("", "models", bad[0], f"must be one of {', '.join(MODELS)}")
@@ -385,23 +411,23 @@ def limit_cycle_study(setup, gains, names=("pd-ude", "smc-ude"), settle: float =
     if not start < sc.duration:
         raise ConfigError(sc.source, "duration", sc.duration, f"leaves no window after the stop + {settle:g} s")
     limit = setup.saturation
-    opts = sc.controller
-    est_torque = "saturated" if (opts.anti_windup or opts.estimator_torque == "saturated") else "commanded"
-    hold = opts.estimator_hold
-    runs = dict(runs or {})
-    t0 = time.perf_counter()
-    for m in models:
-        if m not in runs:
-            s = decoupled_setup(setup) if m == "decoupled" else setup
-            runs[m] = run(s, paper_controllers(gains, s.nominal_input, s.sample_time, names, hold), keep_going=True)
-    t_runs = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    ctrls = {c.name: c for c in paper_controllers(gains, setup.nominal_input, None, names)}
-    rows, analyses = [], {}
-    for m in models:
-        for name in names:
-            res = runs[m][name]
-            params = LoopParameters.from_controller(ctrls[name], linearise_switching=True)
+    skipped = {d.name: why for d in designs if (why := eligible(d)) is not None}
+    chosen = [d for d in designs if d.name not in skipped]
+    feeds, rows, analyses = {}, [], {}
+    t_runs = t_df = 0.0
+    for d in chosen:
+        st = d.structure
+        feed = "saturated" if (st.anti_windup or st.estimator_torque == "saturated") else "commanded"
+        feeds[d.name] = feed
+        own = design_setup(d, setup)
+        t0 = time.perf_counter()
+        runs = {m: run_designs(decoupled_setup(own) if m == "decoupled" else own, [d], keep_going=True)[d.name]
+                for m in models}
+        t_runs += time.perf_counter() - t0
+        t0 = time.perf_counter()
+        params = LoopParameters.from_controller(build_controller(d, own, continuous=True), linearise_switching=True)
+        for m in models:
+            res = runs[m]
             if m == "decoupled":
                 r = np.ones(setup.n_joints)
             else:
@@ -409,17 +435,17 @@ def limit_cycle_study(setup, gains, names=("pd-ude", "smc-ude"), settle: float =
                 r = res.b_ratio()[sel].mean(axis=0)
             dfs = []
             for j in range(setup.n_joints):
-                dfa = describing_function(params, j, limit, r=float(r[j]), estimator_torque=est_torque)
+                dfa = describing_function(params, j, limit, r=float(r[j]), estimator_torque=feed)
                 dfs.append(dfa)
                 meas = measure_cycle(res, j, limit, start, min_saturated_fraction)
                 pred = dfa.stable_cycle
                 ra, rw, ok, what, val = _verdict(pred, meas, tolerance)
-                rows.append(LimitCycleRow(model=m, controller=name, joint=j + 1, r=float(r[j]), predicted=pred,
+                rows.append(LimitCycleRow(model=m, controller=d.name, joint=j + 1, r=float(r[j]), predicted=pred,
                                           n_predicted=len(dfa.predictions), measured=meas, amplitude_ratio=ra,
                                           frequency_ratio=rw, holds=bool(ok), decided_by=what, deciding_value=val))
-            analyses[(m, name)] = dfs
-    t_df = time.perf_counter() - t0
+            analyses[(m, d.name)] = dfs
+        t_df += time.perf_counter() - t0
     return LimitCycleStudy(rows=rows, analyses=analyses, window=(start, sc.duration), limit=limit,
                            tolerance=float(tolerance), min_saturated_fraction=float(min_saturated_fraction),
-                           estimator_torque=est_torque, wall_s={"runs": t_runs, "describing_function": t_df})
-
+                           estimator_torque=feeds, wall_s={"runs": t_runs, "describing_function": t_df},
+                           skipped=skipped)

@@ -31,7 +31,7 @@ __all__ = ["PHASES", "Progress", "is_paper_configuration", "paper_configuration_
            "DesignOutcome", "design_outcome", "TrackingFindings", "tracking_findings", "Claim", "claims",
            "filter_joint_rule", "KIND_TEXT", "roles", "main_design", "design_loop", "with_nominal", "other_nominal",
            "flipped_estimator_torque", "run_report_designs", "sound_design_file", "design_name", "design_dict",
-           "OBSERVER_TOLERANCE_PERCENT", "VALUES_TOLERANCE"]
+           "OBSERVER_TOLERANCE_PERCENT", "VALUES_TOLERANCE", "LimitCycleFindings", "limit_cycle_findings"]
 
 #: The parts of a run, in order: the start transient, tracking, and from the references' stop to the end.
 PHASES = ("start", "tracking", "stop")
@@ -1264,3 +1264,75 @@ def claims(stability: StabilityFindings | None, tracking: TrackingFindings | Non
                 ("SMC + UDE removes the chattering of SMC", "The observer recovers the joint rates",
                  "Table 5 ranking: SMC + UDE best on every joint", "Table 5 values")]
     return tuple(out)
+
+
+# --- the blocks section ---------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class LimitCycleFindings(_Dict):
+    """The blocks section's verdicts: which design the block diagram shows, and where the describing function's
+    prediction of the limit cycles holds.
+
+    Parameters
+    ----------
+    loop_design : str or None
+        The design the block diagram is built for; None when no design of the configuration has blocks.
+    loop_kind : str or None
+    no_loop_reason : str
+        Why there is no diagram ("" with one).
+    analysed : tuple of str
+        The designs of the describing-function study.
+    skipped : dict
+        {design: why it is not analysed}.
+    holds_count : dict
+        {model: rows where the prediction holds}.
+    rows_count : dict
+        {model: rows}.
+    holds_by_design : dict
+        {design: {model: [holds, rows]}}.
+    cycles_present : dict
+        {model: rows whose run shows a limit cycle at the torque limit}.
+    cycles_predicted : dict
+        {model: rows with a predicted stable cycle}.
+    """
+
+    loop_design: str | None
+    loop_kind: str | None
+    no_loop_reason: str
+    analysed: tuple
+    skipped: dict
+    holds_count: dict
+    rows_count: dict
+    holds_by_design: dict
+    cycles_present: dict
+    cycles_predicted: dict
+
+
+def limit_cycle_findings(study, loop_design, no_loop_reason: str = "") -> LimitCycleFindings:
+    """:class:`LimitCycleFindings` of a :class:`~udesmc.studies.limit_cycle.LimitCycleStudy`.
+
+    Parameters
+    ----------
+    study : LimitCycleStudy
+    loop_design : Design or None
+        The design whose loop the section draws.
+    no_loop_reason : str
+        Why no loop is drawn (with `loop_design` None).
+
+    Returns
+    -------
+    LimitCycleFindings
+    """
+    models = sorted({r.model for r in study.rows}, key=lambda m: ("decoupled", "full").index(m))
+    analysed = tuple(dict.fromkeys(r.controller for r in study.rows))
+    by = {d: {m: [int(sum(r.holds for r in study.rows if r.controller == d and r.model == m)),
+                  int(sum(1 for r in study.rows if r.controller == d and r.model == m))] for m in models}
+          for d in analysed}
+    return LimitCycleFindings(
+        loop_design=None if loop_design is None else loop_design.name,
+        loop_kind=None if loop_design is None else loop_design.kind, no_loop_reason=no_loop_reason,
+        analysed=analysed, skipped=dict(study.skipped),
+        holds_count={m: int(sum(r.holds for r in study.rows if r.model == m)) for m in models},
+        rows_count={m: int(sum(1 for r in study.rows if r.model == m)) for m in models},
+        holds_by_design=by,
+        cycles_present={m: int(sum(r.measured.present for r in study.rows if r.model == m)) for m in models},
+        cycles_predicted={m: int(sum(r.predicted is not None for r in study.rows if r.model == m)) for m in models})
