@@ -62,3 +62,25 @@ def test_docstring_edits_keep_the_key():
     changed = b'def f(x):\n    """One text."""\n    return x + 2\n'
     assert optimal._code_text(src) == optimal._code_text(other)
     assert optimal._code_text(src) != optimal._code_text(changed)
+
+
+def test_shipped_lower_bounds_are_keyed_to_the_code_and_equal_a_new_solve(setup, tmp_path, monkeypatch):
+    """The lower bounds shipped in udesmc/data/bound/ (the default configuration's three windows): their names
+    are the cache keys of the code as it is, and the linear programmes solved again, with the shipped files
+    and the cache out of sight, give the same bounds (1e-12 relative)."""
+    from udesmc.studies import bound
+
+    shipped = {w: bound.shipped_lower_path(setup, w) for w in bound.WINDOWS if w != "tracking"}
+    for w, path in shipped.items():
+        assert path.exists(), f"no shipped lower bound {path.name} for the {w} window: run udesmc report with an " \
+                              "empty cache and copy its bound/ entries into udesmc/data/bound/"
+    got = {w: bound._read_lower(p) for w, p in shipped.items()}
+    monkeypatch.setenv("UDESMC_CACHE_DIR", str(tmp_path))
+    monkeypatch.setattr(bound, "shipped_lower_path", lambda *a, **k: tmp_path / "none.json")
+    fresh = bound.limit_brackets(setup, tuple(shipped), achievable="none")
+    for w, lo in got.items():
+        new = fresh[w].lower
+        assert new.row_percent == pytest.approx(lo.row_percent, rel=1e-12), w
+        np.testing.assert_allclose(new.per_joint_percent, lo.per_joint_percent, rtol=1e-12, atol=1e-15)
+        np.testing.assert_array_equal(new.per_joint_resolved, lo.per_joint_resolved)
+        assert new.window_s == lo.window_s and new.initial_state == lo.initial_state

@@ -20,4 +20,5 @@ def test_benchmark_report_quick_prints_one_json_line():
     doc = json.loads(lines[0])
     d = doc["default_threads"]
     assert doc["sections"] == ["model"] and d["warm_s"] > 0
-    assert 0 < d["sections_s"]["model"] <= d["sections_s"]["total"] <= d["warm_s"]
+    # the sections' times come from their own process, the report's from another: each is consistent alone
+    assert 0 < d["sections_s"]["model"] <= d["sections_s"]["total"]

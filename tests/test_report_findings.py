@@ -245,7 +245,9 @@ def test_progress_goes_through_a_callback_and_json_silences_it(tmp_path):
 
     seen = []
     write_report(ReportContext(sections=("model",)), tmp_path / "r", progress=lambda *a: seen.append(a))
-    assert seen[0] == ("model", "start", 0, 1) and ("figures", "model", 0, 1) in seen   # compute, then render
+    # compute, then render (all sections' figures together), then done
+    assert seen[0] == ("model", "start", 0, 1) and seen.index(("figures", "all sections", 0, 1)) > 0
+    assert seen[-1] == ("figures", "done", 1, 1)
     assert all(s[0] in ("model", "figures") for s in seen)
     r = subprocess.run([sys.executable, "-m", "udesmc", "report", "--section", "model", "--json", "--out",
                         str(tmp_path / "j")], capture_output=True, text=True, timeout=300)

@@ -78,3 +78,56 @@ def test_report_refuses_a_scenario_whose_joint_count_differs(robot_files, tmp_pa
     assert r.returncode == 2 and "Traceback" not in r.stderr
     assert "n_joints = 6" in r.stderr and "has 2 joints" in r.stderr
     assert not (tmp_path / "r").exists()
+
+
+def test_figures_rendered_on_two_processes_are_the_bytes_of_rendering_them_here(monkeypatch):
+    """render_figures splits the figures with a forked child; each PNG equals figure_png_bytes of the same
+    figure in this process, in order; without fork everything renders here, with the same bytes."""
+    import os
+
+    from matplotlib.figure import Figure
+
+    from udesmc.report.writer import figure_png_bytes, render_figures
+
+    figs = []
+    for n in range(5):
+        f = Figure(figsize=(3, 2))
+        axes = f.subplots(1, 1 + n % 3, squeeze=False)[0]
+        for i, ax in enumerate(axes):
+            ax.plot([0, 1, 2], [n, i, n * i])
+            ax.set_title(f"figure {n}, panel {i}")
+        figs.append(f)
+    want = [figure_png_bytes(f) for f in figs]
+    assert len(set(want)) == len(want)                     # five different pictures
+    assert render_figures(figs) == want
+    monkeypatch.delattr(os, "fork")
+    assert render_figures(figs) == want
+
+
+def test_forked_call_returns_the_value_or_says_it_failed():
+    import os
+
+    import pytest
+
+    from udesmc.report.writer import ChildFailed, ForkedCall
+
+    parent = os.getpid()
+    assert ForkedCall(lambda: (os.getpid() != parent, [1.5] * 3)).result() == (True, [1.5] * 3)
+    with pytest.raises(ChildFailed):
+        ForkedCall(lambda: 1 / 0).result()
+    with pytest.raises(ChildFailed):
+        ForkedCall(lambda: (lambda: None)).result()          # a value that does not pickle
+
+
+def test_a_section_built_beside_the_others_is_the_same_section():
+    """build_report with the stability section in a forked child gives the same sections as one process:
+    text, data, findings and the figures' PNG bytes."""
+    from udesmc.report import ReportContext, build_report
+
+    one = build_report(ReportContext(sections=("model", "stability")), parallel=False)
+    two = build_report(ReportContext(sections=("model", "stability")), parallel=True)
+    assert [s.name for s in one] == [s.name for s in two] == ["model", "stability"]
+    for a, b in zip(one, two):
+        assert a.render() == b.render()
+        assert a.findings == b.findings
+    assert two[1].rendered and not two[1].figures                 # it came from the child

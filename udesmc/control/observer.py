@@ -98,11 +98,20 @@ def observer_gain(poles, verify: bool = True) -> np.ndarray:
     gain = np.stack([beta1.real, beta2.real], axis=1)
     if verify:
         for j in range(gain.shape[0]):
+            key = p[j].tobytes()
+            if key in _VERIFIED:                   # the same pole pair passed before (designs repeat them)
+                continue
             a_lc = np.array([[-gain[j, 0], 1.0], [-gain[j, 1], 0.0]])
             m = spectrum_match(a_lc, p[j])
             if not m.ok:
                 raise DesignError(f"observer placement for joint {j + 1} failed verification: {m!r}")
+            if len(_VERIFIED) < 4096:
+                _VERIFIED.add(key)
     return gain
+
+
+#: pole pairs (their bytes) whose placement passed the verification in this process
+_VERIFIED: set = set()
 
 
 def observer_matrices(b, gain) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

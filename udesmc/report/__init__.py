@@ -10,7 +10,8 @@ from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
 
-from .writer import Section, atomic_write_bytes, atomic_write_text
+from .writer import (ChildFailed, Section, atomic_write_bytes, atomic_write_text, detach_figures, fork_call,
+                     render_figures)
 
 __all__ = ["SECTIONS", "ReportContext", "build_report", "write_report", "Section"]
 
@@ -145,7 +146,11 @@ def check_consistent(ctx: ReportContext) -> None:
             raise ConfigError(ctx.gains.source, "n_joints", ctx.gains.n_joints, f"the robot {robot} has {k} joints")
 
 
-def build_report(ctx: ReportContext, progress=None) -> list[Section]:
+#: the section built in a forked child beside the others (:func:`build_report`)
+PARALLEL_SECTION = "stability"
+
+
+def build_report(ctx: ReportContext, progress=None, parallel: bool = True) -> list[Section]:
     """Build every available section in memory (nothing is written).
 
     Parameters
@@ -154,6 +159,10 @@ def build_report(ctx: ReportContext, progress=None) -> list[Section]:
         The configuration.
     progress : callable(section, step, done, total), optional
         Called as the sections run (the library never prints); see :func:`write_report`.
+    parallel : bool
+        On two or more cores with ``os.fork``, build :data:`PARALLEL_SECTION` in a forked child (its
+        figures rendered there, :attr:`Section.rendered`) while this process builds the others; the
+        result is the same Section either way.
 
     Returns
     -------
@@ -166,16 +175,31 @@ def build_report(ctx: ReportContext, progress=None) -> list[Section]:
         If the robot, scenario, designs or gains disagree on the joint count (:func:`check_consistent`).
     """
     check_consistent(ctx)
-    out = []
-    for name in ctx.sections:
-        mod = _section_module(name)
-        if mod is None:
+    mods = {name: mod for name in ctx.sections if (mod := _section_module(name)) is not None}
+    # on two cores the stability section is built (and its figures drawn) in a forked child while this
+    # process builds the others; the shared configuration is resolved first so the child inherits it
+    child = None
+    if parallel and PARALLEL_SECTION in mods and len(mods) > 1:
+        _ = (ctx.config, ctx.nominal, ctx.true_robot)
+        child = fork_call(lambda: detach_figures(mods[PARALLEL_SECTION].build(ctx, None)))
+    out = {}
+    for name, mod in mods.items():
+        if child is not None and name == PARALLEL_SECTION:
             continue
         step = None if progress is None else (lambda label, done, total, _n=name: progress(_n, label, done, total))
         if step:
             step("start", 0, 1)
-        out.append(mod.build(ctx, step))
-    return out
+        out[name] = mod.build(ctx, step)
+    if child is not None:
+        try:
+            out[PARALLEL_SECTION] = child.result()
+            if progress:
+                progress(PARALLEL_SECTION, "built beside the other sections", 1, 1)
+        except ChildFailed:                   # build it here: a real error is raised here, with its message
+            step = None if progress is None else (lambda label, done, total: progress(PARALLEL_SECTION, label,
+                                                                                      done, total))
+            out[PARALLEL_SECTION] = mods[PARALLEL_SECTION].build(ctx, step)
+    return [out[name] for name in mods]
 
 
 def write_report(ctx: ReportContext, out_dir: str | Path = "reports", progress=None) -> dict:
@@ -205,14 +229,21 @@ def write_report(ctx: ReportContext, out_dir: str | Path = "reports", progress=N
     OSError
         If a file cannot be written.
     """
+    from ..linear._threads import single_blas_thread
     from .index import render_index
 
-    sections = build_report(ctx, progress)
-    rendered = {}
-    for i, s in enumerate(sections):
+    # the report's matrices are small: one BLAS thread per process (two processes share the cores)
+    with single_blas_thread():
+        sections = build_report(ctx, progress)
         if progress:
-            progress("figures", s.name, i, len(sections))
-        rendered[s.name] = s.render()
+            progress("figures", "all sections", 0, 1)
+        pngs = render_figures([f for s in sections for f in s.figures.values()])
+    rendered, at = {}, 0
+    for s in sections:
+        rendered[s.name] = s.render(pngs[at:at + len(s.figures)])
+        at += len(s.figures)
+    if progress:
+        progress("figures", "done", 1, 1)
     out_dir = Path(out_dir)
     written = {}
     for s in sections:

@@ -16,7 +16,8 @@ from ..util import atomic_write_bytes, atomic_write_text  # re-exported: the rep
 
 from ..util import atomic_write_bytes, atomic_write_text, to_jsonable
 
-__all__ = ["Section", "atomic_write_bytes", "atomic_write_text", "figure_png_bytes", "figure_ref"]
+__all__ = ["Section", "atomic_write_bytes", "atomic_write_text", "figure_png_bytes", "figure_ref", "render_figures",
+           "fork_call", "ForkedCall", "ChildFailed", "detach_figures"]
 
 
 def figure_png_bytes(fig) -> bytes:
@@ -39,6 +40,151 @@ def figure_png_bytes(fig) -> bytes:
     tight = None if isinstance(fig.get_layout_engine(), ConstrainedLayoutEngine) else "tight"
     fig.savefig(buf, format="png", dpi=110, bbox_inches=tight, metadata={"Software": None})
     return buf.getvalue()
+
+
+class ChildFailed(RuntimeError):
+    """A forked child gave no result (it raised, died, or its result could not be read back)."""
+
+
+class ForkedCall:
+    """``fn()`` run in a forked child process; :meth:`result` gives its return value through a pipe.
+
+    The child inherits this process's memory (figures, models, compiled kernels), so nothing is set up
+    again; it leaves with ``os._exit``. Use :func:`fork_call`, which returns None where there is no
+    ``os.fork`` or a single core.
+
+    Parameters
+    ----------
+    fn : callable
+        Called without arguments in the child; its value must pickle.
+    """
+
+    def __init__(self, fn):
+        import os
+        import pickle
+
+        r, w = os.pipe()
+        pid = os.fork()
+        if pid == 0:                               # the child: compute, send, leave at once
+            code = 1
+            try:
+                os.close(r)
+                try:
+                    data = pickle.dumps((True, fn()), protocol=pickle.HIGHEST_PROTOCOL)
+                except BaseException:              # the parent computes it itself and meets the error there
+                    data = pickle.dumps((False, None))
+                with os.fdopen(w, "wb") as out:
+                    out.write(data)
+                code = 0
+            finally:
+                os._exit(code)
+        os.close(w)
+        self._pid, self._r = pid, r
+
+    def result(self):
+        """The child's return value (waits for it).
+
+        Returns
+        -------
+        object
+
+        Raises
+        ------
+        ChildFailed
+            If the child raised, died, or sent nothing readable.
+        """
+        import os
+        import pickle
+
+        with os.fdopen(self._r, "rb") as inp:
+            data = inp.read()
+        _, status = os.waitpid(self._pid, 0)
+        try:
+            ok, value = pickle.loads(data)
+        except Exception as exc:
+            raise ChildFailed(f"no readable result (exit status {status})") from exc
+        if status != 0 or not ok:
+            raise ChildFailed(f"the child failed (exit status {status})")
+        return value
+
+
+def fork_call(fn) -> ForkedCall | None:
+    """``fn()`` started in a forked child (:class:`ForkedCall`), or None where that does not pay: no
+    ``os.fork`` (Windows), or one core.
+
+    Parameters
+    ----------
+    fn : callable
+
+    Returns
+    -------
+    ForkedCall or None
+    """
+    import os
+
+    if not hasattr(os, "fork") or (os.cpu_count() or 1) < 2:
+        return None
+    return ForkedCall(fn)
+
+
+def render_figures(figures) -> list[bytes]:
+    """PNG bytes of each figure (:func:`figure_png_bytes`), on two processes where the platform can fork.
+
+    The figures are split between this process and one forked child (:func:`fork_call`); the bytes are
+    those of rendering them here, in order. Without a child, with fewer than two figures, or if the
+    child fails, all render here.
+
+    Parameters
+    ----------
+    figures : sequence of matplotlib.figure.Figure
+
+    Returns
+    -------
+    list of bytes
+    """
+    figures = list(figures)
+    if len(figures) < 2:
+        return [figure_png_bytes(f) for f in figures]
+    # balance by the number of axes (the text layout, most of a figure's cost, grows with it)
+    order = sorted(range(len(figures)), key=lambda i: -len(figures[i].axes))
+    theirs, mine = order[1::2], order[0::2]
+    child = fork_call(lambda: [figure_png_bytes(figures[i]) for i in theirs])
+    if child is None:
+        mine, theirs = order, []
+    out: list = [None] * len(figures)
+    for i in mine:
+        out[i] = figure_png_bytes(figures[i])
+    if child is not None:
+        try:
+            got = child.result()
+        except ChildFailed:
+            got = [figure_png_bytes(figures[i]) for i in theirs]
+        for i, png in zip(theirs, got):
+            out[i] = png
+    return out
+
+
+def detach_figures(section: Section) -> Section:
+    """`section` with its figures rendered to PNG (:attr:`Section.rendered`) and closed: a Section that
+    pickles small and needs no matplotlib state to be written.
+
+    Parameters
+    ----------
+    section : Section
+
+    Returns
+    -------
+    Section
+    """
+    import dataclasses
+
+    import matplotlib.pyplot as plt
+
+    done = dict(section.rendered)
+    for key, fig in section.figures.items():
+        done[key] = figure_png_bytes(fig)
+        plt.close(fig)
+    return dataclasses.replace(section, figures={}, rendered=done)
 
 
 def figure_ref(section: str, key: str) -> str:
@@ -78,6 +224,9 @@ class Section:
         The section's typed result (verdict fields) the index's summary reads.
     files : dict of str -> bytes
         Further files of the section (e.g. design files), {path relative to the report folder: content}.
+    rendered : dict of str -> bytes
+        Figures already rendered to PNG, {key: bytes} (a section built in another process, whose
+        figures stayed there).
     """
 
     name: str
@@ -87,11 +236,17 @@ class Section:
     data: dict = field(default_factory=dict)
     findings: object = None
     files: dict = field(default_factory=dict)
+    rendered: dict = field(default_factory=dict)
 
-    def render(self) -> dict[str, bytes]:
+    def render(self, pngs: list | None = None) -> dict[str, bytes]:
         """All files of the section as {relative path: bytes}, rendered in memory.
 
-        Each figure is rendered to PNG (:func:`figure_png_bytes`) and then closed.
+        Each figure is rendered to PNG (:func:`render_figures`) and then closed.
+
+        Parameters
+        ----------
+        pngs : list of bytes, optional
+            The figures' PNG bytes in :attr:`figures` order, already rendered (:func:`render_sections`).
 
         Returns
         -------
@@ -104,8 +259,10 @@ class Section:
         import matplotlib.pyplot as plt
 
         files = dict(self.files)
-        for key, fig in self.figures.items():
-            files[figure_ref(self.name, key)] = figure_png_bytes(fig)
+        files.update({figure_ref(self.name, key): png for key, png in self.rendered.items()})
+        pngs = render_figures(list(self.figures.values())) if pngs is None else pngs
+        for (key, fig), png in zip(self.figures.items(), pngs):
+            files[figure_ref(self.name, key)] = png
             plt.close(fig)
         files[f"{self.name}.md"] = (f"# {self.title}\n\n{self.markdown.strip()}\n").encode("utf-8")
         files[f"{self.name}.json"] = (json.dumps(to_jsonable(self.data), indent=2, allow_nan=False) + "\n").encode("utf-8")

@@ -19,7 +19,7 @@ from ..util import to_jsonable
 from .optimal import (DEFAULT_INITIAL_STATE, INITIAL_STATES, START_WINDOW_S, STOP_LEAD_S, WINDOWS, Achievable,
                       window_span)
 
-__all__ = ["LowerBound", "Achievable", "Bracket", "lower_bound", "limit_brackets", "window_span",
+__all__ = ["LowerBound", "Achievable", "Bracket", "lower_bound", "limit_brackets", "window_span", "shipped_lower_path",
            "WINDOWS", "INITIAL_STATES", "DEFAULT_INITIAL_STATE", "START_WINDOW_S", "STOP_LEAD_S", "TorqueLimitBound", "torque_limit_bound",
            "min_max_tracking_error", "tracking_torque"]
 
@@ -466,11 +466,33 @@ def _lower_cache_path(setup, window: str, initial_state):
     return cache_dir() / "bound" / ("b" + hashlib.sha256(blob.encode()).hexdigest()[:20] + ".json")
 
 
-def _cached_lower(setup, window: str, initial_state) -> LowerBound | None:
+def shipped_lower_path(setup, window: str, initial_state=None):
+    """Where the package ships the lower bound of a window (``udesmc/data/bound/``): the embedded default
+    configuration's, so its report need not solve the linear programmes (about 10 s) on a new machine.
+
+    Parameters
+    ----------
+    setup : ScenarioSetup
+    window : str
+    initial_state : str, optional
+        As in :func:`limit_brackets`.
+
+    Returns
+    -------
+    Path
+        The packaged file's path (it may not exist); its name is the cache key.
+    """
+    from pathlib import Path
+    from importlib import resources
+
+    return Path(str(resources.files("udesmc.data") / "bound" / _lower_cache_path(setup, window, initial_state).name))
+
+
+def _read_lower(path) -> LowerBound | None:
     import json
 
     try:
-        d = json.loads(_lower_cache_path(setup, window, initial_state).read_text())
+        d = json.loads(path.read_text())
         arrays = ("per_joint_percent", "per_joint_resolved", "direction", "per_joint_accel_limit")
         d = {k: (np.asarray(v, dtype=bool if k == "per_joint_resolved" else float) if k in arrays else v)
              for k, v in d.items()}
@@ -478,6 +500,12 @@ def _cached_lower(setup, window: str, initial_state) -> LowerBound | None:
         return LowerBound(**d)
     except (OSError, ValueError, TypeError, KeyError):
         return None                               # missing, unreadable or of another format: computed again
+
+
+def _cached_lower(setup, window: str, initial_state) -> LowerBound | None:
+    """The cached lower bound, else the shipped one, else None."""
+    got = _read_lower(_lower_cache_path(setup, window, initial_state))
+    return got if got is not None else _read_lower(shipped_lower_path(setup, window, initial_state))
 
 
 def _store_lower(setup, window: str, initial_state, lower: LowerBound) -> None:
