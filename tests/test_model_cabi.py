@@ -108,7 +108,8 @@ def loop_parts(robot):
         rp, rv, ra = st.reference(np.arange(n + 1) * sc.sample_time)
         kw = dict(x=np.zeros((B, 2 * N)), ref=np.ascontiguousarray(np.concatenate([rp, rv, ra], axis=1)[:n]),
                   bank=bank.packed(), active=np.ones(B, dtype=np.dtype("l")), Ts=sc.sample_time, nsub=1,
-                  sat=st.saturation, load=np.ascontiguousarray(st.load_torque, dtype=float), use_sat=True,
+                  p=np.ascontiguousarray([robot.parameter_vector] * B), sat=np.full(B, st.saturation),
+                  load=np.ascontiguousarray([st.load_torque] * B, dtype=float), wn=np.zeros(B), use_sat=True,
                   bounds=st.bound_vector(), X=np.zeros((n + 1, B, 2 * N)), tau_cmd=np.zeros((B, n, K)),
                   tau_sat=np.zeros((B, n, K)), rate_hat=np.zeros((B, n, K)), d_hat=np.zeros((B, n, K)))
         return compiled.SampledLoop(**(kw | change))
@@ -125,7 +126,9 @@ def test_a_wrong_array_for_the_sampled_loop_raises_before_the_call(loop_parts):
              (dict(tau_cmd=np.zeros((B, n, K + 1))), "'tau_cmd' must have shape"),
              (dict(active=np.ones(B)), "'active' must have dtype"),
              (dict(x=np.zeros((2 * N, B)).T), "'x' must be C-contiguous"),
-             (dict(ref=np.zeros((n, 3 * K), dtype=np.float32)), "'ref' must have dtype float64")]
+             (dict(ref=np.zeros((n, 3 * K), dtype=np.float32)), "'ref' must have dtype float64"),
+             (dict(p=np.zeros((B + 1, robot.parameter_vector.size))), "'p' must have shape"),
+             (dict(sat=np.full(B - 1, 10.0)), "'sat' must have shape")]
     packed = make().bank
     cases.append((dict(bank=dataclasses.replace(packed, gains=packed.gains[:, :, :K - 1].copy())),
                   "'gains' must have shape"))

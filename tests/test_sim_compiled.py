@@ -229,3 +229,44 @@ def test_scipy_paths_stop_at_the_bounds_with_a_partial_result(robot, gains):
         err = info.value
         assert 0 < err.time < 2.0 and np.max(np.abs(err.state[3:9])) > 0.05
         assert err.partial.t[-1] == pytest.approx(err.time)
+
+
+@pytest.mark.requires_c_kernel
+def test_plants_with_their_own_parameters_run_in_one_call_as_each_alone(robot, gains):
+    """engine.run(plants=...): five plants with their own masses, torque limit, load and Eq. 40 amplitude (and
+    one without Eq. 40) in ONE compiled call give, bitwise, what each gives alone; the Python path (each plant
+    on its own through the bank) agrees to 1e-9 rad; a plant of another timing is refused, naming it."""
+    sc = dataclasses.replace(load_scenario(), duration=1.0)
+    base = prepare(sc, robot)
+    rng = np.random.default_rng(11)
+    plants = []
+    for j in range(5):
+        K = robot.n_joints
+        s = prepare(dataclasses.replace(
+            sc, plant=dataclasses.replace(sc.plant, link_mass_scale=float(rng.uniform(1.0, 1.4))),
+            actuator=dataclasses.replace(sc.actuator, saturation=float(rng.uniform(8.0, 12.0)),
+                                         load_torque=tuple(rng.uniform(0.0, 1.0, K))),
+            perturbation=dataclasses.replace(sc.perturbation, amplitude=tuple(
+                np.zeros(K) if j == 3 else rng.uniform(0.0, 0.05, K)))), robot, nominal=base.nominal)
+        plants.append(s)
+    assert len({tuple(p.true_robot.parameter_vector) for p in plants}) == 5
+    g = gains.smc_ude
+    ctrls = [SMCUDE(g.lam, g.eta0, g.D, g.tf, g.observer_poles, base.b * 2.0, sc.sample_time) for _ in plants]
+    for j, c in enumerate(ctrls):
+        c.name = f"plant-{j}"
+    together = engine.run(base, ctrls, plants=plants, keep_going=True)
+    for j, (c, s) in enumerate(zip(ctrls, plants)):
+        alone = engine.run(s, [c], keep_going=True)[c.name]
+        r = together[c.name]
+        assert r.setup is s and r.diverged == alone.diverged
+        for field in ("x", "tau_cmd", "tau", "rate_hat", "d_hat"):
+            np.testing.assert_array_equal(getattr(r, field), getattr(alone, field), err_msg=f"{j} {field}")
+    slow = engine.run(base, ctrls, plants=plants, keep_going=True, compiled=False)
+    _assert_same_study(together, slow, atol_x=1e-9, atol_tau=1e-6)
+    # the plants differ: their runs do
+    assert np.abs(together["plant-0"].x - together["plant-1"].x).max() > 1e-4
+    other = prepare(dataclasses.replace(sc, sample_time=0.002), robot, nominal=base.nominal)
+    with pytest.raises(ConfigError, match=r"plants\[1\]"):
+        engine.run(base, ctrls[:2], plants=[plants[0], other])
+    with pytest.raises(ConfigError, match="one set-up per controller"):
+        engine.run(base, ctrls, plants=plants[:2])

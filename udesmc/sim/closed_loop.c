@@ -179,10 +179,10 @@ static void allocate(const double *B0, const double *a, double lim, double *tau)
  * logs X (n + 1, B, 2N), tau_cmd, tau, rate_hat, d_hat (B, n, K). A stopped plant's rows are
  * neither computed nor written. Returns n when done; -(1 + k) if a mass matrix failed at k. */
 long udesmc_sampled(long k0, long n, long B, const double *p, double *x, double Ts, long nsub,
-                    const double *amp, double wn, const double *ref, const double *gains, const double *M,
+                    const double *amp, const double *wn, const double *ref, const double *gains, const double *M,
                     const double *E, const double *B0, const double *limit,
                     const long *true_rate, const long *active, const double *Ad,
-                    const double *Bd, const double *G1, const double *Cd, double *xe, double sat,
+                    const double *Bd, const double *G1, const double *Cd, double *xe, const double *sat,
                     const double *load, long use_sat, const double *bounds, double *X, double *tau_cmd,
                     double *tau_sat, double *rate_hat, double *d_hat) {
     const int K = NJOINT, S = 2 * NDOF;
@@ -225,18 +225,19 @@ long udesmc_sampled(long k0, long n, long B, const double *p, double *x, double 
             }
             if (limit[b] > 0.0 && tmax > limit[b]) allocate(B0 + b * K * K, a, limit[b], tc);
             for (int i = 0; i < 3; ++i) Qb[i] = 0.0;
+            const double sb = sat[b], *lb = load + b * K;
             for (int i = 0; i < K; ++i) {
                 double t = tc[i];
                 tau_cmd[(b * n + k) * K + i] = t;
-                if (t > sat) t = sat;
-                else if (t < -sat) t = -sat;
+                if (t > sb) t = sb;
+                else if (t < -sb) t = -sb;
                 tau_sat[(b * n + k) * K + i] = t;
-                Qb[3 + i] = t + load[i];
+                Qb[3 + i] = t + lb[i];
             }
         }
         for (long b = 0; b < B; ++b) {
             if (!active[b]) continue;
-            long bad = udesmc_step(1, p, x + b * S, Q + b * NDOF, Ts, nsub, amp, wn);
+            long bad = udesmc_step(1, p + b * NPARAM, x + b * S, Q + b * NDOF, Ts, nsub, amp ? amp + b * K : 0, wn[b]);
             if (bad) return -(1 + k);
         }
         for (long b = 0; b < B; ++b) {

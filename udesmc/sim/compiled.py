@@ -55,18 +55,19 @@ CLOSED_LOOP_FUNCTIONS = (
         Arg("rec", _W, ("1 + n // every", "2 * N"))),
         "fixed-step RK4 of the continuous closed loop over n steps; 0, k + 1 (out of bounds) or -(k + 1)"),
     CFunction("udesmc_sampled", "long", (
-        Arg("k0", "long"), Arg("n", "long"), Arg("B", "long"), Arg("p", _D, _P), Arg("x", _W, ("B", "2 * N")),
-        Arg("Ts", "double"), Arg("nsub", "long"), Arg("amp", _D, _K, optional=True), Arg("wn", "double"),
+        Arg("k0", "long"), Arg("n", "long"), Arg("B", "long"), Arg("p", _D, ("B", "P")), Arg("x", _W, ("B", "2 * N")),
+        Arg("Ts", "double"), Arg("nsub", "long"), Arg("amp", _D, ("B", "K"), optional=True), Arg("wn", _D, ("B",)),
         Arg("ref", _D, ("n", "3 * K")), Arg("gains", _D, ("B", 5, "K")), Arg("M", _D, ("B", "K", "K")),
         Arg("E", _D, ("B", "K", "K")), Arg("B0", _D, ("B", "K", "K")), Arg("limit", _D, ("B",)),
         Arg("true_rate", "const long *", ("B",)),
         Arg("active", "const long *", ("B",)), Arg("Ad", _D, ("B", "K", 3, 3)), Arg("Bd", _D, ("B", "K", 3, 2)),
         Arg("G1", _D, ("B", "K", 3), optional=True), Arg("Cd", _D, ("B", "K", 2, 3)),
-        Arg("xe", _W, ("B", "K", 3)), Arg("sat", "double"), Arg("load", _D, _K), Arg("use_sat", "long"),
+        Arg("xe", _W, ("B", "K", 3)), Arg("sat", _D, ("B",)), Arg("load", _D, ("B", "K")), Arg("use_sat", "long"),
         Arg("bounds", _D, _S), Arg("X", _W, ("n + 1", "B", "2 * N")), Arg("tau_cmd", _W, ("B", "n", "K")),
         Arg("tau_sat", _W, ("B", "n", "K")), Arg("rate_hat", _W, ("B", "n", "K")),
         Arg("d_hat", _W, ("B", "n", "K"))),
-        "the sampled closed loop of B controllers on B plants from sample k0; n, k (out of bounds) or -(1 + k)"),
+        "the sampled closed loop of B controllers on B plants (each its own parameters p, Eq. 40 amplitude and "
+        "wavenumber, torque limit sat and load) from sample k0; n, k (out of bounds) or -(1 + k)"),
 )
 _BY_NAME = {f.name: f for f in CLOSED_LOOP_FUNCTIONS}
 _CODE_FILES = (("udesmc.control", "smc.py"), ("udesmc.sim", "compiled.py"), ("udesmc.sim", "closed_loop.c"))
@@ -407,10 +408,12 @@ class SampledLoop:
         0 for a stopped plant.
     Ts, nsub : float, int
         Sample period (s) and RK4 steps per sample.
-    sat : float
-        Saturation (N m).
-    load : ndarray (K,)
-        Load torque (N m).
+    p : ndarray (B, P)
+        Each plant's parameter vector (``SpaceRobot.parameter_vector``; plants of one structure).
+    sat : ndarray (B,)
+        Each plant's saturation (N m).
+    load : ndarray (B, K)
+        Each plant's load torque (N m).
     use_sat : bool
         The estimators take the saturated (True) or the commanded torque.
     bounds : ndarray (2N,)
@@ -419,8 +422,8 @@ class SampledLoop:
         States per sample, written.
     tau_cmd, tau_sat, rate_hat, d_hat : ndarray (B, n, K)
         Logs, written.
-    amp, wn : ndarray (K,) or None, float
-        Eq. (40).
+    amp, wn : ndarray (B, K) or None, ndarray (B,)
+        Each plant's Eq. (40) amplitudes (rad/s^2; None: no plant has the term) and wavenumber (1/rad).
     """
 
     x: np.ndarray
@@ -429,7 +432,8 @@ class SampledLoop:
     active: np.ndarray
     Ts: float
     nsub: int
-    sat: float
+    p: np.ndarray
+    sat: np.ndarray
     load: np.ndarray
     use_sat: bool
     bounds: np.ndarray
@@ -439,7 +443,7 @@ class SampledLoop:
     rate_hat: np.ndarray
     d_hat: np.ndarray
     amp: np.ndarray | None = None
-    wn: float = 0.0
+    wn: np.ndarray | None = None
 
     def run(self, robot, k0: int) -> int:
         """Run from sample k0 (the arrays checked first).
@@ -447,7 +451,7 @@ class SampledLoop:
         Parameters
         ----------
         robot : udesmc.model.SpaceRobot
-            The true plant (C backend).
+            A plant of the structure (its compiled kernel runs every plant, each with its own `p`).
         k0 : int
 
         Returns
@@ -469,7 +473,7 @@ class SampledLoop:
             raise ValueError(f"the compiled sampled loop takes at most {MAX_PLANTS} plants, got {B}")
         named = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name != "bank"}
         named.update({f.name: getattr(self.bank, f.name) for f in dataclasses.fields(self.bank)})
-        status = lib.call("udesmc_sampled", k0=k0, n=self.ref.shape[0], B=B, p=robot.parameter_vector, **named)
+        status = lib.call("udesmc_sampled", k0=k0, n=self.ref.shape[0], B=B, **named)
         if status < 0:
             raise np.linalg.LinAlgError(f"mass matrix is not positive definite (sample {-status - 1})")
         return status

@@ -115,6 +115,32 @@ def _compiled_bank(bank, robot, compiled):
     return bank.packed()
 
 
+def _check_plants(setup, plants, B: int, n: int):
+    """`plants` as a list of B set-ups that can share one run with `setup`, or None without plants.
+
+    Raises
+    ------
+    ConfigError
+        For another count, robot structure, sample time, substeps, duration, references or bounds.
+    """
+    if plants is None:
+        return None
+    own = list(plants)
+    if len(own) != B:
+        raise ConfigError("", "plants", len(own), f"give one set-up per controller ({B})")
+    sc = setup.scenario
+    structure = setup.true_robot.params.structure
+    for j, s in enumerate(own):
+        o = s.scenario
+        same = (s.true_robot.params.structure == structure and o.sample_time == sc.sample_time
+                and o.substeps == sc.substeps and o.duration == sc.duration and o.reference == sc.reference
+                and np.array_equal(s.bound_vector(), setup.bound_vector()))
+        if not same:
+            raise ConfigError("", f"plants[{j}]", s.scenario.source or j, "must share the run's robot structure, "
+                              "sample time, substeps, duration, references and bounds")
+    return own
+
+
 def _describe(x, bounds, t: float, names, N: int, K: int) -> tuple[int, str]:
     """Index of the first plant (row of `x`) out of bounds and a message naming its state."""
     bad = ~(np.abs(x) <= bounds)
@@ -130,7 +156,7 @@ def _describe(x, bounds, t: float, names, N: int, K: int) -> tuple[int, str]:
 
 def run(setup: ScenarioSetup, controllers, *, estimator_torque: str | None = None, anti_windup: bool | None = None,
         substeps: int | None = None, duration: float | None = None, keep_going: bool = False,
-        compiled: bool | None = None) -> Study:
+        compiled: bool | None = None, plants=None) -> Study:
     """Run the sampled closed loop of every controller on the scenario's true plant.
 
     Parameters
@@ -159,6 +185,12 @@ def run(setup: ScenarioSetup, controllers, *, estimator_torque: str | None = Non
         :class:`~udesmc.control.bank.ControllerBank` and the compiled RK4. The same
         arithmetic either way (the tests compare them). Default: compiled when the C kernel
         is loaded and every controller is a library controller (torque allocation included).
+    plants : sequence of ScenarioSetup, optional
+        One set-up per controller: controller j runs on the true plant of ``plants[j]`` (its physical
+        parameters, torque limit, load torque and Eq. 40 term; a Monte Carlo campaign's drawn runs),
+        all in ONE compiled call. They must share `setup`'s robot structure, timing, references and
+        bounds. Without the compiled loop each plant runs on its own (the same arithmetic). Each
+        result's ``setup`` is its plant's. Default: every controller on `setup`'s plant.
 
     Returns
     -------
@@ -190,6 +222,13 @@ def run(setup: ScenarioSetup, controllers, *, estimator_torque: str | None = Non
         names = [f"{nm}#{j + 1}" for j, nm in enumerate(names)]
     robot = setup.true_robot
     N, K, B = robot.n_dof, robot.n_joints, len(ctrls)
+    own = _check_plants(setup, plants, B, n)
+    if own is not None and not (compiled is not False and _compiled_bank(ControllerBank(ctrls, K), robot, compiled)):
+        # no compiled loop: each plant on its own, through the same loop
+        parts = [run(own[j], [c], estimator_torque=estimator_torque, anti_windup=anti_windup, substeps=substeps,
+                     duration=duration, keep_going=keep_going, compiled=compiled) for j, c in enumerate(ctrls)]
+        return Study(results={nm: next(iter(p.results.values())) for nm, p in zip(names, parts)}, setup=setup,
+                     wall_s=sum(p.wall_s for p in parts))
     jq = slice(N - K, N)                 # joint angles inside x
     jqd = slice(2 * N - K, 2 * N)        # joint rates inside x
     t = np.arange(n + 1) * Ts
@@ -230,12 +269,19 @@ def run(setup: ScenarioSetup, controllers, *, estimator_torque: str | None = Non
     if packed is not None:
         x = np.zeros((B, 2 * N))         # the plant starts at rest at q = 0
         act = np.ones(B, dtype=np.dtype("l"))
-        amp, wn = (None, 0.0) if setup.perturbation is None else setup.perturbation
+        per = own or [setup] * B
+        pert = [s.perturbation for s in per]
+        amp = None if all(q is None for q in pert) else np.ascontiguousarray(
+            [np.zeros(K) if q is None else np.broadcast_to(np.asarray(q[0], dtype=float), (K,)) for q in pert])
         loop = _c.SampledLoop(x=x, ref=np.ascontiguousarray(np.concatenate([rp, rv, ra], axis=1)[:n]), bank=packed,
-                              active=act, Ts=Ts, nsub=n_sub, sat=sat, load=np.ascontiguousarray(load, dtype=float),
+                              active=act, Ts=Ts, nsub=n_sub,
+                              p=np.ascontiguousarray([s.true_robot.parameter_vector for s in per], dtype=float),
+                              sat=np.array([s.saturation for s in per], dtype=float),
+                              load=np.ascontiguousarray([np.broadcast_to(np.asarray(s.load_torque, dtype=float), (K,))
+                                                         for s in per]),
                               use_sat=use_sat, bounds=np.ascontiguousarray(bounds, dtype=float), X=X,
-                              tau_cmd=tau_cmd, tau_sat=tau_sat, rate_hat=rate_hat, d_hat=d_hat,
-                              amp=None if amp is None else np.ascontiguousarray(amp, dtype=float), wn=wn)
+                              tau_cmd=tau_cmd, tau_sat=tau_sat, rate_hat=rate_hat, d_hat=d_hat, amp=amp,
+                              wn=np.array([0.0 if q is None else float(q[1]) for q in pert]))
         t0 = time.perf_counter()
         k = 0
         while True:
@@ -288,7 +334,8 @@ def run(setup: ScenarioSetup, controllers, *, estimator_torque: str | None = Non
         results[names[j]] = TrackingResult(
             controller=names[j], t=t[:m + 1], x=X[:m + 1, j].copy(), tau_cmd=tau_cmd[j, :m].copy(),
             tau=tau_sat[j, :m].copy(), tau_est=tau_est[j, :m].copy(), rate_hat=rate_hat[j, :m].copy(),
-            d_hat=d_hat[j, :m].copy(), ref=(rp[:m + 1], rv[:m + 1], ra[:m + 1]), setup=setup, wall_s=wall / B,
+            d_hat=d_hat[j, :m].copy(), ref=(rp[:m + 1], rv[:m + 1], ra[:m + 1]), setup=own[j] if own else setup,
+            wall_s=wall / B,
             diverged=msgs[j], options={"estimator_torque": est, "anti_windup": aw, "substeps": n_sub,
                                        "mode": "sampled", "sample_time": Ts})
     study = Study(results, setup, wall_s=wall)

@@ -427,12 +427,22 @@ def _run_one(ctx: _Context, i: int, design: str | None = None):
     return draw, setup, out
 
 
-def evaluate_chunk(spec: CampaignSpec, run_indices) -> list[dict]:
-    """The rows of runs `run_indices`, every design: the one function a batched loop replaces.
+def _batch_key(setup) -> str:
+    """What the runs of one compiled call share (:func:`udesmc.sim.engine.run` with ``plants``): the timing,
+    references, bounds and estimator options."""
+    sc = setup.scenario
+    return repr((sc.sample_time, sc.substeps, sc.duration, sc.reference, sc.controller,
+                 tuple(setup.bound_vector().tolist())))
 
-    Each run is drawn (:meth:`~udesmc.config.dispersions.Dispersions.draw`), prepared on the
-    nominal model, and each design is run on its own through :func:`udesmc.sim.engine.run`
-    (``keep_going=True``: a diverged run is a row, not an error).
+
+def evaluate_chunk(spec: CampaignSpec, run_indices) -> list[dict]:
+    """The rows of runs `run_indices`, every design, the runs batched through one closed loop.
+
+    Each run is drawn (:meth:`~udesmc.config.dispersions.Dispersions.draw`) and prepared on the
+    nominal model; then, per design, the runs that share their timing and references go through
+    :func:`udesmc.sim.engine.run` together (``plants``: each run its own drawn plant, torque limit,
+    load and Eq. 40 term; up to :data:`udesmc.sim.compiled.MAX_PLANTS` per compiled call;
+    ``keep_going=True``: a diverged run is a row, not an error). A run's row is the one it has run alone.
 
     Parameters
     ----------
@@ -446,13 +456,31 @@ def evaluate_chunk(spec: CampaignSpec, run_indices) -> list[dict]:
     list of dict
         One row per (run, design), runs in the given order, designs in the spec's order.
     """
+    from ..sim.compiled import MAX_PLANTS
+    from ..sim.engine import run
+
     ctx = _context(spec)
-    rows = []
+    runs = []
     for i in run_indices:
-        draw, setup, studies = _run_one(ctx, int(i))
-        for name, study in studies.items():
-            result = next(iter(study.results.values()))
-            rows.append({"run": int(i), "design": name, "seed": spec.seed, **draw.inputs, **run_row(result, setup)})
+        draw = ctx.cfg.draw(int(i))
+        setup = ctx.run_setup(draw)
+        runs.append((int(i), draw, setup, ctx.designs(setup)))
+    results = {}
+    for name in ctx.cfg.spec.designs:
+        groups: dict[str, list] = {}
+        for i, _, setup, ctrls in runs:
+            groups.setdefault(_batch_key(setup), []).append((i, setup, ctrls[name]))
+        for members in groups.values():
+            for lo in range(0, len(members), MAX_PLANTS):
+                part = members[lo:lo + MAX_PLANTS]
+                study = run(part[0][1], [c for _, _, c in part], keep_going=True, plants=[s for _, s, _ in part])
+                for (i, _, _), result in zip(part, study.results.values()):
+                    results[(i, name)] = result
+    rows = []
+    for i, draw, setup, _ in runs:
+        for name in ctx.cfg.spec.designs:
+            rows.append({"run": i, "design": name, "seed": spec.seed, **draw.inputs,
+                         **run_row(results[(i, name)], setup)})
     return rows
 
 
