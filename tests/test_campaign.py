@@ -204,6 +204,21 @@ def test_resume_computes_nothing_twice_and_ignores_partial_files(short, tmp_path
     assert again.computed_runs == 0 and again.resumed_runs == 6
 
 
+def test_a_campaign_grows_with_more_runs_and_does_not_shrink(short, tmp_path_factory, tmp_path):
+    """Resumed with more runs, only the new runs are computed and the rows equal a campaign run at that size
+    from the start; fewer runs than the store holds are refused, naming both counts."""
+    spec, path, ref = short
+    store = tmp_path / "grow"
+    small = CampaignSpec.create(path, DESIGNS, seed=7, runs=4)
+    run_campaign(small, store, in_process=True, chunk_size=3)
+    res = run_campaign(spec, store, in_process=True, chunk_size=3)
+    assert res.resumed_runs == 4 and res.computed_runs == 2 and res.runs == 6
+    assert _rows(store) == _rows(ref)
+    assert CampaignStore(store).spec().runs == 6
+    with pytest.raises(ConfigError, match=r"runs = 4 \(the store has 6; a campaign can grow, not shrink\)"):
+        run_campaign(small, store, in_process=True)
+
+
 def test_a_different_spec_is_refused_naming_what_differs(short, tmp_path_factory):
     spec, path, store = short
     other = CampaignSpec.create(path, ("smc",), seed=8, runs=6)

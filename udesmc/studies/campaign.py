@@ -178,9 +178,11 @@ class CampaignSpec:
 
     @property
     def key(self) -> str:
-        """A hash of everything compared on resume (names the Dask tasks and marks the chunk files)."""
+        """A hash of everything compared on resume but the number of runs (names the Dask tasks and marks the
+        chunk files): run i's row does not depend on how many runs the campaign has, so a campaign can grow."""
         d = self.to_dict()
         d.pop("sources")
+        d.pop("runs")
         return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
 
     def to_dict(self) -> dict:
@@ -233,9 +235,9 @@ class CampaignSpec:
     def differences(self, other: "CampaignSpec") -> list[str]:
         """What differs from `other`, one phrase per field.
 
-        The fields compared on resume: the four files' content, the designs, the seed, the number
-        of runs and the code version (not `sources`). `self` is read as the stored spec, `other`
-        as the one asked for now.
+        The fields compared on resume: the four files' content, the designs, the seed and the code
+        version (not `sources`); and the number of runs, which may grow (the new runs are added) but
+        not shrink. `self` is read as the stored spec, `other` as the one asked for now.
 
         Parameters
         ----------
@@ -252,11 +254,13 @@ class CampaignSpec:
             if getattr(self, f) != getattr(other, f):
                 out.append(f"the {f} file's content ({other.sources.get(f, '?')} now, "
                            f"{self.sources.get(f, '?')} in the store)")
-        for f in ("designs", "seed", "runs", "version"):
+        for f in ("designs", "seed", "version"):
             a, b = getattr(self, f), getattr(other, f)
             if a != b:
                 shown = (lambda v: ",".join(v)) if f == "designs" else str
                 out.append(f"{'code version' if f == 'version' else f} = {shown(b)} (the store has {shown(a)})")
+        if other.runs < self.runs:
+            out.append(f"runs = {other.runs} (the store has {self.runs}; a campaign can grow, not shrink)")
         return out
 
 
@@ -557,7 +561,8 @@ class CampaignStore:
     def open(self, spec: CampaignSpec) -> None:
         """Start the store with `spec`, or check that it holds the same campaign.
 
-        A new store gets ``campaign.json`` written atomically.
+        A new store gets ``campaign.json`` written atomically; a campaign asked for with more runs
+        than the store's gets it rewritten (the runs it holds stay valid).
 
         Parameters
         ----------
@@ -577,6 +582,8 @@ class CampaignStore:
                 raise ConfigError(str(self.spec_path), "campaign", None,
                                   "this store holds another campaign; it differs in " + "; ".join(diff)
                                   + ". Use another --store or the same settings")
+            if spec.runs > old.runs:           # the campaign grows: its spec says so before any new chunk lands
+                atomic_write_text(self.spec_path, json.dumps(spec.to_dict(), indent=1, sort_keys=True) + "\n")
             return
         if self.root.exists() and any(p.name != CHUNK_DIR for p in self.root.iterdir()):
             raise ConfigError(str(self.root), "<store>", None, "folder exists, is not empty and holds no campaign")
