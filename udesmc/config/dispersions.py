@@ -75,10 +75,13 @@ QUANTITIES = {
     "perturbation_amplitude": _Quantity("joint", -math.inf, False, "rad/s^2", "Eq. (40) amplitude"),
     "sample_time": _Quantity("scalar", 0.0, True, "s", "sample time"),
     "torque_limit": _Quantity("scalar", 0.0, True, "N m", "torque limit"),
+    "payload_mass": _Quantity("scalar", 0.0, False, "kg", "payload mass"),
+    "payload_inertia": _Quantity("scalar", 0.0, False, "kg m^2", "payload inertia about its CoM"),
+    "payload_offset": _Quantity("scalar", 0.0, False, "m", "payload CoM beyond the end effector"),
 }
 
-#: Keys kept for quantities the scenario cannot carry yet (sensors and payload).
-RESERVED = ("sensor_noise", "quantisation", "delay", "payload_mass", "payload_inertia", "payload_offset")
+#: Keys kept for quantities the scenario cannot carry yet (sensors).
+RESERVED = ("sensor_noise", "quantisation", "delay")
 
 _TOP_KEYS = ("name", "scenario", "robot", "gains", "duration")
 
@@ -191,9 +194,9 @@ class Draw:
     ----------
     run : int
     params : RobotParams
-        The run's true plant.
+        The run's true plant before its payload (:func:`udesmc.sim.scenario.with_payload` adds it).
     scenario : Scenario
-        The run's scenario (sample time, duration, torque limit, load torque, Eq. 40 amplitude).
+        The run's scenario (sample time, duration, torque limit, load torque, Eq. 40 amplitude, payload).
     inputs : dict
         ``{column: value}`` of every quantity of :data:`QUANTITIES` in this run (SI units), see
         :func:`input_columns`.
@@ -300,6 +303,10 @@ class Dispersions:
                 x = np.repeat(x, sum(structure))
             if kind == "scalar":
                 x = float(x[0])
+            if d.relative and d.quantity.startswith("payload_") and values[d.quantity] == 0.0:
+                raise ConfigError(self.source, f"{d.quantity}.relative", True,
+                                  "the scenario holds no such payload (value 0), so factors on it stay 0: "
+                                  "give relative = false to draw the values themselves")
             values[d.quantity] = values[d.quantity] * x if d.relative else x
         return _apply(run, params, scenario, values)
 
@@ -355,7 +362,7 @@ def input_columns(structure: tuple[int, ...]) -> list[str]:
     ``link_mass_j`` (kg), ``link_inertia_j`` (kg m^2), ``link_length_j`` (m), ``link_com_j`` (m) for
     the link moved by joint j = 1..K (arm by arm), ``base_mass`` (kg), ``base_inertia`` (kg m^2),
     ``load_torque_j`` (N m), ``perturbation_amplitude_j`` (rad/s^2), ``sample_time`` (s),
-    ``torque_limit`` (N m).
+    ``torque_limit`` (N m), ``payload_mass`` (kg), ``payload_inertia`` (kg m^2), ``payload_offset`` (m).
 
     Parameters
     ----------
@@ -365,13 +372,13 @@ def input_columns(structure: tuple[int, ...]) -> list[str]:
     Returns
     -------
     list of str
-        The column names, in the order of :data:`QUANTITIES` (6 K + 4 names).
+        The column names, in the order of :data:`QUANTITIES` (6 K + 7 names).
 
     Examples
     --------
     >>> from udesmc.config.dispersions import input_columns
     >>> input_columns((1,))[:4], len(input_columns((2, 2)))
-    (['link_mass_1', 'link_inertia_1', 'link_length_1', 'link_com_1'], 28)
+    (['link_mass_1', 'link_inertia_1', 'link_length_1', 'link_com_1'], 31)
     """
     K = sum(structure)
     out = []
@@ -387,7 +394,10 @@ def _nominal_values(params: RobotParams, sc: Scenario) -> dict:
             "base_mass": params.base.mass, "base_inertia": params.base.inertia,
             "load_torque": np.asarray(sc.actuator.load_torque, dtype=float),
             "perturbation_amplitude": np.asarray(sc.perturbation.amplitude, dtype=float),
-            "sample_time": sc.sample_time, "torque_limit": sc.actuator.saturation}
+            "sample_time": sc.sample_time, "torque_limit": sc.actuator.saturation,
+            "payload_mass": 0.0 if sc.payload is None else sc.payload.mass,
+            "payload_inertia": 0.0 if sc.payload is None else sc.payload.inertia,
+            "payload_offset": 0.0 if sc.payload is None else sc.payload.offset}
 
 
 def _apply(run: int, params: RobotParams, sc: Scenario, v: dict) -> Draw:
@@ -403,8 +413,15 @@ def _apply(run: int, params: RobotParams, sc: Scenario, v: dict) -> Draw:
     drawn = dataclasses.replace(params, base=base, arms=tuple(arms), name=f"{params.name} (run {run})")
     ts = float(v["sample_time"])
     duration = sc.duration if ts == sc.sample_time else max(1, int(round(sc.duration / ts))) * ts
+    w = (float(v["payload_mass"]), float(v["payload_inertia"]), float(v["payload_offset"]))
+    if sc.payload is None and w == (0.0, 0.0, 0.0):
+        payload = None
+    else:                                  # a payload drawn for a scenario without one: held by arm 1
+        from .scenario import PayloadSpec
+
+        payload = PayloadSpec(arm=1 if sc.payload is None else sc.payload.arm, mass=w[0], inertia=w[1], offset=w[2])
     scenario = dataclasses.replace(
-        sc, sample_time=ts, duration=duration,
+        sc, sample_time=ts, duration=duration, payload=payload,
         actuator=dataclasses.replace(sc.actuator, saturation=float(v["torque_limit"]),
                                      load_torque=tuple(float(x) for x in v["load_torque"])),
         perturbation=dataclasses.replace(sc.perturbation,
@@ -485,7 +502,7 @@ def parse_dispersions(data: dict, source: str, text: str = "") -> Dispersions:
     top = Table(data, source)
     for key in data:
         if key in RESERVED:
-            raise top.error(key, data[key], "reserved for sensors and payload, which the scenario cannot carry yet; "
+            raise top.error(key, data[key], "reserved for sensors, which the scenario cannot carry yet; "
                                             "remove it")
         if key not in QUANTITIES and key not in _TOP_KEYS:
             raise top.error(key, data[key] if not isinstance(data[key], dict) else None,

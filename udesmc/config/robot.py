@@ -196,6 +196,53 @@ class RobotParams:
         return dataclasses.replace(self, base=base, arms=arms,
                                    name=f"{self.name} (scaled)")
 
+    def with_payload(self, arm: int, mass: float, inertia: float = 0.0, offset: float = 0.0) -> "RobotParams":
+        """A copy with a payload held rigidly at the end effector of `arm` (a captured object).
+
+        The last link of the arm and the payload become one rigid body: mass m + m_p, centre of mass
+        c' = (m c + m_p (l + d)) / (m + m_p) along the link, and inertia about c' by the parallel-axis
+        theorem, I' = I + m (c - c')^2 + I_p + m_p (l + d - c')^2. The centre of mass may lie beyond
+        the link's tip (a payload held out past it).
+
+        Parameters
+        ----------
+        arm : int
+            The arm, 1-based.
+        mass : float
+            Payload mass m_p (kg), >= 0.
+        inertia : float
+            Payload inertia about its own centre of mass (kg m^2), >= 0.
+        offset : float
+            Distance d of its centre of mass beyond the end effector, along the last link (m), >= 0.
+
+        Returns
+        -------
+        RobotParams
+            Named ``"<name> (payload on arm A)"``; unchanged values for a zero payload.
+
+        Raises
+        ------
+        ConfigError
+            For an arm the robot does not have or a negative or non-finite value.
+        """
+        if isinstance(arm, bool) or not isinstance(arm, (int, np.integer)) or not 1 <= arm <= len(self.arms):
+            raise ConfigError(self.source, "payload.arm", arm, f"must be an arm of the robot, 1 to {len(self.arms)}")
+        for key, v in (("mass", mass), ("inertia", inertia), ("offset", offset)):
+            if not (np.isfinite(v) and v >= 0):
+                raise ConfigError(self.source, f"payload.{key}", v, "must be finite and >= 0")
+        if mass == 0 and inertia == 0:
+            return self
+        a = self.arms[arm - 1]
+        last = a.links[-1]
+        m, mp = last.mass, float(mass)
+        at = last.length + float(offset)
+        com = (m * last.com + mp * at) / (m + mp)
+        inert = last.inertia + m * (last.com - com) ** 2 + float(inertia) + mp * (at - com) ** 2
+        link = dataclasses.replace(last, mass=m + mp, com=com, inertia=inert)
+        arms = list(self.arms)
+        arms[arm - 1] = dataclasses.replace(a, links=a.links[:-1] + (link,))
+        return dataclasses.replace(self, arms=tuple(arms), name=f"{self.name} (payload on arm {arm})")
+
     def to_dict(self) -> dict:
         """Plain-data form (JSON-ready).
 

@@ -14,7 +14,7 @@ from pathlib import Path
 
 from ._reader import Table, read_toml
 
-__all__ = ["PlantSpec", "ActuatorSpec", "PerturbationSpec", "ReferenceSpec", "ControllerOptions",
+__all__ = ["PlantSpec", "ActuatorSpec", "PayloadSpec", "PerturbationSpec", "ReferenceSpec", "ControllerOptions",
            "Bounds", "Scenario", "load_scenario", "parse_scenario", "scenario_to_toml", "DEFAULT_SCENARIO_FILE",
            "REFERENCE_SHAPES"]
 
@@ -58,6 +58,29 @@ class ActuatorSpec:
 
     saturation: float
     load_torque: tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class PayloadSpec:
+    """A payload captured at an end effector: a rigid body the true plant carries and the controllers do not
+    know (:meth:`udesmc.config.robot.RobotParams.with_payload`).
+
+    Parameters
+    ----------
+    arm : int
+        The arm holding it, 1-based.
+    mass : float
+        Its mass (kg), >= 0.
+    inertia : float
+        Its inertia about its own centre of mass (kg m^2), >= 0.
+    offset : float
+        Distance of its centre of mass beyond the end effector, along the last link (m), >= 0.
+    """
+
+    arm: int
+    mass: float
+    inertia: float = 0.0
+    offset: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -191,6 +214,8 @@ class Scenario:
         The file it was read from (``"<memory>"`` when built in code).
     has_controller_table : bool
         True when the file had a ``[controller]`` table (the older layout).
+    payload : PayloadSpec or None
+        A payload the true plant holds (the optional ``[payload]`` table); None: none.
     """
 
     name: str
@@ -207,6 +232,7 @@ class Scenario:
     source: str = "<memory>"
     #: True when the file had a ``[controller]`` table (the older layout).
     has_controller_table: bool = False
+    payload: PayloadSpec | None = None
 
     @property
     def n_samples(self) -> int:
@@ -289,10 +315,16 @@ def parse_scenario(data: dict, source: str) -> Scenario:
                     b.number("base_attitude", default=6.283185307179586, gt=0),
                     b.number("rate", default=50.0, gt=0))
     b.done()
+    payload = None
+    if top.has("payload"):
+        w = top.table("payload")
+        payload = PayloadSpec(w.integer("arm", ge=1), w.number("mass", ge=0), w.number("inertia", default=0.0, ge=0),
+                              w.number("offset", default=0.0, ge=0))
+        w.done()
     top.done()
     return Scenario(name=name, duration=duration, sample_time=ts, substeps=substeps, plant=plant,
                     actuator=act, perturbation=pert, reference=ref, controller=ctl, bounds=bounds,
-                    n_joints=n, source=source, has_controller_table=legacy)
+                    n_joints=n, source=source, has_controller_table=legacy, payload=payload)
 
 
 def load_scenario(path: str | Path | None = None) -> Scenario:
@@ -381,4 +413,9 @@ def scenario_to_toml(scenario: Scenario, header_comment: str = "") -> str:
             "[bounds]                     # a run that leaves these stops with an error",
             f"joint_angle = {num(b.joint_angle)}   # rad", f"base_attitude = {num(b.base_attitude)}   # rad",
             f"rate = {num(b.rate)}   # rad/s (and m/s for the base)"]
+    w = scenario.payload
+    if w is not None:
+        out += ["", "[payload]                    # held by the true plant, unknown to the controllers",
+                f"arm = {int(w.arm)}", f"mass = {num(w.mass)}   # kg", f"inertia = {num(w.inertia)}   # kg m^2",
+                f"offset = {num(w.offset)}   # m beyond the end effector, along the last link"]
     return "\n".join(out) + "\n"

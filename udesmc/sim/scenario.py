@@ -18,11 +18,59 @@ from ..config.scenario import Scenario
 from ..errors import ConfigError
 from ..config.reference import reference
 
-__all__ = ["ScenarioSetup", "prepare", "true_plant"]
+__all__ = ["ScenarioSetup", "prepare", "true_plant", "scaled_params", "with_payload"]
+
+
+def with_payload(params, scenario: Scenario):
+    """`params` holding the scenario's payload at its end effector (unchanged without one).
+
+    Parameters
+    ----------
+    params : RobotParams
+        The plant's parameters before the payload (e.g. scaled, or drawn by a campaign).
+    scenario : Scenario
+        Its ``payload`` (:class:`udesmc.config.scenario.PayloadSpec`) or None.
+
+    Returns
+    -------
+    RobotParams
+        :meth:`udesmc.config.robot.RobotParams.with_payload` of it.
+
+    Raises
+    ------
+    ConfigError
+        Naming the scenario file and the ``payload`` key (an arm the robot does not have).
+    """
+    w = scenario.payload
+    if w is None:
+        return params
+    try:
+        return params.with_payload(w.arm, w.mass, w.inertia, w.offset)
+    except ConfigError as exc:             # name the scenario file, whose table it is
+        raise ConfigError(scenario.source, exc.key, exc.value, exc.reason) from None
+
+
+def scaled_params(params, scenario: Scenario):
+    """`params` scaled by ``scenario.plant`` (the true plant before its payload).
+
+    Parameters
+    ----------
+    params : RobotParams
+        The nominal robot's.
+    scenario : Scenario
+
+    Returns
+    -------
+    RobotParams
+    """
+    p = scenario.plant
+    return params.scaled(link_mass=p.link_mass_scale, link_inertia=p.link_inertia_scale,
+                         base_mass=p.base_mass_scale, base_inertia=p.base_inertia_scale)
 
 
 def true_plant(robot, scenario: Scenario):
-    """The scenario's true plant: `robot` with its parameters scaled by ``scenario.plant``.
+    """The scenario's true plant: `robot` with its parameters scaled by ``scenario.plant``, holding the
+    scenario's payload (if any) at its end effector.
 
     Parameters
     ----------
@@ -30,17 +78,20 @@ def true_plant(robot, scenario: Scenario):
         The nominal robot (what the controllers know).
     scenario : Scenario
         Its ``plant`` gives the factors on the link masses and inertias and on the base mass
-        and inertia (dimensionless).
+        and inertia (dimensionless); its ``payload`` a captured body (not scaled,
+        :func:`with_payload`).
 
     Returns
     -------
     SpaceRobot
         Shares the compiled code of `robot`.
+
+    Raises
+    ------
+    ConfigError
+        For a payload on an arm the robot does not have (naming the scenario file).
     """
-    p = scenario.plant
-    return robot.with_params(robot.params.scaled(
-        link_mass=p.link_mass_scale, link_inertia=p.link_inertia_scale,
-        base_mass=p.base_mass_scale, base_inertia=p.base_inertia_scale))
+    return robot.with_params(with_payload(scaled_params(robot.params, scenario), scenario))
 
 
 @dataclass(frozen=True)

@@ -293,9 +293,9 @@ def _config(spec: CampaignSpec) -> _Config:
     scenario = disp.base_scenario(_parse(spec.scenario, src.get("scenario", "<scenario>"), parse_scenario))
     params = _parse(spec.robot, src.get("robot", "<robot>"), parse_robot)
     gains = _parse(spec.gains, src.get("gains", "<gains>"), parse_gains)
-    p = scenario.plant
-    plant = params.scaled(link_mass=p.link_mass_scale, link_inertia=p.link_inertia_scale,
-                          base_mass=p.base_mass_scale, base_inertia=p.base_inertia_scale)
+    from ..sim.scenario import scaled_params
+
+    plant = scaled_params(params, scenario)           # what the draws disperse; the payload comes after
     if scenario.n_joints != params.n_joints or gains.n_joints != params.n_joints:
         raise ConfigError(src.get("scenario", "<scenario>"), "n_joints", scenario.n_joints,
                           f"the robot has {params.n_joints} joints and the gains {gains.n_joints}")
@@ -359,8 +359,10 @@ class _Context:
         """The ScenarioSetup of a drawn run: its scenario prepared on the nominal model, its true plant."""
         from ..sim.scenario import prepare
 
+        from ..sim.scenario import with_payload
+
         s = prepare(draw.scenario, self.robot, nominal=self.setup.nominal)
-        return dataclasses.replace(s, true_robot=self.robot.with_params(draw.params))
+        return dataclasses.replace(s, true_robot=self.robot.with_params(with_payload(draw.params, draw.scenario)))
 
     def designs(self, setup) -> dict:
         ts = setup.sample_time

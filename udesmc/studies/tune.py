@@ -365,14 +365,16 @@ def robust_plants(setup, robust: int, seed: int, dispersions=None) -> list[tuple
     from ..config.dispersions import load_dispersions
 
     disp = load_dispersions() if dispersions is None else dispersions
-    base_params = setup.true_robot.params
+    from ..sim.scenario import scaled_params, with_payload
+
+    base_params = scaled_params(setup.robot.params, setup.scenario)      # the true plant before its payload
     for i in range(robust):
         d = disp.draw(i, seed, base_params, setup.scenario)
         disp.check(d)
         sc = dataclasses.replace(d.scenario, sample_time=setup.scenario.sample_time, duration=setup.scenario.duration)
         amp = np.asarray(sc.perturbation.amplitude, dtype=float)
         pert = (amp, float(sc.perturbation.wavenumber)) if np.any(amp != 0.0) else None
-        s = dataclasses.replace(setup, scenario=sc, true_robot=setup.robot.with_params(d.params),
+        s = dataclasses.replace(setup, scenario=sc, true_robot=setup.robot.with_params(with_payload(d.params, sc)),
                                 saturation=float(sc.actuator.saturation),
                                 load_torque=np.asarray(sc.actuator.load_torque, dtype=float), perturbation=pert)
         out.append((f"drawn plant {i} (seed {seed})", s))
