@@ -31,7 +31,7 @@ def test_hand_written_definitions_are_the_table(table, package, name):
 
 def test_prototypes_and_argtypes_come_from_the_table():
     sampled = next(f for f in compiled.CLOSED_LOOP_FUNCTIONS if f.name == "udesmc_sampled")
-    assert len(sampled.args) == 31
+    assert len(sampled.args) == 34
     proto = sampled.prototype()
     assert proto.startswith("long udesmc_sampled(long k0, long n, long B, const double *p, double *x, double Ts,")
     assert proto.endswith("double *tau_sat, double *rate_hat, double *d_hat);")
@@ -110,6 +110,7 @@ def loop_parts(robot):
                   bank=bank.packed(), active=np.ones(B, dtype=np.dtype("l")), Ts=sc.sample_time, nsub=1,
                   p=np.ascontiguousarray([robot.parameter_vector] * B), sat=np.full(B, st.saturation),
                   load=np.ascontiguousarray([st.load_torque] * B, dtype=float), wn=np.zeros(B), use_sat=True,
+                  quant=np.zeros(B), delay=np.zeros(B, dtype=np.dtype("l")),
                   bounds=st.bound_vector(), X=np.zeros((n + 1, B, 2 * N)), tau_cmd=np.zeros((B, n, K)),
                   tau_sat=np.zeros((B, n, K)), rate_hat=np.zeros((B, n, K)), d_hat=np.zeros((B, n, K)))
         return compiled.SampledLoop(**(kw | change))

@@ -78,10 +78,19 @@ QUANTITIES = {
     "payload_mass": _Quantity("scalar", 0.0, False, "kg", "payload mass"),
     "payload_inertia": _Quantity("scalar", 0.0, False, "kg m^2", "payload inertia about its CoM"),
     "payload_offset": _Quantity("scalar", 0.0, False, "m", "payload CoM beyond the end effector"),
+    "sensor_noise": _Quantity("joint", 0.0, False, "rad", "joint-angle noise (standard deviation)"),
+    "quantisation": _Quantity("scalar", 0.0, False, "counts per revolution", "encoder counts (rounded)"),
+    "delay": _Quantity("scalar", 0.0, False, "samples", "measurement delay (rounded)"),
 }
 
-#: Keys kept for quantities the scenario cannot carry yet (sensors).
-RESERVED = ("sensor_noise", "quantisation", "delay")
+#: Keys kept for quantities the scenario cannot carry yet (none at present).
+RESERVED: tuple = ()
+
+#: The spawn key's second entry of a run's sensor-noise stream (the quantities take 0, 1, ...)
+_NOISE_STREAM = 1000
+
+#: Quantities that are absent (0) unless the scenario has them: a relative draw of an absent one is refused.
+_ABSENT_BY_DEFAULT = ("payload_mass", "payload_inertia", "payload_offset", "sensor_noise", "quantisation", "delay")
 
 _TOP_KEYS = ("name", "scenario", "robot", "gains", "duration")
 
@@ -303,12 +312,12 @@ class Dispersions:
                 x = np.repeat(x, sum(structure))
             if kind == "scalar":
                 x = float(x[0])
-            if d.relative and d.quantity.startswith("payload_") and values[d.quantity] == 0.0:
+            if d.relative and d.quantity in _ABSENT_BY_DEFAULT and not np.any(values[d.quantity]):
                 raise ConfigError(self.source, f"{d.quantity}.relative", True,
-                                  "the scenario holds no such payload (value 0), so factors on it stay 0: "
+                                  "the scenario has none of it (value 0), so factors on it stay 0: "
                                   "give relative = false to draw the values themselves")
             values[d.quantity] = values[d.quantity] * x if d.relative else x
-        return _apply(run, params, scenario, values)
+        return _apply(run, params, scenario, values, seed)
 
     def check(self, draw: Draw) -> None:
         """Refuse a draw that breaks a relation between quantities.
@@ -362,7 +371,8 @@ def input_columns(structure: tuple[int, ...]) -> list[str]:
     ``link_mass_j`` (kg), ``link_inertia_j`` (kg m^2), ``link_length_j`` (m), ``link_com_j`` (m) for
     the link moved by joint j = 1..K (arm by arm), ``base_mass`` (kg), ``base_inertia`` (kg m^2),
     ``load_torque_j`` (N m), ``perturbation_amplitude_j`` (rad/s^2), ``sample_time`` (s),
-    ``torque_limit`` (N m), ``payload_mass`` (kg), ``payload_inertia`` (kg m^2), ``payload_offset`` (m).
+    ``torque_limit`` (N m), ``payload_mass`` (kg), ``payload_inertia`` (kg m^2), ``payload_offset`` (m),
+    ``sensor_noise_j`` (rad), ``quantisation`` (counts per revolution), ``delay`` (samples).
 
     Parameters
     ----------
@@ -372,13 +382,13 @@ def input_columns(structure: tuple[int, ...]) -> list[str]:
     Returns
     -------
     list of str
-        The column names, in the order of :data:`QUANTITIES` (6 K + 7 names).
+        The column names, in the order of :data:`QUANTITIES` (7 K + 9 names).
 
     Examples
     --------
     >>> from udesmc.config.dispersions import input_columns
     >>> input_columns((1,))[:4], len(input_columns((2, 2)))
-    (['link_mass_1', 'link_inertia_1', 'link_length_1', 'link_com_1'], 31)
+    (['link_mass_1', 'link_inertia_1', 'link_length_1', 'link_com_1'], 37)
     """
     K = sum(structure)
     out = []
@@ -397,10 +407,26 @@ def _nominal_values(params: RobotParams, sc: Scenario) -> dict:
             "sample_time": sc.sample_time, "torque_limit": sc.actuator.saturation,
             "payload_mass": 0.0 if sc.payload is None else sc.payload.mass,
             "payload_inertia": 0.0 if sc.payload is None else sc.payload.inertia,
-            "payload_offset": 0.0 if sc.payload is None else sc.payload.offset}
+            "payload_offset": 0.0 if sc.payload is None else sc.payload.offset,
+            "sensor_noise": np.zeros(sc.n_joints) if sc.sensors is None else np.asarray(sc.sensors.noise, dtype=float),
+            "quantisation": 0.0 if sc.sensors is None else float(sc.sensors.counts_per_rev),
+            "delay": 0.0 if sc.sensors is None else float(sc.sensors.delay)}
 
 
-def _apply(run: int, params: RobotParams, sc: Scenario, v: dict) -> Draw:
+def _sensors(run: int, seed: int, sc: Scenario, v: dict):
+    """The run's SensorSpec: the drawn noise, counts and delay (rounded), the run's own noise stream; None
+    when the scenario has none and none is drawn."""
+    from .scenario import SensorSpec
+
+    noise = tuple(float(x) for x in v["sensor_noise"])
+    counts, delay = int(round(float(v["quantisation"]))), int(round(float(v["delay"])))
+    if sc.sensors is None and not any(noise) and counts == 0 and delay == 0:
+        return None
+    stream = int(np.random.SeedSequence(int(seed), spawn_key=(int(run), _NOISE_STREAM)).generate_state(1)[0])
+    return SensorSpec(noise=noise, counts_per_rev=max(counts, 0), delay=max(delay, 0), seed=stream)
+
+
+def _apply(run: int, params: RobotParams, sc: Scenario, v: dict, seed: int = 0) -> Draw:
     arms, j = [], 0
     for arm in params.arms:
         links = []
@@ -421,7 +447,7 @@ def _apply(run: int, params: RobotParams, sc: Scenario, v: dict) -> Draw:
 
         payload = PayloadSpec(arm=1 if sc.payload is None else sc.payload.arm, mass=w[0], inertia=w[1], offset=w[2])
     scenario = dataclasses.replace(
-        sc, sample_time=ts, duration=duration, payload=payload,
+        sc, sample_time=ts, duration=duration, payload=payload, sensors=_sensors(run, seed, sc, v),
         actuator=dataclasses.replace(sc.actuator, saturation=float(v["torque_limit"]),
                                      load_torque=tuple(float(x) for x in v["load_torque"])),
         perturbation=dataclasses.replace(sc.perturbation,

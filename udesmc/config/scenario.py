@@ -9,12 +9,16 @@ at q = 0.
 
 from __future__ import annotations
 
+import math
+
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 from ._reader import Table, read_toml
 
-__all__ = ["PlantSpec", "ActuatorSpec", "PayloadSpec", "PerturbationSpec", "ReferenceSpec", "ControllerOptions",
+__all__ = ["PlantSpec", "ActuatorSpec", "PayloadSpec", "SensorSpec", "PerturbationSpec", "ReferenceSpec", "ControllerOptions",
            "Bounds", "Scenario", "load_scenario", "parse_scenario", "scenario_to_toml", "DEFAULT_SCENARIO_FILE",
            "REFERENCE_SHAPES"]
 
@@ -81,6 +85,56 @@ class PayloadSpec:
     mass: float
     inertia: float = 0.0
     offset: float = 0.0
+
+
+@dataclass(frozen=True)
+class SensorSpec:
+    """The joint-angle measurement the controllers get (the optional ``[sensors]`` table).
+
+    At sample k the controllers see, for each joint, ``Q(theta(t_{k-delay}) + n_k)``: the angle
+    ``delay`` samples old (the rest angle 0 before the start), plus white Gaussian noise of standard
+    deviation ``noise`` (the stream of ``seed``), quantised to an encoder of ``counts_per_rev`` counts
+    (Q rounds to the nearest multiple of 2 pi / counts; 0: none). Table 5 is measured on the true
+    angles. The SMC baseline, which takes the true joint rates, still measures its angles this way.
+
+    Parameters
+    ----------
+    noise : tuple of float, (K,)
+        Standard deviation per joint (rad), >= 0.
+    counts_per_rev : int
+        Encoder counts per revolution, >= 0 (0: no quantisation).
+    delay : int
+        Measurement delay (samples), >= 0.
+    seed : int
+        Seed of the noise stream (the same for every controller of a run), >= 0.
+    """
+
+    noise: tuple[float, ...]
+    counts_per_rev: int = 0
+    delay: int = 0
+    seed: int = 0
+
+    @property
+    def quantum(self) -> float:
+        """The encoder step 2 pi / counts_per_rev (rad); 0 without quantisation."""
+        return 2.0 * math.pi / self.counts_per_rev if self.counts_per_rev else 0.0
+
+    def noise_sequence(self, n: int) -> np.ndarray | None:
+        """The noise of samples 0..n-1, (n, K) (rad), from ``seed``; None when every sigma is 0.
+
+        Parameters
+        ----------
+        n : int
+            Number of samples.
+
+        Returns
+        -------
+        ndarray (n, K) or None
+        """
+        sigma = np.asarray(self.noise, dtype=float)
+        if not np.any(sigma > 0):
+            return None
+        return np.random.default_rng(int(self.seed)).standard_normal((int(n), sigma.size)) * sigma
 
 
 @dataclass(frozen=True)
@@ -216,6 +270,8 @@ class Scenario:
         True when the file had a ``[controller]`` table (the older layout).
     payload : PayloadSpec or None
         A payload the true plant holds (the optional ``[payload]`` table); None: none.
+    sensors : SensorSpec or None
+        How the joint angles are measured (the optional ``[sensors]`` table); None: exactly.
     """
 
     name: str
@@ -233,6 +289,7 @@ class Scenario:
     #: True when the file had a ``[controller]`` table (the older layout).
     has_controller_table: bool = False
     payload: PayloadSpec | None = None
+    sensors: SensorSpec | None = None
 
     @property
     def n_samples(self) -> int:
@@ -321,10 +378,16 @@ def parse_scenario(data: dict, source: str) -> Scenario:
         payload = PayloadSpec(w.integer("arm", ge=1), w.number("mass", ge=0), w.number("inertia", default=0.0, ge=0),
                               w.number("offset", default=0.0, ge=0))
         w.done()
+    sensors = None
+    if top.has("sensors"):
+        m = top.table("sensors")
+        sensors = SensorSpec(m.per_joint("noise", n, default=0.0, ge=0), m.integer("counts_per_rev", default=0, ge=0),
+                             m.integer("delay", default=0, ge=0, le=int(round(steps))), m.integer("seed", default=0, ge=0))
+        m.done()
     top.done()
     return Scenario(name=name, duration=duration, sample_time=ts, substeps=substeps, plant=plant,
                     actuator=act, perturbation=pert, reference=ref, controller=ctl, bounds=bounds,
-                    n_joints=n, source=source, has_controller_table=legacy, payload=payload)
+                    n_joints=n, source=source, has_controller_table=legacy, payload=payload, sensors=sensors)
 
 
 def load_scenario(path: str | Path | None = None) -> Scenario:
@@ -418,4 +481,10 @@ def scenario_to_toml(scenario: Scenario, header_comment: str = "") -> str:
         out += ["", "[payload]                    # held by the true plant, unknown to the controllers",
                 f"arm = {int(w.arm)}", f"mass = {num(w.mass)}   # kg", f"inertia = {num(w.inertia)}   # kg m^2",
                 f"offset = {num(w.offset)}   # m beyond the end effector, along the last link"]
+    m = scenario.sensors
+    if m is not None:
+        out += ["", "[sensors]                    # the joint angles the controllers see: Q(theta(t - delay) + noise)",
+                f"noise = {arr(m.noise)}   # rad, standard deviation per joint",
+                f"counts_per_rev = {int(m.counts_per_rev)}   # encoder counts per revolution (0: none)",
+                f"delay = {int(m.delay)}   # samples", f"seed = {int(m.seed)}   # of the noise stream"]
     return "\n".join(out) + "\n"

@@ -181,7 +181,8 @@ static void allocate(const double *B0, const double *a, double lim, double *tau)
 long udesmc_sampled(long k0, long n, long B, const double *p, double *x, double Ts, long nsub,
                     const double *amp, const double *wn, const double *ref, const double *gains, const double *M,
                     const double *E, const double *B0, const double *limit,
-                    const long *true_rate, const long *active, const double *Ad,
+                    const long *true_rate, const long *active, const double *noise, const double *quant,
+                    const long *delay, const double *Ad,
                     const double *Bd, const double *G1, const double *Cd, double *xe, const double *sat,
                     const double *load, long use_sat, const double *bounds, double *X, double *tau_cmd,
                     double *tau_sat, double *rate_hat, double *d_hat) {
@@ -203,10 +204,15 @@ long udesmc_sampled(long k0, long n, long B, const double *p, double *x, double 
             const double *xb = x + b * S, *g = gains + b * 5 * K, *Mb = M + b * K * K;
             double *eb = xe + b * K * 3, *Qb = Q + b * NDOF, *thb = th + b * K;
             double a[NJOINT];
+            /* the measured angles: delay[b] samples old (rest, 0, before the start), noise, encoder quantum */
+            const double *seen = k >= delay[b] ? X + ((k - delay[b]) * B + b) * S : 0;
+            const double qb = quant[b];
             for (int j = 0; j < K; ++j) {
                 double *e = eb + 3 * j;
                 const double *c = Cd + (b * K + j) * 6;
-                thb[j] = xb[3 + j];
+                double m = seen ? seen[3 + j] : 0.0;
+                if (noise) m += noise[(b * n + k) * K + j];
+                thb[j] = qb > 0.0 ? qb * nearbyint(m / qb) : m;
                 if (G1 && k > 0)
                     for (int i = 0; i < 3; ++i) e[i] += G1[(b * K + j) * 3 + i] * thb[j];
                 const double rate = true_rate[b] ? xb[NDOF + 3 + j] : c[0] * e[0] + c[1] * e[1] + c[2] * e[2];

@@ -60,14 +60,17 @@ CLOSED_LOOP_FUNCTIONS = (
         Arg("ref", _D, ("n", "3 * K")), Arg("gains", _D, ("B", 5, "K")), Arg("M", _D, ("B", "K", "K")),
         Arg("E", _D, ("B", "K", "K")), Arg("B0", _D, ("B", "K", "K")), Arg("limit", _D, ("B",)),
         Arg("true_rate", "const long *", ("B",)),
-        Arg("active", "const long *", ("B",)), Arg("Ad", _D, ("B", "K", 3, 3)), Arg("Bd", _D, ("B", "K", 3, 2)),
+        Arg("active", "const long *", ("B",)), Arg("noise", _D, ("B", "n", "K"), optional=True),
+        Arg("quant", _D, ("B",)), Arg("delay", "const long *", ("B",)),
+        Arg("Ad", _D, ("B", "K", 3, 3)), Arg("Bd", _D, ("B", "K", 3, 2)),
         Arg("G1", _D, ("B", "K", 3), optional=True), Arg("Cd", _D, ("B", "K", 2, 3)),
         Arg("xe", _W, ("B", "K", 3)), Arg("sat", _D, ("B",)), Arg("load", _D, ("B", "K")), Arg("use_sat", "long"),
         Arg("bounds", _D, _S), Arg("X", _W, ("n + 1", "B", "2 * N")), Arg("tau_cmd", _W, ("B", "n", "K")),
         Arg("tau_sat", _W, ("B", "n", "K")), Arg("rate_hat", _W, ("B", "n", "K")),
         Arg("d_hat", _W, ("B", "n", "K"))),
         "the sampled closed loop of B controllers on B plants (each its own parameters p, Eq. 40 amplitude and "
-        "wavenumber, torque limit sat and load) from sample k0; n, k (out of bounds) or -(1 + k)"),
+        "wavenumber, torque limit sat, load, and angle measurement: noise, encoder quantum, delay in samples) "
+        "from sample k0; n, k (out of bounds) or -(1 + k)"),
 )
 _BY_NAME = {f.name: f for f in CLOSED_LOOP_FUNCTIONS}
 _CODE_FILES = (("udesmc.control", "smc.py"), ("udesmc.sim", "compiled.py"), ("udesmc.sim", "closed_loop.c"))
@@ -424,6 +427,12 @@ class SampledLoop:
         Logs, written.
     amp, wn : ndarray (B, K) or None, ndarray (B,)
         Each plant's Eq. (40) amplitudes (rad/s^2; None: no plant has the term) and wavenumber (1/rad).
+    noise : ndarray (B, n, K) or None
+        Noise added to each measured angle per sample (rad); None: none.
+    quant : ndarray (B,)
+        Encoder quantum per plant (rad); 0: none.
+    delay : ndarray (B,) of C long
+        Measurement delay per plant (samples).
     """
 
     x: np.ndarray
@@ -444,6 +453,9 @@ class SampledLoop:
     d_hat: np.ndarray
     amp: np.ndarray | None = None
     wn: np.ndarray | None = None
+    noise: np.ndarray | None = None
+    quant: np.ndarray | None = None
+    delay: np.ndarray | None = None
 
     def run(self, robot, k0: int) -> int:
         """Run from sample k0 (the arrays checked first).

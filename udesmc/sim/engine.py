@@ -115,6 +115,16 @@ def _compiled_bank(bank, robot, compiled):
     return bank.packed()
 
 
+def _sensor_arrays(sensors, n: int, K: int) -> dict:
+    """The measurement of each plant as arrays: ``noise`` (B, n, K) or None, ``quant`` (B,) (rad, 0: none),
+    ``delay`` (B,) (samples), from each plant's :class:`~udesmc.config.scenario.SensorSpec` (None: exact)."""
+    seqs = [None if m is None else m.noise_sequence(n) for m in sensors]
+    noise = None if all(q is None for q in seqs) else np.ascontiguousarray(
+        [np.zeros((n, K)) if q is None else q for q in seqs])
+    return {"noise": noise, "quant": np.array([0.0 if m is None else m.quantum for m in sensors]),
+            "delay": np.array([0 if m is None else m.delay for m in sensors], dtype=np.dtype("l"))}
+
+
 def _check_plants(setup, plants, B: int, n: int):
     """`plants` as a list of B set-ups that can share one run with `setup`, or None without plants.
 
@@ -281,7 +291,8 @@ def run(setup: ScenarioSetup, controllers, *, estimator_torque: str | None = Non
                                                          for s in per]),
                               use_sat=use_sat, bounds=np.ascontiguousarray(bounds, dtype=float), X=X,
                               tau_cmd=tau_cmd, tau_sat=tau_sat, rate_hat=rate_hat, d_hat=d_hat, amp=amp,
-                              wn=np.array([0.0 if q is None else float(q[1]) for q in pert]))
+                              wn=np.array([0.0 if q is None else float(q[1]) for q in pert]),
+                              **_sensor_arrays([s.scenario.sensors for s in per], n, K))
         t0 = time.perf_counter()
         k = 0
         while True:
@@ -296,6 +307,8 @@ def run(setup: ScenarioSetup, controllers, *, estimator_torque: str | None = Non
     else:
         stepper = robot.stepper(B, Ts, n_sub, setup.perturbation)  # advances stepper.x in place
         x = stepper.x                    # the plant starts at rest at q = 0
+        sensed = _sensor_arrays([sc.sensors] * B, n, K)
+        noise, quant, delay = sensed["noise"], float(sensed["quant"][0]), int(sensed["delay"][0])
         Q = stepper.Q
         Qj = Q[:, N - K:]
         rates = x[:, jqd]                # views into the plants' state
@@ -309,7 +322,13 @@ def run(setup: ScenarioSetup, controllers, *, estimator_torque: str | None = Non
                 for j in np.flatnonzero(~active):
                     bank.stop(j)
                 all_active = False
-            theta = x[:, jq].copy()      # the estimators advance with the angles measured at t_k
+            # the angles measured at t_k (delayed, noisy, quantised as the scenario says): what the
+            # laws use and the estimators advance with
+            theta = X[k - delay][:, jq].copy() if k >= delay else np.zeros((B, K))
+            if noise is not None:
+                theta += noise[:, k]
+            if quant > 0.0:
+                theta = quant * np.round(theta / quant)
             tc = tau_cmd[:, k]
             tc[...] = bank.output(theta, rp[k], rv[k], ra[k], rates)
             rate_hat[:, k] = bank.rate_hat
