@@ -391,3 +391,44 @@ def test_cli_summary_and_rerun_print_one_json_document(short, tmp_path, capsys):
     assert main(["campaign", "summary", "--store", str(tmp_path / "nothing")]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "no campaign in this folder" in err
+
+
+def test_design_files_run_in_a_campaign_as_simulate_runs_them(tmp_path):
+    """A campaign over the paper's SMC + UDE and a design file with torque allocation (the report's sound
+    design): the file's design runs with its own nominal model, estimator feed and the run's torque limit,
+    and its row equals the engine's run of the drawn configuration built as udesmc simulate --design builds
+    it; the store refuses the same campaign with another design file."""
+    import dataclasses as dc
+    from pathlib import Path
+
+    from udesmc.config.design import design_to_toml, load_designs
+    from udesmc.sim.design import build_controller, design_setup
+    from udesmc.sim.engine import run
+    from udesmc.studies.campaign import _context
+
+    sound = Path(__file__).resolve().parents[1] / "reports" / "designs" / "sound-coupled-h0.toml"
+    d = load_designs(sound)[0]
+    assert d.structure.torque == "allocate"
+    disp = tmp_path / "d.toml"
+    disp.write_text('duration = 0.4\n[torque_limit]\ndistribution = "uniform"\nlow = 0.8\nhigh = 1.2\n',
+                    encoding="utf-8")
+    spec = CampaignSpec.create(disp, ("smc-ude", str(sound)), seed=2, runs=3)
+    assert spec.designs == ("smc-ude", d.name) and spec.design_file
+    run_campaign(spec, tmp_path / "store", in_process=True)
+    rows = [r for r in read_rows(tmp_path / "store").to_pylist() if r["design"] == d.name]
+    assert len(rows) == 3
+    ctx = _context(spec)
+    for i in (0, 2):
+        draw = ctx.cfg.draw(i)
+        setup = ctx.run_setup(draw)
+        st = design_setup(d, setup)
+        alone = run(st, [build_controller(d, st)], keep_going=True, estimator_torque=d.structure.estimator_torque,
+                    anti_windup=d.structure.anti_windup)[d.name]
+        assert alone.setup.saturation == draw.scenario.actuator.saturation
+        np.testing.assert_allclose([rows[i][f"ratio_percent_{j + 1}"] for j in range(6)],
+                                   alone.metrics.ratio_percent, rtol=1e-13)
+    other = tmp_path / "other.toml"
+    other.write_text(design_to_toml([dc.replace(d, lam=tuple(2.0 * x for x in d.lam))]), encoding="utf-8")
+    with pytest.raises(ConfigError, match="the design files' content"):
+        run_campaign(CampaignSpec.create(disp, ("smc-ude", str(other)), seed=2, runs=3), tmp_path / "store",
+                     in_process=True)

@@ -19,7 +19,9 @@ def register(sub) -> None:
     r = cmds.add_parser("run", help="run or resume a campaign into a store")
     r.add_argument("--dispersions", metavar="FILE", default=None,
                    help="dispersion TOML file (default: the embedded one around the paper's study)")
-    r.add_argument("--design", metavar="NAME", nargs="+", required=True, help="designs to run: smc, pd-ude, smc-ude")
+    r.add_argument("--design", metavar="NAME|FILE", nargs="+", required=True,
+                   help="designs to run: smc, pd-ude, smc-ude (the gains file's) or design files (every design "
+                        "each holds, e.g. reports/designs/sound-coupled-h0.toml or a udesmc tune result)")
     r.add_argument("--runs", type=int, required=True, help="number of runs")
     r.add_argument("--seed", type=int, required=True, help="campaign seed K (run i draws from SeedSequence(K), child i)")
     r.add_argument("--store", metavar="DIR", required=True, help="campaign folder (re-running the same command resumes)")

@@ -98,13 +98,17 @@ class CampaignSpec:
     dispersions, scenario, robot, gains : str
         The files' text (the store is self-contained: a rerun needs none of the files).
     designs : tuple of str
-        The designs run on every drawn plant, names of :data:`DESIGN_NAMES`.
+        The designs run on every drawn plant: names of :data:`DESIGN_NAMES` (the gains file's
+        controllers) and the names of the designs of `design_file`.
     seed : int
         K of ``SeedSequence(K)``, >= 0.
     runs : int
         Number of runs (drawn plants and scenarios), >= 1.
     version : str
         :func:`code_version` of the code that computes the rows.
+    design_file : str
+        The designs given as design files, as one design file's text (:func:`udesmc.config.design.design_to_toml`;
+        ``""``: none).
     sources : dict
         Where each file was read from (for messages only; not compared on resume).
     format : int
@@ -119,6 +123,7 @@ class CampaignSpec:
     seed: int
     runs: int
     version: str
+    design_file: str = ""
     sources: dict = field(default_factory=dict, compare=False)
     format: int = FORMAT
 
@@ -135,7 +140,8 @@ class CampaignSpec:
         dispersions : str, Path, Dispersions or None
             The dispersion file, or one already loaded; None: ``udesmc/data/dispersions.toml``.
         designs : sequence of str
-            The designs to run, names of :data:`DESIGN_NAMES`, each once.
+            The designs to run: names of :data:`DESIGN_NAMES`, or design files (paths; every design a
+            file holds, e.g. the report's sound designs or a ``udesmc tune`` result), each name once.
         seed : int
             The campaign seed K >= 0.
         runs : int
@@ -153,12 +159,22 @@ class CampaignSpec:
             breaks a relation between quantities (naming the run).
         """
         disp = dispersions if isinstance(dispersions, Dispersions) else load_dispersions(dispersions)
-        designs = tuple(designs)
-        if not designs:
-            raise ConfigError("", "design", designs, "name at least one design")
-        for d in designs:
-            if d not in DESIGN_NAMES:
-                raise ConfigError("", "design", d, f"must be one of {', '.join(DESIGN_NAMES)}")
+        from ..config.design import design_to_toml, load_designs
+
+        given = tuple(str(d) for d in designs)
+        if not given:
+            raise ConfigError("", "design", given, "name at least one design")
+        names, files = [], []
+        for d in given:
+            if d in DESIGN_NAMES:
+                names.append(d)
+            elif d.endswith(".toml") or Path(d).exists():
+                for x in load_designs(d):
+                    files.append(x)
+                    names.append(x.name)
+            else:
+                raise ConfigError("", "design", d, f"must be one of {', '.join(DESIGN_NAMES)} or a design file")
+        designs = tuple(names)
         if len(set(designs)) != len(designs):
             raise ConfigError("", "design", list(designs), "names a design twice")
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
@@ -166,11 +182,13 @@ class CampaignSpec:
         if isinstance(runs, bool) or not isinstance(runs, (int, np.integer)) or runs < 1:
             raise ConfigError("", "runs", runs, "must be an integer >= 1")
         texts, sources = {}, {"dispersions": disp.source}
+        if files:
+            sources["design_file"] = ", ".join(sorted({x.source for x in files}))
         for key, default in (("scenario", DEFAULT_SCENARIO_FILE), ("robot", DEFAULT_ROBOT_FILE),
                              ("gains", DEFAULT_GAINS_FILE)):
             texts[key], sources[key] = _file_text(getattr(disp, key), default)
         spec = cls(dispersions=disp.text, designs=designs, seed=int(seed), runs=int(runs), version=code_version(),
-                   sources=sources, **texts)
+                   design_file=design_to_toml(files) if files else "", sources=sources, **texts)
         cfg = _config(spec)
         for i in range(spec.runs):
             cfg.dispersions.check(cfg.draw(i))
@@ -227,7 +245,8 @@ class CampaignSpec:
             raise t.error("designs", designs, "expected a non-empty list of design names")
         out = cls(dispersions=t.string("dispersions"), scenario=t.string("scenario"), robot=t.string("robot"),
                   gains=t.string("gains"), designs=tuple(designs), seed=t.integer("seed", ge=0),
-                  runs=t.integer("runs", ge=1), version=t.string("version"), sources=t.table("sources").data)
+                  runs=t.integer("runs", ge=1), version=t.string("version"),
+                  design_file=t.string("design_file", default=""), sources=t.table("sources").data)
         t._used.add("designs")
         t.done()
         return out
@@ -254,6 +273,8 @@ class CampaignSpec:
             if getattr(self, f) != getattr(other, f):
                 out.append(f"the {f} file's content ({other.sources.get(f, '?')} now, "
                            f"{self.sources.get(f, '?')} in the store)")
+        if self.design_file != other.design_file:
+            out.append("the design files' content")
         for f in ("designs", "seed", "version"):
             a, b = getattr(self, f), getattr(other, f)
             if a != b:
@@ -274,6 +295,7 @@ class _Config:
     robot_params: object
     plant: object
     gains: object
+    file_designs: dict = field(default_factory=dict)
 
     def draw(self, i: int):
         return self.dispersions.draw(i, self.spec.seed, self.plant, self.scenario)
@@ -299,26 +321,36 @@ def _config(spec: CampaignSpec) -> _Config:
     if scenario.n_joints != params.n_joints or gains.n_joints != params.n_joints:
         raise ConfigError(src.get("scenario", "<scenario>"), "n_joints", scenario.n_joints,
                           f"the robot has {params.n_joints} joints and the gains {gains.n_joints}")
-    return _Config(spec, disp, scenario, params, plant, gains)
+    files = {}
+    if spec.design_file:
+        from ..config.design import parse_designs
+
+        parsed = _parse(spec.design_file, src.get("design_file", "<design file>"),
+                        lambda data, source: parse_designs(data, source, params.n_joints))
+        files = {d.name: d for d in parsed}
+    return _Config(spec, disp, scenario, params, plant, gains, files)
 
 
 # -- evaluation ---------------------------------------------------------------------------------
-def build_designs(designs, setup, gains) -> dict:
-    """The controllers of a campaign's designs for one sample time: ``{name: controller}``.
+def build_designs(designs, setup, gains, file_designs=None) -> dict:
+    """The controllers of a campaign's designs for one run's set-up: ``{name: controller}``.
 
-    Today the designs are the paper's controllers by name ("smc", "pd-ude", "smc-ude", Tables 2-4),
-    built from the setup's nominal model (Eq. 9-10) and sample time; the one place that turns a
-    campaign's designs into controllers.
+    The paper's controllers by name ("smc", "pd-ude", "smc-ude", Tables 2-4), built from the set-up's
+    nominal model (Eq. 9-10) and sample time; a design of a design file as ``udesmc simulate --design``
+    builds it (its own nominal model; torque allocation under the run's torque limit). The one place
+    that turns a campaign's designs into controllers.
 
     Parameters
     ----------
     designs : sequence of str
-        Names of :data:`DESIGN_NAMES`.
+        Names of :data:`DESIGN_NAMES` or of `file_designs`.
     setup : ScenarioSetup
         The run's prepared scenario: its nominal input (b_ii of Eq. 10, or H0^-1 for a coupled
-        nominal model), its sample time (s) and its estimators' hold.
+        nominal model), its sample time (s), torque limit (N m) and its estimators' hold.
     gains : Gains
         The controllers' gains (Tables 2-4).
+    file_designs : dict, optional
+        ``{name: Design}`` of the campaign's design files.
 
     Returns
     -------
@@ -330,11 +362,27 @@ def build_designs(designs, setup, gains) -> dict:
     ConfigError
         For a name that is not a design.
     """
+    from ..sim.design import build_controller, design_setup
     from ..sim.engine import paper_controllers
 
-    ctrls = paper_controllers(gains, setup.nominal_input, setup.sample_time, tuple(designs),
-                              setup.scenario.controller.estimator_hold)
-    return dict(zip(designs, ctrls))
+    files = file_designs or {}
+    bad = [d for d in designs if d not in DESIGN_NAMES and d not in files]
+    if bad:
+        raise ConfigError("", "design", bad[0], f"must be one of {', '.join(DESIGN_NAMES)} or a design file's")
+    named = [d for d in designs if d in DESIGN_NAMES]
+    out = dict(zip(named, paper_controllers(gains, setup.nominal_input, setup.sample_time, tuple(named),
+                                            setup.scenario.controller.estimator_hold))) if named else {}
+    for d in designs:
+        if d in files:
+            out[d] = build_controller(files[d], design_setup(files[d], setup))
+    return {d: out[d] for d in designs}
+
+
+def _run_options(ctx, name: str) -> dict:
+    """What a design's runs take from its structure (a design file's); the scenario's for the paper's."""
+    d = ctx.cfg.file_designs.get(name)
+    return {} if d is None else {"estimator_torque": d.structure.estimator_torque,
+                                 "anti_windup": d.structure.anti_windup}
 
 
 class _Context:
@@ -352,7 +400,9 @@ class _Context:
         self.cfg = _config(spec)
         self.robot = SpaceRobot(self.cfg.robot_params)
         self.setup = prepare(self.cfg.scenario, self.robot)
-        self._designs: dict[float, dict] = {}
+        self._designs: dict[tuple, dict] = {}
+        # controllers that allocate torque know the run's torque limit: they are built per limit too
+        self._per_limit = any(d.structure.torque == "allocate" for d in self.cfg.file_designs.values())
         self.designs(self.setup)               # the nominal sample time's controllers, built once here
 
     def run_setup(self, draw):
@@ -365,10 +415,12 @@ class _Context:
         return dataclasses.replace(s, true_robot=self.robot.with_params(with_payload(draw.params, draw.scenario)))
 
     def designs(self, setup) -> dict:
-        ts = setup.sample_time
-        if ts not in self._designs:
-            self._designs[ts] = build_designs(self.cfg.spec.designs, setup, self.cfg.gains)
-        return self._designs[ts]
+        key = (setup.sample_time, setup.saturation if self._per_limit else None)
+        if key not in self._designs:
+            if len(self._designs) > 256:
+                self._designs.clear()
+            self._designs[key] = build_designs(self.cfg.spec.designs, setup, self.cfg.gains, self.cfg.file_designs)
+        return self._designs[key]
 
 
 _CONTEXTS: dict[str, _Context] = {}
@@ -428,7 +480,7 @@ def _run_one(ctx: _Context, i: int, design: str | None = None):
     ctrls = ctx.designs(setup)
     out = {}
     for name in ([design] if design else ctx.cfg.spec.designs):
-        study = run(setup, [ctrls[name]], keep_going=True)
+        study = run(setup, [ctrls[name]], keep_going=True, **_run_options(ctx, name))
         out[name] = study
     return draw, setup, out
 
@@ -479,7 +531,8 @@ def evaluate_chunk(spec: CampaignSpec, run_indices) -> list[dict]:
         for members in groups.values():
             for lo in range(0, len(members), MAX_PLANTS):
                 part = members[lo:lo + MAX_PLANTS]
-                study = run(part[0][1], [c for _, _, c in part], keep_going=True, plants=[s for _, s, _ in part])
+                study = run(part[0][1], [c for _, _, c in part], keep_going=True, plants=[s for _, s, _ in part],
+                            **_run_options(ctx, name))
                 for (i, _, _), result in zip(part, study.results.values()):
                     results[(i, name)] = result
     rows = []
