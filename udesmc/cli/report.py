@@ -10,13 +10,17 @@ __all__ = ["register", "run"]
 def register(sub) -> None:
     from ..report import SECTIONS
 
-    p = add_parser(sub, "report", "write the model, stability, tracking and blocks report (Markdown + figures)",
-                   "Write the model, stability, tracking and blocks report (Markdown, JSON and figures) for a\n"
-                   "robot, a scenario and designs into a folder. The folder is checked before anything is computed.")
+    p = add_parser(sub, "report", "write the model, stability, tracking, blocks and campaign report (Markdown + "
+                                  "figures)",
+                   "Write the model, stability, tracking, blocks and campaign report (Markdown, JSON and figures)\n"
+                   "for a robot, a scenario and designs into a folder. The folder is checked before anything is\n"
+                   "computed. The campaign section summarises a campaign store given with --campaign.")
     add_common(p, params=True, gains=True, scenario=True, designs=True)
     p.add_argument("--out", default="reports", metavar="DIR", help="output folder (default: reports)")
     p.add_argument("--section", action="append", default=None, metavar="NAME",
                    help=f"only this section (repeatable): {', '.join(SECTIONS)}")
+    p.add_argument("--campaign", metavar="STORE", default=None,
+                   help="a campaign store (udesmc campaign run --store) for the campaign section")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr (--json implies it)")
     p.set_defaults(func=run)
 
@@ -32,10 +36,15 @@ def run(args) -> int:
         if s not in SECTIONS:
             raise ConfigError("", "--section", s, f"must be one of {', '.join(SECTIONS)}")
     check_output_dir(args.out, "--out")
+    if args.campaign is not None:
+        from pathlib import Path
+
+        if not (Path(args.campaign) / "campaign.json").is_file():
+            raise ConfigError("", "--campaign", args.campaign, "is not a campaign store (no campaign.json in it)")
     import matplotlib
     matplotlib.use("Agg")
     ctx = ReportContext(params_path=args.params, gains_path=args.gains, scenario_path=args.scenario,
-                        design_paths=tuple(args.design or ()), sections=sections)
+                        design_paths=tuple(args.design or ()), sections=sections, campaign_store=args.campaign)
     if ctx.notice:
         print(ctx.notice, file=sys.stderr)
     bar = None if (args.quiet or args.json) else _Progress()

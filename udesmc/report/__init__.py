@@ -15,7 +15,7 @@ from .writer import (ChildFailed, Section, atomic_write_bytes, atomic_write_text
 
 __all__ = ["SECTIONS", "ReportContext", "build_report", "write_report", "Section"]
 
-SECTIONS = ("model", "stability", "tracking", "blocks")
+SECTIONS = ("model", "stability", "tracking", "blocks", "campaign")
 
 
 @dataclass
@@ -44,6 +44,9 @@ class ReportContext:
     gains_required : bool
         The sections read :attr:`gains` (the Tables 2-4 layout), so its joint count is checked.
         False: every section reads :attr:`designs` (a gains file given with ``--gains`` is still checked).
+    campaign_store : str, optional
+        A campaign store (``udesmc campaign run --store``) the campaign section summarises; without it
+        that section says how to make one.
     """
 
     params_path: str | None = None
@@ -55,6 +58,7 @@ class ReportContext:
     #: The sections read :attr:`gains` (the Tables 2-4 layout), so its joint count is checked. False: every
     #: section reads :attr:`designs` (a gains file given with ``--gains`` is still checked).
     gains_required: bool = False
+    campaign_store: str | None = None
 
     @cached_property
     def robot(self):

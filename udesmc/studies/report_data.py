@@ -31,7 +31,8 @@ __all__ = ["PHASES", "Progress", "is_paper_configuration", "paper_configuration_
            "DesignOutcome", "design_outcome", "TrackingFindings", "tracking_findings", "Claim", "claims",
            "filter_joint_rule", "KIND_TEXT", "roles", "main_design", "design_loop", "with_nominal", "other_nominal",
            "flipped_estimator_torque", "run_report_designs", "sound_design_file", "design_name", "design_dict",
-           "OBSERVER_TOLERANCE_PERCENT", "VALUES_TOLERANCE", "LimitCycleFindings", "limit_cycle_findings"]
+           "OBSERVER_TOLERANCE_PERCENT", "VALUES_TOLERANCE", "LimitCycleFindings", "limit_cycle_findings",
+           "CampaignFindings", "campaign_findings"]
 
 #: The parts of a run, in order: the start transient, tracking, and from the references' stop to the end.
 PHASES = ("start", "tracking", "stop")
@@ -1336,3 +1337,45 @@ def limit_cycle_findings(study, loop_design, no_loop_reason: str = "") -> LimitC
         holds_by_design=by,
         cycles_present={m: int(sum(r.measured.present for r in study.rows if r.model == m)) for m in models},
         cycles_predicted={m: int(sum(r.predicted is not None for r in study.rows if r.model == m)) for m in models})
+
+
+# --- the campaign section -------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class CampaignFindings(_Dict):
+    """The campaign section's verdicts, from a :class:`~udesmc.studies.campaign.CampaignSummary`.
+
+    Parameters
+    ----------
+    success : dict
+        {design: fraction of runs that succeed}.
+    median_worst_percent : dict
+        {design: median over the runs of the worst joint's Table 5 ratio (%); inf when more than half diverged}.
+    top_driver : dict
+        {design: the dispersed input with the largest |rho| (``input``, ``rho``, ``p_value``) or None}.
+    best_design : str or None
+        The design with the highest success rate (the first of equals); None when none succeeds.
+    """
+
+    success: dict
+    median_worst_percent: dict
+    top_driver: dict
+    best_design: str | None
+
+
+def campaign_findings(summary) -> CampaignFindings:
+    """:class:`CampaignFindings` of a campaign summary.
+
+    Parameters
+    ----------
+    summary : CampaignSummary
+
+    Returns
+    -------
+    CampaignFindings
+    """
+    success = {n: float(d.success) for n, d in summary.designs.items()}
+    med = {n: float(np.median(np.max(c, axis=1))) if c.size else float("nan") for n, c in summary.curves.items()}
+    top = {n: (dict(d.drivers[0]) if d.drivers else None) for n, d in summary.designs.items()}
+    ok = {n: v for n, v in success.items() if np.isfinite(v) and v > 0}
+    best = max(ok, key=lambda n: ok[n]) if ok else None
+    return CampaignFindings(success=success, median_worst_percent=med, top_driver=top, best_design=best)
