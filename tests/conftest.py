@@ -118,3 +118,20 @@ def setup(robot):
     from udesmc.config import load_scenario
     from udesmc.sim import prepare
     return prepare(load_scenario(), robot)
+
+
+def analysis_json(script: str, *args: str, timeout: float = 600) -> dict:
+    """Run ``analysis/<script>`` in a subprocess (Agg backend) and return the ONE JSON line it must print."""
+    import json
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    r = subprocess.run([sys.executable, str(root / "analysis" / script), *args], capture_output=True, text=True,
+                       timeout=timeout, env=dict(os.environ, MPLBACKEND="Agg"), cwd=str(root))
+    assert r.returncode == 0, r.stderr
+    lines = r.stdout.strip().splitlines()
+    assert len(lines) == 1, r.stdout
+    return json.loads(lines[0])

@@ -129,3 +129,29 @@ def test_cli_writes_a_design_that_loads_and_refuses_a_folder_as_out(robot_files,
     bad = subprocess.run(cmd[:7] + [str(tmp_path)] + cmd[8:], capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and "--out" in bad.stderr and "Traceback" not in bad.stderr
     assert len(bad.stderr.strip().splitlines()) == 1
+
+
+def test_validation_runs_unseen_plants_in_one_loop_as_each_alone(small):
+    """validate: the scenario's plant and plants drawn with another seed, batched; each row equals the design's
+    run on that plant alone; the verdict follows the numbers."""
+    from udesmc.sim.design import build_controller, design_setup
+    from udesmc.sim.engine import run
+    from udesmc.studies.tune import validate
+
+    setup, start = small
+    v = validate(setup, start, plants=5, seed=77, duration=0.3)
+    assert v.rows_percent.shape == (5, setup.n_joints) and v.seed == 77
+    drawn = robust_plants(setup, 5, 77)
+    for i in (0, 3):
+        st = design_setup(start, drawn[i + 1][1])
+        alone = run(st, [build_controller(start, st)], duration=0.3, keep_going=True,
+                    estimator_torque=start.structure.estimator_torque)
+        np.testing.assert_allclose(v.rows_percent[i], next(iter(alone.results.values())).metrics.ratio_percent,
+                                   rtol=1e-12)
+    assert v.worst_percent == pytest.approx(float(np.max(v.rows_percent)))
+    assert v.worst_over_nominal == pytest.approx(v.worst_percent / v.nominal_percent)
+    assert v.holds == (v.diverged == 0 and v.worst_over_nominal <= 1.5)
+    tight = validate(setup, start, plants=5, seed=77, duration=0.3, ratio_limit=0.5 * v.worst_over_nominal)
+    assert not tight.holds
+    with pytest.raises(ConfigError, match="validate"):
+        validate(setup, start, plants=0)

@@ -35,6 +35,12 @@ def register(sub) -> None:
     p.add_argument("--duration", type=float, default=None, help="shorter runs than the scenario's (s)")
     p.add_argument("--checkpoint", metavar="FILE", default=None,
                    help="state written after every generation; an existing one for the same problem is resumed")
+    p.add_argument("--validate", type=int, default=0, metavar="N",
+                   help="then run the tuned design on N plants drawn with --validate-seed, which the tuning never "
+                        "saw: it holds when none leaves the bounds and the worst entry stays within 1.5 times the "
+                        "scenario plant's (default 0: no validation)")
+    p.add_argument("--validate-seed", type=int, default=None,
+                   help="seed of the validation plants (default --seed + 1000)")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.set_defaults(func=run)
 
@@ -80,16 +86,30 @@ def run(args) -> int:
             print(f"udesmc tune: generation {gen}, {evals} evaluations, best {best:.4g}, {rate:.3g} evaluations/s",
                   file=sys.stderr, flush=True)
 
+    if args.validate < 0:
+        raise ConfigError("", "--validate", args.validate, "must be >= 0")
     result = tune(setup, start, options, checkpoint=args.checkpoint, dispersions=disp, progress=progress)
     atomic_write_text(out, result.design_text())
+    check = None
+    if args.validate:
+        from ..studies.tune import validate
+
+        seed = args.seed + 1000 if args.validate_seed is None else args.validate_seed
+        check = validate(setup, result.design, args.validate, seed, disp, duration=args.duration)
     if args.json:
         doc = result.to_dict()
         doc["out"] = str(out)
         doc["start"] = start.name
+        doc["validation"] = None if check is None else check.to_dict()
         print_json(doc)
     else:
         print(f"start design {start.name}: {result.start_value:.4g}; tuned: {result.value:.4g} "
               f"({options.objective}, worst over {len(result.plants)} plants); {result.evaluations} evaluations in "
               f"{result.generations} generations ({result.refused} refused by the margin, {result.diverged} diverged)")
         print(f"wrote {out}")
+        if check is not None:
+            print(f"validation on {args.validate} plants drawn with seed {check.seed}: worst entry "
+                  f"{check.worst_percent:.4g} % = {check.worst_over_nominal:.3g} x the scenario plant's "
+                  f"{check.nominal_percent:.4g} %, {check.diverged} left the bounds: "
+                  + ("holds" if check.holds else f"does not hold (limit {check.ratio_limit:g} x, none leaving)"))
     return 0

@@ -46,7 +46,8 @@ from ..config.design import Design, design_to_toml
 from ..errors import ConfigError, DesignError
 from ..util import PlotResult, atomic_write_bytes
 
-__all__ = ["TuneOptions", "TuneResult", "Candidate", "tune", "robust_plants", "OBJECTIVES", "INFEASIBLE",
+__all__ = ["TuneOptions", "TuneResult", "Candidate", "tune", "robust_plants", "validate", "Validation",
+           "OBJECTIVES", "INFEASIBLE",
            "DIVERGED", "design_vector", "vector_design", "estimator_from_poles"]
 
 OBJECTIVES = ("table5", "rms", "table5+tv")
@@ -398,6 +399,111 @@ def _input_matrices(ctrl, setup, angles) -> np.ndarray:
 
     H0 = None if ctrl.input_matrix is None else np.linalg.inv(ctrl.input_matrix)
     return effective_input_matrices(setup.true_robot, angles, H0)
+
+
+@dataclass(frozen=True)
+class Validation:
+    """A design re-run on plants the tuning never saw (:func:`validate`).
+
+    Attributes
+    ----------
+    seed : int
+        The seed the plants were drawn with.
+    nominal_percent : float
+        The largest Table 5 entry on the scenario's plant (%).
+    rows_percent : ndarray (n, K)
+        Each drawn plant's Table 5 row (%; inf for a run that left the bounds).
+    worst_percent : float
+        The largest entry over the drawn plants (%).
+    worst_over_nominal : float
+        worst_percent / nominal_percent.
+    diverged : int
+        Drawn plants whose run left the bounds.
+    holds : bool
+        No run left the bounds and worst_over_nominal <= `ratio_limit`.
+    ratio_limit : float
+    """
+
+    seed: int
+    nominal_percent: float
+    rows_percent: np.ndarray
+    worst_percent: float
+    worst_over_nominal: float
+    diverged: int
+    holds: bool
+    ratio_limit: float
+
+    def to_dict(self) -> dict:
+        """Plain-data form (JSON-ready).
+
+        Returns
+        -------
+        dict
+        """
+        return {"seed": self.seed, "plants": int(self.rows_percent.shape[0]), "nominal_percent": self.nominal_percent,
+                "worst_percent": self.worst_percent, "worst_over_nominal": self.worst_over_nominal,
+                "diverged": self.diverged, "holds": self.holds, "ratio_limit": self.ratio_limit,
+                "rows_percent": np.where(np.isfinite(self.rows_percent), self.rows_percent, -1.0).tolist()}
+
+
+def validate(setup, design: Design, plants: int = 50, seed: int = 1000, dispersions=None,
+             ratio_limit: float = 1.5, duration: float | None = None) -> Validation:
+    """Run `design` on the scenario's plant and on `plants` plants drawn with `seed` (ones a tune with another
+    seed never saw), all in one batched loop (:func:`udesmc.sim.engine.run` with ``plants``).
+
+    Parameters
+    ----------
+    setup : ScenarioSetup
+    design : Design
+    plants : int
+        Drawn plants, >= 1.
+    seed : int
+        Their seed (a tune draws its robust set with its own ``--seed``).
+    dispersions : Dispersions, optional
+        Default the embedded file.
+    ratio_limit : float
+        ``holds`` asks the worst entry to stay within this factor of the scenario plant's.
+    duration : float, optional
+        Shorter runs (s).
+
+    Returns
+    -------
+    Validation
+
+    Raises
+    ------
+    ConfigError
+        For fewer than one plant.
+    """
+    from ..sim.compiled import MAX_PLANTS
+    from ..sim.design import build_controller, design_setup
+    from ..sim.engine import run
+
+    if isinstance(plants, bool) or int(plants) < 1:
+        raise ConfigError("", "validate", plants, "give at least one plant")
+    drawn = robust_plants(setup, int(plants), int(seed), dispersions)       # [scenario's plant] + drawn
+    st = design.structure
+    rows = []
+    for lo in range(0, len(drawn), MAX_PLANTS):
+        part = drawn[lo:lo + MAX_PLANTS]
+        own = [design_setup(design, s) for _, s in part]
+        ctrls = [build_controller(design, s) for s in own]
+        for j, c in enumerate(ctrls):
+            c.name = f"plant-{lo + j}"
+        study = run(own[0], ctrls, plants=own, keep_going=True, duration=duration,
+                    estimator_torque=st.estimator_torque, anti_windup=st.anti_windup)
+        for c in ctrls:
+            r = study[c.name]
+            rows.append(np.full(setup.n_joints, np.inf) if r.diverged is not None
+                        else np.asarray(r.metrics.ratio_percent, dtype=float))
+    R = np.array(rows)
+    nominal, others = float(np.max(R[0])), R[1:]
+    worst = float(np.max(others))
+    n_div = int(np.sum(~np.all(np.isfinite(others), axis=1)))
+    ratio = worst / nominal if nominal > 0 else np.inf
+    return Validation(seed=int(seed), nominal_percent=nominal, rows_percent=others, worst_percent=worst,
+                      worst_over_nominal=float(ratio), diverged=n_div,
+                      holds=bool(n_div == 0 and ratio <= ratio_limit), ratio_limit=float(ratio_limit))
 
 
 def _margin(design: Design, plants, angles) -> float:
