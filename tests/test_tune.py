@@ -155,3 +155,21 @@ def test_validation_runs_unseen_plants_in_one_loop_as_each_alone(small):
     assert not tight.holds
     with pytest.raises(ConfigError, match="validate"):
         validate(setup, start, plants=0)
+
+
+def test_a_tune_on_a_dask_cluster_gives_the_same_result(small):
+    """--scheduler / --workers: each generation's candidates as tasks on two workers give the result of the
+    tune in one process (the same design, value and history)."""
+    pytest.importorskip("distributed")
+    from distributed import Client
+
+    from udesmc.studies.campaign import local_cluster
+
+    setup, start = small
+    opts = TuneOptions(budget=8, popsize=4, robust=1, seed=3, duration=0.3)
+    here = tune(setup, start, opts)
+    with local_cluster(2, processes=False) as cluster, Client(cluster) as client:
+        there = tune(setup, start, opts, client=client)
+    assert dataclasses.replace(there.design, source="") == dataclasses.replace(here.design, source="")
+    assert there.value == here.value
+    np.testing.assert_array_equal(there.history, here.history)

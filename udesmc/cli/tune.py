@@ -41,6 +41,12 @@ def register(sub) -> None:
                         "scenario plant's (default 0: no validation)")
     p.add_argument("--validate-seed", type=int, default=None,
                    help="seed of the validation plants (default --seed + 1000)")
+    p.add_argument("--scheduler", metavar="ADDR", default=None,
+                   help="evaluate each generation's candidates on this Dask cluster (tcp://HOST:PORT); needs "
+                        "udesmc[campaign]")
+    p.add_argument("--workers", type=int, default=None,
+                   help="evaluate them on a local Dask cluster of this many single-threaded workers (default: none, "
+                        "in this process)")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.set_defaults(func=run)
 
@@ -88,7 +94,21 @@ def run(args) -> int:
 
     if args.validate < 0:
         raise ConfigError("", "--validate", args.validate, "must be >= 0")
-    result = tune(setup, start, options, checkpoint=args.checkpoint, dispersions=disp, progress=progress)
+    if args.workers is not None and args.workers < 1:
+        raise ConfigError("", "--workers", args.workers, "must be >= 1")
+    if args.scheduler or args.workers:
+        try:
+            import distributed  # noqa: F401
+
+            from ..studies.campaign import dask_client
+        except ModuleNotFoundError as exc:
+            raise ConfigError("", "--scheduler" if args.scheduler else "--workers", args.scheduler or args.workers,
+                              f"needs {exc.name}: pip install 'udesmc[campaign]'") from None
+        with dask_client(args.scheduler, args.workers, "--scheduler") as client:
+            result = tune(setup, start, options, checkpoint=args.checkpoint, dispersions=disp, progress=progress,
+                          client=client)
+    else:
+        result = tune(setup, start, options, checkpoint=args.checkpoint, dispersions=disp, progress=progress)
     atomic_write_text(out, result.design_text())
     check = None
     if args.validate:

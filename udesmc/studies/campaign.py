@@ -25,6 +25,7 @@ j ``ratio_percent_j`` (Table 5, %), ``rms_j`` (rad), ``saturation_fraction_j``, 
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import hashlib
 import json
@@ -48,7 +49,7 @@ from ..errors import ConfigError
 from ..util import PlotResult, atomic_write_bytes, atomic_write_text
 
 __all__ = ["CampaignSpec", "CampaignStore", "CampaignRun", "CampaignSummary", "DesignSummary", "run_campaign",
-           "evaluate_chunk", "build_designs", "local_cluster", "rerun", "summary", "read_rows", "run_row", "code_version",
+           "evaluate_chunk", "build_designs", "local_cluster", "dask_client", "rerun", "summary", "read_rows", "run_row", "code_version",
            "DESIGN_NAMES", "METRICS"]
 
 SPEC_FILE = "campaign.json"
@@ -940,9 +941,31 @@ def local_cluster(n_workers: int | None = None, processes: bool = True):
                         silence_logs=logging.CRITICAL, **where)
 
 
-def _run_dask(spec, plan, client, n_workers, store_one) -> int:
-    """Submit the chunks of `plan` as pure tasks and store each as it completes; returns the worker count."""
-    from distributed import Client, as_completed
+@contextlib.contextmanager
+def dask_client(client=None, n_workers: int | None = None, option: str = "scheduler"):
+    """A ``distributed.Client`` for the block: `client` itself, one connected to a scheduler address, or one
+    of a new :func:`local_cluster`; what it made is closed at the end (an error while closing after an
+    interrupt does not hide the interrupt).
+
+    Parameters
+    ----------
+    client : distributed.Client, str or None
+        A client, a scheduler address ("tcp://HOST:PORT"), or None for a local cluster.
+    n_workers : int, optional
+        The local cluster's workers (default one per core).
+    option : str
+        The option named when the address cannot be reached.
+
+    Yields
+    ------
+    distributed.Client
+
+    Raises
+    ------
+    ConfigError
+        If the scheduler cannot be reached (naming `option` and the address).
+    """
+    from distributed import Client
 
     own = []
     try:
@@ -955,8 +978,22 @@ def _run_dask(spec, plan, client, n_workers, store_one) -> int:
             try:
                 client = Client(client, timeout=30)
             except (OSError, TimeoutError) as exc:
-                raise ConfigError("", "scheduler", client, f"cannot connect ({exc})") from None
+                raise ConfigError("", option, client, f"cannot connect ({exc})") from None
             own.append(client)
+        yield client
+    finally:
+        for obj in own:
+            try:
+                obj.close()
+            except Exception:   # closing after an interrupt must not hide it
+                pass
+
+
+def _run_dask(spec, plan, client, n_workers, store_one) -> int:
+    """Submit the chunks of `plan` as pure tasks and store each as it completes; returns the worker count."""
+    from distributed import as_completed
+
+    with dask_client(client, n_workers) as client:
         d = spec.to_dict()
         futures = {client.submit(_chunk_task, d, lo, hi, key=f"udesmc-chunk-{spec.key}-{lo}-{hi}", pure=True): (lo, hi)
                    for lo, hi in plan}
@@ -969,12 +1006,6 @@ def _run_dask(spec, plan, client, n_workers, store_one) -> int:
             client.cancel(list(futures))
             raise
         return len(client.scheduler_info().get("workers", {}))
-    finally:
-        for obj in own:
-            try:
-                obj.close()
-            except Exception:   # closing after an interrupt must not hide it
-                pass
 
 
 # -- one run again ------------------------------------------------------------------------------

@@ -584,8 +584,42 @@ def _fingerprint(setup, start: Design, options: TuneOptions, dispersions_text: s
     return hashlib.sha256(json.dumps(doc, sort_keys=True, default=str).encode()).hexdigest()
 
 
+_WORKER_PROBLEMS: dict = {}
+
+
+def _evaluate_task(problem: bytes, designs) -> list[Candidate]:
+    """One Dask task: :func:`_evaluate` of `designs` on the problem's plants, rebuilt once per worker process
+    from the pickled (robot parameters, scenario, nominal model, options, dispersions text) it is given."""
+    import hashlib
+
+    key = hashlib.sha256(problem).hexdigest()
+    if key not in _WORKER_PROBLEMS:
+        from ..config.dispersions import dispersions_from_text
+        from ..config.reference import reference
+        from ..model.robot import SpaceRobot
+        from ..sim.scenario import prepare
+
+        params, scenario, nominal, options, (text, source) = pickle.loads(problem)
+        setup = prepare(scenario, SpaceRobot(params), nominal=nominal)
+        plants = robust_plants(setup, options.robust, options.seed, dispersions_from_text(text, source))
+        t = np.linspace(0.0, min(scenario.reference.stop_time, scenario.duration), 41)
+        _WORKER_PROBLEMS.clear()
+        _WORKER_PROBLEMS[key] = (plants, reference(scenario.reference, t)[0], options)
+    plants, angles, options = _WORKER_PROBLEMS[key]
+    return _evaluate(list(designs), plants, angles, options)
+
+
+def _parallel_evaluate(client, problem: bytes, designs, n_parts: int) -> list[Candidate]:
+    """:func:`_evaluate` of `designs` split into `n_parts` contiguous Dask tasks, gathered in order (a
+    candidate's value does not depend on the batch it runs in)."""
+    bounds = np.linspace(0, len(designs), max(1, min(n_parts, len(designs))) + 1).round().astype(int)
+    futures = [client.submit(_evaluate_task, problem, designs[a:b], pure=False)
+               for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
+    return [c for part in client.gather(futures) for c in part]
+
+
 def tune(setup, start: Design, options: TuneOptions = TuneOptions(), *, checkpoint: str | Path | None = None,
-         dispersions=None, progress=None, name: str = "tuned-smc-ude") -> TuneResult:
+         dispersions=None, progress=None, name: str = "tuned-smc-ude", client=None) -> TuneResult:
     """Optimise the gains of the SMC + UDE design `start` on `setup`'s scenario (see the module notes).
 
     Parameters
@@ -604,6 +638,9 @@ def tune(setup, start: Design, options: TuneOptions = TuneOptions(), *, checkpoi
         Called after each generation with (generation, evaluations, best value, evaluations per second).
     name : str
         Name of the returned design.
+    client : distributed.Client, optional
+        A generation's candidates are evaluated as tasks on its workers (one contiguous share per worker),
+        each worker building the plants once; the same result as without it.
 
     Returns
     -------
@@ -656,11 +693,16 @@ def tune(setup, start: Design, options: TuneOptions = TuneOptions(), *, checkpoi
         if start_c.rows is not None and start_c.value < DIVERGED:
             state["best"] = state["start"]
     es = state["es"]
+    if client is not None:
+        problem = pickle.dumps((setup.robot.params, sc, setup.nominal, options,
+                                (getattr(disp, "text", ""), getattr(disp, "source", "<dispersions>"))))
+        n_parts = max(1, len(client.scheduler_info().get("workers", {})))
     while not es.stop() and state["evaluations"] < options.budget:
         t0 = time.perf_counter()
         X = es.ask()
         cands = [vector_design(x, start, f"c{k}") for k, x in enumerate(X)]
-        res = _evaluate(cands, plants, angles, options)
+        res = (_evaluate(cands, plants, angles, options) if client is None
+               else _parallel_evaluate(client, problem, cands, n_parts))
         values = [c.value for c in res]
         es.tell(X, values)
         for x, c in zip(X, res):
