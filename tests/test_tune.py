@@ -173,3 +173,30 @@ def test_a_tune_on_a_dask_cluster_gives_the_same_result(small):
     assert dataclasses.replace(there.design, source="") == dataclasses.replace(here.design, source="")
     assert there.value == here.value
     np.testing.assert_array_equal(there.history, here.history)
+
+
+def test_tune_on_a_three_arm_robot_with_different_link_counts(tmp_path):
+    """Arms of one, one and two links: the tuned design's coupled loop has the margin on every plant of the
+    robust set, and its run (written to the design file, run again) stays inside the bounds."""
+    from conftest import robot_toml
+    from udesmc.model import load
+    from udesmc.sim.design import run_designs
+    from udesmc.sim.scenario import prepare
+    from udesmc.studies.defaults import derived_configuration
+    from udesmc.studies.tune import _margin
+
+    path = tmp_path / "three_arms.toml"
+    path.write_text(robot_toml((1, 1, 2)))
+    robot = load(path)
+    scenario, designs = derived_configuration(robot)
+    setup = prepare(scenario, robot)
+    opts = TuneOptions(budget=8, popsize=4, robust=1, seed=2, duration=0.5)
+    r = tune(setup, designs[-1], opts)
+    assert r.design.n_joints == 4 and r.margin >= opts.margin
+    plants = robust_plants(setup, opts.robust, opts.seed)
+    sc = setup.scenario
+    angles = setup.reference(np.linspace(0.0, min(sc.reference.stop_time, sc.duration), 41))[0]
+    assert _margin(r.design, plants, angles) >= opts.margin
+    design = parse_designs(tomllib.loads(r.design_text()), "tuned.toml", 4)[0]
+    run = run_designs(setup, [design], duration=0.5)[design.name]
+    assert run.diverged is None
