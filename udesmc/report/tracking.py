@@ -113,9 +113,10 @@ def compute(ctx, progress=None) -> TrackingRuns:
     from ..sim.design import design_setup
     from ..sim.scenario import prepare
     from ..studies.paper import linear_comparison
-    from ..studies.report_data import (design_outcome, flipped_estimator_torque, limit_bound, limit_windows,
-                                       main_design,
-                                       other_nominal, run_report_designs, tracking_findings, with_nominal)
+    from ..studies.bound import limit_brackets
+    from ..studies.report_data import (LIMIT_WINDOWS, design_outcome, flipped_estimator_torque, limit_bound,
+                                       limit_windows, main_design, other_nominal, run_report_designs,
+                                       tracking_findings, with_nominal)
     from ..studies.sound import gain_spread, sound_design_study, zoh_counterpart
 
     steps = ["the designs", "the other b", "decoupled model", "momentum check",
@@ -167,8 +168,9 @@ def compute(ctx, progress=None) -> TrackingRuns:
         angles = setup.reference(np.linspace(0.0, min(sc.reference.stop_time, sc.duration), 21))[0]
         spread = gain_spread(ctx.robot, angles)
     step(8)
-    bound = limit_bound(setup)
-    brackets = limit_windows(setup)
+    bracketed = limit_brackets(setup, windows=LIMIT_WINDOWS, achievable="cached")   # read once, rendered twice
+    bound = limit_bound(setup, bracketed)
+    brackets = limit_windows(setup, LIMIT_WINDOWS, bracketed)
     step(9)
     comp = linear_comparison(study, designs)
     dec_comp = linear_comparison(dec, designs)

@@ -125,7 +125,7 @@ def _sensor_arrays(sensors, n: int, K: int) -> dict:
             "delay": np.array([0 if m is None else m.delay for m in sensors], dtype=np.dtype("l"))}
 
 
-def _check_plants(setup, plants, B: int, n: int):
+def _check_plants(setup, plants, B: int):
     """`plants` as a list of B set-ups that can share one run with `setup`, or None without plants.
 
     Raises
@@ -232,8 +232,11 @@ def run(setup: ScenarioSetup, controllers, *, estimator_torque: str | None = Non
         names = [f"{nm}#{j + 1}" for j, nm in enumerate(names)]
     robot = setup.true_robot
     N, K, B = robot.n_dof, robot.n_joints, len(ctrls)
-    own = _check_plants(setup, plants, B, n)
-    if own is not None and not (compiled is not False and _compiled_bank(ControllerBank(ctrls, K), robot, compiled)):
+    own = _check_plants(setup, plants, B)
+    bank = ControllerBank(ctrls, K)      # the laws and estimators of all controllers, vectorised
+    bank.reset()
+    packed = _compiled_bank(bank, robot, compiled)
+    if own is not None and packed is None:
         # no compiled loop: each plant on its own, through the same loop
         parts = [run(own[j], [c], estimator_torque=estimator_torque, anti_windup=anti_windup, substeps=substeps,
                      duration=duration, keep_going=keep_going, compiled=compiled) for j, c in enumerate(ctrls)]
@@ -249,9 +252,6 @@ def run(setup: ScenarioSetup, controllers, *, estimator_torque: str | None = Non
     rate_hat = np.zeros((B, n, K))
     d_hat = np.zeros((B, n, K))
     tau_est = tau_sat if use_sat else tau_cmd
-    bank = ControllerBank(ctrls, K)      # the laws and estimators of all controllers, vectorised
-    bank.reset()
-    packed = _compiled_bank(bank, robot, compiled)
     load = setup.load_torque
     sat = setup.saturation
     bounds = setup.bound_vector()
@@ -307,7 +307,7 @@ def run(setup: ScenarioSetup, controllers, *, estimator_torque: str | None = Non
     else:
         stepper = robot.stepper(B, Ts, n_sub, setup.perturbation)  # advances stepper.x in place
         x = stepper.x                    # the plant starts at rest at q = 0
-        sensed = _sensor_arrays([sc.sensors] * B, n, K)
+        sensed = _sensor_arrays([sc.sensors], n, K)         # the plants share the setup's sensors (noise broadcasts)
         noise, quant, delay = sensed["noise"], float(sensed["quant"][0]), int(sensed["delay"][0])
         Q = stepper.Q
         Qj = Q[:, N - K:]
@@ -542,9 +542,7 @@ def run_continuous(setup: ScenarioSetup, controller, step: float, *, duration: f
             part = _continuous_result(setup, controller, Xr, tr, wall, msg, h)
             raise SimulationDiverged(msg, time=status * h, state=x, partial=part)
         return _continuous_result(setup, controller, Xr, idx * h, wall, None, h)
-    r0 = setup.reference(tk)
-    rm = setup.reference(tk + 0.5 * h)
-    r1 = setup.reference(np.nextafter(tk + h, -np.inf))
+    r0, rm, r1 = _stage_references(setup, tk, h)
     Q = np.zeros(N)
     tq = Q[N - K:]
     load, sat = setup.load_torque, setup.saturation
@@ -697,12 +695,19 @@ def _closed_loop_field(setup, controller, law):
             QB[:, a:] = mn(mx(out(X[:, a:N], rp, rv, ra, true_rate=X[:, b_:]), -sat), sat) + load
             return robot.rhs(X, QB, perturbation=pert)
 
+    return f, _fd_jacobian(many)
+
+
+def _fd_jacobian(many):
+    """jac(t, x) by forward differences, the 2N (or 2N + 3K) perturbed states in ONE batched call of
+    ``many(t, X)`` (rows of X the states)."""
+
     def jac(t, x):
         eps = 1e-7 * np.maximum(1.0, np.abs(x))
         F = many(t, np.vstack([x, x + np.diag(eps)]))
         return ((F[1:] - F[0]) / eps[:, None]).T
 
-    return f, jac
+    return jac
 
 
 def _estimator_field(setup, loop):
@@ -713,12 +718,13 @@ def _estimator_field(setup, loop):
     def f(t, y):
         return loop.derivative(y, *ref(t))
 
-    def jac(t, y):
-        eps = 1e-7 * np.maximum(1.0, np.abs(y))
-        F = loop.derivative(np.vstack([y, y + np.diag(eps)]), *ref(t))
-        return ((F[1:] - F[0]) / eps[:, None]).T
+    return f, _fd_jacobian(f)
 
-    return f, jac
+
+def _stage_references(setup, tk, h):
+    """The references (pos, vel, acc) at an RK4 step's stage times: t_k, t_k + h/2, and t_k + h from the
+    left (a step that ends where the references stop does not see the stop early)."""
+    return tuple(setup.reference(tt) for tt in (tk, tk + 0.5 * h, np.nextafter(tk + h, -np.inf)))
 
 
 def _continuous_estimator_rk4(setup, controller, loop, T, n, record_every) -> TrackingResult:
@@ -731,7 +737,7 @@ def _continuous_estimator_rk4(setup, controller, loop, T, n, record_every) -> Tr
         m = 1
     idx = np.arange(0, n + 1, m)
     tk = np.arange(n) * h
-    r0, rm, r1 = (setup.reference(tt) for tt in (tk, tk + 0.5 * h, np.nextafter(tk + h, -np.inf)))
+    r0, rm, r1 = _stage_references(setup, tk, h)
     bounds = setup.bound_vector()
     n_plant = loop.n_plant
     f = loop.derivative

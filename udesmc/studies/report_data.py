@@ -783,31 +783,30 @@ class LimitBound(_Dict):
     source: str
 
 
-def limit_bound(setup) -> LimitBound:
-    """The lower bound the report renders: ``limit_brackets(setup)["whole"]`` where it exists, else the
-    whole-window LP of :func:`udesmc.studies.bound.torque_limit_bound` (plant at rest at q = 0).
+def limit_bound(setup, brackets: dict | None = None) -> LimitBound:
+    """The lower bound the report renders: the "whole" window of :func:`udesmc.studies.bound.limit_brackets`
+    (plant at rest at q = 0), with the achievable side where a result is cached or shipped.
 
     Parameters
     ----------
     setup : ScenarioSetup
+    brackets : dict, optional
+        ``limit_brackets(setup, ..., achievable="cached")`` already computed (it must hold "whole");
+        default: computed here.
 
     Returns
     -------
     LimitBound
     """
-    from . import bound as _bound
+    from .bound import limit_brackets
 
-    sc = setup.scenario
-    if hasattr(_bound, "limit_brackets"):
-        br = _bound.limit_brackets(setup, windows=("whole",), achievable="cached")["whole"]
-        lo = br.lower
-        ach = None if br.achievable is None else float(br.achievable.row_percent)
-        return LimitBound(float(lo.row_percent), lo.window, _t(lo.window_s), lo.initial_state,
-                          float(lo.accel_limit), ach, br.missing_reason, "udesmc.studies.bound.limit_brackets")
-    b = _bound.torque_limit_bound(setup)
-    return LimitBound(float(b.bound_percent), "whole", (0.0, float(sc.duration)), "rest", float(b.accel_limit), None,
-                      "the achievable side (optimal control) is not computed by this version",
-                      "udesmc.studies.bound.torque_limit_bound")
+    if brackets is None:
+        brackets = limit_brackets(setup, windows=("whole",), achievable="cached")
+    br = brackets["whole"]
+    lo = br.lower
+    ach = None if br.achievable is None else float(br.achievable.row_percent)
+    return LimitBound(float(lo.row_percent), lo.window, _t(lo.window_s), lo.initial_state,
+                      float(lo.accel_limit), ach, br.missing_reason, "udesmc.studies.bound.limit_brackets")
 
 
 #: The windows over which the torque limit is bracketed beside every row of the report.
@@ -852,7 +851,7 @@ class LimitWindow(_Dict):
     missing_reason: str
 
 
-def limit_windows(setup, windows=LIMIT_WINDOWS) -> dict:
+def limit_windows(setup, windows=LIMIT_WINDOWS, brackets: dict | None = None) -> dict:
     """{window: :class:`LimitWindow`} from :func:`udesmc.studies.bound.limit_brackets` (cached results only:
     the optimal-control side is read, never solved).
 
@@ -860,6 +859,8 @@ def limit_windows(setup, windows=LIMIT_WINDOWS) -> dict:
     ----------
     setup : ScenarioSetup
     windows : sequence of str
+    brackets : dict, optional
+        ``limit_brackets(setup, windows, achievable="cached")`` already computed; default: computed here.
 
     Returns
     -------
@@ -867,8 +868,11 @@ def limit_windows(setup, windows=LIMIT_WINDOWS) -> dict:
     """
     from .bound import limit_brackets
 
+    if brackets is None:
+        brackets = limit_brackets(setup, windows=tuple(windows), achievable="cached")
     out = {}
-    for w, br in limit_brackets(setup, windows=tuple(windows), achievable="cached").items():
+    for w in windows:
+        br = brackets[w]
         lo, ach = br.lower, br.achievable
         out[w] = LimitWindow(
             window=w, window_s=_t(lo.window_s), initial_state=lo.initial_state,
