@@ -161,12 +161,6 @@ def main(argv=None) -> dict:
         tr = z if c.uses_true_rate else None
         ctl_cost[c.name] = min(timeit.repeat(lambda c=c, tr=tr: (c.output(th, z, z, z, true_rate=tr), c.advance(th, z)),
                                              number=5000, repeat=3)) / 5000 * 1e6
-    from udesmc.control.bank import ControllerBank
-
-    bank = ControllerBank(engine.paper_controllers(gains, setup.b, sc.sample_time), K)
-    TH, Z3 = np.full((3, K), 0.01), np.zeros((3, K))
-    ctl_cost["bank_of_three"] = min(timeit.repeat(lambda: (bank.output(TH, z, z, z, Z3), bank.advance(TH, Z3)),
-                                                  number=5000, repeat=3)) / 5000 * 1e6
     doc = {
         "benchmark": "simulation", "quick": bool(args.quick), "duration_s": T,
         "continuous_smc": {

@@ -22,8 +22,13 @@ SOURCES = ((MODEL_FUNCTIONS, "udesmc.model", "kernel.c"), (compiled.CLOSED_LOOP_
 
 @pytest.mark.parametrize("table, package, name", SOURCES)
 def test_hand_written_definitions_are_the_table(table, package, name):
-    """Every exported definition in the C file has the table's return type, argument types AND names, in order."""
+    """Every exported definition in the C file, and in the sampled loop printed from its Python definition,
+    has the table's return type, argument types AND names, in order."""
     defs = cabi.definition_signatures((resources.files(package) / name).read_text())
+    if package == "udesmc.sim":
+        printed = cabi.definition_signatures(compiled.sampled_loop_source())
+        assert sorted(printed) == ["udesmc_sampled"] and not set(printed) & set(defs)
+        defs.update(printed)
     assert sorted(defs) == sorted(f.name for f in table)
     for f in table:
         assert defs[f.name] == (f.restype, tuple((a.ctype, a.name) for a in f.args)), f.name
@@ -31,7 +36,7 @@ def test_hand_written_definitions_are_the_table(table, package, name):
 
 def test_prototypes_and_argtypes_come_from_the_table():
     sampled = next(f for f in compiled.CLOSED_LOOP_FUNCTIONS if f.name == "udesmc_sampled")
-    assert len(sampled.args) == 34
+    assert len(sampled.args) == 36
     proto = sampled.prototype()
     assert proto.startswith("long udesmc_sampled(long k0, long n, long B, const double *p, double *x, double Ts,")
     assert proto.endswith("double *tau_sat, double *rate_hat, double *d_hat);")
@@ -41,9 +46,10 @@ def test_prototypes_and_argtypes_come_from_the_table():
     for f in compiled.CLOSED_LOOP_FUNCTIONS:
         assert f.prototype() in src
     assert f"#define MAX_PLANTS {compiled.MAX_PLANTS}" in src
-    # the buffer size is written once: closed_loop.c uses the constant, never a literal
-    body = (resources.files("udesmc.sim") / "closed_loop.c").read_text()
-    assert "MAX_PLANTS" in body and not re.search(r"\b64\b", body)
+    # the buffer size is written once: the loop uses the constant, never a literal
+    for body in ((resources.files("udesmc.sim") / "closed_loop.c").read_text(), compiled.sampled_loop_source()):
+        assert not re.search(r"\b64\b", body)
+    assert "MAX_PLANTS" in compiled.sampled_loop_source()
 
 
 @pytest.mark.skipif(find_compiler() is None, reason="needs a C compiler")
@@ -106,7 +112,8 @@ def loop_parts(robot):
 
     def make(**change):
         rp, rv, ra = st.reference(np.arange(n + 1) * sc.sample_time)
-        kw = dict(x=np.zeros((B, 2 * N)), ref=np.ascontiguousarray(np.concatenate([rp, rv, ra], axis=1)[:n]),
+        kw = dict(x=np.zeros((B, 2 * N)), ref=np.ascontiguousarray(np.concatenate([rp, rv, ra], axis=1)[None, :n]),
+                  ref_of=np.zeros(B, dtype=np.dtype("l")),
                   bank=bank.packed(), active=np.ones(B, dtype=np.dtype("l")), Ts=sc.sample_time, nsub=1,
                   p=np.ascontiguousarray([robot.parameter_vector] * B), sat=np.full(B, st.saturation),
                   load=np.ascontiguousarray([st.load_torque] * B, dtype=float), wn=np.zeros(B), use_sat=True,
@@ -127,7 +134,8 @@ def test_a_wrong_array_for_the_sampled_loop_raises_before_the_call(loop_parts):
              (dict(tau_cmd=np.zeros((B, n, K + 1))), "'tau_cmd' must have shape"),
              (dict(active=np.ones(B)), "'active' must have dtype"),
              (dict(x=np.zeros((2 * N, B)).T), "'x' must be C-contiguous"),
-             (dict(ref=np.zeros((n, 3 * K), dtype=np.float32)), "'ref' must have dtype float64"),
+             (dict(ref=np.zeros((1, n, 3 * K), dtype=np.float32)), "'ref' must have dtype float64"),
+             (dict(ref_of=np.ones(B, dtype=np.dtype("l"))), "'ref_of' names reference 1 of 1"),
              (dict(p=np.zeros((B + 1, robot.parameter_vector.size))), "'p' must have shape"),
              (dict(sat=np.full(B - 1, 10.0)), "'sat' must have shape")]
     packed = make().bank

@@ -127,32 +127,58 @@ def test_compiled_keep_going_stops_the_same_plants_at_the_same_samples(robot, ga
     assert "beyond the bound 0.12" in str(err)
 
 
-def test_bank_equals_the_controllers_one_by_one(setup, gains):
-    """The Python bank (library controllers vectorised, a duck-typed one and torque allocation one by one)."""
-    K, ts = setup.n_joints, 0.001
+class OwnMethods:
+    """A library controller seen as a duck-typed one: the loop then calls its own output and advance."""
+
+    def __init__(self, c):
+        self.c, self.name, self.uses_true_rate = c, c.name + "-own", c.uses_true_rate
+
+    def reset(self):
+        self.c.reset()
+
+    def output(self, theta, ref_pos, ref_vel, ref_acc, true_rate=None):
+        return self.c.output(theta, ref_pos, ref_vel, ref_acc, true_rate=true_rate)
+
+    def advance(self, theta, tau_used):
+        self.c.advance(theta, tau_used)
+
+    @property
+    def rate_hat(self):
+        return self.c.rate_hat
+
+    @property
+    def d_hat(self):
+        return self.c.d_hat
+
+
+@pytest.mark.parametrize("estimator_torque", ["commanded", "saturated"])
+def test_the_loop_equals_the_controllers_own_output_and_advance(setup, gains, estimator_torque):
+    """The loop's definition (law, estimators, Eq. 11, allocation) against each controller's own methods.
+
+    The same controllers run once as library controllers (the loop's arithmetic, both backends) and once
+    wrapped so that the loop calls their own ``output``/``advance``; with a duck-typed law in the batch.
+    """
+    ts = setup.sample_time
     make = lambda: [SMC.from_gains(gains.smc, setup.b, ts), PDUDE.from_gains(gains.pd_ude, setup.b, ts, "foh"),
                     SMCUDE.from_gains(gains.smc_ude, setup.b, ts),
                     SMCUDE(gains.smc_ude.lam, gains.smc_ude.eta0, gains.smc_ude.D, gains.smc_ude.tf,
-                           gains.smc_ude.observer_poles, setup.b, ts, torque_limit=2.0),
-                    TruePD(4.0, 3.0, setup.b)]
-    bank, alone = ControllerBank(make(), K), make()
-    bank.reset()
-    rng = np.random.default_rng(5)
-    for k in range(60):
-        theta = rng.normal(scale=0.2, size=(5, K))
-        rate = rng.normal(scale=0.5, size=(5, K))
-        ref = rng.normal(scale=0.2, size=(3, K))
-        tau = bank.output(theta, *ref, rate).copy()
-        for j, c in enumerate(alone):
-            tr = rate[j] if getattr(c, "uses_true_rate", False) else None
-            want = c.output(theta[j], *ref, true_rate=tr)
-            np.testing.assert_allclose(tau[j], want, rtol=1e-12, atol=1e-12, err_msg=f"{c.name} at {k}")
-            if hasattr(c, "d_hat"):
-                np.testing.assert_allclose(bank.d_hat[j], c.d_hat, rtol=1e-12, atol=1e-12)
-                np.testing.assert_allclose(bank.rate_hat[j], c.rate_hat, rtol=1e-12, atol=1e-12)
-            c.advance(theta[j], np.clip(want, -3.0, 3.0))
-        bank.advance(theta, np.clip(tau, -3.0, 3.0))
-    assert np.abs(bank.d_hat[1:4]).max() > 1e-3, "the estimators must have moved for the check to mean anything"
+                           gains.smc_ude.observer_poles, setup.b, ts, torque_limit=2.0)]
+    opts = dict(duration=0.4, keep_going=True, estimator_torque=estimator_torque)
+    lib = engine.run(setup, make() + [TruePD(4.0, 3.0, setup.b)], **opts)
+    own = engine.run(setup, [OwnMethods(c) for c in make()] + [TruePD(4.0, 3.0, setup.b)], **opts)
+    runs = [lib]
+    if compiled.available(setup.true_robot):
+        runs.append(engine.run(setup, make(), compiled=True, **opts))
+    for r in runs:
+        for a, b in zip(r.results.values(), own.results.values()):
+            assert a.diverged is None and b.diverged is None
+            np.testing.assert_allclose(a.tau_cmd, b.tau_cmd, rtol=0, atol=1e-9, err_msg=a.controller)
+            np.testing.assert_allclose(a.d_hat, b.d_hat, rtol=0, atol=1e-9, err_msg=a.controller)
+            np.testing.assert_allclose(a.rate_hat, b.rate_hat, rtol=0, atol=1e-9, err_msg=a.controller)
+            np.testing.assert_allclose(a.x, b.x, rtol=0, atol=1e-11, err_msg=a.controller)
+    limited = lib.results[list(lib.results)[3]]
+    assert np.abs(limited.tau_cmd).max() == pytest.approx(2.0), "the allocation must have acted"
+    assert np.abs(limited.d_hat).max() > 1e-3, "the estimators must have moved for the check to mean anything"
 
 
 def test_compiled_mode_is_refused_where_it_cannot_run(setup, gains):
@@ -175,9 +201,10 @@ def test_compiled_mode_is_refused_where_it_cannot_run(setup, gains):
         engine.run(setup, [bold], duration=0.01, compiled=True)
     with pytest.raises(ConfigError, match="compiled"):
         engine.run_continuous(setup, bold, 0.001, duration=0.01, compiled=True)
-    z = np.zeros((2, setup.n_joints))
-    tau = bank.output(z, z[0], z[0], np.ones(setup.n_joints), z)
-    np.testing.assert_allclose(tau[0], 2.0 * tau[1])
+    first = engine.run(setup, [bold, plain], duration=setup.sample_time)   # one sample from rest
+    tau = [r.tau_cmd[0] for r in first.results.values()]
+    assert np.abs(tau[1]).max() > 0.0
+    np.testing.assert_allclose(tau[0], 2.0 * tau[1], rtol=1e-12)
 
 
 @pytest.mark.requires_c_kernel

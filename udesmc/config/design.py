@@ -75,7 +75,7 @@ class Structure:
         What the UDE and observer take, "commanded" or "saturated".
     torque : str
         "clip" (the actuator clips joint by joint) or "allocate" (the controller keeps the box
-        |tau_i| <= the scenario's limit, :func:`udesmc.control.controllers.allocate_torque`).
+        |tau_i| <= the scenario's limit, :func:`udesmc.control.allocation.allocate_torque`).
     anti_windup : bool
         The estimators take the saturated torque whatever `estimator_torque` says.
     """

@@ -37,67 +37,10 @@ import numpy as np
 from ..errors import DesignError
 from ._checks import HOLDS, as_joint_array, check_nonnegative, check_positive, nominal_input, positive_scalar
 from .estimator import Estimator
+from .allocation import allocate_torque
 from .smc import feedback_law
 
 __all__ = ["Controller", "SMC", "PDUDE", "SMCUDE", "allocate_torque"]
-
-
-def allocate_torque(input_matrix, acceleration, limit: float, max_iter: int = 30) -> np.ndarray:
-    """The torque (N m) with |tau_i| <= limit whose acceleration B0 tau is closest to `acceleration`.
-
-    Minimises ||B0 tau - a||_2 over the box by an active-set method (bounded least squares):
-    violators are fixed at the bound, the free torques solved by least squares, and a fixed one
-    released when the gradient shows it should move inward. Where B0 tau = a is feasible, tau = B0^-1 a.
-
-    Parameters
-    ----------
-    input_matrix : ndarray (K, K)
-        Nominal input matrix B0 = H0^-1 (1/(kg m^2)).
-    acceleration : ndarray (K,)
-        Commanded joint acceleration a (rad/s^2).
-    limit : float
-        Torque limit (N m).
-    max_iter : int
-        Most active-set iterations (each fixes the violators or releases one bound); the
-        result is clipped to the box whether or not the iteration has converged.
-
-    Returns
-    -------
-    ndarray (K,)
-        The torque tau (N m), every |tau_i| <= `limit`: B0^-1 a itself when that lies inside
-        the box.
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> from udesmc.control.controllers import allocate_torque
-    >>> allocate_torque(np.eye(2), np.array([3.0, -0.5]), 1.0).tolist()
-    [1.0, -0.5]
-    """
-    B = np.asarray(input_matrix, dtype=float)
-    a = np.asarray(acceleration, dtype=float)
-    tau = np.linalg.solve(B, a)
-    if np.all(np.abs(tau) <= limit):
-        return tau
-    fixed = np.zeros(tau.size, dtype=bool)
-    tol = 1e-12 * (1.0 + float(np.abs(a).max())) * float(np.abs(B).max())
-    for _ in range(max_iter):
-        viol = ~fixed & (np.abs(tau) > limit)
-        if viol.any():
-            fixed |= viol
-            tau[viol] = np.sign(tau[viol]) * limit
-        else:
-            g = B.T @ (B @ tau - a)                         # gradient of 0.5 ||B tau - a||^2
-            push = np.where(fixed, g * np.sign(tau), -np.inf)  # > 0: the bound holds tau away from the optimum
-            i = int(np.argmax(push))
-            if push[i] <= tol:
-                break
-            fixed[i] = False
-        free = ~fixed
-        if free.any():
-            rhs = a - B[:, fixed] @ tau[fixed]
-            tau[free] = np.linalg.lstsq(B[:, free], rhs, rcond=None)[0]
-    return np.clip(tau, -limit, limit)
 
 
 class Controller:

@@ -8,7 +8,7 @@ The loop of the paper's Figure 2 with the estimator in continuous time, the loop
 * the law v of :func:`udesmc.control.smc.feedback_law` (Eq. 22 with a PD part) takes the
   measured angles, x_hat2 and the references; tau_cmd = M (v - d_hat) (Eq. 11, M the
   controller's ``torque_matrix()``), or the torque allocated under the limit for a controller
-  with ``torque_limit`` (:func:`udesmc.control.controllers.allocate_torque`, as in its
+  with ``torque_limit`` (:func:`udesmc.control.allocation.allocate_torque`, as in its
   ``output``);
 * the actuator clips to ``|tau| <= saturation`` and adds the load torque; the true plant moves
   by its forward dynamics (Eq. 1-6) with Eq. (40);
@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..control.controllers import allocate_torque
+from ..control.allocation import allocate_torque
 from ..control.smc import feedback_law
 from ..errors import ConfigError
 

@@ -10,11 +10,12 @@ Two modes:
   integrated with fixed-step RK4 (``substeps`` steps per sample). Then each
   estimator advances one sample with the commanded or the saturated torque (the
   scenario's ``controller.estimator_torque``). Several controllers run together
-  as a batch of independent plants. With the C kernel the whole loop is ONE
-  compiled call (the laws printed to C from :func:`udesmc.control.smc.feedback_law`,
-  the estimators' discrete matrices passed as data); otherwise (``compiled=False``,
-  duck-typed controllers) a Python loop around a
-  :class:`~udesmc.control.bank.ControllerBank` and one compiled RK4 call per sample.
+  as a batch of independent plants. The loop has one definition,
+  :mod:`udesmc.sim.loop`: with the C kernel it runs as ONE compiled call (the definition
+  printed to C, the laws printed from :func:`udesmc.control.smc.feedback_law`, the
+  estimators' discrete matrices passed as data); otherwise (``compiled=False``, no C
+  compiler, duck-typed controllers) the same definition runs in Python
+  (:mod:`udesmc.sim.pyloop`) around the robot's stepper.
 * :func:`run_continuous` - the loop in continuous time: the control law is evaluated
   inside every stage, so the loop is a plain ODE, integrated with a fixed step h or by
   scipy (``solve_ivp`` methods, ``odeint``). For a controller without states (the SMC
@@ -51,6 +52,7 @@ from ..control.bank import ControllerBank, vectorisable
 from ..errors import ConfigError, SimulationDiverged
 from . import compiled as _c
 from .continuous import EstimatorLoop
+from .pyloop import PythonLoop
 from .results import Study, TrackingResult
 from .scenario import ScenarioSetup
 
@@ -102,17 +104,17 @@ def paper_controllers(gains, b, sample_time: float, names=CONTROLLER_NAMES, hold
     return out
 
 
-def _compiled_bank(bank, robot, compiled):
-    """The bank's packed arrays when the sampled loop runs compiled (see :func:`run`), else None."""
+def _use_compiled(bank, robot, compiled) -> bool:
+    """Whether the sampled loop runs compiled (see :func:`run`)."""
     if compiled is False:
-        return None
+        return False
     if bank.slow or bank.n_controllers > _c.MAX_PLANTS or not _c.available(robot):
         if compiled:
             raise ConfigError("", "compiled", compiled,
                               f"the compiled sampled loop needs the C kernel, library controllers and at most "
                               f"{_c.MAX_PLANTS} of them")
-        return None
-    return bank.packed()
+        return False
+    return True
 
 
 def _sensor_arrays(sensors, n: int, K: int) -> dict:
@@ -189,12 +191,12 @@ def run(setup: ScenarioSetup, controllers, *, estimator_torque: str | None = Non
         If True, a diverged plant is stopped and marked (``result.diverged``) while the
         others run on; no error is raised. If False (default) the first divergence raises.
     compiled : bool, optional
-        True: the whole loop in the compiled kernel (``udesmc_sampled``: the laws printed to
-        C from :func:`udesmc.control.smc.feedback_law`, the estimators' own discrete
-        matrices as data). False: the loop in Python around a
-        :class:`~udesmc.control.bank.ControllerBank` and the compiled RK4. The same
-        arithmetic either way (the tests compare them). Default: compiled when the C kernel
-        is loaded and every controller is a library controller (torque allocation included).
+        True: the loop's definition (:mod:`udesmc.sim.loop`) printed to C and compiled with the
+        model's kernel (``udesmc_sampled``). False: the same definition run in Python
+        (:mod:`udesmc.sim.pyloop`) around the robot's stepper; duck-typed controllers are called
+        through their own ``output``/``advance`` there. The same arithmetic either way (the tests
+        compare them). Default: compiled when the C kernel is loaded and every controller is a
+        library controller (torque allocation included).
     plants : sequence of ScenarioSetup, optional
         One set-up per controller: controller j runs on the true plant of ``plants[j]`` (its physical
         parameters, torque limit, load torque and Eq. 40 term; a Monte Carlo campaign's drawn runs),
@@ -235,15 +237,13 @@ def run(setup: ScenarioSetup, controllers, *, estimator_torque: str | None = Non
     own = _check_plants(setup, plants, B)
     bank = ControllerBank(ctrls, K)      # the laws and estimators of all controllers, vectorised
     bank.reset()
-    packed = _compiled_bank(bank, robot, compiled)
-    if own is not None and packed is None:
+    use_c = _use_compiled(bank, robot, compiled)
+    if own is not None and not use_c:
         # no compiled loop: each plant on its own, through the same loop
         parts = [run(own[j], [c], estimator_torque=estimator_torque, anti_windup=anti_windup, substeps=substeps,
                      duration=duration, keep_going=keep_going, compiled=compiled) for j, c in enumerate(ctrls)]
         return Study(results={nm: next(iter(p.results.values())) for nm, p in zip(names, parts)}, setup=setup,
                      wall_s=sum(p.wall_s for p in parts))
-    jq = slice(N - K, N)                 # joint angles inside x
-    jqd = slice(2 * N - K, 2 * N)        # joint rates inside x
     t = np.arange(n + 1) * Ts
     rp, rv, ra = setup.reference(t)
     X = np.zeros((n + 1, B, 2 * N))
@@ -276,75 +276,41 @@ def run(setup: ScenarioSetup, controllers, *, estimator_torque: str | None = Non
             x[j] = 0.0                   # a stopped plant is carried along at rest, unrecorded
         return not active.any()
 
-    if packed is not None:
+    per = own or [setup] * B
+    if use_c:
         x = np.zeros((B, 2 * N))         # the plant starts at rest at q = 0
-        act = np.ones(B, dtype=np.dtype("l"))
-        per = own or [setup] * B
-        pert = [s.perturbation for s in per]
-        amp = None if all(q is None for q in pert) else np.ascontiguousarray(
-            [np.zeros(K) if q is None else np.broadcast_to(np.asarray(q[0], dtype=float), (K,)) for q in pert])
-        loop = _c.SampledLoop(x=x, ref=np.ascontiguousarray(np.concatenate([rp, rv, ra], axis=1)[:n]), bank=packed,
-                              active=act, Ts=Ts, nsub=n_sub,
-                              p=np.ascontiguousarray([s.true_robot.parameter_vector for s in per], dtype=float),
-                              sat=np.array([s.saturation for s in per], dtype=float),
-                              load=np.ascontiguousarray([np.broadcast_to(np.asarray(s.load_torque, dtype=float), (K,))
-                                                         for s in per]),
-                              use_sat=use_sat, bounds=np.ascontiguousarray(bounds, dtype=float), X=X,
-                              tau_cmd=tau_cmd, tau_sat=tau_sat, rate_hat=rate_hat, d_hat=d_hat, amp=amp,
-                              wn=np.array([0.0 if q is None else float(q[1]) for q in pert]),
-                              **_sensor_arrays([s.scenario.sensors for s in per], n, K))
-        t0 = time.perf_counter()
-        k = 0
-        while True:
-            k = loop.run(robot, k)
-            if k >= n:
-                if not (np.abs(x) <= bounds).all():
-                    out_of_bounds(n)
-                break
-            if out_of_bounds(k):
-                break
-            act[:] = active
     else:
         stepper = robot.stepper(B, Ts, n_sub, setup.perturbation)  # advances stepper.x in place
-        x = stepper.x                    # the plant starts at rest at q = 0
-        sensed = _sensor_arrays([sc.sensors], n, K)         # the plants share the setup's sensors (noise broadcasts)
-        noise, quant, delay = sensed["noise"], float(sensed["quant"][0]), int(sensed["delay"][0])
-        Q = stepper.Q
-        Qj = Q[:, N - K:]
-        rates = x[:, jqd]                # views into the plants' state
-        all_active = True
-        t0 = time.perf_counter()
-        for k in range(n):
-            X[k] = x
-            if not (np.abs(x) <= bounds).all():
-                if out_of_bounds(k):
-                    break
-                for j in np.flatnonzero(~active):
-                    bank.stop(j)
-                all_active = False
-            # the angles measured at t_k (delayed, noisy, quantised as the scenario says): what the
-            # laws use and the estimators advance with
-            theta = X[k - delay][:, jq].copy() if k >= delay else np.zeros((B, K))
-            if noise is not None:
-                theta += noise[:, k]
-            if quant > 0.0:
-                theta = quant * np.round(theta / quant)
-            tc = tau_cmd[:, k]
-            tc[...] = bank.output(theta, rp[k], rv[k], ra[k], rates)
-            rate_hat[:, k] = bank.rate_hat
-            d_hat[:, k] = bank.d_hat
-            ts = tau_sat[:, k]
-            np.maximum(tc, -sat, out=ts)
-            np.minimum(ts, sat, out=ts)
-            np.add(ts, load, out=Qj)
-            if not all_active:
-                Q[~active] = 0.0
-            stepper()
-            bank.advance(theta, tau_est[:, k])
-        else:
-            X[n] = x
+        x = stepper.x                    # the plants share `setup`'s true plant (own plants ran one by one)
+    act = np.ones(B, dtype=np.dtype("l"))
+    pert = [s.perturbation for s in per]
+    amp = None if all(q is None for q in pert) else np.ascontiguousarray(
+        [np.zeros(K) if q is None else np.broadcast_to(np.asarray(q[0], dtype=float), (K,)) for q in pert])
+    loop = _c.SampledLoop(x=x, ref=np.ascontiguousarray(np.concatenate([rp, rv, ra], axis=1)[None, :n]),
+                          ref_of=np.zeros(B, dtype=np.dtype("l")), bank=bank.packed(),
+                          active=act, Ts=Ts, nsub=n_sub,
+                          p=np.ascontiguousarray([s.true_robot.parameter_vector for s in per] if use_c
+                                                 else np.zeros((B, 1)), dtype=float),  # the stepper has its own
+                          sat=np.array([s.saturation for s in per], dtype=float),
+                          load=np.ascontiguousarray([np.broadcast_to(np.asarray(s.load_torque, dtype=float), (K,))
+                                                     for s in per]),
+                          use_sat=use_sat, bounds=np.ascontiguousarray(bounds, dtype=float), X=X,
+                          tau_cmd=tau_cmd, tau_sat=tau_sat, rate_hat=rate_hat, d_hat=d_hat, amp=amp,
+                          wn=np.array([0.0 if q is None else float(q[1]) for q in pert]),
+                          **_sensor_arrays([s.scenario.sensors for s in per], n, K))
+    # the one loop (udesmc.sim.loop): compiled, or the same definition run in Python
+    step = (lambda k0: loop.run(robot, k0)) if use_c else PythonLoop(loop, stepper, N, ctrls, bank.slow).run
+    t0 = time.perf_counter()
+    k = 0
+    while True:
+        k = step(k)
+        if k >= n:
             if not (np.abs(x) <= bounds).all():
                 out_of_bounds(n)
+            break
+        if out_of_bounds(k):
+            break
+        act[:] = active
     wall = time.perf_counter() - t0
     results = {}
     for j, c in enumerate(ctrls):
