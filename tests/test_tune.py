@@ -129,6 +129,14 @@ def test_cli_writes_a_design_that_loads_and_refuses_a_folder_as_out(robot_files,
     bad = subprocess.run(cmd[:7] + [str(tmp_path)] + cmd[8:], capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and "--out" in bad.stderr and "Traceback" not in bad.stderr
     assert len(bad.stderr.strip().splitlines()) == 1
+    # shaped references from the command line: carried into the tuned design, a bad value refused by name
+    shaped = subprocess.run(cmd[:-1] + ["--reference-window", "0.1", "--reference-start", "0.05"] + ["--json"],
+                            capture_output=True, text=True, timeout=300)
+    assert shaped.returncode == 0, shaped.stderr
+    got = load_designs(out)[0]
+    assert (got.name, got.structure.reference_window, got.structure.reference_start) == ("tuned-shaped-smc-ude", 0.1, 0.05)
+    neg = subprocess.run(cmd + ["--reference-start", "-1"], capture_output=True, text=True, timeout=120)
+    assert neg.returncode == 2 and "--reference-start" in neg.stderr and "Traceback" not in neg.stderr
 
 
 def test_validation_runs_unseen_plants_in_one_loop_as_each_alone(small):

@@ -100,6 +100,11 @@ def _loop_design(design, setup):
         from ..sim.design import build_controller, design_setup
 
         st = design.structure
+        for key in ("reference_window", "reference_start"):
+            if getattr(st, key) > 0.0:
+                raise ConfigError(design.source, f"structure.{key}", getattr(st, key),
+                                  f"design {design.name!r}: shaped references run in the sampled loop only "
+                                  "(udesmc simulate), not in the block diagram")
         ctrl = build_controller(design, design_setup(design, setup))
         return ctrl, "tau_sat" if (st.anti_windup or st.estimator_torque == "saturated") else "tau_cmd"
     feed = "tau_sat" if (opts.anti_windup or opts.estimator_torque == "saturated") else "tau_cmd"
@@ -129,7 +134,8 @@ def pick_design(designs, kind: str | None = "smc-ude"):
     designs : sequence of Design
     kind : {"smc", "pd-ude", "smc-ude"} or None
         None: the first SMC + UDE, else the first PD + UDE, else the first SMC, preferring designs
-        without torque allocation (which has no block) over every kind.
+        without torque allocation (which has no block) over every kind, and designs on the
+        references as they are (a ``reference_window`` runs in the sampled loop only).
 
     Returns
     -------
@@ -145,6 +151,7 @@ def pick_design(designs, kind: str | None = "smc-ude"):
     if not of_kind:
         raise ConfigError("", "--controller", kind, "no design of this kind is given "
                           f"(designs: {', '.join(d.name for d in designs) or 'none'})")
+    of_kind = [d for d in of_kind if d.structure.reference_window == d.structure.reference_start == 0.0] or of_kind
     return next((d for d in of_kind if d.structure.torque != "allocate"), of_kind[0])
 
 

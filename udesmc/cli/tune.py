@@ -47,6 +47,14 @@ def register(sub) -> None:
     p.add_argument("--workers", type=int, default=None,
                    help="evaluate them on a local Dask cluster of this many single-threaded workers (default: none, "
                         "in this process)")
+    p.add_argument("--reference-window", type=float, default=None, metavar="S",
+                   help="beyond the paper: the design tracks the references smoothed over S seconds at the stop "
+                        "(structure.reference_window; default: the start design's)")
+    p.add_argument("--reference-start", type=float, default=None, metavar="S",
+                   help="beyond the paper: and blended in from rest over S seconds (structure.reference_start; "
+                        "default: the start design's)")
+    p.add_argument("--name", default=None, help="name of the tuned design (default tuned-smc-ude, or "
+                   "tuned-shaped-smc-ude with shaped references)")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.set_defaults(func=run)
 
@@ -59,6 +67,26 @@ def _out_file(path: str) -> Path:
         raise ConfigError("", "--out", path, "is a folder, not a file")
     check_output_dir(p.parent if str(p.parent) else ".", "--out")
     return p
+
+
+def _shaped(start, args):
+    """The start design with the shaped-reference options of the command line (each checked)."""
+    import dataclasses
+    import math
+
+    from ..errors import ConfigError
+
+    change = {}
+    for key in ("reference_window", "reference_start"):
+        v = getattr(args, key)
+        if v is None:
+            continue
+        if not (math.isfinite(v) and v >= 0.0):
+            raise ConfigError("", "--" + key.replace("_", "-"), v, "must be finite and >= 0 (s)")
+        change[key] = float(v)
+    if not change:
+        return start
+    return dataclasses.replace(start, structure=dataclasses.replace(start.structure, **change))
 
 
 def run(args) -> int:
@@ -86,6 +114,9 @@ def run(args) -> int:
         start = starts[0]
     else:
         start = derived_designs(cfg.robot, cfg.scenario)[-1]
+    start = _shaped(start, args)
+    name = args.name or ("tuned-shaped-smc-ude" if (start.structure.reference_window or start.structure.reference_start)
+                         else "tuned-smc-ude")
 
     def progress(gen, evals, best, rate):
         if not args.quiet and not args.json:
@@ -106,9 +137,9 @@ def run(args) -> int:
                               f"needs {exc.name}: pip install 'udesmc[campaign]'") from None
         with dask_client(args.scheduler, args.workers, "--scheduler") as client:
             result = tune(setup, start, options, checkpoint=args.checkpoint, dispersions=disp, progress=progress,
-                          client=client)
+                          client=client, name=name)
     else:
-        result = tune(setup, start, options, checkpoint=args.checkpoint, dispersions=disp, progress=progress)
+        result = tune(setup, start, options, checkpoint=args.checkpoint, dispersions=disp, progress=progress, name=name)
     atomic_write_text(out, result.design_text())
     check = None
     if args.validate:

@@ -16,6 +16,8 @@ controller is. One file holds one design (top-level keys) or several named ones
     estimator_torque = "saturated"   # what the UDE and observer take: "commanded" or "saturated"
     torque = "clip"                  # "clip" (the actuator clips) or "allocate" (under the scenario's limit)
     anti_windup = false
+    # reference_window = 0.5         # s, beyond the paper: track the references smoothed over 0.5 s
+    # reference_start = 0.5          # s, beyond the paper: blend them in from rest over 0.5 s
 
     [gains]                          # one number (every joint) or one entry per joint
     lam = [7.0, 6.5]                 # 1/s, Eq. (20)
@@ -78,6 +80,15 @@ class Structure:
         |tau_i| <= the scenario's limit, :func:`udesmc.control.allocation.allocate_torque`).
     anti_windup : bool
         The estimators take the saturated torque whatever `estimator_torque` says.
+    reference_window : float
+        Beyond the paper: the law tracks the scenario's references smoothed by a centred moving
+        average of this width (s; :func:`udesmc.config.reference.smoothed_reference`), which needs
+        them half a window ahead; the run is still measured against the references themselves.
+        0 (default, the paper): the references as they are. Sampled runs only.
+    reference_start : float
+        Beyond the paper: over the first `reference_start` seconds the law tracks a blend from the
+        robot's initial rest into the references (:func:`udesmc.config.reference.shaped_reference`);
+        0 (default, the paper): none. Sampled runs only.
     """
 
     nominal: str = "paper"
@@ -87,6 +98,8 @@ class Structure:
     estimator_torque: str = "saturated"
     torque: str = "clip"
     anti_windup: bool = False
+    reference_window: float = 0.0
+    reference_start: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -308,7 +321,9 @@ def _parse_one(t: Table, name: str, n_expected: int | None) -> Design:
                    hold=s.string("hold", default="zoh", choices=HOLDS),
                    estimator_torque=s.string("estimator_torque", default="saturated", choices=ESTIMATOR_TORQUES),
                    torque=s.string("torque", default="clip", choices=TORQUES),
-                   anti_windup=s.boolean("anti_windup", default=False))
+                   anti_windup=s.boolean("anti_windup", default=False),
+                   reference_window=s.number("reference_window", default=0.0, ge=0.0),
+                   reference_start=s.number("reference_start", default=0.0, ge=0.0))
     s.done()
     vals = {}
     for k in _GAINS[kind]:
@@ -490,8 +505,12 @@ def _design_lines(d: Design, prefix: str) -> list[str]:
     else:
         out.append(f"nominal = {_string(st.nominal)}")
     out += [f"hold = {_string(st.hold)}", f"estimator_torque = {_string(st.estimator_torque)}",
-            f"torque = {_string(st.torque)}", f"anti_windup = {'true' if st.anti_windup else 'false'}",
-            "", f"[{prefix}gains]"]
+            f"torque = {_string(st.torque)}", f"anti_windup = {'true' if st.anti_windup else 'false'}"]
+    if st.reference_window > 0.0:
+        out.append(f"reference_window = {st.reference_window!r}   # s, beyond the paper: smoothed references")
+    if st.reference_start > 0.0:
+        out.append(f"reference_start = {st.reference_start!r}   # s, beyond the paper: blended in from rest")
+    out += ["", f"[{prefix}gains]"]
     out += [f"{k} = {_array(v)}" for k, v in d.gains().items()]
     return out
 

@@ -62,10 +62,19 @@ class Controller:
     torque_limit : float or None
         With a value (N m), torque allocation under the limit (see the module notes); None in
         the paper's runs (the actuator clips).
+
+    Attributes
+    ----------
+    reference_window, reference_start : float
+        Beyond the paper: the sampled loop gives this controller the references smoothed over
+        `reference_window` (s) and blended in from rest over `reference_start` (s)
+        (:func:`udesmc.config.reference.shaped_reference`); 0 (the paper): as they are.
     """
 
     name = "controller"
     uses_true_rate = False
+    reference_window = 0.0
+    reference_start = 0.0
 
     def __init__(self, b, sample_time, estimator: Estimator | None, hold: str = "zoh", torque_limit=None):
         self.b, self.input_matrix = nominal_input(b)

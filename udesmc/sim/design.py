@@ -85,6 +85,8 @@ def _make(design: Design, b, sample_time, torque_limit):
         c = SMCUDE(design.lam, design.eta0, design.D, design.tf, design.observer_poles, b, sample_time, hold,
                    torque_limit, observer_gain=design.observer_gain)
     c.name = design.name
+    c.reference_window = float(design.structure.reference_window)
+    c.reference_start = float(design.structure.reference_start)
     return c
 
 

@@ -51,6 +51,7 @@ import numpy as np
 from ..control.bank import ControllerBank, vectorisable
 from ..errors import ConfigError, SimulationDiverged
 from . import compiled as _c
+from ..config.reference import shaped_reference
 from .continuous import EstimatorLoop
 from .pyloop import PythonLoop
 from .results import Study, TrackingResult
@@ -115,6 +116,17 @@ def _use_compiled(bank, robot, compiled) -> bool:
                               f"{_c.MAX_PLANTS} of them")
         return False
     return True
+
+
+def _reference_shape(c) -> tuple[float, float]:
+    """A controller's (reference_window, reference_start) (s); (0, 0): the references as they are (the paper)."""
+    out = []
+    for key in ("reference_window", "reference_start"):
+        v = float(getattr(c, key, 0.0) or 0.0)
+        if not (math.isfinite(v) and v >= 0.0):
+            raise ConfigError("", f"structure.{key}", v, f"controller {getattr(c, 'name', '?')!r}: must be finite and >= 0")
+        out.append(v)
+    return out[0], out[1]
 
 
 def _sensor_arrays(sensors, n: int, K: int) -> dict:
@@ -286,8 +298,13 @@ def run(setup: ScenarioSetup, controllers, *, estimator_torque: str | None = Non
     pert = [s.perturbation for s in per]
     amp = None if all(q is None for q in pert) else np.ascontiguousarray(
         [np.zeros(K) if q is None else np.broadcast_to(np.asarray(q[0], dtype=float), (K,)) for q in pert])
-    loop = _c.SampledLoop(x=x, ref=np.ascontiguousarray(np.concatenate([rp, rv, ra], axis=1)[None, :n]),
-                          ref_of=np.zeros(B, dtype=np.dtype("l")), bank=bank.packed(),
+    # the references each controller tracks: the scenario's, or smoothed (a design option beyond the paper)
+    windows = [_reference_shape(c) for c in ctrls]
+    distinct = sorted(set(windows))
+    refs = [np.concatenate([rp, rv, ra] if w == (0.0, 0.0) else shaped_reference(sc.reference, t, *w), axis=1)[:n]
+            for w in distinct]
+    loop = _c.SampledLoop(x=x, ref=np.ascontiguousarray(refs),
+                          ref_of=np.array([distinct.index(w) for w in windows], dtype=np.dtype("l")), bank=bank.packed(),
                           active=act, Ts=Ts, nsub=n_sub,
                           p=np.ascontiguousarray([s.true_robot.parameter_vector for s in per] if use_c
                                                  else np.zeros((B, 1)), dtype=float),  # the stepper has its own
@@ -453,11 +470,16 @@ def run_continuous(setup: ScenarioSetup, controller, step: float, *, duration: f
     Raises
     ------
     ConfigError
-        For a step that does not divide the duration, or ``compiled=True`` where the loop
-        cannot be compiled (torque allocation, estimator states).
+        For a step that does not divide the duration, ``compiled=True`` where the loop
+        cannot be compiled (torque allocation, estimator states), or a controller with a
+        ``reference_window`` (the sampled loop only).
     SimulationDiverged
         With ``.partial`` when a recorded state leaves ``scenario.bounds`` or the integrator fails.
     """
+    if _reference_shape(controller) != (0.0, 0.0):
+        raise ConfigError("", "structure.reference_window", _reference_shape(controller),
+                          f"controller {controller.name!r}: shaped references (reference_window, reference_start) "
+                          "run in the sampled loop only (udesmc.sim.engine.run)")
     stateless = bool(getattr(controller, "uses_true_rate", False))
     loop = None if stateless else EstimatorLoop(setup, controller, estimator_torque, anti_windup)
     sc = setup.scenario

@@ -4,7 +4,7 @@
 (rad/s^2) and the three poles of the observer + UDE as implemented (-a, -a rho, -a rho^2, 1/s; they
 give the observer gain L = [beta_1, beta_2] of Eq. (29) and the filter time constant t_f of Eq. (15)),
 with CMA-ES (the ``cma`` package). The structure of the start design (nominal model, estimator hold,
-what the estimators are fed, clipping or torque allocation) is kept; D is kept.
+what the estimators are fed, clipping or torque allocation, shaped references) is kept; D is kept.
 
 The objective of a candidate is its worst value over the robust set: the scenario's true plant and
 `robust` plants drawn from a dispersion file (:mod:`udesmc.config.dispersions`, a seed of its own),
