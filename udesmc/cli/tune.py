@@ -5,8 +5,10 @@ worst over the scenario's plant and --robust plants drawn from the dispersion fi
 coupled linearised loop is not stable with --margin are refused before they are simulated. The start
 design is --design (an smc-ude design; with several, the first smc-ude one) or, without it, the one
 the design tools give for the robot (udesmc.studies.defaults.derived_designs). The result is written
-to --out as a design file that `udesmc simulate --design` reproduces exactly; with --checkpoint an
-interrupted tune resumes where it stopped.
+to --out as a design file that `udesmc simulate --design` reproduces exactly, and beside it (the same
+name with .json) the tune's record that `udesmc report --tuned` reads: options, start design, history,
+the robust set's results and the problem's fingerprint. With --checkpoint an interrupted tune resumes
+where it stopped.
 """
 
 from __future__ import annotations
@@ -23,7 +25,8 @@ def register(sub) -> None:
     p = add_parser(sub, "tune", "optimise an SMC + UDE design's gains (CMA-ES, robust set, linear margin)",
                    __doc__.split("\n\n", 1)[1])
     add_common(p, params=True, scenario=True, designs=True)
-    p.add_argument("--out", metavar="FILE", required=True, help="design file to write (TOML)")
+    p.add_argument("--out", metavar="FILE", required=True,
+                   help="design file to write (TOML); its record is written beside it as FILE with .json")
     p.add_argument("--objective", default="table5", choices=("table5", "rms", "table5+tv"),
                    help="largest Table 5 entry (default), largest relative RMS error, or Table 5 plus torque variation")
     p.add_argument("--budget", type=int, default=400, help="candidate evaluations at most (default 400)")
@@ -66,11 +69,14 @@ def run(args) -> int:
     from ..errors import ConfigError
     from ..sim.scenario import prepare
     from ..studies.defaults import derived_designs
-    from ..studies.tune import TuneOptions, tune
-    from ..util import atomic_write_text
+    from ..studies.tune import TuneOptions, record_path, tune, write_tuned
     from ._common import resolve
 
     out = _out_file(args.out)
+    if out.suffix == ".json":
+        raise ConfigError("", "--out", args.out, "the tune's record is written to the same name with .json; "
+                                                 "give the design file a .toml name")
+    _out_file(str(record_path(out)))
     if args.checkpoint:
         _out_file(args.checkpoint)
     options = TuneOptions(objective=args.objective, budget=args.budget, robust=args.robust, seed=args.seed,
@@ -109,7 +115,7 @@ def run(args) -> int:
                           client=client)
     else:
         result = tune(setup, start, options, checkpoint=args.checkpoint, dispersions=disp, progress=progress)
-    atomic_write_text(out, result.design_text())
+    rec = write_tuned(out, result, setup, start, disp)
     check = None
     if args.validate:
         from ..studies.tune import validate
@@ -119,6 +125,7 @@ def run(args) -> int:
     if args.json:
         doc = result.to_dict()
         doc["out"] = str(out)
+        doc["record"] = str(rec)
         doc["start"] = start.name
         doc["validation"] = None if check is None else check.to_dict()
         print_json(doc)
@@ -127,6 +134,7 @@ def run(args) -> int:
               f"({options.objective}, worst over {len(result.plants)} plants); {result.evaluations} evaluations in "
               f"{result.generations} generations ({result.refused} refused by the margin, {result.diverged} diverged)")
         print(f"wrote {out}")
+        print(f"wrote {rec} (the tune's record: udesmc report --tuned {out})")
         if check is not None:
             print(f"validation on {args.validate} plants drawn with seed {check.seed}: worst entry "
                   f"{check.worst_percent:.4g} % = {check.worst_over_nominal:.3g} x the scenario plant's "

@@ -48,7 +48,9 @@ from ..util import PlotResult, atomic_write_bytes
 
 __all__ = ["TuneOptions", "TuneResult", "Candidate", "tune", "robust_plants", "validate", "Validation",
            "OBJECTIVES", "INFEASIBLE",
-           "DIVERGED", "design_vector", "vector_design", "estimator_from_poles"]
+           "DIVERGED", "design_vector", "vector_design", "estimator_from_poles", "constraint_angles",
+           "plant_margins", "run_on_plants", "fingerprints", "record_path", "write_tuned", "load_tuned",
+           "TunedDesign", "RECORD_KIND", "plot_history"]
 
 OBJECTIVES = ("table5", "rms", "table5+tv")
 #: Objective value of a candidate refused by the linear constraint (plus its margin shortfall, 1/s).
@@ -325,18 +327,42 @@ class TuneResult:
             One axis: the best value so far (log axis) as a step over the evaluation count, the
             start design's value dotted.
         """
-        from matplotlib.figure import Figure
+        return plot_history(self.history, self.start_value, self.options.objective)
 
-        fig = Figure(figsize=(6.5, 3.6), layout="constrained")
-        ax = fig.subplots()
-        h = self.history
-        ax.step(h[:, 0], h[:, 1], where="post", label="best so far")
-        ax.axhline(self.start_value, color="0.5", ls=":", label="start design")
-        ax.set_xlabel("candidate evaluations")
-        ax.set_ylabel(f"objective ({self.options.objective}, %)")
-        ax.set_yscale("log")
-        ax.legend(loc="upper right", fontsize=8)
-        return PlotResult(fig)
+
+def plot_history(history, start_value: float, objective: str, title: str | None = None):
+    """The best objective against the number of evaluations (a tune's convergence); a matplotlib Figure.
+
+    Parameters
+    ----------
+    history : array_like, shape (E, 2)
+        Evaluation count and best value so far after each generation (:attr:`TuneResult.history`).
+    start_value : float
+        The start design's value, drawn dotted (not drawn when not finite).
+    objective : str
+        The objective's name, for the axis label.
+    title : str, optional
+
+    Returns
+    -------
+    udesmc.util.PlotResult
+        One axis: the best value so far (log axis) as a step over the evaluation count.
+    """
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(6.5, 3.6), layout="constrained")
+    ax = fig.subplots()
+    h = np.asarray(history, dtype=float).reshape(-1, 2)
+    ax.step(h[:, 0], h[:, 1], where="post", label="best so far")
+    if math.isfinite(start_value):
+        ax.axhline(start_value, color="0.5", ls=":", label="start design")
+    ax.set_xlabel("candidate evaluations")
+    ax.set_ylabel(f"objective ({objective}, %)")
+    ax.set_yscale("log")
+    if title:
+        ax.set_title(title)
+    ax.legend(loc="upper right", fontsize=8)
+    return PlotResult(fig)
 
 
 # --- the robust set ------------------------------------------------------------------------------
@@ -446,6 +472,44 @@ class Validation:
                 "rows_percent": np.where(np.isfinite(self.rows_percent), self.rows_percent, -1.0).tolist()}
 
 
+def run_on_plants(design: Design, plants, duration: float | None = None) -> np.ndarray:
+    """Table 5 row of `design` on each plant, the plants batched in one loop (:func:`udesmc.sim.engine.run`
+    with ``plants``), as many loops as the compiled loop's plant limit needs.
+
+    Parameters
+    ----------
+    design : Design
+    plants : sequence of (str, ScenarioSetup)
+        From :func:`robust_plants`.
+    duration : float, optional
+        Shorter runs (s).
+
+    Returns
+    -------
+    ndarray, shape (P, K)
+        100 max|e_i| / A_i (%) per plant; inf on every joint of a run that left the bounds.
+    """
+    from ..sim.compiled import MAX_PLANTS
+    from ..sim.design import build_controller, design_setup
+    from ..sim.engine import run
+
+    st = design.structure
+    rows = []
+    for lo in range(0, len(plants), MAX_PLANTS):
+        part = plants[lo:lo + MAX_PLANTS]
+        own = [design_setup(design, s) for _, s in part]
+        ctrls = [build_controller(design, s) for s in own]
+        for j, c in enumerate(ctrls):
+            c.name = f"plant-{lo + j}"
+        study = run(own[0], ctrls, plants=own, keep_going=True, duration=duration,
+                    estimator_torque=st.estimator_torque, anti_windup=st.anti_windup)
+        for c, s in zip(ctrls, own):
+            r = study[c.name]
+            rows.append(np.full(s.n_joints, np.inf) if r.diverged is not None
+                        else np.asarray(r.metrics.ratio_percent, dtype=float))
+    return np.array(rows, dtype=float)
+
+
 def validate(setup, design: Design, plants: int = 50, seed: int = 1000, dispersions=None,
              ratio_limit: float = 1.5, duration: float | None = None) -> Validation:
     """Run `design` on the scenario's plant and on `plants` plants drawn with `seed` (ones a tune with another
@@ -475,28 +539,10 @@ def validate(setup, design: Design, plants: int = 50, seed: int = 1000, dispersi
     ConfigError
         For fewer than one plant.
     """
-    from ..sim.compiled import MAX_PLANTS
-    from ..sim.design import build_controller, design_setup
-    from ..sim.engine import run
-
     if isinstance(plants, bool) or int(plants) < 1:
         raise ConfigError("", "validate", plants, "give at least one plant")
     drawn = robust_plants(setup, int(plants), int(seed), dispersions)       # [scenario's plant] + drawn
-    st = design.structure
-    rows = []
-    for lo in range(0, len(drawn), MAX_PLANTS):
-        part = drawn[lo:lo + MAX_PLANTS]
-        own = [design_setup(design, s) for _, s in part]
-        ctrls = [build_controller(design, s) for s in own]
-        for j, c in enumerate(ctrls):
-            c.name = f"plant-{lo + j}"
-        study = run(own[0], ctrls, plants=own, keep_going=True, duration=duration,
-                    estimator_torque=st.estimator_torque, anti_windup=st.anti_windup)
-        for c in ctrls:
-            r = study[c.name]
-            rows.append(np.full(setup.n_joints, np.inf) if r.diverged is not None
-                        else np.asarray(r.metrics.ratio_percent, dtype=float))
-    R = np.array(rows)
+    R = run_on_plants(design, drawn, duration)
     nominal, others = float(np.max(R[0])), R[1:]
     worst = float(np.max(others))
     n_div = int(np.sum(~np.all(np.isfinite(others), axis=1)))
@@ -506,18 +552,64 @@ def validate(setup, design: Design, plants: int = 50, seed: int = 1000, dispersi
                       holds=bool(n_div == 0 and ratio <= ratio_limit), ratio_limit=float(ratio_limit))
 
 
-def _margin(design: Design, plants, angles) -> float:
-    """Worst margin (1/s) of the coupled linearised loop, continuous and sampled, over the plants."""
+def constraint_angles(scenario) -> np.ndarray:
+    """The joint angles the linear constraint linearises along: the references at 41 instants up to their stop.
+
+    Parameters
+    ----------
+    scenario : Scenario
+
+    Returns
+    -------
+    ndarray, shape (41, K)
+        The reference angles (rad) at ``linspace(0, min(stop_time, duration), 41)``.
+    """
+    from ..config.reference import reference
+
+    t = np.linspace(0.0, min(scenario.reference.stop_time, scenario.duration), 41)
+    return reference(scenario.reference, t)[0]
+
+
+def _plant_margin(design: Design, setup, angles) -> tuple[float, float]:
+    """(continuous, sampled) margin (1/s) of `design`'s coupled linearised loop on one plant."""
     from ..linear.joint import LoopParameters
     from ..linear.robustness import coupled_margins
     from ..sim.design import build_controller
 
+    ctrl = build_controller(design, setup)
+    p = LoopParameters.from_controller(ctrl, linearise_switching=True)
+    return coupled_margins(p, _input_matrices(ctrl, setup, angles), setup.sample_time, design.structure.hold)
+
+
+def plant_margins(design: Design, plants, angles) -> np.ndarray:
+    """The margins the tune's constraint asks of `design`, on each plant: the coupled loop linearised along
+    `angles` (switching term linearised), continuous and sampled at T_s with the design's hold.
+
+    The margin is minus the rightmost eigenvalue's real part (continuous) and -ln(spectral radius) / T_s
+    (sampled), :func:`udesmc.linear.robustness.coupled_margins`; the constraint holds when every entry is
+    at least the required margin.
+
+    Parameters
+    ----------
+    design : Design
+    plants : sequence of (str, ScenarioSetup)
+        From :func:`robust_plants`.
+    angles : array_like, shape (n, K)
+        From :func:`constraint_angles`.
+
+    Returns
+    -------
+    ndarray, shape (P, 2)
+        Per plant (continuous, sampled) margin (1/s).
+    """
+    return np.array([_plant_margin(design, s, angles) for _, s in plants], dtype=float).reshape(-1, 2)
+
+
+def _margin(design: Design, plants, angles) -> float:
+    """Worst margin (1/s) of the coupled linearised loop, continuous and sampled, over the plants."""
     worst = np.inf
     for _, s in plants:
-        ctrl = build_controller(design, s)
-        p = LoopParameters.from_controller(ctrl, linearise_switching=True)
-        cont, samp = coupled_margins(p, _input_matrices(ctrl, s, angles), s.sample_time, design.structure.hold)
-        worst = min(worst, cont, samp)
+        worst = min(worst, *_plant_margin(design, s, angles))
         if worst < -1e3:
             break
     return float(worst)
@@ -575,13 +667,44 @@ def _evaluate(designs, plants, angles, options) -> list[Candidate]:
 
 # --- the search -------------------------------------------------------------------------------
 
-def _fingerprint(setup, start: Design, options: TuneOptions, dispersions_text: str) -> str:
+def _problem_doc(setup, start: Design, options: TuneOptions, dispersions_text: str) -> dict:
+    """What a tune's result depends on, as plain data without the files' names."""
     doc = {"robot": dataclasses.asdict(setup.robot.params), "scenario": dataclasses.asdict(setup.scenario),
            "start": start.to_dict(), "options": dataclasses.asdict(options), "dispersions": dispersions_text}
     doc["robot"].pop("source", None)
     doc["scenario"].pop("source", None)
     doc["start"].pop("source", None)
+    return doc
+
+
+def _digest(doc) -> str:
     return hashlib.sha256(json.dumps(doc, sort_keys=True, default=str).encode()).hexdigest()
+
+
+def _fingerprint(setup, start: Design, options: TuneOptions, dispersions_text: str) -> str:
+    return _digest(_problem_doc(setup, start, options, dispersions_text))
+
+
+def fingerprints(setup, start: Design, options: TuneOptions, dispersions_text: str) -> dict:
+    """The tune's problem fingerprint and those of its robot and scenario (SHA-256 hex, files' names left out).
+
+    Parameters
+    ----------
+    setup : ScenarioSetup
+        The scenario on the nominal robot.
+    start : Design
+    options : TuneOptions
+    dispersions_text : str
+        The dispersion file's text (:attr:`Dispersions.text`).
+
+    Returns
+    -------
+    dict
+        ``problem`` (what a checkpoint is checked against: robot, scenario, start design, options and
+        dispersions), ``robot`` (the robot's parameters) and ``scenario``.
+    """
+    doc = _problem_doc(setup, start, options, dispersions_text)
+    return {"problem": _digest(doc), "robot": _digest(doc["robot"]), "scenario": _digest(doc["scenario"])}
 
 
 _WORKER_PROBLEMS: dict = {}
@@ -595,16 +718,14 @@ def _evaluate_task(problem: bytes, designs) -> list[Candidate]:
     key = hashlib.sha256(problem).hexdigest()
     if key not in _WORKER_PROBLEMS:
         from ..config.dispersions import dispersions_from_text
-        from ..config.reference import reference
         from ..model.robot import SpaceRobot
         from ..sim.scenario import prepare
 
         params, scenario, nominal, options, (text, source) = pickle.loads(problem)
         setup = prepare(scenario, SpaceRobot(params), nominal=nominal)
         plants = robust_plants(setup, options.robust, options.seed, dispersions_from_text(text, source))
-        t = np.linspace(0.0, min(scenario.reference.stop_time, scenario.duration), 41)
         _WORKER_PROBLEMS.clear()
-        _WORKER_PROBLEMS[key] = (plants, reference(scenario.reference, t)[0], options)
+        _WORKER_PROBLEMS[key] = (plants, constraint_angles(scenario), options)
     plants, angles, options = _WORKER_PROBLEMS[key]
     return _evaluate(list(designs), plants, angles, options)
 
@@ -659,15 +780,13 @@ def tune(setup, start: Design, options: TuneOptions = TuneOptions(), *, checkpoi
     except ModuleNotFoundError:
         raise ConfigError("", "tune", "cma", "needs the cma package: pip install 'udesmc[tune]'") from None
 
-    from ..config.reference import reference
     from ..config.dispersions import load_dispersions
 
     disp = load_dispersions() if dispersions is None else dispersions
     x0 = design_vector(start)
     plants = robust_plants(setup, options.robust, options.seed, disp)
     sc = setup.scenario
-    t = np.linspace(0.0, min(sc.reference.stop_time, sc.duration), 41)
-    angles = reference(sc.reference, t)[0]
+    angles = constraint_angles(sc)
     fp = _fingerprint(setup, start, options, getattr(disp, "text", ""))
     ck = None if checkpoint is None else Path(checkpoint)
     state = None
@@ -728,3 +847,280 @@ def tune(setup, start: Design, options: TuneOptions = TuneOptions(), *, checkpoi
                       plants=[p[0] for p in plants], history=np.array(state["history"], dtype=float).reshape(-1, 2),
                       evaluations=state["evaluations"], generations=state["generations"], refused=state["refused"],
                       diverged=state["diverged"], margin=b.margin, wall_s=state["wall_s"], options=options)
+
+
+# --- the tune's record beside its design file ---------------------------------------------------------
+
+#: The ``kind`` of a tune record, the JSON file :func:`write_tuned` writes beside the design file.
+RECORD_KIND = "udesmc tune record"
+_RECORD_VERSION = 1
+
+
+def record_path(design_path: str | Path) -> Path:
+    """The tune record of a design file: the same path with the suffix ``.json`` (``tuned.toml`` -> ``tuned.json``).
+
+    Parameters
+    ----------
+    design_path : str or Path
+
+    Returns
+    -------
+    Path
+    """
+    return Path(design_path).with_suffix(".json")
+
+
+def _finite_or_none(x):
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def _record(result: TuneResult, setup, start: Design, dispersions, design_text: str, design_file: str) -> dict:
+    from ..config.design import design_to_toml
+    from ..model.summary import display_source
+
+    text = getattr(dispersions, "text", "")
+    fp = fingerprints(setup, start, result.options, text)
+    rows = np.asarray(result.rows, dtype=float)
+    return {
+        "kind": RECORD_KIND, "version": _RECORD_VERSION,
+        "design": {"file": design_file, "name": result.design.name,
+                   "sha256": hashlib.sha256(design_text.encode("utf-8")).hexdigest()},
+        "problem": {"fingerprint": fp["problem"],
+                    "robot": {"name": setup.robot.params.name, "source": display_source(str(setup.robot.params.source)),
+                              "fingerprint": fp["robot"]},
+                    "scenario": {"name": setup.scenario.name, "source": display_source(str(setup.scenario.source)),
+                                 "fingerprint": fp["scenario"]}},
+        "options": dataclasses.asdict(result.options),
+        "start": {"name": start.name, "source": display_source(str(start.source)),
+                  "value_percent": _finite_or_none(result.start_value), "design_toml": design_to_toml(start)},
+        "dispersions": {"source": display_source(str(getattr(dispersions, "source", ""))), "text": text},
+        "value_percent": float(result.value), "margin_per_s": float(result.margin),
+        "evaluations": int(result.evaluations), "generations": int(result.generations),
+        "refused": int(result.refused), "diverged": int(result.diverged), "wall_s": round(float(result.wall_s), 1),
+        "history": {"evaluations": [int(e) for e in result.history[:, 0]],
+                    "best_percent": [_finite_or_none(v) for v in result.history[:, 1]]},
+        "robust_set": {"plants": list(result.plants),
+                       "largest_percent": [float(v) for v in rows.max(axis=1)],
+                       "rows_percent": rows.tolist()},
+    }
+
+
+def write_tuned(path: str | Path, result: TuneResult, setup, start: Design, dispersions=None) -> Path:
+    """Write the tuned design file and, beside it, its record (:func:`record_path`), each atomically.
+
+    The record holds what a report needs without tuning again: the options, the start design (as its
+    design-file text) and its value, the dispersion file's text, the history (evaluations, best value),
+    the robust set's plants with the best design's largest Table 5 entry on each, the best value and
+    margin, the SHA-256 of the design file's text, and the fingerprints of the problem, the robot and
+    the scenario (:func:`fingerprints`).
+
+    Parameters
+    ----------
+    path : str or Path
+        The design file (TOML) to write.
+    result : TuneResult
+    setup : ScenarioSetup
+        The scenario the tune ran on (nominal robot).
+    start : Design
+        The start design.
+    dispersions : Dispersions, optional
+        The dispersion file the robust set was drawn from; default the embedded one.
+
+    Returns
+    -------
+    Path
+        The record written.
+    """
+    from ..config.dispersions import load_dispersions
+    from ..util import atomic_write_text, to_jsonable
+
+    disp = load_dispersions() if dispersions is None else dispersions
+    path = Path(path)
+    text = result.design_text()
+    atomic_write_text(path, text)
+    rec = record_path(path)
+    doc = _record(result, setup, start, disp, text, path.name)
+    atomic_write_text(rec, json.dumps(to_jsonable(doc), indent=1, allow_nan=False) + "\n")
+    return rec
+
+
+@dataclass(frozen=True)
+class TunedDesign:
+    """A tuned design file and its record (:func:`load_tuned`), checked against each other.
+
+    Attributes
+    ----------
+    design : Design
+        The design of the file.
+    path : str
+        The design file.
+    record_path : str
+        Its record.
+    text : str
+        The design file's text.
+    record : dict
+        The record as read.
+    start : Design
+        The start design (from the record).
+    options : TuneOptions
+    dispersions : Dispersions
+        The dispersion file the robust set was drawn from (from the record's text).
+    history : ndarray (E, 2)
+        Evaluations and best value so far after each generation (NaN before a first feasible one).
+    plants : tuple of str
+        The robust set's plants (plant 0 the scenario's).
+    largest_percent : ndarray (P,)
+        The best design's largest Table 5 entry on each plant, as the tune measured it (%).
+    value : float
+        The tune's best objective.
+    start_value : float
+        The start design's objective on the robust set.
+    margin : float
+        The best design's worst coupled-loop margin, as the tune measured it (1/s).
+    fingerprint : str
+        The problem's fingerprint (:func:`fingerprints`).
+    """
+
+    design: Design
+    path: str
+    record_path: str
+    text: str
+    record: dict
+    start: Design
+    options: TuneOptions
+    dispersions: object
+    history: np.ndarray
+    plants: tuple
+    largest_percent: np.ndarray
+    value: float
+    start_value: float
+    margin: float
+    fingerprint: str
+
+    def mismatch(self, setup) -> tuple:
+        """What of the tune's problem differs from `setup`'s.
+
+        Parameters
+        ----------
+        setup : ScenarioSetup
+            The scenario on the nominal robot.
+
+        Returns
+        -------
+        tuple of str
+            Empty when the record's fingerprint is that of `setup` with the record's start design, options
+            and dispersions; else ``"robot"`` and/or ``"scenario"``, or ``("record",)`` when both agree but
+            the record's own start design, options or dispersions do not give its fingerprint.
+        """
+        fp = fingerprints(setup, self.start, self.options, getattr(self.dispersions, "text", ""))
+        if fp["problem"] == self.fingerprint:
+            return ()
+        prob = self.record["problem"]
+        return tuple(k for k in ("robot", "scenario") if fp[k] != prob[k]["fingerprint"]) or ("record",)
+
+
+def _field(doc, key: str, source: str, kind, what: str):
+    """``doc[key]`` along a dotted key, checked to be of `kind`; ConfigError naming the file and the key."""
+    v = doc
+    for part in key.split("."):
+        if not isinstance(v, dict) or part not in v:
+            raise ConfigError(source, key, None, f"missing from the tune record; write the design again with "
+                                                 "`udesmc tune --out`")
+        v = v[part]
+    ok = isinstance(v, kind) and not isinstance(v, bool) if kind is not bool else isinstance(v, bool)
+    if not ok:
+        raise ConfigError(source, key, v, f"must be {what}")
+    return v
+
+
+def _numbers(doc, key: str, source: str, n: int | None = None, allow_none: bool = False) -> np.ndarray:
+    v = _field(doc, key, source, list, "a list of numbers")
+    good = all((x is None and allow_none) or (isinstance(x, (int, float)) and not isinstance(x, bool)) for x in v)
+    if not good or (n is not None and len(v) != n):
+        raise ConfigError(source, key, v if len(v) < 8 else f"<{len(v)} values>",
+                          "must be a list of numbers" + (f" of length {n}" if n is not None else ""))
+    return np.array([np.nan if x is None else float(x) for x in v], dtype=float)
+
+
+def load_tuned(path: str | Path, record: str | Path | None = None) -> TunedDesign:
+    """Read a tuned design file and its record (written by ``udesmc tune --out``), checked against each other.
+
+    Parameters
+    ----------
+    path : str or Path
+        The design file (one SMC + UDE design).
+    record : str or Path, optional
+        Its record; default :func:`record_path` of `path`.
+
+    Returns
+    -------
+    TunedDesign
+
+    Raises
+    ------
+    ConfigError
+        Naming the file and the key: a missing or unreadable design file or record, a record that is not
+        JSON or lacks a key or has one of the wrong type, a record written for another design file (its
+        SHA-256 differs), a design file that does not hold exactly one SMC + UDE design.
+    """
+    from ..config.design import load_designs, parse_designs
+    from ..config.dispersions import dispersions_from_text
+
+    path = Path(path)
+    rec = record_path(path) if record is None else Path(record)
+    src = str(rec)
+    if not path.is_file():
+        raise ConfigError("", "--tuned", str(path), "no such design file")
+    if not rec.is_file():
+        raise ConfigError(str(path), "record", str(rec), "the tune record beside the design file is missing; "
+                                                         "`udesmc tune --out FILE` writes both")
+    text = path.read_text(encoding="utf-8")
+    try:
+        doc = json.loads(rec.read_text(encoding="utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ConfigError(src, "<json>", None, f"is not a JSON tune record ({exc})") from None
+    if not isinstance(doc, dict) or doc.get("kind") != RECORD_KIND:
+        raise ConfigError(src, "kind", doc.get("kind") if isinstance(doc, dict) else None,
+                          f"must be {RECORD_KIND!r} (not a record written by `udesmc tune --out`)")
+    if _field(doc, "version", src, int, "a whole number") != _RECORD_VERSION:
+        raise ConfigError(src, "version", doc["version"], f"this udesmc reads version {_RECORD_VERSION}")
+    sha = _field(doc, "design.sha256", src, str, "a SHA-256 hex digest")
+    if sha != hashlib.sha256(text.encode("utf-8")).hexdigest():
+        raise ConfigError(src, "design.sha256", sha, f"does not match {path}: the design file was changed after the "
+                                                     "tune, or the record belongs to another design file")
+    designs = load_designs(path)
+    if len(designs) != 1 or designs[0].kind != "smc-ude":
+        raise ConfigError(str(path), "kind", [d.kind for d in designs], "a tuned design file holds one smc-ude design")
+    opts = _field(doc, "options", src, dict, "a table of the tune's options")
+    try:
+        options = TuneOptions(**opts)
+    except (TypeError, ConfigError) as exc:
+        raise ConfigError(src, "options", opts, f"are not the options of a tune ({exc})") from None
+    start_text = _field(doc, "start.design_toml", src, str, "the start design's design-file text")
+    try:
+        import tomllib
+
+        start = parse_designs(tomllib.loads(start_text), f"{src}: start.design_toml")[0]
+    except (tomllib.TOMLDecodeError, IndexError) as exc:
+        raise ConfigError(src, "start.design_toml", None, f"is not a design file ({exc})") from None
+    disp = dispersions_from_text(_field(doc, "dispersions.text", src, str, "the dispersion file's text"),
+                                 _field(doc, "dispersions.source", src, str, "a file name"))
+    for k in ("problem.robot.fingerprint", "problem.scenario.fingerprint", "problem.robot.name",
+              "problem.scenario.name"):
+        _field(doc, k, src, str, "a string")
+    ev = _numbers(doc, "history.evaluations", src)
+    best = _numbers(doc, "history.best_percent", src, len(ev), allow_none=True)
+    plants = _field(doc, "robust_set.plants", src, list, "a list of plant labels")
+    largest = _numbers(doc, "robust_set.largest_percent", src, len(plants))
+    if len(plants) != options.robust + 1:
+        raise ConfigError(src, "robust_set.plants", len(plants), f"must list options.robust + 1 = "
+                                                                 f"{options.robust + 1} plants")
+    start_value = doc.get("start", {}).get("value_percent")
+    return TunedDesign(
+        design=designs[0], path=str(path), record_path=src, text=text, record=doc, start=start, options=options,
+        dispersions=disp, history=np.stack([ev, best], axis=1).reshape(-1, 2), plants=tuple(map(str, plants)),
+        largest_percent=largest, value=float(_field(doc, "value_percent", src, (int, float), "a number")),
+        start_value=float("nan") if start_value is None else float(start_value),
+        margin=float(_field(doc, "margin_per_s", src, (int, float), "a number")),
+        fingerprint=_field(doc, "problem.fingerprint", src, str, "a SHA-256 hex digest"))
