@@ -17,14 +17,11 @@ hash of the code it depends on, so a warm report only builds the loop and draws.
 from __future__ import annotations
 
 import dataclasses
-import hashlib
-import pickle
 from dataclasses import dataclass
-from importlib import resources
 
 import numpy as np
 
-from .writer import Section, atomic_write_bytes, figure_ref
+from .writer import Section, figure_ref
 
 __all__ = ["build", "compute", "render", "cached_limit_cycle_study", "BlocksResult"]
 
@@ -37,22 +34,12 @@ _CODE = (("udesmc.control", ("controllers.py", "estimator.py", "observer.py", "u
          ("udesmc.linear", ("describing.py", "joint.py")), ("udesmc.studies", ("limit_cycle.py",)))
 
 
-def _code_hash() -> str:
-    h = hashlib.sha256()
-    for package, names in _CODE:
-        for n in names:
-            h.update((resources.files(package) / n).read_bytes())
-    import control
-
-    h.update(control.__version__.encode())
-    return h.hexdigest()
-
-
 def cached_limit_cycle_study(setup, designs, folder=None, settle: float = 1.0):
     """:func:`~udesmc.studies.limit_cycle.limit_cycle_study` of `setup` and `designs`, from the cache when it has it.
 
     The key covers the scenario, the designs (not the files they came from), the robot's parameters, the
-    nominal b, the model's code version and the code of the study's modules; the entry is written atomically.
+    nominal b, the model's code version and the code of the study's modules; the entry is written atomically
+    (:func:`udesmc.report.cache.cached`).
 
     Parameters
     ----------
@@ -70,21 +57,14 @@ def cached_limit_cycle_study(setup, designs, folder=None, settle: float = 1.0):
     (LimitCycleStudy, bool)
         The study and whether it came from the cache.
     """
-    from ..model.numeric import cache_dir, code_version
+    from ..model.numeric import code_version
     from ..studies.limit_cycle import limit_cycle_study
+    from .cache import cached, code_hash
 
     plain = [dataclasses.replace(d, source="") for d in designs]
-    key = hashlib.sha256(repr((setup.scenario, plain, setup.robot.params, np.asarray(setup.nominal_input).tolist(),
-                               float(settle), code_version(), _code_hash())).encode()).hexdigest()[:24]
-    path = (cache_dir() if folder is None else folder) / "limit_cycle" / f"{key}.pkl"
-    if path.exists():
-        try:
-            return pickle.loads(path.read_bytes()), True
-        except (pickle.UnpicklingError, EOFError, AttributeError, ImportError):
-            pass                                  # an unreadable entry is recomputed and replaced
-    study = limit_cycle_study(setup, designs, settle=settle)
-    atomic_write_bytes(path, pickle.dumps(study, protocol=pickle.HIGHEST_PROTOCOL))
-    return study, False
+    key = repr((setup.scenario, plain, setup.robot.params, np.asarray(setup.nominal_input).tolist(),
+                float(settle), code_version(), code_hash(_CODE)))
+    return cached("limit_cycle", key, lambda: limit_cycle_study(setup, designs, settle=settle), folder)
 
 
 @dataclass

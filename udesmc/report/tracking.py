@@ -15,7 +15,7 @@ from ..model.summary import display_source
 from .format import PHASE_TEXT, num, per_joint, table
 from .writer import Section, figure_ref
 
-__all__ = ["build", "compute", "render", "TrackingRuns"]
+__all__ = ["build", "compute", "runs", "render", "TrackingRuns"]
 
 NAME = "tracking"
 
@@ -280,6 +280,8 @@ def _bracket_rows(f) -> list[list[str]]:
 
 def _against_limit(f, items) -> list[str]:
     """Each run's largest entry per bracket window beside the bracket [lower, achievable] (markdown lines)."""
+    from ..studies.report_data import limit_ratios
+
     wins = [w for w in f.brackets if f.brackets[w] is not None]
     if not wins:
         return []
@@ -293,12 +295,11 @@ def _against_limit(f, items) -> list[str]:
     rows = [["**torque limit: [no controller does better, achievable]**"] + [bracket(f.brackets[w]) for w in wins]]
     for label, o in items:
         cells = []
-        for w in wins:
-            b, v = f.brackets[w], float(np.nanmax(o.limit_window_percent[w]))
-            ratio = f"{v / b.lower_row_percent:.3g}x" if b.lower_row_percent > 0 else "-"
-            if b.achievable_row_percent:
-                ratio += f" / {v / b.achievable_row_percent:.3g}x"
-            cells.append(f"{v:.3g} % ({ratio})")
+        for w, r in limit_ratios(o, {w: f.brackets[w] for w in wins}).items():
+            ratio = f"{r.over_lower:.3g}x" if r.over_lower is not None else "-"
+            if r.over_achievable is not None:
+                ratio += f" / {r.over_achievable:.3g}x"
+            cells.append(f"{r.entry_percent:.3g} % ({ratio})")
         rows.append([label] + cells)
     missing = sorted({f.brackets[w].missing_reason for w in wins if f.brackets[w].achievable_row_percent is None})
     md = ["Largest entry of each row over the windows the torque limit is bracketed over, beside the bracket "
@@ -620,6 +621,25 @@ def build(ctx, progress=None) -> Section:
     Returns
     -------
     Section
-        :func:`render` of :func:`compute`.
+        :func:`render` of :func:`compute` (:func:`runs`).
     """
-    return render(ctx, compute(ctx, progress))
+    return render(ctx, runs(ctx, progress))
+
+
+def runs(ctx, progress=None) -> TrackingRuns:
+    """:func:`compute` once per report context: the runs are kept in ``ctx.cache`` for the sections that read them
+    too (the design section sets the tuned design beside these runs and their torque-limit brackets).
+
+    Parameters
+    ----------
+    ctx : ReportContext
+    progress : callable(step: str, done: int, total: int), optional
+        Called as the section's steps run when they are computed here.
+
+    Returns
+    -------
+    TrackingRuns
+    """
+    if NAME not in ctx.cache:
+        ctx.cache[NAME] = compute(ctx, progress)
+    return ctx.cache[NAME]

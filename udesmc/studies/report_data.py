@@ -27,7 +27,7 @@ from .optimal import window_span
 __all__ = ["PHASES", "Progress", "is_paper_configuration", "paper_configuration_reason", "phase_windows",
            "phase_percent", "ControllerOutcome", "outcome", "StartStopPeaks", "start_stop_peaks", "LoopVerdict",
            "StabilityFindings", "stability_findings", "EstimatorVariant", "LimitBound", "limit_bound",
-           "LIMIT_WINDOWS", "LimitWindow", "limit_windows",
+           "LIMIT_WINDOWS", "LimitWindow", "limit_windows", "LimitRatio", "limit_ratios",
            "DesignOutcome", "design_outcome", "TrackingFindings", "tracking_findings", "Claim", "claims",
            "filter_joint_rule", "KIND_TEXT", "roles", "main_design", "design_loop", "with_nominal", "other_nominal",
            "flipped_estimator_torque", "run_report_designs", "sound_design_file", "design_name", "design_dict",
@@ -881,6 +881,51 @@ def limit_windows(setup, windows=LIMIT_WINDOWS, brackets: dict | None = None) ->
             achievable_row_percent=None if ach is None else float(ach.row_percent),
             achievable_per_joint_percent=None if ach is None else _t(ach.per_joint_percent),
             missing_reason=br.missing_reason)
+    return out
+
+
+@dataclass(frozen=True)
+class LimitRatio(_Dict):
+    """A run's largest entry over one bracket window against the bracket (:func:`limit_ratios`).
+
+    Parameters
+    ----------
+    window : str
+    entry_percent : float
+        The run's largest entry over the window (%).
+    over_lower : float or None
+        entry / the lower bound (-); None when the bound is 0.
+    over_achievable : float or None
+        entry / the achievable row (-); None without an achievable side.
+    """
+
+    window: str
+    entry_percent: float
+    over_lower: float | None
+    over_achievable: float | None
+
+
+def limit_ratios(run: ControllerOutcome, brackets: dict) -> dict:
+    """{window: :class:`LimitRatio`}: how many times the bracket's sides a run's largest entry is, per window.
+
+    Parameters
+    ----------
+    run : ControllerOutcome
+        Its ``limit_window_percent`` over the windows.
+    brackets : dict
+        {window: :class:`LimitWindow`} (:func:`limit_windows`).
+
+    Returns
+    -------
+    dict
+        In the order of `brackets`.
+    """
+    out = {}
+    for w, b in brackets.items():
+        v = float(np.nanmax(run.limit_window_percent[w]))
+        out[w] = LimitRatio(window=w, entry_percent=v,
+                            over_lower=v / b.lower_row_percent if b.lower_row_percent > 0 else None,
+                            over_achievable=v / b.achievable_row_percent if b.achievable_row_percent else None)
     return out
 
 
