@@ -10,17 +10,21 @@ __all__ = ["register", "run"]
 def register(sub) -> None:
     from ..report import SECTIONS
 
-    p = add_parser(sub, "report", "write the model, stability, tracking, blocks and campaign report (Markdown + "
-                                  "figures)",
-                   "Write the model, stability, tracking, blocks and campaign report (Markdown, JSON and figures)\n"
-                   "for a robot, a scenario and designs into a folder. The folder is checked before anything is\n"
-                   "computed. The campaign section summarises a campaign store given with --campaign.")
+    p = add_parser(sub, "report", "write the model, stability, tracking, design, blocks and campaign report "
+                                  "(Markdown + figures)",
+                   "Write the model, stability, tracking, design, blocks and campaign report (Markdown, JSON and\n"
+                   "figures) for a robot, a scenario and designs into a folder. The folder is checked before anything\n"
+                   "is computed. The design section shows a tuned design given with --tuned (udesmc tune --out, its\n"
+                   "record beside it); the campaign section summarises a campaign store given with --campaign.")
     add_common(p, params=True, gains=True, scenario=True, designs=True)
     p.add_argument("--out", default="reports", metavar="DIR", help="output folder (default: reports)")
     p.add_argument("--section", action="append", default=None, metavar="NAME",
                    help=f"only this section (repeatable): {', '.join(SECTIONS)}")
     p.add_argument("--campaign", metavar="STORE", default=None,
                    help="a campaign store (udesmc campaign run --store) for the campaign section")
+    p.add_argument("--tuned", metavar="FILE", default=None,
+                   help="a tuned design file (udesmc tune --out FILE, with FILE's .json record beside it) for the "
+                        "design section; default the package's one for the embedded configuration")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr (--json implies it)")
     p.set_defaults(func=run)
 
@@ -44,7 +48,10 @@ def run(args) -> int:
     import matplotlib
     matplotlib.use("Agg")
     ctx = ReportContext(params_path=args.params, gains_path=args.gains, scenario_path=args.scenario,
-                        design_paths=tuple(args.design or ()), sections=sections, campaign_store=args.campaign)
+                        design_paths=tuple(args.design or ()), sections=sections, campaign_store=args.campaign,
+                        tuned_path=args.tuned)
+    if args.tuned is not None and "design" in sections:
+        _ = ctx.tuned                          # read and checked before anything is computed
     if ctx.notice:
         print(ctx.notice, file=sys.stderr)
     bar = None if (args.quiet or args.json) else _Progress()

@@ -74,7 +74,8 @@ def display_source(source: str) -> str:
     Returns
     -------
     str
-        ``"udesmc/data/<name>"`` for a file of the package's data folder, else `source`.
+        ``"udesmc/data/<name>"`` for a file of the package's data folder (``<name>`` relative to it, e.g.
+        ``tuned/tuned-smc-ude.toml``), else `source`.
 
     Examples
     --------
@@ -86,9 +87,9 @@ def display_source(source: str) -> str:
     from ..config import data_path
 
     try:
-        if Path(source).resolve().parent == data_path("").resolve():
-            return f"udesmc/data/{Path(source).name}"
-    except OSError:
+        inside = Path(source).resolve().relative_to(data_path("").resolve())
+        return f"udesmc/data/{inside.as_posix()}"
+    except (OSError, ValueError):
         pass
     return source
 

@@ -15,7 +15,7 @@ from .writer import (ChildFailed, Section, atomic_write_bytes, atomic_write_text
 
 __all__ = ["SECTIONS", "ReportContext", "build_report", "write_report", "Section"]
 
-SECTIONS = ("model", "stability", "tracking", "blocks", "campaign")
+SECTIONS = ("model", "stability", "tracking", "design", "blocks", "campaign")
 
 
 @dataclass
@@ -47,6 +47,10 @@ class ReportContext:
     campaign_store : str, optional
         A campaign store (``udesmc campaign run --store``) the campaign section summarises; without it
         that section says how to make one.
+    tuned_path : str, optional
+        A tuned design file (``udesmc tune --out``, its record beside it) the design section shows; without
+        it the package's tuned design where it belongs to the robot and scenario
+        (:data:`udesmc.report.design.SHIPPED`), else that section says how to make one.
     """
 
     params_path: str | None = None
@@ -59,6 +63,7 @@ class ReportContext:
     #: section reads :attr:`designs` (a gains file given with ``--gains`` is still checked).
     gains_required: bool = False
     campaign_store: str | None = None
+    tuned_path: str | None = None
 
     @cached_property
     def robot(self):
@@ -111,6 +116,14 @@ class ReportContext:
         return {m: nominal_model(self.robot, self.scenario.reference, method=m) for m in ("paper", "free_floating")}
 
     @cached_property
+    def tuned(self):
+        """The tuned design of :attr:`tuned_path` and its record (:class:`udesmc.studies.tune.TunedDesign`), or None."""
+        if self.tuned_path is None:
+            return None
+        from ..studies.tune import load_tuned
+        return load_tuned(self.tuned_path)
+
+    @cached_property
     def true_robot(self):
         from ..sim.scenario import true_plant
         return true_plant(self.robot, self.scenario)
@@ -129,12 +142,14 @@ def check_consistent(ctx: ReportContext) -> None:
     """The robot, the scenario, the designs and (when read) the gains must agree on the number of joints.
 
     The scenario and the designs are checked when the configuration is resolved; the gains file (the
-    embedded Tables 2-4 unless one is given) when the sections read it (``ctx.gains_required``).
+    embedded Tables 2-4 unless one is given) when the sections read it (``ctx.gains_required``); a tuned
+    design (``ctx.tuned_path``) when the design section is built (its file and record read first).
 
     Raises
     ------
     ConfigError
-        Naming the file whose joint count differs from the robot's.
+        Naming the file whose joint count differs from the robot's, or a tuned design file or record that
+        cannot be read.
     """
     from ..errors import ConfigError
     from ..config.design import check_joint_count
@@ -148,6 +163,8 @@ def check_consistent(ctx: ReportContext) -> None:
             check_joint_count(d, k, robot)
         if (ctx.gains_required or ctx.gains_path is not None) and ctx.gains.n_joints != k:
             raise ConfigError(ctx.gains.source, "n_joints", ctx.gains.n_joints, f"the robot {robot} has {k} joints")
+    if "design" in ctx.sections and ctx.tuned is not None:
+        check_joint_count(ctx.tuned.design, k, robot)
 
 
 #: the section built in a forked child beside the others (:func:`build_report`)

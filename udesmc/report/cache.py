@@ -31,13 +31,13 @@ def code_hash(code) -> str:
     str
         Hex digest.
     """
+    from importlib.metadata import version
+
     h = hashlib.sha256()
     for package, names in code:
         for n in names:
             h.update((resources.files(package) / n).read_bytes())
-    import control
-
-    h.update(control.__version__.encode())
+    h.update(version("control").encode())          # from its metadata: importing python-control takes a second
     return h.hexdigest()
 
 

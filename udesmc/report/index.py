@@ -1,5 +1,5 @@
 """``reports/index.md``: what the report found first (the paper's claims with their verdicts), then the design
-that works, then the sections. Formatting only: the verdicts come from
+that works and the tuned design, then the sections. Formatting only: the verdicts come from
 :func:`udesmc.studies.report_data.claims`."""
 
 from __future__ import annotations
@@ -91,6 +91,17 @@ def render_index(ctx, sections, titles: dict, order) -> str:
                 f"![errors of {d.name}]({figure_ref('tracking', 'sound_design_errors')})", "",
                 "Details: [tracking.md](tracking.md#designs-beyond-the-paper-on-the-same-scenario-not-the-papers-gains-"
                 "not-its-nominal-model).", ""]
+    d = found.get("design")
+    if d is not None and d.status == "shown":
+        o = d.outcomes[d.roles["tuned"]]
+        lines += ["## The tuned design", "",
+                  f"`udesmc tune` from `{d.start_name}`: **{d.name}** ([design file]({d.design_file})), largest Table 5 "
+                  f"entry {o.largest_percent:.3g} % (joint {o.largest_joint}, {PHASE_TEXT[o.largest_phase]})"
+                  + (f", {d.over_grid:.3g} times the best grid design's" if d.over_grid is not None else "")
+                  + f"; worst over the robust set of {len(d.plants)} plants {num(d.robust_worst_percent, '{:.3g}')} %"
+                  + ("" if d.robust_within_bounds else ", some run leaving the bounds")
+                  + "; coupled-loop margin " + num(d.worst_margin_1_s, "{:.3g}") + " 1/s on every plant. Details: "
+                  "[design.md](design.md).", ""]
     lines += ["## Sections", ""]
     lines += [f"- [{titles[name]}]({name}.md)" for name in order if name in titles]
     return "\n".join(lines) + "\n"

@@ -1,0 +1,390 @@
+"""Report section "design": the tuned design (``udesmc tune``) beside the configuration's SMC + UDE design and the
+grid designs, on the same scenario.
+
+The tuned design is a design file and its tune record (:func:`udesmc.studies.tune.load_tuned`), given with
+``udesmc report --tuned FILE``; without one the package's tuned design for the embedded configuration
+(:data:`SHIPPED`) is used when its record's fingerprint is that of the report's robot and scenario, and otherwise
+the section says how to make one. Computed first (:func:`compute`): the tuned design re-simulated on the
+scenario as ``udesmc simulate --design`` runs it (:func:`udesmc.sim.design.run_designs`), its coupled linear
+margins on every plant of the robust set as the tune's constraint computes them
+(:func:`udesmc.studies.tune.plant_margins`), and its runs on the robust set rebuilt from the record
+(:func:`udesmc.studies.tune.run_on_plants`), kept in the shared cache (:func:`udesmc.report.cache.cached`); the
+other designs' runs and the torque-limit brackets are the tracking section's (:func:`udesmc.report.tracking.runs`);
+the verdicts are :func:`udesmc.studies.report_data.tuned_findings`. Rendered second (:func:`render`, formatting
+only).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..studies.report_data import REPRODUCED_RTOL, SETTLED_PERCENT
+from .format import PHASE_TEXT, num, table
+from .writer import Section, figure_ref
+
+__all__ = ["build", "compute", "render", "tuned_runs", "DesignResult", "TunedRuns", "SHIPPED", "NAME"]
+
+NAME = "design"
+TITLE = "The tuned design beside the paper's gains and the grid design"
+#: The package's tuned design for the embedded configuration (``udesmc tune --design
+#: reports/designs/sound-coupled-h0.toml --out`` this file), with its record beside it.
+SHIPPED = "tuned/tuned-smc-ude.toml"
+#: the code the cached runs depend on (any change recomputes them)
+_CODE = (("udesmc.control", ("controllers.py", "estimator.py", "observer.py", "ude.py", "smc.py", "bank.py")),
+         ("udesmc.sim", ("engine.py", "compiled.py", "closed_loop.c", "scenario.py", "results.py", "design.py",
+                         "metrics.py")),
+         ("udesmc.model", ("nominal.py",)), ("udesmc.linear", ("joint.py", "robustness.py")),
+         ("udesmc.studies", ("tune.py", "report_data.py")), ("udesmc.config", ("dispersions.py",)))
+
+
+@dataclass
+class TunedRuns:
+    """What the section simulates and linearises of the tuned design (:func:`tuned_runs`).
+
+    Attributes
+    ----------
+    outcome : ControllerOutcome
+        Its run on the scenario (:func:`udesmc.studies.report_data.outcome`).
+    robust_rows : ndarray (P, K)
+        Its Table 5 row on each plant of the robust set (%; inf for a run that left the bounds).
+    margins : ndarray (P, 2)
+        Per plant (continuous, sampled) margin of the coupled linearised loop (1/s).
+    """
+
+    outcome: object
+    robust_rows: np.ndarray
+    margins: np.ndarray
+
+
+@dataclass
+class DesignResult:
+    """What :func:`compute` gives :func:`render`.
+
+    Attributes
+    ----------
+    findings : TunedFindings
+    tuned : TunedDesign or None
+        The design file and its record (None without one).
+    files : dict
+        {path relative to the report folder: bytes}: the design file and its record, copied.
+    """
+
+    findings: object
+    tuned: object
+    files: dict
+
+
+def tuned_runs(setup, tuned, folder=None) -> tuple[TunedRuns, bool]:
+    """The tuned design's run on the scenario, its runs on the robust set and its linear margins, from the cache
+    when it has them.
+
+    The robust set is rebuilt from the record (:func:`udesmc.studies.tune.robust_plants` with its size, seed and
+    dispersion file); its runs take the tune's duration. The key covers the design (not its file), the robot's
+    parameters, the scenario, the nominal model, the tune's options and dispersions, the model's code version and
+    the code of the modules they depend on.
+
+    Parameters
+    ----------
+    setup : ScenarioSetup
+        The scenario on the nominal robot (:func:`udesmc.sim.scenario.prepare`).
+    tuned : TunedDesign
+    folder : Path, optional
+        Cache folder; default :func:`udesmc.model.numeric.cache_dir`.
+
+    Returns
+    -------
+    (TunedRuns, bool)
+        The runs and whether they came from the cache.
+    """
+    import dataclasses
+
+    from ..model.numeric import code_version
+    from ..sim.design import run_designs
+    from ..studies.report_data import outcome
+    from ..studies.tune import constraint_angles, plant_margins, robust_plants, run_on_plants
+    from .cache import cached, code_hash
+
+    design, o = tuned.design, tuned.options
+
+    def compute():
+        study = run_designs(setup, [design])
+        plants = robust_plants(setup, o.robust, o.seed, tuned.dispersions)
+        return TunedRuns(outcome=outcome(study[design.name]), robust_rows=run_on_plants(design, plants, o.duration),
+                         margins=plant_margins(design, plants, constraint_angles(setup.scenario)))
+
+    key = repr((dataclasses.replace(design, source=""), setup.robot.params, setup.scenario,
+                np.asarray(setup.nominal_input).tolist(), o, getattr(tuned.dispersions, "text", ""), code_version(),
+                code_hash(_CODE)))
+    return cached("tuned_design", key, compute, folder)
+
+
+def _copy_name(path: str) -> str:
+    """The design file's name in the report's designs/ folder (not one of the tracking section's)."""
+    from .tracking import SOUND_DESIGN_NAMES
+
+    name = Path(path).name
+    return f"tuned-{name}" if Path(name).stem in SOUND_DESIGN_NAMES.values() else name
+
+
+def _find(ctx):
+    """(TunedDesign or None, origin, status, mismatch) for the context."""
+    from ..config import data_path
+    from ..sim.scenario import prepare
+    from ..studies.tune import load_tuned
+
+    sc = ctx.scenario
+    setup = prepare(sc, ctx.robot, nominal=ctx.nominal.get(sc.controller.nominal_b))
+    if ctx.tuned is not None:
+        mm = ctx.tuned.mismatch(setup)
+        return ctx.tuned, "given", ("mismatch" if mm else "shown"), mm, setup
+    shipped = data_path(SHIPPED)
+    if not shipped.is_file():
+        return None, "", "none", (), setup
+    t = load_tuned(shipped)
+    if t.design.n_joints != ctx.robot.n_joints or t.mismatch(setup):
+        return None, "", "none", (), setup
+    return t, "shipped", "shown", (), setup
+
+
+def compute(ctx, progress=None) -> DesignResult:
+    """The tuned design's runs and margins, and the section's verdicts (:class:`~udesmc.studies.report_data.TunedFindings`).
+
+    Parameters
+    ----------
+    ctx : ReportContext
+        Its ``tuned`` (from ``--tuned``), robot, scenario and designs.
+    progress : callable(step: str, done: int, total: int), optional
+
+    Returns
+    -------
+    DesignResult
+
+    Raises
+    ------
+    ConfigError
+        For a tuned design file or record that cannot be read (:func:`udesmc.studies.tune.load_tuned`).
+    """
+    from ..model.summary import display_source
+    from ..studies.report_data import TunedFindings, tuned_findings
+    from . import tracking
+
+    if progress:
+        progress("the tuned design and its record", 0, 3)
+    tuned, origin, status, mismatch, setup = _find(ctx)
+    if status != "shown":
+        rec = {} if tuned is None else tuned.record["problem"]
+        return DesignResult(TunedFindings(status=status, origin=origin,
+                                          file="" if tuned is None else display_source(tuned.path), mismatch=mismatch,
+                                          tuned_for={k: {"name": rec[k]["name"], "source": rec[k].get("source", "")}
+                                                     for k in ("robot", "scenario") if k in rec}), tuned, {})
+    if progress:
+        progress("the tracking section's runs", 1, 3)
+    f = tracking.runs(ctx).findings
+    if progress:
+        progress("the tuned design's runs and margins", 2, 3)
+    runs, _ = tuned_runs(setup, tuned)
+    conf = f.roles.get("smc-ude")
+    grid = {d.name: d.run for d in f.designs}
+    copy = f"designs/{_copy_name(tuned.path)}"
+    findings = tuned_findings(tuned=tuned, origin=origin, file=display_source(tuned.path), design_file=copy,
+                              tuned_run=runs.outcome, configured=None if conf is None else f.outcomes[conf], grid=grid,
+                              brackets=f.brackets, margins=runs.margins, robust_rows=runs.robust_rows)
+    files = {copy: Path(tuned.path).read_bytes(),
+             str(Path(copy).with_suffix(".json")): Path(tuned.record_path).read_bytes()}
+    if progress:
+        progress("done", 3, 3)
+    return DesignResult(findings, tuned, files)
+
+
+def _options(ctx) -> str:
+    out = ""
+    if ctx.params_path:
+        out += f" --params {ctx.params_path}"
+    if ctx.scenario_path:
+        out += f" --scenario {ctx.scenario_path}"
+    return out
+
+
+def _how_to(ctx) -> str:
+    o = _options(ctx)
+    return (f"Make one with `udesmc tune{o} --design START --out tuned.toml` (START an SMC + UDE design file, e.g. "
+            "the tracking section's `designs/sound-coupled-h0.toml`; without `--design` the design the tools derive "
+            "for the robot; about two minutes on the paper's robot): it writes the design file and, beside it, its "
+            f"record `tuned.json`. Then `udesmc report{o} --tuned tuned.toml` writes this section from them.")
+
+
+def _not_shown(ctx, f) -> str:
+    if f.status == "none":
+        return ("No tuned design was given for this robot and scenario (the package's tuned design is for the "
+                "embedded configuration only). " + _how_to(ctx))
+    what = " and ".join(f.mismatch) if f.mismatch != ("record",) else "record"
+    tuned_for = "; ".join(f"{k} `{v['name']}` ({v['source']})" for k, v in f.tuned_for.items())
+    if f.mismatch == ("record",):
+        why = ("its record's start design, options or dispersions do not give the fingerprint it states, so it "
+               "cannot tell what it was tuned for")
+    else:
+        why = f"it was tuned for another {what} ({tuned_for}), not this report's"
+    return f"The tuned design `{f.file}` is not shown: {why}. " + _how_to(ctx)
+
+
+def _label(f, name: str) -> str:
+    if name == f.roles.get("tuned"):
+        return f"{name} (tuned)"
+    if name == f.roles.get("configured"):
+        return f"{name} (configuration's SMC + UDE)"
+    return f"{name} (grid design)"
+
+
+def _scenario_part(f) -> list[str]:
+    from .tracking import _against_limit, _bracket_rows, _row_cells
+
+    K = len(next(iter(f.outcomes.values())).table5_percent)
+    rows = [[_label(f, k)] + _row_cells(o.table5_percent) for k, o in f.outcomes.items()]
+    rows += _bracket_rows(f)
+    md = ["## On the scenario", "",
+          "Table 5 (100 max|e_i| / A_i, %): the tuned design re-simulated here as `udesmc simulate --design` runs it; "
+          "the configuration's SMC + UDE design and the grid designs are the tracking section's runs:", "",
+          table(["design"] + [f"joint {i + 1}" for i in range(K)], rows), "",
+          table(["design", "largest entry", "where it arises", "left the bounds", "samples with some torque at the "
+                 "limit"],
+                [[_label(f, k), f"{o.largest_percent:.3g} % (joint {o.largest_joint})", PHASE_TEXT[o.largest_phase],
+                  f"yes, at t = {o.diverged_at_s:.3g} s" if o.diverged else "no", f"{o.at_limit_fraction_percent:.1f} %"]
+                 for k, o in f.outcomes.items()]), ""]
+    md += _against_limit(f, [(_label(f, k), o) for k, o in f.outcomes.items()])
+    t = f.outcomes[f.roles["tuned"]]
+    s = [f"The tuned design's largest entry is {t.largest_percent:.3g} %"
+         + (", and it left the bounds" if t.diverged else "")]
+    if f.over_grid is not None:
+        g = f.outcomes[f.best_grid]
+        s.append(f"{f.over_grid:.3g} times the best grid design's ({f.best_grid}, {g.largest_percent:.3g} %): "
+                 + ("better" if f.beats_grid else "**not better**"))
+    if f.over_configured is not None:
+        s.append(f"{f.over_configured:.3g} times the configuration's SMC + UDE design's "
+                 f"({f.roles['configured']}, {f.outcomes[f.roles['configured']].largest_percent:.3g} %)")
+    md.append("; ".join(s) + ".")
+    if f.whole_over_lower is not None:
+        b = f.brackets["whole"]
+        line = (f"Over the whole run it is {f.whole_over_lower:.3g} times the torque limit's lower bound "
+                f"({b.lower_row_percent:.3g} %, no controller does better): "
+                + (f"within {f.bound_factor:g} times it" if f.within_bound_factor
+                   else f"**not** within {f.bound_factor:g} times it"))
+        if f.whole_over_achievable is not None:
+            line += (f"; and {f.whole_over_achievable:.3g} times the optimal-control run's "
+                     f"({b.achievable_row_percent:.3g} %): "
+                     + ("below it" if f.beats_achievable else "not below it"))
+        md.append(line + ".")
+    md.append("")
+    return md
+
+
+def _convergence_part(f) -> list[str]:
+    md = ["## Convergence", "",
+          f"Objective `{f.objective}` over the robust set against the evaluations, from the tune's record: "
+          f"{f.evaluations} evaluations in {f.generations} generations (budget {f.budget}), from "
+          f"{num(f.start_value, '{:.4g}')} (start design `{f.start_name}`) to {f.tune_value:.4g}.", "",
+          f"![convergence]({figure_ref(NAME, 'convergence')})", ""]
+    if f.improvement_last_half_percent is None:
+        md.append("No feasible value at half the evaluations: the search's settling is not told.")
+    else:
+        md.append(f"Over the last half of the evaluations the best value fell by {f.improvement_last_half_percent:.3g} %: "
+                  + (f"settled (below {SETTLED_PERCENT:g} %)." if f.settled
+                     else f"**not settled** (at least {SETTLED_PERCENT:g} %); a larger `--budget` may lower it "
+                          "further."))
+    md.append("")
+    return md
+
+
+def _margin_part(f) -> list[str]:
+    need = f.required_margin_1_s
+    rows = [[p, f"{-c:.4g}", f"{-s:.4g}", "yes" if min(c, s) >= need else "**no**"]
+            for p, (c, s) in zip(f.plants, f.margins_1_s)]
+    md = ["## Linear margins", "",
+          "The coupled loop linearised along the references (switching term linearised), on each plant of the robust "
+          "set, as the tune's constraint computes it (`udesmc.studies.tune.plant_margins`): the rightmost eigenvalue's "
+          "real part in continuous time, and ln of the spectral radius over T_s sampled with the design's hold:", "",
+          table(["plant", "rightmost eigenvalue, continuous (1/s)", "sampled, ln(spectral radius) / T_s (1/s)",
+                 f"left of -{need:g} 1/s"], rows), ""]
+    md.append((f"Every plant keeps the margin {need:g} 1/s continuous and sampled" if f.meets_margin
+               else f"**Not** every plant keeps the margin {need:g} 1/s")
+              + f" (worst margin {f.worst_margin_1_s:.4g} 1/s; the tune recorded {f.record_margin_1_s:.4g} 1/s).")
+    md.append("")
+    return md
+
+
+def _robust_part(f) -> list[str]:
+    rows = [[p, num(r, "{:.4g}") if np.isfinite(r) else "left the bounds", num(c, "{:.4g}"),
+             "no" if np.isfinite(r) else "**yes**"]
+            for p, r, c in zip(f.plants, f.robust_largest_percent, f.record_largest_percent)]
+    dur = f"{f.duration_s:g} s runs" if f.duration_s is not None else "the scenario's duration"
+    md = ["## The robust set", "",
+          f"The tuned design's largest Table 5 entry on each plant of the robust set, {f.robust_source} here (the "
+          f"scenario's plant and {f.robust} plants drawn with seed {f.seed} from the record's dispersion file, "
+          f"{dur}, batched in one loop) beside what the tune recorded:", "",
+          table(["plant", f"largest entry, {f.robust_source} (%)", "recorded by the tune (%)", "left the bounds"], rows),
+          ""]
+    md.append(f"Worst: {num(f.robust_worst_percent, '{:.4g}')} % on the {f.robust_worst_plant}; "
+              + ("every run stayed inside the bounds" if f.robust_within_bounds
+                 else "**some run left the bounds**")
+              + "; the re-run " + ("reproduces" if f.reproduces_record else "**does not reproduce**")
+              + f" the record's entries and margin (largest relative difference {f.record_difference:.2g}, tolerance "
+              f"{REPRODUCED_RTOL:g}).")
+    md.append("")
+    return md
+
+
+def render(ctx, res: DesignResult) -> Section:
+    """The section from the computed result (formatting only).
+
+    Parameters
+    ----------
+    ctx : ReportContext
+        For the commands the section quotes (its ``--params`` and ``--scenario``).
+    res : DesignResult
+
+    Returns
+    -------
+    Section
+        Markdown, the convergence figure, the data (the findings) and the copies of the design file and its
+        record under ``designs/``; without a tuned design, one paragraph on how to make one.
+    """
+    from ..studies.tune import plot_history
+
+    f = res.findings
+    if f.status != "shown":
+        return Section(NAME, TITLE, _not_shown(ctx, f), {}, {"findings": f.to_dict()}, findings=f)
+    rec = res.tuned.record
+    where = ("the package's tuned design for the embedded configuration (`udesmc/data/" + SHIPPED + "`)"
+             if f.origin == "shipped" else f"given with `--tuned {f.file}`")
+    start_src = rec.get("start", {}).get("source", "")
+    md = [f"The SMC + UDE design `{f.name}` ([design file]({f.design_file}), its tune record "
+          f"[{Path(f.design_file).with_suffix('.json').name}]({Path(f.design_file).with_suffix('.json').as_posix()})), "
+          f"{where}, was found by `udesmc tune`: CMA-ES over each joint's lambda, eta0 and estimator poles, objective "
+          f"`{f.objective}` (worst over the robust set of {len(f.plants)} plants), budget {f.budget} evaluations, "
+          f"seed {f.seed}, refused below the coupled-loop margin {f.required_margin_1_s:g} 1/s, from `{f.start_name}`"
+          + (f" (`{start_src}`)" if start_src else "") + ". Its record's fingerprint is this report's robot "
+          f"(`{f.tuned_for['robot']['name']}`) and scenario (`{f.tuned_for['scenario']['name']}`). "
+          f"`udesmc simulate --design {f.design_file}` runs it.", ""]
+    md += _scenario_part(f) + _convergence_part(f) + _margin_part(f) + _robust_part(f)
+    title = f"Convergence of the tune of {f.name}"
+    fig = plot_history(np.array(f.history, dtype=float).reshape(-1, 2), f.start_value, f.objective, title).figure
+    data = {"findings": f.to_dict(), "record": {k: rec.get(k) for k in ("design", "problem", "options", "start")}}
+    data["record"]["start"] = {k: v for k, v in data["record"]["start"].items() if k != "design_toml"}
+    return Section(NAME, TITLE, "\n".join(md), {"convergence": fig}, data, findings=f, files=res.files)
+
+
+def build(ctx, progress=None) -> Section:
+    """Compute the section, then render it.
+
+    Parameters
+    ----------
+    ctx : ReportContext
+    progress : callable(step: str, done: int, total: int), optional
+
+    Returns
+    -------
+    Section
+    """
+    return render(ctx, compute(ctx, progress))
