@@ -9,7 +9,8 @@ Each figure comes from a fresh Python process (``--child``). ``warm_s`` and ``co
 ``udesmc report`` does: :func:`udesmc.report.write_report` into a temporary folder (the stability section
 built in a forked child beside the others, the figures drawn on two processes), timed as the whole
 process. ``sections_s`` comes from another process that builds and renders each section alone, one after
-the other in one process (the shared context first): where the time goes. "Warm" runs with the caches
+the other in one process (the shared context first, its cache of results shared as the report shares it):
+where the time goes. "Warm" runs with the caches
 filled, "cold" with an empty cache folder (the model is derived and compiled first, the limit-cycle study
 run). ``--quick`` times the model section only, warm, with the default threads (for the test suite).
 
@@ -52,8 +53,10 @@ def child(mode: str, sections: list[str]) -> dict:
 
 
 def _shared(ctx) -> dict:
-    """The context's file arguments, so each section's context reads the same configuration."""
-    return {"params_path": ctx.params_path, "gains_path": ctx.gains_path, "scenario_path": ctx.scenario_path}
+    """The context's file arguments, so each section's context reads the same configuration, and its cache, so a
+    section that reads another's results (the design section the tracking runs) finds them as in the report."""
+    return {"params_path": ctx.params_path, "gains_path": ctx.gains_path, "scenario_path": ctx.scenario_path,
+            "cache": ctx.cache}
 
 
 def _run_child(mode, sections, env_extra: dict, cache_dir: str | None) -> dict:
