@@ -57,7 +57,7 @@ def two_joint(robot_files, tmp_path_factory):
              "--popsize", "4", "--robust", "1", "--seed", "3", "--quiet")
     assert r.returncode == 0, r.stderr
     assert f"wrote {out.with_suffix('.json')}" in r.stdout
-    ctx = ReportContext(params_path=str(robot), scenario_path=str(scen), tuned_path=str(out),
+    ctx = ReportContext(params_path=str(robot), scenario_path=str(scen), tuned_paths=(str(out),),
                         sections=("tracking", "design"))
     return robot, scen, out, ctx, compute(ctx)
 
@@ -70,7 +70,7 @@ def test_the_sections_numbers_are_independent_runs_of_the_tuned_design(two_joint
     from udesmc.studies.tune import _margin, constraint_angles, load_tuned, robust_plants
 
     _, _, out, ctx, res = two_joint
-    f = res.findings
+    f = res.findings[0]
     assert f.status == "shown" and f.origin == "given" and f.roles["tuned"] == "tuned-smc-ude"
     t = load_tuned(out)
     setup = prepare(ctx.scenario, ctx.robot)
@@ -109,17 +109,17 @@ def test_the_sections_numbers_are_independent_runs_of_the_tuned_design(two_joint
     assert f"| {d.name} (tuned) | " + " | ".join(f"{v:.2f}" for v in row) + " |" in sec.markdown
     assert set(sec.files) == {"designs/tuned.toml", "designs/tuned.json"}
     assert sec.files["designs/tuned.toml"] == out.read_bytes() and "](designs/tuned.toml)" in sec.markdown
-    assert set(sec.figures) == {"convergence"} and sec.data["findings"]["status"] == "shown"
+    assert set(sec.figures) == {"convergence"} and sec.data["findings"][0]["status"] == "shown"
     import matplotlib.pyplot as plt
     plt.close("all")
 
 
 def _sentences(ctx, res, **changes) -> str:
-    return _shown(ctx, res, dataclasses.replace(res.findings, **changes))
+    return _shown(ctx, res, dataclasses.replace(res.findings[0], **changes))
 
 
 def _shown(ctx, res, findings) -> str:
-    return render(ctx, dataclasses.replace(res, findings=findings)).markdown
+    return render(ctx, dataclasses.replace(res, findings=[findings])).markdown
 
 
 def test_verdicts_follow_the_numbers(two_joint):
@@ -127,7 +127,7 @@ def test_verdicts_follow_the_numbers(two_joint):
     from udesmc.studies.report_data import tuned_findings
 
     _, _, _, ctx, res = two_joint
-    f, t = res.findings, res.tuned
+    f, t = res.findings[0], res.tuned[0]
     name = f.roles["tuned"]
     o = f.outcomes[name]
     whole = float(np.max(o.limit_window_percent["whole"]))
@@ -164,7 +164,7 @@ def test_without_a_tuned_design_for_the_robot_the_section_says_how_to_make_one(t
     robot, scen, _, ctx, _ = two_joint
     bare = ReportContext(params_path=str(robot), scenario_path=str(scen), sections=("design",))
     res = compute(bare)
-    assert res.findings.status == "none" and res.tuned is None
+    assert [x.status for x in res.findings] == ["none"] and res.tuned == []
     sec = render(bare, res)
     md = sec.markdown
     assert md.count("\n\n") == 0 and "No tuned design was given" in md
@@ -177,9 +177,9 @@ def test_a_design_tuned_for_another_scenario_is_not_shown(two_joint, tmp_path):
     robot, scen, out, _, _ = two_joint
     other = tmp_path / "other.toml"
     other.write_text(scen.read_text(encoding="utf-8").replace("duration = 2.0", "duration = 1.8"), encoding="utf-8")
-    ctx = ReportContext(params_path=str(robot), scenario_path=str(other), tuned_path=str(out), sections=("design",))
+    ctx = ReportContext(params_path=str(robot), scenario_path=str(other), tuned_paths=(str(out),), sections=("design",))
     res = compute(ctx)
-    f = res.findings
+    f = res.findings[0]
     assert f.status == "mismatch" and f.mismatch == ("scenario",)
     md = render(ctx, res).markdown
     assert md.count("\n\n") == 0
@@ -200,19 +200,23 @@ def test_the_shipped_design_belongs_to_the_embedded_configuration_and_reproduces
     from udesmc.studies.report_data import REPRODUCED_RTOL
     from udesmc.studies.tune import load_tuned
 
-    t = load_tuned(data_path(SHIPPED))
     setup = prepare(load_scenario(), load())
-    assert t.mismatch(setup) == ()
-    runs, hit = tuned_runs(setup, t, folder=tmp_path)
-    assert not hit and tuned_runs(setup, t, folder=tmp_path)[1]
-    d = t.design
-    ss = design_setup(d, setup)
-    study = run(ss, [build_controller(d, ss)], keep_going=True, estimator_torque=d.structure.estimator_torque,
-                anti_windup=d.structure.anti_windup)
-    np.testing.assert_allclose(runs.outcome.table5_percent, study[d.name].metrics.ratio_percent, rtol=RTOL)
-    np.testing.assert_allclose(runs.robust_rows.max(axis=1), t.largest_percent, rtol=REPRODUCED_RTOL)
-    assert float(runs.margins.min()) == pytest.approx(t.margin, rel=REPRODUCED_RTOL)
-    assert t.options.robust == 3 and t.history.shape == (t.record["generations"], 2)
+    shaped = []
+    for rel in SHIPPED:
+        t = load_tuned(data_path(rel))
+        assert t.mismatch(setup) == ()
+        runs, hit = tuned_runs(setup, t, folder=tmp_path)
+        assert not hit and tuned_runs(setup, t, folder=tmp_path)[1]
+        d = t.design
+        ss = design_setup(d, setup)
+        study = run(ss, [build_controller(d, ss)], keep_going=True, estimator_torque=d.structure.estimator_torque,
+                    anti_windup=d.structure.anti_windup)
+        np.testing.assert_allclose(runs.outcome.table5_percent, study[d.name].metrics.ratio_percent, rtol=RTOL)
+        np.testing.assert_allclose(runs.robust_rows.max(axis=1), t.largest_percent, rtol=REPRODUCED_RTOL)
+        assert float(runs.margins.min()) == pytest.approx(t.margin, rel=REPRODUCED_RTOL)
+        assert t.options.robust == 3 and t.history.shape == (t.record["generations"], 2)
+        shaped.append(d.structure.reference_window > 0.0)
+    assert shaped == [False, True]                  # the paper's architecture, then the labelled extension
 
 
 def test_cli_refuses_bad_tuned_input_without_a_traceback(two_joint, tmp_path):
@@ -235,3 +239,30 @@ def test_cli_refuses_bad_tuned_input_without_a_traceback(two_joint, tmp_path):
         assert p.returncode == 2, (k, err)
         assert "Traceback" not in err and all(s in err for s in cases[k][1]), (k, err)
         assert not (tmp_path / f"out_{k}").exists()
+
+
+def test_several_tuned_designs_each_get_their_part_and_a_summary_and_the_extension_is_labelled(two_joint):
+    robot, scen, out, _, first = two_joint
+    second = out.parent / "shaped.toml"
+    r = _cli("tune", "--params", str(robot), "--scenario", str(scen), "--out", str(second), "--budget", "4",
+             "--popsize", "4", "--robust", "1", "--seed", "3", "--quiet", "--reference-window", "0.2",
+             "--reference-start", "0.1", "--name", "shaped")
+    assert r.returncode == 0, r.stderr
+    ctx = ReportContext(params_path=str(robot), scenario_path=str(scen), tuned_paths=(str(out), str(second)),
+                        sections=("tracking", "design"))
+    res = compute(ctx)
+    assert [f.name for f in res.findings] == ["tuned-smc-ude", "shaped"]
+    assert [f.shaped for f in res.findings] == [None, (0.2, 0.1)]
+    assert res.findings[0] == first.findings[0]           # the first design's numbers do not depend on the second
+    sec = render(ctx, res)
+    md = sec.markdown
+    assert "## tuned-smc-ude" in md and "## shaped" in md and "### On the scenario" in md
+    assert md.count("**Beyond the paper.**") == 1 and md.index("**Beyond the paper.**") > md.index("## shaped")
+    for f in res.findings:
+        o = f.outcomes[f.roles["tuned"]]
+        assert f"| {f.name} | " in md and f"{o.largest_percent:.3g} %" in md
+    assert "beyond the paper: shaped references (window 0.2 s at the stop, blended in from rest over 0.1 s)" in md
+    assert set(sec.figures) == {"convergence", "convergence_2"} and "convergence_2" in md
+    assert set(sec.files) == {"designs/tuned.toml", "designs/tuned.json", "designs/shaped.toml", "designs/shaped.json"}
+    import matplotlib.pyplot as plt
+    plt.close("all")

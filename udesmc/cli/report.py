@@ -22,9 +22,9 @@ def register(sub) -> None:
                    help=f"only this section (repeatable): {', '.join(SECTIONS)}")
     p.add_argument("--campaign", metavar="STORE", default=None,
                    help="a campaign store (udesmc campaign run --store) for the campaign section")
-    p.add_argument("--tuned", metavar="FILE", default=None,
+    p.add_argument("--tuned", metavar="FILE", action="append", default=None,
                    help="a tuned design file (udesmc tune --out FILE, with FILE's .json record beside it) for the "
-                        "design section; default the package's one for the embedded configuration")
+                        "design section (repeatable); default the package's ones for the embedded configuration")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr (--json implies it)")
     p.set_defaults(func=run)
 
@@ -49,8 +49,8 @@ def run(args) -> int:
     matplotlib.use("Agg")
     ctx = ReportContext(params_path=args.params, gains_path=args.gains, scenario_path=args.scenario,
                         design_paths=tuple(args.design or ()), sections=sections, campaign_store=args.campaign,
-                        tuned_path=args.tuned)
-    if args.tuned is not None and "design" in sections:
+                        tuned_paths=tuple(args.tuned or ()))
+    if args.tuned and "design" in sections:
         _ = ctx.tuned                          # read and checked before anything is computed
     if ctx.notice:
         print(ctx.notice, file=sys.stderr)

@@ -47,9 +47,9 @@ class ReportContext:
     campaign_store : str, optional
         A campaign store (``udesmc campaign run --store``) the campaign section summarises; without it
         that section says how to make one.
-    tuned_path : str, optional
-        A tuned design file (``udesmc tune --out``, its record beside it) the design section shows; without
-        it the package's tuned design where it belongs to the robot and scenario
+    tuned_paths : tuple of str
+        Tuned design files (``udesmc tune --out``, each with its record beside it) the design section shows;
+        without them the package's tuned designs where they belong to the robot and scenario
         (:data:`udesmc.report.design.SHIPPED`), else that section says how to make one.
     """
 
@@ -63,7 +63,7 @@ class ReportContext:
     #: section reads :attr:`designs` (a gains file given with ``--gains`` is still checked).
     gains_required: bool = False
     campaign_store: str | None = None
-    tuned_path: str | None = None
+    tuned_paths: tuple[str, ...] = ()
 
     @cached_property
     def robot(self):
@@ -116,12 +116,10 @@ class ReportContext:
         return {m: nominal_model(self.robot, self.scenario.reference, method=m) for m in ("paper", "free_floating")}
 
     @cached_property
-    def tuned(self):
-        """The tuned design of :attr:`tuned_path` and its record (:class:`udesmc.studies.tune.TunedDesign`), or None."""
-        if self.tuned_path is None:
-            return None
+    def tuned(self) -> tuple:
+        """The tuned designs of :attr:`tuned_paths` and their records (:class:`udesmc.studies.tune.TunedDesign`)."""
         from ..studies.tune import load_tuned
-        return load_tuned(self.tuned_path)
+        return tuple(load_tuned(p) for p in self.tuned_paths)
 
     @cached_property
     def true_robot(self):
@@ -143,7 +141,7 @@ def check_consistent(ctx: ReportContext) -> None:
 
     The scenario and the designs are checked when the configuration is resolved; the gains file (the
     embedded Tables 2-4 unless one is given) when the sections read it (``ctx.gains_required``); a tuned
-    design (``ctx.tuned_path``) when the design section is built (its file and record read first).
+    design (``ctx.tuned_paths``) when the design section is built (its file and record read first).
 
     Raises
     ------
@@ -163,8 +161,9 @@ def check_consistent(ctx: ReportContext) -> None:
             check_joint_count(d, k, robot)
         if (ctx.gains_required or ctx.gains_path is not None) and ctx.gains.n_joints != k:
             raise ConfigError(ctx.gains.source, "n_joints", ctx.gains.n_joints, f"the robot {robot} has {k} joints")
-    if "design" in ctx.sections and ctx.tuned is not None:
-        check_joint_count(ctx.tuned.design, k, robot)
+    if "design" in ctx.sections:
+        for t in ctx.tuned:
+            check_joint_count(t.design, k, robot)
 
 
 #: the section built in a forked child beside the others (:func:`build_report`)

@@ -28,16 +28,19 @@ from .writer import Section, figure_ref
 __all__ = ["build", "compute", "render", "tuned_runs", "DesignResult", "TunedRuns", "SHIPPED", "NAME"]
 
 NAME = "design"
-TITLE = "The tuned design beside the paper's gains and the grid design"
-#: The package's tuned design for the embedded configuration (``udesmc tune --design
-#: reports/designs/sound-coupled-h0.toml --out`` this file), with its record beside it.
-SHIPPED = "tuned/tuned-smc-ude.toml"
+TITLE = "The tuned designs beside the paper's gains and the grid design"
+#: The package's tuned designs for the embedded configuration, each with its record beside it: the paper's
+#: architecture (``udesmc tune --design reports/designs/sound-coupled-h0.toml --out`` the first file) and the
+#: labelled extension beyond the paper, shaped references (the same with ``--reference-window 0.6
+#: --reference-start 0.3``, the second).
+SHIPPED = ("tuned/tuned-smc-ude.toml", "tuned/tuned-shaped-smc-ude.toml")
 #: the code the cached runs depend on (any change recomputes them)
-_CODE = (("udesmc.control", ("controllers.py", "estimator.py", "observer.py", "ude.py", "smc.py", "bank.py")),
+_CODE = (("udesmc.control", ("controllers.py", "estimator.py", "observer.py", "ude.py", "smc.py", "bank.py",
+                             "allocation.py")),
          ("udesmc.sim", ("engine.py", "compiled.py", "closed_loop.c", "scenario.py", "results.py", "design.py",
-                         "metrics.py")),
+                         "metrics.py", "loop.py", "pyloop.py", "to_c.py")),
          ("udesmc.model", ("nominal.py",)), ("udesmc.linear", ("joint.py", "robustness.py")),
-         ("udesmc.studies", ("tune.py", "report_data.py")), ("udesmc.config", ("dispersions.py",)))
+         ("udesmc.studies", ("tune.py", "report_data.py")), ("udesmc.config", ("dispersions.py", "reference.py")))
 
 
 @dataclass
@@ -65,11 +68,12 @@ class DesignResult:
 
     Attributes
     ----------
-    findings : TunedFindings
-    tuned : TunedDesign or None
-        The design file and its record (None without one).
+    findings : list of TunedFindings
+        One per tuned design shown (or one saying why none is).
+    tuned : list of TunedDesign
+        The design files and their records, in the same order (empty without one).
     files : dict
-        {path relative to the report folder: bytes}: the design file and its record, copied.
+        {path relative to the report folder: bytes}: the design files and their records, copied.
     """
 
     findings: object
@@ -130,27 +134,55 @@ def _copy_name(path: str) -> str:
 
 
 def _find(ctx):
-    """(TunedDesign or None, origin, status, mismatch) for the context."""
+    """([(TunedDesign, origin, status, mismatch), ...], setup) for the context: the given designs, else the
+    shipped ones that belong to its robot and scenario."""
     from ..config import data_path
     from ..sim.scenario import prepare
     from ..studies.tune import load_tuned
 
     sc = ctx.scenario
     setup = prepare(sc, ctx.robot, nominal=ctx.nominal.get(sc.controller.nominal_b))
-    if ctx.tuned is not None:
-        mm = ctx.tuned.mismatch(setup)
-        return ctx.tuned, "given", ("mismatch" if mm else "shown"), mm, setup
-    shipped = data_path(SHIPPED)
-    if not shipped.is_file():
-        return None, "", "none", (), setup
-    t = load_tuned(shipped)
-    if t.design.n_joints != ctx.robot.n_joints or t.mismatch(setup):
-        return None, "", "none", (), setup
-    return t, "shipped", "shown", (), setup
+    if ctx.tuned:
+        out = []
+        for t in ctx.tuned:
+            mm = t.mismatch(setup)
+            out.append((t, "given", "mismatch" if mm else "shown", mm))
+        return out, setup
+    out = []
+    for rel in SHIPPED:
+        path = data_path(rel)
+        if not path.is_file():
+            continue
+        t = load_tuned(path)
+        if t.design.n_joints == ctx.robot.n_joints and not t.mismatch(setup):
+            out.append((t, "shipped", "shown", ()))
+    return out, setup
+
+
+def _compute_one(ctx, setup, tuned, origin: str, status: str, mismatch, f):
+    """(TunedFindings, files) of one tuned design; `f` the tracking section's findings."""
+    from ..model.summary import display_source
+    from ..studies.report_data import TunedFindings, tuned_findings
+
+    if status != "shown":
+        rec = tuned.record["problem"]
+        return TunedFindings(status=status, origin=origin, file=display_source(tuned.path), mismatch=mismatch,
+                             tuned_for={k: {"name": rec[k]["name"], "source": rec[k].get("source", "")}
+                                        for k in ("robot", "scenario") if k in rec}), {}
+    runs, _ = tuned_runs(setup, tuned)
+    conf = f.roles.get("smc-ude")
+    grid = {d.name: d.run for d in f.designs}
+    copy = f"designs/{_copy_name(tuned.path)}"
+    findings = tuned_findings(tuned=tuned, origin=origin, file=display_source(tuned.path), design_file=copy,
+                              tuned_run=runs.outcome, configured=None if conf is None else f.outcomes[conf], grid=grid,
+                              brackets=f.brackets, margins=runs.margins, robust_rows=runs.robust_rows)
+    files = {copy: Path(tuned.path).read_bytes(),
+             str(Path(copy).with_suffix(".json")): Path(tuned.record_path).read_bytes()}
+    return findings, files
 
 
 def compute(ctx, progress=None) -> DesignResult:
-    """The tuned design's runs and margins, and the section's verdicts (:class:`~udesmc.studies.report_data.TunedFindings`).
+    """Each tuned design's runs and margins, and the section's verdicts (:class:`~udesmc.studies.report_data.TunedFindings`).
 
     Parameters
     ----------
@@ -167,36 +199,29 @@ def compute(ctx, progress=None) -> DesignResult:
     ConfigError
         For a tuned design file or record that cannot be read (:func:`udesmc.studies.tune.load_tuned`).
     """
-    from ..model.summary import display_source
-    from ..studies.report_data import TunedFindings, tuned_findings
+    from ..studies.report_data import TunedFindings
     from . import tracking
 
     if progress:
-        progress("the tuned design and its record", 0, 3)
-    tuned, origin, status, mismatch, setup = _find(ctx)
-    if status != "shown":
-        rec = {} if tuned is None else tuned.record["problem"]
-        return DesignResult(TunedFindings(status=status, origin=origin,
-                                          file="" if tuned is None else display_source(tuned.path), mismatch=mismatch,
-                                          tuned_for={k: {"name": rec[k]["name"], "source": rec[k].get("source", "")}
-                                                     for k in ("robot", "scenario") if k in rec}), tuned, {})
+        progress("the tuned designs and their records", 0, 3)
+    found, setup = _find(ctx)
+    if not found:
+        return DesignResult([TunedFindings(status="none", origin="", file="", mismatch=(), tuned_for={})], [], {})
+    f = None
+    if any(status == "shown" for _, _, status, _ in found):
+        if progress:
+            progress("the tracking section's runs", 1, 3)
+        f = tracking.runs(ctx).findings
     if progress:
-        progress("the tracking section's runs", 1, 3)
-    f = tracking.runs(ctx).findings
-    if progress:
-        progress("the tuned design's runs and margins", 2, 3)
-    runs, _ = tuned_runs(setup, tuned)
-    conf = f.roles.get("smc-ude")
-    grid = {d.name: d.run for d in f.designs}
-    copy = f"designs/{_copy_name(tuned.path)}"
-    findings = tuned_findings(tuned=tuned, origin=origin, file=display_source(tuned.path), design_file=copy,
-                              tuned_run=runs.outcome, configured=None if conf is None else f.outcomes[conf], grid=grid,
-                              brackets=f.brackets, margins=runs.margins, robust_rows=runs.robust_rows)
-    files = {copy: Path(tuned.path).read_bytes(),
-             str(Path(copy).with_suffix(".json")): Path(tuned.record_path).read_bytes()}
+        progress("the tuned designs' runs and margins", 2, 3)
+    findings, files = [], {}
+    for tuned, origin, status, mismatch in found:
+        one, more = _compute_one(ctx, setup, tuned, origin, status, mismatch, f)
+        findings.append(one)
+        files.update(more)
     if progress:
         progress("done", 3, 3)
-    return DesignResult(findings, tuned, files)
+    return DesignResult(findings, [t for t, *_ in found], files)
 
 
 def _options(ctx) -> str:
@@ -335,6 +360,73 @@ def _robust_part(f) -> list[str]:
     return md
 
 
+def _architecture(f) -> str:
+    if f.shaped is None:
+        return "the paper's (UDE + SMC + observer, positions only)"
+    return (f"beyond the paper: shaped references (window {f.shaped[0]:g} s at the stop, blended in from rest over "
+            f"{f.shaped[1]:g} s)")
+
+
+def _intro(f, rec) -> list[str]:
+    where = ("one of the package's tuned designs for the embedded configuration (`udesmc/data/tuned/`)"
+             if f.origin == "shipped" else f"given with `--tuned {f.file}`")
+    start_src = rec.get("start", {}).get("source", "")
+    md = [f"The SMC + UDE design `{f.name}` ([design file]({f.design_file}), its tune record "
+          f"[{Path(f.design_file).with_suffix('.json').name}]({Path(f.design_file).with_suffix('.json').as_posix()})), "
+          f"{where}, was found by `udesmc tune`: CMA-ES over each joint's lambda, eta0 and estimator poles, objective "
+          f"`{f.objective}` (worst over the robust set of {len(f.plants)} plants), budget {f.budget} evaluations, "
+          f"seed {f.seed}, refused below the coupled-loop margin {f.required_margin_1_s:g} 1/s, from `{f.start_name}`"
+          + (f" (`{start_src}`)" if start_src else "") + ". Its record's fingerprint is this report's robot "
+          f"(`{f.tuned_for['robot']['name']}`) and scenario (`{f.tuned_for['scenario']['name']}`). "
+          f"`udesmc simulate --design {f.design_file}` runs it.", ""]
+    if f.shaped is not None:
+        md += [f"**Beyond the paper.** This design does not track the scenario's references themselves: it tracks them "
+               f"smoothed by a centred moving average of {f.shaped[0]:g} s (`structure.reference_window`; it needs them "
+               f"{f.shaped[0] / 2:g} s ahead, which a predefined trajectory gives) and blended in from the robot's "
+               f"initial rest over the first {f.shaped[1]:g} s (`structure.reference_start`; "
+               "`udesmc.config.reference.shaped_reference`). Its entries are measured against the scenario's "
+               "references, as every other row's.", ""]
+    return md
+
+
+def _summary(shown) -> list[str]:
+    rows = []
+    for f, _ in shown:
+        o = f.outcomes[f.roles["tuned"]]
+        rows.append([f.name, _architecture(f), f"{o.largest_percent:.3g} % ({PHASE_TEXT[o.largest_phase]})",
+                     num(f.whole_over_lower, "{:.3g}") + " x",
+                     "-" if f.within_bound_factor is None else ("yes" if f.within_bound_factor else "**no**"),
+                     num(f.whole_over_achievable, "{:.3g}") + " x", num(f.robust_worst_percent, "{:.3g}") + " %"
+                     + ("" if f.robust_within_bounds else " (some run left the bounds)"),
+                     num(f.worst_margin_1_s, "{:.3g}")])
+    factor = shown[0][0].bound_factor
+    md = [table(["tuned design", "architecture", "largest entry on the scenario", "x the lower bound (whole run)",
+                 f"within {factor:g} x", "x the optimal-control run", "worst over the robust set",
+                 "margin (1/s)"], rows), ""]
+    for f, _ in shown:                   # where each design's largest entry arises, against that window's bracket
+        o = f.outcomes[f.roles["tuned"]]
+        r = f.ratios.get(f.name, {}).get(o.largest_phase)
+        if r is not None and r.over_lower is not None:
+            b = f.brackets[o.largest_phase]
+            md.append(f"- `{f.name}`: its largest entry arises {PHASE_TEXT[o.largest_phase]}, where it is "
+                      f"{r.over_lower:.3g} times that window's lower bound ({b.lower_row_percent:.3g} %)"
+                      + (f" and {r.over_achievable:.3g} times its optimal-control run ({b.achievable_row_percent:.3g} %)"
+                         if r.over_achievable is not None else "") + ".")
+    md.append("")
+    ok = [f.name for f, _ in shown if f.within_bound_factor and f.robust_within_bounds]
+    md.append((f"Within {factor:g} times the row's lower bound, with every run of the robust set inside the bounds: "
+               + ", ".join(f"`{n}`" for n in ok)) if ok else
+              f"No tuned design is within {factor:g} times the row's lower bound with every run of the robust set "
+              "inside the bounds.")
+    md.append("")
+    return md
+
+
+def _one(f, tuned, nested: bool) -> list[str]:
+    md = _intro(f, tuned.record) + _scenario_part(f) + _convergence_part(f) + _margin_part(f) + _robust_part(f)
+    return [("#" + ln) if nested and ln.startswith("## ") else ln for ln in md]
+
+
 def render(ctx, res: DesignResult) -> Section:
     """The section from the computed result (formatting only).
 
@@ -347,32 +439,33 @@ def render(ctx, res: DesignResult) -> Section:
     Returns
     -------
     Section
-        Markdown, the convergence figure, the data (the findings) and the copies of the design file and its
-        record under ``designs/``; without a tuned design, one paragraph on how to make one.
+        Markdown, a convergence figure per tuned design, the data (the findings) and the copies of the design
+        files and their records under ``designs/``; without a tuned design, one paragraph on how to make one.
     """
     from ..studies.tune import plot_history
 
-    f = res.findings
-    if f.status != "shown":
-        return Section(NAME, TITLE, _not_shown(ctx, f), {}, {"findings": f.to_dict()}, findings=f)
-    rec = res.tuned.record
-    where = ("the package's tuned design for the embedded configuration (`udesmc/data/" + SHIPPED + "`)"
-             if f.origin == "shipped" else f"given with `--tuned {f.file}`")
-    start_src = rec.get("start", {}).get("source", "")
-    md = [f"The SMC + UDE design `{f.name}` ([design file]({f.design_file}), its tune record "
-          f"[{Path(f.design_file).with_suffix('.json').name}]({Path(f.design_file).with_suffix('.json').as_posix()})), "
-          f"{where}, was found by `udesmc tune`: CMA-ES over each joint's lambda, eta0 and estimator poles, objective "
-          f"`{f.objective}` (worst over the robust set of {len(f.plants)} plants), budget {f.budget} evaluations, "
-          f"seed {f.seed}, refused below the coupled-loop margin {f.required_margin_1_s:g} 1/s, from `{f.start_name}`"
-          + (f" (`{start_src}`)" if start_src else "") + ". Its record's fingerprint is this report's robot "
-          f"(`{f.tuned_for['robot']['name']}`) and scenario (`{f.tuned_for['scenario']['name']}`). "
-          f"`udesmc simulate --design {f.design_file}` runs it.", ""]
-    md += _scenario_part(f) + _convergence_part(f) + _margin_part(f) + _robust_part(f)
-    title = f"Convergence of the tune of {f.name}"
-    fig = plot_history(np.array(f.history, dtype=float).reshape(-1, 2), f.start_value, f.objective, title).figure
-    data = {"findings": f.to_dict(), "record": {k: rec.get(k) for k in ("design", "problem", "options", "start")}}
-    data["record"]["start"] = {k: v for k, v in data["record"]["start"].items() if k != "design_toml"}
-    return Section(NAME, TITLE, "\n".join(md), {"convergence": fig}, data, findings=f, files=res.files)
+    pairs = list(zip(res.findings, res.tuned)) if res.tuned else [(f, None) for f in res.findings]
+    shown = [(f, t) for f, t in pairs if f.status == "shown"]
+    md = [_not_shown(ctx, f) + "\n" for f, _ in pairs if f.status != "shown"]
+    data = {"findings": [f.to_dict() for f, _ in pairs], "records": []}
+    figures = {}
+    if shown:
+        nested = len(shown) > 1
+        md += _summary(shown)
+        for i, (f, t) in enumerate(shown):
+            key = "convergence" if i == 0 else f"convergence_{i + 1}"
+            body = _one(f, t, nested)
+            body = [ln.replace(figure_ref(NAME, "convergence"), figure_ref(NAME, key)) for ln in body]
+            md += ([f"## {f.name}", ""] if nested else []) + body
+            fig = plot_history(np.array(f.history, dtype=float).reshape(-1, 2), f.start_value, f.objective,
+                               f"Convergence of the tune of {f.name}").figure
+            figures[key] = fig
+            rec = t.record
+            r = {k: rec.get(k) for k in ("design", "problem", "options", "start")}
+            r["start"] = {k: v for k, v in (r["start"] or {}).items() if k != "design_toml"}
+            data["records"].append(r)
+    found = [f for f, _ in pairs]
+    return Section(NAME, TITLE, "\n".join(md), figures, data, findings=found, files=res.files)
 
 
 def build(ctx, progress=None) -> Section:

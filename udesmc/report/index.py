@@ -91,12 +91,16 @@ def render_index(ctx, sections, titles: dict, order) -> str:
                 f"![errors of {d.name}]({figure_ref('tracking', 'sound_design_errors')})", "",
                 "Details: [tracking.md](tracking.md#designs-beyond-the-paper-on-the-same-scenario-not-the-papers-gains-"
                 "not-its-nominal-model).", ""]
-    d = found.get("design")
-    if d is not None and d.status == "shown":
+    shown = [d for d in (found.get("design") or ()) if d.status == "shown"]
+    if shown:
+        lines += ["## The tuned designs" if len(shown) > 1 else "## The tuned design", ""]
+    for d in shown:
         o = d.outcomes[d.roles["tuned"]]
-        lines += ["## The tuned design", "",
-                  f"`udesmc tune` from `{d.start_name}`: **{d.name}** ([design file]({d.design_file})), largest Table 5 "
+        lines += [f"`udesmc tune` from `{d.start_name}`"
+                  + ("" if d.shaped is None else " (beyond the paper: shaped references)")
+                  + f": **{d.name}** ([design file]({d.design_file})), largest Table 5 "
                   f"entry {o.largest_percent:.3g} % (joint {o.largest_joint}, {PHASE_TEXT[o.largest_phase]})"
+                  + (f", {d.whole_over_lower:.3g} times the row's lower bound" if d.whole_over_lower is not None else "")
                   + (f", {d.over_grid:.3g} times the best grid design's" if d.over_grid is not None else "")
                   + f"; worst over the robust set of {len(d.plants)} plants {num(d.robust_worst_percent, '{:.3g}')} %"
                   + ("" if d.robust_within_bounds else ", some run leaving the bounds")

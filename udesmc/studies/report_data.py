@@ -1535,6 +1535,9 @@ class TunedFindings(_Dict):
         The re-run's per-plant entries and margins agree with the record within :data:`REPRODUCED_RTOL`.
     record_difference : float or None
         The largest relative difference between them (-).
+    shaped : tuple or None
+        (reference_window, reference_start) (s) of a design beyond the paper that tracks shaped references
+        (:func:`udesmc.config.reference.shaped_reference`); None for the paper's architecture.
     """
 
     status: str
@@ -1585,6 +1588,7 @@ class TunedFindings(_Dict):
     robust_within_bounds: bool | None = None
     reproduces_record: bool | None = None
     record_difference: float | None = None
+    shaped: tuple | None = None
 
 
 def _last_half_improvement(history) -> float | None:
@@ -1688,4 +1692,10 @@ def tuned_findings(*, tuned, origin: str, file: str, design_file: str, tuned_run
         robust_worst_percent=None if worst_i is None else float(largest[worst_i]),
         robust_worst_plant=None if worst_i is None else tuned.plants[worst_i],
         robust_within_bounds=bool(np.all(finite)), reproduces_record=bool(diff <= REPRODUCED_RTOL),
-        record_difference=diff)
+        record_difference=diff, shaped=_shaped(tuned.design))
+
+
+def _shaped(design) -> tuple | None:
+    st = design.structure
+    w, s = float(getattr(st, "reference_window", 0.0)), float(getattr(st, "reference_start", 0.0))
+    return None if w == s == 0.0 else (w, s)
