@@ -131,3 +131,33 @@ def test_a_section_built_beside_the_others_is_the_same_section():
         assert a.render() == b.render()
         assert a.findings == b.findings
     assert two[1].rendered and not two[1].figures                 # it came from the child
+
+
+def test_the_decoupled_study_is_kept_in_the_cache_keyed_by_its_inputs(tmp_path, monkeypatch):
+    """The tracking section's decoupled-model runs (seconds in the Python backend): computed once, read back equal,
+    computed again for other designs."""
+    import dataclasses
+
+    import numpy as np
+
+    from udesmc.config import load_scenario
+    from udesmc.config.design import load_designs
+    from udesmc.model import load
+    from udesmc.report.tracking import _decoupled_study
+    from udesmc.sim.decoupled import decoupled_setup
+    from udesmc.sim.scenario import prepare
+    from udesmc.studies.report_data import run_report_designs
+
+    monkeypatch.setenv("UDESMC_CACHE_DIR", str(tmp_path))
+    sc = dataclasses.replace(load_scenario(), duration=0.2)
+    setup = prepare(sc, load())
+    designs = load_designs(None, 6)[1:]
+    first = _decoupled_study(setup, designs)
+    assert len(list((tmp_path / "decoupled_study").glob("*.pkl"))) == 1
+    again = _decoupled_study(setup, designs)
+    direct = run_report_designs(decoupled_setup(setup), designs)
+    for name in first.results:
+        np.testing.assert_array_equal(again[name].x, first[name].x)
+        np.testing.assert_array_equal(direct[name].x, first[name].x)
+    _decoupled_study(setup, designs[:1])
+    assert len(list((tmp_path / "decoupled_study").glob("*.pkl"))) == 2

@@ -28,10 +28,7 @@ __all__ = ["build", "compute", "render", "cached_limit_cycle_study", "BlocksResu
 NAME = "blocks"
 KIND = {"smc": "SMC", "pd-ude": "PD + UDE", "smc-ude": "SMC + UDE"}
 #: the code the cached study depends on (any change recomputes it)
-_CODE = (("udesmc.control", ("controllers.py", "estimator.py", "observer.py", "ude.py", "smc.py", "bank.py")),
-         ("udesmc.sim", ("engine.py", "decoupled.py", "scenario.py", "results.py", "design.py")),
-         ("udesmc.model", ("nominal.py",)),
-         ("udesmc.linear", ("describing.py", "joint.py")), ("udesmc.studies", ("limit_cycle.py",)))
+_CODE = (("udesmc.linear", ("describing.py", "joint.py")), ("udesmc.studies", ("limit_cycle.py",)))
 
 
 def cached_limit_cycle_study(setup, designs, folder=None, settle: float = 1.0):
@@ -59,11 +56,11 @@ def cached_limit_cycle_study(setup, designs, folder=None, settle: float = 1.0):
     """
     from ..model.numeric import code_version
     from ..studies.limit_cycle import limit_cycle_study
-    from .cache import cached, code_hash
+    from .cache import SIMULATION_CODE, cached, code_hash
 
     plain = [dataclasses.replace(d, source="") for d in designs]
     key = repr((setup.scenario, plain, setup.robot.params, np.asarray(setup.nominal_input).tolist(),
-                float(settle), code_version(), code_hash(_CODE)))
+                float(settle), code_version(), code_hash(SIMULATION_CODE + _CODE)))
     return cached("limit_cycle", key, lambda: limit_cycle_study(setup, designs, settle=settle), folder)
 
 

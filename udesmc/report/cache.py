@@ -15,7 +15,16 @@ from pathlib import Path
 
 from ..util import atomic_write_bytes
 
-__all__ = ["code_hash", "cached"]
+__all__ = ["code_hash", "cached", "SIMULATION_CODE"]
+
+#: The code every simulated result depends on: the controllers, the one sampled loop and its two backends, the
+#: plants and the references (a section adds the code of its own study).
+SIMULATION_CODE = (
+    ("udesmc.control", ("controllers.py", "estimator.py", "observer.py", "ude.py", "smc.py", "bank.py",
+                        "allocation.py")),
+    ("udesmc.sim", ("engine.py", "compiled.py", "closed_loop.c", "loop.py", "pyloop.py", "to_c.py", "continuous.py",
+                    "decoupled.py", "scenario.py", "results.py", "design.py", "metrics.py")),
+    ("udesmc.model", ("nominal.py",)), ("udesmc.config", ("reference.py",)))
 
 
 def code_hash(code) -> str:

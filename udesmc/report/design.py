@@ -35,12 +35,8 @@ TITLE = "The tuned designs beside the paper's gains and the grid design"
 #: --reference-start 0.3``, the second).
 SHIPPED = ("tuned/tuned-smc-ude.toml", "tuned/tuned-shaped-smc-ude.toml")
 #: the code the cached runs depend on (any change recomputes them)
-_CODE = (("udesmc.control", ("controllers.py", "estimator.py", "observer.py", "ude.py", "smc.py", "bank.py",
-                             "allocation.py")),
-         ("udesmc.sim", ("engine.py", "compiled.py", "closed_loop.c", "scenario.py", "results.py", "design.py",
-                         "metrics.py", "loop.py", "pyloop.py", "to_c.py")),
-         ("udesmc.model", ("nominal.py",)), ("udesmc.linear", ("joint.py", "robustness.py")),
-         ("udesmc.studies", ("tune.py", "report_data.py")), ("udesmc.config", ("dispersions.py", "reference.py")))
+_CODE = (("udesmc.linear", ("joint.py", "robustness.py")), ("udesmc.studies", ("tune.py", "report_data.py")),
+         ("udesmc.config", ("dispersions.py",)))
 
 
 @dataclass
@@ -109,7 +105,7 @@ def tuned_runs(setup, tuned, folder=None) -> tuple[TunedRuns, bool]:
     from ..sim.design import run_designs
     from ..studies.report_data import outcome
     from ..studies.tune import constraint_angles, plant_margins, robust_plants, run_on_plants
-    from .cache import cached, code_hash
+    from .cache import SIMULATION_CODE, cached, code_hash
 
     design, o = tuned.design, tuned.options
 
@@ -121,7 +117,7 @@ def tuned_runs(setup, tuned, folder=None) -> tuple[TunedRuns, bool]:
 
     key = repr((dataclasses.replace(design, source=""), setup.robot.params, setup.scenario,
                 np.asarray(setup.nominal_input).tolist(), o, getattr(tuned.dispersions, "text", ""), code_version(),
-                code_hash(_CODE)))
+                code_hash(SIMULATION_CODE + _CODE)))
     return cached("tuned_design", key, compute, folder)
 
 

@@ -92,6 +92,22 @@ class TrackingRuns:
     findings: object
 
 
+def _decoupled_study(setup, designs):
+    """The designs on their own decoupled model (the Python backend of the loop: seconds), from the cache when it
+    has it; the key covers the designs (not their files), the robot, the scenario, the nominal model and the code."""
+    import dataclasses
+
+    from ..model.numeric import code_version
+    from ..sim.decoupled import decoupled_setup
+    from ..studies.report_data import run_report_designs
+    from .cache import SIMULATION_CODE, cached, code_hash
+
+    key = repr(([dataclasses.replace(d, source="") for d in designs], setup.robot.params, setup.scenario,
+                np.asarray(setup.nominal_input).tolist(), code_version(),
+                code_hash(SIMULATION_CODE + (("udesmc.studies", ("report_data.py",)),))))
+    return cached("decoupled_study", key, lambda: run_report_designs(decoupled_setup(setup), designs))[0]
+
+
 def compute(ctx, progress=None) -> TrackingRuns:
     """Every run of the section and its :class:`~udesmc.studies.report_data.TrackingFindings`.
 
@@ -109,7 +125,6 @@ def compute(ctx, progress=None) -> TrackingRuns:
     TrackingRuns
     """
     from ..errors import DesignError
-    from ..sim.decoupled import decoupled_setup
     from ..sim.design import design_setup
     from ..sim.scenario import prepare
     from ..studies.paper import linear_comparison
@@ -138,7 +153,7 @@ def compute(ctx, progress=None) -> TrackingRuns:
     study_other = run_report_designs(prepare(sc, ctx.robot, nominal=ctx.nominal[other]),
                                      [with_nominal(d, other) for d in designs])
     step(2)
-    dec = run_report_designs(decoupled_setup(setup), designs)
+    dec = _decoupled_study(setup, designs)
     step(3)
     off = prepare(sc, ctx.robot, nominal=setup.nominal, perturbation=False)
     t_mom = min(2.0, sc.duration)
