@@ -102,7 +102,10 @@ def test_the_sections_numbers_are_independent_runs_of_the_tuned_design(two_joint
     for w, b in f.brackets.items():
         r = f.ratios[d.name][w]
         assert r.entry_percent == pytest.approx(float(np.max(o.limit_window_percent[w])), rel=1e-12)
-        assert r.over_lower == pytest.approx(r.entry_percent / b.lower_row_percent, rel=1e-12)
+        if b.lower_row_percent > 0:
+            assert r.over_lower == pytest.approx(r.entry_percent / b.lower_row_percent, rel=1e-12)
+        else:                                             # the tracking phase: no ratio to a zero bound
+            assert w == "tracking" and r.over_lower is None
     assert f.whole_over_lower == f.ratios[d.name]["whole"].over_lower
     assert f.within_bound_factor == (f.whole_over_lower <= f.bound_factor)
     sec = render(ctx, res)

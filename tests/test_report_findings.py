@@ -168,8 +168,8 @@ def test_every_row_stands_beside_the_torque_limit_bracket(two_joint):
     """Each row's entries over the bracket's windows (computed here from the run's own errors) stand beside the
     bracket [lower bound, achievable]; without a cached optimal-control result the achievable side says so."""
     from udesmc.report.tracking import _against_limit, _table5
-    from udesmc.studies.optimal import window_span
-    from udesmc.studies.report_data import LIMIT_WINDOWS
+    from udesmc.studies.bound import tracking_torque
+    from udesmc.studies.report_data import LIMIT_WINDOWS, limit_span
 
     ctx, _, _, runs = two_joint
     f = runs.findings
@@ -179,7 +179,7 @@ def test_every_row_stands_beside_the_torque_limit_bracket(two_joint):
     for name, o in f.outcomes.items():
         r = runs.study[name]
         for w in LIMIT_WINDOWS:
-            t0, t1 = window_span(sc, w)
+            t0, t1 = limit_span(sc, w)
             # half-open [t0, t1) but for the window that ends the run, as the bound counts its samples
             keep = (r.t >= t0) & ((r.t < t1) if t1 < sc.duration - 1e-9 else (r.t <= t1))
             want = 100.0 * np.abs(r.error[keep]).max(axis=0) / amp
@@ -188,6 +188,14 @@ def test_every_row_stands_beside_the_torque_limit_bracket(two_joint):
         assert b.window == w and 0.0 <= b.lower_row_percent and len(b.lower_per_joint_percent) == 2
         # no controller does better on a row than on its hardest joint alone
         assert b.lower_row_percent >= max(b.lower_per_joint_percent) - 1e-9
+    # the tracking phase (3/4 of the references' active time, from the reference): [0, 0] where the torque that
+    # holds the joints on the references stays within the limit
+    tr = f.brackets["tracking"]
+    assert tr.window_s == (0.25 * sc.reference.stop_time, sc.reference.stop_time)
+    need = tracking_torque(runs.setup, tr.window_s)
+    assert tr.reference_torque_Nm == pytest.approx(need, rel=1e-12)
+    assert (tr.achievable_row_percent == 0.0) is (need <= runs.setup.saturation)
+    assert tr.lower_row_percent == 0.0
     text = "\n".join(_table5(runs))
     assert "torque limit: no controller does better, each joint alone (whole run)" in text
     for name, o in f.outcomes.items():

@@ -129,7 +129,7 @@ def compute(ctx, progress=None) -> TrackingRuns:
     from ..sim.scenario import prepare
     from ..studies.paper import linear_comparison
     from ..studies.bound import limit_brackets
-    from ..studies.report_data import (LIMIT_WINDOWS, design_outcome, flipped_estimator_torque, limit_bound,
+    from ..studies.report_data import (BOUND_WINDOWS, LIMIT_WINDOWS, design_outcome, flipped_estimator_torque, limit_bound,
                                        limit_windows, main_design, other_nominal, run_report_designs,
                                        tracking_findings, with_nominal)
     from ..studies.sound import gain_spread, sound_design_study, zoh_counterpart
@@ -183,7 +183,7 @@ def compute(ctx, progress=None) -> TrackingRuns:
         angles = setup.reference(np.linspace(0.0, min(sc.reference.stop_time, sc.duration), 21))[0]
         spread = gain_spread(ctx.robot, angles)
     step(8)
-    bracketed = limit_brackets(setup, windows=LIMIT_WINDOWS, achievable="cached")   # read once, rendered twice
+    bracketed = limit_brackets(setup, windows=BOUND_WINDOWS, achievable="cached")   # read once, rendered twice
     bound = limit_bound(setup, bracketed)
     brackets = limit_windows(setup, LIMIT_WINDOWS, bracketed)
     step(9)
@@ -275,7 +275,7 @@ def _scenario_table(runs) -> str:
         ["estimators fed", f"the {f.estimator_torque} torque (feeding the applied torque is the UDE's anti-windup)"]])
 
 
-WINDOW_TEXT = {"whole": "whole run", "start": "start", "stop": "stop"}
+WINDOW_TEXT = {"whole": "whole run", "start": "start", "tracking": "tracking phase", "stop": "stop"}
 STATE_TEXT = {"rest": "from rest at q = 0", "on_reference": "from the reference"}
 
 
@@ -319,6 +319,11 @@ def _against_limit(f, items) -> list[str]:
     missing = sorted({f.brackets[w].missing_reason for w in wins if f.brackets[w].achievable_row_percent is None})
     md = ["Largest entry of each row over the windows the torque limit is bracketed over, beside the bracket "
           "(in brackets: how many times the lower bound / the achievable value):", "", table(head, rows)]
+    tr = f.brackets.get("tracking")
+    if tr is not None and tr.achievable_row_percent == 0.0:
+        md.append(f"The tracking phase: the references' own torque there is at most {tr.reference_torque_Nm:.3g} N m, "
+                  "within the limit, so a controller that knows the plant holds the joints on them from the reference "
+                  "(bracket [0, 0] %): each row's entry there is its own tracking error, with no ratio to tell.")
     if missing:
         md.append("The achievable side: " + " ".join(missing))
     md.append("")

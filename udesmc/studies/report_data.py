@@ -27,7 +27,7 @@ from .optimal import window_span
 __all__ = ["PHASES", "Progress", "is_paper_configuration", "paper_configuration_reason", "phase_windows",
            "phase_percent", "ControllerOutcome", "outcome", "StartStopPeaks", "start_stop_peaks", "LoopVerdict",
            "StabilityFindings", "stability_findings", "EstimatorVariant", "LimitBound", "limit_bound",
-           "LIMIT_WINDOWS", "LimitWindow", "limit_windows", "LimitRatio", "limit_ratios",
+           "LIMIT_WINDOWS", "BOUND_WINDOWS", "limit_span", "LimitWindow", "limit_windows", "LimitRatio", "limit_ratios",
            "DesignOutcome", "design_outcome", "TrackingFindings", "tracking_findings", "Claim", "claims",
            "filter_joint_rule", "KIND_TEXT", "roles", "main_design", "design_loop", "with_nominal", "other_nominal",
            "flipped_estimator_torque", "run_report_designs", "sound_design_file", "design_name", "design_dict",
@@ -412,7 +412,7 @@ def outcome(result) -> ControllerOutcome:
     row = np.asarray(m.ratio_percent, dtype=float)
     sc = result.setup.scenario
     win = phase_percent(result, phase_windows(sc.reference, sc.duration))
-    lim = phase_percent(result, {w: window_span(sc, w) for w in LIMIT_WINDOWS})
+    lim = phase_percent(result, {w: limit_span(sc, w) for w in LIMIT_WINDOWS})
     j = int(np.argmax(row))
     at_j = {p: (v[j] if np.isfinite(v[j]) else -np.inf) for p, v in win.items()}
     phase = max(PHASES, key=lambda p: at_j[p])
@@ -811,7 +811,11 @@ def limit_bound(setup, brackets: dict | None = None) -> LimitBound:
 
 
 #: The windows over which the torque limit is bracketed beside every row of the report.
-LIMIT_WINDOWS = ("whole", "start", "stop")
+#: The windows the torque limit is bracketed over by the lower bound and optimal control (udesmc.studies.bound).
+BOUND_WINDOWS = ("whole", "start", "stop")
+#: The windows the report shows: those, and the tracking phase between the start and the stop (its bracket is
+#: [0, 0] where the references' own torque is within the limit: see :func:`limit_windows`).
+LIMIT_WINDOWS = ("whole", "start", "tracking", "stop")
 
 
 @dataclass(frozen=True)
@@ -821,7 +825,7 @@ class LimitWindow(_Dict):
     Parameters
     ----------
     window : str
-        "whole", "start" or "stop" (:func:`udesmc.studies.optimal.window_span`).
+        "whole", "start", "tracking" or "stop" (:func:`limit_span`).
     window_s : tuple
         (t0, t1) (s) over which max |e| is taken.
     initial_state : str
@@ -839,6 +843,9 @@ class LimitWindow(_Dict):
         That run's entries (%).
     missing_reason : str
         Why the achievable side is missing ("" when it is there).
+    reference_torque_Nm : float or None
+        For the tracking phase: the largest torque that holds the joints on the references there
+        (:func:`udesmc.studies.bound.tracking_torque`); None for the other windows.
     """
 
     window: str
@@ -850,29 +857,70 @@ class LimitWindow(_Dict):
     achievable_row_percent: float | None
     achievable_per_joint_percent: tuple | None
     missing_reason: str
+    reference_torque_Nm: float | None = None
+
+
+def limit_span(scenario, window: str) -> tuple:
+    """The span (s) of a bracket window: :func:`udesmc.studies.optimal.window_span` for "whole", "start" and "stop";
+    the tracking phase of :func:`phase_windows` (between the start window and the stop) for "tracking".
+
+    Parameters
+    ----------
+    scenario : Scenario
+    window : str
+        One of :data:`LIMIT_WINDOWS`.
+
+    Returns
+    -------
+    tuple
+        (t0, t1) (s).
+    """
+    if window == "tracking":
+        return phase_windows(scenario.reference, scenario.duration)["tracking"]
+    return window_span(scenario, window)
 
 
 def limit_windows(setup, windows=LIMIT_WINDOWS, brackets: dict | None = None) -> dict:
     """{window: :class:`LimitWindow`} from :func:`udesmc.studies.bound.limit_brackets` (cached results only:
     the optimal-control side is read, never solved).
 
+    The tracking phase ("tracking") is bracketed without a solve: on the references at its start, a controller that
+    knows the plant holds the joints on them when the torque that takes (:func:`udesmc.studies.bound.tracking_torque`)
+    is within the limit, so its bracket is [0, 0] %; beyond the limit its lower side is 0 and the achievable side is
+    not computed.
+
     Parameters
     ----------
     setup : ScenarioSetup
     windows : sequence of str
     brackets : dict, optional
-        ``limit_brackets(setup, windows, achievable="cached")`` already computed; default: computed here.
+        ``limit_brackets(setup, windows, achievable="cached")`` of the windows other than "tracking", already
+        computed; default: computed here.
 
     Returns
     -------
     dict
     """
-    from .bound import limit_brackets
+    from .bound import limit_brackets, tracking_torque
 
+    solved = tuple(w for w in windows if w != "tracking")
     if brackets is None:
-        brackets = limit_brackets(setup, windows=tuple(windows), achievable="cached")
+        brackets = limit_brackets(setup, windows=solved, achievable="cached") if solved else {}
+    K = setup.n_joints
     out = {}
     for w in windows:
+        if w == "tracking":
+            span = limit_span(setup.scenario, w)
+            need = tracking_torque(setup, span)
+            ok = need <= setup.saturation
+            out[w] = LimitWindow(
+                window=w, window_s=_t(span), initial_state="on_reference", lower_row_percent=0.0,
+                lower_per_joint_percent=(0.0,) * K, lower_resolved=(True,) * K,
+                achievable_row_percent=0.0 if ok else None, achievable_per_joint_percent=(0.0,) * K if ok else None,
+                missing_reason="" if ok else (f"The references need {need:.3g} N m in the tracking phase, beyond the "
+                                              f"limit {setup.saturation:g} N m."),
+                reference_torque_Nm=float(need))
+            continue
         br = brackets[w]
         lo, ach = br.lower, br.achievable
         out[w] = LimitWindow(
