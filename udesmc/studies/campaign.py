@@ -941,6 +941,21 @@ def local_cluster(n_workers: int | None = None, processes: bool = True):
                         silence_logs=logging.CRITICAL, **where)
 
 
+def _reachable(address: str, option: str) -> None:
+    """Refuse at once a tcp:// scheduler address where nothing listens (Dask's client would retry for 30 s)."""
+    import socket
+    from urllib.parse import urlsplit
+
+    u = urlsplit(address if "://" in address else f"tcp://{address}")
+    if u.scheme != "tcp" or u.hostname is None or u.port is None:
+        return                                   # other protocols: the client's own connect decides
+    try:
+        socket.create_connection((u.hostname, u.port), timeout=5.0).close()
+    except OSError as exc:
+        raise ConfigError("", option, address, f"cannot connect: nothing answers at {u.hostname}:{u.port} "
+                          f"({exc.strerror or exc})") from None
+
+
 @contextlib.contextmanager
 def dask_client(client=None, n_workers: int | None = None, option: str = "scheduler"):
     """A ``distributed.Client`` for the block: `client` itself, one connected to a scheduler address, or one
@@ -975,6 +990,7 @@ def dask_client(client=None, n_workers: int | None = None, option: str = "schedu
             client = Client(cluster)
             own.insert(0, client)
         elif isinstance(client, str):
+            _reachable(client, option)
             try:
                 client = Client(client, timeout=30)
             except (OSError, TimeoutError) as exc:
