@@ -14,10 +14,10 @@
    solver settings as python-control's, so the ratio at the same solver isolates the
    per-evaluation overhead of the two frameworks) and ``odeint`` (LSODA stepped in Fortran).
 2. The whole sampled study (three controllers batched, the scenario's duration) warm, in
-   the compiled loop and in the Python loop around the controller bank, beside the
-   floating-point cost of the model evaluations it needs (the same number of RK4 stage
-   evaluations done in one batched compiled call) and the per-sample cost
-   of the controllers' output() + advance() one by one and in the bank.
+   the loop's compiled backend and in its Python backend (udesmc.sim.loop run as it stands),
+   beside the floating-point cost of the model evaluations it needs (the same number of RK4
+   stage evaluations done in one batched compiled call) and the per-sample cost of the
+   controllers' own output() + advance().
 
     python analysis/benchmark_simulation.py [--quick]
 

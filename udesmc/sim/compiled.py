@@ -45,7 +45,8 @@ MAX_PLANTS = 64
 
 _D, _W = "const double *", "double *"
 _P, _K, _KK, _S = ("P",), ("K",), ("K", "K"), ("2 * N",)
-#: The exported functions of ``closed_loop.c``: ctypes argtypes and the C prototypes both come from here.
+#: The exported functions of the closed loops (``closed_loop.c`` and the sampled loop printed from
+#: :mod:`udesmc.sim.loop`): ctypes argtypes and the C prototypes both come from here.
 CLOSED_LOOP_FUNCTIONS = (
     CFunction("udesmc_cl_rhs", "long", (
         Arg("n", "long"), Arg("p", _D, _P), Arg("x", _D, ("n", "2 * N")), Arg("r", _D, ("3 * K",)),
@@ -77,8 +78,8 @@ CLOSED_LOOP_FUNCTIONS = (
         "from sample k0; n, k (out of bounds) or -(1 + k)"),
 )
 _BY_NAME = {f.name: f for f in CLOSED_LOOP_FUNCTIONS}
-_CODE_FILES = (("udesmc.control", "smc.py"), ("udesmc.control", "allocation.py"), ("udesmc.sim", "compiled.py"), ("udesmc.sim", "closed_loop.c"),
-               ("udesmc.sim", "loop.py"), ("udesmc.sim", "to_c.py"))
+_CODE_FILES = (("udesmc.control", "smc.py"), ("udesmc.control", "allocation.py"), ("udesmc.sim", "compiled.py"),
+               ("udesmc.sim", "closed_loop.c"), ("udesmc.sim", "loop.py"), ("udesmc.sim", "to_c.py"))
 
 
 def law_source() -> str:
