@@ -110,6 +110,9 @@ def test_the_sections_numbers_are_independent_runs_of_the_tuned_design(two_joint
     assert f.within_bound_factor == (f.whole_over_lower <= f.bound_factor)
     sec = render(ctx, res)
     assert f"| {d.name} (tuned) | " + " | ".join(f"{v:.2f}" for v in row) + " |" in sec.markdown
+    for w, b in f.brackets.items():                      # per joint, over each window, beside the bounds
+        mine = " | ".join(f"{v:.3g}" for v in o.limit_window_percent[w])
+        assert f"{b.window_s[1]:g} s" in sec.markdown and f": {d.name} | {mine} |" in sec.markdown
     assert set(sec.files) == {"designs/tuned.toml", "designs/tuned.json"}
     assert sec.files["designs/tuned.toml"] == out.read_bytes() and "](designs/tuned.toml)" in sec.markdown
     assert set(sec.figures) == {"convergence"} and sec.data["findings"][0]["status"] == "shown"

@@ -275,6 +275,7 @@ def _scenario_part(f) -> list[str]:
                   f"yes, at t = {o.diverged_at_s:.3g} s" if o.diverged else "no", f"{o.at_limit_fraction_percent:.1f} %"]
                  for k, o in f.outcomes.items()]), ""]
     md += _against_limit(f, [(_label(f, k), o) for k, o in f.outcomes.items()])
+    md += _per_joint_windows(f, K)
     t = f.outcomes[f.roles["tuned"]]
     s = [f"The tuned design's largest entry is {t.largest_percent:.3g} %"
          + (", and it left the bounds" if t.diverged else "")]
@@ -299,6 +300,31 @@ def _scenario_part(f) -> list[str]:
         md.append(line + ".")
     md.append("")
     return md
+
+
+def _per_joint_windows(f, K: int) -> list[str]:
+    """The tuned design's entry per joint over each bracket window, beside that window's bounds per joint."""
+    from .tracking import STATE_TEXT, WINDOW_TEXT
+
+    o = f.outcomes[f.roles["tuned"]]
+    rows = []
+    for w, b in f.brackets.items():
+        where = (f"{WINDOW_TEXT.get(w, w)}, {b.window_s[0]:g}-{b.window_s[1]:g} s "
+                 f"({STATE_TEXT.get(b.initial_state, b.initial_state)})")
+        rows.append([f"{where}: {f.name}"] + [num(x, "{:.3g}") for x in o.limit_window_percent[w]])
+        rows.append([f"{where}: no controller does better, each joint alone"]
+                    + [num(x, "{:.3g}") + ("" if ok else " (grid)") for x, ok in zip(b.lower_per_joint_percent,
+                                                                                     b.lower_resolved)])
+        if b.achievable_per_joint_percent is not None:
+            what = ("a controller that knows the plant, held on the references" if w == "tracking"
+                    else "the optimal-control run minimising the row")
+            rows.append([f"{where}: {what}"]
+                        + [num(x, "{:.3g}") for x in b.achievable_per_joint_percent])
+    if not rows:
+        return []
+    return ["Per joint (%), over each window: the tuned design's entries beside the torque limit's bounds for each "
+            "joint alone and the optimal-control run's entries (\"(grid)\": at or below the lower bound's grid "
+            "resolution):", "", table(["window and row"] + [f"joint {i + 1}" for i in range(K)], rows), ""]
 
 
 def _convergence_part(f) -> list[str]:
