@@ -134,3 +134,40 @@ def test_report_context_carries_the_designs(robot_files):
                         design_paths=(str(data_path("paper_designs.toml")),))
     with pytest.raises(ConfigError, match="expected 2 numbers"):
         check_consistent(bad)
+
+
+def test_ctrl_c_silences_the_libraries_logging_then_interrupts_and_main_restores_the_handler(monkeypatch, capsys):
+    """After Ctrl-C a Dask client shutting down logs its event loop's errors (a traceback on stderr): the command's
+    SIGINT handler disables logging before it interrupts, main() reports "interrupted" (exit 130) and puts the
+    previous handler back."""
+    import logging
+    import signal
+
+    from udesmc import cli
+
+    before = signal.getsignal(signal.SIGINT)
+    seen = {}
+
+    def fake(args):
+        seen["handler"] = signal.getsignal(signal.SIGINT)
+        signal.raise_signal(signal.SIGINT)               # as a user's Ctrl-C would
+        seen["after"] = True                             # not reached
+
+    monkeypatch.setattr(cli, "build_parser", lambda: _Parser(fake))
+    try:
+        code = cli.main([])
+        assert logging.getLogger("tornado.application").isEnabledFor(logging.ERROR) is False
+    finally:
+        logging.disable(logging.NOTSET)
+    assert code == 130 and "interrupted" in capsys.readouterr().err
+    assert seen["handler"] is cli._on_interrupt and "after" not in seen
+    assert signal.getsignal(signal.SIGINT) is before
+
+
+class _Parser:
+    def __init__(self, func):
+        self.func = func
+
+    def parse_args(self, argv):
+        import argparse
+        return argparse.Namespace(func=self.func)
