@@ -155,7 +155,7 @@ def _find(ctx):
     return out, setup
 
 
-def _compute_one(ctx, setup, tuned, origin: str, status: str, mismatch, f):
+def _compute_one(setup, tuned, origin: str, status: str, mismatch, f):
     """(TunedFindings, files) of one tuned design; `f` the tracking section's findings."""
     from ..model.summary import display_source
     from ..studies.report_data import TunedFindings, tuned_findings
@@ -212,7 +212,7 @@ def compute(ctx, progress=None) -> DesignResult:
         progress("the tuned designs' runs and margins", 2, 3)
     findings, files = [], {}
     for tuned, origin, status, mismatch in found:
-        one, more = _compute_one(ctx, setup, tuned, origin, status, mismatch, f)
+        one, more = _compute_one(setup, tuned, origin, status, mismatch, f)
         findings.append(one)
         files.update(more)
     if progress:

@@ -496,6 +496,19 @@ class SampledLoop:
     quant: np.ndarray | None = None
     delay: np.ndarray | None = None
 
+    def arguments(self) -> dict:
+        """The arguments of :func:`udesmc.sim.loop.udesmc_sampled` but ``k0``, by name: n, B and R from the arrays,
+        the fields and the bank's fields (what both backends call the definition with).
+
+        Returns
+        -------
+        dict
+        """
+        named = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name != "bank"}
+        named.update({f.name: getattr(self.bank, f.name) for f in dataclasses.fields(self.bank)})
+        named.update(n=self.ref.shape[1], B=self.x.shape[0], R=self.ref.shape[0])
+        return named
+
     def run(self, robot, k0: int) -> int:
         """Run from sample k0 (the arrays checked first).
 
@@ -525,9 +538,7 @@ class SampledLoop:
         R = self.ref.shape[0]
         if self.ref_of.size and not (0 <= int(np.min(self.ref_of)) and int(np.max(self.ref_of)) < R):
             raise ValueError(f"udesmc_sampled: argument 'ref_of' names reference {int(np.max(self.ref_of))} of {R}")
-        named = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name != "bank"}
-        named.update({f.name: getattr(self.bank, f.name) for f in dataclasses.fields(self.bank)})
-        status = lib.call("udesmc_sampled", k0=k0, n=self.ref.shape[1], B=B, R=R, **named)
+        status = lib.call("udesmc_sampled", k0=k0, **self.arguments())
         if status < 0:
             raise np.linalg.LinAlgError(f"mass matrix is not positive definite (sample {-status - 1})")
         return status

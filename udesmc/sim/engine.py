@@ -476,8 +476,9 @@ def run_continuous(setup: ScenarioSetup, controller, step: float, *, duration: f
     SimulationDiverged
         With ``.partial`` when a recorded state leaves ``scenario.bounds`` or the integrator fails.
     """
-    if _reference_shape(controller) != (0.0, 0.0):
-        raise ConfigError("", "structure.reference_window", _reference_shape(controller),
+    shape = _reference_shape(controller)
+    if shape != (0.0, 0.0):
+        raise ConfigError("", "structure.reference_window", shape,
                           f"controller {controller.name!r}: shaped references (reference_window, reference_start) "
                           "run in the sampled loop only (udesmc.sim.engine.run)")
     stateless = bool(getattr(controller, "uses_true_rate", False))

@@ -94,8 +94,6 @@ class PythonLoop:
     """
 
     def __init__(self, loop, stepper, n_dof: int, controllers=(), python=()):
-        import dataclasses
-
         self.loop, self.stepper = loop, stepper
         B, K = loop.tau_cmd.shape[0], loop.tau_cmd.shape[2]
         N = int(n_dof)
@@ -103,8 +101,6 @@ class PythonLoop:
             raise ValueError("the loop's x must be the stepper's state")
         py = set(int(j) for j in python)
         ctrls = list(controllers)
-        n = loop.tau_cmd.shape[1]
-        R = loop.ref.shape[0]
         act = loop.active
         used = loop.tau_sat if loop.use_sat else loop.tau_cmd
         ref, ref_of = loop.ref, loop.ref_of
@@ -131,13 +127,8 @@ class PythonLoop:
 
         self._fn = bind(_loop.udesmc_sampled, K, N, step_plants=step_plants, python_hook=lambda b: b in py, MAX_PLANTS=max(B, 1),
                         hook_output=hook_output, hook_advance=hook_advance)
-        named = {f.name: getattr(loop, f.name) for f in dataclasses.fields(loop) if f.name != "bank"}
-        named.update({f.name: getattr(loop.bank, f.name) for f in dataclasses.fields(loop.bank)})
-        self._views = {k: (v if isinstance(v, (int, float, bool, np.integer, np.floating)) else _flat(v))
-                       for k, v in named.items()}
-        self._views["use_sat"] = int(bool(loop.use_sat))
-        self._views["Ts"], self._views["nsub"] = float(loop.Ts), int(loop.nsub)
-        self._n, self._B, self._R = n, B, R
+        self._views = {k: (v if v is None or np.isscalar(v) else _flat(v)) for k, v in loop.arguments().items()}
+        self._views.update(use_sat=int(bool(loop.use_sat)), Ts=float(loop.Ts), nsub=int(loop.nsub))
 
     def run(self, k0: int) -> int:
         """Run from sample k0.
@@ -152,9 +143,4 @@ class PythonLoop:
             n when done; k < n if an active plant's state at sample k is non-finite or beyond the
             bounds (X[k] recorded, nothing of sample k done).
         """
-        v = self._views
-        return self._fn(k0, self._n, self._B, v["p"], v["x"], v["Ts"], v["nsub"], v["amp"], v["wn"], self._R, v["ref"],
-                        v["ref_of"],
-                        v["gains"], v["M"], v["E"], v["B0"], v["limit"], v["true_rate"], v["active"], v["noise"],
-                        v["quant"], v["delay"], v["Ad"], v["Bd"], v["G1"], v["Cd"], v["xe"], v["sat"], v["load"],
-                        v["use_sat"], v["bounds"], v["X"], v["tau_cmd"], v["tau_sat"], v["rate_hat"], v["d_hat"])
+        return self._fn(k0=k0, **self._views)
