@@ -17,18 +17,22 @@ from udesmc.model import cabi
 from udesmc.model.numeric import MODEL_FUNCTIONS, find_compiler
 from udesmc.sim import compiled, engine, prepare
 
-SOURCES = ((MODEL_FUNCTIONS, "udesmc.model", "kernel.c"), (compiled.CLOSED_LOOP_FUNCTIONS, "udesmc.sim", "closed_loop.c"))
+def _definitions(package, name) -> dict:
+    """The exported C definitions of a source: the hand-written kernel file, or the closed loops printed from
+    their Python definition (:func:`udesmc.sim.compiled.loop_source`)."""
+    if package == "udesmc.sim":
+        return cabi.definition_signatures(compiled.loop_source())
+    return cabi.definition_signatures((resources.files(package) / name).read_text())
+
+
+SOURCES = ((MODEL_FUNCTIONS, "udesmc.model", "kernel.c"), (compiled.CLOSED_LOOP_FUNCTIONS, "udesmc.sim", "loop.py"))
 
 
 @pytest.mark.parametrize("table, package, name", SOURCES)
-def test_hand_written_definitions_are_the_table(table, package, name):
-    """Every exported definition in the C file, and in the sampled loop printed from its Python definition,
-    has the table's return type, argument types AND names, in order."""
-    defs = cabi.definition_signatures((resources.files(package) / name).read_text())
-    if package == "udesmc.sim":
-        printed = cabi.definition_signatures(compiled.sampled_loop_source())
-        assert sorted(printed) == ["udesmc_sampled"] and not set(printed) & set(defs)
-        defs.update(printed)
+def test_exported_definitions_are_the_table(table, package, name):
+    """Every exported definition in the kernel's C file, and in the closed loops printed from their Python
+    definition, has the table's return type, argument types AND names, in order."""
+    defs = _definitions(package, name)
     assert sorted(defs) == sorted(f.name for f in table)
     for f in table:
         assert defs[f.name] == (f.restype, tuple((a.ctype, a.name) for a in f.args)), f.name
@@ -47,9 +51,9 @@ def test_prototypes_and_argtypes_come_from_the_table():
         assert f.prototype() in src
     assert f"#define MAX_PLANTS {compiled.MAX_PLANTS}" in src
     # the buffer size is written once: the loop uses the constant, never a literal
-    for body in ((resources.files("udesmc.sim") / "closed_loop.c").read_text(), compiled.sampled_loop_source()):
-        assert not re.search(r"\b64\b", body)
-    assert "MAX_PLANTS" in compiled.sampled_loop_source()
+    body = compiled.loop_source()
+    assert not re.search(r"\b64\b", body)
+    assert "MAX_PLANTS" in body
 
 
 @pytest.mark.skipif(find_compiler() is None, reason="needs a C compiler")

@@ -297,3 +297,39 @@ def test_plants_with_their_own_parameters_run_in_one_call_as_each_alone(robot, g
         engine.run(base, ctrls[:2], plants=[plants[0], other])
     with pytest.raises(ConfigError, match="one set-up per controller"):
         engine.run(base, ctrls, plants=plants[:2])
+
+
+def test_continuous_definition_in_python_equals_it_driven_by_the_controllers_output(setup, gains):
+    """The continuous loop's one definition run in Python: its law (feedback_law on floats, tau = M v) against the
+    same definition taking the torque from the controller's own numpy ``output`` (the hook of a controller written
+    in Python), and its derivative against engine.closed_loop_rhs (the controller's output, np.clip, robot.rhs)."""
+    from udesmc.sim.pyloop import PythonLibrary
+
+    robot = setup.true_robot
+    N, K = robot.n_dof, robot.n_joints
+    smc = engine.paper_controllers(gains, setup.b, setup.sample_time, ["smc"])[0]
+    g, M = np.array(smc.law_gains(), dtype=float), smc.torque_matrix()
+    h, n = 0.002, 250
+    tk = np.arange(n) * h
+    ref = np.stack(setup.reference(np.stack([tk, tk + 0.5 * h, np.nextafter(tk + h, -np.inf)], 1)), axis=2)
+    runs = [compiled.closed_loop_rk4(robot, np.zeros(2 * N), h, ref, g, M, setup.saturation, setup.load_torque,
+                                     setup.bound_vector(), every=5, perturbation=setup.perturbation, lib=lib)
+            for lib in (PythonLibrary(robot), PythonLibrary(robot, controller=smc))]
+    (s1, x1, r1), (s2, x2, r2) = runs
+    assert s1 == s2 == 0 and r1.shape == (1 + n // 5, 2 * N)
+    assert np.abs(r1[-1, 3:N]).max() > 1e-3                      # the joints moved
+    np.testing.assert_allclose(r1, r2, rtol=0, atol=1e-12)
+    # the derivative of a batch of states against the controller's own closed loop
+    field = compiled.ClosedLoopField(robot, g, M, setup.saturation, setup.load_torque, batch=3,
+                                     perturbation=setup.perturbation, lib=PythonLibrary(robot))
+    f = engine.closed_loop_rhs(setup, smc)
+    rng = np.random.default_rng(3)
+    X = rng.normal(scale=0.2, size=(3, 2 * N))
+    t = 0.7
+    field.ref[:] = np.concatenate(setup.reference(t))
+    np.testing.assert_allclose(field.batch(X), np.array([f(t, x) for x in X]), rtol=1e-12, atol=1e-12)
+    with pytest.raises(ValueError, match="'rec' must have shape|'y' must have shape"):
+        PythonLibrary(robot).call("udesmc_cl_rk4", n=n, p=robot.parameter_vector, y=np.zeros(2 * N + 1), h=h, ref=ref,
+                                  g=g, M=M, sat=setup.saturation, load=np.asarray(setup.load_torque, float),
+                                  amp=None, wn=0.0, bounds=setup.bound_vector(), every=1,
+                                  rec=np.zeros((n + 1, 2 * N)))

@@ -90,6 +90,80 @@ def test_loop_derivative_equals_the_estimator_matrices(setup, coupled_b, kind, f
     assert hit_limit                                   # the saturation was exercised
 
 
+def _backends(robot):
+    from udesmc.sim import compiled
+    from udesmc.sim.pyloop import PythonLibrary
+
+    libs = [("python", PythonLibrary(robot))]
+    if compiled.available(robot):
+        libs.append(("compiled", compiled.library(robot)))
+    return libs
+
+
+@pytest.mark.parametrize("kind", ["diagonal", "coupled", "allocated"])
+@pytest.mark.parametrize("feed", ["saturated", "commanded"])
+def test_the_definition_equals_the_estimator_matrices_and_the_numpy_loop(setup, coupled_b, kind, feed):
+    """The loop's one definition (udesmc_cle_rhs, both backends) against the second construction from the
+    estimator's matrices and against EstimatorLoop.derivative (numpy, torque allocation by allocate_torque)."""
+    from udesmc.control.controllers import SMCUDE
+    from udesmc.sim import compiled
+
+    robot = setup.true_robot
+    if kind == "allocated":
+        K = setup.n_joints
+        ctrl = SMCUDE(np.full(K, 12.0), np.full(K, 2.0), np.full(K, 0.01), np.full(K, 0.01), [-40.0, -60.0],
+                      coupled_b, None, torque_limit=4.0)
+    else:
+        ctrl = _smc_ude(setup, None if kind == "diagonal" else coupled_b, D=0.01)
+    loop = EstimatorLoop(setup, ctrl, estimator_torque=feed)
+    N, K = robot.n_dof, setup.n_joints
+    rng = np.random.default_rng(5)
+    allocated = False
+    for name, lib in _backends(robot):
+        field = compiled.LoopField(lib, "udesmc_cle_rhs", robot, loop.n_states, batch=2,
+                                   perturbation=setup.perturbation, **loop.arguments())
+        for _ in range(4):
+            y = np.concatenate([rng.normal(0.0, 0.3, 2 * N), rng.normal(0.0, 2.0, 3 * K)])
+            rp, rv, ra = rng.normal(0.0, 0.5, (3, K))
+            field.ref[:] = np.concatenate([rp, rv, ra])
+            got = field.batch(np.vstack([y, 0.5 * y]))
+            ref = loop.derivative(y, rp, rv, ra)
+            np.testing.assert_allclose(got[0], ref, rtol=1e-10, atol=1e-10 * np.abs(ref).max(), err_msg=name)
+            np.testing.assert_allclose(got[1], loop.derivative(0.5 * y, rp, rv, ra), rtol=1e-10,
+                                       atol=1e-10 * np.abs(ref).max(), err_msg=name)
+            np.testing.assert_array_equal(field(y), got[0])
+            if kind != "allocated":
+                want = _matrix_derivative(setup, ctrl, y, rp, rv, ra, saturated=feed == "saturated")
+                np.testing.assert_allclose(got[0], want, rtol=1e-10, atol=1e-10 * np.abs(want).max(), err_msg=name)
+            else:
+                s = loop.signals(y, rp, rv, ra)
+                allocated |= bool(np.abs(s["tau_cmd"]).max() <= 4.0 + 1e-12
+                                  and np.abs(np.asarray(ctrl.torque_matrix()) @ _law_minus_dhat(loop, y, rp, rv, ra))
+                                  .max() > 4.0)
+    assert kind != "allocated" or allocated            # the allocation was exercised
+
+
+def _law_minus_dhat(loop, y, rp, rv, ra):
+    s = loop.signals(y, rp, rv, ra)
+    v, _ = feedback_law(y[loop.N - loop.K:loop.N], s["rate_hat"], rp, rv, ra, *loop._gains)
+    return v - s["d_hat"]
+
+
+@pytest.mark.parametrize("method", ["rk4", "LSODA"])
+def test_compiled_and_python_estimator_loops_agree(short_setup, stable, method):
+    from udesmc.sim import compiled
+
+    if not compiled.available(short_setup.true_robot):
+        pytest.skip("needs the compiled C kernel")
+    ctrl = stable.controller(None)
+    h = 1e-3 if method == "rk4" else 1e-2
+    a = engine.run_continuous(short_setup, ctrl, h, method=method, rtol=1e-9, compiled=True)
+    b = engine.run_continuous(short_setup, ctrl, h, method=method, rtol=1e-9, compiled=False)
+    np.testing.assert_array_equal(a.t, b.t)
+    np.testing.assert_allclose(a.x, b.x, rtol=0, atol=1e-12 if method == "rk4" else 1e-7)
+    assert np.abs(a.x[:, 3:9]).max() > 1e-3
+
+
 @pytest.fixture(scope="module")
 def short_setup(robot):
     from udesmc.config import load_scenario
@@ -149,8 +223,6 @@ def test_sampled_loop_approaches_the_continuous_estimator(short_setup, robot, st
 
 def test_bad_requests_name_the_option(short_setup):
     ctrl = _smc_ude(short_setup)
-    with pytest.raises(ConfigError, match="compiled"):
-        engine.run_continuous(short_setup, ctrl, 1e-3, compiled=True)
     with pytest.raises(ConfigError, match="estimator_torque"):
         engine.run_continuous(short_setup, ctrl, 1e-3, estimator_torque="both")
 

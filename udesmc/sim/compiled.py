@@ -9,13 +9,13 @@ source, then
   to C (:func:`law_source`), so the numpy and the compiled laws are one definition;
 - ``#define MAX_PLANTS`` from :data:`MAX_PLANTS` (the C buffers and the Python check read
   the same number) and the prototypes of :data:`CLOSED_LOOP_FUNCTIONS`;
-- ``closed_loop.c``: the continuous closed loop (derivative and fixed-step RK4);
-- the sampled loop of several controllers and its torque allocation: the one definition,
-  :mod:`udesmc.sim.loop`, printed to C by :mod:`udesmc.sim.to_c` (the Python backend,
+- the closed loops: the sampled loop of several controllers and its torque allocation, and the
+  continuous loop of a law without states (derivative and fixed-step RK4), from their one
+  definition, :mod:`udesmc.sim.loop`, printed to C by :mod:`udesmc.sim.to_c` (the Python backend,
   :mod:`udesmc.sim.pyloop`, runs the same text).
 
 The extension's cache key covers the kernel's key and the source of the law
-(``control/smc.py``), of this module, of ``closed_loop.c``, of the loop's definition (``sim/loop.py``,
+(``control/smc.py``), of this module, of the loops' definition (``sim/loop.py``,
 ``control/allocation.py``) and of its printer (``sim/to_c.py``). Every call takes its
 arguments by name through the table (dtype, shape and contiguity checked).
 """
@@ -35,8 +35,9 @@ from ..model.cabi import Arg, CFunction, define, prototypes
 from ..model.numeric import load_extension
 
 __all__ = ["LAW_ARGS", "MAX_PLANTS", "CLOSED_LOOP_FUNCTIONS", "law_source", "closed_loop_source", "code_version",
-           "sampled_loop_source",
-           "ClosedLoopLibrary", "library", "available", "closed_loop_rk4", "ClosedLoopField", "SampledLoop"]
+           "loop_source",
+           "ClosedLoopLibrary", "library", "available", "parameters", "closed_loop_rk4", "estimator_loop_rk4",
+           "LoopField", "ClosedLoopField", "SampledLoop"]
 
 #: the arguments of the printed law, in order
 LAW_ARGS = ("theta", "rate", "rp", "rv", "ra", "kp", "kv", "lam", "D", "eta0")
@@ -45,20 +46,36 @@ MAX_PLANTS = 64
 
 _D, _W = "const double *", "double *"
 _P, _K, _KK, _S = ("P",), ("K",), ("K", "K"), ("2 * N",)
-#: The exported functions of the closed loops (``closed_loop.c`` and the sampled loop printed from
-#: :mod:`udesmc.sim.loop`): ctypes argtypes and the C prototypes both come from here.
+_YW = "2 * N + 3 * K"                   # the plant's and the estimators' states of the continuous estimator loop
+#: The exported functions of the closed loops (printed from :mod:`udesmc.sim.loop`): ctypes argtypes
+#: and the C prototypes both come from here.
 CLOSED_LOOP_FUNCTIONS = (
     CFunction("udesmc_cl_rhs", "long", (
-        Arg("n", "long"), Arg("p", _D, _P), Arg("x", _D, ("n", "2 * N")), Arg("r", _D, ("3 * K",)),
+        Arg("n", "long"), Arg("p", _D, _P), Arg("y", _D, ("n", "2 * N")), Arg("r", _D, ("3 * K",)),
         Arg("g", _D, (5, "K")), Arg("M", _D, _KK), Arg("sat", "double"), Arg("load", _D, _K),
-        Arg("amp", _D, _K, optional=True), Arg("wn", "double"), Arg("xdot", _W, ("n", "2 * N"))),
+        Arg("amp", _D, _K, optional=True), Arg("wn", "double"), Arg("ydot", _W, ("n", "2 * N"))),
         "derivative of the continuous closed loop of a law without states for n states; 0 or 1 + failing row"),
     CFunction("udesmc_cl_rk4", "long", (
-        Arg("n", "long"), Arg("p", _D, _P), Arg("x", _W, _S), Arg("h", "double"), Arg("ref", _D, ("n", 3, 3, "K")),
+        Arg("n", "long"), Arg("p", _D, _P), Arg("y", _W, _S), Arg("h", "double"), Arg("ref", _D, ("n", 3, 3, "K")),
         Arg("g", _D, (5, "K")), Arg("M", _D, _KK), Arg("sat", "double"), Arg("load", _D, _K),
         Arg("amp", _D, _K, optional=True), Arg("wn", "double"), Arg("bounds", _D, _S), Arg("every", "long"),
         Arg("rec", _W, ("1 + n // every", "2 * N"))),
         "fixed-step RK4 of the continuous closed loop over n steps; 0, k + 1 (out of bounds) or -(k + 1)"),
+    CFunction("udesmc_cle_rhs", "long", (
+        Arg("n", "long"), Arg("p", _D, _P), Arg("y", _D, ("n", _YW)), Arg("r", _D, ("3 * K",)), Arg("g", _D, (5, "K")),
+        Arg("M", _D, _KK), Arg("B0", _D, _KK), Arg("limit", "double"), Arg("E", _D, _KK), Arg("Ac", _D, ("K", 3, 3)),
+        Arg("Bc", _D, ("K", 3, 2)), Arg("Cc", _D, ("K", 2, 3)), Arg("sat", "double"), Arg("load", _D, _K),
+        Arg("use_sat", "long"), Arg("amp", _D, _K, optional=True), Arg("wn", "double"),
+        Arg("ydot", _W, ("n", _YW))),
+        "derivative of the continuous closed loop with estimator states for n states; 0 or 1 + failing row"),
+    CFunction("udesmc_cle_rk4", "long", (
+        Arg("n", "long"), Arg("p", _D, _P), Arg("y", _W, (_YW,)), Arg("h", "double"), Arg("ref", _D, ("n", 3, 3, "K")),
+        Arg("g", _D, (5, "K")), Arg("M", _D, _KK), Arg("B0", _D, _KK), Arg("limit", "double"), Arg("E", _D, _KK),
+        Arg("Ac", _D, ("K", 3, 3)), Arg("Bc", _D, ("K", 3, 2)), Arg("Cc", _D, ("K", 2, 3)), Arg("sat", "double"),
+        Arg("load", _D, _K), Arg("use_sat", "long"), Arg("amp", _D, _K, optional=True), Arg("wn", "double"),
+        Arg("bounds", _D, _S), Arg("every", "long"), Arg("rec", _W, ("1 + n // every", _YW))),
+        "fixed-step RK4 of the continuous closed loop with estimator states over n steps; 0, k + 1 (out of "
+        "bounds) or -(k + 1)"),
     CFunction("udesmc_sampled", "long", (
         Arg("k0", "long"), Arg("n", "long"), Arg("B", "long"), Arg("p", _D, ("B", "P")), Arg("x", _W, ("B", "2 * N")),
         Arg("Ts", "double"), Arg("nsub", "long"), Arg("amp", _D, ("B", "K"), optional=True), Arg("wn", _D, ("B",)),
@@ -79,7 +96,7 @@ CLOSED_LOOP_FUNCTIONS = (
 )
 _BY_NAME = {f.name: f for f in CLOSED_LOOP_FUNCTIONS}
 _CODE_FILES = (("udesmc.control", "smc.py"), ("udesmc.control", "allocation.py"), ("udesmc.sim", "compiled.py"),
-               ("udesmc.sim", "closed_loop.c"), ("udesmc.sim", "loop.py"), ("udesmc.sim", "to_c.py"))
+               ("udesmc.sim", "loop.py"), ("udesmc.sim", "to_c.py"))
 
 
 def law_source() -> str:
@@ -103,8 +120,8 @@ def law_source() -> str:
     return f"static double law({args}) {{\n    return {C99CodePrinter().doprint(v)};\n}}\n"
 
 
-def sampled_loop_source() -> str:
-    """The sampled loop and its torque allocation in C: :mod:`udesmc.sim.loop` printed by :mod:`udesmc.sim.to_c`.
+def loop_source() -> str:
+    """The closed loops and the torque allocation in C: :mod:`udesmc.sim.loop` printed by :mod:`udesmc.sim.to_c`.
 
     Returns
     -------
@@ -113,36 +130,35 @@ def sampled_loop_source() -> str:
     Raises
     ------
     RuntimeError
-        If the definition's parameters are not those of :data:`CLOSED_LOOP_FUNCTIONS` (the table
-        the calls are checked against), in order.
+        If an exported function's parameters are not those of :data:`CLOSED_LOOP_FUNCTIONS` (the
+        table the calls are checked against), in order.
     """
     import inspect
 
     from . import loop
     from .to_c import function_source
 
-    table = [a.name for a in _BY_NAME["udesmc_sampled"].args]
-    params = list(inspect.signature(loop.udesmc_sampled).parameters)
-    if params != table:
-        raise RuntimeError(f"udesmc.sim.loop.udesmc_sampled takes {params}, the call table {table}")
     out = []
     for fn, static in loop.FUNCTIONS:
-        out.append(function_source(fn, static=static, name="step_plants" if fn is loop.step_plants_c else None))
+        if not static:
+            table = [a.name for a in _BY_NAME[fn.__name__].args]
+            params = list(inspect.signature(fn).parameters)
+            if params != table:
+                raise RuntimeError(f"udesmc.sim.loop.{fn.__name__} takes {params}, the call table {table}")
+        out.append(function_source(fn, static=static, name=loop.C_NAMES.get(fn)))
     return "\n".join(out)
 
 
 def closed_loop_source() -> str:
-    """The C source appended to the model kernel's: the law, MAX_PLANTS, the prototypes, ``closed_loop.c``
-    and the sampled loop (:func:`sampled_loop_source`).
+    """The C source appended to the model kernel's: MAX_PLANTS, the prototypes, the law and the closed
+    loops (:func:`loop_source`).
 
     Returns
     -------
     str
     """
-    body = (resources.files("udesmc.sim") / "closed_loop.c").read_text()
-    return ("/* Generated by udesmc.sim.compiled; do not edit. */\n" + define("MAX_PLANTS", MAX_PLANTS) + "\n"
-            + prototypes(CLOSED_LOOP_FUNCTIONS) + "\n" + law_source() + "\n" + body + "\n"
-            + sampled_loop_source())
+    return ("/* Generated by udesmc.sim.compiled; do not edit. */\n#include <math.h>\n" + define("MAX_PLANTS", MAX_PLANTS)
+            + "\n" + prototypes(CLOSED_LOOP_FUNCTIONS) + "\n" + law_source() + "\n" + loop_source())
 
 
 def code_version() -> str:
@@ -280,6 +296,21 @@ def _need(robot) -> ClosedLoopLibrary:
     return lib
 
 
+def parameters(robot) -> np.ndarray:
+    """A plant's parameter vector for the loops' calls (``parameter_vector``; empty for a stand-in plant without one).
+
+    Parameters
+    ----------
+    robot : udesmc.model.SpaceRobot or compatible
+
+    Returns
+    -------
+    ndarray (P,)
+    """
+    p = getattr(robot, "parameter_vector", None)
+    return np.zeros(0) if p is None else p
+
+
 def _perturbation(perturbation):
     if perturbation is None:
         return None, 0.0
@@ -287,8 +318,8 @@ def _perturbation(perturbation):
     return np.ascontiguousarray(amp, dtype=float), float(wn)
 
 
-def closed_loop_rk4(robot, x0, h, ref, gains, M, saturation, load, bounds, every=1, perturbation=None):
-    """Compiled RK4 of the continuous closed loop of a law without states.
+def closed_loop_rk4(robot, x0, h, ref, gains, M, saturation, load, bounds, every=1, perturbation=None, lib=None):
+    """RK4 of the continuous closed loop of a law without states (:func:`udesmc.sim.loop.udesmc_cl_rk4`).
 
     At every stage tau = clip(M v, -saturation, saturation) + load with v the feedback of
     :func:`udesmc.control.smc.feedback_law` at the joint angles and TRUE joint rates.
@@ -317,6 +348,8 @@ def closed_loop_rk4(robot, x0, h, ref, gains, M, saturation, load, bounds, every
         Record the state after every `every` steps.
     perturbation : (amplitude (K,), wavenumber), optional
         Eq. (40).
+    lib : ClosedLoopLibrary or udesmc.sim.pyloop.PythonLibrary, optional
+        The backend; default the robot's compiled library.
 
     Returns
     -------
@@ -332,87 +365,132 @@ def closed_loop_rk4(robot, x0, h, ref, gains, M, saturation, load, bounds, every
     numpy.linalg.LinAlgError
         If the mass matrix is not positive definite.
     RuntimeError
-        Without the C kernel.
+        Without the C kernel and without `lib`.
     """
-    lib = _need(robot)
-    n, k = robot.n_dof, robot.n_joints
-    ref = np.ascontiguousarray(ref, dtype=float)
-    steps = ref.shape[0]
-    every = int(every)
-    x = np.array(x0, dtype=float).reshape(2 * n)
-    rec = np.empty((1 + steps // every, 2 * n))
-    amp, wn = _perturbation(perturbation)
-    status = lib.call("udesmc_cl_rk4", n=steps, p=robot.parameter_vector, x=x, h=h, ref=ref,
-                      g=np.ascontiguousarray(gains, dtype=float), M=np.ascontiguousarray(M, dtype=float),
-                      sat=saturation, load=np.ascontiguousarray(np.broadcast_to(np.asarray(load, float), (k,))),
-                      amp=amp, wn=wn, bounds=np.ascontiguousarray(bounds, dtype=float), every=every, rec=rec)
-    if status < 0:
-        raise np.linalg.LinAlgError(f"mass matrix is not positive definite (step {-status - 1})")
-    done = steps if status == 0 else status
-    return int(status), x, rec[:1 + done // every]
+    k = robot.n_joints
+    return _rk4(lib or _need(robot), "udesmc_cl_rk4", robot, x0, h, ref, bounds, every, perturbation,
+                g=np.ascontiguousarray(gains, dtype=float), M=np.ascontiguousarray(M, dtype=float), sat=saturation,
+                load=np.ascontiguousarray(np.broadcast_to(np.asarray(load, float), (k,))))
 
 
-class ClosedLoopField:
-    """xdot = f(x) of the continuous closed loop of a law without states, in C.
-
-    Write the references (pos, vel, acc; 3K) into ``ref``, then call ``field(x)`` for one
-    state (2N,) or ``field.batch(X)`` for `batch` states (batch, 2N) at those references
-    (a forward-difference Jacobian in one call). The law, torque map and saturation are
-    those of :func:`closed_loop_rk4`; the arguments are checked and their addresses taken once.
+def estimator_loop_rk4(robot, y0, h, ref, arrays, bounds, every=1, perturbation=None, lib=None):
+    """RK4 of the continuous closed loop with estimator states (:func:`udesmc.sim.loop.udesmc_cle_rk4`).
 
     Parameters
     ----------
     robot : udesmc.model.SpaceRobot
-        The plant (C backend).
-    gains : array_like, shape (5, K)
-    M : array_like, shape (K, K)
-    saturation : float
-        N m.
-    load : array_like, shape (K,)
-        N m.
+        The plant.
+    y0 : array_like, shape (2N + 3K,)
+        Initial state (q, qd, e), e = (x_hat1, x_hat2, z) each over the joints.
+    h : float
+        Step (s).
+    ref : array_like, shape (n, 3, 3, K)
+        References (pos, vel, acc) at t_k, t_k + h/2 and t_{k+1} from the left.
+    arrays : dict
+        The law's and the estimator's arguments by their C names (``g``, ``M``, ``B0``, ``limit``, ``E``,
+        ``Ac``, ``Bc``, ``Cc``, ``sat``, ``load``, ``use_sat``;
+        :meth:`udesmc.sim.continuous.EstimatorLoop.arguments`).
+    bounds : array_like, shape (2N,)
+        Of the plant's |x|.
+    every : int
+        Record the state after every `every` steps.
+    perturbation : (amplitude (K,), wavenumber), optional
+        Eq. (40).
+    lib : ClosedLoopLibrary or udesmc.sim.pyloop.PythonLibrary, optional
+        The backend; default the robot's compiled library.
+
+    Returns
+    -------
+    status : int
+        0; k + 1 if the plant's state after step k (0-based) is non-finite or beyond the bounds.
+    y : ndarray, shape (2N + 3K,)
+        Final state (the offending one if status > 0).
+    rec : ndarray, shape (rows, 2N + 3K)
+        The initial state and every recorded state up to the end (or the failure).
+
+    Raises
+    ------
+    numpy.linalg.LinAlgError
+        If the mass matrix is not positive definite.
+    RuntimeError
+        Without the C kernel and without `lib`.
+    """
+    return _rk4(lib or _need(robot), "udesmc_cle_rk4", robot, y0, h, ref, bounds, every, perturbation, **arrays)
+
+
+def _rk4(lib, name, robot, y0, h, ref, bounds, every, perturbation, **arrays):
+    """One call of a continuous loop's RK4 (`name`): (status, final state, records)."""
+    ref = np.ascontiguousarray(ref, dtype=float)
+    steps = ref.shape[0]
+    every = int(every)
+    y = np.array(y0, dtype=float).reshape(-1)
+    rec = np.empty((1 + steps // every, y.size))
+    amp, wn = _perturbation(perturbation)
+    status = lib.call(name, n=steps, p=parameters(robot), h=h, ref=ref, amp=amp, wn=wn,
+                      bounds=np.ascontiguousarray(bounds, dtype=float), every=every, rec=rec, y=y, **arrays)
+    if status < 0:
+        raise np.linalg.LinAlgError(f"mass matrix is not positive definite (step {-status - 1})")
+    done = steps if status == 0 else status
+    return int(status), y, rec[:1 + done // every]
+
+
+class LoopField:
+    """y' = f(y) of a continuous loop of the definition (``udesmc_cl_rhs`` or ``udesmc_cle_rhs``), one state or a batch.
+
+    Write the references (pos, vel, acc; 3K) into ``ref``, then call ``field(y)`` for one state or
+    ``field.batch(Y)`` for `batch` states at those references (a forward-difference Jacobian in one
+    call); the arguments are checked and their addresses taken once.
+
+    Parameters
+    ----------
+    lib : ClosedLoopLibrary or udesmc.sim.pyloop.PythonLibrary
+        The backend.
+    name : {"udesmc_cl_rhs", "udesmc_cle_rhs"}
+        The loop.
+    robot : udesmc.model.SpaceRobot
+        The plant.
+    width : int
+        The state's length (2N, or 2N + 3K with the estimators).
     batch : int
         Rows of :meth:`batch`.
     perturbation : (amplitude (K,), wavenumber), optional
         Eq. (40).
+    **arrays
+        The loop's other arguments by their C names (the law's gains, torque map, saturation, load, ...).
     """
 
-    def __init__(self, robot, gains, M, saturation, load, batch=1, perturbation=None):
-        lib = _need(robot)
-        n, k = robot.n_dof, robot.n_joints
-        self.p = robot.parameter_vector
-        self.gains = np.array(gains, dtype=float)
-        self.M = np.array(M, dtype=float)
-        self.load = np.array(np.broadcast_to(np.asarray(load, dtype=float), (k,)))
+    def __init__(self, lib, name, robot, width, batch=1, perturbation=None, **arrays):
+        k = robot.n_joints
+        self.p = parameters(robot)
         self.amp, wn = _perturbation(perturbation)
         self.ref = np.zeros(3 * k)
-        self.x, self.out = np.zeros((1, 2 * n)), np.zeros((1, 2 * n))
-        self.X, self.F = np.zeros((int(batch), 2 * n)), np.zeros((int(batch), 2 * n))
-        common = dict(p=self.p, r=self.ref, g=self.gains, M=self.M, sat=saturation, load=self.load, amp=self.amp,
-                      wn=wn)
-        self._fn = lib.fn["udesmc_cl_rhs"]
-        self._one = lib.arguments("udesmc_cl_rhs", n=1, x=self.x, xdot=self.out, **common)
-        self._many = lib.arguments("udesmc_cl_rhs", n=int(batch), x=self.X, xdot=self.F, **common)
+        self._arrays = arrays                        # kept alive: their addresses are taken once
+        self.x, self.out = np.zeros((1, int(width))), np.zeros((1, int(width)))
+        self.X, self.F = np.zeros((int(batch), int(width))), np.zeros((int(batch), int(width)))
+        common = dict(p=self.p, r=self.ref, amp=self.amp, wn=wn, **arrays)
+        self._fn = lib.fn[name]
+        self._one = lib.arguments(name, n=1, y=self.x, ydot=self.out, **common)
+        self._many = lib.arguments(name, n=int(batch), y=self.X, ydot=self.F, **common)
 
     def __call__(self, x) -> np.ndarray:
-        """The derivative (2N,) at one state x (2N,)."""
+        """The derivative at one state x (the field's width)."""
         self.x[0] = x
         if self._fn(*self._one):
             raise np.linalg.LinAlgError("mass matrix is not positive definite")
         return self.out[0].copy()
 
     def batch(self, X) -> np.ndarray:
-        """The derivatives (batch, 2N) at the states X (batch, 2N).
+        """The derivatives at the states X (batch, width).
 
         Parameters
         ----------
-        X : array_like (batch, 2N)
-            States (q, qd), as many rows as the `batch` the field was built with, all at the
-            references in ``ref``.
+        X : array_like (batch, width)
+            States, as many rows as the `batch` the field was built with, all at the references in ``ref``.
 
         Returns
         -------
-        ndarray (batch, 2N)
-            (qd, qdd) of each state, a new array.
+        ndarray (batch, width)
+            The derivative of each state, a new array.
 
         Raises
         ------
@@ -423,6 +501,38 @@ class ClosedLoopField:
         if self._fn(*self._many):
             raise np.linalg.LinAlgError("mass matrix is not positive definite")
         return self.F.copy()
+
+
+class ClosedLoopField(LoopField):
+    """xdot = f(x) of the continuous closed loop of a law without states (:func:`udesmc.sim.loop.udesmc_cl_rhs`).
+
+    A :class:`LoopField` of width 2N: write the references (pos, vel, acc; 3K) into ``ref``, then
+    call ``field(x)`` for one state (2N,) or ``field.batch(X)`` for `batch` states (batch, 2N). The
+    law, torque map and saturation are those of :func:`closed_loop_rk4`.
+
+    Parameters
+    ----------
+    robot : udesmc.model.SpaceRobot
+        The plant.
+    gains : array_like, shape (5, K)
+    M : array_like, shape (K, K)
+    saturation : float
+        N m.
+    load : array_like, shape (K,)
+        N m.
+    batch : int
+        Rows of :meth:`batch`.
+    perturbation : (amplitude (K,), wavenumber), optional
+        Eq. (40).
+    lib : ClosedLoopLibrary or udesmc.sim.pyloop.PythonLibrary, optional
+        The backend; default the robot's compiled library.
+    """
+
+    def __init__(self, robot, gains, M, saturation, load, batch=1, perturbation=None, lib=None):
+        k = robot.n_joints
+        super().__init__(lib or _need(robot), "udesmc_cl_rhs", robot, 2 * robot.n_dof, batch, perturbation,
+                         g=np.array(gains, dtype=float), M=np.array(M, dtype=float), sat=saturation,
+                         load=np.array(np.broadcast_to(np.asarray(load, dtype=float), (k,))))
 
 
 @dataclass(frozen=True)

@@ -17,7 +17,11 @@ The loop of the paper's Figure 2 with the estimator in continuous time, the loop
   ``anti_windup``), mapped by B0 for a coupled nominal model (as ``Controller.advance`` does).
 
 The state is y = (q, qd, e) with e ordered (x_hat1[0..K-1], x_hat2[...], z[...]); everything
-starts at zero. :func:`udesmc.sim.engine.run_continuous` integrates it.
+starts at zero. :func:`udesmc.sim.engine.run_continuous` integrates it through the loop's one
+definition (:func:`udesmc.sim.loop.cle_deriv`, compiled or in Python) with the arrays of
+:meth:`EstimatorLoop.arguments`; :meth:`EstimatorLoop.derivative` is the same loop in numpy from the
+estimator's own :meth:`~udesmc.control.Estimator.derivative`, the independent reference the tests
+hold the definition to, and :meth:`EstimatorLoop.signals` gives the recorded signals.
 """
 
 from __future__ import annotations
@@ -85,6 +89,30 @@ class EstimatorLoop:
         self._use_sat = aw or feed == "saturated"
         self._tf = np.asarray(est.tf, dtype=float)
         self._sat, self._load, self._pert = setup.saturation, setup.load_torque, setup.perturbation
+
+    def arguments(self) -> dict:
+        """The loop's arrays by the C names of :func:`udesmc.sim.loop.udesmc_cle_rk4` (the loop's one definition).
+
+        Returns
+        -------
+        dict
+            ``g`` (5, K) the law's gains; ``M`` (K, K) the torque map; ``B0`` (K, K) and ``limit`` (N m, 0 for
+            none) the allocation; ``E`` (K, K) the map of the taken torque to the estimators' input; ``Ac``,
+            ``Bc``, ``Cc`` (K, 3, 3), (K, 3, 2), (K, 2, 3) each joint's continuous estimator (states, inputs
+            (theta, tau), outputs (rate, d_hat): :func:`udesmc.control.estimator.estimator_matrices`);
+            ``sat``, ``load`` and ``use_sat``.
+        """
+        from ..control.estimator import estimator_matrices
+
+        est, K = self.estimator, self.K
+        A, B, C, _ = estimator_matrices(est.b, est.observer_gain, est.tf)
+        c = np.ascontiguousarray
+        return {"g": c(np.stack([np.broadcast_to(g, (K,)) for g in self._gains])), "M": c(self._MT.T), "B0": c(self._alloc_B, dtype=float),
+                "limit": 0.0 if self._limit is None else float(self._limit),
+                "E": c(np.eye(K) if self._B0 is None else self._B0), "Ac": c(np.broadcast_to(A, (K, 3, 3))),
+                "Bc": c(np.broadcast_to(B, (K, 3, 2))), "Cc": c(np.broadcast_to(C, (K, 3, 3))[:, 1:]),
+                "sat": float(self._sat), "load": c(np.broadcast_to(np.asarray(self._load, dtype=float), (K,))),
+                "use_sat": int(self._use_sat)}
 
     def signals(self, Y, ref_pos, ref_vel, ref_acc) -> dict:
         """The loop's signals at states `Y` and references (rows broadcast together).

@@ -53,7 +53,7 @@ from ..errors import ConfigError, SimulationDiverged
 from . import compiled as _c
 from ..config.reference import shaped_reference
 from .continuous import EstimatorLoop
-from .pyloop import PythonLoop
+from .pyloop import PythonLibrary, PythonLoop
 from .results import Study, TrackingResult
 from .scenario import ScenarioSetup
 
@@ -448,12 +448,14 @@ def run_continuous(setup: ScenarioSetup, controller, step: float, *, duration: f
         Absolute tolerance of the scipy methods, in the units of the state (m, rad, m/s,
         rad/s); default ``rtol * 1e-2``. "rk4" ignores it.
     compiled : bool, optional
-        True: the law, saturation and model evaluated in C (the law printed to C from
-        :func:`udesmc.control.smc.feedback_law`); with "rk4" the whole integration is ONE
-        call of the compiled kernel, with scipy each evaluation is one C call. False: the
-        controller's ``output`` in numpy around the model call. Default: compiled when the C
-        kernel is loaded and the controller's law qualifies (the library's controllers
-        without torque allocation).
+        Both loops run their one definition (:mod:`udesmc.sim.loop`: ``udesmc_cl_rk4``/``udesmc_cl_rhs``
+        without states, ``udesmc_cle_rk4``/``udesmc_cle_rhs`` with the estimator states). True: printed
+        to C with the law printed from :func:`udesmc.control.smc.feedback_law`; with "rk4" the whole
+        integration is ONE call of the compiled kernel, with scipy each evaluation is one C call.
+        False: the same definition in Python around the model's forward dynamics (a controller without
+        states that is not a library law without torque allocation gives its torque by its own
+        ``output``). Default: compiled when the C kernel is loaded and, without states, the
+        controller's law qualifies (the library's controllers without torque allocation).
     estimator_torque : {"commanded", "saturated"}, optional
         What a controller's estimator takes (as in :func:`run`); default the scenario's option.
     anti_windup : bool, optional
@@ -471,8 +473,8 @@ def run_continuous(setup: ScenarioSetup, controller, step: float, *, duration: f
     ------
     ConfigError
         For a step that does not divide the duration, ``compiled=True`` where the loop
-        cannot be compiled (torque allocation, estimator states), or a controller with a
-        ``reference_window`` (the sampled loop only).
+        cannot be compiled (no C kernel; a controller without states but with torque allocation or
+        written in Python), or a controller with a ``reference_window`` (the sampled loop only).
     SimulationDiverged
         With ``.partial`` when a recorded state leaves ``scenario.bounds`` or the integrator fails.
     """
@@ -492,22 +494,19 @@ def run_continuous(setup: ScenarioSetup, controller, step: float, *, duration: f
     N, K = robot.n_dof, robot.n_joints
     h = T / n
     if loop is not None:
-        if compiled:
-            raise ConfigError("", "compiled", compiled, "the continuous loop with estimator states runs in numpy "
-                              "around the compiled model; give compiled=None or False")
-        if method == "rk4":
-            return _continuous_estimator_rk4(setup, controller, loop, T, n, record_every)
-        return _continuous_scipy(setup, controller, T, h, record_every, method, rtol, atol, None, loop)
-    law = _compiled_law(controller)
-    if compiled is None:
-        compiled = law is not None and _c.available(robot)
-    elif compiled and (law is None or not _c.available(robot)):
-        raise ConfigError("", "compiled", compiled,
-                          "the compiled closed loop needs the C kernel and a library controller without "
-                          "torque allocation")
+        if compiled and not _c.available(robot):
+            raise ConfigError("", "compiled", compiled, "the compiled closed loop needs the C kernel")
+        compiled = _c.available(robot) if compiled is None else bool(compiled)
+    else:
+        law = _compiled_law(controller)
+        if compiled is None:
+            compiled = law is not None and _c.available(robot)
+        elif compiled and (law is None or not _c.available(robot)):
+            raise ConfigError("", "compiled", compiled,
+                              "the compiled closed loop needs the C kernel and a library controller without "
+                              "torque allocation")
     if method != "rk4":
-        return _continuous_scipy(setup, controller, T, h, record_every, method, rtol, atol,
-                                 law if compiled else None)
+        return _continuous_scipy(setup, controller, T, h, record_every, method, rtol, atol, compiled, loop)
     m = record_every or max(1, int(round(sc.sample_time / h)))
     if n % m:
         m = 1                            # record every step so the final state is kept
@@ -515,76 +514,39 @@ def run_continuous(setup: ScenarioSetup, controller, step: float, *, duration: f
     bounds = setup.bound_vector()
     controller.reset()
     t0 = time.perf_counter()
-    # references at every stage time: t_k, t_k + h/2 (twice), and t_{k+1} from the left
-    tk = np.arange(n) * h
-    if compiled:
-        stages = np.stack([tk, tk + 0.5 * h, np.nextafter(tk + h, -np.inf)], 1)
-        ref = np.stack(setup.reference(stages), axis=2)                  # (n, 3 stages, pos/vel/acc, K)
-        status, x, Xr = _c.closed_loop_rk4(robot, np.zeros(2 * N), h, ref, law[0], law[1], setup.saturation,
-                                           setup.load_torque, bounds, every=m, perturbation=setup.perturbation)
-        wall = time.perf_counter() - t0
-        if status:
-            _, msg = _describe(x[None], bounds, status * h, [controller.name], N, K)
-            tr = idx[:len(Xr)] * h
-            if status % m:
-                Xr, tr = np.vstack([Xr, x]), np.r_[tr, status * h]
-            part = _continuous_result(setup, controller, Xr, tr, wall, msg, h)
-            raise SimulationDiverged(msg, time=status * h, state=x, partial=part)
-        return _continuous_result(setup, controller, Xr, idx * h, wall, None, h)
-    r0, rm, r1 = _stage_references(setup, tk, h)
-    Q = np.zeros(N)
-    tq = Q[N - K:]
-    load, sat = setup.load_torque, setup.saturation
-    accel = robot.accelerator(setup.perturbation)
-    out = controller.output
-    a, b_ = N - K, 2 * N - K
-    q = np.zeros(N)
-    v = np.zeros(N)
-    Xr = np.zeros((len(idx), 2 * N))
-    h2, h6 = 0.5 * h, h / 6.0
-    y = np.zeros(2 * N)
-    yq, yv = y[:N], y[N:]
-    mx, mn = np.maximum, np.minimum
+    ref = _stage_references(setup, n, h)
+    if loop is None:
+        gains, M = law if law is not None else (np.zeros((5, K)), np.zeros((K, K)))
+        lib = None if compiled else _python_library(robot, controller, law)
+        status, y, Y = _c.closed_loop_rk4(robot, np.zeros(2 * N), h, ref, gains, M, setup.saturation,
+                                          setup.load_torque, bounds, every=m, perturbation=setup.perturbation, lib=lib)
+    else:
+        lib = None if compiled else PythonLibrary(robot)
+        status, y, Y = _c.estimator_loop_rk4(robot, np.zeros(loop.n_states), h, ref, loop.arguments(), bounds,
+                                             every=m, perturbation=setup.perturbation, lib=lib)
+    return _rk4_result(setup, controller, status, y, Y, idx, m, h, time.perf_counter() - t0, loop)
 
-    def force(yy, p, vel, acc):
-        np.add(mn(mx(out(yy[a:N], p, vel, acc, true_rate=yy[b_:]), -sat), sat), load, out=tq)
-        return accel(yy, Q)
 
-    r = 1
-    for k in range(n):
-        pm, vm, cm = rm[0][k], rm[1][k], rm[2][k]
-        yq[:] = q
-        yv[:] = v
-        a1 = force(y, r0[0][k], r0[1][k], r0[2][k])
-        v1 = v + h2 * a1
-        yq[:] = q + h2 * v
-        yv[:] = v1
-        a2 = force(y, pm, vm, cm)
-        v2 = v + h2 * a2
-        yq[:] = q + h2 * v1
-        yv[:] = v2
-        a3 = force(y, pm, vm, cm)
-        v3 = v + h * a3
-        yq[:] = q + h * v2
-        yv[:] = v3
-        a4 = force(y, r1[0][k], r1[1][k], r1[2][k])
-        q = q + h6 * (v + 2.0 * (v1 + v2) + v3)
-        v = v + h6 * (a1 + 2.0 * (a2 + a3) + a4)
-        if (k + 1) % m == 0:
-            Xr[r, :N] = q
-            Xr[r, N:] = v
-            r += 1
-        if not ((np.abs(q) <= bounds[:N]).all() and (np.abs(v) <= bounds[N:]).all()):
-            x = np.r_[q, v]
-            _, msg = _describe(x[None], bounds, (k + 1) * h, [controller.name], N, K)
-            if (k + 1) % m:
-                Xr[r] = x
-                r += 1
-            tr = np.r_[idx[:r - 1], k + 1] * h
-            part = _continuous_result(setup, controller, Xr[:r], tr, time.perf_counter() - t0, msg, h)
-            raise SimulationDiverged(msg, time=(k + 1) * h, state=x, partial=part)
-    wall = time.perf_counter() - t0
-    return _continuous_result(setup, controller, Xr, idx * h, wall, None, h)
+def _python_library(robot, controller, law):
+    """The continuous loop's Python backend for `controller`: the definition's law with `law` = (gains, M) of
+    :func:`_compiled_law`, else (a controller written in Python, or one with torque allocation) its own ``output``."""
+    return PythonLibrary(robot, controller=None if law is not None else controller)
+
+
+def _rk4_result(setup, controller, status, y, Y, idx, m, h, wall, loop=None) -> TrackingResult:
+    """The result of a continuous loop's RK4 call (:func:`udesmc.sim.compiled.closed_loop_rk4` or
+    :func:`~udesmc.sim.compiled.estimator_loop_rk4`): the records at the instants idx h, or, where the plant left the
+    bounds after step status - 1, :class:`SimulationDiverged` with the records up to that state."""
+    if not status:
+        return _continuous_result(setup, controller, Y, idx * h, wall, None, h, loop)
+    N, K = setup.true_robot.n_dof, setup.n_joints
+    bounds = setup.bound_vector()
+    _, msg = _describe(y[None, :2 * N], bounds, status * h, [controller.name], N, K)
+    tr = idx[:len(Y)] * h
+    if status % m:
+        Y, tr = np.vstack([Y, y]), np.r_[tr, status * h]
+    part = _continuous_result(setup, controller, Y, tr, wall, msg, h, loop)
+    raise SimulationDiverged(msg, time=status * h, state=y[:2 * N].copy(), partial=part)
 
 
 def scalar_reference_rows(spec):
@@ -641,48 +603,38 @@ def scalar_reference(spec):
     return ref
 
 
-def _closed_loop_field(setup, controller, law):
+def _closed_loop_field(setup, controller, compiled: bool):
     """(f(t, x), jac(t, x)) of the continuous closed loop for scipy's integrators.
 
-    With `law` = (gains, M) of :func:`_compiled_law`: the law, saturation and model in ONE C call per evaluation
-    (:class:`udesmc.sim.compiled.ClosedLoopField`). Otherwise the controller's
-    ``output`` and the model's fast call. The Jacobian is by forward differences, the 2N
-    perturbed states evaluated together in one batched call.
+    The loop's definition (:func:`udesmc.sim.loop.udesmc_cl_rhs` through :class:`udesmc.sim.compiled.ClosedLoopField`),
+    compiled (the law, saturation and model in ONE C call per evaluation) or in Python
+    (:class:`udesmc.sim.pyloop.PythonLibrary`; a controller that is not a library law without torque allocation
+    gives its torque by its own ``output``). The Jacobian is by forward differences, the 2N perturbed states
+    evaluated together in one batched call.
     """
     robot = setup.true_robot
     N, K = robot.n_dof, robot.n_joints
-    a, b_ = N - K, 2 * N - K
     load, sat, pert = setup.load_torque, setup.saturation, setup.perturbation
-    if law is not None:
-        rows = scalar_reference_rows(setup.scenario.reference)
-        field = _c.ClosedLoopField(robot, *law, sat, load, batch=2 * N + 1, perturbation=pert)
-        r = field.ref
+    law = _compiled_law(controller)
+    gains, M = law if law is not None else (np.zeros((5, K)), np.zeros((K, K)))
+    lib = None if compiled else _python_library(robot, controller, law)
+    return _scipy_field(setup, _c.ClosedLoopField(robot, gains, M, sat, load, batch=2 * N + 1, perturbation=pert,
+                                                  lib=lib))
 
-        def f(t, x):
-            r[:] = rows(t)
-            return field(x)
 
-        def many(t, X):
-            r[:] = rows(t)
-            return field.batch(X)
-    else:
-        ref = scalar_reference(setup.scenario.reference)
-        accel = robot.accelerator(pert)
-        out = controller.output
-        Q = np.zeros(N)
-        tq = Q[a:]
-        mx, mn = np.maximum, np.minimum
-        QB = np.zeros((2 * N + 1, N))
+def _scipy_field(setup, field):
+    """(f(t, y), jac(t, y)) of a :class:`udesmc.sim.compiled.LoopField` for scipy's integrators: the references at t
+    written into the field, the Jacobian by forward differences over one batched call."""
+    rows = scalar_reference_rows(setup.scenario.reference)
+    r = field.ref
 
-        def f(t, x):
-            rp, rv, ra = ref(t)
-            np.add(mn(mx(out(x[a:N], rp, rv, ra, true_rate=x[b_:]), -sat), sat), load, out=tq)
-            return np.concatenate([x[N:], accel(x, Q)])
+    def f(t, y):
+        r[:] = rows(t)
+        return field(y)
 
-        def many(t, X):
-            rp, rv, ra = ref(t)
-            QB[:, a:] = mn(mx(out(X[:, a:N], rp, rv, ra, true_rate=X[:, b_:]), -sat), sat) + load
-            return robot.rhs(X, QB, perturbation=pert)
+    def many(t, Y):
+        r[:] = rows(t)
+        return field.batch(Y)
 
     return f, _fd_jacobian(many)
 
@@ -699,64 +651,25 @@ def _fd_jacobian(many):
     return jac
 
 
-def _estimator_field(setup, loop):
-    """(f(t, y), jac(t, y)) of an :class:`~udesmc.sim.continuous.EstimatorLoop` for scipy's integrators
-    (the Jacobian by forward differences, the perturbed states in one batched evaluation)."""
-    ref = scalar_reference(setup.scenario.reference)
-
-    def f(t, y):
-        return loop.derivative(y, *ref(t))
-
-    return f, _fd_jacobian(f)
-
-
-def _stage_references(setup, tk, h):
-    """The references (pos, vel, acc) at an RK4 step's stage times: t_k, t_k + h/2, and t_k + h from the
-    left (a step that ends where the references stop does not see the stop early)."""
-    return tuple(setup.reference(tt) for tt in (tk, tk + 0.5 * h, np.nextafter(tk + h, -np.inf)))
+def _estimator_field(setup, loop, compiled: bool):
+    """(f(t, y), jac(t, y)) of an :class:`~udesmc.sim.continuous.EstimatorLoop` for scipy's integrators: the loop's
+    definition (:func:`udesmc.sim.loop.udesmc_cle_rhs`), compiled or in Python, the Jacobian by forward differences
+    with the perturbed states in one batched evaluation."""
+    robot = setup.true_robot
+    lib = _c.library(robot) if compiled else PythonLibrary(robot)
+    return _scipy_field(setup, _c.LoopField(lib, "udesmc_cle_rhs", robot, loop.n_states, batch=loop.n_states + 1,
+                                            perturbation=setup.perturbation, **loop.arguments()))
 
 
-def _continuous_estimator_rk4(setup, controller, loop, T, n, record_every) -> TrackingResult:
-    """:func:`run_continuous` with fixed-step RK4 for a controller with estimator states (numpy around the
-    model; the references at the stage times, the end stage from the left as in the stateless loop)."""
-    sc = setup.scenario
-    h = T / n
-    m = record_every or max(1, int(round(sc.sample_time / h)))
-    if n % m:
-        m = 1
-    idx = np.arange(0, n + 1, m)
+def _stage_references(setup, n: int, h: float) -> np.ndarray:
+    """The references at each RK4 step's stage times, t_k, t_k + h/2 and t_k + h from the left (a step that ends
+    where the references stop does not see the stop early): (n, 3 stages, pos/vel/acc, K)."""
     tk = np.arange(n) * h
-    r0, rm, r1 = _stage_references(setup, tk, h)
-    bounds = setup.bound_vector()
-    n_plant = loop.n_plant
-    f = loop.derivative
-    y = np.zeros(loop.n_states)
-    Y = np.zeros((len(idx), loop.n_states))
-    t0 = time.perf_counter()
-    r = 1
-    for k in range(n):
-        a = (r0[0][k], r0[1][k], r0[2][k])
-        mid = (rm[0][k], rm[1][k], rm[2][k])
-        k1 = f(y, *a)
-        k2 = f(y + 0.5 * h * k1, *mid)
-        k3 = f(y + 0.5 * h * k2, *mid)
-        k4 = f(y + h * k3, r1[0][k], r1[1][k], r1[2][k])
-        y = y + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
-        if (k + 1) % m == 0:
-            Y[r] = y
-            r += 1
-        if not (np.abs(y[:n_plant]) <= bounds).all():
-            _, msg = _describe(y[None, :n_plant], bounds, (k + 1) * h, [controller.name], loop.N, loop.K)
-            if (k + 1) % m:
-                Y[r] = y
-                r += 1
-            tr = np.r_[idx[:r - 1], k + 1] * h
-            part = _continuous_result(setup, controller, Y[:r], tr, time.perf_counter() - t0, msg, h, loop)
-            raise SimulationDiverged(msg, time=(k + 1) * h, state=y[:n_plant].copy(), partial=part)
-    return _continuous_result(setup, controller, Y, idx * h, time.perf_counter() - t0, None, h, loop)
+    stages = np.stack([tk, tk + 0.5 * h, np.nextafter(tk + h, -np.inf)], 1)
+    return np.stack(setup.reference(stages), axis=2)
 
 
-def _continuous_scipy(setup, controller, T, h, record_every, method, rtol, atol, law, loop=None) -> TrackingResult:
+def _continuous_scipy(setup, controller, T, h, record_every, method, rtol, atol, compiled, loop=None) -> TrackingResult:
     """:func:`run_continuous` through ``scipy.integrate.solve_ivp`` or ``odeint`` (adaptive step).
 
     Integrated in pieces split where the references stop; inside the piece that ends there
@@ -767,7 +680,8 @@ def _continuous_scipy(setup, controller, T, h, record_every, method, rtol, atol,
     from scipy.integrate import odeint, solve_ivp
 
     N = setup.true_robot.n_dof
-    f, jac = _closed_loop_field(setup, controller, law) if loop is None else _estimator_field(setup, loop)
+    f, jac = (_closed_loop_field(setup, controller, compiled) if loop is None
+               else _estimator_field(setup, loop, compiled))
     implicit = method in ("LSODA", "Radau")      # BDF ran slower with it here (more Jacobian updates)
     atol = rtol * 1e-2 if atol is None else atol
     m = record_every or max(1, int(round(setup.scenario.sample_time / h)))

@@ -1,42 +1,53 @@
-"""The sampled closed loop of B controllers on B plants: its one definition.
+"""The closed loops: their one definition (the sampled loop of B controllers on B plants, and the
+continuous loop of a law without states).
 
-Per sample k and active plant b: measure the joint angles (delayed, noisy, quantised), complete
-the estimators' first-order hold, take the rate and the UDE estimate from the estimator, evaluate
-the law (:func:`udesmc.control.smc.feedback_law`), map it to torque (Eq. 11) or allocate it under
-the torque limit, clip it at the actuator, add the load, integrate every plant over the sample
-(RK4, the model's kernel), and advance every estimator (Eq. 14-18, 29, discretised).
+**Sampled** (:func:`udesmc_sampled`). Per sample k and active plant b: measure the joint angles
+(delayed, noisy, quantised), complete the estimators' first-order hold, take the rate and the UDE
+estimate from the estimator, evaluate the law (:func:`udesmc.control.smc.feedback_law`), map it
+to torque (Eq. 11) or allocate it under the torque limit (:func:`udesmc.control.allocation.allocate`,
+written the same way), clip it at the actuator, add the load, integrate every plant over the
+sample (RK4, the model's kernel), and advance every estimator (Eq. 14-18, 29, discretised).
+
+**Continuous** (:func:`loop_deriv`, :func:`loop_rhs`, :func:`loop_rk4`). The law in every RK4 stage
+(no hold), either at the true joint rates (:func:`cl_force`, a law without states) or with the
+estimators in continuous time (:func:`cle_deriv`: Eq. 14, 18, 29, 30); tau = M a or allocated,
+clipped, plus the load (:func:`torque_map` and :func:`actuator`, which the sampled loop uses too);
+the derivative of n states for scipy's integrators, and fixed-step RK4 (exported as
+``udesmc_cl_rhs``/``udesmc_cl_rk4`` and ``udesmc_cle_rhs``/``udesmc_cle_rk4``).
 
 The functions below are written in the loop subset of Python (:mod:`udesmc.sim.to_c`), with flat
 row-major indices, so that one text is both backends:
 
-The torque allocation is :func:`udesmc.control.allocation.allocate`, written the same way.
-
 * the Python backend (:mod:`udesmc.sim.pyloop`) runs them as they stand, with the robot's
-  dimensions (``NJOINT``, ``NDOF``, ``NPARAM``), the law, the plant step and the hooks of
-  controllers written in Python supplied as globals;
+  dimensions (``NJOINT``, ``NDOF``, ``NPARAM``), the law, the plant's step or derivative and the
+  hooks of controllers written in Python supplied as globals;
 * the compiled backend (:func:`udesmc.sim.compiled.closed_loop_source`) is these functions
   printed as C by :func:`udesmc.sim.to_c.function_source`, the law printed from the same
-  :func:`~udesmc.control.smc.feedback_law`, the plant step the model's generated kernel.
+  :func:`~udesmc.control.smc.feedback_law`, the plant's step and derivative the model's generated kernel.
 
-The tests run both on the same plants and compare them sample for sample, and compare the loop with
-the controllers' own ``output``/``advance`` and with scipy on the one-sample map.
+The tests run both on the same plants and compare them sample for sample (and step for step), and
+compare the loops with the controllers' own ``output``/``advance`` and with scipy (the one-sample
+map; :func:`udesmc.sim.engine.closed_loop_rhs`, the controller's own ``output``, for the continuous loop).
 
 Primitives (supplied per backend): ``law(theta, rate, rp, rv, ra, kp, kv, lam, D, eta0)`` (Eq. 22-25);
 ``step_plants(B, active, p, x, Q, Ts, nsub, amp, wn)``: RK4 of every active plant over Ts with
-its generalised force held, nonzero if a mass matrix failed; ``vector(n)``/``ivector(n)``: local
-arrays; ``python_hook(b)``, ``hook_output``, ``hook_advance``: a controller written in Python
-(its own ``output`` and ``advance``), in the Python backend only.
+its generalised force held, nonzero if a mass matrix failed; ``rhs_at(p, x, xo, Q, amp, wn, xdot, xdo)``:
+the plant's derivative (Eq. 1-6, 40) of the state at x[xo:] into xdot[xdo:], nonzero if the mass
+matrix failed; ``vector(n)``/``ivector(n)``: local arrays; ``python_hook(b)``, ``hook_output``,
+``hook_advance``, ``hook_torque``: a controller written in Python (its own ``output`` and
+``advance``), in the Python backend only.
 """
 
 # Names the backends supply (the robot's dimensions and the primitives above); defined here only
 # so that the module imports and reads as Python.
 NJOINT = NDOF = NPARAM = MAX_PLANTS = 0
-law = step_plants = vector = ivector = nearbyint = udesmc_step = None
-python_hook = hook_output = hook_advance = None
+law = step_plants = vector = ivector = nearbyint = udesmc_step = rhs = rhs_at = None
+python_hook = hook_output = hook_advance = hook_torque = None
 
 from ..control.allocation import allocate
 
-__all__ = ["step_plants_c", "udesmc_sampled", "FUNCTIONS"]
+__all__ = ["torque_map", "actuator", "step_plants_c", "udesmc_sampled", "rhs_at_c", "cl_force", "udesmc_cl_rhs",
+           "udesmc_cl_rk4", "cle_deriv", "loop_deriv", "loop_rhs", "loop_rk4", "udesmc_cle_rhs", "udesmc_cle_rk4", "FUNCTIONS", "C_NAMES"]
 
 
 def step_plants_c(B: "long", active: "const long *", p: "const double *", x: "double *", Q: "const double *",
@@ -75,6 +86,82 @@ def step_plants_c(B: "long", active: "const long *", p: "const double *", x: "do
                            amp + b * NJOINT if amp is not None else amp, wn[b]):
                 return 1
     return 0
+
+
+def torque_map(a: "const double *", M: "const double *", mo: "long", B0: "const double *", limit: "double",
+               tc: "double *") -> "void":
+    """The commanded torque of every loop: tau_cmd = M a (Eq. 11), or the torque allocated under the limit.
+
+    Allocation (:func:`udesmc.control.allocation.allocate`) replaces M a where ``limit > 0`` and
+    max |M a| > limit.
+
+    Parameters
+    ----------
+    a : array (K,)
+        The acceleration asked for (rad/s^2).
+    M : array
+        tau = M a; the K x K matrix used starts at `mo`.
+    mo : int
+        Its offset, and that of `B0`'s matrix.
+    B0 : array
+        The allocation's input matrix (read only when it allocates).
+    limit : float
+        The allocation's torque limit (N m); 0 for none.
+    tc : array (K,)
+        Receives tau_cmd (N m).
+
+    Returns
+    -------
+    None
+    """
+    K: int = NJOINT
+    tmax: float = 0.0
+    for i in range(K):
+        t: float = 0.0
+        for j in range(K):
+            t += M[mo + i * K + j] * a[j]
+        tc[i] = t
+        if abs(t) > tmax:
+            tmax = abs(t)
+    if limit > 0.0 and tmax > limit:
+        allocate(B0, mo, a, limit, tc)
+
+
+def actuator(tc: "const double *", sat: "double", load: "const double *", lo: "long", ts: "double *", Q: "double *",
+             qo: "long") -> "void":
+    """The actuator of every loop: tau = clip(tau_cmd, +-sat), and the generalised force Q = (0, 0, 0, tau + load).
+
+    Parameters
+    ----------
+    tc : array (K,)
+        tau_cmd (N m).
+    sat : float
+        Actuator limit (N m).
+    load : array
+        Load torque (N m); the K values used start at `lo`.
+    lo : int
+        Their offset.
+    ts : array (K,)
+        Receives tau (N m).
+    Q : array
+        Receives the generalised force from offset `qo` (N values).
+    qo : int
+        Its offset.
+
+    Returns
+    -------
+    None
+    """
+    for i in range(3):
+        Q[qo + i] = 0.0
+    for i in range(NJOINT):
+        u: float = tc[i]
+        if u > sat:
+            u = sat
+        elif u < -sat:
+            u = -sat
+        ts[i] = u
+        Q[qo + 3 + i] = u + load[lo + i]
 
 
 def udesmc_sampled(k0: "long", n: "long", B: "long", p: "const double *", x: "double *", Ts: "double",
@@ -125,6 +212,7 @@ def udesmc_sampled(k0: "long", n: "long", B: "long", p: "const double *", x: "do
     th = vector(MAX_PLANTS * NJOINT)
     a = vector(NJOINT)
     tc = vector(NJOINT)
+    ts = vector(NJOINT)
     nx = vector(3)
     if B > MAX_PLANTS:
         return -(1 + k0)
@@ -162,27 +250,11 @@ def udesmc_sampled(k0: "long", n: "long", B: "long", p: "const double *", x: "do
                                gains[g + K + j], gains[g + 2 * K + j], gains[g + 3 * K + j], gains[g + 4 * K + j]) - d
                     rate_hat[(b * n + k) * K + j] = rate
                     d_hat[(b * n + k) * K + j] = d
-                tmax: float = 0.0
-                for i in range(K):
-                    t: float = 0.0
-                    for j in range(K):
-                        t += M[(b * K + i) * K + j] * a[j]
-                    tc[i] = t
-                    if abs(t) > tmax:
-                        tmax = abs(t)
-                if limit[b] > 0.0 and tmax > limit[b]:
-                    allocate(B0, b * K * K, a, limit[b], tc)
-            for i in range(3):
-                Q[b * NDOF + i] = 0.0
+                torque_map(a, M, b * K * K, B0, limit[b], tc)
+            actuator(tc, sat[b], load, b * K, ts, Q, b * NDOF)
             for i in range(K):
-                u: float = tc[i]
-                tau_cmd[(b * n + k) * K + i] = u
-                if u > sat[b]:
-                    u = sat[b]
-                elif u < -sat[b]:
-                    u = -sat[b]
-                tau_sat[(b * n + k) * K + i] = u
-                Q[b * NDOF + 3 + i] = u + load[b * K + i]
+                tau_cmd[(b * n + k) * K + i] = tc[i]
+                tau_sat[(b * n + k) * K + i] = ts[i]
         if step_plants(B, active, p, x, Q, Ts, nsub, amp, wn):
             return -(1 + k)
         for b in range(B):
@@ -210,6 +282,360 @@ def udesmc_sampled(k0: "long", n: "long", B: "long", p: "const double *", x: "do
     return n
 
 
+def rhs_at_c(p: "const double *", x: "const double *", xo: "long", Q: "const double *", amp: "const double *",
+             wn: "double", xdot: "double *", xdo: "long") -> "long":
+    """The plant's derivative in the compiled backend: the model kernel's rhs of the state at x[xo:] into xdot[xdo:].
+
+    Parameters
+    ----------
+    p : array (P,)
+        The plant's parameter vector.
+    x : array
+        States; the one used starts at `xo` (2N values).
+    xo : int
+        Its offset.
+    Q : array (N,)
+        Generalised force.
+    amp : array (K,) or None
+        Eq. (40) amplitudes (rad/s^2).
+    wn : float
+        Eq. (40) wavenumber (1/rad).
+    xdot : array
+        Receives (qd, qdd) from offset `xdo`.
+    xdo : int
+        Its offset.
+
+    Returns
+    -------
+    int
+        0, or 1 if the mass matrix was not positive definite.
+    """
+    return rhs(p, x + xo, Q, amp, wn, xdot + xdo)
+
+
+def cl_force(x: "const double *", xo: "long", r: "const double *", ro: "long", g: "const double *",
+             M: "const double *", sat: "double", load: "const double *", Q: "double *") -> "void":
+    """Generalised force of the continuous closed loop of a law without states (true joint rates).
+
+    v_j = law(theta_j, rate_j, references, gains of joint j) for the state at x[xo:] and the
+    references at r[ro:] (pos, vel, acc; each K); tau = M v (Eq. 11; a controller written in Python
+    gives its own torque instead, in the Python backend); Q = (0, 0, 0, clip(tau, +-sat) + load).
+
+    Parameters
+    ----------
+    x : array
+        States; the one used starts at `xo` (q, qd; 2N values).
+    xo : int
+        Its offset.
+    r : array
+        References; the ones used start at `ro` (3K values).
+    ro : int
+        Their offset.
+    g : array (5, K)
+        Rows kp, kv, lam, D, eta0.
+    M : array (K, K)
+        tau = M v.
+    sat : float
+        Actuator limit (N m).
+    load : array (K,)
+        Load torque (N m).
+    Q : array (N,)
+        Receives the generalised force.
+
+    Returns
+    -------
+    None
+    """
+    K: int = NJOINT
+    v = vector(NJOINT)
+    tc = vector(NJOINT)
+    ts = vector(NJOINT)
+    if python_hook(0):
+        hook_torque(x, xo, r, ro, tc)
+    else:
+        for j in range(K):
+            v[j] = law(x[xo + 3 + j], x[xo + NDOF + 3 + j], r[ro + j], r[ro + K + j], r[ro + 2 * K + j], g[j],
+                       g[K + j], g[2 * K + j], g[3 * K + j], g[4 * K + j])
+        torque_map(v, M, 0, M, 0.0, tc)
+    actuator(tc, sat, load, 0, ts, Q, 0)
+
+
+def loop_deriv(kind: "long", y: "const double *", yo: "long", r: "const double *", ro: "long", g: "const double *",
+               M: "const double *", B0: "const double *", limit: "double", E: "const double *", Ac: "const double *",
+               Bc: "const double *", Cc: "const double *", sat: "double", load: "const double *", use_sat: "long",
+               p: "const double *", amp: "const double *", wn: "double", out: "double *", oo: "long") -> "long":
+    """The derivative of a continuous loop: without states (kind 0, :func:`cl_force`) or with estimator states (kind 1,
+    :func:`cle_deriv`); the arguments of the estimator loop, those a loop without states does not read ignored.
+
+    Parameters
+    ----------
+    kind : int
+        0: the loop of a law without states (state 2N); 1: with estimator states (2N + 3K).
+    y, yo, r, ro, g, M, B0, limit, E, Ac, Bc, Cc, sat, load, use_sat, p, amp, wn, out, oo
+        As in :func:`cle_deriv`.
+
+    Returns
+    -------
+    int
+        0, or 1 if the mass matrix was not positive definite.
+    """
+    if kind == 0:
+        Q = vector(NDOF)
+        cl_force(y, yo, r, ro, g, M, sat, load, Q)
+        return rhs_at(p, y, yo, Q, amp, wn, out, oo)
+    return cle_deriv(y, yo, r, ro, g, M, B0, limit, E, Ac, Bc, Cc, sat, load, use_sat, p, amp, wn, out, oo)
+
+
+def loop_rhs(kind: "long", n: "long", p: "const double *", y: "const double *", r: "const double *",
+             g: "const double *", M: "const double *", B0: "const double *", limit: "double", E: "const double *",
+             Ac: "const double *", Bc: "const double *", Cc: "const double *", sat: "double", load: "const double *",
+             use_sat: "long", amp: "const double *", wn: "double", ydot: "double *") -> "long":
+    """The derivative of a continuous loop (:func:`loop_deriv`) for n states, all at the references r (3K).
+
+    Parameters
+    ----------
+    kind, n, p, y, r, g, M, B0, limit, E, Ac, Bc, Cc, sat, load, use_sat, amp, wn, ydot
+        y and ydot (n, width), width 2N (kind 0) or 2N + 3K (kind 1); the rest as in :func:`cle_deriv`.
+
+    Returns
+    -------
+    int
+        0, or 1 + the first row whose mass matrix was not positive definite.
+    """
+    W: int = 2 * NDOF + 3 * NJOINT * kind
+    for b in range(n):
+        if loop_deriv(kind, y, b * W, r, 0, g, M, B0, limit, E, Ac, Bc, Cc, sat, load, use_sat, p, amp, wn, ydot,
+                      b * W):
+            return 1 + b
+    return 0
+
+
+def loop_rk4(kind: "long", n: "long", p: "const double *", y: "double *", h: "double", ref: "const double *",
+             g: "const double *", M: "const double *", B0: "const double *", limit: "double", E: "const double *",
+             Ac: "const double *", Bc: "const double *", Cc: "const double *", sat: "double", load: "const double *",
+             use_sat: "long", amp: "const double *", wn: "double", bounds: "const double *", every: "long",
+             rec: "double *") -> "long":
+    """Classical RK4 with step h over n steps of a continuous loop (:func:`loop_deriv`), the law at every stage.
+
+    ref: per step the references at t_k, t_k + h/2 and t_{k+1} from the left, (n, 3 stages, 3, K).
+    y (its width: 2N, or 2N + 3K with the estimators) advances in place; rec receives the initial state
+    and the state after every `every` steps.
+
+    Parameters
+    ----------
+    kind, n, p, y, h, ref, g, M, B0, limit, E, Ac, Bc, Cc, sat, load, use_sat, amp, wn, bounds, every, rec
+        As above; bounds (2N,) of the plant's |q|, |qd|; the rest as in :func:`cle_deriv`.
+
+    Returns
+    -------
+    int
+        0; k + 1 if the plant's state after step k is non-finite or beyond `bounds` (y then holding it);
+        -(k + 1) if a mass matrix was not positive definite in step k.
+    """
+    W: int = 2 * NDOF + 3 * NJOINT * kind
+    k1 = vector(2 * NDOF + 3 * NJOINT)
+    k2 = vector(2 * NDOF + 3 * NJOINT)
+    k3 = vector(2 * NDOF + 3 * NJOINT)
+    k4 = vector(2 * NDOF + 3 * NJOINT)
+    z = vector(2 * NDOF + 3 * NJOINT)
+    r: int = 1
+    for i in range(W):
+        rec[i] = y[i]
+    for k in range(n):
+        rk: int = k * 9 * NJOINT
+        bad: int = loop_deriv(kind, y, 0, ref, rk, g, M, B0, limit, E, Ac, Bc, Cc, sat, load, use_sat, p, amp, wn, k1,
+                              0)
+        for i in range(W):
+            z[i] = y[i] + 0.5 * h * k1[i]
+        bad += loop_deriv(kind, z, 0, ref, rk + 3 * NJOINT, g, M, B0, limit, E, Ac, Bc, Cc, sat, load, use_sat, p,
+                          amp, wn, k2, 0)
+        for i in range(W):
+            z[i] = y[i] + 0.5 * h * k2[i]
+        bad += loop_deriv(kind, z, 0, ref, rk + 3 * NJOINT, g, M, B0, limit, E, Ac, Bc, Cc, sat, load, use_sat, p,
+                          amp, wn, k3, 0)
+        for i in range(W):
+            z[i] = y[i] + h * k3[i]
+        bad += loop_deriv(kind, z, 0, ref, rk + 6 * NJOINT, g, M, B0, limit, E, Ac, Bc, Cc, sat, load, use_sat, p,
+                          amp, wn, k4, 0)
+        if bad:
+            return -(k + 1)
+        for i in range(W):
+            y[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+        if (k + 1) % every == 0:
+            for i in range(W):
+                rec[r * W + i] = y[i]
+            r += 1
+        for i in range(2 * NDOF):
+            if not (abs(y[i]) <= bounds[i]):
+                return k + 1
+    return 0
+
+
+def udesmc_cl_rhs(n: "long", p: "const double *", y: "const double *", r: "const double *", g: "const double *",
+                  M: "const double *", sat: "double", load: "const double *", amp: "const double *", wn: "double",
+                  ydot: "double *") -> "long":
+    """Derivative of the continuous closed loop of a law without states (:func:`cl_force`) for n states at the references r.
+
+    Parameters
+    ----------
+    n, p, y, r, g, M, sat, load, amp, wn, ydot
+        y and ydot (n, 2N); r (3K,) [pos, vel, acc]; the rest as in :func:`cl_force` and :func:`rhs_at_c`.
+
+    Returns
+    -------
+    int
+        0, or 1 + the first row whose mass matrix was not positive definite.
+    """
+    return loop_rhs(0, n, p, y, r, g, M, M, 0.0, M, M, M, M, sat, load, 0, amp, wn, ydot)
+
+
+def udesmc_cl_rk4(n: "long", p: "const double *", y: "double *", h: "double", ref: "const double *",
+                  g: "const double *", M: "const double *", sat: "double", load: "const double *",
+                  amp: "const double *", wn: "double", bounds: "const double *", every: "long",
+                  rec: "double *") -> "long":
+    """RK4 with step h over n steps of the continuous closed loop of a law without states (:func:`loop_rk4`, kind 0).
+
+    Parameters
+    ----------
+    n, p, y, h, ref, g, M, sat, load, amp, wn, bounds, every, rec
+        y (2N) advances in place; rec (1 + n // every, 2N); the rest as in :func:`loop_rk4`.
+
+    Returns
+    -------
+    int
+        0; k + 1 if the state after step k is non-finite or beyond `bounds`; -(k + 1) if a mass matrix
+        was not positive definite in step k.
+    """
+    return loop_rk4(0, n, p, y, h, ref, g, M, M, 0.0, M, M, M, M, sat, load, 0, amp, wn, bounds, every, rec)
+
+
+def cle_deriv(y: "const double *", yo: "long", r: "const double *", ro: "long", g: "const double *",
+              M: "const double *", B0: "const double *", limit: "double", E: "const double *", Ac: "const double *",
+              Bc: "const double *", Cc: "const double *", sat: "double", load: "const double *", use_sat: "long",
+              p: "const double *", amp: "const double *", wn: "double", out: "double *", oo: "long") -> "long":
+    """Derivative of the continuous closed loop with estimator states (observer + UDE in continuous time).
+
+    The state at y[yo:] is (q, qd, e) with e = (x_hat1[0..K-1], x_hat2[...], z[...]); per joint j the
+    estimator's outputs are rate_j, d_j = Cc_j e_j (Eq. 30, 18), the law a_j = law(theta_j, rate_j,
+    references, gains) - d_j; tau_cmd = M a (Eq. 11), or allocate(B0, a, limit) where limit > 0 and
+    max |M a| > limit; tau = clip(tau_cmd, +-sat); the plant moves with Q = (0, 0, 0, tau + load), the
+    estimator with e_j' = Ac_j e_j + Bc_j (theta_j, u_j), u = E^T tau_e and tau_e = tau (use_sat) or
+    tau_cmd (Eq. 14, 29). The derivative goes to out[oo:].
+
+    Parameters
+    ----------
+    y : array
+        States; the one used starts at `yo` (2N + 3K values).
+    yo : int
+        Its offset.
+    r : array
+        References; the ones used start at `ro` (pos, vel, acc; 3K values).
+    ro : int
+        Their offset.
+    g : array (5, K)
+        Rows kp, kv, lam, D, eta0.
+    M : array (K, K)
+        tau = M a.
+    B0 : array (K, K)
+        The allocation's input matrix.
+    limit : float
+        The allocation's torque limit (N m); 0 for none.
+    E : array (K, K)
+        u = E^T tau_e (the nominal model's input matrix for a coupled one, else the identity).
+    Ac, Bc, Cc : arrays (K, 3, 3), (K, 3, 2), (K, 2, 3)
+        Each joint's estimator: states, inputs (theta, u), outputs (rate, d).
+    sat : float
+        Actuator limit (N m).
+    load : array (K,)
+        Load torque (N m).
+    use_sat : int
+        Nonzero: the estimator takes the saturated torque.
+    p, amp, wn
+        The plant's parameters and Eq. (40) (:func:`rhs_at_c`).
+    out : array
+        Receives y' from offset `oo` (2N + 3K values).
+    oo : int
+        Its offset.
+
+    Returns
+    -------
+    int
+        0, or 1 if the mass matrix was not positive definite.
+    """
+    K: int = NJOINT
+    S: int = 2 * NDOF
+    a = vector(NJOINT)
+    tc = vector(NJOINT)
+    ts = vector(NJOINT)
+    Q = vector(NDOF)
+    for j in range(K):
+        c: int = j * 6
+        rate: float = Cc[c] * y[yo + S + j] + Cc[c + 1] * y[yo + S + K + j] + Cc[c + 2] * y[yo + S + 2 * K + j]
+        d: float = Cc[c + 3] * y[yo + S + j] + Cc[c + 4] * y[yo + S + K + j] + Cc[c + 5] * y[yo + S + 2 * K + j]
+        a[j] = law(y[yo + 3 + j], rate, r[ro + j], r[ro + K + j], r[ro + 2 * K + j], g[j], g[K + j], g[2 * K + j],
+                   g[3 * K + j], g[4 * K + j]) - d
+    torque_map(a, M, 0, B0, limit, tc)
+    actuator(tc, sat, load, 0, ts, Q, 0)
+    if rhs_at(p, y, yo, Q, amp, wn, out, oo):
+        return 1
+    for j in range(K):
+        v: float = 0.0
+        for i in range(K):
+            v += (ts[i] if use_sat else tc[i]) * E[i * K + j]
+        for i in range(3):
+            m: int = (j * 3 + i) * 3
+            out[oo + S + i * K + j] = (Ac[m] * y[yo + S + j] + Ac[m + 1] * y[yo + S + K + j]
+                                       + Ac[m + 2] * y[yo + S + 2 * K + j] + Bc[(j * 3 + i) * 2] * y[yo + 3 + j]
+                                       + Bc[(j * 3 + i) * 2 + 1] * v)
+    return 0
+
+
+def udesmc_cle_rhs(n: "long", p: "const double *", y: "const double *", r: "const double *", g: "const double *",
+                   M: "const double *", B0: "const double *", limit: "double", E: "const double *",
+                   Ac: "const double *", Bc: "const double *", Cc: "const double *", sat: "double",
+                   load: "const double *", use_sat: "long", amp: "const double *", wn: "double",
+                   ydot: "double *") -> "long":
+    """Derivative of the continuous closed loop with estimator states (:func:`cle_deriv`) for n states at the references r.
+
+    Parameters
+    ----------
+    n, p, y, r, g, M, B0, limit, E, Ac, Bc, Cc, sat, load, use_sat, amp, wn, ydot
+        y and ydot (n, 2N + 3K); r (3K,) [pos, vel, acc]; the rest as in :func:`cle_deriv`.
+
+    Returns
+    -------
+    int
+        0, or 1 + the first row whose mass matrix was not positive definite.
+    """
+    return loop_rhs(1, n, p, y, r, g, M, B0, limit, E, Ac, Bc, Cc, sat, load, use_sat, amp, wn, ydot)
+
+
+def udesmc_cle_rk4(n: "long", p: "const double *", y: "double *", h: "double", ref: "const double *",
+                   g: "const double *", M: "const double *", B0: "const double *", limit: "double",
+                   E: "const double *", Ac: "const double *", Bc: "const double *", Cc: "const double *",
+                   sat: "double", load: "const double *", use_sat: "long", amp: "const double *", wn: "double",
+                   bounds: "const double *", every: "long", rec: "double *") -> "long":
+    """RK4 with step h over n steps of the continuous closed loop with estimator states (:func:`loop_rk4`, kind 1).
+
+    Parameters
+    ----------
+    n, p, y, h, ref, g, M, B0, limit, E, Ac, Bc, Cc, sat, load, use_sat, amp, wn, bounds, every, rec
+        y (2N + 3K) advances in place; rec (1 + n // every, 2N + 3K); the rest as in :func:`loop_rk4`.
+
+    Returns
+    -------
+    int
+        0; k + 1 if the plant's state after step k is non-finite or beyond `bounds`; -(k + 1) if a mass
+        matrix was not positive definite in step k.
+    """
+    return loop_rk4(1, n, p, y, h, ref, g, M, B0, limit, E, Ac, Bc, Cc, sat, load, use_sat, amp, wn, bounds, every,
+                    rec)
+
+
 #: The definition's functions in the order the C translation unit needs them, with whether each is
-#: a helper of that unit (``static``); ``step_plants_c`` is printed as ``step_plants``.
-FUNCTIONS = ((allocate, True), (step_plants_c, True), (udesmc_sampled, False))
+#: a helper of that unit (``static``).
+FUNCTIONS = ((allocate, True), (torque_map, True), (actuator, True), (step_plants_c, True), (udesmc_sampled, False),
+             (rhs_at_c, True), (cl_force, True), (cle_deriv, True), (loop_deriv, True), (loop_rhs, True), (loop_rk4, True), (udesmc_cl_rhs, False),
+             (udesmc_cl_rk4, False), (udesmc_cle_rhs, False), (udesmc_cle_rk4, False))
+#: The functions the compiled backend prints under another name (the Python backend supplies its own).
+C_NAMES = {step_plants_c: "step_plants", rhs_at_c: "rhs_at"}

@@ -1,11 +1,14 @@
-"""The Python backend of the sampled closed loop: :mod:`udesmc.sim.loop` run as it stands.
+"""The Python backend of the closed loops: :mod:`udesmc.sim.loop` run as it stands.
 
-:class:`PythonLoop` binds the definition's functions to one robot's dimensions and to the
+:class:`PythonLoop` (the sampled loop) binds the definition's functions to one robot's dimensions and to the
 primitives of this backend: the law is :func:`udesmc.control.smc.feedback_law` on Python floats,
 the plant step the robot's own stepper (compiled RK4 or numpy; all plants share the parameters of
 the stepper), and the hooks call a controller written in Python (one that is not a library
 controller: its own ``output`` and ``advance``). Arrays are read and written through flat
 memoryviews of the numpy arrays, so the logs land where the compiled backend writes them.
+
+:class:`PythonLibrary` (the continuous loops) binds their functions the same way, with the model
+kernel's forward dynamics as the plant's derivative, behind the interface of the compiled library.
 """
 
 from __future__ import annotations
@@ -18,12 +21,13 @@ import numpy as np
 
 from ..control.allocation import python_globals
 from ..control.smc import feedback_law
+from . import compiled as _c
 from . import loop as _loop
 
-__all__ = ["PythonLoop", "bind", "MAX_PLANTS"]
+__all__ = ["PythonLoop", "PythonLibrary", "bind", "MAX_PLANTS"]
 
 #: Plants per call of the loop (the compiled backend's fixed buffers; the same limit here).
-MAX_PLANTS = 64
+MAX_PLANTS = _c.MAX_PLANTS
 
 _MATH = SimpleNamespace(exp=math.exp, abs=abs, sign=lambda v: float((v > 0.0) - (v < 0.0)))
 
@@ -144,3 +148,106 @@ class PythonLoop:
             bounds (X[k] recorded, nothing of sample k done).
         """
         return self._fn(k0=k0, **self._views)
+
+
+class PythonLibrary:
+    """The closed loops of :mod:`udesmc.sim.loop` in Python, called as the compiled ones are.
+
+    The same interface as :class:`udesmc.sim.compiled.ClosedLoopLibrary` (``fn``, ``arguments``,
+    ``call``, the arguments checked against :data:`udesmc.sim.compiled.CLOSED_LOOP_FUNCTIONS`), so that
+    :func:`udesmc.sim.compiled.closed_loop_rk4` and :class:`udesmc.sim.compiled.ClosedLoopField` run
+    either backend. The plant's derivative is the plant's own forward dynamics
+    (``robot.accelerator``, either backend of the model, or a stand-in plant's) with the Eq. (40)
+    amplitude and wavenumber each call passes; the plant keeps its own parameters (the vector `p`
+    of a call is checked, not read).
+
+    Parameters
+    ----------
+    robot : udesmc.model.SpaceRobot or compatible
+        The plant: ``n_dof``, ``n_joints``, ``accelerator(perturbation)``.
+    controller : object, optional
+        A controller without states written in Python (``output(theta, ref_pos, ref_vel, ref_acc,
+        true_rate=...)``): the continuous loop takes its torque from it instead of the law (the
+        gains and torque map passed are then not read).
+    """
+
+    def __init__(self, robot, controller=None):
+        self._table = _c._BY_NAME
+        N, K = robot.n_dof, robot.n_joints
+        self.dims = {"N": N, "K": K, "P": _c.parameters(robot).size}
+        accels = {}
+
+        def rhs_at(p, x, xo, Q, amp, wn, xdot, xdo):
+            key = (None if amp is None else bytes(amp), wn)
+            f = accels.get(key)
+            if f is None:
+                f = accels[key] = robot.accelerator(None if amp is None else (np.array(amp), wn))
+            xs = np.array(x[xo:xo + 2 * N], dtype=float)
+            try:
+                qdd = f(xs, np.array(Q, dtype=float))
+            except np.linalg.LinAlgError:
+                return 1
+            out = np.concatenate([xs[N:], qdd])
+            xdot[xdo:xdo + 2 * N] = out.tolist() if type(xdot) is list else out
+            return 0
+
+        def hook_torque(x, xo, r, ro, tc):
+            y = np.array(x[xo:xo + 2 * N], dtype=float)
+            rr = np.array(r[ro:ro + 3 * K], dtype=float)
+            tau = controller.output(y[N - K:N], rr[:K], rr[K:2 * K], rr[2 * K:], true_rate=y[2 * N - K:])
+            tc[:K] = np.asarray(tau, dtype=float).reshape(K).tolist()
+
+        hooked = controller is not None
+        prim = dict(rhs_at=rhs_at, hook_torque=hook_torque, python_hook=lambda b: hooked)
+        self.fn = {name: bind(getattr(_loop, name), K, N, self.dims["P"], **prim)
+                   for name in ("udesmc_cl_rhs", "udesmc_cl_rk4", "udesmc_cle_rhs", "udesmc_cle_rk4")}
+
+    def arguments(self, name: str, **values) -> tuple:
+        """The arguments of `name` in order, checked as the compiled call checks them, arrays as flat views.
+
+        Parameters
+        ----------
+        name : str
+            A continuous loop: ``"udesmc_cl_rhs"``, ``"udesmc_cl_rk4"``, ``"udesmc_cle_rhs"`` or ``"udesmc_cle_rk4"``.
+        **values
+            Every argument by its C name (:meth:`udesmc.sim.compiled.ClosedLoopLibrary.arguments`).
+
+        Returns
+        -------
+        tuple
+            Scalars as int/float, arrays as flat memoryviews (written in place), None for an absent one.
+
+        Raises
+        ------
+        KeyError
+            If `name` is not a loop of this backend.
+        TypeError, ValueError
+            As :meth:`udesmc.model.cabi.CFunction.arguments`.
+        """
+        if name not in self.fn:
+            raise KeyError(name)
+        spec = self._table[name]
+        spec.arguments(self.dims, **values)                     # the same checks as the compiled call
+        out = []
+        for a in spec.args:
+            v = values[a.name]
+            out.append(_flat(v) if isinstance(v, np.ndarray) else v if v is None else
+                       (int(v) if a.ctype == "long" else float(v)))
+        return tuple(out)
+
+    def call(self, name: str, **values) -> int:
+        """Run `name` with its arguments by name (:meth:`arguments`), the output arrays written in place.
+
+        Parameters
+        ----------
+        name : str
+            A continuous loop (as for :meth:`arguments`).
+        **values
+            Every argument by its C name.
+
+        Returns
+        -------
+        int
+            The function's status (as the compiled one's).
+        """
+        return int(self.fn[name](*self.arguments(name, **values)))
