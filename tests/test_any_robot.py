@@ -3,6 +3,7 @@ simulate and init; the derived defaults follow their documented rule and say so 
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -99,6 +100,26 @@ def test_every_command_runs_with_only_params(name, robot_paths, tmp_path, capsys
     for k, v in direct["controllers"].items():            # every number equal, wall times aside
         assert {f: x for f, x in via_files["controllers"][k].items() if f != "wall_s"} == \
             {f: x for f, x in v.items() if f != "wall_s"}
+
+    # ... and a dispersion file around them that names the robot and the scenario: a campaign of the designs
+    from udesmc.config.dispersions import load_dispersions
+    from udesmc.config.scenario import load_scenario as ls
+    disp = load_dispersions(d / "dispersions.toml")
+    assert Path(disp.robot).resolve() == Path(path).resolve()
+    assert Path(disp.scenario).resolve() == (d / "scenario.toml").resolve()
+    assert dataclasses.replace(ls(disp.scenario), source="") == dataclasses.replace(scenario, source="")
+    assert disp.quantities == load_dispersions().quantities
+    pytest.importorskip("pyarrow")
+    from udesmc.studies.campaign import CampaignSpec, run_campaign, summary
+    spec = CampaignSpec.create(d / "dispersions.toml", [str(d / "design.toml")], seed=0, runs=2)
+    run_campaign(spec, tmp_path / "store", in_process=True)
+    s = summary(tmp_path / "store")
+    assert s.runs_present == 2 and list(s.designs) == [x.name for x in designs]
+    assert all(len(v.quantiles["ratio_percent"]) == K + 1 for v in s.designs.values())
+    if K != 6:                                            # the gains file's designs are the paper's six joints
+        from udesmc.errors import ConfigError
+        with pytest.raises(ConfigError, match="gains file's designs \\(smc\\)"):
+            CampaignSpec.create(d / "dispersions.toml", ["smc", str(d / "design.toml")], seed=0, runs=1)
 
     # init does not replace files unless told to
     assert main(["init", "--params", path, str(d)]) == 2

@@ -48,10 +48,66 @@ def test_section_states_the_summary_it_computed(store):
     plt.close("all")
 
 
-def test_without_a_store_the_section_says_how_to_make_one_and_a_bad_store_is_refused(tmp_path):
-    sec = render(ReportContext(sections=("campaign",)), compute(ReportContext(sections=("campaign",))))
+def test_without_a_campaign_for_the_robot_the_section_says_how_to_make_one_and_a_bad_store_is_refused(
+        robot_files, tmp_path):
+    ctx = ReportContext(params_path=str(robot_files["three_arms_two_links"]), sections=("campaign",))
+    res = compute(ctx)
+    assert res.summary is None and res.origin == ""           # the package's pack is the paper robot's
+    sec = render(ctx, res)
     assert "udesmc campaign run" in sec.markdown and "--campaign" in sec.markdown and not sec.figures
+    # the commands are this robot's: init writes its designs and a dispersion file around its scenario
+    assert f"udesmc init --params {robot_files['three_arms_two_links']} campaign-config" in sec.markdown
+    assert "--dispersions campaign-config/dispersions.toml --design campaign-config/design.toml" in sec.markdown
     r = subprocess.run([sys.executable, "-m", "udesmc", "report", "--section", "campaign", "--campaign",
                         str(tmp_path), "--out", str(tmp_path / "out")], capture_output=True, text=True, timeout=300)
     assert r.returncode == 2 and "--campaign" in r.stderr and "Traceback" not in r.stderr
     assert not (tmp_path / "out").exists()
+
+
+def test_the_default_report_shows_the_package_pack_and_checks_it_against_this_code():
+    """The embedded configuration gets the package's pack; its designs' worst runs are computed again and must
+    reproduce the packed rows (1e-6 relative)."""
+    from udesmc.report.campaign import SHIPPED
+    from udesmc.studies.campaign import summary
+
+    ctx = ReportContext(sections=("campaign",))
+    res = compute(ctx)
+    assert res.origin == "shipped" and res.spec.runs == res.summary.runs_present
+    c = res.check
+    assert c is not None and 1 <= len(c.runs) <= 3
+    assert c.agrees, c
+    sec = render(ctx, res)
+    assert f"udesmc/data/{SHIPPED}" in sec.markdown and "reproduce them" in sec.markdown
+    from udesmc.config import data_path
+    ref = summary(data_path(SHIPPED))
+    for name, d in ref.designs.items():
+        assert f"| `{name}` | {d.runs} | {100 * d.stable:.1f} % |" in sec.markdown
+    # a check that fails is said, not hidden
+    bad = dataclasses.replace(res, check=dataclasses.replace(c, agrees=False, max_relative_difference=0.5,
+                                                             worst={"run": 1, "design": "smc", "column": "rms_1"}))
+    assert "do not reproduce them" in render(ctx, bad).markdown
+    import matplotlib.pyplot as plt
+    plt.close("all")
+
+
+def test_the_accuracy_threshold_is_an_option_and_a_bad_one_is_refused(tmp_path):
+    """--campaign-accuracy sets the success threshold the section states and counts by; a bad value exits 2 first."""
+    from udesmc.config import data_path
+    from udesmc.report.campaign import SHIPPED
+    from udesmc.studies.campaign import summary
+
+    ctx = ReportContext(sections=("campaign",), campaign_accuracy=15.0)
+    sec = render(ctx, compute(ctx))
+    ref = summary(data_path(SHIPPED), accuracy_percent=15.0)
+    assert "is at most 15 %." in sec.markdown
+    for name, d in ref.designs.items():
+        assert f"| `{name}` | {d.runs} | {100 * d.stable:.1f} % | {100 * d.within_bounds:.1f} % | " \
+               f"{100 * d.success:.1f} % |" in sec.markdown
+    assert sec.data["summary"]["thresholds"]["accuracy_percent"] == 15.0
+    for bad in ("0", "-3", "nan"):
+        r = subprocess.run([sys.executable, "-m", "udesmc", "report", "--campaign-accuracy", bad, "--out",
+                            str(tmp_path / "out")], capture_output=True, text=True, timeout=300)
+        assert r.returncode == 2 and "--campaign-accuracy" in r.stderr and "Traceback" not in r.stderr, r.stderr
+    assert not (tmp_path / "out").exists()
+    import matplotlib.pyplot as plt
+    plt.close("all")

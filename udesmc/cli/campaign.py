@@ -1,4 +1,4 @@
-"""``udesmc campaign run|rerun|summary``: Monte Carlo robustness campaigns on Dask."""
+"""``udesmc campaign run|rerun|summary|pack``: Monte Carlo robustness campaigns on Dask."""
 
 from __future__ import annotations
 
@@ -33,7 +33,7 @@ def register(sub) -> None:
     r.set_defaults(func=_run)
 
     q = cmds.add_parser("rerun", help="reproduce one run of a campaign with its trajectory")
-    q.add_argument("--store", metavar="DIR", required=True)
+    q.add_argument("--store", metavar="DIR|PACK", required=True, help="campaign folder, or a pack (.npz)")
     q.add_argument("--run", type=int, required=True)
     q.add_argument("--design", required=True)
     q.add_argument("--plot", metavar="DIR", default=None, help="write the run's figures as PNG files into DIR")
@@ -41,13 +41,20 @@ def register(sub) -> None:
     q.set_defaults(func=_rerun)
 
     s = cmds.add_parser("summary", help="success rates, metric distributions, worst runs, failure drivers")
-    s.add_argument("--store", metavar="DIR", required=True)
+    s.add_argument("--store", metavar="DIR|PACK", required=True, help="campaign folder, or a pack (.npz)")
     s.add_argument("--accuracy", type=float, default=10.0, help="accuracy threshold on the worst joint's ratio (%%)")
     s.add_argument("--base-attitude-limit", type=float, default=0.5, help="largest max |theta_0| (rad)")
     s.add_argument("--saturation-limit", type=float, default=0.5, help="largest fraction of samples in saturation")
     s.add_argument("--plot", metavar="DIR", default=None, help="write the CDF figure as a PNG file into DIR")
     s.add_argument("--json", action="store_true", help="print one JSON document on stdout")
     s.set_defaults(func=_summary)
+
+    k = cmds.add_parser("pack", help="write a finished campaign's spec and rows into one .npz file (read with "
+                                     "numpy alone: summary, rerun, report --campaign)")
+    k.add_argument("--store", metavar="DIR", required=True, help="the campaign folder (every run present)")
+    k.add_argument("--out", metavar="FILE.npz", required=True, help="the pack to write (atomically)")
+    k.add_argument("--json", action="store_true", help="print one JSON document on stdout")
+    k.set_defaults(func=_pack)
 
 
 def _progress_bar():
@@ -95,12 +102,14 @@ def _run(args) -> int:
 
 
 def _rerun(args) -> int:
-    from ..studies.campaign import read_rows, rerun, run_row
+    from ..studies.campaign import open_campaign, rerun, run_row
 
     study = rerun(args.store, args.run, args.design)
     result = next(iter(study.results.values()))
     row = run_row(result, result.setup)
-    stored = [r for r in read_rows(args.store).to_pylist() if r["run"] == args.run and r["design"] == args.design]
+    cols = open_campaign(args.store).columns()
+    at = [k for k, (r, d) in enumerate(zip(cols["run"], cols["design"])) if int(r) == args.run and str(d) == args.design]
+    stored = [{c: _plain(v[at[0]]) for c, v in cols.items()}] if at else []
     same = None
     if stored:
         same = all(_same(stored[0][k], v) for k, v in row.items())
@@ -122,6 +131,26 @@ def _rerun(args) -> int:
         for f in files:
             print(f"wrote {Path(args.plot) / f}")
     return 0 if same is not False else 1
+
+
+def _plain(v):
+    """A numpy scalar of a row as the Python value a Parquet row gives (int, float, bool, str)."""
+    return v.item() if hasattr(v, "item") else v
+
+
+def _pack(args) -> int:
+    from ..studies.campaign import CampaignPack, pack
+
+    out = pack(args.store, args.out)
+    spec = CampaignPack(out).spec()
+    doc = {"pack": str(out), "runs": spec.runs, "designs": list(spec.designs), "seed": spec.seed,
+           "bytes": out.stat().st_size}
+    if args.json:
+        print_json(doc)
+    else:
+        print(f"wrote {out}: {spec.runs} runs x {len(spec.designs)} design(s), seed {spec.seed}, "
+              f"{doc['bytes'] / 1e6:.2f} MB")
+    return 0
 
 
 def _same(a, b) -> bool:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 from ._common import add_common, add_parser, check_output_dir, print_json
 
 __all__ = ["register", "run"]
@@ -15,13 +17,18 @@ def register(sub) -> None:
                    "Write the model, stability, tracking, design, blocks and campaign report (Markdown, JSON and\n"
                    "figures) for a robot, a scenario and designs into a folder. The folder is checked before anything\n"
                    "is computed. The design section shows a tuned design given with --tuned (udesmc tune --out, its\n"
-                   "record beside it); the campaign section summarises a campaign store given with --campaign.")
+                   "record beside it); the campaign section summarises a campaign store or pack given with --campaign,\n"
+                   "else the package's campaign pack where it belongs to the configuration.")
     add_common(p, params=True, gains=True, scenario=True, designs=True)
     p.add_argument("--out", default="reports", metavar="DIR", help="output folder (default: reports)")
     p.add_argument("--section", action="append", default=None, metavar="NAME",
                    help=f"only this section (repeatable): {', '.join(SECTIONS)}")
-    p.add_argument("--campaign", metavar="STORE", default=None,
-                   help="a campaign store (udesmc campaign run --store) for the campaign section")
+    p.add_argument("--campaign", metavar="STORE|PACK", default=None,
+                   help="a campaign store (udesmc campaign run --store) or pack (udesmc campaign pack) for the "
+                        "campaign section (default: the package's pack where it belongs to the configuration)")
+    p.add_argument("--campaign-accuracy", metavar="PCT", type=float, default=10.0,
+                   help="the campaign section's accuracy threshold on each run's worst joint's Table 5 ratio "
+                        "(%%, default 10)")
     p.add_argument("--tuned", metavar="FILE", action="append", default=None,
                    help="a tuned design file (udesmc tune --out FILE, with FILE's .json record beside it) for the "
                         "design section (repeatable); default the package's ones for the embedded configuration")
@@ -40,15 +47,20 @@ def run(args) -> int:
         if s not in SECTIONS:
             raise ConfigError("", "--section", s, f"must be one of {', '.join(SECTIONS)}")
     check_output_dir(args.out, "--out")
+    if not (math.isfinite(args.campaign_accuracy) and args.campaign_accuracy > 0):
+        raise ConfigError("", "--campaign-accuracy", args.campaign_accuracy, "must be a finite percentage > 0")
     if args.campaign is not None:
         from pathlib import Path
 
-        if not (Path(args.campaign) / "campaign.json").is_file():
-            raise ConfigError("", "--campaign", args.campaign, "is not a campaign store (no campaign.json in it)")
+        c = Path(args.campaign)
+        if not ((c / "campaign.json").is_file() or (c.suffix == ".npz" and c.is_file())):
+            raise ConfigError("", "--campaign", args.campaign,
+                              "is not a campaign store (no campaign.json in it) nor a campaign pack (.npz)")
     import matplotlib
     matplotlib.use("Agg")
     ctx = ReportContext(params_path=args.params, gains_path=args.gains, scenario_path=args.scenario,
                         design_paths=tuple(args.design or ()), sections=sections, campaign_store=args.campaign,
+                        campaign_accuracy=args.campaign_accuracy,
                         tuned_paths=tuple(args.tuned or ()))
     if args.tuned and "design" in sections:
         _ = ctx.tuned                          # read and checked before anything is computed

@@ -48,7 +48,8 @@ from .robot import RobotParams
 from .scenario import Scenario
 
 __all__ = ["Distribution", "Dispersion", "Dispersions", "Draw", "QUANTITIES", "RESERVED", "DISTRIBUTIONS",
-           "load_dispersions", "parse_dispersions", "dispersions_from_text", "input_columns", "DEFAULT_DISPERSIONS_FILE"]
+           "load_dispersions", "parse_dispersions", "dispersions_from_text", "dispersions_around", "input_columns",
+           "DEFAULT_DISPERSIONS_FILE"]
 
 DEFAULT_DISPERSIONS_FILE = "dispersions.toml"
 DISTRIBUTIONS = ("uniform", "normal", "truncated_normal", "log_uniform")
@@ -573,6 +574,48 @@ def load_dispersions(path: str | Path | None = None) -> Dispersions:
     """
     data, source = read_toml(path, DEFAULT_DISPERSIONS_FILE)
     return parse_dispersions(data, source, Path(source).read_bytes().decode("utf-8"))
+
+
+def dispersions_around(robot: str | None, scenario: str, title: str) -> str:
+    """The text of a dispersion file with the embedded one's draws around another robot and scenario.
+
+    The quantities and distributions of ``udesmc/data/dispersions.toml`` (relative draws multiply the
+    scenario's true plant, so they fit any robot), under a header naming `robot` and `scenario`
+    (:func:`udesmc.cli.init` writes it beside the scenario and designs it derives for a robot).
+
+    Parameters
+    ----------
+    robot : str or None
+        The robot file (as the ``robot`` key: relative to the file written, or absolute); None for
+        the embedded dual arm.
+    scenario : str
+        The scenario file (as the ``scenario`` key).
+    title : str
+        The first comment line and the file's ``name``.
+
+    Returns
+    -------
+    str
+        TOML text that :func:`dispersions_from_text` accepts.
+
+    Examples
+    --------
+    >>> from udesmc.config.dispersions import dispersions_around, dispersions_from_text
+    >>> text = dispersions_around(None, "scenario.toml", "around my scenario")
+    >>> 'scenario = "scenario.toml"' in text and "[link_mass]" in text
+    True
+    """
+    import json
+
+    from . import data_path
+
+    body = data_path(DEFAULT_DISPERSIONS_FILE).read_text(encoding="utf-8")
+    tables = body[body.index("\n[") + 1:]                 # the quantities, from the first table on
+    head = [f"# {title}", "# The embedded dispersions' draws (udesmc/data/dispersions.toml), written by udesmc init.",
+            f"name = {json.dumps(title)}", f"scenario = {json.dumps(scenario)}"]
+    if robot is not None:
+        head.append(f"robot = {json.dumps(str(robot))}")
+    return "\n".join(head) + "\n\n" + tables
 
 
 def dispersions_from_text(text: str, source: str) -> Dispersions:

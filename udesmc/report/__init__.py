@@ -47,6 +47,9 @@ class ReportContext:
     campaign_store : str, optional
         A campaign store (``udesmc campaign run --store``) the campaign section summarises; without it
         that section says how to make one.
+    campaign_accuracy : float
+        The campaign section's accuracy threshold (%): a run succeeds when its worst joint's Table 5 ratio
+        is at most this (besides staying stable and within the limits); default 10.
     tuned_paths : tuple of str
         Tuned design files (``udesmc tune --out``, each with its record beside it) the design section shows;
         without them the package's tuned designs where they belong to the robot and scenario
@@ -63,6 +66,8 @@ class ReportContext:
     #: section reads :attr:`designs` (a gains file given with ``--gains`` is still checked).
     gains_required: bool = False
     campaign_store: str | None = None
+    #: The campaign section's accuracy threshold on a run's worst joint's Table 5 ratio (%).
+    campaign_accuracy: float = 10.0
     tuned_paths: tuple[str, ...] = ()
 
     @cached_property

@@ -22,7 +22,7 @@ __all__ = ["code_hash", "cached", "SIMULATION_CODE"]
 SIMULATION_CODE = (
     ("udesmc.control", ("controllers.py", "estimator.py", "observer.py", "ude.py", "smc.py", "bank.py",
                         "allocation.py")),
-    ("udesmc.sim", ("engine.py", "compiled.py", "closed_loop.c", "loop.py", "pyloop.py", "to_c.py", "continuous.py",
+    ("udesmc.sim", ("engine.py", "compiled.py", "loop.py", "pyloop.py", "to_c.py", "continuous.py",
                     "decoupled.py", "scenario.py", "results.py", "design.py", "metrics.py")),
     ("udesmc.model", ("nominal.py",)), ("udesmc.config", ("reference.py",)))
 

@@ -1,13 +1,16 @@
-"""Report section "campaign": a Monte Carlo campaign's outcome per design, from its store.
+"""Report section "campaign": a Monte Carlo campaign's outcome per design, from its store or pack.
 
 The campaign is what ``udesmc campaign run`` computed (its own robot, scenario, dispersions and
-designs, held in the store); the section reads it (``udesmc report --campaign STORE``) and states what
-it shows: per design the success rate (stable; inside the base-attitude and saturation limits; worst
-joint's Table 5 ratio within the accuracy threshold), the quantiles of each joint's ratio, the worst
-runs with their drawn inputs, and which dispersed quantity drives the outcome (Spearman's rank
-correlation). Computed first (:func:`compute`: :func:`udesmc.studies.campaign.summary` and
-:class:`~udesmc.studies.report_data.CampaignFindings`), then rendered (:func:`render`). Without a store
-the section says how to make one.
+designs, held in the store); the section reads it (``udesmc report --campaign STORE``, or a pack
+written by ``udesmc campaign pack``), else the package's pack (:data:`SHIPPED`) where its robot,
+scenario and gains are the report's, and states what it shows: per design the success rate (stable;
+inside the base-attitude and saturation limits; worst joint's Table 5 ratio within the accuracy
+threshold), the quantiles of each joint's ratio, the worst runs with their drawn inputs, and which
+dispersed quantity drives the outcome (Spearman's rank correlation). It also computes the worst runs
+again with this code (:func:`udesmc.studies.campaign.verify`) and says whether they reproduce the
+stored rows. Computed first (:func:`compute`: :func:`udesmc.studies.campaign.summary` and
+:class:`~udesmc.studies.report_data.CampaignFindings`), then rendered (:func:`render`). Without a
+campaign the section says how to make one.
 """
 
 from __future__ import annotations
@@ -18,10 +21,16 @@ import numpy as np
 
 from .writer import Section, figure_ref
 
-__all__ = ["build", "compute", "render", "CampaignResult"]
+__all__ = ["build", "compute", "render", "CampaignResult", "SHIPPED"]
 
 NAME = "campaign"
 TITLE = "Monte Carlo campaign: the designs over dispersed plants and scenarios"
+#: The package's campaign pack (in ``udesmc/data``): the paper's three designs, the report's sound design and
+#: the shipped tuned designs over 1000 draws of the embedded dispersions (see the README for its command).
+SHIPPED = "campaign/paper-1000.npz"
+#: The most runs computed again to check a campaign (its designs' worst runs, each run with every design).
+VERIFY_RUNS = 3
+_CODE = (("udesmc.studies", ("campaign.py",)), ("udesmc.config", ("dispersions.py", "design.py")))
 
 
 @dataclass
@@ -31,19 +40,72 @@ class CampaignResult:
     Attributes
     ----------
     summary : CampaignSummary or None
-        None without a store.
+        None without a campaign.
     findings : CampaignFindings or None
     spec : CampaignSpec or None
-        The store's campaign.
+        The campaign's spec.
+    origin : str
+        ``"given"`` (``--campaign``), ``"shipped"`` (the package's pack) or ``""`` (none).
+    check : CampaignCheck or None
+        Its worst runs computed again with this code.
     """
 
     summary: object
     findings: object
     spec: object
+    origin: str = ""
+    check: object = None
+
+
+def shipped_pack(ctx):
+    """The package's campaign pack when its robot, scenario and gains are the context's, else None.
+
+    Parameters
+    ----------
+    ctx : ReportContext
+
+    Returns
+    -------
+    CampaignPack or None
+    """
+    import dataclasses
+
+    from ..config import data_path
+    from ..studies.campaign import CampaignPack, campaign_config
+
+    path = data_path(SHIPPED)
+    if not path.is_file():
+        return None
+    pk = CampaignPack(path)
+    cfg = campaign_config(pk.spec())
+    def same(a, b):                                       # the values, wherever the files came from
+        return dataclasses.replace(a, source="") == dataclasses.replace(b, source="")
+
+    belongs = (same(cfg.robot_params, ctx.robot.params) and same(cfg.scenario, ctx.scenario)
+               and same(cfg.gains, ctx.gains))
+    return pk if belongs else None
+
+
+def _verify(camp, runs, folder=None):
+    """(CampaignCheck, from_cache) of the campaign's `runs` computed again, kept in the report's cache."""
+    import hashlib
+    from pathlib import Path
+
+    from ..model.numeric import code_version
+    from ..studies.campaign import CampaignPack, verify
+    from .cache import SIMULATION_CODE, cached, code_hash
+
+    if isinstance(camp, CampaignPack):
+        what = hashlib.sha256(Path(camp.root).read_bytes()).hexdigest()
+    else:                                    # a store: its spec and the names and sizes of its chunk files
+        spec = camp.spec()
+        what = repr((spec.key, sorted((p.name, p.stat().st_size) for p in camp.chunks(spec).values())))
+    key = repr((what, tuple(runs), code_version(), code_hash(SIMULATION_CODE + _CODE)))
+    return cached("campaign_check", key, lambda: verify(camp, runs), folder)
 
 
 def compute(ctx, progress=None) -> CampaignResult:
-    """The summary and verdicts of the context's campaign store (``ctx.campaign_store``), or an empty result.
+    """The summary, verdicts and check of the context's campaign (``ctx.campaign_store``, else :func:`shipped_pack`).
 
     Parameters
     ----------
@@ -57,23 +119,33 @@ def compute(ctx, progress=None) -> CampaignResult:
     Raises
     ------
     ConfigError
-        For a folder that holds no campaign, or without the ``udesmc[campaign]`` extra (naming it).
+        For a folder or file that holds no campaign, or, for a store, without the ``udesmc[campaign]``
+        extra (naming it).
     """
-    store = getattr(ctx, "campaign_store", None)
-    if store is None:
-        return CampaignResult(None, None, None)
     from ..errors import ConfigError
+    from ..studies.campaign import open_campaign, summary
+    from ..studies.report_data import campaign_findings
 
-    try:
-        from ..studies.campaign import CampaignStore, summary
-        from ..studies.report_data import campaign_findings
-    except ModuleNotFoundError as exc:         # pragma: no cover - the extra is in the test install
-        raise ConfigError("", "--campaign", str(store), f"needs the campaign extra ({exc.name}): "
-                          "pip install 'udesmc[campaign]'") from None
+    given = ctx.campaign_store
+    camp = open_campaign(given) if given is not None else shipped_pack(ctx)
+    if camp is None:
+        return CampaignResult(None, None, None)
     if progress:
-        progress("reading the campaign store", 0, 1)
-    s = summary(store)
-    return CampaignResult(s, campaign_findings(s), CampaignStore(store).spec())
+        progress("reading the campaign", 0, 2)
+    try:
+        s = summary(camp, accuracy_percent=ctx.campaign_accuracy)
+    except ModuleNotFoundError as exc:         # pragma: no cover - the extra is in the test install
+        raise ConfigError("", "--campaign", str(given), f"needs the campaign extra ({exc.name}): "
+                          "pip install 'udesmc[campaign]'") from None
+    worst = []
+    for d in s.designs.values():
+        for w in d.worst[:1]:
+            if w["run"] not in worst:
+                worst.append(w["run"])
+    if progress:
+        progress("computing its worst runs again", 1, 2)
+    check = _verify(camp, worst[:VERIFY_RUNS])[0] if worst else None
+    return CampaignResult(s, campaign_findings(s), camp.spec(), "given" if given is not None else "shipped", check)
 
 
 def _pct(x: float) -> str:
@@ -95,18 +167,52 @@ def render(ctx, res: CampaignResult) -> Section:
     from .format import table
 
     if res.summary is None:
-        md = ["No campaign store was given. A campaign runs the designs over plants and scenarios drawn from a "
-              "dispersion file, for example the paper's three and the report's sound design over 1000 draws:", "",
-              "    udesmc campaign run --dispersions udesmc/data/dispersions.toml --design smc pd-ude smc-ude "
-              "reports/designs/sound-coupled-h0.toml --runs 1000 --seed 1 --store campaign", "",
-              "then `udesmc report --campaign campaign` writes this section from it."]
+        params = "" if ctx.params_path is None else f" --params {ctx.params_path}"
+        md = ["No campaign was given, and the package's campaign pack belongs to another robot, scenario or gains. "
+              "A campaign runs designs over plants and scenarios drawn from a dispersion file; for this report's "
+              "robot:", "",
+              f"    udesmc init{params} campaign-config",
+              "    udesmc campaign run --dispersions campaign-config/dispersions.toml --design "
+              "campaign-config/design.toml --runs 1000 --seed 1 --store campaign", "",
+              "`udesmc init` writes the scenario and designs it derives for the robot and a dispersion file of the "
+              "package's draws around them (edit its `scenario` key for a scenario of your own); more design files, "
+              "such as this report's `designs/*.toml` or a `udesmc tune` result, are more `--design` arguments. "
+              f"Then `udesmc report{params} --campaign campaign` writes this section from it (or from "
+              "`udesmc campaign pack --store campaign --out campaign.npz`, read without the campaign extra)."]
         return Section(NAME, TITLE, "\n".join(md), {}, {"store": None}, findings=None)
     from ..model.summary import display_source
 
     s, f, spec = res.summary, res.findings, res.spec
     t = s.thresholds
     src = {k: display_source(str(v)) for k, v in spec.sources.items()}
-    md = [f"Campaign `{display_source(s.store)}`: {s.runs_present} of {s.runs} runs present, seed {s.seed}; robot "
+    md = []
+    if res.origin == "shipped":
+        from ..studies.campaign import DESIGN_NAMES
+
+        files = [display_source(x) for x in spec.sources.get("design_file", "").split(", ") if x]
+        md += [f"The package's campaign pack (`udesmc/data/{SHIPPED}`), whose robot, scenario and gains are this "
+               "report's. It was written by", "",
+               f"    udesmc campaign run --dispersions {src.get('dispersions', '?')} --design "
+               + " ".join([d for d in spec.designs if d in DESIGN_NAMES] + files)
+               + f" --runs {spec.runs} --seed {spec.seed} --store campaign",
+               "    udesmc campaign pack --store campaign --out campaign.npz", ""]
+    c = res.check
+    if c is not None:
+        runs = f"run{'s' if len(c.runs) > 1 else ''} " + ", ".join(str(r) for r in c.runs)
+        code = ("by this code" if c.same_code else
+                f"by udesmc {c.computed_by}, another code version than this one")
+        if c.agrees:
+            md += [f"Its rows were computed {code}. The designs' worst runs ({runs}, every design), computed again here "
+                   f"by this code, reproduce them: largest relative difference {c.max_relative_difference:.2g} "
+                   f"(tolerance {c.tolerance:g}).", ""]
+        else:
+            where = c.worst
+            md += [f"**Its rows were computed {code}, and the designs' worst runs ({runs}), computed again here by "
+                   f"this code, do not reproduce them**: largest relative difference {c.max_relative_difference:.3g} "
+                   f"(run {where.get('run')}, `{where.get('design')}`, `{where.get('column')}`; tolerance "
+                   f"{c.tolerance:g}). The numbers below are the campaign's, not this code's; run the campaign again "
+                   "for this code's.", ""]
+    md += [f"Campaign `{display_source(s.store)}`: {s.runs_present} of {s.runs} runs present, seed {s.seed}; robot "
           f"`{src.get('robot', '?')}`, scenario `{src.get('scenario', '?')}`, dispersions "
           f"`{src.get('dispersions', '?')}`. Each run draws its plant and scenario from "
           "`SeedSequence(seed, spawn_key=(run, quantity))`; every design runs on the same draws. A run succeeds "
@@ -126,6 +232,14 @@ def render(ctx, res: CampaignResult) -> Section:
               else f"No design succeeds on any run (worst joint within {t['accuracy_percent']:g} %; what the torque "
                    "limit allows on the report's own configuration is in tracking.md).")
     md.append("")
+    if f.share_within:
+        ths = list(next(iter(f.share_within.values())))
+        md += ["Share of the runs whose worst joint's Table 5 ratio is at most each threshold (a diverged run is above "
+               "every one), and the 95th percentile of the worst ratio:", "",
+               table(["design"] + [f"<= {x} %" for x in ths] + ["95th percentile"],
+                     [[f"`{name}`"] + [_pct(f.share_within[name][x]) for x in ths]
+                      + [f"{f.worst_q95_percent[name]:.3g} %" if np.isfinite(f.worst_q95_percent[name]) else "-"]
+                      for name in s.designs]), ""]
     md.append(f"![CDF of the Table 5 ratio]({figure_ref(NAME, 'cdf')})")
     md.append("")
     for name, d in s.designs.items():
@@ -152,7 +266,8 @@ def render(ctx, res: CampaignResult) -> Section:
                    "ranks worst), largest first:", "",
                    table(["input", "rho", "p-value"], [[f"`{dr['input']}`", f"{dr['rho']:+.3f}", f"{dr['p_value']:.3g}"]
                                                        for dr in d.drivers[:6]]), ""]
-    data = {"summary": s.to_dict(), "findings": f.to_dict()}
+    data = {"summary": {**s.to_dict(), "store": display_source(s.store)}, "findings": f.to_dict(), "origin": res.origin,
+            "check": None if c is None else c.to_dict()}
     return Section(NAME, TITLE, "\n".join(md), {"cdf": s.plot().figure}, data, findings=f)
 
 

@@ -1,5 +1,5 @@
 """``reports/index.md``: what the report found first (the paper's claims with their verdicts), then the design
-that works and the tuned design, then the sections. Formatting only: the verdicts come from
+that works, the tuned designs and the designs over dispersed plants (the campaign), then the sections. Formatting only: the verdicts come from
 :func:`udesmc.studies.report_data.claims`."""
 
 from __future__ import annotations
@@ -106,6 +106,16 @@ def render_index(ctx, sections, titles: dict, order) -> str:
                   + ("" if d.robust_within_bounds else ", some run leaving the bounds")
                   + "; coupled-loop margin " + num(d.worst_margin_1_s, "{:.3g}") + " 1/s on every plant. Details: "
                   "[design.md](design.md).", ""]
+    camp = found.get("campaign")
+    if camp is not None and camp.share_within:
+        lines += ["## Over dispersed plants", "",
+                  "The campaign section's designs over its draws of plant and scenario "
+                  "([campaign.md](campaign.md)): the worst joint's Table 5 ratio per run.", "",
+                  table(["design", "median", "95th percentile", "runs at most 15 %", "success"],
+                         [[f"`{n}`", num(camp.median_worst_percent[n], "{:.3g}") + " %",
+                           num(camp.worst_q95_percent[n], "{:.3g}") + " %",
+                           num(100 * camp.share_within[n].get("15", float("nan")), "{:.1f}") + " %",
+                           num(100 * camp.success[n], "{:.1f}") + " %"] for n in camp.success]), ""]
     lines += ["## Sections", ""]
     lines += [f"- [{titles[name]}]({name}.md)" for name in order if name in titles]
     return "\n".join(lines) + "\n"

@@ -48,7 +48,7 @@ from ..config.scenario import DEFAULT_SCENARIO_FILE, parse_scenario
 from ..errors import ConfigError
 from ..util import PlotResult, atomic_write_bytes, atomic_write_text
 
-__all__ = ["CampaignSpec", "CampaignStore", "CampaignRun", "CampaignSummary", "DesignSummary", "run_campaign",
+__all__ = ["CampaignSpec", "CampaignStore", "CampaignPack", "open_campaign", "pack", "verify", "CampaignCheck", "campaign_config", "CampaignRun", "CampaignSummary", "DesignSummary", "run_campaign",
            "evaluate_chunk", "build_designs", "local_cluster", "dask_client", "rerun", "summary", "read_rows", "run_row", "code_version",
            "DESIGN_NAMES", "METRICS"]
 
@@ -161,6 +161,7 @@ class CampaignSpec:
         """
         disp = dispersions if isinstance(dispersions, Dispersions) else load_dispersions(dispersions)
         from ..config.design import design_to_toml, load_designs
+        from ..model.summary import display_source
 
         given = tuple(str(d) for d in designs)
         if not given:
@@ -182,12 +183,13 @@ class CampaignSpec:
             raise ConfigError("", "seed", seed, "must be an integer >= 0")
         if isinstance(runs, bool) or not isinstance(runs, (int, np.integer)) or runs < 1:
             raise ConfigError("", "runs", runs, "must be an integer >= 1")
-        texts, sources = {}, {"dispersions": disp.source}
+        texts, sources = {}, {"dispersions": display_source(disp.source)}
         if files:
-            sources["design_file"] = ", ".join(sorted({x.source for x in files}))
+            sources["design_file"] = ", ".join(sorted({display_source(x.source) for x in files}))
         for key, default in (("scenario", DEFAULT_SCENARIO_FILE), ("robot", DEFAULT_ROBOT_FILE),
                              ("gains", DEFAULT_GAINS_FILE)):
             texts[key], sources[key] = _file_text(getattr(disp, key), default)
+            sources[key] = display_source(sources[key])      # the package's files by their place in it
         spec = cls(dispersions=disp.text, designs=designs, seed=int(seed), runs=int(runs), version=code_version(),
                    design_file=design_to_toml(files) if files else "", sources=sources, **texts)
         cfg = _config(spec)
@@ -310,6 +312,26 @@ def _parse(text: str, source: str, parse):
     return parse(data, source)
 
 
+def campaign_config(spec: CampaignSpec):
+    """A spec's files parsed: ``robot_params``, ``scenario``, ``gains``, ``dispersions``, ``plant``, ``file_designs``.
+
+    Parameters
+    ----------
+    spec : CampaignSpec
+
+    Returns
+    -------
+    object
+        The parsed configuration (attributes as named above).
+
+    Raises
+    ------
+    ConfigError
+        If a file of the spec does not parse (naming it).
+    """
+    return _config(spec)
+
+
 def _config(spec: CampaignSpec) -> _Config:
     src = spec.sources
     disp = dispersions_from_text(spec.dispersions, src.get("dispersions", "<dispersions>"))
@@ -319,9 +341,14 @@ def _config(spec: CampaignSpec) -> _Config:
     from ..sim.scenario import scaled_params
 
     plant = scaled_params(params, scenario)           # what the draws disperse; the payload comes after
-    if scenario.n_joints != params.n_joints or gains.n_joints != params.n_joints:
+    if scenario.n_joints != params.n_joints:
         raise ConfigError(src.get("scenario", "<scenario>"), "n_joints", scenario.n_joints,
-                          f"the robot has {params.n_joints} joints and the gains {gains.n_joints}")
+                          f"the robot has {params.n_joints} joints")
+    named = [d for d in spec.designs if d in DESIGN_NAMES]
+    if named and gains.n_joints != params.n_joints:          # only the gains file's designs read it
+        raise ConfigError(src.get("gains", "<gains>"), "n_joints", gains.n_joints,
+                          f"the robot has {params.n_joints} joints, so the gains file's designs "
+                          f"({', '.join(named)}) cannot run on it; give design files instead")
     files = {}
     if spec.design_file:
         from ..config.design import parse_designs
@@ -702,6 +729,17 @@ class CampaignStore:
             mask[lo:hi] = True
         return mask
 
+    def columns(self) -> dict:
+        """Every row's columns (:func:`read_rows`), sorted by run then design: ``{column: ndarray}``.
+
+        Returns
+        -------
+        dict
+            The campaign's columns (its schema, :func:`run_row`).
+        """
+        table = read_rows(self)
+        return {n: table.column(n).to_numpy(zero_copy_only=False) for n in table.column_names}
+
     def write(self, lo: int, hi: int, table) -> Path:
         """Write the rows of runs [lo, hi) atomically.
 
@@ -769,6 +807,169 @@ def read_rows(store):
     order = {d: k for k, d in enumerate(spec.designs)}
     key = table.column("run").to_numpy() * len(order) + np.array([order[d] for d in table.column("design").to_pylist()])
     return table.take(pa.array(np.argsort(key, kind="stable")))
+
+
+#: A campaign pack's file suffix, and the array that holds its spec.
+PACK_SUFFIX = ".npz"
+_PACK_SPEC = "udesmc_campaign_spec"
+
+
+class CampaignPack:
+    """A finished campaign in one file: its spec and every row (:func:`pack`), read with numpy alone.
+
+    :func:`summary`, :func:`rerun` and the report's campaign section read a pack as they read a
+    store (:func:`open_campaign`), so a campaign's outcome can be kept, shipped and reported without
+    the campaign extra (pyarrow). The package ships one for its embedded configuration
+    (``udesmc/data/campaign/``).
+
+    Parameters
+    ----------
+    path : str or Path
+        The ``.npz`` file (read when a method needs it).
+    """
+
+    def __init__(self, path):
+        self.root = Path(path)
+        self.spec_path = self.root
+        self._arrays = self._spec = self._columns = None        # read once: a pack does not change
+
+    def _load(self) -> dict:
+        if self._arrays is None:
+            import zipfile
+
+            if not self.root.is_file():
+                raise file_error(str(self.root), "no such campaign pack")
+            if not zipfile.is_zipfile(self.root):
+                raise file_error(str(self.root), "not a campaign pack (not a .npz archive: `udesmc campaign pack` "
+                                                 "writes one)")
+            try:
+                with np.load(self.root, allow_pickle=False) as z:
+                    arrays = {k: z[k] for k in z.files}
+            except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
+                raise file_error(str(self.root), f"not a campaign pack ({exc})") from None
+            if _PACK_SPEC not in arrays:
+                raise file_error(str(self.root), f"not a campaign pack (no {_PACK_SPEC!r} in it)")
+            self._arrays = arrays
+        return self._arrays
+
+    def spec(self) -> CampaignSpec:
+        """The packed spec.
+
+        Returns
+        -------
+        CampaignSpec
+
+        Raises
+        ------
+        ConfigError
+            If the file is not a campaign pack or its spec is malformed (naming the file).
+        """
+        if self._spec is None:
+            try:
+                d = json.loads(str(self._load()[_PACK_SPEC]))
+            except json.JSONDecodeError as exc:
+                raise file_error(str(self.root), f"its spec is not JSON ({exc})") from None
+            self._spec = CampaignSpec.from_dict(d, str(self.root))
+        return self._spec
+
+    def columns(self) -> dict:
+        """Every row's columns, sorted by run then design: ``{column: ndarray}``.
+
+        Returns
+        -------
+        dict
+            The campaign's columns (its schema, :func:`run_row`), strings as numpy unicode arrays.
+
+        Raises
+        ------
+        ConfigError
+            If a column of the campaign's schema is missing, or the columns differ in length.
+        """
+        if self._columns is None:
+            arrays, out = self._load(), {}
+            for name, _ in _columns(self.spec()):
+                if name not in arrays:
+                    raise ConfigError(str(self.root), name, None, "the pack lacks this column of its campaign")
+                out[name] = arrays[name]
+            if len({len(v) for v in out.values()}) > 1:
+                raise ConfigError(str(self.root), "columns", None, "the pack's columns differ in length")
+            self._columns = out
+        return self._columns
+
+    def done(self, spec: CampaignSpec) -> np.ndarray:
+        """Boolean (runs,): the runs the pack holds.
+
+        Parameters
+        ----------
+        spec : CampaignSpec
+            The campaign (:meth:`spec`).
+
+        Returns
+        -------
+        ndarray of bool (spec.runs,)
+        """
+        mask = np.zeros(spec.runs, dtype=bool)
+        mask[np.asarray(self.columns()["run"], dtype=int)] = True
+        return mask
+
+
+def open_campaign(path):
+    """A campaign by its path: a pack (a ``.npz`` file, :class:`CampaignPack`) or a store folder (:class:`CampaignStore`).
+
+    Parameters
+    ----------
+    path : str, Path, CampaignStore or CampaignPack
+        An object already opened is returned as it is.
+
+    Returns
+    -------
+    CampaignStore or CampaignPack
+    """
+    if isinstance(path, (CampaignStore, CampaignPack)):
+        return path
+    p = Path(path)
+    return CampaignPack(p) if p.suffix == PACK_SUFFIX and not p.is_dir() else CampaignStore(p)
+
+
+def pack(store, path) -> Path:
+    """Write a finished campaign's spec and rows into one file (atomically): a :class:`CampaignPack`.
+
+    Parameters
+    ----------
+    store : str, Path or CampaignStore
+        The campaign folder; every run must be present.
+    path : str or Path
+        The pack to write; must end in ``.npz``.
+
+    Returns
+    -------
+    Path
+        `path`.
+
+    Raises
+    ------
+    ConfigError
+        If `path` does not end in ``.npz``, the folder holds no campaign, or runs are missing.
+    """
+    import io
+
+    out = Path(path)
+    if out.suffix != PACK_SUFFIX:
+        raise ConfigError("", "--out", str(path), f"a campaign pack's name ends in {PACK_SUFFIX}")
+    st = store if isinstance(store, CampaignStore) else CampaignStore(store)
+    spec = st.spec()
+    have = int(st.done(spec).sum())
+    if have < spec.runs:
+        raise ConfigError(str(st.root), "runs", have, f"the store holds {have} of its {spec.runs} runs; finish the "
+                                                      "campaign (run its command again) before packing it")
+    cols = st.columns()
+    arrays = {name: (np.asarray(cols[name], dtype=str) if kind == "string" else np.asarray(cols[name], dtype=kind))
+              for name, kind in _columns(spec)}
+    arrays[_PACK_SPEC] = np.array(json.dumps(spec.to_dict(), sort_keys=True))
+    buf = io.BytesIO()
+    np.savez_compressed(buf, **arrays)
+    atomic_write_bytes(out, buf.getvalue())
+    return out
 
 
 # -- running ------------------------------------------------------------------------------------
@@ -1026,12 +1227,12 @@ def _run_dask(spec, plan, client, n_workers, store_one) -> int:
 
 # -- one run again ------------------------------------------------------------------------------
 def rerun(store, run: int, design: str):
-    """Reproduce run `run` of `design` from a store, with its full trajectory.
+    """Reproduce run `run` of `design` from a store or pack, with its full trajectory.
 
     Parameters
     ----------
-    store : str, Path or CampaignStore
-        The campaign folder.
+    store : str, Path, CampaignStore or CampaignPack
+        The campaign folder, or a pack (:func:`open_campaign`).
     run : int
         The run i, in [0, runs).
     design : str
@@ -1048,7 +1249,7 @@ def rerun(store, run: int, design: str):
     ConfigError
         If the run or design is not in the campaign, or the code differs from the store's.
     """
-    st = store if isinstance(store, CampaignStore) else CampaignStore(store)
+    st = open_campaign(store)
     spec = st.spec()
     if isinstance(run, bool) or not isinstance(run, (int, np.integer)) or not 0 <= run < spec.runs:
         raise ConfigError(str(st.spec_path), "run", run, f"must be an integer in [0, {spec.runs - 1}]")
@@ -1056,6 +1257,105 @@ def rerun(store, run: int, design: str):
         raise ConfigError(str(st.spec_path), "design", design, f"the campaign ran {', '.join(spec.designs)}")
     _, _, studies = _run_one(_context(spec), int(run), design)
     return studies[design]
+
+
+#: Largest relative difference between a stored row and the same run computed again that :func:`verify` accepts.
+VERIFY_TOLERANCE = 1e-6
+
+
+@dataclass(frozen=True)
+class CampaignCheck:
+    """What :func:`verify` found: stored rows against the same runs computed again by this code.
+
+    Attributes
+    ----------
+    runs : tuple of int
+        The runs computed again (every design of each).
+    computed_by : str
+        The code version that computed the stored rows.
+    same_code : bool
+        Whether that is this code's version (:func:`code_version`).
+    max_relative_difference : float
+        Largest relative difference over the metric columns of those rows (0: bitwise equal).
+    worst : dict
+        Where it is: ``run``, ``design``, ``column``.
+    tolerance : float
+        :data:`VERIFY_TOLERANCE`.
+    agrees : bool
+        Same divergence verdicts, and ``max_relative_difference <= tolerance``.
+    """
+
+    runs: tuple
+    computed_by: str
+    same_code: bool
+    max_relative_difference: float
+    worst: dict
+    tolerance: float
+    agrees: bool
+
+    def to_dict(self) -> dict:
+        """Plain-data form (JSON-ready).
+
+        Returns
+        -------
+        dict
+        """
+        d = dataclasses.asdict(self)
+        d["runs"] = list(self.runs)
+        return d
+
+
+def verify(store, runs) -> CampaignCheck:
+    """Compute runs of a campaign again with this code and compare their rows with the stored ones.
+
+    The runs are drawn from the stored spec as the campaign drew them and evaluated through the
+    same batched loop (:func:`evaluate_chunk`), every design; where the stored rows came from other
+    code (another :func:`code_version`), they are computed by this code all the same, which is what
+    the comparison tells: whether the stored outcome is still this code's.
+
+    Parameters
+    ----------
+    store : str, Path, CampaignStore or CampaignPack
+        The campaign (:func:`open_campaign`).
+    runs : iterable of int
+        The runs to compute again, each held by the campaign.
+
+    Returns
+    -------
+    CampaignCheck
+
+    Raises
+    ------
+    ConfigError
+        If a run is not held by the campaign.
+    """
+    st = open_campaign(store)
+    spec = st.spec()
+    runs = tuple(sorted({int(i) for i in runs}))
+    held = st.done(spec)
+    for i in runs:
+        if not (0 <= i < spec.runs and held[i]):
+            raise ConfigError(str(st.spec_path), "run", i, "is not held by the campaign")
+    cols = st.columns()
+    mine = code_version()
+    now = evaluate_chunk(dataclasses.replace(spec, version=mine), runs)
+    index = {(int(r), str(d)): k for k, (r, d) in enumerate(zip(cols["run"], cols["design"]))}
+    K = sum(_config(spec).robot_params.structure)
+    metric = [f"{stem}_{j + 1}" for stem in METRICS for j in range(K)] + ["base_attitude_max", "diverged_at", "t_end"]
+    worst, where, same_verdicts = 0.0, {}, True
+    for row in now:
+        k = index[(row["run"], row["design"])]
+        same_verdicts &= bool(cols["diverged"][k]) == bool(row["diverged"])
+        for c in metric:
+            a, b = float(cols[c][k]), float(row[c])
+            if math.isnan(a) and math.isnan(b):
+                continue
+            d = abs(a - b) / max(abs(a), abs(b)) if a != b else 0.0
+            if not d <= worst:
+                worst, where = (math.inf if math.isnan(d) else d), {"run": row["run"], "design": row["design"], "column": c}
+    return CampaignCheck(runs=runs, computed_by=spec.version, same_code=spec.version == mine,
+                         max_relative_difference=worst, worst=where, tolerance=VERIFY_TOLERANCE,
+                         agrees=same_verdicts and worst <= VERIFY_TOLERANCE)
 
 
 # -- summary ------------------------------------------------------------------------------------
@@ -1201,8 +1501,8 @@ def summary(store, *, accuracy_percent: float = 10.0, base_attitude_limit: float
 
     Parameters
     ----------
-    store : str, Path or CampaignStore
-        The campaign folder.
+    store : str, Path, CampaignStore or CampaignPack
+        The campaign folder, or a pack (:func:`open_campaign`).
     accuracy_percent : float
         A run is accurate when its worst joint's Table 5 ratio 100 max|e|/A is at most this (%).
     base_attitude_limit : float
@@ -1227,12 +1527,11 @@ def summary(store, *, accuracy_percent: float = 10.0, base_attitude_limit: float
                     ("saturation_limit", saturation_limit)):
         if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
             raise ConfigError("", name, v, "must be a finite number > 0")
-    st = store if isinstance(store, CampaignStore) else CampaignStore(store)
+    st = open_campaign(store)
     spec = st.spec()
-    table = read_rows(st)
+    cols = st.columns()
     structure = _config(spec).robot_params.structure
     K = sum(structure)
-    cols = {n: table.column(n).to_numpy(zero_copy_only=False) for n in table.column_names}
     inputs = input_columns(structure)
     levels = [0.0, 0.05, 0.25, 0.5, 0.75, 0.95, 1.0]
     out, curves = {}, {}
