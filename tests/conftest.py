@@ -13,31 +13,67 @@ from threadpoolctl import threadpool_limits
 
 def pytest_configure(config):
     config.addinivalue_line("markers", "requires_c_kernel: the test needs the compiled C kernel and its closed "
-                                       "loops (skipped under UDESMC_BACKEND=numpy or without a working compiler)")
+                                       "loops (skipped under UDESMC_BACKEND=numpy or without a C compiler; a "
+                                       "build that fails with a compiler present fails the test)")
 
 
 @lru_cache(maxsize=None)
-def _c_kernel_reason() -> str | None:
-    """None if the compiled closed loops run for the default robot, else why not."""
+def _c_kernel_state() -> tuple[str, str] | None:
+    """None if the compiled closed loops run for the default robot, else ("skip" or "fail", why).
+
+    Skipped only when the C kernel is not asked for (``UDESMC_BACKEND=numpy``) or there is no C compiler;
+    with a compiler, a kernel or closed loop that does not build is a failure, whatever the backend variable.
+    """
     import os
 
-    from udesmc.model import load
+    from udesmc.model import load, numeric
     from udesmc.sim import compiled
 
+    if numeric.backend() == "numpy":
+        return "skip", f"needs the compiled C kernel; this run uses the numpy backend (UDESMC_BACKEND=" \
+                       f"{os.environ.get('UDESMC_BACKEND', '')!r})"
+    compiler = numeric.find_compiler()
+    if compiler is None:
+        return "skip", "needs the compiled C kernel; no C compiler on this machine ($CC, cc, gcc, clang)"
     robot = load()
-    if robot.backend != "c":
-        return f"needs the compiled C kernel; this run uses the numpy backend (UDESMC_BACKEND=" \
-               f"{os.environ.get('UDESMC_BACKEND', '')!r})"
-    if not compiled.available(robot):
-        return "needs the compiled closed loops, which did not build"
-    return None
+    if robot.backend == "c" and compiled.available(robot):
+        return None
+    return "fail", f"the C compiler {compiler} is present but the compiled {_build_failure()}"
+
+
+def _build_failure() -> str:
+    """What failed to build, with the compiler's message: the kernel and the closed loops loaded again with
+    ``UDESMC_BACKEND=c`` (which raises the build's recorded error instead of falling back to numpy)."""
+    import os
+
+    from udesmc.errors import ConfigError
+    from udesmc.model import load, numeric
+    from udesmc.sim import compiled
+
+    saved = os.environ.get("UDESMC_BACKEND")
+    os.environ["UDESMC_BACKEND"] = "c"
+    numeric.clear_memory()
+    try:
+        what = "kernel"
+        robot = load()
+        what = "closed loops"
+        compiled.library(robot)
+        return f"{what} built on a second try"
+    except ConfigError as exc:
+        return f"{what} did not build: {exc}"
+    finally:
+        if saved is None:
+            os.environ.pop("UDESMC_BACKEND", None)
+        else:
+            os.environ["UDESMC_BACKEND"] = saved
 
 
 def pytest_runtest_setup(item):
     if item.get_closest_marker("requires_c_kernel") is not None:
-        reason = _c_kernel_reason()
-        if reason is not None:
-            pytest.skip(reason)
+        state = _c_kernel_state()
+        if state is not None:
+            kind, why = state
+            (pytest.skip if kind == "skip" else pytest.fail)(why)
 
 
 _BLAS_ENV = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
@@ -65,6 +101,24 @@ def one_blas_thread():
                 os.environ.pop(k, None)
             else:
                 os.environ[k] = v
+
+
+def reference_law(theta, rate, ref_pos, ref_vel, ref_acc, kp, kv, lam, D, eta0):
+    """The feedback v (rad/s^2) and surface s (rad/s) written out from the paper, independently of
+    :func:`udesmc.control.smc.feedback_law` (the tests' reference for every closed loop).
+
+    Eq. (20)-(23): s = (rate - ref_vel) + lam (theta - ref_pos); Eq. (24)-(25): k = D + eta0 |1 - exp(-|s|)|;
+    Eq. (22) with the PD part of Table 4: v = ref_acc - kv (rate - ref_vel) - kp (theta - ref_pos) - k sgn(s),
+    sgn(0) = 0.
+    """
+    theta, rate = np.asarray(theta, dtype=float), np.asarray(rate, dtype=float)
+    e_pos, e_rate = theta - np.asarray(ref_pos, dtype=float), rate - np.asarray(ref_vel, dtype=float)
+    s = np.asarray(lam, dtype=float) * e_pos + e_rate
+    k = np.asarray(D, dtype=float) + np.asarray(eta0, dtype=float) * np.abs(1.0 - np.exp(-np.abs(s)))
+    sgn = np.where(s > 0.0, 1.0, np.where(s < 0.0, -1.0, 0.0))
+    v = np.asarray(ref_acc, dtype=float) - np.asarray(kv, dtype=float) * e_rate \
+        - np.asarray(kp, dtype=float) * e_pos - k * sgn
+    return v, s
 
 
 def robot_toml(structure, *, base_mass=40.0, link_mass=2.0, link_len=1.0, seed=None) -> str:

@@ -5,7 +5,7 @@
 * A stable SMC + UDE design from the design tools (``propose_design``), continuous estimator, over
   the first 0.1 s (the start at the torque limit): the blocks against an
   independent right-hand side assembled from the engine's pieces (the model's ``rhs``,
-  ``feedback_law``, the estimator's own ``derivative``, not its matrices) integrated by DOP853,
+  the law written out from the paper (``conftest.reference_law``), the estimator's own ``derivative``, not its matrices) integrated by DOP853,
   within 1e-5 rad.
 * A stable SMC + UDE design of the design tools with the chattering-free law (D = 0: k(s) sgn(s) =
   eta0 (1 - e^-|s|) sgn(s) is Lipschitz), continuous estimator, over the whole 16 s scenario: the
@@ -27,9 +27,9 @@ import pytest
 
 ct = pytest.importorskip("control")
 
+from conftest import reference_law  # noqa: E402
 from udesmc.blocks import closed_loop  # noqa: E402
 from udesmc.config import load_gains  # noqa: E402
-from udesmc.control.smc import feedback_law  # noqa: E402
 from udesmc.sim import engine, prepare  # noqa: E402
 
 TOL = 1e-5       # rad
@@ -80,7 +80,7 @@ def test_sampled_engine_approaches_the_blocks_as_ts_shrinks(smc_case, setup, rob
 
 
 def ude_field(setup, ctrl):
-    """x' of the plant + continuous estimator, from the model's rhs, feedback_law and Estimator.derivative."""
+    """x' of the plant + continuous estimator, from the model's rhs, the law written out and Estimator.derivative."""
     robot = setup.true_robot
     N, K = robot.n_dof, robot.n_joints
     est = ctrl.estimator
@@ -94,7 +94,7 @@ def ude_field(setup, ctrl):
         theta = x[N - K:N]
         d_hat = (e[1] - e[2]) / est.tf
         rp, rv, ra = ref(t)
-        v, _ = feedback_law(theta, e[1], rp, rv, ra, *gains)
+        v, _ = reference_law(theta, e[1], rp, rv, ra, *gains)
         ts = np.clip(M @ (v - d_hat), -setup.saturation, setup.saturation)
         Q[N - K:] = ts + setup.load_torque
         return np.concatenate([robot.rhs(x, Q, perturbation=setup.perturbation),

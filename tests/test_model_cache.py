@@ -53,8 +53,8 @@ def test_env_var_sets_the_cache_folder(fresh):
     assert data["structure"] == [1]
 
 
-@pytest.mark.parametrize("damage", ["truncate_py", "truncate_so", "garbage_manifest", "empty_manifest",
-                                    "missing_py", "wrong_hash"])
+@pytest.mark.parametrize("damage", ["truncate_py", pytest.param("truncate_so", marks=pytest.mark.requires_c_kernel),
+                                    "garbage_manifest", "empty_manifest", "missing_py", "wrong_hash"])
 def test_damaged_entry_is_rederived(fresh, damage):
     good = reference_values(load_kernel(STRUCT))
     man, data = entry_files(fresh)
@@ -62,8 +62,7 @@ def test_damaged_entry_is_rederived(fresh, damage):
     if damage == "truncate_py":
         replace_file(py, py.read_bytes()[:100])
     elif damage == "truncate_so":
-        if not data["c"]:
-            pytest.skip("no shared library in the entry (the numpy backend, or no working C compiler)")
+        assert data["c"], f"no shared library in the entry: {data.get('c_error')}"
         so = fresh / data["c"]["file"]
         replace_file(so, so.read_bytes()[:500])
     elif damage == "garbage_manifest":
@@ -212,8 +211,7 @@ def test_an_extension_is_keyed_by_its_code_and_built_once(fresh, monkeypatch):
     """The model's build-and-cache machinery takes extra source it knows nothing about."""
     monkeypatch.delenv("UDESMC_BACKEND", raising=False)
     k = load_kernel(STRUCT)
-    if k.backend != "c":
-        pytest.skip("the C kernel did not build")
+    assert k.backend == "c", "the C kernel did not build with the compiler present"
     fn = numeric.CFunction("udesmc_twice_h00", "long", (numeric.Arg("p", "const double *", ("P",)),
                                                          numeric.Arg("out", "double *", (1,))))
     built = []

@@ -101,11 +101,11 @@ def test_mass_matrix_is_the_hessian_of_the_kinetic_energy():
     assert diff == sp.zeros(*diff.shape)
 
 
+@pytest.mark.requires_c_kernel
 def test_c_and_numpy_backends_agree(robots, monkeypatch, tmp_path):
     """The compiled kernel and the numpy module are generated from the same CSE; both must agree to rounding."""
     robot = robots["dual_arm"]
-    if robot.backend != "c":
-        pytest.skip("no C compiler on this machine: only the numpy backend exists")
+    assert robot.backend == "c"
     py = robot.kernel.py
     rng = np.random.default_rng(12)
     q = rng.normal(size=(30, 9))

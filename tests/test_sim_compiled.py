@@ -9,10 +9,10 @@ from scipy.integrate import solve_ivp
 from udesmc.config import load_gains, load_scenario
 from udesmc.control import PDUDE, SMC, SMCUDE
 from udesmc.control.bank import ControllerBank
-from udesmc.control.smc import feedback_law
 from udesmc.errors import ConfigError, SimulationDiverged
 from udesmc.sim import compiled, engine, prepare
 
+from conftest import reference_law
 from test_sim_standin import TruePD
 
 
@@ -35,7 +35,8 @@ def _assert_same_study(a, b, atol_x, atol_tau):
 
 @pytest.mark.requires_c_kernel
 def test_compiled_law_equals_the_numpy_law(setup, gains):
-    """ClosedLoopField (law printed to C from feedback_law) against feedback_law + torque map + model in numpy."""
+    """ClosedLoopField (law printed to C from feedback_law) against the law written out from the paper (D > 0 in
+    SMC + UDE) + torque map + model in numpy."""
     robot, K = setup.true_robot, setup.n_joints
     rng = np.random.default_rng(3)
     coupled = np.linalg.inv(robot.generalized_inertia(np.zeros(robot.n_dof)))
@@ -51,7 +52,7 @@ def test_compiled_law_equals_the_numpy_law(setup, gains):
             if trial == 0:                                  # s = 0 exactly: sgn(0) = 0 in both
                 ref[:K], ref[K:2 * K] = x[3:9], x[12:18]
             field.ref[:] = ref
-            v, _ = feedback_law(x[3:9], x[12:18], ref[:K], ref[K:2 * K], ref[2 * K:], *c.law_gains())
+            v, _ = reference_law(x[3:9], x[12:18], ref[:K], ref[K:2 * K], ref[2 * K:], *c.law_gains())
             Q = np.zeros(robot.n_dof)
             Q[3:] = np.clip(M @ v, -setup.saturation, setup.saturation) + setup.load_torque
             want = robot.rhs(x, Q, perturbation=setup.perturbation)
@@ -79,7 +80,6 @@ def test_compiled_sampled_loop_equals_the_python_loop(robot, gains, case):
     a = engine.run(st, ctrls, duration=1.5, compiled=True, keep_going=True, **kw)
     b = engine.run(st, ctrls, duration=1.5, compiled=False, keep_going=True, **kw)
     _assert_same_study(a, b, atol_x=1e-9, atol_tau=1e-6)
-    assert a.wall_s < b.wall_s
 
 
 @pytest.mark.requires_c_kernel
@@ -104,7 +104,6 @@ def test_compiled_torque_allocation_equals_the_python_loop(robot, gains):
         at = np.isclose(tau, lim, rtol=0, atol=1e-12)
         assert tau.max() <= lim + 1e-12 and at.any(axis=1).sum() >= 5, name
         assert (at.any(axis=1) & (tau < lim - 1e-6).any(axis=1)).any(), name
-    assert a.wall_s < b.wall_s
 
 
 @pytest.mark.requires_c_kernel

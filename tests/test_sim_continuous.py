@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 from udesmc.control.estimator import estimator_matrices
-from udesmc.control.smc import feedback_law
+from conftest import reference_law
 from udesmc.errors import ConfigError
 from udesmc.sim import engine, prepare
 from udesmc.sim.continuous import EstimatorLoop
@@ -47,7 +47,7 @@ def _matrix_derivative(setup, ctrl, y, rp, rv, ra, saturated=True):
     mats = [estimator_matrices(est.b[j], est.observer_gain[j], est.tf[j]) for j in range(K)]
     for j, (A, B, C, D) in enumerate(mats):
         outs[:, j] = C @ e[:, j]                       # D's torque column does not reach the outputs
-    v, _ = feedback_law(theta, outs[1], rp, rv, ra, *ctrl.law_gains())
+    v, _ = reference_law(theta, outs[1], rp, rv, ra, *ctrl.law_gains())
     tau_cmd = ctrl.torque_matrix() @ (v - outs[2])
     tau_sat = np.clip(tau_cmd, -setup.saturation, setup.saturation)
     taken = tau_sat if saturated else tau_cmd
@@ -145,16 +145,16 @@ def test_the_definition_equals_the_estimator_matrices_and_the_numpy_loop(setup, 
 
 def _law_minus_dhat(loop, y, rp, rv, ra):
     s = loop.signals(y, rp, rv, ra)
-    v, _ = feedback_law(y[loop.N - loop.K:loop.N], s["rate_hat"], rp, rv, ra, *loop._gains)
+    v, _ = reference_law(y[loop.N - loop.K:loop.N], s["rate_hat"], rp, rv, ra, *loop._gains)
     return v - s["d_hat"]
 
 
+@pytest.mark.requires_c_kernel
 @pytest.mark.parametrize("method", ["rk4", "LSODA"])
 def test_compiled_and_python_estimator_loops_agree(short_setup, stable, method):
     from udesmc.sim import compiled
 
-    if not compiled.available(short_setup.true_robot):
-        pytest.skip("needs the compiled C kernel")
+    assert compiled.available(short_setup.true_robot)
     ctrl = stable.controller(None)
     h = 1e-3 if method == "rk4" else 1e-2
     a = engine.run_continuous(short_setup, ctrl, h, method=method, rtol=1e-9, compiled=True)
