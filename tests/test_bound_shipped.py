@@ -56,6 +56,49 @@ def test_shipped_torque_resimulated_on_the_engine_gives_the_shipped_row(setup, w
     assert d["row_percent"] == pytest.approx(float(per.max()), rel=1e-9)
 
 
+@pytest.mark.parametrize("window", ["start", "stop"])
+def test_shipped_optimiser_claim_is_the_transcriptions_own_rollout_of_its_torque(setup, window):
+    """The optimiser's fields (``optimiser_per_joint_percent``, ``optimiser_row_percent``) re-derived without a
+    solve: the stored torque, held over each control step, integrated by the transcription's own RK4 (its
+    integration step) from the window's initial state, max |e_i| / A_i at the transcription's counted nodes. The
+    solver's feasibility tolerance leaves 1e-5 relative (7.6e-6 seen for the stop, 2.3e-7 for the start).
+    (``status`` cannot be re-derived without the 25-minute solve, so ``udesmc bound`` does not print it.)"""
+    d = json.loads(optimal.shipped_path(setup, window, optimal.DEFAULT_OPTIONS[window]).read_text())
+    sc, robot = setup.scenario, setup.true_robot
+    N, K = robot.n_dof, robot.n_joints
+    tau = np.asarray(d["tau"], dtype=float)
+    t0, t1 = d["window_s"]
+    hc, h = float(d["control_step_s"]), float(d["integration_step_s"])
+    m, sub = int(round(hc / sc.sample_time)), int(round(hc / h))
+    assert m * sc.sample_time == pytest.approx(hc) and sub * h == pytest.approx(hc)
+    U = tau[::m]
+    np.testing.assert_array_equal(np.repeat(U, m, axis=0)[:len(tau)], tau)   # held over each control step
+
+    def f(x, u):
+        Q = np.zeros(N)
+        Q[N - K:] = u + setup.load_torque
+        return robot.rhs(x, Q, perturbation=setup.perturbation)
+
+    x = optimal._initial_state(setup, window, t0)
+    X = [x]
+    for u in U:
+        for _ in range(sub):
+            k1 = f(x, u)
+            k2 = f(x + 0.5 * h * k1, u)
+            k3 = f(x + 0.5 * h * k2, u)
+            k4 = f(x + h * k3, u)
+            x = x + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        X.append(x)
+    X = np.array(X)
+    tn = t0 + np.arange(len(U) + 1) * hc
+    counted = tn < t1 - 1e-9 if t1 < sc.duration - 1e-9 else tn <= t1 + 1e-9
+    amp = np.asarray(sc.reference.amplitude, dtype=float)
+    per = 100.0 * np.max(np.abs(X[counted][:, N - K:N] - setup.reference(tn[counted])[0]), axis=0) / amp
+    np.testing.assert_allclose(d["optimiser_per_joint_percent"], per, rtol=1e-5)
+    assert d["optimiser_row_percent"] == pytest.approx(float(per.max()), rel=1e-5)
+    assert isinstance(d["solver"], str) and "IPOPT" in d["solver"]
+
+
 def test_docstring_edits_keep_the_key():
     src = b'def f(x):\n    """One text."""\n    return x + 1  # a comment\n'
     other = b'def f(x):\n    """Another text, longer."""\n    return x + 1\n'
@@ -67,7 +110,7 @@ def test_docstring_edits_keep_the_key():
 def test_shipped_lower_bounds_are_keyed_to_the_code_and_equal_a_new_solve(setup, tmp_path, monkeypatch):
     """The lower bounds shipped in udesmc/data/bound/ (the default configuration's three windows): their names
     are the cache keys of the code as it is, and the linear programmes solved again, with the shipped files
-    and the cache out of sight, give the same bounds (1e-12 relative)."""
+    and the cache out of sight, give the same bounds, field by field (1e-12 relative; the strings equal)."""
     from udesmc.studies import bound
 
     shipped = {w: bound.shipped_lower_path(setup, w) for w in bound.WINDOWS if w != "tracking"}
@@ -80,7 +123,12 @@ def test_shipped_lower_bounds_are_keyed_to_the_code_and_equal_a_new_solve(setup,
     fresh = bound.limit_brackets(setup, tuple(shipped), achievable="none")
     for w, lo in got.items():
         new = fresh[w].lower
-        assert new.row_percent == pytest.approx(lo.row_percent, rel=1e-12), w
-        np.testing.assert_allclose(new.per_joint_percent, lo.per_joint_percent, rtol=1e-12, atol=1e-15)
-        np.testing.assert_array_equal(new.per_joint_resolved, lo.per_joint_resolved)
-        assert new.window_s == lo.window_s and new.initial_state == lo.initial_state
+        assert lo is not None, f"{shipped[w].name}: unreadable"
+        shipped_doc, fresh_doc = json.loads(shipped[w].read_text()), new.to_dict()
+        assert set(shipped_doc) == set(fresh_doc) == set(lo.__dataclass_fields__), w
+        for key, value in fresh_doc.items():          # every field, re-derived
+            if isinstance(value, str):
+                assert shipped_doc[key] == value, (w, key)
+            else:
+                np.testing.assert_allclose(np.asarray(shipped_doc[key], dtype=float), np.asarray(value, dtype=float),
+                                           rtol=1e-12, atol=1e-15, err_msg=f"{w}: {key}")

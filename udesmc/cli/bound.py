@@ -60,7 +60,7 @@ def run(args) -> int:
             a = b.achievable
             print(f"optimal control: {a.solver}, {a.wall_s:.1f} s wall, torque held {a.control_step_s:g} s, "
                   f"RK4 step {a.integration_step_s:g} s; the optimiser claimed {a.optimiser_row_percent:.3f} %, "
-                  f"re-simulated {a.row_percent:.3f} % ({a.status})")
+                  f"re-simulated {a.row_percent:.3f} %")
             if a.note:
                 print(f"  {a.note}")
         else:
