@@ -108,8 +108,6 @@ def test_unknown_backend_is_refused():
     env = dict(os.environ, UDESMC_BACKEND="nmpy", PYTHONPATH=str(ROOT))
     r = subprocess.run([sys.executable, "-m", "udesmc", "model", "--json"], capture_output=True, text=True,
                        timeout=300, env=env)
-    if r.returncode == 0:
-        pytest.skip("udesmc.model.numeric does not refuse unknown UDESMC_BACKEND values yet")
     assert r.returncode == 2 and "UDESMC_BACKEND" in r.stderr and "nmpy" in r.stderr
     assert "Traceback" not in r.stderr and r.stdout == ""
 

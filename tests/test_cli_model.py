@@ -76,8 +76,22 @@ def test_bad_file_gives_one_line_and_exit_2(tmp_path, content, needle):
 
 
 def test_console_script_and_module_agree():
-    r = run_cli("--version")
-    assert r.returncode == 0 and r.stdout.startswith("udesmc ")
+    """The installed ``udesmc`` console script (beside this interpreter, as pip installs it) and ``python -m udesmc``
+    print the same version (the package's) and the same ``model --json`` document."""
+    import shutil
+
+    import udesmc
+
+    script = shutil.which("udesmc", path=str(Path(sys.executable).parent)) or shutil.which("udesmc")
+    assert script is not None, "no udesmc console script: install the package (pip install -e '.[test]')"
+    outs = []
+    for argv in ([script], [sys.executable, "-m", "udesmc"]):
+        v = subprocess.run(argv + ["--version"], capture_output=True, text=True, timeout=300)
+        m = subprocess.run(argv + ["model", "--json"], capture_output=True, text=True, timeout=300)
+        assert v.returncode == 0 and m.returncode == 0, (argv, v.stderr, m.stderr)
+        assert v.stdout.strip() == f"udesmc {udesmc.__version__}", argv
+        outs.append((v.stdout, json.loads(m.stdout)))
+    assert outs[0] == outs[1]
 
 
 def test_readme_examples_run():

@@ -16,7 +16,7 @@ pytest.importorskip("cma", reason="tune needs the cma package (pip install -e '.
 from udesmc.config.design import load_designs, parse_designs  # noqa: E402
 from udesmc.errors import ConfigError  # noqa: E402
 from udesmc.studies.tune import (INFEASIBLE, TuneOptions, _evaluate, design_vector, estimator_from_poles,  # noqa: E402
-                                 robust_plants, tune, vector_design)
+                                 robust_plants, run_on_plants, tune, vector_design)
 
 
 def test_estimator_poles_are_placed_where_asked():
@@ -81,7 +81,15 @@ def test_same_seed_same_design_and_a_resumed_tune_ends_where_an_uninterrupted_on
     a = tune(setup, start, opts)
     b = tune(setup, start, opts)
     assert a.design_text() == b.design_text() and a.evaluations == 12 and a.generations == 3
-    assert a.value <= a.start_value
+    # the value is the returned design's own, re-run on the robust set (not a copy of the start's)
+    plants = robust_plants(setup, opts.robust, opts.seed)
+    assert a.value == pytest.approx(float(run_on_plants(a.design, plants, duration=opts.duration).max()), rel=1e-9)
+    # a start that is not the best (half the surface slopes) is improved on by more than 10 %
+    poor = dataclasses.replace(start, name="poor", lam=tuple(0.5 * x for x in start.lam))
+    p = tune(setup, poor, opts)
+    assert p.start_value == pytest.approx(float(run_on_plants(poor, plants, duration=opts.duration).max()), rel=1e-9)
+    assert p.value < 0.9 * p.start_value and p.design_text() != a.design_text()
+    assert p.history[-1, 1] == p.value and np.all(np.diff(p.history[:, 1]) <= 0.0)
 
     ck = tmp_path / "tune.ckpt"
 
