@@ -121,6 +121,7 @@ def _bench(args, runs, chunk, tmp) -> dict:
     per_run_task = res0.compute_s / runs
     cpu_per_run = {k: r.compute_cpu_s / runs for k, r in (("two_workers", res2), ("one_worker", res1),
                                                            ("in_process", res0))}
+    refused = _unreachable_refusal_s()
     doc = {
         "benchmark": "campaign", "quick": bool(args.quick), "runs": runs, "design": args.design,
         "duration_s": sc.duration, "sample_time_s": sc.sample_time, "chunk_size": chunk,
@@ -138,6 +139,8 @@ def _bench(args, runs, chunk, tmp) -> dict:
         "cpu_s_per_run": cpu_per_run,
         "cpu_bound_wall_s_for_runs_on_two_free_cores": runs * cpu_per_run["two_workers"] / 2.0,
         "rows_identical": len(set(rows)) == 1,
+        "unreachable_scheduler_refused_s": refused, "unreachable_scheduler_target_s": 10.0,
+        "unreachable_scheduler_target_met": bool(refused < 10.0),
         "target_wall_s_for_1000_runs": 40.0,
         "target_met": bool(start + warm + wall2 <= 40.0) if runs >= 1000 and not args.quick else None,
         "load_average_1min": [load0, os.getloadavg()[0]], "cpu_count": os.cpu_count(),
@@ -145,6 +148,25 @@ def _bench(args, runs, chunk, tmp) -> dict:
     }
     print(json.dumps(doc))
     return doc
+
+
+def _unreachable_refusal_s() -> float:
+    """Wall time (s) to refuse a scheduler address nothing answers at (Dask's client alone retries for 30 s)."""
+    import socket
+
+    from udesmc.errors import ConfigError
+    from udesmc.studies.campaign import dask_client
+
+    with socket.socket() as s:                     # a port that was free a moment ago
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    t0 = time.perf_counter()
+    try:
+        with dask_client(f"tcp://127.0.0.1:{port}", option="--scheduler"):
+            pass
+    except ConfigError:
+        return time.perf_counter() - t0
+    raise RuntimeError(f"tcp://127.0.0.1:{port} was not refused")
 
 
 if __name__ == "__main__":

@@ -66,7 +66,8 @@ def measure(structure, quick) -> dict:
     batch = per_call_us(lambda: robot.mass_matrix_and_bias(qb, qdb), 20 if quick else 200)
     return {"structure": list(structure), "n_dof": n, "backend": robot.backend, "cold_s": cold["seconds"],
             "cold_process_wall_s": cold["process_wall_s"], "warm_load_s": warm["seconds"],
-            "warm_process_wall_s": warm["process_wall_s"], "hc_single_us": single, "hc_batch1000_ms": batch / 1000}
+            "warm_process_wall_s": warm["process_wall_s"], "warm_over_cold": warm["seconds"] / cold["seconds"],
+            "hc_single_us": single, "hc_batch1000_ms": batch / 1000}
 
 
 def peer(structure, quick) -> dict:

@@ -173,6 +173,7 @@ def main(argv=None) -> dict:
         "sampled_study": {
             "controllers": 3, "samples": n, "wall_s_warm": study_wall, "target_s": 1.0,
             "target_met": bool(study_wall <= 1.0 * T / 16.0), "python_loop_wall_s": python_loop_wall,
+            "compiled_speedup_over_python_loop": python_loop_wall / study_wall,
             "model_evaluations": n_eval, "model_eval_us_batched": per_eval * 1e6,
             "floating_point_floor_s": fp_floor, "wall_over_floor": study_wall / fp_floor,
             "per_sample_us": study_wall / n * 1e6, "step_call_3_plants_us": step_call * 1e6,

@@ -434,20 +434,23 @@ def test_design_files_run_in_a_campaign_as_simulate_runs_them(tmp_path):
                      in_process=True)
 
 
-def test_an_unreachable_scheduler_is_refused_at_once_naming_the_option(tmp_path):
-    """Nothing listens at the address: a ConfigError naming the option and the address within seconds (Dask's
-    client alone would retry for 30 s)."""
+def test_an_unreachable_scheduler_is_refused_at_once_naming_the_option(tmp_path, monkeypatch):
+    """Nothing listens at the address: a ConfigError naming the option and the address, before a Dask client is
+    made (Dask's client alone would retry for 30 s; analysis/benchmark_campaign.py times the refusal)."""
     import socket
-    import time
+
+    import distributed
 
     from udesmc.errors import ConfigError
     from udesmc.studies.campaign import dask_client
 
+    def no_client(*args, **kwargs):
+        raise AssertionError("a Dask client was made for an address nothing answers at")
+
+    monkeypatch.setattr(distributed, "Client", no_client)
     with socket.socket() as s:                         # a port that was free a moment ago
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
-    t0 = time.perf_counter()
     with pytest.raises(ConfigError, match=rf"--scheduler.*tcp://127.0.0.1:{port}.*cannot connect"):
         with dask_client(f"tcp://127.0.0.1:{port}", option="--scheduler"):
             pass
-    assert time.perf_counter() - t0 < 10.0
