@@ -121,6 +121,44 @@ def reference_law(theta, rate, ref_pos, ref_vel, ref_acc, kp, kv, lam, D, eta0):
     return v, s
 
 
+def transcription_rollout(setup, window: str, result) -> np.ndarray:
+    """Per-joint 100 max |e_i| / A_i (%) at the counted nodes of an optimal-control result's own transcription,
+    re-derived without a solve: its torque held over each control step, integrated by RK4 at its integration
+    step from the window's initial state (what ``optimiser_per_joint_percent`` claims at a feasible solution)."""
+    from udesmc.studies import optimal
+
+    sc, robot = setup.scenario, setup.true_robot
+    N, K = robot.n_dof, robot.n_joints
+    tau = np.asarray(result["tau"], dtype=float)
+    t0, t1 = (float(v) for v in result["window_s"])
+    hc, h = float(result["control_step_s"]), float(result["integration_step_s"])
+    m, sub = int(round(hc / sc.sample_time)), int(round(hc / h))
+    assert abs(m * sc.sample_time - hc) < 1e-12 and abs(sub * h - hc) < 1e-12
+    U = tau[::m]
+    np.testing.assert_array_equal(np.repeat(U, m, axis=0)[:len(tau)], tau)   # held over each control step
+
+    def f(x, u):
+        Q = np.zeros(N)
+        Q[N - K:] = u + setup.load_torque
+        return robot.rhs(x, Q, perturbation=setup.perturbation)
+
+    x = optimal._initial_state(setup, window, t0)
+    X = [x]
+    for u in U:
+        for _ in range(sub):
+            k1 = f(x, u)
+            k2 = f(x + 0.5 * h * k1, u)
+            k3 = f(x + 0.5 * h * k2, u)
+            k4 = f(x + h * k3, u)
+            x = x + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        X.append(x)
+    X = np.array(X)
+    tn = t0 + np.arange(len(U) + 1) * hc
+    counted = tn < t1 - 1e-9 if t1 < sc.duration - 1e-9 else tn <= t1 + 1e-9
+    amp = np.asarray(sc.reference.amplitude, dtype=float)
+    return 100.0 * np.max(np.abs(X[counted][:, N - K:N] - setup.reference(tn[counted])[0]), axis=0) / amp
+
+
 def robot_toml(structure, *, base_mass=40.0, link_mass=2.0, link_len=1.0, seed=None) -> str:
     """A robot file with len(structure) arms spread around the base; optional seeded variation of the values."""
     rng = np.random.default_rng(seed)

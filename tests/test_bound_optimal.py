@@ -7,10 +7,11 @@ import json
 import numpy as np
 import pytest
 
+from conftest import transcription_rollout
 from udesmc.config import load_scenario
 from udesmc.sim import prepare
 from udesmc.studies import optimal as O
-from udesmc.studies.bound import Achievable, limit_brackets, lower_bound
+from udesmc.studies.bound import Achievable, limit_brackets
 
 casadi = pytest.importorskip("casadi", reason="the optimal control needs the udesmc[bound] extra (casadi)")
 
@@ -35,27 +36,43 @@ def test_casadi_model_is_the_compiled_plant(setup):
         np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-9 * np.max(np.abs(want)))
 
 
-def test_short_start_solve_is_honest_and_above_the_lower_bound(setup):
-    """A 0.3 s start from rest: the re-simulated row on the engine's plant is close to what the optimiser
-    claims (the transcription is accurate), and no better than the LP lower bound over the same span
-    (two independent computations bracket the same quantity)."""
-    d = O.solve_window(setup, "start", O.OCPOptions(control_step=0.02, max_iter=60), span=(0.0, 0.3))
-    assert isinstance(d["status"], str) and d["status"]      # converged or not, the torque is re-simulated
+def test_short_stop_solve_converges_is_honest_and_above_the_lower_bound(setup):
+    """0.3 s across the stop (11.9 to 12.2 s, from the reference): the solve converges; the optimiser's claim is its
+    transcription's own rollout of its torque (1e-5 relative, the solver's tolerance); the torque re-simulated on
+    the engine's plant reproduces the recorded row and is no better than the LP lower bound of every joint and of
+    the row's direction over the same span (two independent computations bracket the same quantity).
+
+    The transcription (torque held 20 ms, RK4 at 20 ms) claims less than the 1 ms re-simulation gives (9.2 against
+    13.8 % seen), which is why the re-simulated row is the number reported."""
+    span = (11.9, 12.2)
+    d = O.solve_window(setup, "stop", O.OCPOptions(control_step=0.02, max_iter=150), span=span)
+    assert d["status"] == "Solve_Succeeded", d["status"]
     assert d["tau"].shape == (300, setup.n_joints)
     # IPOPT meets the box to its constraint tolerance; the re-simulation clips the torque to the limit
     assert np.max(np.abs(d["tau"])) <= setup.saturation * (1 + 1e-3)
-    if d["status"] in ("Solve_Succeeded", "Solved_To_Acceptable_Level"):   # a converged transcription is accurate
-        assert abs(d["row_percent"] - d["optimiser_row_percent"]) < 0.05 * d["row_percent"]
-    lb = lower_bound(setup, "start", "rest", dt=0.01)       # the start is set well before 0.3 s
-    assert lb.set_time_s < 0.3
-    assert d["row_percent"] >= lb.row_percent - 1e-6
+    per_t = transcription_rollout(setup, "stop", d)
+    np.testing.assert_allclose(d["optimiser_per_joint_percent"], per_t, rtol=1e-5)
+    assert d["optimiser_row_percent"] == pytest.approx(float(per_t.max()), rel=1e-5)
     # re-simulating the optimal torque reproduces the recorded row
-    th = O.resimulate(setup, np.zeros(2 * setup.true_robot.n_dof), d["tau"], 0.0)
-    ts = np.arange(th.shape[0]) * setup.sample_time
-    keep = ts < 0.3 - 1e-9
+    x0 = O._initial_state(setup, "stop", span[0])
+    th = O.resimulate(setup, x0, d["tau"], span[0])
+    ts = span[0] + np.arange(th.shape[0]) * setup.sample_time
+    keep = ts < span[1] - 1e-9
     e = th[keep] - setup.reference(ts[keep])[0]
     amp = np.asarray(setup.scenario.reference.amplitude)
     np.testing.assert_allclose(100 * np.max(np.abs(e), axis=0) / amp, d["per_joint_percent"], rtol=1e-12)
+    assert d["row_percent"] == pytest.approx(float(np.max(d["per_joint_percent"])), rel=1e-12)
+    # the LP lower bound over the same span, from the reference: per joint (1 ms grid) and along the row's directions
+    from udesmc.studies import bound as B
+
+    ref = B._AlongReference(setup, setup.sample_time)
+    nodes = np.arange(ref.t.size)
+    for i, u in enumerate(np.eye(setup.n_joints)):
+        low = 100.0 * B._programme(ref, u, nodes, span, "on_reference")[0] / amp[i]
+        assert d["per_joint_percent"][i] >= low, i
+    rows = [100.0 * B._programme(ref, u, nodes[::20], span, "on_reference")[0] / np.abs(u).sum() / amp.max()
+            for u in B._directions(ref, 20)]
+    assert max(rows) > 1.0 and d["row_percent"] >= max(rows)
 
 
 def test_cache_is_read_not_solved(setup, tmp_path, monkeypatch):

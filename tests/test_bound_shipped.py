@@ -14,6 +14,7 @@ import json
 import numpy as np
 import pytest
 
+from conftest import transcription_rollout
 from udesmc.sim.scenario import prepare
 from udesmc.studies import optimal
 
@@ -64,36 +65,7 @@ def test_shipped_optimiser_claim_is_the_transcriptions_own_rollout_of_its_torque
     solver's feasibility tolerance leaves 1e-5 relative (7.6e-6 seen for the stop, 2.3e-7 for the start).
     (``status`` cannot be re-derived without the 25-minute solve, so ``udesmc bound`` does not print it.)"""
     d = json.loads(optimal.shipped_path(setup, window, optimal.DEFAULT_OPTIONS[window]).read_text())
-    sc, robot = setup.scenario, setup.true_robot
-    N, K = robot.n_dof, robot.n_joints
-    tau = np.asarray(d["tau"], dtype=float)
-    t0, t1 = d["window_s"]
-    hc, h = float(d["control_step_s"]), float(d["integration_step_s"])
-    m, sub = int(round(hc / sc.sample_time)), int(round(hc / h))
-    assert m * sc.sample_time == pytest.approx(hc) and sub * h == pytest.approx(hc)
-    U = tau[::m]
-    np.testing.assert_array_equal(np.repeat(U, m, axis=0)[:len(tau)], tau)   # held over each control step
-
-    def f(x, u):
-        Q = np.zeros(N)
-        Q[N - K:] = u + setup.load_torque
-        return robot.rhs(x, Q, perturbation=setup.perturbation)
-
-    x = optimal._initial_state(setup, window, t0)
-    X = [x]
-    for u in U:
-        for _ in range(sub):
-            k1 = f(x, u)
-            k2 = f(x + 0.5 * h * k1, u)
-            k3 = f(x + 0.5 * h * k2, u)
-            k4 = f(x + h * k3, u)
-            x = x + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-        X.append(x)
-    X = np.array(X)
-    tn = t0 + np.arange(len(U) + 1) * hc
-    counted = tn < t1 - 1e-9 if t1 < sc.duration - 1e-9 else tn <= t1 + 1e-9
-    amp = np.asarray(sc.reference.amplitude, dtype=float)
-    per = 100.0 * np.max(np.abs(X[counted][:, N - K:N] - setup.reference(tn[counted])[0]), axis=0) / amp
+    per = transcription_rollout(setup, window, d)
     np.testing.assert_allclose(d["optimiser_per_joint_percent"], per, rtol=1e-5)
     assert d["optimiser_row_percent"] == pytest.approx(float(per.max()), rel=1e-5)
     assert isinstance(d["solver"], str) and "IPOPT" in d["solver"]
