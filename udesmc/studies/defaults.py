@@ -19,7 +19,14 @@ of arms a = 1..n with joints at positions p = 1..m_a along each arm:
   Its nominal model, hold, lam, eta0, D, t_f and observer gain give ``derived-smc-ude``;
   ``derived-pd-ude`` takes the same nominal model and estimator with kp = eta0 lam, kd = lam + eta0
   (the SMC + UDE law with its switching term linearised, so both have the same linear loop);
-  ``derived-smc`` the same nominal model, lam and eta0 with D = 0 on the true rates (the paper's baseline).
+  ``derived-smc`` the same nominal model, lam and eta0 with D = 0 on the true rates (the paper's baseline),
+  its eta0 raised per joint where needed so that its reaching term has the authority the SMC needs
+  without a UDE (:func:`smc_reaching_authority`): eta0_i >= :data:`AUTHORITY_FACTOR` x the joint's known
+  disturbance acceleration b_i |tau_load,i| + a_i (the load torque through the nominal input gain, plus
+  the Eq. (40) amplitude). The bounded reaching term eta0 (1 - exp(-|s|)) sgn(s) (Eq. 24-25) can hold
+  the surface against at most eta0; below that the error ramps (the surface is not reached). At the
+  factor 4 it holds the known disturbance at |s| = -ln(1 - 1/4) = 0.29 rad/s, an angle error of
+  0.29 / lam rad.
 
 On the paper's robot the rule gives the paper's scenario (:func:`derived_scenario`); the paper's
 Tables 2-4 are not what the design tools give, so the paper's robot keeps the embedded designs.
@@ -39,13 +46,16 @@ from ..config.scenario import (ActuatorSpec, Bounds, ControllerOptions, Perturba
 
 __all__ = ["derived_scenario", "derived_designs", "derived_configuration", "design_from_proposal",
            "is_paper_robot", "is_paper_configuration", "paper_configuration_reason", "Configuration", "configuration",
-           "DERIVED_SOURCE", "perturbation_pattern"]
+           "DERIVED_SOURCE", "perturbation_pattern", "smc_reaching_authority", "ReachingAuthority",
+           "AUTHORITY_FACTOR"]
 
 #: The `source` of derived objects, as messages and reports name them.
 DERIVED_SOURCE = "udesmc.studies.defaults.derived_configuration"
 
 #: The coupled-loop margins (1/s) the derived designs try in turn, on the nominal and the +20 % plant.
 DERIVED_MARGINS = (0.5, 0.25, 0.125)
+#: The derived SMC's reaching gain is at least this many times the known disturbance acceleration.
+AUTHORITY_FACTOR = 4.0
 _PAPER_PATTERN = (0.03, 0.01, 0.003)     # rad/s^2, Eq. (40) amplitudes of joints 1-3 of an arm
 _PATTERN_RATIO = 0.3                     # beyond position 3: 0.3 x the previous one
 
@@ -73,6 +83,96 @@ def perturbation_pattern(position: int) -> float:
     if position <= len(_PAPER_PATTERN):
         return _PAPER_PATTERN[position - 1]
     return _PAPER_PATTERN[-1] * _PATTERN_RATIO ** (position - len(_PAPER_PATTERN))
+
+
+@dataclass(frozen=True)
+class ReachingAuthority:
+    """The SMC baseline's reaching authority against the scenario's known disturbance, per joint.
+
+    Attributes
+    ----------
+    disturbance : tuple of float
+        b_i |tau_load,i| + a_i (rad/s^2): the load torque through the nominal input gain b_i plus the
+        Eq. (40) amplitude a_i.
+    authority : tuple of float
+        D_i + eta0_i (rad/s^2), the most the switching term of Eq. (24)-(25) can give.
+    required : tuple of float
+        :data:`AUTHORITY_FACTOR` x `disturbance` (rad/s^2).
+    holds : bool
+        Whether ``authority >= required`` on every joint.
+    short : tuple of int
+        The 1-based joints where it does not.
+    """
+
+    disturbance: tuple
+    authority: tuple
+    required: tuple
+    holds: bool
+    short: tuple
+
+    def to_dict(self) -> dict:
+        """Plain-data form (JSON-ready).
+
+        Returns
+        -------
+        dict
+        """
+        return dataclasses.asdict(self) | {"disturbance": list(self.disturbance), "authority": list(self.authority),
+                                           "required": list(self.required), "short": list(self.short)}
+
+    def describe(self) -> str:
+        """One line: where the authority is short, with the numbers.
+
+        Returns
+        -------
+        str
+        """
+        if self.holds:
+            return "the reaching term's authority covers the known disturbance on every joint"
+        parts = [f"joint {j}: D + eta0 = {self.authority[j - 1]:.3g} < {self.required[j - 1]:.3g} rad/s^2 "
+                 f"({AUTHORITY_FACTOR:g} x b |load| + Eq. 40 amplitude = {self.disturbance[j - 1]:.3g})"
+                 for j in self.short]
+        return "the reaching term cannot hold the surface against the known disturbance: " + "; ".join(parts)
+
+
+def smc_reaching_authority(b, eta0, D, scenario: Scenario) -> ReachingAuthority:
+    """Check an SMC law without a UDE against the scenario's known disturbance (Eq. 24-25, Eq. 40).
+
+    Without a UDE the switching term k sgn(s), k = D + eta0 (1 - exp(-|s|)), is all that opposes a
+    constant disturbance acceleration d: it holds the surface where k(s) = d, which exists only for
+    d < D + eta0. The known part of d is the load torque through the nominal input gain, b |tau_load|,
+    plus the Eq. (40) amplitude. The check asks for :data:`AUTHORITY_FACTOR` times it.
+
+    Parameters
+    ----------
+    b : array_like, (K,)
+        Nominal input gains b_ii (1/(kg m^2)), Eq. (10).
+    eta0, D : array_like, (K,)
+        Reaching gain and bound (rad/s^2), Eq. (24)-(25).
+    scenario : Scenario
+        Its load torque and Eq. (40) amplitudes.
+
+    Returns
+    -------
+    ReachingAuthority
+
+    Examples
+    --------
+    >>> from udesmc.config import load_scenario
+    >>> from udesmc.studies.defaults import smc_reaching_authority
+    >>> r = smc_reaching_authority([3.2] * 6, [1.5] * 6, [0.0] * 6, load_scenario())
+    >>> r.holds, r.short[:2]
+    (False, (1, 2))
+    """
+    b = np.abs(np.asarray(b, dtype=float))
+    load = np.abs(np.asarray(scenario.actuator.load_torque, dtype=float))
+    amp = np.abs(np.asarray(scenario.perturbation.amplitude, dtype=float))
+    dist = b * load + amp
+    auth = np.asarray(D, dtype=float) + np.asarray(eta0, dtype=float)
+    req = AUTHORITY_FACTOR * dist
+    short = tuple(int(j) + 1 for j in np.flatnonzero(auth < req * (1 - 1e-12)))
+    f = lambda v: tuple(float(x) for x in v)  # noqa: E731
+    return ReachingAuthority(disturbance=f(dist), authority=f(auth), required=f(req), holds=not short, short=short)
 
 
 def derived_scenario(params) -> Scenario:
@@ -155,6 +255,14 @@ def design_from_proposal(proposed, name: str, *, torque: str | None = None, esti
 _CACHE: dict = {}
 
 
+def _round_up(x: float, digits: int = 2) -> float:
+    """`x` rounded up to `digits` significant digits (a gain a design file shows as typed)."""
+    if x <= 0:
+        return x
+    scale = 10.0 ** (math.floor(math.log10(x)) - digits + 1)
+    return round(math.ceil(x / scale - 1e-9) * scale, 12)
+
+
 def derived_designs(robot, scenario: Scenario, prefix: str = "derived") -> list[Design]:
     """The designs of the rule (module notes) for `robot` (SpaceRobot) in `scenario`.
 
@@ -203,8 +311,11 @@ def derived_designs(robot, scenario: Scenario, prefix: str = "derived") -> list[
     lam, eta0 = sud.lam, sud.eta0
     pd = dataclasses.replace(sud, name=f"{prefix}-pd-ude", kind="pd-ude", lam=None, eta0=None, D=None,
                              kp=tuple(e * l for e, l in zip(eta0, lam)), kd=tuple(l + e for l, e in zip(lam, eta0)))
+    # the SMC baseline has no UDE: its reaching term alone must hold the known disturbance
+    need = smc_reaching_authority(d.b, (0.0,) * sud.n_joints, (0.0,) * sud.n_joints, scenario).required
     smc = Design(name=f"{prefix}-smc", kind="smc", n_joints=sud.n_joints,
-                 structure=dataclasses.replace(sud.structure, hold="zoh"), lam=lam, eta0=eta0,
+                 structure=dataclasses.replace(sud.structure, hold="zoh"), lam=lam,
+                 eta0=tuple(max(float(e), _round_up(float(r))) for e, r in zip(eta0, need)),
                  D=(0.0,) * sud.n_joints, source=DERIVED_SOURCE)
     out = [smc, pd, sud]
     _CACHE[key] = tuple(out)
