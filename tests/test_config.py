@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import re
 
 import pytest
@@ -149,3 +151,21 @@ def test_older_controller_table_is_read_as_the_default_structure(tmp_path):
     assert s.has_controller_table and not load_scenario().has_controller_table
     st = s.controller.structure()
     assert (st.nominal, st.anti_windup, st.hold, st.estimator_torque) == ("coupled", True, "zoh", "saturated")
+
+
+def test_a_typo_names_the_key_it_meant(tmp_path):
+    from udesmc.config import load_gains
+    from udesmc.errors import ConfigError
+    src = Path(__file__).resolve().parents[1] / "udesmc" / "data" / "gains.toml"
+    p = tmp_path / "gains.toml"
+    p.write_text(src.read_text().replace("\nlam = ", "\nlamda = ", 1))
+    with pytest.raises(ConfigError) as exc:
+        load_gains(p)
+    msg = str(exc.value)
+    assert "smc_ude.lam" in msg and "'lamda'" in msg, msg
+    # an unknown key beside the right one: named, with the nearest valid key
+    q = tmp_path / "gains2.toml"
+    q.write_text(src.read_text().replace("\neta0 = ", "\neta_0 = 1.0\neta0 = ", 1))
+    with pytest.raises(ConfigError) as exc:
+        load_gains(q)
+    assert "smc_ude.eta_0" in str(exc.value) and "unknown key" in str(exc.value) and "'eta0'" in str(exc.value)

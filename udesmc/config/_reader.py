@@ -101,6 +101,14 @@ def file_error(source: str, reason: str) -> ConfigError:
     return exc
 
 
+def _nearest(name: str, candidates) -> str | None:
+    """The candidate key closest to `name` (a likely typo), or None."""
+    import difflib
+
+    found = difflib.get_close_matches(name, list(candidates), n=1, cutoff=0.6)
+    return found[0] if found else None
+
+
 def _is_number(v: Any) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool)
 
@@ -197,7 +205,9 @@ class Table:
         if name in self.data:
             return self.data[name]
         if default is _MISSING:
-            raise self.error(name, None, "missing key")
+            near = _nearest(name, [k for k in self.data if k not in self._used])
+            hint = f" (the table has {near!r}: a typo for {name!r}?)" if near else ""
+            raise self.error(name, None, "missing key" + hint)
         return default
 
     def done(self) -> None:
@@ -210,7 +220,8 @@ class Table:
         """
         for name in self.data:
             if name not in self._used:
-                raise self.error(name, self.data[name], "unknown key")
+                near = _nearest(name, sorted(self._used))
+                raise self.error(name, self.data[name], "unknown key" + (f"; did you mean {near!r}?" if near else ""))
 
     # -- scalars --------------------------------------------------------
     def _check_number(self, name: str, v: Any, *, gt=None, ge=None, lt=None, le=None) -> float:
