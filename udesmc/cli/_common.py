@@ -114,12 +114,26 @@ def print_json(obj) -> None:
     sys.stdout.write("\n")
 
 
-def print_table(headers, rows, fmt="{:>12.6g}") -> None:
-    """Print a plain text table on stdout."""
-    widths = [max(12, len(h)) for h in headers]
-    print("  ".join(h.rjust(w) for h, w in zip(headers, widths)))
-    for row in rows:
-        cells = []
-        for v, w in zip(row, widths):
-            cells.append((fmt.format(v) if isinstance(v, (int, float, np.floating)) else str(v)).rjust(w))
-        print("  ".join(cells))
+def table_lines(headers, rows, fmt="{:.6g}") -> list[str]:
+    """A plain text table as lines, each column as wide as its widest cell (at least 12 characters)."""
+    cells = [[(fmt.format(v) if isinstance(v, (int, float, np.floating)) and not isinstance(v, bool) else str(v))
+              for v in row] for row in rows]
+    widths = [max([12, len(h)] + [len(r[i]) for r in cells if i < len(r)]) for i, h in enumerate(headers)]
+    out = ["  ".join(h.rjust(w) for h, w in zip(headers, widths))]
+    out += ["  ".join(c.rjust(w) for c, w in zip(r, widths)) for r in cells]
+    return out
+
+
+def print_table(headers, rows, fmt="{:.6g}") -> None:
+    """Print a plain text table on stdout (:func:`table_lines`)."""
+    for line in table_lines(headers, rows, fmt):
+        print(line)
+
+
+def on_terminal(stream=None) -> bool:
+    """Whether `stream` (default stderr) is a terminal: progress bars only there, plain lines elsewhere."""
+    stream = sys.stderr if stream is None else stream
+    try:
+        return bool(stream.isatty())
+    except (AttributeError, ValueError):
+        return False

@@ -6,7 +6,7 @@ import math
 import sys
 from pathlib import Path
 
-from ._common import print_json, print_table
+from ._common import on_terminal, print_json, print_table
 
 __all__ = ["register"]
 
@@ -58,10 +58,20 @@ def register(sub) -> None:
 
 
 def _progress_bar():
-    """A tqdm bar over runs on stderr: (callback(done, total), close())."""
+    """Progress over runs on stderr: (callback(done, total), close()).
+
+    A tqdm bar on a terminal; elsewhere (a log file) one plain line per tenth of the runs.
+    """
     from tqdm import tqdm
 
     state = {}
+    if not on_terminal():
+        def plain_cb(done, total):
+            tenth = (10 * done) // max(total, 1)
+            if tenth != state.get("tenth"):
+                state["tenth"] = tenth
+                print(f"campaign: {done} of {total} runs", file=sys.stderr, flush=True)
+        return plain_cb, lambda: None
 
     def cb(done, total):
         bar = state.get("bar")

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from ._common import add_common, add_parser, check_output_dir, print_json
+from ._common import add_common, add_parser, check_output_dir, on_terminal, print_json
 
 __all__ = ["register", "run"]
 
@@ -97,7 +97,9 @@ class _Progress:
         if section != self.section:
             self.close()
             self.section, self.t0 = section, time.perf_counter()
-            self.bar = tqdm(total=total, desc=section, file=sys.stderr, leave=False, dynamic_ncols=True)
+            # a bar only on a terminal; in a log file the section's line at its end is the progress
+            self.bar = tqdm(total=total, desc=section, file=sys.stderr, leave=False, dynamic_ncols=True,
+                            disable=not on_terminal())
         if self.bar.total != total:
             self.bar.reset(total=total)
         self.bar.n = done
@@ -108,7 +110,7 @@ class _Progress:
         import sys
         import time
 
-        if self.bar is not None:
+        if self.section is not None and self.bar is not None:
             self.bar.close()
             print(f"{self.section}: {time.perf_counter() - self.t0:.1f} s", file=sys.stderr)
             self.bar = None
