@@ -111,3 +111,31 @@ def test_the_accuracy_threshold_is_an_option_and_a_bad_one_is_refused(tmp_path):
     assert not (tmp_path / "out").exists()
     import matplotlib.pyplot as plt
     plt.close("all")
+
+
+def test_a_campaign_of_another_robot_or_scenario_is_refused_naming_the_mismatch(store, robot_files, tmp_path):
+    from udesmc.errors import ConfigError
+    from udesmc.studies.defaults import derived_scenario
+    from udesmc.config import load_robot
+    from udesmc.config.scenario import scenario_to_toml
+
+    # the store is the paper robot's: a report on a three-arm robot must not show it
+    ctx = ReportContext(params_path=str(robot_files["three_arms_two_links"]), sections=("campaign",),
+                        campaign_store=str(store))
+    with pytest.raises(ConfigError, match=r"--campaign.*its robot .*6 joints.* is not the report's robot .*6 joints|"
+                                          r"--campaign.*its robot"):
+        compute(ctx)
+    # the paper's robot with another scenario (a shorter one): refused naming the scenario
+    sc = dataclasses.replace(derived_scenario(load_robot()), name="shorter", duration=8.0)
+    p = tmp_path / "scenario.toml"
+    p.write_text(scenario_to_toml(sc))
+    ctx = ReportContext(scenario_path=str(p), sections=("campaign",), campaign_store=str(store))
+    with pytest.raises(ConfigError, match="its scenario .* is not the report's scenario 'shorter'"):
+        compute(ctx)
+    # and from the command line: one line, exit 2, nothing written
+    r = subprocess.run([sys.executable, "-m", "udesmc", "report", "--params", str(robot_files["one_arm_two_links"]),
+                        "--section", "campaign", "--campaign", str(store), "--out", str(tmp_path / "out")],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 2 and "its robot" in r.stderr and "Traceback" not in r.stderr, r.stderr
+    assert [line for line in r.stderr.splitlines() if "error" in line] == [r.stderr.splitlines()[-1]], r.stderr
+    assert not (tmp_path / "out").exists()

@@ -15,13 +15,14 @@ campaign the section says how to make one.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
 
 from .writer import Section, figure_ref
 
-__all__ = ["build", "compute", "render", "CampaignResult", "SHIPPED"]
+__all__ = ["build", "compute", "render", "CampaignResult", "SHIPPED", "campaign_mismatch", "shipped_pack"]
 
 NAME = "campaign"
 TITLE = "Monte Carlo campaign: the designs over dispersed plants and scenarios"
@@ -68,8 +69,6 @@ def shipped_pack(ctx):
     -------
     CampaignPack or None
     """
-    import dataclasses
-
     from ..config import data_path
     from ..studies.campaign import CampaignPack, campaign_config
 
@@ -78,12 +77,44 @@ def shipped_pack(ctx):
         return None
     pk = CampaignPack(path)
     cfg = campaign_config(pk.spec())
-    def same(a, b):                                       # the values, wherever the files came from
-        return dataclasses.replace(a, source="") == dataclasses.replace(b, source="")
-
-    belongs = (same(cfg.robot_params, ctx.robot.params) and same(cfg.scenario, ctx.scenario)
-               and same(cfg.gains, ctx.gains))
+    belongs = not campaign_mismatch(pk, ctx) and _same(cfg.gains, ctx.gains)
     return pk if belongs else None
+
+
+def _same(a, b) -> bool:
+    """The same values, wherever the files came from."""
+    return dataclasses.replace(a, source="") == dataclasses.replace(b, source="")
+
+
+def campaign_mismatch(camp, ctx) -> str:
+    """Why a campaign does not belong to the report's robot and scenario ("" when it does).
+
+    Parameters
+    ----------
+    camp : CampaignStore or CampaignPack
+    ctx : ReportContext
+
+    Returns
+    -------
+    str
+        E.g. "its robot 'tri' (5 joints) is not the report's robot 'dual arm' (6 joints)".
+
+    Notes
+    -----
+    The scenario is compared but for its duration, which a dispersion file may shorten.
+    """
+    from ..studies.campaign import campaign_config
+
+    cfg = campaign_config(camp.spec())
+    mine, theirs = ctx.robot.params, cfg.robot_params
+    if not _same(theirs, mine):
+        return (f"its robot {theirs.name!r} ({theirs.n_joints} joints) is not the report's robot {mine.name!r} "
+                f"({mine.n_joints} joints)" if theirs.name != mine.name or theirs.n_joints != mine.n_joints else
+                f"its robot {theirs.name!r} has other parameters than the report's robot file")
+    # a dispersion file may shorten the runs (its `duration`); the rest of the scenario must be the report's
+    if not _same(dataclasses.replace(cfg.scenario, duration=ctx.scenario.duration), ctx.scenario):
+        return f"its scenario {cfg.scenario.name!r} is not the report's scenario {ctx.scenario.name!r}"
+    return ""
 
 
 def _verify(camp, runs, folder=None):
@@ -130,6 +161,9 @@ def compute(ctx, progress=None) -> CampaignResult:
     camp = open_campaign(given) if given is not None else shipped_pack(ctx)
     if camp is None:
         return CampaignResult(None, None, None)
+    if given is not None and (why := campaign_mismatch(camp, ctx)):
+        raise ConfigError("", "--campaign", str(given), why + "; give --params/--scenario of the campaign, or a "
+                          "campaign of this robot and scenario")
     if progress:
         progress("reading the campaign", 0, 2)
     try:
