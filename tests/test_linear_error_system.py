@@ -133,3 +133,20 @@ def test_plot_returns_a_figure():
 
     out = verify_eq39(table2()).plot()
     assert isinstance(out.figure, Figure) and out.axes[0].get_xlabel() == "real part (1/s)"
+
+
+def test_a_badly_scaled_matrix_keeps_a_meaningful_eigenvalue_tolerance():
+    """Observer gains of 1e5 scale the error system's matrix badly; its eigenvalues stay well conditioned, so
+    the check must still tell -3 from -3.001 (with ||A||_2 as the scale it allowed hundreds of 1/s)."""
+    from udesmc.control._spectra import spectrum_match
+
+    m = np.array([[-1.0, 2.0, 0.5], [0.0, -2.0, 1.0], [0.0, 0.0, -3.0]])
+    t = np.diag([1.0, 1e5, 1e10])
+    a = np.linalg.solve(t, m @ t)                       # similar to m: same eigenvalues, ||a|| ~ 1e10
+    assert np.linalg.norm(a, 2) > 1e9
+    good = spectrum_match(a, [-1.0, -2.0, -3.0])
+    assert good.ok and np.all(good.tolerance < 1e-8), good.tolerance
+    assert not spectrum_match(a, [-1.0, -2.0, -3.001]).ok
+    # a double root keeps its sqrt(eps)-sized tolerance (good to about sqrt(eps) relative)
+    d = spectrum_match(np.array([[-2.0, 1.0], [0.0, -2.0]]), [-2.0, -2.0])
+    assert d.ok and d.multiplicity.tolist() == [2, 2] and d.tolerance.min() > 1e-7

@@ -130,7 +130,7 @@ class SpectrumMatch:
     cp_err, cp_tol : float
         Characteristic-polynomial error and its tolerance.
     scale : float
-        max(1, ||A||_2, max |predicted|).
+        max(1, ||B||_2, max |predicted|), B the balanced A.
 
     Attributes
     ----------
@@ -143,13 +143,17 @@ class SpectrumMatch:
     tolerance : ndarray (n,)
         Allowed error per pair: scale * (SAFETY * eps)**(1/m), and for a simple eigenvalue
         near another one SAFETY * eps * scale**2 / gap (capped at the double-root value);
-        scale = max(1, ||A||_2, max |predicted|).
+        scale = max(1, ||B||_2, max |predicted|), B the balanced A (:func:`scipy.linalg.matrix_balance`),
+        whose norm is the scale of the eigenvalue solver's rounding (it balances first). An isolated simple eigenvalue gets its
+        first-order bound SAFETY * eps * scale * kappa_i instead where that is tighter (kappa_i its
+        condition number in B): a badly scaled matrix (observer gains of 1e5)
+        no longer widens the tolerance of a well-conditioned eigenvalue to hundreds of 1/s.
     charpoly_error : float
         :func:`charpoly_error` of det(sI - A) against the predicted polynomial.
     charpoly_tolerance : float
         SAFETY * n * eps.
     scale : float
-        max(1, ||A||_2, max |predicted|).
+        max(1, ||B||_2, max |predicted|), B the balanced A.
     max_error : float
         The largest of `errors`.
     eigen_ok, charpoly_ok : bool
@@ -172,7 +176,27 @@ class SpectrumMatch:
                 f"charpoly_error={self.charpoly_error:.3g}, multiplicity={self.multiplicity.tolist()})")
 
 
-def _multiplicity_and_tolerance(pred: np.ndarray, scale: float) -> tuple[np.ndarray, np.ndarray]:
+def _condition_numbers(a: np.ndarray, pred: np.ndarray) -> tuple[float, np.ndarray]:
+    """(||B||_2, kappa) of the balanced matrix B = D^-1 A D: the eigenvalue condition numbers
+    kappa_i = ||y_i|| ||x_i|| / |y_i^H x_i| of B, paired with `pred` (LAPACK's eigenvalue solvers balance
+    first, so their error is about eps ||B|| kappa_i for a simple eigenvalue, however large ||A|| is)."""
+    from scipy.linalg import eig, matrix_balance
+    from scipy.optimize import linear_sum_assignment
+
+    if a.size == 0 or not np.all(np.isfinite(a)):
+        return float("inf"), np.full(pred.size, np.inf)
+    b, _ = matrix_balance(a, permute=False)
+    w, vl, vr = eig(b, left=True, right=True)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        kappa = np.linalg.norm(vl, axis=0) * np.linalg.norm(vr, axis=0) / np.abs(np.sum(np.conj(vl) * vr, axis=0))
+    kappa = np.where(np.isfinite(kappa), kappa, np.inf)
+    rows, cols = linear_sum_assignment(np.abs(w[:, None] - pred[None, :]))
+    out = np.full(pred.size, np.inf)
+    out[cols] = kappa[rows]
+    return float(np.linalg.norm(b, 2)), out
+
+
+def _multiplicity_and_tolerance(pred: np.ndarray, scale: float, simple_bound=None) -> tuple[np.ndarray, np.ndarray]:
     """Multiplicity of each predicted root and the eigenvalue tolerance it gets.
 
     A cluster of m roots within scale sqrt(delta) (delta = SAFETY eps) is an m-fold root, good to
@@ -192,7 +216,11 @@ def _multiplicity_and_tolerance(pred: np.ndarray, scale: float) -> tuple[np.ndar
     wide = (dist <= scale * delta ** (1.0 / max(n, 2))).sum(axis=1)
     cap = scale * delta ** (1.0 / np.maximum(wide, mult))
     simple_cap = np.where(wide > mult, cap, scale * np.sqrt(delta))     # an isolated simple root: sqrt(delta)
+    if simple_bound is not None:      # its first-order bound, where known and tighter: delta ||B|| kappa
+        simple_cap = np.where(wide > mult, simple_cap, np.minimum(simple_cap, simple_bound))
     tol = np.maximum(tol, np.minimum(near, np.where(mult == 1, simple_cap, cap)))
+    if simple_bound is not None:
+        tol = np.where((mult == 1) & (wide == 1), np.minimum(tol, np.maximum(simple_bound, delta * scale)), tol)
     return mult, tol
 
 
@@ -226,13 +254,16 @@ def spectrum_match(a, predicted, computed=None) -> SpectrumMatch:
     a = np.asarray(a, dtype=float)
     pred = np.asarray(predicted, dtype=complex).ravel()
     comp = np.linalg.eigvals(a) if computed is None else np.asarray(computed, dtype=complex).ravel()
-    scale = max(1.0, float(np.linalg.norm(a, 2)), float(np.max(np.abs(pred), initial=0.0)))
+    b_norm, kappa = _condition_numbers(a, pred)
+    # LAPACK balances before it solves, so the balanced norm is the scale of its rounding errors
+    scale = max(1.0, min(float(np.linalg.norm(a, 2)), b_norm), float(np.max(np.abs(pred), initial=0.0)))
     cost = np.abs(comp[:, None] - pred[None, :])
     rows, cols = linear_sum_assignment(cost)
     paired = np.empty_like(pred)
     paired[cols] = comp[rows]
     errors = np.abs(paired - pred)
-    mult, tol = _multiplicity_and_tolerance(pred, scale)
+    simple = SAFETY * EPS * scale * kappa
+    mult, tol = _multiplicity_and_tolerance(pred, scale, simple)
     cp_err = charpoly_error(charpoly(a), poly_from_roots(pred), scale)
     cp_tol = SAFETY * a.shape[0] * EPS
     return SpectrumMatch(paired, pred, errors, mult, tol, cp_err, cp_tol, scale)
