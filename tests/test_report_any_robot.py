@@ -112,7 +112,15 @@ def test_design_file_of_the_derived_designs_gives_the_same_report(reports):
     b = sorted(p.relative_to(again) for p in again.rglob("*") if p.is_file())
     assert a == b and Path("designs/sound-diagonal-b.toml") in a and Path("index.md") in a
     for rel in a:
-        assert (folder / rel).read_bytes() == (again / rel).read_bytes(), rel
+        # the commands the report suggests carry its own --design; everything else is byte for byte the same
+        # (and index.md says which files were given and which derived)
+        given = f" --design {reports['design file'][2].parent / 'derived_design.toml'}".encode()
+        a_bytes, b_bytes = (folder / rel).read_bytes(), (again / rel).read_bytes().replace(given, b"")
+        if rel == Path("index.md"):
+            a_bytes, b_bytes = (re.sub(rb"(?m)^The robot is not the paper's.*$", b"", x) for x in (a_bytes, b_bytes))
+        assert a_bytes == b_bytes, rel
+    assert "the report's designs are the ones" in (folder / "index.md").read_text(encoding="utf-8")
+    assert "its scenario and designs are the files given" in (again / "index.md").read_text(encoding="utf-8")
 
 
 @pytest.mark.parametrize("kind", ["coupled", "diagonal"])
@@ -136,3 +144,25 @@ def test_simulate_with_the_reports_design_file_reproduces_its_run(kind, reports)
     assert f"({rel})" in tracking
     if doc["findings"]["best_design"] == row["name"]:
         assert f"({rel})" in index
+
+
+#: Commands a report mentions as names of what made it, not as something to run.
+_MENTIONS = ("`udesmc report`", "`udesmc init`", "`udesmc tune`", "`udesmc simulate --design`", "`udesmc campaign run`")
+
+
+@pytest.mark.parametrize("name", list(STRUCTURES))
+def test_every_command_the_report_suggests_runs_this_robot(name, reports):
+    """Copying a hint of the report runs the report's robot and scenario, not the paper's."""
+    robot, scenario, folder = reports[name]
+    found, seen = 0, []
+    for md in sorted(folder.glob("*.md")):
+        for cmd in re.findall(r"`udesmc [^`]*`", md.read_text(encoding="utf-8")):
+            if cmd in _MENTIONS or cmd.startswith(("`udesmc campaign pack", "`udesmc campaign run --dispersions",
+                                                   "`udesmc design ")):        # one joint's gains: no robot
+                continue
+            found += 1
+            seen.append(cmd)
+            assert f"--params {robot}" in cmd, (md.name, cmd)
+            if not cmd.startswith("`udesmc init"):
+                assert f"--scenario {scenario}" in cmd, (md.name, cmd)
+    assert found >= 2, seen

@@ -3,6 +3,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 from ._common import add_common, print_json, print_table
 
 __all__ = ["register", "run"]
@@ -26,6 +28,7 @@ def run(args) -> int:
     from ..model import load
     from ..sim.scenario import prepare
     from ..studies.bound import limit_brackets
+    from ..report.format import with_options
     from ..studies.optimal import INSTALL_HINT, have_casadi
 
     setup = prepare(load_scenario(args.scenario), load(args.params))
@@ -33,6 +36,9 @@ def run(args) -> int:
     if args.solve and not have_casadi():
         print(f"udesmc: {INSTALL_HINT}", file=sys.stderr)
     brackets = limit_brackets(setup, windows, achievable="solve" if args.solve and have_casadi() else "cached")
+    opts = "".join(f" {o} {v}" for o, v in (("--params", args.params), ("--scenario", args.scenario)) if v)
+    brackets = {w: dataclasses.replace(b, missing_reason=with_options(b.missing_reason, opts))
+                for w, b in brackets.items()}
     if args.json:
         print_json({"scenario": setup.scenario.source, "robot": setup.robot.params.name,
                     "brackets": {w: b.to_dict() for w, b in brackets.items()}})

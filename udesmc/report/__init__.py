@@ -111,6 +111,19 @@ class ReportContext:
         return self.config.derived
 
     @property
+    def command_options(self) -> str:
+        """The options a command the report suggests needs to run on this report's robot and scenario.
+
+        ``" --params FILE --scenario FILE"`` as given (each only when given), "" for the embedded ones.
+        """
+        out = ""
+        if self.params_path:
+            out += f" --params {self.params_path}"
+        if self.scenario_path:
+            out += f" --scenario {self.scenario_path}"
+        return out
+
+    @property
     def notice(self) -> str | None:
         """One line saying what was derived for a robot other than the paper's, or None."""
         return self.config.notice

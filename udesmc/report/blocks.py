@@ -148,7 +148,7 @@ def _kinds(ctx) -> dict:
     return {d.name: KIND.get(d.kind, d.kind) for d in ctx.designs}
 
 
-def _loop_part(res, kinds) -> list[str]:
+def _loop_part(res, kinds, opts: str = "") -> list[str]:
     f, loop = res.findings, res.loop
     if loop is None:
         return [f"No block diagram: the designs' loop has no blocks here ({f.no_loop_reason}).\n"]
@@ -159,7 +159,7 @@ def _loop_part(res, kinds) -> list[str]:
           "the law from `feedback_law` with the controller's own gains, Eq. (11) from its torque matrix"
           + (", the observer and the UDE from their own matrices (`observer_matrices`, `ude_matrices`; together "
              "they are `estimator_matrices`)" if any(s.name == "observer" for s in loop.syslist) else "")
-          + f". `udesmc blocks --controller {f.loop_kind}` prints the table below.\n",
+          + f". `udesmc blocks{opts} --controller {f.loop_kind}` prints the table below.\n",
           f"![block diagram]({figure_ref(NAME, 'diagram')})\n", "## Connections\n",
           _table(["signal", "from", "to"], [[f"`{r.signal}`", f"`{r.source}`", f"`{r.destination}`"]
                                             for r in res.rows])]
@@ -236,7 +236,8 @@ def render(ctx, res: BlocksResult) -> Section:
 
     kinds = _kinds(ctx)
     f, study = res.findings, res.study
-    md, figures = _loop_part(res, kinds), {}
+    opts = ctx.command_options + "".join(f" --design {p}" for p in ctx.design_paths)
+    md, figures = _loop_part(res, kinds, opts), {}
     if res.loop is not None:
         figures["diagram"] = plot_diagram(res.loop, title=f"{res.loop.name}: the paper's Figure 2 as python-control "
                                                           f"blocks ({f.loop_design}; {res.loop.nstates} states)").figure

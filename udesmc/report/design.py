@@ -29,6 +29,8 @@ __all__ = ["build", "compute", "render", "tuned_runs", "DesignResult", "TunedRun
 
 NAME = "design"
 TITLE = "The tuned designs beside the paper's gains and the grid design"
+#: The title on a configuration that is not the paper's.
+TITLE_OTHER = "The tuned designs beside the configuration's SMC + UDE design and the grid design"
 #: The package's tuned designs for the embedded configuration, each with its record beside it: the paper's
 #: architecture (``udesmc tune --design reports/designs/sound-coupled-h0.toml --out`` the first file) and the
 #: labelled extension beyond the paper, shaped references (the same with ``--reference-window 0.6
@@ -221,12 +223,7 @@ def compute(ctx, progress=None) -> DesignResult:
 
 
 def _options(ctx) -> str:
-    out = ""
-    if ctx.params_path:
-        out += f" --params {ctx.params_path}"
-    if ctx.scenario_path:
-        out += f" --scenario {ctx.scenario_path}"
-    return out
+    return ctx.command_options
 
 
 def _how_to(ctx) -> str:
@@ -389,7 +386,7 @@ def _architecture(f) -> str:
             f"{f.shaped[1]:g} s)")
 
 
-def _intro(f, rec) -> list[str]:
+def _intro(f, rec, opts: str = "") -> list[str]:
     where = ("one of the package's tuned designs for the embedded configuration (`udesmc/data/tuned/`)"
              if f.origin == "shipped" else f"given with `--tuned {f.file}`")
     start_src = rec.get("start", {}).get("source", "")
@@ -400,7 +397,7 @@ def _intro(f, rec) -> list[str]:
           f"seed {f.seed}, refused below the coupled-loop margin {f.required_margin_1_s:g} 1/s, from `{f.start_name}`"
           + (f" (`{start_src}`)" if start_src else "") + ". Its record's fingerprint is this report's robot "
           f"(`{f.tuned_for['robot']['name']}`) and scenario (`{f.tuned_for['scenario']['name']}`). "
-          f"`udesmc simulate --design {f.design_file}` runs it.", ""]
+          f"`udesmc simulate{opts} --design {f.design_file}` runs it.", ""]
     if f.shaped is not None:
         md += [f"**Beyond the paper.** This design does not track the scenario's references themselves: it tracks them "
                f"smoothed by a centred moving average of {f.shaped[0]:g} s (`structure.reference_window`; it needs them "
@@ -444,8 +441,8 @@ def _summary(shown) -> list[str]:
     return md
 
 
-def _one(f, tuned, nested: bool) -> list[str]:
-    md = _intro(f, tuned.record) + _scenario_part(f) + _convergence_part(f) + _margin_part(f) + _robust_part(f)
+def _one(f, tuned, nested: bool, opts: str = "") -> list[str]:
+    md = _intro(f, tuned.record, opts) + _scenario_part(f) + _convergence_part(f) + _margin_part(f) + _robust_part(f)
     return [("#" + ln) if nested and ln.startswith("## ") else ln for ln in md]
 
 
@@ -476,7 +473,7 @@ def render(ctx, res: DesignResult) -> Section:
         md += _summary(shown)
         for i, (f, t) in enumerate(shown):
             key = "convergence" if i == 0 else f"convergence_{i + 1}"
-            body = _one(f, t, nested)
+            body = _one(f, t, nested, ctx.command_options)
             body = [ln.replace(figure_ref(NAME, "convergence"), figure_ref(NAME, key)) for ln in body]
             md += ([f"## {f.name}", ""] if nested else []) + body
             fig = plot_history(np.array(f.history, dtype=float).reshape(-1, 2), f.start_value, f.objective,
@@ -487,7 +484,8 @@ def render(ctx, res: DesignResult) -> Section:
             r["start"] = {k: v for k, v in (r["start"] or {}).items() if k != "design_toml"}
             data["records"].append(r)
     found = [f for f, _ in pairs]
-    return Section(NAME, TITLE, "\n".join(md), figures, data, findings=found, files=res.files)
+    return Section(NAME, TITLE if ctx.is_paper else TITLE_OTHER, "\n".join(md), figures, data, findings=found,
+                   files=res.files)
 
 
 def build(ctx, progress=None) -> Section:

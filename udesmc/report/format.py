@@ -7,7 +7,7 @@ import numpy as np
 #: How a run phase (:data:`udesmc.studies.report_data.PHASES`) reads in a sentence.
 PHASE_TEXT = {"start": "at the start", "tracking": "during tracking", "stop": "at the stop"}
 
-__all__ = ["PHASE_TEXT", "num", "per_joint", "table", "z", "zs", "joints_list", "pct"]
+__all__ = ["PHASE_TEXT", "num", "per_joint", "table", "z", "zs", "joints_list", "pct", "with_options"]
 
 
 def num(v, fmt: str = "{:.3g}") -> str:
@@ -138,3 +138,33 @@ def table(headers, rows) -> str:
     for r in rows:
         out += "| " + " | ".join(str(c) for c in r) + " |\n"
     return out
+
+
+def with_options(text: str, options: str) -> str:
+    """`text` with `options` (e.g. ``" --params robot.toml"``) after each backquoted ``udesmc CMD`` hint.
+
+    The hints the lower layers write (``run `udesmc bound --solve` once``) name no file; a report or
+    command on the user's robot adds its own ``--params``/``--scenario`` so that copying the hint runs
+    that robot, not the paper's.
+
+    Parameters
+    ----------
+    text : str
+    options : str
+        The options, each with its leading space; "" leaves `text` as it is.
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    >>> from udesmc.report.format import with_options
+    >>> with_options("Not cached yet: run `udesmc bound --solve` once.", " --params r.toml")
+    'Not cached yet: run `udesmc bound --params r.toml --solve` once.'
+    """
+    import re
+
+    if not options:
+        return text
+    return re.sub(r"`udesmc ([a-z][a-z0-9-]*)(?![a-z0-9-]* --params)", lambda m: f"`udesmc {m.group(1)}{options}", text)

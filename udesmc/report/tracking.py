@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..model.summary import display_source
-from .format import PHASE_TEXT, num, per_joint, table
+from .format import PHASE_TEXT, num, per_joint, table, with_options
 from .writer import Section, figure_ref
 
 __all__ = ["build", "compute", "runs", "render", "TrackingRuns"]
@@ -184,6 +184,8 @@ def compute(ctx, progress=None) -> TrackingRuns:
         spread = gain_spread(ctx.robot, angles)
     step(8)
     bracketed = limit_brackets(setup, windows=BOUND_WINDOWS, achievable="cached")   # read once, rendered twice
+    bracketed = {w: dataclasses.replace(b, missing_reason=with_options(b.missing_reason, ctx.command_options))
+                 for w, b in bracketed.items()}                                  # its hints run this robot
     bound = limit_bound(setup, bracketed)
     brackets = limit_windows(setup, LIMIT_WINDOWS, bracketed)
     step(9)
@@ -591,10 +593,11 @@ def render(ctx, runs: TrackingRuns) -> Section:
     if runs.zoh is not None:
         data["zoh_counterpart_design"] = design_dict(runs.zoh.design)
     return Section(name=NAME, title="Tracking on the full free-floating model (Table 5, Figures 4-7)",
-                   markdown="\n".join(md), figures=figures, data=data, findings=f, files=design_files(runs))
+                   markdown="\n".join(md), figures=figures, data=data, findings=f,
+                   files=design_files(runs, ctx.command_options))
 
 
-def design_files(runs) -> dict:
+def design_files(runs, options: str = "") -> dict:
     """{relative path: TOML bytes} of the sound designs' design files (:func:`design_file_path`).
 
     Each file reproduces the report's run of its design: ``udesmc simulate --design FILE`` on the same
@@ -603,6 +606,9 @@ def design_files(runs) -> dict:
     Parameters
     ----------
     runs : TrackingRuns
+    options : str
+        The report's own ``--params``/``--scenario`` (:attr:`ReportContext.command_options`) for the
+        command each file's header gives.
 
     Returns
     -------
@@ -617,7 +623,7 @@ def design_files(runs) -> dict:
         d = sound_design_file(s, SOUND_DESIGN_NAMES[kind], sc)
         head = (f"{design_name(s.design)}: a design beyond the paper found by udesmc report "
                 f"(udesmc.linear.search.propose_design) for the robot\n{display_source(runs.setup.robot.params.source)} "
-                f"in the scenario {display_source(sc.source)}. Run it with: udesmc simulate --design THIS_FILE")
+                f"in the scenario {display_source(sc.source)}. Run it with: udesmc simulate{options} --design THIS_FILE")
         out[design_file_path(kind)] = design_to_toml(d, header_comment=head).encode("utf-8")
     return out
 
