@@ -57,8 +57,10 @@ def render_index(ctx, sections, titles: dict, order) -> str:
                                                ["designs", _designs_cell(ctx)],
                                                ["scenario", f"`{Path(ctx.scenario.source).name}`"]])]
     if not ctx.config.paper_robot:
-        lines += ["The robot is not the paper's: without a scenario or design file the commands use the ones "
-                  "`udesmc.studies.defaults.derived_configuration` derives for it (`udesmc init` writes them).", ""]
+        derived = " and ".join(ctx.derived)
+        lines += (["The robot is not the paper's: the report's " + derived + " are the ones "
+                   "`udesmc.studies.defaults.derived_configuration` derives for it (`udesmc init` writes them).", ""]
+                  if derived else ["The robot is not the paper's; its scenario and designs are the files given.", ""])
     lines += ["## What the report found", "", _claims_table(cl)]
     t = found.get("tracking")
     if t is not None:

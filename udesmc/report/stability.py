@@ -99,9 +99,19 @@ def _implemented(f, study, g) -> list[str]:
             "of (s^2 + beta1 s + beta2)(s + 1/t_f). Two constructions (the printed matrix, and `control.interconnect` "
             "of the blocks) agree; `udesmc design --estimator-poles=P1,P2,P3` places the three poles directly.", "",
             table(["joint", "observer poles (1/s)", "L = [beta1, beta2]", "as implemented (1/s)",
-                   "distance to Eq. (39) (1/s)"], rows),
-            "Real part of the implemented estimator's lightly damped pair: "
-            + per_joint(f.implemented_pair_real_1_s, unit="1/s") + ".", ""]
+                   "distance to Eq. (39) (1/s)"], rows), _pair_text(f.implemented_pair_real_1_s), ""]
+
+
+def _pair_text(pair) -> str:
+    """The implemented estimator's complex pair, on the joints that have one (all real: said so)."""
+    have = [(j + 1, v) for j, v in enumerate(pair) if v is not None and np.isfinite(v)]
+    if not have:
+        return "The implemented estimator's poles are real on every joint (no complex pair)."
+    if len(have) == len(pair):
+        return ("Real part of the implemented estimator's complex pair: " + per_joint([v for _, v in have], unit="1/s")
+                + ".")
+    return ("Real part of the implemented estimator's complex pair, on the joints that have one: "
+            + ", ".join(f"joint {j}: {v:.3g} 1/s" for j, v in have) + "; the other joints' poles are real.")
 
 
 def _filters(f) -> list[str]:
@@ -115,7 +125,7 @@ def _filters(f) -> list[str]:
             f"![Bode plots of G_f, 1 - G_f and the implemented filter]({figure_ref(NAME, 'bode')})", ""]
 
 
-def _mismatch(f, study) -> list[str]:
+def _mismatch(f, study, paper: bool = True) -> list[str]:
     sp, sf = study.spread["paper"], study.spread["free_floating"]
     rows = [[j + 1, f"{lo:.3g} to {hi:.4g}", f"{f.stable_r_sampled[j][0]:.3g} to {f.stable_r_sampled[j][1]:.4g}",
              f"{f.max_sample_time_per_joint_ms[j]:.3g}", f"{sp.r_min[j]:.3g} to {sp.r_max[j]:.3g}",
@@ -126,18 +136,19 @@ def _mismatch(f, study) -> list[str]:
           "r_i = (H*(q)^-1)_ii / b_i of the +20 % robot along the references:", "",
           table(["joint", "stable r (continuous)", "stable r (sampled)", "largest stable T_s at r = 1 (ms)",
                  "r along the reference, b paper", "r, b free-floating"], rows)]
+    whose = "the paper's" if paper else f"`{study.design}`'s"
     if f.joints_leaving_range:
         md.append(f"With the paper's b, {joints_list(f.joints_leaving_range)} leave their stable range already in "
                   "this per-joint view.")
     else:
         md.append("With the paper's b every joint stays within its stable range in this per-joint view.")
-    md[-1] += (f" The largest stable sample time of the paper's gains is {f.max_sample_time_ms:.3g} ms "
+    md[-1] += (f" The largest stable sample time of {whose} gains is {f.max_sample_time_ms:.3g} ms "
                f"(joint {f.max_sample_time_joint}).")
     md += ["", f"![Largest real part against r]({figure_ref(NAME, 'mismatch')})", ""]
     return md
 
 
-def _coupled(f, study) -> list[str]:
+def _coupled(f, study, paper: bool = True) -> list[str]:
     re = study.gain_ratio_eigs
     rows = [[v.name, f"{v.deciding_real_part_1_s:.4g}", "yes" if v.stable else "**no**"] for v in f.loops]
     md = ["## The coupled robot", "",
@@ -151,7 +162,8 @@ def _coupled(f, study) -> list[str]:
     md.append((f"The design `{study.design}` with its b gives a **stable** coupled loop on the +20 % robot."
                if f.paper_loop_robust else
                f"**The design `{study.design}` with its b gives an unstable coupled loop** on the +20 % robot: "
-               "the nonlinear runs with the printed gains cannot be expected to track (tracking section)."))
+               f"the nonlinear runs with {'the printed' if paper else 'its'} gains cannot be expected "
+               "to track (tracking section)."))
     md += ["", f"![Coupled loop along the reference]({figure_ref(NAME, 'coupled')})", ""]
     return md
 
@@ -213,8 +225,8 @@ def render(ctx, study, findings) -> Section:
             "mismatch": study.sweep.plot().figure, "coupled": study.plot_coupled().figure}
     md = [f"The design `{g.name}` ({g.kind}) on the decoupled model "
           "theta'' = b tau + d of Eq. (26)-(28), built from the same controller blocks the simulation runs.", ""]
-    md += _eq39(f, study) + _spectrum(f, g) + _implemented(f, study, g) + _filters(f) + _mismatch(f, study)
-    md += _coupled(f, study) + _designs(study, f)
+    md += _eq39(f, study) + _spectrum(f, g) + _implemented(f, study, g) + _filters(f)
+    md += _mismatch(f, study, ctx.is_paper) + _coupled(f, study, ctx.is_paper) + _designs(study, f)
     data = {"findings": f.to_dict(), "study": study.to_dict()}
     return Section(NAME, "Stability and pole placement", "\n".join(md), figs, data, findings=f)
 
