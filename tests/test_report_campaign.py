@@ -139,3 +139,47 @@ def test_a_campaign_of_another_robot_or_scenario_is_refused_naming_the_mismatch(
     assert r.returncode == 2 and "its robot" in r.stderr and "Traceback" not in r.stderr, r.stderr
     assert [line for line in r.stderr.splitlines() if "error" in line] == [r.stderr.splitlines()[-1]], r.stderr
     assert not (tmp_path / "out").exists()
+
+
+def test_one_draw_is_one_driver_and_a_tie_is_said_as_a_tie(store, tmp_path):
+    import numpy as np
+    from scipy.stats import rankdata
+
+    from udesmc.studies.campaign import CampaignSpec, open_campaign, run_campaign, summary
+    from udesmc.studies.report_data import campaign_findings
+
+    disp = tmp_path / "d.toml"                 # one Eq. (40) factor per arm: three columns, one draw, per arm
+    disp.write_text('duration = 0.3\n[perturbation_amplitude]\ndistribution = "log_uniform"\nlow = 0.5\n'
+                    'high = 2.0\nper = "arm"\n[load_torque]\ndistribution = "uniform"\nlow = 0.5\nhigh = 1.5\n',
+                    encoding="utf-8")
+    per_arm = tmp_path / "store"
+    run_campaign(CampaignSpec.create(disp, ("smc",), seed=2, runs=6), per_arm, in_process=True)
+    for st in (store, per_arm):
+        s = summary(st)
+        cols = open_campaign(st).columns()
+        for d in s.designs.values():
+            sel = np.asarray(cols["design"]) == d.design
+            seen = [c for drv in d.drivers for c in drv["columns"]]
+            assert len(seen) == len(set(seen))                  # every input column in one driver only
+            ranks = [rankdata(np.asarray(cols[drv["columns"][0]])[sel]) for drv in d.drivers]
+            for i in range(len(ranks)):                         # no two drivers are the same draw
+                for j in range(i + 1, len(ranks)):
+                    assert not np.array_equal(ranks[i], ranks[j]), (d.drivers[i], d.drivers[j])
+            for drv, r in zip(d.drivers, ranks):                # the columns a driver groups are one draw
+                assert all(np.array_equal(rankdata(np.asarray(cols[c])[sel]), r) for c in drv["columns"])
+                assert (len(drv["columns"]) > 1) == ("(one draw)" in drv["input"])
+    pert = [drv for drv in s.designs["smc"].drivers if drv["columns"][0].startswith("perturbation_amplitude")]
+    assert sorted(len(drv["columns"]) for drv in pert) == [3, 3], pert     # one per arm, not one per joint
+    s = summary(store)
+
+    f = campaign_findings(s)
+    ctx = ReportContext(sections=("campaign",), campaign_store=str(store))
+    res = compute(ctx)
+    tie = dataclasses.replace(f, success={n: 0.4 for n in f.success}, best_design=next(iter(f.success)),
+                              best_tied=tuple(f.success))
+    md = render(ctx, dataclasses.replace(res, findings=tie)).markdown
+    assert "Best success rate: a tie of `smc` and `smc-ude` (40.0 % each)." in md, md
+    one = dataclasses.replace(tie, success={"smc": 0.4, "smc-ude": 0.2}, best_design="smc", best_tied=("smc",))
+    assert "Best success rate: `smc` (40.0 %)." in render(ctx, dataclasses.replace(res, findings=one)).markdown
+    import matplotlib.pyplot as plt
+    plt.close("all")

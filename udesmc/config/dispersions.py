@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -537,8 +538,8 @@ def parse_dispersions(data: dict, source: str, text: str = "") -> Dispersions:
     name = top.string("name", default=Path(source).stem)
     here = Path(source).parent
 
-    def path(key):
-        return (here / top.string(key)) if top.has(key) else None
+    def path(key):   # relative to the file's folder, written without ".." (the path as a reader would give it)
+        return Path(os.path.normpath(here / top.string(key))) if top.has(key) else None
 
     files = {k: path(k) for k in ("scenario", "robot", "gains")}
     duration = top.number("duration", gt=0) if top.has("duration") else None

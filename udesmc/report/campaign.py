@@ -182,6 +182,12 @@ def compute(ctx, progress=None) -> CampaignResult:
     return CampaignResult(s, campaign_findings(s), camp.spec(), "given" if given is not None else "shipped", check)
 
 
+def _names(names) -> str:
+    """`a`, `b` and `c`."""
+    q = [f"`{n}`" for n in names]
+    return q[0] if len(q) == 1 else ", ".join(q[:-1]) + " and " + q[-1]
+
+
 def _pct(x: float) -> str:
     return f"{100.0 * x:.1f} %"
 
@@ -202,6 +208,7 @@ def render(ctx, res: CampaignResult) -> Section:
 
     if res.summary is None:
         params = "" if ctx.params_path is None else f" --params {ctx.params_path}"
+        opts = ctx.command_options
         md = ["No campaign was given, and the package's campaign pack belongs to another robot, scenario or gains. "
               "A campaign runs designs over plants and scenarios drawn from a dispersion file; for this report's "
               "robot:", "",
@@ -211,7 +218,7 @@ def render(ctx, res: CampaignResult) -> Section:
               "`udesmc init` writes the scenario and designs it derives for the robot and a dispersion file of the "
               "package's draws around them (edit its `scenario` key for a scenario of your own); more design files, "
               "such as this report's `designs/*.toml` or a `udesmc tune` result, are more `--design` arguments. "
-              f"Then `udesmc report{params} --campaign campaign` writes this section from it (or from "
+              f"Then `udesmc report{opts} --campaign campaign` writes this section from it (or from "
               "`udesmc campaign pack --store campaign --out campaign.npz`, read without the campaign extra)."]
         return Section(NAME, TITLE, "\n".join(md), {}, {"store": None}, findings=None)
     from ..model.summary import display_source
@@ -261,10 +268,14 @@ def render(ctx, res: CampaignResult) -> Section:
                      "-" if top is None else f"{top['input']} (rho {top['rho']:+.2f})"])
     md += [table(["design", "runs", "stable", "within bounds", "success", "median worst ratio",
                   "strongest driver"], rows), ""]
-    best = f.best_design
-    md.append(f"Best success rate: `{best}` ({_pct(f.success[best])})." if best is not None
-              else f"No design succeeds on any run (worst joint within {t['accuracy_percent']:g} %; what the torque "
-                   "limit allows on the report's own configuration is in tracking.md).")
+    best, tied = f.best_design, tuple(f.best_tied) or ((f.best_design,) if f.best_design else ())
+    if best is None:
+        md.append(f"No design succeeds on any run (worst joint within {t['accuracy_percent']:g} %; what the torque "
+                  "limit allows on the report's own configuration is in tracking.md).")
+    elif len(tied) > 1:
+        md.append(f"Best success rate: a tie of {_names(tied)} ({_pct(f.success[best])} each).")
+    else:
+        md.append(f"Best success rate: `{best}` ({_pct(f.success[best])}).")
     md.append("")
     if f.share_within:
         ths = list(next(iter(f.share_within.values())))

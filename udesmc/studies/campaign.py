@@ -1383,8 +1383,10 @@ class DesignSummary:
         The runs with the largest worst-joint ratio (diverged first): run, worst_ratio_percent,
         diverged, diverged_at, and the dispersed inputs.
     drivers : list of dict
-        Per dispersed input: Spearman's rank correlation ``rho`` with the worst-joint ratio (a
-        diverged run ranks worst) and its p-value, largest |rho| first.
+        Per dispersed draw: Spearman's rank correlation ``rho`` with the worst-joint ratio (a
+        diverged run ranks worst) and its p-value, largest |rho| first; ``input`` names it and
+        ``columns`` lists the input columns it sets (several where one draw sets several joints,
+        e.g. one perturbation amplitude per arm: one driver, not one per joint).
     """
 
     design: str
@@ -1495,6 +1497,30 @@ class CampaignSummary:
         return PlotResult(fig, flat[:K])
 
 
+def _same_draw_groups(names, columns) -> list[tuple]:
+    """`names` grouped where their columns rank the runs the same (one draw per arm scales all its joints).
+
+    A rank statistic (Spearman's rho) cannot tell such columns apart, so they are one driver.
+    """
+    from scipy.stats import rankdata
+
+    groups: dict = {}
+    for k in names:
+        key = rankdata(np.asarray(columns[k], dtype=float)).tobytes()
+        groups.setdefault(key, []).append(k)
+    return [tuple(g) for g in groups.values()]
+
+
+def _draw_label(group) -> str:
+    """One driver's name: the input, or ``stem_1, _2 (one draw)`` for inputs set by the same draw."""
+    if len(group) == 1:
+        return group[0]
+    stem = group[0].rsplit("_", 1)[0]
+    if all(g.rsplit("_", 1)[0] == stem for g in group):
+        return f"{group[0]}, " + ", ".join("_" + g.rsplit("_", 1)[1] for g in group[1:]) + " (one draw)"
+    return " = ".join(group) + " (one draw)"
+
+
 def summary(store, *, accuracy_percent: float = 10.0, base_attitude_limit: float = 0.5,
             saturation_limit: float = 0.5, worst: int = 5) -> CampaignSummary:
     """Success rates, metric distributions, worst runs and failure drivers of a campaign, per design.
@@ -1563,9 +1589,10 @@ def summary(store, *, accuracy_percent: float = 10.0, base_attitude_limit: float
         drivers = []
         score = np.nan_to_num(worst_ratio, nan=np.inf)
         if n > 2 and np.unique(score).size > 1:
-            for k in varied:
-                rho, p = spearmanr(c[k], score)
-                drivers.append({"input": k, "rho": float(rho), "p_value": float(p)})
+            for group in _same_draw_groups(varied, c):        # one draw that sets several inputs is one driver
+                rho, p = spearmanr(c[group[0]], score)
+                drivers.append({"input": _draw_label(group), "rho": float(rho), "p_value": float(p),
+                                "columns": list(group)})
             drivers.sort(key=lambda d: -abs(d["rho"]) if math.isfinite(d["rho"]) else 0.0)
         frac = (lambda m: float(m.mean()) if n else math.nan)
         out[name] = DesignSummary(design=name, runs=n, stable=frac(stable), within_bounds=frac(bounded),

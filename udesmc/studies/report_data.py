@@ -1457,6 +1457,8 @@ class CampaignFindings(_Dict):
     share_within : dict
         {design: {threshold (%) as text: fraction of the runs whose worst joint's ratio is at most it}}, for
         the thresholds :data:`SHARE_THRESHOLDS` (a diverged run is above every threshold).
+    best_tied : tuple
+        Every design that shares the best success rate (`best_design` first); more than one is a tie.
     """
 
     success: dict
@@ -1465,6 +1467,7 @@ class CampaignFindings(_Dict):
     best_design: str | None
     worst_q95_percent: dict = dataclasses.field(default_factory=dict)
     share_within: dict = dataclasses.field(default_factory=dict)
+    best_tied: tuple = ()
 
 
 #: The thresholds (%) of :attr:`CampaignFindings.share_within`.
@@ -1492,8 +1495,9 @@ def campaign_findings(summary) -> CampaignFindings:
     top = {n: (dict(d.drivers[0]) if d.drivers else None) for n, d in summary.designs.items()}
     ok = {n: v for n, v in success.items() if np.isfinite(v) and v > 0}
     best = max(ok, key=lambda n: ok[n]) if ok else None
+    tied = tuple(n for n, v in ok.items() if v == ok[best]) if best is not None else ()
     return CampaignFindings(success=success, median_worst_percent=med, top_driver=top, best_design=best,
-                            worst_q95_percent=q95, share_within=share)
+                            worst_q95_percent=q95, share_within=share, best_tied=tied)
 
 
 # --- the design section ---------------------------------------------------------------------------------
