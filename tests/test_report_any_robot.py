@@ -166,3 +166,44 @@ def test_every_command_the_report_suggests_runs_this_robot(name, reports):
             if not cmd.startswith("`udesmc init"):
                 assert f"--scenario {scenario}" in cmd, (md.name, cmd)
     assert found >= 2, seen
+
+
+def _section_text(md: str, anchor: str) -> str | None:
+    """The text under the heading whose GitHub-style anchor is `anchor` (to the next heading of any level)."""
+    out, cur = {}, None
+    for line in md.splitlines():
+        m = re.match(r"^#+ (.*)", line)
+        if m:
+            cur = re.sub(r"[^\w\- ]", "", m.group(1).strip().lower()).replace(" ", "-")
+            out[cur] = []
+        elif cur is not None:
+            out[cur].append(line)
+    return "\n".join(out[anchor]) if anchor in out else None
+
+
+def _claims_land(folder: Path) -> int:
+    index = (folder / "index.md").read_text(encoding="utf-8")
+    rows = [line for line in index.splitlines() if line.startswith("| ") and "[evidence](" in line]
+    checked = 0
+    for row in rows:
+        claim, _, what, evidence = (c.strip() for c in row.strip("|").split("|"))
+        link = re.search(r"\(([^)]*)\)", evidence).group(1)
+        page, _, anchor = link.partition("#")
+        md = (folder / page).read_text(encoding="utf-8")
+        body = _section_text(md, anchor) if anchor else md
+        assert body is not None, (claim, link)                     # the link lands on a heading
+        value = re.search(r": (-?[0-9][0-9.e+-]*) [^:]*$", what)
+        if value is None:                                          # not decided: nothing to find
+            continue
+        assert value.group(1) in body, (claim, value.group(1), link)
+        checked += 1
+    return checked
+
+
+@pytest.mark.parametrize("name", list(STRUCTURES))
+def test_every_claims_number_stands_in_the_section_it_links_to(name, reports):
+    assert _claims_land(reports[name][2]) >= 3
+
+
+def test_the_committed_reports_claims_land_on_their_numbers():
+    assert _claims_land(Path(__file__).resolve().parents[1] / "reports") >= 6

@@ -17,7 +17,7 @@ MARK = {True: "yes", False: "**no**", None: "-"}
 def _claims_table(claims) -> str:
     rows = []
     for c in claims:
-        value = "" if c.value is None else f"{num(c.value, '{:.3g}')} {c.unit}".strip()
+        value = "" if c.value is None else f"{num(c.value, c.fmt)} {c.unit}".strip()
         what = f"{c.quantity}: {value}" if value else c.quantity
         rows.append([c.claim, MARK[c.holds] + f" ({c.verdict})", what, f"[evidence]({c.evidence})"])
     return table(["the paper's claim", "holds", "the number that decides it", "evidence"], rows)

@@ -361,7 +361,24 @@ def _table5(runs) -> list[str]:
            "The true d of Figure 6 is Eq. (8) on the TRUE plant: d = theta_ddot - b tau, theta_ddot from the true "
            "forward dynamics, tau the torque the UDE is given. Where a signal oscillates faster than a figure can show "
            "(a limit cycle), Figures 5-7 draw its min-max envelope and its mean over short bins.", ""]
+    md += _observer(f)
     return md
+
+
+def _observer(f) -> list[str]:
+    """The observer's verdict with its definition (what the index's claim links to)."""
+    from ..studies.report_data import OBSERVER_TOLERANCE_PERCENT
+
+    md = ["## The observer", ""]
+    if f.observer_error_percent is None:
+        return md + ["No SMC + UDE design is given, so no observer is judged.", ""]
+    holds = f.observer_error_percent < OBSERVER_TOLERANCE_PERCENT
+    name = f.roles.get("smc-ude", "the SMC + UDE design")
+    return md + [f"The observer of `{name}` (Eq. 29): its largest rate error over the whole run, max over t and "
+                 f"the joints of abs(x_hat2 - theta_dot), is **{f.observer_error_percent:.3g} %** of the largest "
+                 f"reference rate; the claim that it recovers the rates holds below {OBSERVER_TOLERANCE_PERCENT:g} %, "
+                 f"so here it {'holds' if holds else '**fails**'}. This is a single-sample maximum: Figure 7's "
+                 "short-bin means can look close where single samples are not.", ""]
 
 
 def _measures(runs) -> list[str]:

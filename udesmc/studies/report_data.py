@@ -1267,7 +1267,8 @@ class Claim(_Dict):
     """One of the paper's claims with the report's verdict.
 
     holds : True, False, or None (not decided: not comparable or not computed); verdict : the short word shown;
-    quantity, value, unit : the number that decides it; evidence : "section.md#anchor".
+    quantity, value, unit : the number that decides it; evidence : "section.md#anchor", where the number
+    stands with its definition, printed with `fmt` as there.
 
     Parameters
     ----------
@@ -1278,6 +1279,8 @@ class Claim(_Dict):
     value : float or None
     unit : str
     evidence : str
+    fmt : str
+        How the value is printed, as the linked section prints it.
     """
 
     claim: str
@@ -1287,6 +1290,7 @@ class Claim(_Dict):
     value: float | None
     unit: str
     evidence: str
+    fmt: str = "{:.3g}"
 
 
 def claims(stability: StabilityFindings | None, tracking: TrackingFindings | None) -> tuple:
@@ -1316,7 +1320,7 @@ def claims(stability: StabilityFindings | None, tracking: TrackingFindings | Non
         out.append(Claim("Robust to the +20 % plant (the SMC + UDE design with its b)", s.paper_loop_robust,
                          "holds" if s.paper_loop_robust else "fails",
                          "rightmost real part of the coupled loop on the +20 % robot",
-                         s.paper_loop_deciding_real_1_s, "1/s", "stability.md#the-coupled-robot"))
+                         s.paper_loop_deciding_real_1_s, "1/s", "stability.md#the-coupled-robot", fmt="{:.4g}"))
     else:
         out += [Claim(c, None, missing, "", None, "", "stability.md") for c in
                 ("Eq. (39): the error system's spectrum is the three factors' roots",
@@ -1328,7 +1332,7 @@ def claims(stability: StabilityFindings | None, tracking: TrackingFindings | Non
             chat = t.chattering_smc_ude_Nm < t.chattering_smc_Nm
             out.append(Claim("SMC + UDE removes the chattering of SMC", chat, "holds" if chat else "fails",
                              f"total variation of tau, SMC + UDE (SMC: {t.chattering_smc_Nm:.4g} N m)",
-                             t.chattering_smc_ude_Nm, "N m", "tracking.md#other-measures"))
+                             t.chattering_smc_ude_Nm, "N m", "tracking.md#other-measures", fmt="{:.4g}"))
         else:
             out.append(Claim("SMC + UDE removes the chattering of SMC", None, absent, "", None, "",
                              "tracking.md#other-measures"))
@@ -1337,10 +1341,10 @@ def claims(stability: StabilityFindings | None, tracking: TrackingFindings | Non
             out.append(Claim("The observer recovers the joint rates", obs, "holds" if obs else "fails",
                              f"largest rate error in % of the largest reference rate (holds below "
                              f"{OBSERVER_TOLERANCE_PERCENT:g} %)", t.observer_error_percent, "%",
-                             "tracking.md#table-5-100-maxe_i--a_i-"))
+                             "tracking.md#the-observer"))
         else:
             out.append(Claim("The observer recovers the joint rates", None, absent, "", None, "",
-                             "tracking.md#table-5-100-maxe_i--a_i-"))
+                             "tracking.md#the-observer"))
         if t.ranking_claim_holds is not None:
             out.append(Claim("Table 5 ranking: SMC + UDE best on every joint", t.ranking_claim_holds,
                              "holds" if t.ranking_claim_holds else "fails",
