@@ -303,3 +303,38 @@ def test_closed_loop_takes_a_design_file(setup, tmp_path):
     assert same.nstates == loop.nstates
     with pytest.raises(ConfigError, match="no_such.toml"):
         closed_loop(setup=setup, design=str(tmp_path / "no_such.toml"))
+
+
+@pytest.mark.parametrize("kind, estimator", [("smc", "split"), ("pd-ude", "split"), ("smc-ude", "split"),
+                                             ("smc-ude", "combined")])
+def test_the_block_diagram_is_the_standard_feedback_layout(kind, estimator):
+    """Forward path left to right on one row, estimators below, no signal crossing another or a block."""
+    from udesmc.blocks import closed_loop, diagram_layout
+    from udesmc.studies.defaults import configuration
+
+    design = next(d for d in configuration().designs if d.kind == kind)
+    sys = closed_loop(design=design, estimator=estimator)
+    lay = diagram_layout(sys)
+    forward = ["reference", "law", "torque", "actuator", "plant"]
+    assert [lay.boxes[n][1] for n in forward] == [0.0] * 5
+    assert [lay.boxes[n][0] for n in forward] == sorted(lay.boxes[n][0] for n in forward)
+    assert all(y < 0 for n, (_, y) in lay.boxes.items() if n not in forward)
+    assert lay.crossings() == 0 and lay.through_boxes() == []
+    # every connection is drawn once, orthogonally
+    from udesmc.blocks.loop import _edges
+    assert sorted((s, d) for s, d, *_ in lay.routes) == sorted(_edges(sys))
+    for *_, pts in lay.routes:
+        steps = np.abs(np.diff(pts, axis=0))
+        assert np.all(np.min(steps, axis=1) < 1e-9)
+
+
+def test_the_crossing_count_counts_crossings():
+    from udesmc.blocks.loop import DiagramLayout
+
+    plus = DiagramLayout({}, [("a", "b", "", np.array([[0.0, 0.0], [2.0, 0.0]])),
+                              ("c", "d", "", np.array([[1.0, -1.0], [1.0, 1.0]]))])
+    tee = DiagramLayout({}, [("a", "b", "", np.array([[0.0, 0.0], [2.0, 0.0]])),
+                             ("c", "d", "", np.array([[1.0, 0.0], [1.0, 1.0]]))])
+    assert plus.crossings() == 1 and tee.crossings() == 0
+    boxed = DiagramLayout({"m": (1.0, 0.0)}, [("a", "b", "", np.array([[-2.0, 0.0], [4.0, 0.0]]))])
+    assert boxed.through_boxes() == [(0, "m")]

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["PlotResult", "atomic_write_bytes", "atomic_write_text", "to_jsonable"]
+__all__ = ["PlotResult", "atomic_write_bytes", "atomic_write_text", "to_jsonable", "readable_scale"]
 
 
 def _umask() -> int:
@@ -192,3 +192,41 @@ class PlotResult:
 
     def __repr__(self) -> str:
         return f"PlotResult(figure={self.figure!r}, {len(self.axes)} axes)"
+
+
+def readable_scale(axis, values, *, decade: float = 10.0) -> str:
+    """Give a matplotlib axis (``ax.xaxis`` or ``ax.yaxis``) a scale whose ticks can be read.
+
+    A log scale over less than a decade shows one tick or none (and matplotlib prints it as
+    ``8x10^0``); such a range gets a linear scale. A wider one gets a log scale with ticks at 1, 2
+    and 5 of each decade, printed as plain numbers.
+
+    Parameters
+    ----------
+    axis : matplotlib.axis.Axis
+    values : array_like
+        The data the axis shows (non-finite and non-positive values are ignored).
+    decade : float
+        The span (max / min) from which a log scale is used.
+
+    Returns
+    -------
+    str
+        "log" or "linear", the scale set.
+    """
+    from matplotlib.ticker import LogLocator, MaxNLocator, NullFormatter, ScalarFormatter
+
+    v = np.asarray(values, dtype=float).ravel()
+    v = v[np.isfinite(v) & (v > 0)]
+    setter = axis.axes.set_xscale if axis is axis.axes.xaxis else axis.axes.set_yscale
+    if v.size == 0 or v.max() / v.min() < decade:
+        setter("linear")
+        axis.set_major_locator(MaxNLocator(nbins=6))
+        return "linear"
+    setter("log")
+    axis.set_major_locator(LogLocator(base=10.0, subs=(1.0, 2.0, 5.0)))
+    fmt = ScalarFormatter()
+    fmt.set_scientific(False)
+    axis.set_major_formatter(fmt)
+    axis.set_minor_formatter(NullFormatter())
+    return "log"

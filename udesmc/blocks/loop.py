@@ -23,6 +23,7 @@ from .systems import (actuator_block, estimator_block, law_block, observer_block
                       torque_block, ude_block, vector)
 
 __all__ = ["closed_loop", "loop_setup", "make_design", "pick_design", "connection_rows", "Connection", "plot_diagram",
+           "diagram_layout", "DiagramLayout",
            "equilibrium_state", "ESTIMATORS"]
 
 #: how the estimator appears in the loop: the observer and the UDE as two blocks, or one block
@@ -362,13 +363,184 @@ def _layers(names, edges):
     return col
 
 
+#: Box size and spacing of the block diagram (data units).
+_W, _H, _DX, _FB_Y = 2.2, 1.0, 3.4, -2.9
+
+
+@dataclass(frozen=True)
+class DiagramLayout:
+    """Where :func:`plot_diagram` draws each block and signal: the standard feedback layout.
+
+    The forward path runs left to right along one row (the first block of each column of the
+    signal flow); the other blocks (the estimators) sit on a row below, nearest the plant first, right
+    to left; each signal is an orthogonal polyline: straight between neighbours, down and across
+    between the rows, and around below everything for a path that runs back along the forward row.
+
+    Attributes
+    ----------
+    boxes : dict
+        {block: (x centre, y centre)}; every box is ``BOX_W`` x ``BOX_H``.
+    routes : list of tuple
+        (source, destination, label, points): `points` an (m, 2) array, the last point the arrow head.
+    """
+
+    boxes: dict
+    routes: list
+
+    def crossings(self) -> int:
+        """How many pairs of routes cross (touching at a shared end or running along each other do not count).
+
+        Returns
+        -------
+        int
+        """
+        segs = [(k, a, b) for k, (_, _, _, p) in enumerate(self.routes) for a, b in zip(p[:-1], p[1:])]
+        n = 0
+        for i in range(len(segs)):
+            for j in range(i + 1, len(segs)):
+                if segs[i][0] != segs[j][0] and _cross(segs[i][1:], segs[j][1:]):
+                    n += 1
+        return n
+
+    def through_boxes(self) -> list:
+        """(route index, block) where a route's segment passes through the inside of a box other than its ends'.
+
+        Returns
+        -------
+        list of tuple
+        """
+        out = []
+        for k, (src, dst, _, p) in enumerate(self.routes):
+            for name, (cx, cy) in self.boxes.items():
+                if name in (src, dst):
+                    continue
+                for a, b in zip(p[:-1], p[1:]):
+                    if _segment_in_box(a, b, cx, cy):
+                        out.append((k, name))
+                        break
+        return out
+
+
+BOX_W, BOX_H = _W, _H
+
+
+def _cross(s, t) -> bool:
+    """Whether an axis-parallel segment s crosses t at a point inside both (a T at an end does not count)."""
+    (a, b), (c, d) = s, t
+    sh, th = abs(a[1] - b[1]) < 1e-9, abs(c[1] - d[1]) < 1e-9
+    if sh == th:
+        return False
+    h, v = ((a, b), (c, d)) if sh else ((c, d), (a, b))
+    y, x = h[0][1], v[0][0]
+    x0, x1 = sorted((h[0][0], h[1][0]))
+    y0, y1 = sorted((v[0][1], v[1][1]))
+    return x0 + 1e-6 < x < x1 - 1e-6 and y0 + 1e-6 < y < y1 - 1e-6
+
+
+def _segment_in_box(a, b, cx, cy) -> bool:
+    x0, x1 = sorted((a[0], b[0]))
+    y0, y1 = sorted((a[1], b[1]))
+    return x0 < cx + _W / 2 - 1e-6 and x1 > cx - _W / 2 + 1e-6 and y0 < cy + _H / 2 - 1e-6 and y1 > cy - _H / 2 + 1e-6
+
+
+def diagram_layout(sys) -> DiagramLayout:
+    """The standard feedback layout of an ``InterconnectedSystem`` (see :class:`DiagramLayout`).
+
+    Parameters
+    ----------
+    sys : control.InterconnectedSystem
+
+    Returns
+    -------
+    DiagramLayout
+    """
+    names = [s.name for s in sys.syslist]
+    edges = _edges(sys)
+    col = _layers(names, edges)
+    chain, rest = [], []
+    for c in sorted(set(col.values())):
+        here = [n for n in names if col[n] == c]
+        # the forward block of a column is the one the forward path feeds (the plant before the estimators)
+        here.sort(key=lambda n: not any(d == n and s in chain for (s, d) in edges))
+        chain.append(here[0])
+        rest += here[1:]
+    box = {n: (i * _DX, 0.0) for i, n in enumerate(chain)}
+    # the estimators: nearest the plant first, each under the gap between two forward blocks, right to left
+    order = []
+    frontier = [chain[-1]]
+    while frontier and len(order) < len(rest):
+        nxt = [d for (s, d) in edges if s in frontier and d in rest and d not in order]
+        nxt += [s for (s, d) in edges if d in frontier and s in rest and s not in order and s not in nxt]
+        if not nxt:
+            nxt = [n for n in rest if n not in order][:1]
+        for n in nxt:
+            if n not in order:
+                order.append(n)
+        frontier = nxt
+    for k, n in enumerate(order):
+        right = max(len(chain) - 1 - 2 * k, 1)
+        box[n] = ((box[chain[right - 1]][0] + box[chain[right]][0]) / 2, _FB_Y)
+    routes = []
+    fb = set(order)
+    outer = []                                                                     # around below everything
+    side_in: dict = {}                                                             # entries on a box's right side
+    for (src, dst), bases in sorted(edges.items(), key=lambda e: (e[0][0] != "input", e[0])):
+        label = ", ".join(bases)
+        if src == "input":
+            x, y = box[dst]
+            routes.append((src, dst, f"{label} (input)", np.array([[x, y + _H / 2 + 1.3], [x, y + _H / 2]])))
+            continue
+        (x0, y0), (x1, y1) = box[src], box[dst]
+        if src in chain and dst in chain and x1 > x0 and abs(x1 - x0 - _DX) < 1e-9:      # neighbours
+            label = "\n".join(bases) if len(label) > 14 else label            # a short line: a label per signal
+            routes.append((src, dst, label, np.array([[x0 + _W / 2, 0.0], [x1 - _W / 2, 0.0]])))
+            continue
+        if src in fb and dst in fb:                                                    # along the estimator row
+            if x1 < x0:
+                routes.append((src, dst, label, np.array([[x0 - _W / 2, _FB_Y + 0.05], [x1 + _W / 2, _FB_Y + 0.05]])))
+            else:
+                routes.append((src, dst, label, np.array([[x0 + _W / 2, _FB_Y - 0.3], [x1 - _W / 2, _FB_Y - 0.3]])))
+            continue
+        lo, hi = max(x0, x1) - _W / 2 + 0.15, min(x0, x1) + _W / 2 - 0.15
+        if (src in fb) != (dst in fb) and lo <= hi:                                     # one above the other
+            x = (lo + hi) / 2
+            ys, yd = (y0 - _H / 2, y1 + _H / 2) if y0 > y1 else (y0 + _H / 2, y1 - _H / 2)
+            routes.append((src, dst, label, np.array([[x, ys], [x, yd]])))
+            continue
+        if src in chain and dst in fb and x1 < x0:                  # down, then into the block's right side
+            k = side_in.setdefault(dst, 0)
+            side_in[dst] = k + 1
+            y = _FB_Y + 0.38 - 0.12 * k
+            x = x0 - _W / 2 + 0.35 + 0.3 * k
+            routes.append((src, dst, label, np.array([[x, y0 - _H / 2], [x, y], [x1 + _W / 2, y]])))
+            continue
+        outer.append((src, dst, label))
+    # the paths that run back along the forward row: nested, the longest outermost
+    outer.sort(key=lambda e: -abs(box[e[0]][0] - box[e[1]][0]))
+    n_out = len(outer)
+    for i, (src, dst, label) in enumerate(outer):
+        (x0, y0), (x1, y1) = box[src], box[dst]
+        below = (_FB_Y if order else 0.0) - _H / 2 - 0.55           # under the estimators' row, if there is one
+        y = below - 0.4 * (n_out - 1 - i)
+        xd = x1 - _W / 2 + 0.25 + 0.3 * i
+        if src in chain:                          # picked off at the right of the source, as a measured output
+            xs = x0 + _W / 2 + 0.4 + 0.3 * (n_out - 1 - i)
+            pts = [[x0 + _W / 2, y0], [xs, y0], [xs, y], [xd, y], [xd, y1 - _H / 2]]
+        else:
+            xs = x0 + _W / 2 - 0.25 - 0.3 * i      # the outer the path, the further right it leaves
+            pts = [[xs, y0 - _H / 2], [xs, y], [xd, y], [xd, y1 - _H / 2]]
+        routes.append((src, dst, label, np.array(pts, dtype=float)))
+    return DiagramLayout(box, routes)
+
+
 def plot_diagram(sys, title: str | None = None):
     """The block diagram of an ``InterconnectedSystem``, drawn from its subsystems and connection map.
 
     Each subsystem is a box labelled with its name, kind (states, static) and signal counts;
     each arrow is one (source block, destination block) pair of :func:`connection_rows`,
-    labelled with the signal names it carries. Blocks are placed in columns along the
-    signal flow from the sources (references) on; arrows that run back are the feedback paths.
+    labelled with the signal names it carries, in the standard feedback layout of
+    :func:`diagram_layout`: the forward path left to right, the estimators on a row below, the
+    paths back below everything, orthogonal lines, labels beside the lines.
 
     Parameters
     ----------
@@ -385,48 +557,39 @@ def plot_diagram(sys, title: str | None = None):
     from matplotlib.figure import Figure
     from matplotlib.patches import FancyBboxPatch
 
-    names = [s.name for s in sys.syslist]
-    edges = _edges(sys)
-    col = _layers(names, edges)
-    n_col = max(col.values()) + 1
-    rows_in: dict = {}
-    pos = {}
-    for n in names:
-        r = rows_in.get(col[n], 0)
-        rows_in[col[n]] = r + 1
-        pos[n] = (col[n] * 3.2, -r * 2.2)
-    fig = Figure(figsize=(2.9 * n_col + 1.5, 2.0 * max(rows_in.values()) + 2.4))
+    lay = diagram_layout(sys)
+    xs = [x for x, _ in lay.boxes.values()] + [p[0] for *_, pts in lay.routes for p in pts]
+    ys = [y for _, y in lay.boxes.values()] + [p[1] for *_, pts in lay.routes for p in pts]
+    width, height = max(xs) - min(xs) + 3.0, max(ys) - min(ys) + 2.0
+    fig = Figure(figsize=(min(16.0, 0.75 * width + 1.0), 0.75 * height + 1.2))
     ax = fig.subplots()
-    w, h = 2.2, 1.0
     for s in sys.syslist:
-        x, y = pos[s.name]
-        ax.add_patch(FancyBboxPatch((x - w / 2, y - h / 2), w, h, boxstyle="round,pad=0.05", fc="#eef3fb",
-                                    ec="#2b4c7e", lw=1.2))
+        x, y = lay.boxes[s.name]
+        ax.add_patch(FancyBboxPatch((x - _W / 2, y - _H / 2), _W, _H, boxstyle="round,pad=0.05", fc="#eef3fb",
+                                    ec="#2b4c7e", lw=1.2, zorder=3))
         kind = f"{s.nstates} states" if s.nstates else "static"
         dt = "" if not s.dt else f", dt = {s.dt:g} s"
-        ax.text(x, y + 0.17, s.name, ha="center", va="center", fontsize=10, weight="bold")
-        ax.text(x, y - 0.22, f"{kind}{dt}\n{s.ninputs} in / {s.noutputs} out", ha="center", va="center", fontsize=7)
-    if any(src == "input" for src, _ in edges):
-        pos["input"] = (-3.0, 0.0)
-        ax.text(-3.0, 0.0, "input", ha="center", va="center", fontsize=9, style="italic")
-    for k, ((src, dst), bases) in enumerate(sorted(edges.items())):
-        (x0, y0), (x1, y1) = pos[src], pos[dst]
-        back = x1 <= x0
-        rad = (0.35 if back else 0.12) * (1 if k % 2 else -1)
-        ax.annotate("", xy=(x1 - (w / 2 if not back else -w / 2) * 0.9, y1), xytext=(x0 + (w / 2 if not back else -w / 2) * 0.9, y0),
-                    arrowprops=dict(arrowstyle="-|>", lw=1.0, color="#c0392b" if back else "#34495e",
-                                    connectionstyle=f"arc3,rad={rad}", shrinkA=2, shrinkB=2))
-        mx, my = (x0 + x1) / 2, (y0 + y1) / 2 + (0.9 if back else 0.25) * (1 if k % 2 else -1) * (abs(x1 - x0) / 6 + 0.4)
-        ax.text(mx, my, ", ".join(bases), ha="center", va="center", fontsize=6.5,
-                color="#c0392b" if back else "#34495e", bbox=dict(fc="white", ec="none", alpha=0.8, pad=0.5))
-    xs = [p[0] for p in pos.values()]
-    ys = [p[1] for p in pos.values()]
-    ax.set_xlim(min(xs) - 2.0, max(xs) + 2.0)
-    ax.set_ylim(min(ys) - 2.0, max(ys) + 2.0)
+        ax.text(x, y + 0.17, s.name, ha="center", va="center", fontsize=10, weight="bold", zorder=4)
+        ax.text(x, y - 0.22, f"{kind}{dt}\n{s.ninputs} in / {s.noutputs} out", ha="center", va="center",
+                fontsize=7, zorder=4)
+    for src, dst, label, pts in lay.routes:
+        back = src in lay.boxes and dst in lay.boxes and (lay.boxes[dst][1] < 0 or lay.boxes[src][1] < 0
+                                                         or lay.boxes[dst][0] < lay.boxes[src][0])
+        color = "#c0392b" if back else "#34495e"
+        ax.plot(pts[:-1, 0], pts[:-1, 1], color=color, lw=1.0, zorder=2, solid_capstyle="butt")
+        ax.annotate("", xy=tuple(pts[-1]), xytext=tuple(pts[-2]), zorder=2,
+                    arrowprops=dict(arrowstyle="-|>", lw=1.0, color=color, shrinkA=0, shrinkB=0))
+        seg = int(np.argmax(np.abs(np.diff(pts, axis=0)).sum(axis=1)))          # beside the longest segment
+        (ax_, ay), (bx, by) = pts[seg], pts[seg + 1]
+        if abs(ay - by) < 1e-9:
+            ax.text((ax_ + bx) / 2, ay + 0.08, label, ha="center", va="bottom", fontsize=6.5, color=color, zorder=5)
+        else:
+            ax.text(ax_ + 0.08, (ay + by) / 2, label, ha="left", va="center", fontsize=6.5, color=color, zorder=5)
+    ax.set_xlim(min(xs) - 1.5, max(xs) + 1.5)
+    ax.set_ylim(min(ys) - 0.8, max(ys) + 1.0)
     ax.set_aspect("equal")
     ax.axis("off")
-    ax.set_title(title or f"{sys.name}: {len(names)} blocks, {sys.nstates} states (arrows: signals; red: run back)",
-                 fontsize=10)
+    ax.set_title(title or f"{sys.name}: {len(lay.boxes)} blocks, {sys.nstates} states (red: paths back)", fontsize=10)
     fig.tight_layout()
     return PlotResult(fig)
 

@@ -109,8 +109,11 @@ def _joint_grid(K: int, title: str):
     flat = axes.T.ravel() if ncol == 2 else axes.ravel()   # joints 1..K/2 in the left column (arm 1)
     for ax in axes.ravel()[K:]:
         ax.set_visible(False)
-    for ax in axes[-1]:
-        ax.set_xlabel("time t (s)")
+    for c in range(ncol):               # the lowest shown panel of each column carries the time axis
+        shown = [r for r in range(nrow) if axes[r, c].get_visible()]
+        if shown:
+            axes[shown[-1], c].set_xlabel("time t (s)")
+            axes[shown[-1], c].xaxis.set_tick_params(labelbottom=True)
     return fig, flat[:K]
 
 

@@ -46,7 +46,7 @@ from ..config.gains import DEFAULT_GAINS_FILE, parse_gains
 from ..config.robot import DEFAULT_ROBOT_FILE, parse_robot
 from ..config.scenario import DEFAULT_SCENARIO_FILE, parse_scenario
 from ..errors import ConfigError
-from ..util import PlotResult, atomic_write_bytes, atomic_write_text
+from ..util import PlotResult, atomic_write_bytes, atomic_write_text, readable_scale
 
 __all__ = ["CampaignSpec", "CampaignStore", "CampaignPack", "open_campaign", "pack", "verify", "CampaignCheck", "campaign_config", "CampaignRun", "CampaignSummary", "DesignSummary", "run_campaign",
            "evaluate_chunk", "build_designs", "local_cluster", "dask_client", "rerun", "summary", "read_rows", "run_row", "code_version",
@@ -1462,10 +1462,10 @@ class CampaignSummary:
         Returns
         -------
         udesmc.util.PlotResult
-            One axis per joint, in joint order (log ratio axis in %, fraction of runs 0..1).
+            One axis per joint, in joint order (ratio axis in %, log where it spans a decade or more
+            (:func:`udesmc.util.readable_scale`); fraction of runs 0..1).
         """
         import matplotlib.pyplot as plt
-        from matplotlib.ticker import NullFormatter, ScalarFormatter
 
         first = next(iter(self.curves.values()), None)
         K = 0 if first is None else first.shape[1]
@@ -1486,9 +1486,7 @@ class CampaignSummary:
         for j in range(K):
             ax = flat[j]
             ax.axvline(acc, color="0.5", lw=0.8, ls="--")
-            ax.set_xscale("log")
-            ax.xaxis.set_major_formatter(ScalarFormatter())
-            ax.xaxis.set_minor_formatter(NullFormatter())
+            readable_scale(ax.xaxis, np.concatenate([r[:, j] for r in self.curves.values()] + [[acc]]))
             ax.set_xlabel(f"joint {j + 1}: 100 max|e|/A (%)")
             ax.set_ylabel("fraction of runs")
             ax.set_ylim(0, 1.02)

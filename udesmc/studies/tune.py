@@ -44,7 +44,7 @@ import numpy as np
 
 from ..config.design import Design, design_to_toml
 from ..errors import ConfigError, DesignError
-from ..util import PlotResult, atomic_write_bytes
+from ..util import PlotResult, atomic_write_bytes, readable_scale
 
 __all__ = ["TuneOptions", "TuneResult", "Candidate", "tune", "robust_plants", "validate", "Validation",
            "OBJECTIVES", "INFEASIBLE",
@@ -358,7 +358,7 @@ def plot_history(history, start_value: float, objective: str, title: str | None 
         ax.axhline(start_value, color="0.5", ls=":", label="start design")
     ax.set_xlabel("candidate evaluations")
     ax.set_ylabel(f"objective ({objective}, %)")
-    ax.set_yscale("log")
+    readable_scale(ax.yaxis, np.append(h[:, 1], start_value))
     if title:
         ax.set_title(title)
     ax.legend(loc="upper right", fontsize=8)
