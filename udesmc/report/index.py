@@ -17,7 +17,7 @@ MARK = {True: "yes", False: "**no**", None: "-"}
 def _claims_table(claims) -> str:
     rows = []
     for c in claims:
-        value = "" if c.value is None else f"{num(c.value, '{:.3g}')} {c.unit}".strip()
+        value = "" if c.value is None else f"{num(c.value, c.fmt)} {c.unit}".strip()
         what = f"{c.quantity}: {value}" if value else c.quantity
         rows.append([c.claim, MARK[c.holds] + f" ({c.verdict})", what, f"[evidence]({c.evidence})"])
     return table(["the paper's claim", "holds", "the number that decides it", "evidence"], rows)
@@ -57,8 +57,10 @@ def render_index(ctx, sections, titles: dict, order) -> str:
                                                ["designs", _designs_cell(ctx)],
                                                ["scenario", f"`{Path(ctx.scenario.source).name}`"]])]
     if not ctx.config.paper_robot:
-        lines += ["The robot is not the paper's: without a scenario or design file the commands use the ones "
-                  "`udesmc.studies.defaults.derived_configuration` derives for it (`udesmc init` writes them).", ""]
+        derived = " and ".join(ctx.derived)
+        lines += (["The robot is not the paper's: the report's " + derived + " are the ones "
+                   "`udesmc.studies.defaults.derived_configuration` derives for it (`udesmc init` writes them).", ""]
+                  if derived else ["The robot is not the paper's; its scenario and designs are the files given.", ""])
     lines += ["## What the report found", "", _claims_table(cl)]
     t = found.get("tracking")
     if t is not None:

@@ -46,7 +46,7 @@ from ..config.gains import DEFAULT_GAINS_FILE, parse_gains
 from ..config.robot import DEFAULT_ROBOT_FILE, parse_robot
 from ..config.scenario import DEFAULT_SCENARIO_FILE, parse_scenario
 from ..errors import ConfigError
-from ..util import PlotResult, atomic_write_bytes, atomic_write_text
+from ..util import PlotResult, atomic_write_bytes, atomic_write_text, readable_scale
 
 __all__ = ["CampaignSpec", "CampaignStore", "CampaignPack", "open_campaign", "pack", "verify", "CampaignCheck", "campaign_config", "CampaignRun", "CampaignSummary", "DesignSummary", "run_campaign",
            "evaluate_chunk", "build_designs", "local_cluster", "dask_client", "rerun", "summary", "read_rows", "run_row", "code_version",
@@ -1383,8 +1383,10 @@ class DesignSummary:
         The runs with the largest worst-joint ratio (diverged first): run, worst_ratio_percent,
         diverged, diverged_at, and the dispersed inputs.
     drivers : list of dict
-        Per dispersed input: Spearman's rank correlation ``rho`` with the worst-joint ratio (a
-        diverged run ranks worst) and its p-value, largest |rho| first.
+        Per dispersed draw: Spearman's rank correlation ``rho`` with the worst-joint ratio (a
+        diverged run ranks worst) and its p-value, largest |rho| first; ``input`` names it and
+        ``columns`` lists the input columns it sets (several where one draw sets several joints,
+        e.g. one perturbation amplitude per arm: one driver, not one per joint).
     """
 
     design: str
@@ -1460,10 +1462,10 @@ class CampaignSummary:
         Returns
         -------
         udesmc.util.PlotResult
-            One axis per joint, in joint order (log ratio axis in %, fraction of runs 0..1).
+            One axis per joint, in joint order (ratio axis in %, log where it spans a decade or more
+            (:func:`udesmc.util.readable_scale`); fraction of runs 0..1).
         """
         import matplotlib.pyplot as plt
-        from matplotlib.ticker import NullFormatter, ScalarFormatter
 
         first = next(iter(self.curves.values()), None)
         K = 0 if first is None else first.shape[1]
@@ -1484,15 +1486,37 @@ class CampaignSummary:
         for j in range(K):
             ax = flat[j]
             ax.axvline(acc, color="0.5", lw=0.8, ls="--")
-            ax.set_xscale("log")
-            ax.xaxis.set_major_formatter(ScalarFormatter())
-            ax.xaxis.set_minor_formatter(NullFormatter())
+            readable_scale(ax.xaxis, np.concatenate([r[:, j] for r in self.curves.values()] + [[acc]]))
             ax.set_xlabel(f"joint {j + 1}: 100 max|e|/A (%)")
             ax.set_ylabel("fraction of runs")
             ax.set_ylim(0, 1.02)
         if K:
             flat[0].legend(loc="lower right", fontsize=8)
         return PlotResult(fig, flat[:K])
+
+
+def _same_draw_groups(names, columns) -> list[tuple]:
+    """`names` grouped where their columns rank the runs the same (one draw per arm scales all its joints).
+
+    A rank statistic (Spearman's rho) cannot tell such columns apart, so they are one driver.
+    """
+    from scipy.stats import rankdata
+
+    groups: dict = {}
+    for k in names:
+        key = rankdata(np.asarray(columns[k], dtype=float)).tobytes()
+        groups.setdefault(key, []).append(k)
+    return [tuple(g) for g in groups.values()]
+
+
+def _draw_label(group) -> str:
+    """One driver's name: the input, or ``stem_1, _2 (one draw)`` for inputs set by the same draw."""
+    if len(group) == 1:
+        return group[0]
+    stem = group[0].rsplit("_", 1)[0]
+    if all(g.rsplit("_", 1)[0] == stem for g in group):
+        return f"{group[0]}, " + ", ".join("_" + g.rsplit("_", 1)[1] for g in group[1:]) + " (one draw)"
+    return " = ".join(group) + " (one draw)"
 
 
 def summary(store, *, accuracy_percent: float = 10.0, base_attitude_limit: float = 0.5,
@@ -1563,9 +1587,10 @@ def summary(store, *, accuracy_percent: float = 10.0, base_attitude_limit: float
         drivers = []
         score = np.nan_to_num(worst_ratio, nan=np.inf)
         if n > 2 and np.unique(score).size > 1:
-            for k in varied:
-                rho, p = spearmanr(c[k], score)
-                drivers.append({"input": k, "rho": float(rho), "p_value": float(p)})
+            for group in _same_draw_groups(varied, c):        # one draw that sets several inputs is one driver
+                rho, p = spearmanr(c[group[0]], score)
+                drivers.append({"input": _draw_label(group), "rho": float(rho), "p_value": float(p),
+                                "columns": list(group)})
             drivers.sort(key=lambda d: -abs(d["rho"]) if math.isfinite(d["rho"]) else 0.0)
         frac = (lambda m: float(m.mean()) if n else math.nan)
         out[name] = DesignSummary(design=name, runs=n, stable=frac(stable), within_bounds=frac(bounded),
