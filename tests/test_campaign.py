@@ -186,7 +186,9 @@ def test_rerun_reproduces_the_row_exactly_and_returns_the_trajectory(short):
         rerun(store, 0, "pd-ude")
 
 
-def test_resume_computes_nothing_twice_and_ignores_partial_files(short, tmp_path):
+def test_resume_computes_nothing_twice_and_moves_partial_files_aside(short, tmp_path):
+    from udesmc.studies.campaign import CampaignStoreWarning
+
     spec, _, ref = short
     store = tmp_path / "s"
     run_campaign(spec, store, in_process=True, chunk_size=2)
@@ -195,8 +197,11 @@ def test_resume_computes_nothing_twice_and_ignores_partial_files(short, tmp_path
     chunks[2].write_bytes(chunks[2].read_bytes()[:100])                      # runs 4-5 half written
     (store / "chunks" / ".runs-000000000-000000002.parquet.x.tmp").write_bytes(b"partial")
     seen = []
-    res = run_campaign(spec, store, in_process=True, chunk_size=5, progress=lambda d, n: seen.append((d, n)))
+    with pytest.warns(CampaignStoreWarning, match="runs-000000004-000000006.parquet moved to _quarantine/"):
+        res = run_campaign(spec, store, in_process=True, chunk_size=5, progress=lambda d, n: seen.append((d, n)))
     assert res.resumed_runs == 2 and res.computed_runs == 4
+    assert [p.name for p in (store / "_quarantine").iterdir()] == ["runs-000000004-000000006.parquet.bad"]
+    assert not list((store / "chunks").glob(".*"))                           # the killed writer's file removed
     assert seen == [(2, 6), (6, 6)]                                          # runs 2-5: one new chunk
     assert sorted(CampaignStore(store).chunks(spec)) == [(0, 2), (2, 6)]
     assert _rows(store) == _rows(ref)
@@ -311,26 +316,47 @@ def dask_cluster():
             _kill(p)
 
 
-def test_sigint_leaves_a_store_that_resumes_to_the_uninterrupted_rows(dask_cluster, tmp_path_factory, tmp_path):
-    addr, _ = dask_cluster
+def _group_alive(pgid: int) -> bool:
+    try:
+        os.killpg(pgid, 0)
+    except ProcessLookupError:
+        return False
+    return True
+
+
+@pytest.mark.parametrize("cluster", ["scheduler", "local"])
+def test_sigint_leaves_a_store_that_resumes_to_the_uninterrupted_rows(cluster, request, tmp_path_factory, tmp_path):
+    """Interrupted after its first chunk: with a scheduler, SIGINT to the command; with its own local cluster of two
+    workers, SIGINT to the whole process group, as Ctrl-C in a terminal sends it (the workers get it too): one line
+    on stderr, no worker traceback, no process of the group left, and the store resumes to the uninterrupted rows."""
     spec, path = _spec(tmp_path_factory, 1.0, 21, 10)
     ref = tmp_path / "ref"
     run_campaign(spec, ref, in_process=True)
     store = tmp_path / "s"
+    where = ["--scheduler", request.getfixturevalue("dask_cluster")[0]] if cluster == "scheduler" else ["--workers", "2"]
     cmd = [sys.executable, "-m", "udesmc", "campaign", "run", "--dispersions", str(path), "--design", *DESIGNS,
-           "--runs", "10", "--seed", "21", "--store", str(store), "--scheduler", addr, "--chunk-size", "1",
-           "--no-progress"]
-    proc = subprocess.Popen(cmd, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+           "--runs", "10", "--seed", "21", "--store", str(store), *where, "--chunk-size", "1", "--no-progress"]
+    proc = subprocess.Popen(cmd, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
     try:
-        deadline = time.monotonic() + 90
+        deadline = time.monotonic() + 180
         while not (store / "chunks").is_dir() or not any(p.suffix == ".parquet" for p in (store / "chunks").iterdir()):
             assert proc.poll() is None and time.monotonic() < deadline, proc.stderr.read() if proc.poll() else "slow"
             time.sleep(0.02)
-        proc.send_signal(signal.SIGINT)
-        out, err = proc.communicate(timeout=60)
+        if cluster == "local":
+            os.killpg(proc.pid, signal.SIGINT)
+        else:
+            proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=120)
+        deadline = time.monotonic() + 60
+        while _group_alive(proc.pid) and time.monotonic() < deadline:      # the workers end with it
+            time.sleep(0.1)
+        left = _group_alive(proc.pid)
     finally:
         _kill(proc)
-    assert proc.returncode == 130 and "interrupted" in err and "Traceback" not in err
+        if _group_alive(proc.pid):
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == 130 and err == "udesmc: interrupted\n" and not left
     st = CampaignStore(store)
     files = list((store / "chunks").iterdir())
     assert all(p.suffix == ".parquet" for p in files) and len(st.chunks(spec)) == len(files)   # no partial file

@@ -52,10 +52,12 @@ def run(args) -> int:
     if args.campaign is not None:
         from pathlib import Path
 
+        from ..studies.campaign import SPEC_FILE, CampaignStore
+
         c = Path(args.campaign)
-        if not ((c / "campaign.json").is_file() or (c.suffix == ".npz" and c.is_file())):
+        if not (CampaignStore(c).spec_path.is_file() or (c.suffix == ".npz" and c.is_file())):
             raise ConfigError("", "--campaign", args.campaign,
-                              "is not a campaign store (no campaign.json in it) nor a campaign pack (.npz)")
+                              f"is not a campaign store (no {SPEC_FILE} in it) nor a campaign pack (.npz)")
     import matplotlib
     matplotlib.use("Agg")
     ctx = ReportContext(params_path=args.params, gains_path=args.gains, scenario_path=args.scenario,

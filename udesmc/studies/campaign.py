@@ -10,13 +10,23 @@ arrives. :func:`rerun` reproduces one run with its trajectory; :func:`summary` c
 rates, metric distributions, the worst runs and the rank correlation of each dispersed input with
 the worst metric.
 
-Store layout::
+Store layout (the folder is a Parquet dataset: ``pandas.read_parquet(STORE)`` reads its rows, since
+pyarrow's and Dask's dataset discovery skip names that begin with ``_`` or ``.`` and files that do not
+end in ``.parquet``)::
 
-    STORE/campaign.json                       the spec (JSON), written once; a resume must match it
+    STORE/_campaign.json                      the spec (JSON), written once; a resume must match it
     STORE/chunks/runs-000000000-000000050.parquet   rows of runs [0, 50), every design, one file per chunk
+    STORE/_writer.lock                        the one writer's lock (flock), naming its pid, host and start
+    STORE/_quarantine/                        chunk files that failed their check, moved aside (never deleted)
 
-A chunk file is complete or absent (temporary file + ``os.replace``); files whose row count or
-spec key do not match are ignored and their runs recomputed. One row per (run, design): ``run``,
+One writer at a time (:meth:`CampaignStore.open` takes an exclusive ``flock`` on ``_writer.lock``;
+the kernel releases it when its process ends, however it ends, so a killed writer leaves no stale
+lock); readers take no lock. A chunk file is complete or absent (temporary file + ``os.replace``,
+with Parquet page checksums); a chunk counts only once its rows are read in full and checked: the
+runs and designs its name says, each once, in the campaign's schema, marked with its spec's key.
+A file that fails is skipped with one warning by readers and moved into ``_quarantine/`` by the
+writer, which computes its runs again. A store of the earlier layout (``campaign.json``) is read as
+it is, and a writer renames its spec to ``_campaign.json``. One row per (run, design): ``run``,
 ``design``, ``seed``, the run's inputs (:func:`udesmc.config.dispersions.input_columns`), per joint
 j ``ratio_percent_j`` (Table 5, %), ``rms_j`` (rad), ``saturation_fraction_j``, then
 ``base_attitude_max`` (rad), ``diverged``, ``diverged_at`` (s, NaN if not), ``t_end`` (s) and
@@ -34,6 +44,7 @@ import os
 import re
 import time
 import tomllib
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -48,12 +59,18 @@ from ..config.scenario import DEFAULT_SCENARIO_FILE, parse_scenario
 from ..errors import ConfigError
 from ..util import PlotResult, atomic_write_bytes, atomic_write_text
 
-__all__ = ["CampaignSpec", "CampaignStore", "CampaignPack", "open_campaign", "pack", "verify", "CampaignCheck", "campaign_config", "CampaignRun", "CampaignSummary", "DesignSummary", "run_campaign",
+__all__ = ["CampaignSpec", "CampaignStore", "CampaignStoreWarning", "CampaignPack", "open_campaign", "pack", "verify", "CampaignCheck", "campaign_config", "CampaignRun", "CampaignSummary", "DesignSummary", "run_campaign",
            "evaluate_chunk", "build_designs", "local_cluster", "dask_client", "rerun", "summary", "read_rows", "run_row", "code_version",
-           "DESIGN_NAMES", "METRICS"]
+           "dask_setup", "DESIGN_NAMES", "METRICS"]
 
-SPEC_FILE = "campaign.json"
+SPEC_FILE = "_campaign.json"
+#: The spec's name in stores of the earlier layout (read as they are; a writer renames it to SPEC_FILE).
+OLD_SPEC_FILE = "campaign.json"
 CHUNK_DIR = "chunks"
+LOCK_FILE = "_writer.lock"
+QUARANTINE_DIR = "_quarantine"
+#: A chunk file larger than this plus this per row is not read (no chunk of the campaign's can be).
+_CHUNK_MAX_BYTES = (1 << 20, 1 << 14)
 _CHUNK_RE = re.compile(r"^runs-(\d{9})-(\d{9})\.parquet$")
 FORMAT = 1
 #: Designs a campaign can name today (the paper's controllers).
@@ -606,8 +623,26 @@ def _chunk_task(spec_dict: dict, lo: int, hi: int):
 
 
 # -- the store ----------------------------------------------------------------------------------
+class CampaignStoreWarning(UserWarning):
+    """A file of a campaign store's chunk folder failed its check: skipped by readers, moved aside by the writer."""
+
+
+def _cut(text: str, n: int = 160) -> str:
+    text = " ".join(str(text).split())
+    return text if len(text) <= n else text[:n - 3] + "..."
+
+
+def _stat_key(p: Path):
+    st = p.stat()
+    return st.st_ino, st.st_size, st.st_mtime_ns
+
+
 class CampaignStore:
-    """A campaign's folder: ``campaign.json`` (the spec) and ``chunks/runs-LO-HI.parquet`` (rows of runs [LO, HI)).
+    """A campaign's folder: ``_campaign.json`` (the spec) and ``chunks/runs-LO-HI.parquet`` (rows of runs [LO, HI)).
+
+    The folder is a Parquet dataset of the rows (``pandas.read_parquet(STORE)``). One process writes
+    it at a time (:meth:`open`, an exclusive lock); any number read it without a lock, and every
+    chunk they count has been read in full and checked (:meth:`chunks`).
 
     Parameters
     ----------
@@ -617,8 +652,18 @@ class CampaignStore:
 
     def __init__(self, root):
         self.root = Path(root)
-        self.spec_path = self.root / SPEC_FILE
         self.chunk_dir = self.root / CHUNK_DIR
+        self.quarantine_dir = self.root / QUARANTINE_DIR
+        self.lock_path = self.root / LOCK_FILE
+        self._lock_fd = None
+        self._checked: dict[str, tuple] = {}        # file name -> (stat key, (lo, hi, table) or reason)
+        self._warned: set = set()
+
+    @property
+    def spec_path(self) -> Path:
+        """``_campaign.json``, or ``campaign.json`` in a store of the earlier layout that holds only that."""
+        new, old = self.root / SPEC_FILE, self.root / OLD_SPEC_FILE
+        return old if not new.is_file() and old.is_file() else new
 
     def spec(self) -> CampaignSpec:
         """The stored spec.
@@ -626,58 +671,246 @@ class CampaignStore:
         Returns
         -------
         CampaignSpec
-            Read from ``campaign.json``.
+            Read from ``_campaign.json`` (``campaign.json`` in a store of the earlier layout).
 
         Raises
         ------
         ConfigError
             If the folder holds no campaign or its spec file is unreadable.
         """
-        if not self.spec_path.is_file():
+        path = self.spec_path
+        if not path.is_file():
             raise ConfigError(str(self.root), SPEC_FILE, None, "no campaign in this folder (run `udesmc campaign run`)")
         try:
-            d = json.loads(self.spec_path.read_text(encoding="utf-8"))
+            d = json.loads(path.read_text(encoding="utf-8"))
         except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-            raise file_error(str(self.spec_path), f"not a campaign spec ({exc})") from None
-        return CampaignSpec.from_dict(d, str(self.spec_path))
+            raise file_error(str(path), f"not a campaign spec ({_cut(exc)})") from None
+        if not isinstance(d, dict):
+            raise file_error(str(path), "not a campaign spec (not a JSON object)")
+        return CampaignSpec.from_dict(d, str(path))
 
-    def open(self, spec: CampaignSpec) -> None:
-        """Start the store with `spec`, or check that it holds the same campaign.
+    # -- the one writer
+    def _foreign(self) -> str:
+        """Names in the folder that a store does not hold, shown ("": none; a store starts only in an empty folder
+        or its own)."""
+        ours = {SPEC_FILE, OLD_SPEC_FILE, CHUNK_DIR, LOCK_FILE, QUARANTINE_DIR}
+        names = sorted(p.name for p in self.root.iterdir()
+                       if p.name not in ours and not (p.name.startswith(f".{SPEC_FILE}.") and p.name.endswith(".tmp")))
+        return ", ".join(_cut(n, 40) for n in names[:3]) + (", ..." if len(names) > 3 else "")
 
-        A new store gets ``campaign.json`` written atomically; a campaign asked for with more runs
-        than the store's gets it rewritten (the runs it holds stay valid).
+    def _not_a_store(self, foreign: str) -> ConfigError:
+        return ConfigError(str(self.root), "<store>", None, f"folder exists, is not empty and holds no campaign "
+                                                            f"({foreign}); give a new or empty folder")
+
+    def _holder(self, fd: int) -> str:
+        """Who holds the lock, as its lock file says (it may be writing it this moment: read again briefly)."""
+        for _ in range(20):
+            try:
+                d = json.loads(os.pread(fd, 4096, 0).decode("utf-8"))
+                return f"pid {int(d['pid'])} on host {_cut(d['host'], 64)} since {_cut(d['started'], 32)}"
+            except (ValueError, KeyError, TypeError, OSError):
+                time.sleep(0.05)
+        return "a process that has not written its name into the lock file"
+
+    def _acquire(self) -> None:
+        import fcntl
+        import socket
+
+        try:
+            self.root.mkdir(parents=True, exist_ok=True)
+            fd = os.open(self.lock_path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
+        except OSError as exc:
+            raise ConfigError(str(self.root), LOCK_FILE, None, f"cannot open the store's lock file to write the "
+                              f"store ({exc.strerror or exc})") from None
+        try:
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                raise ConfigError(str(self.root), "writer", None,
+                                  f"another campaign run writes this store ({self._holder(fd)}, lock file "
+                                  f"{LOCK_FILE}); wait for it to end or use another --store") from None
+            me = {"pid": os.getpid(), "host": socket.gethostname(),
+                  "started": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+            data = (json.dumps(me) + "\n").encode()
+            os.ftruncate(fd, 0)
+            os.pwrite(fd, data, 0)
+        except BaseException:
+            os.close(fd)
+            raise
+        self._lock_fd = fd
+
+    def close(self) -> None:
+        """Release the writer's lock (:meth:`open`); nothing happens when this object does not hold it."""
+        if self._lock_fd is not None:
+            fd, self._lock_fd = self._lock_fd, None
+            os.close(fd)                    # closing the last descriptor releases the flock
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def open(self, spec: CampaignSpec) -> "CampaignStore":
+        """Become the store's one writer, then start it with `spec` or check that it holds the same campaign.
+
+        The lock is an exclusive ``fcntl.flock`` on ``_writer.lock``, taken without waiting and held
+        until :meth:`close` (``with store.open(spec): ...``). ``flock`` because the kernel releases it
+        when the process ends, however it ends (``kill -9`` included), so no stale lock is ever left
+        to judge; and because it belongs to the open file, not to the process as POSIX record locks
+        do (which any other ``close`` of the same file in the process would release). The holder
+        writes its pid, host and start time into the file, which a refused writer names. Under the
+        lock: a new store gets ``_campaign.json`` written atomically; a store of the earlier layout
+        gets its ``campaign.json`` renamed so; a campaign asked for with more runs than the store's gets
+        the spec rewritten (the runs it holds stay valid); chunk files that fail their check are
+        moved into ``_quarantine/`` (one warning each) and the temporary files of killed writers removed.
 
         Parameters
         ----------
         spec : CampaignSpec
             The campaign to run into this store.
 
+        Returns
+        -------
+        CampaignStore
+            This store, holding the lock (a context manager that releases it).
+
         Raises
         ------
         ConfigError
-            Naming what differs when the store holds another campaign, or when the folder exists,
-            is not empty and holds no campaign.
+            When another process writes the store (naming its pid, host and start time), naming what
+            differs when the store holds another campaign, or when the folder exists, is not empty
+            and holds no campaign (nothing is created in it then).
         """
-        if self.spec_path.exists():
+        if self.root.exists() and not self.root.is_dir():
+            raise ConfigError("", "--store", str(self.root), "is a file, not a folder")
+        if self.root.is_dir() and not self.spec_path.is_file() and self._foreign():
+            raise self._not_a_store(self._foreign())           # before the lock: nothing is created in it
+        if self._lock_fd is None:
+            self._acquire()
+        try:
+            self._start(spec)
+        except BaseException:
+            self.close()
+            raise
+        return self
+
+    def _start(self, spec: CampaignSpec) -> None:
+        for d in (self.chunk_dir, self.quarantine_dir):
+            if d.exists() and not d.is_dir():
+                raise ConfigError(str(self.root), d.name, None, "is a file where the store keeps a folder")
+        text = json.dumps(spec.to_dict(), indent=1, sort_keys=True) + "\n"
+        new = self.root / SPEC_FILE
+        if self.spec_path.is_file():
             old = self.spec()
             diff = old.differences(spec)
             if diff:
                 raise ConfigError(str(self.spec_path), "campaign", None,
                                   "this store holds another campaign; it differs in " + "; ".join(diff)
                                   + ". Use another --store or the same settings")
+            if self.spec_path != new:              # the earlier layout: the spec gets the name datasets skip
+                os.replace(self.spec_path, new)
             if spec.runs > old.runs:           # the campaign grows: its spec says so before any new chunk lands
-                atomic_write_text(self.spec_path, json.dumps(spec.to_dict(), indent=1, sort_keys=True) + "\n")
-            return
-        if self.root.exists() and any(p.name != CHUNK_DIR for p in self.root.iterdir()):
-            raise ConfigError(str(self.root), "<store>", None, "folder exists, is not empty and holds no campaign")
-        atomic_write_text(self.spec_path, json.dumps(spec.to_dict(), indent=1, sort_keys=True) + "\n")
+                atomic_write_text(new, text)
+        else:
+            foreign = self._foreign()
+            if foreign:
+                raise self._not_a_store(foreign)
+            atomic_write_text(new, text)
+        for p in list(self.root.glob(f".{SPEC_FILE}.*.tmp")) + list(self.chunk_dir.glob(".runs-*.tmp")):
+            p.unlink(missing_ok=True)          # a killed writer's partial files (under the lock: never a live one's)
+        self._scan(spec, move=True)
+
+    # -- the chunks, checked
+    def _check(self, p: Path, spec: CampaignSpec, schema):
+        """(lo, hi, table) of a chunk file whose rows are the ones its name says, else the reason it is not."""
+        import pyarrow.parquet as pq
+
+        m = _CHUNK_RE.match(p.name)
+        if not m:
+            return "not a chunk file's name"
+        if not p.is_file():
+            return "not a regular file"
+        lo, hi = int(m.group(1)), int(m.group(2))
+        if not 0 <= lo < hi <= spec.runs:
+            return f"names runs outside the campaign's [0, {spec.runs})"
+        n = (hi - lo) * len(spec.designs)
+        if p.stat().st_size > _CHUNK_MAX_BYTES[0] + n * _CHUNK_MAX_BYTES[1]:
+            return f"{p.stat().st_size} bytes, more than {n} rows can take"
+        try:
+            table = pq.ParquetFile(p, page_checksum_verification=True).read()
+        except Exception as exc:   # anything the reader meets in an untrusted file: the chunk is not one
+            return f"not readable Parquet ({type(exc).__name__}: {_cut(exc, 120)})"
+        if (table.schema.metadata or {}).get(b"udesmc.spec") != spec.key.encode():
+            return "not marked with this campaign's spec key"
+        if not table.schema.remove_metadata().equals(schema.remove_metadata()):
+            return "its columns are not the campaign's"
+        if table.num_rows != n:
+            return f"{table.num_rows} rows, not the {n} of runs [{lo}, {hi}) x {len(spec.designs)} design(s)"
+        runs, designs = table.column("run").to_pylist(), table.column("design").to_pylist()
+        want = [(i, d) for i in range(lo, hi) for d in spec.designs]
+        if list(zip(runs, designs)) != want:
+            bad = next(k for k, (a, b) in enumerate(zip(zip(runs, designs), want)) if a != b)
+            return (f"row {bad} is run {runs[bad]} of {designs[bad]!r}, not run {want[bad][0]} of {want[bad][1]!r} "
+                    f"(its rows are not runs [{lo}, {hi}) each once, as its name says)")
+        if set(table.column("seed").to_pylist()) != {spec.seed}:
+            return f"its seed column is not the campaign's seed {spec.seed}"
+        return lo, hi, table
+
+    def _scan(self, spec: CampaignSpec, move: bool = False) -> dict:
+        """``{(lo, hi): (path, table)}`` of the chunks that pass :meth:`_check` and overlap no earlier one; the others
+        warned about once (and, with `move`, by the writer only, moved into ``_quarantine/``)."""
+        out = {}
+        if not self.chunk_dir.is_dir():
+            return out
+        schema = _schema(spec)
+        covered = np.zeros(spec.runs, dtype=bool)
+        for p in sorted(self.chunk_dir.iterdir()):
+            if p.name.startswith("."):
+                continue                           # a writer's temporary file (skipped by datasets too)
+            try:
+                key = _stat_key(p)
+                seen = self._checked.get(p.name)
+                res = seen[1] if seen is not None and seen[0] == key else self._check(p, spec, schema)
+            except FileNotFoundError:              # moved aside by the writer meanwhile
+                continue
+            self._checked[p.name] = (key, res)
+            if not isinstance(res, str):
+                lo, hi, table = res
+                if covered[lo:hi].any():
+                    res = "holds runs another chunk file holds"
+                else:
+                    covered[lo:hi] = True
+                    out[(lo, hi)] = (p, table)
+                    continue
+            if move:
+                self._quarantine(p, res)
+            elif (p.name, key) not in self._warned:
+                self._warned.add((p.name, key))
+                warnings.warn(f"campaign store {self.root}: chunk file {p.name} ignored: {res} (`udesmc campaign run` "
+                              f"moves it into {QUARANTINE_DIR}/ and computes its runs again)", CampaignStoreWarning,
+                              stacklevel=3)
+        return out
+
+    def _quarantine(self, p: Path, reason: str) -> None:
+        self.quarantine_dir.mkdir(exist_ok=True)
+        k, dest = 0, self.quarantine_dir / f"{p.name}.bad"
+        while dest.exists():
+            k += 1
+            dest = self.quarantine_dir / f"{p.name}.{k}.bad"
+        os.replace(p, dest)                 # the name no longer ends in .parquet: no reader takes it for a chunk
+        self._checked.pop(p.name, None)
+        warnings.warn(f"campaign store {self.root}: chunk file {p.name} moved to {QUARANTINE_DIR}/{dest.name}: "
+                      f"{reason}; its runs are computed again", CampaignStoreWarning, stacklevel=4)
 
     def chunks(self, spec: CampaignSpec) -> dict[tuple[int, int], Path]:
-        """The complete chunk files of `spec`: ``{(lo, hi): path}``; anything else is ignored.
+        """The complete chunk files of `spec`: ``{(lo, hi): path}``; any other file is skipped with one warning.
 
-        A chunk file is complete when its name is ``runs-LO-HI.parquet`` with 0 <= LO < HI <= runs,
-        it is readable Parquet, it holds (HI - LO) times the number of designs rows and it is marked
-        with `spec`'s key.
+        A chunk file counts when its name is ``runs-LO-HI.parquet`` with 0 <= LO < HI <= runs and its
+        rows, read in full (page checksums verified), are runs LO..HI-1 each once with every design
+        in the spec's order, in the campaign's schema, with its seed, marked with `spec`'s key, and
+        it holds no run that an earlier file (by name) holds. A file read once is not read again
+        while it is unchanged.
 
         Parameters
         ----------
@@ -688,28 +921,13 @@ class CampaignStore:
         -------
         dict
             ``{(lo, hi): Path}`` sorted by file name (empty when there is no chunk folder).
-        """
-        import pyarrow.parquet as pq
 
-        out = {}
-        if not self.chunk_dir.is_dir():
-            return out
-        n_designs = len(spec.designs)
-        for p in sorted(self.chunk_dir.iterdir()):
-            m = _CHUNK_RE.match(p.name)
-            if not m:
-                continue
-            lo, hi = int(m.group(1)), int(m.group(2))
-            if not 0 <= lo < hi <= spec.runs:
-                continue
-            try:
-                meta = pq.read_metadata(p)
-            except Exception:   # an unreadable file is not a chunk: its runs are recomputed
-                continue
-            kv = meta.metadata or {}
-            if meta.num_rows == (hi - lo) * n_designs and kv.get(b"udesmc.spec") == spec.key.encode():
-                out[(lo, hi)] = p
-        return out
+        Warns
+        -----
+        CampaignStoreWarning
+            Once per failing file, naming it and why it fails.
+        """
+        return {k: p for k, (p, _) in self._scan(spec).items()}
 
     def done(self, spec: CampaignSpec) -> np.ndarray:
         """Boolean (runs,): runs held by a complete chunk.
@@ -748,7 +966,7 @@ class CampaignStore:
         lo, hi : int
             The runs [lo, hi) the rows belong to (they name the file).
         table : pyarrow.Table
-            Their rows, every design (written zstd-compressed with its schema's metadata).
+            Their rows, every design (written zstd-compressed with page checksums and its schema's metadata).
 
         Returns
         -------
@@ -759,7 +977,7 @@ class CampaignStore:
         import pyarrow.parquet as pq
 
         sink = pa.BufferOutputStream()
-        pq.write_table(table, sink, compression="zstd")
+        pq.write_table(table, sink, compression="zstd", write_page_checksum=True)
         path = self.chunk_dir / f"runs-{lo:09d}-{hi:09d}.parquet"
         atomic_write_bytes(path, sink.getvalue().to_pybytes())
         return path
@@ -776,8 +994,8 @@ def read_rows(store):
     Returns
     -------
     pyarrow.Table
-        The rows of the complete chunks (a run in two overlapping files read from the first), in
-        the campaign's schema; empty with that schema when no chunk is stored.
+        The rows of the complete chunks (:meth:`CampaignStore.chunks`; a failing file is skipped with
+        one warning), in the campaign's schema; empty with that schema when no chunk is stored.
 
     Raises
     ------
@@ -785,28 +1003,14 @@ def read_rows(store):
         If the folder holds no campaign (:meth:`CampaignStore.spec`).
     """
     import pyarrow as pa
-    import pyarrow.parquet as pq
 
     st = store if isinstance(store, CampaignStore) else CampaignStore(store)
     spec = st.spec()
     schema = _schema(spec)
-    covered = np.zeros(spec.runs, dtype=bool)
-    tables = []
-    for (lo, hi), p in sorted(st.chunks(spec).items()):
-        if covered[lo:hi].any():          # overlapping files: each run is read from the first that holds it
-            t = pq.read_table(p)
-            keep = ~covered[t.column("run").to_numpy()]
-            t = t.filter(pa.array(keep))
-        else:
-            t = pq.read_table(p)
-        covered[lo:hi] = True
-        tables.append(t.replace_schema_metadata(schema.metadata))
+    tables = [t.replace_schema_metadata(schema.metadata) for _, (_, t) in sorted(st._scan(spec).items())]
     if not tables:
         return schema.empty_table()
-    table = pa.concat_tables(tables)
-    order = {d: k for k, d in enumerate(spec.designs)}
-    key = table.column("run").to_numpy() * len(order) + np.array([order[d] for d in table.column("design").to_pylist()])
-    return table.take(pa.array(np.argsort(key, kind="stable")))
+    return pa.concat_tables(tables)        # files in run order, each run's designs in the spec's order
 
 
 #: A campaign pack's file suffix, and the array that holds its spec.
@@ -1071,19 +1275,23 @@ def run_campaign(spec: CampaignSpec, store, client=None, *, n_workers: int | Non
     Raises
     ------
     ConfigError
-        If the store holds another campaign, or a bad argument.
+        A bad argument (before anything is created), another process writing the store (naming it), or
+        a store that holds another campaign (:meth:`CampaignStore.open`).
     KeyboardInterrupt
         Passed on after the pending tasks are cancelled; every stored chunk is complete.
     """
     t0 = time.perf_counter()
-    st = CampaignStore(store)
-    st.open(spec)
+    for name, v in (("workers", n_workers), ("chunk_size", chunk_size)):     # before anything is created
+        if v is not None and (isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1):
+            raise ConfigError("", name, v, "must be an integer >= 1")
+    with CampaignStore(store).open(spec) as st:      # the one writer until the campaign ends, however it ends
+        return _run_locked(spec, st, client, n_workers, chunk_size, progress, in_process, t0)
+
+
+def _run_locked(spec, st, client, n_workers, chunk_size, progress, in_process, t0) -> CampaignRun:
+    """:func:`run_campaign` once the store is opened (its lock held)."""
     done = st.done(spec)
     resumed = int(done.sum())
-    if n_workers is not None and (isinstance(n_workers, bool) or int(n_workers) < 1):
-        raise ConfigError("", "workers", n_workers, "must be >= 1")
-    if chunk_size is not None and (isinstance(chunk_size, bool) or int(chunk_size) < 1):
-        raise ConfigError("", "chunk_size", chunk_size, "must be >= 1")
     todo = spec.runs - resumed
     workers_hint = n_workers or os.cpu_count() or 1
     size = int(chunk_size) if chunk_size else max(1, min(50, math.ceil(todo / (4 * workers_hint)) if todo else 1))
@@ -1133,13 +1341,43 @@ def local_cluster(n_workers: int | None = None, processes: bool = True):
         The running cluster; the caller closes it.
     """
     import logging
+    import signal
+    import threading
 
     from distributed import LocalCluster
 
-    where = {"host": "127.0.0.1"} if processes else {}      # worker threads talk in process
-    return LocalCluster(n_workers=n_workers or os.cpu_count() or 1, threads_per_worker=1, processes=processes,
-                        dashboard_address=None, scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
-                        silence_logs=logging.CRITICAL, **where)
+    where = {"host": "127.0.0.1", "preload": [__name__]} if processes else {}   # worker threads talk in process
+    # Ctrl-C in a terminal interrupts the whole process group: the workers leave it to this process, which
+    # cancels the tasks and closes them. They ignore SIGINT from birth (inherited across fork and exec while
+    # this process ignores it, as they are started), and again once started (dask_setup: a worker the nanny
+    # restarts later).
+    quiet = processes and threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if quiet else None
+    try:
+        return LocalCluster(n_workers=n_workers or os.cpu_count() or 1, threads_per_worker=1, processes=processes,
+                            dashboard_address=None, scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
+                            silence_logs=logging.CRITICAL, **where)
+    finally:
+        if quiet:
+            signal.signal(signal.SIGINT, previous)
+
+
+def dask_setup(worker) -> None:
+    """Dask's preload hook, run in each worker process of :func:`local_cluster` as it starts: ignore SIGINT.
+
+    Ctrl-C in a terminal reaches every process of the group; the process that runs the campaign
+    handles it (cancels the tasks, closes the cluster, prints one line), so the workers print nothing.
+
+    Parameters
+    ----------
+    worker : distributed.Worker
+        The starting worker (unused).
+    """
+    import signal
+    import threading
+
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def _reachable(address: str, option: str) -> None:
