@@ -357,3 +357,59 @@ def test_a_bad_worker_count_or_chunk_size_is_refused_before_the_store_is_created
     err = capsys.readouterr().err
     assert code == 2 and err.count("\n") == 1 and f"{option[2:].replace('-', '_')} = {int(value)}: must be" in err
     assert not store.exists()
+
+
+# -- a store another user can write ------------------------------------------------------------
+@pytest.mark.parametrize("where", [".", "chunks", "_campaign.json"])
+def test_a_store_another_user_can_write_is_refused_naming_the_path_and_the_permission(camp, tmp_path, capsys, where):
+    """Every user may write the folder, its chunk folder or its spec: readers and the writer refuse it in one line
+    (such a user could plant rows that pass every check); taken back, the store reads again."""
+    from udesmc.cli import main
+
+    spec, _, ref, _ = camp
+    store = _copy(ref, tmp_path / "s")
+    target = store / where
+    mode = target.stat().st_mode & 0o777
+    target.chmod(mode | 0o002)
+    try:
+        with pytest.raises(ConfigError, match=re.escape(f"{target}: permissions: writable by every user (mode 0")):
+            summary(store)
+        with pytest.raises(ConfigError, match="another user could change the campaign's rows"):
+            run_campaign(spec, store, in_process=True)
+        assert main(["campaign", "summary", "--store", str(store)]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "chmod go-w" in err
+    finally:
+        target.chmod(mode)
+    assert summary(store).runs_present == RUNS
+
+
+@pytest.mark.skipif(os.geteuid() != 0, reason="giving a folder to another user needs root")
+def test_a_store_owned_by_another_user_is_refused(camp, tmp_path):
+    spec, _, ref, _ = camp
+    store = _copy(ref, tmp_path / "s")
+    os.chown(store / "chunks", 65534, -1)
+    with pytest.raises(ConfigError, match=re.escape(f"{store / 'chunks'}: permissions: owned by another user")):
+        summary(store)
+
+
+def test_others_can_write_judges_the_group_by_its_other_members(tmp_path):
+    """g+w is another user's write access only when the group holds another user (a group of one is private)."""
+    import grp
+    import pwd
+
+    from udesmc.util import others_can_write
+
+    me = pwd.getpwuid(os.geteuid()).pw_name
+    d = tmp_path / "d"
+    d.mkdir()
+    d.chmod(0o770)
+    own = grp.getgrgid(d.stat().st_gid)
+    members = set(own.gr_mem) | {p.pw_name for p in pwd.getpwall() if p.pw_gid == own.gr_gid}
+    said = others_can_write(d)
+    if members - {me}:
+        assert said.startswith(f"writable by its group {own.gr_name}, which holds other users")
+    else:
+        assert said is None
+    d.chmod(0o750)
+    assert others_can_write(d) is None

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["PlotResult", "atomic_write_bytes", "atomic_write_text", "to_jsonable"]
+__all__ = ["PlotResult", "atomic_write_bytes", "atomic_write_text", "others_can_write", "to_jsonable"]
 
 
 def _umask() -> int:
@@ -192,3 +192,70 @@ class PlotResult:
 
     def __repr__(self) -> str:
         return f"PlotResult(figure={self.figure!r}, {len(self.axes)} axes)"
+
+
+def others_can_write(path: str | Path) -> str | None:
+    """Why a user other than this process's can write `path` (a file or folder), or None if none can.
+
+    Another user can write it when it is owned by another user (who can change its mode), when
+    its mode lets every user write it (o+w), or when it lets its group write it (g+w) and that group
+    holds a user other than this one (a private group of one user, common with umask 002, is not
+    another user). What the caller refuses it for (a campaign store, a cache folder) is theirs to say.
+
+    Parameters
+    ----------
+    path : str or Path
+        An existing file or folder (not followed through a last symbolic link: its target is judged).
+
+    Returns
+    -------
+    str or None
+        The reason, naming the owner, the mode and the group, e.g. ``"writable by every user (mode
+        0777)"``; None when only this user (and root) can write it.
+
+    Raises
+    ------
+    OSError
+        If `path` cannot be examined (e.g. it does not exist).
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> from udesmc.util import others_can_write
+    >>> d = tempfile.mkdtemp()
+    >>> os.chmod(d, 0o700); others_can_write(d) is None
+    True
+    >>> os.chmod(d, 0o777); others_can_write(d)
+    'writable by every user (mode 0777)'
+    >>> os.rmdir(d)
+    """
+    import grp
+    import pwd
+    import stat
+
+    st = os.stat(path)
+    mode = stat.S_IMODE(st.st_mode)
+    me = os.geteuid()
+    if st.st_uid != me:
+        try:
+            owner = pwd.getpwuid(st.st_uid).pw_name
+        except KeyError:
+            owner = str(st.st_uid)
+        return f"owned by another user ({owner}, mode {mode:04o})"
+    if mode & stat.S_IWOTH:
+        return f"writable by every user (mode {mode:04o})"
+    if mode & stat.S_IWGRP:
+        try:
+            group = grp.getgrgid(st.st_gid)
+            name, members = group.gr_name, set(group.gr_mem)
+        except KeyError:
+            return f"writable by its group {st.st_gid}, which this system does not name (mode {mode:04o})"
+        members |= {p.pw_name for p in pwd.getpwall() if p.pw_gid == st.st_gid}
+        try:
+            members.discard(pwd.getpwuid(me).pw_name)
+        except KeyError:
+            pass
+        if members:
+            shown = ", ".join(sorted(members)[:3]) + (", ..." if len(members) > 3 else "")
+            return f"writable by its group {name}, which holds other users ({shown}; mode {mode:04o})"
+    return None

@@ -21,7 +21,8 @@ end in ``.parquet``)::
 
 One writer at a time (:meth:`CampaignStore.open` takes an exclusive ``flock`` on ``_writer.lock``;
 the kernel releases it when its process ends, however it ends, so a killed writer leaves no stale
-lock); readers take no lock. A chunk file is complete or absent (temporary file + ``os.replace``,
+lock); readers take no lock. A store that another user can write is refused
+(:func:`udesmc.util.others_can_write`). A chunk file is complete or absent (temporary file + ``os.replace``,
 with Parquet page checksums); a chunk counts only once its rows are read in full and checked: the
 runs and designs its name says, each once, in the campaign's schema, marked with its spec's key.
 A file that fails is skipped with one warning by readers and moved into ``_quarantine/`` by the
@@ -57,7 +58,7 @@ from ..config.gains import DEFAULT_GAINS_FILE, parse_gains
 from ..config.robot import DEFAULT_ROBOT_FILE, parse_robot
 from ..config.scenario import DEFAULT_SCENARIO_FILE, parse_scenario
 from ..errors import ConfigError
-from ..util import PlotResult, atomic_write_bytes, atomic_write_text
+from ..util import PlotResult, atomic_write_bytes, atomic_write_text, others_can_write
 
 __all__ = ["CampaignSpec", "CampaignStore", "CampaignStoreWarning", "CampaignPack", "open_campaign", "pack", "verify", "CampaignCheck", "campaign_config", "CampaignRun", "CampaignSummary", "DesignSummary", "run_campaign",
            "evaluate_chunk", "build_designs", "local_cluster", "dask_client", "rerun", "summary", "read_rows", "run_row", "code_version",
@@ -676,11 +677,13 @@ class CampaignStore:
         Raises
         ------
         ConfigError
-            If the folder holds no campaign or its spec file is unreadable.
+            If the folder holds no campaign, its spec file is unreadable, or another user can write the
+            folder, its chunk folder or its spec (naming the path and the permission).
         """
         path = self.spec_path
         if not path.is_file():
             raise ConfigError(str(self.root), SPEC_FILE, None, "no campaign in this folder (run `udesmc campaign run`)")
+        self._refuse_shared()
         try:
             d = json.loads(path.read_text(encoding="utf-8"))
         except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
@@ -688,6 +691,15 @@ class CampaignStore:
         if not isinstance(d, dict):
             raise file_error(str(path), "not a campaign spec (not a JSON object)")
         return CampaignSpec.from_dict(d, str(path))
+
+    def _refuse_shared(self) -> None:
+        """Refuse a store that another user can write (the folder, its chunk folder, its spec): they could plant
+        or change its rows, which every check here would take for the campaign's."""
+        for p in (self.root, self.chunk_dir, self.spec_path):
+            why = others_can_write(p) if p.exists() else None
+            if why:
+                raise ConfigError(str(p), "permissions", None, f"{why}: another user could change the campaign's "
+                                  "rows; take their write access away (chmod go-w) or copy the store")
 
     # -- the one writer
     def _foreign(self) -> str:
@@ -779,13 +791,16 @@ class CampaignStore:
         ------
         ConfigError
             When another process writes the store (naming its pid, host and start time), naming what
-            differs when the store holds another campaign, or when the folder exists, is not empty
-            and holds no campaign (nothing is created in it then).
+            differs when the store holds another campaign, when the folder exists, is not empty
+            and holds no campaign (nothing is created in it then), or when another user can write
+            it (naming the path and the permission).
         """
         if self.root.exists() and not self.root.is_dir():
             raise ConfigError("", "--store", str(self.root), "is a file, not a folder")
         if self.root.is_dir() and not self.spec_path.is_file() and self._foreign():
             raise self._not_a_store(self._foreign())           # before the lock: nothing is created in it
+        if self.root.is_dir():
+            self._refuse_shared()
         if self._lock_fd is None:
             self._acquire()
         try:
@@ -796,6 +811,7 @@ class CampaignStore:
         return self
 
     def _start(self, spec: CampaignSpec) -> None:
+        self._refuse_shared()                  # a folder this call made too (under a umask that lets others write)
         for d in (self.chunk_dir, self.quarantine_dir):
             if d.exists() and not d.is_dir():
                 raise ConfigError(str(self.root), d.name, None, "is a file where the store keeps a folder")
@@ -836,7 +852,7 @@ class CampaignStore:
             return f"names runs outside the campaign's [0, {spec.runs})"
         n = (hi - lo) * len(spec.designs)
         if p.stat().st_size > _CHUNK_MAX_BYTES[0] + n * _CHUNK_MAX_BYTES[1]:
-            return f"{p.stat().st_size} bytes, more than {n} rows can take"
+            return f"{p.stat().st_size} bytes, more than the {n} row(s) of runs [{lo}, {hi}) can take"
         try:
             table = pq.ParquetFile(p, page_checksum_verification=True).read()
         except Exception as exc:   # anything the reader meets in an untrusted file: the chunk is not one
@@ -1339,6 +1355,14 @@ def local_cluster(n_workers: int | None = None, processes: bool = True):
     -------
     distributed.LocalCluster
         The running cluster; the caller closes it.
+
+    Notes
+    -----
+    Ctrl-C in a terminal sends SIGINT to the whole process group, the worker processes too: they
+    ignore it (from birth, and once started through :func:`dask_setup`), so this process alone
+    handles it and nothing but its own line is printed. While the workers are being started (called
+    from the main thread, about a second), this process ignores SIGINT too, which is how they inherit
+    it: a Ctrl-C at that moment is not seen.
     """
     import logging
     import signal
