@@ -278,11 +278,11 @@ except ConfigError as exc:
 
 
 def test_simultaneous_starts_one_writes_and_the_others_are_refused_for_the_lock(camp, tmp_path):
-    """Six processes start the same new campaign at one moment (a file they all wait for): one writes it, the
+    """Eight processes start the same new campaign at one moment (a file they all wait for): one writes it, the
     others are refused because it holds the lock (not "folder exists, is not empty and holds no campaign",
     2 of 8 before), and the folder read raw holds every row once."""
     spec, _, _, ref_rows = camp
-    store, go, n = tmp_path / "store", tmp_path / "go", 6
+    store, go, n = tmp_path / "store", tmp_path / "go", 8
     specf = _spec_file(spec, tmp_path)
     procs = [subprocess.Popen([sys.executable, "-c", RACER, str(specf), str(store), str(go)], env=_env(),
                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for _ in range(n)]
