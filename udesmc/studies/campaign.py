@@ -885,7 +885,7 @@ class CampaignStore:
             if p.name.startswith("."):
                 continue                           # a writer's temporary file (skipped by datasets too)
             try:
-                key = _stat_key(p)
+                key = (*_stat_key(p), spec.key, spec.runs)      # a result holds for this file under this spec
                 seen = self._checked.get(p.name)
                 res = seen[1] if seen is not None and seen[0] == key else self._check(p, spec, schema)
             except FileNotFoundError:              # moved aside by the writer meanwhile
