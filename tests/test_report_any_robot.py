@@ -115,10 +115,17 @@ def test_design_file_of_the_derived_designs_gives_the_same_report(reports):
         assert (folder / rel).read_bytes() == (again / rel).read_bytes(), rel
 
 
+def _as_report_writes(key: str, value):
+    """`value` under `key` as the report's JSON holds it (:func:`udesmc.report.writer.report_json`)."""
+    from udesmc.report.writer import report_json
+
+    return json.loads(report_json({key: value}))[key]
+
+
 @pytest.mark.parametrize("kind", ["coupled", "diagonal"])
 def test_simulate_with_the_reports_design_file_reproduces_its_run(kind, reports):
     """The design file the report writes for a sound design: `udesmc simulate --design` gives its Table 5 row and
-    measures exactly (no tolerance: JSON floats round-trip)."""
+    measures exactly as the report writes them (no tolerance: the same values, at the report's JSON digits)."""
     robot, scenario, folder = reports[TWICE]
     doc = json.loads((folder / "tracking.json").read_text(encoding="utf-8"))
     rel = doc["findings"]["design_files"][kind]
@@ -128,9 +135,9 @@ def test_simulate_with_the_reports_design_file_reproduces_its_run(kind, reports)
     (name, got), = sim["controllers"].items()
     want = doc["designs"][kind]["summary"]["smc-ude"]
     for key in ("ratio_percent", "rms", "max_error", "saturation_fraction", "tv_tau", "base_attitude_max", "t_end"):
-        assert got[key] == want[key], key
+        assert _as_report_writes(key, got[key]) == want[key], key
     row = next(d for d in doc["findings"]["designs"] if d["nominal"] == kind)
-    assert got["ratio_percent"] == row["run"]["table5_percent"]
+    assert _as_report_writes("table5_percent", got["ratio_percent"]) == row["run"]["table5_percent"]
     index = (folder / "index.md").read_text(encoding="utf-8")
     tracking = (folder / "tracking.md").read_text(encoding="utf-8")
     assert f"({rel})" in tracking

@@ -267,7 +267,26 @@ def test_several_tuned_designs_each_get_their_part_and_a_summary_and_the_extensi
     for f in res.findings:
         o = f.outcomes[f.roles["tuned"]]
         assert f"| {f.name} | " in md and f"{o.largest_percent:.3g} %" in md
-    assert "beyond the paper: shaped references (window 0.2 s at the stop, blended in from rest over 0.1 s)" in md
+    assert ("beyond the paper: tracks shaped references (a centred moving average of 0.2 s over the whole trajectory, "
+            "blended in from rest over 0.1 s)") in md
+    # what the shaping gives and what the tuning gives: only for the shaped design, the offset from its references
+    from udesmc.studies.shaping import sinc_offset
+
+    plain, shaped = res.findings
+    assert plain.shaping is None and plain.start_shaped is None and plain.own_error_percent is None
+    w = ctx.scenario.reference.frequency
+    assert shaped.shaping["sinc_percent"] == pytest.approx(100.0 * sinc_offset(w, 0.2), rel=1e-12)
+    assert shaped.start_shaped is not None and shaped.start_plain is not None
+    assert shaped.start_shaped.name.endswith(", shaped") and shaped.start_plain.name.endswith(", references")
+    assert set(shaped.own_error_percent) == set(shaped.shaping["window_percent"])
+    assert md.count("### What the shaping gives and what the tuning gives") == 1
+    assert md.index("### What the shaping gives and what the tuning gives") > md.index("## shaped")
+    # in-sample beside out-of-sample: the validation on plants drawn with a seed the tune did not use
+    for f in res.findings:
+        assert f.validation["plants"] == 50 and f.validation["seed"] == f.seed + 1000
+        assert f.structure and f.structure in md
+    assert "(in-sample" in md and "## Plants the tune never saw (out of sample)" in md
+    assert "an open-loop optimal torque on the exactly known plant" in md
     assert set(sec.figures) == {"convergence", "convergence_2"} and "convergence_2" in md
     assert set(sec.files) == {"designs/tuned.toml", "designs/tuned.json", "designs/shaped.toml", "designs/shaped.json"}
     import matplotlib.pyplot as plt

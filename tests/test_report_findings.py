@@ -197,7 +197,8 @@ def test_every_row_stands_beside_the_torque_limit_bracket(two_joint):
     assert (tr.achievable_row_percent == 0.0) is (need <= runs.setup.saturation)
     assert tr.lower_row_percent == 0.0
     text = "\n".join(_table5(runs))
-    assert "torque limit: no controller does better, each joint alone (whole run)" in text
+    assert ("torque limit: no controller does better, each joint alone (whole run; a first-order linear programme "
+            "along the references, from rest at t = 0 s)") in text
     for name, o in f.outcomes.items():
         whole = max(o.limit_window_percent["whole"])
         assert f"{whole:.3g} % ({whole / f.brackets['whole'].lower_row_percent:.3g}x" in text, name

@@ -51,7 +51,8 @@ def register(sub) -> None:
                    help="evaluate them on a local Dask cluster of this many single-threaded workers (default: none, "
                         "in this process)")
     p.add_argument("--reference-window", type=float, default=None, metavar="S",
-                   help="beyond the paper: the design tracks the references smoothed over S seconds at the stop "
+                   help="beyond the paper: the design tracks the references' centred moving average of S seconds "
+                        "over the whole trajectory "
                         "(structure.reference_window; default: the start design's)")
     p.add_argument("--reference-start", type=float, default=None, metavar="S",
                    help="beyond the paper: and blended in from rest over S seconds (structure.reference_start; "
@@ -149,9 +150,9 @@ def run(args) -> int:
     rec = write_tuned(out, result, setup, start, disp)
     check = None
     if args.validate:
-        from ..studies.tune import validate
+        from ..studies.tune import validate, validation_seed
 
-        seed = args.seed + 1000 if args.validate_seed is None else args.validate_seed
+        seed = validation_seed(args.seed) if args.validate_seed is None else args.validate_seed
         check = validate(setup, result.design, args.validate, seed, disp, duration=args.duration)
     if args.json:
         doc = result.to_dict()

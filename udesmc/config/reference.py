@@ -107,7 +107,8 @@ def smoothed_reference(spec: ReferenceSpec, t, window: float) -> tuple[np.ndarra
 
 
 def shaped_reference(spec: ReferenceSpec, t, window: float = 0.0, start: float = 0.0):
-    """What a design beyond the paper tracks: the references smoothed at the stop and blended in from rest.
+    """What a design beyond the paper tracks: the references smoothed (a centred moving average over the whole
+    trajectory) and blended in from rest.
 
     ``r_s = r_w - c``: ``r_w`` the references smoothed over `window` (:func:`smoothed_reference`; the
     references themselves for 0), and over ``0 <= t < S`` (S = `start`) a blend from the robot's

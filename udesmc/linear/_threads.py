@@ -7,21 +7,54 @@ BLAS pool to one thread for the duration of a public entry point of :mod:`udesmc
 and restores it afterwards; nested entry points do not touch it again. One
 ``threadpoolctl.ThreadpoolController`` is made on first use (``threadpool_limits`` itself
 re-scans the loaded libraries at every call, about 2 ms).
+
+``UDESMC_BLAS_THREADS`` (a positive integer, default 1) sets the number of threads the limit allows: the
+report's reproducibility check regenerates it with two threads to show that its files do not depend on
+it (:func:`blas_threads`).
 """
 
 from __future__ import annotations
 
 import functools
+import os
 import threading
 
-__all__ = ["small_matrix_work", "single_blas_thread"]
+__all__ = ["small_matrix_work", "single_blas_thread", "blas_threads"]
 
 _state = threading.local()
 _controller = None
 
 
+def blas_threads() -> int:
+    """The BLAS threads :class:`single_blas_thread` allows: ``UDESMC_BLAS_THREADS``, default 1.
+
+    Returns
+    -------
+    int
+        >= 1.
+
+    Raises
+    ------
+    ConfigError
+        If ``UDESMC_BLAS_THREADS`` is set but is not a positive integer.
+    """
+    raw = os.environ.get("UDESMC_BLAS_THREADS", "").strip()
+    if not raw:
+        return 1
+    try:
+        n = int(raw)
+    except ValueError:
+        n = 0
+    if n < 1:
+        from ..errors import ConfigError
+
+        raise ConfigError("<environment>", "UDESMC_BLAS_THREADS", raw, "must be a positive integer")
+    return n
+
+
 class single_blas_thread:
-    """Context manager: BLAS limited to one thread inside (re-entrant, per thread)."""
+    """Context manager: BLAS limited to one thread inside (re-entrant, per thread); to
+    ``UDESMC_BLAS_THREADS`` threads where that is set (:func:`blas_threads`)."""
 
     def __enter__(self):
         global _controller
@@ -33,7 +66,7 @@ class single_blas_thread:
                 from threadpoolctl import ThreadpoolController
 
                 _controller = ThreadpoolController()
-            self._limit = _controller.limit(limits=1, user_api="blas")
+            self._limit = _controller.limit(limits=blas_threads(), user_api="blas")
         return self
 
     def __exit__(self, *exc):

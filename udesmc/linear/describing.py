@@ -371,6 +371,28 @@ def _growth(L, gain: float, w: float) -> float:
     return float(eig[np.argmin(np.abs(eig - 1j * w))].real)
 
 
+def _polish(L, limit: float, a: float, w: float) -> tuple[float, float]:
+    """An intersection (a N m, w rad/s) of python-control's describing-function response solved to machine precision.
+
+    python-control's refinement stops at its optimiser's tolerance (1e-11 relative here), where the growth rates
+    either side of the cycle still move in their ninth digit; for the saturation N(a) is real, so the intersection
+    is Im L(jw) = 0 (scipy ``brentq`` in a bracket around w, as :func:`harmonic_balance` solves it) and
+    N(a) = -1 / Re L(jw). Returned unchanged where no sign change of Im L brackets w or Re L(jw) >= -1 there.
+    """
+    from scipy.optimize import brentq
+
+    def im(x):
+        return float(_response(L, x)[0].imag)
+
+    for h in (1e-8, 1e-6, 1e-4, 1e-2):
+        lo, hi = w * (1.0 - h), w * (1.0 + h)
+        if im(lo) * im(hi) < 0.0:
+            wc = float(brentq(im, lo, hi, xtol=1e-15 * w, rtol=1e-15))
+            re = float(_response(L, wc)[0].real)
+            return (inverse_saturation_gain(-1.0 / re, limit), wc) if re < -1.0 else (a, w)
+    return a, w
+
+
 def describing_function_response_local(ct, L, F, a, omega_bracket):
     """python-control's intersections on a fine grid around one coarse intersection (a N m, omega bracket)."""
     w = np.linspace(float(omega_bracket[0]), float(omega_bracket[-1]), 80)
@@ -437,7 +459,7 @@ def describing_function(params: LoopParameters, j: int, limit: float, r: float =
             found += local if local else [(a, wc)]
     preds = []
     for a, wc in found:
-        a, wc = float(a), float(wc)
+        a, wc = _polish(L, limit, float(a), float(wc))
         n = float(saturation_gain(a, limit))
         below, above = _growth(L, float(saturation_gain(0.99 * a, limit)), wc), \
             _growth(L, float(saturation_gain(1.01 * a, limit)), wc)

@@ -437,8 +437,9 @@ class Eq39Verification:
             ax.plot(jv.implemented.real, jv.implemented.imag, "s", mfc="none", ms=6, label="as implemented")
             ax.plot(jv.linearised.real, jv.linearised.imag, "+", ms=9, label="implemented, eta0 s linearised")
             ax.set_xscale("symlog", linthresh=1.0)
-            ax.set_title(f"joint {jv.joint}: Eq. (39) {'confirmed' if jv.ok else 'NOT confirmed'}, "
-                         f"max error {jv.max_error:.1e}", fontsize=9)
+            # the verdict against the tolerances, not the error itself (rounding, which differs between machines)
+            ax.set_title(f"joint {jv.joint}: Eq. (39) {'confirmed' if jv.ok else 'NOT confirmed'} "
+                         f"(tolerance {float(np.max(jv.tolerance)):.1e} 1/s)", fontsize=9)
             ax.set_xlabel("real part (1/s)")
             ax.set_ylabel("imaginary part (rad/s)")
         for ax in axes[n:]:

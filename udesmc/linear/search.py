@@ -162,6 +162,9 @@ class ProposedDesign:
         return {k: getattr(self, k) for k in keys}
 
 
+#: Significant digits of the diagonal b's base (the mean of diag(H*(q)^-1)): well above any tolerance of the design,
+#: well below the 1e-16 relative rounding of the inverse that differs between BLAS kernels.
+B0_DIGITS = 12
 DEFAULT_GRID = {"b_scale": (0.35, 0.5, 0.7), "lam": (10.0, 20.0, 30.0), "eta0": (0.3, 1.0, 2.0),
                 "slowest_pole": (40.0, 80.0, 120.0), "spacing": (1.6, 2.5)}
 #: Candidates for the coupled nominal model: the effective gains are near 1, so the position loop
@@ -268,6 +271,9 @@ def propose_design(nominal_robot, joint_angles, plants=(), sample_time: float = 
         b0 = np.ones(K)
     else:
         b0 = np.diagonal(_inverse_inertia(nominal_robot, ang), axis1=-2, axis2=-1).mean(axis=0)
+        # at B0_DIGITS significant digits: the inverses' last digits depend on the BLAS kernel, and b goes into the
+        # design file the report writes (and into every run of it), which should read the same on every machine
+        b0 = np.array([float(f"{x:.{B0_DIGITS}g}") for x in b0])
     combos = list(itertools.product(grid["lam"], grid["eta0"], grid["slowest_pole"], grid["spacing"]))
     lam, eta0, a, rho = (np.array(x, dtype=float) for x in zip(*combos))
     poles = -np.stack([a, a * rho, a * rho * rho], axis=-1)

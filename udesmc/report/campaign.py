@@ -203,8 +203,7 @@ def render(ctx, res: CampaignResult) -> Section:
                 f"by udesmc {c.computed_by}, another code version than this one")
         if c.agrees:
             md += [f"Its rows were computed {code}. The designs' worst runs ({runs}, every design), computed again here "
-                   f"by this code, reproduce them: largest relative difference {c.max_relative_difference:.2g} "
-                   f"(tolerance {c.tolerance:g}).", ""]
+                   f"by this code, reproduce them within the relative tolerance {c.tolerance:g}.", ""]
         else:
             where = c.worst
             md += [f"**Its rows were computed {code}, and the designs' worst runs ({runs}), computed again here by "
@@ -267,7 +266,7 @@ def render(ctx, res: CampaignResult) -> Section:
                    table(["input", "rho", "p-value"], [[f"`{dr['input']}`", f"{dr['rho']:+.3f}", f"{dr['p_value']:.3g}"]
                                                        for dr in d.drivers[:6]]), ""]
     data = {"summary": {**s.to_dict(), "store": display_source(s.store)}, "findings": f.to_dict(), "origin": res.origin,
-            "check": None if c is None else c.to_dict()}
+            "check": None if c is None else _check_data(c)}
     return Section(NAME, TITLE, "\n".join(md), {"cdf": s.plot().figure}, data, findings=f)
 
 
@@ -284,3 +283,13 @@ def build(ctx, progress=None) -> Section:
     Section
     """
     return render(ctx, compute(ctx, progress))
+
+
+def _check_data(c) -> dict:
+    """The check's JSON data; where it agrees, without the difference and the run it arises in (rounding below the
+    tolerance, which differ from one machine to another)."""
+    d = c.to_dict()
+    if c.agrees:
+        d["max_relative_difference"] = None
+        d["worst"] = None
+    return d

@@ -22,21 +22,26 @@ from pathlib import Path
 import numpy as np
 
 from ..studies.report_data import REPRODUCED_RTOL, SETTLED_PERCENT
-from .format import PHASE_TEXT, num, table
+from ..studies.shaping import OFFSET_RTOL
+from .format import ACHIEVABLE_TEXT, LOWER_BOUND_TEXT, PHASE_TEXT, bound_conditions, num, table, within
 from .writer import Section, figure_ref
 
 __all__ = ["build", "compute", "render", "tuned_runs", "DesignResult", "TunedRuns", "SHIPPED", "NAME"]
 
 NAME = "design"
 TITLE = "The tuned designs beside the paper's gains and the grid design"
-#: The package's tuned designs for the embedded configuration, each with its record beside it: the paper's
-#: architecture (``udesmc tune --design reports/designs/sound-coupled-h0.toml --out`` the first file) and the
-#: labelled extension beyond the paper, shaped references (the same with ``--reference-window 0.6
-#: --reference-start 0.3``, the second).
+#: The package's tuned designs for the embedded configuration, each with its record beside it: the grid design's
+#: structure (coupled H0, first-order-hold estimator, torque allocation; ``udesmc tune --design
+#: reports/designs/sound-coupled-h0.toml --out`` the first file) and the same with the labelled extension beyond the
+#: paper, shaped references (``--reference-window 0.6 --reference-start 0.3``, the second).
 SHIPPED = ("tuned/tuned-smc-ude.toml", "tuned/tuned-shaped-smc-ude.toml")
 #: the code the cached runs depend on (any change recomputes them)
-_CODE = (("udesmc.linear", ("joint.py", "robustness.py")), ("udesmc.studies", ("tune.py", "report_data.py")),
-         ("udesmc.config", ("dispersions.py",)))
+_CODE = (("udesmc.linear", ("joint.py", "robustness.py")),
+         ("udesmc.studies", ("tune.py", "report_data.py", "shaping.py")), ("udesmc.config", ("dispersions.py",)),
+         ("udesmc.report", ("design.py",)))
+#: Plants the tuned design is validated on, drawn with a seed its tune never used
+#: (:func:`udesmc.studies.tune.validation_seed`): the default of ``udesmc tune --validate``'s documentation.
+VALIDATION_PLANTS = 50
 
 
 @dataclass
@@ -51,11 +56,26 @@ class TunedRuns:
         Its Table 5 row on each plant of the robust set (%; inf for a run that left the bounds).
     margins : ndarray (P, 2)
         Per plant (continuous, sampled) margin of the coupled linearised loop (1/s).
+    validation : Validation
+        Its runs on :data:`VALIDATION_PLANTS` plants drawn with the seed the tune never used
+        (:func:`udesmc.studies.tune.validate`).
+    own_error : dict or None
+        A design that tracks shaped references: {window: per joint 100 max |theta_i - r_s,i| / A_i (%)}, its error
+        from the references it tracks (:func:`udesmc.studies.shaping.own_error_percent`); None otherwise.
+    start_shaped : ControllerOutcome or None
+        A design that tracks shaped references: its start design with the same shaping, run on the scenario (what
+        the shaping gives without the tuning); None otherwise.
+    start_plain : ControllerOutcome or None
+        Then also its start design as it is (tracking the references), on the scenario.
     """
 
     outcome: object
     robust_rows: np.ndarray
     margins: np.ndarray
+    validation: object = None
+    own_error: dict | None = None
+    start_shaped: object = None
+    start_plain: object = None
 
 
 @dataclass
@@ -103,22 +123,50 @@ def tuned_runs(setup, tuned, folder=None) -> tuple[TunedRuns, bool]:
 
     from ..model.numeric import code_version
     from ..sim.design import run_designs
-    from ..studies.report_data import outcome
-    from ..studies.tune import constraint_angles, plant_margins, robust_plants, run_on_plants
+    from ..studies.report_data import LIMIT_WINDOWS, limit_span, outcome
+    from ..studies.shaping import own_error_percent
+    from ..studies.tune import (constraint_angles, plant_margins, robust_plants, run_on_plants, validate,
+                                validation_seed)
     from .cache import SIMULATION_CODE, cached, code_hash
 
     design, o = tuned.design, tuned.options
+    shaped = _start_with(tuned, "shaped")
+    plain = _start_with(tuned, "plain")
 
     def compute():
-        study = run_designs(setup, [design])
+        study = run_designs(setup, [design] + ([] if shaped is None else [shaped, plain]))
         plants = robust_plants(setup, o.robust, o.seed, tuned.dispersions)
+        windows = {w: limit_span(setup.scenario, w) for w in LIMIT_WINDOWS}
+        st = design.structure
+        own = (None if shaped is None else
+               own_error_percent(study[design.name], st.reference_window, st.reference_start, windows))
         return TunedRuns(outcome=outcome(study[design.name]), robust_rows=run_on_plants(design, plants, o.duration),
-                         margins=plant_margins(design, plants, constraint_angles(setup.scenario)))
+                         margins=plant_margins(design, plants, constraint_angles(setup.scenario)),
+                         validation=validate(setup, design, VALIDATION_PLANTS, validation_seed(o.seed),
+                                             tuned.dispersions, duration=o.duration),
+                         own_error=own, start_shaped=None if shaped is None else outcome(study[shaped.name]),
+                         start_plain=None if shaped is None else outcome(study[plain.name]))
 
     key = repr((dataclasses.replace(design, source=""), setup.robot.params, setup.scenario,
                 np.asarray(setup.nominal_input).tolist(), o, getattr(tuned.dispersions, "text", ""), code_version(),
                 code_hash(SIMULATION_CODE + _CODE)))
     return cached("tuned_design", key, compute, folder)
+
+
+def _start_with(tuned, which: str):
+    """The tuned design's start design with the tuned design's reference shaping (`which` "shaped", named
+    "<start>, shaped") or with none ("plain", named "<start>, references"), or None for a tuned design that tracks
+    the references themselves. (A shaped tune's record holds its start design already shaped.)"""
+    import dataclasses
+
+    st = tuned.design.structure
+    if st.reference_window == 0.0 and st.reference_start == 0.0:
+        return None
+    start = tuned.start
+    w, s = (st.reference_window, st.reference_start) if which == "shaped" else (0.0, 0.0)
+    return dataclasses.replace(start, name=f"{start.name}, {'shaped' if which == 'shaped' else 'references'}",
+                               source="", structure=dataclasses.replace(start.structure, reference_window=w,
+                                                                        reference_start=s))
 
 
 def _copy_name(path: str) -> str:
@@ -158,7 +206,8 @@ def _find(ctx):
 def _compute_one(setup, tuned, origin: str, status: str, mismatch, f):
     """(TunedFindings, files) of one tuned design; `f` the tracking section's findings."""
     from ..model.summary import display_source
-    from ..studies.report_data import TunedFindings, tuned_findings
+    from ..studies.report_data import LIMIT_WINDOWS, TunedFindings, limit_span, tuned_findings
+    from ..studies.shaping import shaping_offset
 
     if status != "shown":
         rec = tuned.record["problem"]
@@ -169,9 +218,17 @@ def _compute_one(setup, tuned, origin: str, status: str, mismatch, f):
     conf = f.roles.get("smc-ude")
     grid = {d.name: d.run for d in f.designs}
     copy = f"designs/{_copy_name(tuned.path)}"
+    st = tuned.design.structure
+    shaping = None
+    if runs.own_error is not None:
+        sc = setup.scenario
+        shaping = shaping_offset(sc, st.reference_window, st.reference_start,
+                                 {w: limit_span(sc, w) for w in LIMIT_WINDOWS})
     findings = tuned_findings(tuned=tuned, origin=origin, file=display_source(tuned.path), design_file=copy,
                               tuned_run=runs.outcome, configured=None if conf is None else f.outcomes[conf], grid=grid,
-                              brackets=f.brackets, margins=runs.margins, robust_rows=runs.robust_rows)
+                              brackets=f.brackets, margins=runs.margins, robust_rows=runs.robust_rows,
+                              validation=runs.validation, shaping=shaping, own_error=runs.own_error,
+                              start_shaped=runs.start_shaped, start_plain=runs.start_plain)
     files = {copy: Path(tuned.path).read_bytes(),
              str(Path(copy).with_suffix(".json")): Path(tuned.record_path).read_bytes()}
     return findings, files
@@ -290,12 +347,13 @@ def _scenario_part(f) -> list[str]:
     if f.whole_over_lower is not None:
         b = f.brackets["whole"]
         line = (f"Over the whole run it is {f.whole_over_lower:.3g} times the torque limit's lower bound "
-                f"({b.lower_row_percent:.3g} %, no controller does better): "
+                f"({b.lower_row_percent:.3g} %: no controller does better by "
+                f"{bound_conditions(b.initial_state, b.window_s[0])}): "
                 + (f"within {f.bound_factor:g} times it" if f.within_bound_factor
                    else f"**not** within {f.bound_factor:g} times it"))
         if f.whole_over_achievable is not None:
             line += (f"; and {f.whole_over_achievable:.3g} times the optimal-control run's "
-                     f"({b.achievable_row_percent:.3g} %): "
+                     f"({b.achievable_row_percent:.3g} %, {ACHIEVABLE_TEXT}): "
                      + ("below it" if f.beats_achievable else "not below it"))
         md.append(line + ".")
     md.append("")
@@ -317,14 +375,14 @@ def _per_joint_windows(f, K: int) -> list[str]:
                                                                                      b.lower_resolved)])
         if b.achievable_per_joint_percent is not None:
             what = ("a controller that knows the plant, held on the references" if w == "tracking"
-                    else "the optimal-control run minimising the row")
+                    else "the open-loop optimal torque minimising the row")
             rows.append([f"{where}: {what}"]
                         + [num(x, "{:.3g}") for x in b.achievable_per_joint_percent])
     if not rows:
         return []
     return ["Per joint (%), over each window: the tuned design's entries beside the torque limit's bounds for each "
-            "joint alone and the optimal-control run's entries (\"(grid)\": at or below the lower bound's grid "
-            "resolution):", "", table(["window and row"] + [f"joint {i + 1}" for i in range(K)], rows), ""]
+            f"joint alone ({LOWER_BOUND_TEXT}, from each window's initial state) and the optimal-control run's entries "
+            f"({ACHIEVABLE_TEXT}; \"(grid)\": at or below the lower bound's grid resolution):", "", table(["window and row"] + [f"joint {i + 1}" for i in range(K)], rows), ""]
 
 
 def _convergence_part(f) -> list[str]:
@@ -366,27 +424,43 @@ def _robust_part(f) -> list[str]:
              "no" if np.isfinite(r) else "**yes**"]
             for p, r, c in zip(f.plants, f.robust_largest_percent, f.record_largest_percent)]
     dur = f"{f.duration_s:g} s runs" if f.duration_s is not None else "the scenario's duration"
-    md = ["## The robust set", "",
+    md = ["## The robust set (in-sample)", "",
           f"The tuned design's largest Table 5 entry on each plant of the robust set, {f.robust_source} here (the "
           f"scenario's plant and {f.robust} plants drawn with seed {f.seed} from the record's dispersion file, "
-          f"{dur}, batched in one loop) beside what the tune recorded:", "",
+          f"{dur}, batched in one loop) beside what the tune recorded. These are the plants the tune minimised over, "
+          "so their worst is an in-sample figure:", "",
           table(["plant", f"largest entry, {f.robust_source} (%)", "recorded by the tune (%)", "left the bounds"], rows),
           ""]
     md.append(f"Worst: {num(f.robust_worst_percent, '{:.4g}')} % on the {f.robust_worst_plant}; "
               + ("every run stayed inside the bounds" if f.robust_within_bounds
                  else "**some run left the bounds**")
               + "; the re-run " + ("reproduces" if f.reproduces_record else "**does not reproduce**")
-              + f" the record's entries and margin (largest relative difference {f.record_difference:.2g}, tolerance "
-              f"{REPRODUCED_RTOL:g}).")
+              + f" the record's entries and margin ({within(REPRODUCED_RTOL, f.reproduces_record)} relative).")
     md.append("")
+    md += _validation_part(f)
+    return md
+
+
+def _validation_part(f) -> list[str]:
+    v = f.validation
+    if v is None:
+        return []
+    md = ["## Plants the tune never saw (out of sample)", "",
+          f"The same design on {v['plants']} plants drawn from the record's dispersion file with seed {v['seed']} "
+          f"(the tune's seed {f.seed} + {v['seed'] - f.seed}; `udesmc tune --validate {v['plants']}` runs the same, "
+          "batched in one loop, computed here): worst largest entry "
+          f"{num(v['worst_percent'], '{:.4g}')} % = {num(v['worst_over_nominal'], '{:.3g}')} times the scenario "
+          f"plant's {num(v['nominal_percent'], '{:.4g}')} %, {v['diverged']} of {v['plants']} runs left the bounds: "
+          + ("holds" if v["holds"] else "**does not hold**")
+          + f" (at most {v['ratio_limit']:g} times the scenario plant's, none leaving the bounds).", ""]
     return md
 
 
 def _architecture(f) -> str:
     if f.shaped is None:
-        return "the paper's (UDE + SMC + observer, positions only)"
-    return (f"beyond the paper: shaped references (window {f.shaped[0]:g} s at the stop, blended in from rest over "
-            f"{f.shaped[1]:g} s)")
+        return f"{f.structure}; tracks the references"
+    return (f"{f.structure}; beyond the paper: tracks shaped references (a centred moving average of {f.shaped[0]:g} s "
+            f"over the whole trajectory, blended in from rest over {f.shaped[1]:g} s)")
 
 
 def _intro(f, rec) -> list[str]:
@@ -403,7 +477,8 @@ def _intro(f, rec) -> list[str]:
           f"`udesmc simulate --design {f.design_file}` runs it.", ""]
     if f.shaped is not None:
         md += [f"**Beyond the paper.** This design does not track the scenario's references themselves: it tracks them "
-               f"smoothed by a centred moving average of {f.shaped[0]:g} s (`structure.reference_window`; it needs them "
+               f"smoothed by a centred moving average of {f.shaped[0]:g} s over the whole trajectory "
+               f"(`structure.reference_window`; it needs them "
                f"{f.shaped[0] / 2:g} s ahead, which a predefined trajectory gives) and blended in from the robot's "
                f"initial rest over the first {f.shaped[1]:g} s (`structure.reference_start`; "
                "`udesmc.config.reference.shaped_reference`). Its entries are measured against the scenario's "
@@ -420,11 +495,21 @@ def _summary(shown) -> list[str]:
                      "-" if f.within_bound_factor is None else ("yes" if f.within_bound_factor else "**no**"),
                      num(f.whole_over_achievable, "{:.3g}") + " x", num(f.robust_worst_percent, "{:.3g}") + " %"
                      + ("" if f.robust_within_bounds else " (some run left the bounds)"),
+                     "-" if f.validation is None else num(f.validation["worst_percent"], "{:.3g}") + " %"
+                     + (f" ({f.validation['diverged']} left the bounds)" if f.validation["diverged"] else ""),
                      num(f.worst_margin_1_s, "{:.3g}")])
     factor = shown[0][0].bound_factor
-    md = [table(["tuned design", "architecture", "largest entry on the scenario", "x the lower bound (whole run)",
-                 f"within {factor:g} x", "x the optimal-control run", "worst over the robust set",
-                 "margin (1/s)"], rows), ""]
+    first = shown[0][0]
+    unseen = ("worst on plants it never saw" if first.validation is None else
+              f"worst on {first.validation['plants']} plants it never saw (seed {first.validation['seed']})")
+    md = [table(["tuned design", "structure", "largest entry on the scenario", "x the lower bound (whole run)",
+                 f"within {factor:g} x", "x the optimal-control run", f"worst over the robust set (in-sample, "
+                 f"{len(first.plants)} plants)", unseen, "margin (1/s)"], rows), "",
+          f"The lower bound: no controller with the scenario's torque limit does better, by "
+          f"{bound_conditions(first.brackets['whole'].initial_state, first.brackets['whole'].window_s[0])}"
+          if "whole" in first.brackets else "", "" if "whole" in first.brackets else None,
+          f"The optimal-control run: {ACHIEVABLE_TEXT}.", ""]
+    md = [x for x in md if x is not None]
     for f, _ in shown:                   # where each design's largest entry arises, against that window's bracket
         o = f.outcomes[f.roles["tuned"]]
         r = f.ratios.get(f.name, {}).get(o.largest_phase)
@@ -444,8 +529,52 @@ def _summary(shown) -> list[str]:
     return md
 
 
+def _shaping_part(f) -> list[str]:
+    """What the shaped references cost against the references, and what the shaping and the tuning each give."""
+    sh = f.shaping
+    if sh is None:
+        return []
+    from .tracking import WINDOW_TEXT
+
+    t = f.outcomes[f.roles["tuned"]]
+    motion = [x for x in sh["motion_percent"] if np.isfinite(x)]
+    lo, hi = sh["motion_span_s"]
+    md = ["## What the shaping gives and what the tuning gives", "",
+          f"The shaped references are the references' centred moving average of {sh['window_s']:g} s over the whole "
+          f"trajectory, blended in from rest over the first {sh['start_s']:g} s, and the run is measured against the "
+          "references, so its entries hold the distance between the two, which no tuning removes. Computed from the "
+          "scenario's references at the run's samples (`udesmc.studies.shaping.shaping_offset`): through the motion "
+          f"({lo:g}-{hi:g} s) they lie up to {num(max(motion) if motion else None, '{:.3g}')} % of A_i from them"]
+    if sh["sinc_percent"] is not None:
+        md[-1] += (f", the moving average's amplitude offset on a sinusoid, 1 - sinc(w W / 2) = "
+                   f"{sh['sinc_percent']:.3g} % (the two agree {within(OFFSET_RTOL, bool(sh['agrees']))} relative)")
+    md[-1] += ("; over the blend from rest and where the window straddles the stop (the references' rate jumps "
+               "there) the distance is larger. Over each window, the largest over the joints (%):")
+    wins = [w for w in sh["window_percent"] if f.own_error_percent and w in f.own_error_percent]
+    rows = [["the shaped references' distance from the references (the least a design tracking them shows)"]
+            + [num(max(sh["window_percent"][w]), "{:.3g}") for w in wins],
+            [f"{f.name}: its entry (against the references)"]
+            + [num(max(t.limit_window_percent[w]), "{:.3g}") for w in wins],
+            [f"{f.name}: its error from the shaped references it tracks"]
+            + [num(max(f.own_error_percent[w]), "{:.3g}") for w in wins]]
+    for o, what in ((f.start_shaped, "its entry, the same shaping, not tuned"),
+                    (f.start_plain, "its entry, tracking the references, not tuned")):
+        if o is not None:
+            rows.append([f"{f.start_name} (start design): {what}"]
+                        + [num(max(o.limit_window_percent[w]), "{:.3g}") for w in wins])
+    md += ["", table(["row"] + [WINDOW_TEXT.get(w, w) for w in wins], rows), ""]
+    if f.start_shaped is not None and f.start_plain is not None:
+        a, b, c = f.start_plain.largest_percent, f.start_shaped.largest_percent, t.largest_percent
+        md.append(f"Largest entry: the start design `{f.start_name}` {a:.3g} % as it is, {b:.3g} % with the same "
+                  f"shaping (the shaping alone: {b / a:.3g} times), {c:.3g} % tuned with it (the tuning: a further "
+                  f"{c / b:.3g} times).")
+        md.append("")
+    return md
+
+
 def _one(f, tuned, nested: bool) -> list[str]:
-    md = _intro(f, tuned.record) + _scenario_part(f) + _convergence_part(f) + _margin_part(f) + _robust_part(f)
+    md = (_intro(f, tuned.record) + _scenario_part(f) + _shaping_part(f) + _convergence_part(f) + _margin_part(f)
+          + _robust_part(f))
     return [("#" + ln) if nested and ln.startswith("## ") else ln for ln in md]
 
 

@@ -7,7 +7,52 @@ import numpy as np
 #: How a run phase (:data:`udesmc.studies.report_data.PHASES`) reads in a sentence.
 PHASE_TEXT = {"start": "at the start", "tracking": "during tracking", "stop": "at the stop"}
 
-__all__ = ["PHASE_TEXT", "num", "per_joint", "table", "z", "zs", "joints_list", "pct"]
+#: What the torque limit's lower bound is, printed beside it wherever it is shown
+#: (:func:`udesmc.studies.bound.lower_bound`).
+LOWER_BOUND_TEXT = "a first-order linear programme along the references"
+#: What the torque limit's achievable side is, printed beside it wherever it is shown
+#: (:mod:`udesmc.studies.optimal`).
+ACHIEVABLE_TEXT = ("an open-loop optimal torque on the exactly known plant, re-simulated on it; not a feedback "
+                   "controller")
+
+__all__ = ["PHASE_TEXT", "num", "per_joint", "table", "z", "zs", "joints_list", "pct", "LOWER_BOUND_TEXT",
+           "ACHIEVABLE_TEXT", "bound_conditions", "within"]
+
+
+def bound_conditions(initial_state: str, t0: float) -> str:
+    """The conditions of the torque limit's lower bound: "a first-order linear programme along the references,
+    from rest at t = 0 s" (or "from the reference at t = 11 s").
+
+    Parameters
+    ----------
+    initial_state : str
+        "rest" or "on_reference" (:class:`udesmc.studies.report_data.LimitWindow`).
+    t0 : float
+        The window's start (s).
+
+    Returns
+    -------
+    str
+    """
+    where = "from rest" if initial_state == "rest" else "from the reference"
+    return f"{LOWER_BOUND_TEXT}, {where} at t = {t0:g} s"
+
+
+def within(tolerance: float, holds: bool) -> str:
+    """An agreement printed against its tolerance, not as the machine-dependent difference itself:
+    "within 1e-06" / "**not** within 1e-06".
+
+    Parameters
+    ----------
+    tolerance : float
+    holds : bool
+        The difference is at most `tolerance`.
+
+    Returns
+    -------
+    str
+    """
+    return ("within " if holds else "**not** within ") + f"{tolerance:g}"
 
 
 def num(v, fmt: str = "{:.3g}") -> str:

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .format import PHASE_TEXT, num, table
+from .format import ACHIEVABLE_TEXT, PHASE_TEXT, bound_conditions, num, table
 from .writer import figure_ref
 
 __all__ = ["render_index"]
@@ -82,8 +82,9 @@ def render_index(ctx, sections, titles: dict, order) -> str:
                 ["design file", f"[{Path(t.design_files[kind]).name}]({t.design_files[kind]}): "
                                 "`udesmc simulate --design` on it reproduces this run" if kind else "-"],
                 [f"{main}'s largest entry (this run)", f"{t.outcomes[main].largest_percent:.3g} %"],
-                ["no controller can do better than", f"{t.bound.row_percent:.2f} %"],
-                ["achievable (optimal control, re-simulated on the plant)",
+                [f"no controller can do better than ({bound_conditions(t.bound.initial_state, t.bound.window_s[0])})",
+                 f"{t.bound.row_percent:.2f} %"],
+                [f"achievable: {ACHIEVABLE_TEXT}",
                  f"{t.bound.achievable_percent:.2f} %" if t.bound.achievable_percent is not None
                  else t.bound.missing_reason],
                 ["left the bounds", "yes" if o.diverged else "no"],
@@ -97,13 +98,21 @@ def render_index(ctx, sections, titles: dict, order) -> str:
     for d in shown:
         o = d.outcomes[d.roles["tuned"]]
         lines += [f"`udesmc tune` from `{d.start_name}`"
-                  + ("" if d.shaped is None else " (beyond the paper: shaped references)")
+                  + (f" ({d.structure})" if d.structure else "")
+                  + ("" if d.shaped is None else ", beyond the paper: tracking shaped references (a centred moving "
+                                                 f"average of {d.shaped[0]:g} s over the whole trajectory, blended in "
+                                                 f"from rest over {d.shaped[1]:g} s)")
                   + f": **{d.name}** ([design file]({d.design_file})), largest Table 5 "
                   f"entry {o.largest_percent:.3g} % (joint {o.largest_joint}, {PHASE_TEXT[o.largest_phase]})"
                   + (f", {d.whole_over_lower:.3g} times the row's lower bound" if d.whole_over_lower is not None else "")
                   + (f", {d.over_grid:.3g} times the best grid design's" if d.over_grid is not None else "")
-                  + f"; worst over the robust set of {len(d.plants)} plants {num(d.robust_worst_percent, '{:.3g}')} %"
+                  + f"; worst over the {len(d.plants)} plants it was tuned on (in-sample) "
+                  f"{num(d.robust_worst_percent, '{:.3g}')} %"
                   + ("" if d.robust_within_bounds else ", some run leaving the bounds")
+                  + ("" if d.validation is None else
+                     f", over {d.validation['plants']} plants it never saw (seed {d.validation['seed']}) "
+                     f"{num(d.validation['worst_percent'], '{:.3g}')} %"
+                     + (f" ({d.validation['diverged']} leaving the bounds)" if d.validation["diverged"] else ""))
                   + "; coupled-loop margin " + num(d.worst_margin_1_s, "{:.3g}") + " 1/s on every plant. Details: "
                   "[design.md](design.md).", ""]
     camp = found.get("campaign")

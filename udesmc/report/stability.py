@@ -50,22 +50,29 @@ def compute(ctx, progress=None):
 
 
 def _eq39(f, study) -> list[str]:
-    rows = [[jv.joint, zs(jv.predicted), f"{jv.max_error:.2e}", f"{jv.charpoly_error:.1e}", max(jv.multiplicity),
+    # each check against its tolerance, not the error itself (rounding, which differs between machines)
+    rows = [[jv.joint, zs(jv.predicted),
+             f"within {float(np.max(jv.tolerance)):.1e}" if jv.ok else f"**{jv.max_error:.2e}**",
+             f"within {jv.charpoly_tolerance:.1e}" if jv.charpoly_error <= jv.charpoly_tolerance
+             else f"**{jv.charpoly_error:.1e}**", max(jv.multiplicity),
              "confirmed" if jv.ok else "**not confirmed**", jv.stability] for jv in study.eq39.joints]
     md = ["## Eq. (39) checked numerically", "",
           "The printed block matrix of Eq. (38) against the roots of the three factors of Eq. (39), per joint: "
           "characteristic-polynomial coefficients (Faddeev-LeVerrier, no eigenvalue routine) and eigenvalues with "
           "tolerances that grow with multiplicity, for the matrix and after the similarity transform to the "
           "implementation's states.", "",
-          table(["joint", "predicted eigenvalues (1/s)", "max eigenvalue error (1/s)", "charpoly error", "multiplicity",
+          table(["joint", "predicted eigenvalues (1/s)", "eigenvalue error (1/s)", "charpoly error", "multiplicity",
                  "Eq. (39)", "printed system"], rows)]
     md.append(("Eq. (39) is **confirmed** for every joint's printed matrix" if f.eq39_confirmed else
                "Eq. (39) is **not confirmed** for every joint's printed matrix")
-              + f" (largest eigenvalue error {f.eq39_max_error_1_s:.1e} 1/s).")
+              + (f" (every eigenvalue within its tolerance, at most {f.eq39_tolerance_1_s:.1e} 1/s)."
+                 if f.eq39_confirmed else f" (largest eigenvalue error {f.eq39_max_error_1_s:.1e} 1/s)."))
     if f.defective_joints:
         md[-1] += (f" {joints_list(f.defective_joints).capitalize()} have a defective double eigenvalue (an observer "
                    f"pole equals -1/t_f = {f.defective_pole_1_s:g} 1/s): their eigenvalues are good to about sqrt(eps) "
-                   f"(largest error {f.defective_max_error_1_s:.1e} 1/s) while the polynomial coefficients stay exact.")
+                   + (f"(within their tolerance of {f.defective_tolerance_1_s:.1e} 1/s)"
+                      if f.defective_max_error_1_s is None else f"(largest error {f.defective_max_error_1_s:.1e} 1/s)")
+                   + " while the polynomial coefficients stay exact.")
     md += ["", f"![Pole maps per joint]({figure_ref(NAME, 'pole_maps')})", ""]
     return md
 
@@ -216,7 +223,33 @@ def render(ctx, study, findings) -> Section:
     md += _eq39(f, study) + _spectrum(f, g) + _implemented(f, study, g) + _filters(f) + _mismatch(f, study)
     md += _coupled(f, study) + _designs(study, f)
     data = {"findings": f.to_dict(), "study": study.to_dict()}
+    data["study"]["eq39"]["joints"] = [_eq39_data(jv) for jv in study.eq39.joints]
     return Section(NAME, "Stability and pole placement", "\n".join(md), figs, data, findings=f)
+
+
+def _on_grid(z, tol):
+    """Complex values rounded to the decade of their tolerance (1/s): what the check can tell of them."""
+    q = 10.0 ** np.floor(np.log10(np.maximum(np.asarray(tol, dtype=float), 1e-300)))
+    z = np.asarray(z, dtype=complex)
+    return np.round(z.real / q) * q + 1j * (np.round(z.imag / q) * q)
+
+
+def _eq39_data(jv) -> dict:
+    """A joint's Eq. (39) check for the JSON: the computed eigenvalues on their tolerance's grid and each check as
+    within / beyond its tolerance; the errors themselves (rounding, which differs between machines) only where a
+    check fails."""
+    d = jv.to_dict()
+    d["computed"] = _on_grid(jv.computed, jv.tolerance)
+    d["computed_transformed"] = _on_grid(jv.computed_transformed, jv.tolerance)
+    d["within_tolerance"] = bool(jv.ok)
+    d["charpoly_within_tolerance"] = bool(jv.charpoly_error <= jv.charpoly_tolerance)
+    for k in ("errors", "max_error"):
+        if jv.ok:
+            d[k] = None
+    if d["charpoly_within_tolerance"]:
+        d["charpoly_error"] = None
+    d.pop("verdict")
+    return d
 
 
 def build(ctx, progress=None) -> Section:

@@ -12,7 +12,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..model.summary import display_source
-from .format import PHASE_TEXT, num, per_joint, table
+from ..studies.report_data import MOMENTUM_TOLERANCE, beyond_tolerance
+from .format import ACHIEVABLE_TEXT, LOWER_BOUND_TEXT, PHASE_TEXT, bound_conditions, num, per_joint, table
 from .writer import Section, figure_ref
 
 __all__ = ["build", "compute", "runs", "render", "TrackingRuns"]
@@ -286,9 +287,11 @@ def _bracket_rows(f) -> list[list[str]]:
         return []
     lower = [num(v, "{:.3g}") if ok else f"{num(v, '{:.2g}')} (grid)" for v, ok in
              zip(b.lower_per_joint_percent, b.lower_resolved)]
-    rows = [["torque limit: no controller does better, each joint alone (whole run)"] + lower]
+    rows = [["torque limit: no controller does better, each joint alone (whole run; "
+             f"{bound_conditions(b.initial_state, b.window_s[0])})"] + lower]
     if b.achievable_per_joint_percent is not None:
-        rows.append(["torque limit: one optimal-control run minimising the row, re-simulated (whole run)"]
+        rows.append(["torque limit: one open-loop optimal torque minimising the row on the exactly known plant, "
+                     "re-simulated (whole run)"]
                     + _row_cells(b.achievable_per_joint_percent, "{:.3g}"))
     return rows
 
@@ -318,7 +321,9 @@ def _against_limit(f, items) -> list[str]:
         rows.append([label] + cells)
     missing = sorted({f.brackets[w].missing_reason for w in wins if f.brackets[w].achievable_row_percent is None})
     md = ["Largest entry of each row over the windows the torque limit is bracketed over, beside the bracket "
-          "(in brackets: how many times the lower bound / the achievable value):", "", table(head, rows)]
+          f"(the lower bound: no controller does better, by {LOWER_BOUND_TEXT} from each window's initial state; "
+          f"the achievable value: {ACHIEVABLE_TEXT}; in brackets: how many times the lower bound / the achievable "
+          "value):", "", table(head, rows)]
     tr = f.brackets.get("tracking")
     if tr is not None and tr.achievable_row_percent == 0.0:
         md.append(f"The tracking phase: the references' own torque there is at most {tr.reference_torque_Nm:.3g} N m, "
@@ -371,7 +376,9 @@ def _measures(runs) -> list[str]:
                    "commanded beyond the limit (% of samples, worst joint)", "max base attitude (rad)",
                    "left the bounds"], rows),
             table(["momentum drift (kg m/s or kg m^2/s)", "value"],
-                  [[f"Eq. (40) off, {runs.momentum_time_s:g} s (internal torques only: should be 0)", f"{f.momentum_drift_without_eq40:.2g}"],
+                  [[f"Eq. (40) off, {runs.momentum_time_s:g} s (internal torques only: should be 0)",
+                    f"within {MOMENTUM_TOLERANCE:g}" if f.momentum_drift_without_eq40 is None
+                    else f"**{f.momentum_drift_without_eq40:.2g}** (beyond {MOMENTUM_TOLERANCE:g})"],
                    ["Eq. (40) on, the run above (Eq. 40 is not an internal force pair)", f"{f.momentum_drift_with_eq40:.3g}"]])]
 
 
@@ -400,7 +407,7 @@ def _ranking(runs) -> list[str]:
            "largest entry of a Table 5 row on this robot (a linear programme along the references, first order in "
            f"the error; `{b.source}`). Both assumptions matter: the bound is set in the first moments, by the "
            "references' initial rate."]
-    md[-1] += (f" {b.achievable_percent:.3g} % is achievable (optimal control, re-simulated)."
+    md[-1] += (f" {b.achievable_percent:.3g} % is achievable by {ACHIEVABLE_TEXT}."
                if b.achievable_percent is not None else f" The other side: {b.missing_reason}.")
     if f.paper_rows_below_bound:
         md.append("The paper's rows for " + " and ".join(_label(f, k) for k in f.paper_rows_below_bound)
@@ -582,7 +589,8 @@ def render(ctx, runs: TrackingRuns) -> Section:
             "table5_decoupled_percent": runs.decoupled.table5(),
             "linear_comparison": {k: v.to_dict() for k, v in runs.comparison.items()},
             "linear_comparison_decoupled": {k: v.to_dict() for k, v in runs.decoupled_comparison.items()},
-            "momentum_drift_without_eq40": {k: runs.momentum[k].metrics.momentum_drift for k in runs.momentum},
+            "momentum_drift_without_eq40": {k: [beyond_tolerance(x, MOMENTUM_TOLERANCE) for x in runs.momentum[k].metrics.momentum_drift]
+                                            for k in runs.momentum},
             "momentum_drift_with_eq40": {k: study[k].metrics.momentum_drift for k in study},
             "designs": {k: {"design": design_dict(s.design), "screening_percent": s.screening,
                             "summary": _summary(s.study)}

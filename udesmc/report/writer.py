@@ -12,12 +12,64 @@ import io
 import json
 from dataclasses import dataclass, field
 
-from ..util import atomic_write_bytes, atomic_write_text  # re-exported: the report's writer API
-
-from ..util import atomic_write_bytes, atomic_write_text, to_jsonable
+from ..util import atomic_write_bytes, atomic_write_text, to_jsonable  # the first two re-exported: the writer API
 
 __all__ = ["Section", "atomic_write_bytes", "atomic_write_text", "figure_png_bytes", "figure_ref", "render_figures",
-           "fork_call", "ForkedCall", "ChildFailed", "detach_figures"]
+           "fork_call", "ForkedCall", "ChildFailed", "detach_figures", "JSON_DIGITS", "PERCENT_DECIMALS", "report_json"]
+
+#: Significant digits of every float in the report's JSON files (:func:`report_json`). Six carry every digit the
+#: Markdown prints (at most six: "1028.36" of a Table 5 row; "{:.4g}" elsewhere) and drop the last ten digits of a
+#: double, where the machine shows: BLAS kernels, thread counts and SIMD paths change the linear analysis by 1e-16
+#: to 1e-12 relative and, amplified by the closed loops, the simulated results by up to 4e-10 relative, so a value
+#: rounds the same on every machine unless it lies that close to a rounding boundary (about one value in 10^4).
+JSON_DIGITS = 6
+#: A percentage (a float under a key that names "percent") is also written to at most this many decimals (1e-6
+#: percentage points): a run's small entries (its tracking-phase errors of 1e-3 %) carry the simulation's absolute
+#: rounding noise, which relative digits would show.
+PERCENT_DECIMALS = 6
+
+
+def _rounded(obj, percent: bool = False):
+    """`obj` (JSON-ready data) with every float at :data:`JSON_DIGITS` significant digits (and percentages at
+    :data:`PERCENT_DECIMALS` decimals at most)."""
+    if isinstance(obj, float):
+        if percent:
+            obj = round(obj, PERCENT_DECIMALS)
+        return float(f"{obj:.{JSON_DIGITS}g}")
+    if isinstance(obj, dict):
+        return {k: _rounded(v, percent or "percent" in k) for k, v in obj.items()}
+    if isinstance(obj, list):
+        return [_rounded(v, percent) for v in obj]
+    return obj
+
+
+def report_json(data) -> bytes:
+    """The report's JSON text of `data`: :func:`udesmc.util.to_jsonable`, every float at :data:`JSON_DIGITS`
+    significant digits (a percentage also at :data:`PERCENT_DECIMALS` decimals at most), indented by two, UTF-8,
+    with a final newline.
+
+    Parameters
+    ----------
+    data : object
+        Anything :func:`udesmc.util.to_jsonable` takes.
+
+    Returns
+    -------
+    bytes
+
+    Raises
+    ------
+    ValueError
+        If the data holds a value JSON cannot carry after :func:`udesmc.util.to_jsonable` (a NaN left as such).
+
+    Examples
+    --------
+    >>> import json
+    >>> from udesmc.report.writer import report_json
+    >>> json.loads(report_json({"x": 1.0 / 3.0, "n": 3, "inf": float("inf"), "row_percent": [1234.56789, 2e-4 / 3]}))
+    {'x': 0.333333, 'n': 3, 'inf': 'inf', 'row_percent': [1234.57, 6.7e-05]}
+    """
+    return (json.dumps(_rounded(to_jsonable(data)), indent=2, allow_nan=False) + "\n").encode("utf-8")
 
 
 def figure_png_bytes(fig) -> bytes:
@@ -253,8 +305,8 @@ class Section:
         dict of str -> bytes
             Paths relative to the report folder: the section's :attr:`files`, one PNG per figure
             at :func:`figure_ref` ``(name, key)``, ``<name>.md`` (the title as a heading, then the
-            markdown; UTF-8) and ``<name>.json`` (:attr:`data` made JSON-ready by
-            :func:`udesmc.util.to_jsonable`, indented).
+            markdown; UTF-8) and ``<name>.json`` (:attr:`data` as :func:`report_json` writes it: every float
+            at :data:`JSON_DIGITS` significant digits).
         """
         import matplotlib.pyplot as plt
 
@@ -265,5 +317,5 @@ class Section:
             files[figure_ref(self.name, key)] = png
             plt.close(fig)
         files[f"{self.name}.md"] = (f"# {self.title}\n\n{self.markdown.strip()}\n").encode("utf-8")
-        files[f"{self.name}.json"] = (json.dumps(to_jsonable(self.data), indent=2, allow_nan=False) + "\n").encode("utf-8")
+        files[f"{self.name}.json"] = report_json(self.data)
         return files

@@ -33,7 +33,7 @@ __all__ = ["PHASES", "Progress", "is_paper_configuration", "paper_configuration_
            "flipped_estimator_torque", "run_report_designs", "sound_design_file", "design_name", "design_dict",
            "OBSERVER_TOLERANCE_PERCENT", "VALUES_TOLERANCE", "LimitCycleFindings", "limit_cycle_findings",
            "CampaignFindings", "campaign_findings", "TunedFindings", "tuned_findings", "BOUND_FACTOR",
-           "SETTLED_PERCENT", "REPRODUCED_RTOL"]
+           "SETTLED_PERCENT", "REPRODUCED_RTOL", "structure_text", "MOMENTUM_TOLERANCE", "beyond_tolerance"]
 
 #: The parts of a run, in order: the start transient, tracking, and from the references' stop to the end.
 PHASES = ("start", "tracking", "stop")
@@ -45,6 +45,23 @@ Progress = Callable[[str, int, int], None]
 OBSERVER_TOLERANCE_PERCENT = 10.0
 #: Table 5's values count as reproduced when every entry is within this relative distance of the paper's.
 VALUES_TOLERANCE = 0.25
+#: With internal torques only the momentum is conserved when its drift stays within this (kg m/s, kg m^2/s).
+MOMENTUM_TOLERANCE = 1e-6
+
+
+def beyond_tolerance(value: float, tolerance: float) -> float | None:
+    """`value` where it exceeds `tolerance`, else None: a figure that is only rounding below its tolerance is not
+    kept (its digits differ between machines), its verdict is.
+
+    Parameters
+    ----------
+    value, tolerance : float
+
+    Returns
+    -------
+    float or None
+    """
+    return float(value) if value > tolerance else None
 
 
 def _plain(x):
@@ -586,14 +603,19 @@ class StabilityFindings(_Dict):
     n_joints : int
     eq39_confirmed : bool
         Eq. (39) confirmed on every joint.
-    eq39_max_error_1_s : float
-        Largest eigenvalue error (1/s).
+    eq39_max_error_1_s : float or None
+        Largest eigenvalue error (1/s) where Eq. (39) is not confirmed; None when it is (every error within its
+        tolerance: the errors are rounding, and depend on the machine).
+    eq39_tolerance_1_s : float
+        The largest of the roots' multiplicity-aware tolerances the errors were checked against (1/s).
     defective_joints : tuple
         1-based joints with a defective double eigenvalue.
     defective_pole_1_s : float or None
         -1/t_f of the first (1/s).
     defective_max_error_1_s : float or None
-        (1/s).
+        (1/s) where Eq. (39) is not confirmed on those joints; None otherwise.
+    defective_tolerance_1_s : float or None
+        The largest tolerance on those joints (1/s; about sqrt(eps) relative for a double root).
     asymptotic : bool
         False when Eq. (39)'s rightmost eigenvalue is 0 (marginal).
     eq39_rightmost_real_1_s : float
@@ -636,10 +658,12 @@ class StabilityFindings(_Dict):
 
     n_joints: int
     eq39_confirmed: bool
-    eq39_max_error_1_s: float
+    eq39_max_error_1_s: float | None
+    eq39_tolerance_1_s: float
     defective_joints: tuple
     defective_pole_1_s: float | None
     defective_max_error_1_s: float | None
+    defective_tolerance_1_s: float | None
     asymptotic: bool
     eq39_rightmost_real_1_s: float
     linearised_slowest_1_s: tuple
@@ -698,10 +722,13 @@ def stability_findings(study, scenario) -> StabilityFindings:
     paper = study.coupled[study.design_loop_label]
     return StabilityFindings(
         n_joints=len(eq.joints), eq39_confirmed=bool(eq.ok),
-        eq39_max_error_1_s=max(float(jv.max_error) for jv in eq.joints),
+        eq39_max_error_1_s=None if eq.ok else max(float(jv.max_error) for jv in eq.joints),
+        eq39_tolerance_1_s=max(float(np.max(jv.tolerance)) for jv in eq.joints),
         defective_joints=tuple(jv.joint for jv in defective),
         defective_pole_1_s=float(-1.0 / tfs[defective[0].joint - 1]) if defective else None,
-        defective_max_error_1_s=max(float(jv.max_error) for jv in defective) if defective else None,
+        defective_max_error_1_s=(max(float(jv.max_error) for jv in defective)
+                                 if defective and not all(jv.ok for jv in defective) else None),
+        defective_tolerance_1_s=max(float(np.max(jv.tolerance)) for jv in defective) if defective else None,
         asymptotic=rightmost < 0, eq39_rightmost_real_1_s=rightmost,
         linearised_slowest_1_s=_t(lin), linearised_time_constant_s=float(-1.0 / max(lin)),
         reference_period_s=float(2 * np.pi / scenario.reference.frequency),
@@ -1107,7 +1134,11 @@ class TrackingFindings(_Dict):
     designs : tuple of DesignOutcome
         The sound designs beyond the paper.
     best_design : str or None
-    momentum_drift_without_eq40, momentum_drift_with_eq40 : float
+    momentum_drift_without_eq40 : float or None
+        Largest component (kg m/s or kg m^2/s) with internal torques only, where it exceeds
+        :data:`MOMENTUM_TOLERANCE`; None within it (the integrator's and rounding's drift, which differs between
+        machines in its last digits).
+    momentum_drift_with_eq40 : float
         Largest component (kg m/s or kg m^2/s).
     design_errors : dict
         {kind: message} of the sound designs the tools did not find.
@@ -1146,7 +1177,7 @@ class TrackingFindings(_Dict):
     observer_error_percent: float | None
     designs: tuple
     best_design: str | None
-    momentum_drift_without_eq40: float
+    momentum_drift_without_eq40: float | None
     momentum_drift_with_eq40: float
     design_errors: dict = field(default_factory=dict)
     zoh_counterpart: DesignOutcome | None = None
@@ -1256,7 +1287,8 @@ def tracking_findings(*, study, comparison, designs, params, variants: dict, sou
         chattering_smc_Nm=None if smc is None else outs[smc].tv_tau_Nm,
         observer_error_percent=None if sud is None else _observer_error_percent(study[sud]),
         designs=tuple(found), best_design=best,
-        momentum_drift_without_eq40=max(float(np.max(momentum[k].metrics.momentum_drift)) for k in momentum.names),
+        momentum_drift_without_eq40=beyond_tolerance(max(float(np.max(momentum[k].metrics.momentum_drift))
+                                                for k in momentum.names), MOMENTUM_TOLERANCE),
         momentum_drift_with_eq40=max(float(np.max(study[k].metrics.momentum_drift)) for k in study.names),
         design_errors=dict(sound_errors), design_files=dict(design_files or {}), brackets=dict(brackets or {}))
 
@@ -1308,8 +1340,11 @@ def claims(stability: StabilityFindings | None, tracking: TrackingFindings | Non
     if stability is not None:
         s = stability
         out.append(Claim("Eq. (39): the error system's spectrum is the three factors' roots", s.eq39_confirmed,
-                         "confirmed" if s.eq39_confirmed else "not confirmed", "largest eigenvalue error",
-                         s.eq39_max_error_1_s, "1/s", "stability.md#eq-39-checked-numerically"))
+                         "confirmed" if s.eq39_confirmed else "not confirmed",
+                         f"every eigenvalue within its multiplicity-aware tolerance (at most {s.eq39_tolerance_1_s:.1e} "
+                         "1/s)" if s.eq39_confirmed else "largest eigenvalue error",
+                         None if s.eq39_confirmed else s.eq39_max_error_1_s, "" if s.eq39_confirmed else "1/s",
+                         "stability.md#eq-39-checked-numerically"))
         out.append(Claim("The closed loop is asymptotically stable", s.asymptotic,
                          "holds" if s.asymptotic else "marginal only", "rightmost eigenvalue of Eq. (39)",
                          s.eq39_rightmost_real_1_s, "1/s", "stability.md#what-the-spectrum-means-an-eigenvalue-at-0"))
@@ -1599,10 +1634,27 @@ class TunedFindings(_Dict):
     reproduces_record : bool or None
         The re-run's per-plant entries and margins agree with the record within :data:`REPRODUCED_RTOL`.
     record_difference : float or None
-        The largest relative difference between them (-).
+        The largest relative difference between them (-) where it exceeds :data:`REPRODUCED_RTOL`; None within it
+        (a difference below the tolerance is rounding, and depends on the machine).
     shaped : tuple or None
         (reference_window, reference_start) (s) of a design beyond the paper that tracks shaped references
-        (:func:`udesmc.config.reference.shaped_reference`); None for the paper's architecture.
+        (:func:`udesmc.config.reference.shaped_reference`); None for a design that tracks the references.
+    structure : str or None
+        What the design is built of, by its structure (:func:`structure_text`), e.g. "coupled H0 (full matrix),
+        first-order-hold estimator, torque allocation".
+    validation : dict or None
+        Its runs on plants the tune never saw (:meth:`udesmc.studies.tune.Validation.to_dict` without the rows):
+        seed, plants, worst_percent, nominal_percent, worst_over_nominal, diverged, holds, ratio_limit.
+    shaping : dict or None
+        A design that tracks shaped references: the distance between them and the references
+        (:meth:`udesmc.studies.shaping.ShapingOffset.to_dict`): the amplitude offset through the motion and its
+        closed form 1 - sinc(w W / 2), and per window.
+    own_error_percent : dict or None
+        {window: per joint (%)}: such a design's error from the shaped references it tracks.
+    start_shaped : ControllerOutcome or None
+        Its start design with the same shaping, run on the scenario: what the shaping gives without the tuning.
+    start_plain : ControllerOutcome or None
+        Its start design as it is (tracking the references), on the scenario.
     """
 
     status: str
@@ -1654,6 +1706,12 @@ class TunedFindings(_Dict):
     reproduces_record: bool | None = None
     record_difference: float | None = None
     shaped: tuple | None = None
+    structure: str | None = None
+    validation: dict | None = None
+    shaping: dict | None = None
+    own_error_percent: dict | None = None
+    start_shaped: ControllerOutcome | None = None
+    start_plain: ControllerOutcome | None = None
 
 
 def _last_half_improvement(history) -> float | None:
@@ -1676,7 +1734,8 @@ def _rel(a, b) -> float:
 
 
 def tuned_findings(*, tuned, origin: str, file: str, design_file: str, tuned_run: ControllerOutcome, configured, grid: dict,
-                   brackets: dict, margins, robust_rows) -> TunedFindings:
+                   brackets: dict, margins, robust_rows, validation=None, shaping=None, own_error=None,
+                   start_shaped=None, start_plain=None) -> TunedFindings:
     """:class:`TunedFindings` of a tuned design shown beside the other designs.
 
     Parameters
@@ -1702,6 +1761,16 @@ def tuned_findings(*, tuned, origin: str, file: str, design_file: str, tuned_run
         (:func:`udesmc.studies.tune.plant_margins`).
     robust_rows : array_like, shape (P, K)
         The tuned design's Table 5 row on each plant, re-run (%; inf for a run that left the bounds).
+    validation : udesmc.studies.tune.Validation, optional
+        Its runs on plants the tune never saw.
+    shaping : udesmc.studies.shaping.ShapingOffset, optional
+        For a design that tracks shaped references: how far they lie from the references.
+    own_error : dict, optional
+        {window: per joint (%)}: its error from the shaped references.
+    start_shaped : ControllerOutcome, optional
+        Its start design with the same shaping, on the scenario.
+    start_plain : ControllerOutcome, optional
+        Its start design as it is, on the scenario.
 
     Returns
     -------
@@ -1757,7 +1826,42 @@ def tuned_findings(*, tuned, origin: str, file: str, design_file: str, tuned_run
         robust_worst_percent=None if worst_i is None else float(largest[worst_i]),
         robust_worst_plant=None if worst_i is None else tuned.plants[worst_i],
         robust_within_bounds=bool(np.all(finite)), reproduces_record=bool(diff <= REPRODUCED_RTOL),
-        record_difference=diff, shaped=_shaped(tuned.design))
+        record_difference=diff if diff > REPRODUCED_RTOL else None, shaped=_shaped(tuned.design), structure=structure_text(tuned.design),
+        validation=None if validation is None else {k: v for k, v in validation.to_dict().items()
+                                                    if k != "rows_percent"},
+        shaping=None if shaping is None else shaping.to_dict(),
+        own_error_percent=None if own_error is None else {k: _t(v) for k, v in own_error.items()},
+        start_shaped=start_shaped, start_plain=start_plain)
+
+
+#: How each nominal model reads in :func:`structure_text`.
+_NOMINAL_TEXT = {"paper": "the paper's b (Eq. 9)", "free_floating": "free-floating b (Eq. 10)",
+                 "coupled": "coupled H0"}
+
+
+def structure_text(design) -> str:
+    """What a design is built of, read from its structure: nominal model, estimator hold, torque handling,
+    anti-windup (e.g. "coupled H0 (full matrix), first-order-hold estimator, torque allocation").
+
+    Parameters
+    ----------
+    design : Design
+
+    Returns
+    -------
+    str
+    """
+    st = design.structure
+    if st.H0 is not None:
+        nominal = "coupled H0 (full matrix)"
+    elif st.b is not None:
+        nominal = "diagonal b (given)"
+    else:
+        nominal = _NOMINAL_TEXT.get(st.nominal, st.nominal)
+    hold = {"zoh": "zero-order-hold", "foh": "first-order-hold"}.get(st.hold, st.hold) + " estimator"
+    torque = "torque allocation" if st.torque == "allocate" else "torque clipping"
+    parts = [nominal, hold, torque] + (["anti-windup"] if st.anti_windup else [])
+    return ", ".join(parts)
 
 
 def _shaped(design) -> tuple | None:

@@ -47,6 +47,7 @@ from ..errors import ConfigError, DesignError
 from ..util import PlotResult, atomic_write_bytes
 
 __all__ = ["TuneOptions", "TuneResult", "Candidate", "tune", "robust_plants", "validate", "Validation",
+           "validation_seed", "VALIDATION_SEED_OFFSET",
            "OBJECTIVES", "INFEASIBLE",
            "DIVERGED", "design_vector", "vector_design", "estimator_from_poles", "constraint_angles",
            "plant_margins", "run_on_plants", "fingerprints", "record_path", "write_tuned", "load_tuned",
@@ -508,6 +509,26 @@ def run_on_plants(design: Design, plants, duration: float | None = None) -> np.n
             rows.append(np.full(s.n_joints, np.inf) if r.diverged is not None
                         else np.asarray(r.metrics.ratio_percent, dtype=float))
     return np.array(rows, dtype=float)
+
+
+#: The validation plants' seed is the tune's seed plus this (:func:`validation_seed`).
+VALIDATION_SEED_OFFSET = 1000
+
+
+def validation_seed(seed: int) -> int:
+    """The seed of the plants a tune with `seed` is validated on (``udesmc tune --validate`` and the report):
+    ``seed + VALIDATION_SEED_OFFSET``, a seed the tune's robust set was not drawn with.
+
+    Parameters
+    ----------
+    seed : int
+        The tune's seed.
+
+    Returns
+    -------
+    int
+    """
+    return int(seed) + VALIDATION_SEED_OFFSET
 
 
 def validate(setup, design: Design, plants: int = 50, seed: int = 1000, dispersions=None,
