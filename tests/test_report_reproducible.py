@@ -55,11 +55,16 @@ def test_blas_threads_are_read_from_the_environment(monkeypatch):
 
     monkeypatch.delenv("UDESMC_BLAS_THREADS", raising=False)
     assert blas_threads() == 1
+    before = counts()
+    if before:
+        with single_blas_thread():
+            assert counts() == [1] * len(before)
     monkeypatch.setenv("UDESMC_BLAS_THREADS", "2")
     assert blas_threads() == 2
-    if counts():
+    if before:
         with single_blas_thread():
-            assert all(n == min(2, c) or n == 2 for n, c in zip(counts(), [2] * len(counts())))
+            assert counts() == [2] * len(before)
+        assert counts() == before
     for bad in ("0", "-1", "two"):
         monkeypatch.setenv("UDESMC_BLAS_THREADS", bad)
         with pytest.raises(ConfigError, match="UDESMC_BLAS_THREADS"):
