@@ -5,9 +5,10 @@ Layers, bottom up (imports only point down; ``tests/test_layers.py`` checks it):
 :mod:`udesmc.errors` and :mod:`udesmc.util`; :mod:`udesmc.config` (TOML -> dataclasses,
 references); :mod:`udesmc.model` (sympy-derived dynamics, Eq. 1-10); :mod:`udesmc.control`
 (UDE, SMC, observer, Eq. 11-29); :mod:`udesmc.linear` (per-joint analysis, Eq. 26-39) and
-:mod:`udesmc.sim` (nonlinear closed loop) side by side; :mod:`udesmc.studies` (what combines
-them); :mod:`udesmc.report`; :mod:`udesmc.cli`. The subpackages are imported on first use
-(``udesmc.linear`` works after ``import udesmc``).
+:mod:`udesmc.sim` (nonlinear closed loop) side by side; :mod:`udesmc.blocks` (the loop as
+python-control blocks); :mod:`udesmc.studies` (what combines them); :mod:`udesmc.report`;
+:mod:`udesmc.cli`. The subpackages are imported on first use (``udesmc.linear`` works after
+``import udesmc``).
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ from .errors import ConfigError, DesignError, SimulationDiverged, UdesmcError, V
 from . import model
 
 #: Subpackages importable as attributes of ``udesmc``, loaded when first used.
-SUBPACKAGES = ("config", "model", "control", "linear", "sim", "studies", "report", "util")
+SUBPACKAGES = ("config", "model", "control", "linear", "sim", "blocks", "studies", "report", "util")
 
 __all__ = ["__version__", "UdesmcError", "ConfigError", "DesignError", "SimulationDiverged",
            "VerificationFailed", *SUBPACKAGES]

@@ -60,7 +60,7 @@ def _memo(fn):
 
 
 def vector(name: str, n: int) -> list[str]:
-    """Signal labels ``name[0] .. name[n-1]`` (python-control's vector-signal convention).
+    """Signal labels ``name[0]`` to ``name[n-1]`` (python-control's vector-signal convention).
 
     Parameters
     ----------

@@ -50,7 +50,19 @@ def _on_interrupt(signum, frame):
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the command line; returns the exit code."""
+    """Run the command line; returns the exit code.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The arguments after the program's name; default ``sys.argv[1:]``.
+
+    Returns
+    -------
+    int
+        0 on success, 2 for a user error, 3 for a failed verification, 4 for a diverged
+        simulation, 130 when interrupted.
+    """
     import signal
     import threading
 

@@ -47,6 +47,25 @@ def _number(text: str, option: str) -> float:
 def parse_poles(text: str, option: str, count: int) -> list[complex]:
     """'-20,-55' -> [-20, -55]; complex values like '-3+4j' accepted.
 
+    Parameters
+    ----------
+    text : str
+        The option's value, comma-separated poles (1/s).
+    option : str
+        The option's name, for the error message.
+    count : int
+        How many poles the option needs.
+
+    Returns
+    -------
+    list of complex
+        The poles, each in the open left half-plane.
+
+    Raises
+    ------
+    DesignError
+        If the count is wrong, a value is not a number or a pole is not in the open left half-plane.
+
     Examples
     --------
     >>> from udesmc.cli.design import parse_poles

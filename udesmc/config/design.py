@@ -524,7 +524,7 @@ def design_to_toml(designs, header_comment: str = "") -> str:
     ----------
     designs : Design or sequence of Design
     header_comment : str
-        Written first, each line prefixed with ``# ``.
+        Written first, each line prefixed with ``#`` and a space.
 
     Returns
     -------

@@ -68,16 +68,12 @@ def estimator_matrices(b, gain, tf):
     C : ndarray (..., 3, 3)
         Outputs (x_hat1, x_hat2, d_hat rad/s^2).
     D : ndarray (..., 3, 2)
+        Each with the broadcast leading dimensions of the arguments (none for scalars).
 
     Raises
     ------
     DesignError
         If `b` or `tf` is not finite and > 0.
-
-    Returns
-    -------
-    A (..., 3, 3), B (..., 3, 2), C (..., 3, 3), D (..., 3, 2)
-        With the broadcast leading dimensions of the arguments (none for scalars).
 
     Examples
     --------

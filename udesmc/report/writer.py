@@ -246,7 +246,8 @@ class Section:
         Parameters
         ----------
         pngs : list of bytes, optional
-            The figures' PNG bytes in :attr:`figures` order, already rendered (:func:`render_sections`).
+            The figures' PNG bytes in :attr:`figures` order, already rendered (:func:`render_figures`
+            over every section's figures at once).
 
         Returns
         -------

@@ -297,12 +297,12 @@ def configuration(params=None, scenario=None, designs=(), gains=None, *, need_de
     robot : SpaceRobot, optional
         Already loaded robot (then `params` is ignored).
 
-    Without design or gains files: the paper's robot takes the embedded designs (with the scenario's
-    legacy ``[controller]`` table as their structure, if it has one); any other robot the derived designs.
-
     Returns
     -------
     Configuration
+        Without design or gains files: the paper's robot takes the embedded designs (with the
+        scenario's legacy ``[controller]`` table as their structure, if it has one); any other robot
+        the derived designs.
 
     Raises
     ------

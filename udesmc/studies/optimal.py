@@ -63,6 +63,18 @@ STOP_LEAD_S = 1.0
 def window_span(scenario, window: str) -> tuple[float, float]:
     """The time span (s) of a named window of `scenario` (see :data:`WINDOWS`).
 
+    Parameters
+    ----------
+    scenario : udesmc.config.Scenario
+        The scenario whose references and duration set the windows.
+    window : str
+        One of :data:`WINDOWS`.
+
+    Returns
+    -------
+    tuple of float
+        (start, end) of the window (s).
+
     Raises
     ------
     ConfigError

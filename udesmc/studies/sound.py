@@ -163,6 +163,7 @@ def zoh_counterpart(setup, sound: SoundDesign, margin: float = 0.5, plants=None,
 
     Shows what the first-order hold buys on the full model (the estimator poles a FOH design uses
     may be unstable with ZOH, so the ZOH estimator is searched again, linear checks only).
+
     Parameters
     ----------
     setup : ScenarioSetup
