@@ -36,6 +36,7 @@ extensions = [
 
 exclude_patterns = ["_build", "**/README.md", "examples/README.rst"]
 root_doc = "index"
+smartquotes_action = "qe"   # quotes and ellipses, not dashes: ``--params`` in a command's help stays two hyphens
 
 # -- API reference ---------------------------------------------------------------------------------
 autosummary_generate = False   # the module pages hold every name (udesmc_docs)

@@ -7,8 +7,8 @@ walk the package on their own (every module file, not the list the generator kee
 - ``udesmc.SUBPACKAGES`` names every subpackage but the command line;
 - the pages the generator writes document every public name: the name itself, or (for a function or
   class a package above re-exports) the same object under the path it is documented at;
-- the built site (when ``docs/_build/html`` exists, or ``UDESMC_DOCS_HTML`` names it: CI builds it
-  first) has every documented name in its ``objects.inv`` and every command in its CLI reference.
+- the built site (when ``UDESMC_DOCS_HTML`` names it: CI builds it first) has every documented name in
+  its ``objects.inv``, and every command and option of the argument parsers in its CLI reference.
 """
 
 from __future__ import annotations
@@ -136,15 +136,14 @@ def read_inventory(path: Path) -> set[str]:
 
 
 def built_site() -> Path | None:
+    """The built site ``UDESMC_DOCS_HTML`` names (CI sets it after building), else None: a site built
+    earlier may be older than the code, and the test would report its age, not a fault."""
     given = os.environ.get("UDESMC_DOCS_HTML")
-    if given:
-        return Path(given)
-    default = ROOT / "docs" / "_build" / "html"
-    return default if (default / "objects.inv").is_file() else None
+    return Path(given) if given else None
 
 
-@pytest.mark.skipif(built_site() is None, reason="the documentation is not built (python3 -m sphinx -W -b html "
-                                                 "docs docs/_build/html; CI builds it and runs this)")
+@pytest.mark.skipif(built_site() is None, reason="UDESMC_DOCS_HTML is not set (python3 -m sphinx -W -b html docs "
+                                                 "docs/_build/html, then UDESMC_DOCS_HTML=docs/_build/html; CI does)")
 def test_the_built_site_has_every_public_name_and_command():
     site = built_site()
     inventory = read_inventory(site / "objects.inv")

@@ -257,7 +257,7 @@ def cli_lines(parser: argparse.ArgumentParser, path: str, level: int = 0, help_t
     if description:
         lines += [_escape(line) for line in description.splitlines()] + [""]
     usage = parser.format_usage().strip()
-    lines += ["::", ""] + ["   " + line for line in usage.splitlines()] + [""]
+    lines += [".. code-block:: text", ""] + ["   " + line for line in usage.splitlines()] + [""]
     rows = _option_rows(parser)
     if rows:
         lines += rows

@@ -3,7 +3,7 @@ The paper's study and Table 5
 =============================
 
 The three controllers of the paper (SMC, PD + UDE, SMC + UDE, gains of Tables 2-4) on the full
-free-floating model of the paper's study: +20 % link masses and inertias, :math:`|\tau| \le 10` N m, a
+free-floating model of the paper's study: +20 % link masses and inertias, :math:`|\\tau| \\le 10` N m, a
 0.5 N m load and the perturbation of Eq. (40). Table 5 is 100 max|e_i| / A_i per joint; this
 run's values beside the paper's.
 """

@@ -2,7 +2,7 @@
 The torque limit, bracketed
 ===========================
 
-What can any controller do under :math:`|\tau_i| \le 10` N m? :func:`udesmc.studies.bound.lower_bound`
+What can any controller do under :math:`|\\tau_i| \\le 10` N m? :func:`udesmc.studies.bound.lower_bound`
 computes, from the references and the robot alone, a Table 5 row that no controller can beat
 over a window of the run (a linear program); the achievable side is the best row direct
 optimal control reached, re-simulated on the plant (computed once with casadi and shipped).

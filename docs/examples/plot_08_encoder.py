@@ -7,7 +7,7 @@ angles quantised to an encoder of ``counts_per_rev`` counts per revolution (and 
 delay, here none). The tuned SMC + UDE design the package ships (``udesmc tune``'s result for
 the embedded configuration) on the paper's study, with exact angles and under four encoders; each
 line says what that encoder costs against exact angles. An observer's gain multiplies the encoder's
-step: the larger :math:`\beta_2`, the finer the encoder the design needs.
+step: the larger :math:`\\beta_2`, the finer the encoder the design needs.
 """
 import dataclasses
 
@@ -37,5 +37,6 @@ for k, (label, row) in enumerate(rows.items()):
     ax.plot(range(1, len(row) + 1), row, "o-", label=label)
 ax.set_xlabel("joint")
 ax.set_ylabel("Table 5 entry (%)")
+ax.set_yscale("log")
 ax.set_title(f"{design[0].name} under encoder quantisation (6 s)")
 ax.legend(fontsize="small")
