@@ -105,5 +105,6 @@ sphinx_gallery_conf = {
     "min_reported_time": 0,
     "within_subsection_order": "FileNameSortKey",
     "backreferences_dir": None,
-    "write_computation_times": False,   # its page loads scripts from the network; the build log has the times
+    "write_computation_times": False,
+    "capture_repr": (),                 # a block's last expression (a matplotlib Text, a PlotResult) is not printed   # its page loads scripts from the network; the build log has the times
 }

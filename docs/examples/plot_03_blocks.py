@@ -3,7 +3,7 @@ The nonlinear loop as python-control blocks
 ===========================================
 
 :func:`udesmc.blocks.closed_loop` builds the loop the simulation runs (plant, actuator with
-its saturation, references, observer + UDE, the SMC law) as a ``control.InterconnectedSystem``;
+its saturation, references, observer + UDE, the SMC law) as a :class:`control.InterconnectedSystem`;
 python-control's :func:`control.input_output_response` then integrates it. One second of the
 paper's SMC + UDE design on the paper's study.
 """
@@ -23,7 +23,7 @@ for row in udesmc.blocks.connection_rows(sys)[:6]:
 
 # %%
 # The block diagram:
-udesmc.blocks.plot_diagram(sys)
+diagram = udesmc.blocks.plot_diagram(sys)
 
 # %%
 # A one-second response from rest, integrated by scipy through python-control:
