@@ -15,6 +15,8 @@ def pytest_configure(config):
     config.addinivalue_line("markers", "requires_c_kernel: the test needs the compiled C kernel and its closed "
                                        "loops (skipped under UDESMC_BACKEND=numpy or without a C compiler; a "
                                        "build that fails with a compiler present fails the test)")
+    config.addinivalue_line("markers", "docs_site: the test reads the built documentation site (UDESMC_DOCS_HTML); "
+                                       "CI runs it after building the site, the test legs deselect it")
 
 
 @lru_cache(maxsize=None)

@@ -63,6 +63,18 @@ STOP_LEAD_S = 1.0
 def window_span(scenario, window: str) -> tuple[float, float]:
     """The time span (s) of a named window of `scenario` (see :data:`WINDOWS`).
 
+    Parameters
+    ----------
+    scenario : udesmc.config.Scenario
+        The scenario whose references and duration set the windows.
+    window : str
+        One of :data:`WINDOWS`.
+
+    Returns
+    -------
+    tuple of float
+        (start, end) of the window (s).
+
     Raises
     ------
     ConfigError
@@ -125,7 +137,7 @@ class Achievable:
 
 
 __all__ = ["OCPOptions", "achievable", "solve_window", "have_casadi", "INSTALL_HINT", "cache_path", "shipped_path",
-           "casadi_dynamics", "resimulate", "store", "DEFAULT_OPTIONS", "tracking_torque"]
+           "casadi_dynamics", "resimulate", "store", "DEFAULT_OPTIONS"]
 
 INSTALL_HINT = ("The achievable side (direct optimal control) needs casadi: pip install 'udesmc[bound]', "
                 "then run `udesmc bound --solve` once to cache it.")
@@ -185,10 +197,13 @@ def have_casadi() -> bool:
 
 
 def _code_text(source: bytes) -> str:
-    """The code of a module without its docstrings and comments (the AST), so a documentation edit keeps the key."""
+    """The code of a module without its docstrings, comments and ``__all__`` (the AST), so a documentation edit
+    or a change of what the module exports keeps the key (neither changes what it computes)."""
     import ast
 
     tree = ast.parse(source)
+    tree.body = [n for n in tree.body if not (isinstance(n, ast.Assign) and any(
+        isinstance(t, ast.Name) and t.id == "__all__" for t in n.targets))]
     for node in ast.walk(tree):
         body = getattr(node, "body", None)
         if (isinstance(body, list) and body and isinstance(body[0], ast.Expr)
