@@ -1757,16 +1757,24 @@ class CampaignSummary:
         return PlotResult(fig, flat[:K])
 
 
-def _same_draw_groups(names, columns) -> list[tuple]:
-    """`names` grouped where their columns rank the runs the same (one draw per arm scales all its joints).
+def _same_draw_groups(names, dispersions, structure) -> list[tuple]:
+    """`names` grouped by the draw that sets them: a quantity drawn once per arm (``per = "arm"``) sets the
+    columns of all the arm's joints, one drawn once for the robot (``per = "shared"``) all of them.
 
-    A rank statistic (Spearman's rho) cannot tell such columns apart, so they are one driver.
+    A rank statistic (Spearman's rho) cannot tell such columns apart, so each group is one driver.
     """
-    from scipy.stats import rankdata
-
+    scope = {d.quantity: d.per for d in dispersions.items}
+    arm_of = [a for a, n in enumerate(structure) for _ in range(n)]
     groups: dict = {}
     for k in names:
-        key = rankdata(np.asarray(columns[k], dtype=float)).tobytes()
+        stem, _, j = k.rpartition("_")
+        per = scope.get(stem) if j.isdigit() else None
+        if per == "arm" and int(j) - 1 < len(arm_of):
+            key = (stem, arm_of[int(j) - 1])
+        elif per == "shared":
+            key = (stem,)
+        else:
+            key = (k,)
         groups.setdefault(key, []).append(k)
     return [tuple(g) for g in groups.values()]
 
@@ -1816,7 +1824,8 @@ def summary(store, *, accuracy_percent: float = 10.0, base_attitude_limit: float
     st = open_campaign(store)
     spec = st.spec()
     cols = st.columns()
-    structure = _config(spec).robot_params.structure
+    cfg = _config(spec)
+    structure = cfg.robot_params.structure
     K = sum(structure)
     inputs = input_columns(structure)
     levels = [0.0, 0.05, 0.25, 0.5, 0.75, 0.95, 1.0]
@@ -1849,7 +1858,7 @@ def summary(store, *, accuracy_percent: float = 10.0, base_attitude_limit: float
         drivers = []
         score = np.nan_to_num(worst_ratio, nan=np.inf)
         if n > 2 and np.unique(score).size > 1:
-            for group in _same_draw_groups(varied, c):        # one draw that sets several inputs is one driver
+            for group in _same_draw_groups(varied, cfg.dispersions, structure):   # one draw, one driver
                 rho, p = spearmanr(c[group[0]], score)
                 drivers.append({"input": _draw_label(group), "rho": float(rho), "p_value": float(p),
                                 "columns": list(group)})
