@@ -16,11 +16,41 @@ __all__ = [
     "EXIT_USER_ERROR",
     "EXIT_VERIFICATION_FAILED",
     "EXIT_DIVERGED",
+    "MAX_SHOWN",
+    "shorten",
 ]
 
 EXIT_USER_ERROR = 2
 EXIT_VERIFICATION_FAILED = 3
 EXIT_DIVERGED = 4
+
+
+#: the longest value an error message shows (a longer one is cut, its length said)
+MAX_SHOWN = 200
+
+
+def shorten(text: str, limit: int = MAX_SHOWN) -> str:
+    """`text` cut to about `limit` characters, saying how long it was, so an error message stays one short line.
+
+    Parameters
+    ----------
+    text : str
+        What the message shows (a value's repr, a file name).
+    limit : int
+        The most characters kept.
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    >>> from udesmc.errors import shorten
+    >>> shorten("[" + "1.0, " * 1000 + "]", 20)
+    '[1.0, 1.0, 1.0, 1.0,... (5002 characters)'
+    """
+    text = " ".join(str(text).split())             # one line: no newline from a multi-line value
+    return text if len(text) <= limit else f"{text[:limit]}... ({len(text)} characters)"
 
 
 class UdesmcError(Exception):
@@ -55,7 +85,7 @@ class ConfigError(UdesmcError, ValueError):
     def __init__(self, source: str, key: str, value: object, reason: str):
         self.source, self.key, self.value, self.reason = source, key, value, reason
         where = f"{source}: " if source else ""
-        shown = "" if value is None else f" = {value!r}"
+        shown = "" if value is None else f" = {shorten(repr(value))}"
         super().__init__(f"{where}{key}{shown}: {reason}")
 
 

@@ -7,6 +7,7 @@ Files are written to a temporary file in their destination folder and moved into
 
 from __future__ import annotations
 
+import hashlib
 import math
 import os
 import tempfile
@@ -15,7 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["PlotResult", "atomic_write_bytes", "atomic_write_text", "to_jsonable"]
+__all__ = ["PlotResult", "UntrustedData", "atomic_write_bytes", "atomic_write_text", "dump_data", "load_data",
+           "check_private_folder", "to_jsonable"]
 
 
 def _umask() -> int:
@@ -192,3 +194,254 @@ class PlotResult:
 
     def __repr__(self) -> str:
         return f"PlotResult(figure={self.figure!r}, {len(self.axes)} axes)"
+
+
+# --- data read back from disk: arrays and JSON, never code ----------------------------------------------------------
+
+class UntrustedData(ValueError):
+    """A file read back (a cache entry, a checkpoint) is not what was written: corrupt, foreign or of another format.
+
+    The caller computes the value again (a cache) or refuses it in one line (a checkpoint); nothing in such a file
+    is ever run.
+    """
+
+
+#: the format tag of :func:`dump_data` files
+DATA_FORMAT = "udesmc-data-1"
+_MAX_JSON = 64 << 20
+
+
+def _checksum(meta: bytes, arrays: list) -> str:
+    h = hashlib.sha256(meta)
+    for a in arrays:
+        h.update(f"|{a.dtype.str}|{a.shape}|".encode())
+        h.update(np.ascontiguousarray(a).tobytes())
+    return h.hexdigest()
+
+
+def _class_name(cls) -> str:
+    return f"{cls.__module__}:{cls.__qualname__}"
+
+
+def _allowed_class(name: str):
+    """The dataclass or Enum `name` ("module:qualname") of the udesmc package; anything else is refused."""
+    import enum
+    import importlib
+
+    module, _, qual = name.partition(":")
+    if not (module == "udesmc" or module.startswith("udesmc.")) or not qual:
+        raise UntrustedData(f"class {name[:80]!r} is not one of udesmc's")
+    try:
+        obj = importlib.import_module(module)
+        for part in qual.split("."):
+            obj = getattr(obj, part)
+    except (ImportError, AttributeError) as exc:
+        raise UntrustedData(f"class {name[:80]!r} does not exist") from exc
+    if not isinstance(obj, type) or not (is_dataclass(obj) or issubclass(obj, enum.Enum)):
+        raise UntrustedData(f"{name[:80]!r} is not a data class")
+    return obj
+
+
+def dump_data(value, context: dict | None = None) -> bytes:
+    """`value` as bytes that cannot run code when read: a ``.npz`` of its arrays and one JSON document, with the
+    SHA-256 of both inside (read it back with :func:`load_data`).
+
+    Parameters
+    ----------
+    value : object
+        Any nesting of None, bool, int, float, complex, str, list, tuple, dict, numpy arrays (not of objects) and
+        scalars, and instances of udesmc's dataclasses and enums (their fields are stored, not their cached
+        properties).
+    context : dict, optional
+        ``{name: object}`` of objects that are not data (a scenario set-up with its robot): an object met that *is*
+        one of them is stored as a reference to its name, a dataclass of the same class as one of them as that
+        object with the fields that differ. :func:`load_data` must be given the same names.
+
+    Returns
+    -------
+    bytes
+        The content of a ``.npz`` file.
+
+    Raises
+    ------
+    TypeError
+        If `value` holds an object of another kind.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from udesmc.util import dump_data, load_data
+    >>> back = load_data(dump_data({"x": np.arange(3.0), "why": ("a", 1 + 2j, None)}))
+    >>> back["x"], back["why"]
+    (array([0., 1., 2.]), ('a', (1+2j), None))
+    """
+    import enum
+    import io
+    import json
+
+    context = dict(context or {})
+    by_id = {id(v): k for k, v in context.items()}
+    by_class = {type(v): k for k, v in context.items() if is_dataclass(v)}
+    arrays: list = []
+
+    def enc(v):
+        if id(v) in by_id:
+            return {"ref": by_id[id(v)]}
+        if isinstance(v, (np.ndarray, np.generic)):     # first: np.float64 is a float too, and kept as it is
+            a = np.asarray(v)
+            if a.dtype.hasobject:
+                return {"objects": [enc(x) for x in a.ravel().tolist()], "shape": list(a.shape)}
+            arrays.append(a)
+            return {"array": len(arrays) - 1, "scalar": isinstance(v, np.generic)}
+        if v is None or isinstance(v, (bool, str)):
+            return v
+        if isinstance(v, int) and not isinstance(v, enum.Enum):
+            return v
+        if isinstance(v, float):
+            return v if math.isfinite(v) else {"float": repr(v)}
+        if isinstance(v, complex):
+            return {"complex": [enc(v.real), enc(v.imag)]}
+        if isinstance(v, list):
+            return [enc(x) for x in v]
+        if isinstance(v, tuple):
+            return {"tuple": [enc(x) for x in v]}
+        if isinstance(v, dict):
+            return {"dict": [[enc(k), enc(x)] for k, x in v.items()]}
+        if isinstance(v, enum.Enum):
+            _allowed_class(_class_name(type(v)))
+            return {"enum": _class_name(type(v)), "value": enc(v.value)}
+        if is_dataclass(v) and not isinstance(v, type):
+            from dataclasses import fields
+
+            if type(v) in by_class:                  # a variant of a context object: only the fields that differ
+                base = context[by_class[type(v)]]
+                return {"replace": by_class[type(v)],
+                        "fields": {f.name: enc(getattr(v, f.name)) for f in fields(v)
+                                   if getattr(v, f.name) is not getattr(base, f.name)}}
+            name = _class_name(type(v))
+            try:
+                _allowed_class(name)
+            except UntrustedData as exc:
+                raise TypeError(f"cannot store {name}: {exc}") from None
+            return {"dataclass": name, "fields": {f.name: enc(getattr(v, f.name)) for f in fields(v)}}
+        raise TypeError(f"cannot store an object of type {_class_name(type(v))}")
+
+    meta = json.dumps({"format": DATA_FORMAT, "value": enc(value)}, allow_nan=False).encode()
+    buf = io.BytesIO()
+    np.savez(buf, meta=np.frombuffer(meta, dtype=np.uint8),
+             checksum=np.frombuffer(_checksum(meta, arrays).encode(), dtype=np.uint8),
+             **{f"a{i}": a for i, a in enumerate(arrays)})
+    return buf.getvalue()
+
+
+def load_data(data: bytes, context: dict | None = None):
+    """The value :func:`dump_data` stored, after its checksum matched; nothing read is run.
+
+    Parameters
+    ----------
+    data : bytes
+        The content of the file.
+    context : dict, optional
+        The objects :func:`dump_data` was given under the same names.
+
+    Returns
+    -------
+    object
+
+    Raises
+    ------
+    UntrustedData
+        If the bytes are not such a file, its checksum does not match, or it names a class that is not one of
+        udesmc's dataclasses or a context object not given.
+    """
+    import dataclasses
+    import io
+    import json
+    import zipfile
+
+    context = dict(context or {})
+    try:
+        with np.load(io.BytesIO(data), allow_pickle=False) as z:
+            names = set(z.files)
+            if not {"meta", "checksum"} <= names or len(names) > 2 + (1 << 20):
+                raise UntrustedData("not a udesmc data file")
+            meta = z["meta"]
+            if meta.dtype != np.uint8 or meta.ndim != 1 or meta.size > _MAX_JSON:
+                raise UntrustedData("not a udesmc data file")
+            meta = meta.tobytes()
+            arrays = [z[f"a{i}"] for i in range(len(names) - 2)]
+            stored = z["checksum"].tobytes().decode("ascii")
+    except UntrustedData:
+        raise
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, UnicodeDecodeError) as exc:
+        raise UntrustedData(f"unreadable ({type(exc).__name__})") from None
+    if _checksum(meta, arrays) != stored:
+        raise UntrustedData("its checksum does not match its content")
+    try:
+        doc = json.loads(meta)
+    except (ValueError, RecursionError) as exc:
+        raise UntrustedData(f"unreadable ({type(exc).__name__})") from None
+    if not isinstance(doc, dict) or doc.get("format") != DATA_FORMAT:
+        raise UntrustedData("not a udesmc data file of this format")
+
+    def dec(v):
+        if v is None or isinstance(v, (bool, int, float, str)):
+            return v
+        if isinstance(v, list):
+            return [dec(x) for x in v]
+        if not isinstance(v, dict) or len(v) == 0:
+            raise UntrustedData("malformed")
+        if "ref" in v:
+            if v["ref"] not in context:
+                raise UntrustedData(f"refers to {str(v['ref'])[:40]!r}, which was not given")
+            return context[v["ref"]]
+        if "float" in v:
+            if v["float"] not in ("inf", "-inf", "nan"):
+                raise UntrustedData("malformed float")
+            return float(v["float"])
+        if "complex" in v:
+            re, im = v["complex"]
+            return complex(dec(re), dec(im))
+        if "array" in v:
+            i = v["array"]
+            if not isinstance(i, int) or not 0 <= i < len(arrays):
+                raise UntrustedData("malformed array reference")
+            return arrays[i][()] if v.get("scalar") else arrays[i]
+        if "objects" in v:
+            a = np.empty(len(v["objects"]), dtype=object)
+            a[:] = [dec(x) for x in v["objects"]]
+            return a.reshape(v["shape"])
+        if "tuple" in v:
+            return tuple(dec(x) for x in v["tuple"])
+        if "dict" in v:
+            return {_hashable(dec(k)): dec(x) for k, x in v["dict"]}
+        if "enum" in v:
+            return _allowed_class(v["enum"])(dec(v["value"]))
+        if "replace" in v:
+            if v["replace"] not in context:
+                raise UntrustedData(f"refers to {str(v['replace'])[:40]!r}, which was not given")
+            return dataclasses.replace(context[v["replace"]], **{k: dec(x) for k, x in v["fields"].items()})
+        if "dataclass" in v:
+            cls = _allowed_class(v["dataclass"])
+            known = {f.name for f in dataclasses.fields(cls)}
+            given = v["fields"]
+            if set(given) != known:
+                raise UntrustedData(f"{v['dataclass'][:80]} has other fields")
+            obj = cls.__new__(cls)                 # as pickle restores an object: its fields, no __init__
+            for k, x in given.items():
+                object.__setattr__(obj, k, dec(x))
+            return obj
+        raise UntrustedData("malformed")
+
+    try:
+        return dec(doc.get("value"))
+    except UntrustedData:
+        raise
+    except (TypeError, ValueError, KeyError, RecursionError) as exc:
+        raise UntrustedData(f"malformed ({type(exc).__name__})") from None
+
+
+def _hashable(k):
+    if isinstance(k, list):
+        raise UntrustedData("malformed dict key")
+    return k

@@ -16,7 +16,7 @@ from typing import Any
 
 from ..errors import ConfigError
 
-__all__ = ["Table", "read_toml", "data_path", "file_error"]
+__all__ = ["Table", "read_toml", "read_input", "data_path", "file_error", "check_private_folder", "MAX_INPUT_BYTES"]
 
 _MISSING = object()
 
@@ -68,17 +68,61 @@ def read_toml(path: str | Path | None, default_name: str) -> tuple[dict, str]:
     path = data_path(default_name) if path is None else Path(path)
     source = str(path)
     try:
-        text = path.read_bytes().decode("utf-8")
-    except FileNotFoundError:
-        raise file_error(source, "file not found") from None
-    except IsADirectoryError:
-        raise file_error(source, "is a folder, not a file") from None
-    except (OSError, UnicodeDecodeError) as exc:
+        text = read_input(path).decode("utf-8")
+    except UnicodeDecodeError as exc:
         raise file_error(source, f"cannot read file ({exc})") from None
     try:
         return tomllib.loads(text), source
     except tomllib.TOMLDecodeError as exc:
         raise file_error(source, f"not valid TOML: {exc}") from None
+
+
+#: the largest input file udesmc reads (bytes): the largest shipped file is a few kB; a bigger one is refused
+#: before it is read whole (``/dev/zero`` included)
+MAX_INPUT_BYTES = 1 << 20
+
+
+def read_input(path: str | Path, limit: int = MAX_INPUT_BYTES) -> bytes:
+    """The content of an input file, refused when it holds more than `limit` bytes (read at most limit + 1).
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+    limit : int
+        The most bytes allowed (default :data:`MAX_INPUT_BYTES`, 1 MiB).
+
+    Returns
+    -------
+    bytes
+
+    Raises
+    ------
+    ConfigError
+        Naming the file: missing, a folder, unreadable, or larger than the limit (the message names it).
+
+    Examples
+    --------
+    >>> from udesmc.config._reader import read_input
+    >>> read_input("/dev/zero", limit=1000)
+    Traceback (most recent call last):
+    ...
+    udesmc.errors.ConfigError: /dev/zero: larger than the 1000 bytes an input file may hold
+    """
+    source = str(path)
+    try:
+        with open(path, "rb") as fh:
+            data = fh.read(limit + 1)
+    except FileNotFoundError:
+        raise file_error(source, "file not found") from None
+    except IsADirectoryError:
+        raise file_error(source, "is a folder, not a file") from None
+    except OSError as exc:
+        raise file_error(source, f"cannot read file ({exc.strerror or exc})") from None
+    if len(data) > limit:
+        shown = f"{limit >> 20} MiB" if limit % (1 << 20) == 0 else f"{limit} bytes"
+        raise file_error(source, f"larger than the {shown} an input file may hold")
+    return data
 
 
 def file_error(source: str, reason: str) -> ConfigError:
@@ -433,7 +477,7 @@ class Table:
         v = self._get(name, default)
         return Table(v, self.source, self.key(name))
 
-    def tables(self, name: str, default: Any = _MISSING, *, min_length=0) -> list["Table"]:
+    def tables(self, name: str, default: Any = _MISSING, *, min_length=0, max_length=None) -> list["Table"]:
         """An array of tables ``[[name]]``.
 
         Parameters
@@ -445,6 +489,8 @@ class Table:
             is required.
         min_length : int
             The fewest entries allowed.
+        max_length : int, optional
+            The most entries allowed (checked before any entry is read).
 
         Returns
         -------
@@ -461,4 +507,74 @@ class Table:
             raise self.error(name, v if not isinstance(v, list) else "[...]", "expected an array of tables")
         if len(v) < min_length:
             raise self.error(name, v, f"needs at least {min_length} entr{'y' if min_length == 1 else 'ies'}")
+        if max_length is not None and len(v) > max_length:
+            raise self.error(name, f"<{len(v)} entries>", f"at most {max_length} allowed")
         return [Table(t, self.source, f"{self.key(name)}[{i}]") for i, t in enumerate(v)]
+
+
+def _private_group(gid: int, owner: int) -> bool:
+    """Whether group `gid` is the owner's own (user private group): named as the owner, no other member."""
+    import grp
+    import pwd
+
+    try:
+        g, user = grp.getgrgid(gid), pwd.getpwuid(owner)
+    except KeyError:
+        return False
+    return g.gr_name == user.pw_name and set(g.gr_mem) <= {user.pw_name}
+
+
+def check_private_folder(path: str | Path, what: str) -> None:
+    """Refuse a folder whose content another user could write (a cache, a campaign store) before reading it.
+
+    The rule: the folder must be owned by the current user (or by root), and neither group- nor other-writable,
+    whatever its sticky bit (in a sticky folder another user cannot replace an entry, but can create one first).
+    A group-writable folder passes only when its group is the owner's own private group (the group named as the
+    owner, with no other member), as ``umask 002`` systems create them. A folder that does not exist passes.
+
+    Parameters
+    ----------
+    path : str or Path
+        The folder.
+    what : str
+        What it is, for the message (e.g. "the cache folder").
+
+    Raises
+    ------
+    ConfigError
+        Naming the folder, its owner or mode, and the command that makes it private.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> from udesmc.config import check_private_folder
+    >>> tmp = tempfile.TemporaryDirectory()
+    >>> check_private_folder(tmp.name, "the cache folder")           # mkdtemp makes it 0700: passes
+    >>> os.chmod(tmp.name, 0o777)
+    >>> check_private_folder(tmp.name, "the cache folder")
+    Traceback (most recent call last):
+    ...
+    udesmc.errors.ConfigError: ...: the cache folder is writable by others (mode 0o777); make it private: chmod go-w ...
+    >>> tmp.cleanup()
+    """
+    import os
+    import stat
+
+    path = Path(path)
+    try:
+        st = path.stat()
+    except (FileNotFoundError, NotADirectoryError):      # not there (yet): nothing to trust or refuse
+        return
+    except OSError as exc:
+        raise file_error(str(path), f"cannot check {what} ({exc.strerror})") from None
+    me = os.geteuid()
+    if st.st_uid not in (me, 0):
+        raise file_error(str(path), f"{what} belongs to another user (uid {st.st_uid}); use a folder of your own")
+    writers = []
+    if st.st_mode & stat.S_IWGRP and not _private_group(st.st_gid, st.st_uid):
+        writers.append("group")
+    if st.st_mode & stat.S_IWOTH:
+        writers.append("others")
+    if writers:
+        raise file_error(str(path), f"{what} is writable by {' and '.join(writers)} (mode {oct(st.st_mode & 0o7777)}); "
+                                    f"make it private: chmod go-w {path}")

@@ -30,7 +30,8 @@ import numpy as np
 from ..errors import ConfigError
 from ._reader import Table, read_toml
 
-__all__ = ["Link", "Arm", "Base", "RobotParams", "load_robot", "DEFAULT_ROBOT_FILE"]
+__all__ = ["Link", "Arm", "Base", "RobotParams", "load_robot", "check_structure", "DEFAULT_ROBOT_FILE", "MAX_ARMS",
+           "MAX_JOINTS"]
 
 DEFAULT_ROBOT_FILE = "dual_arm.toml"
 
@@ -254,6 +255,48 @@ class RobotParams:
         return dataclasses.asdict(self)
 
 
+#: the largest robot udesmc takes: its model is derived symbolically once per structure, in a time that grows
+#: fast with the joints (about 10 s for 12 joints, 84 s for 24); a larger one is refused before any work
+MAX_ARMS = 8
+MAX_JOINTS = 24
+
+
+def check_structure(structure, source: str = "") -> None:
+    """Refuse a robot structure beyond :data:`MAX_ARMS` arms or :data:`MAX_JOINTS` joints in all, before any work.
+
+    Parameters
+    ----------
+    structure : sequence of int
+        Links per arm.
+    source : str
+        The robot file, for the message ("" for a structure given in code).
+
+    Raises
+    ------
+    ConfigError
+        Naming the limit.
+
+    Examples
+    --------
+    >>> from udesmc.config.robot import check_structure
+    >>> check_structure((3, 3))
+    >>> check_structure((100000,))
+    Traceback (most recent call last):
+    ...
+    udesmc.errors.ConfigError: arms = '1 arm of 100000 links': at most 24 joints in all (and 8 arms)...
+    """
+    structure = tuple(structure)
+    total = sum(structure)
+    if len(structure) > MAX_ARMS or total > MAX_JOINTS or len(structure) < 1 or min(structure) < 1:
+        shown = (f"{len(structure)} arm{'s' if len(structure) != 1 else ''} of "
+                 f"{' + '.join(map(str, structure[:8])) + (' + ...' if len(structure) > 8 else '')} links")
+        if len(structure) == 1:
+            shown = f"1 arm of {structure[0]} links"
+        raise ConfigError(source, "arms", shown, f"at most {MAX_JOINTS} joints in all (and {MAX_ARMS} arms), each arm "
+                                                 "with at least one link (the model is derived symbolically, in a "
+                                                 "time that grows fast with the joints: 84 s for 24)")
+
+
 def _link(t: Table) -> Link:
     mass = t.number("mass", gt=0)
     length = t.number("length", gt=0)
@@ -297,7 +340,11 @@ def parse_robot(data: dict, source: str) -> RobotParams:
     bt = top.table("base")
     base = Base(bt.number("mass", gt=0), bt.number("inertia", gt=0))
     bt.done()
-    arms = tuple(_arm(at) for at in top.tables("arms", min_length=1))
+    arm_tables = top.tables("arms", min_length=1, max_length=MAX_ARMS)
+    # the size first, from the raw tables: a huge robot is refused before its links are read or derived
+    check_structure([len(at.data["links"]) if isinstance(at.data.get("links"), list) else 1 for at in arm_tables],
+                    source)
+    arms = tuple(_arm(at) for at in arm_tables)
     top.done()
     return RobotParams(name=name, base=base, arms=arms, source=source)
 

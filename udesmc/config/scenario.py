@@ -20,7 +20,7 @@ from ._reader import Table, read_toml
 
 __all__ = ["PlantSpec", "ActuatorSpec", "PayloadSpec", "SensorSpec", "PerturbationSpec", "ReferenceSpec", "ControllerOptions",
            "Bounds", "Scenario", "load_scenario", "parse_scenario", "scenario_to_toml", "DEFAULT_SCENARIO_FILE",
-           "REFERENCE_SHAPES"]
+           "REFERENCE_SHAPES", "MAX_SAMPLES"]
 
 DEFAULT_SCENARIO_FILE = "paper_scenario.toml"
 REFERENCE_SHAPES = ("sin", "one_minus_cos", "zero")
@@ -297,6 +297,11 @@ class Scenario:
         return int(round(self.duration / self.sample_time))
 
 
+#: the most controller samples a run may have (duration / sample_time): 62.5 times the paper's 16 000; every sample
+#: of every run is kept in memory (about 1 kB per sample for the paper's three controllers)
+MAX_SAMPLES = 1_000_000
+
+
 def parse_scenario(data: dict, source: str) -> Scenario:
     """Validate a parsed scenario document.
 
@@ -326,6 +331,9 @@ def parse_scenario(data: dict, source: str) -> Scenario:
     if ts > duration:
         raise top.error("sample_time", ts, f"must not exceed duration = {duration}")
     steps = duration / ts
+    if steps > MAX_SAMPLES + 0.5:
+        raise top.error("duration", duration, f"with sample_time = {ts} is {steps:.3g} samples; at most {MAX_SAMPLES:,} "
+                                              "are allowed (each sample of each run is kept in memory)")
     if abs(steps - round(steps)) > 1e-6 * steps:
         raise top.error("sample_time", ts, f"duration = {duration} must be a whole number of sample periods")
     substeps = top.integer("substeps", default=1, ge=1, le=1000)

@@ -49,6 +49,7 @@ import time
 import numpy as np
 
 from ..control.bank import ControllerBank, vectorisable
+from ..config.scenario import MAX_SAMPLES
 from ..errors import ConfigError, SimulationDiverged
 from . import compiled as _c
 from ..config.reference import shaped_reference
@@ -175,7 +176,7 @@ def _describe(x, bounds, t: float, names, N: int, K: int) -> tuple[int, str]:
     v = x[j, i]
     what = "non-finite" if not np.isfinite(v) else f"beyond the bound {bounds[i]:g}"
     return j, (f"controller {names[j]!r}: state {labels[i]} = {v:.6g} is {what} at t = {t:.6g} s "
-               f"(q = {np.array2string(x[j, :N], precision=4)})")
+               f"(q = {np.array2string(x[j, :N], precision=4, max_line_width=10**6)})")     # one line
 
 
 def run(setup: ScenarioSetup, controllers, *, estimator_torque: str | None = None, anti_windup: bool | None = None,
@@ -238,6 +239,9 @@ def run(setup: ScenarioSetup, controllers, *, estimator_torque: str | None = Non
     n = sc.n_samples if duration is None else int(round(duration / Ts))
     if n < 1 or n > sc.n_samples:
         raise ConfigError("", "duration", duration, f"must be between {Ts} and {sc.duration} s")
+    if n > MAX_SAMPLES:          # a scenario built in code (a file's is checked when it is read)
+        raise ConfigError(sc.source, "duration", sc.duration, f"with sample_time = {Ts} is {n:,} samples; at most "
+                                                              f"{MAX_SAMPLES:,} are allowed")
     ctrls = list(controllers)
     if not ctrls:
         raise ConfigError("", "controllers", ctrls, "give at least one controller")
