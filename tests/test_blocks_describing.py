@@ -155,4 +155,4 @@ def test_report_cache_computes_once_then_reads(tmp_path, monkeypatch, setup):
     _, cached3 = cached_limit_cycle_study(setup, other, folder=tmp_path)
     _, cached4 = cached_limit_cycle_study(setup, designs, folder=tmp_path, settle=0.5)
     assert not cached3 and not cached4 and len(calls) == 3
-    assert not [p for p in (tmp_path / "limit_cycle").iterdir() if p.suffix != ".pkl"]   # no temporary left
+    assert not [p for p in (tmp_path / "limit_cycle").iterdir() if p.suffix != ".npz"]   # no temporary left

@@ -153,11 +153,11 @@ def test_the_decoupled_study_is_kept_in_the_cache_keyed_by_its_inputs(tmp_path, 
     setup = prepare(sc, load())
     designs = load_designs(None, 6)[1:]
     first = _decoupled_study(setup, designs)
-    assert len(list((tmp_path / "decoupled_study").glob("*.pkl"))) == 1
+    assert len(list((tmp_path / "decoupled_study").glob("*.npz"))) == 1
     again = _decoupled_study(setup, designs)
     direct = run_report_designs(decoupled_setup(setup), designs)
     for name in first.results:
         np.testing.assert_array_equal(again[name].x, first[name].x)
         np.testing.assert_array_equal(direct[name].x, first[name].x)
     _decoupled_study(setup, designs[:1])
-    assert len(list((tmp_path / "decoupled_study").glob("*.pkl"))) == 2
+    assert len(list((tmp_path / "decoupled_study").glob("*.npz"))) == 2

@@ -29,7 +29,8 @@ def register(sub) -> None:
                    help="design file to write (TOML); its record is written beside it as FILE with .json")
     p.add_argument("--objective", default="table5", choices=("table5", "rms", "table5+tv"),
                    help="largest Table 5 entry (default), largest relative RMS error, or Table 5 plus torque variation")
-    p.add_argument("--budget", type=int, default=400, help="candidate evaluations at most (default 400)")
+    p.add_argument("--budget", type=int, default=400, help="candidate evaluations: no generation starts once they reach it, so the last generation may "
+                        "take the count past it by up to --popsize - 1 (default 400)")
     p.add_argument("--robust", type=int, default=3, help="plants drawn from the dispersions besides the scenario's (default 3)")
     p.add_argument("--dispersions", metavar="FILE", default=None, help="dispersion file (default: the embedded one)")
     p.add_argument("--seed", type=int, default=0, help="seed of the search and of the drawn plants (default 0)")
@@ -62,13 +63,13 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
-def _out_file(path: str) -> Path:
+def _out_file(path: str, option: str = "--out") -> Path:
     from ..errors import ConfigError
 
     p = Path(path)
     if p.is_dir():
-        raise ConfigError("", "--out", path, "is a folder, not a file")
-    check_output_dir(p.parent if str(p.parent) else ".", "--out")
+        raise ConfigError("", option, path, "is a folder, not a file")
+    check_output_dir(p.parent if str(p.parent) else ".", option)
     return p
 
 
@@ -106,7 +107,7 @@ def run(args) -> int:
                                                  "give the design file a .toml name")
     _out_file(str(record_path(out)))
     if args.checkpoint:
-        _out_file(args.checkpoint)
+        _out_file(args.checkpoint, "--checkpoint")
     options = TuneOptions(objective=args.objective, budget=args.budget, robust=args.robust, seed=args.seed,
                           margin=args.margin, popsize=args.popsize, duration=args.duration)
     disp = load_dispersions(args.dispersions)

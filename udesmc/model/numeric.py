@@ -32,7 +32,6 @@ from __future__ import annotations
 
 import ctypes
 import hashlib
-import importlib.util
 import json
 import logging
 import os
@@ -626,19 +625,47 @@ class Stepper:
             raise np.linalg.LinAlgError(f"mass matrix is not positive definite (plant {bad - 1})")
 
 
-def _import_py(path: Path, name: str):
-    spec = importlib.util.spec_from_file_location(name, path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+def _import_py(path: Path, name: str, data: bytes):
+    """The generated module of the verified bytes `data` (read once: what was checked is what runs)."""
+    import types
+
+    mod = types.ModuleType(name)
+    mod.__file__ = str(path)
+    exec(compile(data, str(path), "exec"), mod.__dict__)
     return mod
 
 
-def _verified(folder: Path, entry: dict) -> Path:
-    """The file of a manifest entry ({"file", "sha256"}) after checking its hash."""
+def _verified(folder: Path, entry: dict) -> tuple[Path, bytes]:
+    """The file of a manifest entry ({"file", "sha256"}) and its content, after checking its hash."""
     path = folder / entry["file"]
-    if _sha(path.read_bytes()) != entry["sha256"]:
+    data = path.read_bytes()
+    if _sha(data) != entry["sha256"]:
         raise ValueError(f"hash mismatch: {path.name}")
-    return path
+    return path, data
+
+
+#: file descriptors of the libraries loaded from memory, kept open for the life of the process (a descriptor
+#: closed and reused would make the dynamic loader see the same path again and return the first library)
+_LIBRARY_FDS: list = []
+
+
+def _load_library(path: Path, data: bytes):
+    """ctypes.CDLL of the checked bytes `data` themselves, never of the file again (which could have changed
+    since it was checked): an anonymous memory file where the system has one, else a private temporary copy."""
+    if hasattr(os, "memfd_create"):
+        fd = os.memfd_create(f"udesmc-{path.name}", os.MFD_CLOEXEC)
+        view = memoryview(data)
+        while view:
+            view = view[os.write(fd, view):]
+        _LIBRARY_FDS.append(fd)
+        return ctypes.CDLL(f"/proc/self/fd/{fd}")
+    folder = Path(tempfile.mkdtemp(prefix="udesmc-lib-"))          # 0700: no other user can replace the copy
+    copy = folder / path.name
+    copy.write_bytes(data)
+    try:
+        return ctypes.CDLL(str(copy))
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)                    # loaded: the mapping outlives the file
 
 
 def _store(folder: Path, key: str, suffix: str, data: bytes) -> dict:
@@ -668,8 +695,8 @@ def _open_library(folder: Path, man: dict, compiler: str | None):
     if not _want_c() or compiler is None:
         return None, None
     if man.get("c"):
-        path = _verified(folder, man["c"])
-        return ctypes.CDLL(str(path)), path
+        path, data = _verified(folder, man["c"])
+        return _load_library(path, data), path
     _no_c(f"the C compiler {compiler} failed: {man.get('c_error', 'no library recorded')}")
     return None, None
 
@@ -679,12 +706,12 @@ def _load_entry(folder: Path, key: str, structure, compiler: str | None = None) 
     man = json.loads((folder / f"{key}.json").read_text())
     if man.get("format") != FORMAT or man.get("key") != key or tuple(man.get("structure", ())) != tuple(structure):
         raise ValueError("manifest does not match")
-    py_path = _verified(folder, man["python"])
+    py_path, py_data = _verified(folder, man["python"])
     files = [py_path]
-    py = _import_py(py_path, f"udesmc_generated_{key}_{man['python']['sha256'][:12]}")
+    py = _import_py(py_path, f"udesmc_generated_{key}_{man['python']['sha256'][:12]}", py_data)
     if tuple(py.STRUCTURE) != tuple(structure):
         raise ValueError("generated module structure does not match")
-    c_src = _verified(folder, man["source"])
+    c_src = _verified(folder, man["source"])[0]
     lib, so_path = _open_library(folder, man, compiler)
     if so_path is not None:
         files.append(so_path)
@@ -706,6 +733,20 @@ def _build_entry(folder: Path, key: str, structure, compiler: str | None) -> Non
     if compiler is not None:
         manifest.update(_compile_entry(folder, key, source, compiler))
     atomic_write_bytes(folder / f"{key}.json", json.dumps(manifest, indent=1).encode())
+
+
+_TEMPORARY: list = []
+
+
+def _temporary_cache() -> Path:
+    """The private temporary cache folder of this process (one, created on first use, removed at its exit)."""
+    if not _TEMPORARY:
+        import atexit
+
+        folder = Path(tempfile.mkdtemp(prefix="udesmc-cache-"))
+        _TEMPORARY.append(folder)
+        atexit.register(shutil.rmtree, folder, ignore_errors=True)
+    return _TEMPORARY[0]
 
 
 def clear_memory() -> None:
@@ -737,8 +778,13 @@ def load_kernel(structure: tuple[int, ...], folder: str | Path | None = None) ->
     ConfigError
         If ``UDESMC_BACKEND`` has an unknown value, or is "c" and the C kernel cannot be built.
     """
+    from ..config import check_private_folder
+    from ..config.robot import check_structure
+
     structure = tuple(int(n) for n in structure)
+    check_structure(structure)
     folder = Path(folder) if folder is not None else cache_dir()
+    check_private_folder(folder, "the cache folder")
     compiler = find_compiler() if _want_c() else None
     if compiler is None and _want_c():
         _no_c("no C compiler found ($CC, cc, gcc, clang)")
@@ -757,7 +803,7 @@ def load_kernel(structure: tuple[int, ...], folder: str | Path | None = None) ->
             _build_entry(folder, key, structure, compiler)
         except OSError as exc2:
             log.warning("udesmc: cache folder %s not writable (%s); using a temporary one", folder, exc2)
-            folder = Path(tempfile.mkdtemp(prefix="udesmc-cache-"))
+            folder = _temporary_cache()
             _build_entry(folder, key, structure, compiler)
         kernel = _load_entry(folder, key, structure, compiler)
     _MEMO[memo_key] = kernel

@@ -44,7 +44,7 @@ import numpy as np
 
 from ..config.design import Design, design_to_toml
 from ..errors import ConfigError, DesignError
-from ..util import PlotResult, atomic_write_bytes
+from ..util import PlotResult, UntrustedData, atomic_write_bytes, dump_data, load_data
 
 __all__ = ["TuneOptions", "TuneResult", "Candidate", "tune", "robust_plants", "validate", "Validation",
            "OBJECTIVES", "INFEASIBLE",
@@ -411,7 +411,7 @@ def robust_plants(setup, robust: int, seed: int, dispersions=None) -> list[tuple
 # --- evaluation -------------------------------------------------------------------------------
 
 class _Randn:
-    """CMA-ES's normal draws from a generator of our own (so the search state pickles with its RNG)."""
+    """CMA-ES's normal draws from a generator of our own (so a resumed search replays the same draws)."""
 
     def __init__(self, seed: int):
         self.rng = np.random.default_rng(np.random.SeedSequence(int(seed), spawn_key=(7,)))
@@ -739,6 +739,51 @@ def _parallel_evaluate(client, problem: bytes, designs, n_parts: int) -> list[Ca
     return [c for part in client.gather(futures) for c in part]
 
 
+#: what a checkpoint holds (:func:`udesmc.util.dump_data`: arrays and JSON, checksummed; no search object: the
+#: search is rebuilt by replaying its generations, each checked to ask for the candidates it asked for before)
+_INT, _FLOAT = (int, np.integer), (float, np.floating)
+_CHECKPOINT_KEYS = {"fingerprint": str, "tells": list, "evaluations": _INT, "generations": _INT,
+                    "best": (Candidate, type(None)), "history": list, "refused": _INT, "diverged": _INT,
+                    "wall_s": _FLOAT, "start_value": _FLOAT, "start": Candidate}
+
+
+def _read_checkpoint(path: Path, fingerprint: str) -> dict:
+    """The checked content of a checkpoint of this problem; a ConfigError naming the file otherwise."""
+    def refuse(why):
+        return ConfigError(str(path), "checkpoint", None, f"{why}; remove it or choose another --checkpoint")
+
+    try:
+        state = load_data(path.read_bytes())
+    except UntrustedData as exc:
+        raise refuse(f"is not a udesmc tune checkpoint or is damaged ({exc})") from None
+    except OSError as exc:
+        raise refuse(f"cannot be read ({exc.strerror})") from None
+    if not (isinstance(state, dict) and set(state) == set(_CHECKPOINT_KEYS)
+            and all(isinstance(state[k], t) for k, t in _CHECKPOINT_KEYS.items())):
+        raise refuse("does not hold what a tune checkpoint holds")
+    if state["fingerprint"] != fingerprint:
+        raise refuse("belongs to another robot, scenario, start design or options")
+    tells = state["tells"]
+    if not (len(tells) == state["generations"] == len(state["history"])
+            and all(isinstance(t, tuple) and len(t) == 2 and all(isinstance(a, np.ndarray) for a in t)
+                    for t in tells)
+            and state["evaluations"] == sum(len(t[1]) for t in tells)):
+        raise refuse("is not consistent (generations, evaluations and history disagree)")
+    state["history"] = [tuple(h) for h in state["history"]]
+    return state
+
+
+def _replay(es, tells, path: Path) -> None:
+    """Bring a fresh search to the checkpoint's state: each generation asks again (the same draws) and is told the
+    values it was told; a generation that asks for other candidates refuses the checkpoint."""
+    for X, values in tells:
+        again = np.array(es.ask(), dtype=float)
+        if again.shape != X.shape or values.shape != (X.shape[0],) or not np.array_equal(again, X):
+            raise ConfigError(str(path), "checkpoint", None, "its generations are not those of this search; remove "
+                                                             "it or choose another --checkpoint")
+        es.tell(list(X), values.tolist())
+
+
 def tune(setup, start: Design, options: TuneOptions = TuneOptions(), *, checkpoint: str | Path | None = None,
          dispersions=None, progress=None, name: str = "tuned-smc-ude", client=None) -> TuneResult:
     """Optimise the gains of the SMC + UDE design `start` on `setup`'s scenario (see the module notes).
@@ -789,29 +834,22 @@ def tune(setup, start: Design, options: TuneOptions = TuneOptions(), *, checkpoi
     angles = constraint_angles(sc)
     fp = _fingerprint(setup, start, options, getattr(disp, "text", ""))
     ck = None if checkpoint is None else Path(checkpoint)
+    opts = {"seed": np.nan, "randn": _Randn(options.seed), "verbose": -9, "verb_log": 0, "verb_disp": 0,
+            "maxfevals": options.budget, "tolfun": 1e-6}
+    if options.popsize is not None:
+        opts["popsize"] = int(options.popsize)
+    es = cma.CMAEvolutionStrategy(x0, options.sigma0, opts)
     state = None
     if ck is not None and ck.exists():
-        try:
-            state = pickle.loads(ck.read_bytes())
-        except Exception as exc:                           # a damaged checkpoint is not resumed from
-            raise ConfigError(str(ck), "checkpoint", "<unreadable>", f"cannot be read ({exc}); remove it") from None
-        if state.get("fingerprint") != fp:
-            raise ConfigError(str(ck), "checkpoint", "<another problem>",
-                              "belongs to another robot, scenario, start design or options; remove it or "
-                              "choose another --checkpoint")
+        state = _read_checkpoint(ck, fp)
+        _replay(es, state["tells"], ck)
     if state is None:
-        opts = {"seed": np.nan, "randn": _Randn(options.seed), "verbose": -9, "verb_log": 0, "verb_disp": 0,
-                "maxfevals": options.budget, "tolfun": 1e-6}
-        if options.popsize is not None:
-            opts["popsize"] = int(options.popsize)
-        es = cma.CMAEvolutionStrategy(x0, options.sigma0, opts)
         start_c = _evaluate([dataclasses.replace(start, name="start")], plants, angles, options)[0]
-        state = {"fingerprint": fp, "es": es, "evaluations": 0, "generations": 0, "best": None, "history": [],
+        state = {"fingerprint": fp, "tells": [], "evaluations": 0, "generations": 0, "best": None, "history": [],
                  "refused": 0, "diverged": 0, "wall_s": 0.0, "start_value": start_c.value,
                  "start": Candidate(x0, start_c.value, start_c.margin, start_c.rows)}
         if start_c.rows is not None and start_c.value < DIVERGED:
             state["best"] = state["start"]
-    es = state["es"]
     if client is not None:
         problem = pickle.dumps((setup.robot.params, sc, setup.nominal, options,
                                 (getattr(disp, "text", ""), getattr(disp, "source", "<dispersions>"))))
@@ -824,6 +862,7 @@ def tune(setup, start: Design, options: TuneOptions = TuneOptions(), *, checkpoi
                else _parallel_evaluate(client, problem, cands, n_parts))
         values = [c.value for c in res]
         es.tell(X, values)
+        state["tells"].append((np.array(X, dtype=float), np.array(values, dtype=float)))
         for x, c in zip(X, res):
             state["refused"] += c.value >= INFEASIBLE
             state["diverged"] += DIVERGED / 2 <= c.value < INFEASIBLE
@@ -835,7 +874,7 @@ def tune(setup, start: Design, options: TuneOptions = TuneOptions(), *, checkpoi
         best = state["best"].value if state["best"] is not None else float("nan")
         state["history"].append((state["evaluations"], best))
         if ck is not None:
-            atomic_write_bytes(ck, pickle.dumps(state))
+            atomic_write_bytes(ck, dump_data(state))
         if progress is not None:
             progress(state["generations"], state["evaluations"], best, state["evaluations"] / max(state["wall_s"], 1e-9))
     b = state["best"]
@@ -1064,6 +1103,7 @@ def load_tuned(path: str | Path, record: str | Path | None = None) -> TunedDesig
         JSON or lacks a key or has one of the wrong type, a record written for another design file (its
         SHA-256 differs), a design file that does not hold exactly one SMC + UDE design.
     """
+    from ..config._reader import read_input
     from ..config.design import load_designs, parse_designs
     from ..config.dispersions import dispersions_from_text
 
@@ -1075,9 +1115,9 @@ def load_tuned(path: str | Path, record: str | Path | None = None) -> TunedDesig
     if not rec.is_file():
         raise ConfigError(str(path), "record", str(rec), "the tune record beside the design file is missing; "
                                                          "`udesmc tune --out FILE` writes both")
-    text = path.read_text(encoding="utf-8")
+    text = read_input(path).decode("utf-8", errors="replace")
     try:
-        doc = json.loads(rec.read_text(encoding="utf-8"))
+        doc = json.loads(read_input(rec).decode("utf-8"))
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise ConfigError(src, "<json>", None, f"is not a JSON tune record ({exc})") from None
     if not isinstance(doc, dict) or doc.get("kind") != RECORD_KIND:
