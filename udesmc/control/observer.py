@@ -82,7 +82,7 @@ def observer_gain(poles, verify: bool = True) -> np.ndarray:
     ------
     DesignError
         If a pole is not finite, not in the open left half-plane, complex without its
-        conjugate, or if the verification fails.
+        conjugate, gives a gain beyond floating point, or if the verification fails.
 
     Examples
     --------
@@ -93,9 +93,15 @@ def observer_gain(poles, verify: bool = True) -> np.ndarray:
     [[40.0, 400.0], [6.0, 25.0]]
     """
     p = as_pole_pairs(poles)
-    beta1 = -(p[:, 0] + p[:, 1])
-    beta2 = p[:, 0] * p[:, 1]
+    with np.errstate(over="ignore", invalid="ignore"):
+        beta1 = -(p[:, 0] + p[:, 1])
+        beta2 = p[:, 0] * p[:, 1]
     gain = np.stack([beta1.real, beta2.real], axis=1)
+    bad = np.flatnonzero(~np.isfinite(gain).all(axis=1))
+    if bad.size:
+        j = int(bad[0])
+        raise DesignError(f"observer poles {p[j].real.tolist()} of joint {j + 1} give a gain beyond floating point "
+                          f"(beta1 = {gain[j, 0]:g}, beta2 = {gain[j, 1]:g}); give poles of magnitude below 1e150")
     if verify:
         for j in range(gain.shape[0]):
             key = p[j].tobytes()

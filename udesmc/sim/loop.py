@@ -31,7 +31,8 @@ map; :func:`udesmc.sim.engine.closed_loop_rhs`, the controller's own ``output``,
 
 Primitives (supplied per backend): ``law(theta, rate, rp, rv, ra, kp, kv, lam, D, eta0)`` (Eq. 22-25);
 ``step_plants(B, active, p, x, Q, Ts, nsub, amp, wn)``: RK4 of every active plant over Ts with
-its generalised force held, nonzero if a mass matrix failed; ``rhs_at(p, x, xo, Q, amp, wn, xdot, xdo)``:
+its generalised force held (a plant whose mass matrix fails left non-finite, as numpy leaves it; nonzero
+stops the loop); ``rhs_at(p, x, xo, Q, amp, wn, xdot, xdo)``:
 the plant's derivative (Eq. 1-6, 40) of the state at x[xo:] into xdot[xdo:], nonzero if the mass
 matrix failed; ``vector(n)``/``ivector(n)``: local arrays; ``python_hook(b)``, ``hook_output``,
 ``hook_advance``, ``hook_torque``: a controller written in Python (its own ``output`` and
@@ -42,6 +43,7 @@ matrix failed; ``vector(n)``/``ivector(n)``: local arrays; ``python_hook(b)``, `
 # so that the module imports and reads as Python.
 NJOINT = NDOF = NPARAM = MAX_PLANTS = 0
 law = step_plants = vector = ivector = nearbyint = udesmc_step = rhs = rhs_at = None
+inf = float("inf")
 python_hook = hook_output = hook_advance = hook_torque = None
 
 from ..control.allocation import allocate
@@ -78,13 +80,16 @@ def step_plants_c(B: "long", active: "const long *", p: "const double *", x: "do
     Returns
     -------
     int
-        0, or 1 if a mass matrix was not positive definite.
+        0. A plant whose mass matrix is not positive definite (a state gone non-finite or numerically singular)
+        is left with a non-finite state, as the numpy backend's arithmetic leaves it, so the loop reports it
+        diverged at the next sample, the same way on both backends, and the other plants run on.
     """
     for b in range(B):
         if active[b]:
             if udesmc_step(1, p + b * NPARAM, x + b * 2 * NDOF, Q + b * NDOF, Ts, nsub,
                            amp + b * NJOINT if amp is not None else amp, wn[b]):
-                return 1
+                for i in range(2 * NDOF):
+                    x[b * 2 * NDOF + i] = inf - inf      # not a number
     return 0
 
 
