@@ -10,8 +10,7 @@ from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
 
-from .writer import (ChildFailed, Section, atomic_write_bytes, atomic_write_text, detach_figures, fork_call,
-                     render_figures)
+from .writer import ChildFailed, Section, detach_figures, fork_call, render_figures, replace_folder
 
 __all__ = ["SECTIONS", "ReportContext", "build_report", "write_report", "Section"]
 
@@ -208,13 +207,18 @@ def build_report(ctx: ReportContext, progress=None, parallel: bool = True) -> li
         _ = (ctx.config, ctx.nominal, ctx.true_robot)
         child = fork_call(lambda: detach_figures(mods[PARALLEL_SECTION].build(ctx, None)))
     out = {}
-    for name, mod in mods.items():
-        if child is not None and name == PARALLEL_SECTION:
-            continue
-        step = None if progress is None else (lambda label, done, total, _n=name: progress(_n, label, done, total))
-        if step:
-            step("start", 0, 1)
-        out[name] = mod.build(ctx, step)
+    try:
+        for name, mod in mods.items():
+            if child is not None and name == PARALLEL_SECTION:
+                continue
+            step = None if progress is None else (lambda label, done, total, _n=name: progress(_n, label, done, total))
+            if step:
+                step("start", 0, 1)
+            out[name] = mod.build(ctx, step)
+    except BaseException:                     # interrupted or failed: the child ends with this process's work
+        if child is not None:
+            child.cancel()
+        raise
     if child is not None:
         try:
             out[PARALLEL_SECTION] = child.result()
@@ -230,8 +234,9 @@ def build_report(ctx: ReportContext, progress=None, parallel: bool = True) -> li
 def write_report(ctx: ReportContext, out_dir: str | Path = "reports", progress=None) -> dict:
     """Build the report and write it under `out_dir`; returns {section: [files]}.
 
-    All sections are computed and rendered before the first file is written;
-    each file is written atomically and the index (the summary of findings) last.
+    All sections are computed and rendered before the first file is written; the folder is then replaced
+    whole (:func:`udesmc.report.writer.replace_folder`): an interrupted run leaves the old report or the new
+    one, never a mix. The files of sections not built this time (``--section``) are kept.
 
     Parameters
     ----------
@@ -250,9 +255,10 @@ def write_report(ctx: ReportContext, out_dir: str | Path = "reports", progress=N
     Raises
     ------
     ConfigError
-        If the configuration is inconsistent (nothing is written then).
+        If the configuration is inconsistent, or `out_dir` holds files no report writes (nothing is written
+        then).
     OSError
-        If a file cannot be written.
+        If a file cannot be written (the old report is left as it was).
     """
     from ..linear._threads import single_blas_thread
     from .index import render_index
@@ -270,10 +276,9 @@ def write_report(ctx: ReportContext, out_dir: str | Path = "reports", progress=N
     if progress:
         progress("figures", "done", 1, 1)
     out_dir = Path(out_dir)
-    written = {}
+    written, files = {}, {}
     for s in sections:
-        for rel, data in rendered[s.name].items():
-            atomic_write_bytes(out_dir / rel, data)
+        files.update(rendered[s.name])
         written[s.name] = sorted(rendered[s.name])
     titles = {s.name: s.title for s in sections}
     for name in SECTIONS:  # sections written by an earlier run (e.g. with --section) stay listed
@@ -281,6 +286,8 @@ def write_report(ctx: ReportContext, out_dir: str | Path = "reports", progress=N
         if name not in titles and md.exists():
             first = md.read_text(encoding="utf-8").splitlines()[:1]
             titles[name] = first[0].lstrip("# ").strip() if first else name
-    atomic_write_text(out_dir / "index.md", render_index(ctx, sections, titles, SECTIONS))
+    files["index.md"] = render_index(ctx, sections, titles, SECTIONS).encode("utf-8")
+    # the folder is replaced whole: the old report or the new one, never a mix
+    replace_folder(out_dir, files, own=tuple(f"{n}.{e}" for n in SECTIONS for e in ("md", "json")))
     written["index"] = ["index.md"]
     return written

@@ -1,9 +1,10 @@
 """Atomic file writing and the report's section container.
 
-Everything is computed and rendered in memory first; each file is then written
-to a temporary file in its destination folder and moved into place with
-``os.replace``, so an interrupted or failed run never leaves a half-written
-file behind.
+Everything is computed and rendered in memory first; the report folder is then
+replaced whole (:func:`replace_folder`): the files are written into a hidden
+sibling folder holding the old report's other files too, which is swapped in at
+once, so an interrupted or failed run leaves either the old report or the new
+one, never a mix, and no temporary file inside it.
 """
 
 from __future__ import annotations
@@ -11,13 +12,14 @@ from __future__ import annotations
 import io
 import json
 from dataclasses import dataclass, field
+from pathlib import Path
 
 from ..util import atomic_write_bytes, atomic_write_text  # re-exported: the report's writer API
 
 from ..util import atomic_write_bytes, atomic_write_text, to_jsonable
 
 __all__ = ["Section", "atomic_write_bytes", "atomic_write_text", "figure_png_bytes", "figure_ref", "render_figures",
-           "fork_call", "ForkedCall", "ChildFailed", "detach_figures"]
+           "fork_call", "ForkedCall", "ChildFailed", "detach_figures", "replace_folder"]
 
 
 def figure_png_bytes(fig) -> bytes:
@@ -64,10 +66,14 @@ class ForkedCall:
         import pickle
 
         r, w = os.pipe()
+        parent = os.getpid()
         pid = os.fork()
         if pid == 0:                               # the child: compute, send, leave at once
             code = 1
             try:
+                _parent_death_signal()
+                if os.getppid() != parent:         # the parent died before the signal was armed
+                    os._exit(1)
                 os.close(r)
                 try:
                     data = pickle.dumps((True, fn()), protocol=pickle.HIGHEST_PROTOCOL)
@@ -80,6 +86,21 @@ class ForkedCall:
                 os._exit(code)
         os.close(w)
         self._pid, self._r = pid, r
+
+    def cancel(self) -> None:
+        """End the child if it still runs (SIGKILL) and reap it; its result is not read. Idempotent."""
+        import os
+        import signal
+
+        if self._pid is None:
+            return
+        try:
+            os.kill(self._pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        os.waitpid(self._pid, 0)
+        os.close(self._r)
+        self._pid = None
 
     def result(self):
         """The child's return value (waits for it).
@@ -96,9 +117,15 @@ class ForkedCall:
         import os
         import pickle
 
-        with os.fdopen(self._r, "rb") as inp:
-            data = inp.read()
+        try:
+            with os.fdopen(self._r, "rb", closefd=False) as inp:
+                data = inp.read()
+        except BaseException:                      # interrupted while waiting: the child ends with us
+            self.cancel()
+            raise
+        os.close(self._r)
         _, status = os.waitpid(self._pid, 0)
+        self._pid = None
         try:
             ok, value = pickle.loads(data)
         except Exception as exc:
@@ -106,6 +133,20 @@ class ForkedCall:
         if status != 0 or not ok:
             raise ChildFailed(f"the child failed (exit status {status})")
         return value
+
+
+def _parent_death_signal() -> None:
+    """In a forked child: be killed when the parent dies (Linux ``prctl(PR_SET_PDEATHSIG, SIGKILL)``), so a parent
+    killed outright leaves no orphan computing on; elsewhere nothing."""
+    import ctypes
+    import signal
+    import sys
+
+    if sys.platform.startswith("linux"):
+        try:
+            ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGKILL), 0, 0, 0)   # PR_SET_PDEATHSIG = 1
+        except (OSError, AttributeError):
+            pass
 
 
 def fork_call(fn) -> ForkedCall | None:
@@ -152,8 +193,13 @@ def render_figures(figures) -> list[bytes]:
     if child is None:
         mine, theirs = order, []
     out: list = [None] * len(figures)
-    for i in mine:
-        out[i] = figure_png_bytes(figures[i])
+    try:
+        for i in mine:
+            out[i] = figure_png_bytes(figures[i])
+    except BaseException:
+        if child is not None:
+            child.cancel()
+        raise
     if child is not None:
         try:
             got = child.result()
@@ -267,3 +313,148 @@ class Section:
         files[f"{self.name}.md"] = (f"# {self.title}\n\n{self.markdown.strip()}\n").encode("utf-8")
         files[f"{self.name}.json"] = (json.dumps(to_jsonable(self.data), indent=2, allow_nan=False) + "\n").encode("utf-8")
         return files
+
+
+#: the top-level entries a report writes besides its sections' files (``<section>.md``, ``<section>.json``)
+REPORT_ENTRIES = ("index.md", "figures", "designs")
+_STAGE = ".udesmc-stage-"
+
+
+def _exchange(a: Path, b: Path) -> bool:
+    """Swap two paths in one step (Linux ``renameat2(RENAME_EXCHANGE)``); False where the system cannot."""
+    import ctypes
+    import os
+    import sys
+
+    if not sys.platform.startswith("linux"):
+        return False
+    try:
+        fn = ctypes.CDLL(None, use_errno=True).renameat2
+    except (OSError, AttributeError):
+        return False
+    at_fdcwd, exchange = -100, 2
+    if fn(at_fdcwd, os.fsencode(str(a)), at_fdcwd, os.fsencode(str(b)), exchange) == 0:
+        return True
+    err = ctypes.get_errno()
+    if err in (22, 38, 95):                       # EINVAL, ENOSYS, EOPNOTSUPP: this file system cannot
+        return False
+    raise OSError(err, os.strerror(err), str(b))
+
+
+def _remove_stale_stages(parent: Path, name: str) -> None:
+    """Remove the staging folders of earlier runs on `name` whose process is gone (killed outright)."""
+    import os
+    import shutil
+
+    for p in parent.glob(f".{name}{_STAGE}*"):
+        try:
+            pid = int(p.name[len(f".{name}{_STAGE}"):].split("-")[0])
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            shutil.rmtree(p, ignore_errors=True)
+        except (ValueError, PermissionError, OSError):
+            continue
+
+
+def replace_folder(folder: str | Path, files: dict, own: tuple = ()) -> None:
+    """Replace `folder` whole by its old content with `files` written over it: the old or the new, never a mix.
+
+    The new folder is made beside it (a hidden sibling): the old folder's entries are linked into it (hard links,
+    or copies where the file system has none), `files` written over them, and the two folders swapped in one
+    step where the system can (``renameat2``), else by two renames; the old one is then removed. An interrupted
+    or failed run removes its sibling and leaves `folder` as it was; one killed outright leaves its sibling, which
+    the next run removes.
+
+    Parameters
+    ----------
+    folder : str or Path
+        The report folder (created if it does not exist).
+    files : dict of str -> bytes
+        {path relative to `folder`: content}.
+    own : tuple of str
+        Further top-level names the folder may hold (besides :data:`REPORT_ENTRIES` and the top-level names of
+        `files`): a folder holding anything else is refused, as it is not a report to replace.
+
+    Raises
+    ------
+    ConfigError
+        If `folder` holds an entry that no report writes (naming it).
+    OSError
+        If the new folder cannot be written (nothing is changed then).
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> from udesmc.report.writer import replace_folder
+    >>> tmp = tempfile.TemporaryDirectory()
+    >>> out = pathlib.Path(tmp.name) / "r"
+    >>> replace_folder(out, {"a.md": b"old", "figures/x.png": b"1"})
+    >>> replace_folder(out, {"a.md": b"new"})
+    >>> sorted(str(p.relative_to(out)) for p in out.rglob("*")), (out / "a.md").read_bytes()
+    (['a.md', 'figures', 'figures/x.png'], b'new')
+    >>> sorted(p.name for p in out.parent.iterdir())     # no staging folder left
+    ['r']
+    >>> tmp.cleanup()
+    """
+    import os
+    import shutil
+    import stat
+    import tempfile
+
+    from ..errors import ConfigError
+
+    folder = Path(folder)
+    parent = folder.parent if str(folder.parent) else Path(".")
+    parent.mkdir(parents=True, exist_ok=True)
+    allowed = set(REPORT_ENTRIES) | set(own) | {Path(rel).parts[0] for rel in files}
+    old_mode = None
+    if folder.exists():
+        foreign = sorted(p.name for p in folder.iterdir() if p.name not in allowed)
+        if foreign:
+            raise ConfigError("", "--out", str(folder), f"holds {foreign[0]!r}{' and more' if len(foreign) > 1 else ''}, "
+                                                        "which no report writes; a report replaces its folder whole: "
+                                                        "give an empty folder or a report's")
+        old_mode = stat.S_IMODE(folder.stat().st_mode)
+    _remove_stale_stages(parent, folder.name)
+    stage = Path(tempfile.mkdtemp(prefix=f".{folder.name}{_STAGE}{os.getpid()}-", dir=parent))
+    swapped = False
+    try:
+        if old_mode is None:
+            mask = os.umask(0)
+            os.umask(mask)
+            os.chmod(stage, 0o777 & ~mask)
+        else:
+            os.chmod(stage, old_mode)
+
+        def link(src, dst):
+            try:
+                os.link(src, dst)
+            except OSError:
+                shutil.copy2(src, dst)
+
+        if old_mode is not None:
+            shutil.copytree(folder, stage, copy_function=link, dirs_exist_ok=True, symlinks=True)
+        for rel, data in files.items():
+            atomic_write_bytes(stage / rel, data)      # a new file: the old report's linked one is not changed
+        if old_mode is None:
+            os.rename(stage, folder)
+            swapped = True
+            return
+        if _exchange(stage, folder):
+            swapped = True                             # `stage` now holds the old report
+        else:
+            old = Path(tempfile.mkdtemp(prefix=f".{folder.name}{_STAGE}{os.getpid()}-old-", dir=parent))
+            os.rmdir(old)
+            os.rename(folder, old)
+            try:
+                os.rename(stage, folder)
+            except BaseException:
+                os.rename(old, folder)
+                raise
+            swapped = True
+            stage = old
+        shutil.rmtree(stage, ignore_errors=True)
+    except BaseException:
+        if not swapped:
+            shutil.rmtree(stage, ignore_errors=True)
+        raise
