@@ -435,7 +435,12 @@ def replace_folder(folder: str | Path, files: dict, own: tuple = ()) -> None:
         if old_mode is not None:
             shutil.copytree(folder, stage, copy_function=link, dirs_exist_ok=True, symlinks=True)
         for rel, data in files.items():
-            atomic_write_bytes(stage / rel, data)      # a new file: the old report's linked one is not changed
+            try:
+                atomic_write_bytes(stage / rel, data)  # a new file: the old report's linked one is not changed
+            except OSError as exc:                     # named as the user knows it, not as staged
+                if exc.errno is None:
+                    raise
+                raise type(exc)(exc.errno, exc.strerror, str(folder / rel)) from exc
         if old_mode is None:
             os.rename(stage, folder)
             swapped = True
