@@ -158,7 +158,7 @@ def test_cache_reads_back_and_a_damaged_entry_is_recomputed_with_one_warning(tmp
 def test_a_failing_cache_write_only_warns(tmp_path, monkeypatch):
     import udesmc.report.cache as cache_module
 
-    def full(path, data):
+    def full(path, data, mode=None):
         raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
     monkeypatch.setattr(cache_module, "atomic_write_bytes", full)
     compute, calls = _counting([1.0])
@@ -235,6 +235,21 @@ def test_a_created_cache_folder_is_private_whatever_the_umask(tmp_path):
         assert p.stat().st_mode & 0o077 == 0
 
 
+def test_an_entry_others_can_write_is_not_read_and_entries_are_written_private(tmp_path):
+    old = os.umask(0o000)
+    try:
+        compute, calls = _counting([2.0])
+        cached("kind", "key", compute, folder=tmp_path)
+        (entry,) = (tmp_path / "kind").iterdir()
+        assert entry.stat().st_mode & 0o777 == 0o600
+        os.chmod(entry, 0o666)
+        with pytest.warns(CacheWarning, match="writable by"):
+            assert not cached("kind", "key", compute, folder=tmp_path)[1]
+        assert len(calls) == 2 and entry.stat().st_mode & 0o777 == 0o600
+    finally:
+        os.umask(old)
+
+
 # --- the kernel's compiled library ------------------------------------------------------------------------------
 
 def test_the_library_loaded_is_the_checked_bytes(tmp_path):
@@ -254,6 +269,12 @@ def test_the_library_loaded_is_the_checked_bytes(tmp_path):
         numeric._load_entry(tmp_path, k.key, (1,), k.compiler)
     again = numeric.load_kernel((1,), tmp_path)                   # re-derived, not loaded
     assert again.lib is not None and numeric._sha(next(tmp_path.glob("*.so")).read_bytes()) != numeric._sha(data)
+    so = next(tmp_path.glob("*.so"))
+    assert so.stat().st_mode & 0o022 == 0
+    os.chmod(so, 0o666)                                            # the right bytes, but anyone could change them
+    numeric.clear_memory()
+    with pytest.raises(ValueError, match="writable by"):
+        numeric._load_entry(tmp_path, k.key, (1,), k.compiler)
     numeric.clear_memory()
 
 
@@ -282,11 +303,11 @@ def test_a_full_disk_is_one_line_and_the_old_report_stays(tmp_path, monkeypatch,
     real = writer.atomic_write_bytes
     written = []
 
-    def full(path, data):
+    def full(path, data, mode=None):
         if len(written) == 2:
             raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
         written.append(path)
-        real(path, data)
+        real(path, data, mode)
     monkeypatch.setattr(writer, "atomic_write_bytes", full)
     assert main(["report", "--section", "model", "--out", str(out), "--quiet"]) == 1
     line = _one_error_line(capsys.readouterr().err)
@@ -424,11 +445,11 @@ _INTERRUPTED_WRITER = textwrap.dedent("""
     from udesmc.cli import main
 
     real, count = writer.atomic_write_bytes, [0]
-    def write(path, data):
+    def write(path, data, mode=None):
         count[0] += 1
         if count[0] == int(sys.argv[2]):
             os.kill(os.getpid(), getattr(signal, sys.argv[3]))
-        real(path, data)
+        real(path, data, mode)
     writer.atomic_write_bytes = write
     sys.exit(main(["report", "--section", "model", "--section", "blocks", "--out", sys.argv[1], "--quiet"]))
 """)

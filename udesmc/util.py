@@ -26,11 +26,11 @@ def _umask() -> int:
     return mask
 
 
-def atomic_write_bytes(path: str | Path, data: bytes) -> None:
+def atomic_write_bytes(path: str | Path, data: bytes, mode: int | None = None) -> None:
     """Write `data` to `path` atomically (tmp file in the same folder + os.replace).
 
     The parent folders are created; the file gets the permissions a new file gets under the
-    current umask. On any failure the temporary file is removed and `path` is left as it was.
+    current umask (or `mode` under it). On any failure the temporary file is removed and `path` is left as it was.
 
     Parameters
     ----------
@@ -38,6 +38,8 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> None:
         Destination file.
     data : bytes
         The complete new content.
+    mode : int, optional
+        Permissions before the umask (default 0o666); e.g. 0o600 for a file nobody else may read or write.
 
     Raises
     ------
@@ -59,7 +61,7 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
-        os.chmod(tmp, 0o666 & ~_umask())
+        os.chmod(tmp, (0o666 if mode is None else mode) & ~_umask())
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
             fh.flush()

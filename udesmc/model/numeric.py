@@ -637,7 +637,13 @@ def _import_py(path: Path, name: str, data: bytes):
 
 def _verified(folder: Path, entry: dict) -> tuple[Path, bytes]:
     """The file of a manifest entry ({"file", "sha256"}) and its content, after checking its hash."""
+    from ..config import check_private_folder
+
     path = folder / entry["file"]
+    try:
+        check_private_folder(path, "it")          # a file another user could write is not run (re-derived)
+    except ConfigError as exc:
+        raise ValueError(f"{path.name}: {exc.reason}") from None
     data = path.read_bytes()
     if _sha(data) != entry["sha256"]:
         raise ValueError(f"hash mismatch: {path.name}")
@@ -672,7 +678,7 @@ def _store(folder: Path, key: str, suffix: str, data: bytes) -> dict:
     """Write `data` as ``<key>-<sha12><suffix>`` atomically; its manifest entry."""
     sha = _sha(data)
     name = f"{key}-{sha[:12]}{suffix}"
-    atomic_write_bytes(folder / name, data)
+    atomic_write_bytes(folder / name, data, mode=0o644)       # only its owner may write it, whatever the umask
     return {"file": name, "sha256": sha}
 
 
@@ -732,7 +738,7 @@ def _build_entry(folder: Path, key: str, structure, compiler: str | None) -> Non
                 "source": _store(folder, key, ".c", source.encode()), "c": None}
     if compiler is not None:
         manifest.update(_compile_entry(folder, key, source, compiler))
-    atomic_write_bytes(folder / f"{key}.json", json.dumps(manifest, indent=1).encode())
+    atomic_write_bytes(folder / f"{key}.json", json.dumps(manifest, indent=1).encode(), mode=0o644)
 
 
 _TEMPORARY: list = []
@@ -866,7 +872,7 @@ def load_extension(kernel: Kernel, name: str, code: str, source, functions):
         manifest = {"format": FORMAT, "key": key, "base": kernel.key, "name": name,
                     "source": _store(folder, key, ".c", full.encode())}
         manifest.update(_compile_entry(folder, key, full, kernel.compiler))
-        atomic_write_bytes(folder / f"{key}.json", json.dumps(manifest, indent=1).encode())
+        atomic_write_bytes(folder / f"{key}.json", json.dumps(manifest, indent=1).encode(), mode=0o644)
         lib = load()
     _MEMO[memo_key] = lib
     return lib

@@ -96,6 +96,7 @@ def cached(kind: str, key: str, compute, folder: str | Path | None = None, conte
         When an entry fails its check (it is computed again), or cannot be written (its result is returned).
     """
     from ..config import check_private_folder
+    from ..errors import ConfigError
     from ..model.numeric import cache_dir
 
     root = cache_dir() if folder is None else Path(folder)
@@ -105,6 +106,10 @@ def cached(kind: str, key: str, compute, folder: str | Path | None = None, conte
         check_private_folder(root, "the cache folder")
         check_private_folder(path.parent, "the cache folder")
         try:
+            try:
+                check_private_folder(path, "it")      # an entry another user could write is not read
+            except ConfigError as exc:
+                raise UntrustedData(exc.reason) from None
             entry = load_data(path.read_bytes(), context)
             if not (isinstance(entry, dict) and entry.get("key") == digest and "value" in entry):
                 raise UntrustedData("it belongs to another key")
@@ -122,7 +127,7 @@ def cached(kind: str, key: str, compute, folder: str | Path | None = None, conte
         root.mkdir(mode=0o700, parents=True, exist_ok=True)       # private, whatever the umask
         path.parent.mkdir(mode=0o700, exist_ok=True)
         check_private_folder(root, "the cache folder")
-        atomic_write_bytes(path, data)
+        atomic_write_bytes(path, data, mode=0o600)
     except OSError as exc:
         warnings.warn(f"udesmc: cannot write the cache entry {path} ({exc.strerror or exc}); the result is not "
                       "kept", CacheWarning, stacklevel=2)
