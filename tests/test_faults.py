@@ -278,6 +278,30 @@ def test_the_library_loaded_is_the_checked_bytes(tmp_path):
     numeric.clear_memory()
 
 
+def test_an_extension_built_on_a_full_disk_comes_from_a_temporary_folder(tmp_path, monkeypatch):
+    from udesmc.model import numeric
+
+    numeric.clear_memory()
+    k = numeric.load_kernel((1,), tmp_path)
+    if k.lib is None:
+        pytest.skip("no C compiler: the numpy backend")
+    real = numeric.atomic_write_bytes
+
+    def full(path, data, mode=None):
+        if Path(path).is_relative_to(tmp_path):
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
+        real(path, data, mode)
+    monkeypatch.setattr(numeric, "atomic_write_bytes", full)
+    fn = numeric.CFunction("udesmc_seven", "long", (numeric.Arg("out", "double *", (1,)),))
+    source = (fn.prototype() + "\nlong udesmc_seven(double *out) { out[0] = 7.0; return 0; }\n")
+    lib = numeric.load_extension(k, "full-disk", "v1", lambda: source, (fn,))
+    out = np.zeros(1)
+    fn.bind(lib)(*fn.arguments(k.dims, out=out))
+    assert out[0] == 7.0 and not list(tmp_path.glob("x*"))
+    assert list(numeric._TEMPORARY[0].glob("x*.json"))
+    numeric.clear_memory()
+
+
 def test_the_fallback_temporary_cache_folder_is_removed_at_exit(tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("x")

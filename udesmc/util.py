@@ -16,8 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["PlotResult", "UntrustedData", "atomic_write_bytes", "atomic_write_text", "dump_data", "load_data",
-           "check_private_folder", "to_jsonable"]
+__all__ = ["PlotResult", "UntrustedData", "CacheWarning", "atomic_write_bytes", "atomic_write_text", "dump_data",
+           "load_data", "to_jsonable"]
 
 
 def _umask() -> int:
@@ -449,3 +449,7 @@ def _hashable(k):
     if isinstance(k, list):
         raise UntrustedData("malformed dict key")
     return k
+
+
+class CacheWarning(UserWarning):
+    """A cache entry failed its check and was computed again, or could not be written (the result stands)."""

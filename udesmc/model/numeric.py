@@ -855,24 +855,32 @@ def load_extension(kernel: Kernel, name: str, code: str, source, functions):
         return _MEMO[memo_key]
     folder = Path(kernel.folder)
 
-    def load():
+    def load(folder):
         man = json.loads((folder / f"{key}.json").read_text())
         if man.get("format") != FORMAT or man.get("key") != key or man.get("base") != kernel.key:
             raise ValueError("manifest does not match")
         return _open_library(folder, man, kernel.compiler)[0]
 
-    try:
-        lib = load()
-    except ConfigError:
-        raise
-    except Exception as exc:   # missing or damaged: rebuild (the kernel's folder was writable when it was built)
-        if not isinstance(exc, FileNotFoundError):
-            log.info("udesmc: extension %s unusable (%s); rebuilding", key, exc)
+    def build(folder):
         full = kernel.c_source.read_text() + "\n" + source()
         manifest = {"format": FORMAT, "key": key, "base": kernel.key, "name": name,
                     "source": _store(folder, key, ".c", full.encode())}
         manifest.update(_compile_entry(folder, key, full, kernel.compiler))
         atomic_write_bytes(folder / f"{key}.json", json.dumps(manifest, indent=1).encode(), mode=0o644)
-        lib = load()
+
+    try:
+        lib = load(folder)
+    except ConfigError:
+        raise
+    except Exception as exc:   # missing or damaged: rebuild
+        if not isinstance(exc, FileNotFoundError):
+            log.info("udesmc: extension %s unusable (%s); rebuilding", key, exc)
+        try:
+            build(folder)
+        except OSError as exc2:  # a full disk or a folder no longer writable: the job goes on from a temporary one
+            log.warning("udesmc: cache folder %s not writable (%s); using a temporary one", folder, exc2)
+            folder = _temporary_cache()
+            build(folder)
+        lib = load(folder)
     _MEMO[memo_key] = lib
     return lib

@@ -20,7 +20,7 @@ import warnings
 from importlib import resources
 from pathlib import Path
 
-from ..util import UntrustedData, atomic_write_bytes, dump_data, load_data
+from ..util import CacheWarning, UntrustedData, atomic_write_bytes, dump_data, load_data
 
 __all__ = ["code_hash", "cached", "CacheWarning", "SIMULATION_CODE"]
 
@@ -32,10 +32,6 @@ SIMULATION_CODE = (
     ("udesmc.sim", ("engine.py", "compiled.py", "loop.py", "pyloop.py", "to_c.py", "continuous.py",
                     "decoupled.py", "scenario.py", "results.py", "design.py", "metrics.py")),
     ("udesmc.model", ("nominal.py",)), ("udesmc.config", ("reference.py",)))
-
-
-class CacheWarning(UserWarning):
-    """A cache entry failed its check and was computed again, or could not be written (the result stands)."""
 
 
 def code_hash(code) -> str:
