@@ -448,6 +448,13 @@ def test_dev_zero_and_huge_sample_counts_are_one_line(tmp_path):
         assert r.returncode == 2 and "at most 1,000,000 are allowed" in _one_error_line(r.stderr)
 
 
+def test_a_file_nested_too_deeply_is_one_line(tmp_path):
+    path = tmp_path / "deep.toml"
+    path.write_text("name = " + "[" * 100_000 + "]" * 100_000)
+    with pytest.raises(ConfigError, match="nested too deeply"):
+        load_robot(path)
+
+
 def test_a_long_value_is_cut_in_the_message():
     err = ConfigError("f.toml", "gains.lam", [25.0] * 1_000_000, "expected 6 numbers")
     assert len(str(err)) < 400 and "(6000000 characters)" in str(err) and str(err).endswith("expected 6 numbers")
@@ -574,6 +581,8 @@ def test_a_checkpoint_is_data_checked_before_it_is_resumed(tmp_path):
             _read_checkpoint(ck, "fp")
         assert str(ck) in str(info.value) and "\n" not in str(info.value)
     assert not marker.exists()
+    with pytest.raises(ConfigError, match="/dev/zero: larger than the 256 MiB"):
+        _read_checkpoint(Path("/dev/zero"), "fp")
 
 
 def test_tune_options_name_themselves(tmp_path):

@@ -75,6 +75,8 @@ def read_toml(path: str | Path | None, default_name: str) -> tuple[dict, str]:
         return tomllib.loads(text), source
     except tomllib.TOMLDecodeError as exc:
         raise file_error(source, f"not valid TOML: {exc}") from None
+    except RecursionError:
+        raise file_error(source, "not valid TOML here: its arrays or tables are nested too deeply") from None
 
 
 #: the largest input file udesmc reads (bytes): the largest shipped file is a few kB; a bigger one is refused

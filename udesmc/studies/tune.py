@@ -747,17 +747,21 @@ _CHECKPOINT_KEYS = {"fingerprint": str, "tells": list, "evaluations": _INT, "gen
                     "wall_s": _FLOAT, "start_value": _FLOAT, "start": Candidate}
 
 
+#: the largest checkpoint read (bytes): a generation of 24 coordinates and 50 candidates takes about 10 kB
+CHECKPOINT_LIMIT = 256 << 20
+
+
 def _read_checkpoint(path: Path, fingerprint: str) -> dict:
     """The checked content of a checkpoint of this problem; a ConfigError naming the file otherwise."""
     def refuse(why):
         return ConfigError(str(path), "checkpoint", None, f"{why}; remove it or choose another --checkpoint")
 
+    from ..config._reader import read_input
+
     try:
-        state = load_data(path.read_bytes())
+        state = load_data(read_input(path, limit=CHECKPOINT_LIMIT))
     except UntrustedData as exc:
         raise refuse(f"is not a udesmc tune checkpoint or is damaged ({exc})") from None
-    except OSError as exc:
-        raise refuse(f"cannot be read ({exc.strerror})") from None
     if not (isinstance(state, dict) and set(state) == set(_CHECKPOINT_KEYS)
             and all(isinstance(state[k], t) for k, t in _CHECKPOINT_KEYS.items())):
         raise refuse("does not hold what a tune checkpoint holds")
@@ -1118,7 +1122,7 @@ def load_tuned(path: str | Path, record: str | Path | None = None) -> TunedDesig
     text = read_input(path).decode("utf-8", errors="replace")
     try:
         doc = json.loads(read_input(rec).decode("utf-8"))
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+    except (json.JSONDecodeError, UnicodeDecodeError, RecursionError) as exc:
         raise ConfigError(src, "<json>", None, f"is not a JSON tune record ({exc})") from None
     if not isinstance(doc, dict) or doc.get("kind") != RECORD_KIND:
         raise ConfigError(src, "kind", doc.get("kind") if isinstance(doc, dict) else None,
