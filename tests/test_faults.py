@@ -521,6 +521,16 @@ def test_a_folder_with_other_files_is_not_replaced(tmp_path, capsys):
     assert [p.name for p in out.iterdir()] == ["thesis.tex"]
 
 
+def test_a_link_to_a_report_folder_stays_a_link(tmp_path):
+    from udesmc.report.writer import replace_folder
+
+    replace_folder(tmp_path / "real", {"a.md": b"old"})
+    (tmp_path / "link").symlink_to(tmp_path / "real")
+    replace_folder(tmp_path / "link", {"a.md": b"new"})
+    assert (tmp_path / "link").is_symlink() and (tmp_path / "real" / "a.md").read_bytes() == b"new"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["link", "real"]
+
+
 def test_a_stale_staging_folder_of_a_killed_run_is_removed(tmp_path):
     from udesmc.report.writer import replace_folder
 

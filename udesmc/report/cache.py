@@ -98,9 +98,9 @@ def cached(kind: str, key: str, compute, folder: str | Path | None = None, conte
     root = cache_dir() if folder is None else Path(folder)
     digest = hashlib.sha256(key.encode()).hexdigest()
     path = root / kind / f"{digest[:24]}.npz"
+    check_private_folder(root, "the cache folder")            # before any work (a folder not there yet passes)
+    check_private_folder(path.parent, "the cache folder")
     if path.exists():
-        check_private_folder(root, "the cache folder")
-        check_private_folder(path.parent, "the cache folder")
         try:
             try:
                 check_private_folder(path, "it")      # an entry another user could write is not read

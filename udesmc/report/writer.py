@@ -404,6 +404,8 @@ def replace_folder(folder: str | Path, files: dict, own: tuple = ()) -> None:
     from ..errors import ConfigError
 
     folder = Path(folder)
+    if folder.is_symlink():                       # a link to the report folder: replace the folder it names
+        folder = Path(os.path.realpath(folder))
     parent = folder.parent if str(folder.parent) else Path(".")
     parent.mkdir(parents=True, exist_ok=True)
     allowed = set(REPORT_ENTRIES) | set(own) | {Path(rel).parts[0] for rel in files}
