@@ -603,3 +603,14 @@ def test_tune_options_name_themselves(tmp_path):
     tune = build_parser()._subparsers._group_actions[0].choices["tune"]
     (budget,) = [a for a in tune._actions if a.dest == "budget"]
     assert "at most" not in budget.help and "past it" in budget.help
+
+
+def test_benchmark_limits_quick_prints_one_json_line():
+    r = subprocess.run([sys.executable, str(ROOT / "analysis" / "benchmark_limits.py"), "--quick"],
+                       capture_output=True, text=True, timeout=600, env=_env())
+    assert r.returncode == 0, r.stderr
+    (line,) = r.stdout.strip().splitlines()
+    doc = json.loads(line)
+    for case in ("robot_100000_links", "robot_29000_links_under_1MiB", "params_dev_zero", "sample_time_1e-9"):
+        assert doc[case]["exit"] == 2 and not doc[case]["traceback"] and doc[case]["error_chars"] < 400
+    assert doc["robot_29000_links_under_1MiB"]["file_bytes"] <= 1 << 20 < doc["robot_100000_links"]["file_bytes"]
