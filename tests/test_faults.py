@@ -205,6 +205,7 @@ def test_a_folder_others_can_write_is_refused(tmp_path, mode):
         check_private_folder(folder, "the cache folder")
     msg = str(info.value)
     assert str(folder) in msg and oct(mode) in msg and "others" in msg and "\n" not in msg
+    assert ("a folder of your own" if mode & 0o1000 else f"chmod go-w {folder}") in msg
     compute, calls = _counting([1.0])
     cached("kind", "key", compute, folder=tmp_path / "own")       # a private one works
     os.chmod(tmp_path / "own", mode)

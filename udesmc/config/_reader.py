@@ -578,5 +578,7 @@ def check_private_folder(path: str | Path, what: str) -> None:
     if st.st_mode & stat.S_IWOTH:
         writers.append("others")
     if writers:
+        fix = ("choose a folder of your own (a sticky folder such as /tmp is shared on purpose)"
+               if st.st_mode & stat.S_ISVTX else f"make it private: chmod go-w {path}")
         raise file_error(str(path), f"{what} is writable by {' and '.join(writers)} (mode {oct(st.st_mode & 0o7777)}); "
-                                    f"make it private: chmod go-w {path}")
+                                    f"{fix}")
