@@ -526,9 +526,11 @@ def test_a_link_to_a_report_folder_stays_a_link(tmp_path):
     from udesmc.report.writer import replace_folder
 
     replace_folder(tmp_path / "real", {"a.md": b"old"})
+    (tmp_path / "real" / ".gitignore").write_text("*.png\n")                  # a hidden file is kept
     (tmp_path / "link").symlink_to(tmp_path / "real")
     replace_folder(tmp_path / "link", {"a.md": b"new"})
     assert (tmp_path / "link").is_symlink() and (tmp_path / "real" / "a.md").read_bytes() == b"new"
+    assert (tmp_path / "real" / ".gitignore").read_text() == "*.png\n"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["link", "real"]
 
 

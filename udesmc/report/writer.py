@@ -372,8 +372,9 @@ def replace_folder(folder: str | Path, files: dict, own: tuple = ()) -> None:
     files : dict of str -> bytes
         {path relative to `folder`: content}.
     own : tuple of str
-        Further top-level names the folder may hold (besides :data:`REPORT_ENTRIES` and the top-level names of
-        `files`): a folder holding anything else is refused, as it is not a report to replace.
+        Further top-level names the folder may hold (besides :data:`REPORT_ENTRIES`, the top-level names of
+        `files` and hidden entries such as ``.gitignore``, which are kept): a folder holding anything else is
+        refused, as it is not a report to replace.
 
     Raises
     ------
@@ -411,7 +412,7 @@ def replace_folder(folder: str | Path, files: dict, own: tuple = ()) -> None:
     allowed = set(REPORT_ENTRIES) | set(own) | {Path(rel).parts[0] for rel in files}
     old_mode = None
     if folder.exists():
-        foreign = sorted(p.name for p in folder.iterdir() if p.name not in allowed)
+        foreign = sorted(p.name for p in folder.iterdir() if p.name not in allowed and not p.name.startswith("."))
         if foreign:
             raise ConfigError("", "--out", str(folder), f"holds {foreign[0]!r}{' and more' if len(foreign) > 1 else ''}, "
                                                         "which no report writes; a report replaces its folder whole: "
