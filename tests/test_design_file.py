@@ -210,28 +210,3 @@ def test_scenario_with_the_older_controller_table_sets_the_gains_designs_structu
     assert [x.structure.nominal for x in d.designs] == ["paper"] * 3
     with pytest.raises(ConfigError, match="already given"):
         configuration(designs=[data_path("paper_designs.toml")] * 2)
-
-
-def _fake_run(error, amplitude=0.2, diverged=None):
-    from types import SimpleNamespace
-
-    t = np.linspace(0.0, 1.0, len(error))
-    ref = SimpleNamespace(amplitude=(amplitude,) * np.asarray(error).shape[1])
-    return SimpleNamespace(controller="x", diverged=diverged, t=t, wall_s=0.5, error=np.asarray(error),
-                           setup=SimpleNamespace(scenario=SimpleNamespace(reference=ref)))
-
-
-def test_run_verdict_rule():
-    from udesmc.sim.design import run_verdict
-
-    t = np.linspace(0.0, 1.0, 1001)[:, None]
-    decaying = 0.05 * np.exp(-5 * t) * np.sin(40 * t)
-    v = run_verdict(_fake_run(decaying))
-    assert v.status == "stable" and v.end_error < 0.05 and v.line().startswith("x: stable")
-    growing = 1e-6 * np.exp(12 * t) * np.sin(40 * t)          # below A = 0.2 rad, but it grows
-    assert run_verdict(_fake_run(growing)).status == "unstable"
-    cycle = 0.5 * np.sin(40 * t)                                # bounded, larger than A = 0.2 rad
-    v = run_verdict(_fake_run(cycle))
-    assert v.status == "unstable" and v.end_error == pytest.approx(2.5, rel=1e-3)
-    d = run_verdict(_fake_run(cycle[:400], diverged="controller 'x': state ... beyond the bound"))
-    assert d.status == "diverged" and d.time == pytest.approx(1.0) and "diverged at t = 1 s" in d.line()

@@ -15,7 +15,7 @@ import numpy as np
 from ..errors import ConfigError
 from ..util import to_jsonable
 
-__all__ = ["add_common", "to_jsonable", "print_json", "print_table", "check_output_dir", "resolve", "plain",
+__all__ = ["add_common", "sensor_profile", "to_jsonable", "print_json", "print_table", "check_output_dir", "resolve", "plain",
            "add_parser"]
 
 
@@ -39,8 +39,9 @@ def add_parser(sub, name: str, help: str, description: str | None = None):
 
 
 def add_common(parser, params: bool = True, gains: bool = False, scenario: bool = False, json_flag: bool = True,
-               designs: bool = False):
-    """Add the options most subcommands share."""
+               designs: bool = False, sensors: str | None = None, sensors_repeat: bool = False):
+    """Add the options most subcommands share (`sensors`: the ``--sensors`` option's default text, None: no
+    option; `sensors_repeat`: the option may be given several times)."""
     if params:
         parser.add_argument("--params", metavar="FILE", default=None,
                             help="robot parameter TOML file (default: the embedded dual arm)")
@@ -58,6 +59,13 @@ def add_common(parser, params: bool = True, gains: bool = False, scenario: bool 
                             help="gains TOML file in the Tables 2-4 layout: its three controllers as designs "
                                  "gains-smc, gains-pd-ude, gains-smc-ude (the scenario's [controller] options, "
                                  "or the paper's, as their structure)")
+    if sensors is not None:
+        from ..config.sensors import profile_names
+
+        parser.add_argument("--sensors", metavar="NAME|FILE", default=None, action="append" if sensors_repeat else "store",
+                            help=("repeatable: " if sensors_repeat else "") + "joint-angle sensor profile: " + ", ".join(profile_names())
+                                 + " (udesmc/data/sensors.toml), or a TOML file with its keys (noise, counts_per_rev, "
+                                 f"delay, seed); default: {sensors}")
     if json_flag:
         parser.add_argument("--json", action="store_true", help="print one JSON document on stdout")
 
@@ -106,6 +114,32 @@ def resolve(args, need_designs: bool = True):
     if cfg.notice:
         print(cfg.notice, file=sys.stderr)
     return cfg
+
+
+def sensor_profile(args, default=None):
+    """The :class:`udesmc.config.sensors.SensorProfile` of ``--sensors`` (`default` when it is not given).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+    default : str or None
+        The profile name without the option; None: no profile (the scenario's own ``[sensors]``).
+
+    Returns
+    -------
+    SensorProfile or None
+
+    Raises
+    ------
+    ConfigError
+        For an unknown name or a bad file.
+    """
+    from ..config.sensors import load_sensor_profile
+
+    value = getattr(args, "sensors", None) or default
+    if isinstance(value, list):
+        value = value[0]
+    return None if value is None else load_sensor_profile(value)
 
 
 def print_json(obj) -> None:

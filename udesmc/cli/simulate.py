@@ -1,10 +1,16 @@
 """``udesmc simulate``: run designs on the full free-floating model (Table 5, Figures 4-7).
 
 Each design runs on its own (its nominal model, estimator and wall time). The output ends with one
-verdict line per design: stable (over the last tenth of the run every joint's error stays below its
-reference amplitude and has not grown), unstable (a limit cycle larger than the motion, or a growing
-error) or diverged at t; the rule is udesmc.sim.design.run_verdict. The paper's Table 5 values are printed beside the run only when the
-configuration is the paper's (robot, scenario and designs the embedded defaults, full duration).
+verdict line per design, by the one verdict rule of udesmc.sim.verdict: stable or unstable (inside
+the bounds, error settled, no saturated limit cycle) or diverged at t, and smooth or not (torque at
+the limit rarely, torque total variation near the reference torque's). The paper's Table 5 values are
+printed beside the run only when the configuration is the paper's (robot, scenario and designs the
+embedded defaults, full duration, exact angles).
+
+--sensors NAME|FILE measures the joint angles with a sensor profile (udesmc/data/sensors.toml, or a
+file with its keys) instead of the scenario's own [sensors] table; given several times, every design
+runs under each profile and a table compares them (largest Table 5 entry, share of samples with some
+torque at the limit, largest torque total variation, verdict).
 """
 
 from __future__ import annotations
@@ -22,7 +28,8 @@ FIGURES = {"references": "fig4_references", "errors": "fig5_errors", "estimate":
 def register(sub) -> None:
     p = add_parser(sub, "simulate", "run the closed-loop study of the designs on the full model (Table 5, Figures 4-7)",
                    __doc__.split("\n\n", 1)[1])
-    add_common(p, params=True, gains=True, scenario=True, designs=True)
+    add_common(p, params=True, gains=True, scenario=True, designs=True,
+               sensors="the scenario's own [sensors] table (exact angles without one)", sensors_repeat=True)
     p.add_argument("--controller", choices=CHOICES, default="all",
                    help="run only the designs of this kind (default: all designs)")
     p.add_argument("--nominal-b", choices=("paper", "free_floating", "coupled"), default=None,
@@ -53,8 +60,10 @@ def _write_figures(study, designs, out: Path) -> list[str]:
     return sorted(rendered)
 
 
-def _paper_reason(cfg, duration) -> str | None:
+def _paper_reason(cfg, duration, scenario) -> str | None:
     """None when the paper's Table 5 is comparable with this run, else why not."""
+    if scenario.sensors is not None:
+        return "the joint angles are not measured exactly"
     if not cfg.paper_robot:
         return "the robot is not the paper's"
     if not cfg.is_paper:
@@ -64,12 +73,48 @@ def _paper_reason(cfg, duration) -> str | None:
     return None
 
 
+def _sensor_label(profile, scenario) -> str:
+    if profile is not None:
+        return profile.label()
+    m = scenario.sensors
+    if m is None:
+        return "exact angles (the scenario has no [sensors] table)"
+    return (f"the scenario's [sensors] table ({m.counts_per_rev} counts/rev, noise up to {max(m.noise):.3g} rad, "
+            f"delay {m.delay} samples)")
+
+
+def _sensor_doc(profile, scenario) -> dict:
+    m = scenario.sensors
+    return {"profile": None if profile is None else profile.to_dict(), "label": _sensor_label(profile, scenario),
+            "exact": m is None, "counts_per_rev": 0 if m is None else m.counts_per_rev,
+            "noise": None if m is None else list(m.noise), "delay": 0 if m is None else m.delay}
+
+
+def _print_sensor_table(names, profiles, scenarios, studies, verdicts) -> None:
+    heads = ["design"] + [(p.name if p is not None else "scenario's") for p in profiles]
+    rows = []
+    for k in names:
+        row = [k]
+        for st, vs in zip(studies, verdicts):
+            v = vs[k]
+            row.append(f"{float(max(st[k].metrics.ratio_percent)):.3g} % / {100 * v.measures['at_limit_share']:.0f} % / "
+                       f"{max(v.measures['tv_tau']) / 1e3:.3g} kN m; "
+                       + ("passes" if v.passes else v.status + ("" if v.smooth else ", not smooth")))
+        rows.append(row)
+    widths = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(heads)]
+    print("  ".join(h.ljust(w) for h, w in zip(heads, widths)))
+    for r in rows:
+        print("  ".join(c.ljust(w) for c, w in zip(r, widths)))
+
+
 def run(args) -> int:
     import dataclasses
 
     from ..errors import ConfigError, SimulationDiverged
-    from ..sim.design import run_designs, run_verdict
+    from ..config.sensors import load_sensor_profile
+    from ..sim.design import run_designs
     from ..sim.scenario import prepare
+    from ..sim.verdict import THRESHOLDS, judge, rule_text
     from ..studies.paper import PAPER_TABLE5
 
     out_dir = check_output_dir(args.plot, "--plot") if args.plot else None
@@ -84,25 +129,38 @@ def run(args) -> int:
     sc = cfg.scenario
     if args.duration is not None and not (sc.sample_time <= args.duration <= sc.duration):
         raise ConfigError("", "--duration", args.duration, f"must be between {sc.sample_time:g} and {sc.duration:g} s")
-    setup = prepare(sc, cfg.robot)
-    study = run_designs(setup, designs, duration=args.duration)
+    profiles = [load_sensor_profile(x) for x in (args.sensors or [])] or [None]
+    scenarios = [sc if p is None else p.apply(sc) for p in profiles]
+    studies = []
+    for s_p in scenarios:
+        studies.append(run_designs(prepare(s_p, cfg.robot), designs, duration=args.duration))
+    sc = scenarios[0]
+    study = studies[0]
+    setup = study.setup
     names = study.names
     summary = study.summary()
-    verdicts = {k: run_verdict(study[k]) for k in names}
-    reason = _paper_reason(cfg, args.duration)
+    all_verdicts = [{k: judge(st[k]) for k in names} for st in studies]
+    verdicts = all_verdicts[0]
+    reason = _paper_reason(cfg, args.duration, sc)
     paper = {} if reason else {k: PAPER_TABLE5[d.kind] for k, d in zip(names, designs)}
     files = _write_figures(study, designs, out_dir) if out_dir is not None else []
     doc = {"robot": cfg.robot.params.source, "scenario": sc.source,
            "designs": {d.name: {"kind": d.kind, "source": d.source, "nominal": d.structure.nominal,
                                 "b": study[d.name].setup.b} for d in designs},
            "sample_time": sc.sample_time, "duration": args.duration or sc.duration, "wall_s": study.wall_s,
+           "sensors": _sensor_doc(profiles[0], sc),
            "controllers": summary, "verdicts": {k: v.to_dict() for k, v in verdicts.items()},
+           "verdict_rule": {"text": rule_text(), "thresholds": dict(THRESHOLDS)},
+           "by_sensors": [{"sensors": _sensor_doc(p, s_p), "verdicts": {k: v.to_dict() for k, v in vs.items()},
+                           "controllers": st.summary()}
+                          for p, s_p, st, vs in zip(profiles, scenarios, studies, all_verdicts)],
            "paper_table5": paper or None, "paper_table5_not_shown": reason, "figures": files}
     if args.json:
         print_json(doc)
     else:
         print(f"robot {cfg.robot.params.name} ({cfg.robot.params.source})")
         print(f"scenario {sc.name} ({sc.source}), {doc['duration']:g} s at T_s = {sc.sample_time:g} s")
+        print(f"joint angles measured by {_sensor_label(profiles[0], sc)}")
         for d in designs:
             b = study[d.name].setup.b
             print(f"  design {d.name} ({d.kind}, {d.source}): nominal {d.structure.nominal}, hold {d.structure.hold}, "
@@ -123,9 +181,16 @@ def run(args) -> int:
                      for k in names])
         for f in files:
             print(f"wrote {out_dir / f}")
-        print()
-        for k in names:
-            print(verdicts[k].line())
+        if len(profiles) > 1:
+            print("\nUnder each sensor profile: largest Table 5 entry / samples with some torque at the limit / "
+                  "largest torque total variation; verdict")
+            _print_sensor_table(names, profiles, scenarios, studies, all_verdicts)
+        print(f"\nverdict rule ({rule_text()})")
+        for p, s_p, vs in zip(profiles, scenarios, all_verdicts):
+            if len(profiles) > 1:
+                print(f"under {_sensor_label(p, s_p)}:")
+            for k in names:
+                print(vs[k].line())
     diverged = [(k, study[k]) for k in names if study[k].diverged]
     if diverged:
         k, r = diverged[0]

@@ -6,14 +6,13 @@ the nominal model from the NOMINAL robot along the scenario's references
 (:func:`udesmc.model.nominal.nominal_model`) or the design's explicit b / H0, torque allocation
 under the scenario's limit when the design asks for it. :func:`run_designs` runs each design on
 its own (its own nominal model, estimator feed and wall time) and gathers the results in one
-:class:`~udesmc.sim.results.Study` keyed by design name; :func:`run_verdict` says of each run
-whether it stayed bounded.
+:class:`~udesmc.sim.results.Study` keyed by design name; :func:`udesmc.sim.verdict.judge` says of
+each run whether it passes (the one verdict rule).
 """
 
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -21,8 +20,7 @@ from ..config.design import Design, check_joint_count
 from .results import Study
 from .scenario import ScenarioSetup
 
-__all__ = ["design_nominal", "design_setup", "build_controller", "analysis_controller", "run_designs",
-           "RunVerdict", "run_verdict"]
+__all__ = ["design_nominal", "design_setup", "build_controller", "analysis_controller", "run_designs"]
 
 
 def design_nominal(design: Design, setup: ScenarioSetup):
@@ -189,92 +187,3 @@ def run_designs(setup: ScenarioSetup, designs, *, duration: float | None = None,
         results[d.name] = study[d.name]
         setups.append(s)
     return Study(results, setups[0], wall_s=wall)
-
-
-@dataclass(frozen=True)
-class RunVerdict:
-    """What one run did: "stable", "unstable" or "diverged" (at `time`, s), with its own wall time (s).
-
-    stable : the run stayed inside its bounds and, over the last tenth of the run, every joint's
-        |e_i| stays below its reference amplitude A_i and has not grown (at most `growth_limit` times
-        its largest before); unstable : the run stayed inside its bounds but one of these fails (a
-        limit cycle larger than the motion itself, or a growing error); diverged : the run left its
-        bounds (or became non-finite) at `time`.
-
-    Parameters
-    ----------
-    name : str
-        The run's controller (design) name.
-    status : str
-        "stable", "unstable" or "diverged".
-    time : float or None
-        When it diverged (s).
-    wall_s : float
-        The run's own wall time (s).
-    end_error : float
-        Largest |e_i| / A_i over the last tenth (NaN when diverged).
-    growth : float
-        Largest ratio of |e_i| over the last tenth to its largest before (NaN when diverged).
-    growth_limit : float
-    message : str or None
-        The divergence message.
-    """
-
-    name: str
-    status: str
-    time: float | None
-    wall_s: float
-    end_error: float
-    growth: float
-    growth_limit: float
-    message: str | None = None
-
-    def line(self) -> str:
-        """One line for a terminal, e.g. ``paper-smc: stable, error over the last tenth up to 0.18 A ...``.
-
-        Returns
-        -------
-        str
-        """
-        if self.status == "diverged":
-            return f"{self.name}: diverged at t = {self.time:.6g} s (wall {self.wall_s:.3g} s)"
-        return (f"{self.name}: {self.status}, error over the last tenth up to {self.end_error:.3g} A, "
-                f"{self.growth:.3g} x its largest before (wall {self.wall_s:.3g} s)")
-
-    def to_dict(self) -> dict:
-        """Plain data (JSON-ready).
-
-        Returns
-        -------
-        dict
-        """
-        return dataclasses.asdict(self)
-
-
-def run_verdict(result, growth_limit: float = 2.0) -> RunVerdict:
-    """The :class:`RunVerdict` of one :class:`~udesmc.sim.results.TrackingResult` (rule in its docstring).
-
-    Parameters
-    ----------
-    result : TrackingResult
-    growth_limit : float
-        Largest allowed ratio of the last tenth's error to the earlier largest.
-
-    Returns
-    -------
-    RunVerdict
-    """
-    if result.diverged:
-        return RunVerdict(result.controller, "diverged", float(result.t[-1]), float(result.wall_s), float("nan"),
-                          float("nan"), growth_limit, result.diverged)
-    e = np.abs(np.asarray(result.error, dtype=float))
-    amp = np.abs(np.asarray(result.setup.scenario.reference.amplitude, dtype=float))
-    amp = np.where(amp > 0, amp, amp.max() if amp.max() > 0 else 1.0)
-    n = e.shape[0]
-    cut = min(n - 1, max(1, (9 * n) // 10))
-    late = e[cut:].max(axis=0)
-    early = np.maximum(e[:cut].max(axis=0), 1e-3 * amp)
-    end_error = float(np.max(late / amp))
-    growth = float(np.max(late / early))
-    status = "stable" if end_error < 1.0 and growth <= growth_limit else "unstable"
-    return RunVerdict(result.controller, status, None, float(result.wall_s), end_error, growth, growth_limit)

@@ -1,0 +1,62 @@
+"""Sensor profiles (udesmc.config.sensors): the packaged ones, a user's file, and bad input in one line."""
+
+import math
+
+import pytest
+
+from udesmc.config import load_scenario
+from udesmc.config.sensors import HARDWARE_PROFILE, load_sensor_profile, profile_names
+from udesmc.errors import ConfigError
+
+
+def test_packaged_profiles_and_the_hardware_default():
+    assert {"exact", "encoder-17bit", "encoder-14bit"} <= set(profile_names())
+    hw = load_sensor_profile(None)
+    assert hw.name == HARDWARE_PROFILE == "encoder-17bit" and hw.counts_per_rev == 2 ** 17
+    assert load_sensor_profile("encoder-14bit").quantum == pytest.approx(2 * math.pi / 2 ** 14, rel=1e-15)
+    sc = load_scenario()
+    assert load_sensor_profile("exact").apply(sc).sensors is None
+    m = hw.apply(sc).sensors
+    assert m.counts_per_rev == 131072 and m.noise == (0.0,) * sc.n_joints and m.delay == 0
+    assert m.quantum == pytest.approx(4.79e-5, rel=1e-3)
+
+
+def test_a_users_profile_file(tmp_path):
+    p = tmp_path / "my-encoder.toml"
+    p.write_text('description = "20-bit with noise"\ncounts_per_rev = 1048576\nnoise = 1e-6\ndelay = 1\nseed = 4\n')
+    prof = load_sensor_profile(str(p))
+    assert prof.name == "my-encoder" and prof.counts_per_rev == 2 ** 20 and prof.delay == 1
+    m = prof.apply(load_scenario()).sensors
+    assert m.noise == (1e-6,) * 6 and m.seed == 4 and m.delay == 1
+    per = tmp_path / "per.toml"
+    per.write_text("noise = [1e-6, 2e-6]\n")
+    with pytest.raises(ConfigError, match="2 values, but the robot has 6 joints"):
+        load_sensor_profile(str(per)).apply(load_scenario())
+
+
+@pytest.mark.parametrize("text, match", [
+    ("counts_per_rev = -1\n", "counts_per_rev"),
+    ("count_per_rev = 4096\n", "count_per_rev"),
+    ("[a]\ncounts_per_rev = 4096\n", "one profile"),
+    ("noise = 'x'\n", "noise"),
+])
+def test_bad_profile_files_are_refused_in_one_line(tmp_path, text, match):
+    p = tmp_path / "bad.toml"
+    p.write_text(text)
+    with pytest.raises(ConfigError, match=match) as exc:
+        load_sensor_profile(str(p))
+    assert "\n" not in str(exc.value) and "bad.toml" in str(exc.value)
+
+
+def test_unknown_profile_name_names_the_profiles():
+    with pytest.raises(ConfigError, match="encoder-17bit") as exc:
+        load_sensor_profile("encoder-99bit")
+    assert "--sensors" in str(exc.value)
+
+
+def test_cli_refuses_an_unknown_profile(capsys):
+    from udesmc.cli import main
+
+    assert main(["simulate", "--sensors", "nope", "--duration", "0.01"]) == 2
+    err = capsys.readouterr().err
+    assert "nope" in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
