@@ -244,10 +244,14 @@ def test_summary_rates_quantiles_worst_runs_and_drivers(short):
     for name in DESIGNS:
         mine = [r for r in rows if r["design"] == name]
         worst = np.array([np.inf if r["diverged"] else max(r[f"ratio_percent_{j}"] for j in range(1, 7)) for r in mine])
-        ok = np.array([not r["diverged"] and r["base_attitude_max"] <= 0.2
+        ok = np.array([r["stable"] and r["base_attitude_max"] <= 0.2
                        and all(r[f"saturation_fraction_{j}"] <= 0.9 for j in range(1, 7)) for r in mine])
+        smooth = np.array([r["smooth"] for r in mine])
         d = s.designs[name]
-        assert d.within_bounds == pytest.approx(ok.mean()) and d.success == pytest.approx((ok & (worst <= 60)).mean())
+        assert d.verdict_rule and d.stable == pytest.approx(np.mean([r["stable"] for r in mine]))
+        assert d.inside_bounds == pytest.approx(np.mean([not r["diverged"] for r in mine]))
+        assert d.within_bounds == pytest.approx(ok.mean())
+        assert d.success == pytest.approx((ok & smooth & (worst <= 60)).mean())
         assert d.worst[0]["worst_ratio_percent"] == worst.max()
         q = d.quantiles["ratio_percent"]
         np.testing.assert_allclose(q["joint_3"][3], np.median([r["ratio_percent_3"] for r in mine if not r["diverged"]]))
@@ -451,3 +455,17 @@ def test_an_unreachable_scheduler_is_refused_at_once_naming_the_option(tmp_path)
         with dask_client(f"tcp://127.0.0.1:{port}", option="--scheduler"):
             pass
     assert time.perf_counter() - t0 < 10.0
+
+
+def test_row_verdicts_are_the_one_rule_of_simulate(short):
+    """Each row's stable / smooth is what udesmc.sim.verdict.judge (simulate's verdict) says of the run reproduced."""
+    from udesmc.sim.verdict import judge
+    from udesmc.studies.campaign import rerun
+
+    _, _, store = short
+    rows = read_rows(store).to_pylist()
+    for r in rows[:4]:
+        result = next(iter(rerun(store, r["run"], r["design"]).results.values()))
+        v = judge(result)
+        assert (v.stable, v.smooth) == (r["stable"], r["smooth"])
+        assert v.measures["at_limit_share"] == pytest.approx(r["at_limit_share"], rel=1e-12, abs=1e-15)

@@ -60,3 +60,23 @@ def test_cli_refuses_an_unknown_profile(capsys):
     assert main(["simulate", "--sensors", "nope", "--duration", "0.01"]) == 2
     err = capsys.readouterr().err
     assert "nope" in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+
+
+def test_simulate_under_several_profiles_json(capsys):
+    import json
+
+    from udesmc.cli import main
+
+    assert main(["simulate", "--controller", "smc", "--duration", "0.5", "--sensors", "exact",
+                 "--sensors", "encoder-14bit", "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert [b["sensors"]["label"].split(" ")[0] for b in doc["by_sensors"]] == ["exact", "encoder-14bit"]
+    assert doc["by_sensors"][1]["sensors"]["counts_per_rev"] == 16384 and doc["sensors"]["exact"] is True
+    v = doc["by_sensors"][1]["verdicts"]["paper-smc"]
+    assert set(v) >= {"stable", "smooth", "inside_bounds", "passes", "reasons", "thresholds", "measures"}
+    assert doc["verdict_rule"]["thresholds"]["tv_ratio"] == 20.0
+    # the paper's Table 5 is not set beside a run whose angles are not exact
+    assert main(["simulate", "--controller", "smc", "--duration", "0.5", "--sensors", "encoder-17bit"]) == 0
+    out = capsys.readouterr().out
+    assert "joint angles measured by encoder-17bit (131072 counts/rev)" in out
+    assert "not measured exactly" in out

@@ -6,7 +6,7 @@ import math
 import sys
 from pathlib import Path
 
-from ._common import print_json, print_table
+from ._common import add_common, print_json, print_table
 
 __all__ = ["register"]
 
@@ -29,6 +29,9 @@ def register(sub) -> None:
     r.add_argument("--workers", type=int, default=None, help="local cluster size (default: one worker per core)")
     r.add_argument("--chunk-size", type=int, default=None, help="runs per task (default: about four tasks per worker)")
     r.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    add_common(r, params=False, json_flag=False,
+               sensors="the scenario's own [sensors] table (exact angles without one); the dispersions may "
+                       "disperse it further")
     r.add_argument("--json", action="store_true", help="print one JSON document on stdout")
     r.set_defaults(func=_run)
 
@@ -85,7 +88,7 @@ def _one_line(s) -> str:
 def _run(args) -> int:
     from ..studies.campaign import CampaignSpec, run_campaign, summary
 
-    spec = CampaignSpec.create(args.dispersions, args.design, seed=args.seed, runs=args.runs)
+    spec = CampaignSpec.create(args.dispersions, args.design, seed=args.seed, runs=args.runs, sensors=args.sensors)
     cb, close = (None, lambda: None) if args.no_progress else _progress_bar()
     try:
         res = run_campaign(spec, args.store, client=args.scheduler, n_workers=args.workers,
@@ -112,7 +115,7 @@ def _rerun(args) -> int:
     stored = [{c: _plain(v[at[0]]) for c, v in cols.items()}] if at else []
     same = None
     if stored:
-        same = all(_same(stored[0][k], v) for k, v in row.items())
+        same = all(_same(stored[0][k], v) for k, v in row.items() if k in stored[0])   # older rows: their columns
     files = _figures(study, Path(args.plot)) if args.plot else []
     doc = {"run": args.run, "design": args.design, "metrics": row, "stored": stored[0] if stored else None,
            "identical_to_store": same, "figures": files}

@@ -12,14 +12,18 @@ __all__ = ["register", "run"]
 def register(sub) -> None:
     from ..report import SECTIONS
 
-    p = add_parser(sub, "report", "write the model, stability, tracking, design, blocks and campaign report "
+    p = add_parser(sub, "report", "write the model, stability, tracking, design, sensors, blocks and campaign report "
                                   "(Markdown + figures)",
-                   "Write the model, stability, tracking, design, blocks and campaign report (Markdown, JSON and\n"
+                   "Write the model, stability, tracking, design, sensors, blocks and campaign report (Markdown, JSON\n"
+                   "and "
                    "figures) for a robot, a scenario and designs into a folder. The folder is checked before anything\n"
                    "is computed. The design section shows a tuned design given with --tuned (udesmc tune --out, its\n"
                    "record beside it); the campaign section summarises a campaign store or pack given with --campaign,\n"
                    "else the package's campaign pack where it belongs to the configuration.")
-    add_common(p, params=True, gains=True, scenario=True, designs=True)
+    add_common(p, params=True, gains=True, scenario=True, designs=True,
+               sensors="encoder-17bit, the hardware profile every design is judged under before the report "
+                       "recommends it (the sensors section runs every design under exact, 20-, 17- and 14-bit "
+                       "encoders too)")
     p.add_argument("--out", default="reports", metavar="DIR", help="output folder (default: reports)")
     p.add_argument("--section", action="append", default=None, metavar="NAME",
                    help=f"only this section (repeatable): {', '.join(SECTIONS)}")
@@ -47,6 +51,10 @@ def run(args) -> int:
         if s not in SECTIONS:
             raise ConfigError("", "--section", s, f"must be one of {', '.join(SECTIONS)}")
     check_output_dir(args.out, "--out")
+    if args.sensors:
+        from ..config.sensors import load_sensor_profile
+
+        load_sensor_profile(args.sensors)       # a bad name or file is refused before anything is computed
     if not (math.isfinite(args.campaign_accuracy) and args.campaign_accuracy > 0):
         raise ConfigError("", "--campaign-accuracy", args.campaign_accuracy, "must be a finite percentage > 0")
     if args.campaign is not None:
@@ -61,7 +69,7 @@ def run(args) -> int:
     ctx = ReportContext(params_path=args.params, gains_path=args.gains, scenario_path=args.scenario,
                         design_paths=tuple(args.design or ()), sections=sections, campaign_store=args.campaign,
                         campaign_accuracy=args.campaign_accuracy,
-                        tuned_paths=tuple(args.tuned or ()))
+                        tuned_paths=tuple(args.tuned or ()), sensors=args.sensors)
     if args.tuned and "design" in sections:
         _ = ctx.tuned                          # read and checked before anything is computed
     if ctx.notice:

@@ -8,7 +8,9 @@ the design tools give for the robot (udesmc.studies.defaults.derived_designs). T
 to --out as a design file that `udesmc simulate --design` reproduces exactly, and beside it (the same
 name with .json) the tune's record that `udesmc report --tuned` reads: options, start design, history,
 the robust set's results and the problem's fingerprint. With --checkpoint an interrupted tune resumes
-where it stopped.
+where it stopped. The tuned design is then judged by the one verdict rule (udesmc.sim.verdict) with the
+joint angles measured by the hardware sensor profile (--sensors, default encoder-17bit), and the
+profile is named beside the verdict.
 """
 
 from __future__ import annotations
@@ -24,7 +26,10 @@ __all__ = ["register", "run"]
 def register(sub) -> None:
     p = add_parser(sub, "tune", "optimise an SMC + UDE design's gains (CMA-ES, robust set, linear margin)",
                    __doc__.split("\n\n", 1)[1])
-    add_common(p, params=True, scenario=True, designs=True)
+    add_common(p, params=True, scenario=True, designs=True,
+               sensors="the scenario's own [sensors] table for the tune's runs (exact angles without one); the "
+                       "tuned design is then judged by the verdict rule under this profile, or under encoder-17bit "
+                       "without the option")
     p.add_argument("--out", metavar="FILE", required=True,
                    help="design file to write (TOML); its record is written beside it as FILE with .json")
     p.add_argument("--objective", default="table5", choices=("table5", "rms", "table5+tv"),
@@ -98,7 +103,8 @@ def run(args) -> int:
     from ..sim.scenario import prepare
     from ..studies.defaults import derived_designs
     from ..studies.tune import TuneOptions, record_path, tune, write_tuned
-    from ._common import resolve
+    from ..config.sensors import HARDWARE_PROFILE
+    from ._common import resolve, sensor_profile
 
     out = _out_file(args.out)
     if out.suffix == ".json":
@@ -111,7 +117,9 @@ def run(args) -> int:
                           margin=args.margin, popsize=args.popsize, duration=args.duration)
     disp = load_dispersions(args.dispersions)
     cfg = resolve(args, need_designs=bool(args.design))
-    setup = prepare(cfg.scenario, cfg.robot)
+    chosen = sensor_profile(args)
+    hardware = chosen or sensor_profile(args, HARDWARE_PROFILE)
+    setup = prepare(cfg.scenario if chosen is None else chosen.apply(cfg.scenario), cfg.robot)
     if args.design:
         starts = [d for d in cfg.designs if d.kind == "smc-ude"]
         if not starts:
@@ -147,6 +155,7 @@ def run(args) -> int:
     else:
         result = tune(setup, start, options, checkpoint=args.checkpoint, dispersions=disp, progress=progress, name=name)
     rec = write_tuned(out, result, setup, start, disp)
+    verdict = _judged(setup, result.design, hardware, args.duration)
     check = None
     if args.validate:
         from ..studies.tune import validate
@@ -159,6 +168,7 @@ def run(args) -> int:
         doc["record"] = str(rec)
         doc["start"] = start.name
         doc["validation"] = None if check is None else check.to_dict()
+        doc["verdict"] = {"sensors": hardware.to_dict(), **verdict.to_dict()}
         print_json(doc)
     else:
         print(f"start design {start.name}: {result.start_value:.4g}; tuned: {result.value:.4g} "
@@ -171,4 +181,16 @@ def run(args) -> int:
                   f"{check.worst_percent:.4g} % = {check.worst_over_nominal:.3g} x the scenario plant's "
                   f"{check.nominal_percent:.4g} %, {check.diverged} left the bounds: "
                   + ("holds" if check.holds else f"does not hold (limit {check.ratio_limit:g} x, none leaving)"))
+        print(f"with the joint angles measured by {hardware.label()}: {verdict.line()}")
     return 0
+
+
+def _judged(setup, design, profile, duration):
+    """The verdict of `design`'s run on `setup`'s scenario with the joint angles measured by `profile`."""
+    import dataclasses
+
+    from ..sim.design import run_designs
+    from ..sim.verdict import judge
+
+    s = dataclasses.replace(setup, scenario=profile.apply(setup.scenario))
+    return judge(run_designs(s, [design], duration=duration)[design.name])

@@ -28,7 +28,7 @@ EXACT = "exact"
 #: The profile a design is judged under before it is recommended, unless another is given.
 HARDWARE_PROFILE = "encoder-17bit"
 #: The profiles the report's sensor study runs every design under.
-STUDY_PROFILES = ("exact", "encoder-17bit", "encoder-14bit")
+STUDY_PROFILES = ("exact", "encoder-20bit", "encoder-17bit", "encoder-14bit")
 
 
 @dataclass(frozen=True)

@@ -15,7 +15,7 @@ from .writer import (ChildFailed, Section, atomic_write_bytes, atomic_write_text
 
 __all__ = ["SECTIONS", "ReportContext", "build_report", "write_report", "Section"]
 
-SECTIONS = ("model", "stability", "tracking", "design", "blocks", "campaign")
+SECTIONS = ("model", "stability", "tracking", "design", "sensors", "blocks", "campaign")
 
 
 @dataclass
@@ -54,6 +54,9 @@ class ReportContext:
         Tuned design files (``udesmc tune --out``, each with its record beside it) the design section shows;
         without them the package's tuned designs where they belong to the robot and scenario
         (:data:`udesmc.report.design.SHIPPED`), else that section says how to make one.
+    sensors : str, optional
+        The hardware sensor profile (a name of ``udesmc/data/sensors.toml`` or a profile file) a design is
+        recommended under; default :data:`udesmc.config.sensors.HARDWARE_PROFILE`.
     """
 
     params_path: str | None = None
@@ -69,6 +72,7 @@ class ReportContext:
     #: The campaign section's accuracy threshold on a run's worst joint's Table 5 ratio (%).
     campaign_accuracy: float = 10.0
     tuned_paths: tuple[str, ...] = ()
+    sensors: str | None = None
 
     @cached_property
     def robot(self):
@@ -125,6 +129,17 @@ class ReportContext:
         """The tuned designs of :attr:`tuned_paths` and their records (:class:`udesmc.studies.tune.TunedDesign`)."""
         from ..studies.tune import load_tuned
         return tuple(load_tuned(p) for p in self.tuned_paths)
+
+    def hardware_runs(self) -> tuple:
+        """(hardware profile name, {design name: run under it}) of the sensors section's study
+        (:func:`udesmc.report.sensors.hardware_runs`), computed once per context.
+
+        Returns
+        -------
+        (str, dict)
+        """
+        from .sensors import hardware_runs
+        return hardware_runs(self)
 
     @cached_property
     def true_robot(self):

@@ -227,6 +227,17 @@ def render(ctx, res: CampaignResult) -> Section:
                      "-" if top is None else f"{top['input']} (rho {top['rho']:+.2f})"])
     md += [table(["design", "runs", "stable", "within bounds", "success", "median worst ratio",
                   "strongest driver"], rows), ""]
+    if all(d.verdict_rule for d in s.designs.values()):
+        md += ["\"stable\" is the one verdict rule's, as `udesmc simulate` says it (inside the bounds, the error "
+               "settled, no saturated limit cycle; [sensors.md](sensors.md#the-verdict-rule)), and a run succeeds only "
+               "if it is smooth by that rule too. Each run measures its joint angles as its drawn scenario says "
+               "(exact unless the dispersions or the scenario's `[sensors]` table give noise, quantisation or delay).",
+               ""]
+    else:
+        md += ["The campaign's rows were computed by older code, before the one verdict rule: \"stable\" here "
+               "means only that the run did not leave the bounds, not what `udesmc simulate` calls stable, and "
+               "smoothness is not judged. Run the campaign again (`udesmc campaign run`) to judge its runs by the "
+               "rule ([sensors.md](sensors.md#the-verdict-rule)).", ""]
     best = f.best_design
     md.append(f"Best success rate: `{best}` ({_pct(f.success[best])})." if best is not None
               else f"No design succeeds on any run (worst joint within {t['accuracy_percent']:g} %; what the torque "

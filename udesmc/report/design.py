@@ -259,8 +259,12 @@ def _label(f, name: str) -> str:
     return f"{name} (grid design)"
 
 
-def _scenario_part(f) -> list[str]:
+def _scenario_part(f, hardware=None) -> list[str]:
+    from ..config.sensors import HARDWARE_PROFILE
+    from .format import run_cell
     from .tracking import _against_limit, _bracket_rows, _row_cells
+
+    hw, hw_runs = hardware or (HARDWARE_PROFILE, {})
 
     K = len(next(iter(f.outcomes.values())).table5_percent)
     rows = [[_label(f, k)] + _row_cells(o.table5_percent) for k, o in f.outcomes.items()]
@@ -269,10 +273,14 @@ def _scenario_part(f) -> list[str]:
           "Table 5 (100 max|e_i| / A_i, %): the tuned design re-simulated here as `udesmc simulate --design` runs it; "
           "the configuration's SMC + UDE design and the grid designs are the tracking section's runs:", "",
           table(["design"] + [f"joint {i + 1}" for i in range(K)], rows), "",
+          f"With exact joint angles, and in the last column with the joint angles measured by the hardware profile "
+          f"`{hw}` ([sensors.md](sensors.md): largest entry / samples at the limit / largest torque total variation; "
+          "the verdict):", "",
           table(["design", "largest entry", "where it arises", "left the bounds", "samples with some torque at the "
-                 "limit"],
+                 "limit", "torque total variation", f"under `{hw}`"],
                 [[_label(f, k), f"{o.largest_percent:.3g} % (joint {o.largest_joint})", PHASE_TEXT[o.largest_phase],
-                  f"yes, at t = {o.diverged_at_s:.3g} s" if o.diverged else "no", f"{o.at_limit_fraction_percent:.1f} %"]
+                  f"yes, at t = {o.diverged_at_s:.3g} s" if o.diverged else "no", f"{o.at_limit_fraction_percent:.1f} %",
+                  f"{o.tv_tau_Nm:.3g} N m", run_cell(hw_runs[k]) if k in hw_runs else "-"]
                  for k, o in f.outcomes.items()]), ""]
     md += _against_limit(f, [(_label(f, k), o) for k, o in f.outcomes.items()])
     md += _per_joint_windows(f, K)
@@ -411,7 +419,11 @@ def _intro(f, rec) -> list[str]:
     return md
 
 
-def _summary(shown) -> list[str]:
+def _summary(shown, hardware=None) -> list[str]:
+    from ..config.sensors import HARDWARE_PROFILE
+    from .format import run_cell
+
+    hw, hw_runs = hardware or (HARDWARE_PROFILE, {})
     rows = []
     for f, _ in shown:
         o = f.outcomes[f.roles["tuned"]]
@@ -420,11 +432,14 @@ def _summary(shown) -> list[str]:
                      "-" if f.within_bound_factor is None else ("yes" if f.within_bound_factor else "**no**"),
                      num(f.whole_over_achievable, "{:.3g}") + " x", num(f.robust_worst_percent, "{:.3g}") + " %"
                      + ("" if f.robust_within_bounds else " (some run left the bounds)"),
-                     num(f.worst_margin_1_s, "{:.3g}")])
+                     num(f.worst_margin_1_s, "{:.3g}"), f"{o.tv_tau_Nm:.3g} N m",
+                     run_cell(hw_runs[f.name]) if f.name in hw_runs else "-"])
     factor = shown[0][0].bound_factor
-    md = [table(["tuned design", "architecture", "largest entry on the scenario", "x the lower bound (whole run)",
+    md = ["Every number of this section measures the joint angles exactly (the paper's assumption), except the last "
+          f"column: the joint angles measured by the hardware profile `{hw}` ([sensors.md](sensors.md)).", "",
+          table(["tuned design", "architecture", "largest entry on the scenario", "x the lower bound (whole run)",
                  f"within {factor:g} x", "x the optimal-control run", "worst over the robust set",
-                 "margin (1/s)"], rows), ""]
+                 "margin (1/s)", "torque total variation", f"under `{hw}`"], rows), ""]
     for f, _ in shown:                   # where each design's largest entry arises, against that window's bracket
         o = f.outcomes[f.roles["tuned"]]
         r = f.ratios.get(f.name, {}).get(o.largest_phase)
@@ -444,8 +459,8 @@ def _summary(shown) -> list[str]:
     return md
 
 
-def _one(f, tuned, nested: bool) -> list[str]:
-    md = _intro(f, tuned.record) + _scenario_part(f) + _convergence_part(f) + _margin_part(f) + _robust_part(f)
+def _one(f, tuned, nested: bool, hardware=None) -> list[str]:
+    md = _intro(f, tuned.record) + _scenario_part(f, hardware) + _convergence_part(f) + _margin_part(f) + _robust_part(f)
     return [("#" + ln) if nested and ln.startswith("## ") else ln for ln in md]
 
 
@@ -473,10 +488,11 @@ def render(ctx, res: DesignResult) -> Section:
     figures = {}
     if shown:
         nested = len(shown) > 1
-        md += _summary(shown)
+        hw = ctx.hardware_runs()
+        md += _summary(shown, hw)
         for i, (f, t) in enumerate(shown):
             key = "convergence" if i == 0 else f"convergence_{i + 1}"
-            body = _one(f, t, nested)
+            body = _one(f, t, nested, hw)
             body = [ln.replace(figure_ref(NAME, "convergence"), figure_ref(NAME, key)) for ln in body]
             md += ([f"## {f.name}", ""] if nested else []) + body
             fig = plot_history(np.array(f.history, dtype=float).reshape(-1, 2), f.start_value, f.objective,

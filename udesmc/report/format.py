@@ -7,7 +7,7 @@ import numpy as np
 #: How a run phase (:data:`udesmc.studies.report_data.PHASES`) reads in a sentence.
 PHASE_TEXT = {"start": "at the start", "tracking": "during tracking", "stop": "at the stop"}
 
-__all__ = ["PHASE_TEXT", "num", "per_joint", "table", "z", "zs", "joints_list", "pct"]
+__all__ = ["PHASE_TEXT", "num", "per_joint", "table", "z", "zs", "joints_list", "pct", "run_cell"]
 
 
 def num(v, fmt: str = "{:.3g}") -> str:
@@ -138,3 +138,23 @@ def table(headers, rows) -> str:
     for r in rows:
         out += "| " + " | ".join(str(c) for c in r) + " |\n"
     return out
+
+
+def run_cell(r) -> str:
+    """One design's run under one profile in a table cell: largest entry / samples at the limit / torque TV; verdict.
+
+    Parameters
+    ----------
+    r : udesmc.studies.sensors.ProfileRun
+
+    Returns
+    -------
+    str
+    """
+    v = r.verdict
+    word = "passes" if v.passes else (v.status if not v.stable else "not smooth")
+    if v.stable and not v.smooth:
+        word = "stable, not smooth"
+    tv = r.tv_max_Nm
+    tv_text = f"{tv / 1e3:.3g} kN m" if tv >= 1e3 else f"{tv:.3g} N m"
+    return f"{r.largest_percent:.3g} % / {100 * r.at_limit_share:.0f} % / {tv_text}; {word}"

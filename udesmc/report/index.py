@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .format import PHASE_TEXT, num, table
+from .format import PHASE_TEXT, num, run_cell, table
 from .writer import figure_ref
 
 __all__ = ["render_index"]
@@ -28,6 +28,50 @@ def _designs_cell(ctx) -> str:
     if not set(ctx.sections) - {"model"}:
         return "-"
     return ", ".join(f"`{d.name}`" for d in ctx.designs)
+
+
+def _hardware_run(sens, name: str):
+    """The sensor study's run of design `name` under the hardware profile, or None."""
+    if sens is None:
+        return None
+    d = next((x for x in sens.designs if x.name == name), None)
+    return None if d is None else d.runs[sens.hardware]
+
+
+def _under_hardware(sens, kind, t) -> list:
+    """The grid design's row under the hardware profile (the sensor study names it after its design file)."""
+    if sens is None or not kind:
+        return []
+    r = _hardware_run(sens, Path(t.design_files[kind]).stem)
+    return [] if r is None else [[f"under `{sens.hardware}`", run_cell(r)]]
+
+
+def _recommendation(sens) -> list:
+    """The design to use under the hardware profile, or that none passes, with every design's numbers."""
+    hw = sens.hardware
+    rec = sens.recommended()
+    out = [f"## The design that works (joint angles measured by `{hw}`)", ""]
+    if rec is None:
+        out.append(f"**No design passes the verdict rule under `{hw}`.** Each design's run under it (largest Table 5 "
+                   "entry / samples with some torque at the limit / largest torque total variation; verdict):")
+    else:
+        r = rec.runs[hw]
+        out.append(f"Use **{rec.name}** ({rec.role}): under `{hw}` its largest Table 5 entry is "
+                   f"{r.largest_percent:.3g} % (joint {r.largest_joint}), some torque at the limit in "
+                   f"{100 * r.at_limit_share:.1f} % of the samples, torque total variation "
+                   f"{r.verdict.measures['tv_ratio']:.3g} x the reference torque's"
+                   + (" (it takes the true joint rates: it needs a rate sensor)" if rec.kind == "smc" else "")
+                   + ". Every design under it (largest entry / samples at the limit / largest torque total "
+                   "variation; verdict):")
+    rows = []
+    for d in sens.designs:
+        v = d.runs[hw].verdict
+        rows.append([d.name, d.role, run_cell(d.runs[hw]), "; ".join(v.reasons) or "-",
+                     "**flagged**" if d.runs[hw].flagged else "no"])
+    out += ["", table(["design", "from", f"under `{hw}`", "why it fails", "torque noise flagged"], rows),
+            "Every design under every profile, the verdict rule's thresholds and the noise amplification: "
+            "[sensors.md](sensors.md).", ""]
+    return out
 
 
 def render_index(ctx, sections, titles: dict, order) -> str:
@@ -59,13 +103,21 @@ def render_index(ctx, sections, titles: dict, order) -> str:
     if not ctx.config.paper_robot:
         lines += ["The robot is not the paper's: without a scenario or design file the commands use the ones "
                   "`udesmc.studies.defaults.derived_configuration` derives for it (`udesmc init` writes them).", ""]
-    lines += ["## What the report found", "", _claims_table(cl)]
+    sens = found.get("sensors")
+    hw = None if sens is None else sens.hardware
+    lines += ["Sensor assumption: the paper's claims, Table 5 and every section but the sensors section use exact "
+              "joint angles (the paper's assumption)"
+              + (f"; the design to use is chosen under the hardware profile `{hw}` ([sensors.md](sensors.md))."
+                 if hw else "."), ""]
+    lines += ["## What the report found (exact joint angles)", "", _claims_table(cl)]
+    if sens is not None:
+        lines += _recommendation(sens)
     t = found.get("tracking")
     if t is not None:
         if not t.paper_configuration:
             lines.append(f"Table 5's values are not compared: {t.not_comparable_reason}.")
             lines.append("")
-        lines += ["## The design that works", ""]
+        lines += ["## The grid design (exact joint angles, the paper's assumption)", ""]
         if t.best_design is None:
             lines.append("No design beyond the paper stayed within the bounds on this configuration.")
         else:
@@ -87,7 +139,9 @@ def render_index(ctx, sections, titles: dict, order) -> str:
                  f"{t.bound.achievable_percent:.2f} %" if t.bound.achievable_percent is not None
                  else t.bound.missing_reason],
                 ["left the bounds", "yes" if o.diverged else "no"],
-                ["samples with some torque at the limit", f"{o.at_limit_fraction_percent:.1f} %"]]),
+                ["samples with some torque at the limit", f"{o.at_limit_fraction_percent:.1f} %"],
+                ["largest torque total variation", f"{o.tv_tau_Nm:.3g} N m"]]
+                + _under_hardware(sens, kind, t)),
                 f"![errors of {d.name}]({figure_ref('tracking', 'sound_design_errors')})", "",
                 "Details: [tracking.md](tracking.md#designs-beyond-the-paper-on-the-same-scenario-not-the-papers-gains-"
                 "not-its-nominal-model).", ""]
@@ -96,7 +150,8 @@ def render_index(ctx, sections, titles: dict, order) -> str:
         lines += ["## The tuned designs" if len(shown) > 1 else "## The tuned design", ""]
     for d in shown:
         o = d.outcomes[d.roles["tuned"]]
-        lines += [f"`udesmc tune` from `{d.start_name}`"
+        hw_run = _hardware_run(sens, d.name)
+        lines += [f"`udesmc tune` from `{d.start_name}` (exact joint angles)"
                   + ("" if d.shaped is None else " (beyond the paper: shaped references)")
                   + f": **{d.name}** ([design file]({d.design_file})), largest Table 5 "
                   f"entry {o.largest_percent:.3g} % (joint {o.largest_joint}, {PHASE_TEXT[o.largest_phase]})"
@@ -104,8 +159,9 @@ def render_index(ctx, sections, titles: dict, order) -> str:
                   + (f", {d.over_grid:.3g} times the best grid design's" if d.over_grid is not None else "")
                   + f"; worst over the robust set of {len(d.plants)} plants {num(d.robust_worst_percent, '{:.3g}')} %"
                   + ("" if d.robust_within_bounds else ", some run leaving the bounds")
-                  + "; coupled-loop margin " + num(d.worst_margin_1_s, "{:.3g}") + " 1/s on every plant. Details: "
-                  "[design.md](design.md).", ""]
+                  + "; coupled-loop margin " + num(d.worst_margin_1_s, "{:.3g}") + " 1/s on every plant"
+                  + ("" if hw_run is None else f"; under `{hw}`: {run_cell(hw_run)}")
+                  + ". Details: [design.md](design.md).", ""]
     camp = found.get("campaign")
     if camp is not None and camp.share_within:
         lines += ["## Over dispersed plants", "",

@@ -481,7 +481,11 @@ def _linear(runs) -> list[str]:
     return md
 
 
-def _designs(runs) -> list[str]:
+def _designs(runs, hardware=None) -> list[str]:
+    from ..config.sensors import HARDWARE_PROFILE
+    from .format import run_cell
+
+    hw, hw_runs = hardware or (HARDWARE_PROFILE, {})
     f = runs.findings
     K = f.n_joints
     joints = [f"joint {i + 1}" for i in range(K)]
@@ -503,10 +507,14 @@ def _designs(runs) -> list[str]:
              f"{d.gain_ratio_range[0]:.3g} - {d.gain_ratio_range[1]:.3g}", f"{d.run.largest_percent:.3g} %",
              PHASE_TEXT[d.run.largest_phase], f"{d.run.at_limit_fraction_percent:.1f} %",
              f"yes, at t = {d.run.diverged_at_s:.3g} s" if d.run.diverged else "no",
-             f"{d.joints_better_than_printed} of {K}"] for d in f.designs]
-    md += ["", table(["design", "torque limit", "coupled margin cont. / sampled (1/s)", "effective gains r",
-                      "largest entry", "where it arises", "samples at the limit", "left the bounds",
-                      "joints better than the printed gains"], rows)]
+             f"{d.joints_better_than_printed} of {K}", f"{d.run.tv_tau_Nm:.3g} N m",
+             run_cell(hw_runs[d.name]) if d.name in hw_runs else "-"] for d in f.designs]
+    md += ["", "With exact joint angles (the paper's assumption), and in the last column with the joint angles "
+           f"measured by the hardware profile `{hw}` ([sensors.md](sensors.md): largest entry / samples at the limit "
+           "/ largest torque total variation; the verdict):", "",
+           table(["design", "torque limit", "coupled margin cont. / sampled (1/s)", "effective gains r",
+                  "largest entry", "where it arises", "samples at the limit", "left the bounds",
+                  "joints better than the printed gains", "torque total variation", f"under `{hw}`"], rows)]
     rows = []
     for d in f.designs:
         rows.append([f"{d.name} (this run)"] + _row_cells(d.run.table5_percent))
@@ -546,7 +554,8 @@ def render(ctx, runs: TrackingRuns) -> Section:
     Parameters
     ----------
     ctx : ReportContext
-        The configuration; not read here (`runs` carries all the section shows).
+        The configuration: its sensor study (:func:`udesmc.report.sensors.hardware_runs`) gives the designs'
+        runs under the hardware profile.
     runs : TrackingRuns
         From :func:`compute`.
 
@@ -573,8 +582,10 @@ def render(ctx, runs: TrackingRuns) -> Section:
         figures["sound_design_errors"] = best.study.plot_errors(f"Tracking errors of {f.best_design} "
                                                                 "(NOT the paper's gains or model)").figure
     md = ["The configuration's designs (" + ", ".join(f"`{n}`" for n in study.names) + ") on the full nonlinear "
-          "free-floating model, each with its own structure.", "", _scenario_table(runs)]
-    md += _table5(runs) + _measures(runs) + _ranking(runs) + _linear(runs) + _designs(runs)
+          "free-floating model, each with its own structure. Sensor assumption: every run of this section measures "
+          "the joint angles exactly (the paper's assumption), except the hardware-profile column of the designs "
+          "beyond the paper ([sensors.md](sensors.md) runs every design with encoders).", "", _scenario_table(runs)]
+    md += _table5(runs) + _measures(runs) + _ranking(runs) + _linear(runs) + _designs(runs, ctx.hardware_runs())
     data = {"scenario": display_source(runs.setup.scenario.source), "b": runs.setup.b, "findings": f.to_dict(),
             "summary": _summary(study),
             "table5_other_b": {"nominal_b": runs.other_b, "b": runs.study_other.setup.b,

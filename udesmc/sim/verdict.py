@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = ["Verdict", "judge", "judge_measures", "verdict_measures", "reference_torque", "reference_states",
-           "at_limit", "GROWTH_LIMIT", "CYCLE_SHARE", "CYCLE_TENTHS", "AT_LIMIT_SHARE", "TV_RATIO", "TV_FLOOR", "THRESHOLDS",
+           "at_limit", "REFERENCE_STRIDE", "ROW_MEASURES", "GROWTH_LIMIT", "CYCLE_SHARE", "CYCLE_TENTHS", "AT_LIMIT_SHARE", "TV_RATIO", "TV_FLOOR", "THRESHOLDS",
            "rule_text"]
 
 #: Stable: the last tenth's largest |e_i| at most this many times its largest before.
@@ -46,6 +46,8 @@ AT_LIMIT_SHARE = 0.25
 TV_RATIO = 20.0
 #: A joint's reference torque TV is taken at least this fraction of the largest joint's.
 TV_FLOOR = 0.1
+#: The reference torque's total variation is summed over every this-many samples (it is smooth between them).
+REFERENCE_STRIDE = 5
 #: The thresholds by name (what the report and the JSON state).
 THRESHOLDS = {"growth_limit": GROWTH_LIMIT, "cycle_share": CYCLE_SHARE, "cycle_tenths": CYCLE_TENTHS,
               "at_limit_share": AT_LIMIT_SHARE, "tv_ratio": TV_RATIO, "tv_floor": TV_FLOOR}
@@ -145,6 +147,10 @@ def reference_torque(setup, t) -> np.ndarray:
     return np.einsum("nij,nj->ni", robot.generalized_inertia(x[:, :N]), acc - g)
 
 
+#: The measures a campaign row keeps of a run (:func:`verdict_measures`), scalar each.
+ROW_MEASURES = ("end_error", "growth", "limit_tenths", "last_tenth_share", "at_limit_share", "tv_ratio")
+
+
 def verdict_measures(result, reference=None) -> dict:
     """The measures :func:`judge_measures` reads, of one run (what a campaign row keeps of it).
 
@@ -155,7 +161,7 @@ def verdict_measures(result, reference=None) -> dict:
         (torque limit, reference amplitudes, plant).
     reference : array_like (m, K), optional
         The reference torque at the run's torque samples (N m); default :func:`reference_torque` on the
-        run's setup.
+        run's setup at every :data:`REFERENCE_STRIDE`-th of them (and the last).
 
     Returns
     -------
@@ -179,9 +185,12 @@ def verdict_measures(result, reference=None) -> dict:
     tv = np.sum(np.abs(np.diff(tau, axis=0)), axis=0) if m > 1 else np.zeros(K)
     if reference is not None:
         ref = np.asarray(reference, dtype=float)[:m]
+    elif m:
+        at = np.unique(np.r_[np.arange(0, m, REFERENCE_STRIDE), m - 1])
+        ref = reference_torque(result.setup, np.asarray(result.t, dtype=float)[at])
     else:
-        ref = reference_torque(result.setup, result.t[:m]) if m else np.zeros((0, K))
-    tv_ref = np.sum(np.abs(np.diff(ref, axis=0)), axis=0) if m > 1 else np.zeros(K)
+        ref = np.zeros((0, K))
+    tv_ref = np.sum(np.abs(np.diff(ref, axis=0)), axis=0) if len(ref) > 1 else np.zeros(K)
     floor = np.maximum(tv_ref, TV_FLOOR * tv_ref.max()) if tv_ref.size and tv_ref.max() > 0 else np.ones(K)
     out.update(tv_tau=tv.tolist(), tv_reference=tv_ref.tolist(), tv_ratio=float(np.max(tv / floor)))
     n_s = m // 10

@@ -19,8 +19,9 @@ A chunk file is complete or absent (temporary file + ``os.replace``); files whos
 spec key do not match are ignored and their runs recomputed. One row per (run, design): ``run``,
 ``design``, ``seed``, the run's inputs (:func:`udesmc.config.dispersions.input_columns`), per joint
 j ``ratio_percent_j`` (Table 5, %), ``rms_j`` (rad), ``saturation_fraction_j``, then
-``base_attitude_max`` (rad), ``diverged``, ``diverged_at`` (s, NaN if not), ``t_end`` (s) and
-``message`` (the divergence message or "").
+``base_attitude_max`` (rad), ``diverged``, ``diverged_at`` (s, NaN if not), ``t_end`` (s),
+``message`` (the divergence message or ""), and the one verdict rule's measures
+(:data:`udesmc.sim.verdict.ROW_MEASURES`) with its ``stable`` and ``smooth``.
 """
 
 from __future__ import annotations
@@ -129,7 +130,8 @@ class CampaignSpec:
     format: int = FORMAT
 
     @classmethod
-    def create(cls, dispersions=None, designs=("smc-ude",), seed: int = 0, runs: int = 100) -> "CampaignSpec":
+    def create(cls, dispersions=None, designs=("smc-ude",), seed: int = 0, runs: int = 100,
+               sensors=None) -> "CampaignSpec":
         """A spec from a dispersion file (path, :class:`Dispersions` or None = the embedded default).
 
         The scenario, robot and gains files the dispersion file names (or the embedded defaults)
@@ -147,6 +149,9 @@ class CampaignSpec:
             The campaign seed K >= 0.
         runs : int
             Number of runs >= 1.
+        sensors : str, Path or SensorProfile, optional
+            A joint-sensor profile (:func:`udesmc.config.sensors.load_sensor_profile`) that replaces the
+            scenario's ``[sensors]`` table in the spec's scenario text; None: the scenario's own.
 
         Returns
         -------
@@ -190,6 +195,14 @@ class CampaignSpec:
                              ("gains", DEFAULT_GAINS_FILE)):
             texts[key], sources[key] = _file_text(getattr(disp, key), default)
             sources[key] = display_source(sources[key])      # the package's files by their place in it
+        if sensors is not None:
+            from ..config.scenario import scenario_to_toml
+            from ..config.sensors import load_sensor_profile
+
+            profile = load_sensor_profile(sensors)
+            sc = parse_scenario(tomllib.loads(texts["scenario"]), sources["scenario"])
+            texts["scenario"] = scenario_to_toml(profile.apply(sc))
+            sources["scenario"] += f" (joint angles measured by {profile.name})"
         spec = cls(dispersions=disp.text, designs=designs, seed=int(seed), runs=int(runs), version=code_version(),
                    design_file=design_to_toml(files) if files else "", sources=sources, **texts)
         cfg = _config(spec)
@@ -466,8 +479,9 @@ def run_row(result, setup) -> dict:
     """The metrics of one run (a :class:`~udesmc.sim.results.TrackingResult`) as row columns.
 
     Per joint j: ``ratio_percent_j`` (Table 5, %), ``rms_j`` (rad), ``saturation_fraction_j``; then
-    ``base_attitude_max`` (rad), ``diverged``, ``diverged_at`` (s, NaN if not), ``t_end`` (s), ``message``.
-    Over the samples the run reached (up to the divergence).
+    ``base_attitude_max`` (rad), ``diverged``, ``diverged_at`` (s, NaN if not), ``t_end`` (s), ``message``;
+    then the one verdict rule's measures (:data:`udesmc.sim.verdict.ROW_MEASURES`) and its ``stable`` and
+    ``smooth`` (:func:`udesmc.sim.verdict.judge_measures`). Over the samples the run reached (up to the divergence).
 
     Parameters
     ----------
@@ -484,6 +498,7 @@ def run_row(result, setup) -> dict:
         ``diverged_at`` is the last time reached (s) for a diverged run.
     """
     from ..sim.metrics import ratio_percent, rms, saturation_fraction
+    from ..sim.verdict import ROW_MEASURES, judge_measures, verdict_measures
 
     e = result.error
     K = e.shape[1]
@@ -496,6 +511,10 @@ def run_row(result, setup) -> dict:
     t_end = float(result.t[-1])
     row.update(base_attitude_max=float(np.max(np.abs(result.base_attitude))), diverged=result.diverged is not None,
                diverged_at=t_end if result.diverged else math.nan, t_end=t_end, message=result.diverged or "")
+    m = verdict_measures(result)
+    v = judge_measures(m)
+    row.update({k: float(m[k]) for k in ROW_MEASURES})
+    row.update(stable=bool(v.stable), smooth=bool(v.smooth))
     return row
 
 
@@ -571,6 +590,13 @@ def evaluate_chunk(spec: CampaignSpec, run_indices) -> list[dict]:
     return rows
 
 
+def _verdict_columns() -> tuple[str, ...]:
+    """The columns of the one verdict rule (rows of older code, e.g. an older pack, lack them)."""
+    from ..sim.verdict import ROW_MEASURES
+
+    return tuple(ROW_MEASURES) + ("stable", "smooth")
+
+
 def _columns(spec: CampaignSpec) -> list[tuple[str, str]]:
     cfg_struct = _config(spec).robot_params.structure
     K = sum(cfg_struct)
@@ -579,6 +605,7 @@ def _columns(spec: CampaignSpec) -> list[tuple[str, str]]:
     cols += [(f"{stem}_{j + 1}", "float64") for stem in METRICS for j in range(K)]
     cols += [("base_attitude_max", "float64"), ("diverged", "bool"), ("diverged_at", "float64"),
              ("t_end", "float64"), ("message", "string")]
+    cols += [(k, "bool" if k in ("stable", "smooth") else "float64") for k in _verdict_columns()]
     return cols
 
 
@@ -889,6 +916,8 @@ class CampaignPack:
             arrays, out = self._load(), {}
             for name, _ in _columns(self.spec()):
                 if name not in arrays:
+                    if name in _verdict_columns():
+                        continue                   # a pack of older code: its rows predate the verdict rule
                     raise ConfigError(str(self.root), name, None, "the pack lacks this column of its campaign")
                 out[name] = arrays[name]
             if len({len(v) for v in out.values()}) > 1:
@@ -1370,21 +1399,30 @@ class DesignSummary:
     runs : int
         Runs of this design in the store.
     stable : float
-        Fraction of runs that did not diverge (finite and inside the scenario's state bounds).
+        Fraction of runs stable by the one verdict rule (:mod:`udesmc.sim.verdict`: inside the bounds, error
+        settled, no saturated limit cycle), as ``udesmc simulate`` says; for rows of older code that lack
+        the rule's columns (`verdict_rule` False), the fraction that did not diverge.
     within_bounds : float
         Fraction stable with max |theta_0| <= the base-attitude limit and every joint's saturation
         fraction <= the saturation limit.
     success : float
-        Fraction within bounds whose worst joint's Table 5 ratio is <= the accuracy threshold.
+        Fraction within bounds, smooth by the verdict rule, whose worst joint's Table 5 ratio is <= the
+        accuracy threshold (without the rule's columns: within bounds and accurate).
     quantiles : dict
-        ``{metric: {"q": levels, "joint_j": values}}`` of the per-joint metrics over the stable runs,
-        plus ``base_attitude_max``.
+        ``{metric: {"q": levels, "joint_j": values}}`` of the per-joint metrics over the runs that did not
+        diverge, plus ``base_attitude_max``.
     worst : list of dict
         The runs with the largest worst-joint ratio (diverged first): run, worst_ratio_percent,
         diverged, diverged_at, and the dispersed inputs.
     drivers : list of dict
         Per dispersed input: Spearman's rank correlation ``rho`` with the worst-joint ratio (a
         diverged run ranks worst) and its p-value, largest |rho| first.
+    smooth : float
+        Fraction smooth by the verdict rule (NaN without its columns).
+    inside_bounds : float
+        Fraction that never left the scenario's state bounds.
+    verdict_rule : bool
+        Whether the rows carry the one verdict rule's columns (rows of older code do not).
     """
 
     design: str
@@ -1395,6 +1433,9 @@ class DesignSummary:
     quantiles: dict
     worst: list
     drivers: list
+    smooth: float = math.nan
+    inside_bounds: float = math.nan
+    verdict_rule: bool = True
 
     def to_dict(self) -> dict:
         """Plain-data form (JSON-ready).
@@ -1535,6 +1576,7 @@ def summary(store, *, accuracy_percent: float = 10.0, base_attitude_limit: float
     inputs = input_columns(structure)
     levels = [0.0, 0.05, 0.25, 0.5, 0.75, 0.95, 1.0]
     out, curves = {}, {}
+    judged = "stable" in cols and "smooth" in cols      # rows of older code lack the verdict rule's columns
     design_col = np.asarray(cols["design"], dtype=object)
     for name in spec.designs:
         sel = design_col == name
@@ -1543,17 +1585,18 @@ def summary(store, *, accuracy_percent: float = 10.0, base_attitude_limit: float
         ratio = np.stack([c[f"ratio_percent_{j + 1}"] for j in range(K)], axis=1) if n else np.zeros((0, K))
         satf = np.stack([c[f"saturation_fraction_{j + 1}"] for j in range(K)], axis=1) if n else np.zeros((0, K))
         div = c["diverged"].astype(bool)
-        stable = ~div
+        stable = c["stable"].astype(bool) if judged else ~div          # the one verdict rule, where the rows have it
+        smooth = c["smooth"].astype(bool) if judged else np.zeros(n, dtype=bool)
         bounded = stable & (c["base_attitude_max"] <= base_attitude_limit) & np.all(satf <= saturation_limit, axis=1)
         worst_ratio = np.where(div, np.inf, np.max(ratio, axis=1) if n else np.zeros(0))
-        accurate = bounded & (worst_ratio <= accuracy_percent)
-        curves[name] = np.where(stable[:, None], ratio, np.inf)
+        accurate = bounded & (worst_ratio <= accuracy_percent) & (smooth if judged else True)
+        curves[name] = np.where((~div)[:, None], ratio, np.inf)
         quant = {}
         for stem in METRICS:
-            m = np.stack([c[f"{stem}_{j + 1}"] for j in range(K)], axis=1)[stable] if n else np.zeros((0, K))
+            m = np.stack([c[f"{stem}_{j + 1}"] for j in range(K)], axis=1)[~div] if n else np.zeros((0, K))
             quant[stem] = {"q": levels, **{f"joint_{j + 1}": (np.quantile(m[:, j], levels).tolist() if len(m) else [])
                                            for j in range(K)}}
-        b = c["base_attitude_max"][stable] if n else np.zeros(0)
+        b = c["base_attitude_max"][~div] if n else np.zeros(0)
         quant["base_attitude_max"] = {"q": levels, "value": np.quantile(b, levels).tolist() if len(b) else []}
         varied = [k for k in inputs if n > 1 and np.ptp(c[k]) > 0]
         order = np.lexsort((c["run"], -np.nan_to_num(worst_ratio, nan=np.inf)))[:worst] if n else []
@@ -1569,7 +1612,9 @@ def summary(store, *, accuracy_percent: float = 10.0, base_attitude_limit: float
             drivers.sort(key=lambda d: -abs(d["rho"]) if math.isfinite(d["rho"]) else 0.0)
         frac = (lambda m: float(m.mean()) if n else math.nan)
         out[name] = DesignSummary(design=name, runs=n, stable=frac(stable), within_bounds=frac(bounded),
-                                  success=frac(accurate), quantiles=quant, worst=worst_rows, drivers=drivers)
+                                  success=frac(accurate), quantiles=quant, worst=worst_rows, drivers=drivers,
+                                  smooth=frac(smooth) if judged else math.nan, inside_bounds=frac(~div),
+                                  verdict_rule=judged)
     present = int(st.done(spec).sum())
     return CampaignSummary(store=str(st.root), runs=spec.runs, runs_present=present, seed=spec.seed,
                            thresholds={"accuracy_percent": accuracy_percent, "base_attitude_limit": base_attitude_limit,
