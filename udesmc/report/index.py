@@ -171,7 +171,14 @@ def render_index(ctx, sections, titles: dict, order) -> str:
                          [[f"`{n}`", num(camp.median_worst_percent[n], "{:.3g}") + " %",
                            num(camp.worst_q95_percent[n], "{:.3g}") + " %",
                            num(100 * camp.share_within[n].get("15", float("nan")), "{:.1f}") + " %",
-                           num(100 * camp.success[n], "{:.1f}") + " %"] for n in camp.success]), ""]
+                           num(100 * camp.success[n], "{:.1f}") + " %"] for n in camp.success]), "",
+                  "Each run measures its joint angles as its drawn scenario says (its `[sensors]` table and the "
+                  "dispersions' sensor quantities; exact without them). "
+                  + ("Success is judged by the one verdict rule (stable and smooth) besides the accuracy threshold."
+                     if camp.verdict_rule else
+                     "The campaign's rows predate the one verdict rule: its success counts runs that did not leave "
+                     "the bounds, not runs that `udesmc simulate` calls stable and smooth; run the campaign again to "
+                     "judge them by the rule."), ""]
     lines += ["## Sections", ""]
     lines += [f"- [{titles[name]}]({name}.md)" for name in order if name in titles]
     return "\n".join(lines) + "\n"

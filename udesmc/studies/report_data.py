@@ -1457,6 +1457,9 @@ class CampaignFindings(_Dict):
     share_within : dict
         {design: {threshold (%) as text: fraction of the runs whose worst joint's ratio is at most it}}, for
         the thresholds :data:`SHARE_THRESHOLDS` (a diverged run is above every threshold).
+    verdict_rule : bool
+        Whether the rows carry the one verdict rule (:mod:`udesmc.sim.verdict`); rows of older code do not, and
+        their "stable" is only "did not diverge".
     """
 
     success: dict
@@ -1465,6 +1468,7 @@ class CampaignFindings(_Dict):
     best_design: str | None
     worst_q95_percent: dict = dataclasses.field(default_factory=dict)
     share_within: dict = dataclasses.field(default_factory=dict)
+    verdict_rule: bool = True
 
 
 #: The thresholds (%) of :attr:`CampaignFindings.share_within`.
@@ -1493,7 +1497,8 @@ def campaign_findings(summary) -> CampaignFindings:
     ok = {n: v for n, v in success.items() if np.isfinite(v) and v > 0}
     best = max(ok, key=lambda n: ok[n]) if ok else None
     return CampaignFindings(success=success, median_worst_percent=med, top_driver=top, best_design=best,
-                            worst_q95_percent=q95, share_within=share)
+                            worst_q95_percent=q95, share_within=share,
+                            verdict_rule=all(d.verdict_rule for d in summary.designs.values()))
 
 
 # --- the design section ---------------------------------------------------------------------------------
