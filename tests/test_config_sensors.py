@@ -80,3 +80,17 @@ def test_simulate_under_several_profiles_json(capsys):
     out = capsys.readouterr().out
     assert "joint angles measured by encoder-17bit (131072 counts/rev)" in out
     assert "not measured exactly" in out
+
+
+def test_report_and_campaign_refuse_a_bad_profile_before_computing(tmp_path, capsys):
+    from udesmc.cli import main
+
+    bad = tmp_path / "bad.toml"
+    bad.write_text("counts_per_rev = -3\n")
+    assert main(["report", "--sensors", str(bad), "--out", str(tmp_path / "r")]) == 2
+    err = capsys.readouterr().err
+    assert "counts_per_rev" in err and "Traceback" not in err
+    assert not (tmp_path / "r").exists()
+    assert main(["campaign", "run", "--design", "smc", "--runs", "1", "--seed", "0", "--store",
+                 str(tmp_path / "s"), "--sensors", "nope"]) == 2
+    assert "nope" in capsys.readouterr().err and not (tmp_path / "s").exists()
