@@ -158,7 +158,19 @@ def test_validation_runs_unseen_plants_in_one_loop_as_each_alone(small):
                                    rtol=1e-12)
     assert v.worst_percent == pytest.approx(float(np.max(v.rows_percent)))
     assert v.worst_over_nominal == pytest.approx(v.worst_percent / v.nominal_percent)
-    assert v.holds == (v.diverged == 0 and v.worst_over_nominal <= 1.5)
+    assert v.holds == (v.failed == 0 and v.worst_over_nominal <= 1.5) and v.failed >= v.diverged
+    # the verdict of each run is the one rule's (udesmc.sim.verdict), as simulate says it
+    from udesmc.sim.verdict import judge
+
+    st = design_setup(start, drawn[1][1])
+    alone = run(st, [build_controller(start, st)], duration=0.3, keep_going=True,
+                estimator_torque=start.structure.estimator_torque)
+    first = judge(next(iter(alone.results.values())))
+    mine = []
+    from udesmc.studies.tune import run_on_plants
+
+    run_on_plants(start, drawn[1:2], 0.3, verdicts=mine)
+    assert (mine[0].stable, mine[0].smooth) == (first.stable, first.smooth)
     tight = validate(setup, start, plants=5, seed=77, duration=0.3, ratio_limit=0.5 * v.worst_over_nominal)
     assert not tight.holds
     with pytest.raises(ConfigError, match="validate"):

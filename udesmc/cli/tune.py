@@ -45,8 +45,8 @@ def register(sub) -> None:
                    help="state written after every generation; an existing one for the same problem is resumed")
     p.add_argument("--validate", type=int, default=0, metavar="N",
                    help="then run the tuned design on N plants drawn with --validate-seed, which the tuning never "
-                        "saw: it holds when none leaves the bounds and the worst entry stays within 1.5 times the "
-                        "scenario plant's (default 0: no validation)")
+                        "saw: it holds when every run passes the one verdict rule (stable and smooth) and the worst "
+                        "entry stays within 1.5 times the scenario plant's (default 0: no validation)")
     p.add_argument("--validate-seed", type=int, default=None,
                    help="seed of the validation plants (default --seed + 1000)")
     p.add_argument("--scheduler", metavar="ADDR", default=None,
@@ -179,8 +179,9 @@ def run(args) -> int:
         if check is not None:
             print(f"validation on {args.validate} plants drawn with seed {check.seed}: worst entry "
                   f"{check.worst_percent:.4g} % = {check.worst_over_nominal:.3g} x the scenario plant's "
-                  f"{check.nominal_percent:.4g} %, {check.diverged} left the bounds: "
-                  + ("holds" if check.holds else f"does not hold (limit {check.ratio_limit:g} x, none leaving)"))
+                  f"{check.nominal_percent:.4g} %, {check.diverged} left the bounds, {check.failed} fail the verdict "
+                  "rule: " + ("holds" if check.holds else f"does not hold (limit {check.ratio_limit:g} x, every run "
+                                                          "passing the verdict rule)"))
         print(f"with the joint angles measured by {hardware.label()}: {verdict.line()}")
     return 0
 

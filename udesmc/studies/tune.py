@@ -446,8 +446,11 @@ class Validation:
     diverged : int
         Drawn plants whose run left the bounds.
     holds : bool
-        No run left the bounds and worst_over_nominal <= `ratio_limit`.
+        Every drawn plant's run passes the one verdict rule (:mod:`udesmc.sim.verdict`: stable and smooth,
+        hence inside the bounds) and worst_over_nominal <= `ratio_limit`.
     ratio_limit : float
+    failed : int
+        Drawn plants whose run does not pass the verdict rule (those that left the bounds among them).
     """
 
     seed: int
@@ -458,6 +461,7 @@ class Validation:
     diverged: int
     holds: bool
     ratio_limit: float
+    failed: int = 0
 
     def to_dict(self) -> dict:
         """Plain-data form (JSON-ready).
@@ -468,11 +472,11 @@ class Validation:
         """
         return {"seed": self.seed, "plants": int(self.rows_percent.shape[0]), "nominal_percent": self.nominal_percent,
                 "worst_percent": self.worst_percent, "worst_over_nominal": self.worst_over_nominal,
-                "diverged": self.diverged, "holds": self.holds, "ratio_limit": self.ratio_limit,
+                "diverged": self.diverged, "failed": self.failed, "holds": self.holds, "ratio_limit": self.ratio_limit,
                 "rows_percent": np.where(np.isfinite(self.rows_percent), self.rows_percent, -1.0).tolist()}
 
 
-def run_on_plants(design: Design, plants, duration: float | None = None) -> np.ndarray:
+def run_on_plants(design: Design, plants, duration: float | None = None, verdicts: list | None = None) -> np.ndarray:
     """Table 5 row of `design` on each plant, the plants batched in one loop (:func:`udesmc.sim.engine.run`
     with ``plants``), as many loops as the compiled loop's plant limit needs.
 
@@ -483,6 +487,8 @@ def run_on_plants(design: Design, plants, duration: float | None = None) -> np.n
         From :func:`robust_plants`.
     duration : float, optional
         Shorter runs (s).
+    verdicts : list, optional
+        When given, each plant's :class:`udesmc.sim.verdict.Verdict` (the one verdict rule) is appended to it.
 
     Returns
     -------
@@ -505,6 +511,10 @@ def run_on_plants(design: Design, plants, duration: float | None = None) -> np.n
                     estimator_torque=st.estimator_torque, anti_windup=st.anti_windup)
         for c, s in zip(ctrls, own):
             r = study[c.name]
+            if verdicts is not None:
+                from ..sim.verdict import judge
+
+                verdicts.append(judge(r))
             rows.append(np.full(s.n_joints, np.inf) if r.diverged is not None
                         else np.asarray(r.metrics.ratio_percent, dtype=float))
     return np.array(rows, dtype=float)
@@ -542,14 +552,16 @@ def validate(setup, design: Design, plants: int = 50, seed: int = 1000, dispersi
     if isinstance(plants, bool) or int(plants) < 1:
         raise ConfigError("", "validate", plants, "give at least one plant")
     drawn = robust_plants(setup, int(plants), int(seed), dispersions)       # [scenario's plant] + drawn
-    R = run_on_plants(design, drawn, duration)
+    verdicts = []
+    R = run_on_plants(design, drawn, duration, verdicts=verdicts)
     nominal, others = float(np.max(R[0])), R[1:]
     worst = float(np.max(others))
     n_div = int(np.sum(~np.all(np.isfinite(others), axis=1)))
+    failed = int(sum(not v.passes for v in verdicts[1:]))
     ratio = worst / nominal if nominal > 0 else np.inf
     return Validation(seed=int(seed), nominal_percent=nominal, rows_percent=others, worst_percent=worst,
                       worst_over_nominal=float(ratio), diverged=n_div,
-                      holds=bool(n_div == 0 and ratio <= ratio_limit), ratio_limit=float(ratio_limit))
+                      holds=bool(failed == 0 and ratio <= ratio_limit), ratio_limit=float(ratio_limit), failed=failed)
 
 
 def constraint_angles(scenario) -> np.ndarray:
