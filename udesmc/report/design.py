@@ -313,8 +313,12 @@ def _label(f, name: str) -> str:
     return f"{name} (grid design)"
 
 
-def _scenario_part(f) -> list[str]:
+def _scenario_part(f, hardware=None) -> list[str]:
+    from ..config.sensors import HARDWARE_PROFILE
+    from .format import run_cell
     from .tracking import _against_limit, _bracket_rows, _row_cells
+
+    hw, hw_runs = hardware or (HARDWARE_PROFILE, {})
 
     K = len(next(iter(f.outcomes.values())).table5_percent)
     rows = [[_label(f, k)] + _row_cells(o.table5_percent) for k, o in f.outcomes.items()]
@@ -323,10 +327,14 @@ def _scenario_part(f) -> list[str]:
           "Table 5 (100 max|e_i| / A_i, %): the tuned design re-simulated here as `udesmc simulate --design` runs it; "
           "the configuration's SMC + UDE design and the grid designs are the tracking section's runs:", "",
           table(["design"] + [f"joint {i + 1}" for i in range(K)], rows), "",
+          f"With exact joint angles, and in the last column with the joint angles measured by the hardware profile "
+          f"`{hw}` ([sensors.md](sensors.md): largest entry / samples at the limit / largest torque total variation; "
+          "the verdict):", "",
           table(["design", "largest entry", "where it arises", "left the bounds", "samples with some torque at the "
-                 "limit"],
+                 "limit", "torque total variation", f"under `{hw}`"],
                 [[_label(f, k), f"{o.largest_percent:.3g} % (joint {o.largest_joint})", PHASE_TEXT[o.largest_phase],
-                  f"yes, at t = {o.diverged_at_s:.3g} s" if o.diverged else "no", f"{o.at_limit_fraction_percent:.1f} %"]
+                  f"yes, at t = {o.diverged_at_s:.3g} s" if o.diverged else "no", f"{o.at_limit_fraction_percent:.1f} %",
+                  f"{o.tv_tau_Nm:.3g} N m", run_cell(hw_runs[k]) if k in hw_runs else "-"]
                  for k, o in f.outcomes.items()]), ""]
     md += _against_limit(f, [(_label(f, k), o) for k, o in f.outcomes.items()])
     md += _per_joint_windows(f, K)
@@ -483,7 +491,11 @@ def _intro(f, rec, opts: str = "") -> list[str]:
     return md
 
 
-def _summary(shown) -> list[str]:
+def _summary(shown, hardware=None) -> list[str]:
+    from ..config.sensors import HARDWARE_PROFILE
+    from .format import run_cell
+
+    hw, hw_runs = hardware or (HARDWARE_PROFILE, {})
     rows = []
     for f, _ in shown:
         o = f.outcomes[f.roles["tuned"]]
@@ -494,14 +506,18 @@ def _summary(shown) -> list[str]:
                      + ("" if f.robust_within_bounds else " (some run left the bounds)"),
                      "-" if f.validation is None else num(f.validation["worst_percent"], "{:.3g}") + " %"
                      + (f" ({f.validation['diverged']} left the bounds)" if f.validation["diverged"] else ""),
-                     num(f.worst_margin_1_s, "{:.3g}")])
+                     num(f.worst_margin_1_s, "{:.3g}"), f"{o.tv_tau_Nm:.3g} N m",
+                     run_cell(hw_runs[f.name]) if f.name in hw_runs else "-"])
     factor = shown[0][0].bound_factor
     first = shown[0][0]
     unseen = ("worst on plants it never saw" if first.validation is None else
               f"worst on {first.validation['plants']} plants it never saw (seed {first.validation['seed']})")
-    md = [table(["tuned design", "structure", "largest entry on the scenario", "x the lower bound (whole run)",
+    md = ["Every number of this section measures the joint angles exactly (the paper's assumption), except the last "
+          f"column: the joint angles measured by the hardware profile `{hw}` ([sensors.md](sensors.md)).", "",
+          table(["tuned design", "structure", "largest entry on the scenario", "x the lower bound (whole run)",
                  f"within {factor:g} x", "x the optimal-control run", f"worst over the robust set (in-sample, "
-                 f"{len(first.plants)} plants)", unseen, "margin (1/s)"], rows), "",
+                 f"{len(first.plants)} plants)", unseen, "margin (1/s)", "torque total variation", f"under `{hw}`"],
+                rows), "",
           f"The lower bound: no controller with the scenario's torque limit does better, by "
           f"{bound_conditions(first.brackets['whole'].initial_state, first.brackets['whole'].window_s[0])}"
           if "whole" in first.brackets else "", "" if "whole" in first.brackets else None,
@@ -569,9 +585,9 @@ def _shaping_part(f) -> list[str]:
     return md
 
 
-def _one(f, tuned, nested: bool, opts: str = "") -> list[str]:
-    md = (_intro(f, tuned.record, opts) + _scenario_part(f) + _shaping_part(f) + _convergence_part(f) + _margin_part(f)
-          + _robust_part(f))
+def _one(f, tuned, nested: bool, opts: str = "", hardware=None) -> list[str]:
+    md = (_intro(f, tuned.record, opts) + _scenario_part(f, hardware) + _shaping_part(f) + _convergence_part(f)
+          + _margin_part(f) + _robust_part(f))
     return [("#" + ln) if nested and ln.startswith("## ") else ln for ln in md]
 
 
@@ -599,10 +615,11 @@ def render(ctx, res: DesignResult) -> Section:
     figures = {}
     if shown:
         nested = len(shown) > 1
-        md += _summary(shown)
+        hw = ctx.hardware_runs()
+        md += _summary(shown, hw)
         for i, (f, t) in enumerate(shown):
             key = "convergence" if i == 0 else f"convergence_{i + 1}"
-            body = _one(f, t, nested, ctx.command_options)
+            body = _one(f, t, nested, ctx.command_options, hw)
             body = [ln.replace(figure_ref(NAME, "convergence"), figure_ref(NAME, key)) for ln in body]
             md += ([f"## {f.name}", ""] if nested else []) + body
             fig = plot_history(np.array(f.history, dtype=float).reshape(-1, 2), f.start_value, f.objective,

@@ -16,7 +16,7 @@ ACHIEVABLE_TEXT = ("an open-loop optimal torque on the exactly known plant, re-s
                    "controller")
 
 __all__ = ["PHASE_TEXT", "num", "per_joint", "table", "z", "zs", "joints_list", "pct", "LOWER_BOUND_TEXT",
-           "ACHIEVABLE_TEXT", "bound_conditions", "within", "with_options"]
+           "ACHIEVABLE_TEXT", "bound_conditions", "within", "with_options", "run_cell"]
 
 
 def bound_conditions(initial_state: str, t0: float) -> str:
@@ -213,3 +213,23 @@ def with_options(text: str, options: str) -> str:
     if not options:
         return text
     return re.sub(r"`udesmc ([a-z][a-z0-9-]*)(?![a-z0-9-]* --params)", lambda m: f"`udesmc {m.group(1)}{options}", text)
+
+
+def run_cell(r) -> str:
+    """One design's run under one profile in a table cell: largest entry / samples at the limit / torque TV; verdict.
+
+    Parameters
+    ----------
+    r : udesmc.studies.sensors.ProfileRun
+
+    Returns
+    -------
+    str
+    """
+    v = r.verdict
+    word = "passes" if v.passes else (v.status if not v.stable else "not smooth")
+    if v.stable and not v.smooth:
+        word = "stable, not smooth"
+    tv = r.tv_max_Nm
+    tv_text = f"{tv / 1e3:.3g} kN m" if tv >= 1e3 else f"{tv:.3g} N m"
+    return f"{r.largest_percent:.3g} % / {100 * r.at_limit_share:.0f} % / {tv_text}; {word}"

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .format import ACHIEVABLE_TEXT, PHASE_TEXT, bound_conditions, num, table
+from .format import ACHIEVABLE_TEXT, PHASE_TEXT, bound_conditions, num, run_cell, table
 from .writer import figure_ref
 
 __all__ = ["render_index"]
@@ -28,6 +28,50 @@ def _designs_cell(ctx) -> str:
     if not set(ctx.sections) - {"model"}:
         return "-"
     return ", ".join(f"`{d.name}`" for d in ctx.designs)
+
+
+def _hardware_run(sens, name: str):
+    """The sensor study's run of design `name` under the hardware profile, or None."""
+    if sens is None:
+        return None
+    d = next((x for x in sens.designs if x.name == name), None)
+    return None if d is None else d.runs[sens.hardware]
+
+
+def _under_hardware(sens, kind, t) -> list:
+    """The grid design's row under the hardware profile (the sensor study names it after its design file)."""
+    if sens is None or not kind:
+        return []
+    r = _hardware_run(sens, Path(t.design_files[kind]).stem)
+    return [] if r is None else [[f"under `{sens.hardware}`", run_cell(r)]]
+
+
+def _recommendation(sens) -> list:
+    """The design to use under the hardware profile, or that none passes, with every design's numbers."""
+    hw = sens.hardware
+    rec = sens.recommended()
+    out = [f"## The design that works (joint angles measured by `{hw}`)", ""]
+    if rec is None:
+        out.append(f"**No design passes the verdict rule under `{hw}`.** Each design's run under it (largest Table 5 "
+                   "entry / samples with some torque at the limit / largest torque total variation; verdict):")
+    else:
+        r = rec.runs[hw]
+        out.append(f"Use **{rec.name}** ({rec.role}): under `{hw}` its largest Table 5 entry is "
+                   f"{r.largest_percent:.3g} % (joint {r.largest_joint}), some torque at the limit in "
+                   f"{100 * r.at_limit_share:.1f} % of the samples, torque total variation "
+                   f"{r.verdict.measures['tv_ratio']:.3g} x the reference torque's"
+                   + (" (it takes the true joint rates: it needs a rate sensor)" if rec.kind == "smc" else "")
+                   + ". Every design under it (largest entry / samples at the limit / largest torque total "
+                   "variation; verdict):")
+    rows = []
+    for d in sens.designs:
+        v = d.runs[hw].verdict
+        rows.append([d.name, d.role, run_cell(d.runs[hw]), "; ".join(v.reasons) or "-",
+                     "**flagged**" if d.runs[hw].flagged else "no"])
+    out += ["", table(["design", "from", f"under `{hw}`", "why it fails", "torque noise flagged"], rows),
+            "Every design under every profile, the verdict rule's thresholds and the noise amplification: "
+            "[sensors.md](sensors.md).", ""]
+    return out
 
 
 def render_index(ctx, sections, titles: dict, order) -> str:
@@ -61,13 +105,21 @@ def render_index(ctx, sections, titles: dict, order) -> str:
         lines += (["The robot is not the paper's: the report's " + derived + " are the ones "
                    "`udesmc.studies.defaults.derived_configuration` derives for it (`udesmc init` writes them).", ""]
                   if derived else ["The robot is not the paper's; its scenario and designs are the files given.", ""])
-    lines += ["## What the report found", "", _claims_table(cl)]
+    sens = found.get("sensors")
+    hw = None if sens is None else sens.hardware
+    lines += ["Sensor assumption: the paper's claims, Table 5 and every section but the sensors section use exact "
+              "joint angles (the paper's assumption)"
+              + (f"; the design to use is chosen under the hardware profile `{hw}` ([sensors.md](sensors.md))."
+                 if hw else "."), ""]
+    lines += ["## What the report found (exact joint angles)", "", _claims_table(cl)]
+    if sens is not None:
+        lines += _recommendation(sens)
     t = found.get("tracking")
     if t is not None:
         if not t.paper_configuration:
             lines.append(f"Table 5's values are not compared: {t.not_comparable_reason}.")
             lines.append("")
-        lines += ["## The design that works", ""]
+        lines += ["## The grid design (exact joint angles, the paper's assumption)", ""]
         if t.best_design is None:
             lines.append("No design beyond the paper stayed within the bounds on this configuration.")
         else:
@@ -90,7 +142,9 @@ def render_index(ctx, sections, titles: dict, order) -> str:
                  f"{t.bound.achievable_percent:.2f} %" if t.bound.achievable_percent is not None
                  else t.bound.missing_reason],
                 ["left the bounds", "yes" if o.diverged else "no"],
-                ["samples with some torque at the limit", f"{o.at_limit_fraction_percent:.1f} %"]]),
+                ["samples with some torque at the limit", f"{o.at_limit_fraction_percent:.1f} %"],
+                ["largest torque total variation", f"{o.tv_tau_Nm:.3g} N m"]]
+                + _under_hardware(sens, kind, t)),
                 f"![errors of {d.name}]({figure_ref('tracking', 'sound_design_errors')})", "",
                 "Details: [tracking.md](tracking.md#designs-beyond-the-paper-on-the-same-scenario-not-the-papers-gains-"
                 "not-its-nominal-model).", ""]
@@ -99,7 +153,8 @@ def render_index(ctx, sections, titles: dict, order) -> str:
         lines += ["## The tuned designs" if len(shown) > 1 else "## The tuned design", ""]
     for d in shown:
         o = d.outcomes[d.roles["tuned"]]
-        lines += [f"`udesmc tune` from `{d.start_name}`"
+        hw_run = _hardware_run(sens, d.name)
+        lines += [f"`udesmc tune` from `{d.start_name}` (exact joint angles)"
                   + (f" ({d.structure})" if d.structure else "")
                   + ("" if d.shaped is None else ", beyond the paper: tracking shaped references (a centred moving "
                                                  f"average of {d.shaped[0]:g} s over the whole trajectory, blended in "
@@ -115,8 +170,9 @@ def render_index(ctx, sections, titles: dict, order) -> str:
                      f", over {d.validation['plants']} plants it never saw (seed {d.validation['seed']}) "
                      f"{num(d.validation['worst_percent'], '{:.3g}')} %"
                      + (f" ({d.validation['diverged']} leaving the bounds)" if d.validation["diverged"] else ""))
-                  + "; coupled-loop margin " + num(d.worst_margin_1_s, "{:.3g}") + " 1/s on every plant. Details: "
-                  "[design.md](design.md).", ""]
+                  + "; coupled-loop margin " + num(d.worst_margin_1_s, "{:.3g}") + " 1/s on every plant"
+                  + ("" if hw_run is None else f"; under `{hw}`: {run_cell(hw_run)}")
+                  + ". Details: [design.md](design.md).", ""]
     camp = found.get("campaign")
     if camp is not None and camp.share_within:
         lines += ["## Over dispersed plants", "",
@@ -126,7 +182,14 @@ def render_index(ctx, sections, titles: dict, order) -> str:
                          [[f"`{n}`", num(camp.median_worst_percent[n], "{:.3g}") + " %",
                            num(camp.worst_q95_percent[n], "{:.3g}") + " %",
                            num(100 * camp.share_within[n].get("15", float("nan")), "{:.1f}") + " %",
-                           num(100 * camp.success[n], "{:.1f}") + " %"] for n in camp.success]), ""]
+                           num(100 * camp.success[n], "{:.1f}") + " %"] for n in camp.success]), "",
+                  "Each run measures its joint angles as its drawn scenario says (its `[sensors]` table and the "
+                  "dispersions' sensor quantities; exact without them). "
+                  + ("Success is judged by the one verdict rule (stable and smooth) besides the accuracy threshold."
+                     if camp.verdict_rule else
+                     "The campaign's rows predate the one verdict rule: its success counts runs that did not leave "
+                     "the bounds, not runs that `udesmc simulate` calls stable and smooth; run the campaign again to "
+                     "judge them by the rule."), ""]
     lines += ["## Sections", ""]
     lines += [f"- [{titles[name]}]({name}.md)" for name in order if name in titles]
     return "\n".join(lines) + "\n"

@@ -1498,6 +1498,9 @@ class CampaignFindings(_Dict):
         the thresholds :data:`SHARE_THRESHOLDS` (a diverged run is above every threshold).
     best_tied : tuple
         Every design that shares the best success rate (`best_design` first); more than one is a tie.
+    verdict_rule : bool
+        Whether the rows carry the one verdict rule (:mod:`udesmc.sim.verdict`); rows of older code do not, and
+        their "stable" is only "did not diverge".
     """
 
     success: dict
@@ -1507,6 +1510,7 @@ class CampaignFindings(_Dict):
     worst_q95_percent: dict = dataclasses.field(default_factory=dict)
     share_within: dict = dataclasses.field(default_factory=dict)
     best_tied: tuple = ()
+    verdict_rule: bool = True
 
 
 #: The thresholds (%) of :attr:`CampaignFindings.share_within`.
@@ -1536,7 +1540,8 @@ def campaign_findings(summary) -> CampaignFindings:
     best = max(ok, key=lambda n: ok[n]) if ok else None
     tied = tuple(n for n, v in ok.items() if v == ok[best]) if best is not None else ()
     return CampaignFindings(success=success, median_worst_percent=med, top_driver=top, best_design=best,
-                            worst_q95_percent=q95, share_within=share, best_tied=tied)
+                            worst_q95_percent=q95, share_within=share, best_tied=tied,
+                            verdict_rule=all(d.verdict_rule for d in summary.designs.values()))
 
 
 # --- the design section ---------------------------------------------------------------------------------
