@@ -97,9 +97,13 @@ def _bad_chunk_is_skipped_then_moved_aside_and_recomputed(camp, store: Path, lo:
         got = read_rows(store)
     assert list(zip(got.column("run").to_pylist(), got.column("design").to_pylist())) == \
         [(i, d) for i in range(RUNS) if not lo <= i < hi for d in DESIGNS]          # the others, each once
-    with pytest.warns(CampaignStoreWarning):
-        assert main(["campaign", "rerun", "--store", str(store), "--run", "0", "--design", "smc", "--json"]) == 0
-    assert json.loads(capsys.readouterr().out)["identical_to_store"] is True
+    capsys.readouterr()
+    assert main(["campaign", "rerun", "--store", str(store), "--run", "0", "--design", "smc", "--json"]) == 0
+    cap = capsys.readouterr()
+    assert json.loads(cap.out)["identical_to_store"] is True
+    # the command line gives the warning as one line of its own
+    said = [line for line in cap.err.splitlines() if name in line]
+    assert len(said) == 1 and said[0].startswith("udesmc: warning: ") and reason in said[0], cap.err
     with pytest.warns(CampaignStoreWarning, match=re.escape(f"{name} moved to {QUARANTINE_DIR}/{name}.bad: {reason}")):
         res = run_campaign(spec, store, in_process=True, chunk_size=2)
     assert res.resumed_runs == RUNS - 2 and res.computed_runs == 2

@@ -154,7 +154,8 @@ def test_simulate_with_the_reports_design_file_reproduces_its_run(kind, reports)
 
 
 #: Commands a report mentions as names of what made it, not as something to run.
-_MENTIONS = ("`udesmc report`", "`udesmc init`", "`udesmc tune`", "`udesmc simulate --design`", "`udesmc campaign run`")
+_MENTIONS = ("`udesmc report`", "`udesmc init`", "`udesmc tune`", "`udesmc simulate`", "`udesmc simulate --design`",
+             "`udesmc campaign run`")
 
 
 @pytest.mark.parametrize("name", list(STRUCTURES))
