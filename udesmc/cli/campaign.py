@@ -222,7 +222,7 @@ def _summary(args) -> int:
               f"success {100 * d.success:.1f} %")
         q = d.quantiles["ratio_percent"]
         if q["joint_1"]:
-            print("Table 5 ratio (%) quantiles over the stable runs")
+            print("Table 5 ratio (%) quantiles over the runs that stayed inside the bounds")
             print_table(["quantile"] + [f"joint {j}" for j in range(1, len(q))],
                         [[f"q{lv:g}"] + [q[f"joint_{j}"][i] for j in range(1, len(q))] for i, lv in enumerate(q["q"])])
         if d.worst:

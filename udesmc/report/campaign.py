@@ -303,7 +303,7 @@ def render(ctx, res: CampaignResult) -> Section:
         q = d.quantiles["ratio_percent"]
         K = len(q) - 1
         if q.get("joint_1"):
-            md += ["Table 5 ratio (%) over the stable runs:", "",
+            md += ["Table 5 ratio (%) over the runs that stayed inside the bounds:", "",
                    table(["quantile"] + [f"joint {j}" for j in range(1, K + 1)],
                          [[f"q{lv:g}"] + [f"{q[f'joint_{j}'][i]:.3g}" for j in range(1, K + 1)]
                           for i, lv in enumerate(q["q"])]), ""]

@@ -111,9 +111,9 @@ def render_index(ctx, sections, titles: dict, order) -> str:
               "joint angles (the paper's assumption)"
               + (f"; the design to use is chosen under the hardware profile `{hw}` ([sensors.md](sensors.md))."
                  if hw else "."), ""]
-    lines += ["## What the report found (exact joint angles)", "", _claims_table(cl)]
-    if sens is not None:
+    if sens is not None:                 # the answer first: which design to use, and why each other one fails
         lines += _recommendation(sens)
+    lines += ["## What the report found (exact joint angles)", "", _claims_table(cl)]
     t = found.get("tracking")
     if t is not None:
         if not t.paper_configuration:

@@ -193,7 +193,9 @@ def _designs(study, f) -> list[str]:
            f"loop, nominal and +20 % robot, continuous and sampled at {f.sample_time_ms:g} ms, left of -{found[0][1].required_margin:g}"
            " 1/s; the one with the smallest predicted steady-state error of the sampled loop is kept. Predicted errors "
            "leave out the transients (start, stop), saturation and the nonlinear terms: the tracking section runs "
-           "the designs on the full model.", ""]
+           "the designs on the full model. Which design to use is chosen apart from these candidates: on the full "
+           "model, under the hardware sensor profile, by the one verdict rule (index.md's first section); a "
+           "candidate here can fail there (the linear view sees neither the torque limit nor the encoder).", ""]
     rows = [
         ["candidates / passed"] + [f"{d.candidates} / {d.passed}" for _, d in found],
         ["nominal model"] + [per_joint(d.b, "{:.4g}") if d.H0 is None else "H0 = mean H* (full matrix)" for _, d in found],
