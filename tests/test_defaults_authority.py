@@ -115,3 +115,24 @@ def test_held_error_is_the_closed_form(tri_runs):
     old_final = np.abs(np.asarray(study[old.name].error, dtype=float)[-1])[j]
     assert np.all(new_final < old_final / 3), (new_final, old_final)
     assert math.isfinite(float(np.max(new_final)))
+
+
+def test_the_derived_configuration_has_a_design_that_holds_under_the_encoder(tri_runs, tmp_path):
+    """On this robot (whose derived SMC could not hold the load before the authority check) the design to use under
+    the hardware profile is one of the derived designs, and it passes the one verdict rule."""
+    from udesmc.model import load
+    from udesmc.sim.scenario import prepare
+    from udesmc.studies.sensors import sensor_study
+
+    scenario, smc, old, _ = tri_runs
+    p = tmp_path / "tri.toml"
+    p.write_text(TRI)
+    robot = load(str(p))
+    from udesmc.studies.defaults import derived_configuration
+    _, designs = derived_configuration(robot)
+    st = sensor_study(prepare(scenario, robot), [*designs, old])
+    rec = st.recommended()
+    assert rec is not None and rec.name in {d.name for d in designs} and rec.passes(st.hardware)
+    runs = {d.name: d.runs[st.hardware] for d in st.designs}
+    assert runs[smc.name].verdict.passes
+    assert runs[smc.name].largest_percent < runs[old.name].largest_percent / 3

@@ -215,3 +215,27 @@ def test_every_claims_number_stands_in_the_section_it_links_to(name, reports):
 
 def test_the_committed_reports_claims_land_on_their_numbers():
     assert _claims_land(Path(__file__).resolve().parents[1] / "reports") >= 6
+
+
+@pytest.mark.parametrize("name", list(STRUCTURES))
+def test_the_report_opens_with_the_design_to_use(name, reports):
+    """index.md's first section names the design that passes the one verdict rule under the hardware profile (or
+    says none does), and gives every other design with why it fails, as sensors.json judged them."""
+    folder = reports[name][2]
+    index = (folder / "index.md").read_text(encoding="utf-8")
+    heads = [line for line in index.splitlines() if line.startswith("## ")]
+    assert heads[0].startswith("## The design that works"), heads
+    doc = json.loads((folder / "sensors.json").read_text(encoding="utf-8"))
+    hw = doc["hardware"]
+    passing = [d["name"] for d in doc["designs"] if d["runs"][hw]["verdict"]["passes"]]
+    first = index.split("## ", 2)[1]
+    if passing:
+        chosen = re.search(r"Use \*\*([^*]+)\*\*", first).group(1)
+        assert chosen in passing, (chosen, passing)
+    else:
+        assert "No design passes the verdict rule" in first
+    assert doc["recommended"] == (re.search(r"Use \*\*([^*]+)\*\*", first).group(1) if passing else None)
+    for d in doc["designs"]:
+        row = next(line for line in first.splitlines() if line.startswith(f"| {d['name']} |"))
+        why = row.split("|")[4].strip()
+        assert (why == "-") == d["runs"][hw]["verdict"]["passes"], row
