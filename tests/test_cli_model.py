@@ -94,7 +94,8 @@ def test_console_script_and_module_agree():
     assert outs[0] == outs[1]
 
 
-def test_readme_examples_run():
-    """The README's Python examples are doctests."""
-    result = doctest.testfile(str(ROOT / "README.md"), module_relative=False, optionflags=doctest.ELLIPSIS)
-    assert result.attempted >= 3 and result.failed == 0
+def test_guide_examples_run():
+    """The Python examples of the guide's "how it works inside" page are doctests."""
+    result = doctest.testfile(str(ROOT / "docs" / "guide" / "internals.rst"), module_relative=False,
+                              optionflags=doctest.ELLIPSIS)
+    assert result.attempted >= 10 and result.failed == 0
