@@ -204,12 +204,12 @@ def test_a_folder_others_can_write_is_refused(tmp_path, mode):
     with pytest.raises(ConfigError) as info:
         check_private_folder(folder, "the cache folder")
     msg = str(info.value)
-    assert str(folder) in msg and oct(mode) in msg and "others" in msg and "\n" not in msg
+    assert str(folder) in msg and f"mode {mode:04o}" in msg and "writable by" in msg and "\n" not in msg
     assert ("a folder of your own" if mode & 0o1000 else f"chmod go-w {folder}") in msg
     compute, calls = _counting([1.0])
     cached("kind", "key", compute, folder=tmp_path / "own")       # a private one works
     os.chmod(tmp_path / "own", mode)
-    with pytest.raises(ConfigError, match="writable by others"):
+    with pytest.raises(ConfigError, match="writable by (every user|its group)"):
         cached("kind", "key", compute, folder=tmp_path / "own")
     assert len(calls) == 1
 
@@ -220,10 +220,10 @@ def test_the_cache_folder_is_refused_by_the_command_line_and_the_kernel(tmp_path
     folder = tmp_path / "shared"
     folder.mkdir()
     os.chmod(folder, 0o777)
-    with pytest.raises(ConfigError, match="writable by others"):
+    with pytest.raises(ConfigError, match="writable by every user"):
         load_kernel((1,), folder)
     r = _cli("model", env=_env(UDESMC_CACHE_DIR=str(folder)))
-    assert r.returncode == 2 and f"{folder}: the cache folder is writable by others" in _one_error_line(r.stderr)
+    assert r.returncode == 2 and f"{folder}: the cache folder is writable by every user" in _one_error_line(r.stderr)
 
 
 def test_a_created_cache_folder_is_private_whatever_the_umask(tmp_path):

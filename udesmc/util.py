@@ -241,7 +241,7 @@ def readable_scale(axis, values, *, decade: float = 10.0) -> str:
 def others_can_write(path: str | Path) -> str | None:
     """Why a user other than this process's can write `path` (a file or folder), or None if none can.
 
-    Another user can write it when it is owned by another user (who can change its mode), when
+    Another user can write it when it is owned by another user but root (who can change its mode), when
     its mode lets every user write it (o+w), or when it lets its group write it (g+w) and that group
     holds a user other than this one (a private group of one user, common with umask 002, is not
     another user). What the caller refuses it for (a campaign store, a cache folder) is theirs to say.
@@ -280,7 +280,7 @@ def others_can_write(path: str | Path) -> str | None:
     st = os.stat(path)
     mode = stat.S_IMODE(st.st_mode)
     me = os.geteuid()
-    if st.st_uid != me:
+    if st.st_uid not in (me, 0):                   # root can write anything anyway: owning is no more
         try:
             owner = pwd.getpwuid(st.st_uid).pw_name
         except KeyError:

@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import ConfigError
+from ..util import others_can_write
 
 __all__ = ["Table", "read_toml", "read_input", "data_path", "file_error", "check_private_folder", "MAX_INPUT_BYTES"]
 
@@ -525,25 +526,13 @@ class Table:
         return [Table(t, self.source, f"{self.key(name)}[{i}]") for i, t in enumerate(v)]
 
 
-def _private_group(gid: int, owner: int) -> bool:
-    """Whether group `gid` is the owner's own (user private group): named as the owner, no other member."""
-    import grp
-    import pwd
-
-    try:
-        g, user = grp.getgrgid(gid), pwd.getpwuid(owner)
-    except KeyError:
-        return False
-    return g.gr_name == user.pw_name and set(g.gr_mem) <= {user.pw_name}
-
-
 def check_private_folder(path: str | Path, what: str) -> None:
     """Refuse a folder whose content another user could write (a cache, a campaign store) before reading it.
 
-    The rule: the folder must be owned by the current user (or by root), and neither group- nor other-writable,
-    whatever its sticky bit (in a sticky folder another user cannot replace an entry, but can create one first).
-    A group-writable folder passes only when its group is the owner's own private group (the group named as the
-    owner, with no other member), as ``umask 002`` systems create them. A folder that does not exist passes.
+    The rule is :func:`udesmc.util.others_can_write`'s (the campaign store's too): the folder must be owned by the
+    current user (or by root), not writable by every user whatever its sticky bit (in a sticky folder another user
+    cannot replace an entry, but can create one first), and group-writable only when its group holds no other user
+    (a private group, as ``umask 002`` systems create them). A folder that does not exist passes.
 
     Parameters
     ----------
@@ -567,10 +556,9 @@ def check_private_folder(path: str | Path, what: str) -> None:
     >>> check_private_folder(tmp.name, "the cache folder")
     Traceback (most recent call last):
     ...
-    udesmc.errors.ConfigError: ...: the cache folder is writable by others (mode 0o777); make it private: chmod go-w ...
+    udesmc.errors.ConfigError: ...: the cache folder is writable by every user (mode 0777); make it private: chmod go-w ...
     >>> tmp.cleanup()
     """
-    import os
     import stat
 
     path = Path(path)
@@ -580,16 +568,8 @@ def check_private_folder(path: str | Path, what: str) -> None:
         return
     except OSError as exc:
         raise file_error(str(path), f"cannot check {what} ({exc.strerror})") from None
-    me = os.geteuid()
-    if st.st_uid not in (me, 0):
-        raise file_error(str(path), f"{what} belongs to another user (uid {st.st_uid}); use a folder of your own")
-    writers = []
-    if st.st_mode & stat.S_IWGRP and not _private_group(st.st_gid, st.st_uid):
-        writers.append("group")
-    if st.st_mode & stat.S_IWOTH:
-        writers.append("others")
-    if writers:
+    why = others_can_write(path)                  # the one judgement (udesmc.util), shared with the campaign store
+    if why is not None:
         fix = ("choose a folder of your own (a sticky folder such as /tmp is shared on purpose)"
-               if st.st_mode & stat.S_ISVTX else f"make it private: chmod go-w {path}")
-        raise file_error(str(path), f"{what} is writable by {' and '.join(writers)} (mode {oct(st.st_mode & 0o7777)}); "
-                                    f"{fix}")
+               if st.st_mode & stat.S_ISVTX or why.startswith("owned") else f"make it private: chmod go-w {path}")
+        raise file_error(str(path), f"{what} is {why}; {fix}")
