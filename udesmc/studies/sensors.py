@@ -263,8 +263,11 @@ class SensorStudy:
                     "predicted_rms_Nm": [None if not math.isfinite(x) else x for x in r.predicted_rms.tolist()],
                     "flagged": r.flagged}
 
+        from ..model.summary import display_source
+
         rec = self.recommended()
-        return {"profiles": [p.to_dict() for p in self.profiles], "hardware": self.hardware,
+        profiles = [p.to_dict() | {"source": display_source(str(p.source))} for p in self.profiles]   # as reports name files
+        return {"profiles": profiles, "hardware": self.hardware,
                 "recommended": None if rec is None else rec.name,
                 "tracking_window_s": list(self.tracking_window_s), "torque_limit": self.torque_limit,
                 "sample_time": self.sample_time, "thresholds": self.thresholds,
