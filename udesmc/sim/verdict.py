@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = ["Verdict", "judge", "judge_measures", "verdict_measures", "reference_torque", "reference_states",
-           "at_limit", "REFERENCE_STRIDE", "ROW_MEASURES", "GROWTH_LIMIT", "CYCLE_SHARE", "CYCLE_TENTHS", "AT_LIMIT_SHARE", "TV_RATIO", "TV_FLOOR", "THRESHOLDS",
+           "at_limit", "reference_at", "REFERENCE_STRIDE", "ROW_MEASURES", "GROWTH_LIMIT", "CYCLE_SHARE", "CYCLE_TENTHS", "AT_LIMIT_SHARE", "TV_RATIO", "TV_FLOOR", "THRESHOLDS",
            "rule_text"]
 
 #: Stable: the last tenth's largest |e_i| at most this many times its largest before.
@@ -147,6 +147,29 @@ def reference_torque(setup, t) -> np.ndarray:
     return np.einsum("nij,nj->ni", robot.generalized_inertia(x[:, :N]), acc - g)
 
 
+def reference_at(result) -> np.ndarray:
+    """:func:`reference_torque` of a run at the samples :func:`verdict_measures` takes it at: every
+    :data:`REFERENCE_STRIDE`-th of the run's torque samples, and the last (N m).
+
+    Runs of one plant and scenario that reached as many samples share it (a campaign's designs of one
+    run), so a caller may compute it once for them and give it to :func:`verdict_measures`.
+
+    Parameters
+    ----------
+    result : TrackingResult
+        Its torque samples, times (s) and setup.
+
+    Returns
+    -------
+    ndarray (s, K)
+    """
+    m = len(result.tau)
+    if not m:
+        return np.zeros((0, result.error.shape[1]))
+    at = np.unique(np.r_[np.arange(0, m, REFERENCE_STRIDE), m - 1])
+    return reference_torque(result.setup, np.asarray(result.t, dtype=float)[at])
+
+
 #: The measures a campaign row keeps of a run (:func:`verdict_measures`), scalar each.
 ROW_MEASURES = ("end_error", "growth", "limit_tenths", "last_tenth_share", "at_limit_share", "tv_ratio")
 
@@ -159,9 +182,9 @@ def verdict_measures(result, reference=None) -> dict:
     result : TrackingResult
         Its applied torques ``tau`` (m, K) (N m), errors (rad), times (s), divergence message and setup
         (torque limit, reference amplitudes, plant).
-    reference : array_like (m, K), optional
-        The reference torque at the run's torque samples (N m); default :func:`reference_torque` on the
-        run's setup at every :data:`REFERENCE_STRIDE`-th of them (and the last).
+    reference : array_like (s, K), optional
+        The reference torque at the samples its total variation is taken over (N m; at most the run's
+        torque samples are used); default :func:`reference_at`.
 
     Returns
     -------
@@ -183,13 +206,7 @@ def verdict_measures(result, reference=None) -> dict:
     out = {"diverged": result.diverged is not None, "diverged_at": float(result.t[-1]) if result.diverged else None,
            "at_limit_share": float(hit.any(axis=1).mean()) if m else 0.0}
     tv = np.sum(np.abs(np.diff(tau, axis=0)), axis=0) if m > 1 else np.zeros(K)
-    if reference is not None:
-        ref = np.asarray(reference, dtype=float)[:m]
-    elif m:
-        at = np.unique(np.r_[np.arange(0, m, REFERENCE_STRIDE), m - 1])
-        ref = reference_torque(result.setup, np.asarray(result.t, dtype=float)[at])
-    else:
-        ref = np.zeros((0, K))
+    ref = reference_at(result) if reference is None else np.asarray(reference, dtype=float)[:m]
     tv_ref = np.sum(np.abs(np.diff(ref, axis=0)), axis=0) if len(ref) > 1 else np.zeros(K)
     floor = np.maximum(tv_ref, TV_FLOOR * tv_ref.max()) if tv_ref.size and tv_ref.max() > 0 else np.ones(K)
     out.update(tv_tau=tv.tolist(), tv_reference=tv_ref.tolist(), tv_ratio=float(np.max(tv / floor)))

@@ -493,7 +493,7 @@ def _context(spec: CampaignSpec) -> _Context:
     return ctx
 
 
-def run_row(result, setup) -> dict:
+def run_row(result, setup, reference=None) -> dict:
     """The metrics of one run (a :class:`~udesmc.sim.results.TrackingResult`) as row columns.
 
     Per joint j: ``ratio_percent_j`` (Table 5, %), ``rms_j`` (rad), ``saturation_fraction_j``; then
@@ -508,6 +508,8 @@ def run_row(result, setup) -> dict:
         attitude (rad) and divergence message (None when it did not diverge).
     setup : ScenarioSetup
         The run's setup: its torque limit (N m) and reference amplitudes (rad).
+    reference : ndarray, optional
+        :func:`udesmc.sim.verdict.reference_at` of the run, where the caller has it already.
 
     Returns
     -------
@@ -529,7 +531,7 @@ def run_row(result, setup) -> dict:
     t_end = float(result.t[-1])
     row.update(base_attitude_max=float(np.max(np.abs(result.base_attitude))), diverged=result.diverged is not None,
                diverged_at=t_end if result.diverged else math.nan, t_end=t_end, message=result.diverged or "")
-    m = verdict_measures(result)
+    m = verdict_measures(result, reference)
     v = judge_measures(m)
     row.update({k: float(m[k]) for k in ROW_MEASURES})
     row.update(stable=bool(v.stable), smooth=bool(v.smooth))
@@ -600,11 +602,17 @@ def evaluate_chunk(spec: CampaignSpec, run_indices) -> list[dict]:
                             **_run_options(ctx, name))
                 for (i, _, _), result in zip(part, study.results.values()):
                     results[(i, name)] = result
+    from ..sim.verdict import reference_at
+
     rows = []
     for i, draw, setup, _ in runs:
+        refs = {}                 # the reference torque of run i: one plant, so one per count of samples reached
         for name in ctx.cfg.spec.designs:
-            rows.append({"run": i, "design": name, "seed": spec.seed, **draw.inputs,
-                         **run_row(results[(i, name)], setup)})
+            r = results[(i, name)]
+            ref = refs.get(len(r.tau))
+            if ref is None:
+                ref = refs[len(r.tau)] = reference_at(r)
+            rows.append({"run": i, "design": name, "seed": spec.seed, **draw.inputs, **run_row(r, setup, ref)})
     return rows
 
 
