@@ -28,7 +28,7 @@ def run(args) -> int:
     from ..model import load
     from ..sim.scenario import prepare
     from ..studies.bound import limit_brackets
-    from ..report.format import with_options
+    from ..report.format import command_options, with_options
     from ..studies.optimal import INSTALL_HINT, have_casadi
 
     setup = prepare(load_scenario(args.scenario), load(args.params))
@@ -36,8 +36,8 @@ def run(args) -> int:
     if args.solve and not have_casadi():
         print(f"udesmc: {INSTALL_HINT}", file=sys.stderr)
     brackets = limit_brackets(setup, windows, achievable="solve" if args.solve and have_casadi() else "cached")
-    opts = "".join(f" {o} {v}" for o, v in (("--params", args.params), ("--scenario", args.scenario)) if v)
-    brackets = {w: dataclasses.replace(b, missing_reason=with_options(b.missing_reason, opts))
+    brackets = {w: dataclasses.replace(b, missing_reason=with_options(b.missing_reason,
+                                                                     command_options(args.params, args.scenario)))
                 for w, b in brackets.items()}
     if args.json:
         print_json({"scenario": setup.scenario.source, "robot": setup.robot.params.name,

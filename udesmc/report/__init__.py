@@ -119,12 +119,9 @@ class ReportContext:
 
         ``" --params FILE --scenario FILE"`` as given (each only when given), "" for the embedded ones.
         """
-        out = ""
-        if self.params_path:
-            out += f" --params {self.params_path}"
-        if self.scenario_path:
-            out += f" --scenario {self.scenario_path}"
-        return out
+        from .format import command_options
+
+        return command_options(self.params_path, self.scenario_path)
 
     @property
     def notice(self) -> str | None:

@@ -16,7 +16,7 @@ ACHIEVABLE_TEXT = ("an open-loop optimal torque on the exactly known plant, re-s
                    "controller")
 
 __all__ = ["PHASE_TEXT", "num", "per_joint", "table", "z", "zs", "joints_list", "pct", "LOWER_BOUND_TEXT",
-           "ACHIEVABLE_TEXT", "bound_conditions", "within", "with_options", "run_cell"]
+           "ACHIEVABLE_TEXT", "bound_conditions", "within", "with_options", "command_options", "run_cell"]
 
 
 def bound_conditions(initial_state: str, t0: float) -> str:
@@ -183,6 +183,28 @@ def table(headers, rows) -> str:
     for r in rows:
         out += "| " + " | ".join(str(c) for c in r) + " |\n"
     return out
+
+
+def command_options(params=None, scenario=None) -> str:
+    """The ``--params``/``--scenario`` options of a command on these files, each only when given.
+
+    Parameters
+    ----------
+    params, scenario : str or None
+        The robot and scenario files as given.
+
+    Returns
+    -------
+    str
+        E.g. ``" --params robot.toml"``; "" for the embedded files.
+
+    Examples
+    --------
+    >>> from udesmc.report.format import command_options
+    >>> command_options("r.toml"), command_options()
+    (' --params r.toml', '')
+    """
+    return "".join(f" {o} {v}" for o, v in (("--params", params), ("--scenario", scenario)) if v)
 
 
 def with_options(text: str, options: str) -> str:
