@@ -104,7 +104,11 @@ def _bench(args, runs, chunk, tmp) -> dict:
         cluster.close()
     _context(spec)                             # the same warm state in this process
     wall0, res0 = timed("inproc", in_process=True)
-    rows = [json.dumps(read_rows(tmp / n).to_pylist()) for n in ("two", "one", "inproc")]
+    tables = [read_rows(tmp / n).to_pylist() for n in ("two", "one", "inproc")]
+    rows = [json.dumps(t) for t in tables]
+    # where the stores differ (NaN equal to NaN): what a failed comparison needs to be traced
+    differ = sorted({k for t in tables[:2] for a, b in zip(t, tables[2]) for k in b
+                     if json.dumps(a.get(k)) != json.dumps(b[k])})
 
     # the floor: the RK4 stage evaluations of one run, timed in one batched compiled call
     cfg = _config(spec)
@@ -138,7 +142,7 @@ def _bench(args, runs, chunk, tmp) -> dict:
         "cost_over_floor": per_run_task / floor,
         "cpu_s_per_run": cpu_per_run,
         "cpu_bound_wall_s_for_runs_on_two_free_cores": runs * cpu_per_run["two_workers"] / 2.0,
-        "rows_identical": len(set(rows)) == 1,
+        "rows_identical": len(set(rows)) == 1, "columns_that_differ": differ,
         "unreachable_scheduler_refused_s": refused, "unreachable_scheduler_target_s": 10.0,
         "unreachable_scheduler_target_met": bool(refused < 10.0),
         "target_wall_s_for_1000_runs": 40.0,

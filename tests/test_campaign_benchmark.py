@@ -11,7 +11,8 @@ pytest.importorskip("distributed", reason="install udesmc[campaign]")
 
 def test_benchmark_campaign_quick():
     doc = analysis_json("benchmark_campaign.py", "--quick", timeout=300)
-    assert doc["runs"] == 8 and doc["duration_s"] == 0.5 and doc["rows_identical"] is True
+    assert doc["runs"] == 8 and doc["duration_s"] == 0.5
+    assert doc["rows_identical"] is True and doc["columns_that_differ"] == [], doc["columns_that_differ"]
     assert doc["two_workers"]["workers"] == 2 and doc["one_worker"]["workers"] == 1
     assert doc["floor"]["rk4_stage_evaluations_per_run"] == 4 * 500
     # wall times and their ratios are the benchmark's figures, printed, not judged here (a loaded machine)

@@ -236,3 +236,62 @@ def test_an_extension_is_keyed_by_its_code_and_built_once(fresh, monkeypatch):
     assert built == [2, 3]                                 # "v1" the second time came from the disk cache
     H = reference_values(k)[0]
     assert results == [2 * 42.0, 2 * 42.0, 3 * 42.0] and H[0, 0] == 42.0
+
+
+def test_threads_sharing_a_kernel_get_their_own_results():
+    """Two threads calling one kernel (a Dask worker's threads) must not fill one scratch array: each
+    thread's right-hand sides (a batch and one state, each with its own Eq. (40) amplitudes, as a
+    campaign's runs have) equal the same computed alone (bitwise)."""
+    import threading
+
+    from udesmc.model import load
+
+    robot = load()
+    rng = np.random.default_rng(3)
+    N, K = robot.n_dof, robot.n_joints
+    work_of = [(rng.normal(scale=0.3, size=(m, 2 * N)), rng.normal(size=(m, N)), (rng.normal(size=K), 1.0 + i))
+               for i, m in enumerate((40, 40))]
+    work_of += [(x[0], Q[0], pert) for x, Q, pert in work_of]
+    alone = [robot.rhs(x, Q, perturbation=pert) for x, Q, pert in work_of]
+    bad = []
+
+    def work(i):
+        for _ in range(2000):
+            for j in (i, i + 2):
+                x, Q, pert = work_of[j]
+                if not np.array_equal(robot.rhs(x, Q, perturbation=pert), alone[j]):
+                    bad.append(j)
+                    return
+
+    threads = [threading.Thread(target=work, args=(i,)) for i in range(2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert not bad, f"calls {sorted(set(bad))} read another thread's scratch"
+
+
+def test_threads_building_one_extension_build_it_once(fresh, monkeypatch):
+    """Threads that meet an extension missing from the cache wait for one build (generating its source
+    may parse Python, which Python 3.11 does not allow in two threads at once) and share its library."""
+    import threading
+
+    monkeypatch.delenv("UDESMC_BACKEND", raising=False)
+    k = load_kernel(STRUCT)
+    assert k.backend == "c", "the C kernel did not build with the compiler present"
+    fn = numeric.CFunction("udesmc_one", "long", (numeric.Arg("out", "double *", (1,)),))
+    built, libs = [], []
+
+    def source():
+        built.append(threading.get_ident())
+        return fn.prototype() + "\nlong udesmc_one(double *out) { out[0] = 1.0; return 0; }\n"
+
+    def work():
+        libs.append(numeric.load_extension(k, "threads", "v1", source, (fn,)))
+
+    threads = [threading.Thread(target=work) for _ in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert len(built) == 1 and len(libs) == 4 and all(lib is libs[0] for lib in libs)

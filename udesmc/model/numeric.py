@@ -41,6 +41,7 @@ import subprocess
 import sys
 import sysconfig
 import tempfile
+import threading
 import warnings
 from functools import lru_cache
 from importlib import metadata, resources
@@ -62,6 +63,8 @@ _CODE_FILES = (("udesmc.model", "symbolic.py"), ("udesmc.model", "codegen.py"), 
                ("udesmc.model", "numeric.py"), ("udesmc.model", "cabi.py"),
                ("udesmc.model", "abi.py"))
 _MEMO: dict = {}
+#: held while a kernel or an extension is loaded or built (threads of one process share them)
+_BUILD_LOCK = threading.RLock()
 _WARNED: set = set()
 #: the values of UDESMC_BACKEND ("" = unset = "auto")
 BACKENDS = ("auto", "c", "numpy")
@@ -249,8 +252,10 @@ class Kernel:
         self.backend = "c" if lib is not None else "numpy"
         #: cache key and folder, the compiler and the generated C source file (the base of extensions)
         self.key, self.folder, self.compiler, self.c_source = key, folder, compiler, c_source
-        self._scratch: dict = {}
-        self._last_p, self._last_pptr = None, 0
+        # scratch arrays per thread (threads share a kernel: a Dask worker's threads, a thread pool),
+        # and the last parameter vector with its address as ONE attribute (read and replaced whole)
+        self._local = threading.local()
+        self._last = (None, 0)
         if lib is not None:
             self.fn = {f.name: f.bind(lib) for f in MODEL_FUNCTIONS}
             self._hc, self._fd, self._step = (self.fn[n] for n in ("udesmc_hc", "udesmc_fd", "udesmc_step"))
@@ -286,23 +291,29 @@ class Kernel:
 
     # --- helpers -----------------------------------------------------------
     def _buf(self, tag: str, shape: tuple) -> tuple[np.ndarray, int]:
-        """A scratch array owned by the kernel and its address (computed once: taking it costs microseconds)."""
+        """A scratch array owned by the kernel for this thread and its address (computed once: taking it
+        costs microseconds). Per thread: two threads calling one kernel must not fill one array."""
+        try:
+            scratch = self._local.scratch
+        except AttributeError:
+            scratch = self._local.scratch = {}
         key = (tag, shape)
-        hit = self._scratch.get(key)
+        hit = scratch.get(key)
         if hit is None:
             a = np.empty(shape)
-            hit = self._scratch[key] = (a, _ptr(a))
+            hit = scratch[key] = (a, _ptr(a))
         return hit
 
     def _pptr(self, p: np.ndarray) -> int:
         """Address of the parameter vector, checked (float64, C-contiguous, n_params long) when it changes."""
-        if p is not self._last_p:
+        last = self._last
+        if p is not last[0]:
             if not (isinstance(p, np.ndarray) and p.dtype == np.float64 and p.shape == (self.n_params,)
                     and p.flags.c_contiguous):
                 raise ValueError(f"p must be a C-contiguous float64 array of shape ({self.n_params},), got "
                                  f"{getattr(p, 'dtype', type(p).__name__)} {np.shape(p)}")
-            self._last_p, self._last_pptr = p, _ptr(p)
-        return self._last_pptr
+            last = self._last = (p, _ptr(p))
+        return last[1]
 
     def _batch(self, *arrays):
         """Broadcast (..., N) arrays to one C-contiguous float64 block (n, N); returns (blocks, batch shape)."""
@@ -798,21 +809,24 @@ def load_kernel(structure: tuple[int, ...], folder: str | Path | None = None) ->
     memo_key = (str(folder), key)
     if memo_key in _MEMO:
         return _MEMO[memo_key]
-    try:
-        kernel = _load_entry(folder, key, structure, compiler)
-    except ConfigError:
-        raise
-    except Exception as exc:  # missing, partial, corrupted or foreign entry: re-derive
-        if not isinstance(exc, FileNotFoundError):
-            log.info("udesmc: cache entry %s unusable (%s); re-deriving", key, exc)
+    with _BUILD_LOCK:             # one thread loads or builds; the others then find it in memory
+        if memo_key in _MEMO:
+            return _MEMO[memo_key]
         try:
-            _build_entry(folder, key, structure, compiler)
-        except OSError as exc2:
-            log.warning("udesmc: cache folder %s not writable (%s); using a temporary one", folder, exc2)
-            folder = _temporary_cache()
-            _build_entry(folder, key, structure, compiler)
-        kernel = _load_entry(folder, key, structure, compiler)
-    _MEMO[memo_key] = kernel
+            kernel = _load_entry(folder, key, structure, compiler)
+        except ConfigError:
+            raise
+        except Exception as exc:  # missing, partial, corrupted or foreign entry: re-derive
+            if not isinstance(exc, FileNotFoundError):
+                log.info("udesmc: cache entry %s unusable (%s); re-deriving", key, exc)
+            try:
+                _build_entry(folder, key, structure, compiler)
+            except OSError as exc2:
+                log.warning("udesmc: cache folder %s not writable (%s); using a temporary one", folder, exc2)
+                folder = _temporary_cache()
+                _build_entry(folder, key, structure, compiler)
+            kernel = _load_entry(folder, key, structure, compiler)
+        _MEMO[memo_key] = kernel
     return kernel
 
 
@@ -868,19 +882,22 @@ def load_extension(kernel: Kernel, name: str, code: str, source, functions):
         manifest.update(_compile_entry(folder, key, full, kernel.compiler))
         atomic_write_bytes(folder / f"{key}.json", json.dumps(manifest, indent=1).encode(), mode=0o644)
 
-    try:
-        lib = load(folder)
-    except ConfigError:
-        raise
-    except Exception as exc:   # missing or damaged: rebuild
-        if not isinstance(exc, FileNotFoundError):
-            log.info("udesmc: extension %s unusable (%s); rebuilding", key, exc)
+    with _BUILD_LOCK:              # one thread loads or builds; the others then find it in memory
+        if memo_key in _MEMO:
+            return _MEMO[memo_key]
         try:
-            build(folder)
-        except OSError as exc2:  # a full disk or a folder no longer writable: the job goes on from a temporary one
-            log.warning("udesmc: cache folder %s not writable (%s); using a temporary one", folder, exc2)
-            folder = _temporary_cache()
-            build(folder)
-        lib = load(folder)
-    _MEMO[memo_key] = lib
+            lib = load(folder)
+        except ConfigError:
+            raise
+        except Exception as exc:   # missing or damaged: rebuild
+            if not isinstance(exc, FileNotFoundError):
+                log.info("udesmc: extension %s unusable (%s); rebuilding", key, exc)
+            try:
+                build(folder)
+            except OSError as exc2:  # a full disk or a folder no longer writable: the job goes on from a temporary one
+                log.warning("udesmc: cache folder %s not writable (%s); using a temporary one", folder, exc2)
+                folder = _temporary_cache()
+                build(folder)
+            lib = load(folder)
+        _MEMO[memo_key] = lib
     return lib
