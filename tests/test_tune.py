@@ -70,14 +70,14 @@ def test_a_candidate_without_the_margin_is_refused_before_it_is_simulated(small)
     slow = dataclasses.replace(start, name="slow", eta0=(0.05,) * start.n_joints)     # slowest pole -eta0
     plants = robust_plants(setup, 0, 0)
     angles = np.zeros((3, setup.n_joints))
-    res = _evaluate([slow, dataclasses.replace(start, name="ok")], plants, angles, TuneOptions(margin=0.5, duration=0.05))
+    res = _evaluate([slow, dataclasses.replace(start, name="ok")], plants, angles, TuneOptions(objective="table5", margin=0.5, duration=0.05))
     assert res[0].value >= INFEASIBLE and res[0].rows is None and res[0].margin < 0.5
     assert res[1].value < 100.0 and res[1].rows.shape == (1, setup.n_joints)
 
 
 def test_same_seed_same_design_and_a_resumed_tune_ends_where_an_uninterrupted_one_does(small, tmp_path):
     setup, start = small
-    opts = TuneOptions(budget=12, popsize=4, robust=1, seed=5, duration=0.3)
+    opts = TuneOptions(objective="table5", budget=12, popsize=4, robust=1, seed=5, duration=0.3)
     a = tune(setup, start, opts)
     b = tune(setup, start, opts)
     assert a.design_text() == b.design_text() and a.evaluations == 12 and a.generations == 3
@@ -112,7 +112,7 @@ def test_the_tuned_value_is_what_a_run_of_the_written_design_gives(small):
     from udesmc.sim.design import run_designs
 
     setup, start = small
-    r = tune(setup, start, TuneOptions(budget=4, popsize=4, robust=0, seed=1, duration=0.3))
+    r = tune(setup, start, TuneOptions(objective="table5", budget=4, popsize=4, robust=0, seed=1, duration=0.3))
     design = parse_designs(tomllib.loads(r.design_text()), "tuned.toml")[0]
     assert dataclasses.replace(design, source="") == dataclasses.replace(r.design, source="")
     study = run_designs(setup, [design], duration=0.3)
@@ -138,7 +138,8 @@ def test_cli_writes_a_design_that_loads_and_refuses_a_folder_as_out(robot_files,
     assert bad.returncode == 2 and "--out" in bad.stderr and "Traceback" not in bad.stderr
     assert len(bad.stderr.strip().splitlines()) == 1
     # shaped references from the command line: carried into the tuned design, a bad value refused by name
-    shaped = subprocess.run(cmd[:-1] + ["--reference-window", "0.1", "--reference-start", "0.05"] + ["--json"],
+    shaped = subprocess.run(cmd[:-1] + ["--reference-window", "0.1", "--reference-start", "0.05", "--keep-shaping",
+                                        "--json"],
                             capture_output=True, text=True, timeout=300)
     assert shaped.returncode == 0, shaped.stderr
     got = load_designs(out)[0]
@@ -218,7 +219,7 @@ def test_tune_on_a_three_arm_robot_with_different_link_counts(tmp_path):
     robot = load(path)
     scenario, designs = derived_configuration(robot)
     setup = prepare(scenario, robot)
-    opts = TuneOptions(budget=8, popsize=4, robust=1, seed=2, duration=0.5)
+    opts = TuneOptions(objective="table5", budget=8, popsize=4, robust=1, seed=2, duration=0.5)
     r = tune(setup, designs[-1], opts)
     assert r.design.n_joints == 4 and r.margin >= opts.margin
     plants = robust_plants(setup, opts.robust, opts.seed)

@@ -1,16 +1,23 @@
 """``udesmc tune``: optimise an SMC + UDE design's gains on the full nonlinear model, robust to the uncertainty.
 
-CMA-ES over lambda, eta0 and the estimator's three poles of every joint (udesmc.studies.tune), the
-worst over the scenario's plant and --robust plants drawn from the dispersion file; candidates whose
-coupled linearised loop is not stable with --margin are refused before they are simulated. The start
+CMA-ES over lambda, eta0 and the estimator's three poles of every joint (udesmc.studies.tune), against the
+requirements of a goal set (--goals; udesmc/data/goals.toml: "default" for the paper's architecture,
+"shaped" for a start design with shaped references, or a file), as systune takes them: each goal
+normalised so that < 1 is met, the worst soft goal minimised subject to every hard goal, over the
+scenario's plant and --robust plants drawn from the dispersion file, every run measuring the joint angles
+with the goal set's sensor profile (default encoder-17bit; --sensors replaces it). Candidates that miss a
+linear hard goal (coupled-loop margin, estimator speed against pi/T_s, predicted torque noise) are refused
+before they are simulated. If no candidate meets every hard goal, the least infeasible is written and the
+goals it misses are named. The legacy objectives (--objective table5, rms, table5+tv) minimise one number
+under the --margin constraint instead. The
 design is --design (an smc-ude design; with several, the first smc-ude one) or, without it, the one
 the design tools give for the robot (udesmc.studies.defaults.derived_designs). The result is written
 to --out as a design file that `udesmc simulate --design` reproduces exactly, and beside it (the same
 name with .json) the tune's record that `udesmc report --tuned` reads: options, start design, history,
 the robust set's results and the problem's fingerprint. With --checkpoint an interrupted tune resumes
-where it stopped. The tuned design is then judged by the one verdict rule (udesmc.sim.verdict) with the
-joint angles measured by the hardware sensor profile (--sensors, default encoder-17bit), and the
-profile is named beside the verdict.
+where it stopped. The tuned design is then validated on --validate plants it never saw (default 50; the
+goals measured out of sample, kept in the record beside the in-sample ones) and judged by the one verdict
+rule (udesmc.sim.verdict) with the joint angles measured by the sensor profile, named beside the verdict.
 """
 
 from __future__ import annotations
@@ -27,27 +34,37 @@ def register(sub) -> None:
     p = add_parser(sub, "tune", "optimise an SMC + UDE design's gains (CMA-ES, robust set, linear margin)",
                    __doc__.split("\n\n", 1)[1])
     add_common(p, params=True, scenario=True, designs=True,
-               sensors="the scenario's own [sensors] table for the tune's runs (exact angles without one); the "
-                       "tuned design is then judged by the verdict rule under this profile, or under encoder-17bit "
-                       "without the option")
+               sensors="the goal set's profile for the tune's runs (with a legacy --objective: the scenario's own "
+                       "[sensors] table, exact angles without one); the tuned design is then judged by the verdict "
+                       "rule under this profile, or under encoder-17bit without the option")
     p.add_argument("--out", metavar="FILE", required=True,
                    help="design file to write (TOML); its record is written beside it as FILE with .json")
-    p.add_argument("--objective", default="table5", choices=("table5", "rms", "table5+tv"),
-                   help="largest Table 5 entry (default), largest relative RMS error, or Table 5 plus torque variation")
+    p.add_argument("--goals", metavar="NAME|FILE", default=None,
+                   help="goal set: default, shaped (udesmc/data/goals.toml) or a TOML file with one set's keys "
+                        "(default: shaped for a start design with shaped references, else default)")
+    p.add_argument("--objective", default="goals", choices=("goals", "table5", "rms", "table5+tv"),
+                   help="the goal set's (default), or a legacy single number: largest Table 5 entry, largest "
+                        "relative RMS error, or Table 5 plus torque variation")
+    p.add_argument("--keep-shaping", action="store_true",
+                   help="keep a shaped-reference design's window and blend time as given (default: a start design "
+                        "with shaped references, or --reference-window and --reference-start, has them searched too)")
     p.add_argument("--budget", type=int, default=400, help="candidate evaluations: no generation starts once they reach it, so the last generation may "
                         "take the count past it by up to --popsize - 1 (default 400)")
     p.add_argument("--robust", type=int, default=3, help="plants drawn from the dispersions besides the scenario's (default 3)")
     p.add_argument("--dispersions", metavar="FILE", default=None, help="dispersion file (default: the embedded one)")
     p.add_argument("--seed", type=int, default=0, help="seed of the search and of the drawn plants (default 0)")
-    p.add_argument("--margin", type=float, default=0.5, help="required margin of the coupled loop, 1/s (default 0.5)")
+    p.add_argument("--margin", type=float, default=None,
+                   help="required margin of the coupled loop, 1/s: the goal set's margin goal replaced (default: the "
+                        "goal set's; 0.5 with a legacy --objective)")
     p.add_argument("--popsize", type=int, default=None, help="candidates per generation (default: CMA-ES's)")
     p.add_argument("--duration", type=float, default=None, help="shorter runs than the scenario's (s)")
     p.add_argument("--checkpoint", metavar="FILE", default=None,
                    help="state written after every generation; an existing one for the same problem is resumed")
-    p.add_argument("--validate", type=int, default=0, metavar="N",
+    p.add_argument("--validate", type=int, default=50, metavar="N",
                    help="then run the tuned design on N plants drawn with --validate-seed, which the tuning never "
-                        "saw: it holds when every run passes the one verdict rule (stable and smooth) and the worst "
-                        "entry stays within 1.5 times the scenario plant's (default 0: no validation)")
+                        "saw: it holds when every run passes the one verdict rule (stable and smooth), the worst "
+                        "entry stays within 1.5 times the scenario plant's and, with goals, every hard goal is met "
+                        "(default 50; 0: no validation)")
     p.add_argument("--validate-seed", type=int, default=None,
                    help="seed of the validation plants (default --seed + 1000)")
     p.add_argument("--scheduler", metavar="ADDR", default=None,
@@ -100,11 +117,13 @@ def _shaped(start, args):
 
 
 def run(args) -> int:
+    import dataclasses
+
     from ..config.dispersions import load_dispersions
     from ..errors import ConfigError
     from ..sim.scenario import prepare
     from ..studies.defaults import derived_designs
-    from ..studies.tune import TuneOptions, record_path, tune, write_tuned
+    from ..studies.tune import TuneOptions, record_path, resolved_options, tune, validate, validation_seed, write_tuned
     from ..config.sensors import HARDWARE_PROFILE
     from ._common import resolve, sensor_profile
 
@@ -115,13 +134,19 @@ def run(args) -> int:
     _out_file(str(record_path(out)))
     if args.checkpoint:
         _out_file(args.checkpoint, "--checkpoint")
+    goals = None
+    if args.objective == "goals":
+        goals = _goals(args)
+    elif args.goals:
+        raise ConfigError("", "--goals", args.goals, f"is for --objective goals, not {args.objective}")
     options = TuneOptions(objective=args.objective, budget=args.budget, robust=args.robust, seed=args.seed,
-                          margin=args.margin, popsize=args.popsize, duration=args.duration)
+                          margin=0.5 if args.margin is None else args.margin, popsize=args.popsize,
+                          duration=args.duration, goals=goals)
     disp = load_dispersions(args.dispersions)
     cfg = resolve(args, need_designs=bool(args.design))
     chosen = sensor_profile(args)
     hardware = chosen or sensor_profile(args, HARDWARE_PROFILE)
-    setup = prepare(cfg.scenario if chosen is None else chosen.apply(cfg.scenario), cfg.robot)
+    setup = prepare(cfg.scenario if chosen is None or goals is not None else chosen.apply(cfg.scenario), cfg.robot)
     if args.design:
         starts = [d for d in cfg.designs if d.kind == "smc-ude"]
         if not starts:
@@ -131,6 +156,14 @@ def run(args) -> int:
     else:
         start = derived_designs(cfg.robot, cfg.scenario)[-1]
     start = _shaped(start, args)
+    st = start.structure
+    if st.reference_window > 0 and st.reference_start > 0 and not args.keep_shaping:
+        options = dataclasses.replace(options, search_shaping=True)
+    options = resolved_options(options, start)
+    if goals is None and options.goals is not None:      # the packaged set the start design calls for
+        options = dataclasses.replace(options, goals=_goals(args, options.goals))
+    if options.goals is not None and chosen is None:
+        hardware = options.goals.profile()
     name = args.name or ("tuned-shaped-smc-ude" if (start.structure.reference_window or start.structure.reference_start)
                          else "tuned-smc-ude")
 
@@ -156,14 +189,12 @@ def run(args) -> int:
                           client=client, name=name)
     else:
         result = tune(setup, start, options, checkpoint=args.checkpoint, dispersions=disp, progress=progress, name=name)
-    rec = write_tuned(out, result, setup, start, disp)
-    verdict = _judged(setup, result.design, hardware, args.duration)
     check = None
     if args.validate:
-        from ..studies.tune import validate, validation_seed
-
         seed = validation_seed(args.seed) if args.validate_seed is None else args.validate_seed
-        check = validate(setup, result.design, args.validate, seed, disp, duration=args.duration)
+        check = validate(setup, result.design, args.validate, seed, disp, duration=args.duration, goals=options.goals)
+    rec = write_tuned(out, result, setup, start, disp, validation=check)
+    verdict = _judged(setup, result.design, hardware, args.duration)
     if args.json:
         doc = result.to_dict()
         doc["out"] = str(out)
@@ -173,9 +204,13 @@ def run(args) -> int:
         doc["verdict"] = {"sensors": hardware.to_dict(), **verdict.to_dict()}
         print_json(doc)
     else:
+        what = (f"goal set {options.goals.name!r} under {options.goals.sensors}, worst normalised goal"
+                if options.goals is not None else options.objective)
         print(f"start design {start.name}: {result.start_value:.4g}; tuned: {result.value:.4g} "
-              f"({options.objective}, worst over {len(result.plants)} plants); {result.evaluations} evaluations in "
-              f"{result.generations} generations ({result.refused} refused by the margin, {result.diverged} diverged)")
+              f"({what}, worst over {len(result.plants)} plants); {result.evaluations} evaluations in "
+              f"{result.generations} generations ({result.refused} refused unsimulated, {result.diverged} diverged)")
+        if result.goals is not None:
+            print(f"goals on the robust set (normalised, < 1 met): {result.goals.line()}")
         print(f"wrote {out}")
         print(f"wrote {rec} (the tune's record: udesmc report --tuned {out})")
         if check is not None:
@@ -183,9 +218,37 @@ def run(args) -> int:
                   f"{check.worst_percent:.4g} % = {check.worst_over_nominal:.3g} x the scenario plant's "
                   f"{check.nominal_percent:.4g} %, {check.diverged} left the bounds, {check.failed} fail the verdict "
                   "rule: " + ("holds" if check.holds else f"does not hold (limit {check.ratio_limit:g} x, every run "
-                                                          "passing the verdict rule)"))
+                                                          "passing the verdict rule" +
+                                                          (", every hard goal met)" if check.goals is not None
+                                                           else ")")))
+            if check.goals is not None:
+                print(f"goals on those {args.validate} plants (normalised, < 1 met): {check.goals.line()}")
         print(f"with the joint angles measured by {hardware.label()}: {verdict.line()}")
     return 0
+
+
+def _goals(args, goals=None):
+    """The goal set of the command line: --goals (or `goals`), its sensor profile replaced by --sensors and its
+    margin goal's limit by --margin."""
+    import dataclasses
+
+    from ..config.goals import load_goals
+
+    g = goals if goals is not None else load_goals(args.goals) if args.goals else None
+    if g is None:
+        return None
+    if getattr(args, "sensors", None):
+        s = args.sensors[-1] if isinstance(args.sensors, list) else args.sensors
+        g = dataclasses.replace(g, sensors=str(s))
+        g.profile()                                   # checked: names the profile or file
+    if args.margin is not None:
+        from ..errors import ConfigError
+
+        if not any(x.measure == "margin" for x in g.goals):
+            raise ConfigError("", "--margin", args.margin, f"the goal set {g.name!r} has no margin goal")
+        g = dataclasses.replace(g, goals=tuple(dataclasses.replace(x, limit=float(args.margin)) if x.measure == "margin"
+                                               else x for x in g.goals))
+    return g
 
 
 def _judged(setup, design, profile, duration):

@@ -128,6 +128,41 @@ def read_input(path: str | Path, limit: int = MAX_INPUT_BYTES) -> bytes:
     return data
 
 
+def packaged_or_file(key: str, packaged: dict, option: str, what: str, default_name: str):
+    """A packaged entry by name, or a TOML file's table: what ``--sensors`` and ``--goals`` take.
+
+    Parameters
+    ----------
+    key : str
+        A packaged entry's name, or a file path.
+    packaged : dict
+        ``{name: entry}`` of the packaged file.
+    option : str
+        The option the key came from (for the error).
+    what : str
+        What an entry is (e.g. "profile").
+    default_name : str
+        The packaged file's name (:func:`read_toml`'s default).
+
+    Returns
+    -------
+    (entry, None, None) or (None, dict, str)
+        The packaged entry, or the file's data and its source.
+
+    Raises
+    ------
+    ConfigError
+        For a key that is neither a packaged name nor a ``.toml`` path or an existing file.
+    """
+    if key in packaged:
+        return packaged[key], None, None
+    path = Path(key)
+    if path.suffix != ".toml" and not path.exists():
+        raise ConfigError("", option, key, f"is neither a {what} ({', '.join(packaged)}) nor a TOML file")
+    data, source = read_toml(path, default_name)
+    return None, data, source
+
+
 def file_error(source: str, reason: str) -> ConfigError:
     """A ConfigError about a whole file: the message reads ``FILE: reason`` (no key).
 

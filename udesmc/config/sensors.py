@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import ConfigError
-from ._reader import Table, data_path, file_error, read_toml
+from ._reader import Table, data_path, file_error, packaged_or_file, read_toml
 
 __all__ = ["SensorProfile", "load_sensor_profile", "profile_names", "sensor_profiles", "HARDWARE_PROFILE", "EXACT",
            "PROFILES_FILE", "STUDY_PROFILES"]
@@ -227,13 +227,9 @@ def load_sensor_profile(name_or_file: str | Path | SensorProfile | None = None) 
     if isinstance(name_or_file, SensorProfile):
         return name_or_file
     key = HARDWARE_PROFILE if name_or_file is None else str(name_or_file)
-    profiles = sensor_profiles()
-    if key in profiles:
-        return profiles[key]
-    path = Path(key)
-    if path.suffix != ".toml" and not path.exists():
-        raise ConfigError("", "--sensors", key, f"is neither a profile ({', '.join(profiles)}) nor a TOML file")
-    data, source = read_toml(path, PROFILES_FILE)
+    hit, data, source = packaged_or_file(key, sensor_profiles(), "--sensors", "profile", PROFILES_FILE)
+    if hit is not None:
+        return hit
     if any(isinstance(v, dict) for v in data.values()):
         raise file_error(source, "a profile file holds one profile: its keys at the top level, no tables")
-    return _parse(Table(data, source), path.stem, source)
+    return _parse(Table(data, source), Path(key).stem, source)

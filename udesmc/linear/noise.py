@@ -198,7 +198,7 @@ class NoiseAmplification:
 
 
 def noise_amplification(controller, input_matrices, sample_time: float, sigma: float, torque_limit: float,
-                        hold: str = "zoh", name: str | None = None) -> NoiseAmplification:
+                        hold: str = "zoh", name: str | None = None, with_peak: bool = True) -> NoiseAmplification:
     """The noise amplification of a design's loop as implemented, over plant configurations (python-control).
 
     Parameters
@@ -217,6 +217,9 @@ def noise_amplification(controller, input_matrices, sample_time: float, sigma: f
         The design's estimator hold.
     name : str, optional
         The design's name (default the controller's).
+    with_peak : bool
+        Also the peak gains over frequency (False: only the H2 norms, a tenth of the time; the peak gains
+        are then NaN).
 
     Returns
     -------
@@ -248,9 +251,13 @@ def noise_amplification(controller, input_matrices, sample_time: float, sigma: f
         # directly: ct.system_norm refuses a Gramian whose uncontrollable modes come out a rounding error negative
         P = ct.dlyap(A, B @ B.T)
         h2sq += np.einsum("js,st,jt->j", C, P, C) + np.einsum("ji,ji->j", D, D)
+        if not with_peak:
+            continue
         mag = ct.frequency_response(ct.ss(A, B, C, D, dt=sample_time), omega, squeeze=False).magnitude  # (K, K, w)
         peak = np.maximum(peak, np.max(np.asarray(mag)[np.arange(K), np.arange(K)], axis=-1))
     h2 = np.sqrt(h2sq / len(Ms))
+    if not with_peak:
+        peak = np.full(K, np.nan)
     if not stable:
         peak, h2 = np.full(K, np.inf), np.full(K, np.inf)
     est = controller.estimator

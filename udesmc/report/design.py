@@ -16,7 +16,7 @@ only).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -32,14 +32,18 @@ NAME = "design"
 TITLE = "The tuned designs beside the paper's gains and the grid design"
 #: The title on a configuration that is not the paper's.
 TITLE_OTHER = "The tuned designs beside the configuration's SMC + UDE design and the grid design"
-#: The package's tuned designs for the embedded configuration, each with its record beside it: the grid design's
-#: structure (coupled H0, first-order-hold estimator, torque allocation; ``udesmc tune --design
-#: reports/designs/sound-coupled-h0.toml --out`` the first file) and the same with the labelled extension beyond the
-#: paper, shaped references (``--reference-window 0.6 --reference-start 0.3``, the second).
+#: The package's tuned designs for the embedded configuration, each with its record beside it, tuned against the
+#: packaged goal sets under the 17-bit encoder (``udesmc/data/goals.toml``): the grid design's structure (coupled
+#: H0, first-order-hold estimator, torque allocation; ``udesmc tune --design udesmc/data/tuned/start-smc-ude.toml
+#: --out udesmc/data/tuned/tuned-smc-ude.toml``, goal set ``default``) and the same with the labelled extension
+#: beyond the paper, shaped references, their window and blend time searched too (``udesmc tune --design
+#: udesmc/data/tuned/start-shaped-smc-ude.toml --out udesmc/data/tuned/tuned-shaped-smc-ude.toml``,
+#: goal set ``shaped``).
 SHIPPED = ("tuned/tuned-smc-ude.toml", "tuned/tuned-shaped-smc-ude.toml")
 #: the code the cached runs depend on (any change recomputes them)
-_CODE = (("udesmc.linear", ("joint.py", "robustness.py")),
-         ("udesmc.studies", ("tune.py", "report_data.py", "shaping.py")), ("udesmc.config", ("dispersions.py",)),
+_CODE = (("udesmc.linear", ("joint.py", "robustness.py", "noise.py")),
+         ("udesmc.studies", ("tune.py", "goals.py", "report_data.py", "shaping.py")),
+         ("udesmc.config", ("dispersions.py", "goals.py")),
          ("udesmc.report", ("design.py",)))
 #: Plants the tuned design is validated on, drawn with a seed its tune never used
 #: (:func:`udesmc.studies.tune.validation_seed`): the default of ``udesmc tune --validate``'s documentation.
@@ -69,6 +73,12 @@ class TunedRuns:
         the shaping gives without the tuning); None otherwise.
     start_plain : ControllerOutcome or None
         Then also its start design as it is (tracking the references), on the scenario.
+    goals : list of (str, GoalValues)
+        The tune's goals (:func:`goal_set`) measured on the robust set under the goal set's sensor profile, as
+        (role, values): the tuned design in sample, then out of sample (the validation plants), then each
+        design it is compared with (the configuration's, the grid designs).
+    traces : list of GoalTrace
+        Per design of `goals` (the out-of-sample row excepted): its run where its largest goal is set.
     """
 
     outcome: object
@@ -78,6 +88,8 @@ class TunedRuns:
     own_error: dict | None = None
     start_shaped: object = None
     start_plain: object = None
+    goals: list = field(default_factory=list)
+    traces: list = field(default_factory=list)
 
 
 @dataclass
@@ -92,14 +104,37 @@ class DesignResult:
         The design files and their records, in the same order (empty without one).
     files : dict
         {path relative to the report folder: bytes}: the design files and their records, copied.
+    goals : list of TunedRuns or None
+        Per tuned design (the same order), its runs with the goals table's values (None where not shown).
     """
 
     findings: object
     tuned: object
     files: dict
+    goals: list = field(default_factory=list)
 
 
-def tuned_runs(setup, tuned, folder=None) -> tuple[TunedRuns, bool]:
+def goal_set(tuned):
+    """The goal set a tuned design is judged against: its tune's, or for a tune against one number the packaged set
+    its structure calls for (``shaped`` with shaped references, else ``default``).
+
+    Parameters
+    ----------
+    tuned : TunedDesign
+
+    Returns
+    -------
+    Goals
+    """
+    from ..config.goals import DEFAULT_GOALS, SHAPED_GOALS, load_goals
+
+    if tuned.options.goals is not None:
+        return tuned.options.goals
+    st = tuned.design.structure
+    return load_goals(SHAPED_GOALS if (st.reference_window or st.reference_start) else DEFAULT_GOALS)
+
+
+def tuned_runs(setup, tuned, folder=None, compare=()) -> tuple[TunedRuns, bool]:
     """The tuned design's run on the scenario, its runs on the robust set and its linear margins, from the cache
     when it has them.
 
@@ -115,6 +150,8 @@ def tuned_runs(setup, tuned, folder=None) -> tuple[TunedRuns, bool]:
     tuned : TunedDesign
     folder : Path, optional
         Cache folder; default :func:`udesmc.model.numeric.cache_dir`.
+    compare : sequence of (str, Design)
+        The designs the goals table sets beside the tuned design, with their roles.
 
     Returns
     -------
@@ -127,11 +164,13 @@ def tuned_runs(setup, tuned, folder=None) -> tuple[TunedRuns, bool]:
     from ..sim.design import run_designs
     from ..studies.report_data import LIMIT_WINDOWS, limit_span, outcome
     from ..studies.shaping import own_error_percent
+    from ..studies.goals import evaluate_goals, goal_trace, runs_on_plants, with_sensors
     from ..studies.tune import (constraint_angles, plant_margins, robust_plants, run_on_plants, validate,
                                 validation_seed)
     from .cache import SIMULATION_CODE, cached, code_hash
 
     design, o = tuned.design, tuned.options
+    goals = goal_set(tuned)
     shaped = _start_with(tuned, "shaped")
     plain = _start_with(tuned, "plain")
 
@@ -142,16 +181,26 @@ def tuned_runs(setup, tuned, folder=None) -> tuple[TunedRuns, bool]:
         st = design.structure
         own = (None if shaped is None else
                own_error_percent(study[design.name], st.reference_window, st.reference_start, windows))
+        angles = constraint_angles(setup.scenario)
+        measured = with_sensors(plants, goals.profile())
+        check = validate(setup, design, VALIDATION_PLANTS, validation_seed(o.seed), tuned.dispersions,
+                         duration=o.duration, goals=goals)
+        rows, traces = [], []
+        for role, d in [("tuned (in sample)", design)] + list(compare):
+            runs = runs_on_plants(d, measured, o.duration)
+            gv = evaluate_goals(d, plants, goals, o.duration, angles, results=runs)
+            rows.append((role, gv))
+            traces.append(goal_trace(gv, runs, measured))
+            if len(rows) == 1:
+                rows.append((f"tuned (out of sample, {VALIDATION_PLANTS} plants)", check.goals))
         return TunedRuns(outcome=outcome(study[design.name]), robust_rows=run_on_plants(design, plants, o.duration),
-                         margins=plant_margins(design, plants, constraint_angles(setup.scenario)),
-                         validation=validate(setup, design, VALIDATION_PLANTS, validation_seed(o.seed),
-                                             tuned.dispersions, duration=o.duration),
+                         margins=plant_margins(design, plants, angles), validation=check, goals=rows, traces=traces,
                          own_error=own, start_shaped=None if shaped is None else outcome(study[shaped.name]),
                          start_plain=None if shaped is None else outcome(study[plain.name]))
 
     key = repr((dataclasses.replace(design, source=""), setup.robot.params, setup.scenario,
                 np.asarray(setup.nominal_input).tolist(), o, getattr(tuned.dispersions, "text", ""), code_version(),
-                code_hash(SIMULATION_CODE + _CODE)))
+                code_hash(SIMULATION_CODE + _CODE), goals, [(r, dataclasses.replace(d, source="")) for r, d in compare]))
     return cached("tuned_design", key, compute, folder)
 
 
@@ -205,8 +254,9 @@ def _find(ctx):
     return out, setup
 
 
-def _compute_one(setup, tuned, origin: str, status: str, mismatch, f):
-    """(TunedFindings, files) of one tuned design; `f` the tracking section's findings."""
+def _compute_one(setup, tuned, origin: str, status: str, mismatch, f, compare=()):
+    """(TunedFindings, files, TunedRuns or None) of one tuned design; `f` the tracking section's findings, `compare`
+    the (role, Design) the goals table sets beside it."""
     from ..model.summary import display_source
     from ..studies.report_data import LIMIT_WINDOWS, TunedFindings, limit_span, tuned_findings
     from ..studies.shaping import shaping_offset
@@ -215,8 +265,8 @@ def _compute_one(setup, tuned, origin: str, status: str, mismatch, f):
         rec = tuned.record["problem"]
         return TunedFindings(status=status, origin=origin, file=display_source(tuned.path), mismatch=mismatch,
                              tuned_for={k: {"name": rec[k]["name"], "source": rec[k].get("source", "")}
-                                        for k in ("robot", "scenario") if k in rec}), {}
-    runs, _ = tuned_runs(setup, tuned)
+                                        for k in ("robot", "scenario") if k in rec}), {}, None
+    runs, _ = tuned_runs(setup, tuned, compare=compare)
     conf = f.roles.get("smc-ude")
     grid = {d.name: d.run for d in f.designs}
     copy = f"designs/{_copy_name(tuned.path)}"
@@ -233,7 +283,7 @@ def _compute_one(setup, tuned, origin: str, status: str, mismatch, f):
                               start_shaped=runs.start_shaped, start_plain=runs.start_plain)
     files = {copy: Path(tuned.path).read_bytes(),
              str(Path(copy).with_suffix(".json")): Path(tuned.record_path).read_bytes()}
-    return findings, files
+    return findings, files, runs
 
 
 def compute(ctx, progress=None) -> DesignResult:
@@ -262,21 +312,35 @@ def compute(ctx, progress=None) -> DesignResult:
     found, setup = _find(ctx)
     if not found:
         return DesignResult([TunedFindings(status="none", origin="", file="", mismatch=(), tuned_for={})], [], {})
-    f = None
+    f, compare = None, []
     if any(status == "shown" for _, _, status, _ in found):
         if progress:
             progress("the tracking section's runs", 1, 3)
-        f = tracking.runs(ctx).findings
+        tr = tracking.runs(ctx)
+        f = tr.findings
+        compare = _compared(ctx, tr)
     if progress:
         progress("the tuned designs' runs and margins", 2, 3)
-    findings, files = [], {}
+    findings, files, goals = [], {}, []
     for tuned, origin, status, mismatch in found:
-        one, more = _compute_one(setup, tuned, origin, status, mismatch, f)
+        one, more, runs = _compute_one(setup, tuned, origin, status, mismatch, f, compare)
         findings.append(one)
         files.update(more)
+        goals.append(runs)
     if progress:
         progress("done", 3, 3)
-    return DesignResult(findings, [t for t, *_ in found], files)
+    return DesignResult(findings, [t for t, *_ in found], files, goals)
+
+
+def _compared(ctx, tr) -> list:
+    """(role, Design) the goals table sets beside a tuned design: the configuration's designs and the grid designs."""
+    from ..studies.report_data import sound_design_file
+    from .tracking import SOUND_DESIGN_NAMES
+
+    out = [("configuration's", d) for d in ctx.designs]
+    sc = tr.setup.scenario
+    out += [("grid design", sound_design_file(s, SOUND_DESIGN_NAMES[k], sc)) for k, s in tr.sounds.items()]
+    return out
 
 
 def _options(ctx) -> str:
@@ -591,6 +655,49 @@ def _one(f, tuned, nested: bool, opts: str = "", hardware=None) -> list[str]:
     return [("#" + ln) if nested and ln.startswith("## ") else ln for ln in md]
 
 
+def _goals_part(runs, suffix: str):
+    """(markdown lines, figures, data) of a tuned design's goals table and its figures of where each design's
+    largest goal is set."""
+
+    rows0 = runs.goals
+    goals = rows0[0][1].goals
+    head = ["design", "role"] + [f"{g.name} ({'hard' if g.hard else 'soft'})" for g in goals.goals] + ["hard goals"]
+    rows = []
+    for role, gv in rows0:
+        if gv is None:
+            continue
+        cells = []
+        for g in goals.goals:
+            v = gv.normalised[g.name]
+            txt = "n/a" if v != v else num(v, "{:.3g}")
+            cells.append(f"**{txt}**" if g.hard and v > 1.0 else txt)
+        rows.append([f"`{gv.design}`", role] + cells + ["met" if gv.met else "missed: " + ", ".join(gv.unmet)])
+    lim = "; ".join(g.text() for g in goals.goals)
+    md = ["## Goals", "",
+          f"The goal set `{goals.name}` ({goals.description}; {lim}), every run measuring the joint angles with "
+          f"`{goals.sensors}`, each goal normalised so that below 1 is met (hard goals above 1 in bold; n/a: not "
+          "measured for that design, e.g. the margin of a design without a UDE). Worst over the tune's robust set "
+          f"({len(rows0[0][1].plants)} plants), and for the tuned design also over plants it never saw:", "",
+          table(head, rows), ""]
+    tuned = rows0[0][1]
+    out_of = next((gv for role, gv in rows0[1:2] if gv is not None), None)
+    verdict = (f"`{tuned.design}` meets every hard goal in sample" if tuned.met
+               else f"`{tuned.design}` misses the hard goals {', '.join(tuned.unmet)} in sample")
+    if out_of is not None:
+        verdict += (" and out of sample" if out_of.met and tuned.met else
+                    f"; out of sample it {'meets every hard goal' if out_of.met else 'misses ' + ', '.join(out_of.unmet)}")
+    md += [verdict + f"; its largest goal is {tuned.binding} ({num(tuned.normalised[tuned.binding], '{:.3g}')}).", ""]
+    figs = {}
+    for j, tr in enumerate(runs.traces):
+        key = f"goals{suffix}_{j + 1}"
+        figs[key] = tr.plot().figure
+        md += [f"`{tr.design}`: its largest goal, {tr.goal} ({num(tr.normalised, '{:.3g}')}), is set on {tr.plant}:", "",
+               f"![{tr.design}]({figure_ref(NAME, key)})", ""]
+    data = {"goal_set": goals.to_dict(), "rows": [{"role": r, **gv.to_dict()} for r, gv in rows0 if gv is not None],
+            "traces": [t.to_dict() for t in runs.traces]}
+    return md, figs, data
+
+
 def render(ctx, res: DesignResult) -> Section:
     """The section from the computed result (formatting only).
 
@@ -609,6 +716,7 @@ def render(ctx, res: DesignResult) -> Section:
     from ..studies.tune import plot_history
 
     pairs = list(zip(res.findings, res.tuned)) if res.tuned else [(f, None) for f in res.findings]
+    goal_runs = {id(f): g for f, g in zip(res.findings, res.goals)}
     shown = [(f, t) for f, t in pairs if f.status == "shown"]
     md = [_not_shown(ctx, f) + "\n" for f, _ in pairs if f.status != "shown"]
     data = {"findings": [f.to_dict() for f, _ in pairs], "records": []}
@@ -625,6 +733,12 @@ def render(ctx, res: DesignResult) -> Section:
             fig = plot_history(np.array(f.history, dtype=float).reshape(-1, 2), f.start_value, f.objective,
                                f"Convergence of the tune of {f.name}").figure
             figures[key] = fig
+            runs = goal_runs.get(id(f))
+            if runs is not None and runs.goals:
+                part, figs, goal_data = _goals_part(runs, "" if i == 0 else f"_{i + 1}")
+                md += part
+                figures.update(figs)
+                data.setdefault("goals", []).append({"tuned": f.name, **goal_data})
             rec = t.record
             r = {k: rec.get(k) for k in ("design", "problem", "options", "start")}
             r["start"] = {k: v for k, v in (r["start"] or {}).items() if k != "design_toml"}

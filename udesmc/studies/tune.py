@@ -11,13 +11,26 @@ The objective of a candidate is its worst value over the robust set: the scenari
 each simulated on the full free-floating model through the engine, all candidates of a generation
 batched in one run per plant:
 
-* ``"table5"`` (default): the largest Table 5 entry, 100 max_t |e_i| / A_i (%);
+* ``"goals"`` (default): the requirements of a goal set (:mod:`udesmc.config.goals`, measured by
+  :mod:`udesmc.studies.goals`), as MATLAB's ``systune`` takes them: every goal normalised so that < 1
+  is met; the worst soft goal is minimised subject to every hard goal <= 1, every run measuring the joint
+  angles with the goal set's sensor profile (default the 17-bit encoder; plant i its own noise stream).
+  The constraint is handled by feasibility ranking, which suits CMA-ES (it only ranks candidates): a
+  candidate whose linear hard goals (margin, estimator speed, noise: known before a run) are not all met
+  is refused unsimulated (``INFEASIBLE`` plus its worst violation, capped); one whose runs miss a hard
+  goal is ``VIOLATED`` plus its worst hard goal; one that meets every hard goal is its worst soft goal
+  (< ``VIOLATED``). So every feasible candidate ranks before every infeasible one, and infeasible ones
+  rank by how far they miss. If no candidate meets every hard goal, the least infeasible is returned and
+  the goals it misses are named (:attr:`TuneResult.unmet`). With shaped references (the start design's
+  ``reference_window``) and ``search_shaping``, the window and the blend time are searched too;
+* ``"table5"``: the largest Table 5 entry, 100 max_t |e_i| / A_i (%);
 * ``"rms"``: the largest per-joint RMS error relative to the amplitude (%);
 * ``"table5+tv"``: the largest Table 5 entry plus ``tv_weight`` times the largest total variation of
   the applied torque (N m), which penalises chattering.
 
-Hard constraint: the coupled loop linearised along the references (:mod:`udesmc.linear`, switching
-term linearised) must have every eigenvalue left of ``-margin`` (1/s), continuous and sampled at
+Hard constraint of the three legacy objectives (exact angles unless the scenario has sensors): the coupled
+loop linearised along the references (:mod:`udesmc.linear`, switching term linearised) must have every
+eigenvalue left of ``-margin`` (1/s), continuous and sampled at
 T_s with the design's hold, for every plant of the robust set. A candidate that violates it is
 refused before it is simulated (its value is ``INFEASIBLE`` plus the shortfall, so the search
 still sees which way is feasible); a run that leaves the scenario's bounds is ``DIVERGED`` minus the
@@ -43,8 +56,11 @@ from pathlib import Path
 import numpy as np
 
 from ..config.design import Design, design_to_toml
+from ..config.goals import Goals, load_goals
 from ..errors import ConfigError, DesignError
 from ..util import PlotResult, UntrustedData, atomic_write_bytes, dump_data, load_data, readable_scale
+from .goals import (GoalValues, _margin, _sigma, constraint_angles, evaluate_goals, goal_values, linear_measures,
+                    plant_margins, run_measures, runs_on_plants, with_sensors)
 
 __all__ = ["TuneOptions", "TuneResult", "Candidate", "tune", "robust_plants", "validate", "Validation",
            "validation_seed", "VALIDATION_SEED_OFFSET",
@@ -53,12 +69,17 @@ __all__ = ["TuneOptions", "TuneResult", "Candidate", "tune", "robust_plants", "v
            "plant_margins", "run_on_plants", "fingerprints", "record_path", "write_tuned", "load_tuned",
            "TunedDesign", "RECORD_KIND", "plot_history"]
 
-OBJECTIVES = ("table5", "rms", "table5+tv")
+OBJECTIVES = ("goals", "table5", "rms", "table5+tv")
 #: Objective value of a candidate refused by the linear constraint (plus its margin shortfall, 1/s).
 INFEASIBLE = 1.0e5
 #: Objective value of a candidate whose run left the bounds (minus the time it lasted, s).
 DIVERGED = 1.0e4
+#: Objective value of a candidate whose runs miss a hard goal (plus its worst hard goal, capped below DIVERGED / 2).
+VIOLATED = 1.0e3
 _PER_JOINT = 4          # ln lam, ln eta0, ln a, ln(rho - 1)
+_SHAPING = 2            # ln window, ln blend time (with search_shaping)
+#: The shaped references' window and blend time a search may set (s).
+SHAPING_RANGE = (0.02, 2.0)
 
 
 @dataclass(frozen=True)
@@ -67,8 +88,11 @@ class TuneOptions:
 
     Parameters
     ----------
-    objective : {"table5", "rms", "table5+tv"}
+    objective : {"goals", "table5", "rms", "table5+tv"}
         See the module notes.
+    goals : Goals or None
+        The goal set of ``"goals"`` (:func:`udesmc.config.goals.load_goals`); None: :func:`tune` takes
+        the packaged ``default`` set, or ``shaped`` for a start design with shaped references.
     budget : int
         Candidate evaluations at most (each candidate is run on every plant of the robust set).
     robust : int
@@ -76,7 +100,8 @@ class TuneOptions:
     seed : int
         Seed of the search and of the robust set's draws.
     margin : float
-        Required margin of the coupled linearised loop (1/s), continuous and sampled.
+        Required margin of the coupled linearised loop (1/s), continuous and sampled (the legacy
+        objectives; ``"goals"`` takes its goal set's margin goal).
     popsize : int or None
         Candidates per generation; None: CMA-ES's default 4 + 3 ln(n).
     sigma0 : float
@@ -85,9 +110,11 @@ class TuneOptions:
         Weight of the torque's total variation (% per N m) for ``"table5+tv"``.
     duration : float or None
         Shorter runs (s) than the scenario's, e.g. for tests.
+    search_shaping : bool
+        Also search the shaped references' window and blend time (a start design with shaped references).
     """
 
-    objective: str = "table5"
+    objective: str = "goals"
     budget: int = 400
     robust: int = 3
     seed: int = 0
@@ -96,6 +123,8 @@ class TuneOptions:
     sigma0: float = 0.3
     tv_weight: float = 0.1
     duration: float | None = None
+    goals: Goals | None = None
+    search_shaping: bool = False
 
     def __post_init__(self):
         if self.objective not in OBJECTIVES:
@@ -151,8 +180,9 @@ def _poles_of(beta1, beta2, tf) -> np.ndarray:
     return np.array(out)
 
 
-def design_vector(design: Design) -> np.ndarray:
-    """The search's coordinates of an SMC + UDE design: per joint ln lam, ln eta0, ln a, ln(rho - 1).
+def design_vector(design: Design, shaping: bool = False) -> np.ndarray:
+    """The search's coordinates of an SMC + UDE design: per joint ln lam, ln eta0, ln a, ln(rho - 1); with
+    `shaping`, then ln of the shaped references' window and of their blend time (s).
 
     a and rho come from the magnitudes of the implemented estimator's poles (slowest a, spacing the
     square root of the fastest over the slowest), so a design whose poles are not -a, -a rho, -a rho^2
@@ -162,15 +192,17 @@ def design_vector(design: Design) -> np.ndarray:
     ----------
     design : Design
         Kind "smc-ude", with observer_gain or observer_poles.
+    shaping : bool
+        Also the window and blend time (the design's ``reference_window`` and ``reference_start``, > 0).
 
     Returns
     -------
-    ndarray, shape (4 K,)
+    ndarray, shape (4 K,) or (4 K + 2,)
 
     Raises
     ------
     DesignError
-        For another kind of design.
+        For another kind of design, or `shaping` for a design without shaped references.
     """
     if design.kind != "smc-ude":
         raise DesignError(f"design {design.name!r}: tune optimises SMC + UDE designs, not {design.kind!r}")
@@ -184,7 +216,14 @@ def design_vector(design: Design) -> np.ndarray:
     a = mag[:, 0]
     rho = np.maximum(np.sqrt(mag[:, 2] / mag[:, 0]), 1.0 + 1e-3)
     lam, eta0 = np.asarray(design.lam, dtype=float), np.maximum(np.asarray(design.eta0, dtype=float), 1e-6)
-    return np.stack([np.log(lam), np.log(eta0), np.log(a), np.log(rho - 1.0)], axis=1).ravel()
+    x = np.stack([np.log(lam), np.log(eta0), np.log(a), np.log(rho - 1.0)], axis=1).ravel()
+    if not shaping:
+        return x
+    st = design.structure
+    if not (st.reference_window and st.reference_window > 0 and st.reference_start and st.reference_start > 0):
+        raise DesignError(f"design {design.name!r}: searching the shaped references needs a reference_window and a "
+                          "reference_start > 0 to start from")
+    return np.r_[x, np.log(st.reference_window), np.log(st.reference_start)]
 
 
 def vector_design(x, template: Design, name: str) -> Design:
@@ -192,7 +231,8 @@ def vector_design(x, template: Design, name: str) -> Design:
 
     Parameters
     ----------
-    x : array_like, shape (4 K,)
+    x : array_like, shape (4 K,) or (4 K + 2,)
+        With 4 K + 2 coordinates, the last two set the shaped references' window and blend time.
     template : Design
     name : str
 
@@ -201,7 +241,14 @@ def vector_design(x, template: Design, name: str) -> Design:
     Design
     """
     K = template.n_joints
-    v = np.asarray(x, dtype=float).reshape(K, _PER_JOINT)
+    x = np.asarray(x, dtype=float)
+    if x.size == K * _PER_JOINT + _SHAPING:
+        lo, hi = SHAPING_RANGE
+        st = dataclasses.replace(template.structure, reference_window=float(np.clip(np.exp(x[-2]), lo, hi)),
+                                 reference_start=float(np.clip(np.exp(x[-1]), lo, hi)))
+        template = dataclasses.replace(template, structure=st)
+        x = x[:-_SHAPING]
+    v = x.reshape(K, _PER_JOINT)
     lam, eta0, a, rho = np.exp(v[:, 0]), np.exp(v[:, 1]), np.exp(v[:, 2]), 1.0 + np.exp(v[:, 3])
     beta1, beta2, tf = estimator_from_poles(a, rho)
     return dataclasses.replace(template, name=name, lam=tuple(map(float, lam)), eta0=tuple(map(float, eta0)),
@@ -223,12 +270,15 @@ class Candidate:
         Worst margin of the coupled linearised loop over the robust set (1/s).
     rows : ndarray (P, K) or None
         Table 5 rows (%) on each plant; None when refused by the constraint.
+    goals : dict or None
+        With the ``"goals"`` objective: every goal's normalised value (NaN where not measured).
     """
 
     x: np.ndarray
     value: float
     margin: float
     rows: np.ndarray | None
+    goals: dict | None = None
 
 
 @dataclass
@@ -257,6 +307,8 @@ class TuneResult:
         Wall time of the search (s), resumed parts included.
     options : TuneOptions
         The search's settings.
+    goals : GoalValues or None
+        With the ``"goals"`` objective: the best design's goals on the robust set (in sample).
     """
 
     design: Design
@@ -272,6 +324,12 @@ class TuneResult:
     margin: float
     wall_s: float
     options: TuneOptions
+    goals: GoalValues | None = None
+
+    @property
+    def unmet(self) -> list:
+        """The hard goals the best design misses on the robust set (empty without goals)."""
+        return [] if self.goals is None else self.goals.unmet
 
     @property
     def evaluations_per_s(self) -> float:
@@ -288,6 +346,14 @@ class TuneResult:
             of the robust set, margin in 1/s) and the best objective against the start design's.
         """
         o = self.options
+        if o.objective == "goals" and o.goals is not None:
+            g = o.goals
+            met = ("every hard goal met" if not self.unmet else "hard goals NOT met: " + ", ".join(self.unmet))
+            return (f"Tuned by `udesmc tune`: CMA-ES against the goal set {g.name!r} under {g.sensors}, budget "
+                    f"{o.budget} evaluations ({self.evaluations} used, {self.generations} generations), seed {o.seed}, "
+                    f"robust set of {len(self.plants)} plants.\n"
+                    f"Worst normalised goal over the robust set: {self.value:.6g} (start design: {self.start_value:.6g}); "
+                    f"{met}.")
         return (f"Tuned by `udesmc tune`: CMA-ES, objective {o.objective}, budget {o.budget} evaluations "
                 f"({self.evaluations} used, {self.generations} generations), seed {o.seed}, robust set of "
                 f"{len(self.plants)} plants, margin {o.margin:g} 1/s.\n"
@@ -317,7 +383,8 @@ class TuneResult:
                 "rows_percent": self.rows, "plants": self.plants, "history": self.history,
                 "evaluations": self.evaluations, "generations": self.generations, "refused": self.refused,
                 "diverged": self.diverged, "margin_per_s": self.margin, "wall_s": self.wall_s,
-                "evaluations_per_s": self.evaluations_per_s, "options": dataclasses.asdict(self.options)}
+                "evaluations_per_s": self.evaluations_per_s, "options": dataclasses.asdict(self.options),
+                "goals": None if self.goals is None else self.goals.to_dict(), "unmet": self.unmet}
 
     def plot(self):
         """The best objective against the number of evaluations; a matplotlib Figure.
@@ -421,13 +488,6 @@ class _Randn:
         return self.rng.standard_normal(shape)
 
 
-def _input_matrices(ctrl, setup, angles) -> np.ndarray:
-    from ..linear.robustness import effective_input_matrices
-
-    H0 = None if ctrl.input_matrix is None else np.linalg.inv(ctrl.input_matrix)
-    return effective_input_matrices(setup.true_robot, angles, H0)
-
-
 @dataclass(frozen=True)
 class Validation:
     """A design re-run on plants the tuning never saw (:func:`validate`).
@@ -452,6 +512,9 @@ class Validation:
     ratio_limit : float
     failed : int
         Drawn plants whose run does not pass the verdict rule (those that left the bounds among them).
+    goals : GoalValues or None
+        With a goal set: its goals on the drawn plants (out of sample), the runs measuring the angles with
+        its sensor profile; ``holds`` then also asks every hard goal met.
     """
 
     seed: int
@@ -463,6 +526,7 @@ class Validation:
     holds: bool
     ratio_limit: float
     failed: int = 0
+    goals: GoalValues | None = None
 
     def to_dict(self) -> dict:
         """Plain-data form (JSON-ready).
@@ -474,7 +538,8 @@ class Validation:
         return {"seed": self.seed, "plants": int(self.rows_percent.shape[0]), "nominal_percent": self.nominal_percent,
                 "worst_percent": self.worst_percent, "worst_over_nominal": self.worst_over_nominal,
                 "diverged": self.diverged, "failed": self.failed, "holds": self.holds, "ratio_limit": self.ratio_limit,
-                "rows_percent": np.where(np.isfinite(self.rows_percent), self.rows_percent, -1.0).tolist()}
+                "rows_percent": np.where(np.isfinite(self.rows_percent), self.rows_percent, -1.0).tolist(),
+                "goals": None if self.goals is None else self.goals.to_dict()}
 
 
 def run_on_plants(design: Design, plants, duration: float | None = None, verdicts: list | None = None) -> np.ndarray:
@@ -496,28 +561,14 @@ def run_on_plants(design: Design, plants, duration: float | None = None, verdict
     ndarray, shape (P, K)
         100 max|e_i| / A_i (%) per plant; inf on every joint of a run that left the bounds.
     """
-    from ..sim.compiled import MAX_PLANTS
-    from ..sim.design import build_controller, design_setup
-    from ..sim.engine import run
+    from ..sim.verdict import judge
 
-    st = design.structure
     rows = []
-    for lo in range(0, len(plants), MAX_PLANTS):
-        part = plants[lo:lo + MAX_PLANTS]
-        own = [design_setup(design, s) for _, s in part]
-        ctrls = [build_controller(design, s) for s in own]
-        for j, c in enumerate(ctrls):
-            c.name = f"plant-{lo + j}"
-        study = run(own[0], ctrls, plants=own, keep_going=True, duration=duration,
-                    estimator_torque=st.estimator_torque, anti_windup=st.anti_windup)
-        for c, s in zip(ctrls, own):
-            r = study[c.name]
-            if verdicts is not None:
-                from ..sim.verdict import judge
-
-                verdicts.append(judge(r))
-            rows.append(np.full(s.n_joints, np.inf) if r.diverged is not None
-                        else np.asarray(r.metrics.ratio_percent, dtype=float))
+    for r, (_, s) in zip(runs_on_plants(design, plants, duration), plants):
+        if verdicts is not None:
+            verdicts.append(judge(r))
+        rows.append(np.full(s.n_joints, np.inf) if r.diverged is not None
+                    else np.asarray(r.metrics.ratio_percent, dtype=float))
     return np.array(rows, dtype=float)
 
 
@@ -542,7 +593,7 @@ def validation_seed(seed: int) -> int:
 
 
 def validate(setup, design: Design, plants: int = 50, seed: int = 1000, dispersions=None,
-             ratio_limit: float = 1.5, duration: float | None = None) -> Validation:
+             ratio_limit: float = 1.5, duration: float | None = None, goals: Goals | None = None) -> Validation:
     """Run `design` on the scenario's plant and on `plants` plants drawn with `seed` (ones a tune with another
     seed never saw), all in one batched loop (:func:`udesmc.sim.engine.run` with ``plants``).
 
@@ -560,6 +611,9 @@ def validate(setup, design: Design, plants: int = 50, seed: int = 1000, dispersi
         ``holds`` asks the worst entry to stay within this factor of the scenario plant's.
     duration : float, optional
         Shorter runs (s).
+    goals : Goals, optional
+        Measure its goals on the drawn plants (their runs under its sensor profile, plant i with its own
+        noise stream) and ask every hard goal met.
 
     Returns
     -------
@@ -572,80 +626,27 @@ def validate(setup, design: Design, plants: int = 50, seed: int = 1000, dispersi
     """
     if isinstance(plants, bool) or int(plants) < 1:
         raise ConfigError("", "validate", plants, "give at least one plant")
+    from ..sim.verdict import judge
+
     drawn = robust_plants(setup, int(plants), int(seed), dispersions)       # [scenario's plant] + drawn
-    verdicts = []
-    R = run_on_plants(design, drawn, duration, verdicts=verdicts)
+    if goals is not None:
+        drawn = with_sensors(drawn, goals.profile())
+    runs = runs_on_plants(design, drawn, duration)
+    verdicts = [judge(r) for r in runs]
+    R = np.array([np.full(s.n_joints, np.inf) if r.diverged is not None else np.asarray(r.metrics.ratio_percent, float)
+                  for r, (_, s) in zip(runs, drawn)], dtype=float)
     nominal, others = float(np.max(R[0])), R[1:]
     worst = float(np.max(others))
     n_div = int(np.sum(~np.all(np.isfinite(others), axis=1)))
     failed = int(sum(not v.passes for v in verdicts[1:]))
     ratio = worst / nominal if nominal > 0 else np.inf
+    # the goals on the drawn plants only (the scenario's plant is the tune's own)
+    gv = None if goals is None else evaluate_goals(design, drawn[1:], goals, duration, constraint_angles(setup.scenario),
+                                                   results=runs[1:])
+    holds = failed == 0 and ratio <= ratio_limit and (gv is None or gv.met)
     return Validation(seed=int(seed), nominal_percent=nominal, rows_percent=others, worst_percent=worst,
-                      worst_over_nominal=float(ratio), diverged=n_div,
-                      holds=bool(failed == 0 and ratio <= ratio_limit), ratio_limit=float(ratio_limit), failed=failed)
-
-
-def constraint_angles(scenario) -> np.ndarray:
-    """The joint angles the linear constraint linearises along: the references at 41 instants up to their stop.
-
-    Parameters
-    ----------
-    scenario : Scenario
-
-    Returns
-    -------
-    ndarray, shape (41, K)
-        The reference angles (rad) at ``linspace(0, min(stop_time, duration), 41)``.
-    """
-    from ..config.reference import reference
-
-    t = np.linspace(0.0, min(scenario.reference.stop_time, scenario.duration), 41)
-    return reference(scenario.reference, t)[0]
-
-
-def _plant_margin(design: Design, setup, angles) -> tuple[float, float]:
-    """(continuous, sampled) margin (1/s) of `design`'s coupled linearised loop on one plant."""
-    from ..linear.joint import LoopParameters
-    from ..linear.robustness import coupled_margins
-    from ..sim.design import build_controller
-
-    ctrl = build_controller(design, setup)
-    p = LoopParameters.from_controller(ctrl, linearise_switching=True)
-    return coupled_margins(p, _input_matrices(ctrl, setup, angles), setup.sample_time, design.structure.hold)
-
-
-def plant_margins(design: Design, plants, angles) -> np.ndarray:
-    """The margins the tune's constraint asks of `design`, on each plant: the coupled loop linearised along
-    `angles` (switching term linearised), continuous and sampled at T_s with the design's hold.
-
-    The margin is minus the rightmost eigenvalue's real part (continuous) and -ln(spectral radius) / T_s
-    (sampled), :func:`udesmc.linear.robustness.coupled_margins`; the constraint holds when every entry is
-    at least the required margin.
-
-    Parameters
-    ----------
-    design : Design
-    plants : sequence of (str, ScenarioSetup)
-        From :func:`robust_plants`.
-    angles : array_like, shape (n, K)
-        From :func:`constraint_angles`.
-
-    Returns
-    -------
-    ndarray, shape (P, 2)
-        Per plant (continuous, sampled) margin (1/s).
-    """
-    return np.array([_plant_margin(design, s, angles) for _, s in plants], dtype=float).reshape(-1, 2)
-
-
-def _margin(design: Design, plants, angles) -> float:
-    """Worst margin (1/s) of the coupled linearised loop, continuous and sampled, over the plants."""
-    worst = np.inf
-    for _, s in plants:
-        worst = min(worst, *_plant_margin(design, s, angles))
-        if worst < -1e3:
-            break
-    return float(worst)
+                      worst_over_nominal=float(ratio), diverged=n_div, holds=bool(holds), ratio_limit=float(ratio_limit),
+                      failed=failed, goals=gv)
 
 
 def _objective(study, names, options, amp) -> tuple[np.ndarray, np.ndarray]:
@@ -669,7 +670,70 @@ def _objective(study, names, options, amp) -> tuple[np.ndarray, np.ndarray]:
     return np.array(vals), np.array(out_rows)
 
 
+#: The linear measures a goals evaluation computes one after the other, cheapest first (a candidate is refused
+#: at the first hard goal it misses).
+_LINEAR_ORDER = ("estimator_speed", "margin", "noise")
+
+
+def _evaluate_goals(designs, plants, angles, options) -> list[Candidate]:
+    """The ``"goals"`` objective of each design (see the module notes); `plants` measured by the goals' profile."""
+    from ..sim.design import build_controller, design_setup
+    from ..sim.engine import run
+    from ..sim.verdict import reference_at
+
+    goals = options.goals
+    sigma = _sigma(goals.profile())
+    used = {g.measure for g in goals.goals}
+    linear, values = [], {}
+    for i, d in enumerate(designs):
+        m = {}
+        for measure in _LINEAR_ORDER:
+            if measure not in used:
+                continue
+            m.update(linear_measures(d, plants, angles, sigma, need=(measure,)))
+            worst = max((g.normalised(m[measure]) for g in goals.hard if g.measure == measure), default=0.0)
+            if not worst <= 1.0:
+                values[i] = INFEASIBLE + min(worst, 1e4) if math.isfinite(worst) else 2 * INFEASIBLE
+                break
+        linear.append(m)
+    ok = [i for i in range(len(designs)) if i not in values]
+    rows, normalised = {}, {}
+    if ok:
+        per_plant = []                                     # per plant: each ok candidate's (measures, row, t reached)
+        for _, s in plants:
+            d0 = designs[ok[0]]
+            st = d0.structure
+            ctrls = [build_controller(designs[i], s) for i in ok]
+            study = run(design_setup(d0, s), ctrls, estimator_torque=st.estimator_torque, anti_windup=st.anti_windup,
+                        duration=options.duration, keep_going=True)
+            results = [study[designs[i].name] for i in ok]
+            full = max(len(r.tau) for r in results)
+            ref = next((reference_at(r) for r in results if r.diverged is None and len(r.tau) == full), None)
+            per_plant.append([(run_measures(r, ref if len(r.tau) == full else None),
+                               np.asarray(r.metrics.ratio_percent, dtype=float), float(r.t[-1]) if len(r.t) else 0.0,
+                               r.diverged is not None) for r in results])
+        for k, i in enumerate(ok):
+            mine = [p[k] for p in per_plant]
+            rows[i] = np.stack([m[1] for m in mine])
+            if any(m[3] for m in mine):
+                values[i] = DIVERGED - min(m[2] for m in mine if m[3])
+                normalised[i] = goals.normalised({**linear[i], **{x: math.inf for x in ("table5", "at_limit",
+                                                                                          "torque_tv")}})
+                continue
+            measures = dict(linear[i])
+            for x in mine[0][0]:
+                measures[x] = max(m[0][x] for m in mine)
+            gv = goal_values(designs[i].name, goals, measures)
+            normalised[i] = gv.normalised
+            values[i] = gv.worst_soft if gv.met else VIOLATED + min(gv.worst_hard, 0.4 * DIVERGED - VIOLATED)
+    return [Candidate(x=None, value=float(values[i]), margin=float(linear[i].get("margin", math.nan)),
+                      rows=rows.get(i), goals=normalised.get(i, goals.normalised(linear[i])))
+            for i in range(len(designs))]
+
+
 def _evaluate(designs, plants, angles, options) -> list[Candidate]:
+    if options.objective == "goals":
+        return _evaluate_goals(designs, plants, angles, options)
     from ..sim.design import build_controller, design_setup
     from ..sim.engine import run
 
@@ -702,8 +766,14 @@ def _evaluate(designs, plants, angles, options) -> list[Candidate]:
 
 def _problem_doc(setup, start: Design, options: TuneOptions, dispersions_text: str) -> dict:
     """What a tune's result depends on, as plain data without the files' names."""
+    opts = dataclasses.asdict(options)
+    for key, default in (("goals", None), ("search_shaping", False)):   # a record of a tune before them: the same
+        if opts[key] == default:
+            del opts[key]
+    if "goals" in opts:
+        opts["goals"].pop("source", None)
     doc = {"robot": dataclasses.asdict(setup.robot.params), "scenario": dataclasses.asdict(setup.scenario),
-           "start": start.to_dict(), "options": dataclasses.asdict(options), "dispersions": dispersions_text}
+           "start": start.to_dict(), "options": opts, "dispersions": dispersions_text}
     doc["robot"].pop("source", None)
     doc["scenario"].pop("source", None)
     doc["start"].pop("source", None)
@@ -756,7 +826,7 @@ def _evaluate_task(problem: bytes, designs) -> list[Candidate]:
 
         params, scenario, nominal, options, (text, source) = pickle.loads(problem)
         setup = prepare(scenario, SpaceRobot(params), nominal=nominal)
-        plants = robust_plants(setup, options.robust, options.seed, dispersions_from_text(text, source))
+        plants = _robust_set(setup, options, dispersions_from_text(text, source))
         _WORKER_PROBLEMS.clear()
         _WORKER_PROBLEMS[key] = (plants, constraint_angles(scenario), options)
     plants, angles, options = _WORKER_PROBLEMS[key]
@@ -821,6 +891,36 @@ def _replay(es, tells, path: Path) -> None:
         es.tell(list(X), values.tolist())
 
 
+def resolved_options(options: TuneOptions, start: Design) -> TuneOptions:
+    """`options` with its goal set chosen: for ``"goals"`` without one, the packaged ``shaped`` set for a start
+    design with shaped references, else ``default``.
+
+    Parameters
+    ----------
+    options : TuneOptions
+    start : Design
+
+    Returns
+    -------
+    TuneOptions
+    """
+    if options.objective != "goals" or options.goals is not None:
+        return options
+    from ..config.goals import DEFAULT_GOALS, SHAPED_GOALS
+
+    st = start.structure
+    return dataclasses.replace(options, goals=load_goals(SHAPED_GOALS if (st.reference_window or st.reference_start)
+                                                         else DEFAULT_GOALS))
+
+
+def _robust_set(setup, options: TuneOptions, dispersions) -> list:
+    """The robust set's plants, measured by the goal set's sensor profile with ``"goals"``."""
+    plants = robust_plants(setup, options.robust, options.seed, dispersions)
+    if options.objective == "goals":
+        plants = with_sensors(plants, options.goals.profile())
+    return plants
+
+
 def tune(setup, start: Design, options: TuneOptions = TuneOptions(), *, checkpoint: str | Path | None = None,
          dispersions=None, progress=None, name: str = "tuned-smc-ude", client=None) -> TuneResult:
     """Optimise the gains of the SMC + UDE design `start` on `setup`'s scenario (see the module notes).
@@ -865,8 +965,10 @@ def tune(setup, start: Design, options: TuneOptions = TuneOptions(), *, checkpoi
     from ..config.dispersions import load_dispersions
 
     disp = load_dispersions() if dispersions is None else dispersions
-    x0 = design_vector(start)
-    plants = robust_plants(setup, options.robust, options.seed, disp)
+    options = resolved_options(options, start)
+    goal_based = options.objective == "goals"
+    x0 = design_vector(start, shaping=options.search_shaping)
+    plants = _robust_set(setup, options, disp)
     sc = setup.scenario
     angles = constraint_angles(sc)
     fp = _fingerprint(setup, start, options, getattr(disp, "text", ""))
@@ -884,8 +986,8 @@ def tune(setup, start: Design, options: TuneOptions = TuneOptions(), *, checkpoi
         start_c = _evaluate([dataclasses.replace(start, name="start")], plants, angles, options)[0]
         state = {"fingerprint": fp, "tells": [], "evaluations": 0, "generations": 0, "best": None, "history": [],
                  "refused": 0, "diverged": 0, "wall_s": 0.0, "start_value": start_c.value,
-                 "start": Candidate(x0, start_c.value, start_c.margin, start_c.rows)}
-        if start_c.rows is not None and start_c.value < DIVERGED:
+                 "start": Candidate(x0, start_c.value, start_c.margin, start_c.rows, start_c.goals)}
+        if (start_c.rows is not None and start_c.value < DIVERGED) or goal_based:
             state["best"] = state["start"]
     if client is not None:
         problem = pickle.dumps((setup.robot.params, sc, setup.nominal, options,
@@ -903,7 +1005,8 @@ def tune(setup, start: Design, options: TuneOptions = TuneOptions(), *, checkpoi
         for x, c in zip(X, res):
             state["refused"] += c.value >= INFEASIBLE
             state["diverged"] += DIVERGED / 2 <= c.value < INFEASIBLE
-            if c.rows is not None and c.value < DIVERGED / 2 and (state["best"] is None or c.value < state["best"].value):
+            usable = goal_based or (c.rows is not None and c.value < DIVERGED / 2)   # goals: the least infeasible too
+            if usable and (state["best"] is None or c.value < state["best"].value):
                 state["best"] = Candidate(np.asarray(x, dtype=float).copy(), c.value, c.margin, c.rows)
         state["evaluations"] += len(X)
         state["generations"] += 1
@@ -916,13 +1019,22 @@ def tune(setup, start: Design, options: TuneOptions = TuneOptions(), *, checkpoi
             progress(state["generations"], state["evaluations"], best, state["evaluations"] / max(state["wall_s"], 1e-9))
     b = state["best"]
     if b is None:
-        raise DesignError(f"no candidate of {state['evaluations']} met the margin {options.margin:g} 1/s and stayed "
-                          "inside the bounds on every plant of the robust set; raise --budget or lower --margin")
+        what = (f"met the margin {options.margin:g} 1/s" if options.objective != "goals" else
+                "met the goals' linear hard goals (" + ", ".join(g.text() for g in options.goals.hard if g.linear) + ")")
+        raise DesignError(f"no candidate of {state['evaluations']} {what} and stayed inside the bounds on every plant "
+                          "of the robust set; raise --budget, or ask less")
     design = vector_design(b.x, start, name)
-    return TuneResult(design=design, value=b.value, start_value=state["start_value"], rows=b.rows,
+    gv, rows = None, b.rows
+    if goal_based:          # every goal of the best (measured whole: a refused one was never run)
+        runs = runs_on_plants(design, plants, options.duration)
+        gv = evaluate_goals(design, plants, options.goals, options.duration, angles, results=runs)
+        rows = np.array([np.full(s.n_joints, np.inf) if r.diverged is not None else r.metrics.ratio_percent
+                         for r, (_, s) in zip(runs, plants)], dtype=float)
+    return TuneResult(design=design, value=b.value, start_value=state["start_value"], rows=rows, goals=gv,
                       plants=[p[0] for p in plants], history=np.array(state["history"], dtype=float).reshape(-1, 2),
                       evaluations=state["evaluations"], generations=state["generations"], refused=state["refused"],
-                      diverged=state["diverged"], margin=b.margin, wall_s=state["wall_s"], options=options)
+                      diverged=state["diverged"], margin=_margin(design, plants, angles) if goal_based else b.margin,
+                      wall_s=state["wall_s"], options=options)
 
 
 # --- the tune's record beside its design file ---------------------------------------------------------
@@ -951,7 +1063,8 @@ def _finite_or_none(x):
     return x if math.isfinite(x) else None
 
 
-def _record(result: TuneResult, setup, start: Design, dispersions, design_text: str, design_file: str) -> dict:
+def _record(result: TuneResult, setup, start: Design, dispersions, design_text: str, design_file: str,
+            validation=None) -> dict:
     from ..config.design import design_to_toml
     from ..model.summary import display_source
 
@@ -979,10 +1092,12 @@ def _record(result: TuneResult, setup, start: Design, dispersions, design_text: 
         "robust_set": {"plants": list(result.plants),
                        "largest_percent": [float(v) for v in rows.max(axis=1)],
                        "rows_percent": rows.tolist()},
+        "goals": None if result.goals is None else result.goals.to_dict(),
+        "validation": None if validation is None else validation.to_dict(),
     }
 
 
-def write_tuned(path: str | Path, result: TuneResult, setup, start: Design, dispersions=None) -> Path:
+def write_tuned(path: str | Path, result: TuneResult, setup, start: Design, dispersions=None, validation=None) -> Path:
     """Write the tuned design file and, beside it, its record (:func:`record_path`), each atomically.
 
     The record holds what a report needs without tuning again: the options, the start design (as its
@@ -1002,6 +1117,9 @@ def write_tuned(path: str | Path, result: TuneResult, setup, start: Design, disp
         The start design.
     dispersions : Dispersions, optional
         The dispersion file the robust set was drawn from; default the embedded one.
+    validation : Validation, optional
+        The tuned design's out-of-sample validation (:func:`validate`), kept in the record (its seed, its
+        plant count and, with goals, every goal's value out of sample beside the in-sample ones).
 
     Returns
     -------
@@ -1016,7 +1134,7 @@ def write_tuned(path: str | Path, result: TuneResult, setup, start: Design, disp
     text = result.design_text()
     atomic_write_text(path, text)
     rec = record_path(path)
-    doc = _record(result, setup, start, disp, text, path.name)
+    doc = _record(result, setup, start, disp, text, path.name, validation)
     atomic_write_text(rec, json.dumps(to_jsonable(doc), indent=1, allow_nan=False) + "\n")
     return rec
 
@@ -1119,6 +1237,18 @@ def _numbers(doc, key: str, source: str, n: int | None = None, allow_none: bool 
     return np.array([np.nan if x is None else float(x) for x in v], dtype=float)
 
 
+def _goals_from_record(opts: dict) -> dict:
+    """The record's options with their goal set (plain data in the record) as a :class:`Goals`."""
+    g = opts.get("goals")
+    if not isinstance(g, dict):
+        return opts
+    from ..config.goals import Goal
+
+    goals = Goals(name=g["name"], goals=tuple(Goal(**x) for x in g["goals"]), sensors=g["sensors"],
+                  description=g.get("description", ""), source=g.get("source", "<record>"))
+    return {**opts, "goals": goals}
+
+
 def load_tuned(path: str | Path, record: str | Path | None = None) -> TunedDesign:
     """Read a tuned design file and its record (written by ``udesmc tune --out``), checked against each other.
 
@@ -1171,8 +1301,8 @@ def load_tuned(path: str | Path, record: str | Path | None = None) -> TunedDesig
         raise ConfigError(str(path), "kind", [d.kind for d in designs], "a tuned design file holds one smc-ude design")
     opts = _field(doc, "options", src, dict, "a table of the tune's options")
     try:
-        options = TuneOptions(**opts)
-    except (TypeError, ConfigError) as exc:
+        options = TuneOptions(**_goals_from_record(opts))
+    except (TypeError, ConfigError, KeyError) as exc:
         raise ConfigError(src, "options", opts, f"are not the options of a tune ({exc})") from None
     start_text = _field(doc, "start.design_toml", src, str, "the start design's design-file text")
     try:
