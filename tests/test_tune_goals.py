@@ -163,3 +163,25 @@ def test_tune_on_a_three_arm_robot_with_goals_from_init(tmp_path):
     assert rec["validation"]["plants"] == 3 and rec["validation"]["goals"]["normalised"].keys() == \
         rec["goals"]["normalised"].keys()
     assert rec["options"]["goals"]["name"] == "goals"
+    # every evaluated candidate's goals are kept (the report's trade-off) and read back
+    from udesmc.studies.tune import load_tuned
+
+    t = load_tuned(tmp_path / "t.toml")
+    assert t.evaluated.shape == (rec["evaluations"], len(rec["evaluated"]["goals"])) == (rec["evaluations"], 6)
+    assert t.options.goals.goals == load_goals(goals).goals
+
+
+def test_the_pareto_front_is_the_non_dominated_set_of_candidates_meeting_the_other_hard_goals():
+    """By hand: six candidates, one missing another hard goal (excluded), one not simulated (NaN, excluded)."""
+    from udesmc.studies.goals import pareto_front
+
+    g = load_goals("default")
+    names = [x.name for x in g.goals]
+    rows = np.full((6, len(names)), 0.5)
+    tr, sm, sat = names.index("tracking"), names.index("smoothness"), names.index("saturation")
+    rows[:, tr] = [1.2, 1.0, 0.9, 1.1, 0.5, np.nan]
+    rows[:, sm] = [0.4, 0.6, 0.9, 0.7, 0.1, np.nan]
+    rows[4, sat] = 1.5                                  # misses the saturation goal
+    pts, front = pareto_front(rows, g, "tracking", "smoothness")
+    assert len(pts) == 4
+    assert front.tolist() == [[0.9, 0.9], [1.0, 0.6], [1.2, 0.4]]     # (1.1, 0.7) is dominated by (1.0, 0.6)

@@ -655,7 +655,7 @@ def _one(f, tuned, nested: bool, opts: str = "", hardware=None) -> list[str]:
     return [("#" + ln) if nested and ln.startswith("## ") else ln for ln in md]
 
 
-def _goals_part(runs, suffix: str):
+def _goals_part(runs, suffix: str, tuned=None):
     """(markdown lines, figures, data) of a tuned design's goals table and its figures of where each design's
     largest goal is set."""
 
@@ -695,7 +695,74 @@ def _goals_part(runs, suffix: str):
                f"![{tr.design}]({figure_ref(NAME, key)})", ""]
     data = {"goal_set": goals.to_dict(), "rows": [{"role": r, **gv.to_dict()} for r, gv in rows0 if gv is not None],
             "traces": [t.to_dict() for t in runs.traces]}
+    ev = getattr(tuned, "evaluated", None)
+    if ev is not None and goals.soft:
+        part, fig, front = _front_part(ev, goals, tuned_values=tuned_row(rows0))
+        if part:
+            md += part
+            figs[f"front{suffix}"] = fig
+            md.append(f"![trade-off]({figure_ref(NAME, f'front{suffix}')})")
+            md.append("")
+            data["front"] = front
     return md, figs, data
+
+
+def tuned_row(rows0):
+    """The tuned design's in-sample GoalValues of the goals table's rows."""
+    return rows0[0][1]
+
+
+def _front_part(evaluated, goals, tuned_values):
+    """(markdown, figure, data) of the tuner's trade-off between the soft goal and the tuned design's largest hard
+    goal measured on runs, from every candidate the tune evaluated (:func:`udesmc.studies.goals.pareto_front`)."""
+    from matplotlib.figure import Figure
+
+    from ..studies.goals import NONLINEAR_MEASURES, pareto_front
+
+    soft = goals.soft[0]
+    hard = [g for g in goals.hard if g.measure in NONLINEAR_MEASURES]
+    if not hard:
+        return [], None, None
+    y = max(hard, key=lambda g: tuned_values.normalised[g.name])
+    pts, front = pareto_front(evaluated, goals, soft.name, y.name)
+    if not len(front):
+        return [], None, None
+    feasible = front[front[:, 1] <= 1.0]
+    fig = Figure(figsize=(6.5, 4.0), layout="constrained")
+    ax = fig.subplots()
+    ax.scatter(pts[:, 0], pts[:, 1], s=6, color="0.6", label="candidates meeting the other hard goals")
+    ax.plot(front[:, 0], front[:, 1], "o-", ms=3, color="C0", label="non-dominated")
+    ax.plot([tuned_values.normalised[soft.name]], [tuned_values.normalised[y.name]], "*", ms=12, color="C3",
+            label=f"{tuned_values.design}")
+    ax.axhline(1.0, color="C3", ls="--", lw=0.8)
+    ax.axvline(1.0, color="C2", ls=":", lw=0.8)
+    ax.set_xlabel(f"{soft.name} (normalised; {soft.measure} / {soft.limit:g})")
+    ax.set_ylabel(f"{y.name} (normalised; {y.measure} / {y.limit:g})")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.legend(loc="upper right", fontsize=8)
+    ax.set_title(f"The tuner's trade-off: {soft.name} against {y.name}", fontsize=9)
+    shown = front if len(front) <= 12 else front[np.unique(np.linspace(0, len(front) - 1, 12).round().astype(int))]
+    rows = [[num(a, "{:.3g}"), num(a * soft.limit, "{:.3g}"), num(b, "{:.3g}"), num(b * y.limit, "{:.3g}")]
+            for a, b in shown]
+    best = None if not len(feasible) else float(feasible[:, 0].min())
+    met = best is not None and best <= 1.0
+    text = (f"The tuner's trade-off, from the {len(evaluated)} candidates it evaluated ({len(pts)} meet every hard "
+            f"goal but {y.name}): the soft goal {soft.name} against {y.name}, the tuned design's largest hard goal "
+            f"measured on runs ({num(tuned_values.normalised[y.name], '{:.3g}')}). ")
+    if best is None:
+        text += f"No evaluated candidate meets {y.name}."
+    else:
+        text += (f"With every hard goal met, the least {soft.name} the tuner found is {num(best, '{:.3g}')} "
+                 f"({num(best * soft.limit, '{:.3g}')} {soft.unit}): the {soft.name} goal is "
+                 + ("met." if met else f"not met, and {y.name} is what binds it (a smaller {soft.name} along the front "
+                                       f"costs a larger {y.name})."))
+    md = ["### Trade-off", "", text, "",
+          table([f"{soft.name} (normalised)", f"{soft.measure} ({soft.unit})", f"{y.name} (normalised)",
+                 f"{y.measure} ({y.unit})"], rows), ""]
+    data = {"x": soft.name, "y": y.name, "candidates": int(len(evaluated)), "meeting_others": int(len(pts)),
+            "front": front.tolist(), "least_x_with_every_hard_goal": best, "x_goal_met": bool(met)}
+    return md, fig, data
 
 
 def render(ctx, res: DesignResult) -> Section:
@@ -735,7 +802,7 @@ def render(ctx, res: DesignResult) -> Section:
             figures[key] = fig
             runs = goal_runs.get(id(f))
             if runs is not None and runs.goals:
-                part, figs, goal_data = _goals_part(runs, "" if i == 0 else f"_{i + 1}")
+                part, figs, goal_data = _goals_part(runs, "" if i == 0 else f"_{i + 1}", t)
                 md += part
                 figures.update(figs)
                 data.setdefault("goals", []).append({"tuned": f.name, **goal_data})

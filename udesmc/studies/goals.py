@@ -34,7 +34,7 @@ from ..config.design import Design
 from ..config.goals import LINEAR_MEASURES, Goals
 
 __all__ = ["GoalValues", "evaluate_goals", "linear_measures", "run_measures", "with_sensors", "constraint_angles",
-           "plant_margins", "goal_values", "runs_on_plants", "GoalTrace", "goal_trace", "TRACE_STRIDE", "NOISE_CONFIGURATIONS",
+           "plant_margins", "goal_values", "runs_on_plants", "GoalTrace", "goal_trace", "TRACE_STRIDE", "pareto_front", "NOISE_CONFIGURATIONS",
            "NONLINEAR_MEASURES"]
 
 #: Configurations along the references the noise prediction averages over.
@@ -494,3 +494,48 @@ def goal_trace(values: GoalValues, results, plants) -> GoalTrace:
     return GoalTrace(design=values.design, goal=g.name, measure=g.measure, normalised=float(values.normalised[g.name]),
                      plant=label, t=np.asarray(r.t, dtype=float)[:m][::TRACE_STRIDE], error_percent=err[::TRACE_STRIDE],
                      torque=tau[::TRACE_STRIDE], torque_limit=float(s.saturation), tracking_limit=track)
+
+
+def pareto_front(evaluated, goals: Goals, x: str, y: str) -> tuple[np.ndarray, np.ndarray]:
+    """The trade-off between two goals among a tune's evaluated candidates: those that meet every other hard goal,
+    and the non-dominated ones among them (no other is at most as large in both and smaller in one).
+
+    Parameters
+    ----------
+    evaluated : array_like (E, G)
+        Normalised goals per candidate, in the goal set's order (:attr:`udesmc.studies.tune.TuneResult.evaluated`).
+    goals : Goals
+    x, y : str
+        The two goals' names (e.g. ``"tracking"`` and ``"smoothness"``).
+
+    Returns
+    -------
+    (ndarray (n, 2), ndarray (m, 2))
+        The candidates' (x, y) that meet every other hard goal, and the front among them sorted by x.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from udesmc.config.goals import load_goals
+    >>> from udesmc.studies.goals import pareto_front
+    >>> g = load_goals()
+    >>> names = [x.name for x in g.goals]
+    >>> rows = np.full((3, len(names)), 0.5)
+    >>> rows[:, names.index("tracking")] = [1.0, 0.8, 0.9]
+    >>> rows[:, names.index("smoothness")] = [0.5, 0.7, 0.8]
+    >>> pareto_front(rows, g, "tracking", "smoothness")[1].tolist()
+    [[0.8, 0.7], [1.0, 0.5]]
+    """
+    names = [g.name for g in goals.goals]
+    E = np.asarray(evaluated, dtype=float).reshape(-1, len(names))
+    ix, iy = names.index(x), names.index(y)
+    others = [i for i, g in enumerate(goals.goals) if g.hard and i not in (ix, iy)]
+    ok = np.all(np.nan_to_num(E[:, others], nan=0.0) <= 1.0, axis=1) & np.isfinite(E[:, ix]) & np.isfinite(E[:, iy])
+    pts = E[ok][:, [ix, iy]]
+    order = np.lexsort((pts[:, 1], pts[:, 0]))
+    front, best_y = [], np.inf
+    for p in pts[order]:
+        if p[1] < best_y:
+            front.append(p)
+            best_y = p[1]
+    return pts, np.array(front, dtype=float).reshape(-1, 2)

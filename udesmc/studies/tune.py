@@ -309,6 +309,10 @@ class TuneResult:
         The search's settings.
     goals : GoalValues or None
         With the ``"goals"`` objective: the best design's goals on the robust set (in sample).
+    evaluated : ndarray (E, G) or None
+        With ``"goals"``: every evaluated candidate's normalised goals (the goal set's order; NaN where not
+        measured, e.g. the runs of a candidate refused by a linear goal), the tuner's trade-offs
+        (:func:`udesmc.studies.goals.pareto_front`).
     """
 
     design: Design
@@ -325,6 +329,7 @@ class TuneResult:
     wall_s: float
     options: TuneOptions
     goals: GoalValues | None = None
+    evaluated: np.ndarray | None = None
 
     @property
     def unmet(self) -> list:
@@ -847,7 +852,7 @@ def _parallel_evaluate(client, problem: bytes, designs, n_parts: int) -> list[Ca
 _INT, _FLOAT = (int, np.integer), (float, np.floating)
 _CHECKPOINT_KEYS = {"fingerprint": str, "tells": list, "evaluations": _INT, "generations": _INT,
                     "best": (Candidate, type(None)), "history": list, "refused": _INT, "diverged": _INT,
-                    "wall_s": _FLOAT, "start_value": _FLOAT, "start": Candidate}
+                    "wall_s": _FLOAT, "start_value": _FLOAT, "start": Candidate, "evaluated": list}
 
 
 #: the largest checkpoint read (bytes): a generation of 24 coordinates and 50 candidates takes about 10 kB
@@ -871,7 +876,7 @@ def _read_checkpoint(path: Path, fingerprint: str) -> dict:
     if state["fingerprint"] != fingerprint:
         raise refuse("belongs to another robot, scenario, start design or options")
     tells = state["tells"]
-    if not (len(tells) == state["generations"] == len(state["history"])
+    if not (len(tells) == state["generations"] == len(state["history"]) == len(state["evaluated"])
             and all(isinstance(t, tuple) and len(t) == 2 and all(isinstance(a, np.ndarray) for a in t)
                     for t in tells)
             and state["evaluations"] == sum(len(t[1]) for t in tells)):
@@ -985,6 +990,7 @@ def tune(setup, start: Design, options: TuneOptions = TuneOptions(), *, checkpoi
     if state is None:
         start_c = _evaluate([dataclasses.replace(start, name="start")], plants, angles, options)[0]
         state = {"fingerprint": fp, "tells": [], "evaluations": 0, "generations": 0, "best": None, "history": [],
+                 "evaluated": [],
                  "refused": 0, "diverged": 0, "wall_s": 0.0, "start_value": start_c.value,
                  "start": Candidate(x0, start_c.value, start_c.margin, start_c.rows, start_c.goals)}
         if (start_c.rows is not None and start_c.value < DIVERGED) or goal_based:
@@ -1013,6 +1019,10 @@ def tune(setup, start: Design, options: TuneOptions = TuneOptions(), *, checkpoi
         state["wall_s"] += time.perf_counter() - t0
         best = state["best"].value if state["best"] is not None else float("nan")
         state["history"].append((state["evaluations"], best))
+        # every candidate's goals (normalised; NaN where not measured): the tuner's trade-offs, kept for the report
+        names = [g.name for g in options.goals.goals] if goal_based else []
+        state["evaluated"].append(np.array([[(c.goals or {}).get(n, np.nan) for n in names] for c in res], dtype=float)
+                                  .reshape(len(res), len(names)))
         if ck is not None:
             atomic_write_bytes(ck, dump_data(state))
         if progress is not None:
@@ -1034,7 +1044,8 @@ def tune(setup, start: Design, options: TuneOptions = TuneOptions(), *, checkpoi
                       plants=[p[0] for p in plants], history=np.array(state["history"], dtype=float).reshape(-1, 2),
                       evaluations=state["evaluations"], generations=state["generations"], refused=state["refused"],
                       diverged=state["diverged"], margin=_margin(design, plants, angles) if goal_based else b.margin,
-                      wall_s=state["wall_s"], options=options)
+                      wall_s=state["wall_s"], options=options,
+                      evaluated=np.concatenate(state["evaluated"]) if goal_based and state["evaluated"] else None)
 
 
 # --- the tune's record beside its design file ---------------------------------------------------------
@@ -1094,6 +1105,9 @@ def _record(result: TuneResult, setup, start: Design, dispersions, design_text: 
                        "rows_percent": rows.tolist()},
         "goals": None if result.goals is None else result.goals.to_dict(),
         "validation": None if validation is None else validation.to_dict(),
+        "evaluated": None if result.evaluated is None else {
+            "goals": [g.name for g in result.options.goals.goals],
+            "normalised": [[_finite_or_none(v) for v in row] for row in result.evaluated]},
     }
 
 
@@ -1174,6 +1188,8 @@ class TunedDesign:
         The best design's worst coupled-loop margin, as the tune measured it (1/s).
     fingerprint : str
         The problem's fingerprint (:func:`fingerprints`).
+    evaluated : ndarray (E, G) or None
+        A tune against goals: every evaluated candidate's normalised goals (:attr:`TuneResult.evaluated`).
     """
 
     design: Design
@@ -1191,6 +1207,7 @@ class TunedDesign:
     start_value: float
     margin: float
     fingerprint: str
+    evaluated: np.ndarray | None = None
 
     def mismatch(self, setup) -> tuple:
         """What of the tune's problem differs from `setup`'s.
@@ -1324,7 +1341,17 @@ def load_tuned(path: str | Path, record: str | Path | None = None) -> TunedDesig
         raise ConfigError(src, "robust_set.plants", len(plants), f"must list options.robust + 1 = "
                                                                  f"{options.robust + 1} plants")
     start_value = doc.get("start", {}).get("value_percent")
-    return TunedDesign(
+    evaluated = None
+    ev_doc = doc.get("evaluated")
+    if ev_doc is not None:
+        names = [g.name for g in options.goals.goals] if options.goals is not None else []
+        rows = _field(doc, "evaluated.normalised", src, list, "a list of rows of normalised goals")
+        if _field(doc, "evaluated.goals", src, list, "the goals' names") != names or not all(
+                isinstance(r, list) and len(r) == len(names) for r in rows):
+            raise ConfigError(src, "evaluated", None, "does not hold a row of the options' goals per candidate")
+        evaluated = np.array([[np.nan if v is None else float(v) for v in r] for r in rows], dtype=float)
+        evaluated = evaluated.reshape(-1, len(names))
+    return TunedDesign(evaluated=evaluated,
         design=designs[0], path=str(path), record_path=src, text=text, record=doc, start=start, options=options,
         dispersions=disp, history=np.stack([ev, best], axis=1).reshape(-1, 2), plants=tuple(map(str, plants)),
         largest_percent=largest, value=float(_field(doc, "value_percent", src, (int, float), "a number")),
