@@ -67,7 +67,7 @@ def test_the_sections_numbers_are_independent_runs_of_the_tuned_design(two_joint
     from udesmc.sim.design import build_controller, design_setup
     from udesmc.sim.engine import run
     from udesmc.sim.scenario import prepare
-    from udesmc.studies.tune import _margin, constraint_angles, load_tuned, robust_plants
+    from udesmc.studies.tune import _margin, _robust_set, constraint_angles, load_tuned
 
     _, _, out, ctx, res = two_joint
     f = res.findings[0]
@@ -86,8 +86,9 @@ def test_the_sections_numbers_are_independent_runs_of_the_tuned_design(two_joint
     o = f.outcomes[d.name]
     np.testing.assert_allclose(o.table5_percent, row, rtol=RTOL)
     assert o.largest_percent == pytest.approx(float(np.max(row)), rel=RTOL)
-    plants = robust_plants(setup, t.options.robust, t.options.seed, t.dispersions)
+    plants = _robust_set(setup, t.options, t.dispersions)          # as the tune ran it: under the goals' sensors
     assert f.plants == tuple(p for p, _ in plants) and len(f.plants) == 2
+    assert all(s.scenario.sensors is not None for _, s in plants) == (t.options.objective == "goals")
     want = [float(np.max(alone(s, t.options.duration))) for _, s in plants]
     np.testing.assert_allclose(f.robust_largest_percent, want, rtol=RTOL)
     np.testing.assert_allclose(f.record_largest_percent, t.largest_percent, rtol=0)
@@ -115,7 +116,17 @@ def test_the_sections_numbers_are_independent_runs_of_the_tuned_design(two_joint
         assert f"{b.window_s[1]:g} s" in sec.markdown and f": {d.name} | {mine} |" in sec.markdown
     assert set(sec.files) == {"designs/tuned.toml", "designs/tuned.json"}
     assert sec.files["designs/tuned.toml"] == out.read_bytes() and "](designs/tuned.toml)" in sec.markdown
-    assert set(sec.figures) == {"convergence"} and sec.data["findings"][0]["status"] == "shown"
+    runs = res.goals[0]
+    assert set(sec.figures) == ({"convergence"} | {f"goals_{j + 1}" for j in range(len(runs.traces))}
+                                | ({"front"} if "front" in sec.data["goals"][0] else set()))
+    assert sec.data["findings"][0]["status"] == "shown"
+    # the goals table: the tuned design's row is its in-sample values, its verdict the one GoalValues gives
+    gv = runs.goals[0][1]
+    cells = [("n/a" if v != v else f"{v:.3g}") for v in (gv.normalised[g.name] for g in gv.goals.goals)]
+    cells = [f"**{c}**" if g.hard and gv.normalised[g.name] > 1 else c for c, g in zip(cells, gv.goals.goals)]
+    verdict = "met" if gv.met else "missed: " + ", ".join(gv.unmet)
+    assert f"| `{d.name}` | tuned (in sample) | " + " | ".join(cells) + f" | {verdict} |" in sec.markdown
+    assert runs.goals[1][1] is runs.validation.goals and runs.validation.goals.plants[0].startswith("drawn plant")
     import matplotlib.pyplot as plt
     plt.close("all")
 
@@ -251,7 +262,7 @@ def test_several_tuned_designs_each_get_their_part_and_a_summary_and_the_extensi
     robot, scen, out, _, first = two_joint
     second = out.parent / "shaped.toml"
     r = _cli("tune", "--params", str(robot), "--scenario", str(scen), "--out", str(second), "--budget", "4",
-             "--popsize", "4", "--robust", "1", "--seed", "3", "--quiet", "--reference-window", "0.2",
+             "--popsize", "4", "--robust", "1", "--seed", "3", "--quiet", "--keep-shaping", "--reference-window", "0.2",
              "--reference-start", "0.1", "--name", "shaped")
     assert r.returncode == 0, r.stderr
     ctx = ReportContext(params_path=str(robot), scenario_path=str(scen), tuned_paths=(str(out), str(second)),
@@ -287,7 +298,12 @@ def test_several_tuned_designs_each_get_their_part_and_a_summary_and_the_extensi
         assert f.structure and f.structure in md
     assert "(in-sample" in md and "## Plants the tune never saw (out of sample)" in md
     assert "an open-loop optimal torque on the exactly known plant" in md
-    assert set(sec.figures) == {"convergence", "convergence_2"} and "convergence_2" in md
+    assert {k for k in sec.figures if k.startswith("convergence")} == {"convergence", "convergence_2"}
+    assert "convergence_2" in md
+    for i, suffix in enumerate(("", "_2")):             # each tuned design its own goals figures
+        n = len(res.goals[i].traces)
+        assert {k for k in sec.figures if k.startswith(f"goals{suffix}_") and k.count("_") == 1 + bool(suffix)} == \
+            {f"goals{suffix}_{j + 1}" for j in range(n)}
     assert set(sec.files) == {"designs/tuned.toml", "designs/tuned.json", "designs/shaped.toml", "designs/shaped.json"}
     import matplotlib.pyplot as plt
     plt.close("all")

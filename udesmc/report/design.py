@@ -193,7 +193,8 @@ def tuned_runs(setup, tuned, folder=None, compare=()) -> tuple[TunedRuns, bool]:
             traces.append(goal_trace(gv, runs, measured))
             if len(rows) == 1:
                 rows.append((f"tuned (out of sample, {VALIDATION_PLANTS} plants)", check.goals))
-        return TunedRuns(outcome=outcome(study[design.name]), robust_rows=run_on_plants(design, plants, o.duration),
+        ran = measured if o.objective == "goals" else plants       # the robust set as the tune ran it
+        return TunedRuns(outcome=outcome(study[design.name]), robust_rows=run_on_plants(design, ran, o.duration),
                          margins=plant_margins(design, plants, angles), validation=check, goals=rows, traces=traces,
                          own_error=own, start_shaped=None if shaped is None else outcome(study[shaped.name]),
                          start_plain=None if shaped is None else outcome(study[plain.name]))
@@ -536,11 +537,19 @@ def _intro(f, rec, opts: str = "") -> list[str]:
     where = ("one of the package's tuned designs for the embedded configuration (`udesmc/data/tuned/`)"
              if f.origin == "shipped" else f"given with `--tuned {f.file}`")
     start_src = rec.get("start", {}).get("source", "")
+    goal_doc = (rec.get("options") or {}).get("goals") or {}
+    goal_name, goal_sensors = goal_doc.get("name"), goal_doc.get("sensors")
+    searched = (" and the shaped references' window and blend time" if (rec.get("options") or {}).get("search_shaping")
+                else "")
     md = [f"The SMC + UDE design `{f.name}` ([design file]({f.design_file}), its tune record "
           f"[{Path(f.design_file).with_suffix('.json').name}]({Path(f.design_file).with_suffix('.json').as_posix()})), "
-          f"{where}, was found by `udesmc tune`: CMA-ES over each joint's lambda, eta0 and estimator poles, objective "
-          f"`{f.objective}` (worst over the robust set of {len(f.plants)} plants), budget {f.budget} evaluations, "
-          f"seed {f.seed}, refused below the coupled-loop margin {f.required_margin_1_s:g} 1/s, from `{f.start_name}`"
+          f"{where}, was found by `udesmc tune`: CMA-ES over each joint's lambda, eta0 and estimator poles"
+          + (f"{searched}, "
+             f"against the goal set `{goal_name}` (below) with every run measuring the joint angles with "
+             f"`{goal_sensors}`, worst over the robust set of {len(f.plants)} plants" if goal_name else
+             f", objective `{f.objective}` (worst over the robust set of {len(f.plants)} plants), exact angles unless "
+             f"the scenario measures them, refused below the coupled-loop margin {f.required_margin_1_s:g} 1/s")
+          + f", budget {f.budget} evaluations, seed {f.seed}, from `{f.start_name}`"
           + (f" (`{start_src}`)" if start_src else "") + ". Its record's fingerprint is this report's robot "
           f"(`{f.tuned_for['robot']['name']}`) and scenario (`{f.tuned_for['scenario']['name']}`). "
           f"`udesmc simulate{opts} --design {f.design_file}` runs it.", ""]

@@ -430,7 +430,8 @@ def plot_history(history, start_value: float, objective: str, title: str | None 
     if math.isfinite(start_value):
         ax.axhline(start_value, color="0.5", ls=":", label="start design")
     ax.set_xlabel("candidate evaluations")
-    ax.set_ylabel(f"objective ({objective}, %)")
+    ax.set_ylabel("worst normalised goal (soft; 1000 + worst hard\nwhile one is missed)" if objective == "goals"
+                  else f"objective ({objective}, %)")
     readable_scale(ax.yaxis, np.append(h[:, 1], start_value))
     if title:
         ax.set_title(title)
