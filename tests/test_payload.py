@@ -78,7 +78,6 @@ def test_scenario_payload_round_trip_and_bad_arm(robot, tmp_path):
 
 
 def test_campaign_disperses_the_payload_mass(tmp_path):
-    from udesmc.sim.engine import run
     from udesmc.studies.campaign import CampaignSpec, _context, read_rows, run_campaign
 
     disp = tmp_path / "payload.toml"
@@ -94,7 +93,7 @@ def test_campaign_disperses_the_payload_mass(tmp_path):
     draw = ctx.cfg.draw(1)
     assert draw.scenario.payload == PayloadSpec(arm=1, mass=masses[1], inertia=0.0, offset=0.0)
     setup = ctx.run_setup(draw)
-    alone = run(setup, [ctx.designs(setup)["smc"]], keep_going=True)["smc"]
+    alone = ctx.designs(setup)["smc"].run(keep_going=True)["smc"]
     assert rows[1]["ratio_percent_1"] == pytest.approx(float(alone.metrics.ratio_percent[0]), rel=1e-13)
     bad = tmp_path / "relative.toml"
     bad.write_text('[payload_mass]\ndistribution = "uniform"\nlow = 1.0\nhigh = 6.0\n', encoding="utf-8")

@@ -13,7 +13,7 @@ from udesmc.config.design import Structure, design_to_toml, load_designs, parse_
 from udesmc.config.reference import reference, shaped_reference, smoothed_reference
 from udesmc.errors import ConfigError
 from udesmc.sim import compiled, engine, prepare
-from udesmc.sim.design import build_controller
+from udesmc.sim.design import build_controller, prepared, run_together
 
 from test_sim_standin import TruePD
 
@@ -84,9 +84,9 @@ def test_design_files_carry_the_options_and_refuse_bad_values(tmp_path):
 class Recorder(TruePD):
     """A law on the true rates that records the references the loop gives it."""
 
-    def __init__(self, *a, window=0.0, start=0.0, **k):
+    def __init__(self, *a, **k):
         super().__init__(*a, **k)
-        self.reference_window, self.reference_start, self.seen = window, start, []
+        self.seen = []
 
     def reset(self):
         super().reset()
@@ -101,8 +101,8 @@ def test_each_controller_is_given_its_own_shaped_references_and_measured_against
     sc = load_scenario()
     setup = prepare(sc, robot)
     plain = Recorder(30.0, 11.0, setup.b, name="plain")
-    shaped = Recorder(30.0, 11.0, setup.b, name="shaped", window=0.6, start=0.3)
-    study = engine.run(setup, [plain, shaped], duration=0.5)
+    shaped = Recorder(30.0, 11.0, setup.b, name="shaped")
+    study = engine.run(setup, [plain, shaped], duration=0.5, reference_shapes=[(0.0, 0.0), (0.6, 0.3)])
     t = np.arange(500) * sc.sample_time
     for c, (w, s) in ((plain, (0.0, 0.0)), (shaped, (0.6, 0.3))):
         want = np.concatenate(shaped_reference(sc.reference, t, w, s), axis=1)
@@ -123,17 +123,20 @@ def test_shaped_designs_run_compiled_batched_as_each_alone_and_refuse_the_contin
     from udesmc.sim.design import design_setup
 
     setup = design_setup(d, setup)                                              # one nominal model for all three
-    ctrls = [build_controller(x, setup) for x in designs]
-    together = engine.run(setup, ctrls, duration=1.0, estimator_torque="saturated")
-    python = engine.run(setup, [build_controller(x, setup) for x in designs], duration=1.0,
-                        estimator_torque="saturated", compiled=False)
+    runs = [prepared(x, setup) for x in designs]
+    together = run_together(runs, setup=setup, duration=1.0)
+    python = run_together([prepared(x, setup) for x in designs], setup=setup, duration=1.0, compiled=False)
     for x in designs:
-        alone = engine.run(setup, [build_controller(x, setup)], duration=1.0, estimator_torque="saturated")
+        alone = prepared(x, setup).run(duration=1.0)
         np.testing.assert_array_equal(together[x.name].x, alone[x.name].x)
         np.testing.assert_allclose(python[x.name].x, alone[x.name].x, rtol=0, atol=1e-11)
     assert np.abs(together["s0"].tau_cmd - together["s1"].tau_cmd).max() > 1e-3
+    plain = engine.run(setup, [runs[1].controller], duration=1.0)            # the controller alone: the references as they are
+    np.testing.assert_array_equal(plain["s1"].x, together["s0"].x)
+    with pytest.raises(ConfigError, match="shaped references"):             # ... so a shaped design's is refused alone
+        build_controller(designs[1], setup)
     with pytest.raises(ConfigError, match="sampled loop only"):
-        engine.run_continuous(setup, ctrls[1], 0.001, duration=0.01)
+        runs[1].run_continuous(0.001, duration=0.01)
     from udesmc.blocks import closed_loop
 
     with pytest.raises(ConfigError, match=r"structure\.reference_window"):

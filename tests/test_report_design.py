@@ -64,7 +64,7 @@ def two_joint(robot_files, tmp_path_factory):
 
 def test_the_sections_numbers_are_independent_runs_of_the_tuned_design(two_joint):
     from udesmc.report import tracking
-    from udesmc.sim.design import build_controller, design_setup
+    from udesmc.sim.design import design_setup, prepared
     from udesmc.sim.engine import run
     from udesmc.sim.scenario import prepare
     from udesmc.studies.tune import _margin, constraint_angles, load_tuned, robust_plants
@@ -77,9 +77,10 @@ def test_the_sections_numbers_are_independent_runs_of_the_tuned_design(two_joint
     d = t.design
 
     def alone(s, duration=None):
-        ss = design_setup(d, s)
-        study = run(ss, [build_controller(d, ss)], duration=duration, keep_going=True,
-                    estimator_torque=d.structure.estimator_torque, anti_windup=d.structure.anti_windup)
+        ss, st = design_setup(d, s), d.structure
+        study = run(ss, [prepared(d, ss).controller], duration=duration, keep_going=True,
+                    estimator_torque=st.estimator_torque, anti_windup=st.anti_windup,
+                    reference_shapes=[(st.reference_window, st.reference_start)])
         return np.asarray(study[d.name].metrics.ratio_percent, dtype=float)
 
     row = alone(setup)
@@ -200,7 +201,7 @@ def test_the_shipped_design_belongs_to_the_embedded_configuration_and_reproduces
     from udesmc.config import data_path, load_scenario
     from udesmc.model import load
     from udesmc.report.design import SHIPPED, tuned_runs
-    from udesmc.sim.design import build_controller, design_setup
+    from udesmc.sim.design import design_setup, prepared
     from udesmc.sim.engine import run
     from udesmc.sim.scenario import prepare
     from udesmc.studies.report_data import REPRODUCED_RTOL
@@ -214,9 +215,9 @@ def test_the_shipped_design_belongs_to_the_embedded_configuration_and_reproduces
         runs, hit = tuned_runs(setup, t, folder=tmp_path)
         assert not hit and tuned_runs(setup, t, folder=tmp_path)[1]
         d = t.design
-        ss = design_setup(d, setup)
-        study = run(ss, [build_controller(d, ss)], keep_going=True, estimator_torque=d.structure.estimator_torque,
-                    anti_windup=d.structure.anti_windup)
+        ss, st = design_setup(d, setup), d.structure
+        study = run(ss, [prepared(d, ss).controller], keep_going=True, estimator_torque=st.estimator_torque,
+                    anti_windup=st.anti_windup, reference_shapes=[(st.reference_window, st.reference_start)])
         np.testing.assert_allclose(runs.outcome.table5_percent, study[d.name].metrics.ratio_percent, rtol=RTOL)
         np.testing.assert_allclose(runs.robust_rows.max(axis=1), t.largest_percent, rtol=REPRODUCED_RTOL)
         assert float(runs.margins.min()) == pytest.approx(t.margin, rel=REPRODUCED_RTOL)

@@ -144,7 +144,7 @@ def test_campaign_draws_sensors_per_run(tmp_path):
         assert m.counts_per_rev == round(r["quantisation"]) and m.delay == round(r["delay"])
         assert m.noise[0] == r["sensor_noise_1"]
     setup = ctx.run_setup(draws[2])
-    alone = engine.run(setup, [ctx.designs(setup)["smc-ude"]], keep_going=True)["smc-ude"]
+    alone = ctx.designs(setup)["smc-ude"].run(keep_going=True)["smc-ude"]
     if alone.diverged is None:
         assert rows[2]["ratio_percent_1"] == pytest.approx(float(alone.metrics.ratio_percent[0]), rel=1e-13)
     bad = tmp_path / "relative.toml"

@@ -87,18 +87,18 @@ def _loop_design(design, setup):
     structure for a design (file), else from the scenario's options."""
     from pathlib import Path
 
-    from ..config.design import Design, load_designs
-    from ..sim.engine import CONTROLLER_NAMES
+    from ..config.design import KINDS, Design, estimator_feed, load_designs
 
     if design is None:
         design = "smc-ude"
-    if isinstance(design, Path) or (isinstance(design, str) and design not in CONTROLLER_NAMES
+    if isinstance(design, Path) or (isinstance(design, str) and design not in KINDS
                                     and (design.endswith(".toml") or Path(design).exists())):
         found = load_designs(design, setup.n_joints)
         design = next((d for d in found if d.kind == "smc-ude"), found[0])
     opts = setup.scenario.controller
+    signal = {"saturated": "tau_sat", "commanded": "tau_cmd"}
     if isinstance(design, Design):
-        from ..sim.design import build_controller, design_setup
+        from ..sim.design import prepared
 
         st = design.structure
         for key in ("reference_window", "reference_start"):
@@ -106,15 +106,14 @@ def _loop_design(design, setup):
                 raise ConfigError(design.source, f"structure.{key}", getattr(st, key),
                                   f"design {design.name!r}: shaped references run in the sampled loop only "
                                   "(udesmc simulate), not in the block diagram")
-        ctrl = build_controller(design, design_setup(design, setup))
-        return ctrl, "tau_sat" if (st.anti_windup or st.estimator_torque == "saturated") else "tau_cmd"
-    feed = "tau_sat" if (opts.anti_windup or opts.estimator_torque == "saturated") else "tau_cmd"
+        return prepared(design, setup).controller, signal[st.estimator_feed]
+    feed = signal[estimator_feed(opts.estimator_torque, opts.anti_windup)]
     if isinstance(design, str):
         from ..config import load_gains
         from ..sim.engine import paper_controllers
 
-        if design not in CONTROLLER_NAMES:
-            raise ConfigError("", "design", design, f"must be one of {', '.join(CONTROLLER_NAMES)}, a design "
+        if design not in KINDS:
+            raise ConfigError("", "design", design, f"must be one of {', '.join(KINDS)}, a design "
                               "file (.toml), a Design or a controller of udesmc.control")
         hold = opts.estimator_hold
         return paper_controllers(load_gains(), setup.nominal_input, setup.sample_time, [design], hold)[0], feed

@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
+from ..config.design import KINDS
 from ._common import add_common, print_json
 
 __all__ = ["register", "run", "describe"]
-
-KINDS = ("smc", "pd-ude", "smc-ude")
 
 
 def register(sub) -> None:

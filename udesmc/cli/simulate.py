@@ -17,11 +17,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from ..config.design import KINDS
 from ._common import add_common, add_parser, check_output_dir, print_json, print_table, resolve
 
 __all__ = ["register", "run"]
 
-CHOICES = ("smc", "pd-ude", "smc-ude", "all")
+CHOICES = (*KINDS, "all")
 FIGURES = {"references": "fig4_references", "errors": "fig5_errors", "estimate": "fig6_estimate", "rates": "fig7_rates"}
 
 

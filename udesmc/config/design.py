@@ -43,12 +43,14 @@ import numpy as np
 from ..errors import ConfigError
 from ._reader import Table, _is_number, read_toml
 
-__all__ = ["Structure", "Design", "KINDS", "NOMINALS", "load_designs", "parse_designs", "design_to_toml",
+__all__ = ["Structure", "Design", "KINDS", "HOLDS", "NOMINALS", "estimator_feed", "load_designs", "parse_designs", "design_to_toml",
            "designs_from_gains", "DEFAULT_DESIGNS_FILE", "check_joint_count"]
 
 DEFAULT_DESIGNS_FILE = "paper_designs.toml"
+#: The controller kinds, the paper's controllers 1-3 (Tables 2-4): every module that names them takes them from here.
 KINDS = ("smc", "pd-ude", "smc-ude")
 NOMINALS = ("paper", "free_floating", "coupled", "explicit")
+#: How a sampled estimator treats the measured angle between samples (:mod:`udesmc.control.estimator`).
 HOLDS = ("zoh", "foh")
 ESTIMATOR_TORQUES = ("commanded", "saturated")
 TORQUES = ("clip", "allocate")
@@ -100,6 +102,30 @@ class Structure:
     anti_windup: bool = False
     reference_window: float = 0.0
     reference_start: float = 0.0
+
+    @property
+    def estimator_feed(self) -> str:
+        """The torque the estimators take: :func:`estimator_feed` of this structure's options."""
+        return estimator_feed(self.estimator_torque, self.anti_windup)
+
+
+def estimator_feed(estimator_torque: str, anti_windup: bool) -> str:
+    """The torque the UDE and observer take: ``"saturated"`` with anti-windup or that feed, else ``"commanded"``.
+
+    The one rule (the engine's loops, the blocks and the limit-cycle study read it): anti-windup makes
+    the estimators take the saturated torque whatever `estimator_torque` says.
+
+    Parameters
+    ----------
+    estimator_torque : {"commanded", "saturated"}
+    anti_windup : bool
+
+    Returns
+    -------
+    str
+        ``"saturated"`` or ``"commanded"``.
+    """
+    return "saturated" if (anti_windup or estimator_torque == "saturated") else "commanded"
 
 
 @dataclass(frozen=True)

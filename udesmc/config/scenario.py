@@ -300,6 +300,8 @@ class Scenario:
 #: the most controller samples a run may have (duration / sample_time): 62.5 times the paper's 16 000; every sample
 #: of every run is kept in memory (about 1 kB per sample for the paper's three controllers)
 MAX_SAMPLES = 1_000_000
+#: the most plants one compiled sampled call takes (sizes the C buffers of :mod:`udesmc.sim.compiled`)
+MAX_PLANTS = 64
 
 
 def parse_scenario(data: dict, source: str) -> Scenario:

@@ -8,13 +8,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..config.design import HOLDS
 from ..errors import DesignError
 
 __all__ = ["positive_scalar", "as_joint_array", "check_positive", "check_nonnegative", "as_pole_pairs", "check_open_lhp",
            "nominal_input", "HOLDS"]
 
-#: How the sampled estimator treats the measured angle between samples (see :mod:`udesmc.control.estimator`).
-HOLDS = ("zoh", "foh")
 
 
 def positive_scalar(value, name: str) -> float:

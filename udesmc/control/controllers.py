@@ -40,7 +40,7 @@ from .estimator import Estimator
 from .allocation import allocate_torque
 from .smc import feedback_law
 
-__all__ = ["Controller", "SMC", "PDUDE", "SMCUDE", "allocate_torque"]
+__all__ = ["Controller", "SMC", "PDUDE", "SMCUDE", "allocate_torque", "from_design"]
 
 
 class Controller:
@@ -62,19 +62,10 @@ class Controller:
     torque_limit : float or None
         With a value (N m), torque allocation under the limit (see the module notes); None in
         the paper's runs (the actuator clips).
-
-    Attributes
-    ----------
-    reference_window, reference_start : float
-        Beyond the paper: the sampled loop gives this controller the references smoothed over
-        `reference_window` (s) and blended in from rest over `reference_start` (s)
-        (:func:`udesmc.config.reference.shaped_reference`); 0 (the paper): as they are.
     """
 
     name = "controller"
     uses_true_rate = False
-    reference_window = 0.0
-    reference_start = 0.0
 
     def __init__(self, b, sample_time, estimator: Estimator | None, hold: str = "zoh", torque_limit=None):
         self.b, self.input_matrix = nominal_input(b)
@@ -557,3 +548,44 @@ class PDUDE(Controller):
             Copy of the derivative gain kd (1/s).
         """
         return self.kp.copy(), self.kd.copy()
+
+
+def from_design(design, b, sample_time=None, torque_limit=None) -> Controller:
+    """The controller a :class:`udesmc.config.design.Design` describes, for the nominal input `b`.
+
+    The one place a design's kind and gains become a controller object: :class:`SMC` (Table 3),
+    :class:`PDUDE` (Table 4) or :class:`SMCUDE` (Table 2), with the design's hold and observer, named
+    after the design. What else a run of the design takes (its nominal model, estimator feed, reference
+    shape) is :func:`udesmc.sim.design.prepared`'s.
+
+    Parameters
+    ----------
+    design : Design
+        Its ``kind``, gains and ``structure.hold``.
+    b : array_like (K,) or (K, K)
+        Nominal input gains b_ii (1/(kg m^2)), Eq. (10), or the nominal input matrix B0 = H0^-1.
+    sample_time : float, optional
+        T_s (s); None: the continuous-time description the linear analysis reads.
+    torque_limit : float, optional
+        Torque allocation under this limit (N m); None: none (the actuator clips).
+
+    Returns
+    -------
+    SMC, PDUDE or SMCUDE
+
+    Raises
+    ------
+    DesignError
+        For gains the controller refuses (naming them).
+    """
+    hold = design.structure.hold
+    if design.kind == "smc":
+        c = SMC(design.lam, design.eta0, design.D, b, sample_time, torque_limit=torque_limit)
+    elif design.kind == "pd-ude":
+        c = PDUDE(design.kp, design.kd, design.tf, design.observer_poles, b, sample_time, hold, torque_limit,
+                  observer_gain=design.observer_gain)
+    else:
+        c = SMCUDE(design.lam, design.eta0, design.D, design.tf, design.observer_poles, b, sample_time, hold,
+                   torque_limit, observer_gain=design.observer_gain)
+    c.name = design.name
+    return c

@@ -30,6 +30,7 @@ from importlib import metadata, resources
 
 import numpy as np
 
+from ..config.scenario import MAX_PLANTS
 from ..control.bank import PackedBank
 from ..model.cabi import Arg, CFunction, define, prototypes
 from ..model.numeric import load_extension
@@ -41,8 +42,6 @@ __all__ = ["LAW_ARGS", "MAX_PLANTS", "CLOSED_LOOP_FUNCTIONS", "law_source", "clo
 
 #: the arguments of the printed law, in order
 LAW_ARGS = ("theta", "rate", "rp", "rv", "ra", "kp", "kv", "lam", "D", "eta0")
-#: the most plants one compiled sampled call takes (sizes its C buffers)
-MAX_PLANTS = 64
 
 _D, _W = "const double *", "double *"
 _P, _K, _KK, _S = ("P",), ("K",), ("K", "K"), ("2 * N",)

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..config.design import estimator_feed
 from ..control.allocation import allocate_torque
 from ..control.smc import feedback_law
 from ..errors import ConfigError
@@ -86,7 +87,7 @@ class EstimatorLoop:
         self._B0 = None if B0 is None else np.asarray(B0, dtype=float)
         self._alloc_B = np.diag(controller.b) if self._B0 is None else self._B0
         self._limit = getattr(controller, "torque_limit", None)
-        self._use_sat = aw or feed == "saturated"
+        self._use_sat = estimator_feed(feed, aw) == "saturated"
         self._tf = np.asarray(est.tf, dtype=float)
         self._sat, self._load, self._pert = setup.saturation, setup.load_torque, setup.perturbation
 

@@ -43,12 +43,14 @@ plant really received and does not wind up. With the default
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 
 import numpy as np
 
 from ..control.bank import ControllerBank, vectorisable
+from ..config.design import KINDS, estimator_feed
 from ..config.scenario import MAX_SAMPLES
 from ..errors import ConfigError, SimulationDiverged
 from . import compiled as _c
@@ -60,11 +62,15 @@ from .scenario import ScenarioSetup
 
 __all__ = ["run", "run_continuous", "paper_controllers", "CONTROLLER_NAMES", "closed_loop_rhs", "scalar_reference"]
 
-CONTROLLER_NAMES = ("smc", "pd-ude", "smc-ude")
+#: The paper's controllers by name (:data:`udesmc.config.design.KINDS`).
+CONTROLLER_NAMES = KINDS
 
 
 def paper_controllers(gains, b, sample_time: float, names=CONTROLLER_NAMES, hold: str = "zoh") -> list:
     """The paper's controllers 1-3 built from a gains file (Tables 2-4) and the nominal b.
+
+    The gains file's designs (:func:`udesmc.config.design.designs_from_gains`) made controllers by the one
+    factory, :func:`udesmc.control.controllers.from_design`, each named by its kind.
 
     Parameters
     ----------
@@ -93,17 +99,14 @@ def paper_controllers(gains, b, sample_time: float, names=CONTROLLER_NAMES, hold
     ConfigError
         If a name is not one of :data:`CONTROLLER_NAMES`.
     """
-    from ..control.controllers import PDUDE, SMC, SMCUDE
+    from ..config.design import Structure, designs_from_gains
+    from ..control.controllers import from_design
 
-    make = {"smc": lambda: SMC.from_gains(gains.smc, b, sample_time),
-            "pd-ude": lambda: PDUDE.from_gains(gains.pd_ude, b, sample_time, hold),
-            "smc-ude": lambda: SMCUDE.from_gains(gains.smc_ude, b, sample_time, hold)}
-    out = []
-    for n in names:
-        if n not in make:
-            raise ConfigError("", "controller", n, f"must be one of {', '.join(CONTROLLER_NAMES)}")
-        out.append(make[n]())
-    return out
+    bad = [n for n in names if n not in KINDS]
+    if bad:
+        raise ConfigError("", "controller", bad[0], f"must be one of {', '.join(KINDS)}")
+    designs = {d.kind: dataclasses.replace(d, name=d.kind) for d in designs_from_gains(gains, Structure(hold=hold))}
+    return [from_design(designs[n], b, sample_time) for n in names]
 
 
 def _use_compiled(bank, robot, compiled) -> bool:
@@ -119,15 +122,22 @@ def _use_compiled(bank, robot, compiled) -> bool:
     return True
 
 
-def _reference_shape(c) -> tuple[float, float]:
-    """A controller's (reference_window, reference_start) (s); (0, 0): the references as they are (the paper)."""
+def _reference_shapes(shapes, names) -> list[tuple[float, float]]:
+    """Each controller's (reference_window, reference_start) (s), checked; None: (0, 0) for all, the
+    references as they are (the paper)."""
+    if shapes is None:
+        return [(0.0, 0.0)] * len(names)
+    shapes = list(shapes)
+    if len(shapes) != len(names):
+        raise ConfigError("", "reference_shapes", len(shapes), f"give one (window, start) per controller ({len(names)})")
     out = []
-    for key in ("reference_window", "reference_start"):
-        v = float(getattr(c, key, 0.0) or 0.0)
-        if not (math.isfinite(v) and v >= 0.0):
-            raise ConfigError("", f"structure.{key}", v, f"controller {getattr(c, 'name', '?')!r}: must be finite and >= 0")
-        out.append(v)
-    return out[0], out[1]
+    for name, shape in zip(names, shapes):
+        w, s = (float(v) for v in shape)
+        for key, v in (("reference_window", w), ("reference_start", s)):
+            if not (math.isfinite(v) and v >= 0.0):
+                raise ConfigError("", f"structure.{key}", v, f"controller {name!r}: must be finite and >= 0")
+        out.append((w, s))
+    return out
 
 
 def _sensor_arrays(sensors, n: int, K: int) -> dict:
@@ -181,7 +191,7 @@ def _describe(x, bounds, t: float, names, N: int, K: int) -> tuple[int, str]:
 
 def run(setup: ScenarioSetup, controllers, *, estimator_torque: str | None = None, anti_windup: bool | None = None,
         substeps: int | None = None, duration: float | None = None, keep_going: bool = False,
-        compiled: bool | None = None, plants=None) -> Study:
+        compiled: bool | None = None, plants=None, reference_shapes=None) -> Study:
     """Run the sampled closed loop of every controller on the scenario's true plant.
 
     Parameters
@@ -216,6 +226,12 @@ def run(setup: ScenarioSetup, controllers, *, estimator_torque: str | None = Non
         all in ONE compiled call. They must share `setup`'s robot structure, timing, references and
         bounds. Without the compiled loop each plant runs on its own (the same arithmetic). Each
         result's ``setup`` is its plant's. Default: every controller on `setup`'s plant.
+    reference_shapes : sequence of (float, float), optional
+        Beyond the paper: one (reference_window, reference_start) (s) per controller; controller j tracks
+        the scenario's references smoothed over the window and blended in from rest over the start
+        (:func:`udesmc.config.reference.shaped_reference`; a design's ``structure``, carried by
+        :class:`udesmc.sim.design.DesignRun`); its error is still to the scenario's references. Default:
+        (0, 0) for every controller, the references as they are.
 
     Returns
     -------
@@ -231,7 +247,7 @@ def run(setup: ScenarioSetup, controllers, *, estimator_torque: str | None = Non
     if est not in ("commanded", "saturated"):
         raise ConfigError("", "estimator_torque", est, "must be 'commanded' or 'saturated'")
     aw = sc.controller.anti_windup if anti_windup is None else bool(anti_windup)
-    use_sat = aw or est == "saturated"
+    use_sat = estimator_feed(est, aw) == "saturated"
     n_sub = sc.substeps if substeps is None else int(substeps)
     if n_sub < 1:
         raise ConfigError("", "substeps", n_sub, "must be >= 1")
@@ -248,6 +264,7 @@ def run(setup: ScenarioSetup, controllers, *, estimator_torque: str | None = Non
     names = [c.name for c in ctrls]
     if len(set(names)) != len(names):
         names = [f"{nm}#{j + 1}" for j, nm in enumerate(names)]
+    windows = _reference_shapes(reference_shapes, names)
     robot = setup.true_robot
     N, K, B = robot.n_dof, robot.n_joints, len(ctrls)
     own = _check_plants(setup, plants, B)
@@ -257,7 +274,8 @@ def run(setup: ScenarioSetup, controllers, *, estimator_torque: str | None = Non
     if own is not None and not use_c:
         # no compiled loop: each plant on its own, through the same loop
         parts = [run(own[j], [c], estimator_torque=estimator_torque, anti_windup=anti_windup, substeps=substeps,
-                     duration=duration, keep_going=keep_going, compiled=compiled) for j, c in enumerate(ctrls)]
+                     duration=duration, keep_going=keep_going, compiled=compiled, reference_shapes=[windows[j]])
+                 for j, c in enumerate(ctrls)]
         return Study(results={nm: next(iter(p.results.values())) for nm, p in zip(names, parts)}, setup=setup,
                      wall_s=sum(p.wall_s for p in parts))
     t = np.arange(n + 1) * Ts
@@ -303,7 +321,6 @@ def run(setup: ScenarioSetup, controllers, *, estimator_torque: str | None = Non
     amp = None if all(q is None for q in pert) else np.ascontiguousarray(
         [np.zeros(K) if q is None else np.broadcast_to(np.asarray(q[0], dtype=float), (K,)) for q in pert])
     # the references each controller tracks: the scenario's, or smoothed (a design option beyond the paper)
-    windows = [_reference_shape(c) for c in ctrls]
     distinct = sorted(set(windows))
     refs = [np.concatenate([rp, rv, ra] if w == (0.0, 0.0) else shaped_reference(sc.reference, t, *w), axis=1)[:n]
             for w in distinct]
@@ -478,15 +495,10 @@ def run_continuous(setup: ScenarioSetup, controller, step: float, *, duration: f
     ConfigError
         For a step that does not divide the duration, ``compiled=True`` where the loop
         cannot be compiled (no C kernel; a controller without states but with torque allocation or
-        written in Python), or a controller with a ``reference_window`` (the sampled loop only).
+        written in Python).
     SimulationDiverged
         With ``.partial`` when a recorded state leaves ``scenario.bounds`` or the integrator fails.
     """
-    shape = _reference_shape(controller)
-    if shape != (0.0, 0.0):
-        raise ConfigError("", "structure.reference_window", shape,
-                          f"controller {controller.name!r}: shaped references (reference_window, reference_start) "
-                          "run in the sampled loop only (udesmc.sim.engine.run)")
     stateless = bool(getattr(controller, "uses_true_rate", False))
     loop = None if stateless else EstimatorLoop(setup, controller, estimator_torque, anti_windup)
     sc = setup.scenario

@@ -10,6 +10,7 @@ load torque, the nonparametric term of Eq. (40) and the sample instants.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -18,7 +19,7 @@ from ..config.scenario import Scenario
 from ..errors import ConfigError
 from ..config.reference import reference
 
-__all__ = ["ScenarioSetup", "prepare", "true_plant", "scaled_params", "with_payload"]
+__all__ = ["ScenarioSetup", "prepare", "drawn_setup", "true_plant", "scaled_params", "with_payload"]
 
 
 def with_payload(params, scenario: Scenario):
@@ -257,10 +258,48 @@ def prepare(scenario: Scenario | None = None, robot=None, *, nominal_b: str | No
     b = np.asarray(nominal.b, dtype=float)
     if b.shape != (robot.n_joints,) or not np.all(np.isfinite(b)) or not np.all(b > 0):
         raise ConfigError("", "nominal.b", b.tolist(), f"need {robot.n_joints} finite values > 0")
+    return _setup(scenario, robot, nominal, true_plant(robot, scenario), perturbation)
+
+
+def _setup(scenario: Scenario, robot, nominal, true_robot, perturbation: bool = True) -> ScenarioSetup:
+    """The set-up of `scenario` on `true_robot`: its limits, load torque and Eq. (40) term read from the scenario."""
     pert = None
     amp = np.asarray(scenario.perturbation.amplitude, dtype=float)
     if perturbation and np.any(amp != 0.0):
         pert = (amp, float(scenario.perturbation.wavenumber))
-    return ScenarioSetup(scenario=scenario, robot=robot, true_robot=true_plant(robot, scenario), nominal=nominal,
+    return ScenarioSetup(scenario=scenario, robot=robot, true_robot=true_robot, nominal=nominal,
                          saturation=float(scenario.actuator.saturation),
                          load_torque=np.asarray(scenario.actuator.load_torque, dtype=float), perturbation=pert)
+
+
+def drawn_setup(setup: ScenarioSetup, draw, *, keep_timing: bool = False) -> ScenarioSetup:
+    """The set-up of one drawn run (a Monte Carlo campaign's, a robust tuning's plant) on `setup`'s nominal model.
+
+    The drawn scenario (its torque limit, load torque, Eq. (40) term, sensors) and the drawn true plant
+    (:attr:`~udesmc.config.dispersions.Draw.params` holding the scenario's payload, :func:`with_payload`); the
+    nominal robot and nominal model (Eq. 9-10) stay `setup`'s: what the controllers know does not change
+    with the plant. The rules are :func:`prepare`'s.
+
+    Parameters
+    ----------
+    setup : ScenarioSetup
+        The scenario prepared on the nominal robot (:func:`prepare`).
+    draw : Draw
+        One run of :meth:`udesmc.config.dispersions.Dispersions.draw`.
+    keep_timing : bool
+        True: the drawn scenario keeps `setup`'s sample time and duration (s) (every plant runs at the
+        scenario's T_s); False (default): the draw's.
+
+    Returns
+    -------
+    ScenarioSetup
+
+    Raises
+    ------
+    ConfigError
+        For a payload on an arm the robot does not have (naming the scenario file).
+    """
+    sc = draw.scenario
+    if keep_timing:
+        sc = dataclasses.replace(sc, sample_time=setup.scenario.sample_time, duration=setup.scenario.duration)
+    return _setup(sc, setup.robot, setup.nominal, setup.robot.with_params(with_payload(draw.params, sc)))

@@ -54,6 +54,7 @@ import numpy as np
 
 from .._version import __version__
 from ..config._reader import Table, file_error, read_toml
+from ..config.design import KINDS
 from ..config.dispersions import Dispersions, dispersions_from_text, input_columns, load_dispersions
 from ..config.gains import DEFAULT_GAINS_FILE, parse_gains
 from ..config.robot import DEFAULT_ROBOT_FILE, parse_robot
@@ -75,8 +76,8 @@ QUARANTINE_DIR = "_quarantine"
 _CHUNK_MAX_BYTES = (1 << 20, 1 << 14)
 _CHUNK_RE = re.compile(r"^runs-(\d{9})-(\d{9})\.parquet$")
 FORMAT = 1
-#: Designs a campaign can name today (the paper's controllers).
-DESIGN_NAMES = ("smc", "pd-ude", "smc-ude")
+#: Designs a campaign can name without a design file (the paper's controllers, :data:`udesmc.config.design.KINDS`).
+DESIGN_NAMES = KINDS
 #: Per-joint metrics of a row: column stem -> (label, unit).
 METRICS = {"ratio_percent": ("Table 5 ratio 100 max|e|/A", "%"), "rms": ("RMS tracking error", "rad"),
            "saturation_fraction": ("fraction of samples in saturation", "1")}
@@ -392,12 +393,13 @@ def _config(spec: CampaignSpec) -> _Config:
 
 # -- evaluation ---------------------------------------------------------------------------------
 def build_designs(designs, setup, gains, file_designs=None) -> dict:
-    """The controllers of a campaign's designs for one run's set-up: ``{name: controller}``.
+    """A campaign's designs made ready for one run's set-up: ``{name: DesignRun}``.
 
-    The paper's controllers by name ("smc", "pd-ude", "smc-ude", Tables 2-4), built from the set-up's
-    nominal model (Eq. 9-10) and sample time; a design of a design file as ``udesmc simulate --design``
-    builds it (its own nominal model; torque allocation under the run's torque limit). The one place
-    that turns a campaign's designs into controllers.
+    The paper's controllers by name ("smc", "pd-ude", "smc-ude", Tables 2-4) as the designs of the gains
+    file with the scenario's structure (:func:`udesmc.config.design.designs_from_gains`: the set-up's
+    nominal model, Eq. 9-10, its estimators' hold and feed); a design of a design file as
+    ``udesmc simulate --design`` runs it (its own nominal model; torque allocation under the run's torque
+    limit). Each one :func:`udesmc.sim.design.prepared`.
 
     Parameters
     ----------
@@ -414,34 +416,25 @@ def build_designs(designs, setup, gains, file_designs=None) -> dict:
     Returns
     -------
     dict
-        ``{design name: controller}`` in the order of `designs`.
+        ``{design name: DesignRun}`` in the order of `designs`.
 
     Raises
     ------
     ConfigError
         For a name that is not a design.
     """
-    from ..sim.design import build_controller, design_setup
-    from ..sim.engine import paper_controllers
+    from ..config.design import designs_from_gains
+    from ..sim.design import prepared
 
     files = file_designs or {}
     bad = [d for d in designs if d not in DESIGN_NAMES and d not in files]
     if bad:
         raise ConfigError("", "design", bad[0], f"must be one of {', '.join(DESIGN_NAMES)} or a design file's")
-    named = [d for d in designs if d in DESIGN_NAMES]
-    out = dict(zip(named, paper_controllers(gains, setup.nominal_input, setup.sample_time, tuple(named),
-                                            setup.scenario.controller.estimator_hold))) if named else {}
-    for d in designs:
-        if d in files:
-            out[d] = build_controller(files[d], design_setup(files[d], setup))
-    return {d: out[d] for d in designs}
-
-
-def _run_options(ctx, name: str) -> dict:
-    """What a design's runs take from its structure (a design file's); the scenario's for the paper's."""
-    d = ctx.cfg.file_designs.get(name)
-    return {} if d is None else {"estimator_torque": d.structure.estimator_torque,
-                                 "anti_windup": d.structure.anti_windup}
+    if any(d in DESIGN_NAMES and d not in files for d in designs):
+        paper = {d.kind: dataclasses.replace(d, name=d.kind)
+                 for d in designs_from_gains(gains, setup.scenario.controller.structure())}
+        files = {**paper, **files}
+    return {d: prepared(files[d], setup) for d in designs}
 
 
 class _Context:
@@ -466,20 +459,20 @@ class _Context:
 
     def run_setup(self, draw):
         """The ScenarioSetup of a drawn run: its scenario prepared on the nominal model, its true plant."""
-        from ..sim.scenario import prepare
+        from ..sim.scenario import drawn_setup
 
-        from ..sim.scenario import with_payload
-
-        s = prepare(draw.scenario, self.robot, nominal=self.setup.nominal)
-        return dataclasses.replace(s, true_robot=self.robot.with_params(with_payload(draw.params, draw.scenario)))
+        return drawn_setup(self.setup, draw)
 
     def designs(self, setup) -> dict:
+        """``{name: DesignRun}`` of a drawn run: the controllers built once per sample time (and torque limit),
+        each on `setup`'s plant with its design's nominal model (the nominal robot's: the same for every run)."""
         key = (setup.sample_time, setup.saturation if self._per_limit else None)
         if key not in self._designs:
             if len(self._designs) > 256:
                 self._designs.clear()
             self._designs[key] = build_designs(self.cfg.spec.designs, setup, self.cfg.gains, self.cfg.file_designs)
-        return self._designs[key]
+        return {n: dataclasses.replace(r, setup=dataclasses.replace(setup, nominal=r.setup.nominal))
+                for n, r in self._designs[key].items()}
 
 
 _CONTEXTS: dict[str, _Context] = {}
@@ -539,17 +532,12 @@ def run_row(result, setup, reference=None) -> dict:
 
 
 def _run_one(ctx: _Context, i: int, design: str | None = None):
-    """(draw, setup, {design: TrackingResult}) of run i, every design (or one) run on its own."""
-    from ..sim.engine import run
+    """(draw, setup, {design: Study}) of run i, every design (or one) run on its own."""
 
     draw = ctx.cfg.draw(i)
     setup = ctx.run_setup(draw)
-    ctrls = ctx.designs(setup)
-    out = {}
-    for name in ([design] if design else ctx.cfg.spec.designs):
-        study = run(setup, [ctrls[name]], keep_going=True, **_run_options(ctx, name))
-        out[name] = study
-    return draw, setup, out
+    runs = ctx.designs(setup)
+    return draw, setup, {name: runs[name].run(keep_going=True) for name in ([design] if design else ctx.cfg.spec.designs)}
 
 
 def _batch_key(setup) -> str:
@@ -582,7 +570,7 @@ def evaluate_chunk(spec: CampaignSpec, run_indices) -> list[dict]:
         One row per (run, design), runs in the given order, designs in the spec's order.
     """
     from ..sim.compiled import MAX_PLANTS
-    from ..sim.engine import run
+    from ..sim.design import run_together
 
     ctx = _context(spec)
     runs = []
@@ -593,13 +581,13 @@ def evaluate_chunk(spec: CampaignSpec, run_indices) -> list[dict]:
     results = {}
     for name in ctx.cfg.spec.designs:
         groups: dict[str, list] = {}
-        for i, _, setup, ctrls in runs:
-            groups.setdefault(_batch_key(setup), []).append((i, setup, ctrls[name]))
+        for i, _, setup, prepared in runs:
+            groups.setdefault(_batch_key(setup), []).append((i, setup, prepared[name]))
         for members in groups.values():
             for lo in range(0, len(members), MAX_PLANTS):
                 part = members[lo:lo + MAX_PLANTS]
-                study = run(part[0][1], [c for _, _, c in part], keep_going=True, plants=[s for _, s, _ in part],
-                            **_run_options(ctx, name))
+                study = run_together([r for _, _, r in part], setup=part[0][1], keep_going=True,
+                                     plants=[s for _, s, _ in part])
                 for (i, _, _), result in zip(part, study.results.values()):
                     results[(i, name)] = result
     from ..sim.verdict import reference_at

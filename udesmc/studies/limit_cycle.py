@@ -401,7 +401,7 @@ def limit_cycle_study(setup, designs, settle: float = 1.0, tolerance: float = 0.
     ConfigError
         For an unknown model or a window outside the run.
     """
-    from ..sim.design import build_controller, design_setup, run_designs
+    from ..sim.design import design_setup, prepared, run_designs
 
     bad = [m for m in models if m not in MODELS]
     if bad:
@@ -416,16 +416,15 @@ def limit_cycle_study(setup, designs, settle: float = 1.0, tolerance: float = 0.
     feeds, rows, analyses = {}, [], {}
     t_runs = t_df = 0.0
     for d in chosen:
-        st = d.structure
-        feed = "saturated" if (st.anti_windup or st.estimator_torque == "saturated") else "commanded"
-        feeds[d.name] = feed
+        feed = feeds[d.name] = d.structure.estimator_feed
         own = design_setup(d, setup)
         t0 = time.perf_counter()
         runs = {m: run_designs(decoupled_setup(own) if m == "decoupled" else own, [d], keep_going=True)[d.name]
                 for m in models}
         t_runs += time.perf_counter() - t0
         t0 = time.perf_counter()
-        params = LoopParameters.from_controller(build_controller(d, own, continuous=True), linearise_switching=True)
+        params = LoopParameters.from_controller(prepared(d, setup, continuous=True).controller,
+                                                linearise_switching=True)
         for m in models:
             res = runs[m]
             if m == "decoupled":

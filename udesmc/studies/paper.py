@@ -172,8 +172,8 @@ class JointComparison:
 def linear_comparison(study: Study, designs) -> dict:
     """{design name: JointComparison} for every design of `study` run with its own structure.
 
-    Each design's controller is built as its run used it (:func:`udesmc.sim.design.build_controller` on
-    the run's own set-up). The decay is measured on [stop + 1 s, end] of each run; runs that diverged
+    Each design's controller is built as its run used it (:func:`udesmc.sim.design.prepared` on the run's
+    own set-up). The decay is measured on [stop + 1 s, end] of each run; runs that diverged
     are compared up to their end.
 
     Parameters
@@ -188,14 +188,14 @@ def linear_comparison(study: Study, designs) -> dict:
     dict
         {design name: JointComparison}, in the order of `designs`.
     """
-    from ..sim.design import build_controller
+    from ..sim.design import prepared
 
     out = {}
     for d in designs:
         if d.name not in study.names:
             continue
         res = study[d.name]
-        c = build_controller(d, res.setup)
+        c = prepared(d, res.setup).controller
         Ts = res.setup.sample_time
         sigma, resid = res.decay_after_stop()
         ratio = res.b_ratio()

@@ -247,9 +247,9 @@ def run_report_designs(setup, designs, **options):
     """Run `designs` on `setup`, each with its own structure, as one Study keyed by design name.
 
     Designs that share the set-up's nominal model and their estimator feed and anti-windup run
-    batched in one :func:`udesmc.sim.engine.run` (as the report always ran the paper's three), every
-    other design on its own (:func:`udesmc.sim.design.run_designs`); each controller is the one
-    :func:`udesmc.sim.design.build_controller` makes of its design.
+    batched in one :func:`udesmc.sim.engine.run` (as the report always ran the paper's three,
+    :func:`udesmc.sim.design.run_together`), every other design on its own
+    (:meth:`udesmc.sim.design.DesignRun.run`); each design is what :func:`udesmc.sim.design.prepared` makes of it.
 
     Parameters
     ----------
@@ -264,29 +264,24 @@ def run_report_designs(setup, designs, **options):
     Study
         ``study[design.name]`` in the order of `designs`; its setup the first design's.
     """
-    from ..sim.design import build_controller, design_setup, run_designs
-    from ..sim.engine import run
+    from ..sim.design import prepared, run_together
     from ..sim.results import Study
 
-    designs = list(designs)
+    runs = [prepared(d, setup) for d in designs]
     groups = []
-    for d in designs:
-        st = d.structure
-        key = (st.estimator_torque, st.anti_windup)
-        if design_setup(d, setup) is setup and groups and groups[-1][0] == key:
-            groups[-1][1].append(d)
+    for r in runs:
+        key = (r.estimator_torque, r.anti_windup)
+        if r.setup is setup and groups and groups[-1][0] == key:
+            groups[-1][1].append(r)
         else:
-            groups.append((key if design_setup(d, setup) is setup else None, [d]))
+            groups.append((key if r.setup is setup else None, [r]))
     results, wall = {}, 0.0
-    for key, ds in groups:
-        if key is None:
-            part = run_designs(setup, ds, **options)
-        else:
-            part = run(setup, [build_controller(d, setup) for d in ds], estimator_torque=key[0],
-                       anti_windup=key[1], keep_going=True, **options)
-        results.update(part.results)
-        wall += part.wall_s
-    return Study({d.name: results[d.name] for d in designs}, design_setup(designs[0], setup), wall_s=wall)
+    for key, rs in groups:
+        for part in ([run_together(rs, keep_going=True, **options)] if key is not None
+                     else [r.run(keep_going=True, **options) for r in rs]):
+            results.update(part.results)
+            wall += part.wall_s
+    return Study({r.name: results[r.name] for r in runs}, runs[0].setup, wall_s=wall)
 
 
 def sound_design_file(sound, name: str, scenario):
@@ -1879,5 +1874,5 @@ def structure_text(design) -> str:
 
 def _shaped(design) -> tuple | None:
     st = design.structure
-    w, s = float(getattr(st, "reference_window", 0.0)), float(getattr(st, "reference_start", 0.0))
+    w, s = float(st.reference_window), float(st.reference_start)
     return None if w == s == 0.0 else (w, s)

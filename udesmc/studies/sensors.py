@@ -315,8 +315,7 @@ def sensor_study(setup, designs, profiles=None, hardware: str | None = None, rol
     from ..config.sensors import EXACT, HARDWARE_PROFILE, STUDY_PROFILES, load_sensor_profile
     from ..linear.noise import FLAG_FRACTION, noise_amplification
     from ..linear.robustness import effective_input_matrices
-    from ..sim.design import build_controller, design_setup
-    from ..sim.engine import run
+    from ..sim.design import design_setup, prepared, run_together
     from ..sim.verdict import THRESHOLDS, judge_measures, reference_torque, verdict_measures
     from .report_data import outcome, phase_windows
 
@@ -338,15 +337,14 @@ def sensor_study(setup, designs, profiles=None, hardware: str | None = None, rol
     ref_tau = reference_torque(setup, np.arange(n_tau) * sc.sample_time)       # the same plant for every run
     out = []
     for d in designs:
-        ds = {k: design_setup(d, s) for k, s in setups.items()}
-        names = list(ds)
-        first = build_controller(d, ds[names[0]])      # the profiles change the measurement, not the controller
-        ctrls = [first] + [copy.deepcopy(first) for _ in names[1:]]
-        st = d.structure
-        study = run(ds[names[0]], ctrls, plants=[ds[k] for k in names], estimator_torque=st.estimator_torque,
-                    anti_windup=st.anti_windup, duration=duration, keep_going=True)
+        names = list(setups)
+        first = prepared(d, setups[names[0]])     # the profiles change the measurement, not the controller
+        runs = [first] + [dataclasses.replace(first, setup=design_setup(d, setups[k]),
+                                              controller=copy.deepcopy(first.controller)) for k in names[1:]]
+        study = run_together(runs, plants=[r.setup for r in runs], duration=duration, keep_going=True)
         results = dict(zip(names, study.results.values()))
-        ctrl = ctrls[0]
+        ctrl = first.controller
+        st = d.structure
         na = noise_amplification(ctrl, Ms, sc.sample_time, profile_sigma(next(p for p in profs if p.name == hw)),
                                  limit, hold=st.hold, name=d.name)
         ref_t = results[exact]

@@ -393,19 +393,13 @@ def robust_plants(setup, robust: int, seed: int, dispersions=None) -> list[tuple
     from ..config.dispersions import load_dispersions
 
     disp = load_dispersions() if dispersions is None else dispersions
-    from ..sim.scenario import scaled_params, with_payload
+    from ..sim.scenario import drawn_setup, scaled_params
 
     base_params = scaled_params(setup.robot.params, setup.scenario)      # the true plant before its payload
     for i in range(robust):
         d = disp.draw(i, seed, base_params, setup.scenario)
         disp.check(d)
-        sc = dataclasses.replace(d.scenario, sample_time=setup.scenario.sample_time, duration=setup.scenario.duration)
-        amp = np.asarray(sc.perturbation.amplitude, dtype=float)
-        pert = (amp, float(sc.perturbation.wavenumber)) if np.any(amp != 0.0) else None
-        s = dataclasses.replace(setup, scenario=sc, true_robot=setup.robot.with_params(with_payload(d.params, sc)),
-                                saturation=float(sc.actuator.saturation),
-                                load_torque=np.asarray(sc.actuator.load_torque, dtype=float), perturbation=pert)
-        out.append((f"drawn plant {i} (seed {seed})", s))
+        out.append((f"drawn plant {i} (seed {seed})", drawn_setup(setup, d, keep_timing=True)))
     return out
 
 
@@ -497,19 +491,15 @@ def run_on_plants(design: Design, plants, duration: float | None = None, verdict
         100 max|e_i| / A_i (%) per plant; inf on every joint of a run that left the bounds.
     """
     from ..sim.compiled import MAX_PLANTS
-    from ..sim.design import build_controller, design_setup
-    from ..sim.engine import run
+    from ..sim.design import prepared, run_together
 
-    st = design.structure
     rows = []
     for lo in range(0, len(plants), MAX_PLANTS):
         part = plants[lo:lo + MAX_PLANTS]
-        own = [design_setup(design, s) for _, s in part]
-        ctrls = [build_controller(design, s) for s in own]
-        for j, c in enumerate(ctrls):
-            c.name = f"plant-{lo + j}"
-        study = run(own[0], ctrls, plants=own, keep_going=True, duration=duration,
-                    estimator_torque=st.estimator_torque, anti_windup=st.anti_windup)
+        runs = [prepared(dataclasses.replace(design, name=f"plant-{lo + j}"), s) for j, (_, s) in enumerate(part)]
+        own = [r.setup for r in runs]
+        ctrls = [r.controller for r in runs]
+        study = run_together(runs, plants=own, keep_going=True, duration=duration)
         for c, s in zip(ctrls, own):
             r = study[c.name]
             if verdicts is not None:
@@ -607,9 +597,9 @@ def _plant_margin(design: Design, setup, angles) -> tuple[float, float]:
     """(continuous, sampled) margin (1/s) of `design`'s coupled linearised loop on one plant."""
     from ..linear.joint import LoopParameters
     from ..linear.robustness import coupled_margins
-    from ..sim.design import build_controller
+    from ..sim.design import prepared
 
-    ctrl = build_controller(design, setup)
+    ctrl = prepared(design, setup).controller
     p = LoopParameters.from_controller(ctrl, linearise_switching=True)
     return coupled_margins(p, _input_matrices(ctrl, setup, angles), setup.sample_time, design.structure.hold)
 
@@ -670,8 +660,7 @@ def _objective(study, names, options, amp) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _evaluate(designs, plants, angles, options) -> list[Candidate]:
-    from ..sim.design import build_controller, design_setup
-    from ..sim.engine import run
+    from ..sim.design import prepared, run_together
 
     margins = [_margin(d, plants, angles) for d in designs]
     ok = [i for i, m in enumerate(margins) if m >= options.margin]
@@ -681,12 +670,8 @@ def _evaluate(designs, plants, angles, options) -> list[Candidate]:
     if ok:
         per_plant = []
         for _, s in plants:
-            d0 = designs[ok[0]]
-            st = d0.structure
-            ss = design_setup(d0, s)
-            ctrls = [build_controller(designs[i], s) for i in ok]
-            study = run(ss, ctrls, estimator_torque=st.estimator_torque, anti_windup=st.anti_windup,
-                        duration=options.duration, keep_going=True)
+            runs = [prepared(designs[i], s) for i in ok]
+            study = run_together(runs, duration=options.duration, keep_going=True)
             amp = np.where(np.asarray(s.scenario.reference.amplitude) > 0,
                            np.asarray(s.scenario.reference.amplitude, dtype=float), np.inf)
             per_plant.append(_objective(study, [designs[i].name for i in ok], options, amp))
