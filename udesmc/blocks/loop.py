@@ -87,7 +87,7 @@ def _loop_design(design, setup):
     structure for a design (file), else from the scenario's options."""
     from pathlib import Path
 
-    from ..config.design import KINDS, Design, estimator_feed, load_designs
+    from ..config.design import KINDS, Design, load_designs
 
     if design is None:
         design = "smc-ude"
@@ -95,7 +95,7 @@ def _loop_design(design, setup):
                                     and (design.endswith(".toml") or Path(design).exists())):
         found = load_designs(design, setup.n_joints)
         design = next((d for d in found if d.kind == "smc-ude"), found[0])
-    opts = setup.scenario.controller
+    opts = setup.scenario.structure
     signal = {"saturated": "tau_sat", "commanded": "tau_cmd"}
     if isinstance(design, Design):
         from ..sim.design import prepared
@@ -107,7 +107,7 @@ def _loop_design(design, setup):
                                   f"design {design.name!r}: shaped references run in the sampled loop only "
                                   "(udesmc simulate), not in the block diagram")
         return prepared(design, setup).controller, signal[st.estimator_feed]
-    feed = signal[estimator_feed(opts.estimator_torque, opts.anti_windup)]
+    feed = signal[opts.estimator_feed]
     if isinstance(design, str):
         from ..config import load_gains
         from ..sim.engine import paper_controllers
@@ -115,8 +115,7 @@ def _loop_design(design, setup):
         if design not in KINDS:
             raise ConfigError("", "design", design, f"must be one of {', '.join(KINDS)}, a design "
                               "file (.toml), a Design or a controller of udesmc.control")
-        hold = opts.estimator_hold
-        return paper_controllers(load_gains(), setup.nominal_input, setup.sample_time, [design], hold)[0], feed
+        return paper_controllers(load_gains(), setup.nominal_input, setup.sample_time, [design], opts.hold)[0], feed
     if not (hasattr(design, "law_gains") and hasattr(design, "torque_matrix")):
         raise ConfigError("", "design", design, "must be a controller of udesmc.control, a Design, a design "
                           "file or a paper controller name (smc, pd-ude, smc-ude)")

@@ -180,9 +180,10 @@ class ControllerOptions:
     """The controllers' structure as older scenario files gave it in a ``[controller]`` table.
 
     What a controller is now lives in its design file (:class:`udesmc.config.design.Structure`).
-    A scenario file may still hold ``[controller]``: it is read into this object and becomes the
-    structure of the designs built from a gains file (``--gains``); a design file's own
-    ``[structure]`` always wins. Without the table every field keeps the paper's value.
+    A scenario file may still hold ``[controller]``: it is read into this object (kept as the file
+    gave it) and read only as :attr:`Scenario.structure`, the structure of the designs built from a
+    gains file (``--gains``) and of the loops' defaults; a design file's own ``[structure]`` always
+    wins. Without the table every field keeps the paper's value.
 
     Parameters
     ----------
@@ -290,6 +291,15 @@ class Scenario:
     has_controller_table: bool = False
     payload: PayloadSpec | None = None
     sensors: SensorSpec | None = None
+
+    @property
+    def structure(self):
+        """The structure this scenario gives the designs of a gains file (:class:`udesmc.config.design.Structure`).
+
+        The older ``[controller]`` table's options (:meth:`ControllerOptions.structure`), the paper's without
+        one; what the loops take by default where no design says otherwise. The one reader of that table.
+        """
+        return self.controller.structure()
 
     @property
     def n_samples(self) -> int:

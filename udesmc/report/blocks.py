@@ -108,7 +108,7 @@ def compute(ctx, progress=None) -> BlocksResult:
     from ..studies.report_data import limit_cycle_findings
 
     sc = ctx.scenario
-    setup = prepare(sc, ctx.robot, nominal=ctx.nominal.get(sc.controller.nominal_b))
+    setup = prepare(sc, ctx.robot, nominal=ctx.nominal.get(sc.structure.nominal))
     if progress:
         progress("block diagram", 0, 2)
     design = pick_design(ctx.designs, None)

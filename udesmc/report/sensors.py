@@ -77,7 +77,7 @@ def study(ctx):
 
     designs, roles = designs_of(ctx)
     sc = ctx.scenario
-    setup = prepare(sc, ctx.robot, nominal=ctx.nominal.get(sc.controller.nominal_b))
+    setup = prepare(sc, ctx.robot, nominal=ctx.nominal.get(sc.structure.nominal))
     profiles = [load_sensor_profile(p) for p in STUDY_PROFILES]
     hw = load_sensor_profile(ctx.sensors or HARDWARE_PROFILE)
     if hw.name not in [p.name for p in profiles]:

@@ -69,7 +69,7 @@ class EstimatorLoop:
             raise ConfigError("", "controller", getattr(controller, "name", controller),
                               "the continuous mode needs a controller with true joint rates (uses_true_rate) "
                               "or a controller of udesmc.control with an observer and UDE")
-        opts = setup.scenario.controller
+        opts = setup.scenario.structure
         feed = estimator_torque or opts.estimator_torque
         if feed not in ("commanded", "saturated"):
             raise ConfigError("", "estimator_torque", feed, "must be 'commanded' or 'saturated'")

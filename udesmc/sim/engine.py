@@ -243,10 +243,10 @@ def run(setup: ScenarioSetup, controllers, *, estimator_torque: str | None = Non
         With ``.partial`` (a Study up to the failure), ``.time`` (s) and ``.state``.
     """
     sc = setup.scenario
-    est = estimator_torque or sc.controller.estimator_torque
+    est = estimator_torque or sc.structure.estimator_torque
     if est not in ("commanded", "saturated"):
         raise ConfigError("", "estimator_torque", est, "must be 'commanded' or 'saturated'")
-    aw = sc.controller.anti_windup if anti_windup is None else bool(anti_windup)
+    aw = sc.structure.anti_windup if anti_windup is None else bool(anti_windup)
     use_sat = estimator_feed(est, aw) == "saturated"
     n_sub = sc.substeps if substeps is None else int(substeps)
     if n_sub < 1:

@@ -215,7 +215,7 @@ def prepare(scenario: Scenario | None = None, robot=None, *, nominal_b: str | No
     robot : SpaceRobot, optional
         Nominal robot; default ``udesmc.model.load()``.
     nominal_b : {"paper", "free_floating", "coupled"}, optional
-        How b is computed (Eq. 9-10); default the scenario's ``controller.nominal_b``.
+        How b is computed (Eq. 9-10); default the scenario's (:attr:`~udesmc.config.scenario.Scenario.structure`).
     perturbation : bool
         Include the term of Eq. (40) (default True). Off, the closed loop conserves the
         robot's momentum (joint and load torques are internal).
@@ -253,7 +253,7 @@ def prepare(scenario: Scenario | None = None, robot=None, *, nominal_b: str | No
                           f"the robot {robot.params.name!r} has {robot.n_joints} joints")
     if nominal is None:
         from ..model.nominal import nominal_model
-        method = nominal_b or scenario.controller.nominal_b
+        method = nominal_b or scenario.structure.nominal
         nominal = nominal_model(robot, scenario.reference, method=method)
     b = np.asarray(nominal.b, dtype=float)
     if b.shape != (robot.n_joints,) or not np.all(np.isfinite(b)) or not np.all(b > 0):

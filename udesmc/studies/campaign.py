@@ -432,7 +432,7 @@ def build_designs(designs, setup, gains, file_designs=None) -> dict:
         raise ConfigError("", "design", bad[0], f"must be one of {', '.join(DESIGN_NAMES)} or a design file's")
     if any(d in DESIGN_NAMES and d not in files for d in designs):
         paper = {d.kind: dataclasses.replace(d, name=d.kind)
-                 for d in designs_from_gains(gains, setup.scenario.controller.structure())}
+                 for d in designs_from_gains(gains, setup.scenario.structure)}
         files = {**paper, **files}
     return {d: prepared(files[d], setup) for d in designs}
 

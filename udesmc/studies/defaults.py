@@ -442,12 +442,12 @@ def configuration(params=None, scenario=None, designs=(), gains=None, *, need_de
         for path in designs or ():
             out += load_designs(path, n_joints=K)
         if gains is not None:
-            out += designs_from_gains(load_gains(gains, n_joints=K), sc.controller.structure(), prefix="gains")
+            out += designs_from_gains(load_gains(gains, n_joints=K), sc.structure, prefix="gains")
         if not out:
             if paper_robot:
                 out = load_designs(None, n_joints=K)
                 if sc.has_controller_table:
-                    out = designs_from_gains(load_gains(None, n_joints=K), sc.controller.structure())
+                    out = designs_from_gains(load_gains(None, n_joints=K), sc.structure)
             else:
                 out = derived_designs(robot, sc)
                 derived.append("designs")

@@ -50,7 +50,7 @@ def paper_study(setup, gains, names=CONTROLLER_NAMES, keep_going: bool = True, *
     Study
         One :class:`~udesmc.sim.results.TrackingResult` per controller of `names`.
     """
-    hold = setup.scenario.controller.estimator_hold
+    hold = setup.scenario.structure.hold
     return run(setup, paper_controllers(gains, setup.nominal_input, setup.sample_time, names, hold),
                keep_going=keep_going, **options)
 

@@ -304,7 +304,7 @@ def sound_design_file(sound, name: str, scenario):
     """
     from .defaults import design_from_proposal
 
-    c = scenario.controller
+    c = scenario.structure
     return design_from_proposal(sound.design, name, torque="allocate" if sound.torque_limit is not None else "clip",
                                 estimator_torque=c.estimator_torque, anti_windup=bool(c.anti_windup))
 
