@@ -39,8 +39,9 @@ def code_hash(code) -> str:
 
     Parameters
     ----------
-    code : sequence of (str, sequence of str)
-        (package, file names in it), e.g. ``(("udesmc.sim", ("engine.py",)),)``.
+    code : sequence of (str, sequence of str or "*")
+        (package, file names in it), e.g. ``(("udesmc.sim", ("engine.py",)),)``; ``"*"``: every ``.py`` file
+        of the package (a package of one concept, e.g. ``("udesmc.studies.campaign", "*")``), by name.
 
     Returns
     -------
@@ -51,8 +52,11 @@ def code_hash(code) -> str:
 
     h = hashlib.sha256()
     for package, names in code:
+        folder = resources.files(package)
+        if names == "*":
+            names = sorted(p.name for p in folder.iterdir() if p.name.endswith(".py"))
         for n in names:
-            h.update((resources.files(package) / n).read_bytes())
+            h.update((folder / n).read_bytes())
     h.update(version("control").encode())          # from its metadata: importing python-control takes a second
     return h.hexdigest()
 

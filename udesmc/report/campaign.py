@@ -31,7 +31,7 @@ TITLE = "Monte Carlo campaign: the designs over dispersed plants and scenarios"
 SHIPPED = "campaign/paper-1000.npz"
 #: The most runs computed again to check a campaign (its designs' worst runs, each run with every design).
 VERIFY_RUNS = 3
-_CODE = (("udesmc.studies", ("campaign.py",)), ("udesmc.config", ("dispersions.py", "design.py")))
+_CODE = (("udesmc.studies.campaign", "*"), ("udesmc.config", ("dispersions.py", "design.py")))
 
 
 @dataclass
