@@ -39,7 +39,8 @@ TITLE_OTHER = "The tuned designs beside the configuration's SMC + UDE design and
 SHIPPED = ("tuned/tuned-smc-ude.toml", "tuned/tuned-shaped-smc-ude.toml")
 #: the code the cached runs depend on (any change recomputes them)
 _CODE = (("udesmc.linear", ("joint.py", "robustness.py")),
-         ("udesmc.studies", ("tune.py", "report_data.py", "shaping.py")), ("udesmc.config", ("dispersions.py",)),
+         ("udesmc.studies", ("tune.py", "shaping.py")), ("udesmc.studies.report_data", "*"),
+         ("udesmc.config", ("dispersions.py",)),
          ("udesmc.report", ("design.py",)))
 #: Plants the tuned design is validated on, drawn with a seed its tune never used
 #: (:func:`udesmc.studies.tune.validation_seed`): the default of ``udesmc tune --validate``'s documentation.

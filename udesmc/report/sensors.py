@@ -20,7 +20,8 @@ __all__ = ["build", "study", "designs_of", "NAME", "hardware_runs"]
 
 NAME = "sensors"
 #: the code the cached study depends on (beside the simulation's)
-_CODE = (("udesmc.linear", ("noise.py", "loop.py")), ("udesmc.studies", ("sensors.py", "report_data.py")),
+_CODE = (("udesmc.linear", ("noise.py", "loop.py")), ("udesmc.studies", ("sensors.py",)),
+         ("udesmc.studies.report_data", "*"),
          ("udesmc.sim", ("verdict.py",)), ("udesmc.config", ("sensors.py", "scenario.py")))
 
 

@@ -106,7 +106,7 @@ def _decoupled_study(setup, designs):
 
     key = repr(([dataclasses.replace(d, source="") for d in designs], setup.robot.params, setup.scenario,
                 np.asarray(setup.nominal_input).tolist(), code_version(),
-                code_hash(SIMULATION_CODE + (("udesmc.studies", ("report_data.py",)),))))
+                code_hash(SIMULATION_CODE + (("udesmc.studies.report_data", "*"),))))
     plant = decoupled_setup(setup)          # not data: given back to the entry read (the key covers it)
     return cached("decoupled_study", key, lambda: run_report_designs(plant, designs), context={"setup": plant})[0]
 
