@@ -20,7 +20,8 @@ __all__ = ["build", "study", "designs_of", "NAME", "hardware_runs"]
 
 NAME = "sensors"
 #: the code the cached study depends on (beside the simulation's)
-_CODE = (("udesmc.linear", ("noise.py", "loop.py")), ("udesmc.studies", ("sensors.py", "report_data.py")),
+_CODE = (("udesmc.linear", ("noise.py", "loop.py")), ("udesmc.studies", ("sensors.py",)),
+         ("udesmc.studies.report_data", "*"),
          ("udesmc.sim", ("verdict.py",)), ("udesmc.config", ("sensors.py", "scenario.py")))
 
 
@@ -77,7 +78,7 @@ def study(ctx):
 
     designs, roles = designs_of(ctx)
     sc = ctx.scenario
-    setup = prepare(sc, ctx.robot, nominal=ctx.nominal.get(sc.controller.nominal_b))
+    setup = prepare(sc, ctx.robot, nominal=ctx.nominal.get(sc.structure.nominal))
     profiles = [load_sensor_profile(p) for p in STUDY_PROFILES]
     hw = load_sensor_profile(ctx.sensors or HARDWARE_PROFILE)
     if hw.name not in [p.name for p in profiles]:

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..config.design import estimator_feed
 from ..control.allocation import allocate_torque
 from ..control.smc import feedback_law
 from ..errors import ConfigError
@@ -68,7 +69,7 @@ class EstimatorLoop:
             raise ConfigError("", "controller", getattr(controller, "name", controller),
                               "the continuous mode needs a controller with true joint rates (uses_true_rate) "
                               "or a controller of udesmc.control with an observer and UDE")
-        opts = setup.scenario.controller
+        opts = setup.scenario.structure
         feed = estimator_torque or opts.estimator_torque
         if feed not in ("commanded", "saturated"):
             raise ConfigError("", "estimator_torque", feed, "must be 'commanded' or 'saturated'")
@@ -86,7 +87,7 @@ class EstimatorLoop:
         self._B0 = None if B0 is None else np.asarray(B0, dtype=float)
         self._alloc_B = np.diag(controller.b) if self._B0 is None else self._B0
         self._limit = getattr(controller, "torque_limit", None)
-        self._use_sat = aw or feed == "saturated"
+        self._use_sat = estimator_feed(feed, aw) == "saturated"
         self._tf = np.asarray(est.tf, dtype=float)
         self._sat, self._load, self._pert = setup.saturation, setup.load_torque, setup.perturbation
 

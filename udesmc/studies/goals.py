@@ -72,9 +72,9 @@ def _plant_margin(design: Design, setup, angles) -> tuple[float, float]:
     """(continuous, sampled) margin (1/s) of `design`'s coupled linearised loop on one plant."""
     from ..linear.joint import LoopParameters
     from ..linear.robustness import coupled_margins
-    from ..sim.design import build_controller
+    from ..sim.design import prepared
 
-    ctrl = build_controller(design, setup)
+    ctrl = prepared(design, setup).controller
     p = LoopParameters.from_controller(ctrl, linearise_switching=True)
     return coupled_margins(p, _input_matrices(ctrl, setup, angles), setup.sample_time, design.structure.hold)
 
@@ -158,11 +158,11 @@ def linear_measures(design: Design, plants, angles, sigma: float, need=LINEAR_ME
     """
     from ..linear.noise import noise_amplification
     from ..linear.robustness import effective_input_matrices
-    from ..sim.design import build_controller
+    from ..sim.design import prepared
 
     out = {}
     setup = plants[0][1]
-    ctrl = build_controller(design, setup)
+    ctrl = prepared(design, setup).controller
     if "estimator_speed" in need:
         fastest = 0.0
         if ctrl.estimator is not None:
@@ -337,21 +337,15 @@ def runs_on_plants(design: Design, plants, duration: float | None = None) -> lis
     list of TrackingResult
         In the plants' order.
     """
-    from ..sim.compiled import MAX_PLANTS
-    from ..sim.design import build_controller, design_setup
-    from ..sim.engine import run
+    from ..config.scenario import MAX_PLANTS
+    from ..sim.design import prepared, run_together
 
-    st = design.structure
     out = []
     for lo in range(0, len(plants), MAX_PLANTS):
         part = plants[lo:lo + MAX_PLANTS]
-        own = [design_setup(design, s) for _, s in part]
-        ctrls = [build_controller(design, s) for s in own]
-        for j, c in enumerate(ctrls):
-            c.name = f"plant-{lo + j}"
-        study = run(own[0], ctrls, plants=own, keep_going=True, duration=duration,
-                    estimator_torque=st.estimator_torque, anti_windup=st.anti_windup)
-        out.extend(study[c.name] for c in ctrls)
+        runs = [prepared(dataclasses.replace(design, name=f"plant-{lo + j}"), s) for j, (_, s) in enumerate(part)]
+        study = run_together(runs, plants=[r.setup for r in runs], keep_going=True, duration=duration)
+        out.extend(study[r.name] for r in runs)
     return out
 
 

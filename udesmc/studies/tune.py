@@ -466,19 +466,13 @@ def robust_plants(setup, robust: int, seed: int, dispersions=None) -> list[tuple
     from ..config.dispersions import load_dispersions
 
     disp = load_dispersions() if dispersions is None else dispersions
-    from ..sim.scenario import scaled_params, with_payload
+    from ..sim.scenario import drawn_setup, scaled_params
 
     base_params = scaled_params(setup.robot.params, setup.scenario)      # the true plant before its payload
     for i in range(robust):
         d = disp.draw(i, seed, base_params, setup.scenario)
         disp.check(d)
-        sc = dataclasses.replace(d.scenario, sample_time=setup.scenario.sample_time, duration=setup.scenario.duration)
-        amp = np.asarray(sc.perturbation.amplitude, dtype=float)
-        pert = (amp, float(sc.perturbation.wavenumber)) if np.any(amp != 0.0) else None
-        s = dataclasses.replace(setup, scenario=sc, true_robot=setup.robot.with_params(with_payload(d.params, sc)),
-                                saturation=float(sc.actuator.saturation),
-                                load_torque=np.asarray(sc.actuator.load_torque, dtype=float), perturbation=pert)
-        out.append((f"drawn plant {i} (seed {seed})", s))
+        out.append((f"drawn plant {i} (seed {seed})", drawn_setup(setup, d, keep_timing=True)))
     return out
 
 
@@ -683,8 +677,7 @@ _LINEAR_ORDER = ("estimator_speed", "margin", "noise")
 
 def _evaluate_goals(designs, plants, angles, options) -> list[Candidate]:
     """The ``"goals"`` objective of each design (see the module notes); `plants` measured by the goals' profile."""
-    from ..sim.design import build_controller, design_setup
-    from ..sim.engine import run
+    from ..sim.design import prepared, run_together
     from ..sim.verdict import reference_at
 
     goals = options.goals
@@ -707,11 +700,7 @@ def _evaluate_goals(designs, plants, angles, options) -> list[Candidate]:
     if ok:
         per_plant = []                                     # per plant: each ok candidate's (measures, row, t reached)
         for _, s in plants:
-            d0 = designs[ok[0]]
-            st = d0.structure
-            ctrls = [build_controller(designs[i], s) for i in ok]
-            study = run(design_setup(d0, s), ctrls, estimator_torque=st.estimator_torque, anti_windup=st.anti_windup,
-                        duration=options.duration, keep_going=True)
+            study = run_together([prepared(designs[i], s) for i in ok], duration=options.duration, keep_going=True)
             results = [study[designs[i].name] for i in ok]
             full = max(len(r.tau) for r in results)
             ref = next((reference_at(r) for r in results if r.diverged is None and len(r.tau) == full), None)
@@ -740,8 +729,7 @@ def _evaluate_goals(designs, plants, angles, options) -> list[Candidate]:
 def _evaluate(designs, plants, angles, options) -> list[Candidate]:
     if options.objective == "goals":
         return _evaluate_goals(designs, plants, angles, options)
-    from ..sim.design import build_controller, design_setup
-    from ..sim.engine import run
+    from ..sim.design import prepared, run_together
 
     margins = [_margin(d, plants, angles) for d in designs]
     ok = [i for i, m in enumerate(margins) if m >= options.margin]
@@ -751,12 +739,8 @@ def _evaluate(designs, plants, angles, options) -> list[Candidate]:
     if ok:
         per_plant = []
         for _, s in plants:
-            d0 = designs[ok[0]]
-            st = d0.structure
-            ss = design_setup(d0, s)
-            ctrls = [build_controller(designs[i], s) for i in ok]
-            study = run(ss, ctrls, estimator_torque=st.estimator_torque, anti_windup=st.anti_windup,
-                        duration=options.duration, keep_going=True)
+            runs = [prepared(designs[i], s) for i in ok]
+            study = run_together(runs, duration=options.duration, keep_going=True)
             amp = np.where(np.asarray(s.scenario.reference.amplitude) > 0,
                            np.asarray(s.scenario.reference.amplitude, dtype=float), np.inf)
             per_plant.append(_objective(study, [designs[i].name for i in ok], options, amp))
@@ -934,7 +918,7 @@ def tune(setup, start: Design, options: TuneOptions = TuneOptions(), *, checkpoi
     Parameters
     ----------
     setup : ScenarioSetup
-        The scenario on the nominal robot; the design is built on it (:func:`udesmc.sim.design.build_controller`).
+        The scenario on the nominal robot; the design is built on it (:func:`udesmc.sim.design.prepared`).
     start : Design
         Kind "smc-ude"; its structure and D are kept, its gains are the search's start.
     options : TuneOptions
