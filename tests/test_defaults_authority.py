@@ -84,8 +84,13 @@ def tri_runs(tmp_path_factory):
     p.write_text(TRI)
     robot = load(str(p))
     scenario, designs = derived_configuration(robot)
-    smc, sud = designs[0], designs[2]
-    old = dataclasses.replace(smc, name="eta0-of-smc-ude", eta0=sud.eta0)    # the rule before the check
+    smc = designs[0]
+    # short of the rule, as the rule before the check was on this robot's heavily loaded joints (b |tau_load| above
+    # 1 rad/s^2, where the load dominates the Eq. 40 term): a reaching gain just above the load acceleration,
+    # 1.25 b |tau_load|, against the rule's 4 x (load + Eq. 40); the other joints keep the SMC + UDE design's 2 rad/s^2
+    load = np.asarray(smc.structure.b) * np.abs(np.asarray(scenario.actuator.load_torque))
+    old = dataclasses.replace(smc, name="eta0-of-smc-ude",
+                              eta0=tuple(float(1.25 * x if x > 1.0 else 2.0) for x in load))
     study = run_designs(prepare(scenario, robot), [smc, old])
     return scenario, smc, old, study
 

@@ -117,7 +117,9 @@ def test_design_file_of_the_derived_designs_gives_the_same_report(reports):
         given = f" --design {reports['design file'][2].parent / 'derived_design.toml'}".encode()
         a_bytes, b_bytes = (folder / rel).read_bytes(), (again / rel).read_bytes().replace(given, b"")
         if rel == Path("index.md"):
-            a_bytes, b_bytes = (re.sub(rb"(?m)^The robot is not the paper's.*$", b"", x) for x in (a_bytes, b_bytes))
+            a_bytes, b_bytes = (re.sub(rb"(?m)^The robot is not the paper's.*$", b"",
+                                       re.sub(rb"(?m)^The derived designs are bounded.*\n\n", b"", x))
+                                for x in (a_bytes, b_bytes))
         assert a_bytes == b_bytes, rel
     assert "the report's designs are the ones" in (folder / "index.md").read_text(encoding="utf-8")
     assert "its scenario and designs are the files given" in (again / "index.md").read_text(encoding="utf-8")
@@ -239,3 +241,23 @@ def test_the_report_opens_with_the_design_to_use(name, reports):
         row = next(line for line in first.splitlines() if line.startswith(f"| {d['name']} |"))
         why = row.split("|")[4].strip()
         assert (why == "-") == d["runs"][hw]["verdict"]["passes"], row
+
+
+@pytest.mark.parametrize("name", list(STRUCTURES))
+def test_the_derived_design_holds_under_the_hardware_profile(name, reports):
+    """The designs derived under the hardware profile's torque budget (udesmc.studies.defaults) pass the verdict rule
+    under that profile on the robot's own scenario, and index.md states the assumption they were derived under."""
+    from udesmc.sim.verdict import AT_LIMIT_SHARE, TV_RATIO
+
+    folder = reports[name][2]
+    index = (folder / "index.md").read_text(encoding="utf-8")
+    doc = json.loads((folder / "sensors.json").read_text(encoding="utf-8"))
+    hw = doc["hardware"]
+    first = index.split("## ", 2)[1]
+    line = next(x for x in first.splitlines() if x.startswith("The derived designs are bounded for"))
+    assert f"`{hw}`" in line and "pi/T" in line and "No candidate fits" not in line, line
+    run = next(d for d in doc["designs"] if d["name"] == "derived-smc-ude")["runs"][hw]["verdict"]
+    assert run["passes"], run["reasons"]
+    assert run["measures"]["tv_ratio"] <= TV_RATIO and run["measures"]["at_limit_share"] <= AT_LIMIT_SHARE
+    chosen = re.search(r"Use \*\*([^*]+)\*\*", first).group(1)
+    assert chosen == doc["recommended"] and doc["recommended"] is not None

@@ -196,8 +196,9 @@ def realisation(source, linearise_switching: bool = False) -> Realisation:
 
     Parameters
     ----------
-    source : udesmc.control.Controller or LoopParameters
-        The controller (SMC, PD + UDE, SMC + UDE) or the loop parameters read from one.
+    source : udesmc.control.Controller, LoopParameters or Realisation
+        The controller (SMC, PD + UDE, SMC + UDE) or the loop parameters read from one (a Realisation is
+        returned as it is).
     linearise_switching : bool
         For a controller: take the switching term linearised (k sgn(s) ~ eta0 s,
         ``linear_feedback(True)``). LoopParameters carry their own choice.
@@ -214,6 +215,8 @@ def realisation(source, linearise_switching: bool = False) -> Realisation:
         For an object that is neither, or a controller without estimator that does not use the true rates,
         or an estimator that feeds the torque straight through to the command (an algebraic loop).
     """
+    if isinstance(source, Realisation):
+        return source
     if isinstance(source, LoopParameters):
         kp, kv = np.asarray(source.kp, float), np.asarray(source.kv, float)
         A_e, B_e, C_e, D_e = estimator_matrices(source.b, source.observer_gain(), source.tf)

@@ -28,8 +28,8 @@ import numpy as np
 from ..errors import DesignError
 from .loop import _parts, realisation
 
-__all__ = ["NoiseAmplification", "noise_amplification", "noise_system", "quantisation_sigma", "FLAG_FRACTION",
-           "PEAK_GRID"]
+__all__ = ["NoiseAmplification", "noise_amplification", "noise_system", "quantisation_sigma", "profile_sigma",
+           "row_norms", "FLAG_FRACTION", "PEAK_GRID"]
 
 #: A design is flagged when its predicted torque noise RMS exceeds this fraction of the torque limit.
 FLAG_FRACTION = 0.1
@@ -58,13 +58,58 @@ def quantisation_sigma(counts_per_rev: int) -> float:
     return 2.0 * math.pi / counts_per_rev / math.sqrt(12.0) if counts_per_rev else 0.0
 
 
+def profile_sigma(profile) -> float:
+    """The RMS angle measurement error per sample of a profile: sqrt(q^2 / 12 + noise^2) (rad), q = 2 pi / counts.
+
+    Parameters
+    ----------
+    profile : udesmc.config.sensors.SensorProfile
+        Its ``counts_per_rev`` and ``noise`` (rad, one value or one per joint).
+
+    Returns
+    -------
+    float
+        The largest joint's, when the noise is given per joint.
+    """
+    noise = profile.noise if isinstance(profile.noise, tuple) else (profile.noise,)
+    return math.sqrt(quantisation_sigma(profile.counts_per_rev) ** 2 + max(noise) ** 2)
+
+
+def row_norms(A, B, C, D) -> tuple[np.ndarray, np.ndarray]:
+    """Per output row j of a stable sampled system (A, B, C, D) driven by unit white noise: the variance of
+    y_j and of its one-sample difference y_j,k - y_j,k-1 (the squared H2 norms of G and (1 - z^-1) G).
+
+    With the controllability Gramian P = A P A' + B B' (python-control's ``dlyap``), the output's covariance
+    at lag 0 is R0 = C P C' + D D' and at lag 1 R1 = C A P C' + C B D' (y_k = C x_k + D nu_k,
+    x_k = A x_k-1 + B nu_k-1), so the difference's variance is 2 (R0 - R1) on the diagonal. Read from the
+    Gramian directly: ``ct.system_norm`` refuses a Gramian whose uncontrollable modes come out a rounding error
+    negative.
+
+    Parameters
+    ----------
+    A, B, C, D : ndarray
+        (n, n), (n, m), (p, n), (p, m); A stable (spectral radius < 1).
+
+    Returns
+    -------
+    variance, difference_variance : ndarray (p,)
+        Per unit input variance (output units squared).
+    """
+    import control as ct
+
+    P = ct.dlyap(A, B @ B.T)
+    r0 = np.einsum("js,st,jt->j", C, P, C) + np.einsum("ji,ji->j", D, D)
+    r1 = np.einsum("js,st,jt->j", C @ A, P, C) + np.einsum("ji,ji->j", C @ B, D)
+    return r0, np.maximum(2.0 * (r0 - r1), 0.0)
+
+
 def noise_system(controller, input_matrix, sample_time: float, hold: str = "zoh",
                  linearise_switching: bool = True):
     """The sampled loop's (A, B, C, D) from the angle-measurement errors nu (K, rad) to the commanded torques (K, N m).
 
     Parameters
     ----------
-    controller : udesmc.control.Controller
+    controller : udesmc.control.Controller, LoopParameters or Realisation
         The controller as the simulation runs it (its own matrices; :func:`udesmc.linear.loop.realisation`).
     input_matrix : array_like (..., K, K)
         The plant's M of theta'' = M tau + d (the true robot's H*^-1 at a configuration, 1/(kg m^2)); a
@@ -244,10 +289,7 @@ def noise_amplification(controller, input_matrices, sample_time: float, sigma: f
     stable = bool(np.all(np.max(np.abs(np.linalg.eigvals(As)), axis=-1) < 1.0))
     omega = np.logspace(-1.0, math.log10(math.pi / sample_time), PEAK_GRID)
     for A, B in zip(As, Bs) if stable else ():
-        # H2 of each row: the discrete controllability Gramian P = A P A' + B B' (python-control's dlyap), read
-        # directly: ct.system_norm refuses a Gramian whose uncontrollable modes come out a rounding error negative
-        P = ct.dlyap(A, B @ B.T)
-        h2sq += np.einsum("js,st,jt->j", C, P, C) + np.einsum("ji,ji->j", D, D)
+        h2sq += row_norms(A, B, C, D)[0]
         mag = ct.frequency_response(ct.ss(A, B, C, D, dt=sample_time), omega, squeeze=False).magnitude  # (K, K, w)
         peak = np.maximum(peak, np.max(np.asarray(mag)[np.arange(K), np.arange(K)], axis=-1))
     h2 = np.sqrt(h2sq / len(Ms))

@@ -20,7 +20,7 @@ from .joint import LoopParameters
 from .loop import gain_modes, realisation
 from .robustness import _inverse_inertia, effective_gain_range, modal_margins, modal_tracking, reference_phasors
 
-__all__ = ["ProposedDesign", "propose_design", "DEFAULT_GRID", "COUPLED_GRID"]
+__all__ = ["ProposedDesign", "propose_design", "DEFAULT_GRID", "COUPLED_GRID", "BUDGET_GRID"]
 
 
 @dataclass
@@ -68,6 +68,8 @@ class ProposedDesign:
         How many met the margin.
     predicted_ratio : ndarray (K,)
         Predicted steady-state max |e| / amplitude (-; NaN without a reference).
+    torque_prediction : udesmc.linear.budget.TorquePrediction or None
+        With a torque budget: what the design's loop predicts against it (None without one).
     alternatives : list of ProposedDesign
         Further designs that passed, one per (lam, eta0), each with its best estimator poles and
         hold by the same prediction (for a check by simulation, :mod:`udesmc.studies.sound`).
@@ -97,6 +99,7 @@ class ProposedDesign:
     nominal: str = "diagonal"
     H0: np.ndarray | None = None
     hold: str = "zoh"
+    torque_prediction: object = None
     alternatives: list = field(default_factory=list)
 
     @property
@@ -159,7 +162,10 @@ class ProposedDesign:
         keys = ("b", "b_scale", "nominal", "H0", "hold", "lam", "eta0", "D", "tf", "observer_gain", "estimator_poles",
                 "observer_poles", "margin", "sample_time", "sampled_margin", "per_joint_margin", "gain_ratio_range",
                 "r_range", "required_margin", "candidates", "passed", "predicted_ratio")
-        return {k: getattr(self, k) for k in keys}
+        out = {k: getattr(self, k) for k in keys}
+        if self.torque_prediction is not None:
+            out["torque_prediction"] = self.torque_prediction.to_dict()
+        return out
 
 
 #: Significant digits of the diagonal b's base (the mean of diag(H*(q)^-1)): well above any tolerance of the design,
@@ -171,13 +177,51 @@ DEFAULT_GRID = {"b_scale": (0.35, 0.5, 0.7), "lam": (10.0, 20.0, 30.0), "eta0": 
 #: (-lam, -eta0) and the estimator can be much faster than with a diagonal b.
 COUPLED_GRID = {"b_scale": (1.0,), "lam": (10.0, 20.0, 40.0), "eta0": (3.0, 10.0),
                 "slowest_pole": (100.0, 200.0, 400.0), "spacing": (2.5,)}
+#: Candidates under a torque budget (:mod:`udesmc.linear.budget`): :data:`DEFAULT_GRID` extended down to the slow
+#: position loops and estimators a real angle sensor and a short run's torque total variation may call for.
+BUDGET_GRID = {"b_scale": (0.35, 0.5, 0.7), "lam": (1.0, 2.0, 5.0, 10.0, 20.0, 30.0),
+               "eta0": (0.3, 1.0, 2.0), "slowest_pole": (5.0, 10.0, 20.0, 40.0, 80.0, 120.0),
+               "spacing": (2.5,)}
+#: Candidates whose run the budget simulates at once (in the order of their predicted tracking error).
+BUDGET_CHUNK = 16
+
+
+def _within_budget(passed, budget, sample_time, fastest):
+    """The entries of `passed` (best first) that fit `budget`, best first, and {id(entry): prediction}; when none
+    fits, the one entry closest to it (the smallest worst ratio of those whose run was predicted)."""
+    from .budget import predict_torques
+
+    def predict(entries, run):
+        out = {}
+        for hold in {e[3] for e in entries}:
+            group = [e for e in entries if e[3] == hold]
+            for c in range(0, len(group), BUDGET_CHUNK if run else len(group)):
+                part = group[c:c + (BUDGET_CHUNK if run else len(group))]
+                out.update(zip(map(id, part), predict_torques([e[4] for e in part], budget, sample_time, hold, run)))
+        return out
+
+    screened = [e for e in passed if fastest[e[2]] <= budget.pole_limit]
+    if not screened:                             # every estimator beyond the pole limit: the slowest
+        e = min(passed, key=lambda e: fastest[e[2]])
+        return [e], predict([e], True)
+    pred, ran, fits = {}, [], []
+    for c in range(0, len(screened), 4 * BUDGET_CHUNK):      # best first; the noise alone screens cheaply
+        chunk = screened[c:c + 4 * BUDGET_CHUNK]
+        pred.update(predict(chunk, False))
+        ok = [e for e in chunk if pred[id(e)].fits]
+        pred.update(predict(ok, True))
+        ran += ok
+        fits += [e for e in ok if pred[id(e)].fits]
+        if fits:
+            return fits, pred
+    return [min(ran or screened, key=lambda e: pred[id(e)].worst)], pred
 
 
 @small_matrix_work
 def propose_design(nominal_robot, joint_angles, plants=(), sample_time: float = 1e-3, margin: float = 0.5,
                    safety: float = 1.25, D: float = 0.005, grid: dict | None = None,
                    n_configurations: int = 21, reference_spec=None, nominal: str = "diagonal",
-                   nominal_matrix=None, holds=("zoh",)) -> ProposedDesign:
+                   nominal_matrix=None, holds=("zoh",), budget=None) -> ProposedDesign:
     """Search a nominal model and SMC + UDE gains whose coupled loop is stable with `margin` (1/s).
 
     ``nominal="diagonal"``: b = b_scale * mean along `joint_angles` of diag(H*(q)^-1) of
@@ -193,6 +237,15 @@ def propose_design(nominal_robot, joint_angles, plants=(), sample_time: float = 
     worst-case margin reaches `margin`, the one with the smallest predicted steady-state tracking
     error of the sampled loop for `reference_spec` (:func:`tracking_error_amplitude`, worst joint
     relative to its amplitude) is returned; without `reference_spec`, the one with the largest margin.
+
+    With a torque `budget` (:class:`udesmc.linear.budget.TorqueBudget`; a diagonal nominal model only) the
+    grid defaults to :data:`BUDGET_GRID` and only the candidates whose loop fits it are returned, in the
+    same order (:func:`udesmc.linear.budget.predict_torques` on the budget's input matrix): estimator
+    poles within ``budget.pole_limit``, predicted torque noise RMS within ``budget.rms_limit``, predicted
+    torque total variation (the run along the references plus the measurement noise's) within
+    ``budget.tv_limit`` on every joint. Since the predicted tracking error falls as the estimator and the
+    position loop get faster, that is the fastest loop the budget allows. When no candidate fits, the one
+    closest to it (the smallest worst ratio) is returned; its ``torque_prediction`` says which quantity binds.
 
     Every candidate's loop is the composer's (:func:`udesmc.linear.loop.implemented_loop`); since a
     candidate gives every joint the same gains, its coupled loop is evaluated through the modes of
@@ -227,6 +280,8 @@ def propose_design(nominal_robot, joint_angles, plants=(), sample_time: float = 
         H0 of the coupled model (kg m^2); default the mean of H* along the trajectory.
     holds : sequence of str
         Estimator holds to try (``"zoh"``, ``"foh"``).
+    budget : udesmc.linear.budget.TorqueBudget, optional
+        Limits on the predicted torque (see above).
 
     Returns
     -------
@@ -250,7 +305,10 @@ def propose_design(nominal_robot, joint_angles, plants=(), sample_time: float = 
     holds = tuple(holds)
     if not holds or any(h not in HOLDS for h in holds):
         raise DesignError(f"holds = {holds!r}: each must be one of {', '.join(HOLDS)}")
-    grid = {**(COUPLED_GRID if nominal == "coupled" else DEFAULT_GRID), **(grid or {})}
+    if budget is not None and nominal != "diagonal":
+        raise DesignError("a torque budget is for a diagonal nominal model only")
+    base = COUPLED_GRID if nominal == "coupled" else (DEFAULT_GRID if budget is None else BUDGET_GRID)
+    grid = {**base, **(grid or {})}
     if nominal == "coupled":
         grid["b_scale"] = (1.0,)                 # H0 is the model itself; the per-joint gain is 1
     ang_all = np.asarray(joint_angles, dtype=float)
@@ -349,6 +407,9 @@ def propose_design(nominal_robot, joint_angles, plants=(), sample_time: float = 
         raise DesignError(f"no candidate of the grid gives a coupled-loop margin of {margin:g} 1/s "
                           f"(the best reaches {best_margin:.3g} 1/s)")
     passed.sort(key=lambda x: -x[0])
+    prediction = {}
+    if budget is not None:
+        passed, prediction = _within_budget(passed, budget, sample_time, np.max(np.abs(poles), axis=-1))
 
     def make(entry):
         score, scale, i, hold, p, cont, samp, lo, hi, ratio = entry
@@ -361,7 +422,8 @@ def propose_design(nominal_robot, joint_angles, plants=(), sample_time: float = 
             sample_time=sample_time, sampled_margin=samp, per_joint_margin=np.full(K, batch.margin[i]),
             gain_ratio_range=np.array([lo, hi]), r_range=np.tile([batch.r_min[i], batch.r_max[i]], (K, 1)),
             required_margin=margin, candidates=n_cand * len(holds), passed=n_pass, predicted_ratio=ratio,
-            nominal=nominal, H0=None if H0 is None else H0.copy(), hold=hold)
+            nominal=nominal, H0=None if H0 is None else H0.copy(), hold=hold,
+            torque_prediction=prediction.get(id(entry)))
 
     best = make(passed[0])
     seen = {(lam[passed[0][2]], eta0[passed[0][2]])}

@@ -46,11 +46,14 @@ def _under_hardware(sens, kind, t) -> list:
     return [] if r is None else [[f"under `{sens.hardware}`", run_cell(r)]]
 
 
-def _recommendation(sens) -> list:
-    """The design to use under the hardware profile, or that none passes, with every design's numbers."""
+def _recommendation(sens, assumption: str | None = None) -> list:
+    """The design to use under the hardware profile, or that none passes, with every design's numbers; first the
+    sensor assumption the derived designs were made under (`assumption`, when the designs are derived)."""
     hw = sens.hardware
     rec = sens.recommended()
     out = [f"## The design that works (joint angles measured by `{hw}`)", ""]
+    if assumption:
+        out += [assumption, ""]
     if rec is None:
         out.append(f"**No design passes the verdict rule under `{hw}`.** Each design's run under it (largest Table 5 "
                    "entry / samples with some torque at the limit / largest torque total variation; verdict):")
@@ -112,7 +115,12 @@ def render_index(ctx, sections, titles: dict, order) -> str:
               + (f"; the design to use is chosen under the hardware profile `{hw}` ([sensors.md](sensors.md))."
                  if hw else "."), ""]
     if sens is not None:                 # the answer first: which design to use, and why each other one fails
-        lines += _recommendation(sens)
+        assumption = None
+        if "designs" in ctx.derived:
+            from ..studies.defaults import derivation
+
+            assumption = derivation(ctx.robot, ctx.scenario).describe()
+        lines += _recommendation(sens, assumption)
     lines += ["## What the report found (exact joint angles)", "", _claims_table(cl)]
     t = found.get("tracking")
     if t is not None:

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = ["Verdict", "judge", "judge_measures", "verdict_measures", "reference_torque", "reference_states",
-           "at_limit", "reference_at", "REFERENCE_STRIDE", "ROW_MEASURES", "GROWTH_LIMIT", "CYCLE_SHARE", "CYCLE_TENTHS", "AT_LIMIT_SHARE", "TV_RATIO", "TV_FLOOR", "THRESHOLDS",
+           "at_limit", "reference_at", "reference_tv", "reference_samples", "REFERENCE_STRIDE", "ROW_MEASURES", "GROWTH_LIMIT", "CYCLE_SHARE", "CYCLE_TENTHS", "AT_LIMIT_SHARE", "TV_RATIO", "TV_FLOOR", "THRESHOLDS",
            "rule_text"]
 
 #: Stable: the last tenth's largest |e_i| at most this many times its largest before.
@@ -166,8 +166,51 @@ def reference_at(result) -> np.ndarray:
     m = len(result.tau)
     if not m:
         return np.zeros((0, result.error.shape[1]))
-    at = np.unique(np.r_[np.arange(0, m, REFERENCE_STRIDE), m - 1])
-    return reference_torque(result.setup, np.asarray(result.t, dtype=float)[at])
+    return reference_torque(result.setup, np.asarray(result.t, dtype=float)[reference_samples(m)])
+
+
+def reference_tv(reference, n_joints: int) -> tuple[np.ndarray, np.ndarray]:
+    """The reference torque's total variation per joint, and what a run's is divided by (floored at
+    :data:`TV_FLOOR` of the largest joint's; ones when the reference torque is constant).
+
+    Parameters
+    ----------
+    reference : array_like (s, K)
+        The reference torque at the samples its total variation is taken over (N m; :func:`reference_at`).
+    n_joints : int
+        K.
+
+    Returns
+    -------
+    tv_reference, floored : ndarray (K,)
+        (N m).
+
+    Examples
+    --------
+    >>> from udesmc.sim.verdict import reference_tv
+    >>> [x.tolist() for x in reference_tv([[0.0, 0.0], [2.0, 0.1], [0.0, 0.1]], 2)]
+    [[4.0, 0.1], [4.0, 0.4]]
+    """
+    ref = np.asarray(reference, dtype=float)
+    tv_ref = np.sum(np.abs(np.diff(ref, axis=0)), axis=0) if len(ref) > 1 else np.zeros(n_joints)
+    floor = (np.maximum(tv_ref, TV_FLOOR * tv_ref.max()) if tv_ref.size and tv_ref.max() > 0
+             else np.ones(n_joints))
+    return tv_ref, floor
+
+
+def reference_samples(n_samples: int) -> np.ndarray:
+    """The sample indices the reference torque's total variation is taken at in a run of `n_samples` torque
+    samples: every :data:`REFERENCE_STRIDE`-th, and the last.
+
+    Parameters
+    ----------
+    n_samples : int
+
+    Returns
+    -------
+    ndarray of int
+    """
+    return np.unique(np.r_[np.arange(0, n_samples, REFERENCE_STRIDE), n_samples - 1])
 
 
 #: The measures a campaign row keeps of a run (:func:`verdict_measures`), scalar each.
@@ -207,8 +250,7 @@ def verdict_measures(result, reference=None) -> dict:
            "at_limit_share": float(hit.any(axis=1).mean()) if m else 0.0}
     tv = np.sum(np.abs(np.diff(tau, axis=0)), axis=0) if m > 1 else np.zeros(K)
     ref = reference_at(result) if reference is None else np.asarray(reference, dtype=float)[:m]
-    tv_ref = np.sum(np.abs(np.diff(ref, axis=0)), axis=0) if len(ref) > 1 else np.zeros(K)
-    floor = np.maximum(tv_ref, TV_FLOOR * tv_ref.max()) if tv_ref.size and tv_ref.max() > 0 else np.ones(K)
+    tv_ref, floor = reference_tv(ref, K)
     out.update(tv_tau=tv.tolist(), tv_reference=tv_ref.tolist(), tv_ratio=float(np.max(tv / floor)))
     n_s = m // 10
     shares = [float(hit[i * n_s:(i + 1) * n_s].any(axis=1).mean()) for i in range(10)] if n_s else [0.0]

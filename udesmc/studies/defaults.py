@@ -27,6 +27,24 @@ of arms a = 1..n with joints at positions p = 1..m_a along each arm:
   the surface against at most eta0; below that the error ramps (the surface is not reached). At the
   factor 4 it holds the known disturbance at |s| = -ln(1 - 1/4) = 0.29 rad/s, an angle error of
   0.29 / lam rad.
+* the designs must hold as a real angle sensor meets them: the search is bounded by a torque budget
+  (:func:`derivation_budget`, :mod:`udesmc.linear.budget`) for the hardware sensor profile
+  (:data:`udesmc.config.sensors.HARDWARE_PROFILE`, the 17-bit encoder: sigma = q / sqrt(12) = 1.38e-5 rad
+  per sample plus the profile's noise), and returns the fastest loop (the smallest predicted tracking
+  error) whose predicted torque keeps it. The budget's numbers are the verdict rule's
+  (:mod:`udesmc.sim.verdict`): per joint, the predicted torque total variation of the run (the sampled
+  linear loop along the references from rest through the stop, with the load torque, on the true plant's
+  mean H*^-1) plus the measurement noise's (sqrt(2 / pi) sigma ||(1 - z^-1) G||_2 per sample) at most
+  :data:`TV_SHARE` = 0.75 of the rule's 20 x the reference torque's total variation (floored as the rule
+  floors it), the rest left for what the linear loop does not see (the Eq. (40) term, the switching
+  term's nonlinearity; the prediction was within 5 % of the simulated run on the robots tried); the
+  predicted torque noise RMS at most :data:`udesmc.linear.noise.FLAG_FRACTION` = 0.1 of the torque limit
+  (so the noise's 3 sigma reaches the limit only where the run's own torque is within 0.3 of it, far
+  from the rule's 25 % of samples at the limit); the estimator's fastest pole at most :data:`POLE_FRACTION`
+  = 0.25 x pi / T_s. D = 0 (:data:`BUDGET_D`): the bound of Eq. (25) switches the torque by 2 D / b
+  each time s changes sign, which the measurement noise makes it do at the sample rate. When no
+  candidate fits at any margin, the closest one (the smallest worst ratio to its limit) is used and
+  :meth:`Derivation.describe` names the quantity that binds.
 
 On the paper's robot the rule gives the paper's scenario (:func:`derived_scenario`); the paper's
 Tables 2-4 are not what the design tools give, so the paper's robot keeps the embedded designs.
@@ -47,7 +65,8 @@ from ..config.scenario import (ActuatorSpec, Bounds, ControllerOptions, Perturba
 __all__ = ["derived_scenario", "derived_designs", "derived_configuration", "design_from_proposal",
            "is_paper_robot", "is_paper_configuration", "paper_configuration_reason", "Configuration", "configuration",
            "DERIVED_SOURCE", "perturbation_pattern", "smc_reaching_authority", "ReachingAuthority",
-           "AUTHORITY_FACTOR"]
+           "AUTHORITY_FACTOR", "derivation_budget", "derivation", "Derivation", "TV_SHARE", "POLE_FRACTION",
+           "BUDGET_D"]
 
 #: The `source` of derived objects, as messages and reports name them.
 DERIVED_SOURCE = "udesmc.studies.defaults.derived_configuration"
@@ -56,6 +75,13 @@ DERIVED_SOURCE = "udesmc.studies.defaults.derived_configuration"
 DERIVED_MARGINS = (0.5, 0.25, 0.125)
 #: The derived SMC's reaching gain is at least this many times the known disturbance acceleration.
 AUTHORITY_FACTOR = 4.0
+#: Share of the verdict rule's torque total variation ratio (:data:`udesmc.sim.verdict.TV_RATIO`) the derived
+#: design's predicted torque total variation may take.
+TV_SHARE = 0.75
+#: The derived estimator's fastest pole is at most this fraction of the sampling's Nyquist frequency pi / T_s.
+POLE_FRACTION = 0.25
+#: The derived SMC + UDE's bound D (rad/s^2) under an inexact sensor profile.
+BUDGET_D = 0.0
 _PAPER_PATTERN = (0.03, 0.01, 0.003)     # rad/s^2, Eq. (40) amplitudes of joints 1-3 of an arm
 _PATTERN_RATIO = 0.3                     # beyond position 3: 0.3 x the previous one
 
@@ -255,6 +281,136 @@ def design_from_proposal(proposed, name: str, *, torque: str | None = None, esti
 _CACHE: dict = {}
 
 
+def derivation_budget(robot, scenario: Scenario, sensors=None):
+    """The torque budget of the rule (module notes) for `robot` in `scenario` under a sensor profile.
+
+    Parameters
+    ----------
+    robot : SpaceRobot
+        The nominal robot (the scenario's true plant is made from it).
+    scenario : Scenario
+    sensors : str, path or SensorProfile, optional
+        The profile (default :data:`udesmc.config.sensors.HARDWARE_PROFILE`).
+
+    Returns
+    -------
+    udesmc.linear.budget.TorqueBudget or None
+        None for an exact profile (nothing to bound).
+
+    Raises
+    ------
+    ConfigError
+        For an unknown profile.
+    """
+    from ..config.reference import reference
+    from ..config.sensors import load_sensor_profile
+    from ..linear.budget import TorqueBudget
+    from ..linear.noise import FLAG_FRACTION, profile_sigma
+    from ..linear.robustness import effective_input_matrices
+    from ..sim.scenario import prepare
+    from ..sim.verdict import TV_RATIO, reference_samples, reference_torque, reference_tv
+
+    profile = sensors if hasattr(sensors, "exact") else load_sensor_profile(sensors)
+    if profile.exact:
+        return None
+    setup = prepare(scenario, robot)
+    n = int(scenario.n_samples)
+    ts = float(scenario.sample_time)
+    _, floor = reference_tv(reference_torque(setup, reference_samples(n) * ts), robot.n_joints)
+    t = np.linspace(0.0, min(scenario.reference.stop_time, scenario.duration), 21)
+    M = effective_input_matrices(setup.true_robot, reference(scenario.reference, t)[0]).mean(axis=0)
+    return TorqueBudget(sigma=profile_sigma(profile), tv_limit=tuple(float(x) for x in TV_SHARE * TV_RATIO * floor),
+                        rms_limit=FLAG_FRACTION * float(scenario.actuator.saturation),
+                        pole_limit=POLE_FRACTION * math.pi / ts, reference=scenario.reference,
+                        duration=n * ts, load_torque=tuple(float(x) for x in scenario.actuator.load_torque),
+                        input_matrix=tuple(tuple(float(x) for x in row) for row in M), profile=profile.name)
+
+
+@dataclass(frozen=True)
+class Derivation:
+    """What the rule assumed of the sensors for the derived designs, and what it predicts of them.
+
+    Attributes
+    ----------
+    profile : str
+        The sensor profile the designs were bounded for.
+    budget : udesmc.linear.budget.TorqueBudget or None
+        None for an exact profile.
+    prediction : udesmc.linear.budget.TorquePrediction or None
+        The derived SMC + UDE design's prediction against `budget`.
+    margin : float
+        The coupled-loop margin the design keeps (1/s).
+    """
+
+    profile: str
+    budget: object
+    prediction: object
+    margin: float
+
+    @property
+    def fits(self) -> bool:
+        """The derived design fits the budget (always without one)."""
+        return self.prediction is None or self.prediction.fits
+
+    def describe(self) -> str:
+        """The assumption in one line, and where the derived design does not fit, the quantity that binds.
+
+        Returns
+        -------
+        str
+        """
+        if self.budget is None:
+            return f"The derived designs assume exact joint angles (profile `{self.profile}`): no torque budget."
+        b = self.budget
+        head = (f"The derived designs are bounded for `{self.profile}` (angle error {b.sigma:.3g} rad RMS per "
+                f"sample): predicted torque total variation at most {TV_SHARE:g} of the verdict rule's limit per "
+                f"joint, torque noise RMS at most {b.rms_limit:.3g} N m, estimator poles within {b.pole_limit:.4g} "
+                f"rad/s ({POLE_FRACTION:g} x pi/T), D = {BUDGET_D:g}; coupled-loop margin {self.margin:g} 1/s.")
+        if self.fits:
+            return head
+        p = self.prediction
+        q = p.binding
+        if q == "torque total variation":
+            j = int(np.argmax((p.tv_run + p.tv_noise) / np.asarray(b.tv_limit)))
+            what = (f"joint {j + 1}'s predicted torque total variation {p.tv_run[j] + p.tv_noise[j]:.3g} N m "
+                    f"(run {p.tv_run[j]:.3g}, noise {p.tv_noise[j]:.3g}) against {b.tv_limit[j]:.3g} N m")
+        elif q == "torque noise RMS":
+            what = f"the predicted torque noise RMS {np.max(p.noise_rms):.3g} N m against {b.rms_limit:.3g} N m"
+        else:
+            what = f"the estimator's fastest pole {p.fastest_pole:.4g} 1/s against {b.pole_limit:.4g} 1/s"
+        return head + f" No candidate fits the budget: the closest binds on {q}, {what}."
+
+
+_DERIVATIONS: dict = {}
+
+
+def derivation(robot, scenario: Scenario, prefix: str = "derived") -> Derivation:
+    """The :class:`Derivation` of :func:`derived_designs` for `robot` in `scenario` (computed with them).
+
+    Parameters
+    ----------
+    robot : SpaceRobot
+    scenario : Scenario
+    prefix : str
+
+    Returns
+    -------
+    Derivation
+
+    Raises
+    ------
+    DesignError
+        As :func:`derived_designs`.
+    """
+    derived_designs(robot, scenario, prefix)
+    return _DERIVATIONS[_key(robot, scenario, prefix)]
+
+
+def _key(robot, scenario, prefix):
+    return (robot.params.structure, tuple(robot.params.vector()), dataclasses.replace(scenario, source="", name=""),
+            prefix)
+
+
 def _round_up(x: float, digits: int = 2) -> float:
     """`x` rounded up to `digits` significant digits (a gain a design file shows as typed)."""
     if x <= 0:
@@ -266,7 +422,9 @@ def _round_up(x: float, digits: int = 2) -> float:
 def derived_designs(robot, scenario: Scenario, prefix: str = "derived") -> list[Design]:
     """The designs of the rule (module notes) for `robot` (SpaceRobot) in `scenario`.
 
-    Computed once per robot and scenario in a process (the design search takes seconds).
+    Computed once per robot and scenario in a process (the design search takes seconds). The search is bounded
+    by the torque budget of the hardware sensor profile (:func:`derivation_budget`; module notes);
+    :func:`derivation` tells what it assumed and whether the design fits.
 
     Parameters
     ----------
@@ -287,26 +445,38 @@ def derived_designs(robot, scenario: Scenario, prefix: str = "derived") -> list[
     """
     from ..config.reference import reference
     from ..errors import DesignError
+    from ..config.sensors import HARDWARE_PROFILE
     from ..linear.search import propose_design
     from ..sim.scenario import true_plant
 
-    key = (robot.params.structure, tuple(robot.params.vector()),
-           dataclasses.replace(scenario, source="", name=""), prefix)
+    key = _key(robot, scenario, prefix)
     if key in _CACHE:
         return list(_CACHE[key])
     t = np.linspace(0.0, min(scenario.reference.stop_time, scenario.duration), 241)
     angles = reference(scenario.reference, t)[0]
+    budget = derivation_budget(robot, scenario, HARDWARE_PROFILE)
     common = dict(plants=(true_plant(robot, scenario),), sample_time=scenario.sample_time,
-                  reference_spec=scenario.reference, holds=("zoh", "foh"))
+                  reference_spec=scenario.reference, holds=("zoh", "foh"), budget=budget)
+    if budget is not None:
+        common["D"] = BUDGET_D
+    tried = []
     for margin in DERIVED_MARGINS:
         try:
             d = propose_design(robot, angles, margin=margin, **common)
-            break
         except DesignError as exc:
             last = exc
-    else:
+            continue
+        tried.append((margin, d))
+        if d.torque_prediction is None or d.torque_prediction.fits:
+            break
+    if not tried:
         raise DesignError(f"no derived design for the robot {robot.params.source} keeps a coupled-loop margin of "
                           f"{DERIVED_MARGINS[-1]:g} 1/s: {last}")
+    fit = lambda m_d: m_d[1].torque_prediction is None or m_d[1].torque_prediction.fits  # noqa: E731
+    # the first margin whose design fits the budget; when none does, the design closest to it
+    margin, d = tried[-1] if fit(tried[-1]) else min(tried, key=lambda m_d: m_d[1].torque_prediction.worst)
+    _DERIVATIONS[key] = Derivation(profile=HARDWARE_PROFILE, budget=budget, prediction=d.torque_prediction,
+                                   margin=float(margin))
     sud = design_from_proposal(d, f"{prefix}-smc-ude")
     lam, eta0 = sud.lam, sud.eta0
     pd = dataclasses.replace(sud, name=f"{prefix}-pd-ude", kind="pd-ude", lam=None, eta0=None, D=None,

@@ -19,8 +19,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["ProfileRun", "DesignSensors", "SensorStudy", "Agreement", "sensor_study", "profile_sigma",
-           "CONFIGURATIONS", "LINEAR_SHARE", "AGREEMENT_FACTOR"]
+from ..linear.noise import profile_sigma
+
+__all__ = ["ProfileRun", "DesignSensors", "SensorStudy", "Agreement", "sensor_study", "CONFIGURATIONS",
+           "LINEAR_SHARE", "AGREEMENT_FACTOR"]
 
 #: Plant configurations along the tracking phase the noise amplification is averaged over.
 CONFIGURATIONS = 3
@@ -29,24 +31,6 @@ CONFIGURATIONS = 3
 LINEAR_SHARE = 0.01
 #: The predicted and simulated torque noise RMS agree when their ratio lies within [1 / this, this].
 AGREEMENT_FACTOR = 1.5
-
-
-def profile_sigma(profile) -> float:
-    """The RMS angle measurement error per sample of a profile: sqrt(q^2 / 12 + noise^2) (rad), q = 2 pi / counts.
-
-    Parameters
-    ----------
-    profile : SensorProfile
-
-    Returns
-    -------
-    float
-        The largest joint's, when the noise is given per joint.
-    """
-    from ..linear.noise import quantisation_sigma
-
-    noise = profile.noise if isinstance(profile.noise, tuple) else (profile.noise,)
-    return math.sqrt(quantisation_sigma(profile.counts_per_rev) ** 2 + max(noise) ** 2)
 
 
 def _predicted(sigma: float, h2) -> np.ndarray:
