@@ -66,6 +66,20 @@ def test_start_peak_per_joint_from_its_own_reference():
     np.testing.assert_allclose(p.stop_peak_percent[3:], [8.73, 9.92, 9.92], atol=0.01)
 
 
+@pytest.mark.parametrize("e0, edot0", [(0.0, -0.25), (0.0, 0.2), (-0.1, 0.3)])
+def test_start_stop_peak_with_a_double_root(e0, edot0):
+    """lam == eta0 (the derived designs give it): the peak of (s + lam)^2 e = 0, against an ODE solution."""
+    from scipy.integrate import solve_ivp
+
+    lam = 2.0
+    p = start_stop_peaks(lambda t: (np.full((1, 1), -e0), np.full((1, 1), -edot0), np.zeros((1, 1))), [1.0],
+                         [lam], [lam], 1.0)
+    sol = solve_ivp(lambda t, x: [x[1], -lam * lam * x[0] - 2 * lam * x[1]], (0, 40), [e0, edot0], rtol=1e-10,
+                    atol=1e-13, dense_output=True)
+    want = 100 * np.max(np.abs(sol.sol(np.linspace(0, 40, 400001))[0]))
+    np.testing.assert_allclose(p.start_peak_percent[0], want, rtol=1e-6)
+
+
 def test_phase_windows_cover_the_run_once():
     sc = load_scenario()
     w = phase_windows(sc.reference, sc.duration)

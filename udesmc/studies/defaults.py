@@ -361,11 +361,16 @@ class Derivation:
         """
         if self.budget is None:
             return f"The derived designs assume exact joint angles (profile `{self.profile}`): no torque budget."
+        from ..linear.noise import FLAG_FRACTION
+        from ..sim.verdict import TV_RATIO
+
         b = self.budget
         head = (f"The derived designs are bounded for `{self.profile}` (angle error {b.sigma:.3g} rad RMS per "
-                f"sample): predicted torque total variation at most {TV_SHARE:g} of the verdict rule's limit per "
-                f"joint, torque noise RMS at most {b.rms_limit:.3g} N m, estimator poles within {b.pole_limit:.4g} "
-                f"rad/s ({POLE_FRACTION:g} x pi/T), D = {BUDGET_D:g}; coupled-loop margin {self.margin:g} 1/s.")
+                f"sample): the sampled linear loop's predicted torque total variation (along the references, plus "
+                f"the angle error's) at most {TV_SHARE:g} x the verdict rule's {TV_RATIO:g} x the reference "
+                f"torque's on every joint, predicted torque noise RMS at most {b.rms_limit:.3g} N m "
+                f"({FLAG_FRACTION:g} x the limit), estimator poles within {b.pole_limit:.4g} rad/s "
+                f"({POLE_FRACTION:g} x pi/T), D = {BUDGET_D:g}; coupled-loop margin {self.margin:g} 1/s.")
         if self.fits:
             return head
         p = self.prediction

@@ -478,10 +478,18 @@ def design_dict(design) -> dict:
 
 # --- start and stop transients --------------------------------------------------------------------------
 def _peak(lam, eta0, e0, edot0):
-    """max_t>=0 |e(t)| of (s + lam)(s + eta0) e = 0 from e(0) = e0, e'(0) = edot0 (closed form; lam != eta0)."""
+    """max_t>=0 |e(t)| of (s + lam)(s + eta0) e = 0 from e(0) = e0, e'(0) = edot0 (closed form)."""
+    cand = [abs(e0)]
+    if abs(eta0 - lam) <= 1e-12 * max(abs(lam), abs(eta0)):
+        # a double root: e = (e0 + c t) exp(-lam t), c = edot0 + lam e0, extreme where lam (e0 + c t) = c
+        c = edot0 + lam * e0
+        if c != 0 and lam > 0:
+            ts = edot0 / (lam * c)
+            if ts > 0:
+                cand.append(abs((e0 + c * ts) * np.exp(-lam * ts)))
+        return max(cand)
     c1 = (edot0 + eta0 * e0) / (eta0 - lam)      # e = c1 exp(-lam t) + c2 exp(-eta0 t)
     c2 = e0 - c1
-    cand = [abs(e0)]
     with np.errstate(divide="ignore", invalid="ignore"):
         ratio = -(c2 * eta0) / (c1 * lam) if c1 != 0 else np.nan
         if np.isfinite(ratio) and ratio > 0:
