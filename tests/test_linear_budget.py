@@ -107,6 +107,7 @@ def test_budgeted_search_keeps_its_limits_and_names_what_binds(one_link):
     tight = dataclasses.replace(budget, tv_limit=(1e-3,))
     t = propose_design(robot, angles, budget=tight, **common)
     assert not t.torque_prediction.fits and t.torque_prediction.binding == "torque total variation"
+    assert np.all(t.torque_prediction.tv_run > 0)              # the closest design's run is predicted too
     with pytest.raises(Exception, match="diagonal nominal model"):
         propose_design(robot, angles, budget=budget, nominal="coupled", **common)
 

@@ -188,7 +188,8 @@ BUDGET_CHUNK = 16
 
 def _within_budget(passed, budget, sample_time, fastest):
     """The entries of `passed` (best first) that fit `budget`, best first, and {id(entry): prediction}; when none
-    fits, the one entry closest to it (the smallest worst ratio of those whose run was predicted)."""
+    fits, the one entry closest to it: the smallest worst ratio of those whose run was predicted, or, when the noise
+    alone kept every one from that, of the noise's (its run then predicted too)."""
     from .budget import predict_torques
 
     def predict(entries, run):
@@ -214,7 +215,10 @@ def _within_budget(passed, budget, sample_time, fastest):
         fits += [e for e in ok if pred[id(e)].fits]
         if fits:
             return fits, pred
-    return [min(ran or screened, key=lambda e: pred[id(e)].worst)], pred
+    closest = min(ran or screened, key=lambda e: pred[id(e)].worst)
+    if not ran:                                  # its run predicted too, for the quantity that binds
+        pred.update(predict([closest], True))
+    return [closest], pred
 
 
 @small_matrix_work
