@@ -132,7 +132,7 @@ def with_sensors(plants, profile) -> list:
 
 
 def _sigma(profile) -> float:
-    from .sensors import profile_sigma
+    from ..linear.noise import profile_sigma
 
     return profile_sigma(profile)
 
