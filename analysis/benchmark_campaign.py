@@ -12,8 +12,8 @@ and one design (default the paper's SMC + UDE), the same runs and chunks three w
    ``wall(1 worker) / wall(in process) - 1``.
 
 The cost per run is set against the model-evaluation floor: the 4 RK4 stage evaluations per plant
-step a run needs (H, c, the Cholesky solve and Eq. 40), timed as one batched compiled call
-(``SpaceRobot.step`` on 20000 states). Every store's rows are checked identical. The machine's load
+step a run needs (H, c, the Cholesky solve and Eq. 40), timed in batched compiled calls
+(``udesmc.sim.integrate.step`` on 20000 states, MAX_PLANTS a call). Every store's rows are checked identical. The machine's load
 average is reported: the two cores are shared, and when other programs use them the wall times
 stretch; the CPU time of the evaluating processes per run does not (``cpu_s_per_run``), and
 ``cpu_bound_wall_s_for_runs_on_two_free_cores`` is what it implies for two free cores (a
@@ -68,6 +68,7 @@ def main(argv=None) -> dict:
 def _bench(args, runs, chunk, tmp) -> dict:
     from udesmc.config._reader import data_path
     from udesmc.model import load
+    from udesmc.sim.integrate import step
     from udesmc.studies.campaign import CampaignSpec, _config, read_rows, run_campaign
 
     disp = data_path("dispersions.toml")
@@ -110,7 +111,7 @@ def _bench(args, runs, chunk, tmp) -> dict:
     differ = sorted({k for t in tables[:2] for a, b in zip(t, tables[2]) for k in b
                      if json.dumps(a.get(k)) != json.dumps(b[k])})
 
-    # the floor: the RK4 stage evaluations of one run, timed in one batched compiled call
+    # the floor: the RK4 stage evaluations of one run, timed in batched compiled calls (udesmc.sim.integrate)
     cfg = _config(spec)
     sc = cfg.scenario
     robot = load().with_params(cfg.plant)
@@ -118,7 +119,7 @@ def _bench(args, runs, chunk, tmp) -> dict:
     X = rng.normal(scale=0.3, size=(20_000, 2 * robot.n_dof))
     Q = rng.normal(size=(X.shape[0], robot.n_dof))
     pert = (np.asarray(sc.perturbation.amplitude), sc.perturbation.wavenumber)
-    per_eval = min(timeit.repeat(lambda: robot.step(X, Q, sc.sample_time, 1, pert), number=1, repeat=5)) / (4 * X.shape[0])
+    per_eval = min(timeit.repeat(lambda: step(robot, X, Q, sc.sample_time, 1, pert), number=1, repeat=5)) / (4 * X.shape[0])
     evals_per_run = 4 * sc.n_samples * sc.substeps
     floor = per_eval * evals_per_run
     per_run_inproc = wall0 / runs

@@ -16,7 +16,7 @@
 2. The whole sampled study (three controllers batched, the scenario's duration) warm, in
    the loop's compiled backend and in its Python backend (udesmc.sim.loop run as it stands),
    beside the floating-point cost of the model evaluations it needs (the same number of RK4
-   stage evaluations done in one batched compiled call) and the per-sample cost of the
+   stage evaluations done in batched compiled calls of MAX_PLANTS states) and the per-sample cost of the
    controllers' own output() + advance().
 
     python analysis/benchmark_simulation.py [--quick]
@@ -82,6 +82,7 @@ def main(argv=None) -> dict:
 
     from udesmc.config import load_gains, load_scenario
     from udesmc.model import load
+    from udesmc.sim.integrate import step
     from udesmc.sim import engine, prepare
     from udesmc.studies.paper import paper_study
 
@@ -146,14 +147,15 @@ def main(argv=None) -> dict:
     n = sc.n_samples
     n_eval = n * 3 * 4 * sc.substeps                                      # samples x plants x RK4 stages x substeps
     rng = np.random.default_rng(0)
-    # the floor: the same RK4 stage evaluations (H, c, Cholesky, Eq. 40) in one batched compiled call
+    # the floor: the same RK4 stage evaluations (H, c, Cholesky, Eq. 40) in batched compiled calls
+    # (udesmc.sim.integrate.step, MAX_PLANTS states a call)
     X = rng.normal(scale=0.3, size=(20_000, 18))
     Q = rng.normal(size=(X.shape[0], 9))
-    per_eval = min(timeit.repeat(lambda: setup.true_robot.step(X, Q, sc.sample_time, 1, setup.perturbation),
+    per_eval = min(timeit.repeat(lambda: step(setup.true_robot, X, Q, sc.sample_time, 1, setup.perturbation),
                                  number=1, repeat=5)) / (4 * X.shape[0])
     fp_floor = per_eval * n_eval
-    step_call = min(timeit.repeat(lambda: setup.true_robot.step(np.zeros((3, 18)), np.zeros((3, 9)), sc.sample_time,
-                                                                  sc.substeps, setup.perturbation),
+    step_call = min(timeit.repeat(lambda: step(setup.true_robot, np.zeros((3, 18)), np.zeros((3, 9)), sc.sample_time,
+                                                 sc.substeps, setup.perturbation),
                                   number=2000, repeat=3)) / 2000
     ctl_cost = {}
     th, z = np.full(K, 0.01), np.zeros(K)

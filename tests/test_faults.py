@@ -280,7 +280,7 @@ def test_the_library_loaded_is_the_checked_bytes(tmp_path):
 
 
 def test_an_extension_built_on_a_full_disk_comes_from_a_temporary_folder(tmp_path, monkeypatch):
-    from udesmc.model import numeric
+    from udesmc.model import build, numeric
 
     numeric.clear_memory()
     k = numeric.load_kernel((1,), tmp_path)
@@ -292,7 +292,7 @@ def test_an_extension_built_on_a_full_disk_comes_from_a_temporary_folder(tmp_pat
         if Path(path).is_relative_to(tmp_path):
             raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
         real(path, data, mode)
-    monkeypatch.setattr(numeric, "atomic_write_bytes", full)
+    monkeypatch.setattr(build, "atomic_write_bytes", full)
     fn = numeric.CFunction("udesmc_seven", "long", (numeric.Arg("out", "double *", (1,)),))
     source = (fn.prototype() + "\nlong udesmc_seven(double *out) { out[0] = 7.0; return 0; }\n")
     lib = numeric.load_extension(k, "full-disk", "v1", lambda: source, (fn,))

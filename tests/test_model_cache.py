@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from udesmc.model import numeric
+from udesmc.model import build, numeric
 from udesmc.model.numeric import cache_dir, load_kernel
 
 STRUCT = (1,)  # a one-link arm: quick to derive
@@ -134,7 +134,7 @@ def test_numpy_backend_by_environment(fresh, monkeypatch):
 def test_key_covers_the_compiler_version_and_the_machine(monkeypatch):
     base = numeric.cache_key(STRUCT, "/usr/bin/cc")
     numeric._compiler_identity.cache_clear()
-    monkeypatch.setattr(numeric, "_compiler_identity", lambda path: "cc (Other) 99.1")
+    monkeypatch.setattr(build, "_compiler_identity", lambda path: "cc (Other) 99.1")
     assert numeric.cache_key(STRUCT, "/usr/bin/cc") != base
     monkeypatch.undo()
     assert numeric.cache_key(STRUCT, "/usr/bin/cc") == base

@@ -6,6 +6,8 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
+from udesmc.sim.integrate import step
+
 ROBOTS = ["dual_arm", "one_arm_two_links", "three_arms_two_links", "varied_one_by_two"]
 
 
@@ -74,10 +76,10 @@ def test_free_floating_conserves_momentum_and_energy(robots, name):
     scale_p = np.abs(p[0]).max()
     assert np.abs(p - p[0]).max() / scale_p <= 1e-7
     assert np.abs(T - T[0]).max() / T[0] <= 1e-7
-    # the compiled fixed-step RK4 (1 ms) gives the same final state as DOP853 to 1e-7
+    # the fixed-step RK4 (1 ms; udesmc.sim.integrate, the loop definition's) gives the same final state as DOP853 to 1e-7
     x = x0.copy()
     for _ in range(100):
-        x = robot.step(x, Q, 0.1, n_sub=100)
+        x = step(robot, x, Q, 0.1, n_sub=100)
     assert np.abs(x - sol.y[:, -1]).max() <= 1e-7
 
 
@@ -123,16 +125,34 @@ def test_batch_shapes(robots):
         robot.mass_matrix(np.zeros(8))
 
 
-def test_in_place_stepper_equals_step(robots):
+def test_a_batch_of_plants_steps_as_each_plant_alone_on_both_backends(robots):
+    """One call of the plant step (udesmc.sim.integrate.step: the loop definition's RK4) for 3 plants gives each
+    plant's own step, compiled and in Python alike (the Python one to rounding)."""
     robot = robots["dual_arm"]
     rng = np.random.default_rng(13)
+    pert = (np.full(6, 0.02), 62.8)
+    x0 = rng.normal(size=(3, 18)) * 0.3
+    Q = rng.normal(size=(3, 9))
+    both = step(robot, x0, Q, 1e-3, 2, perturbation=pert)
+    for b in range(3):
+        assert_allclose(both[b], step(robot, x0[b], Q[b], 1e-3, 2, perturbation=pert), rtol=0, atol=1e-15)
+    assert_allclose(step(robot, x0, Q, 1e-3, 2, perturbation=pert, compiled=False), both, rtol=0, atol=1e-12)
+    assert not np.allclose(both, x0)
+    with pytest.raises(ValueError, match="dt"):
+        step(robot, x0, Q, 0.0)
+
+
+def test_the_model_stepper_runs_the_same_rk4_as_the_plant_step(robots):
+    """SpaceRobot.stepper (the one RK4 in Python around the kernel) advances as udesmc.sim.integrate.step."""
+    robot = robots["dual_arm"]
+    rng = np.random.default_rng(14)
     pert = (np.full(6, 0.02), 62.8)
     st = robot.stepper(3, 1e-3, 2, pert)
     st.x[:] = rng.normal(size=(3, 18)) * 0.3
     st.Q[:] = rng.normal(size=(3, 9))
     x0, Q = st.x.copy(), st.Q.copy()
     st()
-    assert_allclose(st.x, robot.step(x0, Q, 1e-3, 2, perturbation=pert), rtol=0, atol=1e-15)
+    assert_allclose(st.x, step(robot, x0, Q, 1e-3, 2, perturbation=pert), rtol=0, atol=1e-15)
     assert not np.allclose(st.x, x0)
     with pytest.raises(ValueError, match="dt"):
         robot.stepper(1, 0.0)

@@ -114,14 +114,25 @@ def test_c_and_numpy_backends_agree(robots, monkeypatch, tmp_path):
     H2, c2 = py.hc(robot.params.vector(), q, qd)
     assert_allclose(H, H2, rtol=1e-12, atol=1e-12)
     assert_allclose(c, c2, rtol=1e-12, atol=1e-12)
-    # and the numpy forward dynamics / RK4 path (the fallback) matches the C one
+    # and the numpy forward dynamics (the fallback) matches the C one, for one plant and for plants each with
+    # its own parameters in one evaluation of the generated module
     from udesmc.model.numeric import Kernel
     k = Kernel(robot.kernel.structure, py, lib=None)
-    x = np.concatenate([q[0], qd[0]])
-    Q = rng.normal(size=9)
+    Q = rng.normal(size=(30, 9))
     amp = np.full(6, 0.01)
-    assert_allclose(k.step(robot.params.vector(), x, Q, 1e-3, 2, amp, 62.8),
-                    robot.step(x, Q, 1e-3, 2, perturbation=(amp, 62.8)), rtol=1e-11, atol=1e-12)
+    p = robot.params.vector()
+    assert_allclose(k.forward_dynamics(p, q, qd, Q, amp, 62.8),
+                    robot.kernel.forward_dynamics(p, q, qd, Q, amp, 62.8), rtol=1e-10, atol=1e-10)
+    P = p * rng.uniform(0.8, 1.2, size=(4, p.size))
+    A = rng.uniform(0.0, 0.05, size=(4, 6))
+    W = rng.uniform(10.0, 70.0, size=4)
+    many = k.forward_dynamics_plants(P, q[:4], qd[:4], Q[:4], A, W)
+    assert np.abs(many[0] - many[1]).max() > 1e-3          # the plants differ
+    for b in range(4):
+        assert_allclose(many[b], robot.kernel.forward_dynamics(np.ascontiguousarray(P[b]), q[b], qd[b], Q[b], A[b],
+                                                               W[b]), rtol=1e-10, atol=1e-10)
+    assert_allclose(robot.kernel.forward_dynamics_plants(P, q[:4], qd[:4], Q[:4], A, W), many, rtol=1e-10,
+                    atol=1e-10)
 
 
 def test_symbolic_matrices_with_values_equal_the_numeric_model(robots):

@@ -8,6 +8,7 @@ from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
 import udesmc
+from udesmc.sim.integrate import step
 from udesmc.config.robot import Arm, Base, Link, RobotParams
 
 positive = st.floats(0.05, 50.0)
@@ -62,9 +63,9 @@ def test_power_balance_of_the_equations_of_motion(params, seed):
     x = np.concatenate([rng.uniform(-1, 1, n), rng.normal(size=n) * 0.3])
     Q = rng.normal(size=n)
     h = 1e-4
-    xp = robot.step(x, Q, h, 4)
+    xp = step(robot, x, Q, h, 4)
     T0 = robot.kinetic_energy(x[:n], x[n:])
-    x2 = robot.step(xp, Q, h, 4)
+    x2 = step(robot, xp, Q, h, 4)
     T1, T2 = robot.kinetic_energy(xp[:n], xp[n:]), robot.kinetic_energy(x2[:n], x2[n:])
     dTdt = (T2 - T0) / (2 * h)
     power = xp[n:] @ Q

@@ -1,7 +1,7 @@
 """The model kernel's exported C functions, described once (:mod:`udesmc.model.cabi`).
 
 Both the code generator (the prototypes placed into the generated ``kernel.c`` source) and the
-loader (the ctypes argtypes, :mod:`udesmc.model.numeric`) read :data:`MODEL_FUNCTIONS`, so the two
+loader (the ctypes argtypes, :mod:`udesmc.model.runtime`) read :data:`MODEL_FUNCTIONS`, so the two
 cannot disagree. Shapes are written in the kernel's named dimensions: n configurations, N
 generalised coordinates, K joints, P parameters.
 """
@@ -13,7 +13,7 @@ from .cabi import Arg, CFunction
 __all__ = ["MODEL_FUNCTIONS"]
 
 _P, _Q, _H = ("P",), ("n", "N"), ("n", "N", "N")
-_X, _AMP = ("n", "2 * N"), ("K",)
+_AMP = ("K",)
 #: The exported functions of the model kernel (``kernel.c``): ctypes argtypes and the C prototypes
 #: in the generated source both come from here.
 MODEL_FUNCTIONS = (
@@ -26,8 +26,4 @@ MODEL_FUNCTIONS = (
                                     Arg("amp", "const double *", _AMP, optional=True), Arg("wn", "double"),
                                     Arg("qdd", "double *", _Q)),
               "forward dynamics qdd = H^-1 (Q - c) (+ amp sin(wn theta)); the number of failed Cholesky factorisations"),
-    CFunction("udesmc_step", "long", (Arg("n", "long"), Arg("p", "const double *", _P), Arg("x", "double *", _X),
-                                      Arg("Q", "const double *", _Q), Arg("dt", "double"), Arg("nsub", "long"),
-                                      Arg("amp", "const double *", _AMP, optional=True), Arg("wn", "double")),
-              "RK4 of n plants over dt in nsub substeps with Q held; 0, or 1 + the first failing plant"),
 )

@@ -3,8 +3,8 @@
 Two backends are generated from the same sympy expressions:
 
 - C (compiled with the system C compiler into a shared library, loaded with
-  ctypes): H and c, forward dynamics by Cholesky, and a batched fixed-step RK4
-  with a zero-order-held generalised force (``kernel.c``);
+  ctypes): H and c, and the forward dynamics by Cholesky (``kernel.c``; the
+  integration in time is the one RK4, :func:`udesmc.model.rk4.rk4`);
 - Python/numpy (always available, vectorised over a batch ``(..., N)``):
   H, c and the momentum.
 
@@ -14,7 +14,7 @@ Argument order of every generated function: ``p`` (parameters, order of
 The prototypes of the exported C functions are printed from the one table
 :data:`udesmc.model.abi.MODEL_FUNCTIONS`, which also gives ctypes its argtypes.
 Code that adds to the kernel (the closed loops of :mod:`udesmc.sim.compiled`) appends
-its own source through :func:`udesmc.model.numeric.load_extension`; this module knows
+its own source through :func:`udesmc.model.build.load_extension`; this module knows
 nothing of controllers.
 """
 

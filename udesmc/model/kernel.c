@@ -65,32 +65,9 @@ long udesmc_fd(long n, const double *p, const double *q, const double *qd, const
     return bad;
 }
 
-/* State x = (q, qd), 2N; xdot = (qd, qdd). */
+/* State x = (q, qd), 2N; xdot = (qd, qdd). The closed loops' extension (udesmc.sim.compiled) integrates it:
+ * RK4 is written once, in the loop subset (udesmc.model.rk4.rk4), and printed after this file. */
 static int rhs(const double *p, const double *x, const double *Q, const double *amp, double wn, double *xdot) {
     for (int i = 0; i < NDOF; ++i) xdot[i] = x[NDOF + i];
     return accel(p, x, x + NDOF, Q, amp, wn, xdot + NDOF);
-}
-
-/* Classical RK4 over dt in nsub equal substeps with Q held (zero-order hold), for n plants;
- * x is updated in place. Returns 0, or 1 + the index of the first plant whose mass matrix failed. */
-long udesmc_step(long n, const double *p, double *x, const double *Q, double dt, long nsub,
-                 const double *amp, double wn) {
-    const double h = dt / (double)nsub;
-    double k1[2 * NDOF], k2[2 * NDOF], k3[2 * NDOF], k4[2 * NDOF], y[2 * NDOF];
-    for (long b = 0; b < n; ++b) {
-        double *xb = x + b * 2 * NDOF;
-        const double *Qb = Q + b * NDOF;
-        for (long s = 0; s < nsub; ++s) {
-            int bad = rhs(p, xb, Qb, amp, wn, k1);
-            for (int i = 0; i < 2 * NDOF; ++i) y[i] = xb[i] + 0.5 * h * k1[i];
-            bad |= rhs(p, y, Qb, amp, wn, k2);
-            for (int i = 0; i < 2 * NDOF; ++i) y[i] = xb[i] + 0.5 * h * k2[i];
-            bad |= rhs(p, y, Qb, amp, wn, k3);
-            for (int i = 0; i < 2 * NDOF; ++i) y[i] = xb[i] + h * k3[i];
-            bad |= rhs(p, y, Qb, amp, wn, k4);
-            if (bad) return 1 + b;
-            for (int i = 0; i < 2 * NDOF; ++i) xb[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
-        }
-    }
-    return 0;
 }

@@ -1,4 +1,8 @@
-"""SpaceRobot: the numeric free-floating model (H, c, H*, momentum, forward dynamics, RK4)."""
+"""SpaceRobot: the numeric free-floating model (H, c, H*, momentum, forward dynamics).
+
+The model gives the plant's derivative (:meth:`SpaceRobot.rhs`, Eq. 1-6 and 40); integrating it in time is the
+simulation's (one RK4, :func:`udesmc.model.rk4.rk4`, run by :meth:`SpaceRobot.stepper` and by the closed loops;
+a compiled step of plants: :func:`udesmc.sim.integrate.step`)."""
 
 from __future__ import annotations
 
@@ -10,6 +14,7 @@ import numpy as np
 from ..config.robot import RobotParams, load_robot
 from ..errors import ConfigError
 from .numeric import Kernel, load_kernel
+from .rk4 import Stepper
 
 __all__ = ["SpaceRobot", "load"]
 
@@ -292,7 +297,7 @@ class SpaceRobot:
         """
         return self.kernel.momentum(self._p, self._check_q(q), self._check_q(qd, "qd"))
 
-    # --- time stepping ----------------------------------------------------------
+    # --- the derivative in time --------------------------------------------------
     def rhs(self, x, Q, perturbation=None) -> np.ndarray:
         """State derivative of x = (q, qd) under the generalised force Q.
 
@@ -322,6 +327,31 @@ class SpaceRobot:
         out[..., n:] = qdd
         return out
 
+    def stepper(self, batch: int, dt: float, n_sub: int = 1, perturbation=None) -> Stepper:
+        """An in-place RK4 stepper for `batch` plants: set ``.Q`` (batch, N), call it, read ``.x`` (batch, 2N).
+
+        The one RK4 (:func:`udesmc.model.rk4.rk4`) around this robot's forward dynamics
+        (:class:`udesmc.model.rk4.Stepper`); a compiled step of many plants, each with its own parameters, is
+        :func:`udesmc.sim.integrate.step`.
+
+        Parameters
+        ----------
+        batch : int
+            Number of plants.
+        dt : float
+            Step (s), finite and > 0.
+        n_sub : int
+            RK4 substeps per step.
+        perturbation : tuple, optional
+            (amplitude (K,) in rad/s^2, wavenumber in 1/rad) of Eq. (40); None: none.
+
+        Returns
+        -------
+        udesmc.model.rk4.Stepper
+        """
+        amp, wn = (None, 0.0) if perturbation is None else perturbation
+        return Stepper(self.kernel, self._p, batch, dt, n_sub, amp, wn)
+
     def accelerator(self, perturbation=None):
         """A fast callable ``f(x, Q) -> qdd`` (N,) for one state x = (q, qd), e.g. an ODE's right-hand side.
 
@@ -340,62 +370,6 @@ class SpaceRobot:
         """
         amp, wn = (None, 0.0) if perturbation is None else perturbation
         return self.kernel.accelerator(self._p, amp, wn)
-
-    def stepper(self, batch: int, dt: float, n_sub: int = 1, perturbation=None):
-        """An in-place stepper for `batch` plants: set ``.Q`` (batch, N), call it, read ``.x`` (batch, 2N).
-
-        The same RK4 as :meth:`step` without the per-call argument handling (a sampled loop's hot path).
-
-        Parameters
-        ----------
-        batch : int
-            Number of plants.
-        dt : float
-            Step (s), finite and > 0.
-        n_sub : int
-            RK4 substeps per step.
-        perturbation : tuple, optional
-            (amplitude (K,) in rad/s^2, wavenumber in 1/rad) of Eq. (40); None: none.
-
-        Returns
-        -------
-        udesmc.model.numeric.Stepper
-        """
-        amp, wn = (None, 0.0) if perturbation is None else perturbation
-        return self.kernel.stepper(self._p, batch, dt, n_sub, amp, wn)
-
-    def step(self, x, Q, dt, n_sub=1, perturbation=None) -> np.ndarray:
-        """Fixed-step RK4 over `dt` (s) in `n_sub` substeps with Q held (zero-order hold).
-
-        Parameters
-        ----------
-        x : array_like (2N,) or (B, 2N)
-            States (q, qd) of one or B plants (one compiled call).
-        Q : array_like (N,) or (B, N)
-            Generalized forces held over the step (N, N m).
-        dt : float
-            Step (s).
-        n_sub : int
-            RK4 substeps.
-        perturbation : tuple, optional
-            (amplitude (K,) in rad/s^2, wavenumber in 1/rad) of Eq. (40); None: none.
-
-        Returns
-        -------
-        ndarray
-            The new states, the shape of `x`.
-
-        Raises
-        ------
-        ValueError
-            If `dt` is not finite and > 0, or `x` does not end in 2N.
-        numpy.linalg.LinAlgError
-            If H is not positive definite on the way.
-        """
-        if not (dt > 0 and np.isfinite(dt)):
-            raise ValueError(f"dt must be finite and > 0, got {dt!r}")
-        amp, wn = (None, 0.0) if perturbation is None else perturbation
-        return self.kernel.step(self._p, x, Q, dt, n_sub, amp, wn)
 
 
 def load(path: str | Path | None = None) -> SpaceRobot:

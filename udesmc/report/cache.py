@@ -29,8 +29,9 @@ __all__ = ["code_hash", "cached", "CacheWarning", "SIMULATION_CODE"]
 SIMULATION_CODE = (
     ("udesmc.control", ("controllers.py", "estimator.py", "observer.py", "ude.py", "smc.py", "bank.py",
                         "allocation.py")),
-    ("udesmc.sim", ("engine.py", "compiled.py", "loop.py", "pyloop.py", "to_c.py", "continuous.py",
-                    "decoupled.py", "scenario.py", "results.py", "design.py", "metrics.py")),
+    ("udesmc.sim", ("engine.py", "sampled.py", "continuous_run.py", "compiled.py", "loop.py", "pyloop.py", "to_c.py",
+                    "continuous.py", "integrate.py", "decoupled.py", "scenario.py", "results.py", "design.py",
+                    "metrics.py")),
     ("udesmc.model", ("nominal.py",)), ("udesmc.config", ("reference.py",)))
 
 

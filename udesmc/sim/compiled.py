@@ -1,15 +1,17 @@
 """The compiled closed loops: the control law printed to C, the sampled loop, the continuous loop.
 
-The model's kernel (:mod:`udesmc.model.numeric`) knows H, c, the forward dynamics and
-RK4, nothing of controllers. This module adds the closed loops to it as an
-*extension* (:func:`udesmc.model.numeric.load_extension`): the kernel's generated C
+The model's kernel (:mod:`udesmc.model.runtime`) knows H, c and the forward dynamics,
+nothing of controllers. This module adds the closed loops (and the one RK4,
+:func:`udesmc.model.rk4.rk4`, printed) to it as an
+*extension* (:func:`udesmc.model.build.load_extension`): the kernel's generated C
 source, then
 
 - ``law``: :func:`udesmc.control.smc.feedback_law` evaluated on sympy symbols and printed
   to C (:func:`law_source`), so the numpy and the compiled laws are one definition;
 - ``#define MAX_PLANTS`` from :data:`MAX_PLANTS` (the C buffers and the Python check read
   the same number) and the prototypes of :data:`CLOSED_LOOP_FUNCTIONS`;
-- the closed loops: the sampled loop of several controllers and its torque allocation, and the
+- the plants' step (``udesmc_step_plants``, RK4 with the force held), the closed loops: the sampled
+  loop of several controllers and its torque allocation, and the
   continuous loop of a law without states (derivative and fixed-step RK4), from their one
   definition, :mod:`udesmc.sim.loop`, printed to C by :mod:`udesmc.sim.to_c` (the Python backend,
   :mod:`udesmc.sim.pyloop`, runs the same text).
@@ -76,6 +78,11 @@ CLOSED_LOOP_FUNCTIONS = (
         Arg("bounds", _D, _S), Arg("every", "long"), Arg("rec", _W, ("1 + n // every", _YW))),
         "fixed-step RK4 of the continuous closed loop with estimator states over n steps; 0, k + 1 (out of "
         "bounds) or -(k + 1)"),
+    CFunction("udesmc_step_plants", "long", (
+        Arg("B", "long"), Arg("active", "const long *", ("B",)), Arg("p", _D, ("B", "P")),
+        Arg("x", _W, ("B", "2 * N")), Arg("Q", _D, ("B", "N")), Arg("Ts", "double"), Arg("nsub", "long"),
+        Arg("amp", _D, ("B", "K"), optional=True), Arg("wn", _D, ("B",))),
+        "RK4 of B plants over Ts in nsub steps, each its own parameters, the force held; 0, or -1 if B > MAX_PLANTS"),
     CFunction("udesmc_sampled", "long", (
         Arg("k0", "long"), Arg("n", "long"), Arg("B", "long"), Arg("p", _D, ("B", "P")), Arg("x", _W, ("B", "2 * N")),
         Arg("Ts", "double"), Arg("nsub", "long"), Arg("amp", _D, ("B", "K"), optional=True), Arg("wn", _D, ("B",)),
@@ -96,7 +103,7 @@ CLOSED_LOOP_FUNCTIONS = (
 )
 _BY_NAME = {f.name: f for f in CLOSED_LOOP_FUNCTIONS}
 _CODE_FILES = (("udesmc.control", "smc.py"), ("udesmc.control", "allocation.py"), ("udesmc.sim", "compiled.py"),
-               ("udesmc.sim", "loop.py"), ("udesmc.sim", "to_c.py"))
+               ("udesmc.sim", "loop.py"), ("udesmc.model", "rk4.py"), ("udesmc.sim", "to_c.py"))
 
 
 def law_source() -> str:

@@ -5,7 +5,7 @@ coordinates at rest. With ``g = b`` (the nominal input gain) this is the plant t
 paper's design and Eq. (37)-(39) assume: no coupling, no parameter error (r = 1). Running
 the controllers on it separates what the printed gains give on their own model from
 what the full free-floating robot adds. It offers the :class:`~udesmc.model.SpaceRobot`
-methods the engine uses (``step``, ``rhs``, ``momentum``, ``generalized_inertia``).
+methods the engine uses (``rhs``, ``accelerator``, ``momentum``, ``generalized_inertia``) and ``step``.
 """
 
 from __future__ import annotations
@@ -13,6 +13,8 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+
+from . import integrate
 
 __all__ = ["DecoupledPlant", "decoupled_setup"]
 
@@ -79,38 +81,6 @@ class DecoupledPlant:
         x = np.asarray(x, dtype=float)
         return np.concatenate([x[..., self.n_dof:], self._acc(x, Q, perturbation)], axis=-1)
 
-    def stepper(self, batch: int, dt: float, n_sub: int = 1, perturbation=None):
-        """In-place stepper with the interface of :meth:`SpaceRobot.stepper`.
-
-        Parameters
-        ----------
-        batch : int
-            Number of plants B stepped together.
-        dt : float
-            Step (s).
-        n_sub : int
-            RK4 substeps per step.
-        perturbation : tuple, optional
-            ``(amplitude (K,) rad/s^2, wavenumber 1/rad)`` of Eq. (40), or None.
-
-        Returns
-        -------
-        callable
-            With arrays ``.x`` (B, 2N) and ``.Q`` (B, N); calling it advances ``.x`` by `dt`
-            with ``.Q`` held.
-        """
-        plant = self
-
-        class _Stepper:
-            def __init__(self):
-                self.x = np.zeros((int(batch), 2 * plant.n_dof))
-                self.Q = np.zeros((int(batch), plant.n_dof))
-
-            def __call__(self):
-                self.x[...] = plant.step(self.x, self.Q, dt, n_sub, perturbation)
-
-        return _Stepper()
-
     def accelerator(self, perturbation=None):
         """``f(x, Q) -> qdd`` for one state, as :meth:`SpaceRobot.accelerator`.
 
@@ -148,7 +118,7 @@ class DecoupledPlant:
         return self.gain * np.concatenate([w, tau], axis=-1)
 
     def step(self, x, Q, dt, n_sub=1, perturbation=None) -> np.ndarray:
-        """Fixed-step RK4 over dt in n_sub substeps with Q held (exact without Eq. 40).
+        """Fixed-step RK4 over dt in n_sub substeps with Q held (exact without Eq. 40): :func:`udesmc.sim.integrate.step`.
 
         Parameters
         ----------
@@ -168,15 +138,7 @@ class DecoupledPlant:
         ndarray, the shape of `x`
             The state after `dt`.
         """
-        x = np.array(x, dtype=float)
-        h = dt / n_sub
-        for _ in range(n_sub):
-            k1 = self.rhs(x, Q, perturbation)
-            k2 = self.rhs(x + 0.5 * h * k1, Q, perturbation)
-            k3 = self.rhs(x + 0.5 * h * k2, Q, perturbation)
-            k4 = self.rhs(x + h * k3, Q, perturbation)
-            x = x + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
-        return x
+        return integrate.step(self, x, Q, dt, n_sub, perturbation, compiled=False)
 
     def momentum(self, q, qd) -> np.ndarray:
         """(m qd_x0, m qd_y0, I qd_th0) of the base alone (the joints carry no momentum here).

@@ -6,7 +6,7 @@ continuous loop of a law without states).
 estimate from the estimator, evaluate the law (:func:`udesmc.control.smc.feedback_law`), map it
 to torque (Eq. 11) or allocate it under the torque limit (:func:`udesmc.control.allocation.allocate`,
 written the same way), clip it at the actuator, add the load, integrate every plant over the
-sample (RK4, the model's kernel), and advance every estimator (Eq. 14-18, 29, discretised).
+sample (:func:`~udesmc.model.rk4.rk4`, the model's derivative), and advance every estimator (Eq. 14-18, 29, discretised).
 
 **Continuous** (:func:`loop_deriv`, :func:`loop_rhs`, :func:`loop_rk4`). The law in every RK4 stage
 (no hold), either at the true joint rates (:func:`cl_force`, a law without states) or with the
@@ -19,7 +19,7 @@ The functions below are written in the loop subset of Python (:mod:`udesmc.sim.t
 row-major indices, so that one text is both backends:
 
 * the Python backend (:mod:`udesmc.sim.pyloop`) runs them as they stand, with the robot's
-  dimensions (``NJOINT``, ``NDOF``, ``NPARAM``), the law, the plant's step or derivative and the
+  dimensions (``NJOINT``, ``NDOF``, ``NPARAM``), the law, the plants' derivative and the
   hooks of controllers written in Python supplied as globals;
 * the compiled backend (:func:`udesmc.sim.compiled.closed_loop_source`) is these functions
   printed as C by :func:`udesmc.sim.to_c.function_source`, the law printed from the same
@@ -30,44 +30,128 @@ compare the loops with the controllers' own ``output``/``advance`` and with scip
 map; :func:`udesmc.sim.engine.closed_loop_rhs`, the controller's own ``output``, for the continuous loop).
 
 Primitives (supplied per backend): ``law(theta, rate, rp, rv, ra, kp, kv, lam, D, eta0)`` (Eq. 22-25);
-``step_plants(B, active, p, x, Q, Ts, nsub, amp, wn)``: RK4 of every active plant over Ts with
-its generalised force held (a plant whose mass matrix fails left non-finite, as numpy leaves it; nonzero
-stops the loop); ``rhs_at(p, x, xo, Q, amp, wn, xdot, xdo)``:
-the plant's derivative (Eq. 1-6, 40) of the state at x[xo:] into xdot[xdo:], nonzero if the mass
+``plants_rhs(B, active, p, y, Q, amp, wn, out)``: the derivative (Eq. 1-6, 40) of B plants, each with its
+own parameters, force held (a plant whose mass matrix fails gets a non-finite derivative, as numpy's
+arithmetic leaves it; a stopped one a zero derivative); ``rhs_at(p, x, xo, Q, amp, wn, xdot, xdo)``:
+the plant's derivative of the state at x[xo:] into xdot[xdo:], nonzero if the mass
 matrix failed; ``vector(n)``/``ivector(n)``: local arrays; ``python_hook(b)``, ``hook_output``,
 ``hook_advance``, ``hook_torque``: a controller written in Python (its own ``output`` and
 ``advance``), in the Python backend only.
+
+RK4 is written once, :func:`udesmc.model.rk4.rk4` (beside the model, whose in-place stepper runs it too): the sampled loop's plant step (:func:`udesmc_step_plants`, the force held
+over a sample) and the continuous loops' steps (:func:`loop_rk4`, the law in every stage) both call it; the
+actuator (clip, load) once, :func:`actuator`, and the continuous loop's force once, :func:`cl_force` (without
+states) and :func:`cle_deriv` (with the estimators), both through :func:`torque_map` and :func:`actuator`.
 """
 
 # Names the backends supply (the robot's dimensions and the primitives above); defined here only
 # so that the module imports and reads as Python.
 NJOINT = NDOF = NPARAM = MAX_PLANTS = 0
-law = step_plants = vector = ivector = nearbyint = udesmc_step = rhs = rhs_at = None
+law = plants_rhs = vector = ivector = nearbyint = rhs = rhs_at = None
 inf = float("inf")
 python_hook = hook_output = hook_advance = hook_torque = None
 
 from ..control.allocation import allocate
+from ..model.rk4 import rk4
 
-__all__ = ["torque_map", "actuator", "step_plants_c", "udesmc_sampled", "rhs_at_c", "cl_force", "udesmc_cl_rhs",
+__all__ = ["torque_map", "actuator", "plants_rhs_c", "derivative", "rk4", "udesmc_step_plants", "udesmc_sampled", "rhs_at_c", "cl_force", "udesmc_cl_rhs",
            "udesmc_cl_rk4", "cle_deriv", "loop_deriv", "loop_rhs", "loop_rk4", "udesmc_cle_rhs", "udesmc_cle_rk4", "FUNCTIONS", "C_NAMES"]
 
 
-def step_plants_c(B: "long", active: "const long *", p: "const double *", x: "double *", Q: "const double *",
-                  Ts: "double", nsub: "long", amp: "const double *", wn: "const double *") -> "long":
-    """The plant step of the compiled backend: the model's RK4 of each active plant, its own parameters.
+def plants_rhs_c(B: "long", active: "const long *", p: "const double *", y: "const double *", Q: "const double *",
+                 amp: "const double *", wn: "const double *", out: "double *") -> "long":
+    """The derivative of B plants in the compiled backend: the model kernel's rhs of each active plant, its own parameters.
 
     Parameters
     ----------
     B : int
         Plants.
     active : array (B,)
-        0 for a stopped plant (not stepped).
+        0 for a stopped plant (its derivative is 0: it stays where it is).
+    p : array (B, P)
+        Each plant's parameter vector.
+    y : array (B, 2N)
+        States (q, qd).
+    Q : array (B, N)
+        Generalised forces.
+    amp : array (B, K) or None
+        Eq. (40) amplitudes (rad/s^2).
+    wn : array (B,)
+        Eq. (40) wavenumbers (1/rad).
+    out : array (B, 2N)
+        Receives (qd, qdd) of each plant.
+
+    Returns
+    -------
+    int
+        0. A plant whose mass matrix is not positive definite (a state gone non-finite or numerically singular)
+        gets a non-finite derivative, so that its state becomes non-finite, as the numpy backend's arithmetic
+        leaves it: the loop reports it diverged at the next sample, the same way on both backends, and the
+        other plants run on.
+    """
+    S: int = 2 * NDOF
+    for b in range(B):
+        if active[b]:
+            if rhs(p + b * NPARAM, y + b * S, Q + b * NDOF, amp + b * NJOINT if amp is not None else amp, wn[b],
+                   out + b * S):
+                for i in range(S):
+                    out[b * S + i] = inf - inf      # not a number
+        else:
+            for i in range(S):
+                out[b * S + i] = 0.0
+    return 0
+
+
+def derivative(kind: "long", B: "long", active: "const long *", p: "const double *", y: "const double *",
+               Q: "const double *", amp: "const double *", wn: "const double *", r: "const double *", ro: "long",
+               g: "const double *", M: "const double *", B0: "const double *", limit: "double", E: "const double *",
+               Ac: "const double *", Bc: "const double *", Cc: "const double *", sat: "double",
+               load: "const double *", use_sat: "long", out: "double *") -> "long":
+    """The derivative RK4 integrates (:func:`~udesmc.model.rk4.rk4`): B plants with their forces held (kind 2, ``plants_rhs``), or one
+    state of a continuous loop at the references r[ro:] (kind 0 or 1, :func:`loop_deriv`).
+
+    Parameters
+    ----------
+    kind : int
+        0: the loop of a law without states; 1: with estimator states; 2: the plants, force held.
+    B, active, Q
+        Kind 2: the plants, which of them move, their forces (B, N); else 1 and not read.
+    p, amp, wn
+        The plants' parameters and Eq. (40) amplitudes and wavenumbers ((B, P), (B, K) or None, (B,)); one row
+        for a loop.
+    y : array
+        The state(s) at which the derivative is taken.
+    r, ro, g, M, B0, limit, E, Ac, Bc, Cc, sat, load, use_sat
+        The loop's (:func:`cle_deriv`); a plant step does not read them.
+    out : array
+        Receives the derivative, the shape of `y`.
+
+    Returns
+    -------
+    int
+        0, or nonzero if a loop's mass matrix was not positive definite.
+    """
+    if kind == 2:
+        return plants_rhs(B, active, p, y, Q, amp, wn, out)
+    return loop_deriv(kind, y, 0, r, ro, g, M, B0, limit, E, Ac, Bc, Cc, sat, load, use_sat, p, amp, wn[0], out, 0)
+
+
+def udesmc_step_plants(B: "long", active: "const long *", p: "const double *", x: "double *", Q: "const double *",
+                       Ts: "double", nsub: "long", amp: "const double *", wn: "const double *") -> "long":
+    """The plant step of the sampled loop: :func:`~udesmc.model.rk4.rk4` of every active plant over Ts in nsub steps, its force held.
+
+    Parameters
+    ----------
+    B : int
+        Plants (at most MAX_PLANTS).
+    active : array (B,)
+        0 for a stopped plant (not moved).
     p : array (B, P)
         Each plant's parameter vector.
     x : array (B, 2N)
         States, advanced in place over Ts.
     Q : array (B, N)
-        Generalised forces, held.
+        Generalised forces, held (zero-order hold).
     Ts : float
         Sample period (s).
     nsub : int
@@ -80,16 +164,19 @@ def step_plants_c(B: "long", active: "const long *", p: "const double *", x: "do
     Returns
     -------
     int
-        0. A plant whose mass matrix is not positive definite (a state gone non-finite or numerically singular)
-        is left with a non-finite state, as the numpy backend's arithmetic leaves it, so the loop reports it
-        diverged at the next sample, the same way on both backends, and the other plants run on.
+        0, or -1 if B exceeds MAX_PLANTS (nothing done). A plant whose mass matrix is not positive definite is left
+        with a non-finite state (``plants_rhs``); the others run on.
     """
-    for b in range(B):
-        if active[b]:
-            if udesmc_step(1, p + b * NPARAM, x + b * 2 * NDOF, Q + b * NDOF, Ts, nsub,
-                           amp + b * NJOINT if amp is not None else amp, wn[b]):
-                for i in range(2 * NDOF):
-                    x[b * 2 * NDOF + i] = inf - inf      # not a number
+    k1 = vector(MAX_PLANTS * 2 * NDOF)
+    k2 = vector(MAX_PLANTS * 2 * NDOF)
+    k3 = vector(MAX_PLANTS * 2 * NDOF)
+    k4 = vector(MAX_PLANTS * 2 * NDOF)
+    z = vector(MAX_PLANTS * 2 * NDOF)
+    if B > MAX_PLANTS:
+        return -1
+    h: float = Ts / nsub
+    for s in range(nsub):
+        rk4(2, B, active, p, x, h, Q, amp, wn, Q, 0, Q, Q, Q, 0.0, Q, Q, Q, Q, 0.0, Q, 0, k1, k2, k3, k4, z)
     return 0
 
 
@@ -191,7 +278,7 @@ def udesmc_sampled(k0: "long", n: "long", B: "long", p: "const double *", x: "do
     * rate = the true joint rates (true_rate[b]) or Cd row 0 . xe; d_hat = Cd row 1 . xe (per joint);
     * a = law(theta, rate, ref[ref_of[b], k], gains_b) - d_hat; tau_cmd = M_b a, or allocate(B0_b, a, limit_b)
       where limit_b > 0 and max |M_b a| > limit_b; tau = clip(tau_cmd, +-sat_b);
-    * Q_b = (0, 0, 0, tau + load_b); every active plant is integrated over Ts (``step_plants``);
+    * Q_b = (0, 0, 0, tau + load_b); every active plant is integrated over Ts (:func:`udesmc_step_plants`);
     * xe = Ad xe + Bd (theta, E_b^T tau_e) with tau_e = tau (use_sat) or tau_cmd.
 
     Shapes (row-major, flat): x (B, 2N); ref (R, n, 3K) [pos, vel, acc], plant b tracking row ref_of[b]; gains (B, 5, K) rows kp, kv,
@@ -208,8 +295,8 @@ def udesmc_sampled(k0: "long", n: "long", B: "long", p: "const double *", x: "do
     Returns
     -------
     int
-        n when done; k if a plant left the bounds at sample k; -(1 + k) if a mass matrix failed at k
-        (or B exceeds MAX_PLANTS).
+        n when done; k if a plant left the bounds at sample k (a plant whose mass matrix failed has a non-finite
+        state at the next sample); -(1 + k0) if B exceeds MAX_PLANTS.
     """
     K: int = NJOINT
     S: int = 2 * NDOF
@@ -260,8 +347,7 @@ def udesmc_sampled(k0: "long", n: "long", B: "long", p: "const double *", x: "do
             for i in range(K):
                 tau_cmd[(b * n + k) * K + i] = tc[i]
                 tau_sat[(b * n + k) * K + i] = ts[i]
-        if step_plants(B, active, p, x, Q, Ts, nsub, amp, wn):
-            return -(1 + k)
+        udesmc_step_plants(B, active, p, x, Q, Ts, nsub, amp, wn)
         for b in range(B):
             if not active[b]:
                 continue
@@ -443,29 +529,17 @@ def loop_rk4(kind: "long", n: "long", p: "const double *", y: "double *", h: "do
     k3 = vector(2 * NDOF + 3 * NJOINT)
     k4 = vector(2 * NDOF + 3 * NJOINT)
     z = vector(2 * NDOF + 3 * NJOINT)
+    one = ivector(1)
+    wv = vector(1)
+    one[0] = 1
+    wv[0] = wn
     r: int = 1
     for i in range(W):
         rec[i] = y[i]
     for k in range(n):
-        rk: int = k * 9 * NJOINT
-        bad: int = loop_deriv(kind, y, 0, ref, rk, g, M, B0, limit, E, Ac, Bc, Cc, sat, load, use_sat, p, amp, wn, k1,
-                              0)
-        for i in range(W):
-            z[i] = y[i] + 0.5 * h * k1[i]
-        bad += loop_deriv(kind, z, 0, ref, rk + 3 * NJOINT, g, M, B0, limit, E, Ac, Bc, Cc, sat, load, use_sat, p,
-                          amp, wn, k2, 0)
-        for i in range(W):
-            z[i] = y[i] + 0.5 * h * k2[i]
-        bad += loop_deriv(kind, z, 0, ref, rk + 3 * NJOINT, g, M, B0, limit, E, Ac, Bc, Cc, sat, load, use_sat, p,
-                          amp, wn, k3, 0)
-        for i in range(W):
-            z[i] = y[i] + h * k3[i]
-        bad += loop_deriv(kind, z, 0, ref, rk + 6 * NJOINT, g, M, B0, limit, E, Ac, Bc, Cc, sat, load, use_sat, p,
-                          amp, wn, k4, 0)
-        if bad:
+        if rk4(kind, 1, one, p, y, h, y, amp, wv, ref, k * 9 * NJOINT, g, M, B0, limit, E, Ac, Bc, Cc, sat, load,
+               use_sat, k1, k2, k3, k4, z):
             return -(k + 1)
-        for i in range(W):
-            y[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
         if (k + 1) % every == 0:
             for i in range(W):
                 rec[r * W + i] = y[i]
@@ -639,8 +713,9 @@ def udesmc_cle_rk4(n: "long", p: "const double *", y: "double *", h: "double", r
 
 #: The definition's functions in the order the C translation unit needs them, with whether each is
 #: a helper of that unit (``static``).
-FUNCTIONS = ((allocate, True), (torque_map, True), (actuator, True), (step_plants_c, True), (udesmc_sampled, False),
-             (rhs_at_c, True), (cl_force, True), (cle_deriv, True), (loop_deriv, True), (loop_rhs, True), (loop_rk4, True), (udesmc_cl_rhs, False),
-             (udesmc_cl_rk4, False), (udesmc_cle_rhs, False), (udesmc_cle_rk4, False))
+FUNCTIONS = ((allocate, True), (torque_map, True), (actuator, True), (rhs_at_c, True), (cl_force, True),
+             (cle_deriv, True), (loop_deriv, True), (loop_rhs, True), (plants_rhs_c, True), (derivative, True),
+             (rk4, True), (udesmc_step_plants, False), (udesmc_sampled, False), (loop_rk4, True),
+             (udesmc_cl_rhs, False), (udesmc_cl_rk4, False), (udesmc_cle_rhs, False), (udesmc_cle_rk4, False))
 #: The functions the compiled backend prints under another name (the Python backend supplies its own).
-C_NAMES = {step_plants_c: "step_plants", rhs_at_c: "rhs_at"}
+C_NAMES = {plants_rhs_c: "plants_rhs", rhs_at_c: "rhs_at"}

@@ -2,9 +2,10 @@
 
 :class:`PythonLoop` (the sampled loop) binds the definition's functions to one robot's dimensions and to the
 primitives of this backend: the law is :func:`udesmc.control.smc.feedback_law` on Python floats,
-the plant step the robot's own stepper (compiled RK4 or numpy; all plants share the parameters of
-the stepper), and the hooks call a controller written in Python (one that is not a library
-controller: its own ``output`` and ``advance``). Arrays are read and written through flat
+the plants' derivative (:func:`plants_rhs`) the model's forward dynamics of all plants at once, each
+with its own parameters and Eq. (40) term (as the compiled backend runs them: the definition's RK4,
+:func:`udesmc.model.rk4.rk4`, around it), and the hooks call a controller written in Python (one that is
+not a library controller: its own ``output`` and ``advance``). Arrays are read and written through flat
 memoryviews of the numpy arrays, so the logs land where the compiled backend writes them.
 
 :class:`PythonLibrary` (the continuous loops) binds their functions the same way, with the model
@@ -24,7 +25,7 @@ from ..control.smc import feedback_law
 from . import compiled as _c
 from . import loop as _loop
 
-__all__ = ["PythonLoop", "PythonLibrary", "bind", "MAX_PLANTS"]
+__all__ = ["PythonLoop", "PythonLibrary", "bind", "plants_rhs", "MAX_PLANTS"]
 
 #: Plants per call of the loop (the compiled backend's fixed buffers; the same limit here).
 MAX_PLANTS = _c.MAX_PLANTS
@@ -51,7 +52,8 @@ def bind(fn, n_joints: int, n_dof: int, n_param: int = 0, **primitives):
     n_joints, n_dof, n_param : int
         K, N and the length of the parameter vector.
     **primitives
-        ``step_plants``, ``python_hook``, ``hook_output``, ``hook_advance``, ``MAX_PLANTS`` (the law,
+        ``plants_rhs`` (:func:`plants_rhs`), ``python_hook``, ``hook_output``, ``hook_advance``, ``hook_torque``,
+        ``rhs_at``, ``MAX_PLANTS`` (the law,
         ``nearbyint`` and :func:`udesmc.control.allocation.python_globals` are this backend's own).
 
     Returns
@@ -79,15 +81,93 @@ def _flat(a):
     return memoryview(a.reshape(-1))
 
 
+def plants_rhs(robot, p, amp, wn):
+    """The Python backend's ``plants_rhs`` (:func:`udesmc.sim.loop.plants_rhs_c`): B plants, each its own parameters.
+
+    Plants that share a parameter vector and an Eq. (40) term are evaluated together in one call of the model's
+    forward dynamics (either backend of the model); with the numpy model and several distinct plants, all of them
+    in one evaluation of the generated module (:meth:`udesmc.model.numeric.Kernel.forward_dynamics_plants`). A
+    stand-in plant without a parameter vector (``p`` of width 0) gives its own ``rhs``.
+
+    Parameters
+    ----------
+    robot : udesmc.model.SpaceRobot or a duck-typed plant
+        A plant of the structure (``n_dof``; ``kernel`` for a SpaceRobot, ``rhs(x, Q, perturbation)`` otherwise).
+    p : ndarray (B, P)
+        Each plant's parameter vector (read once: the function keeps its grouping).
+    amp : ndarray (B, K) or None
+        Each plant's Eq. (40) amplitudes (rad/s^2).
+    wn : ndarray (B,)
+        Each plant's Eq. (40) wavenumber (1/rad).
+
+    Returns
+    -------
+    callable
+        ``f(B, active, p, y, Q, amp, wn, out) -> 0`` as the definition calls it (its array arguments flat
+        sequences: y (B, 2N), Q (B, N), out (B, 2N) written): a stopped plant's derivative is 0, that of a plant
+        whose mass matrix could not be solved not a number.
+    """
+    N = robot.n_dof
+    S = 2 * N
+    p = np.asarray(p, dtype=float)
+    B = p.shape[0]
+    amp = None if amp is None else np.asarray(amp, dtype=float)
+    wn = np.asarray(wn, dtype=float).reshape(B)
+    kernel = getattr(robot, "kernel", None)
+    own = kernel is not None and p.shape[1] > 0 and p.shape[1] == kernel.n_params
+    groups: dict = {}
+    for b in range(B):
+        key = (p[b].tobytes(), None if amp is None else amp[b].tobytes(), float(wn[b]))
+        groups.setdefault(key, []).append(b)
+    groups = [(np.array(ix), np.ascontiguousarray(p[ix[0]]), None if amp is None else amp[ix[0]].copy(),
+               float(wn[ix[0]])) for ix in groups.values()]
+    together = own and kernel.lib is None and len(groups) > 1
+
+    def accel(Y, Qm, pg, ag, wg):
+        if own:
+            return kernel.forward_dynamics(pg, Y[:, :N], Y[:, N:], Qm, ag, wg)
+        return robot.rhs(Y, Qm, perturbation=None if ag is None else (ag, wg))[:, N:]
+
+    def f(B_, active, p_, y, Q, amp_, wn_, out):
+        Y = np.array(y[:B * S], dtype=float).reshape(B, S)
+        Qm = np.array(Q[:B * N], dtype=float).reshape(B, N)
+        on = np.asarray(active[:B]) != 0
+        F = np.zeros((B, S))
+        if together:
+            ix = np.flatnonzero(on)
+            F[ix, :N] = Y[ix, N:]
+            F[ix, N:] = kernel.forward_dynamics_plants(p[ix], Y[ix, :N], Y[ix, N:], Qm[ix],
+                                                       None if amp is None else amp[ix], wn[ix])
+        else:
+            for idx, pg, ag, wg in groups:
+                ix = idx[on[idx]]
+                if not ix.size:
+                    continue
+                F[ix, :N] = Y[ix, N:]
+                try:
+                    F[ix, N:] = accel(Y[ix], Qm[ix], pg, ag, wg)
+                except np.linalg.LinAlgError:       # find the plant(s) whose mass matrix failed
+                    for b in ix:
+                        try:
+                            F[b, N:] = accel(Y[b:b + 1], Qm[b:b + 1], pg, ag, wg)[0]
+                        except np.linalg.LinAlgError:
+                            F[b] = np.nan
+        out[:B * S] = F.reshape(-1).tolist()
+        return 0
+
+    return f
+
+
 class PythonLoop:
-    """The sampled loop of :mod:`udesmc.sim.loop` in Python on plants stepped by one stepper.
+    """The sampled loop of :mod:`udesmc.sim.loop` in Python on B plants, each with its own parameters.
 
     Parameters
     ----------
     loop : udesmc.sim.compiled.SampledLoop
-        The arrays, named as the definition's arguments; ``loop.x`` must be ``stepper.x``.
-    stepper : udesmc.model.numeric.Stepper or compatible
-        Advances ``.x`` (B, 2N) in place with ``.Q`` (B, N) held (:meth:`udesmc.model.SpaceRobot.stepper`).
+        The arrays, named as the definition's arguments (``loop.p`` each plant's parameter vector, width 0
+        for a stand-in plant without one).
+    robot : udesmc.model.SpaceRobot or compatible
+        A plant of the structure (:func:`plants_rhs`).
     n_dof : int
         N.
     controllers : sequence
@@ -97,30 +177,21 @@ class PythonLoop:
         Indices of the controllers written in Python (not library controllers).
     """
 
-    def __init__(self, loop, stepper, n_dof: int, controllers=(), python=()):
-        self.loop, self.stepper = loop, stepper
+    def __init__(self, loop, robot, n_dof: int, controllers=(), python=()):
+        self.loop = loop
         B, K = loop.tau_cmd.shape[0], loop.tau_cmd.shape[2]
         N = int(n_dof)
-        if loop.x is not stepper.x:
-            raise ValueError("the loop's x must be the stepper's state")
         py = set(int(j) for j in python)
         ctrls = list(controllers)
-        act = loop.active
         used = loop.tau_sat if loop.use_sat else loop.tau_cmd
         ref, ref_of = loop.ref, loop.ref_of
         jqd = slice(2 * N - K, 2 * N)
-
-        def step_plants(B_, active, p, x, Q, Ts, nsub, amp, wn):
-            Qs = stepper.Q
-            Qs[...] = np.asarray(Q[:B * N]).reshape(B, N)
-            Qs[act == 0] = 0.0
-            stepper()
-            return 0
+        wn = np.zeros(B) if loop.wn is None else loop.wn
 
         def hook_output(b, k, th, x, tc, rate_hat, d_hat):
             c = ctrls[b]
             theta = np.array(th[b * K:(b + 1) * K])
-            rate = stepper.x[b, jqd] if getattr(c, "uses_true_rate", False) else None
+            rate = loop.x[b, jqd] if getattr(c, "uses_true_rate", False) else None
             r = ref[ref_of[b], k]
             tc[:K] = np.asarray(c.output(theta, r[:K], r[K:2 * K], r[2 * K:], true_rate=rate), dtype=float).tolist()
             loop.rate_hat[b, k] = c.rate_hat
@@ -129,8 +200,9 @@ class PythonLoop:
         def hook_advance(b, k, th, tau):
             ctrls[b].advance(np.array(th[b * K:(b + 1) * K]), used[b, k].copy())
 
-        self._fn = bind(_loop.udesmc_sampled, K, N, step_plants=step_plants, python_hook=lambda b: b in py, MAX_PLANTS=max(B, 1),
-                        hook_output=hook_output, hook_advance=hook_advance)
+        self._fn = bind(_loop.udesmc_sampled, K, N, plants_rhs=plants_rhs(robot, loop.p, loop.amp, wn),
+                        python_hook=lambda b: b in py, MAX_PLANTS=max(B, 1), hook_output=hook_output,
+                        hook_advance=hook_advance)
         self._views = {k: (v if v is None or np.isscalar(v) else _flat(v)) for k, v in loop.arguments().items()}
         self._views.update(use_sat=int(bool(loop.use_sat)), Ts=float(loop.Ts), nsub=int(loop.nsub))
 
