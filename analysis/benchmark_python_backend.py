@@ -1,7 +1,8 @@
 """Benchmark of the sampled loop's Python backend (the path of users without a C compiler); prints ONE JSON line.
 
 Two runs, each in a fresh process with ``UDESMC_BACKEND=numpy`` (the numpy model, the loop definition run in
-Python), timed warm (a first short run loads the model and the references first):
+Python), timed warm (a first short run loads the model and the references first), in wall time and in the
+process's CPU time (the cores are shared: when other programs load them, the CPU time is the steadier figure):
 
 1. the paper's study: the three controllers batched on the scenario's true plant, the scenario's duration;
 2. a batch of 100 plants, each its own parameters (link masses, saturation, load torque and Eq. 40 amplitudes
@@ -47,9 +48,9 @@ setup = prepare(sc, robot)
 gains = load_gains()
 ctrls = engine.paper_controllers(gains, setup.nominal_input, sc.sample_time)
 engine.run(setup, ctrls, duration=10 * sc.sample_time)                     # warm
-t0 = time.perf_counter()
+t0, c0 = time.perf_counter(), time.process_time()
 study = engine.run(setup, ctrls, duration=study_s)
-study_wall = time.perf_counter() - t0
+study_wall, study_cpu = time.perf_counter() - t0, time.process_time() - c0
 rng = np.random.default_rng(0)
 K = robot.n_joints
 drawn = [prepare(dataclasses.replace(
@@ -62,10 +63,11 @@ g = gains.smc_ude
 many = [SMCUDE(g.lam, g.eta0, g.D, g.tf, g.observer_poles, setup.b, sc.sample_time) for _ in drawn]
 for j, c in enumerate(many):
     c.name = f"plant-{j}"
-t0 = time.perf_counter()
+t0, c0 = time.perf_counter(), time.process_time()
 batch = engine.run(setup, many, plants=drawn, duration=batch_s, keep_going=True)
-batch_wall = time.perf_counter() - t0
+batch_wall, batch_cpu = time.perf_counter() - t0, time.process_time() - c0
 print(json.dumps({"package": udesmc.__file__, "backend": robot.backend, "study_s": study_wall,
+                  "study_cpu_s": study_cpu, "batch_cpu_s": batch_cpu,
                   "study_samples": len(study["smc-ude"].t) - 1, "batch_s": batch_wall,
                   "batch_samples": len(batch["plant-0"].t) - 1,
                   "study_final_x": study["smc-ude"].x[-1].tolist(), "batch_final_x": batch["plant-7"].x[-1].tolist()}))
@@ -102,7 +104,8 @@ def main(argv=None) -> dict:
     for _ in range(max(1, args.repeat)):                   # alternated, so that both see the same machine load
         for name, tree in trees.items():
             runs[name].append(measure(tree, study_s, plants, batch_s))
-    best = {name: {k: min(r[k] for r in rs) for k in ("study_s", "batch_s")} for name, rs in runs.items()}
+    keys = ("study_s", "batch_s", "study_cpu_s", "batch_cpu_s")
+    best = {name: {k: min(r[k] for r in rs) for k in keys} for name, rs in runs.items()}
     after = runs["after"][0]
     out = {"backend": after["backend"], "study_duration_s": study_s, "study_samples": after["study_samples"],
            "batch_plants": plants, "batch_duration_s": batch_s, "batch_samples": after["batch_samples"],
@@ -110,8 +113,7 @@ def main(argv=None) -> dict:
     if args.before is not None:
         before = runs["before"][0]
         out["before"] = best["before"]
-        out["before_over_after"] = {"study": best["before"]["study_s"] / best["after"]["study_s"],
-                                    "batch": best["before"]["batch_s"] / best["after"]["batch_s"]}
+        out["before_over_after"] = {k[:-2]: best["before"][k] / best["after"][k] for k in keys}
         out["final_states_max_difference"] = {
             k: max(abs(a - b) for a, b in zip(before[k], after[k])) for k in ("study_final_x", "batch_final_x")}
     print(json.dumps(out))
