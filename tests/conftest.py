@@ -123,6 +123,16 @@ def reference_law(theta, rate, ref_pos, ref_vel, ref_acc, kp, kv, lam, D, eta0):
     return v, s
 
 
+def reference_rk4(f, x, h):
+    """One classical RK4 step of x' = f(x) in numpy: the independent reference the checks integrate (the package's
+    one RK4 is udesmc.model.rk4.rk4, in the loop subset)."""
+    k1 = f(x)
+    k2 = f(x + 0.5 * h * k1)
+    k3 = f(x + 0.5 * h * k2)
+    k4 = f(x + h * k3)
+    return x + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
 def transcription_rollout(setup, window: str, result) -> np.ndarray:
     """Per-joint 100 max |e_i| / A_i (%) at the counted nodes of an optimal-control result's own transcription,
     re-derived without a solve: its torque held over each control step, integrated by RK4 at its integration
@@ -148,11 +158,7 @@ def transcription_rollout(setup, window: str, result) -> np.ndarray:
     X = [x]
     for u in U:
         for _ in range(sub):
-            k1 = f(x, u)
-            k2 = f(x + 0.5 * h * k1, u)
-            k3 = f(x + 0.5 * h * k2, u)
-            k4 = f(x + h * k3, u)
-            x = x + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+            x = reference_rk4(lambda y: f(y, u), x, h)
         X.append(x)
     X = np.array(X)
     tn = t0 + np.arange(len(U) + 1) * hc
