@@ -15,7 +15,7 @@ goal set (``udesmc/data/goals.toml``, every run under its 17-bit encoder profile
    its goals measured there;
 4. the time per candidate evaluation against the loop's model-evaluation floor: the RK4 stage evaluations one
    evaluation needs (4 per substep, every sample, every plant), timed as one batched compiled call
-   (``SpaceRobot.step`` on 20000 states), as ``analysis/benchmark_campaign.py`` times it.
+   (``udesmc.sim.integrate.step`` on 20000 states), as ``analysis/benchmark_campaign.py`` times it.
 
     python analysis/benchmark_tune.py [--budget N] [--popsize P] [--repeat R] [--quick]
 
@@ -88,10 +88,12 @@ def main(argv=None) -> int:
         brackets = limit_brackets(setup, ("whole",), achievable="cached")["whole"]
     import timeit
 
+    from udesmc.sim.integrate import step
+
     robot = setup.true_robot
     X = rng.normal(scale=0.3, size=(20_000, 2 * robot.n_dof))
     Q = rng.normal(size=(X.shape[0], robot.n_dof))
-    per_stage = min(timeit.repeat(lambda: robot.step(X, Q, sc.sample_time, 1, None), number=1, repeat=5)) / (4 * len(X))
+    per_stage = min(timeit.repeat(lambda: step(robot, X, Q, sc.sample_time, 1, None), number=1, repeat=5)) / (4 * len(X))
     n = int(round((duration or sc.duration) / sc.sample_time))
     stages = 4 * sc.substeps * n * len(plants)
     per_eval = min(batched) / n_cand
