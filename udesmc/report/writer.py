@@ -9,9 +9,17 @@ one, never a mix, and no temporary file inside it.
 
 from __future__ import annotations
 
+import ctypes
 import io
 import json
-from dataclasses import dataclass, field
+import os
+import pickle
+import shutil
+import signal
+import stat
+import sys
+import tempfile
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from ..util import atomic_write_bytes, atomic_write_text, to_jsonable  # the first two re-exported: the writer API
@@ -115,9 +123,6 @@ class ForkedCall:
     """
 
     def __init__(self, fn):
-        import os
-        import pickle
-
         r, w = os.pipe()
         parent = os.getpid()
         pid = os.fork()
@@ -142,9 +147,6 @@ class ForkedCall:
 
     def cancel(self) -> None:
         """End the child if it still runs (SIGKILL) and reap it; its result is not read. Idempotent."""
-        import os
-        import signal
-
         if self._pid is None:
             return
         try:
@@ -167,9 +169,6 @@ class ForkedCall:
         ChildFailed
             If the child raised, died, or sent nothing readable.
         """
-        import os
-        import pickle
-
         try:
             with os.fdopen(self._r, "rb", closefd=False) as inp:
                 data = inp.read()
@@ -191,10 +190,6 @@ class ForkedCall:
 def _parent_death_signal() -> None:
     """In a forked child: be killed when the parent dies (Linux ``prctl(PR_SET_PDEATHSIG, SIGKILL)``), so a parent
     killed outright leaves no orphan computing on; elsewhere nothing."""
-    import ctypes
-    import signal
-    import sys
-
     if sys.platform.startswith("linux"):
         try:
             ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGKILL), 0, 0, 0)   # PR_SET_PDEATHSIG = 1
@@ -214,8 +209,6 @@ def fork_call(fn) -> ForkedCall | None:
     -------
     ForkedCall or None
     """
-    import os
-
     if not hasattr(os, "fork") or (os.cpu_count() or 1) < 2:
         return None
     return ForkedCall(fn)
@@ -275,15 +268,13 @@ def detach_figures(section: Section) -> Section:
     -------
     Section
     """
-    import dataclasses
-
     import matplotlib.pyplot as plt
 
     done = dict(section.rendered)
     for key, fig in section.figures.items():
         done[key] = figure_png_bytes(fig)
         plt.close(fig)
-    return dataclasses.replace(section, figures={}, rendered=done)
+    return replace(section, figures={}, rendered=done)
 
 
 def figure_ref(section: str, key: str) -> str:
@@ -376,10 +367,6 @@ _STAGE = ".udesmc-stage-"
 
 def _exchange(a: Path, b: Path) -> bool:
     """Swap two paths in one step (Linux ``renameat2(RENAME_EXCHANGE)``); False where the system cannot."""
-    import ctypes
-    import os
-    import sys
-
     if not sys.platform.startswith("linux"):
         return False
     try:
@@ -397,9 +384,6 @@ def _exchange(a: Path, b: Path) -> bool:
 
 def _remove_stale_stages(parent: Path, name: str) -> None:
     """Remove the staging folders of earlier runs on `name` whose process is gone (killed outright)."""
-    import os
-    import shutil
-
     for p in parent.glob(f".{name}{_STAGE}*"):
         try:
             pid = int(p.name[len(f".{name}{_STAGE}"):].split("-")[0])
@@ -451,11 +435,6 @@ def replace_folder(folder: str | Path, files: dict, own: tuple = ()) -> None:
     ['r']
     >>> tmp.cleanup()
     """
-    import os
-    import shutil
-    import stat
-    import tempfile
-
     from ..errors import ConfigError
 
     folder = Path(folder)

@@ -53,23 +53,6 @@ class SoundDesign:
     def result(self):
         return self.study["smc-ude"]
 
-    def window_ratios(self) -> dict:
-        """100 max|e_i| / A_i (%) over the parts of the run {"start", "tracking", "stop"}
-        (:func:`udesmc.studies.report_data.phase_windows`).
-
-        Table 5 takes the whole run; the parts show where its largest entries come from (the
-        start from rest against references moving at A w, the stop's rate jump, or the tracking itself).
-
-        Returns
-        -------
-        dict
-            ``{part: ndarray (K,)}`` (%), NaN where a part holds no sample.
-        """
-        from .report_data import phase_percent, phase_windows
-
-        sc = self.result.setup.scenario
-        return phase_percent(self.result, phase_windows(sc.reference, sc.duration))
-
     @property
     def at_limit_fraction(self) -> float:
         """Fraction of samples with some joint's applied torque at the limit (allocation or clipping)."""
