@@ -80,7 +80,7 @@ def main(argv=None) -> int:
 
         out = Path(args.out)
         figs = {"pole_maps": s.eq39.plot().figure, "bode": s.filters.plot().figure,
-                "mismatch": s.sweep.plot().figure, "coupled": s.plot_coupled().figure}
+                "mismatch": s.sweep.plot().figure, "coupled": s.plot("coupled").figure}
         rendered = {f"stability_{k}.png": figure_png_bytes(f) for k, f in figs.items()}
         for name, data in rendered.items():
             atomic_write_bytes(out / name, data)

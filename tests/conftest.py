@@ -229,3 +229,28 @@ def analysis_json(script: str, *args: str, timeout: float = 600) -> dict:
     lines = r.stdout.strip().splitlines()
     assert len(lines) == 1, r.stdout
     return json.loads(lines[0])
+
+
+def assert_plain_json(doc) -> dict:
+    """`doc` (a result's ``to_dict()``) is plain JSON data: it survives ``json.dumps(allow_nan=False)`` and a
+    round trip unchanged (dicts with string keys, lists, str, int, float, bool and None only). Returns the doc."""
+    import json
+
+    text = json.dumps(doc, allow_nan=False)
+    assert json.loads(text) == doc, "to_dict() holds something JSON does not carry as it is (a tuple, an array?)"
+    return doc
+
+
+def synthetic_limit_cycle_study(loop_params):
+    """A small :class:`udesmc.studies.limit_cycle.LimitCycleStudy` built from synthetic data (the real study
+    runs simulations for minutes): one describing-function analysis of joint 1 of `loop_params` (a
+    :class:`udesmc.linear.LoopParameters` with the switching linearised) for both models, no cycle measured."""
+    from udesmc.linear.describing import describing_function
+    from udesmc.studies.limit_cycle import LimitCycleRow, LimitCycleStudy, MeasuredCycle
+
+    dfa = describing_function(loop_params, 0, 10.0)
+    absent = MeasuredCycle(0.0, 0.0, float("nan"), 0.0, False)
+    rows = [LimitCycleRow(m, "smc-ude", 1, 1.0, None, 0, absent, float("nan"), float("nan"), True,
+                          "saturated fraction", 0.0) for m in ("decoupled", "full")]
+    return LimitCycleStudy(rows, {("decoupled", "smc-ude"): [dfa], ("full", "smc-ude"): [dfa]}, (1.0, 2.0), 10.0,
+                           0.2, 0.05, {"smc-ude": "saturated"}, {})

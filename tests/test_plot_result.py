@@ -104,44 +104,60 @@ def study(setup):
                       duration=0.05)
 
 
-@pytest.mark.parametrize("call", ["plot_references", "plot_errors", "plot", "result.plot", "result.plot_estimate",
-                                  "result.plot_rates"])
+@pytest.mark.parametrize("call", ["references", "errors", "estimate", "rates", "result.errors", "result.estimate",
+                                  "result.rates"])
 def test_simulation_plots(study, call):
     target = study["smc-ude"] if call.startswith("result.") else study
-    out = check(getattr(target, call.split(".")[-1])(), 6, xlabel="time t (s)")
+    out = check(target.plot(call.split(".")[-1]), 6, xlabel="time t (s)")
     assert all(ax.get_visible() for ax in out.axes)      # the joint panels only, not the hidden spare
+
+
+def test_an_unknown_figure_is_refused_and_the_old_plot_names_warn_and_draw_the_same(study):
+    with pytest.raises(ValueError, match="'references', 'errors'"):
+        study.plot("torques")
+    with pytest.raises(ValueError, match="'errors', 'estimate', 'rates'"):
+        study["smc-ude"].plot("references")
+    for target, old, new in [(study, "plot_references", ("references",)), (study, "plot_errors", ("errors",)),
+                             (study["smc-ude"], "plot_estimate", ("estimate",)),
+                             (study["smc-ude"], "plot_rates", ("rates",))]:
+        with pytest.warns(DeprecationWarning, match=old):
+            was = getattr(target, old)()
+        now = target.plot(*new)
+        assert [[ln.get_ydata().tolist() for ln in lines] for lines in was.lines] == \
+            [[ln.get_ydata().tolist() for ln in lines] for lines in now.lines], old
+    out = study.plot("errors", title="one title")
+    assert out.figure.get_suptitle() == "one title"
 
 
 def test_block_diagram_plot(setup):
     pytest.importorskip("control")
-    from udesmc.blocks import closed_loop, plot_diagram
+    from udesmc.blocks import closed_loop, diagram_plot, plot_diagram
 
-    check(plot_diagram(closed_loop(setup=setup, design="smc-ude")), 1)
+    loop = closed_loop(setup=setup, design="smc-ude")
+    check(diagram_plot(loop), 1)
+    with pytest.warns(DeprecationWarning, match="diagram_plot"):
+        check(plot_diagram(loop), 1)
 
 
 # -- studies (results built from small synthetic data where the real study takes minutes) --------
 
-def test_stability_study_plot_coupled():
+def test_stability_study_plots():
     from udesmc.report import ReportContext
     from udesmc.report.stability import compute
 
     study, _ = compute(ReportContext())
-    out = check(study.plot_coupled(), 1, xlabel="time along the reference (s)")
+    out = check(study.plot("coupled"), 1, xlabel="time along the reference (s)")
+    check(study.plot("mismatch"), len(study.sweep.plot().axes))
+    with pytest.warns(DeprecationWarning, match="plot_coupled"):
+        check(study.plot_coupled(), 1)
     assert len(out.lines[0]) == len(study.coupled) + (study.proposed_coupled is not None) \
         + (study.proposed_full_coupled is not None) + 1          # one line per loop, the zero line
 
 
 def test_limit_cycle_study_plot(lin):
-    from udesmc.linear.describing import describing_function
-    from udesmc.studies.limit_cycle import LimitCycleRow, LimitCycleStudy, MeasuredCycle
+    from conftest import synthetic_limit_cycle_study
 
-    dfa = describing_function(lin, 0, 10.0)
-    absent = MeasuredCycle(0.0, 0.0, float("nan"), 0.0, False)
-    rows = [LimitCycleRow(m, "smc-ude", 1, 1.0, None, 0, absent, float("nan"), float("nan"), True,
-                          "saturated fraction", 0.0) for m in ("decoupled", "full")]
-    s = LimitCycleStudy(rows, {("decoupled", "smc-ude"): [dfa], ("full", "smc-ude"): [dfa]}, (1.0, 2.0), 10.0,
-                        0.2, 0.05, {"smc-ude": "saturated"}, {})
-    check(s.plot("smc-ude", 1), 2, xlabel="Re L(jw)")
+    check(synthetic_limit_cycle_study(lin).plot("smc-ude", 1), 2, xlabel="Re L(jw)")
 
 
 def test_tune_result_plot():

@@ -97,3 +97,14 @@ def test_no_blocks_and_no_window_are_said(two_joint_blocks, tmp_path):
     sec = render(other, res)
     assert "No block diagram" in sec.markdown and "torque allocation" in sec.markdown
     assert "do not stop before the end of the run" in sec.markdown and not sec.figures
+
+
+def test_the_result_is_plain_json_with_the_loop_as_its_blocks(two_joint_blocks):
+    from conftest import assert_plain_json
+    from udesmc.report.blocks import block_rows
+
+    _, res = two_joint_blocks
+    d = assert_plain_json(res.to_dict())
+    assert d["loop"] == res.loop.name and d["blocks"] == block_rows(res.loop) and len(d["blocks"]) == len(res.loop.syslist)
+    assert [r["signal"] for r in d["rows"]] == [r.signal for r in res.rows]
+    assert d["study"] == res.study.to_dict() and d["findings"] == res.findings.to_dict()

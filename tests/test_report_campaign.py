@@ -29,9 +29,12 @@ def store(tmp_path_factory):
 def test_section_states_the_summary_it_computed(store):
     from udesmc.studies.campaign import summary
 
+    from conftest import assert_plain_json
+
     ctx = ReportContext(sections=("campaign",), campaign_store=str(store))
     res = compute(ctx)
     ref = summary(store)
+    assert assert_plain_json(res.to_dict())["summary"] == ref.to_dict()      # the result's JSON as the store's
     f = res.findings
     for name, d in ref.designs.items():
         assert f.success[name] == d.success

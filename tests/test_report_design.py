@@ -291,3 +291,12 @@ def test_several_tuned_designs_each_get_their_part_and_a_summary_and_the_extensi
     assert set(sec.files) == {"designs/tuned.toml", "designs/tuned.json", "designs/shaped.toml", "designs/shaped.json"}
     import matplotlib.pyplot as plt
     plt.close("all")
+
+
+def test_the_result_is_plain_json_with_the_copied_files_as_text(two_joint):
+    from conftest import assert_plain_json
+
+    res = two_joint[-1]
+    d = assert_plain_json(res.to_dict())
+    assert d["files"] == {k: v.decode("utf-8") for k, v in res.files.items()} and d["files"]
+    assert [t["design"]["name"] for t in d["tuned"]] == [t.design.name for t in res.tuned]

@@ -1,5 +1,5 @@
-"""Small helpers every layer may use: atomic file writes, conversion to plain JSON data and the
-object every ``.plot()`` returns.
+"""Small helpers every layer may use: atomic file writes, conversion to plain JSON data (every result's
+``to_dict()``, :class:`ToDict`) and the object every ``.plot()`` returns.
 
 Files are written to a temporary file in their destination folder and moved into place with
 ``os.replace``, so an interrupted or failed run never leaves a half-written file behind.
@@ -11,12 +11,12 @@ import hashlib
 import math
 import os
 import tempfile
-from dataclasses import asdict, is_dataclass
+from dataclasses import asdict, fields, is_dataclass
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["PlotResult", "UntrustedData", "CacheWarning", "atomic_write_bytes", "atomic_write_text", "dump_data",
+__all__ = ["PlotResult", "ToDict", "UntrustedData", "CacheWarning", "atomic_write_bytes", "atomic_write_text", "dump_data",
            "load_data", "others_can_write", "to_jsonable", "readable_scale"]
 
 
@@ -109,8 +109,8 @@ def to_jsonable(obj):
     object
         The same data made of dict (string keys), list, float, int, bool, str and None only:
         arrays and tuples become lists, a complex number ``[re, im]``, a dataclass the dict of its
-        fields, NaN None and an infinity the string ``"inf"`` or ``"-inf"``. Other objects are
-        returned as they are.
+        fields (a :class:`ToDict` result its ``to_dict()``), a path its text, NaN None and an infinity the string
+        ``"inf"`` or ``"-inf"``. Other objects are returned as they are.
 
     Examples
     --------
@@ -119,6 +119,8 @@ def to_jsonable(obj):
     >>> to_jsonable({"poles": np.array([-1 + 2j, -3.0]), 1: (np.float64(np.inf), np.nan, np.int64(2))})
     {'poles': [[-1.0, 2.0], [-3.0, 0.0]], '1': ['inf', None, 2]}
     """
+    if isinstance(obj, ToDict) and not isinstance(obj, type):
+        return obj.to_dict()
     if is_dataclass(obj) and not isinstance(obj, type):
         return to_jsonable(asdict(obj))
     if isinstance(obj, dict):
@@ -127,6 +129,8 @@ def to_jsonable(obj):
         return [to_jsonable(v) for v in obj]
     if isinstance(obj, np.ndarray):
         return to_jsonable(obj.tolist())
+    if isinstance(obj, os.PathLike):
+        return os.fspath(obj)
     if isinstance(obj, (complex, np.complexfloating)):
         return [to_jsonable(float(obj.real)), to_jsonable(float(obj.imag))]
     if isinstance(obj, (np.bool_, bool)):
@@ -137,6 +141,47 @@ def to_jsonable(obj):
         x = float(obj)
         return x if math.isfinite(x) else None if math.isnan(x) else ("inf" if x > 0 else "-inf")
     return obj
+
+
+class ToDict:
+    """The one ``to_dict()`` of udesmc's results: a dataclass that inherits it gives its fields as plain JSON data.
+
+    ``to_dict()`` is :func:`to_jsonable` of the result's document: by default every field by name; a nested
+    result gives its own ``to_dict()``, arrays and tuples become lists, NaN None, an infinity ``"inf"``, so
+    ``json.dumps(result.to_dict(), allow_nan=False)`` holds. A result whose document has another shape (keys
+    with units, derived values, a field left out because it is not data, e.g. a robot model or a figure)
+    returns that document from ``_dict_fields()``; the conversion stays here.
+
+    Examples
+    --------
+    >>> import json
+    >>> from dataclasses import dataclass
+    >>> import numpy as np
+    >>> from udesmc.util import ToDict
+    >>> @dataclass
+    ... class Peak(ToDict):
+    ...     joint: int
+    ...     value: np.ndarray
+    >>> d = Peak(2, np.array([0.5, np.inf])).to_dict()
+    >>> d, json.dumps(d, allow_nan=False)
+    ({'joint': 2, 'value': [0.5, 'inf']}, '{"joint": 2, "value": [0.5, "inf"]}')
+    """
+
+    __slots__ = ()
+
+    def _dict_fields(self) -> dict:
+        """The document before conversion: every dataclass field by name (a result overrides it for another shape)."""
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+    def to_dict(self) -> dict:
+        """Plain JSON data of the result (:func:`to_jsonable` of its fields; units in the key names).
+
+        Returns
+        -------
+        dict
+            Made of dict, list, float, int, bool, str and None only.
+        """
+        return to_jsonable(self._dict_fields())
 
 
 class PlotResult:

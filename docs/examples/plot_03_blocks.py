@@ -23,7 +23,7 @@ for row in udesmc.blocks.connection_rows(sys)[:6]:
 
 # %%
 # The block diagram:
-diagram = udesmc.blocks.plot_diagram(sys)
+diagram = udesmc.blocks.diagram_plot(sys)
 
 # %%
 # A one-second response from rest, integrated by scipy through python-control:

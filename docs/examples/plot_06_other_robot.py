@@ -58,4 +58,4 @@ setup = udesmc.sim.prepare(scenario, robot)
 study = run_designs(setup, designs, duration=8.0)
 for name, row in study.table5().items():
     print(f"{name:<22}" + " ".join(f"{x:7.2f}" for x in row), "(% of each reference's amplitude)")
-study.plot_errors("Tracking errors, one arm of four links")
+study.plot("errors", title="Tracking errors, one arm of four links")

@@ -7,7 +7,7 @@ estimator in continuous time): reference -> law (Eq. 22) -> Eq. (11) -> actuator
 those of :mod:`udesmc.blocks.systems`; their signals carry the same names, so the
 interconnection is implicit (by name) and ``sys.connection_table(show_names=True)``
 describes it. :func:`connection_rows` gives the same table as data (grouped vector
-signals) for any ``InterconnectedSystem``, and :func:`plot_diagram` draws the block
+signals) for any ``InterconnectedSystem``, and :func:`diagram_plot` draws the block
 diagram from the system's own subsystems and connection map.
 """
 
@@ -18,11 +18,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ConfigError
-from ..util import PlotResult
+from ..util import PlotResult, ToDict
 from .systems import (actuator_block, estimator_block, law_block, observer_block, plant_block, reference_block,
                       torque_block, ude_block, vector)
 
-__all__ = ["closed_loop", "loop_setup", "make_design", "pick_design", "connection_rows", "Connection", "plot_diagram",
+__all__ = ["closed_loop", "loop_setup", "make_design", "pick_design", "connection_rows", "Connection", "diagram_plot",
            "diagram_layout", "DiagramLayout",
            "equilibrium_state", "ESTIMATORS"]
 
@@ -226,7 +226,7 @@ def closed_loop(robot=None, design=None, scenario=None, *, setup=None, estimator
 
 
 @dataclass(frozen=True)
-class Connection:
+class Connection(ToDict):
     """One row of a connection table: a vector signal from one block's outputs to another's inputs.
 
     Attributes
@@ -243,7 +243,7 @@ class Connection:
     source: str
     destination: str
 
-    def to_dict(self) -> dict:
+    def _dict_fields(self) -> dict:
         """Plain-data form.
 
         Returns
@@ -368,8 +368,8 @@ _W, _H, _DX, _FB_Y = 2.2, 1.0, 3.4, -2.9
 
 
 @dataclass(frozen=True)
-class DiagramLayout:
-    """Where :func:`plot_diagram` draws each block and signal: the standard feedback layout.
+class DiagramLayout(ToDict):
+    """Where :func:`diagram_plot` draws each block and signal: the standard feedback layout.
 
     The forward path runs left to right along one row (the first block of each column of the
     signal flow); the other blocks (the estimators) sit on a row below, nearest the plant first, right
@@ -533,7 +533,7 @@ def diagram_layout(sys) -> DiagramLayout:
     return DiagramLayout(box, routes)
 
 
-def plot_diagram(sys, title: str | None = None):
+def diagram_plot(sys, title: str | None = None):
     """The block diagram of an ``InterconnectedSystem``, drawn from its subsystems and connection map.
 
     Each subsystem is a box labelled with its name, kind (states, static) and signal counts;
@@ -634,3 +634,21 @@ def equilibrium_state(sys, setup, controller, joint_angles) -> np.ndarray:
         put(blk, "x_hat1", th)
         put("ude" if blk == "observer" else blk, "z", -controller.estimator.tf * d_hat)
     return x
+
+
+def plot_diagram(sys, title: str | None = None):
+    """Deprecated: :func:`diagram_plot` (plots are named as python-control's, ``<thing>_plot``).
+
+    Parameters
+    ----------
+    sys : control.InterconnectedSystem
+    title : str, optional
+
+    Returns
+    -------
+    udesmc.util.PlotResult
+    """
+    import warnings
+
+    warnings.warn("plot_diagram() is deprecated; use diagram_plot()", DeprecationWarning, stacklevel=2)
+    return diagram_plot(sys, title)

@@ -193,8 +193,8 @@ def _figures(study, out: Path) -> list[str]:
     figs = {"errors": study.plot("errors").figure}
     r = study[name]
     if r.rate_hat.size:
-        figs["estimate"] = r.plot_estimate().figure
-        figs["rates"] = r.plot_rates().figure
+        figs["estimate"] = r.plot("estimate").figure
+        figs["rates"] = r.plot("rates").figure
     return _write_pngs(figs, out)
 
 

@@ -110,6 +110,7 @@ def run(args) -> int:
         if margin is not None:
             require_margin(d, margin)
         doc = {"form": "observer-poles", **d.to_dict()}
+        parts = [d]
     else:
         if args.tf is not None:
             raise DesignError("--tf is computed from --estimator-poles; do not give it")
@@ -118,18 +119,25 @@ def run(args) -> int:
         if margin is not None:
             require_margin(e.joint, margin)
         doc = {"form": "estimator-poles", **e.joint.to_dict(), **e.to_dict()}
+        parts = [e, e.joint]
     if args.json:
         print_json(doc)
         return 0
-    print(f"Design ({doc['form']}): lambda = {doc['lam']:g} 1/s, t_f = {doc['tf']:.6g} s, eta0 = {doc['eta0']:g}, "
-          f"D = {doc['D']:g} (k <= {doc['k_max']:g} rad/s^2), b = {doc['b']:g}")
-    print(f"  K = [{doc['K'][0]:.6g}, {doc['K'][1]:.6g}]   (Eq. 31)")
-    print(f"  L = [beta1 {doc['L'][0]:.6g}, beta2 {doc['L'][1]:.6g}]   (Eq. 29), "
-          f"observer poles {', '.join(_fmt(z) for z in doc['observer_poles'])}")
+
+    def get(name):        # the design's value as the document holds it (the estimator's over its joint's)
+        return next(getattr(x, name) for x in parts if hasattr(x, name))
+
+    print(f"Design ({doc['form']}): lambda = {get('lam'):g} 1/s, t_f = {get('tf'):.6g} s, eta0 = {get('eta0'):g}, "
+          f"D = {get('D'):g} (k <= {get('k_max'):g} rad/s^2), b = {get('b'):g}")
+    K, L = get("K"), get("L")
+    print(f"  K = [{K[0]:.6g}, {K[1]:.6g}]   (Eq. 31)")
+    print(f"  L = [beta1 {L[0]:.6g}, beta2 {L[1]:.6g}]   (Eq. 29), "
+          f"observer poles {', '.join(_fmt(z) for z in get('observer_poles'))}")
+    poles = get("poles")
     rows = [(i + 1, _fmt(a), _fmt(c), _fmt(l)) for i, (a, c, l) in
-            enumerate(zip(doc["poles"], doc["implemented"], doc["implemented_linearised"]))]
+            enumerate(zip(poles, get("implemented"), get("implemented_linearised")))]
     print_table(["#", "Eq. (38)-(39)", "as implemented", "eta0 s linearised"], rows)
-    print(f"  stability margin with eta0 s linearised: {doc['margin']:.6g} 1/s")
-    if any(abs(complex(z)) <= 1e-9 * max(1.0, abs(complex(doc['poles'][0]))) for z in doc["poles"]):
+    print(f"  stability margin with eta0 s linearised: {get('margin'):.6g} 1/s")
+    if any(abs(complex(z)) <= 1e-9 * max(1.0, abs(complex(poles[0]))) for z in poles):
         print("  note: K = [0, lam/b] leaves an eigenvalue at 0 (marginal); the switching term moves it to ~ -eta0")
     return 0

@@ -60,37 +60,7 @@ def _write_figures(study, designs, out: Path) -> list[str]:
     return sorted(rendered)
 
 
-def _paper_reason(cfg, duration, scenario) -> str | None:
-    """None when the paper's Table 5 is comparable with this run, else why not."""
-    if scenario.sensors is not None:
-        return "the joint angles are not measured exactly"
-    if not cfg.paper_robot:
-        return "the robot is not the paper's"
-    if not cfg.is_paper:
-        return "the scenario or the designs are not the paper's"
-    if duration is not None and duration < cfg.scenario.duration:
-        return f"the run is {duration:g} s, not the scenario's {cfg.scenario.duration:g} s"
-    return None
-
-
-def _sensor_label(profile, scenario) -> str:
-    if profile is not None:
-        return profile.label()
-    m = scenario.sensors
-    if m is None:
-        return "exact angles (the scenario has no [sensors] table)"
-    return (f"the scenario's [sensors] table ({m.counts_per_rev} counts/rev, noise up to {max(m.noise):.3g} rad, "
-            f"delay {m.delay} samples)")
-
-
-def _sensor_doc(profile, scenario) -> dict:
-    m = scenario.sensors
-    return {"profile": None if profile is None else profile.to_dict(), "label": _sensor_label(profile, scenario),
-            "exact": m is None, "counts_per_rev": 0 if m is None else m.counts_per_rev,
-            "noise": None if m is None else list(m.noise), "delay": 0 if m is None else m.delay}
-
-
-def _print_sensor_table(names, profiles, scenarios, studies, verdicts) -> None:
+def _print_sensor_table(names, profiles, studies, verdicts) -> None:
     heads = ["design"] + [(p.name if p is not None else "scenario's") for p in profiles]
     rows = []
     for k in names:
@@ -112,10 +82,8 @@ def run(args) -> int:
 
     from ..errors import ConfigError, SimulationDiverged
     from ..config.sensors import load_sensor_profile
-    from ..sim.design import run_designs
-    from ..sim.scenario import prepare
-    from ..sim.verdict import THRESHOLDS, judge, rule_text
-    from ..studies.paper import PAPER_TABLE5
+    from ..sim.verdict import rule_text
+    from ..studies.paper import sensor_label, simulate
 
     out_dir = check_output_dir(args.plot, "--plot") if args.plot else None
     cfg = resolve(args)
@@ -125,42 +93,23 @@ def run(args) -> int:
     if args.nominal_b:
         designs = [dataclasses.replace(d, structure=dataclasses.replace(d.structure, nominal=args.nominal_b,
                                                                         b=None, H0=None)) for d in designs]
-        cfg.is_paper = cfg.is_paper and args.nominal_b == "paper"
     sc = cfg.scenario
     if args.duration is not None and not (sc.sample_time <= args.duration <= sc.duration):
         raise ConfigError("", "--duration", args.duration, f"must be between {sc.sample_time:g} and {sc.duration:g} s")
     profiles = [load_sensor_profile(x) for x in (args.sensors or [])] or [None]
-    scenarios = [sc if p is None else p.apply(sc) for p in profiles]
-    studies = []
-    for s_p in scenarios:
-        studies.append(run_designs(prepare(s_p, cfg.robot), designs, duration=args.duration))
-    sc = scenarios[0]
-    study = studies[0]
-    setup = study.setup
-    names = study.names
+    res = simulate(cfg, designs, profiles, duration=args.duration)
+    sc, study = res.scenarios[0], res.study
+    names, setup = study.names, study.setup
     summary = study.summary()
-    all_verdicts = [{k: judge(st[k]) for k in names} for st in studies]
-    verdicts = all_verdicts[0]
-    reason = _paper_reason(cfg, args.duration, sc)
-    paper = {} if reason else {k: PAPER_TABLE5[d.kind] for k, d in zip(names, designs)}
-    files = _write_figures(study, designs, out_dir) if out_dir is not None else []
-    doc = {"robot": cfg.robot.params.source, "scenario": sc.source,
-           "designs": {d.name: {"kind": d.kind, "source": d.source, "nominal": d.structure.nominal,
-                                "b": study[d.name].setup.b} for d in designs},
-           "sample_time": sc.sample_time, "duration": args.duration or sc.duration, "wall_s": study.wall_s,
-           "sensors": _sensor_doc(profiles[0], sc),
-           "controllers": summary, "verdicts": {k: v.to_dict() for k, v in verdicts.items()},
-           "verdict_rule": {"text": rule_text(), "thresholds": dict(THRESHOLDS)},
-           "by_sensors": [{"sensors": _sensor_doc(p, s_p), "verdicts": {k: v.to_dict() for k, v in vs.items()},
-                           "controllers": st.summary()}
-                          for p, s_p, st, vs in zip(profiles, scenarios, studies, all_verdicts)],
-           "paper_table5": paper or None, "paper_table5_not_shown": reason, "figures": files}
+    paper, reason = res.paper_table5, res.paper_reason
+    if out_dir is not None:
+        res = dataclasses.replace(res, figures=tuple(_write_figures(study, designs, out_dir)))
     if args.json:
-        print_json(doc)
+        print_json(res.to_dict())
     else:
         print(f"robot {cfg.robot.params.name} ({cfg.robot.params.source})")
-        print(f"scenario {sc.name} ({sc.source}), {doc['duration']:g} s at T_s = {sc.sample_time:g} s")
-        print(f"joint angles measured by {_sensor_label(profiles[0], sc)}")
+        print(f"scenario {sc.name} ({sc.source}), {res.duration:g} s at T_s = {sc.sample_time:g} s")
+        print(f"joint angles measured by {sensor_label(profiles[0], sc)}")
         for d in designs:
             b = study[d.name].setup.b
             print(f"  design {d.name} ({d.kind}, {d.source}): nominal {d.structure.nominal}, hold {d.structure.hold}, "
@@ -179,16 +128,16 @@ def run(args) -> int:
         print_table(["design", "max RMS", "saturation"],
                     [[k, float(summary[k]["rms"].max()), float(summary[k]["saturation_fraction"].max())]
                      for k in names])
-        for f in files:
+        for f in res.figures:
             print(f"wrote {out_dir / f}")
         if len(profiles) > 1:
             print("\nUnder each sensor profile: largest Table 5 entry / samples with some torque at the limit / "
                   "largest torque total variation; verdict")
-            _print_sensor_table(names, profiles, scenarios, studies, all_verdicts)
+            _print_sensor_table(names, profiles, res.studies, res.verdicts)
         print(f"\nverdict rule ({rule_text()})")
-        for p, s_p, vs in zip(profiles, scenarios, all_verdicts):
+        for p, s_p, vs in zip(profiles, res.scenarios, res.verdicts):
             if len(profiles) > 1:
-                print(f"under {_sensor_label(p, s_p)}:")
+                print(f"under {sensor_label(p, s_p)}:")
             for k in names:
                 print(vs[k].line())
     diverged = [(k, study[k]) for k in names if study[k].diverged]

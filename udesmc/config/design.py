@@ -41,6 +41,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ConfigError
+from ..util import ToDict
 from ._reader import Table, _is_number, read_toml
 
 __all__ = ["Structure", "Design", "KINDS", "NOMINALS", "load_designs", "parse_designs", "design_to_toml",
@@ -59,7 +60,7 @@ _OBSERVED = ("pd-ude", "smc-ude")
 
 
 @dataclass(frozen=True)
-class Structure:
+class Structure(ToDict):
     """How a controller is built.
 
     Parameters
@@ -103,7 +104,7 @@ class Structure:
 
 
 @dataclass(frozen=True)
-class Design:
+class Design(ToDict):
     """One controller: its name, kind, structure and gains per joint (tuples of K values).
 
     Gains a kind does not take are None; exactly one of `observer_poles` and `observer_gain` is given
@@ -163,7 +164,7 @@ class Design:
                                      if self.has_estimator else ())
         return {k: getattr(self, k) for k in names}
 
-    def to_dict(self) -> dict:
+    def _dict_fields(self) -> dict:
         """Plain data (JSON-ready).
 
         Returns

@@ -44,6 +44,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ConfigError
+from ..util import ToDict
 from ._reader import Table, file_error, read_toml
 from .robot import RobotParams
 from .scenario import Scenario
@@ -98,7 +99,7 @@ _TOP_KEYS = ("name", "scenario", "robot", "gains", "duration")
 
 
 @dataclass(frozen=True)
-class Distribution:
+class Distribution(ToDict):
     """One distribution: ``kind`` in :data:`DISTRIBUTIONS` and its parameters (NaN where unused).
 
     The parameters are in the unit of the quantity drawn, or dimensionless factors when the
@@ -173,7 +174,7 @@ class Distribution:
 
 
 @dataclass(frozen=True)
-class Dispersion:
+class Dispersion(ToDict):
     """How one quantity is drawn: `distribution`, scope `per` ("link", "arm", "shared"), `relative`.
 
     Parameters
@@ -198,7 +199,7 @@ class Dispersion:
 
 
 @dataclass(frozen=True)
-class Draw:
+class Draw(ToDict):
     """The drawn configuration of one run.
 
     Attributes
@@ -220,7 +221,7 @@ class Draw:
 
 
 @dataclass(frozen=True)
-class Dispersions:
+class Dispersions(ToDict):
     """A validated dispersion file.
 
     Attributes
@@ -354,7 +355,7 @@ class Dispersions:
             raise ConfigError(self.source, "sample_time", sc.sample_time,
                               f"run {r}: longer than the run ({sc.duration:g} s)")
 
-    def to_dict(self) -> dict:
+    def _dict_fields(self) -> dict:
         """Plain-data form (JSON-ready).
 
         Returns

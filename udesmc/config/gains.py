@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+from ..util import ToDict
 from ._reader import Table, read_toml
 
 __all__ = ["SMCUDEGains", "SMCGains", "PDUDEGains", "Gains", "load_gains", "DEFAULT_GAINS_FILE"]
@@ -19,7 +20,7 @@ DEFAULT_GAINS_FILE = "gains.toml"
 
 
 @dataclass(frozen=True)
-class SMCUDEGains:
+class SMCUDEGains(ToDict):
     """Controller 3, SMC + UDE (Table 2).
 
     Parameters
@@ -44,7 +45,7 @@ class SMCUDEGains:
 
 
 @dataclass(frozen=True)
-class SMCGains:
+class SMCGains(ToDict):
     """Controller 1, SMC without UDE (Table 3); it takes the true joint rates (no observer).
 
     Parameters
@@ -63,7 +64,7 @@ class SMCGains:
 
 
 @dataclass(frozen=True)
-class PDUDEGains:
+class PDUDEGains(ToDict):
     """Controller 2, PD + UDE (Table 4).
 
     Parameters
@@ -85,7 +86,7 @@ class PDUDEGains:
 
 
 @dataclass(frozen=True)
-class Gains:
+class Gains(ToDict):
     """The three controllers' gains for `n_joints` joints (Tables 2-4).
 
     Parameters

@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ConfigError
+from ..util import ToDict
 from ._reader import Table, read_toml
 
 __all__ = ["Link", "Arm", "Base", "RobotParams", "load_robot", "check_structure", "DEFAULT_ROBOT_FILE", "MAX_ARMS",
@@ -37,7 +38,7 @@ DEFAULT_ROBOT_FILE = "dual_arm.toml"
 
 
 @dataclass(frozen=True)
-class Link:
+class Link(ToDict):
     """One rigid link of an arm.
 
     Attributes
@@ -59,7 +60,7 @@ class Link:
 
 
 @dataclass(frozen=True)
-class Arm:
+class Arm(ToDict):
     """A serial arm of revolute joints mounted on the base.
 
     Attributes
@@ -78,7 +79,7 @@ class Arm:
 
 
 @dataclass(frozen=True)
-class Base:
+class Base(ToDict):
     """The free-floating base.
 
     Attributes
@@ -94,7 +95,7 @@ class Base:
 
 
 @dataclass(frozen=True)
-class RobotParams:
+class RobotParams(ToDict):
     """Validated parameters of a planar multi-arm free-floating robot.
 
     Attributes
@@ -244,7 +245,7 @@ class RobotParams:
         arms[arm - 1] = dataclasses.replace(a, links=a.links[:-1] + (link,))
         return dataclasses.replace(self, arms=tuple(arms), name=f"{self.name} (payload on arm {arm})")
 
-    def to_dict(self) -> dict:
+    def _dict_fields(self) -> dict:
         """Plain-data form (JSON-ready).
 
         Returns

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..util import ToDict
 from ._reader import Table, read_toml
 
 __all__ = ["PlantSpec", "ActuatorSpec", "PayloadSpec", "SensorSpec", "PerturbationSpec", "ReferenceSpec", "ControllerOptions",
@@ -27,7 +28,7 @@ REFERENCE_SHAPES = ("sin", "one_minus_cos", "zero")
 
 
 @dataclass(frozen=True)
-class PlantSpec:
+class PlantSpec(ToDict):
     """How the true plant differs from the nominal robot file (factors, 1.0 = nominal).
 
     Parameters
@@ -49,7 +50,7 @@ class PlantSpec:
 
 
 @dataclass(frozen=True)
-class ActuatorSpec:
+class ActuatorSpec(ToDict):
     """The joint actuators: saturation, then a constant load torque.
 
     Parameters
@@ -65,7 +66,7 @@ class ActuatorSpec:
 
 
 @dataclass(frozen=True)
-class PayloadSpec:
+class PayloadSpec(ToDict):
     """A payload captured at an end effector: a rigid body the true plant carries and the controllers do not
     know (:meth:`udesmc.config.robot.RobotParams.with_payload`).
 
@@ -88,7 +89,7 @@ class PayloadSpec:
 
 
 @dataclass(frozen=True)
-class SensorSpec:
+class SensorSpec(ToDict):
     """The joint-angle measurement the controllers get (the optional ``[sensors]`` table).
 
     At sample k the controllers see, for each joint, ``Q(theta(t_{k-delay}) + n_k)``: the angle
@@ -138,7 +139,7 @@ class SensorSpec:
 
 
 @dataclass(frozen=True)
-class PerturbationSpec:
+class PerturbationSpec(ToDict):
     """The nonparametric perturbation of Eq. (40): joint acceleration ``amplitude_i * sin(wavenumber * q_i)``.
 
     Parameters
@@ -154,7 +155,7 @@ class PerturbationSpec:
 
 
 @dataclass(frozen=True)
-class ReferenceSpec:
+class ReferenceSpec(ToDict):
     """Joint references: ``A sin(w t)`` or ``A (1 - cos(w t))`` until `stop_time`, then held.
 
     Parameters
@@ -176,7 +177,7 @@ class ReferenceSpec:
 
 
 @dataclass(frozen=True)
-class ControllerOptions:
+class ControllerOptions(ToDict):
     """The controllers' structure as older scenario files gave it in a ``[controller]`` table.
 
     What a controller is now lives in its design file (:class:`udesmc.config.design.Structure`).
@@ -218,7 +219,7 @@ class ControllerOptions:
 
 
 @dataclass(frozen=True)
-class Bounds:
+class Bounds(ToDict):
     """Divergence bounds: a run that leaves them stops and is marked diverged.
 
     Parameters
@@ -237,7 +238,7 @@ class Bounds:
 
 
 @dataclass(frozen=True)
-class Scenario:
+class Scenario(ToDict):
     """One closed-loop study: duration, sampling, the true plant, actuators, perturbation and references.
 
     Parameters

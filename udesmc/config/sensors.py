@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import ConfigError
+from ..util import ToDict
 from ._reader import Table, data_path, file_error, read_toml
 
 __all__ = ["SensorProfile", "load_sensor_profile", "profile_names", "sensor_profiles", "HARDWARE_PROFILE", "EXACT",
@@ -32,7 +33,7 @@ STUDY_PROFILES = ("exact", "encoder-20bit", "encoder-17bit", "encoder-14bit")
 
 
 @dataclass(frozen=True)
-class SensorProfile:
+class SensorProfile(ToDict):
     """One joint-sensor profile: the keys of a scenario's ``[sensors]`` table, robot-independent.
 
     Parameters
@@ -141,7 +142,7 @@ class SensorProfile:
             raise ConfigError(self.source, "delay", self.delay, f"exceeds the scenario's {scenario.n_samples} samples")
         return dataclasses.replace(scenario, sensors=self.spec(scenario.n_joints))
 
-    def to_dict(self) -> dict:
+    def _dict_fields(self) -> dict:
         """Plain data (JSON-ready).
 
         Returns

@@ -32,7 +32,7 @@ import numpy as np
 
 from ..control.estimator import Estimator
 from ..errors import DesignError
-from ..util import PlotResult
+from ..util import PlotResult, ToDict
 from .joint import LoopParameters, controller_system, plant_system
 
 __all__ = ["saturation_loop", "saturation_gain", "inverse_saturation_gain", "harmonic_balance",
@@ -203,7 +203,7 @@ def harmonic_balance(L, limit: float, omega=None) -> list[tuple[float, float]]:
 
 
 @dataclass
-class LimitCyclePrediction:
+class LimitCyclePrediction(ToDict):
     """One predicted limit cycle of a joint's loop.
 
     Attributes
@@ -231,7 +231,7 @@ class LimitCyclePrediction:
     growth_below: float
     growth_above: float
 
-    def to_dict(self) -> dict:
+    def _dict_fields(self) -> dict:
         """Plain-data form.
 
         Returns
@@ -243,7 +243,7 @@ class LimitCyclePrediction:
 
 
 @dataclass
-class JointDescribingFunction:
+class JointDescribingFunction(ToDict):
     """The describing-function analysis of one joint's loop (see :func:`describing_function`).
 
     Attributes
@@ -308,7 +308,7 @@ class JointDescribingFunction:
         st = [p for p in self.predictions if p.stable]
         return max(st, key=lambda p: p.amplitude) if st else None
 
-    def to_dict(self) -> dict:
+    def _dict_fields(self) -> dict:
         """Plain-data form, without the curves.
 
         Returns

@@ -28,7 +28,7 @@ from ..control._checks import check_nonnegative, check_open_lhp, positive_scalar
 from ..control._spectra import poly_from_roots, spectrum_match
 from ..control.observer import observer_gain, plant_matrices
 from ..errors import DesignError
-from ..util import PlotResult
+from ..util import PlotResult, ToDict
 from ._threads import small_matrix_work
 from .error_system import printed_matrix, quadratic_roots
 from .loop import compose, realisation
@@ -97,7 +97,7 @@ def _as_poles(poles, n: int, name: str) -> np.ndarray:
 
 
 @dataclass
-class JointDesign:
+class JointDesign(ToDict):
     """Gains of one joint and the spectra they give.
 
     Attributes
@@ -150,7 +150,7 @@ class JointDesign:
     def margin(self) -> float:
         return float(-np.max(self.implemented_linearised.real))
 
-    def to_dict(self) -> dict:
+    def _dict_fields(self) -> dict:
         """Plain-data form: every attribute, ``k_max`` and ``margin`` included.
 
         Returns
@@ -259,7 +259,7 @@ def design_joint(observer_poles, lam: float, tf: float, eta0: float = 0.1, D: fl
 
 
 @dataclass
-class EstimatorDesign:
+class EstimatorDesign(ToDict):
     """Observer gain and t_f placing the observer + UDE as implemented, see :func:`design_estimator`.
 
     Attributes
@@ -288,7 +288,7 @@ class EstimatorDesign:
     implemented_linearised: np.ndarray
     joint: JointDesign
 
-    def to_dict(self) -> dict:
+    def _dict_fields(self) -> dict:
         """Plain-data form.
 
         Returns
@@ -410,7 +410,7 @@ def design_estimator(estimator_poles, lam: float, eta0: float = 0.1, D: float = 
 
 
 @dataclass
-class DesignBatch:
+class DesignBatch(ToDict):
     """Many candidate designs evaluated at once (arrays with the candidates' shape).
 
     Attributes

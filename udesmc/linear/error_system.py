@@ -34,7 +34,7 @@ from dataclasses import replace
 
 from ..control._spectra import EPS, charpoly, poly_from_roots, spectrum_match
 from ..errors import DesignError
-from ..util import PlotResult
+from ..util import PlotResult, ToDict
 from ._threads import small_matrix_work
 from .joint import LoopParameters
 from .loop import implemented_loop
@@ -291,7 +291,7 @@ def classify_stability(eigs, tol: float) -> str:
 
 
 @dataclass
-class JointVerification:
+class JointVerification(ToDict):
     """Eq. (39) checked for one joint (see :func:`verify_eq39` for how).
 
     Eigenvalues are in 1/s, complex arrays of shape (5,).
@@ -363,7 +363,7 @@ class JointVerification:
     implemented_stability: str
     verdict: str
 
-    def to_dict(self) -> dict:
+    def _dict_fields(self) -> dict:
         """Plain-data form.
 
         Returns
@@ -379,7 +379,7 @@ class JointVerification:
 
 
 @dataclass
-class Eq39Verification:
+class Eq39Verification(ToDict):
     """Result of :func:`verify_eq39`: one :class:`JointVerification` per joint.
 
     ``ok`` is True when the eigenvalue identity of Eq. (39) holds numerically for every
@@ -401,7 +401,7 @@ class Eq39Verification:
     def ok(self) -> bool:
         return all(j.ok for j in self.joints)
 
-    def to_dict(self) -> dict:
+    def _dict_fields(self) -> dict:
         """Plain-data form.
 
         Returns

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..control._checks import positive_scalar
-from ..util import PlotResult
+from ..util import PlotResult, ToDict
 
 __all__ = ["ude_filter", "estimation_error_filter", "implemented_filter", "FilterResponse", "filter_response",
            "bandwidth"]
@@ -140,7 +140,7 @@ def bandwidth(num, den, w_max: float = 1e6) -> float:
 
 
 @dataclass
-class FilterResponse:
+class FilterResponse(ToDict):
     """Frequency responses of G_f and 1 - G_f (and, given the observer gain, of G_impl and 1 - G_impl).
 
     Attributes
@@ -172,7 +172,7 @@ class FilterResponse:
     attenuation: dict
     title: str = ""
 
-    def to_dict(self) -> dict:
+    def _dict_fields(self) -> dict:
         """Plain-data form (JSON-ready), without the response arrays.
 
         Returns

@@ -23,12 +23,13 @@ import numpy as np
 from ..control import SMCUDE, PDUDE, Controller
 from ..control.observer import plant_matrices
 from ..errors import DesignError
+from ..util import ToDict
 
 __all__ = ["LoopParameters", "plant_system", "controller_system", "equivalent_ude"]
 
 
 @dataclass(frozen=True)
-class LoopParameters:
+class LoopParameters(ToDict):
     """Linear-loop parameters of K joints (arrays of shape (K,)).
 
     Attributes

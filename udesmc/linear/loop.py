@@ -42,6 +42,7 @@ from ..control.estimator import OUTPUT_NAMES, STATE_NAMES, discretise_matrices, 
 from ..control.observer import plant_matrices
 from ..control._checks import HOLDS
 from ..errors import DesignError
+from ..util import ToDict
 from ._threads import small_matrix_work
 from .joint import LoopParameters
 
@@ -53,7 +54,7 @@ REFERENCE_INPUTS = ("ref_pos", "ref_vel", "ref_acc")
 
 
 @dataclass(frozen=True)
-class Realisation:
+class Realisation(ToDict):
     """The linear parts of K joints' controller blocks, read once (arrays per joint).
 
     Made by :func:`realisation`, composed into a loop by :func:`compose`. A joint has n = 2 + m
@@ -285,7 +286,7 @@ def _parts(real: Realisation, sample_time, hold: str):
 
 
 @dataclass(frozen=True)
-class ImplementedLoop:
+class ImplementedLoop(ToDict):
     """The linear loop as implemented, from :func:`implemented_loop`.
 
     Attributes

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import DesignError
+from ..util import ToDict
 from .loop import _parts, realisation
 
 __all__ = ["NoiseAmplification", "noise_amplification", "noise_system", "quantisation_sigma", "FLAG_FRACTION",
@@ -126,7 +127,7 @@ def noise_system(controller, input_matrix, sample_time: float, hold: str = "zoh"
 
 
 @dataclass(frozen=True)
-class NoiseAmplification:
+class NoiseAmplification(ToDict):
     """How a design's loop passes joint-angle measurement errors to the commanded torque.
 
     Attributes
@@ -181,7 +182,7 @@ class NoiseAmplification:
         """Per joint, the peak torque one encoder count commands: peak gain times q = sigma sqrt(12) (N m)."""
         return self.peak_gain * self.sigma * math.sqrt(12.0)
 
-    def to_dict(self) -> dict:
+    def _dict_fields(self) -> dict:
         """Plain data (JSON-ready).
 
         Returns

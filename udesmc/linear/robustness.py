@@ -38,7 +38,7 @@ import numpy as np
 from ..control._checks import positive_scalar
 from ..control._spectra import charpoly
 from ..errors import DesignError
-from ..util import PlotResult
+from ..util import PlotResult, ToDict
 from ._threads import single_blas_thread, small_matrix_work
 from .joint import LoopParameters
 from .loop import Realisation, compose, gain_modes, realisation
@@ -207,7 +207,7 @@ def _polyval(c, w):
 
 
 @dataclass
-class MismatchSweep:
+class MismatchSweep(ToDict):
     """Closed-loop eigenvalues of each joint against r = b_true / b_nominal.
 
     Attributes
@@ -239,7 +239,7 @@ class MismatchSweep:
     r_range_sampled: np.ndarray | None = None
     marks: dict = field(default_factory=dict)
 
-    def to_dict(self) -> dict:
+    def _dict_fields(self) -> dict:
         """Plain-data form, without the swept arrays.
 
         Returns
@@ -433,7 +433,7 @@ def mismatch_sweep(params: LoopParameters, r=None, sample_time: float | None = N
 
 
 @dataclass
-class InputGainSpread:
+class InputGainSpread(ToDict):
     """r_i(t) = (H*(q(t))^-1)_ii / b_i along the reference for one choice of nominal b.
 
     Attributes
@@ -463,7 +463,7 @@ class InputGainSpread:
     def r_max(self) -> np.ndarray:
         return self.r.max(axis=0)
 
-    def to_dict(self) -> dict:
+    def _dict_fields(self) -> dict:
         """Plain-data form, without the time series.
 
         Returns
@@ -504,7 +504,7 @@ def input_gain_spread(true_robot, b, joint_angles, time=None, method: str = "") 
 
 
 @dataclass
-class CoupledLoop:
+class CoupledLoop(ToDict):
     """Eigenvalues of the coupled K-joint loop at configurations along the reference.
 
     Parameters
@@ -542,7 +542,7 @@ class CoupledLoop:
     def stable(self) -> bool:
         return self.worst < 0
 
-    def to_dict(self) -> dict:
+    def _dict_fields(self) -> dict:
         """Plain-data form.
 
         Returns

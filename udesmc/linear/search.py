@@ -14,6 +14,7 @@ import numpy as np
 from ..errors import DesignError
 from ._threads import small_matrix_work
 from ..control._spectra import poly_from_roots
+from ..util import ToDict
 from .design import evaluate_designs
 from .error_system import quadratic_roots
 from .joint import LoopParameters
@@ -24,7 +25,7 @@ __all__ = ["ProposedDesign", "propose_design", "DEFAULT_GRID", "COUPLED_GRID"]
 
 
 @dataclass
-class ProposedDesign:
+class ProposedDesign(ToDict):
     """A nominal model and SMC + UDE gains found by :func:`propose_design`, with the checks they passed.
 
     Attributes
@@ -148,7 +149,7 @@ class ProposedDesign:
         return (f"{self.nominal} H0, lam {self.lam[0]:g}, eta0 {self.eta0[0]:g}, estimator poles "
                 + ", ".join(f"{p.real:.4g}" for p in self.estimator_poles) + f", {self.hold.upper()}")
 
-    def to_dict(self) -> dict:
+    def _dict_fields(self) -> dict:
         """Plain-data form.
 
         Returns

@@ -20,6 +20,7 @@ import numpy as np
 
 from ..config.scenario import ReferenceSpec
 from ..errors import ConfigError
+from ..util import ToDict
 
 __all__ = ["NominalModel", "nominal_model", "joint_trajectory_configurations", "METHODS"]
 
@@ -27,7 +28,7 @@ METHODS = ("paper", "free_floating", "coupled")
 
 
 @dataclass(frozen=True)
-class NominalModel:
+class NominalModel(ToDict):
     """H0 (kg m^2) and b = 1/H0 (1/(kg m^2)) per joint, Eq. (9)-(10), and how they were obtained.
 
     Attributes

@@ -7,13 +7,14 @@ from pathlib import Path
 
 import numpy as np
 
+from ..util import ToDict
 from .nominal import nominal_model
 
 __all__ = ["ModelSummary", "summarize"]
 
 
 @dataclass(frozen=True)
-class ModelSummary:
+class ModelSummary(ToDict):
     """H and H* at the zero pose and b_ii both ways (Eq. 2, 9-10).
 
     Attributes
@@ -44,7 +45,7 @@ class ModelSummary:
     nominal: dict
     b_ratio: np.ndarray
 
-    def to_dict(self) -> dict:
+    def _dict_fields(self) -> dict:
         """Plain-data form (arrays as they are; :func:`udesmc.util.to_jsonable` makes it JSON).
 
         Returns

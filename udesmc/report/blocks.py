@@ -4,7 +4,7 @@ predicted by the describing function against the nonlinear runs.
 Computed first (:func:`compute`: the loop of one of the report's designs, the limit-cycle study of its
 designs with a UDE, the verdicts as :class:`~udesmc.studies.report_data.LimitCycleFindings`), then
 rendered (:func:`render`, formatting only). The block diagram is drawn from the interconnection's own
-systems and connection map (:func:`udesmc.blocks.plot_diagram`), the connection table read from it
+systems and connection map (:func:`udesmc.blocks.diagram_plot`), the connection table read from it
 (:func:`udesmc.blocks.connection_rows`); every number of the limit-cycle part comes from
 :func:`udesmc.studies.limit_cycle.limit_cycle_study`.
 
@@ -21,9 +21,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..util import ToDict
 from .writer import Section, figure_ref
 
-__all__ = ["build", "compute", "render", "cached_limit_cycle_study", "BlocksResult"]
+__all__ = ["build", "compute", "render", "cached_limit_cycle_study", "BlocksResult", "block_rows"]
 
 NAME = "blocks"
 KIND = {"smc": "SMC", "pd-ude": "PD + UDE", "smc-ude": "SMC + UDE"}
@@ -65,7 +66,7 @@ def cached_limit_cycle_study(setup, designs, folder=None, settle: float = 1.0):
 
 
 @dataclass
-class BlocksResult:
+class BlocksResult(ToDict):
     """What :func:`compute` gives :func:`render`.
 
     Attributes
@@ -85,6 +86,30 @@ class BlocksResult:
     study: object
     findings: object
     scenario_source: str
+
+    def _dict_fields(self) -> dict:
+        """The fields; the loop as its blocks (:func:`block_rows`)."""
+        return {"loop": None if self.loop is None else self.loop.name, "blocks": block_rows(self.loop),
+                "rows": self.rows, "study": self.study, "findings": self.findings,
+                "scenario_source": self.scenario_source}
+
+
+def block_rows(loop) -> list[dict]:
+    """The blocks of a diagram: name, states, inputs, outputs and kind (python-control class) of each.
+
+    Parameters
+    ----------
+    loop : control.InterconnectedSystem or None
+
+    Returns
+    -------
+    list of dict
+        One per subsystem, in the diagram's order; empty without a loop.
+    """
+    if loop is None:
+        return []
+    return [{"name": s.name, "states": s.nstates, "inputs": s.ninputs, "outputs": s.noutputs,
+             "kind": type(s).__name__} for s in loop.syslist]
 
 
 def compute(ctx, progress=None) -> BlocksResult:
@@ -232,14 +257,14 @@ def render(ctx, res: BlocksResult) -> Section:
     -------
     Section
     """
-    from ..blocks import plot_diagram
+    from ..blocks import diagram_plot
 
     kinds = _kinds(ctx)
     f, study = res.findings, res.study
     opts = ctx.command_options + "".join(f" --design {p}" for p in ctx.design_paths)
     md, figures = _loop_part(res, kinds, opts), {}
     if res.loop is not None:
-        figures["diagram"] = plot_diagram(res.loop, title=f"{res.loop.name}: the paper's Figure 2 as python-control "
+        figures["diagram"] = diagram_plot(res.loop, title=f"{res.loop.name}: the paper's Figure 2 as python-control "
                                                           f"blocks ({f.loop_design}; {res.loop.nstates} states)").figure
     md += _cycle_part(res, kinds, ctx.scenario)
     ex = study.example()
@@ -247,9 +272,7 @@ def render(ctx, res: BlocksResult) -> Section:
         figures["describing_function"] = study.plot(*ex).figure
     lc = study.to_dict()
     data = {"scenario": res.scenario_source, "findings": f.to_dict(),
-            "blocks": [] if res.loop is None else
-            [{"name": s.name, "states": s.nstates, "inputs": s.ninputs, "outputs": s.noutputs,
-              "kind": type(s).__name__} for s in res.loop.syslist],
+            "blocks": block_rows(res.loop),
             "connections": [r.to_dict() for r in res.rows], "limit_cycles": lc,
             "example": None if ex is None else {"design": ex[0], "joint": ex[1]}}
     return Section(name=NAME, title="The loop as python-control blocks; limit cycles by the describing function",

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..util import ToDict
 from .writer import Section, figure_ref
 
 __all__ = ["build", "compute", "render", "CampaignResult", "SHIPPED", "campaign_mismatch", "shipped_pack"]
@@ -35,7 +36,7 @@ _CODE = (("udesmc.studies", ("campaign.py",)), ("udesmc.config", ("dispersions.p
 
 
 @dataclass
-class CampaignResult:
+class CampaignResult(ToDict):
     """What :func:`compute` gives :func:`render`.
 
     Attributes

@@ -23,6 +23,7 @@ import numpy as np
 
 from ..studies.report_data import REPRODUCED_RTOL, SETTLED_PERCENT
 from ..studies.shaping import OFFSET_RTOL
+from ..util import ToDict
 from .format import ACHIEVABLE_TEXT, LOWER_BOUND_TEXT, PHASE_TEXT, bound_conditions, num, table, within
 from .writer import Section, figure_ref
 
@@ -47,7 +48,7 @@ VALIDATION_PLANTS = 50
 
 
 @dataclass
-class TunedRuns:
+class TunedRuns(ToDict):
     """What the section simulates and linearises of the tuned design (:func:`tuned_runs`).
 
     Attributes
@@ -81,7 +82,7 @@ class TunedRuns:
 
 
 @dataclass
-class DesignResult:
+class DesignResult(ToDict):
     """What :func:`compute` gives :func:`render`.
 
     Attributes
@@ -97,6 +98,11 @@ class DesignResult:
     findings: object
     tuned: object
     files: dict
+
+    def _dict_fields(self) -> dict:
+        """The fields; each copied file as its text (design files and records are UTF-8)."""
+        return {"findings": self.findings, "tuned": self.tuned,
+                "files": {k: v.decode("utf-8") for k, v in self.files.items()}}
 
 
 def tuned_runs(setup, tuned, folder=None) -> tuple[TunedRuns, bool]:

@@ -231,7 +231,7 @@ def render(ctx, study, findings) -> Section:
     f = findings
     g = next(d for d in ctx.designs if d.name == study.design)
     figs = {"pole_maps": study.eq39.plot().figure, "bode": study.filters.plot().figure,
-            "mismatch": study.sweep.plot().figure, "coupled": study.plot_coupled().figure}
+            "mismatch": study.sweep.plot().figure, "coupled": study.plot("coupled").figure}
     md = [f"The design `{g.name}` ({g.kind}) on the decoupled model "
           "theta'' = b tau + d of Eq. (26)-(28), built from the same controller blocks the simulation runs.", ""]
     md += _eq39(f, study) + _spectrum(f, g) + _implemented(f, study, g) + _filters(f)

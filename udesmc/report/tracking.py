@@ -13,6 +13,7 @@ import numpy as np
 
 from ..model.summary import display_source
 from ..studies.report_data import MOMENTUM_TOLERANCE, beyond_tolerance
+from ..util import ToDict
 from .format import (ACHIEVABLE_TEXT, LOWER_BOUND_TEXT, PHASE_TEXT, bound_conditions, num, per_joint, table,
                      with_options)
 from .writer import Section, figure_ref
@@ -32,7 +33,7 @@ def _label(f, name: str) -> str:
 
 
 @dataclass
-class TrackingRuns:
+class TrackingRuns(ToDict):
     """The runs behind the section (for its figures and detail tables); the verdicts are in `findings`.
 
     Made by :func:`compute`; "the designs" are the configuration's (``ctx.designs``), each run with its
@@ -603,12 +604,12 @@ def render(ctx, runs: TrackingRuns) -> Section:
                "fig6_estimate": study.plot("estimate", controller=observed).figure,
                "fig7_rates": study.plot("rates", controller=observed).figure,
                "r_against_stable_range": _ratio_figure(runs),
-               "decoupled_errors": runs.decoupled.plot_errors("Tracking errors, printed gains on their own decoupled "
-                                                              "model (r = 1)").figure}
+               "decoupled_errors": runs.decoupled.plot("errors", title="Tracking errors, printed gains on their "
+                                                       "own decoupled model (r = 1)").figure}
     if f.best_design is not None:
         best = next(s for s in runs.sounds.values() if _name(s) == f.best_design)
-        figures["sound_design_errors"] = best.study.plot_errors(f"Tracking errors of {f.best_design} "
-                                                                "(NOT the paper's gains or model)").figure
+        figures["sound_design_errors"] = best.study.plot("errors", title=f"Tracking errors of {f.best_design} "
+                                                                     "(NOT the paper's gains or model)").figure
     md = ["The configuration's designs (" + ", ".join(f"`{n}`" for n in study.names) + ") on the full nonlinear "
           "free-floating model, each with its own structure. Sensor assumption: every run of this section measures "
           "the joint angles exactly (the paper's assumption), except the hardware-profile column of the designs "

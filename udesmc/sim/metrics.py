@@ -10,6 +10,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..util import ToDict
+
 __all__ = ["TrackingMetrics", "ratio_percent", "rms", "total_variation", "saturation_fraction",
            "decay_rate", "tracking_metrics"]
 
@@ -162,7 +164,7 @@ def decay_rate(t, rate, *, floor: float = 1e-9):
 
 
 @dataclass(frozen=True)
-class TrackingMetrics:
+class TrackingMetrics(ToDict):
     """Measures of one run, per joint unless stated.
 
     Attributes
@@ -194,7 +196,7 @@ class TrackingMetrics:
     base_attitude_final: float
     momentum_drift: np.ndarray
 
-    def to_dict(self) -> dict:
+    def _dict_fields(self) -> dict:
         """Plain-data form: the fields, arrays as lists.
 
         Returns

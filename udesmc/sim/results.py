@@ -2,18 +2,24 @@
 
 :class:`TrackingResult` holds one controller's run (states at the sample
 instants, torques, estimates); :class:`Study` holds several controllers run on
-the same scenario. Their ``.plot*()`` methods return a :class:`udesmc.util.PlotResult`
+the same scenario. Their ``.plot(figure)`` returns a :class:`udesmc.util.PlotResult`
 (figure, axes, lines), the equivalents of the paper's Figures 4-7; nothing is drawn while computing.
+
+One naming rule for plots, python-control's: a result draws itself with ``.plot()`` (which figure, a keyword:
+``study.plot("errors")``), a function that draws something else is ``<thing>_plot`` (like ``control.bode_plot``);
+the older ``plot_<figure>()`` methods remain as deprecated aliases.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from functools import cached_property
+
+import warnings
 
 import numpy as np
 
-from ..util import PlotResult
+from ..util import PlotResult, ToDict
 from .metrics import TrackingMetrics, decay_rate, tracking_metrics
 
 __all__ = ["TrackingResult", "Study", "CONTROLLER_LABELS", "joint_colors", "envelope"]
@@ -23,6 +29,10 @@ CONTROLLER_LABELS = {"smc": "1. SMC", "pd-ude": "2. PD + UDE", "smc-ude": "3. SM
 
 def _label(name: str) -> str:
     return CONTROLLER_LABELS.get(name, name)
+
+
+def _deprecated(old: str, new: str) -> None:
+    warnings.warn(f"{old}() is deprecated; use {new}", DeprecationWarning, stacklevel=3)
 
 
 def joint_colors(K: int) -> list:
@@ -118,7 +128,7 @@ def _joint_grid(K: int, title: str):
 
 
 @dataclass
-class TrackingResult:
+class TrackingResult(ToDict):
     """One controller's closed-loop run on the true plant, sampled at T_s.
 
     Attributes
@@ -159,6 +169,11 @@ class TrackingResult:
     wall_s: float = 0.0
     diverged: str | None = None
     options: dict = field(default_factory=dict)
+
+    def _dict_fields(self) -> dict:
+        """The fields (the set-up with its robots as their parameters) and ``metrics``, the run's Table 5 and
+        other measures (:class:`~udesmc.sim.metrics.TrackingMetrics`)."""
+        return {**{f.name: getattr(self, f.name) for f in fields(self)}, "metrics": self.metrics}
 
     # -- views --------------------------------------------------------------------------
     @property
@@ -297,16 +312,35 @@ class TrackingResult:
                                    title=f"{_label(self.controller)} on {self.setup.scenario.name}")
 
     # -- figures ------------------------------------------------------------------------
-    def plot(self):
-        """Tracking errors of this run (rad) per joint.
+    def plot(self, figure: str = "errors"):
+        """One figure of this run: "errors" (its tracking errors, rad, as Figure 5), "estimate" (Figure 6: the UDE
+        estimate against the true d of Eq. 8, rad/s^2) or "rates" (Figure 7: observed against true rates, rad/s).
+
+        Without a UDE (the SMC baseline) "estimate" draws the true d only, without an observer "rates" the true
+        rates only. Long runs are drawn as envelopes (see :func:`envelope`) so a limit cycle stays readable.
+
+        Parameters
+        ----------
+        figure : {"errors", "estimate", "rates"}
 
         Returns
         -------
         udesmc.util.PlotResult
             One axis per joint, in joint order (the spare panel of an odd joint count is hidden
             and not listed), time t (s) on the x axes.
+
+        Raises
+        ------
+        ValueError
+            If `figure` is none of the three.
         """
-        return Study({self.controller: self}, self.setup).plot_errors()
+        if figure == "errors":
+            return Study({self.controller: self}, self.setup).plot("errors")
+        if figure == "estimate":
+            return self._plot_estimate()
+        if figure == "rates":
+            return self._plot_rates()
+        raise ValueError(f"figure = {figure!r}: must be one of 'errors', 'estimate', 'rates'")
 
     @property
     def has_ude(self) -> bool:
@@ -320,17 +354,27 @@ class TrackingResult:
         return bool(np.any(self.rate_hat != self.theta_dot[:n]))
 
     def plot_estimate(self):
-        """Figure 6 equivalent: the UDE estimate d_hat against the true d of Eq. (8) (rad/s^2).
-
-        Without a UDE (the SMC baseline) only the true d is drawn. Long runs are drawn as envelopes
-        (see :func:`envelope`) so a limit cycle stays readable.
+        """Deprecated: ``plot("estimate")``.
 
         Returns
         -------
         udesmc.util.PlotResult
-            One axis per joint, in joint order (the spare panel of an odd joint count is hidden
-            and not listed), time t (s) on the x axes.
         """
+        _deprecated("TrackingResult.plot_estimate", 'plot("estimate")')
+        return self.plot("estimate")
+
+    def plot_rates(self):
+        """Deprecated: ``plot("rates")``.
+
+        Returns
+        -------
+        udesmc.util.PlotResult
+        """
+        _deprecated("TrackingResult.plot_rates", 'plot("rates")')
+        return self.plot("rates")
+
+    def _plot_estimate(self):
+        """Figure 6 equivalent: the UDE estimate d_hat against the true d of Eq. (8) (rad/s^2)."""
         title = (f"UDE estimate against the true composite uncertainty, {_label(self.controller)}" if self.has_ude
                  else f"True composite uncertainty d (Eq. 8), {_label(self.controller)} (no UDE)")
         fig, axes = _joint_grid(self.n_joints, title)
@@ -345,15 +389,8 @@ class TrackingResult:
         _legend_above(fig, axes)
         return PlotResult(fig, axes)
 
-    def plot_rates(self):
-        """Figure 7 equivalent: observed against true joint rates (rad/s); the true rates only without an observer.
-
-        Returns
-        -------
-        udesmc.util.PlotResult
-            One axis per joint, in joint order (the spare panel of an odd joint count is hidden
-            and not listed), time t (s) on the x axes.
-        """
+    def _plot_rates(self):
+        """Figure 7 equivalent: observed against true joint rates (rad/s); the true rates only without an observer."""
         title = (f"Observed against true joint rates, {_label(self.controller)}" if self.has_observer
                  else f"Joint rates, {_label(self.controller)} (no observer: true rates used)")
         fig, axes = _joint_grid(self.n_joints, title)
@@ -369,7 +406,7 @@ class TrackingResult:
 
 
 @dataclass
-class Study:
+class Study(ToDict):
     """Several controllers run on the same scenario: ``results[name] -> TrackingResult``.
 
     Parameters
@@ -427,14 +464,31 @@ class Study:
 
     # -- figures (Figures 4-7) ----------------------------------------------------------
     def plot_references(self):
-        """Figure 4 equivalent: the joint references theta_d (rad).
+        """Deprecated: ``plot("references")``.
 
         Returns
         -------
         udesmc.util.PlotResult
-            One axis per joint, in joint order (the spare panel of an odd joint count is hidden
-            and not listed), time t (s) on the x axes.
         """
+        _deprecated("Study.plot_references", 'plot("references")')
+        return self.plot("references")
+
+    def plot_errors(self, title: str = "Tracking errors"):
+        """Deprecated: ``plot("errors", title=title)``.
+
+        Parameters
+        ----------
+        title : str
+
+        Returns
+        -------
+        udesmc.util.PlotResult
+        """
+        _deprecated("Study.plot_errors", 'plot("errors", title=...)')
+        return self.plot("errors", title=title)
+
+    def _plot_references(self):
+        """Figure 4 equivalent: the joint references theta_d (rad)."""
         t = self.setup.times
         pos = self.setup.reference(t)[0]
         fig, axes = _joint_grid(pos.shape[1], "Joint references")
@@ -444,20 +498,8 @@ class Study:
             ax.set_ylabel(f"theta_d{i + 1} (rad)")
         return PlotResult(fig, axes)
 
-    def plot_errors(self, title: str = "Tracking errors"):
-        """Figure 5 equivalent: tracking errors e = theta - theta_d of every controller (rad).
-
-        Parameters
-        ----------
-        title : str
-            The figure's title.
-
-        Returns
-        -------
-        udesmc.util.PlotResult
-            One axis per joint, in joint order (the spare panel of an odd joint count is hidden
-            and not listed), time t (s) on the x axes.
-        """
+    def _plot_errors(self, title: str):
+        """Figure 5 equivalent: tracking errors e = theta - theta_d of every controller (rad)."""
         first = next(iter(self.results.values()))
         fig, axes = _joint_grid(first.n_joints, title)
         for c, (name, r) in enumerate(self.results.items()):
@@ -468,15 +510,18 @@ class Study:
         _legend_above(fig, axes)
         return PlotResult(fig, axes)
 
-    def plot(self, figure: str = "errors", controller: str = "smc-ude"):
-        """One of the paper's figures: "references" (4), "errors" (5), "estimate" (6), "rates" (7).
+    def plot(self, figure: str = "errors", controller: str = "smc-ude", title: str | None = None):
+        """One of the paper's figures: "references" (4, the joint references theta_d, rad), "errors" (5, the
+        tracking errors e = theta - theta_d of every controller, rad), "estimate" (6), "rates" (7) of one run.
 
         Parameters
         ----------
         figure : str
             ``"references"``, ``"errors"``, ``"estimate"`` or ``"rates"``.
         controller : str
-            The run whose estimate or rates are drawn (Figures 6-7).
+            The run whose estimate or rates are drawn (Figures 6-7; :meth:`TrackingResult.plot`).
+        title : str, optional
+            The title of the "errors" figure (default "Tracking errors").
 
         Returns
         -------
@@ -492,12 +537,11 @@ class Study:
             If `figure` is none of the four.
         """
         if figure == "references":
-            return self.plot_references()
+            return self._plot_references()
         if figure == "errors":
-            return self.plot_errors()
+            return self._plot_errors("Tracking errors" if title is None else title)
         if figure in ("estimate", "rates"):
             if controller not in self.results:
                 raise KeyError(f"controller {controller!r} not in this study ({', '.join(self.results)})")
-            r = self.results[controller]
-            return r.plot_estimate() if figure == "estimate" else r.plot_rates()
+            return self.results[controller].plot(figure)
         raise ValueError(f"figure = {figure!r}: must be one of 'references', 'errors', 'estimate', 'rates'")

@@ -17,6 +17,7 @@ import numpy as np
 from ..config.scenario import Scenario
 from ..errors import ConfigError
 from ..config.reference import reference
+from ..util import ToDict
 
 __all__ = ["ScenarioSetup", "prepare", "true_plant", "scaled_params", "with_payload"]
 
@@ -95,7 +96,7 @@ def true_plant(robot, scenario: Scenario):
 
 
 @dataclass(frozen=True)
-class ScenarioSetup:
+class ScenarioSetup(ToDict):
     """Everything a closed-loop run of one scenario needs.
 
     Attributes
@@ -123,6 +124,12 @@ class ScenarioSetup:
     saturation: float
     load_torque: np.ndarray
     perturbation: tuple | None
+
+    def _dict_fields(self) -> dict:
+        """The fields; each robot as its parameters (:class:`~udesmc.config.robot.RobotParams`)."""
+        return {"scenario": self.scenario, "robot": self.robot.params, "true_robot": self.true_robot.params,
+                "nominal": self.nominal, "saturation": self.saturation, "load_torque": self.load_torque,
+                "perturbation": self.perturbation}
 
     @property
     def b(self) -> np.ndarray:

@@ -30,6 +30,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..util import ToDict
+
 __all__ = ["Verdict", "judge", "judge_measures", "verdict_measures", "reference_torque", "reference_states",
            "at_limit", "reference_at", "REFERENCE_STRIDE", "ROW_MEASURES", "GROWTH_LIMIT", "CYCLE_SHARE", "CYCLE_TENTHS", "AT_LIMIT_SHARE", "TV_RATIO", "TV_FLOOR", "THRESHOLDS",
            "rule_text"]
@@ -228,7 +230,7 @@ def verdict_measures(result, reference=None) -> dict:
 
 
 @dataclass(frozen=True)
-class Verdict:
+class Verdict(ToDict):
     """What one run did, by the module's rule (its thresholds in :data:`THRESHOLDS`).
 
     Parameters
@@ -289,7 +291,7 @@ class Verdict:
                      f"{m['tv_ratio']:.3g} x the reference torque's")
         return head + f" (wall {self.wall_s:.3g} s)"
 
-    def to_dict(self) -> dict:
+    def _dict_fields(self) -> dict:
         """Plain data (JSON-ready): the fields, ``status``, ``passes`` and the thresholds.
 
         Returns

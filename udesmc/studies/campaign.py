@@ -38,7 +38,6 @@ j ``ratio_percent_j`` (Table 5, %), ``rms_j`` (rad), ``saturation_fraction_j``, 
 from __future__ import annotations
 
 import contextlib
-import dataclasses
 import hashlib
 import json
 import math
@@ -47,7 +46,7 @@ import re
 import time
 import tomllib
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -59,7 +58,7 @@ from ..config.gains import DEFAULT_GAINS_FILE, parse_gains
 from ..config.robot import DEFAULT_ROBOT_FILE, parse_robot
 from ..config.scenario import DEFAULT_SCENARIO_FILE, parse_scenario
 from ..errors import ConfigError
-from ..util import PlotResult, atomic_write_bytes, atomic_write_text, others_can_write, readable_scale
+from ..util import PlotResult, ToDict, atomic_write_bytes, atomic_write_text, others_can_write, readable_scale
 
 __all__ = ["CampaignSpec", "CampaignStore", "CampaignStoreWarning", "CampaignPack", "open_campaign", "pack", "verify", "CampaignCheck", "campaign_config", "CampaignRun", "CampaignSummary", "DesignSummary", "run_campaign",
            "evaluate_chunk", "build_designs", "local_cluster", "dask_client", "rerun", "summary", "read_rows", "run_row", "code_version",
@@ -110,7 +109,7 @@ def _file_text(path, default: str) -> tuple[str, str]:
 
 
 @dataclass(frozen=True)
-class CampaignSpec:
+class CampaignSpec(ToDict):
     """Everything that determines a campaign's rows.
 
     Attributes
@@ -236,18 +235,6 @@ class CampaignSpec:
         d.pop("sources")
         d.pop("runs")
         return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
-
-    def to_dict(self) -> dict:
-        """Plain-data form, what ``campaign.json`` holds.
-
-        Returns
-        -------
-        dict
-            ``{field name: value}`` (JSON-ready; `designs` as a list); :meth:`from_dict` reads it back.
-        """
-        d = dataclasses.asdict(self)
-        d["designs"] = list(self.designs)
-        return d
 
     @classmethod
     def from_dict(cls, d: dict, source: str = "<memory>") -> "CampaignSpec":
@@ -471,7 +458,7 @@ class _Context:
         from ..sim.scenario import with_payload
 
         s = prepare(draw.scenario, self.robot, nominal=self.setup.nominal)
-        return dataclasses.replace(s, true_robot=self.robot.with_params(with_payload(draw.params, draw.scenario)))
+        return replace(s, true_robot=self.robot.with_params(with_payload(draw.params, draw.scenario)))
 
     def designs(self, setup) -> dict:
         key = (setup.sample_time, setup.saturation if self._per_limit else None)
@@ -1231,7 +1218,7 @@ def pack(store, path) -> Path:
 
 # -- running ------------------------------------------------------------------------------------
 @dataclass(frozen=True)
-class CampaignRun:
+class CampaignRun(ToDict):
     """What one call of :func:`run_campaign` did.
 
     Attributes
@@ -1269,18 +1256,6 @@ class CampaignRun:
     workers: int
     compute_s: float
     compute_cpu_s: float = 0.0
-
-    def to_dict(self) -> dict:
-        """Plain-data form (JSON-ready).
-
-        Returns
-        -------
-        dict
-            ``{field name: value}``, `designs` as a list (units in the names: s).
-        """
-        d = dataclasses.asdict(self)
-        d["designs"] = list(self.designs)
-        return d
 
 
 def _plan(done: np.ndarray, chunk_size: int) -> list[tuple[int, int]]:
@@ -1563,7 +1538,7 @@ VERIFY_TOLERANCE = 1e-6
 
 
 @dataclass(frozen=True)
-class CampaignCheck:
+class CampaignCheck(ToDict):
     """What :func:`verify` found: stored rows against the same runs computed again by this code.
 
     Attributes
@@ -1591,17 +1566,6 @@ class CampaignCheck:
     worst: dict
     tolerance: float
     agrees: bool
-
-    def to_dict(self) -> dict:
-        """Plain-data form (JSON-ready).
-
-        Returns
-        -------
-        dict
-        """
-        d = dataclasses.asdict(self)
-        d["runs"] = list(self.runs)
-        return d
 
 
 def verify(store, runs) -> CampaignCheck:
@@ -1637,7 +1601,7 @@ def verify(store, runs) -> CampaignCheck:
             raise ConfigError(str(st.spec_path), "run", i, "is not held by the campaign")
     cols = st.columns()
     mine = code_version()
-    now = evaluate_chunk(dataclasses.replace(spec, version=mine), runs)
+    now = evaluate_chunk(replace(spec, version=mine), runs)
     index = {(int(r), str(d)): k for k, (r, d) in enumerate(zip(cols["run"], cols["design"]))}
     K = sum(_config(spec).robot_params.structure)
     metric = [f"{stem}_{j + 1}" for stem in METRICS for j in range(K)] + ["base_attitude_max", "diverged_at", "t_end"]
@@ -1659,7 +1623,7 @@ def verify(store, runs) -> CampaignCheck:
 
 # -- summary ------------------------------------------------------------------------------------
 @dataclass(frozen=True)
-class DesignSummary:
+class DesignSummary(ToDict):
     """One design over a campaign's runs.
 
     Attributes
@@ -1709,19 +1673,9 @@ class DesignSummary:
     inside_bounds: float = math.nan
     verdict_rule: bool = True
 
-    def to_dict(self) -> dict:
-        """Plain-data form (JSON-ready).
-
-        Returns
-        -------
-        dict
-            ``{field name: value}``.
-        """
-        return dataclasses.asdict(self)
-
 
 @dataclass(frozen=True)
-class CampaignSummary:
+class CampaignSummary(ToDict):
     """A campaign's outcome per design; :meth:`plot` draws the CDFs of the per-joint ratio.
 
     Attributes
@@ -1752,7 +1706,7 @@ class CampaignSummary:
     designs: dict
     curves: dict = field(repr=False, compare=False)
 
-    def to_dict(self) -> dict:
+    def _dict_fields(self) -> dict:
         """Plain-data form (JSON-ready), without `curves`.
 
         Returns

@@ -43,6 +43,7 @@ import numpy as np
 from ..config.design import Design, Structure, designs_from_gains, load_designs
 from ..config.scenario import (ActuatorSpec, Bounds, ControllerOptions, PerturbationSpec, PlantSpec, ReferenceSpec,
                                Scenario)
+from ..util import ToDict
 
 __all__ = ["derived_scenario", "derived_designs", "derived_configuration", "design_from_proposal",
            "is_paper_robot", "is_paper_configuration", "paper_configuration_reason", "Configuration", "configuration",
@@ -86,7 +87,7 @@ def perturbation_pattern(position: int) -> float:
 
 
 @dataclass(frozen=True)
-class ReachingAuthority:
+class ReachingAuthority(ToDict):
     """The SMC baseline's reaching authority against the scenario's known disturbance, per joint.
 
     Attributes
@@ -110,7 +111,7 @@ class ReachingAuthority:
     holds: bool
     short: tuple
 
-    def to_dict(self) -> dict:
+    def _dict_fields(self) -> dict:
         """Plain-data form (JSON-ready).
 
         Returns
@@ -357,7 +358,7 @@ def is_paper_robot(params) -> bool:
 
 
 @dataclass
-class Configuration:
+class Configuration(ToDict):
     """What a command runs on: the robot, the scenario, the designs, and where each came from.
 
     Parameters
@@ -383,6 +384,11 @@ class Configuration:
     is_paper: bool = False
     notice: str | None = None
     paper_robot: bool = False
+
+    def _dict_fields(self) -> dict:
+        """The fields; the robot as its parameters (:class:`~udesmc.config.robot.RobotParams`)."""
+        return {"robot": self.robot.params, "scenario": self.scenario, "designs": self.designs, "derived": self.derived,
+                "is_paper": self.is_paper, "notice": self.notice, "paper_robot": self.paper_robot}
 
 
 def _same_scenario(a: Scenario, b: Scenario) -> bool:

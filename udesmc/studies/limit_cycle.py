@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import ConfigError
-from ..util import PlotResult
+from ..util import PlotResult, ToDict
 from ..linear import LoopParameters
 from ..linear.describing import JointDescribingFunction, LimitCyclePrediction, describing_function
 from ..sim.decoupled import decoupled_setup
@@ -41,7 +41,7 @@ MODELS = ("decoupled", "full")
 
 
 @dataclass
-class MeasuredCycle:
+class MeasuredCycle(ToDict):
     """The oscillation of one joint in a run's window [start, end] (s).
 
     Attributes
@@ -64,7 +64,7 @@ class MeasuredCycle:
     saturated_fraction: float
     present: bool
 
-    def to_dict(self) -> dict:
+    def _dict_fields(self) -> dict:
         """Plain-data form.
 
         Returns
@@ -133,7 +133,7 @@ def measure_cycle(result, joint: int, limit: float, start: float, min_saturated_
 
 
 @dataclass
-class LimitCycleRow:
+class LimitCycleRow(ToDict):
     """Predicted against measured for one (model, controller, joint).
 
     Attributes
@@ -175,7 +175,7 @@ class LimitCycleRow:
     decided_by: str
     deciding_value: float
 
-    def to_dict(self) -> dict:
+    def _dict_fields(self) -> dict:
         """Plain-data form (the prediction and measurement as their dicts).
 
         Returns
@@ -201,7 +201,7 @@ def _verdict(pred: LimitCyclePrediction | None, meas: MeasuredCycle, tol: float)
 
 
 @dataclass
-class LimitCycleStudy:
+class LimitCycleStudy(ToDict):
     """Result of :func:`limit_cycle_study`.
 
     Attributes
@@ -291,7 +291,7 @@ class LimitCycleStudy:
         """
         return np.array([r.holds for r in self.rows if model is None or r.model == model])
 
-    def to_dict(self) -> dict:
+    def _dict_fields(self) -> dict:
         """Plain-data form: settings, verdict counts per model, rows and analyses.
 
         Returns

@@ -2,6 +2,9 @@
 
 * :func:`paper_study` - the three controllers with the printed gains (Tables 2-4) on the
   scenario's true plant, batched in one run; :data:`PAPER_TABLE5` is the paper's Table 5.
+* :func:`simulate` - designs run on the scenario's true plant (under one or more sensor profiles), each
+  judged by the verdict rule, beside the paper's Table 5 where the configuration is the paper's: what
+  ``udesmc simulate`` prints (:class:`SimulationResult`).
 * :func:`linear_comparison` - per joint, the measured decay of the error after the
   references stop beside the eigenvalues the linear analysis predicts, and the measured
   spread of r = b_true / b_nominal along the run beside the stable range of r.
@@ -16,10 +19,17 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..errors import ConfigError
+from ..sim.design import run_designs
 from ..sim.engine import CONTROLLER_NAMES, paper_controllers, run
 from ..sim.results import Study
+from ..sim.scenario import prepare
+from ..sim.verdict import THRESHOLDS, judge, rule_text
+from ..util import ToDict
+from .defaults import is_paper_configuration
 
-__all__ = ["PAPER_TABLE5", "paper_study", "JointComparison", "linear_comparison", "predicted_spectrum"]
+__all__ = ["PAPER_TABLE5", "paper_study", "JointComparison", "linear_comparison", "predicted_spectrum", "simulate",
+           "SimulationResult", "sensor_label"]
 
 #: Table 5 of the paper: 100 max|e_i| / A_i (%) per joint, controllers 1-3.
 PAPER_TABLE5 = {
@@ -113,7 +123,7 @@ def _stable_r(ctrl, sample_time):
 
 
 @dataclass
-class JointComparison:
+class JointComparison(ToDict):
     """Linear against nonlinear for one controller (arrays per joint).
 
     Attributes
@@ -157,7 +167,7 @@ class JointComparison:
     UNIT_KEYS = {"measured_decay": "measured_decay_1_s", "predicted_dominant": "predicted_dominant_1_s",
                  "predicted_dominant_r": "predicted_dominant_r_1_s"}
 
-    def to_dict(self) -> dict:
+    def _dict_fields(self) -> dict:
         """The fields for JSON, units in the keys (``*_1_s``: 1/s).
 
         Returns
@@ -212,3 +222,160 @@ def linear_comparison(study: Study, designs) -> dict:
         out[d.name] = JointComparison(d.name, sigma, resid, dom1, dom_r, rmin, rmax, rmean, cont, samp, inside,
                                       notes)
     return out
+
+
+def sensor_label(profile, scenario) -> str:
+    """How the joint angles of a run are measured, in a few words.
+
+    Parameters
+    ----------
+    profile : SensorProfile or None
+        The profile applied to the scenario; None: the scenario's own ``[sensors]`` table.
+    scenario : Scenario
+        The scenario as run (the profile applied).
+
+    Returns
+    -------
+    str
+        The profile's :meth:`~udesmc.config.sensors.SensorProfile.label`, or the scenario's table, or
+        "exact angles (the scenario has no [sensors] table)".
+    """
+    if profile is not None:
+        return profile.label()
+    m = scenario.sensors
+    if m is None:
+        return "exact angles (the scenario has no [sensors] table)"
+    return (f"the scenario's [sensors] table ({m.counts_per_rev} counts/rev, noise up to {max(m.noise):.3g} rad, "
+            f"delay {m.delay} samples)")
+
+
+def _sensor_doc(profile, scenario) -> dict:
+    m = scenario.sensors
+    return {"profile": profile, "label": sensor_label(profile, scenario),
+            "exact": m is None, "counts_per_rev": 0 if m is None else m.counts_per_rev,
+            "noise": None if m is None else list(m.noise), "delay": 0 if m is None else m.delay}
+
+
+@dataclass
+class SimulationResult(ToDict):
+    """Designs run on the scenario's true plant under each sensor profile, judged, beside the paper's Table 5.
+
+    What :func:`simulate` returns and ``udesmc simulate`` prints (its ``--json`` is :meth:`to_dict`).
+
+    Attributes
+    ----------
+    config : Configuration
+        The robot, scenario and designs the command resolved (:func:`udesmc.studies.defaults.configuration`).
+    designs : list of Design
+        The designs run, in order.
+    profiles : list of SensorProfile or None
+        The sensor profiles; None: the scenario's own ``[sensors]`` table.
+    scenarios : list of Scenario
+        The scenario under each profile.
+    studies : list of Study
+        The runs under each profile (``studies[i][design name]``).
+    verdicts : list of dict
+        ``{design name: Verdict}`` (:func:`udesmc.sim.verdict.judge`) under each profile.
+    duration : float
+        The length of the runs (s).
+    paper_table5 : dict
+        ``{design name: the paper's Table 5 row (%)}`` when the paper's values are comparable, else empty.
+    paper_reason : str or None
+        Why the paper's Table 5 is not comparable with this run; None when it is.
+    figures : tuple of str
+        The figure files written beside the run (names, by the caller), empty for none.
+    """
+
+    config: object
+    designs: list
+    profiles: list
+    scenarios: list
+    studies: list
+    verdicts: list
+    duration: float
+    paper_table5: dict = field(default_factory=dict)
+    paper_reason: str | None = None
+    figures: tuple = ()
+
+    @property
+    def study(self) -> Study:
+        """The runs under the first profile."""
+        return self.studies[0]
+
+    def _dict_fields(self) -> dict:
+        """The command's document: robot and scenario files, each design (kind, file, nominal model, b), the
+        runs' measures and verdicts under the first profile, the verdict rule, every profile's verdicts and
+        measures (``by_sensors``), the paper's Table 5 or why it is not shown, and the figures written."""
+        sc, study = self.scenarios[0], self.studies[0]
+        return {"robot": self.config.robot.params.source, "scenario": sc.source,
+                "designs": {d.name: {"kind": d.kind, "source": d.source, "nominal": d.structure.nominal,
+                                     "b": study[d.name].setup.b} for d in self.designs},
+                "sample_time": sc.sample_time, "duration": self.duration, "wall_s": study.wall_s,
+                "sensors": _sensor_doc(self.profiles[0], sc),
+                "controllers": study.summary(), "verdicts": self.verdicts[0],
+                "verdict_rule": {"text": rule_text(), "thresholds": dict(THRESHOLDS)},
+                "by_sensors": [{"sensors": _sensor_doc(p, s_p), "verdicts": vs, "controllers": st.summary()}
+                               for p, s_p, st, vs in zip(self.profiles, self.scenarios, self.studies, self.verdicts)],
+                "paper_table5": self.paper_table5 or None, "paper_table5_not_shown": self.paper_reason,
+                "figures": list(self.figures)}
+
+
+def _paper_reason(config, designs, duration, scenario) -> str | None:
+    """None when the paper's Table 5 is comparable with this run (:func:`~udesmc.studies.defaults.is_paper_configuration`
+    of the designs as run), else why not."""
+    if scenario.sensors is not None:
+        return "the joint angles are not measured exactly"
+    if not config.paper_robot:
+        return "the robot is not the paper's"
+    if not is_paper_configuration(config.robot.params, config.scenario, designs):
+        return "the scenario or the designs are not the paper's"
+    if duration < config.scenario.duration:
+        return f"the run is {duration:g} s, not the scenario's {config.scenario.duration:g} s"
+    return None
+
+
+def simulate(config, designs=None, profiles=(None,), duration: float | None = None) -> SimulationResult:
+    """Run each design on the scenario's true plant under each sensor profile and judge every run.
+
+    Each design runs on its own (:func:`udesmc.sim.design.run_designs`: its nominal model, estimator and wall
+    time); each run is judged by the one verdict rule (:func:`udesmc.sim.verdict.judge`). The paper's Table 5
+    is attached only when it is comparable: the robot, the scenario and the designs as run are the paper's
+    (:func:`udesmc.studies.defaults.is_paper_configuration`), the angles exact, the run full length.
+
+    Parameters
+    ----------
+    config : Configuration
+        The robot, scenario and designs (:func:`udesmc.studies.defaults.configuration`).
+    designs : sequence of Design, optional
+        The designs to run (e.g. some of ``config.designs`` with another nominal model); default
+        ``config.designs``.
+    profiles : sequence of SensorProfile or None
+        The sensor profiles (:func:`udesmc.config.sensors.load_sensor_profile`); None: the scenario's own
+        ``[sensors]`` table. Every design runs under each.
+    duration : float, optional
+        Run only the first `duration` seconds (default: the scenario's duration).
+
+    Returns
+    -------
+    SimulationResult
+
+    Raises
+    ------
+    ConfigError
+        If there is no design or no profile.
+    """
+    designs = list(config.designs if designs is None else designs)
+    profiles = list(profiles)
+    if not designs:
+        raise ConfigError("", "designs", [], "no design is given")
+    if not profiles:
+        raise ConfigError("", "sensors", [], "no sensor profile is given")
+    sc = config.scenario
+    scenarios = [sc if p is None else p.apply(sc) for p in profiles]
+    studies = [run_designs(prepare(s_p, config.robot), designs, duration=duration) for s_p in scenarios]
+    verdicts = [{k: judge(st[k]) for k in st.names} for st in studies]
+    length = sc.duration if duration is None else duration
+    reason = _paper_reason(config, designs, length, scenarios[0])
+    paper = {} if reason else {d.name: PAPER_TABLE5[d.kind] for d in designs}
+    return SimulationResult(config=config, designs=designs, profiles=profiles, scenarios=scenarios, studies=studies,
+                            verdicts=verdicts, duration=length, paper_table5=paper, paper_reason=reason)

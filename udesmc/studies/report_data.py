@@ -22,6 +22,7 @@ from typing import Callable
 
 import numpy as np
 
+from ..util import ToDict
 from .optimal import window_span
 
 __all__ = ["PHASES", "Progress", "is_paper_configuration", "paper_configuration_reason", "phase_windows",
@@ -62,26 +63,6 @@ def beyond_tolerance(value: float, tolerance: float) -> float | None:
     float or None
     """
     return float(value) if value > tolerance else None
-
-
-def _plain(x):
-    if dataclasses.is_dataclass(x) and not isinstance(x, type):
-        return x.to_dict()
-    if isinstance(x, dict):
-        return {k: _plain(v) for k, v in x.items()}
-    if isinstance(x, (tuple, list)):
-        return [_plain(v) for v in x]
-    if isinstance(x, (np.floating, np.integer, np.bool_)):
-        return x.item()
-    if isinstance(x, np.ndarray):
-        return x.tolist()
-    return x
-
-
-class _Dict:
-    def to_dict(self) -> dict:
-        """The fields as plain JSON-ready values (units in the field names)."""
-        return {f.name: _plain(getattr(self, f.name)) for f in dataclasses.fields(self)}
 
 
 def _t(v) -> tuple:
@@ -363,7 +344,7 @@ def phase_percent(result, windows: dict) -> dict:
 
 
 @dataclass(frozen=True)
-class ControllerOutcome(_Dict):
+class ControllerOutcome(ToDict):
     """One controller's run on the full model, with its verdicts.
 
     Parameters
@@ -492,7 +473,7 @@ def _peak(lam, eta0, e0, edot0):
 
 
 @dataclass(frozen=True)
-class StartStopPeaks(_Dict):
+class StartStopPeaks(ToDict):
     """The linearised SMC + UDE transients per joint (switching term linearised: (s + lam)(s + eta0) e = 0).
 
     At the start the plant is at rest at q = 0: e(0) = -theta_d(0), e'(0) = -theta_d'(0) of that joint's own
@@ -577,7 +558,7 @@ def filter_joint_rule(eq39) -> tuple[int, str]:
 
 
 @dataclass(frozen=True)
-class LoopVerdict(_Dict):
+class LoopVerdict(ToDict):
     """A coupled loop's verdict: stable iff its deciding (rightmost) eigenvalue's real part is < 0 (1/s).
 
     Parameters
@@ -595,7 +576,7 @@ class LoopVerdict(_Dict):
 
 
 @dataclass(frozen=True)
-class StabilityFindings(_Dict):
+class StabilityFindings(ToDict):
     """The stability section's verdicts.
 
     Parameters
@@ -749,7 +730,7 @@ def stability_findings(study, scenario) -> StabilityFindings:
 
 # --- tracking -------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
-class EstimatorVariant(_Dict):
+class EstimatorVariant(ToDict):
     """A paper UDE controller run with its estimators fed the "commanded" or the "saturated" (applied) torque.
 
     Feeding the applied torque is the UDE's anti-windup (the estimate then never absorbs the clipped part).
@@ -778,7 +759,7 @@ class EstimatorVariant(_Dict):
 
 
 @dataclass(frozen=True)
-class LimitBound(_Dict):
+class LimitBound(ToDict):
     """The torque limit's lower bound as the report shows it: "no controller can do better than row_percent".
 
     window : the window over which max |e| is taken; initial_state : the plant's state at t = 0;
@@ -846,7 +827,7 @@ LIMIT_WINDOWS = ("whole", "start", "tracking", "stop")
 
 
 @dataclass(frozen=True)
-class LimitWindow(_Dict):
+class LimitWindow(ToDict):
     """The torque limit bracketed over one window: [no controller can do better, achieved by optimal control].
 
     Parameters
@@ -961,7 +942,7 @@ def limit_windows(setup, windows=LIMIT_WINDOWS, brackets: dict | None = None) ->
 
 
 @dataclass(frozen=True)
-class LimitRatio(_Dict):
+class LimitRatio(ToDict):
     """A run's largest entry over one bracket window against the bracket (:func:`limit_ratios`).
 
     Parameters
@@ -1006,7 +987,7 @@ def limit_ratios(run: ControllerOutcome, brackets: dict) -> dict:
 
 
 @dataclass(frozen=True)
-class DesignOutcome(_Dict):
+class DesignOutcome(ToDict):
     """A design beyond the paper run on the scenario: its name, linear margins and run.
 
     Parameters
@@ -1082,7 +1063,7 @@ def design_outcome(sound, printed_row, paper_row=None) -> DesignOutcome:
 
 
 @dataclass(frozen=True)
-class TrackingFindings(_Dict):
+class TrackingFindings(ToDict):
     """The tracking section's verdicts (the configuration's designs on the scenario, and the designs beyond the paper).
 
     Parameters
@@ -1295,7 +1276,7 @@ def tracking_findings(*, study, comparison, designs, params, variants: dict, sou
 
 # --- the summary ----------------------------------------------------------------------------------------
 @dataclass(frozen=True)
-class Claim(_Dict):
+class Claim(ToDict):
     """One of the paper's claims with the report's verdict.
 
     holds : True, False, or None (not decided: not comparable or not computed); verdict : the short word shown;
@@ -1406,7 +1387,7 @@ def claims(stability: StabilityFindings | None, tracking: TrackingFindings | Non
 
 # --- the blocks section ---------------------------------------------------------------------------------
 @dataclass(frozen=True)
-class LimitCycleFindings(_Dict):
+class LimitCycleFindings(ToDict):
     """The blocks section's verdicts: which design the block diagram shows, and where the describing function's
     prediction of the limit cycles holds.
 
@@ -1478,7 +1459,7 @@ def limit_cycle_findings(study, loop_design, no_loop_reason: str = "") -> LimitC
 
 # --- the campaign section -------------------------------------------------------------------------------
 @dataclass(frozen=True)
-class CampaignFindings(_Dict):
+class CampaignFindings(ToDict):
     """The campaign section's verdicts, from a :class:`~udesmc.studies.campaign.CampaignSummary`.
 
     Parameters
@@ -1554,7 +1535,7 @@ REPRODUCED_RTOL = 1e-6
 
 
 @dataclass(frozen=True)
-class TunedFindings(_Dict):
+class TunedFindings(ToDict):
     """The design section's verdicts: the tuned design (``udesmc tune``) beside the configuration's SMC + UDE design
     and the grid designs, its convergence, its linear margins and its results on the robust set.
 

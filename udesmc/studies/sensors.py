@@ -19,6 +19,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..util import ToDict
+
 __all__ = ["ProfileRun", "DesignSensors", "SensorStudy", "Agreement", "sensor_study", "profile_sigma",
            "CONFIGURATIONS", "LINEAR_SHARE", "AGREEMENT_FACTOR"]
 
@@ -56,7 +58,7 @@ def _predicted(sigma: float, h2) -> np.ndarray:
 
 
 @dataclass(frozen=True)
-class ProfileRun:
+class ProfileRun(ToDict):
     """One design's run under one sensor profile.
 
     Attributes
@@ -104,7 +106,7 @@ class ProfileRun:
 
 
 @dataclass(frozen=True)
-class DesignSensors:
+class DesignSensors(ToDict):
     """One design under every profile, and its noise amplification.
 
     Attributes
@@ -141,7 +143,7 @@ class DesignSensors:
 
 
 @dataclass(frozen=True)
-class Agreement:
+class Agreement(ToDict):
     """The linear prediction of the torque noise against the simulation, for one design under one profile.
 
     Attributes
@@ -170,7 +172,7 @@ class Agreement:
 
 
 @dataclass(frozen=True)
-class SensorStudy:
+class SensorStudy(ToDict):
     """The designs under the profiles (:func:`sensor_study`).
 
     Attributes
@@ -247,7 +249,7 @@ class SensorStudy:
                                      linear=r.tracking_at_limit_share <= LINEAR_SHARE, within=ok))
         return out
 
-    def to_dict(self) -> dict:
+    def _dict_fields(self) -> dict:
         """Plain data (JSON-ready).
 
         Returns

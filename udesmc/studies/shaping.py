@@ -19,6 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..util import ToDict
+
 __all__ = ["ShapingOffset", "shaping_offset", "own_error_percent", "sinc_offset", "OFFSET_RTOL"]
 
 #: The offset computed from the references over the motion agrees with the closed form within this relative
@@ -52,7 +54,7 @@ def sinc_offset(frequency: float, window: float) -> float:
 
 
 @dataclass(frozen=True)
-class ShapingOffset:
+class ShapingOffset(ToDict):
     """How far the shaped references lie from the references (:func:`shaping_offset`).
 
     Attributes
@@ -84,7 +86,7 @@ class ShapingOffset:
     agrees: bool | None
     window_percent: dict
 
-    def to_dict(self) -> dict:
+    def _dict_fields(self) -> dict:
         """Plain-data form (JSON-ready).
 
         Returns

@@ -17,12 +17,13 @@ import numpy as np
 
 from ..sim.engine import run
 from ..sim.results import Study
+from ..util import ToDict
 
 __all__ = ["SoundDesign", "sound_design_study", "zoh_counterpart", "gain_spread"]
 
 
 @dataclass
-class SoundDesign:
+class SoundDesign(ToDict):
     """A nominal model and SMC + UDE gains from :func:`udesmc.linear.search.propose_design` and its run.
 
     Attributes

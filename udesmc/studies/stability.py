@@ -17,7 +17,7 @@ import numpy as np
 from ..linear.error_system import Eq39Verification, verify_eq39
 from ..linear.filter import FilterResponse, filter_response
 from ..linear.search import ProposedDesign, propose_design
-from ..util import PlotResult
+from ..util import PlotResult, ToDict
 from .report_data import design_dict, design_name, filter_joint_rule
 from ..linear.robustness import (CoupledLoop, InputGainSpread, MismatchSweep, coupled_loop, effective_gain_range,
                                  effective_input_matrices, input_gain_spread, max_stable_sample_time, mismatch_sweep,
@@ -27,7 +27,7 @@ __all__ = ["StabilityStudy", "stability_study"]
 
 
 @dataclass
-class StabilityStudy:
+class StabilityStudy(ToDict):
     """Results of :func:`stability_study` (each a data object with ``.plot()``/``.to_dict()`` where it applies).
 
     Attributes
@@ -94,15 +94,31 @@ class StabilityStudy:
     design: str = ""
     design_loop_label: str = ""
 
-    def plot_coupled(self):
-        """Largest real part of the coupled loop's eigenvalues along the references, every design.
+    def plot(self, figure: str = "coupled"):
+        """One figure of the study: "coupled" (the largest real part of the coupled loop's eigenvalues along the
+        references, every design), "mismatch" (:meth:`MismatchSweep.plot`), "filters"
+        (:meth:`FilterResponse.plot`) or "eq39" (:meth:`Eq39Verification.plot`).
+
+        Parameters
+        ----------
+        figure : {"coupled", "mismatch", "filters", "eq39"}
 
         Returns
         -------
         udesmc.util.PlotResult
-            One axis: one line per coupled loop (the proposed designs included), largest real part
-            (1/s, symlog) against time along the reference (s).
+            For "coupled" one axis: one line per coupled loop (the proposed designs included), largest real
+            part (1/s, symlog) against time along the reference (s); the others as their parts draw them.
+
+        Raises
+        ------
+        ValueError
+            If `figure` is none of the four.
         """
+        parts = {"mismatch": self.sweep, "filters": self.filters, "eq39": self.eq39}
+        if figure in parts:
+            return parts[figure].plot()
+        if figure != "coupled":
+            raise ValueError(f"figure = {figure!r}: must be one of 'coupled', 'mismatch', 'filters', 'eq39'")
         from matplotlib.figure import Figure
 
         fig = Figure(figsize=(8.5, 4.2), layout="constrained")
@@ -122,7 +138,20 @@ class StabilityStudy:
         ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
         return PlotResult(fig)
 
-    def to_dict(self) -> dict:
+    def plot_coupled(self):
+        """Deprecated: ``plot("coupled")``.
+
+        Returns
+        -------
+        udesmc.util.PlotResult
+        """
+        import warnings
+
+        warnings.warn('StabilityStudy.plot_coupled() is deprecated; use plot("coupled")', DeprecationWarning,
+                      stacklevel=2)
+        return self.plot("coupled")
+
+    def _dict_fields(self) -> dict:
         """Plain-data form (each part's ``to_dict``; the filter joint 1-based).
 
         Returns

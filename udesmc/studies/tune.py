@@ -44,7 +44,7 @@ import numpy as np
 
 from ..config.design import Design, design_to_toml
 from ..errors import ConfigError, DesignError
-from ..util import PlotResult, UntrustedData, atomic_write_bytes, dump_data, load_data, readable_scale
+from ..util import PlotResult, ToDict, UntrustedData, atomic_write_bytes, dump_data, load_data, readable_scale
 
 __all__ = ["TuneOptions", "TuneResult", "Candidate", "tune", "robust_plants", "validate", "Validation",
            "validation_seed", "VALIDATION_SEED_OFFSET",
@@ -62,7 +62,7 @@ _PER_JOINT = 4          # ln lam, ln eta0, ln a, ln(rho - 1)
 
 
 @dataclass(frozen=True)
-class TuneOptions:
+class TuneOptions(ToDict):
     """What :func:`tune` optimises and how long.
 
     Parameters
@@ -211,7 +211,7 @@ def vector_design(x, template: Design, name: str) -> Design:
 
 
 @dataclass(frozen=True)
-class Candidate:
+class Candidate(ToDict):
     """One evaluated candidate: its coordinates, value and what decided it.
 
     Attributes
@@ -232,7 +232,7 @@ class Candidate:
 
 
 @dataclass
-class TuneResult:
+class TuneResult(ToDict):
     """What :func:`tune` found.
 
     Attributes
@@ -304,7 +304,7 @@ class TuneResult:
         """
         return design_to_toml(self.design, header_comment=self.header())
 
-    def to_dict(self) -> dict:
+    def _dict_fields(self) -> dict:
         """Plain-data form, units in the key names (``value_percent``, ``margin_per_s``, ``wall_s``).
 
         Returns
@@ -429,7 +429,7 @@ def _input_matrices(ctrl, setup, angles) -> np.ndarray:
 
 
 @dataclass(frozen=True)
-class Validation:
+class Validation(ToDict):
     """A design re-run on plants the tuning never saw (:func:`validate`).
 
     Attributes
@@ -464,7 +464,7 @@ class Validation:
     ratio_limit: float
     failed: int = 0
 
-    def to_dict(self) -> dict:
+    def _dict_fields(self) -> dict:
         """Plain-data form (JSON-ready).
 
         Returns
@@ -1022,7 +1022,7 @@ def write_tuned(path: str | Path, result: TuneResult, setup, start: Design, disp
 
 
 @dataclass(frozen=True)
-class TunedDesign:
+class TunedDesign(ToDict):
     """A tuned design file and its record (:func:`load_tuned`), checked against each other.
 
     Attributes
