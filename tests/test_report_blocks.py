@@ -105,6 +105,7 @@ def test_the_result_is_plain_json_with_the_loop_as_its_blocks(two_joint_blocks):
 
     _, res = two_joint_blocks
     d = assert_plain_json(res.to_dict())
-    assert d["loop"] == res.loop.name and d["blocks"] == block_rows(res.loop) and len(d["blocks"]) == len(res.loop.syslist)
+    assert d["loop"] == res.loop.name and d["blocks"] == block_rows(res.loop)
+    assert len(d["blocks"]) == len(res.loop.syslist)
     assert [r["signal"] for r in d["rows"]] == [r.signal for r in res.rows]
     assert d["study"] == res.study.to_dict() and d["findings"] == res.findings.to_dict()

@@ -88,6 +88,15 @@ def test_the_mixin_converts_arrays_non_finite_numbers_and_nested_results():
     assert d == {"a": [1.0, None, "-inf"], "inner": {"x_percent": 25.0}, "rows": [2, [0.0, 1.0]]}
     assert to_jsonable({"k": Inner(0.5)}) == {"k": {"x_percent": 50.0}}      # the project's one conversion
 
+    @dataclasses.dataclass
+    class Own:                                       # a dataclass with a to_dict of its own (bound.py's, optimal.py's)
+        x: float
+
+        def to_dict(self):
+            return {"x_s": self.x}
+
+    assert to_jsonable([Own(np.float64(2.0))]) == [{"x_s": 2.0}]
+
 
 @pytest.fixture(scope="module")
 def simulation():
@@ -112,7 +121,8 @@ def results(sim) -> dict:
             "TrackingMetrics": first.metrics, "Verdict": sim.verdicts[1][study.names[0]],
             "Configuration": cfg, "Design": cfg.designs[0], "Scenario": cfg.scenario, "RobotParams": cfg.robot.params,
             "Gains": load_gains(), "SensorProfile": sim.profiles[1],
-            "ModelSummary": summarize(cfg.robot, cfg.scenario.reference), "NominalModel": nominal_model(cfg.robot, cfg.scenario.reference),
+            "ModelSummary": summarize(cfg.robot, cfg.scenario.reference),
+            "NominalModel": nominal_model(cfg.robot, cfg.scenario.reference),
             "Eq39Verification": verify_eq39(lin), "FilterResponse": filter_response(0.05, (75.0, 1100.0)),
             "JointDesign": design_joint([-20.0, -55.0], lam=6.5, tf=0.05),
             "MismatchSweep": mismatch_sweep(lin, r=np.geomspace(0.5, 8, 8), sample_time=1e-3)}
@@ -189,11 +199,13 @@ def test_simulate_compares_with_the_paper_only_for_the_paper_designs_as_run(simu
              for d in cfg.designs[:1]]
     reason = simulate(cfg, other, duration=0.1).paper_reason
     assert reason == "the scenario or the designs are not the paper's", reason
-    assert simulate(cfg, cfg.designs[:1], duration=0.1).paper_reason == f"the run is 0.1 s, not the scenario's {full:g} s"
+    short = simulate(cfg, cfg.designs[:1], duration=0.1).paper_reason
+    assert short == f"the run is 0.1 s, not the scenario's {full:g} s"
     from udesmc.config.sensors import load_sensor_profile
 
     coarse = [load_sensor_profile("encoder-14bit")]
-    assert simulate(cfg, cfg.designs[:1], coarse, duration=0.1).paper_reason == "the joint angles are not measured exactly"
+    coarse_reason = simulate(cfg, cfg.designs[:1], coarse, duration=0.1).paper_reason
+    assert coarse_reason == "the joint angles are not measured exactly"
     assert cfg.is_paper                                              # the configuration itself is left as it was
 
 

@@ -108,9 +108,9 @@ def to_jsonable(obj):
     -------
     object
         The same data made of dict (string keys), list, float, int, bool, str and None only:
-        arrays and tuples become lists, a complex number ``[re, im]``, a dataclass the dict of its
-        fields (a :class:`ToDict` result its ``to_dict()``), a path its text, NaN None and an infinity the string
-        ``"inf"`` or ``"-inf"``. Other objects are returned as they are.
+        arrays and tuples become lists, a complex number ``[re, im]``, a dataclass its ``to_dict()``
+        (:class:`ToDict`'s, or one of its own) or else the dict of its fields, a path its text, NaN None and
+        an infinity the string ``"inf"`` or ``"-inf"``. Other objects are returned as they are.
 
     Examples
     --------
@@ -122,7 +122,7 @@ def to_jsonable(obj):
     if isinstance(obj, ToDict) and not isinstance(obj, type):
         return obj.to_dict()
     if is_dataclass(obj) and not isinstance(obj, type):
-        return to_jsonable(asdict(obj))
+        return to_jsonable(obj.to_dict() if callable(getattr(obj, "to_dict", None)) else asdict(obj))
     if isinstance(obj, dict):
         return {str(k): to_jsonable(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
