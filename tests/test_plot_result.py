@@ -113,6 +113,8 @@ def test_simulation_plots(study, call):
 
 
 def test_an_unknown_figure_is_refused_and_the_old_plot_names_warn_and_draw_the_same(study):
+    import matplotlib.pyplot as plt
+
     with pytest.raises(ValueError, match="'references', 'errors'"):
         study.plot("torques")
     with pytest.raises(ValueError, match="'errors', 'estimate', 'rates'"):
@@ -125,8 +127,11 @@ def test_an_unknown_figure_is_refused_and_the_old_plot_names_warn_and_draw_the_s
         now = target.plot(*new)
         assert [[ln.get_ydata().tolist() for ln in lines] for lines in was.lines] == \
             [[ln.get_ydata().tolist() for ln in lines] for lines in now.lines], old
+        plt.close(was.figure)
+        plt.close(now.figure)
     out = study.plot("errors", title="one title")
     assert out.figure.get_suptitle() == "one title"
+    plt.close(out.figure)
 
 
 def test_block_diagram_plot(setup):
