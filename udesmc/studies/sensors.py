@@ -20,9 +20,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..linear.noise import profile_sigma
+from ..util import ToDict
 
-__all__ = ["ProfileRun", "DesignSensors", "SensorStudy", "Agreement", "sensor_study", "CONFIGURATIONS",
-           "LINEAR_SHARE", "AGREEMENT_FACTOR"]
+__all__ = ["ProfileRun", "DesignSensors", "SensorStudy", "Agreement", "sensor_study", "profile_sigma",
+           "CONFIGURATIONS", "LINEAR_SHARE", "AGREEMENT_FACTOR"]
 
 #: Plant configurations along the tracking phase the noise amplification is averaged over.
 CONFIGURATIONS = 3
@@ -40,7 +41,7 @@ def _predicted(sigma: float, h2) -> np.ndarray:
 
 
 @dataclass(frozen=True)
-class ProfileRun:
+class ProfileRun(ToDict):
     """One design's run under one sensor profile.
 
     Attributes
@@ -88,7 +89,7 @@ class ProfileRun:
 
 
 @dataclass(frozen=True)
-class DesignSensors:
+class DesignSensors(ToDict):
     """One design under every profile, and its noise amplification.
 
     Attributes
@@ -125,7 +126,7 @@ class DesignSensors:
 
 
 @dataclass(frozen=True)
-class Agreement:
+class Agreement(ToDict):
     """The linear prediction of the torque noise against the simulation, for one design under one profile.
 
     Attributes
@@ -154,7 +155,7 @@ class Agreement:
 
 
 @dataclass(frozen=True)
-class SensorStudy:
+class SensorStudy(ToDict):
     """The designs under the profiles (:func:`sensor_study`).
 
     Attributes
@@ -231,7 +232,7 @@ class SensorStudy:
                                      linear=r.tracking_at_limit_share <= LINEAR_SHARE, within=ok))
         return out
 
-    def to_dict(self) -> dict:
+    def _dict_fields(self) -> dict:
         """Plain data (JSON-ready).
 
         Returns

@@ -58,7 +58,7 @@ import numpy as np
 from ..config.design import Design, design_to_toml
 from ..config.goals import Goals, load_goals
 from ..errors import ConfigError, DesignError
-from ..util import PlotResult, UntrustedData, atomic_write_bytes, dump_data, load_data, readable_scale
+from ..util import PlotResult, ToDict, UntrustedData, atomic_write_bytes, dump_data, load_data, readable_scale
 from .goals import (GoalValues, _margin, _sigma, constraint_angles, evaluate_goals, goal_values, linear_measures,
                     plant_margins, run_measures, runs_on_plants, with_sensors)
 
@@ -83,7 +83,7 @@ SHAPING_RANGE = (0.02, 2.0)
 
 
 @dataclass(frozen=True)
-class TuneOptions:
+class TuneOptions(ToDict):
     """What :func:`tune` optimises and how long.
 
     Parameters
@@ -258,7 +258,7 @@ def vector_design(x, template: Design, name: str) -> Design:
 
 
 @dataclass(frozen=True)
-class Candidate:
+class Candidate(ToDict):
     """One evaluated candidate: its coordinates, value and what decided it.
 
     Attributes
@@ -282,7 +282,7 @@ class Candidate:
 
 
 @dataclass
-class TuneResult:
+class TuneResult(ToDict):
     """What :func:`tune` found.
 
     Attributes
@@ -375,7 +375,7 @@ class TuneResult:
         """
         return design_to_toml(self.design, header_comment=self.header())
 
-    def to_dict(self) -> dict:
+    def _dict_fields(self) -> dict:
         """Plain-data form, units in the key names (``value_percent``, ``margin_per_s``, ``wall_s``).
 
         Returns
@@ -489,7 +489,7 @@ class _Randn:
 
 
 @dataclass(frozen=True)
-class Validation:
+class Validation(ToDict):
     """A design re-run on plants the tuning never saw (:func:`validate`).
 
     Attributes
@@ -528,7 +528,7 @@ class Validation:
     failed: int = 0
     goals: GoalValues | None = None
 
-    def to_dict(self) -> dict:
+    def _dict_fields(self) -> dict:
         """Plain-data form (JSON-ready).
 
         Returns
@@ -1139,7 +1139,7 @@ def write_tuned(path: str | Path, result: TuneResult, setup, start: Design, disp
 
 
 @dataclass(frozen=True)
-class TunedDesign:
+class TunedDesign(ToDict):
     """A tuned design file and its record (:func:`load_tuned`), checked against each other.
 
     Attributes

@@ -9,6 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ...errors import ConfigError
+from ...util import ToDict
 from .evaluation import _context, _run_one, evaluate_chunk
 from .pack import open_campaign
 from .spec import METRICS, _config, code_version
@@ -54,7 +55,7 @@ VERIFY_TOLERANCE = 1e-6
 
 
 @dataclass(frozen=True)
-class CampaignCheck:
+class CampaignCheck(ToDict):
     """What :func:`verify` found: stored rows against the same runs computed again by this code.
 
     Attributes
@@ -82,18 +83,6 @@ class CampaignCheck:
     worst: dict
     tolerance: float
     agrees: bool
-
-    def to_dict(self) -> dict:
-        """Plain-data form (JSON-ready).
-
-        Returns
-        -------
-        dict
-        """
-        d = dataclasses.asdict(self)
-        d["runs"] = list(self.runs)
-        return d
-
 
 def verify(store, runs) -> CampaignCheck:
     """Compute runs of a campaign again with this code and compare their rows with the stored ones.

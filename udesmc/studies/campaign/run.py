@@ -5,7 +5,6 @@ default).
 from __future__ import annotations
 
 import contextlib
-import dataclasses
 import logging
 import math
 import os
@@ -19,6 +18,7 @@ from urllib.parse import urlsplit
 import numpy as np
 
 from ...errors import ConfigError
+from ...util import ToDict
 from .evaluation import evaluate_chunk
 from .spec import CampaignSpec
 from .store import CampaignStore, _schema
@@ -43,7 +43,7 @@ def _chunk_task(spec_dict: dict, lo: int, hi: int):
 
 
 @dataclass(frozen=True)
-class CampaignRun:
+class CampaignRun(ToDict):
     """What one call of :func:`run_campaign` did.
 
     Attributes
@@ -81,19 +81,6 @@ class CampaignRun:
     workers: int
     compute_s: float
     compute_cpu_s: float = 0.0
-
-    def to_dict(self) -> dict:
-        """Plain-data form (JSON-ready).
-
-        Returns
-        -------
-        dict
-            ``{field name: value}``, `designs` as a list (units in the names: s).
-        """
-        d = dataclasses.asdict(self)
-        d["designs"] = list(self.designs)
-        return d
-
 
 def _plan(done: np.ndarray, chunk_size: int) -> list[tuple[int, int]]:
     """Contiguous ranges [lo, hi) of at most `chunk_size` runs covering the runs not done."""

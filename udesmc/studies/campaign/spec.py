@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import hashlib
 import json
 import tomllib
@@ -20,6 +19,7 @@ from ...config.robot import DEFAULT_ROBOT_FILE, parse_robot
 from ...config.scenario import DEFAULT_SCENARIO_FILE, parse_scenario, scenario_to_toml
 from ...config.sensors import load_sensor_profile
 from ...errors import ConfigError
+from ...util import ToDict
 from ...model.summary import display_source
 from ...sim.scenario import scaled_params
 
@@ -65,7 +65,7 @@ def _file_text(path, default: str) -> tuple[str, str]:
 
 
 @dataclass(frozen=True)
-class CampaignSpec:
+class CampaignSpec(ToDict):
     """Everything that determines a campaign's rows.
 
     Attributes
@@ -186,18 +186,6 @@ class CampaignSpec:
         d.pop("sources")
         d.pop("runs")
         return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
-
-    def to_dict(self) -> dict:
-        """Plain-data form, what ``campaign.json`` holds.
-
-        Returns
-        -------
-        dict
-            ``{field name: value}`` (JSON-ready; `designs` as a list); :meth:`from_dict` reads it back.
-        """
-        d = dataclasses.asdict(self)
-        d["designs"] = list(self.designs)
-        return d
 
     @classmethod
     def from_dict(cls, d: dict, source: str = "<memory>") -> "CampaignSpec":

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -11,7 +10,7 @@ import numpy as np
 
 from ...config.dispersions import input_columns
 from ...errors import ConfigError
-from ...util import PlotResult, readable_scale
+from ...util import PlotResult, ToDict, readable_scale
 from .pack import open_campaign
 from .spec import METRICS, _config
 
@@ -19,7 +18,7 @@ __all__ = ["CampaignSummary", "DesignSummary", "summary"]
 
 
 @dataclass(frozen=True)
-class DesignSummary:
+class DesignSummary(ToDict):
     """One design over a campaign's runs.
 
     Attributes
@@ -69,19 +68,8 @@ class DesignSummary:
     inside_bounds: float = math.nan
     verdict_rule: bool = True
 
-    def to_dict(self) -> dict:
-        """Plain-data form (JSON-ready).
-
-        Returns
-        -------
-        dict
-            ``{field name: value}``.
-        """
-        return dataclasses.asdict(self)
-
-
 @dataclass(frozen=True)
-class CampaignSummary:
+class CampaignSummary(ToDict):
     """A campaign's outcome per design; :meth:`plot` draws the CDFs of the per-joint ratio.
 
     Attributes
@@ -112,7 +100,7 @@ class CampaignSummary:
     designs: dict
     curves: dict = field(repr=False, compare=False)
 
-    def to_dict(self) -> dict:
+    def _dict_fields(self) -> dict:
         """Plain-data form (JSON-ready), without `curves`.
 
         Returns

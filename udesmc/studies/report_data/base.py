@@ -9,6 +9,8 @@ from typing import Callable
 
 import numpy as np
 
+from ...util import ToDict  # noqa: F401  (the results' to_dict, one mixin)
+
 __all__ = ["PHASES", "Progress", "OBSERVER_TOLERANCE_PERCENT", "VALUES_TOLERANCE", "MOMENTUM_TOLERANCE",
            "beyond_tolerance"]
 
@@ -46,26 +48,6 @@ def beyond_tolerance(value: float, tolerance: float) -> float | None:
     float or None
     """
     return float(value) if value > tolerance else None
-
-
-def _plain(x):
-    if dataclasses.is_dataclass(x) and not isinstance(x, type):
-        return x.to_dict()
-    if isinstance(x, dict):
-        return {k: _plain(v) for k, v in x.items()}
-    if isinstance(x, (tuple, list)):
-        return [_plain(v) for v in x]
-    if isinstance(x, (np.floating, np.integer, np.bool_)):
-        return x.item()
-    if isinstance(x, np.ndarray):
-        return x.tolist()
-    return x
-
-
-class _Dict:
-    def to_dict(self) -> dict:
-        """The fields as plain JSON-ready values (units in the field names)."""
-        return {f.name: _plain(getattr(self, f.name)) for f in dataclasses.fields(self)}
 
 
 def _t(v) -> tuple:

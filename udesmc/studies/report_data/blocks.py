@@ -4,13 +4,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .base import _Dict
+from .base import ToDict
 
 __all__ = ["LimitCycleFindings", "limit_cycle_findings"]
 
 
 @dataclass(frozen=True)
-class LimitCycleFindings(_Dict):
+class LimitCycleFindings(ToDict):
     """The blocks section's verdicts: which design the block diagram shows, and where the describing function's
     prediction of the limit cycles holds.
 

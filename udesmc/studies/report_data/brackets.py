@@ -7,14 +7,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..bound import limit_brackets, tracking_torque
-from .base import _Dict, _t
+from .base import ToDict, _t
 from .windows import ControllerOutcome, LIMIT_WINDOWS, limit_span
 
 __all__ = ["LimitBound", "limit_bound", "LimitWindow", "limit_windows", "LimitRatio", "limit_ratios"]
 
 
 @dataclass(frozen=True)
-class LimitBound(_Dict):
+class LimitBound(ToDict):
     """The torque limit's lower bound as the report shows it: "no controller can do better than row_percent".
 
     window : the window over which max |e| is taken; initial_state : the plant's state at t = 0;
@@ -72,7 +72,7 @@ def limit_bound(setup, brackets: dict | None = None) -> LimitBound:
 
 
 @dataclass(frozen=True)
-class LimitWindow(_Dict):
+class LimitWindow(ToDict):
     """The torque limit bracketed over one window: [no controller can do better, achieved by optimal control].
 
     Parameters
@@ -165,7 +165,7 @@ def limit_windows(setup, windows=LIMIT_WINDOWS, brackets: dict | None = None) ->
 
 
 @dataclass(frozen=True)
-class LimitRatio(_Dict):
+class LimitRatio(ToDict):
     """A run's largest entry over one bracket window against the bracket (:func:`limit_ratios`).
 
     Parameters

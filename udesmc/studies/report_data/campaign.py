@@ -7,13 +7,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .base import _Dict
+from .base import ToDict
 
 __all__ = ["CampaignFindings", "campaign_findings"]
 
 
 @dataclass(frozen=True)
-class CampaignFindings(_Dict):
+class CampaignFindings(ToDict):
     """The campaign section's verdicts, from a :class:`~udesmc.studies.campaign.CampaignSummary`.
 
     Parameters

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .base import OBSERVER_TOLERANCE_PERCENT, _Dict
+from .base import OBSERVER_TOLERANCE_PERCENT, ToDict
 from .stability import StabilityFindings
 from .tracking import TrackingFindings
 
@@ -12,7 +12,7 @@ __all__ = ["Claim", "claims"]
 
 
 @dataclass(frozen=True)
-class Claim(_Dict):
+class Claim(ToDict):
     """One of the paper's claims with the report's verdict.
 
     holds : True, False, or None (not decided: not comparable or not computed); verdict : the short word shown;

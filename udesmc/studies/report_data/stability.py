@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .base import _Dict, _t
+from .base import ToDict, _t
 from .designs import design_name
 
 __all__ = ["LoopVerdict", "StabilityFindings", "stability_findings", "filter_joint_rule"]
@@ -34,7 +34,7 @@ def filter_joint_rule(eq39) -> tuple[int, str]:
 
 
 @dataclass(frozen=True)
-class LoopVerdict(_Dict):
+class LoopVerdict(ToDict):
     """A coupled loop's verdict: stable iff its deciding (rightmost) eigenvalue's real part is < 0 (1/s).
 
     Parameters
@@ -52,7 +52,7 @@ class LoopVerdict(_Dict):
 
 
 @dataclass(frozen=True)
-class StabilityFindings(_Dict):
+class StabilityFindings(ToDict):
     """The stability section's verdicts.
 
     Parameters

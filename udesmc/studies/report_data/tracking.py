@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..paper import PAPER_TABLE5
-from .base import MOMENTUM_TOLERANCE, VALUES_TOLERANCE, _Dict, _t, beyond_tolerance
+from .base import MOMENTUM_TOLERANCE, VALUES_TOLERANCE, ToDict, _t, beyond_tolerance
 from .brackets import LimitBound
 from .designs import design_name, main_design, paper_configuration_reason, roles
 from .windows import ControllerOutcome, StartStopPeaks, outcome, start_stop_peaks
@@ -18,7 +18,7 @@ __all__ = ["EstimatorVariant", "DesignOutcome", "design_outcome", "TrackingFindi
 
 
 @dataclass(frozen=True)
-class EstimatorVariant(_Dict):
+class EstimatorVariant(ToDict):
     """A paper UDE controller run with its estimators fed the "commanded" or the "saturated" (applied) torque.
 
     Feeding the applied torque is the UDE's anti-windup (the estimate then never absorbs the clipped part).
@@ -47,7 +47,7 @@ class EstimatorVariant(_Dict):
 
 
 @dataclass(frozen=True)
-class DesignOutcome(_Dict):
+class DesignOutcome(ToDict):
     """A design beyond the paper run on the scenario: its name, linear margins and run.
 
     Parameters
@@ -123,7 +123,7 @@ def design_outcome(sound, printed_row, paper_row=None) -> DesignOutcome:
 
 
 @dataclass(frozen=True)
-class TrackingFindings(_Dict):
+class TrackingFindings(ToDict):
     """The tracking section's verdicts (the configuration's designs on the scenario, and the designs beyond the paper).
 
     Parameters

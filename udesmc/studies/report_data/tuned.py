@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .base import _Dict, _t
+from .base import ToDict, _t
 from .brackets import limit_ratios
 from .designs import _shaped, structure_text
 from .windows import ControllerOutcome
@@ -27,7 +27,7 @@ REPRODUCED_RTOL = 1e-6
 
 
 @dataclass(frozen=True)
-class TunedFindings(_Dict):
+class TunedFindings(ToDict):
     """The design section's verdicts: the tuned design (``udesmc tune``) beside the configuration's SMC + UDE design
     and the grid designs, its convergence, its linear margins and its results on the robust set.
 

@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..optimal import window_span
-from .base import PHASES, _Dict, _t
+from .base import PHASES, ToDict, _t
 
 __all__ = ["phase_windows", "phase_percent", "ControllerOutcome", "outcome", "StartStopPeaks", "start_stop_peaks",
            "LIMIT_WINDOWS", "BOUND_WINDOWS", "limit_span"]
@@ -63,7 +63,7 @@ def phase_percent(result, windows: dict) -> dict:
 
 
 @dataclass(frozen=True)
-class ControllerOutcome(_Dict):
+class ControllerOutcome(ToDict):
     """One controller's run on the full model, with its verdicts.
 
     Parameters
@@ -168,7 +168,7 @@ def _peak(lam, eta0, e0, edot0):
 
 
 @dataclass(frozen=True)
-class StartStopPeaks(_Dict):
+class StartStopPeaks(ToDict):
     """The linearised SMC + UDE transients per joint (switching term linearised: (s + lam)(s + eta0) e = 0).
 
     At the start the plant is at rest at q = 0: e(0) = -theta_d(0), e'(0) = -theta_d'(0) of that joint's own
