@@ -28,7 +28,8 @@ from udesmc.util import ToDict, to_jsonable
 #: The package's dataclasses that are not results, with why they have no ``to_dict``.
 NOT_RESULTS = {
     "udesmc.config.dispersions._Quantity": "private: one dispersed quantity's parsed table",
-    "udesmc.studies.campaign._Config": "private: a campaign's parsed files",
+    "udesmc.studies.campaign.spec._Config": "private: a campaign's parsed files",
+    "udesmc.sim.design.DesignRun": "not a result: a design made ready to run (it holds a controller)",
     "udesmc.model.cabi.Arg": "one argument of the printed C interface's table",
     "udesmc.model.cabi.CFunction": "one function of the printed C interface's table",
     "udesmc.model.symbolic.Body": "a body of the sympy derivation (symbols, not numbers)",

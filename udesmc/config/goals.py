@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..errors import ConfigError
+from ..util import ToDict
 from ._reader import Table, file_error, packaged_or_file, read_toml
 
 __all__ = ["Goal", "Goals", "load_goals", "goal_set_names", "goals_to_toml", "MEASURES", "LINEAR_MEASURES", "GOALS_FILE",
@@ -36,7 +37,7 @@ LINEAR_MEASURES = ("margin", "estimator_speed", "noise")
 
 
 @dataclass(frozen=True)
-class Goal:
+class Goal(ToDict):
     """One requirement.
 
     Parameters
@@ -121,7 +122,7 @@ class Goal:
 
 
 @dataclass(frozen=True)
-class Goals:
+class Goals(ToDict):
     """A named set of goals and the sensor profile its runs measure the angles with.
 
     Parameters
@@ -192,13 +193,8 @@ class Goals:
 
         return load_sensor_profile(self.sensors)
 
-    def to_dict(self) -> dict:
-        """Plain data (JSON-ready).
-
-        Returns
-        -------
-        dict
-        """
+    def _dict_fields(self) -> dict:
+        """The set with each goal's unit."""
         return {"name": self.name, "description": self.description, "sensors": self.sensors, "source": self.source,
                 "goals": [{"name": g.name, "measure": g.measure, "limit": g.limit, "hard": g.hard, "unit": g.unit}
                           for g in self.goals]}

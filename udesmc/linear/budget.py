@@ -29,6 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import DesignError
+from ..util import ToDict
 
 __all__ = ["TorqueBudget", "TorquePrediction", "predict_torque", "predict_torques", "QUANTITIES"]
 
@@ -37,7 +38,7 @@ QUANTITIES = ("torque total variation", "torque noise RMS", "estimator pole")
 
 
 @dataclass(frozen=True)
-class TorqueBudget:
+class TorqueBudget(ToDict):
     """The limits a design's predicted torque must keep, and what the prediction needs of the scenario.
 
     Parameters
@@ -74,7 +75,7 @@ class TorqueBudget:
 
 
 @dataclass(frozen=True)
-class TorquePrediction:
+class TorquePrediction(ToDict):
     """A design's predicted torque against a :class:`TorqueBudget`.
 
     Attributes
@@ -113,13 +114,8 @@ class TorquePrediction:
         """The quantity with the largest ratio."""
         return max(self.ratios, key=self.ratios.get)
 
-    def to_dict(self) -> dict:
-        """Plain data (JSON-ready).
-
-        Returns
-        -------
-        dict
-        """
+    def _dict_fields(self) -> dict:
+        """Units in the key names, the ratios and the verdict."""
         fin = lambda v: [None if not math.isfinite(x) else float(x) for x in np.ravel(v)]  # noqa: E731
         return {"tv_run_Nm": fin(self.tv_run), "tv_noise_Nm": fin(self.tv_noise), "noise_rms_Nm": fin(self.noise_rms),
                 "fastest_pole": self.fastest_pole,

@@ -328,7 +328,7 @@ def derivation_budget(robot, scenario: Scenario, sensors=None):
 
 
 @dataclass(frozen=True)
-class Derivation:
+class Derivation(ToDict):
     """What the rule assumed of the sensors for the derived designs, and what it predicts of them.
 
     Attributes

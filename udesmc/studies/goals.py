@@ -32,6 +32,7 @@ import numpy as np
 
 from ..config.design import Design
 from ..config.goals import LINEAR_MEASURES, Goals
+from ..util import ToDict
 
 __all__ = ["GoalValues", "evaluate_goals", "linear_measures", "run_measures", "with_sensors", "constraint_angles",
            "plant_margins", "goal_values", "runs_on_plants", "GoalTrace", "goal_trace", "TRACE_STRIDE", "pareto_front", "NOISE_CONFIGURATIONS",
@@ -209,7 +210,7 @@ def _worst(per_plant: list) -> dict:
 
 
 @dataclass(frozen=True)
-class GoalValues:
+class GoalValues(ToDict):
     """A design's goals measured.
 
     Attributes
@@ -285,21 +286,11 @@ class GoalValues:
         tail = "every hard goal met" if self.met else "hard goals not met: " + ", ".join(self.unmet)
         return ", ".join(parts) + "; " + tail
 
-    def to_dict(self) -> dict:
-        """Plain data (JSON-ready; inf as None).
-
-        Returns
-        -------
-        dict
-        """
-        def num(v):
-            return float(v) if math.isfinite(v) else None
-
+    def _dict_fields(self) -> dict:
+        """The goal set by name, the measures, the verdicts."""
         return {"design": self.design, "goals": self.goals.name, "sensors": self.goals.sensors,
-                "measures": {k: num(v) for k, v in self.measures.items()},
-                "normalised": {k: num(v) for k, v in self.normalised.items()},
-                "met": self.met, "unmet": self.unmet, "binding": self.binding,
-                "plants": list(self.plants), "per_plant": [{k: num(v) for k, v in p.items()} for p in self.per_plant]}
+                "measures": self.measures, "normalised": self.normalised, "met": self.met, "unmet": self.unmet,
+                "binding": self.binding, "plants": list(self.plants), "per_plant": list(self.per_plant)}
 
 
 def goal_values(design_name: str, goals: Goals, measures: dict, per_plant=(), plants=()) -> GoalValues:
@@ -386,7 +377,7 @@ TRACE_STRIDE = 10
 
 
 @dataclass(frozen=True)
-class GoalTrace:
+class GoalTrace(ToDict):
     """Where a design's largest goal is set: the run on the plant where its binding goal's measure is worst.
 
     Attributes
@@ -450,15 +441,9 @@ class GoalTrace:
         ax1.set_title(f"{self.design}: {self.goal} ({self.normalised:.3g} of its limit) on {self.plant}", fontsize=9)
         return PlotResult(fig, [ax1, ax2])
 
-    def to_dict(self) -> dict:
-        """Plain data (JSON-ready), without the series.
-
-        Returns
-        -------
-        dict
-        """
-        return {"design": self.design, "goal": self.goal, "measure": self.measure,
-                "normalised": float(self.normalised) if math.isfinite(self.normalised) else None,
+    def _dict_fields(self) -> dict:
+        """Without the series."""
+        return {"design": self.design, "goal": self.goal, "measure": self.measure, "normalised": self.normalised,
                 "plant": self.plant, "torque_limit": self.torque_limit, "tracking_limit": self.tracking_limit}
 
 
