@@ -670,7 +670,7 @@ def _one(f, tuned, nested: bool, opts: str = "", hardware=None) -> list[str]:
     return [("#" + ln) if nested and ln.startswith("## ") else ln for ln in md]
 
 
-def _goals_part(runs, suffix: str, tuned=None):
+def _goals_part(runs, suffix: str, record=None):
     """(markdown lines, figures, data) of a tuned design's goals table and its figures of where each design's
     largest goal is set."""
 
@@ -710,7 +710,7 @@ def _goals_part(runs, suffix: str, tuned=None):
                f"![{tr.design}]({figure_ref(NAME, key)})", ""]
     data = {"goal_set": goals.to_dict(), "rows": [{"role": r, **gv.to_dict()} for r, gv in rows0 if gv is not None],
             "traces": [t.to_dict() for t in runs.traces]}
-    ev = getattr(tuned, "evaluated", None)
+    ev = getattr(record, "evaluated", None)
     if ev is not None and goals.soft:
         part, fig, front = _front_part(ev, goals, tuned_values=tuned_row(rows0))
         if part:
@@ -768,15 +768,23 @@ def _front_part(evaluated, goals, tuned_values):
     if best is None:
         text += f"No evaluated candidate meets {y.name}."
     else:
-        text += (f"With every hard goal met, the least {soft.name} the tuner found is {num(best, '{:.3g}')} "
-                 f"({num(best * soft.limit, '{:.3g}')} {soft.unit}): the {soft.name} goal is "
-                 + ("met." if met else f"not met, and {y.name} is what binds it (a smaller {soft.name} along the front "
-                                       f"costs a larger {y.name})."))
+        better = front[(front[:, 0] < best) & (front[:, 1] > 1.0)]      # track better, miss y
+        text += (f"With every hard goal met, the least {soft.name} the tuner found is {num(best, '{:.4g}')} "
+                 f"({num(best * soft.limit, '{:.4g}')} {soft.unit}): the {soft.name} goal is "
+                 + ("met. " if met else "not met. "))
+        if len(better):
+            text += (f"The {y.name} goal binds: the candidates that track better (down to "
+                     f"{num(better[:, 0].min(), '{:.4g}')}, {num(better[:, 0].min() * soft.limit, '{:.4g}')} {soft.unit}) "
+                     f"miss it (up to {num(better[:, 1].max(), '{:.3g}')}).")
+        else:
+            text += (f"The {y.name} goal does not bind: no evaluated candidate tracks better, whatever its {y.name}; along the "
+                     f"front a smaller {y.name} costs {soft.name}.")
+    binds = bool(best is not None and len(front[(front[:, 0] < best) & (front[:, 1] > 1.0)]))
     md = ["### Trade-off", "", text, "",
           table([f"{soft.name} (normalised)", f"{soft.measure} ({soft.unit})", f"{y.name} (normalised)",
                  f"{y.measure} ({y.unit})"], rows), ""]
     data = {"x": soft.name, "y": y.name, "candidates": int(len(evaluated)), "meeting_others": int(len(pts)),
-            "front": front.tolist(), "least_x_with_every_hard_goal": best, "x_goal_met": bool(met)}
+            "front": front.tolist(), "least_x_with_every_hard_goal": best, "x_goal_met": bool(met), "y_binds": binds}
     return md, fig, data
 
 
