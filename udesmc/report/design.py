@@ -43,7 +43,7 @@ TITLE_OTHER = "The tuned designs beside the configuration's SMC + UDE design and
 SHIPPED = ("tuned/tuned-smc-ude.toml", "tuned/tuned-shaped-smc-ude.toml")
 #: the code the cached runs depend on (any change recomputes them)
 _CODE = (("udesmc.linear", ("joint.py", "robustness.py", "noise.py")),
-         ("udesmc.studies", ("tune.py", "goals.py", "shaping.py")), ("udesmc.studies.report_data", "*"),
+         ("udesmc.studies", ("goals.py", "shaping.py")), ("udesmc.studies.tune", "*"), ("udesmc.studies.report_data", "*"),
          ("udesmc.config", ("dispersions.py", "goals.py")),
          ("udesmc.report", ("design.py",)))
 #: Plants the tuned design is validated on, drawn with a seed its tune never used
