@@ -36,9 +36,9 @@ j ``ratio_percent_j`` (Table 5, %), ``rms_j`` (rad), ``saturation_fraction_j``, 
 
 The package holds one module per concept: :mod:`~udesmc.studies.campaign.spec` (the spec and its files
 parsed), :mod:`~udesmc.studies.campaign.evaluation` (runs drawn, prepared and batched into rows),
-:mod:`~udesmc.studies.campaign.store` (the Parquet store), :mod:`~udesmc.studies.campaign.pack` (a finished
-store in one file), :mod:`~udesmc.studies.campaign.run` (chunks as Dask tasks), :mod:`~udesmc.studies.campaign.rerun`
-(one run again, stored rows checked) and :mod:`~udesmc.studies.campaign.summary`; every name is
+:mod:`~udesmc.studies.campaign.store` (the Parquet store), :mod:`~udesmc.studies.campaign.packed` (a finished
+store in one file), :mod:`~udesmc.studies.campaign.run` (chunks as Dask tasks), :mod:`~udesmc.studies.campaign.recheck`
+(one run again, stored rows checked) and :mod:`~udesmc.studies.campaign.outcome`; every name is
 importable from the package itself.
 """
 
@@ -48,10 +48,10 @@ from .spec import CampaignSpec, DESIGN_NAMES, FORMAT, METRICS, _config, campaign
 from .evaluation import _context, build_designs, evaluate_chunk, run_row
 from .store import (CHUNK_DIR, CampaignStore, CampaignStoreWarning, LOCK_FILE, OLD_SPEC_FILE, QUARANTINE_DIR,
                     SPEC_FILE, read_rows)
-from .pack import CampaignPack, PACK_SUFFIX, open_campaign, pack
+from .packed import CampaignPack, PACK_SUFFIX, open_campaign, pack
 from .run import CampaignRun, dask_client, dask_setup, local_cluster, run_campaign
-from .rerun import CampaignCheck, VERIFY_TOLERANCE, rerun, verify
-from .summary import CampaignSummary, DesignSummary, summary
+from .recheck import CampaignCheck, VERIFY_TOLERANCE, rerun, verify
+from .outcome import CampaignSummary, DesignSummary, summary
 
 __all__ = ["CampaignSpec", "CampaignStore", "CampaignStoreWarning", "CampaignPack", "open_campaign", "pack", "verify",
            "CampaignCheck", "campaign_config", "CampaignRun", "CampaignSummary", "DesignSummary", "run_campaign",

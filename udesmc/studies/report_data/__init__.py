@@ -17,7 +17,7 @@ One module per topic: :mod:`~udesmc.studies.report_data.base` (plain-data record
 :mod:`~udesmc.studies.report_data.designs` (the designs and their variants and runs),
 :mod:`~udesmc.studies.report_data.windows` (a run's windows, its outcome, the transients' peaks),
 :mod:`~udesmc.studies.report_data.stability`, :mod:`~udesmc.studies.report_data.brackets` (the torque-limit
-brackets), :mod:`~udesmc.studies.report_data.tracking`, :mod:`~udesmc.studies.report_data.claims`, and the
+brackets), :mod:`~udesmc.studies.report_data.tracking`, :mod:`~udesmc.studies.report_data.paper_claims`, and the
 blocks', campaign's and design sections' findings (:mod:`~udesmc.studies.report_data.blocks`,
 :mod:`~udesmc.studies.report_data.campaign`, :mod:`~udesmc.studies.report_data.tuned`); every name is
 importable from the package itself.
@@ -34,7 +34,7 @@ from .windows import (BOUND_WINDOWS, ControllerOutcome, LIMIT_WINDOWS, StartStop
 from .stability import LoopVerdict, StabilityFindings, filter_joint_rule, stability_findings
 from .brackets import LimitBound, LimitRatio, LimitWindow, limit_bound, limit_ratios, limit_windows
 from .tracking import DesignOutcome, EstimatorVariant, TrackingFindings, design_outcome, tracking_findings
-from .claims import Claim, claims
+from .paper_claims import Claim, claims
 from .blocks import LimitCycleFindings, limit_cycle_findings
 from .campaign import CampaignFindings, campaign_findings
 from .tuned import BOUND_FACTOR, REPRODUCED_RTOL, SETTLED_PERCENT, TunedFindings, tuned_findings

@@ -9,7 +9,7 @@ import numpy as np
 
 from .base import ToDict
 
-__all__ = ["CampaignFindings", "campaign_findings"]
+__all__ = ["CampaignFindings", "campaign_findings", "SHARE_THRESHOLDS"]
 
 
 @dataclass(frozen=True)

@@ -11,7 +11,7 @@ import numpy as np
 from ...errors import ConfigError
 from ...util import ToDict
 from .evaluation import _context, _run_one, evaluate_chunk
-from .pack import open_campaign
+from .packed import open_campaign
 from .spec import METRICS, _config, code_version
 
 __all__ = ["verify", "CampaignCheck", "rerun"]

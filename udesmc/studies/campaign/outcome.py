@@ -11,7 +11,7 @@ import numpy as np
 from ...config.dispersions import input_columns
 from ...errors import ConfigError
 from ...util import PlotResult, ToDict, readable_scale
-from .pack import open_campaign
+from .packed import open_campaign
 from .spec import METRICS, _config
 
 __all__ = ["CampaignSummary", "DesignSummary", "summary"]
