@@ -189,8 +189,8 @@ def tuned_runs(setup, tuned, folder=None, compare=()) -> tuple[TunedRuns, bool]:
                own_error_percent(study[design.name], st.reference_window, st.reference_start, windows))
         angles = constraint_angles(setup.scenario)
         measured = with_sensors(plants, goals.profile())
-        check = validate(setup, design, VALIDATION_PLANTS, validation_seed(o.seed), tuned.dispersions,
-                         duration=o.duration, goals=goals)
+        check = validate(setup, design, VALIDATION_PLANTS, validation_seed(o.seed), tuned.dispersions,  # as tuned
+                         duration=o.duration, goals=goals if o.objective == "goals" else None)
         rows, traces = [], []
         for role, d in [("tuned (in sample)", design)] + list(compare):
             runs = runs_on_plants(d, measured, o.duration)
@@ -591,8 +591,13 @@ def _summary(shown, hardware=None) -> list[str]:
     first = shown[0][0]
     unseen = ("worst on plants it never saw" if first.validation is None else
               f"worst on {first.validation['plants']} plants it never saw (seed {first.validation['seed']})")
+    measured = sorted({(t.options.goals.sensors if t.options.goals is not None else "") for _, t in shown} - {""})
+    robust_how = ("" if not measured else
+                  f"; the robust-set and unseen-plant columns and the goals measure them as the tune ran, with "
+                  f"`{'`, `'.join(measured)}`")
     md = ["Every number of this section measures the joint angles exactly (the paper's assumption), except the last "
-          f"column: the joint angles measured by the hardware profile `{hw}` ([sensors.md](sensors.md)).", "",
+          f"column: the joint angles measured by the hardware profile `{hw}` ([sensors.md](sensors.md))"
+          f"{robust_how}.", "",
           table(["tuned design", "structure", "largest entry on the scenario", "x the lower bound (whole run)",
                  f"within {factor:g} x", "x the optimal-control run", f"worst over the robust set (in-sample, "
                  f"{len(first.plants)} plants)", unseen, "margin (1/s)", "torque total variation", f"under `{hw}`"],
