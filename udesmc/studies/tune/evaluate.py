@@ -10,6 +10,8 @@ from ..goals import goal_values, linear_measures, _margin, run_measures, _sigma
 from .options import DIVERGED, INFEASIBLE, VIOLATED
 from .results import Candidate
 
+__all__ = []
+
 def _objective(study, names, options, amp) -> tuple[np.ndarray, np.ndarray]:
     """Per candidate: objective value and Table 5 row (%) on one plant's batched run."""
     rows = study.table5()

@@ -13,6 +13,8 @@ from ...config.goals import Goals, load_goals
 from ...errors import ConfigError
 from ...util import ToDict
 
+__all__ = ["OBJECTIVES", "INFEASIBLE", "DIVERGED", "VIOLATED", "SHAPING_RANGE", "TuneOptions", "resolved_options"]
+
 OBJECTIVES = ("goals", "table5", "rms", "table5+tv")
 #: Objective value of a candidate refused by the linear constraint (plus its margin shortfall, 1/s).
 INFEASIBLE = 1.0e5

@@ -19,6 +19,8 @@ from .options import TuneOptions
 from .results import TuneResult
 from .search import fingerprints
 
+__all__ = ["RECORD_KIND", "record_path", "write_tuned", "TunedDesign", "load_tuned"]
+
 # --- the tune's record beside its design file ---------------------------------------------------------
 
 #: The ``kind`` of a tune record, the JSON file :func:`write_tuned` writes beside the design file.

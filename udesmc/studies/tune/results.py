@@ -13,6 +13,8 @@ from ...util import PlotResult, readable_scale, ToDict
 from ..goals import GoalValues
 from .options import TuneOptions
 
+__all__ = ["Candidate", "TuneResult", "plot_history"]
+
 @dataclass(frozen=True)
 class Candidate(ToDict):
     """One evaluated candidate: its coordinates, value and what decided it.

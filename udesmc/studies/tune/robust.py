@@ -13,6 +13,8 @@ from ...util import ToDict
 from ..goals import constraint_angles, evaluate_goals, GoalValues, runs_on_plants, with_sensors
 from .options import TuneOptions
 
+__all__ = ["robust_plants", "Validation", "run_on_plants", "VALIDATION_SEED_OFFSET", "validation_seed", "validate"]
+
 # --- the robust set ------------------------------------------------------------------------------
 
 def robust_plants(setup, robust: int, seed: int, dispersions=None) -> list[tuple[str, object]]:

@@ -21,6 +21,8 @@ from .results import Candidate, TuneResult
 from .robust import _robust_set
 from .vector import design_vector, vector_design
 
+__all__ = ["fingerprints", "CHECKPOINT_LIMIT", "tune"]
+
 class _Randn:
     """CMA-ES's normal draws from a generator of our own (so a resumed search replays the same draws)."""
 

@@ -10,6 +10,8 @@ from ...config.design import Design
 from ...errors import DesignError
 from .options import _PER_JOINT, _SHAPING, SHAPING_RANGE
 
+__all__ = ["estimator_from_poles", "design_vector", "vector_design"]
+
 def estimator_from_poles(a, rho):
     """beta_1, beta_2 (Eq. 29) and t_f (Eq. 15) placing the implemented estimator at -a, -a rho, -a rho^2.
 
