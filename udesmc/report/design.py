@@ -170,7 +170,7 @@ def tuned_runs(setup, tuned, folder=None, compare=()) -> tuple[TunedRuns, bool]:
     from ..sim.design import run_designs
     from ..studies.report_data import LIMIT_WINDOWS, limit_span, outcome
     from ..studies.shaping import own_error_percent
-    from ..studies.goals import evaluate_goals, goal_trace, runs_on_plants, with_sensors
+    from ..studies.goals import evaluate_goals, goal_trace, runs_on_plants, table5_rows, with_sensors
     from ..studies.tune import (constraint_angles, plant_margins, robust_plants, run_on_plants, validate,
                                 validation_seed)
     from .cache import SIMULATION_CODE, cached, code_hash
@@ -191,7 +191,7 @@ def tuned_runs(setup, tuned, folder=None, compare=()) -> tuple[TunedRuns, bool]:
         measured = with_sensors(plants, goals.profile())
         check = validate(setup, design, VALIDATION_PLANTS, validation_seed(o.seed), tuned.dispersions,  # as tuned
                          duration=o.duration, goals=goals if o.objective == "goals" else None)
-        rows, traces = [], []
+        rows, traces, robust_rows = [], [], None
         for role, d in [("tuned (in sample)", design)] + list(compare):
             runs = runs_on_plants(d, measured, o.duration)
             gv = evaluate_goals(d, plants, goals, o.duration, angles, results=runs)
@@ -199,8 +199,10 @@ def tuned_runs(setup, tuned, folder=None, compare=()) -> tuple[TunedRuns, bool]:
             traces.append(goal_trace(gv, runs, measured))
             if len(rows) == 1:
                 rows.append((f"tuned (out of sample, {VALIDATION_PLANTS} plants)", check.goals))
-        ran = measured if o.objective == "goals" else plants       # the robust set as the tune ran it
-        return TunedRuns(outcome=outcome(study[design.name]), robust_rows=run_on_plants(design, ran, o.duration),
+                # the robust set as the tune ran it: these runs for a tune against goals, exact angles otherwise
+                robust_rows = (table5_rows(runs) if o.objective == "goals"
+                               else run_on_plants(design, plants, o.duration))
+        return TunedRuns(outcome=outcome(study[design.name]), robust_rows=robust_rows,
                          margins=plant_margins(design, plants, angles), validation=check, goals=rows, traces=traces,
                          own_error=own, start_shaped=None if shaped is None else outcome(study[shaped.name]),
                          start_plain=None if shaped is None else outcome(study[plain.name]))

@@ -35,7 +35,7 @@ from ..config.goals import LINEAR_MEASURES, Goals
 from ..util import ToDict
 
 __all__ = ["GoalValues", "evaluate_goals", "linear_measures", "run_measures", "with_sensors", "constraint_angles",
-           "plant_margins", "goal_values", "runs_on_plants", "GoalTrace", "goal_trace", "TRACE_STRIDE", "pareto_front", "NOISE_CONFIGURATIONS",
+           "plant_margins", "goal_values", "runs_on_plants", "table5_rows", "GoalTrace", "goal_trace", "TRACE_STRIDE", "pareto_front", "NOISE_CONFIGURATIONS",
            "NONLINEAR_MEASURES"]
 
 #: Configurations along the references the noise prediction averages over.
@@ -338,6 +338,21 @@ def runs_on_plants(design: Design, plants, duration: float | None = None) -> lis
         study = run_together(runs, plants=[r.setup for r in runs], keep_going=True, duration=duration)
         out.extend(study[r.name] for r in runs)
     return out
+
+
+def table5_rows(results) -> np.ndarray:
+    """Each run's Table 5 row, 100 max|e_i| / A_i (%); inf on every joint of a run that left the bounds.
+
+    Parameters
+    ----------
+    results : sequence of TrackingResult
+
+    Returns
+    -------
+    ndarray (P, K)
+    """
+    return np.array([np.full(r.error.shape[1], np.inf) if r.diverged is not None
+                     else np.asarray(r.metrics.ratio_percent, dtype=float) for r in results], dtype=float)
 
 
 def evaluate_goals(design: Design, plants, goals: Goals, duration: float | None = None, angles=None,

@@ -10,7 +10,7 @@ from ...config.design import Design
 from ...config.goals import Goals
 from ...errors import ConfigError
 from ...util import ToDict
-from ..goals import constraint_angles, evaluate_goals, GoalValues, runs_on_plants, with_sensors
+from ..goals import constraint_angles, evaluate_goals, GoalValues, runs_on_plants, table5_rows, with_sensors
 from .options import TuneOptions
 
 __all__ = ["robust_plants", "Validation", "run_on_plants", "VALIDATION_SEED_OFFSET", "validation_seed", "validate"]
@@ -127,13 +127,10 @@ def run_on_plants(design: Design, plants, duration: float | None = None, verdict
     """
     from ...sim.verdict import judge
 
-    rows = []
-    for r, (_, s) in zip(runs_on_plants(design, plants, duration), plants):
-        if verdicts is not None:
-            verdicts.append(judge(r))
-        rows.append(np.full(s.n_joints, np.inf) if r.diverged is not None
-                    else np.asarray(r.metrics.ratio_percent, dtype=float))
-    return np.array(rows, dtype=float)
+    runs = runs_on_plants(design, plants, duration)
+    if verdicts is not None:
+        verdicts.extend(judge(r) for r in runs)
+    return table5_rows(runs)
 
 
 #: The validation plants' seed is the tune's seed plus this (:func:`validation_seed`).
@@ -197,8 +194,7 @@ def validate(setup, design: Design, plants: int = 50, seed: int = 1000, dispersi
         drawn = with_sensors(drawn, goals.profile())
     runs = runs_on_plants(design, drawn, duration)
     verdicts = [judge(r) for r in runs]
-    R = np.array([np.full(s.n_joints, np.inf) if r.diverged is not None else np.asarray(r.metrics.ratio_percent, float)
-                  for r, (_, s) in zip(runs, drawn)], dtype=float)
+    R = table5_rows(runs)
     nominal, others = float(np.max(R[0])), R[1:]
     worst = float(np.max(others))
     n_div = int(np.sum(~np.all(np.isfinite(others), axis=1)))

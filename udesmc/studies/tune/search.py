@@ -14,7 +14,7 @@ import numpy as np
 from ...config.design import Design
 from ...errors import ConfigError, DesignError
 from ...util import atomic_write_bytes, dump_data, load_data, UntrustedData
-from ..goals import constraint_angles, evaluate_goals, _margin, runs_on_plants
+from ..goals import constraint_angles, evaluate_goals, _margin, runs_on_plants, table5_rows
 from .evaluate import _evaluate
 from .options import DIVERGED, INFEASIBLE, resolved_options, TuneOptions
 from .results import Candidate, TuneResult
@@ -274,8 +274,7 @@ def tune(setup, start: Design, options: TuneOptions = TuneOptions(), *, checkpoi
     if goal_based:          # every goal of the best (measured whole: a refused one was never run)
         runs = runs_on_plants(design, plants, options.duration)
         gv = evaluate_goals(design, plants, options.goals, options.duration, angles, results=runs)
-        rows = np.array([np.full(s.n_joints, np.inf) if r.diverged is not None else r.metrics.ratio_percent
-                         for r, (_, s) in zip(runs, plants)], dtype=float)
+        rows = table5_rows(runs)
     return TuneResult(design=design, value=b.value, start_value=state["start_value"], rows=rows, goals=gv,
                       plants=[p[0] for p in plants], history=np.array(state["history"], dtype=float).reshape(-1, 2),
                       evaluations=state["evaluations"], generations=state["generations"], refused=state["refused"],
