@@ -173,3 +173,19 @@ def commands():
             if isinstance(action, argparse._SubParsersAction):
                 todo += [(path + [name], sub) for name, sub in action.choices.items()]
     return out
+
+
+def test_the_guide_explains_every_report_section_and_names_every_profile():
+    """'Reading a report' has a row for each file the report writes, and the sensors page is in the guide.
+
+    A section added to ``udesmc.report.SECTIONS`` without its row in the guide fails here.
+    """
+    from udesmc.config.sensors import HARDWARE_PROFILE
+    from udesmc.report import SECTIONS
+
+    guide = ROOT / "docs" / "guide"
+    reading = (guide / "reports.rst").read_text(encoding="utf-8")
+    rows = set(re.findall(r"^   \* - ``(\w+)\.md``", reading, flags=re.M))
+    assert rows == set(SECTIONS), f"rows {sorted(rows)} against the report's sections {sorted(SECTIONS)}"
+    assert re.search(r"^   sensors$", (guide / "index.rst").read_text(encoding="utf-8"), flags=re.M)
+    assert f"``{HARDWARE_PROFILE}``" in (guide / "sensors.rst").read_text(encoding="utf-8")

@@ -298,6 +298,7 @@ _OPTIONAL = {
                "designs.NAME.structure.H0": "from ``nominal``",
                "designs.NAME.structure.nominal": "``'paper'``"},
     "gains": {},
+    "sensors": {},
     "dispersions": {"name": "the file's stem", "duration": "the scenario's", "scenario": "the embedded one",
                     "robot": "the embedded one", "gains": "the embedded one",
                     "QUANTITY.per": "``'shared'`` (a scalar quantity), ``'link'``"},
@@ -385,7 +386,7 @@ def _fmt_bounds(bounds: dict) -> str:
 def format_rows(kind: str) -> list[tuple[str, str, str, str, str]]:
     """(key, type, default, range, meaning) of every key of a file of `kind`, read from the package's reader."""
     from udesmc import config
-    from udesmc.config import _reader, design, dispersions, gains, robot, scenario
+    from udesmc.config import _reader, design, dispersions, gains, robot, scenario, sensors
 
     def read(name):
         return tomllib.loads(config.data_path(name).read_text(encoding="utf-8"))
@@ -432,6 +433,10 @@ def format_rows(kind: str) -> list[tuple[str, str, str, str, str]]:
                 dispersions.parse_dispersions(doc, "dispersions.toml")
             dispersions.parse_dispersions(data, "dispersions.toml")
             classes = {"": [dispersions.Dispersions], "QUANTITY": [dispersions.Dispersion, dispersions.Distribution]}
+        elif kind == "sensors":
+            data = read(sensors.PROFILES_FILE)[sensors.HARDWARE_PROFILE]
+            sensors._parse(_reader.Table(data, "profile.toml"), "profile", "profile.toml")
+            classes = {"": [sensors.SensorProfile]}
         else:
             raise ValueError(f"unknown file kind {kind!r}")
     out = []
