@@ -134,14 +134,14 @@ class Goals(ToDict):
         A sensor profile's name or file (:func:`udesmc.config.sensors.load_sensor_profile`).
     description : str
     source : str
-        Where it was read from.
+        Where it was read from (not compared: the same goals read from two places are equal).
     """
 
     name: str
     goals: tuple = field(default_factory=tuple)
     sensors: str = "encoder-17bit"
     description: str = ""
-    source: str = "<memory>"
+    source: str = field(default="<memory>", compare=False)
 
     @property
     def hard(self) -> tuple:

@@ -35,6 +35,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import DesignError
+from ..model import dense
 from ._checks import HOLDS, as_joint_array, check_nonnegative, check_positive, nominal_input, positive_scalar
 from .estimator import Estimator
 from .allocation import allocate_torque
@@ -73,7 +74,7 @@ class Controller:
         self._B0 = np.diag(self.b) if self.input_matrix is None else self.input_matrix
         self.n_joints = self.b.shape[0]
         self._inv_b = 1.0 / self.b
-        self._H0 = None if self.input_matrix is None else np.linalg.inv(self.input_matrix)
+        self._H0 = None if self.input_matrix is None else dense.inv(self.input_matrix)   # machine-independent bits
         if hold not in HOLDS:
             raise DesignError(f"hold = {hold!r}: must be one of {', '.join(HOLDS)}")
         self.hold = hold

@@ -27,9 +27,9 @@ characteristic polynomial (it is the error system seen from the estimator side).
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg import expm
 
 from ..errors import DesignError
+from ..model.dense import expm
 from ._checks import HOLDS, as_joint_array, check_positive, positive_scalar
 from .observer import observer_gain, observer_matrices
 from .ude import ude_matrices

@@ -21,6 +21,7 @@ import numpy as np
 from ..config.scenario import ReferenceSpec
 from ..errors import ConfigError
 from ..util import ToDict
+from . import dense
 
 __all__ = ["NominalModel", "nominal_model", "joint_trajectory_configurations", "METHODS"]
 
@@ -66,7 +67,7 @@ class NominalModel(ToDict):
     @property
     def controller_input(self) -> np.ndarray:
         """What the controllers take as b: the gains (K,), or the input matrix H0^-1 (K, K) when coupled."""
-        return np.linalg.inv(self.matrix) if self.matrix is not None else self.b
+        return dense.inv(self.matrix) if self.matrix is not None else self.b
 
 
 def joint_trajectory_configurations(robot, joint_angles) -> np.ndarray:
@@ -147,7 +148,7 @@ def nominal_model(robot, reference, method: str = "paper", n_samples: int = 1201
     if method == "coupled":
         full = robot.generalized_inertia(q).mean(axis=0)
         full = 0.5 * (full + full.T)
-        return NominalModel(method=method, H0=np.diag(full).copy(), b=np.diag(np.linalg.inv(full)).copy(),
+        return NominalModel(method=method, H0=np.diag(full).copy(), b=np.diag(dense.inv(full)).copy(),
                             n_samples=q.shape[0], matrix=full)
     if method == "paper":
         diag = np.diagonal(robot.mass_matrix(q)[..., 3:, 3:], axis1=-2, axis2=-1)

@@ -13,6 +13,7 @@ import numpy as np
 
 from ..config.robot import RobotParams, load_robot
 from ..errors import ConfigError
+from . import dense
 from .numeric import Kernel, load_kernel
 from .rk4 import Stepper
 
@@ -250,7 +251,7 @@ class SpaceRobot:
         """
         H = self.mass_matrix(q)
         Hbb, Hbj, Hjj = H[..., :3, :3], H[..., :3, 3:], H[..., 3:, 3:]
-        return Hjj - np.swapaxes(Hbj, -1, -2) @ np.linalg.solve(Hbb, Hbj)
+        return Hjj - dense.matmul(np.swapaxes(Hbj, -1, -2), dense.solve(Hbb, Hbj))   # the same bits on every machine
 
     def kinetic_energy(self, q, qd) -> np.ndarray:
         """T = qd^T H qd / 2 (J).

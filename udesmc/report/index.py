@@ -162,20 +162,24 @@ def render_index(ctx, sections, titles: dict, order) -> str:
     for d in shown:
         o = d.outcomes[d.roles["tuned"]]
         hw_run = _hardware_run(sens, d.name)
-        lines += [f"`udesmc tune` from `{d.start_name}` (exact joint angles)"
+        robust_how = (f", angles measured by `{d.robust_sensors}` as the tune ran" if d.robust_sensors else
+                      ", exact joint angles")
+        lines += [f"`udesmc tune` from `{d.start_name}`"
                   + (f" ({d.structure})" if d.structure else "")
                   + ("" if d.shaped is None else ", beyond the paper: tracking shaped references (a centred moving "
                                                  f"average of {d.shaped[0]:g} s over the whole trajectory, blended in "
                                                  f"from rest over {d.shaped[1]:g} s)")
                   + f": **{d.name}** ([design file]({d.design_file})), largest Table 5 "
-                  f"entry {o.largest_percent:.3g} % (joint {o.largest_joint}, {PHASE_TEXT[o.largest_phase]})"
+                  f"entry {o.largest_percent:.3g} % (exact joint angles; joint {o.largest_joint}, "
+                  f"{PHASE_TEXT[o.largest_phase]})"
                   + (f", {d.whole_over_lower:.3g} times the row's lower bound" if d.whole_over_lower is not None else "")
                   + (f", {d.over_grid:.3g} times the best grid design's" if d.over_grid is not None else "")
-                  + f"; worst over the {len(d.plants)} plants it was tuned on (in-sample) "
+                  + f"; worst over the {len(d.plants)} plants it was tuned on (in-sample{robust_how}) "
                   f"{num(d.robust_worst_percent, '{:.3g}')} %"
                   + ("" if d.robust_within_bounds else ", some run leaving the bounds")
                   + ("" if d.validation is None else
-                     f", over {d.validation['plants']} plants it never saw (seed {d.validation['seed']}) "
+                     f", over {d.validation['plants']} plants it never saw (seed {d.validation['seed']}"
+                     + (", the same sensors" if d.robust_sensors else "") + ") "
                      f"{num(d.validation['worst_percent'], '{:.3g}')} %"
                      + (f" ({d.validation['diverged']} leaving the bounds)" if d.validation["diverged"] else ""))
                   + "; coupled-loop margin " + num(d.worst_margin_1_s, "{:.3g}") + " 1/s on every plant"

@@ -19,6 +19,7 @@ import dataclasses
 import numpy as np
 
 from ..config.design import Design, check_joint_count
+from ..model import dense
 from .results import Study
 from .scenario import ScenarioSetup
 
@@ -50,7 +51,7 @@ def design_nominal(design: Design, setup: ScenarioSetup):
             b = np.asarray(st.b, dtype=float)
             return NominalModel(method="explicit", H0=1.0 / b, b=b, n_samples=0)
         H0 = np.asarray(st.H0, dtype=float)
-        return NominalModel(method="explicit", H0=np.diag(H0).copy(), b=np.diag(np.linalg.inv(H0)).copy(),
+        return NominalModel(method="explicit", H0=np.diag(H0).copy(), b=np.diag(dense.inv(H0)).copy(),
                             n_samples=0, matrix=H0)
     if getattr(setup.nominal, "method", None) == st.nominal:
         return setup.nominal

@@ -109,6 +109,9 @@ class TunedFindings(ToDict):
         The worst margin as the tune recorded it (1/s).
     robust_source : str
         Where the robust set's results come from ("re-run").
+    robust_sensors : str
+        The sensor profile the robust set's and the validation's runs measured the joint angles with, as the
+        tune ran them (a tune against goals: the goal set's profile); "" for exact angles.
     robust_largest_percent : tuple
         The tuned design's largest entry on each plant, re-run here (%; inf for a run that left the bounds).
     record_largest_percent : tuple
@@ -184,6 +187,7 @@ class TunedFindings(ToDict):
     meets_margin: bool | None = None
     record_margin_1_s: float | None = None
     robust_source: str = ""
+    robust_sensors: str = ""
     robust_largest_percent: tuple = ()
     record_largest_percent: tuple = ()
     robust_worst_percent: float | None = None
@@ -308,7 +312,8 @@ def tuned_findings(*, tuned, origin: str, file: str, design_file: str, tuned_run
         plants=tuple(tuned.plants), margins_1_s=tuple((float(a), float(b)) for a, b in m),
         worst_margin_1_s=float(np.min(m)) if m.size else None,
         meets_margin=bool(m.size and np.min(m) >= o.margin), record_margin_1_s=float(tuned.margin),
-        robust_source="re-run", robust_largest_percent=_t(largest), record_largest_percent=_t(tuned.largest_percent),
+        robust_source="re-run", robust_sensors=o.goals.sensors if o.goals is not None else "",
+        robust_largest_percent=_t(largest), record_largest_percent=_t(tuned.largest_percent),
         robust_worst_percent=None if worst_i is None else float(largest[worst_i]),
         robust_worst_plant=None if worst_i is None else tuned.plants[worst_i],
         robust_within_bounds=bool(np.all(finite)), reproduces_record=bool(diff <= REPRODUCED_RTOL),

@@ -28,6 +28,17 @@ RECORD_KIND = "udesmc tune record"
 _RECORD_VERSION = 1
 
 
+def _portable_options(options) -> dict:
+    """The options as plain data, a packaged goal file named ``udesmc/data/...`` (the record reads the same
+    wherever it was written)."""
+    from ...model.summary import display_source
+
+    d = dataclasses.asdict(options)
+    if isinstance(d.get("goals"), dict) and "source" in d["goals"]:
+        d["goals"]["source"] = display_source(str(d["goals"]["source"]))
+    return d
+
+
 def record_path(design_path: str | Path) -> Path:
     """The tune record of a design file: the same path with the suffix ``.json`` (``tuned.toml`` -> ``tuned.json``).
 
@@ -64,7 +75,7 @@ def _record(result: TuneResult, setup, start: Design, dispersions, design_text: 
                               "fingerprint": fp["robot"]},
                     "scenario": {"name": setup.scenario.name, "source": display_source(str(setup.scenario.source)),
                                  "fingerprint": fp["scenario"]}},
-        "options": dataclasses.asdict(result.options),
+        "options": _portable_options(result.options),
         "start": {"name": start.name, "source": display_source(str(start.source)),
                   "value_percent": _finite_or_none(result.start_value), "design_toml": design_to_toml(start)},
         "dispersions": {"source": display_source(str(getattr(dispersions, "source", ""))), "text": text},
