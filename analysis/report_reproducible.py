@@ -7,7 +7,8 @@ figures, design files):
   are read back);
 - **second**: what differs from one machine to another, forced on this one: the BLAS pool the report allows at two
   threads instead of one (``UDESMC_BLAS_THREADS=2``), OpenBLAS's kernels for another CPU (``OPENBLAS_CORETYPE``,
-  default Haswell: AVX2 without AVX-512), numpy's AVX-512 loops off (``NPY_DISABLE_CPU_FEATURES``, where this CPU
+  by default another kernel than this CPU's own: Prescott, SSE3 without FMA, on a CPU that takes Haswell's or
+  SkylakeX's, Haswell on one that takes Prescott's), numpy's AVX-512 loops off (``NPY_DISABLE_CPU_FEATURES``, where this CPU
   has them), and a cache folder that holds only the compiled model, so that every section's kept result (the
   limit-cycle study, the tuned designs' runs, the decoupled study, the campaign's check) is computed again under
   these numerics.
@@ -43,22 +44,41 @@ def _numpy_avx512() -> str:
                     and f not in __cpu_baseline__)
 
 
-def second_env(cache: Path, coretype: str = "Haswell") -> dict:
+def native_coretype() -> str:
+    """The OpenBLAS kernel family this CPU takes (threadpoolctl's ``architecture``), "" if unknown."""
+    try:
+        import numpy  # noqa: F401  (loads its OpenBLAS, which threadpoolctl then sees)
+        from threadpoolctl import threadpool_info
+    except ImportError:
+        return ""
+    for info in threadpool_info():
+        if info.get("internal_api") == "openblas" and info.get("architecture"):
+            return str(info["architecture"])
+    return ""
+
+
+def other_coretype() -> str:
+    """An OpenBLAS kernel other than this CPU's own that runs on every x86-64 CPU: Prescott (SSE3, no FMA), or
+    Haswell where the CPU's own is Prescott."""
+    return "Haswell" if native_coretype().lower() in ("prescott", "katmai") else "Prescott"
+
+
+def second_env(cache: Path, coretype: str | None = None) -> dict:
     """The environment of the second report: other BLAS threads, kernels and SIMD loops, and `cache`.
 
     Parameters
     ----------
     cache : Path
         Its cache folder.
-    coretype : str
-        OpenBLAS's ``OPENBLAS_CORETYPE``.
+    coretype : str, optional
+        OpenBLAS's ``OPENBLAS_CORETYPE``; default :func:`other_coretype`.
 
     Returns
     -------
     dict
         The variables set (beside the process's own).
     """
-    env = {"UDESMC_BLAS_THREADS": "2", "OPENBLAS_NUM_THREADS": "2", "OPENBLAS_CORETYPE": coretype,
+    env = {"UDESMC_BLAS_THREADS": "2", "OPENBLAS_NUM_THREADS": "2", "OPENBLAS_CORETYPE": coretype or other_coretype(),
            "UDESMC_CACHE_DIR": str(cache)}
     avx = _numpy_avx512()
     if avx:
@@ -143,7 +163,8 @@ def compare(first: Path, second: Path) -> dict:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--section", action="append", default=None, help="only these sections (repeatable)")
-    ap.add_argument("--coretype", default="Haswell", help="OPENBLAS_CORETYPE of the second report")
+    ap.add_argument("--coretype", default=None,
+                    help="OPENBLAS_CORETYPE of the second report (default: another kernel than this CPU's own)")
     ap.add_argument("--keep", metavar="DIR", default=None, help="keep both reports under DIR")
     args = ap.parse_args(argv)
     from udesmc.model.numeric import cache_dir
@@ -160,7 +181,8 @@ def main(argv=None) -> int:
         doc = compare(root / "first", root / "second")
     env.pop("UDESMC_CACHE_DIR")
     doc.update({"identical": not doc["differ"], "sections": sections or "all", "first_s": round(first_s, 3),
-                "second_s": round(second_s, 3), "second_env": env})
+                "second_s": round(second_s, 3), "second_env": env,
+                "native_coretype": native_coretype()})
     print(json.dumps(doc))
     return 0 if doc["identical"] else 1
 

@@ -136,16 +136,19 @@ def test_structure_text_names_what_a_design_is_built_of():
 
 @pytest.mark.requires_c_kernel
 def test_report_sections_regenerate_byte_for_byte_under_other_numerics(tmp_path):
-    """The model, stability and blocks sections (the Eq. (39) check of a defective double eigenvalue, the
-    limit-cycle study and its figures) and the index, written twice: once as `udesmc report` runs, once with two
-    BLAS threads, another CPU's OpenBLAS kernels, numpy's AVX-512 loops off and every kept result computed again:
-    every file the same bytes. (The tracking, design and campaign sections take the simulations of several minutes
-    of machine time; ``python analysis/report_reproducible.py`` compares the whole report.)"""
+    """The model, stability, blocks and sensors sections (the Eq. (39) check of a defective double eigenvalue, the
+    limit-cycle study and its figures, every design under encoders, whose quantised loops turn a last-bit difference
+    of their matrices into another trajectory) and the index, written twice: once as `udesmc report` runs, once
+    with two BLAS threads, the OpenBLAS kernels of another CPU than this one, numpy's AVX-512 loops off and every
+    kept result computed again: every file the same bytes. (The tracking, design and campaign sections take the
+    simulations of several minutes of machine time; ``python analysis/report_reproducible.py`` compares the whole
+    report.)"""
     cmd = [sys.executable, str(ROOT / "analysis" / "report_reproducible.py"), "--keep", str(tmp_path)]
-    for s in ("model", "stability", "blocks"):
+    for s in ("model", "stability", "blocks", "sensors"):
         cmd += ["--section", s]
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=1200, env=dict(os.environ, MPLBACKEND="Agg"))
     doc = json.loads(r.stdout.strip().splitlines()[-1])
-    assert doc["files"] >= 8, doc
+    assert doc["files"] >= 10, doc
+    assert doc["second_env"]["OPENBLAS_CORETYPE"] != doc.get("native_coretype"), doc
     assert doc["differ"] == [], doc
     assert r.returncode == 0

@@ -161,7 +161,8 @@ class Distribution(ToDict):
         if self.kind == "normal":
             return rng.normal(self.mean, self.sigma, size)
         if self.kind == "log_uniform":
-            return np.exp(rng.uniform(math.log(self.low), math.log(self.high), size))
+            u = rng.uniform(math.log(self.low), math.log(self.high), size)
+            return np.array([math.exp(v) for v in u.tolist()])   # the C library's exp: numpy's differs per CPU
         from scipy.special import ndtr, ndtri
 
         a, b = (self.low - self.mean) / self.sigma, (self.high - self.mean) / self.sigma

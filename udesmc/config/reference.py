@@ -2,12 +2,24 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ..config.scenario import ReferenceSpec
 
 __all__ = ["reference", "smoothed_reference", "shaped_reference"]
 
+
+
+def _libm(f):
+    """`f` of the C library elementwise: numpy's own sin and cos take other SIMD code on another CPU (AVX-512 or
+    not) and differ in the last bit, which an encoder's rounding turns into another trajectory."""
+    u = np.frompyfunc(f, 1, 1)
+    return lambda x: np.asarray(u(np.asarray(x, dtype=float)), dtype=float)
+
+
+_sin, _cos = _libm(math.sin), _libm(math.cos)
 
 def reference(spec: ReferenceSpec, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Evaluate the references at times `t` (s).
@@ -42,7 +54,7 @@ def reference(spec: ReferenceSpec, t) -> tuple[np.ndarray, np.ndarray, np.ndarra
     w = spec.frequency
     tc = np.minimum(t, spec.stop_time)[..., None]
     moving = (t < spec.stop_time)[..., None]
-    s, c = np.sin(w * tc), np.cos(w * tc)
+    s, c = _sin(w * tc), _cos(w * tc)
     kind = np.asarray(spec.shape)
     is_sin = kind == "sin"
     is_cos = kind == "one_minus_cos"
@@ -60,8 +72,8 @@ def _integral(spec: ReferenceSpec, t) -> np.ndarray:
     tc = np.minimum(t, ts)[..., None]
     kind = np.asarray(spec.shape)
     if w > 0.0:
-        moving = np.where(kind == "sin", A * (1.0 - np.cos(w * tc)) / w,
-                          np.where(kind == "one_minus_cos", A * (tc - np.sin(w * tc) / w), 0.0))
+        moving = np.where(kind == "sin", A * (1.0 - _cos(w * tc)) / w,
+                          np.where(kind == "one_minus_cos", A * (tc - _sin(w * tc) / w), 0.0))
     else:
         moving = np.zeros(tc.shape[:-1] + A.shape)
     held, _, _ = reference(spec, ts)
@@ -153,6 +165,7 @@ def shaped_reference(spec: ReferenceSpec, t, window: float = 0.0, start: float =
     beta = a0 + 6.0 * alpha / S - 6.0 * p0 / S**2
     u = np.clip(t / S, 0.0, 1.0)[..., None]
     tt = np.minimum(t, S)[..., None]
-    q, dq, ddq = (1.0 - u) ** 3, -3.0 * (1.0 - u) ** 2 / S, 6.0 * (1.0 - u) / S**2
+    one = 1.0 - u
+    q, dq, ddq = one * one * one, -3.0 * (one * one) / S, 6.0 * one / S**2   # products, not numpy's pow (SIMD)
     p, dp = p0 + alpha * tt + 0.5 * beta * tt**2, alpha + beta * tt
     return pos - p * q, vel - (dp * q + p * dq), acc - (beta * q + 2.0 * dp * dq + p * ddq)
