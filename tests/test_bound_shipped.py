@@ -39,6 +39,25 @@ def test_shipped_result_is_keyed_to_the_code_as_it_is(setup, window):
                           "and copy the cache entries into udesmc/data/optimal/"
     d = json.loads(path.read_text())
     assert d["window"] == window and tuple(d["window_s"]) == optimal.window_span(setup.scenario, window)
+    # the transcription's fields are those of the options the name is the key of (`udesmc bound` prints them)
+    opts = optimal.DEFAULT_OPTIONS[window]
+    assert d["control_step_s"] == opts.control_step and d["t0"] == d["window_s"][0]
+    assert d["integration_step_s"] == pytest.approx(opts.control_step / opts.substeps, rel=1e-12)
+    assert d["initial_state"] == optimal.DEFAULT_INITIAL_STATE[window]
+    assert len(d["tau"]) == round((d["window_s"][1] - d["window_s"][0]) / setup.scenario.sample_time)
+
+
+def test_bound_text_does_not_print_the_solver_status(setup, capsys, tmp_path, monkeypatch):
+    """The status cannot be re-derived without the solve (see below), so the text of ``udesmc bound`` leaves it out."""
+    from udesmc.cli import main
+
+    monkeypatch.setenv("UDESMC_CACHE_DIR", str(tmp_path))
+    assert main(["bound"]) == 0
+    out = capsys.readouterr().out
+    assert "optimal control:" in out
+    for window in ("start", "stop"):
+        status = json.loads(optimal.shipped_path(setup, window, optimal.DEFAULT_OPTIONS[window]).read_text())["status"]
+        assert status and status not in out, status
 
 
 @pytest.mark.parametrize("window", ["start", "stop"])
