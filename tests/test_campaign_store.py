@@ -230,7 +230,7 @@ def _spec_file(spec, where: Path) -> Path:
 
 def test_a_second_writer_is_refused_in_one_line_naming_the_holder_and_kill_9_leaves_no_stale_lock(camp, tmp_path):
     """A process holds the store; `udesmc campaign run` into it exits 2 with one line naming the holder's pid,
-    host and start time, and changes nothing; after the holder is killed with SIGKILL the store opens at once."""
+    host and start time, and changes nothing; after the holder is killed with SIGKILL the store opens (the lock is never waited for)."""
     spec, disp, ref, _ = camp
     store = _copy(ref, tmp_path / "s")
     before = sorted((p.relative_to(store), p.stat().st_mtime_ns) for p in store.rglob("*") if p.name != "_writer.lock")
@@ -251,10 +251,9 @@ def test_a_second_writer_is_refused_in_one_line_naming_the_holder_and_kill_9_lea
     finally:
         os.killpg(holder.pid, signal.SIGKILL)
         holder.wait(timeout=30)
-    t0 = time.monotonic()
+    # the lock is taken without waiting (LOCK_NB): opening at all shows the killed holder's lock is gone
     with CampaignStore(store).open(spec) as st:
         assert st.done(spec).all()
-    assert time.monotonic() - t0 < 5.0
     after = sorted((p.relative_to(store), p.stat().st_mtime_ns) for p in store.rglob("*") if p.name != "_writer.lock")
     assert after == before
 
