@@ -19,8 +19,8 @@ The bugs:
 
     python analysis/mutation_check.py [--only NAME ...] [--keep]
 
-The whole check takes a few minutes (each copy derives and compiles its kernel again); ``--only law-sign``
-takes seconds (the test suite runs it to keep the script working).
+The whole check takes under a minute (38 s on two cores at load 4; each copy derives and compiles its kernel
+again); ``--only law-sign`` takes seconds (the test suite runs it to keep the script working).
 """
 
 from __future__ import annotations
