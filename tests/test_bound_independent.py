@@ -9,8 +9,9 @@
   attains it, so it is the continuous optimum. For a ramp z_d = v t it is the closed form v^2 / (2 a). The
   programme on its grid is a relaxation of the continuous problem: its value lies in [optimum - a h^2, optimum]
   (h the grid step), for the row in the chosen direction and for every resolved joint.
-* The bound holds for what is achieved: for every window and every design the report runs (the configuration's
-  designs on the report's set-up and the package's tuned designs), each joint's largest error over the window is
+* The bound holds for what is achieved: for every window and every design the report runs on the scenario's plant
+  (the configuration's designs, also with the other b and with the estimator's torque feed flipped, the grid designs
+  and their ZOH counterparts, the package's tuned designs), each joint's largest error over the window is
   at least that joint's bound and the row's largest at least the row's bound.
 
 The golden numbers of tests/test_bound.py stay beside these as a regression guard.
@@ -141,15 +142,20 @@ def _tangent_deviation(setup, u, t1):
 
 @pytest.fixture(scope="module")
 def report_runs(setup):
-    """{name: (TrackingResult, setup)}: the configuration's designs on the report's set-up, and the package's
-    tuned designs as the design section runs them."""
+    """{name: TrackingResult}: every run of the report on the scenario's plant over the whole run: the
+    configuration's designs on the report's set-up, with the other b of Eq. (9)-(10) and with the estimator's torque
+    feed flipped, the grid designs (coupled and diagonal) and their ZOH counterparts (the tracking section), and the
+    package's tuned designs as the design section runs them. (Not the decoupled model's runs, another plant, nor
+    the 2 s momentum check without Eq. 40, shorter than the windows.)"""
     from udesmc.config import data_path
     from udesmc.config.design import load_designs
     from udesmc.model.nominal import nominal_model
     from udesmc.report.design import SHIPPED
     from udesmc.sim.design import design_setup, run_designs
     from udesmc.studies.defaults import configuration
-    from udesmc.studies.report_data import main_design, run_report_designs
+    from udesmc.studies.report_data import (flipped_estimator_torque, main_design, other_nominal,
+                                             run_report_designs, with_nominal)
+    from udesmc.studies.sound import sound_design_study, zoh_counterpart
 
     conf = configuration()
     sc, robot = conf.scenario, conf.robot
@@ -157,6 +163,20 @@ def report_runs(setup):
     main = design_setup(main_design(conf.designs), base)
     study = run_report_designs(main, conf.designs)
     out = {name: study[name] for name in study}
+    ude = [d for d in conf.designs if d.has_estimator]
+    assert ude
+    flipped = run_report_designs(main, [flipped_estimator_torque(d) for d in ude])
+    out.update({f"{d.name} (estimator torque flipped)": flipped[d.name] for d in ude})
+    other = other_nominal(main_design(conf.designs))
+    study_other = run_report_designs(prepare(sc, robot, nominal=nominal_model(robot, sc.reference, method=other)),
+                                     [with_nominal(d, other) for d in conf.designs])
+    out.update({f"{d.name} (nominal {other})": study_other[d.name] for d in conf.designs})
+    for nominal in ("coupled", "diagonal"):
+        sound = sound_design_study(main, nominal=nominal)
+        out[f"grid design ({nominal})"] = sound.result
+        zoh = zoh_counterpart(main, sound)
+        if zoh is not None:
+            out[f"grid design ({nominal}), ZOH counterpart"] = zoh.result
     tuned = [d for rel in SHIPPED for d in load_designs(data_path(rel))]
     assert tuned
     tuned_study = run_designs(base, tuned)
@@ -167,15 +187,19 @@ def report_runs(setup):
 def test_no_run_of_the_report_beats_the_bound_in_any_window(setup, bounds, report_runs):
     amp = np.asarray(setup.scenario.reference.amplitude, dtype=float)
     K = setup.n_joints
-    assert len(report_runs) >= 3
+    assert sum(r.diverged is None for r in report_runs.values()) >= 7
+    checked = 0
     for name, r in report_runs.items():
-        assert r.diverged is None, name
         theta = r.x[:, r.x.shape[1] // 2 - K:r.x.shape[1] // 2]
         err = np.abs(theta - r.setup.reference(r.t)[0]) / amp * 100.0
         for w, lb in bounds.items():
             t0, t1 = lb.window_s
             last = t1 >= setup.scenario.duration - 1e-9
+            if r.diverged is not None and r.t[-1] < (t1 if last else t1 - setup.sample_time) - 1e-9:
+                continue            # left the bounds within the window: its entry is inf (table5_rows)
+            checked += 1
             sel = (r.t >= t0 - 1e-9) & ((r.t <= t1 + 1e-9) if last else (r.t < t1 - 1e-9))
             entry = err[sel].max(axis=0)
             assert entry.max() >= lb.row_percent, (name, w, entry.max(), lb.row_percent)
             assert np.all(entry >= lb.per_joint_percent), (name, w, entry, lb.per_joint_percent)
+    assert checked >= 7 * len(bounds)
