@@ -19,7 +19,7 @@ The bugs:
 
     python analysis/mutation_check.py [--only NAME ...] [--keep]
 
-The whole check takes under a minute (38 s on two cores at load 4; each copy derives and compiles its kernel
+The whole check takes under a minute (38 to 55 s on two shared cores; each copy derives and compiles its kernel
 again); ``--only law-sign`` takes seconds (the test suite runs it to keep the script working).
 """
 
