@@ -230,7 +230,8 @@ def _spec_file(spec, where: Path) -> Path:
 
 def test_a_second_writer_is_refused_in_one_line_naming_the_holder_and_kill_9_leaves_no_stale_lock(camp, tmp_path):
     """A process holds the store; `udesmc campaign run` into it exits 2 with one line naming the holder's pid,
-    host and start time, and changes nothing; after the holder is killed with SIGKILL the store opens (the lock is never waited for)."""
+    host and start time, and changes nothing; after the holder is killed with SIGKILL the store opens (the lock is
+    never waited for)."""
     spec, disp, ref, _ = camp
     store = _copy(ref, tmp_path / "s")
     before = sorted((p.relative_to(store), p.stat().st_mtime_ns) for p in store.rglob("*") if p.name != "_writer.lock")
