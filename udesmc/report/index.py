@@ -110,8 +110,13 @@ def render_index(ctx, sections, titles: dict, order) -> str:
                   if derived else ["The robot is not the paper's; its scenario and designs are the files given.", ""])
     sens = found.get("sensors")
     hw = None if sens is None else sens.hardware
+    tuned_sensors = sorted({d.robust_sensors for d in (found.get("design") or ())
+                            if d.status == "shown" and d.robust_sensors})
     lines += ["Sensor assumption: the paper's claims, Table 5 and every section but the sensors section use exact "
-              "joint angles (the paper's assumption)"
+              "joint angles (the paper's assumption) unless a number says otherwise"
+              + (f" (the tuned designs' robust-set and unseen-plant figures are measured as the tune ran, with "
+                 f"`{'`, `'.join(tuned_sensors)}`; a table's `{hw}` column with that profile)" if tuned_sensors and hw
+                 else f" (a table's `{hw}` column with that profile)" if hw else "")
               + (f"; the design to use is chosen under the hardware profile `{hw}` ([sensors.md](sensors.md))."
                  if hw else "."), ""]
     if sens is not None:                 # the answer first: which design to use, and why each other one fails
