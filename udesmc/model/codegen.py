@@ -34,8 +34,10 @@ from .symbolic import SymbolicModel
 
 __all__ = ["eliminate", "python_source", "c_source", "compile_c", "CFLAGS"]
 
-#: compiler flags (gcc/clang style; a compiler that rejects them leaves the numpy backend, with a warning)
-CFLAGS = ("-O2", "-fPIC", "-shared")
+#: compiler flags (gcc/clang style; a compiler that rejects them leaves the numpy backend, with a warning).
+#: ``-ffp-contract=off``: no fused multiply-add where the source has a product and a sum (GCC fuses them by default
+#: on a target with FMA, e.g. aarch64), so the kernel rounds as its C says on every machine.
+CFLAGS = ("-O2", "-ffp-contract=off", "-fPIC", "-shared")
 
 
 def _hc_exprs(model: SymbolicModel):
