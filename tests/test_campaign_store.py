@@ -417,3 +417,27 @@ def test_others_can_write_judges_the_group_by_its_other_members(tmp_path):
         assert said is None
     d.chmod(0o750)
     assert others_can_write(d) is None
+
+
+# -- a numerically singular design in a campaign ----------------------------------------------
+def test_a_singular_design_is_a_diverged_row_the_same_in_any_chunk(camp, tmp_path):
+    """tf = 1e-300 (the mass matrix fails non-finite): every run of it is a diverged row, the campaign finishes,
+    and each row is the one it gives alone. In a batch the loop stopped recording at the first plant that left the
+    bounds, so the next ones kept a zero state at their last sample (finite Table 5 ratios instead of NaN), and
+    their message named the batch's 'singular#2'; a campaign's rows depended on its chunk size."""
+    _, disp, _, _ = camp
+    text = (Path(__file__).resolve().parents[1] / "udesmc" / "data" / "paper_designs.toml").read_text()
+    body = text[text.index("[designs.paper-smc-ude]"):].replace("paper-smc-ude", "singular")
+    design = tmp_path / "singular.toml"
+    design.write_text(body.replace("tf = 0.05", "tf = 1e-300"))
+    spec = CampaignSpec.create(disp, ("smc", str(design)), seed=3, runs=4)
+    texts = []
+    for size in (1, 4):
+        run_campaign(spec, tmp_path / f"s{size}", in_process=True, chunk_size=size)
+        rows = read_rows(tmp_path / f"s{size}").to_pylist()
+        texts.append(json.dumps(rows))
+        bad = [r for r in rows if r["design"] == "singular"]
+        assert len(bad) == 4 and all(r["diverged"] and np.isnan(r["ratio_percent_1"]) for r in bad)
+        assert all(r["message"].startswith("controller 'singular': ") and "non-finite" in r["message"] for r in bad)
+        assert not any(r["diverged"] for r in rows if r["design"] == "smc")
+    assert texts[0] == texts[1]

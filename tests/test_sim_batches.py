@@ -82,18 +82,13 @@ def test_more_plants_than_one_call_takes_give_the_results_of_one_call(robot, mon
     stopped = [n for n in one if one[n].diverged]
     assert stopped, "the case must stop a plant"
     assert list(one.results) == list(chunked.results)
-    first = next(j for j, n in enumerate(one) if one[n].diverged)
-    for j, name in enumerate(one):
+    for name in one:
         a, b = one[name], chunked[name]
         assert a.diverged == b.diverged, name
         for f in FIELDS:
-            u, v = getattr(a, f), getattr(b, f)
-            if f == "x" and not keep_going and j > first:
-                # one call stops at the first plant out of bounds: the later plants' states at that sample are not
-                # recorded there (zero); the chunked run has them
-                assert u.shape == v.shape and not u[-1].any()
-                u, v = u[:-1], v[:-1]
-            np.testing.assert_array_equal(u, v, err_msg=f"{name} {f}")
+            # the later plants' states at the stopping sample too: one call records every plant's before it stops
+            # (it left them zero there, where the chunked run had them)
+            np.testing.assert_array_equal(getattr(a, f), getattr(b, f), err_msg=f"{name} {f}")
     assert (err1 is None) == keep_going and (err2 is None) == keep_going
     if err1 is not None:
         assert str(err1) == str(err2) and err1.time == err2.time

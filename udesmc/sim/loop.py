@@ -270,8 +270,8 @@ def udesmc_sampled(k0: "long", n: "long", B: "long", p: "const double *", x: "do
 
     Per sample k and active plant b (``active[b] != 0``):
 
-    * record X[k, b] = x_b; if x_b is non-finite or beyond `bounds`, return k (nothing of sample k
-      done, so that a caller can stop that plant and call again from k);
+    * record X[k, b] = x_b (every active plant); if some x_b is non-finite or beyond `bounds`, return k
+      (nothing more of sample k done, so that a caller can stop those plants and call again from k);
     * the measured angles theta: x_b's joint angles `delay[b]` samples earlier (at rest, 0, before
       the start), plus noise[b, k], rounded to the encoder quantum quant[b] (0: none);
     * first-order hold: xe += G1 theta (the update begun at k - 1 completed; k > 0);
@@ -313,6 +313,8 @@ def udesmc_sampled(k0: "long", n: "long", B: "long", p: "const double *", x: "do
             if active[b]:
                 for i in range(S):
                     X[(k * B + b) * S + i] = x[b * S + i]
+        for b in range(B):              # every plant recorded first: each one that left is stopped at its own state
+            if active[b]:
                 for i in range(S):
                     if not (abs(x[b * S + i]) <= bounds[i]):
                         return k

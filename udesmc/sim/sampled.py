@@ -285,7 +285,7 @@ def _run_batch(setup, ctrls, names, own, keep_going: bool, *, windows, est: str,
         nonlocal err
         bad = active & ~(np.abs(x) <= bounds).all(axis=1)
         for j in np.flatnonzero(bad):
-            _, msg = _describe(x[j:j + 1], bounds, t[k], [names[j]], N, K)
+            _, msg = _describe(x[j:j + 1], bounds, t[k], [ctrls[j].name], N, K)   # as it says alone (not 'name#j')
             end[j], msgs[j] = k, msg
             if not keep_going:
                 err = (msg, t[k], x[j].copy())
