@@ -419,6 +419,60 @@ def test_others_can_write_judges_the_group_by_its_other_members(tmp_path):
     assert others_can_write(d) is None
 
 
+# -- hostile values and a hostile umask --------------------------------------------------------
+def test_runs_and_seeds_beyond_the_limits_are_refused_before_any_draw(camp, tmp_path):
+    """10^12 runs were drawn and checked one by one before anything started (hours, no output); a seed beyond 64
+    bits ended in an OverflowError traceback from the seed column after the store was created."""
+    import time
+
+    from udesmc.studies.campaign.spec import MAX_RUNS, MAX_SEED
+
+    spec, disp, _, _ = camp
+    t0 = time.perf_counter()
+    with pytest.raises(ConfigError, match=re.escape(f"runs = 1000000000000: must be an integer in [1, {MAX_RUNS:,}]")):
+        CampaignSpec.create(disp, DESIGNS, seed=1, runs=10**12)
+    assert time.perf_counter() - t0 < 5
+    with pytest.raises(ConfigError, match=r"seed = 1180591620717411303424: must be an integer in \[0, 2\*\*63 - 1\]"):
+        CampaignSpec.create(disp, DESIGNS, seed=2**70, runs=2)
+    CampaignSpec.create(disp, DESIGNS, seed=MAX_SEED, runs=1)
+    for key, value in (("runs", MAX_RUNS + 1), ("seed", MAX_SEED + 1)):
+        with pytest.raises(ConfigError, match=f"{key} = {value}"):
+            CampaignSpec.from_dict(dict(spec.to_dict(), **{key: value}), "s.json")
+
+
+@pytest.mark.parametrize("address, why", [("not a url", "expected a scheduler address tcp://HOST:PORT"),
+                                          ("tcp://127.0.0.1:1", "cannot connect: nothing answers at 127.0.0.1:1")])
+def test_a_bad_scheduler_address_is_one_line_before_the_store_is_created(camp, tmp_path, capsys, address, why):
+    """'not a url' was a ValueError traceback from Dask's client, and both left a new store behind."""
+    from udesmc.cli import main
+
+    store = tmp_path / "new"
+    code = main(["campaign", "run", "--dispersions", str(camp[1]), "--design", *DESIGNS, "--runs", "2", "--seed", "1",
+                 "--store", str(store), "--no-progress", "--scheduler", address])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and why in err and "Traceback" not in err
+    assert not store.exists()
+
+
+def test_a_store_made_under_umask_000_is_its_writers_alone_and_opens_again(camp, tmp_path):
+    """Under umask 000 the writer made a store every user could write, and refused it at once (it said to take
+    their write access away); now what it creates only its owner may write (every user may still read)."""
+    import stat
+
+    spec, _, _, ref_rows = camp
+    store = tmp_path / "s"
+    old = os.umask(0)
+    try:
+        run_campaign(spec, store, in_process=True, chunk_size=3)
+        res = run_campaign(spec, store, in_process=True)
+    finally:
+        os.umask(old)
+    assert res.resumed_runs == RUNS and _text(read_rows(store)) == ref_rows
+    made = [store, store / "chunks", store / "_campaign.json", store / "_writer.lock", *(store / "chunks").iterdir()]
+    assert len(made) == 6 and all(stat.S_IMODE(p.stat().st_mode) & 0o022 == 0 for p in made)
+    assert all(stat.S_IMODE(p.stat().st_mode) & 0o044 == 0o044 for p in made)
+
+
 # -- a numerically singular design in a campaign ----------------------------------------------
 def test_a_singular_design_is_a_diverged_row_the_same_in_any_chunk(camp, tmp_path):
     """tf = 1e-300 (the mass matrix fails non-finite): every run of it is a diverged row, the campaign finishes,

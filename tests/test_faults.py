@@ -227,12 +227,21 @@ def test_the_cache_folder_is_refused_by_the_command_line_and_the_kernel(tmp_path
 
 
 def test_a_created_cache_folder_is_private_whatever_the_umask(tmp_path):
+    """The report cache's and the kernel's: under umask 000 the kernel made its folder 0777 and the next command
+    refused it ("the cache folder is writable by every user")."""
+    from udesmc.model import numeric
+
     old = os.umask(0o000)
     try:
         cached("kind", "key", lambda: [1], folder=tmp_path / "new")
+        numeric.clear_memory()
+        numeric.load_kernel((1,), tmp_path / "kernels")
+        numeric.clear_memory()
+        numeric.load_kernel((1,), tmp_path / "kernels")               # the next process: its folder is not refused
     finally:
         os.umask(old)
-    for p in (tmp_path / "new", tmp_path / "new" / "kind"):
+        numeric.clear_memory()
+    for p in (tmp_path / "new", tmp_path / "new" / "kind", tmp_path / "kernels"):
         assert p.stat().st_mode & 0o077 == 0
 
 
@@ -435,6 +444,13 @@ def test_a_robot_of_100000_links_is_refused_before_it_is_derived(monkeypatch, tm
     path.write_text('[base]\nmass = 1.0\ninertia = 1.0\n[[arms]]\nmount = [0.5, 0.0]\nmount_angle = 0.0\n' + body)
     with pytest.raises(ConfigError, match="larger than the 1 MiB an input file may hold"):
         load_robot(path)
+    import time
+
+    t0 = time.perf_counter()                       # refused in well under a second (here ~0.1 s, 2 cores loaded)
+    for refuse in (lambda: parse_robot(doc, "huge.toml"), lambda: load_robot(path)):
+        with pytest.raises(ConfigError):
+            refuse()
+    assert time.perf_counter() - t0 < 1.0
 
 
 def test_dev_zero_and_huge_sample_counts_are_one_line(tmp_path):
@@ -596,6 +612,68 @@ def test_a_checkpoint_is_data_checked_before_it_is_resumed(tmp_path):
     assert not marker.exists()
     with pytest.raises(ConfigError, match="/dev/zero: larger than the 256 MiB"):
         _read_checkpoint(Path("/dev/zero"), "fp")
+
+
+def _checkpoint_state(best_size: int, size: int = 24) -> dict:
+    from udesmc.studies.tune import Candidate
+
+    return {"fingerprint": "fp", "tells": [(np.zeros((6, size)), np.zeros(6))], "evaluations": 6, "generations": 1,
+            "best": Candidate(np.zeros(best_size), 1.0, 1.0, None), "history": [(6, 1.0)], "refused": 0,
+            "diverged": 0, "wall_s": 0.0, "start_value": 1.0, "start": Candidate(np.zeros(size), 1.0, 1.0, None),
+            "evaluated": [np.zeros((6, 0))]}
+
+
+def test_a_checkpoint_of_the_wrong_shape_is_refused(tmp_path):
+    """A checkpoint whose checksum holds but whose best candidate has 3 coordinates where the search has 24 ended
+    in 'cannot reshape array of size 3 into shape (6,4)' (a traceback) when the tune finished."""
+    from udesmc.studies.tune import _read_checkpoint
+
+    ck = tmp_path / "tune.ckpt"
+    ck.write_bytes(dump_data(_checkpoint_state(24)))
+    assert _read_checkpoint(ck, "fp", 24)["generations"] == 1
+    ck.write_bytes(dump_data(_checkpoint_state(3)))
+    with pytest.raises(ConfigError, match="holds vectors of another size than this search's 24 coordinates"):
+        _read_checkpoint(ck, "fp", 24)
+    with pytest.raises(ConfigError, match="another size"):
+        _read_checkpoint(ck, "fp", 12)
+
+
+def test_tune_sizes_beyond_the_limits_are_refused_before_the_search(tmp_path, capsys):
+    """--popsize 10^6 (with the budget at 12), --robust 10^6 and --validate 10^9 each ran on with no output."""
+    from udesmc.cli import main
+    from udesmc.studies.tune import TuneOptions
+    from udesmc.studies.tune.options import MAX_ROBUST, MAX_VALIDATE
+
+    with pytest.raises(ConfigError, match="popsize = 1000000: is more than the budget of 12 evaluations"):
+        TuneOptions(budget=12, popsize=10**6)
+    TuneOptions(budget=12, popsize=12)
+    with pytest.raises(ConfigError, match=f"robust = 1000000: at most {MAX_ROBUST} plants"):
+        TuneOptions(robust=10**6)
+    code = main(["tune", "--out", str(tmp_path / "never.toml"), "--validate", "1000000000", "--quiet"])
+    assert code == 2 and f"must be in [0, {MAX_VALIDATE:,}]" in _one_error_line(capsys.readouterr().err)
+    assert not list(tmp_path.iterdir())
+
+
+def test_a_design_and_its_record_are_written_both_or_neither(tmp_path, monkeypatch):
+    """A full disk wrote a tuned design without its record (the .toml fitted, the .json did not)."""
+    import udesmc.util as util
+
+    a, b = tmp_path / "t.toml", tmp_path / "t.json"
+    util.atomic_write_files({a: b"old design", b: b"old record"})
+    real = util.atomic_write_bytes
+
+    def full(path, data, mode=None):
+        if Path(path).name.startswith(".t.json"):
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        real(path, data, mode)
+    monkeypatch.setattr(util, "atomic_write_bytes", full)
+    with pytest.raises(OSError, match="No space left on device") as info:
+        util.atomic_write_files({a: b"new design", b: b"new record"})
+    assert info.value.filename == str(b)
+    assert (a.read_bytes(), b.read_bytes()) == (b"old design", b"old record")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["t.json", "t.toml"]      # nothing staged left
+    from udesmc.studies.tune import record
+    assert "atomic_write_files" in Path(record.__file__).read_text()                 # write_tuned writes through it
 
 
 def test_tune_options_name_themselves(tmp_path):

@@ -16,7 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["PlotResult", "ToDict", "UntrustedData", "CacheWarning", "atomic_write_bytes", "atomic_write_text", "dump_data",
+__all__ = ["PlotResult", "ToDict", "UntrustedData", "CacheWarning", "atomic_write_bytes", "atomic_write_files",
+           "atomic_write_text", "dump_data",
            "load_data", "others_can_write", "to_jsonable", "readable_scale"]
 
 
@@ -74,6 +75,55 @@ def atomic_write_bytes(path: str | Path, data: bytes, mode: int | None = None) -
             pass
         if isinstance(exc, OSError) and exc.filename is None and exc.errno is not None:
             raise type(exc)(exc.errno, exc.strerror, str(path)) from exc    # name the file (a full disk does not)
+        raise
+
+
+def atomic_write_files(files: dict) -> None:
+    """Write several files so that either all of them are replaced or none is (e.g. a design and its record).
+
+    Every content is written to a temporary file beside its destination first (where a full disk or a
+    permission fails, and then nothing has changed); only then are they moved into place, which needs no space.
+
+    Parameters
+    ----------
+    files : dict of (str or Path) -> bytes
+        {destination: complete new content}, moved into place in this order.
+
+    Raises
+    ------
+    OSError
+        If a file cannot be written (no destination changed then; the temporary files are removed).
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> from udesmc.util import atomic_write_files
+    >>> tmp = pathlib.Path(tempfile.mkdtemp())
+    >>> atomic_write_files({tmp / "a.toml": b"a", tmp / "a.json": b"{}"})
+    >>> sorted(p.name for p in tmp.iterdir())
+    ['a.json', 'a.toml']
+    >>> import shutil; shutil.rmtree(tmp)
+    """
+    staged = []
+    try:
+        for path, data in files.items():
+            path = Path(path)
+            tmp = path.with_name(f".{path.name}.{os.getpid()}.staged")
+            try:
+                atomic_write_bytes(tmp, data)
+            except OSError as exc:                 # named as the user knows it
+                if exc.errno is None:
+                    raise
+                raise type(exc)(exc.errno, exc.strerror, str(path)) from exc
+            staged.append((tmp, path))
+        for tmp, path in staged:
+            os.replace(tmp, path)
+    except BaseException:
+        for tmp, _ in staged:
+            try:
+                os.unlink(tmp)
+            except FileNotFoundError:
+                pass
         raise
 
 

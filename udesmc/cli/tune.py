@@ -124,6 +124,7 @@ def run(args) -> int:
     from ..sim.scenario import prepare
     from ..studies.defaults import derived_designs
     from ..studies.tune import TuneOptions, record_path, resolved_options, tune, validate, validation_seed, write_tuned
+    from ..studies.tune.options import MAX_VALIDATE
     from ..config.sensors import HARDWARE_PROFILE
     from ._common import resolve, sensor_profile
 
@@ -172,8 +173,9 @@ def run(args) -> int:
             print(f"udesmc tune: generation {gen}, {evals} evaluations, best {best:.4g}, {rate:.3g} evaluations/s",
                   file=sys.stderr, flush=True)
 
-    if args.validate < 0:
-        raise ConfigError("", "--validate", args.validate, "must be >= 0")
+    if not 0 <= args.validate <= MAX_VALIDATE:
+        raise ConfigError("", "--validate", args.validate, f"must be in [0, {MAX_VALIDATE:,}] (each a whole run of the "
+                          "scenario; for more, run a campaign of the tuned design)")
     if args.workers is not None and args.workers < 1:
         raise ConfigError("", "--workers", args.workers, "must be >= 1")
     if args.scheduler or args.workers:

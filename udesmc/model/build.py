@@ -308,7 +308,7 @@ def _build_entry(folder: Path, key: str, structure, compiler: str | None) -> Non
 
     model = derive(structure)
     elim = eliminate(model)
-    folder.mkdir(parents=True, exist_ok=True)
+    folder.mkdir(mode=0o700, parents=True, exist_ok=True)     # private whatever the umask (a 0777 one is refused)
     source = c_source(model, elim)
     manifest = {"format": FORMAT, "key": key, "structure": list(structure), "code": code_version(),
                 "python": _store(folder, key, ".py", python_source(model, elim).encode()),

@@ -136,6 +136,8 @@ def run_campaign(spec: CampaignSpec, store, client=None, *, n_workers: int | Non
     for name, v in (("workers", n_workers), ("chunk_size", chunk_size)):     # before anything is created
         if v is not None and (isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1):
             raise ConfigError("", name, v, "must be an integer >= 1")
+    if isinstance(client, str) and not in_process:
+        _reachable(client, "scheduler")
     with CampaignStore(store).open(spec) as st:      # the one writer until the campaign ends, however it ends
         return _run_locked(spec, st, client, n_workers, chunk_size, progress, in_process, t0)
 
@@ -234,14 +236,21 @@ def dask_setup(worker) -> None:
 
 
 def _reachable(address: str, option: str) -> None:
-    """Refuse at once a tcp:// scheduler address where nothing listens (Dask's client would retry for 30 s)."""
+    """Refuse at once a tcp:// scheduler address that is not tcp://HOST:PORT or where nothing listens (Dask's client
+    would retry for 30 s)."""
     u = urlsplit(address if "://" in address else f"tcp://{address}")
-    if u.scheme != "tcp" or u.hostname is None or u.port is None:
+    if u.scheme != "tcp":
         return                                   # other protocols: the client's own connect decides
     try:
-        socket.create_connection((u.hostname, u.port), timeout=5.0).close()
+        host, port = u.hostname, u.port
+    except ValueError:                           # a port that is not a number
+        host = port = None
+    if not host or port is None:
+        raise ConfigError("", option, address, "expected a scheduler address tcp://HOST:PORT")
+    try:
+        socket.create_connection((host, port), timeout=5.0).close()
     except OSError as exc:
-        raise ConfigError("", option, address, f"cannot connect: nothing answers at {u.hostname}:{u.port} "
+        raise ConfigError("", option, address, f"cannot connect: nothing answers at {host}:{port} "
                           f"({exc.strerror or exc})") from None
 
 
@@ -282,7 +291,7 @@ def dask_client(client=None, n_workers: int | None = None, option: str = "schedu
             _reachable(client, option)
             try:
                 client = Client(client, timeout=30)
-            except (OSError, TimeoutError) as exc:
+            except (OSError, TimeoutError, ValueError) as exc:     # ValueError: an address Dask cannot parse
                 raise ConfigError("", option, client, f"cannot connect ({exc})") from None
             own.append(client)
         yield client

@@ -23,10 +23,19 @@ from ...util import ToDict
 from ...model.summary import display_source
 from ...sim.scenario import scaled_params
 
-__all__ = ["CampaignSpec", "campaign_config", "code_version", "DESIGN_NAMES", "METRICS"]
+__all__ = ["CampaignSpec", "campaign_config", "code_version", "DESIGN_NAMES", "METRICS", "MAX_RUNS", "MAX_SEED"]
 
 
 FORMAT = 1
+
+
+#: The most runs a campaign may have: each is drawn and checked before the first starts (about 0.25 ms each, so
+#: a few minutes at this limit), and a store names its chunk files by 9-digit run numbers.
+MAX_RUNS = 1_000_000
+
+
+#: The largest campaign seed: the store keeps it in a 64-bit integer column.
+MAX_SEED = 2**63 - 1
 
 
 #: Designs a campaign can name without a design file (the paper's controllers, :data:`udesmc.config.design.KINDS`).
@@ -155,10 +164,13 @@ class CampaignSpec(ToDict):
         designs = tuple(names)
         if len(set(designs)) != len(designs):
             raise ConfigError("", "design", list(designs), "names a design twice")
-        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-            raise ConfigError("", "seed", seed, "must be an integer >= 0")
-        if isinstance(runs, bool) or not isinstance(runs, (int, np.integer)) or runs < 1:
-            raise ConfigError("", "runs", runs, "must be an integer >= 1")
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= seed <= MAX_SEED:
+            raise ConfigError("", "seed", seed, f"must be an integer in [0, 2**63 - 1] (the store's seed column is "
+                                                "a 64-bit integer)")
+        if isinstance(runs, bool) or not isinstance(runs, (int, np.integer)) or not 1 <= runs <= MAX_RUNS:
+            raise ConfigError("", "runs", runs, f"must be an integer in [1, {MAX_RUNS:,}] (every run is drawn and "
+                                                "checked before the first one starts; split a larger study into "
+                                                "several campaigns of other seeds)")
         texts, sources = {}, {"dispersions": display_source(disp.source)}
         if files:
             sources["design_file"] = ", ".join(sorted({display_source(x.source) for x in files}))
@@ -216,8 +228,8 @@ class CampaignSpec(ToDict):
         if not isinstance(designs, list) or not designs or not all(isinstance(x, str) for x in designs):
             raise t.error("designs", designs, "expected a non-empty list of design names")
         out = cls(dispersions=t.string("dispersions"), scenario=t.string("scenario"), robot=t.string("robot"),
-                  gains=t.string("gains"), designs=tuple(designs), seed=t.integer("seed", ge=0),
-                  runs=t.integer("runs", ge=1), version=t.string("version"),
+                  gains=t.string("gains"), designs=tuple(designs), seed=t.integer("seed", ge=0, le=MAX_SEED),
+                  runs=t.integer("runs", ge=1, le=MAX_RUNS), version=t.string("version"),
                   design_file=t.string("design_file", default=""), sources=t.table("sources").data)
         t._used.add("designs")
         t.done()

@@ -16,7 +16,7 @@ from ...config._reader import file_error
 from ...config.dispersions import input_columns
 from ...errors import ConfigError
 from ...sim.verdict import ROW_MEASURES
-from ...util import atomic_write_bytes, atomic_write_text, others_can_write
+from ...util import atomic_write_bytes, others_can_write
 from .spec import CampaignSpec, METRICS, _config
 
 __all__ = ["CampaignStore", "CampaignStoreWarning", "read_rows"]
@@ -40,6 +40,11 @@ QUARANTINE_DIR = "_quarantine"
 
 #: A chunk file larger than this plus this per row is not read (no chunk of the campaign's can be).
 _CHUNK_MAX_BYTES = (1 << 20, 1 << 14)
+
+
+#: What a writer creates (before the umask): only its owner may write, whatever the umask (under umask 000 the
+#: store a writer made would be one that every user can write, which it refuses), and every user may read.
+_FOLDER_MODE, _FILE_MODE = 0o755, 0o644
 
 
 _CHUNK_RE = re.compile(r"^runs-(\d{9})-(\d{9})\.parquet$")
@@ -173,7 +178,7 @@ class CampaignStore:
         import fcntl
 
         try:
-            self.root.mkdir(parents=True, exist_ok=True)
+            self.root.mkdir(mode=_FOLDER_MODE, parents=True, exist_ok=True)
             fd = os.open(self.lock_path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
         except OSError as exc:
             raise ConfigError(str(self.root), LOCK_FILE, None, f"cannot open the store's lock file to write the "
@@ -271,12 +276,13 @@ class CampaignStore:
             if self.spec_path != new:              # the earlier layout: the spec gets the name datasets skip
                 os.replace(self.spec_path, new)
             if spec.runs > old.runs:           # the campaign grows: its spec says so before any new chunk lands
-                atomic_write_text(new, text)
+                atomic_write_bytes(new, text.encode(), mode=_FILE_MODE)
         else:
             foreign = self._foreign()
             if foreign:
                 raise self._not_a_store(foreign)
-            atomic_write_text(new, text)
+            atomic_write_bytes(new, text.encode(), mode=_FILE_MODE)
+        self.chunk_dir.mkdir(mode=_FOLDER_MODE, exist_ok=True)
         for p in list(self.root.glob(f".{SPEC_FILE}.*.tmp")) + list(self.chunk_dir.glob(".runs-*.tmp")):
             p.unlink(missing_ok=True)          # a killed writer's partial files (under the lock: never a live one's)
         self._scan(spec, move=True)
@@ -353,7 +359,7 @@ class CampaignStore:
         return out
 
     def _quarantine(self, p: Path, reason: str) -> None:
-        self.quarantine_dir.mkdir(exist_ok=True)
+        self.quarantine_dir.mkdir(mode=_FOLDER_MODE, exist_ok=True)
         k, dest = 0, self.quarantine_dir / f"{p.name}.bad"
         while dest.exists():
             k += 1
@@ -439,7 +445,7 @@ class CampaignStore:
         sink = pa.BufferOutputStream()
         pq.write_table(table, sink, compression="zstd", write_page_checksum=True)
         path = self.chunk_dir / f"runs-{lo:09d}-{hi:09d}.parquet"
-        atomic_write_bytes(path, sink.getvalue().to_pybytes())
+        atomic_write_bytes(path, sink.getvalue().to_pybytes(), mode=_FILE_MODE)
         return path
 
 

@@ -13,7 +13,8 @@ from ...config.goals import Goals, load_goals
 from ...errors import ConfigError
 from ...util import ToDict
 
-__all__ = ["OBJECTIVES", "INFEASIBLE", "DIVERGED", "VIOLATED", "SHAPING_RANGE", "TuneOptions", "resolved_options"]
+__all__ = ["OBJECTIVES", "INFEASIBLE", "DIVERGED", "VIOLATED", "SHAPING_RANGE", "MAX_ROBUST", "MAX_VALIDATE",
+           "TuneOptions", "resolved_options"]
 
 OBJECTIVES = ("goals", "table5", "rms", "table5+tv")
 #: Objective value of a candidate refused by the linear constraint (plus its margin shortfall, 1/s).
@@ -26,6 +27,11 @@ _PER_JOINT = 4          # ln lam, ln eta0, ln a, ln(rho - 1)
 _SHAPING = 2            # ln window, ln blend time (with search_shaping)
 #: The shaped references' window and blend time a search may set (s).
 SHAPING_RANGE = (0.02, 2.0)
+#: The most plants of a robust set besides the scenario's (every candidate runs on each: the set is built before
+#: the first generation, and a larger one is a campaign's work, ``udesmc campaign run``).
+MAX_ROBUST = 1000
+#: The most validation plants (each a whole run of the scenario after the tune; more is a campaign's work).
+MAX_VALIDATE = 10_000
 
 
 @dataclass(frozen=True)
@@ -83,8 +89,14 @@ class TuneOptions(ToDict):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0) or (name == "sigma0" and v == 0):
                 raise ConfigError(f"--{name.replace('_', '-')}", name, v, "must be finite and positive")
+        if self.robust > MAX_ROBUST:
+            raise ConfigError("--robust", "robust", self.robust, f"at most {MAX_ROBUST} plants (each candidate runs on "
+                              "every one; for more, run a campaign of the tuned design)")
         if self.popsize is not None and (not isinstance(self.popsize, (int, np.integer)) or self.popsize < 2):
             raise ConfigError("--popsize", "popsize", self.popsize, "must be a whole number >= 2")
+        if self.popsize is not None and self.popsize > self.budget:
+            raise ConfigError("--popsize", "popsize", self.popsize, f"is more than the budget of {self.budget} "
+                              "evaluations: not one generation would fit in it")
         if self.duration is not None and not (math.isfinite(self.duration) and self.duration > 0):
             raise ConfigError("--duration", "duration", self.duration, "must be finite and > 0 (s)")
 

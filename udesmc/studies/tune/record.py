@@ -96,7 +96,7 @@ def _record(result: TuneResult, setup, start: Design, dispersions, design_text: 
 
 
 def write_tuned(path: str | Path, result: TuneResult, setup, start: Design, dispersions=None, validation=None) -> Path:
-    """Write the tuned design file and, beside it, its record (:func:`record_path`), each atomically.
+    """Write the tuned design file and, beside it, its record (:func:`record_path`): both replaced, or neither.
 
     The record holds what a report needs without tuning again: the options, the start design (as its
     design-file text) and its value, the dispersion file's text, the history (evaluations, best value),
@@ -125,15 +125,15 @@ def write_tuned(path: str | Path, result: TuneResult, setup, start: Design, disp
         The record written.
     """
     from ...config.dispersions import load_dispersions
-    from ...util import atomic_write_text, to_jsonable
+    from ...util import atomic_write_files, to_jsonable
 
     disp = load_dispersions() if dispersions is None else dispersions
     path = Path(path)
     text = result.design_text()
-    atomic_write_text(path, text)
     rec = record_path(path)
     doc = _record(result, setup, start, disp, text, path.name, validation)
-    atomic_write_text(rec, json.dumps(to_jsonable(doc), indent=1, allow_nan=False) + "\n")
+    atomic_write_files({path: text.encode(), rec: (json.dumps(to_jsonable(doc), indent=1, allow_nan=False) + "\n")
+                        .encode()})           # both or neither (a full disk left a design without its record)
     return rec
 
 

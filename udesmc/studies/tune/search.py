@@ -125,8 +125,9 @@ _CHECKPOINT_KEYS = {"fingerprint": str, "tells": list, "evaluations": _INT, "gen
 CHECKPOINT_LIMIT = 256 << 20
 
 
-def _read_checkpoint(path: Path, fingerprint: str) -> dict:
-    """The checked content of a checkpoint of this problem; a ConfigError naming the file otherwise."""
+def _read_checkpoint(path: Path, fingerprint: str, size: int | None = None) -> dict:
+    """The checked content of a checkpoint of this problem (`size`: the search's coordinates, which every vector it
+    holds has); a ConfigError naming the file otherwise."""
     def refuse(why):
         return ConfigError(str(path), "checkpoint", None, f"{why}; remove it or choose another --checkpoint")
 
@@ -147,6 +148,12 @@ def _read_checkpoint(path: Path, fingerprint: str) -> dict:
                     for t in tells)
             and state["evaluations"] == sum(len(t[1]) for t in tells)):
         raise refuse("is not consistent (generations, evaluations and history disagree)")
+    if size is not None:
+        vectors = [t[0] for t in tells] + [c.x for c in (state["start"], state["best"]) if c is not None]
+        if not all(np.ndim(x) >= 1 and np.shape(x)[-1] == size for x in vectors) or not all(
+                isinstance(e, np.ndarray) and e.ndim == 2 and len(e) == len(t[1])
+                for e, t in zip(state["evaluated"], tells)):
+            raise refuse(f"holds vectors of another size than this search's {size} coordinates")
     state["history"] = [tuple(h) for h in state["history"]]
     return state
 
@@ -221,7 +228,7 @@ def tune(setup, start: Design, options: TuneOptions = TuneOptions(), *, checkpoi
     es = cma.CMAEvolutionStrategy(x0, options.sigma0, opts)
     state = None
     if ck is not None and ck.exists():
-        state = _read_checkpoint(ck, fp)
+        state = _read_checkpoint(ck, fp, len(x0))
         _replay(es, state["tells"], ck)
     if state is None:
         start_c = _evaluate([dataclasses.replace(start, name="start")], plants, angles, options)[0]
