@@ -384,6 +384,7 @@ def test_a_numerically_singular_design_diverges_the_same_on_both_backends(tmp_pa
         r = _cli("simulate", "--design", str(design), env=_env(UDESMC_BACKEND=backend))
         assert r.returncode == 4, (backend, r.stderr)
         lines[backend] = _one_error_line(r.stderr)
+        assert r.stderr.count("\n") == 1, r.stderr        # that line alone (the matrix exponential warned three times)
     assert lines["c"] == lines["numpy"] and "non-finite" in lines["c"]
 
 

@@ -170,6 +170,8 @@ def expm(a) -> np.ndarray:
     Returns
     -------
     ndarray (..., n, n)
+        Non-finite, without a warning, where the exponential is beyond floating point (e.g. a UDE time
+        constant of 1e-300 s over a sample of 1e-3 s).
 
     Raises
     ------
@@ -206,7 +208,8 @@ def expm(a) -> np.ndarray:
             num = num + term
             den = den + term if k % 2 == 0 else den - term
         r = solve(den, num)
-        for _ in range(s):
-            r = matmul(r, r)
+        with np.errstate(over="ignore", invalid="ignore"):     # an exponential beyond floating point: inf/nan
+            for _ in range(s):                               # entries, which a run meets as non-finite (diverges)
+                r = matmul(r, r)
         out[idx] = r
     return out.reshape(a.shape)
