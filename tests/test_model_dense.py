@@ -107,8 +107,7 @@ def _openblas_kernels() -> bool:
         from threadpoolctl import threadpool_info
     except ImportError:
         return False
-    return any(i.get("internal_api") == "openblas" and "DYNAMIC_ARCH" in (i.get("version") or "") or
-               i.get("internal_api") == "openblas" for i in threadpool_info())
+    return any(i.get("internal_api") == "openblas" for i in threadpool_info())
 
 
 @pytest.mark.skipif(not _openblas_kernels(), reason="needs numpy and scipy on OpenBLAS (their kernels are switched)")

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["PlotResult", "ToDict", "UntrustedData", "CacheWarning", "atomic_write_bytes", "atomic_write_files",
-           "atomic_write_text", "dump_data",
+           "atomic_write_text", "dump_data", "libm",
            "load_data", "others_can_write", "to_jsonable", "readable_scale"]
 
 
@@ -331,6 +331,34 @@ def readable_scale(axis, values, *, decade: float = 10.0) -> str:
     axis.set_major_formatter(fmt)
     axis.set_minor_formatter(NullFormatter())
     return "log"
+
+
+def libm(f):
+    """`f`, a function of the C library (``math.sin``, ``math.exp``), applied elementwise to an array.
+
+    numpy's own ``sin``, ``cos``, ``exp`` and ``power`` take other SIMD code on another CPU (AVX-512 or not)
+    and differ in the last bit, which a run under an encoder turns into another trajectory; what a run is
+    built from is computed with the C library's functions instead (the same on every x86-64 machine).
+
+    Parameters
+    ----------
+    f : callable
+        A function of one float returning a float.
+
+    Returns
+    -------
+    callable
+        ``x -> ndarray`` of ``f`` at every element of ``x`` (same shape, float).
+
+    Examples
+    --------
+    >>> import math
+    >>> from udesmc.util import libm
+    >>> libm(math.exp)([[0.0, 1.0]]).tolist() == [[1.0, math.e]]
+    True
+    """
+    u = np.frompyfunc(f, 1, 1)
+    return lambda x: np.asarray(u(np.asarray(x, dtype=float)), dtype=float)
 
 
 def others_can_write(path: str | Path) -> str | None:

@@ -44,7 +44,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ConfigError
-from ..util import ToDict
+from ..util import ToDict, libm
 from ._reader import Table, file_error, read_toml
 from .robot import RobotParams
 from .scenario import Scenario
@@ -162,7 +162,7 @@ class Distribution(ToDict):
             return rng.normal(self.mean, self.sigma, size)
         if self.kind == "log_uniform":
             u = rng.uniform(math.log(self.low), math.log(self.high), size)
-            return np.array([math.exp(v) for v in u.tolist()])   # the C library's exp: numpy's differs per CPU
+            return libm(math.exp)(u)          # the C library's exp (numpy's differs per CPU)
         from scipy.special import ndtr, ndtri
 
         a, b = (self.low - self.mean) / self.sigma, (self.high - self.mean) / self.sigma

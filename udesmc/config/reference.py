@@ -7,19 +7,13 @@ import math
 import numpy as np
 
 from ..config.scenario import ReferenceSpec
+from ..util import libm
 
 __all__ = ["reference", "smoothed_reference", "shaped_reference"]
 
+#: sin and cos of the C library (:func:`udesmc.util.libm`: numpy's differ per CPU).
+_sin, _cos = libm(math.sin), libm(math.cos)
 
-
-def _libm(f):
-    """`f` of the C library elementwise: numpy's own sin and cos take other SIMD code on another CPU (AVX-512 or
-    not) and differ in the last bit, which an encoder's rounding turns into another trajectory."""
-    u = np.frompyfunc(f, 1, 1)
-    return lambda x: np.asarray(u(np.asarray(x, dtype=float)), dtype=float)
-
-
-_sin, _cos = _libm(math.sin), _libm(math.cos)
 
 def reference(spec: ReferenceSpec, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Evaluate the references at times `t` (s).

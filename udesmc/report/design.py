@@ -593,7 +593,7 @@ def _summary(shown, hardware=None) -> list[str]:
     first = shown[0][0]
     unseen = ("worst on plants it never saw" if first.validation is None else
               f"worst on {first.validation['plants']} plants it never saw (seed {first.validation['seed']})")
-    measured = sorted({(t.options.goals.sensors if t.options.goals is not None else "") for _, t in shown} - {""})
+    measured = sorted({f.robust_sensors for f, _ in shown} - {""})
     robust_how = ("" if not measured else
                   f"; the robust-set and unseen-plant columns and the goals measure them as the tune ran, with "
                   f"`{'`, `'.join(measured)}`")
