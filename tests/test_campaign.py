@@ -333,13 +333,14 @@ def test_sigint_leaves_a_store_that_resumes_to_the_uninterrupted_rows(cluster, r
     """Interrupted after its first chunk: with a scheduler, SIGINT to the command; with its own local cluster of two
     workers, SIGINT to the whole process group, as Ctrl-C in a terminal sends it (the workers get it too): one line
     on stderr, no worker traceback, no process of the group left, and the store resumes to the uninterrupted rows."""
-    spec, path = _spec(tmp_path_factory, 1.0, 21, 10)
+    runs = 60          # enough one-run chunks that the interrupt lands mid-campaign on a fast, idle machine too
+    spec, path = _spec(tmp_path_factory, 1.0, 21, runs)       # (10 runs were all done before SIGINT, once in ~20)
     ref = tmp_path / "ref"
     run_campaign(spec, ref, in_process=True)
     store = tmp_path / "s"
     where = ["--scheduler", request.getfixturevalue("dask_cluster")[0]] if cluster == "scheduler" else ["--workers", "2"]
     cmd = [sys.executable, "-m", "udesmc", "campaign", "run", "--dispersions", str(path), "--design", *DESIGNS,
-           "--runs", "10", "--seed", "21", "--store", str(store), *where, "--chunk-size", "1", "--no-progress"]
+           "--runs", str(runs), "--seed", "21", "--store", str(store), *where, "--chunk-size", "1", "--no-progress"]
     proc = subprocess.Popen(cmd, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)
     try:
@@ -363,11 +364,12 @@ def test_sigint_leaves_a_store_that_resumes_to_the_uninterrupted_rows(cluster, r
     assert proc.returncode == 130 and err == "udesmc: interrupted\n" and not left
     st = CampaignStore(store)
     files = list((store / "chunks").iterdir())
-    assert all(p.suffix == ".parquet" for p in files) and len(st.chunks(spec)) == len(files)   # no partial file
-    assert 1 <= len(files) < 10, "the campaign finished before the interrupt: nothing was tested"
+    assert all(p.suffix == ".parquet" for p in files) and len(st.chunks(spec)) == len(files), \
+        sorted(p.name for p in files)                                                          # no partial file
+    assert 1 <= len(files) < runs, "the campaign finished before the interrupt: nothing was tested"
     done = subprocess.run(cmd, env=_env(), capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
-    assert f"{10 - len(files)} computed, {len(files)} resumed" in done.stdout
+    assert f"{runs - len(files)} computed, {len(files)} resumed" in done.stdout
     assert _rows(store) == _rows(ref)
 
 

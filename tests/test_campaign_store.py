@@ -6,6 +6,7 @@ is created."""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import re
@@ -495,3 +496,22 @@ def test_a_singular_design_is_a_diverged_row_the_same_in_any_chunk(camp, tmp_pat
         assert all(r["message"].startswith("controller 'singular': ") and "non-finite" in r["message"] for r in bad)
         assert not any(r["diverged"] for r in rows if r["design"] == "smc")
     assert texts[0] == texts[1]
+
+
+def test_the_writer_removes_its_partial_files_when_it_ends_however_it_ends(camp, tmp_path):
+    """A temporary chunk file left where an interrupt came between its creation and the write's own clean-up (once
+    in some 50 Ctrl-C tests) is removed when the writer ends, normally or by an exception, before its lock goes;
+    the store's chunks are untouched."""
+    spec, _, ref, text = camp
+    store = _copy(ref, tmp_path / "s")
+    for ending in (None, KeyboardInterrupt):
+        partial = store / "chunks" / ".runs-000000000-000000002.parquet.x1y2.tmp"
+        partial.write_bytes(b"PAR1 half a chunk")
+        with pytest.raises(KeyboardInterrupt) if ending else contextlib.nullcontext():
+            with CampaignStore(store).open(spec):
+                partial.write_bytes(b"PAR1 half a chunk")   # written while the writer runs (open removed the first)
+                if ending:
+                    raise ending
+        assert not partial.exists()
+        assert sorted(p.name for p in (store / "chunks").iterdir()) == sorted(p.name for p in (ref / "chunks").iterdir())
+    assert _text(read_rows(store)) == text

@@ -201,10 +201,20 @@ class CampaignStore:
         self._lock_fd = fd
 
     def close(self) -> None:
-        """Release the writer's lock (:meth:`open`); nothing happens when this object does not hold it."""
+        """Release the writer's lock (:meth:`open`), its partial files removed first (an interrupt that came
+        while a chunk was being written, e.g. between the temporary file's creation and the write's own clean-up,
+        leaves none); nothing happens when this object does not hold it."""
         if self._lock_fd is not None:
-            fd, self._lock_fd = self._lock_fd, None
-            os.close(fd)                    # closing the last descriptor releases the flock
+            try:
+                self._remove_partial_files()
+            finally:
+                fd, self._lock_fd = self._lock_fd, None
+                os.close(fd)                # closing the last descriptor releases the flock
+
+    def _remove_partial_files(self) -> None:
+        """Remove the temporary files a writer of this store left (only while holding the lock: never a live one's)."""
+        for p in list(self.root.glob(f".{SPEC_FILE}.*.tmp")) + list(self.chunk_dir.glob(".runs-*.tmp")):
+            p.unlink(missing_ok=True)
 
     def __enter__(self):
         return self
@@ -283,8 +293,7 @@ class CampaignStore:
                 raise self._not_a_store(foreign)
             atomic_write_bytes(new, text.encode(), mode=_FILE_MODE)
         self.chunk_dir.mkdir(mode=_FOLDER_MODE, exist_ok=True)
-        for p in list(self.root.glob(f".{SPEC_FILE}.*.tmp")) + list(self.chunk_dir.glob(".runs-*.tmp")):
-            p.unlink(missing_ok=True)          # a killed writer's partial files (under the lock: never a live one's)
+        self._remove_partial_files()           # a killed writer's (kill -9 runs no clean-up)
         self._scan(spec, move=True)
 
     # -- the chunks, checked
